@@ -1,0 +1,113 @@
+//! The paper's sliding-mode predictive controller: prediction model (7), feedback
+//! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
+//! (law (14) when the weight is zero).
+
+use super::{ControlStep, Controller, InputBounds, Observation};
+use crate::error::{Error, Result};
+use crate::plant::Plant;
+use crate::surface::SlidingSurface;
+
+/// SMPC configuration: sliding surface `Lambda`, reaching rate `gamma` (7),
+/// feedback correction rate `sigma` (8), input weight `lambda` (11) and input bounds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Smpc {
+    surface: SlidingSurface,
+    gamma: f64,
+    sigma: f64,
+    weight: f64,
+    bounds: InputBounds,
+}
+
+/// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`.
+/// At `k = 0` there is none, and `s_bar(0) = 0` by convention.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SmpcMemory {
+    s_m: Option<f64>,
+}
+
+impl Smpc {
+    /// Validates and builds the controller.
+    ///
+    /// `gamma` in (-1, 1): the paper asks for (0, 1); a negative `gamma` gives a
+    /// reaching phase that does not alternate in sign. `sigma` in [0, 1), `weight >= 0`.
+    pub fn new(
+        lam: Vec<f64>,
+        gamma: f64,
+        sigma: f64,
+        weight: f64,
+        bounds: InputBounds,
+    ) -> Result<Self> {
+        if !(gamma > -1.0 && gamma < 1.0) {
+            return Err(Error::out_of_range("gamma", "in the open interval (-1, 1)", gamma));
+        }
+        if !(0.0..1.0).contains(&sigma) {
+            return Err(Error::out_of_range("sigma", "in the interval [0, 1)", sigma));
+        }
+        if !(weight >= 0.0 && weight.is_finite()) {
+            return Err(Error::out_of_range("weight", "a finite number >= 0", weight));
+        }
+        Ok(Smpc {
+            surface: SlidingSurface::new(lam)?,
+            gamma,
+            sigma,
+            weight,
+            bounds,
+        })
+    }
+
+    pub fn surface(&self) -> &SlidingSurface {
+        &self.surface
+    }
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+    pub fn sigma(&self) -> f64 {
+        self.sigma
+    }
+    pub fn weight(&self) -> f64 {
+        self.weight
+    }
+    pub fn bounds(&self) -> InputBounds {
+        self.bounds
+    }
+
+    /// The minimiser of `J = (h + g u)^2 + lambda u^2` (12): `u = -h g / (g^2 + lambda)` (13),
+    /// `u = -h / g` when `lambda = 0` (14), clipped to the input bounds.
+    #[inline]
+    pub fn receding_horizon_law(&self, h: f64, g: f64) -> f64 {
+        let u = if self.weight == 0.0 {
+            -h / g
+        } else {
+            -h * g / (g * g + self.weight)
+        };
+        self.bounds.clip(u)
+    }
+}
+
+/// Feedback correction `s_bar(k) = s(k) - s_m(k)` (8)-(9); 0 before the first prediction.
+#[inline]
+pub fn feedback_correction(memory: &SmpcMemory, s: f64) -> f64 {
+    memory.s_m.map_or(0.0, |s_m| s - s_m)
+}
+
+impl Controller for Smpc {
+    type Memory = SmpcMemory;
+
+    fn r(&self) -> usize {
+        self.surface.r()
+    }
+
+    #[inline]
+    fn step<M: Plant>(&self, model: &M, memory: &mut SmpcMemory, obs: &Observation) -> ControlStep {
+        let s = self.surface.value(obs.xi_tilde); // (6)
+        let s_bar = feedback_correction(memory, s);
+        let (f, g) = model.drift_gain(obs.xi, obs.eta);
+        // [0 Lambda^T] xi_tilde(k) - y_d(k+r) + f: the model's s(k+1) without g u, (4).
+        let known = self.surface.shifted(obs.xi_tilde) - obs.yd_ahead + f;
+        let h = known + self.gamma * s + self.sigma * s_bar; // (9)
+        let u = self.receding_horizon_law(h, g); // (13), (14)
+        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+        memory.s_m = Some(known + g * u + self.gamma * s);
+        ControlStep { u, s, s_bar, g }
+    }
+}

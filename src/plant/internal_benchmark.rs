@@ -1,0 +1,71 @@
+//! A benchmark with two-dimensional internal dynamics (`r = 2`, `n = 4`): the case
+//! the paper is about (Section 3.4), which its own example (a ship, `eta` empty)
+//! does not exercise. For `|c1|, |c3| < 1` the internal dynamics are ISS in `xi`.
+
+use super::{finite_param, named_params, Plant};
+
+/// `f = a1 sin(x1) + a2 x2 + a3 tanh(eta1)`, `g = b0 + b1/(1 + x1^2)`, `d` additive (gain 1),
+/// `eta1(k+1) = c1 eta1 + c2 sin(x2)`, `eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InternalBenchmark {
+    pub a1: f64,
+    pub a2: f64,
+    pub a3: f64,
+    pub b0: f64,
+    pub b1: f64,
+    pub c1: f64,
+    pub c2: f64,
+    pub c3: f64,
+    pub c4: f64,
+}
+
+impl Default for InternalBenchmark {
+    fn default() -> Self {
+        InternalBenchmark {
+            a1: 0.5,
+            a2: 0.2,
+            a3: 0.3,
+            b0: 1.0,
+            b1: 0.5,
+            c1: 0.5,
+            c2: 0.2,
+            c3: 0.4,
+            c4: 0.1,
+        }
+    }
+}
+
+named_params!(InternalBenchmark, "InternalBenchmark", { a1, a2, a3, b0, b1, c1, c2, c3, c4 }, |p| {
+    for (name, value) in [
+        ("a1", p.a1), ("a2", p.a2), ("a3", p.a3), ("b0", p.b0), ("b1", p.b1),
+        ("c1", p.c1), ("c2", p.c2), ("c3", p.c3), ("c4", p.c4),
+    ] {
+        finite_param("InternalBenchmark", name, value)?;
+    }
+    Ok(())
+});
+
+impl Plant for InternalBenchmark {
+    fn r(&self) -> usize {
+        2
+    }
+    fn eta_dim(&self) -> usize {
+        2
+    }
+    #[inline]
+    fn drift_gain(&self, xi: &[f64], eta: &[f64]) -> (f64, f64) {
+        let (x1, x2) = (xi[0], xi[1]);
+        let f = self.a1 * x1.sin() + self.a2 * x2 + self.a3 * eta[0].tanh();
+        let g = self.b0 + self.b1 / (1.0 + x1 * x1);
+        (f, g)
+    }
+    #[inline]
+    fn internal(&self, xi: &[f64], eta: &[f64], eta_next: &mut [f64]) {
+        let (x1, x2) = (xi[0], xi[1]);
+        eta_next[0] = self.c1 * eta[0] + self.c2 * x2.sin();
+        eta_next[1] = self.c3 * eta[1] + self.c4 * eta[0] * x1 / (1.0 + x1 * x1);
+    }
+    fn disturbance_gain(&self) -> f64 {
+        1.0
+    }
+}

@@ -1,0 +1,69 @@
+//! The 1-joint rigid manipulator of Remark 1 (`r = 2`, no internal dynamics):
+//! `J th'' + b th' + m grav l sin(th) = tau + d`, `J = m l^2`, discretized by the
+//! paper's forward differences with `x1 = th(k)`, `x2 = th(k+1)`.
+
+use super::{finite_param, named_params, positive, Plant};
+
+/// `x2(k+1) = 2 x2 - x1 - (b ts/J)(x2 - x1) - (ts^2 m grav l/J) sin(x1) + (ts^2/J)(u + d)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Manipulator {
+    /// Sampling period [s].
+    pub ts: f64,
+    /// Link mass [kg].
+    pub m: f64,
+    /// Link length [m].
+    pub l: f64,
+    /// Viscous friction [N m s].
+    pub b: f64,
+    /// Gravitational acceleration [m/s^2].
+    pub grav: f64,
+}
+
+impl Default for Manipulator {
+    fn default() -> Self {
+        Manipulator {
+            ts: 0.01,
+            m: 1.0,
+            l: 1.0,
+            b: 0.5,
+            grav: 9.81,
+        }
+    }
+}
+
+named_params!(Manipulator, "Manipulator", { ts, m, l, b, grav }, |p| {
+    positive("Manipulator", "ts", p.ts)?;
+    positive("Manipulator", "m", p.m)?;
+    positive("Manipulator", "l", p.l)?;
+    finite_param("Manipulator", "b", p.b)?;
+    finite_param("Manipulator", "grav", p.grav)
+});
+
+impl Manipulator {
+    /// `ts^2 / J`, the gain of both the torque and the disturbance.
+    #[inline]
+    fn gain(&self) -> f64 {
+        self.ts * self.ts / (self.m * self.l * self.l)
+    }
+}
+
+impl Plant for Manipulator {
+    fn r(&self) -> usize {
+        2
+    }
+    fn eta_dim(&self) -> usize {
+        0
+    }
+    #[inline]
+    fn drift_gain(&self, xi: &[f64], _eta: &[f64]) -> (f64, f64) {
+        let (x1, x2) = (xi[0], xi[1]);
+        let j = self.m * self.l * self.l;
+        let f = 2.0 * x2 - x1 - (self.b * self.ts / j) * (x2 - x1)
+            - (self.ts * self.ts * self.m * self.grav * self.l / j) * x1.sin();
+        (f, self.gain())
+    }
+    fn internal(&self, _xi: &[f64], _eta: &[f64], _eta_next: &mut [f64]) {}
+    fn disturbance_gain(&self) -> f64 {
+        self.gain()
+    }
+}

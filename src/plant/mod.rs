@@ -1,0 +1,214 @@
+//! Plants in the normal form (1):
+//! `x_i(k+1) = x_{i+1}(k)` for `i < r`,
+//! `x_r(k+1) = f(xi, eta) + g(xi, eta) u(k) + d_gain * d(k)`,
+//! `eta(k+1) = p(xi, eta)`, `y = x_1`.
+//!
+//! A [`Plant`] supplies `f`, `g`, `p` and the gain with which the physical
+//! disturbance `d(k)` enters the `x_r` equation. Models have named parameters
+//! ([`NamedParams`]) so studies can perturb them by name.
+
+mod internal_benchmark;
+mod manipulator;
+mod ship;
+
+pub use internal_benchmark::InternalBenchmark;
+pub use manipulator::Manipulator;
+pub use ship::ShipCourse;
+
+use crate::error::{Error, Result};
+
+/// A discrete-time SISO plant in the normal form (1).
+pub trait Plant {
+    /// Relative degree `r >= 1` (length of `xi`).
+    fn r(&self) -> usize;
+    /// Dimension `n - r >= 0` of the internal state `eta`.
+    fn eta_dim(&self) -> usize;
+    /// The known drift `f(xi, eta)` and input gain `g(xi, eta)` of the `x_r` equation (1).
+    fn drift_gain(&self, xi: &[f64], eta: &[f64]) -> (f64, f64);
+    /// The internal dynamics `eta(k+1) = p(xi, eta)` (1), written into `eta_next`.
+    fn internal(&self, xi: &[f64], eta: &[f64], eta_next: &mut [f64]);
+    /// The gain with which the physical disturbance `d(k)` enters `x_r(k+1)`.
+    fn disturbance_gain(&self) -> f64;
+}
+
+/// Named, validated model parameters (perturbed by name in robustness studies).
+pub trait NamedParams: Sized + Clone {
+    /// The model's name, as users see it.
+    const KIND: &'static str;
+    /// Parameter names, in declaration order.
+    const NAMES: &'static [&'static str];
+    /// Parameter values, in the order of [`NamedParams::NAMES`].
+    fn values(&self) -> Vec<f64>;
+    /// Sets one parameter without validation; `false` if there is no such name.
+    fn set(&mut self, name: &str, value: f64) -> bool;
+    /// Checks every parameter's range.
+    fn validate(&self) -> Result<()>;
+
+    /// A copy with the given parameters changed, validated.
+    fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
+        let mut out = self.clone();
+        for &(name, value) in changes {
+            if !out.set(name, value) {
+                return Err(Error::UnknownParameter {
+                    plant: Self::KIND.to_owned(),
+                    name: name.to_owned(),
+                    allowed: Self::NAMES.join(", "),
+                });
+            }
+        }
+        out.validate()?;
+        Ok(out)
+    }
+}
+
+/// Implements [`NamedParams`] for a model struct from its kind name and field list.
+macro_rules! named_params {
+    ($ty:ident, $kind:literal, { $($field:ident),+ $(,)? }, $validate:expr) => {
+        impl $crate::plant::NamedParams for $ty {
+            const KIND: &'static str = $kind;
+            const NAMES: &'static [&'static str] = &[$(stringify!($field)),+];
+            fn values(&self) -> Vec<f64> {
+                vec![$(self.$field),+]
+            }
+            fn set(&mut self, name: &str, value: f64) -> bool {
+                match name {
+                    $(stringify!($field) => { self.$field = value; true })+
+                    _ => false,
+                }
+            }
+            fn validate(&self) -> $crate::error::Result<()> {
+                let check: fn(&$ty) -> $crate::error::Result<()> = $validate;
+                check(self)
+            }
+        }
+    };
+}
+pub(crate) use named_params;
+
+/// Checks `value > 0` and finite, naming it as `Kind.name`.
+pub(crate) fn positive(kind: &str, name: &str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::out_of_range(&format!("{kind}.{name}"), "a finite number > 0", value))
+    }
+}
+
+/// Checks that `value` is finite, naming it as `Kind.name`.
+pub(crate) fn finite_param(kind: &str, name: &str, value: f64) -> Result<()> {
+    crate::error::finite(&format!("{kind}.{name}"), value).map(|_| ())
+}
+
+/// The built-in plants, as one type the engine and the bindings can hold.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BuiltinPlant {
+    ShipCourse(ShipCourse),
+    Manipulator(Manipulator),
+    InternalBenchmark(InternalBenchmark),
+}
+
+/// Dispatches a method call to the wrapped model.
+macro_rules! dispatch {
+    ($self:ident, $m:ident => $e:expr) => {
+        match $self {
+            BuiltinPlant::ShipCourse($m) => $e,
+            BuiltinPlant::Manipulator($m) => $e,
+            BuiltinPlant::InternalBenchmark($m) => $e,
+        }
+    };
+}
+
+impl BuiltinPlant {
+    /// The kinds [`BuiltinPlant::new`] accepts.
+    pub const KINDS: &'static [&'static str] = &[
+        ShipCourse::KIND,
+        Manipulator::KIND,
+        InternalBenchmark::KIND,
+    ];
+
+    /// The plant `kind` with its default parameters changed by `params`.
+    pub fn new(kind: &str, params: &[(&str, f64)]) -> Result<Self> {
+        let plant = match kind {
+            ShipCourse::KIND => BuiltinPlant::ShipCourse(ShipCourse::default()),
+            Manipulator::KIND => BuiltinPlant::Manipulator(Manipulator::default()),
+            InternalBenchmark::KIND => BuiltinPlant::InternalBenchmark(InternalBenchmark::default()),
+            _ => {
+                return Err(Error::UnknownPlant {
+                    kind: kind.to_owned(),
+                    allowed: Self::KINDS.join(", "),
+                })
+            }
+        };
+        plant.with_params(params)
+    }
+
+    /// The model's name (`"ShipCourse"`, ...).
+    pub fn kind(&self) -> &'static str {
+        fn kind_of<P: NamedParams>(_: &P) -> &'static str {
+            P::KIND
+        }
+        dispatch!(self, p => kind_of(p))
+    }
+
+    /// Parameter names, in declaration order.
+    pub fn param_names(&self) -> &'static [&'static str] {
+        fn names_of<P: NamedParams>(_: &P) -> &'static [&'static str] {
+            P::NAMES
+        }
+        dispatch!(self, p => names_of(p))
+    }
+
+    /// Parameter values, in the order of [`BuiltinPlant::param_names`].
+    pub fn param_values(&self) -> Vec<f64> {
+        dispatch!(self, p => p.values())
+    }
+
+    /// A copy with the given parameters changed, validated.
+    pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
+        Ok(match self {
+            BuiltinPlant::ShipCourse(p) => BuiltinPlant::ShipCourse(p.with_params(changes)?),
+            BuiltinPlant::Manipulator(p) => BuiltinPlant::Manipulator(p.with_params(changes)?),
+            BuiltinPlant::InternalBenchmark(p) => {
+                BuiltinPlant::InternalBenchmark(p.with_params(changes)?)
+            }
+        })
+    }
+}
+
+impl Plant for BuiltinPlant {
+    fn r(&self) -> usize {
+        dispatch!(self, p => p.r())
+    }
+    fn eta_dim(&self) -> usize {
+        dispatch!(self, p => p.eta_dim())
+    }
+    #[inline]
+    fn drift_gain(&self, xi: &[f64], eta: &[f64]) -> (f64, f64) {
+        dispatch!(self, p => p.drift_gain(xi, eta))
+    }
+    #[inline]
+    fn internal(&self, xi: &[f64], eta: &[f64], eta_next: &mut [f64]) {
+        dispatch!(self, p => p.internal(xi, eta, eta_next))
+    }
+    fn disturbance_gain(&self) -> f64 {
+        dispatch!(self, p => p.disturbance_gain())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn with_params_changes_by_name_and_validates() {
+        let ship = BuiltinPlant::new("ShipCourse", &[("K", 0.07)]).unwrap();
+        assert_eq!(ship.param_names(), &["ts", "T", "K", "alpha"]);
+        assert_eq!(ship.param_values(), vec![0.1, 114.64, 0.07, 30.0]);
+        let err = ship.with_params(&[("Q", 1.0)]).unwrap_err();
+        assert!(err.to_string().contains("no parameter \"Q\""), "{err}");
+        let err = ship.with_params(&[("T", -1.0)]).unwrap_err();
+        assert!(err.to_string().contains("ShipCourse.T must be a finite number > 0"), "{err}");
+        let err = BuiltinPlant::new("Boat", &[]).unwrap_err();
+        assert!(err.to_string().contains("ShipCourse, Manipulator, InternalBenchmark"), "{err}");
+    }
+}

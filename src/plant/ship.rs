@@ -1,0 +1,75 @@
+//! The paper's Example 1: Nomoto-Norrbin ship course model (25), discretized by
+//! forward differences into the normal form (26) with `x1 = psi(k)`, `x2 = psi(k+1)`.
+
+use super::{finite_param, named_params, positive, Plant};
+
+/// Ship course dynamics, eq. (26):
+/// `x2(k+1) = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3 + (ts^2 K/T) (delta - d)`.
+/// The physical disturbance enters as in the paper's `f`: gain `-(ts^2 K / T)`.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShipCourse {
+    /// Sampling period `t_s` [s].
+    pub ts: f64,
+    /// Time constant `T` [s].
+    pub T: f64,
+    /// Rudder gain `K` [1/s].
+    pub K: f64,
+    /// Norrbin nonlinearity `alpha` [s^2].
+    pub alpha: f64,
+}
+
+impl Default for ShipCourse {
+    /// The paper's vessel (160.9 m, 4 m/s) with `ts = 0.1 s` (the paper gives no `ts`).
+    fn default() -> Self {
+        ShipCourse {
+            ts: 0.1,
+            T: 114.64,
+            K: 0.063,
+            alpha: 30.0,
+        }
+    }
+}
+
+named_params!(ShipCourse, "ShipCourse", { ts, T, K, alpha }, |p| {
+    positive("ShipCourse", "ts", p.ts)?;
+    positive("ShipCourse", "T", p.T)?;
+    finite_param("ShipCourse", "K", p.K)?;
+    if p.K == 0.0 {
+        return Err(crate::Error::out_of_range(
+            "ShipCourse.K",
+            "a finite nonzero number (g = ts^2 K / T must not vanish)",
+            p.K,
+        ));
+    }
+    finite_param("ShipCourse", "alpha", p.alpha)
+});
+
+impl ShipCourse {
+    /// `g = ts^2 K / T`.
+    #[inline]
+    fn gain(&self) -> f64 {
+        self.ts * self.ts * self.K / self.T
+    }
+}
+
+impl Plant for ShipCourse {
+    fn r(&self) -> usize {
+        2
+    }
+    fn eta_dim(&self) -> usize {
+        0
+    }
+    #[inline]
+    fn drift_gain(&self, xi: &[f64], _eta: &[f64]) -> (f64, f64) {
+        let (x1, x2) = (xi[0], xi[1]);
+        let a = self.ts / self.T;
+        let dx = x2 - x1;
+        let f = (a - 1.0) * x1 + (2.0 - a) * x2 - self.alpha / (self.T * self.ts) * dx * dx * dx;
+        (f, self.gain())
+    }
+    fn internal(&self, _xi: &[f64], _eta: &[f64], _eta_next: &mut [f64]) {}
+    fn disturbance_gain(&self) -> f64 {
+        -self.gain()
+    }
+}
