@@ -1,0 +1,20 @@
+"""smpc_rs: sliding-mode predictive control (SMPC) for discrete-time uncertain
+nonlinear SISO systems in normal form with internal dynamics, with a Rust core.
+
+Equation numbers refer to the seed paper (sliding-mode prediction tracking
+control for discrete-time uncertain nonlinear systems with internal dynamics,
+Control Theory & Applications 29(12), 2012).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from . import models
+from ._core import SMPC
+from ._simulate import SimulationResult, simulate
+
+try:
+    __version__ = version("smpc_rs")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0"
+
+__all__ = ["SMPC", "SimulationResult", "models", "simulate", "__version__"]

@@ -1,0 +1,121 @@
+"""``simulate``: one closed-loop run, argument coercion in Python, the loop in Rust."""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from typing import Any, Optional, Union
+
+import numpy as np
+
+from . import _core
+from .models import Plant
+
+__all__ = ["SimulationResult", "simulate"]
+
+ArrayLike = Any
+Signal = Union[float, ArrayLike]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One run. Entry ``k`` of each series is its value at step ``k``.
+
+    If the run diverged (state or input non-finite, or the model's ``g`` zero or
+    non-finite), ``diverged_at`` is that step and every state, input and sliding
+    entry from it on is NaN; ``y_ref`` and ``d`` still hold what was applied.
+    """
+
+    y: np.ndarray
+    """Output ``y(k) = x_1(k)``, shape ``(steps,)``."""
+    u: np.ndarray
+    """Input ``u(k)``, shape ``(steps,)``."""
+    s: np.ndarray
+    """Sliding variable ``s(k)``, eq. (6), shape ``(steps,)``."""
+    s_bar: np.ndarray
+    """Feedback-correction term ``s(k) - s_m(k)``, eq. (9) (0 at ``k = 0``)."""
+    y_ref: np.ndarray
+    """Reference ``y_d(k)``, shape ``(steps,)``."""
+    d: np.ndarray
+    """Physical disturbance ``d(k)`` applied, shape ``(steps,)``."""
+    x: np.ndarray
+    """State ``xi(k)``, shape ``(steps, r)``."""
+    eta: np.ndarray
+    """Internal state ``eta(k)``, shape ``(steps, eta_dim)``."""
+    diverged: bool
+    diverged_at: Optional[int]
+    diverged_reason: Optional[str]
+
+    @property
+    def steps(self) -> int:
+        return int(self.y.shape[0])
+
+
+def _signal(name: str, value: Signal) -> Union[float, np.ndarray]:
+    """A float stays a constant; anything else must be a 1-D array of floats."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return float(value)
+    try:
+        arr = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a float or a 1-D array of floats, got {type(value).__name__}") from exc
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a float or a 1-D array, got an array of shape {arr.shape}")
+    return arr
+
+
+def _vector(name: str, value: ArrayLike) -> np.ndarray:
+    try:
+        arr = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a 1-D sequence of floats, got {type(value).__name__}") from exc
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
+    return arr
+
+
+def simulate(
+    plant: Plant,
+    controller: _core.SMPC,
+    steps: int,
+    reference: Signal = 0.0,
+    x0: Optional[ArrayLike] = None,
+    eta0: Optional[ArrayLike] = None,
+    disturbance: Signal = 0.0,
+    model: Optional[Plant] = None,
+) -> SimulationResult:
+    """Run ``plant`` under ``controller`` for ``steps`` steps.
+
+    Parameters
+    ----------
+    plant : the true plant (an ``smpc_rs.models`` plant).
+    controller : an ``smpc_rs.SMPC``; ``len(lam)`` must be ``plant.r - 1``.
+    steps : number of steps ``k = 0 .. steps - 1`` (``>= 1``).
+    reference : ``y_d``: a float (constant) or a 1-D array of length ``>= steps + r``
+        holding ``y_d(0) .. y_d(steps + r - 1)`` (the law needs ``y_d(k + r)``).
+    x0 : ``xi(0) = [y(0) .. y(r-1)]``; default zeros.
+    eta0 : ``eta(0)``; default zeros.
+    disturbance : the physical ``d(k)``: a float or a 1-D array of length ``>= steps``.
+    model : the plant the controller believes (its ``f`` and ``g``); default ``plant``.
+    """
+    if not isinstance(plant, Plant):
+        raise TypeError(f"plant must be an smpc_rs.models plant, got {type(plant).__name__}")
+    if model is not None and not isinstance(model, Plant):
+        raise TypeError(f"model must be an smpc_rs.models plant or None, got {type(model).__name__}")
+    if not isinstance(controller, _core.SMPC):
+        raise TypeError(f"controller must be an smpc_rs.SMPC, got {type(controller).__name__}")
+    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral):
+        raise TypeError(f"steps must be an integer >= 1, got {type(steps).__name__}")
+    x0_arr = np.zeros(plant.r) if x0 is None else _vector("x0", x0)
+    eta0_arr = None if eta0 is None else _vector("eta0", eta0)
+    out = _core.simulate(
+        plant._core,
+        controller,
+        int(steps),
+        _signal("reference", reference),
+        _signal("disturbance", disturbance),
+        x0_arr,
+        eta0_arr,
+        None if model is None else model._core,
+    )
+    return SimulationResult(**out)

@@ -1,0 +1,137 @@
+"""Built-in plants in the paper's normal form (1).
+
+Each model is a thin Python handle on a Rust plant: parameters are validated in
+Rust once, at construction, and are readable by name (``plant.params``) so
+studies can perturb them (``plant.with_params(K=0.07)``).
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any, ClassVar, Sequence
+
+from . import _core
+
+__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark"]
+
+
+def _real(owner: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{owner}.{name} must be a real number, got {type(value).__name__}")
+    return float(value)
+
+
+class Plant:
+    """A discrete-time SISO plant in normal form (1):
+
+    ``x_i(k+1) = x_{i+1}(k)`` for ``i < r``,
+    ``x_r(k+1) = f(xi, eta) + g(xi, eta) u(k) + disturbance_gain * d(k)``,
+    ``eta(k+1) = p(xi, eta)``, ``y = x_1``.
+    """
+
+    _kind: ClassVar[str]
+
+    def __init__(self, **params: float) -> None:
+        checked = {name: _real(self._kind, name, v) for name, v in params.items()}
+        self._core = _core.Plant(self._kind, checked)
+
+    @property
+    def r(self) -> int:
+        """Relative degree (length of ``xi``)."""
+        return self._core.r
+
+    @property
+    def eta_dim(self) -> int:
+        """Dimension ``n - r`` of the internal state ``eta``."""
+        return self._core.eta_dim
+
+    @property
+    def params(self) -> dict[str, float]:
+        """Parameters by name, in declaration order (a copy)."""
+        return self._core.params
+
+    @property
+    def disturbance_gain(self) -> float:
+        """Gain with which the physical disturbance ``d(k)`` enters ``x_r(k+1)``."""
+        return self._core.disturbance_gain
+
+    def with_params(self, **changes: float) -> "Plant":
+        """A new plant of the same kind with the named parameters changed."""
+        unknown = sorted(set(changes) - set(self.params))
+        if unknown:
+            raise TypeError(
+                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are "
+                + ", ".join(self.params)
+            )
+        return type(self)(**{**self.params, **changes})
+
+    def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
+        """``(f, g)`` of the ``x_r`` equation at ``(xi, eta)``."""
+        return self._core.drift_gain([float(v) for v in xi], [float(v) for v in eta])
+
+    def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
+        """``p(xi, eta)``: the next internal state."""
+        return self._core.internal([float(v) for v in xi], [float(v) for v in eta])
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
+        return f"{self._kind}({args})"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Plant) and self._kind == other._kind and self.params == other.params
+
+    def __hash__(self) -> int:
+        return hash((self._kind, tuple(self.params.items())))
+
+
+class ShipCourse(Plant):
+    """The paper's Example 1, eq. (26): Nomoto-Norrbin ship course dynamics
+    ``T psi'' + psi' + alpha psi'^3 + d = K delta`` discretized by forward
+    differences (``x1 = psi(k)``, ``x2 = psi(k+1)``, ``r = 2``, no ``eta``).
+
+    ``g = ts^2 K / T``; the disturbance enters as in the paper's ``f``, with gain
+    ``-ts^2 K / T`` (so ``d`` is in rudder-angle units). Defaults: the paper's
+    vessel (160.9 m at 4 m/s); the paper gives no sampling period, 0.1 s is ours.
+    """
+
+    _kind = "ShipCourse"
+
+    def __init__(self, ts: float = 0.1, T: float = 114.64, K: float = 0.063, alpha: float = 30.0) -> None:
+        super().__init__(ts=ts, T=T, K=K, alpha=alpha)
+
+
+class Manipulator(Plant):
+    """The 1-joint rigid arm of Remark 1, ``J th'' + b th' + m grav l sin(th) = tau + d``
+    with ``J = m l^2``, discretized by forward differences (``x1 = th(k)``,
+    ``x2 = th(k+1)``, ``r = 2``, no ``eta``); torque and disturbance gain ``ts^2 / J``.
+    """
+
+    _kind = "Manipulator"
+
+    def __init__(
+        self, ts: float = 0.01, m: float = 1.0, l: float = 1.0, b: float = 0.5, grav: float = 9.81
+    ) -> None:
+        super().__init__(ts=ts, m=m, l=l, b=b, grav=grav)
+
+
+class InternalBenchmark(Plant):
+    """``r = 2`` with two-dimensional internal dynamics (the paper's Section 3.4 case):
+    ``f = a1 sin(x1) + a2 x2 + a3 tanh(eta1)``, ``g = b0 + b1/(1 + x1^2)``, ``d`` additive,
+    ``eta1(k+1) = c1 eta1 + c2 sin(x2)``, ``eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)``.
+    """
+
+    _kind = "InternalBenchmark"
+
+    def __init__(
+        self,
+        a1: float = 0.5,
+        a2: float = 0.2,
+        a3: float = 0.3,
+        b0: float = 1.0,
+        b1: float = 0.5,
+        c1: float = 0.5,
+        c2: float = 0.2,
+        c3: float = 0.4,
+        c4: float = 0.1,
+    ) -> None:
+        super().__init__(a1=a1, a2=a2, a3=a3, b0=b0, b1=b1, c1=c1, c2=c2, c3=c3, c4=c4)

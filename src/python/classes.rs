@@ -1,0 +1,176 @@
+//! Python classes over the core types: a built-in plant and the SMPC controller.
+//! Validation happens in the core constructors; these only convert.
+
+use std::collections::HashMap;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::control::InputBounds;
+use crate::plant::{BuiltinPlant, Plant};
+use crate::Smpc;
+
+/// A built-in plant in normal form (1), by kind name and parameters.
+#[pyclass(name = "Plant", module = "smpc_rs._core", frozen)]
+pub struct PyPlant {
+    pub inner: BuiltinPlant,
+}
+
+fn as_changes(params: &HashMap<String, f64>) -> Vec<(&str, f64)> {
+    params.iter().map(|(k, v)| (k.as_str(), *v)).collect()
+}
+
+/// A plant's parameters as a Python dict, in declaration order.
+pub fn params_dict<'py>(py: Python<'py>, plant: &BuiltinPlant) -> PyResult<Bound<'py, PyDict>> {
+    let dict = PyDict::new(py);
+    for (name, value) in plant.param_names().iter().zip(plant.param_values()) {
+        dict.set_item(name, value)?;
+    }
+    Ok(dict)
+}
+
+fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!("{name} has length {got}, but the plant needs {want}")))
+    }
+}
+
+#[pymethods]
+impl PyPlant {
+    /// `kind` is one of the built-in plants; `params` overrides its defaults by name.
+    #[new]
+    #[pyo3(signature = (kind, params = HashMap::new()))]
+    fn new(kind: &str, params: HashMap<String, f64>) -> PyResult<Self> {
+        Ok(PyPlant {
+            inner: BuiltinPlant::new(kind, &as_changes(&params))?,
+        })
+    }
+
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.inner.kind()
+    }
+
+    /// Relative degree `r`.
+    #[getter]
+    fn r(&self) -> usize {
+        self.inner.r()
+    }
+
+    /// Dimension of the internal state `eta`.
+    #[getter]
+    fn eta_dim(&self) -> usize {
+        self.inner.eta_dim()
+    }
+
+    /// Gain with which the physical disturbance enters the `x_r` equation.
+    #[getter]
+    fn disturbance_gain(&self) -> f64 {
+        self.inner.disturbance_gain()
+    }
+
+    /// Parameters as a dict in declaration order.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        params_dict(py, &self.inner)
+    }
+
+    /// A new plant with the given parameters changed.
+    fn with_params(&self, params: HashMap<String, f64>) -> PyResult<Self> {
+        Ok(PyPlant {
+            inner: self.inner.with_params(&as_changes(&params))?,
+        })
+    }
+
+    /// `(f, g)` at `(xi, eta)`, eq. (1).
+    fn drift_gain(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<(f64, f64)> {
+        check_len("xi", xi.len(), self.inner.r())?;
+        check_len("eta", eta.len(), self.inner.eta_dim())?;
+        Ok(self.inner.drift_gain(&xi, &eta))
+    }
+
+    /// `p(xi, eta)`, the next internal state, eq. (1).
+    fn internal(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<Vec<f64>> {
+        check_len("xi", xi.len(), self.inner.r())?;
+        check_len("eta", eta.len(), self.inner.eta_dim())?;
+        let mut out = vec![0.0; eta.len()];
+        self.inner.internal(&xi, &eta, &mut out);
+        Ok(out)
+    }
+}
+
+/// The paper's sliding-mode predictive controller, eqs. (6)-(14).
+#[pyclass(name = "SMPC", module = "smpc_rs", frozen)]
+pub struct PySmpc {
+    pub inner: Smpc,
+}
+
+#[pymethods]
+impl PySmpc {
+    #[new]
+    #[pyo3(signature = (lam, gamma = 0.5, sigma = 0.5, weight = 0.0, u_min = None, u_max = None))]
+    fn new(
+        lam: Vec<f64>,
+        gamma: f64,
+        sigma: f64,
+        weight: f64,
+        u_min: Option<f64>,
+        u_max: Option<f64>,
+    ) -> PyResult<Self> {
+        let bounds = InputBounds::new(u_min, u_max)?;
+        Ok(PySmpc {
+            inner: Smpc::new(lam, gamma, sigma, weight, bounds)?,
+        })
+    }
+
+    /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6).
+    #[getter]
+    fn lam(&self) -> Vec<f64> {
+        self.inner.surface().lam().to_vec()
+    }
+    /// The relative degree this controller is built for (`len(lam) + 1`).
+    #[getter]
+    fn r(&self) -> usize {
+        self.inner.surface().r()
+    }
+    #[getter]
+    fn gamma(&self) -> f64 {
+        self.inner.gamma()
+    }
+    #[getter]
+    fn sigma(&self) -> f64 {
+        self.inner.sigma()
+    }
+    #[getter]
+    fn weight(&self) -> f64 {
+        self.inner.weight()
+    }
+    #[getter]
+    fn u_min(&self) -> Option<f64> {
+        self.inner.bounds().lower()
+    }
+    #[getter]
+    fn u_max(&self) -> Option<f64> {
+        self.inner.bounds().upper()
+    }
+    /// Roots of `H(z)` as complex numbers (all inside the unit circle).
+    fn surface_roots(&self) -> Vec<(f64, f64)> {
+        self.inner.surface().roots().iter().map(|z| (z.re, z.im)).collect()
+    }
+
+    fn __repr__(&self) -> String {
+        let opt = |v: Option<f64>| v.map_or("None".to_owned(), |v| format!("{v:?}"));
+        format!(
+            "SMPC(lam={:?}, gamma={:?}, sigma={:?}, weight={:?}, u_min={}, u_max={})",
+            self.inner.surface().lam(),
+            self.inner.gamma(),
+            self.inner.sigma(),
+            self.inner.weight(),
+            opt(self.inner.bounds().lower()),
+            opt(self.inner.bounds().upper()),
+        )
+    }
+}
