@@ -1,0 +1,5 @@
+import sys
+from pathlib import Path
+
+# The oracle module lives beside the tests.
+sys.path.insert(0, str(Path(__file__).parent))

@@ -1,0 +1,81 @@
+"""An independent plain-Python implementation of the paper's eqs. (1), (3)-(13) and of
+the built-in plants as the foundation issue specifies them, written the obvious way.
+The test suite checks the Rust core against it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class OraclePlant:
+    """Normal form (1) from plain functions."""
+
+    def __init__(self, r, eta_dim, f, g, p, dgain):
+        self.r, self.eta_dim, self.f, self.g, self.p, self.dgain = r, eta_dim, f, g, p, dgain
+
+
+def ship(ts=0.1, T=114.64, K=0.063, alpha=30.0):
+    def f(x, eta):
+        return (ts / T - 1) * x[0] + (2 - ts / T) * x[1] - alpha / (T * ts) * (x[1] - x[0]) ** 3
+
+    return OraclePlant(2, 0, f, lambda x, eta: ts**2 * K / T, lambda x, eta: [], -(ts**2) * K / T)
+
+
+def manipulator(ts=0.01, m=1.0, l=1.0, b=0.5, grav=9.81):
+    J = m * l**2
+
+    def f(x, eta):
+        return 2 * x[1] - x[0] - (b * ts / J) * (x[1] - x[0]) - (ts**2 * m * grav * l / J) * math.sin(x[0])
+
+    return OraclePlant(2, 0, f, lambda x, eta: ts**2 / J, lambda x, eta: [], ts**2 / J)
+
+
+def internal_benchmark(a1=0.5, a2=0.2, a3=0.3, b0=1.0, b1=0.5, c1=0.5, c2=0.2, c3=0.4, c4=0.1):
+    def f(x, eta):
+        return a1 * math.sin(x[0]) + a2 * x[1] + a3 * math.tanh(eta[0])
+
+    def g(x, eta):
+        return b0 + b1 / (1 + x[0] ** 2)
+
+    def p(x, eta):
+        return [c1 * eta[0] + c2 * math.sin(x[1]), c3 * eta[1] + c4 * eta[0] * x[0] / (1 + x[0] ** 2)]
+
+    return OraclePlant(2, 2, f, g, p, 1.0)
+
+
+ORACLES = {"ShipCourse": ship, "Manipulator": manipulator, "InternalBenchmark": internal_benchmark}
+
+
+def oracle_for(plant) -> OraclePlant:
+    """The oracle twin of an ``smpc_rs.models`` plant."""
+    return ORACLES[type(plant).__name__](**plant.params)
+
+
+def smpc_run(plant, model, lam, gamma, sigma, weight, u_min, u_max, steps, yd, d, x0, eta0):
+    """Closed loop of plant (1) under eqs. (3)-(13). ``yd`` has ``steps + r`` samples."""
+    r = plant.r
+    x = list(map(float, x0))
+    eta = list(map(float, eta0))
+    out = {k: [] for k in ("y", "u", "s", "s_bar", "x", "eta")}
+    s_m_prev = None  # s_m(k) predicted at k-1; none at k = 0
+    for k in range(steps):
+        xt = [x[i] - yd[k + i] for i in range(r)]  # xi_tilde(k)
+        s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]  # (3), (6)
+        s_bar = 0.0 if s_m_prev is None else s - s_m_prev  # (8), (9)
+        shifted = sum(lam[i - 1] * xt[i] for i in range(1, r))  # [0 Lambda^T] xi_tilde
+        f, g = model.f(x, eta), model.g(x, eta)
+        h = shifted - yd[k + r] + f + gamma * s + sigma * s_bar  # (9)
+        u = -h * g / (g * g + weight)  # (13); weight = 0 gives (14)
+        if u_min is not None:
+            u = max(u, u_min)
+        if u_max is not None:
+            u = min(u, u_max)
+        s_m_prev = shifted - yd[k + r] + f + g * u + gamma * s  # (7)
+        for key, val in (("y", x[0]), ("u", u), ("s", s), ("s_bar", s_bar), ("x", list(x)), ("eta", list(eta))):
+            out[key].append(val)
+        x_r_next = plant.f(x, eta) + plant.g(x, eta) * u + plant.dgain * d[k]  # (1)
+        eta = plant.p(x, eta)
+        x = x[1:] + [x_r_next]
+    return {k: np.array(v, dtype=float) for k, v in out.items()}
