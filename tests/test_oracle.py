@@ -93,3 +93,19 @@ def test_paper_example_sliding_variable_recursion():
     pred = -gamma * res.s[:-1] - sigma * res.s_bar[:-1] + w[:-1]
     np.testing.assert_allclose(res.s[1:], pred, rtol=0, atol=1e-13)
     assert math.isclose(ship.disturbance_gain, -(0.1**2) * 0.063 / 114.64, rel_tol=1e-15)
+
+
+def test_theorem1_counterexample_gamma_08_sigma_05_diverges():
+    """Eq. (16) with (18) gives s(k+1) + gamma s(k) - gamma sigma s(k-1) = w(k) - sigma w(k-1):
+    characteristic polynomial z^2 + gamma z - gamma sigma, not the paper's z = sigma. For
+    gamma = 0.8, sigma = 0.5 (inside the paper's (0, 1)^2) its root -1.148 lies outside the
+    unit circle, so Theorem 1 fails: |s| grows by that factor per step, with the exact model."""
+    gamma, sigma = 0.8, 0.5
+    root = (-gamma - math.sqrt(gamma**2 + 4 * gamma * sigma)) / 2
+    assert abs(root) > 1.1
+    res = sr.simulate(sr.models.ShipCourse(), sr.SMPC(lam=[-0.5], gamma=gamma, sigma=sigma), 60, 0.0,
+                      [-0.05, 0.0], None, 0.05)
+    # After the other root (0.348) has died out, each step multiplies s by the dominant root.
+    ratio = res.s[31:60] / res.s[30:59]
+    np.testing.assert_allclose(ratio, root, rtol=1e-6)
+    assert abs(res.s[59]) > 1e3 * abs(res.s[0])
