@@ -1,9 +1,10 @@
 //! Criterion benchmarks of the core: one SMPC step and one closed-loop run of the
 //! paper's ship example. Run with `cargo bench`.
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
 use smpc_rs::control::{Controller, InputBounds, Observation, SmpcMemory};
 use smpc_rs::{simulate, RunConfig, ShipCourse, Signal, Smpc};
+use std::hint::black_box;
 
 fn ship_controller() -> Smpc {
     Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap()

@@ -113,7 +113,10 @@ fn validate<P: Plant, M: Plant, C: Controller>(
     if controller.r() != r {
         return Err(Error::Length {
             name: "lam".to_owned(),
-            expected: format!("the plant has relative degree r = {r}, so lam needs r - 1 = {} entries", r - 1),
+            expected: format!(
+                "the plant has relative degree r = {r}, so lam needs r - 1 = {} entries",
+                r - 1
+            ),
             got: controller.r() - 1,
         });
     }
@@ -142,8 +145,10 @@ fn validate<P: Plant, M: Plant, C: Controller>(
         }
         all_finite("eta0", eta0)?;
     }
-    cfg.reference.validate("reference", cfg.steps + r, "y_d(0) .. y_d(steps + r - 1)")?;
-    cfg.disturbance.validate("disturbance", cfg.steps, "d(0) .. d(steps - 1)")
+    cfg.reference
+        .validate("reference", cfg.steps + r, "y_d(0) .. y_d(steps + r - 1)")?;
+    cfg.disturbance
+        .validate("disturbance", cfg.steps, "d(0) .. d(steps - 1)")
 }
 
 /// Runs one closed loop: at each step the controller computes `u(k)` from the state

@@ -78,7 +78,8 @@ pub fn is_schur(lam: &[f64]) -> bool {
     while c.len() > 1 {
         let m = c.len() - 1;
         let (c0, cm) = (c[0], c[m]);
-        if !(c0.abs() < cm.abs()) {
+        // `>=` is false for NaN, but lam is checked finite before this is called.
+        if c0.abs() >= cm.abs() {
             return false;
         }
         c = (0..m).map(|i| cm * c[i + 1] - c0 * c[m - 1 - i]).collect();
@@ -187,24 +188,26 @@ mod tests {
         // polynomials within 1e-6 of the boundary where root finding rounds.
         let grid: Vec<f64> = (-25..=25).map(|i| i as f64 * 0.1).collect();
         let mut checked = 0;
+        let mut check = |lam: &[f64]| {
+            let max = h_roots(lam)
+                .unwrap()
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max);
+            if (max - 1.0).abs() > 1e-6 {
+                assert_eq!(is_schur(lam), schur_by_roots(lam), "lam = {lam:?}");
+                checked += 1;
+            }
+        };
         for &a in &grid {
             for &b in &grid {
-                let lam = [a, b];
-                let max = h_roots(&lam).unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
-                if (max - 1.0).abs() > 1e-6 {
-                    assert_eq!(is_schur(&lam), schur_by_roots(&lam), "lam = {lam:?}");
-                    checked += 1;
-                }
+                check(&[a, b]);
                 for &c in grid.iter().step_by(5) {
-                    let lam = [a, b, c];
-                    let max = h_roots(&lam).unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
-                    if (max - 1.0).abs() > 1e-6 {
-                        assert_eq!(is_schur(&lam), schur_by_roots(&lam), "lam = {lam:?}");
-                    }
+                    check(&[a, b, c]);
                 }
             }
         }
-        assert!(checked > 2000);
+        assert!(checked > 10_000, "{checked}");
     }
 
     #[test]

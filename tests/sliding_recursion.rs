@@ -34,6 +34,7 @@ fn plants() -> Vec<BuiltinPlant> {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)] // k indexes several series at k and k + 1
 fn closed_loop_sliding_variable_obeys_eq_16_and_18() {
     for plant in plants() {
         for &(gamma, sigma) in &[(0.5, 0.5), (0.3, 0.0), (-0.4, 0.8), (0.9, 0.05)] {

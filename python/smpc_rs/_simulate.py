@@ -51,27 +51,22 @@ class SimulationResult:
         return int(self.y.shape[0])
 
 
+def _vector(name: str, value: ArrayLike, allowed: str = "a 1-D sequence of floats") -> np.ndarray:
+    """``value`` as a contiguous float64 1-D array; errors name the argument and what is allowed."""
+    try:
+        arr = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be {allowed}, got {type(value).__name__}") from exc
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be {allowed}, got an array of shape {arr.shape}")
+    return arr
+
+
 def _signal(name: str, value: Signal) -> Union[float, np.ndarray]:
     """A float stays a constant; anything else must be a 1-D array of floats."""
     if isinstance(value, numbers.Real) and not isinstance(value, bool):
         return float(value)
-    try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a float or a 1-D array of floats, got {type(value).__name__}") from exc
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be a float or a 1-D array, got an array of shape {arr.shape}")
-    return arr
-
-
-def _vector(name: str, value: ArrayLike) -> np.ndarray:
-    try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a 1-D sequence of floats, got {type(value).__name__}") from exc
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
-    return arr
+    return _vector(name, value, "a float or a 1-D array of floats")
 
 
 def simulate(

@@ -14,10 +14,20 @@ pub struct InputBounds {
 impl InputBounds {
     /// `None` leaves that side open. Rejects non-finite bounds and `u_min > u_max`.
     pub fn new(u_min: Option<f64>, u_max: Option<f64>) -> Result<Self> {
-        let lo = u_min.map(|v| finite("u_min", v)).transpose()?.unwrap_or(f64::NEG_INFINITY);
-        let hi = u_max.map(|v| finite("u_max", v)).transpose()?.unwrap_or(f64::INFINITY);
+        let lo = u_min
+            .map(|v| finite("u_min", v))
+            .transpose()?
+            .unwrap_or(f64::NEG_INFINITY);
+        let hi = u_max
+            .map(|v| finite("u_max", v))
+            .transpose()?
+            .unwrap_or(f64::INFINITY);
         if lo > hi {
-            return Err(Error::out_of_range("u_min", &format!("<= u_max = {hi}"), lo));
+            return Err(Error::out_of_range(
+                "u_min",
+                &format!("<= u_max = {hi}"),
+                lo,
+            ));
         }
         Ok(InputBounds { lo, hi })
     }

@@ -42,5 +42,10 @@ pub trait Controller {
     /// The relative degree the controller is built for.
     fn r(&self) -> usize;
     /// Computes `u(k)` from the observation, using `model` for `f` and `g`.
-    fn step<M: Plant>(&self, model: &M, memory: &mut Self::Memory, obs: &Observation) -> ControlStep;
+    fn step<M: Plant>(
+        &self,
+        model: &M,
+        memory: &mut Self::Memory,
+        obs: &Observation,
+    ) -> ControlStep;
 }

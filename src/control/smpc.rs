@@ -38,13 +38,25 @@ impl Smpc {
         bounds: InputBounds,
     ) -> Result<Self> {
         if !(gamma > -1.0 && gamma < 1.0) {
-            return Err(Error::out_of_range("gamma", "in the open interval (-1, 1)", gamma));
+            return Err(Error::out_of_range(
+                "gamma",
+                "in the open interval (-1, 1)",
+                gamma,
+            ));
         }
         if !(0.0..1.0).contains(&sigma) {
-            return Err(Error::out_of_range("sigma", "in the interval [0, 1)", sigma));
+            return Err(Error::out_of_range(
+                "sigma",
+                "in the interval [0, 1)",
+                sigma,
+            ));
         }
         if !(weight >= 0.0 && weight.is_finite()) {
-            return Err(Error::out_of_range("weight", "a finite number >= 0", weight));
+            return Err(Error::out_of_range(
+                "weight",
+                "a finite number >= 0",
+                weight,
+            ));
         }
         Ok(Smpc {
             surface: SlidingSurface::new(lam)?,
@@ -106,7 +118,7 @@ impl Controller for Smpc {
         let known = self.surface.shifted(obs.xi_tilde) - obs.yd_ahead + f;
         let h = known + self.gamma * s + self.sigma * s_bar; // (9)
         let u = self.receding_horizon_law(h, g); // (13), (14)
-        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+                                                 // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(known + g * u + self.gamma * s);
         ControlStep { u, s, s_bar, g }
     }

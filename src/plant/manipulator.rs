@@ -58,7 +58,9 @@ impl Plant for Manipulator {
     fn drift_gain(&self, xi: &[f64], _eta: &[f64]) -> (f64, f64) {
         let (x1, x2) = (xi[0], xi[1]);
         let j = self.m * self.l * self.l;
-        let f = 2.0 * x2 - x1 - (self.b * self.ts / j) * (x2 - x1)
+        let f = 2.0 * x2
+            - x1
+            - (self.b * self.ts / j) * (x2 - x1)
             - (self.ts * self.ts * self.m * self.grav * self.l / j) * x1.sin();
         (f, self.gain())
     }

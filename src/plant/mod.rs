@@ -90,7 +90,11 @@ pub(crate) fn positive(kind: &str, name: &str, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(Error::out_of_range(&format!("{kind}.{name}"), "a finite number > 0", value))
+        Err(Error::out_of_range(
+            &format!("{kind}.{name}"),
+            "a finite number > 0",
+            value,
+        ))
     }
 }
 
@@ -120,18 +124,17 @@ macro_rules! dispatch {
 
 impl BuiltinPlant {
     /// The kinds [`BuiltinPlant::new`] accepts.
-    pub const KINDS: &'static [&'static str] = &[
-        ShipCourse::KIND,
-        Manipulator::KIND,
-        InternalBenchmark::KIND,
-    ];
+    pub const KINDS: &'static [&'static str] =
+        &[ShipCourse::KIND, Manipulator::KIND, InternalBenchmark::KIND];
 
     /// The plant `kind` with its default parameters changed by `params`.
     pub fn new(kind: &str, params: &[(&str, f64)]) -> Result<Self> {
         let plant = match kind {
             ShipCourse::KIND => BuiltinPlant::ShipCourse(ShipCourse::default()),
             Manipulator::KIND => BuiltinPlant::Manipulator(Manipulator::default()),
-            InternalBenchmark::KIND => BuiltinPlant::InternalBenchmark(InternalBenchmark::default()),
+            InternalBenchmark::KIND => {
+                BuiltinPlant::InternalBenchmark(InternalBenchmark::default())
+            }
             _ => {
                 return Err(Error::UnknownPlant {
                     kind: kind.to_owned(),
@@ -207,8 +210,16 @@ mod tests {
         let err = ship.with_params(&[("Q", 1.0)]).unwrap_err();
         assert!(err.to_string().contains("no parameter \"Q\""), "{err}");
         let err = ship.with_params(&[("T", -1.0)]).unwrap_err();
-        assert!(err.to_string().contains("ShipCourse.T must be a finite number > 0"), "{err}");
+        assert!(
+            err.to_string()
+                .contains("ShipCourse.T must be a finite number > 0"),
+            "{err}"
+        );
         let err = BuiltinPlant::new("Boat", &[]).unwrap_err();
-        assert!(err.to_string().contains("ShipCourse, Manipulator, InternalBenchmark"), "{err}");
+        assert!(
+            err.to_string()
+                .contains("ShipCourse, Manipulator, InternalBenchmark"),
+            "{err}"
+        );
     }
 }

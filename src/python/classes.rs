@@ -34,7 +34,9 @@ fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
     if got == want {
         Ok(())
     } else {
-        Err(PyValueError::new_err(format!("{name} has length {got}, but the plant needs {want}")))
+        Err(PyValueError::new_err(format!(
+            "{name} has length {got}, but the plant needs {want}"
+        )))
     }
 }
 
@@ -158,7 +160,12 @@ impl PySmpc {
     }
     /// Roots of `H(z)` as complex numbers (all inside the unit circle).
     fn surface_roots(&self) -> Vec<(f64, f64)> {
-        self.inner.surface().roots().iter().map(|z| (z.re, z.im)).collect()
+        self.inner
+            .surface()
+            .roots()
+            .iter()
+            .map(|z| (z.re, z.im))
+            .collect()
     }
 
     fn __repr__(&self) -> String {

@@ -21,8 +21,9 @@ enum SignalArg<'py> {
 }
 
 fn contiguous<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
-    a.as_slice()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be a contiguous 1-D float64 array")))
+    a.as_slice().map_err(|_| {
+        PyValueError::new_err(format!("{name} must be a contiguous 1-D float64 array"))
+    })
 }
 
 impl SignalArg<'_> {
@@ -50,7 +51,9 @@ fn simulate<'py>(
     model: Option<PyRef<'py, PyPlant>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if steps < 1 {
-        return Err(PyValueError::new_err(format!("steps must be an integer >= 1, got {steps}")));
+        return Err(PyValueError::new_err(format!(
+            "steps must be an integer >= 1, got {steps}"
+        )));
     }
     let cfg = RunConfig {
         steps: steps as usize,
@@ -66,7 +69,8 @@ fn simulate<'py>(
 
     let out = PyDict::new(py);
     let matrix = |v: Vec<f64>, cols: usize| {
-        Array2::from_shape_vec((tr.steps, cols), v).expect("trajectory buffers have shape steps x cols")
+        Array2::from_shape_vec((tr.steps, cols), v)
+            .expect("trajectory buffers have shape steps x cols")
     };
     out.set_item("x", matrix(tr.x, tr.r).into_pyarray(py))?;
     out.set_item("eta", matrix(tr.eta, tr.eta_dim).into_pyarray(py))?;
@@ -82,7 +86,10 @@ fn simulate<'py>(
     }
     out.set_item("diverged", tr.divergence.is_some())?;
     out.set_item("diverged_at", tr.divergence.map(|(k, _)| k))?;
-    out.set_item("diverged_reason", tr.divergence.map(|(_, why)| why.as_str()))?;
+    out.set_item(
+        "diverged_reason",
+        tr.divergence.map(|(_, why)| why.as_str()),
+    )?;
     Ok(out)
 }
 

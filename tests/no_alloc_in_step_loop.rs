@@ -1,0 +1,61 @@
+//! The step loop allocates nothing: a run of 10 steps and a run of 10,000 steps make
+//! the same number of heap allocations (all of them before the loop).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use smpc_rs::control::InputBounds;
+use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_for(plant: &BuiltinPlant, steps: usize) -> usize {
+    let ctrl = Smpc::new(
+        vec![-0.5],
+        0.5,
+        0.5,
+        0.0,
+        InputBounds::new(Some(-1.0), Some(1.0)).unwrap(),
+    )
+    .unwrap();
+    let reference: Vec<f64> = (0..steps + 2).map(|k| (k as f64 * 0.01).sin()).collect();
+    let eta0 = vec![0.1; plant.eta_dim()];
+    let cfg = RunConfig {
+        steps,
+        reference: Signal::Samples(&reference),
+        disturbance: Signal::Constant(0.05),
+        x0: &[0.1, 0.0],
+        eta0: Some(&eta0),
+    };
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let tr = simulate(plant, plant, &ctrl, &cfg).unwrap();
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert!(tr.divergence.is_none());
+    after - before
+}
+
+#[test]
+fn allocation_count_does_not_grow_with_steps() {
+    for kind in BuiltinPlant::KINDS {
+        let plant = BuiltinPlant::new(kind, &[]).unwrap();
+        let short = allocations_for(&plant, 10);
+        let long = allocations_for(&plant, 10_000);
+        assert_eq!(short, long, "{kind}: allocations inside the step loop");
+        assert!(short > 0, "the counter works");
+    }
+}
