@@ -2,8 +2,8 @@
 //! paper's ship example. Run with `cargo bench`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use smpc_rs::control::{Controller, InputBounds, Observation, SmpcMemory};
-use smpc_rs::{simulate, RunConfig, ShipCourse, Signal, Smpc};
+use smpc_rs::control::{Controller, InputBounds, Observation};
+use smpc_rs::{simulate, BuiltinPlant, RunConfig, ShipCourse, Signal, Smpc};
 use std::hint::black_box;
 
 fn ship_controller() -> Smpc {
@@ -16,7 +16,7 @@ fn bench_step(c: &mut Criterion) {
     let xi = [-0.05, -0.049];
     let xi_tilde = [-0.05, -0.049];
     c.bench_function("smpc_step_ship", |b| {
-        let mut memory = SmpcMemory::default();
+        let mut memory = ctrl.memory::<f64>();
         b.iter(|| {
             let obs = Observation {
                 xi: black_box(&xi),
@@ -30,10 +30,10 @@ fn bench_step(c: &mut Criterion) {
 }
 
 fn bench_run(c: &mut Criterion) {
-    let ship = ShipCourse::default();
+    let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
     let ctrl = ship_controller();
     let steps = 2000;
-    let ts = ship.ts;
+    let ts = ShipCourse::default().ts;
     let reference: Vec<f64> = (0..steps + 2)
         .map(|k| 0.1 * (2.0 * std::f64::consts::PI * k as f64 * ts / 60.0).sin())
         .collect();
@@ -45,6 +45,7 @@ fn bench_run(c: &mut Criterion) {
                 disturbance: Signal::Constant(0.05),
                 x0: &[-0.05, 0.0],
                 eta0: None,
+                threshold: f64::INFINITY,
             };
             black_box(simulate(&ship, &ship, &ctrl, &cfg).unwrap())
         })

@@ -7,6 +7,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use crate::error::{all_finite, Error, Result};
+use crate::lanes::Real;
 
 /// `[Lambda^T 1]` of eq. (6), for a plant of relative degree `r = lam.len() + 1`.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,7 +47,7 @@ impl SlidingSurface {
 
     /// `s(k) = [Lambda^T 1] xi_tilde(k)`, eq. (6). `xi_tilde` has length `r`.
     #[inline]
-    pub fn value(&self, xi_tilde: &[f64]) -> f64 {
+    pub fn value<V: Real>(&self, xi_tilde: &[V]) -> V {
         let r = self.r();
         dot(&self.lam, &xi_tilde[..r - 1]) + xi_tilde[r - 1]
     }
@@ -54,7 +55,7 @@ impl SlidingSurface {
     /// `[0 Lambda^T] xi_tilde(k) = sum_i lambda_i y~(k+i)`, `i = 1..r-1`: the part of
     /// `s(k+1)` already known at step `k` (eqs. (4), (7)).
     #[inline]
-    pub fn shifted(&self, xi_tilde: &[f64]) -> f64 {
+    pub fn shifted<V: Real>(&self, xi_tilde: &[V]) -> V {
         dot(&self.lam, &xi_tilde[1..])
     }
 
@@ -64,9 +65,14 @@ impl SlidingSurface {
     }
 }
 
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// `sum_i lam[i] * x[i]`, accumulated left to right.
+#[inline(always)]
+fn dot<V: Real>(lam: &[f64], x: &[V]) -> V {
+    let mut acc = V::splat(0.0);
+    for (l, v) in lam.iter().zip(x) {
+        acc = acc + *v * *l;
+    }
+    acc
 }
 
 /// Schur-Cohn test of `H(z)` (exact recursion on the coefficients, no root finding,

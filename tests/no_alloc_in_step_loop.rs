@@ -41,6 +41,7 @@ fn allocations_for(plant: &BuiltinPlant, steps: usize) -> usize {
         disturbance: Signal::Constant(0.05),
         x0: &[0.1, 0.0],
         eta0: Some(&eta0),
+        threshold: f64::INFINITY,
     };
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let tr = simulate(plant, plant, &ctrl, &cfg).unwrap();

@@ -22,6 +22,7 @@ fn run(plant: &BuiltinPlant, gamma: f64, sigma: f64) -> Trajectory {
         disturbance: Signal::Samples(&disturbance),
         x0: &[0.1, -0.05],
         eta0: Some(&eta0),
+        threshold: f64::INFINITY,
     };
     simulate(plant, plant, &ctrl, &cfg).unwrap()
 }
@@ -90,6 +91,7 @@ fn divergence_is_flagged_not_raised() {
         disturbance: Signal::Constant(0.0),
         x0: &[0.1, 0.0],
         eta0: None,
+        threshold: f64::INFINITY,
     };
     let tr = simulate(&plant, &plant, &ctrl, &cfg).unwrap();
     assert_eq!(

@@ -53,7 +53,7 @@ def test_controller_accepts_the_extended_ranges():
     [
         ({"steps": 0}, ValueError, r"steps must be an integer >= 1, got 0"),
         ({"steps": -5}, ValueError, r"steps must be an integer >= 1, got -5"),
-        ({"steps": 2.5}, TypeError, r"steps must be an integer >= 1, got float"),
+        ({"steps": 2.5}, TypeError, r"steps must be an integer, got float"),
         ({"x0": [0.1]}, ValueError, r"x0 has length 1, but the plant has r = 2 states"),
         ({"x0": [0.1, math.inf]}, ValueError, r"x0 must be finite, but entry 1 is inf"),
         ({"x0": [[0.1, 0.2]]}, ValueError, r"x0 must be a 1-D sequence of floats, got an array of shape \(1, 2\)"),

@@ -8,8 +8,9 @@ Control Theory & Applications 29(12), 2012).
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import models
+from . import disturbance, models, uncertainty
 from ._core import SMPC
+from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
 
 try:
@@ -17,4 +18,16 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0"
 
-__all__ = ["SMPC", "SimulationResult", "models", "simulate", "__version__"]
+__all__ = [
+    "SMPC",
+    "MonteCarloResult",
+    "SimulationResult",
+    "SweepResult",
+    "disturbance",
+    "models",
+    "monte_carlo",
+    "simulate",
+    "sweep",
+    "uncertainty",
+    "__version__",
+]

@@ -1,11 +1,14 @@
 """Type stubs for the compiled core (``src/python``)."""
 
-from typing import Optional, Union, final
+from typing import Any, Callable, Optional, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["PLANT_KINDS", "Plant", "SMPC", "default_params", "simulate"]
+__all__ = ["PLANT_KINDS", "DIVERGENCE_REASONS", "BATCH", "Plant", "SMPC", "default_params", "simulate", "monte_carlo"]
+
+DIVERGENCE_REASONS: list[str]
+BATCH: int
 
 PLANT_KINDS: list[str]
 
@@ -66,5 +69,28 @@ def simulate(
     x0: npt.NDArray[np.float64],
     eta0: Optional[npt.NDArray[np.float64]] = None,
     model: Optional[Plant] = None,
+    divergence_threshold: float = ...,
 ) -> dict[str, object]: ...
+def monte_carlo(
+    plant: Plant,
+    controller: SMPC,
+    steps: int,
+    runs: int,
+    reference: Union[float, npt.NDArray[np.float64]],
+    x0: list[float],
+    eta0: list[float],
+    disturbance: list[tuple[str, list[float], str, int]],
+    uncertainty: list[tuple[str, str, list[float]]],
+    measurement_noise: float,
+    x0_spread: list[float],
+    eta0_spread: list[float],
+    seed: int,
+    first_run: int,
+    threads: Optional[int],
+    transient: int,
+    divergence_threshold: float,
+    record: list[int],
+    model: Optional[Plant],
+    progress: Optional[Callable[[int], object]] = None,
+) -> dict[str, Any]: ...
 def default_params(kind: str) -> dict[str, float]: ...

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass
 from typing import Any, Optional, Union
@@ -69,6 +70,19 @@ def _signal(name: str, value: Signal) -> Union[float, np.ndarray]:
     return _vector(name, value, "a float or a 1-D array of floats")
 
 
+def _check_types(plant: Any, controller: Any, model: Any, **integers: Any) -> None:
+    """TypeErrors for the arguments every entry point shares."""
+    if not isinstance(plant, Plant):
+        raise TypeError(f"plant must be an smpc_rs.models plant, got {type(plant).__name__}")
+    if model is not None and not isinstance(model, Plant):
+        raise TypeError(f"model must be an smpc_rs.models plant or None, got {type(model).__name__}")
+    if not isinstance(controller, _core.SMPC):
+        raise TypeError(f"controller must be an smpc_rs.SMPC, got {type(controller).__name__}")
+    for name, value in integers.items():
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+
+
 def simulate(
     plant: Plant,
     controller: _core.SMPC,
@@ -78,6 +92,7 @@ def simulate(
     eta0: Optional[ArrayLike] = None,
     disturbance: Signal = 0.0,
     model: Optional[Plant] = None,
+    divergence_threshold: float = math.inf,
 ) -> SimulationResult:
     """Run ``plant`` under ``controller`` for ``steps`` steps.
 
@@ -92,15 +107,10 @@ def simulate(
     eta0 : ``eta(0)``; default zeros.
     disturbance : the physical ``d(k)``: a float or a 1-D array of length ``>= steps``.
     model : the plant the controller believes (its ``f`` and ``g``); default ``plant``.
+    divergence_threshold : stop when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it (default: only
+        on non-finite values; ``monte_carlo`` defaults to 1e6).
     """
-    if not isinstance(plant, Plant):
-        raise TypeError(f"plant must be an smpc_rs.models plant, got {type(plant).__name__}")
-    if model is not None and not isinstance(model, Plant):
-        raise TypeError(f"model must be an smpc_rs.models plant or None, got {type(model).__name__}")
-    if not isinstance(controller, _core.SMPC):
-        raise TypeError(f"controller must be an smpc_rs.SMPC, got {type(controller).__name__}")
-    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral):
-        raise TypeError(f"steps must be an integer >= 1, got {type(steps).__name__}")
+    _check_types(plant, controller, model, steps=steps)
     x0_arr = np.zeros(plant.r) if x0 is None else _vector("x0", x0)
     eta0_arr = None if eta0 is None else _vector("eta0", eta0)
     out = _core.simulate(
@@ -112,5 +122,6 @@ def simulate(
         x0_arr,
         eta0_arr,
         None if model is None else model._core,
+        float(divergence_threshold),
     )
     return SimulationResult(**out)

@@ -1,6 +1,7 @@
 //! Input bounds `u_min <= u(k) <= u_max`.
 
 use crate::error::{finite, Error, Result};
+use crate::lanes::Real;
 
 /// A closed box for the input. The cost (12) is a convex parabola in `u`, so its
 /// minimiser over the box is the unconstrained minimiser clipped: bounds keep the
@@ -51,15 +52,8 @@ impl InputBounds {
     }
 
     /// `u` clipped to the box (NaN stays NaN, so divergence is still detected).
-    #[inline]
-    pub fn clip(&self, u: f64) -> f64 {
-        // Comparisons rather than f64::max/min, which would turn NaN into a bound.
-        if u < self.lo {
-            self.lo
-        } else if u > self.hi {
-            self.hi
-        } else {
-            u
-        }
+    #[inline(always)]
+    pub fn clip<V: Real>(&self, u: V) -> V {
+        u.clip(self.lo, self.hi)
     }
 }

@@ -5,47 +5,51 @@ mod bounds;
 mod smpc;
 
 pub use bounds::InputBounds;
-pub use smpc::{Smpc, SmpcMemory};
+pub use smpc::{feedback_correction, Smpc, SmpcMemory};
 
+use crate::lanes::Real;
 use crate::plant::Plant;
 
-/// What the controller sees at step `k` (full state feedback, as in the paper).
+/// What the controller sees at step `k` (full state feedback, as in the paper),
+/// for one run (`V = f64`) or a batch of runs in lock-step.
 #[derive(Debug, Clone, Copy)]
-pub struct Observation<'a> {
-    /// `xi(k) = [y(k) ... y(k+r-1)]`.
-    pub xi: &'a [f64],
+pub struct Observation<'a, V> {
+    /// `xi(k) = [y(k) ... y(k+r-1)]` as measured.
+    pub xi: &'a [V],
     /// `eta(k)`.
-    pub eta: &'a [f64],
+    pub eta: &'a [V],
     /// `xi_tilde(k) = xi(k) - xi_d(k)`.
-    pub xi_tilde: &'a [f64],
+    pub xi_tilde: &'a [V],
     /// `y_d(k + r)`, the reference preview the law needs (eq. (7)).
     pub yd_ahead: f64,
 }
 
 /// What a controller returns for one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControlStep {
+pub struct ControlStep<V> {
     /// The input `u(k)` applied to the plant.
-    pub u: f64,
+    pub u: V,
     /// The sliding variable `s(k)`, eq. (6).
-    pub s: f64,
+    pub s: V,
     /// The correction term `s_bar(k) = s(k) - s_m(k)` (0 for controllers without one).
-    pub s_bar: f64,
+    pub s_bar: V,
     /// The model's input gain `g` the law divided by (checked for zero by the loop).
-    pub g: f64,
+    pub g: V,
 }
 
 /// A per-step control law over a model plant.
 pub trait Controller {
-    /// Memory carried from one step to the next (reset for every run).
-    type Memory: Default + Clone;
+    /// Memory carried from one step to the next (fresh for every run).
+    type Memory<V: Real>: Clone;
+    /// The memory at `k = 0`.
+    fn memory<V: Real>(&self) -> Self::Memory<V>;
     /// The relative degree the controller is built for.
     fn r(&self) -> usize;
     /// Computes `u(k)` from the observation, using `model` for `f` and `g`.
-    fn step<M: Plant>(
+    fn step<V: Real, M: Plant<V>>(
         &self,
         model: &M,
-        memory: &mut Self::Memory,
-        obs: &Observation,
-    ) -> ControlStep;
+        memory: &mut Self::Memory<V>,
+        obs: &Observation<V>,
+    ) -> ControlStep<V>;
 }

@@ -4,6 +4,7 @@
 
 use super::{ControlStep, Controller, InputBounds, Observation};
 use crate::error::{Error, Result};
+use crate::lanes::Real;
 use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
@@ -20,9 +21,9 @@ pub struct Smpc {
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`.
 /// At `k = 0` there is none, and `s_bar(0) = 0` by convention.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct SmpcMemory {
-    s_m: Option<f64>,
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmpcMemory<V> {
+    s_m: Option<V>,
 }
 
 impl Smpc {
@@ -85,8 +86,8 @@ impl Smpc {
 
     /// The minimiser of `J = (h + g u)^2 + lambda u^2` (12): `u = -h g / (g^2 + lambda)` (13),
     /// `u = -h / g` when `lambda = 0` (14), clipped to the input bounds.
-    #[inline]
-    pub fn receding_horizon_law(&self, h: f64, g: f64) -> f64 {
+    #[inline(always)]
+    pub fn receding_horizon_law<V: Real>(&self, h: V, g: V) -> V {
         let u = if self.weight == 0.0 {
             -h / g
         } else {
@@ -97,29 +98,38 @@ impl Smpc {
 }
 
 /// Feedback correction `s_bar(k) = s(k) - s_m(k)` (8)-(9); 0 before the first prediction.
-#[inline]
-pub fn feedback_correction(memory: &SmpcMemory, s: f64) -> f64 {
-    memory.s_m.map_or(0.0, |s_m| s - s_m)
+#[inline(always)]
+pub fn feedback_correction<V: Real>(memory: &SmpcMemory<V>, s: V) -> V {
+    memory.s_m.map_or(V::splat(0.0), |s_m| s - s_m)
 }
 
 impl Controller for Smpc {
-    type Memory = SmpcMemory;
+    type Memory<V: Real> = SmpcMemory<V>;
+
+    fn memory<V: Real>(&self) -> SmpcMemory<V> {
+        SmpcMemory { s_m: None }
+    }
 
     fn r(&self) -> usize {
         self.surface.r()
     }
 
-    #[inline]
-    fn step<M: Plant>(&self, model: &M, memory: &mut SmpcMemory, obs: &Observation) -> ControlStep {
+    #[inline(always)]
+    fn step<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        memory: &mut SmpcMemory<V>,
+        obs: &Observation<V>,
+    ) -> ControlStep<V> {
         let s = self.surface.value(obs.xi_tilde); // (6)
         let s_bar = feedback_correction(memory, s);
         let (f, g) = model.drift_gain(obs.xi, obs.eta);
         // [0 Lambda^T] xi_tilde(k) - y_d(k+r) + f: the model's s(k+1) without g u, (4).
         let known = self.surface.shifted(obs.xi_tilde) - obs.yd_ahead + f;
-        let h = known + self.gamma * s + self.sigma * s_bar; // (9)
+        let h = known + s * self.gamma + s_bar * self.sigma; // (9)
         let u = self.receding_horizon_law(h, g); // (13), (14)
                                                  // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
-        memory.s_m = Some(known + g * u + self.gamma * s);
+        memory.s_m = Some(known + g * u + s * self.gamma);
         ControlStep { u, s, s_bar, g }
     }
 }

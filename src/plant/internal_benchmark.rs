@@ -3,20 +3,21 @@
 //! does not exercise. For `|c1|, |c3| < 1` the internal dynamics are ISS in `xi`.
 
 use super::{finite_param, named_params, Plant};
+use crate::lanes::Real;
 
 /// `f = a1 sin(x1) + a2 x2 + a3 tanh(eta1)`, `g = b0 + b1/(1 + x1^2)`, `d` additive (gain 1),
 /// `eta1(k+1) = c1 eta1 + c2 sin(x2)`, `eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct InternalBenchmark {
-    pub a1: f64,
-    pub a2: f64,
-    pub a3: f64,
-    pub b0: f64,
-    pub b1: f64,
-    pub c1: f64,
-    pub c2: f64,
-    pub c3: f64,
-    pub c4: f64,
+pub struct InternalBenchmark<V = f64> {
+    pub a1: V,
+    pub a2: V,
+    pub a3: V,
+    pub b0: V,
+    pub b1: V,
+    pub c1: V,
+    pub c2: V,
+    pub c3: V,
+    pub c4: V,
 }
 
 impl Default for InternalBenchmark {
@@ -45,7 +46,7 @@ named_params!(InternalBenchmark, "InternalBenchmark", { a1, a2, a3, b0, b1, c1, 
     Ok(())
 });
 
-impl Plant for InternalBenchmark {
+impl<V: Real> Plant<V> for InternalBenchmark<V> {
     fn r(&self) -> usize {
         2
     }
@@ -53,19 +54,19 @@ impl Plant for InternalBenchmark {
         2
     }
     #[inline]
-    fn drift_gain(&self, xi: &[f64], eta: &[f64]) -> (f64, f64) {
+    fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let f = self.a1 * x1.sin() + self.a2 * x2 + self.a3 * eta[0].tanh();
-        let g = self.b0 + self.b1 / (1.0 + x1 * x1);
+        let g = self.b0 + self.b1 / (x1 * x1 + 1.0);
         (f, g)
     }
     #[inline]
-    fn internal(&self, xi: &[f64], eta: &[f64], eta_next: &mut [f64]) {
+    fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
         let (x1, x2) = (xi[0], xi[1]);
         eta_next[0] = self.c1 * eta[0] + self.c2 * x2.sin();
-        eta_next[1] = self.c3 * eta[1] + self.c4 * eta[0] * x1 / (1.0 + x1 * x1);
+        eta_next[1] = self.c3 * eta[1] + self.c4 * eta[0] * x1 / (x1 * x1 + 1.0);
     }
-    fn disturbance_gain(&self) -> f64 {
-        1.0
+    fn disturbance_gain(&self) -> V {
+        V::splat(1.0)
     }
 }

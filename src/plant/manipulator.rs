@@ -3,20 +3,21 @@
 //! paper's forward differences with `x1 = th(k)`, `x2 = th(k+1)`.
 
 use super::{finite_param, named_params, positive, Plant};
+use crate::lanes::Real;
 
 /// `x2(k+1) = 2 x2 - x1 - (b ts/J)(x2 - x1) - (ts^2 m grav l/J) sin(x1) + (ts^2/J)(u + d)`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Manipulator {
+pub struct Manipulator<V = f64> {
     /// Sampling period [s].
-    pub ts: f64,
+    pub ts: V,
     /// Link mass [kg].
-    pub m: f64,
+    pub m: V,
     /// Link length [m].
-    pub l: f64,
+    pub l: V,
     /// Viscous friction [N m s].
-    pub b: f64,
+    pub b: V,
     /// Gravitational acceleration [m/s^2].
-    pub grav: f64,
+    pub grav: V,
 }
 
 impl Default for Manipulator {
@@ -39,15 +40,15 @@ named_params!(Manipulator, "Manipulator", { ts, m, l, b, grav }, |p| {
     finite_param("Manipulator", "grav", p.grav)
 });
 
-impl Manipulator {
+impl<V: Real> Manipulator<V> {
     /// `ts^2 / J`, the gain of both the torque and the disturbance.
-    #[inline]
-    fn gain(&self) -> f64 {
+    #[inline(always)]
+    fn gain(&self) -> V {
         self.ts * self.ts / (self.m * self.l * self.l)
     }
 }
 
-impl Plant for Manipulator {
+impl<V: Real> Plant<V> for Manipulator<V> {
     fn r(&self) -> usize {
         2
     }
@@ -55,17 +56,17 @@ impl Plant for Manipulator {
         0
     }
     #[inline]
-    fn drift_gain(&self, xi: &[f64], _eta: &[f64]) -> (f64, f64) {
+    fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let j = self.m * self.l * self.l;
-        let f = 2.0 * x2
+        let f = x2 * 2.0
             - x1
             - (self.b * self.ts / j) * (x2 - x1)
             - (self.ts * self.ts * self.m * self.grav * self.l / j) * x1.sin();
         (f, self.gain())
     }
-    fn internal(&self, _xi: &[f64], _eta: &[f64], _eta_next: &mut [f64]) {}
-    fn disturbance_gain(&self) -> f64 {
+    fn internal(&self, _xi: &[V], _eta: &[V], _eta_next: &mut [V]) {}
+    fn disturbance_gain(&self) -> V {
         self.gain()
     }
 }

@@ -16,19 +16,21 @@ pub use manipulator::Manipulator;
 pub use ship::ShipCourse;
 
 use crate::error::{Error, Result};
+use crate::lanes::Real;
 
-/// A discrete-time SISO plant in the normal form (1).
-pub trait Plant {
+/// A discrete-time SISO plant in the normal form (1), evaluated over `V`: one run
+/// (`f64`) or a batch of runs in lock-step ([`crate::lanes::Lanes`]).
+pub trait Plant<V: Real = f64> {
     /// Relative degree `r >= 1` (length of `xi`).
     fn r(&self) -> usize;
     /// Dimension `n - r >= 0` of the internal state `eta`.
     fn eta_dim(&self) -> usize;
     /// The known drift `f(xi, eta)` and input gain `g(xi, eta)` of the `x_r` equation (1).
-    fn drift_gain(&self, xi: &[f64], eta: &[f64]) -> (f64, f64);
+    fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V);
     /// The internal dynamics `eta(k+1) = p(xi, eta)` (1), written into `eta_next`.
-    fn internal(&self, xi: &[f64], eta: &[f64], eta_next: &mut [f64]);
+    fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]);
     /// The gain with which the physical disturbance `d(k)` enters `x_r(k+1)`.
-    fn disturbance_gain(&self) -> f64;
+    fn disturbance_gain(&self) -> V;
 }
 
 /// Named, validated model parameters (perturbed by name in robustness studies).
@@ -61,9 +63,18 @@ pub trait NamedParams: Sized + Clone {
     }
 }
 
-/// Implements [`NamedParams`] for a model struct from its kind name and field list.
+/// Implements [`NamedParams`] for a model struct from its kind name and field list,
+/// and `from_values`, which builds the model over any number type from its
+/// parameters in declaration order (per-lane parameters for batched runs).
 macro_rules! named_params {
     ($ty:ident, $kind:literal, { $($field:ident),+ $(,)? }, $validate:expr) => {
+        impl<V: Copy> $ty<V> {
+            /// The model from its parameters in declaration order.
+            pub fn from_values(values: &[V]) -> Self {
+                let mut it = values.iter().copied();
+                $ty { $($field: it.next().expect("one value per parameter")),+ }
+            }
+        }
         impl $crate::plant::NamedParams for $ty {
             const KIND: &'static str = $kind;
             const NAMES: &'static [&'static str] = &[$(stringify!($field)),+];
@@ -103,12 +114,14 @@ pub(crate) fn finite_param(kind: &str, name: &str, value: f64) -> Result<()> {
     crate::error::finite(&format!("{kind}.{name}"), value).map(|_| ())
 }
 
-/// The built-in plants, as one type the engine and the bindings can hold.
+/// The built-in plants, as one type the engine and the bindings can hold. Over
+/// `f64` it is one plant with validated named parameters; over lanes, a batch of
+/// plants of one kind with per-run parameters.
 #[derive(Debug, Clone, PartialEq)]
-pub enum BuiltinPlant {
-    ShipCourse(ShipCourse),
-    Manipulator(Manipulator),
-    InternalBenchmark(InternalBenchmark),
+pub enum BuiltinPlant<V = f64> {
+    ShipCourse(ShipCourse<V>),
+    Manipulator(Manipulator<V>),
+    InternalBenchmark(InternalBenchmark<V>),
 }
 
 /// Dispatches a method call to the wrapped model.
@@ -166,6 +179,31 @@ impl BuiltinPlant {
         dispatch!(self, p => p.values())
     }
 
+    /// The same kind with the given parameter values (in declaration order) over `V`,
+    /// e.g. one value per lane of a batch. Not validated: see [`BuiltinPlant::with_params`].
+    pub fn with_values<V: Copy>(&self, values: &[V]) -> BuiltinPlant<V> {
+        match self {
+            BuiltinPlant::ShipCourse(_) => {
+                BuiltinPlant::ShipCourse(ShipCourse::from_values(values))
+            }
+            BuiltinPlant::Manipulator(_) => {
+                BuiltinPlant::Manipulator(Manipulator::from_values(values))
+            }
+            BuiltinPlant::InternalBenchmark(_) => {
+                BuiltinPlant::InternalBenchmark(InternalBenchmark::from_values(values))
+            }
+        }
+    }
+
+    /// Validates a full set of parameter values (in declaration order) for this kind.
+    pub fn validate_values(&self, values: &[f64]) -> Result<()> {
+        match self.with_values(values) {
+            BuiltinPlant::ShipCourse(p) => p.validate(),
+            BuiltinPlant::Manipulator(p) => p.validate(),
+            BuiltinPlant::InternalBenchmark(p) => p.validate(),
+        }
+    }
+
     /// A copy with the given parameters changed, validated.
     pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
         Ok(match self {
@@ -178,22 +216,22 @@ impl BuiltinPlant {
     }
 }
 
-impl Plant for BuiltinPlant {
+impl<V: Real> Plant<V> for BuiltinPlant<V> {
     fn r(&self) -> usize {
-        dispatch!(self, p => p.r())
+        dispatch!(self, p => Plant::<V>::r(p))
     }
     fn eta_dim(&self) -> usize {
-        dispatch!(self, p => p.eta_dim())
+        dispatch!(self, p => Plant::<V>::eta_dim(p))
     }
     #[inline]
-    fn drift_gain(&self, xi: &[f64], eta: &[f64]) -> (f64, f64) {
+    fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
         dispatch!(self, p => p.drift_gain(xi, eta))
     }
     #[inline]
-    fn internal(&self, xi: &[f64], eta: &[f64], eta_next: &mut [f64]) {
+    fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
         dispatch!(self, p => p.internal(xi, eta, eta_next))
     }
-    fn disturbance_gain(&self) -> f64 {
+    fn disturbance_gain(&self) -> V {
         dispatch!(self, p => p.disturbance_gain())
     }
 }

@@ -2,21 +2,22 @@
 //! forward differences into the normal form (26) with `x1 = psi(k)`, `x2 = psi(k+1)`.
 
 use super::{finite_param, named_params, positive, Plant};
+use crate::lanes::Real;
 
 /// Ship course dynamics, eq. (26):
 /// `x2(k+1) = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3 + (ts^2 K/T) (delta - d)`.
 /// The physical disturbance enters as in the paper's `f`: gain `-(ts^2 K / T)`.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, PartialEq)]
-pub struct ShipCourse {
+pub struct ShipCourse<V = f64> {
     /// Sampling period `t_s` [s].
-    pub ts: f64,
+    pub ts: V,
     /// Time constant `T` [s].
-    pub T: f64,
+    pub T: V,
     /// Rudder gain `K` [1/s].
-    pub K: f64,
+    pub K: V,
     /// Norrbin nonlinearity `alpha` [s^2].
-    pub alpha: f64,
+    pub alpha: V,
 }
 
 impl Default for ShipCourse {
@@ -45,15 +46,15 @@ named_params!(ShipCourse, "ShipCourse", { ts, T, K, alpha }, |p| {
     finite_param("ShipCourse", "alpha", p.alpha)
 });
 
-impl ShipCourse {
+impl<V: Real> ShipCourse<V> {
     /// `g = ts^2 K / T`.
-    #[inline]
-    fn gain(&self) -> f64 {
+    #[inline(always)]
+    fn gain(&self) -> V {
         self.ts * self.ts * self.K / self.T
     }
 }
 
-impl Plant for ShipCourse {
+impl<V: Real> Plant<V> for ShipCourse<V> {
     fn r(&self) -> usize {
         2
     }
@@ -61,15 +62,15 @@ impl Plant for ShipCourse {
         0
     }
     #[inline]
-    fn drift_gain(&self, xi: &[f64], _eta: &[f64]) -> (f64, f64) {
+    fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let a = self.ts / self.T;
         let dx = x2 - x1;
-        let f = (a - 1.0) * x1 + (2.0 - a) * x2 - self.alpha / (self.T * self.ts) * dx * dx * dx;
+        let f = (a - 1.0) * x1 + (-a + 2.0) * x2 - self.alpha / (self.T * self.ts) * dx * dx * dx;
         (f, self.gain())
     }
-    fn internal(&self, _xi: &[f64], _eta: &[f64], _eta_next: &mut [f64]) {}
-    fn disturbance_gain(&self) -> f64 {
+    fn internal(&self, _xi: &[V], _eta: &[V], _eta_next: &mut [V]) {}
+    fn disturbance_gain(&self) -> V {
         -self.gain()
     }
 }

@@ -1,0 +1,286 @@
+"""``monte_carlo`` and ``sweep``: thin wrappers over the Rust engine.
+
+The engine advances batches of runs in lock-step on all cores with the GIL
+released; run ``i``'s draws depend only on ``(seed, i)``, so results are
+bit-identical across thread counts, batchings and ``first_run`` splits, and
+every grid point of a sweep sees the same draws (common random numbers).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import numbers
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _core
+from ._simulate import SimulationResult, _check_types, _signal, _vector
+from .disturbance import Disturbance, as_disturbance
+from .models import Plant
+from .uncertainty import Uncertainty, as_uncertainty
+
+__all__ = ["MonteCarloResult", "SweepResult", "monte_carlo", "sweep", "METRICS"]
+
+#: Per-run metrics, in the order of ``MonteCarloResult.metrics``.
+METRICS = (
+    "rms_error",
+    "max_abs_error",
+    "max_abs_s",
+    "tv_u",
+    "effort",
+    "max_abs_u",
+    "max_abs_eta",
+    "diverged",
+    "diverged_at",
+    "diverged_reason",
+)
+
+
+def _pandas() -> Any:
+    try:
+        import pandas
+    except ImportError as exc:  # pragma: no cover - exercised only without pandas
+        raise ImportError("to_pandas needs pandas: pip install pandas") from exc
+    return pandas
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Runs ``first_run .. first_run + runs - 1`` of a study.
+
+    ``metrics[name][j]`` and ``params[name][j]`` belong to run ``first_run + j``.
+    Window metrics cover ``k in [transient, steps)``; ``max_abs_u`` and
+    ``max_abs_eta`` the whole run. A diverged run has NaN metrics, its step in
+    ``diverged_at`` (-1 otherwise) and a reason in ``diverged_reason``.
+    """
+
+    metrics: dict[str, np.ndarray]
+    params: dict[str, np.ndarray]
+    trajectories: dict[int, SimulationResult]
+    first_run: int
+    seed: int
+    transient: int
+
+    @property
+    def runs(self) -> int:
+        return int(self.metrics["rms_error"].shape[0])
+
+    @property
+    def run_index(self) -> np.ndarray:
+        return np.arange(self.first_run, self.first_run + self.runs, dtype=np.int64)
+
+    def to_pandas(self) -> Any:
+        """One row per run: ``run``, the drawn parameters, then the metrics."""
+        pd = _pandas()
+        columns: dict[str, Any] = {"run": self.run_index}
+        columns.update(self.params)
+        columns.update(self.metrics)
+        return pd.DataFrame(columns)
+
+    def summary(self) -> dict[str, float]:
+        """Mean of each numeric metric over the runs that did not diverge, and the diverged fraction."""
+        ok = ~self.metrics["diverged"]
+        out = {f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan for m in METRICS[:7]}
+        out["diverged_fraction"] = float(np.mean(~ok))
+        return out
+
+
+def _result(d: dict) -> SimulationResult:
+    return SimulationResult(**d)
+
+
+def _spread(name: str, value: Any, n: int) -> list[float]:
+    if value is None:
+        return []
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return [float(value)] * n
+    return _vector(name, value).tolist()
+
+
+def _uncertainty_specs(uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]) -> list:
+    if uncertainty is None:
+        return []
+    if not isinstance(uncertainty, Mapping):
+        raise TypeError(f"uncertainty must be a dict of parameter name -> level, got {type(uncertainty).__name__}")
+    return [as_uncertainty(v)._spec(str(k)) for k, v in uncertainty.items()]
+
+
+def monte_carlo(
+    plant: Plant,
+    controller: _core.SMPC,
+    steps: int,
+    runs: int,
+    reference: Any = 0.0,
+    x0: Any = None,
+    eta0: Any = None,
+    disturbance: Any = 0.0,
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+    seed: int = 0,
+    first_run: int = 0,
+    threads: Optional[int] = None,
+    transient: Optional[int] = None,
+    record: Iterable[int] = (),
+    progress: bool = False,
+    model: Optional[Plant] = None,
+    measurement_noise: float = 0.0,
+    x0_spread: Any = None,
+    eta0_spread: Any = None,
+    divergence_threshold: float = 1e6,
+) -> MonteCarloResult:
+    """Runs ``first_run .. first_run + runs - 1`` of a closed-loop study in Rust on all cores.
+
+    Parameters
+    ----------
+    plant, controller, steps, reference, x0, eta0, model : as in ``simulate``; ``model``
+        defaults to the nominal ``plant`` (the controller never sees the drawn parameters).
+    runs : number of runs (``>= 1``).
+    disturbance : a float, an array (the same for every run) or an ``smpc_rs.disturbance`` process.
+    uncertainty : ``{parameter name: level}``; a float ``rel`` draws ``p * (1 + rel * U(-1, 1))``
+        per run, or give an ``smpc_rs.uncertainty`` distribution.
+    seed, first_run : run ``i``'s randomness is a pure function of ``(seed, i)``.
+    threads : worker threads (``None``: all cores).
+    transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.
+    record : run indices whose full trajectories to keep (``result.trajectories[i]``).
+    progress : show a tqdm progress bar.
+    measurement_noise : std of white Gaussian noise on each measured ``xi_i``.
+    x0_spread, eta0_spread : half-widths of a uniform spread of the initial state (float or per component).
+    divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
+    """
+    _check_types(plant, controller, model, steps=steps, runs=runs, seed=seed, first_run=first_run)
+    if runs < 1:
+        raise ValueError(f"runs must be an integer >= 1, got {runs}")
+    if seed < 0 or first_run < 0:
+        raise ValueError(f"seed and first_run must be integers >= 0, got seed={seed}, first_run={first_run}")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1):
+        raise ValueError(f"threads must be an integer >= 1 or None (all cores), got {threads!r}")
+    if transient is None:
+        transient = steps // 2
+    if isinstance(transient, bool) or not isinstance(transient, numbers.Integral) or transient < 0:
+        raise ValueError(f"transient must be an integer in [0, steps), got {transient!r}")
+    record = sorted({int(i) for i in record})
+    x0_list = [0.0] * plant.r if x0 is None else _vector("x0", x0).tolist()
+    eta0_list = [0.0] * plant.eta_dim if eta0 is None else _vector("eta0", eta0).tolist()
+    terms = as_disturbance(disturbance)._terms()
+
+    bar = None
+    callback: Optional[Callable[[int], None]] = None
+    if progress:
+        try:
+            from tqdm.auto import tqdm
+        except ImportError as exc:
+            raise ImportError("progress=True needs tqdm: pip install tqdm") from exc
+        bar = tqdm(total=runs, unit="run")
+
+        def callback(done: int) -> None:
+            bar.update(done - bar.n)
+
+    try:
+        out = _core.monte_carlo(
+            plant._core, controller, int(steps), int(runs), _signal("reference", reference), x0_list, eta0_list,
+            terms, _uncertainty_specs(uncertainty), float(measurement_noise),
+            _spread("x0_spread", x0_spread, plant.r), _spread("eta0_spread", eta0_spread, plant.eta_dim),
+            int(seed), int(first_run), threads, int(transient), float(divergence_threshold), record,
+            None if model is None else model._core, callback,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+
+    reasons = np.array([None, *_core.DIVERGENCE_REASONS], dtype=object)
+    metrics = {m: out[m] for m in METRICS[:7]}
+    metrics["diverged"] = out["diverged_at"] >= 0
+    metrics["diverged_at"] = out["diverged_at"]
+    metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
+    params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
+    trajectories = {int(i): _result(d) for i, d in out["trajectories"]}
+    return MonteCarloResult(metrics, params, trajectories, int(first_run), int(seed), int(transient))
+
+
+#: Grid keys that set controller parameters; any other key names a plant parameter's uncertainty level.
+CONTROLLER_KEYS = ("lam", "gamma", "sigma", "weight", "u_min", "u_max")
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """One ``MonteCarloResult`` per grid point, all with the same runs and draws."""
+
+    points: list[dict[str, Any]]
+    results: list[MonteCarloResult] = field(repr=False)
+
+    def to_pandas(self) -> Any:
+        """One row per (grid point, run): ``point``, the grid values, then the run's columns."""
+        pd = _pandas()
+        frames = []
+        for p, (point, res) in enumerate(zip(self.points, self.results)):
+            df = res.to_pandas()
+            for key, value in reversed(list(point.items())):
+                df.insert(0, key, [value] * len(df) if isinstance(value, tuple) else value)
+            df.insert(0, "point", p)
+            frames.append(df)
+        return pd.concat(frames, ignore_index=True)
+
+    def aggregate(self) -> Any:
+        """One row per grid point: grid values, mean of each metric over non-diverged runs, diverged fraction."""
+        pd = _pandas()
+        rows = [{"point": p, **point, **res.summary()} for p, (point, res) in enumerate(zip(self.points, self.results))]
+        return pd.DataFrame(rows)
+
+
+def sweep(
+    plant: Plant,
+    controller: _core.SMPC,
+    grid: Mapping[str, Sequence[Any]],
+    runs: int,
+    steps: int,
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+    progress: bool = False,
+    **kwargs: Any,
+) -> SweepResult:
+    """``monte_carlo`` at every point of the Cartesian product of ``grid``.
+
+    Keys ``lam, gamma, sigma, weight, u_min, u_max`` replace the controller's
+    parameters; any other key is a plant parameter whose uncertainty level (a
+    float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
+    ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
+    so run ``i`` sees the same disturbance and plant draw everywhere. Other
+    keyword arguments go to ``monte_carlo``.
+    """
+    if not isinstance(grid, Mapping) or not grid:
+        raise ValueError("grid must be a non-empty dict of name -> sequence of values")
+    base = {k: getattr(controller, k) for k in CONTROLLER_KEYS}
+    keys = list(grid)
+    unknown = [k for k in keys if k not in CONTROLLER_KEYS and k not in plant.params]
+    if unknown:
+        raise ValueError(
+            f"grid key {unknown[0]!r} is neither a controller parameter ({', '.join(CONTROLLER_KEYS)}) "
+            f"nor a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
+        )
+    values = [list(grid[k]) for k in keys]
+    if any(len(v) == 0 for v in values):
+        raise ValueError("every grid entry needs at least one value")
+    points, results = [], []
+    combos = list(itertools.product(*values))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(combos) * runs, unit="run")
+    try:
+        for combo in combos:
+            point = {k: (tuple(float(x) for x in v) if k == "lam" else v) for k, v in zip(keys, combo)}
+            ctrl_args = {**base, **{k: v for k, v in point.items() if k in CONTROLLER_KEYS}}
+            ctrl_args["lam"] = list(ctrl_args["lam"])
+            unc = dict(uncertainty or {})
+            unc.update({k: v for k, v in point.items() if k not in CONTROLLER_KEYS})
+            res = monte_carlo(plant, _core.SMPC(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
+            points.append({k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()})
+            results.append(res)
+            if bar is not None:
+                bar.update(runs)
+    finally:
+        if bar is not None:
+            bar.close()
+    return SweepResult(points, results)

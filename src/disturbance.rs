@@ -1,0 +1,236 @@
+//! Disturbance processes `d(k)` and where they enter the plant.
+//!
+//! Each process draws from the counter-based [`Rng`] keyed by `(seed, run, step)`,
+//! so run `i` sees the same disturbance whatever batch, thread or call it runs in.
+//! A disturbance is a sum of terms; each term enters the matched channel (the
+//! plant's disturbance input of the `x_r` equation, scaled by its disturbance
+//! gain) or an unmatched one (added to `x_i(k+1)`, `i < r`, or to `eta_i(k+1)`).
+
+use crate::error::{Error, Result};
+use crate::random::{stream, Rng, PER_RUN};
+
+/// One scalar process over steps `k`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Process {
+    /// `d(k) = value`.
+    Constant(f64),
+    /// White Gaussian: `d(k) = mean + std * n(k)`, fresh every step.
+    Gaussian { mean: f64, std: f64 },
+    /// White uniform on `[low, high)`, fresh every step.
+    Uniform { low: f64, high: f64 },
+    /// `d(k) = amplitude * sin(2 pi k / period + phase)`, `period` in steps; `phase = None`
+    /// draws a phase uniformly in `[0, 2 pi)` per run.
+    Sine {
+        amplitude: f64,
+        period: f64,
+        phase: Option<f64>,
+    },
+    /// `d(0) = 0`, `d(k+1) = clip(d(k) + step_std * n(k), -bound, bound)`.
+    RandomWalk { step_std: f64, bound: f64 },
+    /// The same samples for every run; must cover every step.
+    Sequence(Vec<f64>),
+}
+
+/// Where a term enters the plant (indices are 1-based, as in the paper).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    /// The plant's disturbance input: `x_r(k+1) += disturbance_gain * d(k)`.
+    Matched,
+    /// `x_i(k+1) += d(k)`, `1 <= i < r` (unmatched).
+    Chain(usize),
+    /// `eta_i(k+1) += d(k)`, `1 <= i <= eta_dim` (unmatched).
+    Eta(usize),
+}
+
+/// One term of a disturbance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Term {
+    pub process: Process,
+    pub channel: Channel,
+}
+
+/// A sum of terms. The empty sum is no disturbance.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Disturbance {
+    pub terms: Vec<Term>,
+}
+
+fn check(ok: bool, name: &str, allowed: &str, got: f64) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::out_of_range(name, allowed, got))
+    }
+}
+
+impl Process {
+    /// Checks the process's parameters, and that a sequence covers `steps`.
+    pub fn validate(&self, steps: usize) -> Result<()> {
+        let fin = |v: f64| v.is_finite();
+        match self {
+            Process::Constant(v) => check(fin(*v), "Constant.value", "a finite number", *v),
+            Process::Gaussian { mean, std } => {
+                check(fin(*mean), "Gaussian.mean", "a finite number", *mean)?;
+                check(
+                    fin(*std) && *std >= 0.0,
+                    "Gaussian.std",
+                    "a finite number >= 0",
+                    *std,
+                )
+            }
+            Process::Uniform { low, high } => {
+                check(fin(*low), "Uniform.low", "a finite number", *low)?;
+                check(
+                    fin(*high) && high >= low,
+                    "Uniform.high",
+                    &format!("finite and >= low = {low}"),
+                    *high,
+                )
+            }
+            Process::Sine {
+                amplitude,
+                period,
+                phase,
+            } => {
+                check(
+                    fin(*amplitude),
+                    "Sine.amplitude",
+                    "a finite number",
+                    *amplitude,
+                )?;
+                check(
+                    fin(*period) && *period > 0.0,
+                    "Sine.period",
+                    "a finite number of steps > 0",
+                    *period,
+                )?;
+                let p = phase.unwrap_or(0.0);
+                check(fin(p), "Sine.phase", "a finite number or None", p)
+            }
+            Process::RandomWalk { step_std, bound } => {
+                check(
+                    fin(*step_std) && *step_std >= 0.0,
+                    "RandomWalk.step_std",
+                    "a finite number >= 0",
+                    *step_std,
+                )?;
+                check(
+                    *bound > 0.0,
+                    "RandomWalk.bound",
+                    "a number > 0 (inf for none)",
+                    *bound,
+                )
+            }
+            Process::Sequence(v) => {
+                if v.len() < steps {
+                    return Err(Error::Length {
+                        name: "Sequence".to_owned(),
+                        expected: format!("it must cover every step (at least {steps} samples)"),
+                        got: v.len(),
+                    });
+                }
+                crate::error::all_finite("Sequence", &v[..steps])
+            }
+        }
+    }
+}
+
+impl Disturbance {
+    /// A single matched term.
+    pub fn matched(process: Process) -> Self {
+        Disturbance {
+            terms: vec![Term {
+                process,
+                channel: Channel::Matched,
+            }],
+        }
+    }
+
+    /// Checks every term against the run length and the plant's shape.
+    pub fn validate(&self, steps: usize, r: usize, eta_dim: usize) -> Result<()> {
+        for term in &self.terms {
+            term.process.validate(steps)?;
+            match term.channel {
+                Channel::Matched => {}
+                Channel::Chain(i) if (1..r).contains(&i) => {}
+                Channel::Eta(i) if (1..=eta_dim).contains(&i) => {}
+                Channel::Chain(i) => {
+                    return Err(Error::Mismatch(format!(
+                        "disturbance channel x{i}: unmatched chain channels are x1 .. x{} (the plant has r = {r})",
+                        r.saturating_sub(1)
+                    )))
+                }
+                Channel::Eta(i) => {
+                    return Err(Error::Mismatch(format!(
+                        "disturbance channel eta{i}: the plant has eta_dim = {eta_dim}"
+                    )))
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Per-run state of a disturbance over `L` lanes: a phase or a walk value per term.
+#[derive(Debug, Clone)]
+pub struct DisturbanceLanes<const L: usize> {
+    state: Vec<[f64; L]>,
+}
+
+impl<const L: usize> DisturbanceLanes<L> {
+    /// The state at `k = 0` for the runs in `runs` (a phase per run for random-phase sines).
+    pub fn new(dist: &Disturbance, rng: &Rng, runs: &[u64; L]) -> Self {
+        let state = dist
+            .terms
+            .iter()
+            .enumerate()
+            .map(|(j, term)| match term.process {
+                Process::Sine { phase: Some(p), .. } => [p; L],
+                Process::Sine { phase: None, .. } => std::array::from_fn(|l| {
+                    std::f64::consts::TAU
+                        * rng.uniform(runs[l], PER_RUN, stream::DISTURBANCE + j as u32)
+                }),
+                _ => [0.0; L],
+            })
+            .collect();
+        DisturbanceLanes { state }
+    }
+
+    /// Term `j`'s value at step `k` for every lane, advancing its state.
+    #[inline]
+    pub fn sample(
+        &mut self,
+        dist: &Disturbance,
+        j: usize,
+        rng: &Rng,
+        runs: &[u64; L],
+        k: usize,
+    ) -> [f64; L] {
+        let stream = stream::DISTURBANCE + j as u32;
+        let step = k as u32;
+        let state = &mut self.state[j];
+        match &dist.terms[j].process {
+            Process::Constant(v) => [*v; L],
+            Process::Gaussian { mean, std } => {
+                std::array::from_fn(|l| mean + std * rng.normal(runs[l], step, stream))
+            }
+            Process::Uniform { low, high } => {
+                std::array::from_fn(|l| low + (high - low) * rng.uniform(runs[l], step, stream))
+            }
+            Process::Sine {
+                amplitude, period, ..
+            } => {
+                let arg = std::f64::consts::TAU * k as f64 / period;
+                std::array::from_fn(|l| amplitude * (arg + state[l]).sin())
+            }
+            Process::RandomWalk { step_std, bound } => {
+                let now = *state;
+                for (l, w) in state.iter_mut().enumerate() {
+                    *w = (*w + step_std * rng.normal(runs[l], step, stream)).clamp(-bound, *bound);
+                }
+                now
+            }
+            Process::Sequence(v) => [v[k]; L],
+        }
+    }
+}

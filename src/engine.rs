@@ -1,0 +1,458 @@
+//! The closed loop every run goes through: a batch of `L` independent runs advanced
+//! in lock-step (structure of arrays). `simulate` is a batch of one run with
+//! recording on; Monte Carlo studies are many batches of [`BATCH`] runs.
+//!
+//! Per step and lane: check the state, measure, let the controller compute `u(k)`
+//! from its model (eqs. (6)-(14)), check the input, draw the disturbance, update
+//! the metrics, and advance the plant by (1). Nothing is allocated inside the loop.
+
+use crate::control::{Controller, Observation};
+use crate::disturbance::{Channel, DisturbanceLanes};
+use crate::lanes::{Lanes, Real};
+use crate::plant::{BuiltinPlant, Plant};
+use crate::random::{stream, Rng, PER_RUN};
+use crate::scenario::Scenario;
+
+/// Runs per batch in Monte Carlo studies.
+pub const BATCH: usize = 16;
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DivergenceReason {
+    /// `xi` or `eta` became NaN or infinite.
+    NonFiniteState,
+    /// `|xi_i|` exceeded the divergence threshold.
+    StateBound,
+    /// `|eta_i|` exceeded the divergence threshold.
+    EtaBound,
+    /// The law produced a NaN or infinite input.
+    NonFiniteInput,
+    /// `|u|` exceeded the divergence threshold.
+    InputBound,
+    /// The model's input gain `g` was zero or not finite (the paper assumes `g != 0`).
+    InvalidGain,
+    /// The run's drawn plant parameters are outside their ranges (e.g. `T <= 0`).
+    InvalidParameters,
+}
+
+impl DivergenceReason {
+    pub const ALL: [DivergenceReason; 7] = [
+        DivergenceReason::NonFiniteState,
+        DivergenceReason::StateBound,
+        DivergenceReason::EtaBound,
+        DivergenceReason::NonFiniteInput,
+        DivergenceReason::InputBound,
+        DivergenceReason::InvalidGain,
+        DivergenceReason::InvalidParameters,
+    ];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            DivergenceReason::NonFiniteState => "non-finite state",
+            DivergenceReason::StateBound => "|xi| above threshold",
+            DivergenceReason::EtaBound => "|eta| above threshold",
+            DivergenceReason::NonFiniteInput => "non-finite input",
+            DivergenceReason::InputBound => "|u| above threshold",
+            DivergenceReason::InvalidGain => "zero or non-finite input gain g",
+            DivergenceReason::InvalidParameters => "invalid plant parameters drawn",
+        }
+    }
+}
+
+/// Per-run summary. Window metrics cover `k in [transient, steps)`; NaN if the run diverged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunMetrics {
+    /// RMS of `y(k) - y_d(k)` over the window.
+    pub rms_error: f64,
+    /// Max of `|y(k) - y_d(k)|` over the window.
+    pub max_abs_error: f64,
+    /// Max of `|s(k)|` over the window.
+    pub max_abs_s: f64,
+    /// `sum |u(k) - u(k-1)|` over consecutive steps inside the window (chattering index).
+    pub tv_u: f64,
+    /// Mean of `u(k)^2` over the window.
+    pub effort: f64,
+    /// Max of `|u(k)|` over the whole run.
+    pub max_abs_u: f64,
+    /// Max of `|eta_i(k)|` over the whole run (0 without internal dynamics).
+    pub max_abs_eta: f64,
+    /// Step and reason, if the run stopped early.
+    pub divergence: Option<(usize, DivergenceReason)>,
+}
+
+/// A recorded run. Entry `k` of each series is the value at step `k`; from the
+/// divergence step on, the state, input and sliding series are NaN (the applied
+/// reference and matched disturbance are kept).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    pub steps: usize,
+    pub r: usize,
+    pub eta_dim: usize,
+    /// `xi(k)`, row-major `(steps, r)`.
+    pub x: Vec<f64>,
+    /// `eta(k)`, row-major `(steps, eta_dim)`.
+    pub eta: Vec<f64>,
+    pub y: Vec<f64>,
+    pub u: Vec<f64>,
+    /// `s(k)`, eq. (6).
+    pub s: Vec<f64>,
+    /// `s_bar(k) = s(k) - s_m(k)`, eq. (9) (0 at `k = 0`).
+    pub s_bar: Vec<f64>,
+    pub y_ref: Vec<f64>,
+    /// The matched disturbance `d(k)` applied (before the plant's disturbance gain).
+    pub d: Vec<f64>,
+    /// The step at which the run stopped, and why.
+    pub divergence: Option<(usize, DivergenceReason)>,
+}
+
+impl Trajectory {
+    /// Buffers for a run of `steps` steps, NaN until written.
+    pub fn new(steps: usize, r: usize, eta_dim: usize) -> Self {
+        let nan = |n: usize| vec![f64::NAN; n];
+        Trajectory {
+            steps,
+            r,
+            eta_dim,
+            x: nan(steps * r),
+            eta: nan(steps * eta_dim),
+            y: nan(steps),
+            u: nan(steps),
+            s: nan(steps),
+            s_bar: nan(steps),
+            y_ref: nan(steps),
+            d: nan(steps),
+            divergence: None,
+        }
+    }
+}
+
+/// One study's fixed parts: the nominal true plant, the controller's model, the controller, the scenario.
+pub struct Study<'a, C> {
+    pub plant: &'a BuiltinPlant,
+    pub model: &'a BuiltinPlant,
+    pub controller: &'a C,
+    pub scenario: &'a Scenario<'a>,
+}
+
+impl<C: Controller> Study<'_, C> {
+    /// Run `run`'s true plant parameters (declaration order): nominal, or drawn.
+    pub fn draw_params(&self, rng: &Rng, run: u64) -> Vec<f64> {
+        let mut values = self.plant.param_values();
+        for (index, u) in &self.scenario.uncertainty {
+            values[*index] = u.draw(values[*index], rng, run, *index);
+        }
+        values
+    }
+}
+
+/// What one batch returns: metrics and drawn parameters per lane.
+pub struct BatchOutput<const L: usize> {
+    pub metrics: [RunMetrics; L],
+    /// `params[l]`: lane `l`'s true plant parameters.
+    pub params: Vec<Vec<f64>>,
+}
+
+/// A lane's initial state component: nominal plus a uniform spread.
+fn spread_init<const L: usize>(
+    nominal: &[f64],
+    spread: &[f64],
+    rng: &Rng,
+    runs: &[u64; L],
+    stream0: u32,
+) -> Vec<Lanes<L>> {
+    nominal
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| match spread.get(i) {
+            Some(&w) if w > 0.0 => Lanes(std::array::from_fn(|l| {
+                v + w * (2.0 * rng.uniform(runs[l], PER_RUN, stream0 + i as u32) - 1.0)
+            })),
+            _ => Lanes::splat(v),
+        })
+        .collect()
+}
+
+/// Marks lane `l` as stopped at step `k` (once).
+#[inline]
+fn stop(
+    divergence: &mut Option<(usize, DivergenceReason)>,
+    alive: &mut bool,
+    k: usize,
+    why: DivergenceReason,
+) {
+    if *alive {
+        *alive = false;
+        *divergence = Some((k, why));
+    }
+}
+
+/// Why `v` is out of bounds, if it is.
+#[inline(always)]
+fn bound_violation(
+    v: f64,
+    threshold: f64,
+    bound: DivergenceReason,
+    non_finite: DivergenceReason,
+) -> Option<DivergenceReason> {
+    if !v.is_finite() {
+        Some(non_finite)
+    } else if v.abs() > threshold {
+        Some(bound)
+    } else {
+        None
+    }
+}
+
+/// Advances the runs `runs` (one per lane) through the whole scenario in lock-step.
+/// `recorders[l]`, when given, receives lane `l`'s trajectory.
+pub fn run_batch<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) -> BatchOutput<L> {
+    let sc = study.scenario;
+    let (r, m, steps) = (
+        Plant::<f64>::r(study.plant),
+        Plant::<f64>::eta_dim(study.plant),
+        sc.steps,
+    );
+    let rng = Rng::new(sc.seed);
+
+    // Per-run draws: true plant parameters (invalid draws stop the run at k = 0).
+    let mut alive = [true; L];
+    let mut divergence: [Option<(usize, DivergenceReason)>; L] = [None; L];
+    let nominal = study.plant.param_values();
+    let params: Vec<Vec<f64>> = (0..L).map(|l| study.draw_params(&rng, runs[l])).collect();
+    let lane_params: Vec<Lanes<L>> = (0..nominal.len())
+        .map(|p| {
+            Lanes(std::array::from_fn(|l| {
+                if study.plant.validate_values(&params[l]).is_ok() {
+                    params[l][p]
+                } else {
+                    nominal[p]
+                }
+            }))
+        })
+        .collect();
+    for l in 0..L {
+        if study.plant.validate_values(&params[l]).is_err() {
+            stop(
+                &mut divergence[l],
+                &mut alive[l],
+                0,
+                DivergenceReason::InvalidParameters,
+            );
+        }
+    }
+    let plant: BuiltinPlant<Lanes<L>> = study.plant.with_values(&lane_params);
+    let model_values: Vec<Lanes<L>> = study
+        .model
+        .param_values()
+        .into_iter()
+        .map(Lanes::splat)
+        .collect();
+    let model: BuiltinPlant<Lanes<L>> = study.model.with_values(&model_values);
+    let d_gain: Lanes<L> = plant.disturbance_gain();
+
+    // State and scratch buffers, all allocated before the loop.
+    let mut xi = spread_init(&sc.x0, &sc.x0_spread, &rng, runs, stream::X0);
+    let mut eta = spread_init(&sc.eta0, &sc.eta0_spread, &rng, runs, stream::ETA0);
+    let mut eta_next = vec![Lanes::<L>::splat(0.0); m];
+    let mut measured = vec![Lanes::<L>::splat(0.0); r];
+    let mut xi_tilde = vec![Lanes::<L>::splat(0.0); r];
+    let mut chain_add = vec![Lanes::<L>::splat(0.0); r];
+    let mut eta_add = vec![Lanes::<L>::splat(0.0); m];
+    let unmatched = sc
+        .disturbance
+        .terms
+        .iter()
+        .any(|t| t.channel != Channel::Matched);
+    let mut dist = DisturbanceLanes::new(&sc.disturbance, &rng, runs);
+    let mut memory = study.controller.memory::<Lanes<L>>();
+
+    // Metric accumulators, lane-wise.
+    let zero = Lanes::<L>::splat(0.0);
+    let (mut sum_e2, mut max_e, mut max_s, mut tv_u, mut sum_u2) = (zero, zero, zero, zero, zero);
+    let (mut max_u, mut max_eta, mut prev_u) = (zero, zero, zero);
+    let max = |a: Lanes<L>, b: Lanes<L>| a.zip(b, f64::max);
+
+    for k in 0..steps {
+        // 1. The state must be finite and inside the threshold.
+        for l in 0..L {
+            if !alive[l] {
+                continue;
+            }
+            let why = xi
+                .iter()
+                .find_map(|x| {
+                    bound_violation(
+                        x.0[l],
+                        sc.threshold,
+                        DivergenceReason::StateBound,
+                        DivergenceReason::NonFiniteState,
+                    )
+                })
+                .or_else(|| {
+                    eta.iter().find_map(|e| {
+                        bound_violation(
+                            e.0[l],
+                            sc.threshold,
+                            DivergenceReason::EtaBound,
+                            DivergenceReason::NonFiniteState,
+                        )
+                    })
+                });
+            if let Some(why) = why {
+                stop(&mut divergence[l], &mut alive[l], k, why);
+            }
+        }
+
+        // 2. Measurement (optionally noisy) and tracking error xi_tilde(k) = xi(k) - xi_d(k).
+        for i in 0..r {
+            measured[i] = if sc.measurement_noise > 0.0 {
+                let s = stream::MEASUREMENT + i as u32;
+                xi[i]
+                    + Lanes(std::array::from_fn(|l| {
+                        sc.measurement_noise * rng.normal(runs[l], k as u32, s)
+                    }))
+            } else {
+                xi[i]
+            };
+            xi_tilde[i] = measured[i] - sc.reference.at(k + i);
+        }
+
+        // 3. The control law over the controller's model.
+        let obs = Observation {
+            xi: &measured,
+            eta: &eta,
+            xi_tilde: &xi_tilde,
+            yd_ahead: sc.reference.at(k + r),
+        };
+        let step = study.controller.step(&model, &mut memory, &obs);
+        for l in 0..L {
+            if !alive[l] {
+                continue;
+            }
+            let (g, u) = (step.g.0[l], step.u.0[l]);
+            let why = if !(g.is_finite() && g != 0.0) {
+                Some(DivergenceReason::InvalidGain)
+            } else {
+                bound_violation(
+                    u,
+                    sc.threshold,
+                    DivergenceReason::InputBound,
+                    DivergenceReason::NonFiniteInput,
+                )
+            };
+            if let Some(why) = why {
+                stop(&mut divergence[l], &mut alive[l], k, why);
+            }
+        }
+
+        // 4. The disturbance terms, summed per channel.
+        let mut matched = zero;
+        if unmatched {
+            chain_add.fill(zero);
+            eta_add.fill(zero);
+        }
+        for (j, term) in sc.disturbance.terms.iter().enumerate() {
+            let v = Lanes(dist.sample(&sc.disturbance, j, &rng, runs, k));
+            match term.channel {
+                Channel::Matched => matched = matched + v,
+                Channel::Chain(i) => chain_add[i - 1] = chain_add[i - 1] + v,
+                Channel::Eta(i) => eta_add[i - 1] = eta_add[i - 1] + v,
+            }
+        }
+
+        // 5. Recording (state before the step, as everywhere in the paper).
+        let yd = sc.reference.at(k);
+        for (l, rec) in recorders.iter_mut().enumerate() {
+            if let Some(tr) = rec {
+                tr.y_ref[k] = yd;
+                tr.d[k] = matched.0[l];
+                if alive[l] {
+                    for i in 0..r {
+                        tr.x[k * r + i] = xi[i].0[l];
+                    }
+                    for i in 0..m {
+                        tr.eta[k * m + i] = eta[i].0[l];
+                    }
+                    tr.y[k] = xi[0].0[l];
+                    tr.u[k] = step.u.0[l];
+                    tr.s[k] = step.s.0[l];
+                    tr.s_bar[k] = step.s_bar.0[l];
+                }
+            }
+        }
+
+        // 6. Metrics (lane-wise; a stopped lane's values are discarded at the end).
+        let u = step.u;
+        max_u = max(max_u, u.abs());
+        for e in &eta {
+            max_eta = max(max_eta, e.abs());
+        }
+        if k >= sc.transient {
+            let e = xi[0] - yd;
+            sum_e2 = sum_e2 + e * e;
+            max_e = max(max_e, e.abs());
+            max_s = max(max_s, step.s.abs());
+            sum_u2 = sum_u2 + u * u;
+            if k > sc.transient {
+                tv_u = tv_u + (u - prev_u).abs();
+            }
+        }
+        prev_u = u;
+
+        // 7. The plant, eq. (1): shift the output chain, x_r(k+1) = f + g u + d_gain d(k).
+        let (f, g) = plant.drift_gain(&xi, &eta);
+        plant.internal(&xi, &eta, &mut eta_next);
+        xi.rotate_left(1);
+        xi[r - 1] = f + g * u + d_gain * matched;
+        std::mem::swap(&mut eta, &mut eta_next);
+        if unmatched {
+            for i in 0..r - 1 {
+                xi[i] = xi[i] + chain_add[i];
+            }
+            for i in 0..m {
+                eta[i] = eta[i] + eta_add[i];
+            }
+        }
+
+        if !alive.iter().any(|&a| a) && recorders.iter().all(Option::is_none) {
+            break;
+        }
+    }
+
+    let window = (steps - sc.transient) as f64;
+    let metrics = std::array::from_fn(|l| {
+        if alive[l] {
+            RunMetrics {
+                rms_error: (sum_e2.0[l] / window).sqrt(),
+                max_abs_error: max_e.0[l],
+                max_abs_s: max_s.0[l],
+                tv_u: tv_u.0[l],
+                effort: sum_u2.0[l] / window,
+                max_abs_u: max_u.0[l],
+                max_abs_eta: max_eta.0[l],
+                divergence: None,
+            }
+        } else {
+            RunMetrics {
+                rms_error: f64::NAN,
+                max_abs_error: f64::NAN,
+                max_abs_s: f64::NAN,
+                tv_u: f64::NAN,
+                effort: f64::NAN,
+                max_abs_u: f64::NAN,
+                max_abs_eta: f64::NAN,
+                divergence: divergence[l],
+            }
+        }
+    });
+    for (l, rec) in recorders.iter_mut().enumerate() {
+        if let Some(tr) = rec {
+            tr.divergence = divergence[l];
+        }
+    }
+    BatchOutput { metrics, params }
+}

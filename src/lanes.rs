@@ -1,0 +1,174 @@
+//! Numbers the plant equations are written over: a plain `f64` (one run) or
+//! [`Lanes<L>`], `L` independent runs advanced in lock-step (structure of arrays).
+//!
+//! One closed-loop step is a chain of dependent floating-point operations, so a
+//! single run is latency-bound; evaluating the same chain over `L` runs at once
+//! lets the compiler vectorise across runs. Each lane performs exactly the scalar
+//! operations in the same order, so a run's result does not depend on which lane
+//! or batch it is in.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// The arithmetic the models need. Constants go on the right (`x * 2.0`).
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<f64, Output = Self>
+    + Sub<f64, Output = Self>
+    + Mul<f64, Output = Self>
+    + Div<f64, Output = Self>
+{
+    fn splat(v: f64) -> Self;
+    fn sin(self) -> Self;
+    fn cos(self) -> Self;
+    fn tanh(self) -> Self;
+    fn abs(self) -> Self;
+    /// Clips to `[lo, hi]`, leaving NaN as NaN (so divergence stays visible).
+    fn clip(self, lo: f64, hi: f64) -> Self;
+}
+
+/// Scalar clip that keeps NaN (unlike `f64::clamp` it also accepts infinite bounds).
+#[inline(always)]
+pub fn clip(u: f64, lo: f64, hi: f64) -> f64 {
+    if u < lo {
+        lo
+    } else if u > hi {
+        hi
+    } else {
+        u
+    }
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        f64::sin(self)
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    #[inline(always)]
+    fn tanh(self) -> Self {
+        f64::tanh(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn clip(self, lo: f64, hi: f64) -> Self {
+        clip(self, lo, hi)
+    }
+}
+
+/// `L` values, one per run, operated on lane by lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct Lanes<const L: usize>(pub [f64; L]);
+
+impl<const L: usize> Lanes<L> {
+    /// Lane-wise map.
+    #[inline(always)]
+    pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut out = self.0;
+        for v in out.iter_mut() {
+            *v = f(*v);
+        }
+        Lanes(out)
+    }
+
+    /// Lane-wise combination of two batches.
+    #[inline(always)]
+    pub fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut out = self.0;
+        for (v, o) in out.iter_mut().zip(other.0) {
+            *v = f(*v, o);
+        }
+        Lanes(out)
+    }
+}
+
+macro_rules! lane_ops {
+    ($($trait:ident $method:ident $op:tt),+) => {$(
+        impl<const L: usize> $trait for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, rhs: Self) -> Self {
+                self.zip(rhs, |a, b| a $op b)
+            }
+        }
+        impl<const L: usize> $trait<f64> for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, rhs: f64) -> Self {
+                self.map(|a| a $op rhs)
+            }
+        }
+    )+};
+}
+lane_ops!(Add add +, Sub sub -, Mul mul *, Div div /);
+
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|a| -a)
+    }
+}
+
+impl<const L: usize> Real for Lanes<L> {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Lanes([v; L])
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        self.map(f64::sin)
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        self.map(f64::cos)
+    }
+    #[inline(always)]
+    fn tanh(self) -> Self {
+        self.map(f64::tanh)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+    #[inline(always)]
+    fn clip(self, lo: f64, hi: f64) -> Self {
+        self.map(|u| clip(u, lo, hi))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_compute_exactly_what_scalars_compute() {
+        let a = Lanes([0.3, -1.7, 2.5, 1e-3]);
+        let b = Lanes([1.1, 0.2, -0.9, 7.0]);
+        let expr =
+            |x: Lanes<4>, y: Lanes<4>| (x * y - x / y + x.sin() * 2.0 - y.tanh()).abs() + 1.0;
+        let got = expr(a, b);
+        for i in 0..4 {
+            let (x, y) = (a.0[i], b.0[i]);
+            let want = (x * y - x / y + x.sin() * 2.0 - y.tanh()).abs() + 1.0;
+            assert_eq!(got.0[i].to_bits(), want.to_bits());
+        }
+        assert!(Lanes([f64::NAN, 5.0]).clip(-1.0, 1.0).0[0].is_nan());
+        assert_eq!(Lanes([f64::NAN, 5.0]).clip(-1.0, 1.0).0[1], 1.0);
+    }
+}

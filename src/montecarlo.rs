@@ -1,0 +1,160 @@
+//! Monte Carlo studies: many runs of one study, in batches of [`BATCH`] lanes, on a
+//! rayon pool. Run `i`'s result depends only on `(seed, i)`: not on the batch it
+//! lands in, the thread count, or how runs are split across calls (`first_run`).
+//! Memory is per run (metrics and drawn parameters), plus the trajectories asked for.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Mutex;
+
+use rayon::prelude::*;
+
+use crate::control::Controller;
+use crate::engine::{run_batch, RunMetrics, Study, Trajectory, BATCH};
+use crate::error::{Error, Result};
+use crate::plant::Plant;
+
+/// Shared between a running study and whoever watches it: cancel, and progress.
+#[derive(Debug, Default)]
+pub struct RunControl {
+    /// Set to stop: batches not yet started are skipped.
+    pub cancel: AtomicBool,
+    /// Runs finished so far.
+    pub done: AtomicU64,
+}
+
+/// What a study returns, in run order.
+#[derive(Debug, Clone)]
+pub struct MonteCarloOutput {
+    pub metrics: Vec<RunMetrics>,
+    /// Row-major `(runs, n_params)`: each run's true plant parameters.
+    pub params: Vec<f64>,
+    /// `(run index, trajectory)` for each recorded run, by run index.
+    pub trajectories: Vec<(u64, Trajectory)>,
+    /// True if the study was cancelled before every run finished.
+    pub cancelled: bool,
+}
+
+/// Runs `first_run .. first_run + runs` of `study` on `threads` threads (`None`: all cores).
+/// `record` lists run indices whose full trajectories are kept.
+pub fn monte_carlo<C: Controller + Sync>(
+    study: &Study<C>,
+    first_run: u64,
+    runs: usize,
+    record: &[u64],
+    threads: Option<usize>,
+    control: &RunControl,
+) -> Result<MonteCarloOutput> {
+    study
+        .scenario
+        .validate(study.plant, study.model, study.controller)?;
+    if runs == 0 {
+        return Err(Error::out_of_range("runs", "an integer >= 1", 0.0));
+    }
+    let last = first_run.checked_add(runs as u64 - 1).ok_or_else(|| {
+        Error::out_of_range(
+            "first_run",
+            "such that first_run + runs fits in 64 bits",
+            first_run as f64,
+        )
+    })?;
+    if let Some(&bad) = record.iter().find(|&&i| i < first_run || i > last) {
+        return Err(Error::out_of_range(
+            "record",
+            &format!(
+                "run indices in [first_run, first_run + runs) = [{first_run}, {})",
+                last as u128 + 1
+            ),
+            bad as f64,
+        ));
+    }
+    if threads == Some(0) {
+        return Err(Error::out_of_range(
+            "threads",
+            "an integer >= 1 or None (all cores)",
+            0.0,
+        ));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Mismatch(format!("threads: could not start the thread pool: {e}")))?;
+
+    let n_params = study.plant.param_names().len();
+    let (r, m, steps) = (
+        Plant::<f64>::r(study.plant),
+        Plant::<f64>::eta_dim(study.plant),
+        study.scenario.steps,
+    );
+    let mut metrics = vec![RunMetrics::default(); runs];
+    let mut params = vec![f64::NAN; runs * n_params];
+    let recorded = Mutex::new(Vec::new());
+
+    pool.install(|| {
+        metrics
+            .par_chunks_mut(BATCH)
+            .zip(params.par_chunks_mut(BATCH * n_params))
+            .enumerate()
+            .for_each(|(b, (metrics, params))| {
+                if control.cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                let start = first_run + (b * BATCH) as u64;
+                let n = metrics.len();
+                // A partial last batch repeats its last run in the spare lanes (results discarded).
+                let lanes: [u64; BATCH] = std::array::from_fn(|l| start + l.min(n - 1) as u64);
+                let mut traces: Vec<Option<Trajectory>> = (0..BATCH)
+                    .map(|l| {
+                        (l < n && record.contains(&lanes[l])).then(|| Trajectory::new(steps, r, m))
+                    })
+                    .collect();
+                let mut recorders: [Option<&mut Trajectory>; BATCH] = [const { None }; BATCH];
+                for (slot, trace) in recorders.iter_mut().zip(traces.iter_mut()) {
+                    *slot = trace.as_mut();
+                }
+                let out = run_batch::<C, BATCH>(study, &lanes, &mut recorders);
+                metrics.copy_from_slice(&out.metrics[..n]);
+                for (row, drawn) in params.chunks_mut(n_params).zip(&out.params) {
+                    row.copy_from_slice(drawn);
+                }
+                let kept: Vec<(u64, Trajectory)> = traces
+                    .into_iter()
+                    .enumerate()
+                    .filter_map(|(l, t)| t.map(|t| (lanes[l], t)))
+                    .collect();
+                if !kept.is_empty() {
+                    recorded
+                        .lock()
+                        .expect("no panics while holding the lock")
+                        .extend(kept);
+                }
+                control.done.fetch_add(n as u64, Ordering::Relaxed);
+            });
+    });
+
+    let mut trajectories = recorded
+        .into_inner()
+        .expect("no panics while holding the lock");
+    trajectories.sort_by_key(|(i, _)| *i);
+    trajectories.dedup_by_key(|(i, _)| *i);
+    Ok(MonteCarloOutput {
+        metrics,
+        params,
+        trajectories,
+        cancelled: control.cancel.load(Ordering::Relaxed),
+    })
+}
+
+impl Default for RunMetrics {
+    fn default() -> Self {
+        RunMetrics {
+            rms_error: f64::NAN,
+            max_abs_error: f64::NAN,
+            max_abs_s: f64::NAN,
+            tv_u: f64::NAN,
+            effort: f64::NAN,
+            max_abs_u: f64::NAN,
+            max_abs_eta: f64::NAN,
+            divergence: None,
+        }
+    }
+}

@@ -1,0 +1,148 @@
+//! Counter-based randomness: every random number is a pure function of
+//! `(seed, run, step, stream)`, so a run's draws do not depend on the batch it is
+//! in, the thread that runs it, or how runs are split into calls.
+//!
+//! The generator is Philox4x32-10 (Salmon et al., "Parallel random numbers: as
+//! easy as 1, 2, 3", SC 2011), checked against the Random123 known-answer vectors.
+
+/// Philox4x32-10: 128 random bits from a 128-bit counter and a 64-bit key.
+#[inline(always)]
+pub fn philox4x32(mut ctr: [u32; 4], mut key: [u32; 2]) -> [u32; 4] {
+    const M0: u64 = 0xD251_1F53;
+    const M1: u64 = 0xCD9E_8D57;
+    const W0: u32 = 0x9E37_79B9;
+    const W1: u32 = 0xBB67_AE85;
+    for round in 0..10 {
+        if round > 0 {
+            key[0] = key[0].wrapping_add(W0);
+            key[1] = key[1].wrapping_add(W1);
+        }
+        let p0 = M0 * ctr[0] as u64;
+        let p1 = M1 * ctr[2] as u64;
+        ctr = [
+            (p1 >> 32) as u32 ^ ctr[1] ^ key[0],
+            p1 as u32,
+            (p0 >> 32) as u32 ^ ctr[3] ^ key[1],
+            p0 as u32,
+        ];
+    }
+    ctr
+}
+
+/// The step value reserved for per-run draws (plant parameters, phases, initial states).
+pub const PER_RUN: u32 = u32::MAX;
+
+/// Stream ids: each consumer of randomness has its own, so adding one never shifts another.
+pub mod stream {
+    /// Per-step noise (and per-run phase) of disturbance term `j`: `DISTURBANCE + j`.
+    pub const DISTURBANCE: u32 = 0x100;
+    /// Measurement noise on `xi_i`: `MEASUREMENT + i`.
+    pub const MEASUREMENT: u32 = 0x200;
+    /// Plant parameter `p`'s draw: `PARAMETER + p`.
+    pub const PARAMETER: u32 = 0x300;
+    /// Initial-state spread of `xi_i` (`X0 + i`) and `eta_i` (`ETA0 + i`).
+    pub const X0: u32 = 0x400;
+    pub const ETA0: u32 = 0x500;
+}
+
+/// The random source of one study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rng {
+    key: [u32; 2],
+}
+
+const TWO_POW_M53: f64 = 1.0 / (1u64 << 53) as f64;
+
+/// 53 random bits as a double in the open interval (0, 1).
+#[inline(always)]
+fn open01(hi: u32, lo: u32) -> f64 {
+    let bits = (((hi as u64) << 32) | lo as u64) >> 11;
+    (bits as f64 + 0.5) * TWO_POW_M53
+}
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng {
+            key: [seed as u32, (seed >> 32) as u32],
+        }
+    }
+
+    #[inline(always)]
+    fn bits(&self, run: u64, step: u32, stream: u32) -> [u32; 4] {
+        philox4x32([run as u32, (run >> 32) as u32, step, stream], self.key)
+    }
+
+    /// Two independent uniforms in (0, 1) for `(run, step, stream)`.
+    #[inline(always)]
+    pub fn uniforms(&self, run: u64, step: u32, stream: u32) -> (f64, f64) {
+        let b = self.bits(run, step, stream);
+        (open01(b[0], b[1]), open01(b[2], b[3]))
+    }
+
+    /// One uniform in (0, 1).
+    #[inline(always)]
+    pub fn uniform(&self, run: u64, step: u32, stream: u32) -> f64 {
+        self.uniforms(run, step, stream).0
+    }
+
+    /// One standard normal (Box-Muller on the two uniforms of `(run, step, stream)`).
+    #[inline(always)]
+    pub fn normal(&self, run: u64, step: u32, stream: u32) -> f64 {
+        let (u1, u2) = self.uniforms(run, step, stream);
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn philox_matches_random123_known_answers() {
+        assert_eq!(
+            philox4x32([0; 4], [0; 2]),
+            [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]
+        );
+        assert_eq!(
+            philox4x32([u32::MAX; 4], [u32::MAX; 2]),
+            [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]
+        );
+        assert_eq!(
+            philox4x32(
+                [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+                [0xa4093822, 0x299f31d0]
+            ),
+            [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
+        );
+    }
+
+    #[test]
+    fn normals_have_unit_moments_and_uniforms_stay_open() {
+        let rng = Rng::new(42);
+        let n = 200_000u64;
+        let (mut s1, mut s2, mut s4) = (0.0, 0.0, 0.0);
+        for run in 0..n {
+            let z = rng.normal(run, 7, stream::DISTURBANCE);
+            s1 += z;
+            s2 += z * z;
+            s4 += z * z * z * z;
+            let u = rng.uniform(run, 7, stream::X0);
+            assert!(u > 0.0 && u < 1.0);
+        }
+        let (m, v, k) = (s1 / n as f64, s2 / n as f64, s4 / n as f64);
+        assert!(m.abs() < 4.0 / (n as f64).sqrt(), "mean {m}");
+        assert!((v - 1.0).abs() < 0.02, "variance {v}");
+        assert!((k - 3.0).abs() < 0.1, "fourth moment {k}");
+    }
+
+    #[test]
+    fn draws_depend_on_every_coordinate() {
+        let rng = Rng::new(1);
+        let base = rng.uniform(5, 9, 3);
+        assert_ne!(base, rng.uniform(6, 9, 3));
+        assert_ne!(base, rng.uniform(5, 10, 3));
+        assert_ne!(base, rng.uniform(5, 9, 4));
+        assert_ne!(base, Rng::new(2).uniform(5, 9, 3));
+        assert_eq!(base, rng.uniform(5, 9, 3));
+    }
+}

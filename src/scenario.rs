@@ -1,0 +1,171 @@
+//! Everything about a study except plant, model and controller: run length,
+//! reference, disturbance, noise, initial states, uncertainty, seed, metric window
+//! and divergence threshold, with its validation against the plant.
+
+use crate::control::Controller;
+use crate::disturbance::Disturbance;
+use crate::error::{all_finite, finite, Error, Result};
+use crate::plant::{BuiltinPlant, Plant};
+use crate::uncertainty::Uncertainty;
+
+/// A scalar signal over steps: a constant or samples (indexed by step).
+#[derive(Debug, Clone, Copy)]
+pub enum Signal<'a> {
+    Constant(f64),
+    Samples(&'a [f64]),
+}
+
+impl Signal<'_> {
+    #[inline(always)]
+    pub fn at(&self, k: usize) -> f64 {
+        match self {
+            Signal::Constant(v) => *v,
+            Signal::Samples(s) => s[k],
+        }
+    }
+
+    /// Checks finiteness and that there are at least `needed` samples.
+    pub fn validate(&self, name: &str, needed: usize, why: &str) -> Result<()> {
+        match self {
+            Signal::Constant(v) => finite(name, *v).map(|_| ()),
+            Signal::Samples(s) => {
+                if s.len() < needed {
+                    return Err(Error::Length {
+                        name: name.to_owned(),
+                        expected: format!("at least {needed} samples are needed ({why})"),
+                        got: s.len(),
+                    });
+                }
+                all_finite(name, &s[..needed])
+            }
+        }
+    }
+}
+
+/// The conditions every run of a study shares; per-run randomness is keyed by `seed`.
+#[derive(Debug, Clone)]
+pub struct Scenario<'a> {
+    /// Steps `k = 0 .. steps - 1`.
+    pub steps: usize,
+    /// `y_d(k)`, needed for `k = 0 .. steps + r - 1`.
+    pub reference: Signal<'a>,
+    /// The disturbance terms and their channels.
+    pub disturbance: Disturbance,
+    /// Standard deviation of white Gaussian noise on each measured `xi_i` (0 = none).
+    pub measurement_noise: f64,
+    /// `xi(0)`, and per component the half-width of a uniform spread around it (empty = none).
+    pub x0: Vec<f64>,
+    pub x0_spread: Vec<f64>,
+    /// `eta(0)` and its spread, likewise.
+    pub eta0: Vec<f64>,
+    pub eta0_spread: Vec<f64>,
+    /// Per-run draws of true plant parameters, by parameter index.
+    pub uncertainty: Vec<(usize, Uncertainty)>,
+    pub seed: u64,
+    /// Metrics cover `k in [transient, steps)` (some the whole run).
+    pub transient: usize,
+    /// A run stops when `|xi|`, `|eta|` or `|u|` exceeds this (infinite: only non-finite).
+    pub threshold: f64,
+}
+
+fn check_len(name: &str, got: usize, want: usize, what: &str) -> Result<()> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(Error::Length {
+            name: name.to_owned(),
+            expected: format!("{what} ({want})"),
+            got,
+        })
+    }
+}
+
+impl Scenario<'_> {
+    /// Checks the scenario against the plant, the controller's model and the controller.
+    pub fn validate<C: Controller>(
+        &self,
+        plant: &BuiltinPlant,
+        model: &BuiltinPlant,
+        controller: &C,
+    ) -> Result<()> {
+        let (r, m) = (Plant::<f64>::r(plant), Plant::<f64>::eta_dim(plant));
+        if self.steps == 0 {
+            return Err(Error::out_of_range("steps", "an integer >= 1", 0.0));
+        }
+        if controller.r() != r {
+            return Err(Error::Length {
+                name: "lam".to_owned(),
+                expected: format!(
+                    "the plant has relative degree r = {r}, so lam needs r - 1 = {} entries",
+                    r - 1
+                ),
+                got: controller.r() - 1,
+            });
+        }
+        let (mr, mm) = (Plant::<f64>::r(model), Plant::<f64>::eta_dim(model));
+        if mr != r || mm != m {
+            return Err(Error::Mismatch(format!(
+                "model must have the plant's shape (r = {r}, eta_dim = {m}), got r = {mr}, eta_dim = {mm}"
+            )));
+        }
+        if self.x0.len() != r {
+            return Err(Error::Length {
+                name: "x0".to_owned(),
+                expected: format!("the plant has r = {r} states xi = [y(0) .. y(r-1)]"),
+                got: self.x0.len(),
+            });
+        }
+        all_finite("x0", &self.x0)?;
+        if self.eta0.len() != m {
+            return Err(Error::Length {
+                name: "eta0".to_owned(),
+                expected: format!("the plant has eta_dim = {m} internal states"),
+                got: self.eta0.len(),
+            });
+        }
+        all_finite("eta0", &self.eta0)?;
+        for (name, spread, want) in [
+            ("x0_spread", &self.x0_spread, r),
+            ("eta0_spread", &self.eta0_spread, m),
+        ] {
+            if !spread.is_empty() {
+                check_len(name, spread.len(), want, "one half-width per state")?;
+            }
+            if let Some(&v) = spread.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+                return Err(Error::out_of_range(name, "finite half-widths >= 0", v));
+            }
+        }
+        self.reference
+            .validate("reference", self.steps + r, "y_d(0) .. y_d(steps + r - 1)")?;
+        self.disturbance.validate(self.steps, r, m)?;
+        if !(self.measurement_noise.is_finite() && self.measurement_noise >= 0.0) {
+            return Err(Error::out_of_range(
+                "measurement_noise",
+                "a finite standard deviation >= 0",
+                self.measurement_noise,
+            ));
+        }
+        let names = plant.param_names();
+        for (index, u) in &self.uncertainty {
+            let name = names
+                .get(*index)
+                .ok_or_else(|| Error::Mismatch(format!("parameter index {index}")))?;
+            u.validate(name)?;
+        }
+        if self.transient >= self.steps {
+            return Err(Error::out_of_range(
+                "transient",
+                &format!("an integer in [0, steps) = [0, {})", self.steps),
+                self.transient as f64,
+            ));
+        }
+        if !(self.threshold > 0.0) {
+            return Err(Error::out_of_range(
+                "divergence_threshold",
+                "a number > 0 (inf for none)",
+                self.threshold,
+            ));
+        }
+        Ok(())
+    }
+}
