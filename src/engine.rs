@@ -80,6 +80,22 @@ pub struct RunMetrics {
     pub divergence: Option<(usize, DivergenceReason)>,
 }
 
+impl Default for RunMetrics {
+    /// All metrics NaN, no divergence: the state of a run not yet run.
+    fn default() -> Self {
+        RunMetrics {
+            rms_error: f64::NAN,
+            max_abs_error: f64::NAN,
+            max_abs_s: f64::NAN,
+            tv_u: f64::NAN,
+            effort: f64::NAN,
+            max_abs_u: f64::NAN,
+            max_abs_eta: f64::NAN,
+            divergence: None,
+        }
+    }
+}
+
 /// A recorded run. Entry `k` of each series is the value at step `k`; from the
 /// divergence step on, the state, input and sliding series are NaN (the applied
 /// reference and matched disturbance are kept).
@@ -371,11 +387,11 @@ pub fn run_batch<C: Controller, const L: usize>(
                 tr.y_ref[k] = yd;
                 tr.d[k] = matched.0[l];
                 if alive[l] {
-                    for i in 0..r {
-                        tr.x[k * r + i] = xi[i].0[l];
+                    for (slot, x) in tr.x[k * r..(k + 1) * r].iter_mut().zip(&xi) {
+                        *slot = x.0[l];
                     }
-                    for i in 0..m {
-                        tr.eta[k * m + i] = eta[i].0[l];
+                    for (slot, e) in tr.eta[k * m..(k + 1) * m].iter_mut().zip(&eta) {
+                        *slot = e.0[l];
                     }
                     tr.y[k] = xi[0].0[l];
                     tr.u[k] = step.u.0[l];
@@ -438,14 +454,8 @@ pub fn run_batch<C: Controller, const L: usize>(
             }
         } else {
             RunMetrics {
-                rms_error: f64::NAN,
-                max_abs_error: f64::NAN,
-                max_abs_s: f64::NAN,
-                tv_u: f64::NAN,
-                effort: f64::NAN,
-                max_abs_u: f64::NAN,
-                max_abs_eta: f64::NAN,
                 divergence: divergence[l],
+                ..RunMetrics::default()
             }
         }
     });

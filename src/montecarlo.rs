@@ -143,18 +143,3 @@ pub fn monte_carlo<C: Controller + Sync>(
         cancelled: control.cancel.load(Ordering::Relaxed),
     })
 }
-
-impl Default for RunMetrics {
-    fn default() -> Self {
-        RunMetrics {
-            rms_error: f64::NAN,
-            max_abs_error: f64::NAN,
-            max_abs_s: f64::NAN,
-            tv_u: f64::NAN,
-            effort: f64::NAN,
-            max_abs_u: f64::NAN,
-            max_abs_eta: f64::NAN,
-            divergence: None,
-        }
-    }
-}

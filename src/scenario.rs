@@ -108,21 +108,19 @@ impl Scenario<'_> {
                 "model must have the plant's shape (r = {r}, eta_dim = {m}), got r = {mr}, eta_dim = {mm}"
             )));
         }
-        if self.x0.len() != r {
-            return Err(Error::Length {
-                name: "x0".to_owned(),
-                expected: format!("the plant has r = {r} states xi = [y(0) .. y(r-1)]"),
-                got: self.x0.len(),
-            });
-        }
+        check_len(
+            "x0",
+            self.x0.len(),
+            r,
+            "the plant has r states xi = [y(0) .. y(r-1)]",
+        )?;
         all_finite("x0", &self.x0)?;
-        if self.eta0.len() != m {
-            return Err(Error::Length {
-                name: "eta0".to_owned(),
-                expected: format!("the plant has eta_dim = {m} internal states"),
-                got: self.eta0.len(),
-            });
-        }
+        check_len(
+            "eta0",
+            self.eta0.len(),
+            m,
+            "the plant has eta_dim internal states",
+        )?;
         all_finite("eta0", &self.eta0)?;
         for (name, spread, want) in [
             ("x0_spread", &self.x0_spread, r),
@@ -159,7 +157,7 @@ impl Scenario<'_> {
                 self.transient as f64,
             ));
         }
-        if !(self.threshold > 0.0) {
+        if self.threshold.is_nan() || self.threshold <= 0.0 {
             return Err(Error::out_of_range(
                 "divergence_threshold",
                 "a number > 0 (inf for none)",

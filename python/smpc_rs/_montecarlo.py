@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _core
 from ._simulate import SimulationResult, _check_types, _signal, _vector
-from .disturbance import Disturbance, as_disturbance
+from .disturbance import as_disturbance
 from .models import Plant
 from .uncertainty import Uncertainty, as_uncertainty
 

@@ -17,6 +17,8 @@ from typing import Any, Iterable, Optional, Sequence as Seq, Tuple, Union
 
 import numpy as np
 
+from ._simulate import _vector
+
 __all__ = [
     "Disturbance",
     "Constant",
@@ -165,13 +167,7 @@ class Sequence(_Process):
 
     def __init__(self, values: Any, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
-        try:
-            arr = np.ascontiguousarray(values, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise TypeError(f"Sequence needs a 1-D array of floats, got {type(values).__name__}") from exc
-        if arr.ndim != 1:
-            raise ValueError(f"Sequence needs a 1-D array, got shape {arr.shape}")
-        self.values = arr
+        self.values = _vector("Sequence", values, "a 1-D array of floats")
 
     def _values(self) -> list[float]:
         return self.values.tolist()
