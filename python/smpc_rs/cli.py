@@ -57,6 +57,32 @@ def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
     return 0
 
 
+def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
+    """Runs the sweep a TOML file describes; writes the per-run table and the per-point aggregate."""
+    from . import sweep
+    from .config import load_sweep
+
+    kwargs = load_sweep(config)
+    result = sweep(threads=threads, progress=progress, **kwargs)
+    table = result.to_pandas()
+    table["diverged_reason"] = table["diverged_reason"].astype("string")
+    if "lam" in table:
+        table["lam"] = table["lam"].astype(str)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        import pyarrow  # noqa: F401
+
+        path = out.with_suffix(".parquet")
+        table.to_parquet(path, index=False)
+    except ImportError:
+        path = out.with_suffix(".csv")
+        table.to_csv(path, index=False)
+    agg_path = out.with_name(out.stem + "_aggregate.csv")
+    result.aggregate().to_csv(agg_path, index=False)
+    print(f"{len(result.points)} grid points x {kwargs['runs']} runs: wrote {path} and {agg_path}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -75,9 +101,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     rep.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     rep.add_argument("--steps-exact", type=_positive_int, default=3000, help="steps of the paper-exact run")
     rep.add_argument("--steps-bounded", type=_positive_int, default=25000, help="steps of the bounded-rudder run")
+    swp = sub.add_parser(
+        "sweep",
+        help="run a robustness sweep described by a TOML file and write the per-run table "
+        "(Parquet when pyarrow is installed, else CSV) and a per-grid-point aggregate (CSV)",
+    )
+    swp.add_argument("config", type=Path, help="TOML file (see smpc_rs.config for the format)")
+    swp.add_argument("--out", type=Path, required=True, help="output path without suffix")
+    swp.add_argument("--threads", type=_positive_int, default=None, help="worker threads (default: all cores)")
+    swp.add_argument("--progress", action="store_true", help="show a progress bar (needs tqdm)")
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         return reproduce(args.out, args.steps_exact, args.steps_bounded)
+    if args.command == "sweep":
+        return run_sweep(args.config, args.out, args.threads, args.progress)
     parser.error(f"unknown command {args.command}")  # pragma: no cover
     return 2
 

@@ -1,0 +1,119 @@
+"""Sweep studies from TOML files (``smpc-rs sweep FILE``).
+
+A file names the plant, the controller, the study and the grid::
+
+    plant = "ShipCourse"            # a class of smpc_rs.models
+    [plant_params]                  # optional: nominal parameters
+    ts = 0.1
+    [controller]                    # arguments of smpc_rs.SMPC
+    lam = [-0.5]
+    gamma = 0.5
+    sigma = 0.5
+    [study]                         # arguments of smpc_rs.monte_carlo
+    steps = 2000
+    runs = 200
+    seed = 0
+    x0 = [-0.05, 0.0]
+    reference = { sine = { amplitude = 0.1, period = 600 } }   # or a float; period in steps
+    [[disturbance]]                 # terms, summed; kind is a class of smpc_rs.disturbance
+    kind = "Gaussian"
+    mean = 0.05
+    std = 0.01
+    [uncertainty]                   # parameter = relative half-width, or { normal = 0.1 }, { choice = [..] }
+    K = 0.2
+    [grid]                          # parameter = list, or { linspace = [start, stop, num] }
+    gamma = { linspace = [-0.9, 0.9, 7] }
+    sigma = [0.0, 0.5]
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _core, disturbance, models, uncertainty
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python < 3.11
+    import tomli as tomllib
+
+__all__ = ["load_sweep"]
+
+_UNCERTAINTY = {"uniform": uncertainty.Uniform, "normal": uncertainty.Normal, "choice": uncertainty.Choice}
+_SECTIONS = {"plant", "plant_params", "controller", "study", "disturbance", "uncertainty", "grid"}
+
+
+def _grid_values(name: str, spec: Any) -> list:
+    if isinstance(spec, dict):
+        if set(spec) != {"linspace"} or len(spec["linspace"]) != 3:
+            raise ValueError(f"grid.{name}: give a list or {{ linspace = [start, stop, num] }}, got {spec!r}")
+        start, stop, num = spec["linspace"]
+        return np.linspace(float(start), float(stop), int(num)).tolist()
+    if not isinstance(spec, list) or not spec:
+        raise ValueError(f"grid.{name} must be a non-empty list, got {spec!r}")
+    return spec
+
+
+def _uncertainty(name: str, spec: Any) -> Any:
+    if isinstance(spec, dict):
+        if len(spec) != 1 or next(iter(spec)) not in _UNCERTAINTY:
+            raise ValueError(f"uncertainty.{name}: give a float or one of {{ {' | '.join(_UNCERTAINTY)} = ... }}")
+        kind, value = next(iter(spec.items()))
+        return _UNCERTAINTY[kind](value)
+    return spec
+
+
+def _reference(spec: Any, steps: int, r: int) -> Any:
+    if isinstance(spec, dict):
+        if set(spec) != {"sine"}:
+            raise ValueError(f"study.reference: give a float or {{ sine = {{ amplitude, period }} }}, got {spec!r}")
+        k = np.arange(steps + r)
+        return float(spec["sine"]["amplitude"]) * np.sin(2 * np.pi * k / float(spec["sine"]["period"]))
+    return spec
+
+
+def _disturbance(terms: list) -> Any:
+    total = None
+    for term in terms:
+        term = dict(term)
+        kind = term.pop("kind", None)
+        cls = getattr(disturbance, str(kind), None)
+        if not (isinstance(cls, type) and issubclass(cls, disturbance.Disturbance)) or cls is disturbance.Sum:
+            raise ValueError(f"disturbance kind must name a class of smpc_rs.disturbance, got {kind!r}")
+        if isinstance(term.get("channel"), list):
+            term["channel"] = tuple(term["channel"])
+        part = cls(**term)
+        total = part if total is None else total + part
+    return 0.0 if total is None else total
+
+
+def load_sweep(path: Path) -> dict[str, Any]:
+    """The keyword arguments of ``smpc_rs.sweep`` described by a TOML file."""
+    with open(path, "rb") as fh:
+        cfg = tomllib.load(fh)
+    unknown = set(cfg) - _SECTIONS
+    if unknown:
+        raise ValueError(f"{path}: unknown section {sorted(unknown)[0]!r}; the sections are {sorted(_SECTIONS)}")
+    plant_cls = getattr(models, str(cfg.get("plant")), None)
+    if not (isinstance(plant_cls, type) and issubclass(plant_cls, models.Plant)) or plant_cls is models.Plant:
+        raise ValueError(f"{path}: plant must name a class of smpc_rs.models, got {cfg.get('plant')!r}")
+    plant = plant_cls(**cfg.get("plant_params", {}))
+    study = dict(cfg.get("study", {}))
+    for required in ("steps", "runs"):
+        if required not in study:
+            raise ValueError(f"{path}: [study] needs {required!r}")
+    study["reference"] = _reference(study.get("reference", 0.0), int(study["steps"]), plant.r)
+    if "grid" not in cfg:
+        raise ValueError(f"{path}: a sweep needs a [grid] section")
+    return dict(
+        plant=plant,
+        controller=_core.SMPC(**cfg.get("controller", {})),
+        grid={name: _grid_values(name, spec) for name, spec in cfg["grid"].items()},
+        disturbance=_disturbance(cfg.get("disturbance", [])),
+        uncertainty={name: _uncertainty(name, spec) for name, spec in cfg.get("uncertainty", {}).items()},
+        **study,
+    )
