@@ -7,13 +7,14 @@ ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
 
 
-def test_readme_python_example_runs():
+def test_readme_python_examples_run():
     blocks = re.findall(r"```python\n(.*?)```", README, flags=re.S)
-    assert blocks, "README has a Python example"
+    assert len(blocks) >= 2, "README has the simulate and the Monte Carlo examples"
     namespace: dict = {}
-    exec(compile(blocks[0], "README.md", "exec"), namespace)
-    res = namespace["res"]
-    assert res.y.shape == (3000,) and not res.diverged
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    assert namespace["res"].y.shape == (3000,) and not namespace["res"].diverged
+    assert len(namespace["df"]) == 10_000 and namespace["mc"].trajectories[0].u.shape == (2000,)
 
 
 def test_ci_runs_the_readme_test_command():
