@@ -10,7 +10,7 @@ import smpc_rs as sr
 from smpc_rs import _core
 from oracle import oracle_for
 
-MODELS = [sr.models.ShipCourse, sr.models.Manipulator, sr.models.InternalBenchmark]
+MODELS = [sr.models.ShipCourse, sr.models.Manipulator, sr.models.InternalBenchmark, sr.models.NonMinimumPhase]
 
 
 @pytest.mark.parametrize("cls", MODELS)

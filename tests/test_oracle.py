@@ -14,6 +14,7 @@ PLANTS = {
     "ship": (sr.models.ShipCourse(), [-0.05, 0.0], None, {"K": 0.07, "T": 100.0}),
     "manipulator": (sr.models.Manipulator(), [0.3, 0.31], None, {"m": 1.05, "b": 0.45}),
     "internal": (sr.models.InternalBenchmark(), [0.2, -0.1], [0.3, -0.2], {"b0": 1.3, "a1": 0.4, "c2": 0.3}),
+    "non_minimum_phase": (sr.models.NonMinimumPhase(c=1.01), [0.1, 0.0], [0.2], {"a": 0.35}),
 }
 
 

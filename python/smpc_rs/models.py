@@ -12,7 +12,7 @@ from typing import Any, ClassVar, Sequence
 
 from . import _core
 
-__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark"]
+__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase"]
 
 
 def _real(owner: str, name: str, value: Any) -> float:
@@ -135,3 +135,16 @@ class InternalBenchmark(Plant):
         c4: float = 0.1,
     ) -> None:
         super().__init__(a1=a1, a2=a2, a3=a3, b0=b0, b1=b1, c1=c1, c2=c2, c3=c3, c4=c4)
+
+
+class NonMinimumPhase(Plant):
+    """A plant whose internal dynamics are unstable, the case the paper's ISS assumption
+    (Assumption 1, Theorem 2) excludes: ``r = 2``, one internal state, ``d`` additive,
+    ``f = a tanh(eta1) + 0.5 x2``, ``g = 1``, ``eta1(k+1) = c eta1 + b x1``. With
+    ``|c| > 1`` the law still drives ``s -> 0`` while ``eta`` grows like ``c^k``.
+    """
+
+    _kind = "NonMinimumPhase"
+
+    def __init__(self, a: float = 0.3, b: float = 0.5, c: float = 1.1) -> None:
+        super().__init__(a=a, b=b, c=c)

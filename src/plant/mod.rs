@@ -9,10 +9,12 @@
 
 mod internal_benchmark;
 mod manipulator;
+mod non_minimum_phase;
 mod ship;
 
 pub use internal_benchmark::InternalBenchmark;
 pub use manipulator::Manipulator;
+pub use non_minimum_phase::NonMinimumPhase;
 pub use ship::ShipCourse;
 
 use crate::error::{Error, Result};
@@ -114,50 +116,73 @@ pub(crate) fn finite_param(kind: &str, name: &str, value: f64) -> Result<()> {
     crate::error::finite(&format!("{kind}.{name}"), value).map(|_| ())
 }
 
-/// The built-in plants, as one type the engine and the bindings can hold. Over
-/// `f64` it is one plant with validated named parameters; over lanes, a batch of
-/// plants of one kind with per-run parameters.
-#[derive(Debug, Clone, PartialEq)]
-pub enum BuiltinPlant<V = f64> {
-    ShipCourse(ShipCourse<V>),
-    Manipulator(Manipulator<V>),
-    InternalBenchmark(InternalBenchmark<V>),
-}
+/// Declares [`BuiltinPlant`], one variant per model, and everything that must
+/// list every model (construction by kind name, per-kind dispatch), once.
+macro_rules! builtin_plants {
+    ($($model:ident),+ $(,)?) => {
+        /// The built-in plants, as one type the engine and the bindings can hold. Over
+        /// `f64` it is one plant with validated named parameters; over lanes, a batch of
+        /// plants of one kind with per-run parameters.
+        #[derive(Debug, Clone, PartialEq)]
+        pub enum BuiltinPlant<V = f64> {
+            $($model($model<V>),)+
+        }
 
-/// Dispatches a method call to the wrapped model.
-macro_rules! dispatch {
-    ($self:ident, $m:ident => $e:expr) => {
-        match $self {
-            BuiltinPlant::ShipCourse($m) => $e,
-            BuiltinPlant::Manipulator($m) => $e,
-            BuiltinPlant::InternalBenchmark($m) => $e,
+        /// Dispatches a method call to the wrapped model.
+        macro_rules! dispatch {
+            ($self:ident, $m:ident => $e:expr) => {
+                match $self {
+                    $(BuiltinPlant::$model($m) => $e,)+
+                }
+            };
+        }
+
+        impl BuiltinPlant {
+            /// The kinds [`BuiltinPlant::new`] accepts.
+            pub const KINDS: &'static [&'static str] = &[$($model::KIND),+];
+
+            /// The plant `kind` with its default parameters changed by `params`.
+            pub fn new(kind: &str, params: &[(&str, f64)]) -> Result<Self> {
+                let plant = match kind {
+                    $($model::KIND => BuiltinPlant::$model($model::default()),)+
+                    _ => {
+                        return Err(Error::UnknownPlant {
+                            kind: kind.to_owned(),
+                            allowed: Self::KINDS.join(", "),
+                        })
+                    }
+                };
+                plant.with_params(params)
+            }
+
+            /// The same kind with the given parameter values (in declaration order) over `V`,
+            /// e.g. one value per lane of a batch. Not validated: see [`BuiltinPlant::with_params`].
+            pub fn with_values<V: Copy>(&self, values: &[V]) -> BuiltinPlant<V> {
+                match self {
+                    $(BuiltinPlant::$model(_) => BuiltinPlant::$model($model::from_values(values)),)+
+                }
+            }
+
+            /// Validates a full set of parameter values (in declaration order) for this kind.
+            pub fn validate_values(&self, values: &[f64]) -> Result<()> {
+                match self.with_values(values) {
+                    $(BuiltinPlant::$model(p) => p.validate(),)+
+                }
+            }
+
+            /// A copy with the given parameters changed, validated.
+            pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
+                Ok(match self {
+                    $(BuiltinPlant::$model(p) => BuiltinPlant::$model(p.with_params(changes)?),)+
+                })
+            }
         }
     };
 }
 
+builtin_plants!(ShipCourse, Manipulator, InternalBenchmark, NonMinimumPhase);
+
 impl BuiltinPlant {
-    /// The kinds [`BuiltinPlant::new`] accepts.
-    pub const KINDS: &'static [&'static str] =
-        &[ShipCourse::KIND, Manipulator::KIND, InternalBenchmark::KIND];
-
-    /// The plant `kind` with its default parameters changed by `params`.
-    pub fn new(kind: &str, params: &[(&str, f64)]) -> Result<Self> {
-        let plant = match kind {
-            ShipCourse::KIND => BuiltinPlant::ShipCourse(ShipCourse::default()),
-            Manipulator::KIND => BuiltinPlant::Manipulator(Manipulator::default()),
-            InternalBenchmark::KIND => {
-                BuiltinPlant::InternalBenchmark(InternalBenchmark::default())
-            }
-            _ => {
-                return Err(Error::UnknownPlant {
-                    kind: kind.to_owned(),
-                    allowed: Self::KINDS.join(", "),
-                })
-            }
-        };
-        plant.with_params(params)
-    }
-
     /// The model's name (`"ShipCourse"`, ...).
     pub fn kind(&self) -> &'static str {
         fn kind_of<P: NamedParams>(_: &P) -> &'static str {
@@ -177,42 +202,6 @@ impl BuiltinPlant {
     /// Parameter values, in the order of [`BuiltinPlant::param_names`].
     pub fn param_values(&self) -> Vec<f64> {
         dispatch!(self, p => p.values())
-    }
-
-    /// The same kind with the given parameter values (in declaration order) over `V`,
-    /// e.g. one value per lane of a batch. Not validated: see [`BuiltinPlant::with_params`].
-    pub fn with_values<V: Copy>(&self, values: &[V]) -> BuiltinPlant<V> {
-        match self {
-            BuiltinPlant::ShipCourse(_) => {
-                BuiltinPlant::ShipCourse(ShipCourse::from_values(values))
-            }
-            BuiltinPlant::Manipulator(_) => {
-                BuiltinPlant::Manipulator(Manipulator::from_values(values))
-            }
-            BuiltinPlant::InternalBenchmark(_) => {
-                BuiltinPlant::InternalBenchmark(InternalBenchmark::from_values(values))
-            }
-        }
-    }
-
-    /// Validates a full set of parameter values (in declaration order) for this kind.
-    pub fn validate_values(&self, values: &[f64]) -> Result<()> {
-        match self.with_values(values) {
-            BuiltinPlant::ShipCourse(p) => p.validate(),
-            BuiltinPlant::Manipulator(p) => p.validate(),
-            BuiltinPlant::InternalBenchmark(p) => p.validate(),
-        }
-    }
-
-    /// A copy with the given parameters changed, validated.
-    pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
-        Ok(match self {
-            BuiltinPlant::ShipCourse(p) => BuiltinPlant::ShipCourse(p.with_params(changes)?),
-            BuiltinPlant::Manipulator(p) => BuiltinPlant::Manipulator(p.with_params(changes)?),
-            BuiltinPlant::InternalBenchmark(p) => {
-                BuiltinPlant::InternalBenchmark(p.with_params(changes)?)
-            }
-        })
     }
 }
 
@@ -256,7 +245,7 @@ mod tests {
         let err = BuiltinPlant::new("Boat", &[]).unwrap_err();
         assert!(
             err.to_string()
-                .contains("ShipCourse, Manipulator, InternalBenchmark"),
+                .contains("ShipCourse, Manipulator, InternalBenchmark, NonMinimumPhase"),
             "{err}"
         );
     }

@@ -1,0 +1,53 @@
+//! A plant whose internal dynamics are unstable (non-minimum phase): the failure
+//! the paper's ISS assumption (Assumption 1, Theorem 2) rules out. The law still
+//! drives `s -> 0` and `y -> y_d`, while `eta` grows like `c^k`.
+
+use super::{finite_param, named_params, Plant};
+use crate::lanes::Real;
+
+/// `r = 2`, one internal state, `d` additive (gain 1):
+/// `f = a tanh(eta1) + 0.5 x2`, `g = 1`, `eta1(k+1) = c eta1 + b x1`.
+/// For `|c| > 1` the zero dynamics `eta1(k+1) = c eta1 + b y_d` are unstable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NonMinimumPhase<V = f64> {
+    pub a: V,
+    pub b: V,
+    pub c: V,
+}
+
+impl Default for NonMinimumPhase {
+    fn default() -> Self {
+        NonMinimumPhase {
+            a: 0.3,
+            b: 0.5,
+            c: 1.1,
+        }
+    }
+}
+
+named_params!(NonMinimumPhase, "NonMinimumPhase", { a, b, c }, |p| {
+    for (name, value) in [("a", p.a), ("b", p.b), ("c", p.c)] {
+        finite_param("NonMinimumPhase", name, value)?;
+    }
+    Ok(())
+});
+
+impl<V: Real> Plant<V> for NonMinimumPhase<V> {
+    fn r(&self) -> usize {
+        2
+    }
+    fn eta_dim(&self) -> usize {
+        1
+    }
+    #[inline]
+    fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
+        (self.a * eta[0].tanh() + xi[1] * 0.5, V::splat(1.0))
+    }
+    #[inline]
+    fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
+        eta_next[0] = self.c * eta[0] + self.b * xi[0];
+    }
+    fn disturbance_gain(&self) -> V {
+        V::splat(1.0)
+    }
+}
