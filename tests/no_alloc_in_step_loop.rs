@@ -53,7 +53,13 @@ fn allocations_for(plant: &BuiltinPlant, steps: usize) -> usize {
 #[test]
 fn allocation_count_does_not_grow_with_steps() {
     for kind in BuiltinPlant::KINDS {
-        let plant = BuiltinPlant::new(kind, &[]).unwrap();
+        // A stable internal dynamics for the non-minimum-phase plant, so the long run runs through.
+        let stable: &[(&str, f64)] = if *kind == "NonMinimumPhase" {
+            &[("c", 0.5)]
+        } else {
+            &[]
+        };
+        let plant = BuiltinPlant::new(kind, stable).unwrap();
         let short = allocations_for(&plant, 10);
         let long = allocations_for(&plant, 10_000);
         assert_eq!(short, long, "{kind}: allocations inside the step loop");
