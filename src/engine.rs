@@ -9,6 +9,7 @@
 use crate::control::{Controller, Observation};
 use crate::disturbance::{Channel, DisturbanceLanes};
 use crate::lanes::{Lanes, Real};
+use crate::metrics::{MetricValues, MetricsAcc};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::random::{stream, Rng, PER_RUN};
 use crate::scenario::Scenario;
@@ -76,6 +77,12 @@ pub struct RunMetrics {
     pub max_abs_u: f64,
     /// Max of `|eta_i(k)|` over the whole run (0 without internal dynamics).
     pub max_abs_eta: f64,
+    /// Number of sign changes of `u(k) - u(k-1)` inside the window.
+    pub du_sign_changes: f64,
+    /// RMS of `u(k) - u(k-1)` inside the window.
+    pub rms_du: f64,
+    /// Share of `u`'s energy in the window above the high-frequency cutoff.
+    pub hf_share: f64,
     /// Step and reason, if the run stopped early.
     pub divergence: Option<(usize, DivergenceReason)>,
 }
@@ -91,6 +98,27 @@ impl Default for RunMetrics {
             effort: f64::NAN,
             max_abs_u: f64::NAN,
             max_abs_eta: f64::NAN,
+            du_sign_changes: f64::NAN,
+            rms_du: f64::NAN,
+            hf_share: f64::NAN,
+            divergence: None,
+        }
+    }
+}
+
+impl From<MetricValues<f64>> for RunMetrics {
+    fn from(m: MetricValues<f64>) -> Self {
+        RunMetrics {
+            rms_error: m.rms_error,
+            max_abs_error: m.max_abs_error,
+            max_abs_s: m.max_abs_s,
+            tv_u: m.tv_u,
+            effort: m.effort,
+            max_abs_u: m.max_abs_u,
+            max_abs_eta: m.max_abs_eta,
+            du_sign_changes: m.du_sign_changes,
+            rms_du: m.rms_du,
+            hf_share: m.hf_share,
             divergence: None,
         }
     }
@@ -286,11 +314,8 @@ pub fn run_batch<C: Controller, const L: usize>(
     let mut dist = DisturbanceLanes::new(&sc.disturbance, &rng, runs);
     let mut memory = study.controller.memory::<Lanes<L>>();
 
-    // Metric accumulators, lane-wise.
     let zero = Lanes::<L>::splat(0.0);
-    let (mut sum_e2, mut max_e, mut max_s, mut tv_u, mut sum_u2) = (zero, zero, zero, zero, zero);
-    let (mut max_u, mut max_eta, mut prev_u) = (zero, zero, zero);
-    let max = |a: Lanes<L>, b: Lanes<L>| a.zip(b, f64::max);
+    let mut metrics = MetricsAcc::<Lanes<L>>::new(sc.transient, sc.hf_cutoff);
 
     for k in 0..steps {
         // 1. The state must be finite and inside the threshold.
@@ -403,21 +428,7 @@ pub fn run_batch<C: Controller, const L: usize>(
 
         // 6. Metrics (lane-wise; a stopped lane's values are discarded at the end).
         let u = step.u;
-        max_u = max(max_u, u.abs());
-        for e in &eta {
-            max_eta = max(max_eta, e.abs());
-        }
-        if k >= sc.transient {
-            let e = xi[0] - yd;
-            sum_e2 = sum_e2 + e * e;
-            max_e = max(max_e, e.abs());
-            max_s = max(max_s, step.s.abs());
-            sum_u2 = sum_u2 + u * u;
-            if k > sc.transient {
-                tv_u = tv_u + (u - prev_u).abs();
-            }
-        }
-        prev_u = u;
+        metrics.update(k, xi[0] - yd, step.s, u, &eta);
 
         // 7. The plant, eq. (1): shift the output chain, x_r(k+1) = f + g u + d_gain d(k).
         let (f, g) = plant.drift_gain(&xi, &eta);
@@ -439,19 +450,21 @@ pub fn run_batch<C: Controller, const L: usize>(
         }
     }
 
-    let window = (steps - sc.transient) as f64;
+    let values = metrics.finish(steps);
     let metrics = std::array::from_fn(|l| {
         if alive[l] {
-            RunMetrics {
-                rms_error: (sum_e2.0[l] / window).sqrt(),
-                max_abs_error: max_e.0[l],
-                max_abs_s: max_s.0[l],
-                tv_u: tv_u.0[l],
-                effort: sum_u2.0[l] / window,
-                max_abs_u: max_u.0[l],
-                max_abs_eta: max_eta.0[l],
-                divergence: None,
-            }
+            RunMetrics::from(MetricValues {
+                rms_error: values.rms_error.0[l],
+                max_abs_error: values.max_abs_error.0[l],
+                max_abs_s: values.max_abs_s.0[l],
+                tv_u: values.tv_u.0[l],
+                effort: values.effort.0[l],
+                max_abs_u: values.max_abs_u.0[l],
+                max_abs_eta: values.max_abs_eta.0[l],
+                du_sign_changes: values.du_sign_changes.0[l],
+                rms_du: values.rms_du.0[l],
+                hf_share: values.hf_share.0[l],
+            })
         } else {
             RunMetrics {
                 divergence: divergence[l],

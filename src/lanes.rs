@@ -27,8 +27,27 @@ pub trait Real:
     fn cos(self) -> Self;
     fn tanh(self) -> Self;
     fn abs(self) -> Self;
+    fn sqrt(self) -> Self;
+    /// The larger of the two (the other one if either is NaN, as `f64::max`).
+    fn max(self, other: Self) -> Self;
+    /// `1.0` where negative, else `0.0` (for counting events lane-wise).
+    fn negative_indicator(self) -> Self;
+    /// `-1`, `0` or `1` (`sign(0) = 0`; NaN stays NaN).
+    fn sign(self) -> Self;
     /// Clips to `[lo, hi]`, leaving NaN as NaN (so divergence stays visible).
     fn clip(self, lo: f64, hi: f64) -> Self;
+}
+
+/// Scalar sign with `sign(0) = 0`, NaN kept.
+#[inline(always)]
+pub fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        x * 0.0
+    }
 }
 
 /// Scalar clip that keeps NaN (unlike `f64::clamp` it also accepts infinite bounds).
@@ -63,6 +82,26 @@ impl Real for f64 {
     #[inline(always)]
     fn abs(self) -> Self {
         f64::abs(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        f64::max(self, other)
+    }
+    #[inline(always)]
+    fn negative_indicator(self) -> Self {
+        if self < 0.0 {
+            1.0
+        } else {
+            0.0
+        }
+    }
+    #[inline(always)]
+    fn sign(self) -> Self {
+        sign(self)
     }
     #[inline(always)]
     fn clip(self, lo: f64, hi: f64) -> Self {
@@ -145,6 +184,22 @@ impl<const L: usize> Real for Lanes<L> {
     #[inline(always)]
     fn abs(self) -> Self {
         self.map(f64::abs)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        self.zip(other, f64::max)
+    }
+    #[inline(always)]
+    fn negative_indicator(self) -> Self {
+        self.map(|x| if x < 0.0 { 1.0 } else { 0.0 })
+    }
+    #[inline(always)]
+    fn sign(self) -> Self {
+        self.map(sign)
     }
     #[inline(always)]
     fn clip(self, lo: f64, hi: f64) -> Self {

@@ -14,6 +14,7 @@ pub mod disturbance;
 pub mod engine;
 pub mod error;
 pub mod lanes;
+pub mod metrics;
 pub mod montecarlo;
 pub mod plant;
 pub mod random;

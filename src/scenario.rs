@@ -66,6 +66,8 @@ pub struct Scenario<'a> {
     pub transient: usize,
     /// A run stops when `|xi|`, `|eta|` or `|u|` exceeds this (infinite: only non-finite).
     pub threshold: f64,
+    /// Cutoff of the high-frequency share metric, cycles per step in (0, 0.5).
+    pub hf_cutoff: f64,
 }
 
 fn check_len(name: &str, got: usize, want: usize, what: &str) -> Result<()> {
@@ -155,6 +157,13 @@ impl Scenario<'_> {
                 "transient",
                 &format!("an integer in [0, steps) = [0, {})", self.steps),
                 self.transient as f64,
+            ));
+        }
+        if !(self.hf_cutoff > 0.0 && self.hf_cutoff < 0.5) {
+            return Err(Error::out_of_range(
+                "hf_cutoff",
+                "in (0, 0.5) cycles per step",
+                self.hf_cutoff,
             ));
         }
         if self.threshold.is_nan() || self.threshold <= 0.0 {

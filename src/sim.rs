@@ -9,6 +9,9 @@ use crate::error::Result;
 use crate::plant::{BuiltinPlant, Plant};
 use crate::scenario::{Scenario, Signal};
 
+/// Default cutoff of the high-frequency share metric: the upper half of the band.
+pub const DEFAULT_HF_CUTOFF: f64 = 0.25;
+
 /// Everything about one deterministic run except plant, model and controller.
 #[derive(Debug, Clone, Copy)]
 pub struct RunConfig<'a> {
@@ -48,6 +51,7 @@ impl<'a> RunConfig<'a> {
             seed: 0,
             transient: 0,
             threshold: self.threshold,
+            hf_cutoff: DEFAULT_HF_CUTOFF,
         }
     }
 }

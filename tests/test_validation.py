@@ -67,7 +67,7 @@ def test_controller_accepts_the_extended_ranges():
         ({"disturbance": np.zeros(9)}, ValueError, r"disturbance has length 9, but at least 10 samples are needed \(d\(0\) \.\. d\(steps - 1\)\)"),
         ({"disturbance": math.nan}, ValueError, r"disturbance must be a finite number, got NaN"),
         ({"controller": sr.SMPC(lam=[])}, ValueError, r"lam has length 0, but the plant has relative degree r = 2, so lam needs r - 1 = 1 entries"),
-        ({"controller": "smpc"}, TypeError, r"controller must be an smpc_rs.SMPC, got str"),
+        ({"controller": "smpc"}, TypeError, r"controller must be an smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC, got str"),
         ({"plant": "ship"}, TypeError, r"plant must be an smpc_rs.models plant, got str"),
         ({"model": sr.models.InternalBenchmark()}, ValueError, r"model must have the plant's shape \(r = 2, eta_dim = 0\), got r = 2, eta_dim = 2"),
         ({"model": 3}, TypeError, r"model must be an smpc_rs.models plant or None, got int"),

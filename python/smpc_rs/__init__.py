@@ -10,6 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from . import disturbance, models, uncertainty
 from ._core import SMPC
+from .baselines import BoundaryLayerSMC, ReachingLawSMC
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
 
@@ -20,6 +21,8 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "SMPC",
+    "BoundaryLayerSMC",
+    "ReachingLawSMC",
     "MonteCarloResult",
     "SimulationResult",
     "SweepResult",

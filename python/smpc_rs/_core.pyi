@@ -4,8 +4,20 @@ from typing import Any, Callable, Optional, Union, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import disjoint_base
 
-__all__ = ["PLANT_KINDS", "DIVERGENCE_REASONS", "BATCH", "Plant", "SMPC", "default_params", "simulate", "monte_carlo"]
+__all__ = [
+    "PLANT_KINDS",
+    "DIVERGENCE_REASONS",
+    "BATCH",
+    "Plant",
+    "SMPC",
+    "ReachingLawSMC",
+    "default_params",
+    "simulate",
+    "monte_carlo",
+    "trajectory_metrics",
+]
 
 DIVERGENCE_REASONS: list[str]
 BATCH: int
@@ -59,10 +71,45 @@ class SMPC:
     @property
     def u_max(self) -> Optional[float]: ...
     def surface_roots(self) -> list[tuple[float, float]]: ...
+    @property
+    def params(self) -> dict[str, Any]: ...
+
+@disjoint_base
+class ReachingLawSMC:
+    """Discrete SMC with Gao's reaching law, optionally with a boundary layer ``phi``."""
+
+    def __new__(
+        cls,
+        lam: list[float],
+        q: float,
+        eps: float,
+        ts: float,
+        u_min: Optional[float] = None,
+        u_max: Optional[float] = None,
+        phi: Optional[float] = None,
+    ) -> "ReachingLawSMC": ...
+    @property
+    def lam(self) -> list[float]: ...
+    @property
+    def r(self) -> int: ...
+    @property
+    def q(self) -> float: ...
+    @property
+    def eps(self) -> float: ...
+    @property
+    def ts(self) -> float: ...
+    @property
+    def phi(self) -> Optional[float]: ...
+    @property
+    def u_min(self) -> Optional[float]: ...
+    @property
+    def u_max(self) -> Optional[float]: ...
+    @property
+    def params(self) -> dict[str, Any]: ...
 
 def simulate(
     plant: Plant,
-    controller: SMPC,
+    controller: Union[SMPC, ReachingLawSMC],
     steps: int,
     reference: Union[float, npt.NDArray[np.float64]],
     disturbance: Union[float, npt.NDArray[np.float64]],
@@ -73,7 +120,7 @@ def simulate(
 ) -> dict[str, object]: ...
 def monte_carlo(
     plant: Plant,
-    controller: SMPC,
+    controller: Union[SMPC, ReachingLawSMC],
     steps: int,
     runs: int,
     reference: Union[float, npt.NDArray[np.float64]],
@@ -91,6 +138,17 @@ def monte_carlo(
     divergence_threshold: float,
     record: list[int],
     model: Optional[Plant],
+    hf_cutoff: float = ...,
     progress: Optional[Callable[[int], object]] = None,
 ) -> dict[str, Any]: ...
+def trajectory_metrics(
+    y: npt.NDArray[np.float64],
+    y_ref: npt.NDArray[np.float64],
+    s: npt.NDArray[np.float64],
+    u: npt.NDArray[np.float64],
+    eta: npt.NDArray[np.float64],
+    eta_dim: int,
+    transient: int,
+    hf_cutoff: float,
+) -> dict[str, npt.NDArray[np.float64]]: ...
 def default_params(kind: str) -> dict[str, float]: ...

@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
-from ._simulate import SimulationResult, _check_types, _signal, _vector
+from ._simulate import Controller, SimulationResult, _check_types, _signal, _vector
 from .disturbance import as_disturbance
 from .models import Plant
 from .uncertainty import Uncertainty, as_uncertainty
@@ -33,6 +33,9 @@ METRICS = (
     "effort",
     "max_abs_u",
     "max_abs_eta",
+    "du_sign_changes",
+    "rms_du",
+    "hf_share",
     "diverged",
     "diverged_at",
     "diverged_reason",
@@ -83,7 +86,7 @@ class MonteCarloResult:
     def summary(self) -> dict[str, float]:
         """Mean of each numeric metric over the runs that did not diverge, and the diverged fraction."""
         ok = ~self.metrics["diverged"]
-        out = {f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan for m in METRICS[:7]}
+        out = {f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan for m in METRICS[:10]}
         out["diverged_fraction"] = float(np.mean(~ok))
         return out
 
@@ -110,7 +113,7 @@ def _uncertainty_specs(uncertainty: Optional[Mapping[str, Union[float, Uncertain
 
 def monte_carlo(
     plant: Plant,
-    controller: _core.SMPC,
+    controller: Controller,
     steps: int,
     runs: int,
     reference: Any = 0.0,
@@ -129,6 +132,7 @@ def monte_carlo(
     x0_spread: Any = None,
     eta0_spread: Any = None,
     divergence_threshold: float = 1e6,
+    hf_cutoff: float = 0.25,
 ) -> MonteCarloResult:
     """Runs ``first_run .. first_run + runs - 1`` of a closed-loop study in Rust on all cores.
 
@@ -148,6 +152,7 @@ def monte_carlo(
     measurement_noise : std of white Gaussian noise on each measured ``xi_i``.
     x0_spread, eta0_spread : half-widths of a uniform spread of the initial state (float or per component).
     divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
+    hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
     """
     _check_types(plant, controller, model, steps=steps, runs=runs, seed=seed, first_run=first_run)
     if runs < 1:
@@ -183,14 +188,14 @@ def monte_carlo(
             terms, _uncertainty_specs(uncertainty), float(measurement_noise),
             _spread("x0_spread", x0_spread, plant.r), _spread("eta0_spread", eta0_spread, plant.eta_dim),
             int(seed), int(first_run), threads, int(transient), float(divergence_threshold), record,
-            None if model is None else model._core, callback,
+            None if model is None else model._core, float(hf_cutoff), callback,
         )
     finally:
         if bar is not None:
             bar.close()
 
     reasons = np.array([None, *_core.DIVERGENCE_REASONS], dtype=object)
-    metrics = {m: out[m] for m in METRICS[:7]}
+    metrics = {m: out[m] for m in METRICS[:10]}
     metrics["diverged"] = out["diverged_at"] >= 0
     metrics["diverged_at"] = out["diverged_at"]
     metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
@@ -199,8 +204,6 @@ def monte_carlo(
     return MonteCarloResult(metrics, params, trajectories, int(first_run), int(seed), int(transient))
 
 
-#: Grid keys that set controller parameters; any other key names a plant parameter's uncertainty level.
-CONTROLLER_KEYS = ("lam", "gamma", "sigma", "weight", "u_min", "u_max")
 
 
 @dataclass(frozen=True)
@@ -231,7 +234,7 @@ class SweepResult:
 
 def sweep(
     plant: Plant,
-    controller: _core.SMPC,
+    controller: Controller,
     grid: Mapping[str, Sequence[Any]],
     runs: int,
     steps: int,
@@ -241,8 +244,8 @@ def sweep(
 ) -> SweepResult:
     """``monte_carlo`` at every point of the Cartesian product of ``grid``.
 
-    Keys ``lam, gamma, sigma, weight, u_min, u_max`` replace the controller's
-    parameters; any other key is a plant parameter whose uncertainty level (a
+    Keys naming the controller's parameters (``controller.params``: for SMPC
+    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a plant parameter whose uncertainty level (a
     float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
     ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
     so run ``i`` sees the same disturbance and plant draw everywhere. Other
@@ -250,12 +253,13 @@ def sweep(
     """
     if not isinstance(grid, Mapping) or not grid:
         raise ValueError("grid must be a non-empty dict of name -> sequence of values")
-    base = {k: getattr(controller, k) for k in CONTROLLER_KEYS}
+    _check_types(plant, controller, None)
+    base = controller.params
     keys = list(grid)
-    unknown = [k for k in keys if k not in CONTROLLER_KEYS and k not in plant.params]
+    unknown = [k for k in keys if k not in base and k not in plant.params]
     if unknown:
         raise ValueError(
-            f"grid key {unknown[0]!r} is neither a controller parameter ({', '.join(CONTROLLER_KEYS)}) "
+            f"grid key {unknown[0]!r} is neither a controller parameter ({', '.join(base)}) "
             f"nor a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
         )
     values = [list(grid[k]) for k in keys]
@@ -271,11 +275,11 @@ def sweep(
     try:
         for combo in combos:
             point = {k: (tuple(float(x) for x in v) if k == "lam" else v) for k, v in zip(keys, combo)}
-            ctrl_args = {**base, **{k: v for k, v in point.items() if k in CONTROLLER_KEYS}}
+            ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
             ctrl_args["lam"] = list(ctrl_args["lam"])
             unc = dict(uncertainty or {})
-            unc.update({k: v for k, v in point.items() if k not in CONTROLLER_KEYS})
-            res = monte_carlo(plant, _core.SMPC(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
+            unc.update({k: v for k, v in point.items() if k not in base})
+            res = monte_carlo(plant, type(controller)(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
             points.append({k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()})
             results.append(res)
             if bar is not None:

@@ -16,6 +16,9 @@ __all__ = ["SimulationResult", "simulate"]
 
 ArrayLike = Any
 Signal = Union[float, ArrayLike]
+Controller = Union[_core.SMPC, _core.ReachingLawSMC]
+#: The controller classes every entry point accepts.
+CONTROLLERS = (_core.SMPC, _core.ReachingLawSMC)
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,25 @@ class SimulationResult:
     def steps(self) -> int:
         return int(self.y.shape[0])
 
+    def metrics(self, transient: Optional[int] = None, hf_cutoff: float = 0.25) -> dict[str, float]:
+        """This run's metrics, computed exactly as ``monte_carlo`` computes them.
+
+        Window metrics cover ``k in [transient, steps)`` (default ``steps // 2``):
+        ``rms_error``, ``max_abs_error``, ``max_abs_s``, ``effort`` (mean ``u^2``) and the
+        chattering metrics ``tv_u`` (sum of ``|du|``), ``du_sign_changes`` (sign changes of
+        ``du(k) = u(k) - u(k-1)``), ``rms_du`` and ``hf_share`` (the share of ``u``'s energy
+        passed by a second-order Butterworth high-pass at ``hf_cutoff`` cycles per step);
+        ``max_abs_u`` and ``max_abs_eta`` cover the whole run. A diverged run gives NaN.
+        """
+        transient = self.steps // 2 if transient is None else transient
+        if isinstance(transient, bool) or not isinstance(transient, numbers.Integral):
+            raise TypeError(f"transient must be an integer, got {type(transient).__name__}")
+        out = _core.trajectory_metrics(
+            self.y, self.y_ref, self.s, self.u, np.ascontiguousarray(self.eta).ravel(),
+            self.eta.shape[1], int(transient), float(hf_cutoff),
+        )
+        return {name: float(v[0]) for name, v in out.items()}
+
 
 def _vector(name: str, value: ArrayLike, allowed: str = "a 1-D sequence of floats") -> np.ndarray:
     """``value`` as a contiguous float64 1-D array; errors name the argument and what is allowed."""
@@ -76,8 +98,10 @@ def _check_types(plant: Any, controller: Any, model: Any, **integers: Any) -> No
         raise TypeError(f"plant must be an smpc_rs.models plant, got {type(plant).__name__}")
     if model is not None and not isinstance(model, Plant):
         raise TypeError(f"model must be an smpc_rs.models plant or None, got {type(model).__name__}")
-    if not isinstance(controller, _core.SMPC):
-        raise TypeError(f"controller must be an smpc_rs.SMPC, got {type(controller).__name__}")
+    if not isinstance(controller, CONTROLLERS):
+        raise TypeError(
+            f"controller must be an smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC, got {type(controller).__name__}"
+        )
     for name, value in integers.items():
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
@@ -85,7 +109,7 @@ def _check_types(plant: Any, controller: Any, model: Any, **integers: Any) -> No
 
 def simulate(
     plant: Plant,
-    controller: _core.SMPC,
+    controller: Controller,
     steps: int,
     reference: Signal = 0.0,
     x0: Optional[ArrayLike] = None,
@@ -99,7 +123,7 @@ def simulate(
     Parameters
     ----------
     plant : the true plant (an ``smpc_rs.models`` plant).
-    controller : an ``smpc_rs.SMPC``; ``len(lam)`` must be ``plant.r - 1``.
+    controller : an ``smpc_rs.SMPC`` (or a baseline); ``len(lam)`` must be ``plant.r - 1``.
     steps : number of steps ``k = 0 .. steps - 1`` (``>= 1``).
     reference : ``y_d``: a float (constant) or a 1-D array of length ``>= steps + r``
         holding ``y_d(0) .. y_d(steps + r - 1)`` (the law needs ``y_d(k + r)``).

@@ -2,9 +2,11 @@
 //! later baselines run through the same engine.
 
 mod bounds;
+mod reaching_law;
 mod smpc;
 
 pub use bounds::InputBounds;
+pub use reaching_law::ReachingLawSmc;
 pub use smpc::{feedback_correction, Smpc, SmpcMemory};
 
 use crate::lanes::Real;

@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::control::InputBounds;
+use crate::control::{InputBounds, ReachingLawSmc};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::Smpc;
 
@@ -168,6 +168,19 @@ impl PySmpc {
             .collect()
     }
 
+    /// The constructor's arguments, by name (`SMPC(**c.params)` rebuilds `c`).
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("lam", self.lam())?;
+        d.set_item("gamma", self.inner.gamma())?;
+        d.set_item("sigma", self.inner.sigma())?;
+        d.set_item("weight", self.inner.weight())?;
+        d.set_item("u_min", self.inner.bounds().lower())?;
+        d.set_item("u_max", self.inner.bounds().upper())?;
+        Ok(d)
+    }
+
     fn __repr__(&self) -> String {
         let opt = |v: Option<f64>| v.map_or("None".to_owned(), |v| format!("{v:?}"));
         format!(
@@ -179,5 +192,99 @@ impl PySmpc {
             opt(self.inner.bounds().lower()),
             opt(self.inner.bounds().upper()),
         )
+    }
+}
+
+/// Discrete SMC with Gao's reaching law, optionally with a boundary layer `phi`
+/// (the Python class `BoundaryLayerSMC` is this with `phi` required).
+#[pyclass(name = "ReachingLawSMC", module = "smpc_rs", frozen, subclass)]
+pub struct PyReachingLaw {
+    pub inner: ReachingLawSmc,
+}
+
+#[pymethods]
+impl PyReachingLaw {
+    #[new]
+    #[pyo3(signature = (lam, q, eps, ts, u_min = None, u_max = None, phi = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        lam: Vec<f64>,
+        q: f64,
+        eps: f64,
+        ts: f64,
+        u_min: Option<f64>,
+        u_max: Option<f64>,
+        phi: Option<f64>,
+    ) -> PyResult<Self> {
+        let bounds = InputBounds::new(u_min, u_max)?;
+        Ok(PyReachingLaw {
+            inner: ReachingLawSmc::new(lam, q, eps, ts, phi, bounds)?,
+        })
+    }
+
+    #[getter]
+    fn lam(&self) -> Vec<f64> {
+        self.inner.surface().lam().to_vec()
+    }
+    #[getter]
+    fn r(&self) -> usize {
+        self.inner.surface().r()
+    }
+    #[getter]
+    fn q(&self) -> f64 {
+        self.inner.q()
+    }
+    #[getter]
+    fn eps(&self) -> f64 {
+        self.inner.eps()
+    }
+    #[getter]
+    fn ts(&self) -> f64 {
+        self.inner.ts()
+    }
+    #[getter]
+    fn phi(&self) -> Option<f64> {
+        self.inner.phi()
+    }
+    #[getter]
+    fn u_min(&self) -> Option<f64> {
+        self.inner.bounds().lower()
+    }
+    #[getter]
+    fn u_max(&self) -> Option<f64> {
+        self.inner.bounds().upper()
+    }
+
+    /// The constructor's arguments, by name.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("lam", self.lam())?;
+        d.set_item("q", self.inner.q())?;
+        d.set_item("eps", self.inner.eps())?;
+        d.set_item("ts", self.inner.ts())?;
+        d.set_item("u_min", self.inner.bounds().lower())?;
+        d.set_item("u_max", self.inner.bounds().upper())?;
+        d.set_item("phi", self.inner.phi())?;
+        Ok(d)
+    }
+
+    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
+        let name = slf.get_type().name()?;
+        let me = slf.get();
+        let opt = |v: Option<f64>| v.map_or("None".to_owned(), |v| format!("{v:?}"));
+        let phi = me
+            .inner
+            .phi()
+            .map_or(String::new(), |p| format!(", phi={p:?}"));
+        Ok(format!(
+            "{name}(lam={:?}, q={:?}, eps={:?}, ts={:?}, u_min={}, u_max={}{phi})",
+            me.inner.surface().lam(),
+            me.inner.q(),
+            me.inner.eps(),
+            me.inner.ts(),
+            opt(me.inner.bounds().lower()),
+            opt(me.inner.bounds().upper()),
+        ))
     }
 }

@@ -15,11 +15,36 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::engine::{DivergenceReason, Study, Trajectory};
-use crate::montecarlo::{monte_carlo as run_monte_carlo, RunControl};
+use crate::control::Controller;
+use crate::engine::{DivergenceReason, RunMetrics, Study, Trajectory};
+use crate::metrics::trajectory_metrics as accumulate_metrics;
+use crate::montecarlo::{monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl};
 use crate::scenario::{Scenario, Signal};
 use crate::sim::{simulate as run, RunConfig};
-use classes::{PyPlant, PySmpc};
+use classes::{PyPlant, PyReachingLaw, PySmpc};
+
+/// Any of the controllers; the engine is monomorphised for each.
+#[derive(FromPyObject)]
+enum AnyController<'py> {
+    Smpc(PyRef<'py, PySmpc>),
+    ReachingLaw(PyRef<'py, PyReachingLaw>),
+}
+
+/// Runs `$body` with `$ctrl` bound to the core controller inside `$any`.
+macro_rules! with_controller {
+    ($any:expr, $ctrl:ident => $body:expr) => {
+        match &$any {
+            AnyController::Smpc(c) => {
+                let $ctrl = &c.inner;
+                $body
+            }
+            AnyController::ReachingLaw(c) => {
+                let $ctrl = &c.inner;
+                $body
+            }
+        }
+    };
+}
 
 /// A float (constant) or a float64 1-D array (samples by step).
 #[derive(FromPyObject)]
@@ -98,7 +123,7 @@ fn trajectory_dict<'py>(py: Python<'py>, tr: Trajectory) -> PyResult<Bound<'py, 
 fn simulate<'py>(
     py: Python<'py>,
     plant: PyRef<'py, PyPlant>,
-    controller: PyRef<'py, PySmpc>,
+    controller: AnyController<'py>,
     steps: i64,
     reference: SignalArg<'py>,
     disturbance: SignalArg<'py>,
@@ -117,8 +142,7 @@ fn simulate<'py>(
     };
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
-    let ctrl = &controller.inner;
-    let tr = py.detach(|| run(plant, model, ctrl, &cfg))?;
+    let tr = with_controller!(controller, ctrl => py.detach(|| run(plant, model, ctrl, &cfg)))?;
     trajectory_dict(py, tr)
 }
 
@@ -127,13 +151,13 @@ fn simulate<'py>(
 #[pyo3(signature = (
     plant, controller, steps, runs, reference, x0, eta0, disturbance, uncertainty, measurement_noise,
     x0_spread, eta0_spread, seed, first_run, threads, transient, divergence_threshold, record, model,
-    progress = None
+    hf_cutoff = crate::sim::DEFAULT_HF_CUTOFF, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn monte_carlo<'py>(
     py: Python<'py>,
     plant: PyRef<'py, PyPlant>,
-    controller: PyRef<'py, PySmpc>,
+    controller: AnyController<'py>,
     steps: i64,
     runs: usize,
     reference: SignalArg<'py>,
@@ -151,6 +175,7 @@ fn monte_carlo<'py>(
     divergence_threshold: f64,
     record: Vec<u64>,
     model: Option<PyRef<'py, PyPlant>>,
+    hf_cutoff: f64,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = &plant.inner;
@@ -168,70 +193,14 @@ fn monte_carlo<'py>(
         seed,
         transient,
         threshold: divergence_threshold,
+        hf_cutoff,
     };
-    let study = Study {
-        plant,
-        model,
-        controller: &controller.inner,
-        scenario: &scenario,
-    };
-    let control = RunControl::default();
-
-    // Workers run on a rayon pool while this (the main) thread, GIL released, wakes
-    // every 50 ms to check for Ctrl-C and to feed the progress callback.
-    let mut interrupt: Option<PyErr> = None;
-    let result = py.detach(|| {
-        std::thread::scope(|scope| {
-            let (tx, rx) = mpsc::channel();
-            let (study, record, control) = (&study, &record, &control);
-            scope.spawn(move || {
-                let out = run_monte_carlo(study, first_run, runs, record, threads, control);
-                let _ = tx.send(out);
-            });
-            loop {
-                match rx.recv_timeout(Duration::from_millis(50)) {
-                    Ok(out) => break out,
-                    Err(mpsc::RecvTimeoutError::Timeout) => {}
-                    Err(mpsc::RecvTimeoutError::Disconnected) => {
-                        break Err(crate::Error::Mismatch(
-                            "the Monte Carlo worker stopped unexpectedly".into(),
-                        ))
-                    }
-                }
-                Python::attach(|py| {
-                    if interrupt.is_none() {
-                        if let Err(err) = py.check_signals() {
-                            control.cancel.store(true, Ordering::Relaxed);
-                            interrupt = Some(err);
-                        }
-                    }
-                    if let Some(cb) = &progress {
-                        // A failing progress callback must not stop the study.
-                        let _ = cb.call1(py, (control.done.load(Ordering::Relaxed),));
-                    }
-                });
-            }
-        })
-    });
-    if let Some(err) = interrupt {
-        return Err(err);
-    }
-    let out = result?;
-    if let Some(cb) = &progress {
-        cb.call1(py, (out.metrics.len() as u64,))?;
-    }
-
-    let dict = PyDict::new(py);
-    let column = |f: fn(&crate::engine::RunMetrics) -> f64| {
-        PyArray1::from_vec(py, out.metrics.iter().map(f).collect())
-    };
-    dict.set_item("rms_error", column(|m| m.rms_error))?;
-    dict.set_item("max_abs_error", column(|m| m.max_abs_error))?;
-    dict.set_item("max_abs_s", column(|m| m.max_abs_s))?;
-    dict.set_item("tv_u", column(|m| m.tv_u))?;
-    dict.set_item("effort", column(|m| m.effort))?;
-    dict.set_item("max_abs_u", column(|m| m.max_abs_u))?;
-    dict.set_item("max_abs_eta", column(|m| m.max_abs_eta))?;
+    let out = with_controller!(controller, ctrl => {
+        let study = Study { plant, model, controller: ctrl, scenario: &scenario };
+        run_study(py, &study, first_run, runs, &record, threads, progress.as_ref())
+    })?;
+    let n_runs = out.metrics.len();
+    let dict = metrics_dict(py, &out.metrics)?;
     dict.set_item(
         "diverged_at",
         PyArray1::from_vec(
@@ -253,7 +222,7 @@ fn monte_carlo<'py>(
         ),
     )?;
     let n_params = plant.param_names().len();
-    let params = Array2::from_shape_vec((out.metrics.len(), n_params), out.params)
+    let params = Array2::from_shape_vec((n_runs, n_params), out.params)
         .expect("params buffer has shape runs x n_params");
     dict.set_item("params", params.into_pyarray(py))?;
     dict.set_item("param_names", plant.param_names().to_vec())?;
@@ -263,6 +232,131 @@ fn monte_carlo<'py>(
     }
     dict.set_item("trajectories", trajectories)?;
     Ok(dict)
+}
+
+/// The metric columns of a study, one array per metric.
+fn metrics_dict<'py>(py: Python<'py>, metrics: &[RunMetrics]) -> PyResult<Bound<'py, PyDict>> {
+    let dict = PyDict::new(py);
+    let columns: [(&str, fn(&RunMetrics) -> f64); 10] = [
+        ("rms_error", |m| m.rms_error),
+        ("max_abs_error", |m| m.max_abs_error),
+        ("max_abs_s", |m| m.max_abs_s),
+        ("tv_u", |m| m.tv_u),
+        ("effort", |m| m.effort),
+        ("max_abs_u", |m| m.max_abs_u),
+        ("max_abs_eta", |m| m.max_abs_eta),
+        ("du_sign_changes", |m| m.du_sign_changes),
+        ("rms_du", |m| m.rms_du),
+        ("hf_share", |m| m.hf_share),
+    ];
+    for (name, get) in columns {
+        dict.set_item(
+            name,
+            PyArray1::from_vec(py, metrics.iter().map(get).collect()),
+        )?;
+    }
+    Ok(dict)
+}
+
+/// Runs a study on the pool while this (the main) thread, GIL released, wakes every
+/// 50 ms to check for Ctrl-C and to feed the progress callback.
+fn run_study<C: Controller + Sync>(
+    py: Python<'_>,
+    study: &Study<C>,
+    first_run: u64,
+    runs: usize,
+    record: &[u64],
+    threads: Option<usize>,
+    progress: Option<&Py<PyAny>>,
+) -> PyResult<MonteCarloOutput> {
+    let control = RunControl::default();
+
+    let mut interrupt: Option<PyErr> = None;
+    let result = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (tx, rx) = mpsc::channel();
+            let control = &control;
+            scope.spawn(move || {
+                let _ = tx.send(run_monte_carlo(
+                    study, first_run, runs, record, threads, control,
+                ));
+            });
+            loop {
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(out) => break out,
+                    Err(mpsc::RecvTimeoutError::Timeout) => {}
+                    Err(mpsc::RecvTimeoutError::Disconnected) => {
+                        break Err(crate::Error::Mismatch(
+                            "the Monte Carlo worker stopped unexpectedly".into(),
+                        ))
+                    }
+                }
+                Python::attach(|py| {
+                    if interrupt.is_none() {
+                        if let Err(err) = py.check_signals() {
+                            control.cancel.store(true, Ordering::Relaxed);
+                            interrupt = Some(err);
+                        }
+                    }
+                    if let Some(cb) = progress {
+                        // A failing progress callback must not stop the study.
+                        let _ = cb.call1(py, (control.done.load(Ordering::Relaxed),));
+                    }
+                });
+            }
+        })
+    });
+    if let Some(err) = interrupt {
+        return Err(err);
+    }
+    let out = result?;
+    if let Some(cb) = progress {
+        cb.call1(py, (out.metrics.len() as u64,))?;
+    }
+    Ok(out)
+}
+
+/// The metrics of one recorded run, by the same accumulator the studies use.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn trajectory_metrics<'py>(
+    py: Python<'py>,
+    y: PyReadonlyArray1<'py, f64>,
+    y_ref: PyReadonlyArray1<'py, f64>,
+    s: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    eta: PyReadonlyArray1<'py, f64>,
+    eta_dim: usize,
+    transient: usize,
+    hf_cutoff: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (y, y_ref, s, u, eta) = (
+        contiguous("y", &y)?,
+        contiguous("y_ref", &y_ref)?,
+        contiguous("s", &s)?,
+        contiguous("u", &u)?,
+        contiguous("eta", &eta)?,
+    );
+    let n = y.len();
+    if n == 0 || y_ref.len() != n || s.len() != n || u.len() != n || eta.len() != n * eta_dim {
+        return Err(PyValueError::new_err(
+            "y, y_ref, s, u must have one entry per step and eta one row per step",
+        ));
+    }
+    if transient >= n {
+        return Err(PyValueError::new_err(format!(
+            "transient must be an integer in [0, steps) = [0, {n}), got {transient}"
+        )));
+    }
+    if !(hf_cutoff > 0.0 && hf_cutoff < 0.5) {
+        return Err(PyValueError::new_err(format!(
+            "hf_cutoff must be in (0, 0.5) cycles per step, got {hf_cutoff}"
+        )));
+    }
+    let m = RunMetrics::from(accumulate_metrics(
+        y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff,
+    ));
+    metrics_dict(py, &[m])
 }
 
 /// The default parameters of a built-in plant kind, in declaration order.
@@ -276,6 +370,8 @@ fn default_params<'py>(py: Python<'py>, kind: &str) -> PyResult<Bound<'py, PyDic
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlant>()?;
     m.add_class::<PySmpc>()?;
+    m.add_class::<PyReachingLaw>()?;
+    m.add_function(wrap_pyfunction!(trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
