@@ -1,0 +1,168 @@
+"""Reaching-law and boundary-layer SMC against an independent NumPy implementation, and
+the chattering metrics against plain NumPy."""
+
+import math
+
+import numpy as np
+import pytest
+
+import smpc_rs as sr
+from oracle import oracle_for
+
+STEPS = 400
+
+
+def reaching_law_oracle(plant, model, lam, q, eps, ts, phi, u_min, u_max, yd, d, x0, eta0):
+    """Gao's reaching law by equivalent control, written out from the formulas."""
+    r = plant.r
+    x, eta = list(x0), list(eta0)
+    us, ss = [], []
+    for k in range(len(d)):
+        xt = [x[i] - yd[k + i] for i in range(r)]
+        s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]
+        switch = np.sign(s) if phi is None else min(1.0, max(-1.0, s / phi))
+        target = (1 - q * ts) * s - eps * ts * switch
+        known = sum(lam[i - 1] * xt[i] for i in range(1, r)) - yd[k + r] + model.f(x, eta)
+        u = (target - known) / model.g(x, eta)
+        u = u if u_min is None else max(u, u_min)
+        u = u if u_max is None else min(u, u_max)
+        us.append(u)
+        ss.append(s)
+        x_next = plant.f(x, eta) + plant.g(x, eta) * u + plant.dgain * d[k]
+        eta = plant.p(x, eta)
+        x = x[1:] + [x_next]
+    return np.array(us), np.array(ss)
+
+
+CASES = [
+    (sr.models.ShipCourse(), [-0.05, 0.0], [], 0.1, {"K": 0.07}),
+    (sr.models.Manipulator(), [0.3, 0.31], [], 0.01, {"b": 0.4}),
+    (sr.models.InternalBenchmark(), [0.2, -0.1], [0.3, -0.2], 0.1, {"b0": 1.2}),
+]
+
+
+@pytest.mark.parametrize("phi", [None, 0.02])
+@pytest.mark.parametrize("plant, x0, eta0, ts, mismatch", CASES, ids=["ship", "manipulator", "internal"])
+def test_baselines_match_the_oracle(plant, x0, eta0, ts, mismatch, phi):
+    yd = 0.1 * np.sin(0.05 * np.arange(STEPS + 2))
+    d = 0.05 + 0.02 * np.cos(0.3 * np.arange(STEPS))
+    model = plant.with_params(**mismatch)
+    q, eps = 2.0, 0.05
+    if phi is None:
+        ctrl = sr.ReachingLawSMC(lam=[-0.6], q=q, eps=eps, ts=ts)
+    else:
+        ctrl = sr.BoundaryLayerSMC(lam=[-0.6], q=q, eps=eps, ts=ts, phi=phi)
+    res = sr.simulate(plant, ctrl, STEPS, yd, x0, eta0 or None, d, model=model)
+    u, s = reaching_law_oracle(oracle_for(plant), oracle_for(model), [-0.6], q, eps, ts, phi, None, None,
+                               yd, d, x0, eta0)
+    np.testing.assert_allclose(res.u, u, rtol=1e-9, atol=1e-12 * np.max(np.abs(u)))
+    np.testing.assert_allclose(res.s, s, rtol=1e-9, atol=1e-14)
+    assert np.all(res.s_bar == 0.0)
+    # The same controller runs in monte_carlo: run 0 without draws is this run.
+    mc = sr.monte_carlo(plant, ctrl, STEPS, 1, yd, x0, eta0 or None, sr.disturbance.Sequence(d), model=model, record=[0])
+    np.testing.assert_array_equal(mc.trajectories[0].u, res.u)
+
+
+def test_reaching_law_reaches_the_surface_as_gao_says():
+    """Exact model, no disturbance: s(k+1) = (1 - q ts) s(k) - eps ts sgn(s(k)) to rounding."""
+    ship = sr.models.ShipCourse()
+    q, eps, ts = 3.0, 0.01, 0.1
+    res = sr.simulate(ship, sr.ReachingLawSMC(lam=[-0.5], q=q, eps=eps, ts=ts), 100, 0.0, [-0.05, 0.0])
+    want = (1 - q * ts) * res.s[:-1] - eps * ts * np.sign(res.s[:-1])
+    np.testing.assert_allclose(res.s[1:], want, rtol=0, atol=1e-13)
+
+
+def test_bounds_and_sweep_over_baseline_parameters():
+    ship = sr.models.ShipCourse()
+    ctrl = sr.BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.05, ts=0.1, phi=0.01, u_min=-0.6, u_max=0.6)
+    res = sr.simulate(ship, ctrl, 300, 0.0, [-0.05, 0.0], None, 0.05)
+    assert np.max(np.abs(res.u)) <= 0.6 and np.any(np.abs(res.u) == 0.6)
+    sw = sr.sweep(ship, ctrl, grid={"q": [1.0, 5.0], "phi": [0.01, 0.1]}, runs=8, steps=200,
+                  x0=[-0.05, 0.0], disturbance=0.05)
+    assert [p["q"] for p in sw.points] == [1.0, 1.0, 5.0, 5.0]
+    assert isinstance(sw.results, list) and len(sw.aggregate()) == 4
+    assert repr(ctrl).startswith("BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.05, ts=0.1, u_min=-0.6, u_max=0.6, phi=0.01")
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(q=0.0), r"q must be a finite number > 0, got 0"),
+        (dict(q=20.0), r"q must be < 1 / ts = 10 \(so that 1 - q ts > 0\), got 20"),
+        (dict(eps=-1.0), r"eps must be a finite number >= 0, got -1"),
+        (dict(ts=0.0), r"ts must be a finite number > 0, got 0"),
+        (dict(phi=0.0), r"phi must be a finite number > 0, got 0"),
+        (dict(lam=[2.0]), r"not Schur"),
+        (dict(u_min=1.0, u_max=0.0), r"u_min must be <= u_max = 0, got 1"),
+    ],
+)
+def test_baseline_validation(kwargs, message):
+    args = dict(lam=[-0.5], q=2.0, eps=0.1, ts=0.1)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        sr.ReachingLawSMC(**args)
+
+
+def butterworth_highpass(u, fc):
+    """Second-order Butterworth high-pass by the bilinear transform, direct form I, zero state."""
+    k = math.tan(math.pi * fc)
+    q = 1 / math.sqrt(2)
+    norm = 1 / (1 + k / q + k * k)
+    b = np.array([1.0, -2.0, 1.0]) * norm
+    a1, a2 = 2 * (k * k - 1) * norm, (1 - k / q + k * k) * norm
+    out = np.zeros_like(u)
+    for n in range(len(u)):
+        x1 = u[n - 1] if n >= 1 else 0.0
+        x2 = u[n - 2] if n >= 2 else 0.0
+        y1 = out[n - 1] if n >= 1 else 0.0
+        y2 = out[n - 2] if n >= 2 else 0.0
+        out[n] = b[0] * u[n] + b[1] * x1 + b[2] * x2 - a1 * y1 - a2 * y2
+    return out
+
+
+def numpy_metrics(res, transient, fc):
+    w = slice(transient, res.steps)
+    e, u = res.y - res.y_ref, res.u
+    du = np.diff(u[w])
+    hp = butterworth_highpass(u[w], fc)
+    return {
+        "rms_error": np.sqrt(np.mean(e[w] ** 2)),
+        "max_abs_error": np.max(np.abs(e[w])),
+        "max_abs_s": np.max(np.abs(res.s[w])),
+        "tv_u": np.sum(np.abs(du)),
+        "effort": np.mean(u[w] ** 2),
+        "max_abs_u": np.max(np.abs(u)),
+        "max_abs_eta": np.max(np.abs(res.eta)) if res.eta.size else 0.0,
+        "du_sign_changes": float(np.sum(du[1:] * du[:-1] < 0)),
+        "rms_du": np.sqrt(np.mean(du**2)),
+        "hf_share": np.sum(hp**2) / np.sum(u[w] ** 2),
+    }
+
+
+@pytest.mark.parametrize("transient, fc", [(0, 0.25), (150, 0.1), (397, 0.4)])
+def test_chattering_metrics_match_numpy(transient, fc):
+    ib = sr.models.InternalBenchmark()
+    res = sr.simulate(ib, sr.ReachingLawSMC(lam=[-0.6], q=2.0, eps=0.3, ts=0.1), STEPS, 0.1, [0.2, 0.0],
+                      [0.3, -0.2], np.zeros(STEPS))
+    got = res.metrics(transient=transient, hf_cutoff=fc)
+    want = numpy_metrics(res, transient, fc)
+    assert set(got) == set(want)
+    for name in want:
+        assert got[name] == pytest.approx(want[name], rel=1e-10, abs=1e-15), name
+    # the Monte Carlo metrics are the same numbers
+    mc = sr.monte_carlo(ib, sr.ReachingLawSMC(lam=[-0.6], q=2.0, eps=0.3, ts=0.1), STEPS, 1, 0.1, [0.2, 0.0],
+                        [0.3, -0.2], 0.0, transient=transient, hf_cutoff=fc)
+    for name in want:
+        assert mc.metrics[name][0] == got[name] or (math.isnan(got[name]) and math.isnan(mc.metrics[name][0]))
+
+
+def test_a_sign_law_chatters_and_the_boundary_layer_does_not():
+    """A pure sign law switches every step near the surface (du changes sign each step, most of the
+    energy at high frequency); a boundary layer wide enough removes it."""
+    ship = sr.models.ShipCourse()
+    sign = sr.simulate(ship, sr.ReachingLawSMC(lam=[-0.5], q=2.0, eps=0.01, ts=0.1), 2000, 0.0, [-0.05, 0.0], None, 0.05)
+    layer = sr.simulate(ship, sr.BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.01, ts=0.1, phi=0.01), 2000, 0.0,
+                        [-0.05, 0.0], None, 0.05)
+    ms, ml = sign.metrics(), layer.metrics()
+    assert ms["du_sign_changes"] > 900 and ml["du_sign_changes"] < 10
+    assert ms["tv_u"] > 100 * ml["tv_u"]
