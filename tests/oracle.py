@@ -91,3 +91,39 @@ def smpc_run(plant, model, lam, gamma, sigma, weight, u_min, u_max, steps, yd, d
         eta = plant.p(x, eta)
         x = x[1:] + [x_r_next]
     return {k: np.array(v, dtype=float) for k, v in out.items()}
+
+
+def butterworth_highpass(u, fc):
+    """Second-order Butterworth high-pass by the bilinear transform, direct form I, zero state."""
+    k = math.tan(math.pi * fc)
+    q = 1 / math.sqrt(2)
+    norm = 1 / (1 + k / q + k * k)
+    b = np.array([1.0, -2.0, 1.0]) * norm
+    a1, a2 = 2 * (k * k - 1) * norm, (1 - k / q + k * k) * norm
+    out = np.zeros_like(u)
+    for n in range(len(u)):
+        x1 = u[n - 1] if n >= 1 else 0.0
+        x2 = u[n - 2] if n >= 2 else 0.0
+        y1 = out[n - 1] if n >= 1 else 0.0
+        y2 = out[n - 2] if n >= 2 else 0.0
+        out[n] = b[0] * u[n] + b[1] * x1 + b[2] * x2 - a1 * y1 - a2 * y2
+    return out
+
+
+def numpy_metrics(res, transient, fc):
+    w = slice(transient, res.steps)
+    e, u = res.y - res.y_ref, res.u
+    du = np.diff(u[w])
+    hp = butterworth_highpass(u[w], fc)
+    return {
+        "rms_error": np.sqrt(np.mean(e[w] ** 2)),
+        "max_abs_error": np.max(np.abs(e[w])),
+        "max_abs_s": np.max(np.abs(res.s[w])),
+        "tv_u": np.sum(np.abs(du)),
+        "effort": np.mean(u[w] ** 2),
+        "max_abs_u": np.max(np.abs(u)),
+        "max_abs_eta": np.max(np.abs(res.eta)) if res.eta.size else 0.0,
+        "du_sign_changes": float(np.sum(du[1:] * du[:-1] < 0)),
+        "rms_du": np.sqrt(np.mean(du**2)),
+        "hf_share": np.sum(hp**2) / np.sum(u[w] ** 2),
+    }

@@ -83,6 +83,21 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
     return 0
 
 
+def run_compare_command(out: Path) -> int:
+    from .compare import write_compare
+    from .plotting import MissingPlotDependency
+
+    try:
+        paths = write_compare(out)
+    except MissingPlotDependency as exc:
+        print(f"smpc-rs compare: {exc}", file=sys.stderr)
+        return 2
+    print((out / "compare.md").read_text())
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -110,7 +125,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     swp.add_argument("--out", type=Path, required=True, help="output path without suffix")
     swp.add_argument("--threads", type=_positive_int, default=None, help="worker threads (default: all cores)")
     swp.add_argument("--progress", action="store_true", help="show a progress bar (needs tqdm)")
+    cmp = sub.add_parser(
+        "compare",
+        help="SMPC vs reaching-law and boundary-layer SMC on the ship: metrics table (CSV, Markdown) and plots",
+    )
+    cmp.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     args = parser.parse_args(argv)
+    if args.command == "compare":
+        return run_compare_command(args.out)
     if args.command == "reproduce":
         return reproduce(args.out, args.steps_exact, args.steps_bounded)
     if args.command == "sweep":
