@@ -197,7 +197,7 @@ impl<const L: usize> DisturbanceLanes<L> {
     }
 
     /// Term `j`'s value at step `k` for every lane, advancing its state.
-    #[inline]
+    #[inline(always)]
     pub fn sample(
         &mut self,
         dist: &Disturbance,
@@ -209,28 +209,36 @@ impl<const L: usize> DisturbanceLanes<L> {
         let stream = stream::DISTURBANCE + j as u32;
         let step = k as u32;
         let state = &mut self.state[j];
+        // Explicit loops rather than array::from_fn: they inline and vectorise.
+        let mut out = [0.0; L];
         match &dist.terms[j].process {
-            Process::Constant(v) => [*v; L],
+            Process::Constant(v) => out = [*v; L],
             Process::Gaussian { mean, std } => {
-                std::array::from_fn(|l| mean + std * rng.normal(runs[l], step, stream))
+                for (o, run) in out.iter_mut().zip(runs) {
+                    *o = mean + std * rng.normal(*run, step, stream);
+                }
             }
             Process::Uniform { low, high } => {
-                std::array::from_fn(|l| low + (high - low) * rng.uniform(runs[l], step, stream))
+                for (o, run) in out.iter_mut().zip(runs) {
+                    *o = low + (high - low) * rng.uniform(*run, step, stream);
+                }
             }
             Process::Sine {
                 amplitude, period, ..
             } => {
                 let arg = std::f64::consts::TAU * k as f64 / period;
-                std::array::from_fn(|l| amplitude * (arg + state[l]).sin())
+                for (o, phase) in out.iter_mut().zip(state.iter()) {
+                    *o = amplitude * (arg + phase).sin();
+                }
             }
             Process::RandomWalk { step_std, bound } => {
-                let now = *state;
-                for (l, w) in state.iter_mut().enumerate() {
-                    *w = (*w + step_std * rng.normal(runs[l], step, stream)).clamp(-bound, *bound);
+                out = *state;
+                for (w, run) in state.iter_mut().zip(runs) {
+                    *w = (*w + step_std * rng.normal(*run, step, stream)).clamp(-bound, *bound);
                 }
-                now
             }
-            Process::Sequence(v) => [v[k]; L],
+            Process::Sequence(v) => out = [v[k]; L],
         }
+        out
     }
 }

@@ -249,7 +249,38 @@ fn bound_violation(
 
 /// Advances the runs `runs` (one per lane) through the whole scenario in lock-step.
 /// `recorders[l]`, when given, receives lane `l`'s trajectory.
+///
+/// On x86-64 CPUs with AVX2 the same code is compiled a second time with AVX2 enabled
+/// and chosen at run time. Both versions do the same IEEE operations in the same order
+/// (no fused multiply-add is formed), so the results are identical.
 pub fn run_batch<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) -> BatchOutput<L> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { run_batch_avx2(study, runs, recorders) };
+        }
+    }
+    run_batch_portable(study, runs, recorders)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_batch_avx2<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) -> BatchOutput<L> {
+    run_batch_portable(study, runs, recorders)
+}
+
+/// The step loop itself (see [`run_batch`]).
+#[inline(always)]
+fn run_batch_portable<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
@@ -478,4 +509,61 @@ pub fn run_batch<C: Controller, const L: usize>(
         }
     }
     BatchOutput { metrics, params }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{InputBounds, Smpc};
+    use crate::disturbance::{Disturbance, Process};
+    use crate::scenario::Signal;
+    use crate::uncertainty::Uncertainty;
+
+    /// The AVX2 build of the loop and the portable one give the same bits.
+    #[test]
+    fn avx2_and_portable_loops_agree_bit_for_bit() {
+        let plant = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
+        let ctrl = Smpc::new(
+            vec![-0.6],
+            0.4,
+            0.3,
+            0.1,
+            InputBounds::new(Some(-2.0), Some(2.0)).unwrap(),
+        )
+        .unwrap();
+        let scenario = Scenario {
+            steps: 300,
+            reference: Signal::Constant(0.1),
+            disturbance: Disturbance::matched(Process::Gaussian {
+                mean: 0.0,
+                std: 0.05,
+            }),
+            measurement_noise: 1e-3,
+            x0: vec![0.2, 0.0],
+            x0_spread: vec![0.05, 0.05],
+            eta0: vec![0.1, -0.1],
+            eta0_spread: Vec::new(),
+            uncertainty: vec![(3, Uncertainty::Uniform(0.2))],
+            seed: 11,
+            transient: 100,
+            threshold: 1e6,
+            hf_cutoff: 0.25,
+        };
+        let study = Study {
+            plant: &plant,
+            model: &plant,
+            controller: &ctrl,
+            scenario: &scenario,
+        };
+        let runs: [u64; BATCH] = std::array::from_fn(|l| 100 + l as u64);
+        let portable = run_batch_portable(&study, &runs, &mut [const { None }; BATCH]);
+        let dispatched = run_batch(&study, &runs, &mut [const { None }; BATCH]);
+        for l in 0..BATCH {
+            let (a, b) = (portable.metrics[l], dispatched.metrics[l]);
+            assert_eq!(a.rms_error.to_bits(), b.rms_error.to_bits(), "lane {l}");
+            assert_eq!(a.tv_u.to_bits(), b.tv_u.to_bits(), "lane {l}");
+            assert_eq!(a.hf_share.to_bits(), b.hf_share.to_bits(), "lane {l}");
+            assert!(a.rms_error.is_finite());
+        }
+    }
 }

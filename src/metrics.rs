@@ -149,6 +149,7 @@ impl<V: Real> MetricsAcc<V> {
 }
 
 /// The metrics of a recorded run (`eta` row-major `(steps, eta_dim)`).
+#[allow(clippy::too_many_arguments)]
 pub fn trajectory_metrics(
     y: &[f64],
     y_ref: &[f64],

@@ -5,6 +5,8 @@
 //! The generator is Philox4x32-10 (Salmon et al., "Parallel random numbers: as
 //! easy as 1, 2, 3", SC 2011), checked against the Random123 known-answer vectors.
 
+use crate::fastmath;
+
 /// Philox4x32-10: 128 random bits from a 128-bit counter and a 64-bit key.
 #[inline(always)]
 pub fn philox4x32(mut ctr: [u32; 4], mut key: [u32; 2]) -> [u32; 4] {
@@ -85,11 +87,12 @@ impl Rng {
         self.uniforms(run, step, stream).0
     }
 
-    /// One standard normal (Box-Muller on the two uniforms of `(run, step, stream)`).
+    /// One standard normal (Box-Muller on the two uniforms of `(run, step, stream)`),
+    /// with branch-free `ln` and `cos` so that it vectorises over lanes.
     #[inline(always)]
     pub fn normal(&self, run: u64, step: u32, stream: u32) -> f64 {
         let (u1, u2) = self.uniforms(run, step, stream);
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        (-2.0 * fastmath::ln(u1)).sqrt() * fastmath::cos_2pi(u2)
     }
 }
 

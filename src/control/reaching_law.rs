@@ -39,7 +39,7 @@ impl ReachingLawSmc {
         if !(q.is_finite() && q > 0.0) {
             return Err(Error::out_of_range("q", "a finite number > 0", q));
         }
-        if !(1.0 - q * ts > 0.0) {
+        if 1.0 - q * ts <= 0.0 {
             return Err(Error::out_of_range(
                 "q",
                 &format!("< 1 / ts = {} (so that 1 - q ts > 0)", 1.0 / ts),

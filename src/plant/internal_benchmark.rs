@@ -53,19 +53,20 @@ impl<V: Real> Plant<V> for InternalBenchmark<V> {
     fn eta_dim(&self) -> usize {
         2
     }
-    #[inline]
+    #[inline(always)]
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let f = self.a1 * x1.sin() + self.a2 * x2 + self.a3 * eta[0].tanh();
         let g = self.b0 + self.b1 / (x1 * x1 + 1.0);
         (f, g)
     }
-    #[inline]
+    #[inline(always)]
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
         let (x1, x2) = (xi[0], xi[1]);
         eta_next[0] = self.c1 * eta[0] + self.c2 * x2.sin();
         eta_next[1] = self.c3 * eta[1] + self.c4 * eta[0] * x1 / (x1 * x1 + 1.0);
     }
+    #[inline(always)]
     fn disturbance_gain(&self) -> V {
         V::splat(1.0)
     }

@@ -55,7 +55,7 @@ impl<V: Real> Plant<V> for Manipulator<V> {
     fn eta_dim(&self) -> usize {
         0
     }
-    #[inline]
+    #[inline(always)]
     fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let j = self.m * self.l * self.l;
@@ -65,7 +65,9 @@ impl<V: Real> Plant<V> for Manipulator<V> {
             - (self.ts * self.ts * self.m * self.grav * self.l / j) * x1.sin();
         (f, self.gain())
     }
+    #[inline(always)]
     fn internal(&self, _xi: &[V], _eta: &[V], _eta_next: &mut [V]) {}
+    #[inline(always)]
     fn disturbance_gain(&self) -> V {
         self.gain()
     }

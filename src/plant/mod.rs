@@ -212,14 +212,15 @@ impl<V: Real> Plant<V> for BuiltinPlant<V> {
     fn eta_dim(&self) -> usize {
         dispatch!(self, p => Plant::<V>::eta_dim(p))
     }
-    #[inline]
+    #[inline(always)]
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
         dispatch!(self, p => p.drift_gain(xi, eta))
     }
-    #[inline]
+    #[inline(always)]
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
         dispatch!(self, p => p.internal(xi, eta, eta_next))
     }
+    #[inline(always)]
     fn disturbance_gain(&self) -> V {
         dispatch!(self, p => p.disturbance_gain())
     }

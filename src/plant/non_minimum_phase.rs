@@ -39,14 +39,15 @@ impl<V: Real> Plant<V> for NonMinimumPhase<V> {
     fn eta_dim(&self) -> usize {
         1
     }
-    #[inline]
+    #[inline(always)]
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
         (self.a * eta[0].tanh() + xi[1] * 0.5, V::splat(1.0))
     }
-    #[inline]
+    #[inline(always)]
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
         eta_next[0] = self.c * eta[0] + self.b * xi[0];
     }
+    #[inline(always)]
     fn disturbance_gain(&self) -> V {
         V::splat(1.0)
     }

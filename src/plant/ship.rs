@@ -61,7 +61,7 @@ impl<V: Real> Plant<V> for ShipCourse<V> {
     fn eta_dim(&self) -> usize {
         0
     }
-    #[inline]
+    #[inline(always)]
     fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let a = self.ts / self.T;
@@ -69,7 +69,9 @@ impl<V: Real> Plant<V> for ShipCourse<V> {
         let f = (a - 1.0) * x1 + (-a + 2.0) * x2 - self.alpha / (self.T * self.ts) * dx * dx * dx;
         (f, self.gain())
     }
+    #[inline(always)]
     fn internal(&self, _xi: &[V], _eta: &[V], _eta_next: &mut [V]) {}
+    #[inline(always)]
     fn disturbance_gain(&self) -> V {
         -self.gain()
     }

@@ -237,7 +237,8 @@ fn monte_carlo<'py>(
 /// The metric columns of a study, one array per metric.
 fn metrics_dict<'py>(py: Python<'py>, metrics: &[RunMetrics]) -> PyResult<Bound<'py, PyDict>> {
     let dict = PyDict::new(py);
-    let columns: [(&str, fn(&RunMetrics) -> f64); 10] = [
+    type Column = (&'static str, fn(&RunMetrics) -> f64);
+    let columns: [Column; 10] = [
         ("rms_error", |m| m.rms_error),
         ("max_abs_error", |m| m.max_abs_error),
         ("max_abs_s", |m| m.max_abs_s),

@@ -1,0 +1,107 @@
+//! Branch-free `ln` and `cos(2 pi u)` for the Gaussian sampler, written in plain
+//! arithmetic so that the compiler vectorises them over lanes (libm calls do not
+//! vectorise) and so that their results are the same on every platform.
+//! Accuracy: a few ulps over the sampler's domain (tested against `std`).
+
+/// `ln(x)` for finite `x > 0` (normal numbers; the sampler's uniforms are in (2^-54, 1)).
+#[inline(always)]
+pub fn ln(x: f64) -> f64 {
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let bits = x.to_bits();
+    // x = m 2^e with m in [sqrt(1/2), sqrt(2)).
+    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    if m > std::f64::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    // ln(m) = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716.
+    let f = (m - 1.0) / (m + 1.0);
+    let f2 = f * f;
+    let mut p = 1.0 / 23.0;
+    for c in [21.0, 19.0, 17.0, 15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0] {
+        p = p * f2 + 1.0 / c;
+    }
+    let ln_m = 2.0 * f * (p * f2 + 1.0);
+    let e = e as f64;
+    e * LN2_HI + (ln_m + e * LN2_LO)
+}
+
+/// `cos(2 pi u)` for `u` in [0, 1].
+#[inline(always)]
+pub fn cos_2pi(u: f64) -> f64 {
+    // Fold to v in [0, 1/4] with a sign: cos(2 pi u) = s cos(2 pi v).
+    let t = if u > 0.5 { 1.0 - u } else { u }; // cos is even about 1/2
+    let (v, sign) = if t > 0.25 { (0.5 - t, -1.0) } else { (t, 1.0) };
+    // cos(2 pi v) for v <= 1/8, else sin(2 pi (1/4 - v)); arguments <= pi/4.
+    let use_sin = v > 0.125;
+    let x = std::f64::consts::TAU * if use_sin { 0.25 - v } else { v };
+    let x2 = x * x;
+    // Taylor polynomials to x^16 / x^17: error < 2e-17 on [0, pi/4].
+    let mut c = 1.0 / 20_922_789_888_000.0; // 1/16!
+    let mut s = 1.0 / 355_687_428_096_000.0; // 1/17!
+    let cos_k = [
+        -1.0 / 87_178_291_200.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 40_320.0,
+        -1.0 / 720.0,
+        1.0 / 24.0,
+        -0.5,
+        1.0,
+    ];
+    let sin_k = [
+        -1.0 / 1_307_674_368_000.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 362_880.0,
+        -1.0 / 5_040.0,
+        1.0 / 120.0,
+        -1.0 / 6.0,
+        1.0,
+    ];
+    for (kc, ks) in cos_k.iter().zip(sin_k.iter()) {
+        c = c * x2 + kc;
+        s = s * x2 + ks;
+    }
+    sign * if use_sin { s * x } else { c }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ulps(a: f64, b: f64) -> f64 {
+        ((a - b) / (b.abs().max(f64::MIN_POSITIVE) * f64::EPSILON)).abs()
+    }
+
+    #[test]
+    fn ln_is_within_a_few_ulps_of_std() {
+        let mut worst: f64 = 0.0;
+        for i in 1..200_000u64 {
+            let x = (i as f64) / 200_000.0;
+            let y = x * x * x; // also tiny arguments
+            for v in [x, y, 1.0 - x * 1e-9, 2.0f64.powi(-54)] {
+                let want = v.ln();
+                let err = if want == 0.0 {
+                    (ln(v) - want).abs() / f64::EPSILON
+                } else {
+                    ulps(ln(v), want)
+                };
+                worst = worst.max(err);
+            }
+        }
+        assert!(worst < 4.0, "worst {worst} ulps");
+    }
+
+    #[test]
+    fn cos_2pi_is_accurate_to_1e_15() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=400_000u64 {
+            let u = i as f64 / 400_000.0;
+            worst = worst.max((cos_2pi(u) - (std::f64::consts::TAU * u).cos()).abs());
+        }
+        assert!(worst < 1e-15, "worst abs error {worst}");
+    }
+}
