@@ -95,12 +95,11 @@ def _count(name: str, value: Any, minimum: int = 1) -> int:
 
 
 def _grid(name: str, values: Any, check: Any) -> np.ndarray:
-    arr = np.asarray(values, dtype=np.float64)
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D sequence, got shape {arr.shape}")
-    for v in arr:
-        check(float(v))
-    return arr
+    """A non-empty 1-D float array; every element passes ``check`` (which names the scalar)."""
+    shape = np.shape(values)
+    if len(shape) != 1 or shape[0] == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D sequence, got shape {shape}")
+    return np.array([check(v) for v in values], dtype=np.float64)
 
 
 # ---------------------------------------------------------------- poles and region
