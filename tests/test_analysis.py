@@ -153,7 +153,8 @@ def test_boundary_distance_against_dense_sampling():
     t = np.linspace(0.0, 1.0, 200001)
     curve_g, curve_s = 1.0 / (1.0 + t), t
     rng = np.random.default_rng(3)
-    for gamma, sigma in [(0.8, 0.5), (0.5, 0.5), (-0.9, 0.1), (0.95, 0.0), (0.6, 0.95), *rng.uniform((-0.99, 0), (0.99, 0.99), (20, 2))]:
+    points = [(0.8, 0.5), (0.5, 0.5), (-0.9, 0.1), (0.95, 0.0), (0.6, 0.95)]
+    for gamma, sigma in [*points, *rng.uniform((-0.99, 0), (0.99, 0.99), (20, 2))]:
         brute = np.min(np.hypot(curve_g - gamma, curve_s - sigma))
         assert analysis.boundary_distance(gamma, sigma) == pytest.approx(brute, abs=1e-8)
     assert analysis.boundary_distance(1 / 1.5, 0.5) < 1e-12
@@ -242,7 +243,8 @@ def test_random_admissible_disturbances_stay_below_the_bound():
         for k in range(steps):
             prev = v[k] + sigma * prev
             w[k] = prev
-        res = sr.simulate(ship, ctrl(gamma, sigma), steps, 0.0, [0.0, 0.0], None, analysis.physical_disturbance(ship, w))
+        d = analysis.physical_disturbance(ship, w)
+        res = sr.simulate(ship, ctrl(gamma, sigma), steps, 0.0, [0.0, 0.0], None, d)
         peaks.append(np.max(np.abs(res.s)))
         assert peaks[-1] <= bound * (1 + 1e-9)
     assert max(peaks) > mu  # even random sign sequences beat the paper's bound here

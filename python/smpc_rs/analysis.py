@@ -29,9 +29,12 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, field
-from typing import Any, Optional, Sequence
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
+
+#: A 1-D sequence of floats or a numpy array.
+FloatArray = Union[Sequence[float], np.ndarray]
 
 __all__ = [
     "characteristic_polynomial",
@@ -163,7 +166,7 @@ def stability_boundary(sigma: Any) -> Any:
     return 1.0 / (1.0 + arr)
 
 
-def stability_region(gammas: Sequence[float], sigmas: Sequence[float]) -> np.ndarray:
+def stability_region(gammas: FloatArray, sigmas: FloatArray) -> np.ndarray:
     """``is_stable`` on a grid: bool array of shape ``(len(gammas), len(sigmas))``,
     entry ``[i, j]`` for ``(gammas[i], sigmas[j])``."""
     g = _grid("gammas", gammas, _gamma)
@@ -275,7 +278,7 @@ def paper_bound(mu: float, eps: float = 0.0) -> float:
     return _nonneg("eps", eps) + _nonneg("mu", mu)
 
 
-def sliding_response(gamma: float, sigma: float, w: Sequence[float], s0: float = 0.0) -> np.ndarray:
+def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0) -> np.ndarray:
     """``s(0) .. s(n)`` predicted by eqs. (16) and (18) for the matched disturbance
     ``w(0) .. w(n-1)``: ``s(k+1) = -gamma s(k) - sigma s_bar(k) + w(k)``,
     ``s_bar(k+1) = w(k) - gamma s(k)``, ``s_bar(0) = 0``. Shape ``(n + 1,)``."""
@@ -319,7 +322,7 @@ def worst_case_disturbance(gamma: float, sigma: float, mu: float, steps: int) ->
     return w
 
 
-def physical_disturbance(plant: Any, w: Sequence[float]) -> np.ndarray:
+def physical_disturbance(plant: Any, w: FloatArray) -> np.ndarray:
     """The physical ``d(k) = w(k) / plant.disturbance_gain`` for ``simulate``'s ``disturbance``."""
     gain = float(plant.disturbance_gain)
     if gain == 0.0 or not math.isfinite(gain):

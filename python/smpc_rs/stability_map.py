@@ -18,6 +18,9 @@ from ._montecarlo import sweep
 from ._core import SMPC
 from .models import Plant, ShipCourse
 
+#: A 1-D grid of values: a sequence or a numpy array.
+Grid = Union[Sequence[float], np.ndarray]
+
 __all__ = ["DEFAULT_GAMMAS", "DEFAULT_SIGMAS", "StabilityMapPlot", "measured_stability", "plot_stability_map"]
 
 #: The default grid of the map: 39 x 20 = 780 points.
@@ -38,8 +41,8 @@ def _growing(s: np.ndarray) -> bool:
 
 def measured_stability(
     plant: Optional[Plant] = None,
-    gammas: Sequence[float] = DEFAULT_GAMMAS,
-    sigmas: Sequence[float] = DEFAULT_SIGMAS,
+    gammas: Grid = DEFAULT_GAMMAS,
+    sigmas: Grid = DEFAULT_SIGMAS,
     steps: int = 2000,
     runs: int = 1,
     lam: Sequence[float] = (-0.5,),
@@ -93,8 +96,8 @@ class StabilityMapPlot(NamedTuple):
 
 def plot_stability_map(
     path: Union[str, Path],
-    gammas: Sequence[float] = DEFAULT_GAMMAS,
-    sigmas: Sequence[float] = DEFAULT_SIGMAS,
+    gammas: Grid = DEFAULT_GAMMAS,
+    sigmas: Grid = DEFAULT_SIGMAS,
     plant: Optional[Plant] = None,
     steps: int = 2000,
     **measured_kwargs: Any,
