@@ -55,3 +55,10 @@ def test_compare_command_writes_table_and_plots(tmp_path, capsys):
     md = (tmp_path / "compare.md").read_text()
     assert md.count("\n") == 2 + 16 and "| constant d=0.05 | transient (0-10 s) | SMPC gamma=0.5 sigma=0.5 |" in md
     assert md in capsys.readouterr().out
+
+
+def test_stability_map_command(tmp_path, capsys):
+    out = tmp_path / "map.png"
+    assert main(["stability-map", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "agree at 780 of 780 grid points" in capsys.readouterr().out

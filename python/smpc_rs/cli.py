@@ -83,6 +83,20 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
     return 0
 
 
+def run_stability_map(out: Path) -> int:
+    from .plotting import MissingPlotDependency
+    from .stability_map import DEFAULT_GAMMAS, DEFAULT_SIGMAS, plot_stability_map
+
+    try:
+        path, agreement = plot_stability_map(out)
+    except MissingPlotDependency as exc:
+        print(f"smpc-rs stability-map: {exc}", file=sys.stderr)
+        return 2
+    total = len(DEFAULT_GAMMAS) * len(DEFAULT_SIGMAS)
+    print(f"measured and predicted stability agree at {agreement} of {total} grid points; wrote {path}")
+    return 0
+
+
 def run_compare_command(out: Path) -> int:
     from .compare import write_compare
     from .plotting import MissingPlotDependency
@@ -130,7 +144,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         help="SMPC vs reaching-law and boundary-layer SMC on the ship: metrics table (CSV, Markdown) and plots",
     )
     cmp.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
+    smap = sub.add_parser(
+        "stability-map",
+        help="draw the predicted stability region gamma (1 + sigma) < 1 beside the stability measured by a sweep",
+    )
+    smap.add_argument("--out", type=Path, required=True, help="PNG file to write")
     args = parser.parse_args(argv)
+    if args.command == "stability-map":
+        return run_stability_map(args.out)
     if args.command == "compare":
         return run_compare_command(args.out)
     if args.command == "reproduce":

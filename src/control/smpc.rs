@@ -30,7 +30,8 @@ impl Smpc {
     /// Validates and builds the controller.
     ///
     /// `gamma` in (-1, 1): the paper asks for (0, 1); a negative `gamma` gives a
-    /// reaching phase that does not alternate in sign. `sigma` in [0, 1), `weight >= 0`.
+    /// reaching phase whose sign does not flip every step (a damped oscillation for
+    /// `sigma > |gamma| / 4`, see docs/theory.md). `sigma` in [0, 1), `weight >= 0`.
     pub fn new(
         lam: Vec<f64>,
         gamma: f64,
