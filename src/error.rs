@@ -50,6 +50,14 @@ pub enum Error {
     /// A plant kind that does not exist.
     #[error("unknown plant kind {kind:?}; the built-in plants are {allowed}")]
     UnknownPlant { kind: String, allowed: String },
+    /// An expression of a user-defined plant that does not parse or names unknown things.
+    #[error("{name} = {text:?}: at position {position}: {problem}")]
+    Expression {
+        name: String,
+        text: String,
+        position: usize,
+        problem: String,
+    },
     /// Two objects that must agree in shape do not (e.g. plant and model).
     #[error("{0}")]
     Mismatch(String),

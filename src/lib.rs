@@ -13,6 +13,7 @@ pub mod control;
 pub mod disturbance;
 pub mod engine;
 pub mod error;
+pub mod expr;
 pub mod fastmath;
 pub mod lanes;
 pub mod metrics;

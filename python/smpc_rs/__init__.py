@@ -13,6 +13,7 @@ from ._core import SMPC
 from .baselines import BoundaryLayerSMC, ReachingLawSMC
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
+from .surface import surface_from_poles
 
 try:
     __version__ = version("smpc_rs")
@@ -30,6 +31,7 @@ __all__ = [
     "models",
     "monte_carlo",
     "simulate",
+    "surface_from_poles",
     "sweep",
     "uncertainty",
     "__version__",

@@ -7,12 +7,13 @@ studies can perturb them (``plant.with_params(K=0.07)``).
 
 from __future__ import annotations
 
+import copy
 import numbers
-from typing import Any, ClassVar, Sequence
+from typing import Any, ClassVar, Mapping, Sequence
 
 from . import _core
 
-__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase"]
+__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase", "Expression"]
 
 
 def _real(owner: str, name: str, value: Any) -> float:
@@ -63,7 +64,9 @@ class Plant:
                 f"{self._kind} has no parameter {unknown[0]!r}; its parameters are "
                 + ", ".join(self.params)
             )
-        return type(self)(**{**self.params, **changes})
+        new = copy.copy(self)
+        new._core = self._core.with_params({n: _real(self._kind, n, v) for n, v in changes.items()})
+        return new
 
     def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
         """``(f, g)`` of the ``x_r`` equation at ``(xi, eta)``."""
@@ -77,11 +80,14 @@ class Plant:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
         return f"{self._kind}({args})"
 
+    def _identity(self) -> tuple:
+        return (self._kind, tuple(self._core.sources), tuple(self.params.items()))
+
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, Plant) and self._kind == other._kind and self.params == other.params
+        return isinstance(other, Plant) and self._identity() == other._identity()
 
     def __hash__(self) -> int:
-        return hash((self._kind, tuple(self.params.items())))
+        return hash(self._identity())
 
 
 class ShipCourse(Plant):
@@ -148,3 +154,54 @@ class NonMinimumPhase(Plant):
 
     def __init__(self, a: float = 0.3, b: float = 0.5, c: float = 1.1) -> None:
         super().__init__(a=a, b=b, c=c)
+
+
+class Expression(Plant):
+    """A user-defined plant in normal form (1), from expression strings.
+
+    ``f`` and ``g`` (the ``x_r`` equation), ``p`` (one string per internal state) and
+    ``dgain`` (the disturbance gain, parameters only) are written over ``x1..xr``,
+    ``eta1..eta_m`` and the names in ``params``, with ``+ - * / ^``, unary minus,
+    parentheses, numbers (``1e-3``), ``pi``, ``e`` and the functions ``sin cos tan asin
+    acos atan atan2 sinh cosh tanh exp log sqrt abs min max sign pow``. They are parsed
+    and checked once, here (a ``ValueError`` names the expression, the position and the
+    problem), and evaluated in Rust over batches of runs. Parameters work with
+    ``with_params`` and ``uncertainty`` like a built-in plant's.
+
+    Example, the ship of eq. (26)::
+
+        Expression(2, 0, f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
+                   g="ts^2*K/T", dgain="-ts^2*K/T",
+                   params={"ts": 0.1, "T": 114.64, "K": 0.063, "alpha": 30.0})
+    """
+
+    _kind = "Expression"
+
+    def __init__(
+        self,
+        r: int,
+        eta_dim: int,
+        f: str,
+        g: str,
+        p: Sequence[str] = (),
+        dgain: str = "1",
+        params: Mapping[str, float] = {},
+    ) -> None:
+        for name, value in (("r", r), ("eta_dim", eta_dim)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+                raise TypeError(f"Expression.{name} must be a non-negative integer, got {value!r}")
+        for name, value in (("f", f), ("g", g), ("dgain", dgain)):
+            if not isinstance(value, str):
+                raise TypeError(f"Expression.{name} must be a string, got {type(value).__name__}")
+        if isinstance(p, str) or not all(isinstance(q, str) for q in p):
+            raise TypeError("Expression.p must be a sequence of strings, one per internal state")
+        checked = [(str(k), _real("Expression", str(k), v)) for k, v in dict(params).items()]
+        self._core = _core.Plant.expression(int(r), int(eta_dim), f, g, list(p), dgain, checked)
+
+    def __repr__(self) -> str:
+        src = self._core.sources
+        m = self.eta_dim
+        return (
+            f"Expression(r={self.r}, eta_dim={m}, f={src[0]!r}, g={src[1]!r}, p={src[2:2 + m]!r}, "
+            f"dgain={src[-1]!r}, params={self.params!r})"
+        )

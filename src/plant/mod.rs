@@ -7,11 +7,13 @@
 //! disturbance `d(k)` enters the `x_r` equation. Models have named parameters
 //! ([`NamedParams`]) so studies can perturb them by name.
 
+mod expression;
 mod internal_benchmark;
 mod manipulator;
 mod non_minimum_phase;
 mod ship;
 
+pub use expression::ExpressionPlant;
 pub use internal_benchmark::InternalBenchmark;
 pub use manipulator::Manipulator;
 pub use non_minimum_phase::NonMinimumPhase;
@@ -116,16 +118,17 @@ pub(crate) fn finite_param(kind: &str, name: &str, value: f64) -> Result<()> {
     crate::error::finite(&format!("{kind}.{name}"), value).map(|_| ())
 }
 
-/// Declares [`BuiltinPlant`], one variant per model, and everything that must
-/// list every model (construction by kind name, per-kind dispatch), once.
+/// Declares [`BuiltinPlant`], one variant per model plus `Expression`, and everything
+/// that must list every model (construction by kind name, per-kind dispatch), once.
 macro_rules! builtin_plants {
     ($($model:ident),+ $(,)?) => {
-        /// The built-in plants, as one type the engine and the bindings can hold. Over
-        /// `f64` it is one plant with validated named parameters; over lanes, a batch of
-        /// plants of one kind with per-run parameters.
+        /// The plants the engine runs, as one type: the built-in models and user-defined
+        /// expression plants. Over `f64` it is one plant with validated named parameters;
+        /// over lanes, a batch of plants of one kind with per-run parameters.
         #[derive(Debug, Clone, PartialEq)]
         pub enum BuiltinPlant<V = f64> {
             $($model($model<V>),)+
+            Expression(ExpressionPlant<V>),
         }
 
         /// Dispatches a method call to the wrapped model.
@@ -133,15 +136,16 @@ macro_rules! builtin_plants {
             ($self:ident, $m:ident => $e:expr) => {
                 match $self {
                     $(BuiltinPlant::$model($m) => $e,)+
+                    BuiltinPlant::Expression($m) => $e,
                 }
             };
         }
 
         impl BuiltinPlant {
-            /// The kinds [`BuiltinPlant::new`] accepts.
+            /// The built-in kinds [`BuiltinPlant::new`] accepts.
             pub const KINDS: &'static [&'static str] = &[$($model::KIND),+];
 
-            /// The plant `kind` with its default parameters changed by `params`.
+            /// The built-in plant `kind` with its default parameters changed by `params`.
             pub fn new(kind: &str, params: &[(&str, f64)]) -> Result<Self> {
                 let plant = match kind {
                     $($model::KIND => BuiltinPlant::$model($model::default()),)+
@@ -155,18 +159,44 @@ macro_rules! builtin_plants {
                 plant.with_params(params)
             }
 
+            /// The model's name (`"ShipCourse"`, ..., `"Expression"`).
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(BuiltinPlant::$model(_) => $model::KIND,)+
+                    BuiltinPlant::Expression(_) => "Expression",
+                }
+            }
+
+            /// Parameter names, in declaration order.
+            pub fn param_names(&self) -> Vec<&str> {
+                match self {
+                    $(BuiltinPlant::$model(_) => $model::NAMES.to_vec(),)+
+                    BuiltinPlant::Expression(p) => p.param_names(),
+                }
+            }
+
+            /// Parameter values, in the order of [`BuiltinPlant::param_names`].
+            pub fn param_values(&self) -> Vec<f64> {
+                match self {
+                    $(BuiltinPlant::$model(p) => p.values(),)+
+                    BuiltinPlant::Expression(p) => p.param_values(),
+                }
+            }
+
             /// The same kind with the given parameter values (in declaration order) over `V`,
             /// e.g. one value per lane of a batch. Not validated: see [`BuiltinPlant::with_params`].
             pub fn with_values<V: Copy>(&self, values: &[V]) -> BuiltinPlant<V> {
                 match self {
                     $(BuiltinPlant::$model(_) => BuiltinPlant::$model($model::from_values(values)),)+
+                    BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.with_values(values)),
                 }
             }
 
             /// Validates a full set of parameter values (in declaration order) for this kind.
             pub fn validate_values(&self, values: &[f64]) -> Result<()> {
-                match self.with_values(values) {
-                    $(BuiltinPlant::$model(p) => p.validate(),)+
+                match self {
+                    $(BuiltinPlant::$model(_) => $model::from_values(values).validate(),)+
+                    BuiltinPlant::Expression(p) => p.validate_values(values),
                 }
             }
 
@@ -174,6 +204,7 @@ macro_rules! builtin_plants {
             pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
                 Ok(match self {
                     $(BuiltinPlant::$model(p) => BuiltinPlant::$model(p.with_params(changes)?),)+
+                    BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.with_params(changes)?),
                 })
             }
         }
@@ -181,29 +212,6 @@ macro_rules! builtin_plants {
 }
 
 builtin_plants!(ShipCourse, Manipulator, InternalBenchmark, NonMinimumPhase);
-
-impl BuiltinPlant {
-    /// The model's name (`"ShipCourse"`, ...).
-    pub fn kind(&self) -> &'static str {
-        fn kind_of<P: NamedParams>(_: &P) -> &'static str {
-            P::KIND
-        }
-        dispatch!(self, p => kind_of(p))
-    }
-
-    /// Parameter names, in declaration order.
-    pub fn param_names(&self) -> &'static [&'static str] {
-        fn names_of<P: NamedParams>(_: &P) -> &'static [&'static str] {
-            P::NAMES
-        }
-        dispatch!(self, p => names_of(p))
-    }
-
-    /// Parameter values, in the order of [`BuiltinPlant::param_names`].
-    pub fn param_values(&self) -> Vec<f64> {
-        dispatch!(self, p => p.values())
-    }
-}
 
 impl<V: Real> Plant<V> for BuiltinPlant<V> {
     fn r(&self) -> usize {

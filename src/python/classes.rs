@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::control::{InputBounds, ReachingLawSmc};
-use crate::plant::{BuiltinPlant, Plant};
+use crate::plant::{BuiltinPlant, ExpressionPlant, Plant};
 use crate::Smpc;
 
 /// A built-in plant in normal form (1), by kind name and parameters.
@@ -51,9 +51,37 @@ impl PyPlant {
         })
     }
 
+    /// A user-defined plant from expression strings (see `smpc_rs.models.Expression`).
+    #[staticmethod]
+    #[pyo3(signature = (r, eta_dim, f, g, p, dgain, params))]
+    fn expression(
+        r: usize,
+        eta_dim: usize,
+        f: &str,
+        g: &str,
+        p: Vec<String>,
+        dgain: &str,
+        params: Vec<(String, f64)>,
+    ) -> PyResult<Self> {
+        Ok(PyPlant {
+            inner: BuiltinPlant::Expression(ExpressionPlant::new(
+                r, eta_dim, f, g, &p, dgain, params,
+            )?),
+        })
+    }
+
     #[getter]
     fn kind(&self) -> &'static str {
         self.inner.kind()
+    }
+
+    /// The equations as written (`f`, `g`, `p_1 .. p_m`, `dgain`) for an expression plant, else empty.
+    #[getter]
+    fn sources(&self) -> Vec<String> {
+        match &self.inner {
+            BuiltinPlant::Expression(p) => p.sources().to_vec(),
+            _ => Vec::new(),
+        }
     }
 
     /// Relative degree `r`.

@@ -1,0 +1,192 @@
+//! User-defined plants from expression strings: `f`, `g`, `p_1 .. p_m` and the
+//! disturbance gain over `x1..xr`, `eta1..eta_m` and named parameters, parsed and
+//! checked once ([`crate::expr`]) and evaluated over lanes without the GIL.
+
+use std::sync::Arc;
+
+use super::Plant;
+use crate::error::{Error, Result};
+use crate::expr::{Program, Scope};
+use crate::lanes::Real;
+
+/// The equations of an expression plant, shared by every copy and every lane.
+#[derive(Debug, PartialEq)]
+pub struct ExpressionModel {
+    r: usize,
+    eta_dim: usize,
+    param_names: Vec<String>,
+    /// The source texts: `f`, `g`, `p_1 .. p_m`, `dgain`.
+    sources: Vec<String>,
+    f: Program,
+    g: Program,
+    p: Vec<Program>,
+    dgain: Program,
+}
+
+/// A plant in normal form (1) given by expressions, with per-run (per-lane) parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpressionPlant<V = f64> {
+    model: Arc<ExpressionModel>,
+    params: Vec<V>,
+}
+
+const RESERVED: [&str; 2] = ["pi", "e"];
+
+impl ExpressionPlant {
+    /// Parses and checks the equations. `params` are the named parameters and their values.
+    pub fn new(
+        r: usize,
+        eta_dim: usize,
+        f: &str,
+        g: &str,
+        p: &[String],
+        dgain: &str,
+        params: Vec<(String, f64)>,
+    ) -> Result<Self> {
+        if r == 0 {
+            return Err(Error::out_of_range("r", "an integer >= 1", 0.0));
+        }
+        if p.len() != eta_dim {
+            return Err(Error::Length {
+                name: "p".to_owned(),
+                expected: format!("one expression per internal state (eta_dim = {eta_dim})"),
+                got: p.len(),
+            });
+        }
+        let (names, values): (Vec<String>, Vec<f64>) = params.into_iter().unzip();
+        for (i, name) in names.iter().enumerate() {
+            let is_identifier = name
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_alphabetic() || c == '_')
+                && name.chars().all(|c| c.is_alphanumeric() || c == '_');
+            let state_like = |prefix: &str| {
+                name.strip_prefix(prefix)
+                    .is_some_and(|n| n.parse::<usize>().is_ok())
+            };
+            if !is_identifier
+                || RESERVED.contains(&name.as_str())
+                || state_like("x")
+                || state_like("eta")
+            {
+                return Err(Error::Mismatch(format!(
+                    "params: {name:?} cannot be a parameter name (it must be an identifier other than pi, e, x<i>, eta<i>)"
+                )));
+            }
+            if names[..i].contains(name) {
+                return Err(Error::Mismatch(format!("params: {name:?} is given twice")));
+            }
+        }
+        let scope = Scope {
+            r,
+            eta_dim,
+            params: &names,
+        };
+        let param_scope = Scope {
+            r: 0,
+            eta_dim: 0,
+            params: &names,
+        };
+        let p_programs = p
+            .iter()
+            .enumerate()
+            .map(|(i, src)| Program::compile(&format!("p[{i}]"), src, &scope))
+            .collect::<Result<Vec<_>>>()?;
+        let model = ExpressionModel {
+            r,
+            eta_dim,
+            f: Program::compile("f", f, &scope)?,
+            g: Program::compile("g", g, &scope)?,
+            p: p_programs,
+            dgain: Program::compile("dgain", dgain, &param_scope)?,
+            sources: [f.to_owned(), g.to_owned()]
+                .into_iter()
+                .chain(p.iter().cloned())
+                .chain(std::iter::once(dgain.to_owned()))
+                .collect(),
+            param_names: names,
+        };
+        let plant = ExpressionPlant {
+            model: Arc::new(model),
+            params: values,
+        };
+        plant.validate_values(&plant.params)?;
+        Ok(plant)
+    }
+
+    /// Parameter names, in the order given.
+    pub fn param_names(&self) -> Vec<&str> {
+        self.model.param_names.iter().map(String::as_str).collect()
+    }
+
+    pub fn param_values(&self) -> Vec<f64> {
+        self.params.clone()
+    }
+
+    /// `f`, `g`, `p_1 .. p_m`, `dgain` as written.
+    pub fn sources(&self) -> &[String] {
+        &self.model.sources
+    }
+
+    /// Every parameter must be finite.
+    pub fn validate_values(&self, values: &[f64]) -> Result<()> {
+        for (name, v) in self.model.param_names.iter().zip(values) {
+            crate::error::finite(&format!("Expression.{name}"), *v)?;
+        }
+        Ok(())
+    }
+
+    /// The same equations with other parameter values (e.g. one per lane).
+    pub fn with_values<V: Copy>(&self, values: &[V]) -> ExpressionPlant<V> {
+        ExpressionPlant {
+            model: Arc::clone(&self.model),
+            params: values.to_vec(),
+        }
+    }
+
+    /// A copy with the named parameters changed, validated.
+    pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
+        let mut values = self.params.clone();
+        for &(name, value) in changes {
+            let j = self
+                .model
+                .param_names
+                .iter()
+                .position(|n| n == name)
+                .ok_or_else(|| Error::UnknownParameter {
+                    plant: "Expression".to_owned(),
+                    name: name.to_owned(),
+                    allowed: self.model.param_names.join(", "),
+                })?;
+            values[j] = value;
+        }
+        self.validate_values(&values)?;
+        Ok(self.with_values(&values))
+    }
+}
+
+impl<V: Real> Plant<V> for ExpressionPlant<V> {
+    fn r(&self) -> usize {
+        self.model.r
+    }
+    fn eta_dim(&self) -> usize {
+        self.model.eta_dim
+    }
+    #[inline(always)]
+    fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
+        (
+            self.model.f.eval(xi, eta, &self.params),
+            self.model.g.eval(xi, eta, &self.params),
+        )
+    }
+    #[inline(always)]
+    fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
+        for (next, p) in eta_next.iter_mut().zip(&self.model.p) {
+            *next = p.eval(xi, eta, &self.params);
+        }
+    }
+    #[inline(always)]
+    fn disturbance_gain(&self) -> V {
+        self.model.dgain.eval(&[], &[], &self.params)
+    }
+}
