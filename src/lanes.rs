@@ -23,6 +23,12 @@ pub trait Real:
     + Div<f64, Output = Self>
 {
     fn splat(v: f64) -> Self;
+    /// How many runs one value holds.
+    const WIDTH: usize;
+    /// Run `l`'s value.
+    fn lane(&self, l: usize) -> f64;
+    /// Sets run `l`'s value.
+    fn set_lane(&mut self, l: usize, v: f64);
     fn sin(self) -> Self;
     fn cos(self) -> Self;
     fn tanh(self) -> Self;
@@ -77,6 +83,15 @@ impl Real for f64 {
     #[inline(always)]
     fn splat(v: f64) -> Self {
         v
+    }
+    const WIDTH: usize = 1;
+    #[inline(always)]
+    fn lane(&self, _l: usize) -> f64 {
+        *self
+    }
+    #[inline(always)]
+    fn set_lane(&mut self, _l: usize, v: f64) {
+        *self = v;
     }
     #[inline(always)]
     fn sin(self) -> Self {
@@ -223,6 +238,15 @@ impl<const L: usize> Real for Lanes<L> {
     #[inline(always)]
     fn splat(v: f64) -> Self {
         Lanes([v; L])
+    }
+    const WIDTH: usize = L;
+    #[inline(always)]
+    fn lane(&self, l: usize) -> f64 {
+        self.0[l]
+    }
+    #[inline(always)]
+    fn set_lane(&mut self, l: usize, v: f64) {
+        self.0[l] = v;
     }
     #[inline(always)]
     fn sin(self) -> Self {

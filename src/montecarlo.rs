@@ -86,13 +86,16 @@ pub fn monte_carlo<C: Controller + Sync>(
         study.scenario.steps,
     );
     let mut metrics = vec![RunMetrics::default(); runs];
-    let mut params = vec![f64::NAN; runs * n_params];
+    // One row of `stride` per run; a plant without parameters still gets a (dummy) column,
+    // so that the row chunks below pair with the batches.
+    let stride = n_params.max(1);
+    let mut params = vec![f64::NAN; runs * stride];
     let recorded = Mutex::new(Vec::new());
 
     pool.install(|| {
         metrics
             .par_chunks_mut(BATCH)
-            .zip(params.par_chunks_mut(BATCH * n_params))
+            .zip(params.par_chunks_mut(BATCH * stride))
             .enumerate()
             .for_each(|(b, (metrics, params))| {
                 if control.cancel.load(Ordering::Relaxed) {
@@ -113,8 +116,8 @@ pub fn monte_carlo<C: Controller + Sync>(
                 }
                 let out = run_batch::<C, BATCH>(study, &lanes, &mut recorders);
                 metrics.copy_from_slice(&out.metrics[..n]);
-                for (row, drawn) in params.chunks_mut(n_params).zip(&out.params) {
-                    row.copy_from_slice(drawn);
+                for (row, drawn) in params.chunks_mut(stride).zip(&out.params) {
+                    row[..n_params].copy_from_slice(drawn);
                 }
                 let kept: Vec<(u64, Trajectory)> = traces
                     .into_iter()
@@ -131,6 +134,9 @@ pub fn monte_carlo<C: Controller + Sync>(
             });
     });
 
+    if n_params == 0 {
+        params.clear();
+    }
     let mut trajectories = recorded
         .into_inner()
         .expect("no panics while holding the lock");

@@ -101,3 +101,36 @@ fn divergence_is_flagged_not_raised() {
     assert!(tr.y.iter().all(|v| v.is_nan()));
     assert!(tr.d.iter().all(|&v| v == 0.0));
 }
+
+#[test]
+fn a_study_of_a_plant_without_parameters_runs() {
+    use smpc_rs::engine::Study;
+    use smpc_rs::montecarlo::{monte_carlo, RunControl};
+    use smpc_rs::plant::ExpressionPlant;
+    let plant = BuiltinPlant::Expression(
+        ExpressionPlant::new(2, 0, "0.5*x2", "1", &[], "1", Vec::new()).unwrap(),
+    );
+    let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+    let cfg = RunConfig {
+        steps: 50,
+        reference: Signal::Constant(0.1),
+        disturbance: Signal::Constant(0.0),
+        x0: &[0.0, 0.0],
+        eta0: None,
+        threshold: f64::INFINITY,
+    };
+    let scenario = cfg.scenario(&plant);
+    let study = Study {
+        plant: &plant,
+        model: &plant,
+        controller: &ctrl,
+        scenario: &scenario,
+    };
+    let out = monte_carlo(&study, 0, 37, &[], Some(1), &RunControl::default()).unwrap();
+    assert_eq!(out.metrics.len(), 37);
+    assert!(out.params.is_empty());
+    assert!(out
+        .metrics
+        .iter()
+        .all(|m| m.divergence.is_none() && m.rms_error.is_finite()));
+}

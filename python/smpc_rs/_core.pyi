@@ -35,6 +35,16 @@ class Plant:
     ) -> "Plant": ...
     @property
     def kind(self) -> str: ...
+    @staticmethod
+    def python(
+        r: int,
+        eta_dim: int,
+        f: Callable[..., float],
+        g: Callable[..., float],
+        p: Optional[Callable[..., Any]],
+        dgain: Any,
+        params: list[tuple[str, float]],
+    ) -> "Plant": ...
     @property
     def sources(self) -> list[str]: ...
     @property

@@ -19,7 +19,7 @@ import numpy as np
 from . import _core
 from ._simulate import Controller, SimulationResult, _check_types, _signal, _vector
 from .disturbance import as_disturbance
-from .models import Plant
+from .models import Plant, PythonPlant
 from .uncertainty import Uncertainty, as_uncertainty
 
 __all__ = ["MonteCarloResult", "SweepResult", "monte_carlo", "sweep", "METRICS"]
@@ -145,7 +145,7 @@ def monte_carlo(
     uncertainty : ``{parameter name: level}``; a float ``rel`` draws ``p * (1 + rel * U(-1, 1))``
         per run, or give an ``smpc_rs.uncertainty`` distribution.
     seed, first_run : run ``i``'s randomness is a pure function of ``(seed, i)``.
-    threads : worker threads (``None``: all cores).
+    threads : worker threads (``None``: all cores; always 1 for a ``PythonPlant``).
     transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.
     record : run indices whose full trajectories to keep (``result.trajectories[i]``).
     progress : show a tqdm progress bar.
@@ -166,6 +166,8 @@ def monte_carlo(
     if isinstance(transient, bool) or not isinstance(transient, numbers.Integral) or transient < 0:
         raise ValueError(f"transient must be an integer in [0, steps), got {transient!r}")
     record = sorted({int(i) for i in record})
+    if any(isinstance(p, PythonPlant) for p in (plant, model)):
+        threads = 1  # every call into a PythonPlant holds the GIL
     x0_list = [0.0] * plant.r if x0 is None else _vector("x0", x0).tolist()
     eta0_list = [0.0] * plant.eta_dim if eta0 is None else _vector("eta0", eta0).tolist()
     terms = as_disturbance(disturbance)._terms()

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import copy
 import numbers
-from typing import Any, ClassVar, Mapping, Sequence
+from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
 
 from . import _core
 
-__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase", "Expression"]
+__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase", "Expression", "PythonPlant"]
 
 
 def _real(owner: str, name: str, value: Any) -> float:
@@ -205,3 +205,53 @@ class Expression(Plant):
             f"Expression(r={self.r}, eta_dim={m}, f={src[0]!r}, g={src[1]!r}, p={src[2:2 + m]!r}, "
             f"dgain={src[-1]!r}, params={self.params!r})"
         )
+
+
+class PythonPlant(Plant):
+    """A plant in normal form (1) whose equations are Python callables, for prototyping.
+
+    ``f(x, eta, params) -> float`` and ``g(x, eta, params) -> float`` give the ``x_r``
+    equation, ``p(x, eta, params) -> sequence of eta_dim floats`` the internal dynamics
+    (omit for ``eta_dim = 0``), ``dgain`` the disturbance gain (a float, or a callable of
+    ``params``). ``x`` and ``eta`` are lists of floats, ``params`` a dict name -> float.
+
+    It runs in ``simulate``, ``monte_carlo`` and ``sweep``, but every evaluation calls
+    Python with the GIL held: it runs on one thread and is orders of magnitude slower
+    than a built-in or ``Expression`` plant (use ``Expression`` once the model settles).
+    An exception raised by a callable stops the run and propagates to the caller with
+    its traceback; a callable returning NaN flags the run as diverged.
+    """
+
+    _kind = "PythonPlant"
+
+    def __init__(
+        self,
+        r: int,
+        eta_dim: int,
+        f: Callable[..., float],
+        g: Callable[..., float],
+        p: Optional[Callable[..., Sequence[float]]] = None,
+        dgain: Union[float, Callable[..., float]] = 1.0,
+        params: Optional[Mapping[str, float]] = None,
+    ) -> None:
+        for name, value in (("r", r), ("eta_dim", eta_dim)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+                raise TypeError(f"PythonPlant.{name} must be a non-negative integer, got {value!r}")
+        for name, func in (("f", f), ("g", g)):
+            if not callable(func):
+                raise TypeError(f"PythonPlant.{name} must be callable, got {type(func).__name__}")
+        if eta_dim > 0 and not callable(p):
+            raise TypeError(f"PythonPlant.p must be callable when eta_dim = {eta_dim} > 0")
+        if not callable(dgain):
+            dgain = _real("PythonPlant", "dgain", dgain)
+        checked = [(str(k), _real("PythonPlant", str(k), v)) for k, v in dict(params or {}).items()]
+        self._callables = (f, g, p, dgain)
+        self._core = _core.Plant.python(int(r), int(eta_dim), f, g, p, dgain, checked)
+
+    def _identity(self) -> tuple:
+        return (self._kind, tuple(id(c) for c in self._callables), tuple(self.params.items()))
+
+    def __repr__(self) -> str:
+        f, g, p, _ = self._callables
+        name = lambda c: getattr(c, "__name__", repr(c))  # noqa: E731
+        return f"PythonPlant(r={self.r}, eta_dim={self.eta_dim}, f={name(f)}, g={name(g)}, params={self.params!r})"

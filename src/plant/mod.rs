@@ -7,12 +7,14 @@
 //! disturbance `d(k)` enters the `x_r` equation. Models have named parameters
 //! ([`NamedParams`]) so studies can perturb them by name.
 
+mod callback;
 mod expression;
 mod internal_benchmark;
 mod manipulator;
 mod non_minimum_phase;
 mod ship;
 
+pub use callback::{CallbackPlant, PlantCallbacks, MAX_CALLBACK_DIM};
 pub use expression::ExpressionPlant;
 pub use internal_benchmark::InternalBenchmark;
 pub use manipulator::Manipulator;
@@ -129,6 +131,7 @@ macro_rules! builtin_plants {
         pub enum BuiltinPlant<V = f64> {
             $($model($model<V>),)+
             Expression(ExpressionPlant<V>),
+            Callback(CallbackPlant<V>),
         }
 
         /// Dispatches a method call to the wrapped model.
@@ -137,6 +140,7 @@ macro_rules! builtin_plants {
                 match $self {
                     $(BuiltinPlant::$model($m) => $e,)+
                     BuiltinPlant::Expression($m) => $e,
+                    BuiltinPlant::Callback($m) => $e,
                 }
             };
         }
@@ -164,6 +168,7 @@ macro_rules! builtin_plants {
                 match self {
                     $(BuiltinPlant::$model(_) => $model::KIND,)+
                     BuiltinPlant::Expression(_) => "Expression",
+                    BuiltinPlant::Callback(_) => "PythonPlant",
                 }
             }
 
@@ -172,6 +177,7 @@ macro_rules! builtin_plants {
                 match self {
                     $(BuiltinPlant::$model(_) => $model::NAMES.to_vec(),)+
                     BuiltinPlant::Expression(p) => p.param_names(),
+                    BuiltinPlant::Callback(p) => p.param_names(),
                 }
             }
 
@@ -180,6 +186,7 @@ macro_rules! builtin_plants {
                 match self {
                     $(BuiltinPlant::$model(p) => p.values(),)+
                     BuiltinPlant::Expression(p) => p.param_values(),
+                    BuiltinPlant::Callback(p) => p.param_values(),
                 }
             }
 
@@ -189,6 +196,7 @@ macro_rules! builtin_plants {
                 match self {
                     $(BuiltinPlant::$model(_) => BuiltinPlant::$model($model::from_values(values)),)+
                     BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.with_values(values)),
+                    BuiltinPlant::Callback(p) => BuiltinPlant::Callback(p.with_values(values)),
                 }
             }
 
@@ -197,6 +205,7 @@ macro_rules! builtin_plants {
                 match self {
                     $(BuiltinPlant::$model(_) => $model::from_values(values).validate(),)+
                     BuiltinPlant::Expression(p) => p.validate_values(values),
+                    BuiltinPlant::Callback(p) => p.validate_values(values),
                 }
             }
 
@@ -205,6 +214,7 @@ macro_rules! builtin_plants {
                 Ok(match self {
                     $(BuiltinPlant::$model(p) => BuiltinPlant::$model(p.with_params(changes)?),)+
                     BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.with_params(changes)?),
+                    BuiltinPlant::Callback(p) => BuiltinPlant::Callback(p.with_params(changes)?),
                 })
             }
         }

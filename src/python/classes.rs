@@ -8,13 +8,32 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::control::{InputBounds, ReachingLawSmc};
-use crate::plant::{BuiltinPlant, ExpressionPlant, Plant};
+use std::sync::{Arc, Mutex};
+
+use super::callbacks::{ErrorSlot, PyCallbacks};
+use crate::plant::{BuiltinPlant, CallbackPlant, ExpressionPlant, Plant};
 use crate::Smpc;
 
 /// A built-in plant in normal form (1), by kind name and parameters.
 #[pyclass(name = "Plant", module = "smpc_rs._core", frozen)]
 pub struct PyPlant {
     pub inner: BuiltinPlant,
+    /// For a `PythonPlant`: where its callables leave the first exception of a run.
+    pub errors: Option<ErrorSlot>,
+}
+
+impl PyPlant {
+    /// Re-raises (once) the exception a Python callable raised during the last run.
+    pub fn take_error(&self) -> PyResult<()> {
+        match self
+            .errors
+            .as_ref()
+            .and_then(|slot| slot.lock().ok().and_then(|mut e| e.take()))
+        {
+            Some(err) => Err(err),
+            None => Ok(()),
+        }
+    }
 }
 
 fn as_changes(params: &HashMap<String, f64>) -> Vec<(&str, f64)> {
@@ -48,6 +67,7 @@ impl PyPlant {
     fn new(kind: &str, params: HashMap<String, f64>) -> PyResult<Self> {
         Ok(PyPlant {
             inner: BuiltinPlant::new(kind, &as_changes(&params))?,
+            errors: None,
         })
     }
 
@@ -67,6 +87,41 @@ impl PyPlant {
             inner: BuiltinPlant::Expression(ExpressionPlant::new(
                 r, eta_dim, f, g, &p, dgain, params,
             )?),
+            errors: None,
+        })
+    }
+
+    /// A plant whose `f`, `g`, `p` are Python callables (see `smpc_rs.models.PythonPlant`).
+    #[staticmethod]
+    #[pyo3(signature = (r, eta_dim, f, g, p, dgain, params))]
+    fn python(
+        r: usize,
+        eta_dim: usize,
+        f: Py<PyAny>,
+        g: Py<PyAny>,
+        p: Option<Py<PyAny>>,
+        dgain: Bound<'_, PyAny>,
+        params: Vec<(String, f64)>,
+    ) -> PyResult<Self> {
+        let dgain = match dgain.extract::<f64>() {
+            Ok(v) => Err(v),
+            Err(_) => Ok(dgain.unbind()),
+        };
+        let (names, values): (Vec<String>, Vec<f64>) = params.into_iter().unzip();
+        let error: ErrorSlot = Arc::new(Mutex::new(None));
+        let callbacks = PyCallbacks {
+            r,
+            eta_dim,
+            names,
+            f,
+            g,
+            p,
+            dgain,
+            error: Arc::clone(&error),
+        };
+        Ok(PyPlant {
+            inner: BuiltinPlant::Callback(CallbackPlant::new(Arc::new(callbacks), values)?),
+            errors: Some(error),
         })
     }
 
@@ -112,6 +167,7 @@ impl PyPlant {
     fn with_params(&self, params: HashMap<String, f64>) -> PyResult<Self> {
         Ok(PyPlant {
             inner: self.inner.with_params(&as_changes(&params))?,
+            errors: self.errors.clone(),
         })
     }
 

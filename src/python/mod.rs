@@ -1,6 +1,7 @@
 //! pyo3 bindings (`smpc_rs._core`): argument conversion, numpy in and out, and
 //! running the core with the GIL released. No control logic lives here.
 
+mod callbacks;
 mod classes;
 mod error;
 mod specs;
@@ -140,10 +141,12 @@ fn simulate<'py>(
         eta0: eta0.as_ref().map(|a| contiguous("eta0", a)).transpose()?,
         threshold: divergence_threshold,
     };
+    let (plant_ref, model_ref) = (&plant, model.as_deref());
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
-    let tr = with_controller!(controller, ctrl => py.detach(|| run(plant, model, ctrl, &cfg)))?;
-    trajectory_dict(py, tr)
+    let tr = with_controller!(controller, ctrl => py.detach(|| run(plant, model, ctrl, &cfg)));
+    raise_callback_errors(plant_ref, model_ref)?;
+    trajectory_dict(py, tr?)
 }
 
 /// A Monte Carlo study; returns a dict of per-run arrays (see `smpc_rs.monte_carlo`).
@@ -178,6 +181,7 @@ fn monte_carlo<'py>(
     hf_cutoff: f64,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let (plant_ref, model_ref) = (&plant, model.as_deref());
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
     let scenario = Scenario {
@@ -198,7 +202,9 @@ fn monte_carlo<'py>(
     let out = with_controller!(controller, ctrl => {
         let study = Study { plant, model, controller: ctrl, scenario: &scenario };
         run_study(py, &study, first_run, runs, &record, threads, progress.as_ref())
-    })?;
+    });
+    raise_callback_errors(plant_ref, model_ref)?;
+    let out = out?;
     let n_runs = out.metrics.len();
     let dict = metrics_dict(py, &out.metrics)?;
     dict.set_item(
@@ -232,6 +238,12 @@ fn monte_carlo<'py>(
     }
     dict.set_item("trajectories", trajectories)?;
     Ok(dict)
+}
+
+/// Re-raises an exception a `PythonPlant` callable raised during the run.
+fn raise_callback_errors(plant: &PyPlant, model: Option<&PyPlant>) -> PyResult<()> {
+    plant.take_error()?;
+    model.map_or(Ok(()), PyPlant::take_error)
 }
 
 /// The metric columns of a study, one array per metric.
