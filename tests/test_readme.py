@@ -15,6 +15,8 @@ def test_readme_python_examples_run():
         exec(compile(block, "README.md", "exec"), namespace)
     assert namespace["res"].y.shape == (3000,) and not namespace["res"].diverged
     assert len(namespace["df"]) == 10_000 and namespace["mc"].trajectories[0].u.shape == (2000,)
+    assert not namespace["res3"].diverged and namespace["mc3"].params["b"].std() > 0
+    assert not namespace["res_py"].diverged
 
 
 def test_ci_runs_the_readme_test_command():

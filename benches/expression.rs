@@ -1,0 +1,62 @@
+//! An `Expression` copy of the ship against the built-in `ShipCourse`, per Monte
+//! Carlo step (issue target: at most 3x). Run with `cargo bench --bench expression`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use smpc_rs::control::InputBounds;
+use smpc_rs::engine::{run_batch, Study, BATCH};
+use smpc_rs::plant::ExpressionPlant;
+use smpc_rs::{BuiltinPlant, RunConfig, Signal, Smpc};
+use std::hint::black_box;
+
+fn ship_expression() -> BuiltinPlant {
+    let params = [("ts", 0.1), ("T", 114.64), ("K", 0.063), ("alpha", 30.0)]
+        .iter()
+        .map(|(n, v)| (n.to_string(), *v))
+        .collect();
+    BuiltinPlant::Expression(
+        ExpressionPlant::new(
+            2,
+            0,
+            "(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
+            "ts^2*K/T",
+            &[],
+            "-ts^2*K/T",
+            params,
+        )
+        .unwrap(),
+    )
+}
+
+fn bench_batch(c: &mut Criterion) {
+    let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+    let steps = 2000;
+    let mut group = c.benchmark_group("batch_of_16_runs_2000_steps");
+    for (name, plant) in [
+        ("builtin_ship", BuiltinPlant::new("ShipCourse", &[]).unwrap()),
+        ("expression_ship", ship_expression()),
+    ] {
+        let cfg = RunConfig {
+            steps,
+            reference: Signal::Constant(0.0),
+            disturbance: Signal::Constant(0.05),
+            x0: &[-0.05, 0.0],
+            eta0: None,
+            threshold: 1e6,
+        };
+        let scenario = cfg.scenario(&plant);
+        let study = Study {
+            plant: &plant,
+            model: &plant,
+            controller: &ctrl,
+            scenario: &scenario,
+        };
+        let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(run_batch(&study, &runs, &mut [const { None }; BATCH])))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_batch);
+criterion_main!(benches);
