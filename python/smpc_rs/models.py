@@ -83,6 +83,15 @@ class Plant:
     def _identity(self) -> tuple:
         return (self._kind, tuple(self._core.sources), tuple(self.params.items()))
 
+    def _init_args(self) -> dict:
+        """The constructor's arguments (built-in models: their parameters)."""
+        return self.params
+
+    def __reduce__(self) -> tuple:
+        from ._pickle import rebuild
+
+        return (rebuild, (type(self), self._init_args()))
+
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Plant) and self._identity() == other._identity()
 
@@ -198,6 +207,10 @@ class Expression(Plant):
         checked = [(str(k), _real("Expression", str(k), v)) for k, v in dict(params).items()]
         self._core = _core.Plant.expression(int(r), int(eta_dim), f, g, list(p), dgain, checked)
 
+    def _init_args(self) -> dict:
+        src, m = self._core.sources, self.eta_dim
+        return dict(r=self.r, eta_dim=m, f=src[0], g=src[1], p=list(src[2:2 + m]), dgain=src[-1], params=self.params)
+
     def __repr__(self) -> str:
         src = self._core.sources
         m = self.eta_dim
@@ -250,6 +263,10 @@ class PythonPlant(Plant):
 
     def _identity(self) -> tuple:
         return (self._kind, tuple(id(c) for c in self._callables), tuple(self.params.items()))
+
+    def _init_args(self) -> dict:
+        f, g, p, dgain = self._callables
+        return dict(r=self.r, eta_dim=self.eta_dim, f=f, g=g, p=p, dgain=dgain, params=self.params)
 
     def __repr__(self) -> str:
         f, g, p, _ = self._callables

@@ -49,6 +49,18 @@ pub fn params_dict<'py>(py: Python<'py>, plant: &BuiltinPlant) -> PyResult<Bound
     Ok(dict)
 }
 
+/// `(smpc_rs._pickle.rebuild, (cls, kwargs))`: rebuilds `cls(**kwargs)` on unpickling,
+/// for the controller classes and their Python subclasses alike.
+fn reduce_by_kwargs<'py, T: pyo3::PyClass>(
+    slf: &Bound<'py, T>,
+    kwargs: Bound<'py, PyDict>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let py = slf.py();
+    let rebuild = py.import("smpc_rs._pickle")?.getattr("rebuild")?;
+    let args = (slf.as_any().get_type(), kwargs).into_pyobject(py)?.into_any();
+    Ok((rebuild, args))
+}
+
 fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
     if got == want {
         Ok(())
@@ -265,6 +277,12 @@ impl PySmpc {
         Ok(d)
     }
 
+    /// Pickling (for process pools and Dask): rebuild from the constructor's arguments.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let kwargs = slf.get().params(slf.py())?;
+        reduce_by_kwargs(slf, kwargs)
+    }
+
     fn __repr__(&self) -> String {
         let opt = |v: Option<f64>| v.map_or("None".to_owned(), |v| format!("{v:?}"));
         format!(
@@ -351,6 +369,12 @@ impl PyReachingLaw {
         d.set_item("u_max", self.inner.bounds().upper())?;
         d.set_item("phi", self.inner.phi())?;
         Ok(d)
+    }
+
+    /// Pickling (for process pools and Dask): rebuild from the constructor's arguments.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let kwargs = slf.get().params(slf.py())?;
+        reduce_by_kwargs(slf, kwargs)
     }
 
     fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
