@@ -1,13 +1,67 @@
-//! Criterion benchmarks of the core: one SMPC step and one closed-loop run of the
-//! paper's ship example. Run with `cargo bench`.
+//! Criterion benchmarks of the core (issue 6). Run with `cargo bench`.
+//!
+//! - `smpc_step_ship`: one SMPC step (law + model) on one run;
+//! - `simulate_ship_2000_steps`: one recorded 2000-step closed loop (`simulate`);
+//! - `batch_16_lanes_w1`: one batch of `BATCH` lanes of W1 (2000 steps, Gaussian noise);
+//! - `w1_threads_{1,2}`: the whole W1 study (20,000 runs x 2000 steps) through
+//!   `montecarlo::monte_carlo`, on 1 and 2 threads;
+//! - `gaussian_sampler_16_lanes_2000_steps`: the disturbance sampler alone, as the loop calls it.
+//!
+//! The `Expression` plant vs built-in comparison waits for the Expression plant (a later issue).
+//!
+//! Under `cargo test --all-targets` criterion runs each benchmark once; W1 then uses
+//! 320 runs instead of 20,000 so the test suite stays fast.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use smpc_rs::control::{Controller, InputBounds, Observation};
-use smpc_rs::{simulate, BuiltinPlant, RunConfig, ShipCourse, Signal, Smpc};
+use smpc_rs::disturbance::{Disturbance, DisturbanceLanes, Process};
+use smpc_rs::engine::{run_batch, Study, BATCH};
+use smpc_rs::montecarlo::{monte_carlo, RunControl};
+use smpc_rs::random::Rng;
+use smpc_rs::uncertainty::Uncertainty;
+use smpc_rs::{simulate, BuiltinPlant, RunConfig, Scenario, ShipCourse, Signal, Smpc};
 use std::hint::black_box;
+
+const STEPS: usize = 2000;
+const TS: f64 = 0.1;
+
+/// True under `cargo bench` (criterion's measuring mode), false under `cargo test`.
+fn measuring() -> bool {
+    std::env::args().any(|a| a == "--bench")
+}
 
 fn ship_controller() -> Smpc {
     Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap()
+}
+
+/// W1's reference `y_d(k) = 0.1 sin(2 pi k ts / 60)`, `k = 0 .. steps + 1`.
+fn w1_reference() -> Vec<f64> {
+    (0..STEPS + 2)
+        .map(|k| 0.1 * (2.0 * std::f64::consts::PI * k as f64 * TS / 60.0).sin())
+        .collect()
+}
+
+/// W1 (issue 6): +-5 % uniform on T, K, alpha; d = 0.05 + 0.01 n(k); metrics over the second half.
+fn w1_scenario(reference: &[f64]) -> Scenario<'_> {
+    Scenario {
+        steps: STEPS,
+        reference: Signal::Samples(reference),
+        disturbance: Disturbance::matched(Process::Gaussian {
+            mean: 0.05,
+            std: 0.01,
+        }),
+        measurement_noise: 0.0,
+        x0: vec![-0.05, 0.0],
+        x0_spread: Vec::new(),
+        eta0: Vec::new(),
+        eta0_spread: Vec::new(),
+        // ShipCourse parameters in declaration order: ts, T, K, alpha.
+        uncertainty: (1..4).map(|i| (i, Uncertainty::Uniform(0.05))).collect(),
+        seed: 0,
+        transient: STEPS / 2,
+        threshold: 1e6,
+        hf_cutoff: 0.25,
+    }
 }
 
 fn bench_step(c: &mut Criterion) {
@@ -32,15 +86,13 @@ fn bench_step(c: &mut Criterion) {
 fn bench_run(c: &mut Criterion) {
     let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
     let ctrl = ship_controller();
-    let steps = 2000;
-    let ts = ShipCourse::default().ts;
-    let reference: Vec<f64> = (0..steps + 2)
-        .map(|k| 0.1 * (2.0 * std::f64::consts::PI * k as f64 * ts / 60.0).sin())
-        .collect();
-    c.bench_function("simulate_ship_2000_steps", |b| {
+    let reference = w1_reference();
+    let mut g = c.benchmark_group("run");
+    g.throughput(Throughput::Elements(STEPS as u64));
+    g.bench_function("simulate_ship_2000_steps", |b| {
         b.iter(|| {
             let cfg = RunConfig {
-                steps,
+                steps: STEPS,
                 reference: Signal::Samples(&reference),
                 disturbance: Signal::Constant(0.05),
                 x0: &[-0.05, 0.0],
@@ -50,7 +102,92 @@ fn bench_run(c: &mut Criterion) {
             black_box(simulate(&ship, &ship, &ctrl, &cfg).unwrap())
         })
     });
+    g.finish();
 }
 
-criterion_group!(benches, bench_step, bench_run);
+fn bench_batch(c: &mut Criterion) {
+    let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let ctrl = ship_controller();
+    let reference = w1_reference();
+    let scenario = w1_scenario(&reference);
+    let study = Study {
+        plant: &ship,
+        model: &ship,
+        controller: &ctrl,
+        scenario: &scenario,
+    };
+    let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
+    let mut g = c.benchmark_group("batch");
+    g.throughput(Throughput::Elements((STEPS * BATCH) as u64));
+    g.bench_function("batch_16_lanes_w1", |b| {
+        b.iter(|| {
+            black_box(run_batch::<Smpc, BATCH>(
+                &study,
+                black_box(&runs),
+                &mut [const { None }; BATCH],
+            ))
+        })
+    });
+    g.finish();
+}
+
+fn bench_w1(c: &mut Criterion) {
+    let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let ctrl = ship_controller();
+    let reference = w1_reference();
+    let scenario = w1_scenario(&reference);
+    let study = Study {
+        plant: &ship,
+        model: &ship,
+        controller: &ctrl,
+        scenario: &scenario,
+    };
+    let runs = if measuring() { 20_000 } else { 320 };
+    let mut g = c.benchmark_group("w1");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements((runs * STEPS) as u64));
+    for threads in [1, 2] {
+        g.bench_function(format!("w1_threads_{threads}"), |b| {
+            b.iter(|| {
+                let control = RunControl::default();
+                black_box(monte_carlo(&study, 0, runs, &[], Some(threads), &control).unwrap())
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_sampler(c: &mut Criterion) {
+    let dist = Disturbance::matched(Process::Gaussian {
+        mean: 0.05,
+        std: 0.01,
+    });
+    let rng = Rng::new(0);
+    let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
+    let mut g = c.benchmark_group("sampler");
+    g.throughput(Throughput::Elements((STEPS * BATCH) as u64));
+    g.bench_function("gaussian_sampler_16_lanes_2000_steps", |b| {
+        b.iter(|| {
+            let mut lanes = DisturbanceLanes::<BATCH>::new(&dist, &rng, &runs);
+            let mut acc = [0.0; BATCH];
+            for k in 0..STEPS {
+                let v = lanes.sample(&dist, 0, &rng, black_box(&runs), k);
+                for (a, x) in acc.iter_mut().zip(v) {
+                    *a += x;
+                }
+            }
+            black_box(acc)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_step,
+    bench_run,
+    bench_batch,
+    bench_w1,
+    bench_sampler
+);
 criterion_main!(benches);

@@ -171,10 +171,42 @@ impl Disturbance {
     }
 }
 
-/// Per-run state of a disturbance over `L` lanes: a phase or a walk value per term.
+/// Per-run state of a disturbance over `L` lanes: a phase or a walk value per term,
+/// and per term the second normal of the last Box-Muller pair.
+///
+/// The per-step normal of term `j` at step `k` is `Rng::normal_pair(run, k & !1, stream)`'s
+/// first value for even `k` and its second for odd `k`: one Philox call, one `ln` and one
+/// square root serve two steps. It stays a pure function of `(seed, run, step, stream)`
+/// (the even step numbers never meet the per-run slot `PER_RUN`, which is odd).
 #[derive(Debug, Clone)]
 pub struct DisturbanceLanes<const L: usize> {
     state: Vec<[f64; L]>,
+    /// `spare[j]`: the second normal of the pair drawn at step `spare_step[j] - 1`.
+    spare: Vec<[f64; L]>,
+    spare_step: Vec<usize>,
+}
+
+/// Term `stream`'s standard normal at step `k` for every lane (see [`DisturbanceLanes`]).
+#[inline(always)]
+fn paired_normal<const L: usize>(
+    spare: &mut [f64; L],
+    spare_step: &mut usize,
+    rng: &Rng,
+    runs: &[u64; L],
+    k: usize,
+    stream: u32,
+) -> [f64; L] {
+    if k % 2 == 1 && *spare_step == k {
+        return *spare;
+    }
+    let (first, second) = rng.normal_pairs(runs, (k & !1) as u32, stream);
+    *spare = second;
+    *spare_step = k | 1;
+    if k % 2 == 0 {
+        first
+    } else {
+        second
+    }
 }
 
 impl<const L: usize> DisturbanceLanes<L> {
@@ -193,7 +225,12 @@ impl<const L: usize> DisturbanceLanes<L> {
                 _ => [0.0; L],
             })
             .collect();
-        DisturbanceLanes { state }
+        let n = dist.terms.len();
+        DisturbanceLanes {
+            state,
+            spare: vec![[0.0; L]; n],
+            spare_step: vec![usize::MAX; n],
+        }
     }
 
     /// Term `j`'s value at step `k` for every lane, advancing its state.
@@ -214,8 +251,16 @@ impl<const L: usize> DisturbanceLanes<L> {
         match &dist.terms[j].process {
             Process::Constant(v) => out = [*v; L],
             Process::Gaussian { mean, std } => {
-                for (o, run) in out.iter_mut().zip(runs) {
-                    *o = mean + std * rng.normal(*run, step, stream);
+                let z = paired_normal(
+                    &mut self.spare[j],
+                    &mut self.spare_step[j],
+                    rng,
+                    runs,
+                    k,
+                    stream,
+                );
+                for (o, z) in out.iter_mut().zip(z) {
+                    *o = mean + std * z;
                 }
             }
             Process::Uniform { low, high } => {
@@ -233,8 +278,16 @@ impl<const L: usize> DisturbanceLanes<L> {
             }
             Process::RandomWalk { step_std, bound } => {
                 out = *state;
-                for (w, run) in state.iter_mut().zip(runs) {
-                    *w = (*w + step_std * rng.normal(*run, step, stream)).clamp(-bound, *bound);
+                let z = paired_normal(
+                    &mut self.spare[j],
+                    &mut self.spare_step[j],
+                    rng,
+                    runs,
+                    k,
+                    stream,
+                );
+                for (w, z) in state.iter_mut().zip(z) {
+                    *w = (*w + step_std * z).clamp(-bound, *bound);
                 }
             }
             Process::Sequence(v) => out = [v[k]; L],

@@ -286,11 +286,7 @@ fn run_batch_portable<C: Controller, const L: usize>(
     recorders: &mut [Option<&mut Trajectory>; L],
 ) -> BatchOutput<L> {
     let sc = study.scenario;
-    let (r, m, steps) = (
-        Plant::<f64>::r(study.plant),
-        Plant::<f64>::eta_dim(study.plant),
-        sc.steps,
-    );
+    let steps = sc.steps;
     let rng = Rng::new(sc.seed);
 
     // Per-run draws: true plant parameters (invalid draws stop the run at k = 0).
@@ -327,159 +323,19 @@ fn run_batch_portable<C: Controller, const L: usize>(
         .map(Lanes::splat)
         .collect();
     let model: BuiltinPlant<Lanes<L>> = study.model.with_values(&model_values);
-    let d_gain: Lanes<L> = plant.disturbance_gain();
 
-    // State and scratch buffers, all allocated before the loop.
-    let mut xi = spread_init(&sc.x0, &sc.x0_spread, &rng, runs, stream::X0);
-    let mut eta = spread_init(&sc.eta0, &sc.eta0_spread, &rng, runs, stream::ETA0);
-    let mut eta_next = vec![Lanes::<L>::splat(0.0); m];
-    let mut measured = vec![Lanes::<L>::splat(0.0); r];
-    let mut xi_tilde = vec![Lanes::<L>::splat(0.0); r];
-    let mut chain_add = vec![Lanes::<L>::splat(0.0); r];
-    let mut eta_add = vec![Lanes::<L>::splat(0.0); m];
-    let unmatched = sc
-        .disturbance
-        .terms
-        .iter()
-        .any(|t| t.channel != Channel::Matched);
-    let mut dist = DisturbanceLanes::new(&sc.disturbance, &rng, runs);
-    let mut memory = study.controller.memory::<Lanes<L>>();
-
-    let zero = Lanes::<L>::splat(0.0);
-    let mut metrics = MetricsAcc::<Lanes<L>>::new(sc.transient, sc.hf_cutoff);
-
-    for k in 0..steps {
-        // 1. The state must be finite and inside the threshold.
-        for l in 0..L {
-            if !alive[l] {
-                continue;
-            }
-            let why = xi
-                .iter()
-                .find_map(|x| {
-                    bound_violation(
-                        x.0[l],
-                        sc.threshold,
-                        DivergenceReason::StateBound,
-                        DivergenceReason::NonFiniteState,
-                    )
-                })
-                .or_else(|| {
-                    eta.iter().find_map(|e| {
-                        bound_violation(
-                            e.0[l],
-                            sc.threshold,
-                            DivergenceReason::EtaBound,
-                            DivergenceReason::NonFiniteState,
-                        )
-                    })
-                });
-            if let Some(why) = why {
-                stop(&mut divergence[l], &mut alive[l], k, why);
-            }
+    // The loop is compiled once per plant type: the ship (the workload studies are made
+    // of) with its coefficients precomputed, every other pairing through the enum.
+    let lanes = LaneState {
+        alive: &mut alive,
+        divergence: &mut divergence,
+    };
+    let metrics = match (&plant, &model) {
+        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
+            step_loop(study, runs, recorders, &p.kernel(), &m.kernel(), lanes)
         }
-
-        // 2. Measurement (optionally noisy) and tracking error xi_tilde(k) = xi(k) - xi_d(k).
-        for i in 0..r {
-            measured[i] = if sc.measurement_noise > 0.0 {
-                let s = stream::MEASUREMENT + i as u32;
-                xi[i]
-                    + Lanes(std::array::from_fn(|l| {
-                        sc.measurement_noise * rng.normal(runs[l], k as u32, s)
-                    }))
-            } else {
-                xi[i]
-            };
-            xi_tilde[i] = measured[i] - sc.reference.at(k + i);
-        }
-
-        // 3. The control law over the controller's model.
-        let obs = Observation {
-            xi: &measured,
-            eta: &eta,
-            xi_tilde: &xi_tilde,
-            yd_ahead: sc.reference.at(k + r),
-        };
-        let step = study.controller.step(&model, &mut memory, &obs);
-        for l in 0..L {
-            if !alive[l] {
-                continue;
-            }
-            let (g, u) = (step.g.0[l], step.u.0[l]);
-            let why = if !(g.is_finite() && g != 0.0) {
-                Some(DivergenceReason::InvalidGain)
-            } else {
-                bound_violation(
-                    u,
-                    sc.threshold,
-                    DivergenceReason::InputBound,
-                    DivergenceReason::NonFiniteInput,
-                )
-            };
-            if let Some(why) = why {
-                stop(&mut divergence[l], &mut alive[l], k, why);
-            }
-        }
-
-        // 4. The disturbance terms, summed per channel.
-        let mut matched = zero;
-        if unmatched {
-            chain_add.fill(zero);
-            eta_add.fill(zero);
-        }
-        for (j, term) in sc.disturbance.terms.iter().enumerate() {
-            let v = Lanes(dist.sample(&sc.disturbance, j, &rng, runs, k));
-            match term.channel {
-                Channel::Matched => matched = matched + v,
-                Channel::Chain(i) => chain_add[i - 1] = chain_add[i - 1] + v,
-                Channel::Eta(i) => eta_add[i - 1] = eta_add[i - 1] + v,
-            }
-        }
-
-        // 5. Recording (state before the step, as everywhere in the paper).
-        let yd = sc.reference.at(k);
-        for (l, rec) in recorders.iter_mut().enumerate() {
-            if let Some(tr) = rec {
-                tr.y_ref[k] = yd;
-                tr.d[k] = matched.0[l];
-                if alive[l] {
-                    for (slot, x) in tr.x[k * r..(k + 1) * r].iter_mut().zip(&xi) {
-                        *slot = x.0[l];
-                    }
-                    for (slot, e) in tr.eta[k * m..(k + 1) * m].iter_mut().zip(&eta) {
-                        *slot = e.0[l];
-                    }
-                    tr.y[k] = xi[0].0[l];
-                    tr.u[k] = step.u.0[l];
-                    tr.s[k] = step.s.0[l];
-                    tr.s_bar[k] = step.s_bar.0[l];
-                }
-            }
-        }
-
-        // 6. Metrics (lane-wise; a stopped lane's values are discarded at the end).
-        let u = step.u;
-        metrics.update(k, xi[0] - yd, step.s, u, &eta);
-
-        // 7. The plant, eq. (1): shift the output chain, x_r(k+1) = f + g u + d_gain d(k).
-        let (f, g) = plant.drift_gain(&xi, &eta);
-        plant.internal(&xi, &eta, &mut eta_next);
-        xi.rotate_left(1);
-        xi[r - 1] = f + g * u + d_gain * matched;
-        std::mem::swap(&mut eta, &mut eta_next);
-        if unmatched {
-            for i in 0..r - 1 {
-                xi[i] = xi[i] + chain_add[i];
-            }
-            for i in 0..m {
-                eta[i] = eta[i] + eta_add[i];
-            }
-        }
-
-        if !alive.iter().any(|&a| a) && recorders.iter().all(Option::is_none) {
-            break;
-        }
-    }
+        _ => step_loop(study, runs, recorders, &plant, &model, lanes),
+    };
 
     let values = metrics.finish(steps);
     let metrics = std::array::from_fn(|l| {
@@ -509,6 +365,213 @@ fn run_batch_portable<C: Controller, const L: usize>(
         }
     }
     BatchOutput { metrics, params }
+}
+
+/// Per-lane liveness and stop reasons, shared by the setup and the loop.
+struct LaneState<'a, const L: usize> {
+    alive: &'a mut [bool; L],
+    divergence: &'a mut [Option<(usize, DivergenceReason)>; L],
+}
+
+/// `true` in lane `l` where `alive[l]` and `v` is outside `[-limit, limit]` or NaN, for
+/// any of `values`. `limit` is finite, so infinities count as outside. Branch-free over
+/// lanes (it vectorises); the slow per-lane path runs only when some lane is hit.
+#[inline(always)]
+fn any_outside<const L: usize>(values: &[Lanes<L>], limit: f64, alive: &[bool; L]) -> bool {
+    let mut bad = [false; L];
+    for v in values {
+        for l in 0..L {
+            bad[l] |= !(v.0[l].abs() <= limit);
+        }
+    }
+    let mut any = false;
+    for l in 0..L {
+        any |= bad[l] & alive[l];
+    }
+    any
+}
+
+/// The step loop over a plant `P` and a model `M` (see [`run_batch`]); returns the
+/// accumulated metrics.
+#[inline(always)]
+fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+    plant: &P,
+    model: &M,
+    lanes: LaneState<'_, L>,
+) -> MetricsAcc<Lanes<L>> {
+    let LaneState { alive, divergence } = lanes;
+    let sc = study.scenario;
+    let (r, m, steps) = (plant.r(), plant.eta_dim(), sc.steps);
+    let rng = Rng::new(sc.seed);
+    let d_gain: Lanes<L> = plant.disturbance_gain();
+    // |v| <= limit is the fast test for "finite and within the threshold".
+    let limit = sc.threshold.min(f64::MAX);
+    let recording = recorders.iter().any(Option::is_some);
+
+    // State and scratch buffers, all allocated before the loop.
+    let mut xi = spread_init(&sc.x0, &sc.x0_spread, &rng, runs, stream::X0);
+    let mut eta = spread_init(&sc.eta0, &sc.eta0_spread, &rng, runs, stream::ETA0);
+    let mut eta_next = vec![Lanes::<L>::splat(0.0); m];
+    let mut measured = vec![Lanes::<L>::splat(0.0); r];
+    let mut xi_tilde = vec![Lanes::<L>::splat(0.0); r];
+    let mut chain_add = vec![Lanes::<L>::splat(0.0); r];
+    let mut eta_add = vec![Lanes::<L>::splat(0.0); m];
+    let unmatched = sc
+        .disturbance
+        .terms
+        .iter()
+        .any(|t| t.channel != Channel::Matched);
+    let mut dist = DisturbanceLanes::new(&sc.disturbance, &rng, runs);
+    let mut memory = study.controller.memory::<Lanes<L>>();
+
+    let zero = Lanes::<L>::splat(0.0);
+    let mut metrics = MetricsAcc::<Lanes<L>>::new(sc.transient, sc.hf_cutoff);
+
+    for k in 0..steps {
+        // 1. The state must be finite and inside the threshold.
+        if any_outside(&xi, limit, alive) || any_outside(&eta, limit, alive) {
+            for l in 0..L {
+                if !alive[l] {
+                    continue;
+                }
+                let why = xi
+                    .iter()
+                    .find_map(|x| {
+                        bound_violation(
+                            x.0[l],
+                            sc.threshold,
+                            DivergenceReason::StateBound,
+                            DivergenceReason::NonFiniteState,
+                        )
+                    })
+                    .or_else(|| {
+                        eta.iter().find_map(|e| {
+                            bound_violation(
+                                e.0[l],
+                                sc.threshold,
+                                DivergenceReason::EtaBound,
+                                DivergenceReason::NonFiniteState,
+                            )
+                        })
+                    });
+                if let Some(why) = why {
+                    stop(&mut divergence[l], &mut alive[l], k, why);
+                }
+            }
+        }
+
+        // 2. Measurement (optionally noisy) and tracking error xi_tilde(k) = xi(k) - xi_d(k).
+        for i in 0..r {
+            measured[i] = if sc.measurement_noise > 0.0 {
+                let s = stream::MEASUREMENT + i as u32;
+                xi[i]
+                    + Lanes(std::array::from_fn(|l| {
+                        sc.measurement_noise * rng.normal(runs[l], k as u32, s)
+                    }))
+            } else {
+                xi[i]
+            };
+            xi_tilde[i] = measured[i] - sc.reference.at(k + i);
+        }
+
+        // 3. The control law over the controller's model.
+        let obs = Observation {
+            xi: &measured,
+            eta: &eta,
+            xi_tilde: &xi_tilde,
+            yd_ahead: sc.reference.at(k + r),
+        };
+        let step = study.controller.step(model, &mut memory, &obs);
+        // g must be finite and nonzero, u finite and within the threshold.
+        let bad_g = any_outside(&[step.g], f64::MAX, alive)
+            || step.g.0.iter().zip(alive.iter()).any(|(&g, &a)| a & (g == 0.0));
+        if bad_g || any_outside(&[step.u], limit, alive) {
+            for l in 0..L {
+                if !alive[l] {
+                    continue;
+                }
+                let (g, u) = (step.g.0[l], step.u.0[l]);
+                let why = if !(g.is_finite() && g != 0.0) {
+                    Some(DivergenceReason::InvalidGain)
+                } else {
+                    bound_violation(
+                        u,
+                        sc.threshold,
+                        DivergenceReason::InputBound,
+                        DivergenceReason::NonFiniteInput,
+                    )
+                };
+                if let Some(why) = why {
+                    stop(&mut divergence[l], &mut alive[l], k, why);
+                }
+            }
+        }
+
+        // 4. The disturbance terms, summed per channel.
+        let mut matched = zero;
+        if unmatched {
+            chain_add.fill(zero);
+            eta_add.fill(zero);
+        }
+        for (j, term) in sc.disturbance.terms.iter().enumerate() {
+            let v = Lanes(dist.sample(&sc.disturbance, j, &rng, runs, k));
+            match term.channel {
+                Channel::Matched => matched = matched + v,
+                Channel::Chain(i) => chain_add[i - 1] = chain_add[i - 1] + v,
+                Channel::Eta(i) => eta_add[i - 1] = eta_add[i - 1] + v,
+            }
+        }
+
+        // 5. Recording (state before the step, as everywhere in the paper).
+        let yd = sc.reference.at(k);
+        if recording {
+            for (l, rec) in recorders.iter_mut().enumerate() {
+                if let Some(tr) = rec {
+                    tr.y_ref[k] = yd;
+                    tr.d[k] = matched.0[l];
+                    if alive[l] {
+                        for (slot, x) in tr.x[k * r..(k + 1) * r].iter_mut().zip(&xi) {
+                            *slot = x.0[l];
+                        }
+                        for (slot, e) in tr.eta[k * m..(k + 1) * m].iter_mut().zip(&eta) {
+                            *slot = e.0[l];
+                        }
+                        tr.y[k] = xi[0].0[l];
+                        tr.u[k] = step.u.0[l];
+                        tr.s[k] = step.s.0[l];
+                        tr.s_bar[k] = step.s_bar.0[l];
+                    }
+                }
+            }
+        }
+
+        // 6. Metrics (lane-wise; a stopped lane's values are discarded at the end).
+        let u = step.u;
+        metrics.update(k, xi[0] - yd, step.s, u, &eta);
+
+        // 7. The plant, eq. (1): shift the output chain, x_r(k+1) = f + g u + d_gain d(k).
+        let (f, g) = plant.drift_gain(&xi, &eta);
+        plant.internal(&xi, &eta, &mut eta_next);
+        xi.rotate_left(1);
+        xi[r - 1] = f + g * u + d_gain * matched;
+        std::mem::swap(&mut eta, &mut eta_next);
+        if unmatched {
+            for i in 0..r - 1 {
+                xi[i] = xi[i] + chain_add[i];
+            }
+            for i in 0..m {
+                eta[i] = eta[i] + eta_add[i];
+            }
+        }
+
+        if !recording && !alive.iter().any(|&a| a) {
+            break;
+        }
+    }
+    metrics
 }
 
 #[cfg(test)]

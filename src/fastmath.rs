@@ -3,18 +3,23 @@
 //! vectorise) and so that their results are the same on every platform.
 //! Accuracy: a few ulps over the sampler's domain (tested against `std`).
 
+const TWO_POW_52: f64 = 4_503_599_627_370_496.0;
+
 /// `ln(x)` for finite `x > 0` (normal numbers; the sampler's uniforms are in (2^-54, 1)).
 #[inline(always)]
 pub fn ln(x: f64) -> f64 {
     const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let bits = x.to_bits();
-    // x = m 2^e with m in [sqrt(1/2), sqrt(2)).
-    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    // x = m 2^e with m in [sqrt(1/2), sqrt(2)). The exponent is turned into a double
+    // without an integer conversion (AVX2 has no vector i64 -> f64): 2^52 + e_bits has
+    // e_bits in its mantissa, and subtracting 2^52 + 1023 is exact.
+    let mut e = f64::from_bits(0x4330_0000_0000_0000 | ((bits >> 52) & 0x7ff))
+        - (TWO_POW_52 + 1023.0);
     let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
     if m > std::f64::consts::SQRT_2 {
         m *= 0.5;
-        e += 1;
+        e += 1.0;
     }
     // ln(m) = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716.
     let f = (m - 1.0) / (m + 1.0);
@@ -24,13 +29,21 @@ pub fn ln(x: f64) -> f64 {
         p = p * f2 + 1.0 / c;
     }
     let ln_m = 2.0 * f * (p * f2 + 1.0);
-    let e = e as f64;
     e * LN2_HI + (ln_m + e * LN2_LO)
 }
 
 /// `cos(2 pi u)` for `u` in [0, 1].
 #[inline(always)]
 pub fn cos_2pi(u: f64) -> f64 {
+    sincos_2pi(u).0
+}
+
+/// `(cos(2 pi u), sin(2 pi u))` for `u` in [0, 1], from one range reduction; the
+/// cosine is the same double as [`cos_2pi`] gives.
+#[inline(always)]
+pub fn sincos_2pi(u: f64) -> (f64, f64) {
+    // sin is odd about 1/2 and symmetric about 1/4 on [0, 1/2].
+    let sin_sign = if u > 0.5 { -1.0 } else { 1.0 };
     // Fold to v in [0, 1/4] with a sign: cos(2 pi u) = s cos(2 pi v).
     let t = if u > 0.5 { 1.0 - u } else { u }; // cos is even about 1/2
     let (v, sign) = if t > 0.25 { (0.5 - t, -1.0) } else { (t, 1.0) };
@@ -65,7 +78,12 @@ pub fn cos_2pi(u: f64) -> f64 {
         c = c * x2 + kc;
         s = s * x2 + ks;
     }
-    sign * if use_sin { s * x } else { c }
+    let (near, far) = (c, s * x); // cos and sin of x
+    if use_sin {
+        (sign * far, sin_sign * near)
+    } else {
+        (sign * near, sin_sign * far)
+    }
 }
 
 #[cfg(test)]
@@ -93,6 +111,19 @@ mod tests {
             }
         }
         assert!(worst < 4.0, "worst {worst} ulps");
+    }
+
+    #[test]
+    fn sincos_2pi_is_accurate_to_1e_15_and_its_cosine_is_cos_2pi() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=400_000u64 {
+            let u = i as f64 / 400_000.0;
+            let (c, s) = sincos_2pi(u);
+            assert_eq!(c.to_bits(), cos_2pi(u).to_bits());
+            worst = worst.max((s - (std::f64::consts::TAU * u).sin()).abs());
+            worst = worst.max((c - (std::f64::consts::TAU * u).cos()).abs());
+        }
+        assert!(worst < 1e-15, "worst abs error {worst}");
     }
 
     #[test]

@@ -55,11 +55,51 @@ pub struct Rng {
 
 const TWO_POW_M53: f64 = 1.0 / (1u64 << 53) as f64;
 
-/// 53 random bits as a double in the open interval (0, 1).
+const TWO_POW_52: f64 = 4_503_599_627_370_496.0;
+
+/// 53 random bits as a double in the open interval (0, 1): `(bits + 0.5) 2^-53`.
 #[inline(always)]
 fn open01(hi: u32, lo: u32) -> f64 {
-    let bits = (((hi as u64) << 32) | lo as u64) >> 11;
-    (bits as f64 + 0.5) * TWO_POW_M53
+    open01_bits(((hi as u64) << 32) | lo as u64)
+}
+
+/// [`open01`] of the 64 bits `w` (its top 53 bits are used). The integer becomes a
+/// double without an integer conversion (AVX2 has no vector u64 -> f64): the low 52
+/// bits go into the mantissa of 2^52, and the 53rd bit decides whether 2^52 stays.
+/// Exact, so the same double as `bits as f64`.
+#[inline(always)]
+fn open01_bits(w: u64) -> f64 {
+    let bits = w >> 11;
+    let low = f64::from_bits(0x4330_0000_0000_0000 | (bits & 0x000f_ffff_ffff_ffff));
+    let v = low - if bits >> 52 != 0 { 0.0 } else { TWO_POW_52 };
+    (v + 0.5) * TWO_POW_M53
+}
+
+/// Philox4x32-10 of `L` counters at once, structure of arrays, each 32-bit word in a
+/// 64-bit slot (the high half of a slot is don't-care until the end). Written this
+/// way the lane loops compile to vector 32x32->64 multiplies (`vpmuludq`) with no
+/// packing and unpacking between rounds. Same function as [`philox4x32`].
+#[inline(always)]
+pub fn philox4x32_lanes<const L: usize>(ctr: [[u64; L]; 4], key: [u32; 2]) -> [[u64; L]; 4] {
+    const M0: u64 = 0xD251_1F53;
+    const M1: u64 = 0xCD9E_8D57;
+    const W0: u32 = 0x9E37_79B9;
+    const W1: u32 = 0xBB67_AE85;
+    const LO: u64 = 0xffff_ffff;
+    let [mut c0, mut c1, mut c2, mut c3] = ctr;
+    for round in 0..10u32 {
+        let k0 = key[0].wrapping_add(W0.wrapping_mul(round)) as u64;
+        let k1 = key[1].wrapping_add(W1.wrapping_mul(round)) as u64;
+        for l in 0..L {
+            let p0 = M0 * (c0[l] & LO);
+            let p1 = M1 * (c2[l] & LO);
+            c0[l] = (p1 >> 32) ^ c1[l] ^ k0;
+            c1[l] = p1;
+            c2[l] = (p0 >> 32) ^ c3[l] ^ k1;
+            c3[l] = p0;
+        }
+    }
+    [c0, c1, c2, c3]
 }
 
 impl Rng {
@@ -91,8 +131,43 @@ impl Rng {
     /// with branch-free `ln` and `cos` so that it vectorises over lanes.
     #[inline(always)]
     pub fn normal(&self, run: u64, step: u32, stream: u32) -> f64 {
+        self.normal_pair(run, step, stream).0
+    }
+
+    /// Both Box-Muller normals of `(run, step, stream)`: `r cos(2 pi u2)` (= [`Rng::normal`])
+    /// and `r sin(2 pi u2)`, independent standard normals.
+    #[inline(always)]
+    pub fn normal_pair(&self, run: u64, step: u32, stream: u32) -> (f64, f64) {
         let (u1, u2) = self.uniforms(run, step, stream);
-        (-2.0 * fastmath::ln(u1)).sqrt() * fastmath::cos_2pi(u2)
+        let r = (-2.0 * fastmath::ln(u1)).sqrt();
+        let (c, s) = fastmath::sincos_2pi(u2);
+        (r * c, r * s)
+    }
+
+    /// [`Rng::normal_pair`] for the runs `runs` (one per lane) at once: lane `l` of the
+    /// result is exactly `normal_pair(runs[l], step, stream)`, computed so that it vectorises.
+    #[inline(always)]
+    pub fn normal_pairs<const L: usize>(
+        &self,
+        runs: &[u64; L],
+        step: u32,
+        stream: u32,
+    ) -> ([f64; L], [f64; L]) {
+        let lo: [u64; L] = std::array::from_fn(|l| runs[l] & 0xffff_ffff);
+        let hi: [u64; L] = std::array::from_fn(|l| runs[l] >> 32);
+        let [b0, b1, b2, b3] =
+            philox4x32_lanes([lo, hi, [step as u64; L], [stream as u64; L]], self.key);
+        let (mut c, mut s) = ([0.0; L], [0.0; L]);
+        for l in 0..L {
+            let m = 0xffff_ffff;
+            let u1 = open01_bits(((b0[l] & m) << 32) | (b1[l] & m));
+            let u2 = open01_bits(((b2[l] & m) << 32) | (b3[l] & m));
+            let r = (-2.0 * fastmath::ln(u1)).sqrt();
+            let (cl, sl) = fastmath::sincos_2pi(u2);
+            c[l] = r * cl;
+            s[l] = r * sl;
+        }
+        (c, s)
     }
 }
 
@@ -136,6 +211,46 @@ mod tests {
         assert!(m.abs() < 4.0 / (n as f64).sqrt(), "mean {m}");
         assert!((v - 1.0).abs() < 0.02, "variance {v}");
         assert!((k - 3.0).abs() < 0.1, "fourth moment {k}");
+    }
+
+    #[test]
+    fn lane_philox_and_pairs_match_the_scalar_functions() {
+        let rng = Rng::new(0x1234_5678_9abc_def0);
+        let runs: [u64; 8] = std::array::from_fn(|l| (l as u64) * 0x1_0000_0001 + 3);
+        for step in [0u32, 1, 2, 1000, u32::MAX] {
+            let (c, s) = rng.normal_pairs(&runs, step, stream::DISTURBANCE);
+            for l in 0..8 {
+                let (a, b) = rng.normal_pair(runs[l], step, stream::DISTURBANCE);
+                assert_eq!((c[l].to_bits(), s[l].to_bits()), (a.to_bits(), b.to_bits()));
+                assert_eq!(a.to_bits(), rng.normal(runs[l], step, stream::DISTURBANCE).to_bits());
+            }
+        }
+        let ctr = [0x243f6a88u32, 0x85a308d3, 0x13198a2e, 0x03707344];
+        let key = [0xa4093822, 0x299f31d0];
+        let out = philox4x32_lanes::<1>(ctr.map(|c| [c as u64 | 0xdead_0000_0000_0000]), key);
+        assert_eq!(out.map(|w| w[0] as u32), philox4x32(ctr, key));
+        // open01 through the exact bit trick equals the integer conversion.
+        for w in [0u64, 1 << 11, u64::MAX, 0x0010_0000_0000_0000 << 11, 0xdead_beef_1234_5678] {
+            let bits = w >> 11;
+            assert_eq!(open01_bits(w), (bits as f64 + 0.5) * TWO_POW_M53);
+        }
+    }
+
+    #[test]
+    fn both_box_muller_normals_are_standard_and_uncorrelated() {
+        let rng = Rng::new(9);
+        let n = 200_000u64;
+        let (mut s1, mut s2, mut sc) = (0.0, 0.0, 0.0);
+        for run in 0..n {
+            let (a, b) = rng.normal_pair(run, 4, stream::DISTURBANCE);
+            s1 += b;
+            s2 += b * b;
+            sc += a * b;
+        }
+        let (m, v, c) = (s1 / n as f64, s2 / n as f64, sc / n as f64);
+        assert!(m.abs() < 4.0 / (n as f64).sqrt(), "mean {m}");
+        assert!((v - 1.0).abs() < 0.02, "variance {v}");
+        assert!(c.abs() < 4.0 / (n as f64).sqrt(), "correlation {c}");
     }
 
     #[test]

@@ -76,3 +76,75 @@ impl<V: Real> Plant<V> for ShipCourse<V> {
         -self.gain()
     }
 }
+
+/// [`ShipCourse`] with the coefficients of (26) computed once instead of every step:
+/// `ts/T - 1`, `2 - ts/T`, `alpha/(T ts)` and `g = ts^2 K / T`. The same equations
+/// in the same operation order as [`ShipCourse`]'s, so the same bits; the engine
+/// uses it for the step loop (three divisions per plant and step saved).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShipKernel<V> {
+    a_minus_1: V,
+    two_minus_a: V,
+    cubic: V,
+    gain: V,
+}
+
+impl<V: Real> ShipCourse<V> {
+    /// The precomputed form of this model (see [`ShipKernel`]).
+    pub fn kernel(&self) -> ShipKernel<V> {
+        let a = self.ts / self.T;
+        ShipKernel {
+            a_minus_1: a - 1.0,
+            two_minus_a: -a + 2.0,
+            cubic: self.alpha / (self.T * self.ts),
+            gain: self.gain(),
+        }
+    }
+}
+
+impl<V: Real> Plant<V> for ShipKernel<V> {
+    fn r(&self) -> usize {
+        2
+    }
+    fn eta_dim(&self) -> usize {
+        0
+    }
+    #[inline(always)]
+    fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
+        let (x1, x2) = (xi[0], xi[1]);
+        let dx = x2 - x1;
+        let f = self.a_minus_1 * x1 + self.two_minus_a * x2 - self.cubic * dx * dx * dx;
+        (f, self.gain)
+    }
+    #[inline(always)]
+    fn internal(&self, _xi: &[V], _eta: &[V], _eta_next: &mut [V]) {}
+    #[inline(always)]
+    fn disturbance_gain(&self) -> V {
+        -self.gain
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_gives_the_same_bits_as_the_model() {
+        let ship = ShipCourse {
+            ts: 0.1,
+            T: 118.3,
+            K: 0.0611,
+            alpha: 29.1,
+        };
+        let kernel = ship.kernel();
+        for xi in [[-0.05, 0.0], [0.3, -0.2], [1e-3, 2e-3]] {
+            let (f, g) = ship.drift_gain(&xi, &[]);
+            let (fk, gk) = kernel.drift_gain(&xi, &[]);
+            assert_eq!((f.to_bits(), g.to_bits()), (fk.to_bits(), gk.to_bits()));
+        }
+        assert_eq!(
+            ship.disturbance_gain().to_bits(),
+            kernel.disturbance_gain().to_bits()
+        );
+    }
+}
