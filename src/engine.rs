@@ -250,9 +250,9 @@ fn bound_violation(
 /// Advances the runs `runs` (one per lane) through the whole scenario in lock-step.
 /// `recorders[l]`, when given, receives lane `l`'s trajectory.
 ///
-/// On x86-64 CPUs with AVX2 the same code is compiled a second time with AVX2 enabled
-/// and chosen at run time. Both versions do the same IEEE operations in the same order
-/// (no fused multiply-add is formed), so the results are identical.
+/// On x86-64 the same code is also compiled with AVX2 and with AVX-512 enabled, and the
+/// widest the CPU has is chosen at run time. All versions do the same IEEE operations
+/// in the same order (no fused multiply-add is formed), so the results are identical.
 pub fn run_batch<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],
@@ -260,6 +260,16 @@ pub fn run_batch<C: Controller, const L: usize>(
 ) -> BatchOutput<L> {
     #[cfg(target_arch = "x86_64")]
     {
+        // 512-bit registers only pay for batches that fill them; a single run (simulate)
+        // is latency-bound and measured slower with them (82 us vs 60 us per 2000 steps).
+        if L >= 8
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the CPU supports these AVX-512 subsets, checked just above.
+            return unsafe { run_batch_avx512(study, runs, recorders) };
+        }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
             return unsafe { run_batch_avx2(study, runs, recorders) };
@@ -271,6 +281,19 @@ pub fn run_batch<C: Controller, const L: usize>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_batch_avx2<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) -> BatchOutput<L> {
+    run_batch_portable(study, runs, recorders)
+}
+
+/// The loop with 512-bit vectors (8 lanes of f64 per register). Fused multiply-adds
+/// are available to this build but never formed (Rust does not contract `a * b + c`),
+/// so it computes the same bits as the portable build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
+unsafe fn run_batch_avx512<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
@@ -294,10 +317,12 @@ fn run_batch_portable<C: Controller, const L: usize>(
     let mut divergence: [Option<(usize, DivergenceReason)>; L] = [None; L];
     let nominal = study.plant.param_values();
     let params: Vec<Vec<f64>> = (0..L).map(|l| study.draw_params(&rng, runs[l])).collect();
+    // Validated once per lane (validation formats names, so it is not free).
+    let valid: [bool; L] = std::array::from_fn(|l| study.plant.validate_values(&params[l]).is_ok());
     let lane_params: Vec<Lanes<L>> = (0..nominal.len())
         .map(|p| {
             Lanes(std::array::from_fn(|l| {
-                if study.plant.validate_values(&params[l]).is_ok() {
+                if valid[l] {
                     params[l][p]
                 } else {
                     nominal[p]
@@ -306,7 +331,7 @@ fn run_batch_portable<C: Controller, const L: usize>(
         })
         .collect();
     for l in 0..L {
-        if study.plant.validate_values(&params[l]).is_err() {
+        if !valid[l] {
             stop(
                 &mut divergence[l],
                 &mut alive[l],
@@ -582,6 +607,65 @@ mod tests {
     use crate::scenario::Signal;
     use crate::uncertainty::Uncertainty;
 
+    /// W1's ship (its own loop instance, with the precomputed kernel): every build gives
+    /// the same bits, and a lane's result does not depend on its batch.
+    #[test]
+    fn ship_loop_builds_agree_bit_for_bit() {
+        let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+        let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+        let reference: Vec<f64> = (0..402).map(|k| 0.1 * (k as f64 * 0.01).sin()).collect();
+        let scenario = Scenario {
+            steps: 400,
+            reference: Signal::Samples(&reference),
+            disturbance: Disturbance::matched(Process::Gaussian {
+                mean: 0.05,
+                std: 0.01,
+            }),
+            measurement_noise: 0.0,
+            x0: vec![-0.05, 0.0],
+            x0_spread: Vec::new(),
+            eta0: Vec::new(),
+            eta0_spread: Vec::new(),
+            uncertainty: (1..4).map(|i| (i, Uncertainty::Uniform(0.05))).collect(),
+            seed: 3,
+            transient: 200,
+            threshold: 1e6,
+            hf_cutoff: 0.25,
+        };
+        let study = Study {
+            plant: &plant,
+            model: &plant,
+            controller: &ctrl,
+            scenario: &scenario,
+        };
+        let runs: [u64; BATCH] = std::array::from_fn(|l| 7 + l as u64);
+        let same = |a: &RunMetrics, b: &RunMetrics, what: &str| {
+            assert!(a.rms_error.is_finite(), "{what}");
+            assert_eq!(a.rms_error.to_bits(), b.rms_error.to_bits(), "{what}");
+            assert_eq!(a.tv_u.to_bits(), b.tv_u.to_bits(), "{what}");
+            assert_eq!(a.hf_share.to_bits(), b.hf_share.to_bits(), "{what}");
+            assert_eq!(a.max_abs_u.to_bits(), b.max_abs_u.to_bits(), "{what}");
+        };
+        let portable = run_batch_portable(&study, &runs, &mut [const { None }; BATCH]);
+        let mut builds = vec![run_batch(&study, &runs, &mut [const { None }; BATCH])];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: checked just above.
+                builds.push(unsafe { run_batch_avx2(&study, &runs, &mut [const { None }; BATCH]) });
+            }
+        }
+        for (i, out) in builds.iter().enumerate() {
+            for l in 0..BATCH {
+                same(&portable.metrics[l], &out.metrics[l], &format!("build {i} lane {l}"));
+            }
+        }
+        for l in 0..BATCH {
+            let single = run_batch(&study, &[runs[l]], &mut [None]);
+            same(&portable.metrics[l], &single.metrics[0], &format!("lane {l} alone"));
+        }
+    }
+
     /// The AVX2 build of the loop and the portable one give the same bits.
     #[test]
     fn avx2_and_portable_loops_agree_bit_for_bit() {
@@ -620,13 +704,22 @@ mod tests {
         };
         let runs: [u64; BATCH] = std::array::from_fn(|l| 100 + l as u64);
         let portable = run_batch_portable(&study, &runs, &mut [const { None }; BATCH]);
-        let dispatched = run_batch(&study, &runs, &mut [const { None }; BATCH]);
-        for l in 0..BATCH {
-            let (a, b) = (portable.metrics[l], dispatched.metrics[l]);
-            assert_eq!(a.rms_error.to_bits(), b.rms_error.to_bits(), "lane {l}");
-            assert_eq!(a.tv_u.to_bits(), b.tv_u.to_bits(), "lane {l}");
-            assert_eq!(a.hf_share.to_bits(), b.hf_share.to_bits(), "lane {l}");
-            assert!(a.rms_error.is_finite());
+        let mut others = vec![run_batch(&study, &runs, &mut [const { None }; BATCH])];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: checked just above.
+                others.push(unsafe { run_batch_avx2(&study, &runs, &mut [const { None }; BATCH]) });
+            }
+        }
+        for other in &others {
+            for l in 0..BATCH {
+                let (a, b) = (portable.metrics[l], other.metrics[l]);
+                assert_eq!(a.rms_error.to_bits(), b.rms_error.to_bits(), "lane {l}");
+                assert_eq!(a.tv_u.to_bits(), b.tv_u.to_bits(), "lane {l}");
+                assert_eq!(a.hf_share.to_bits(), b.hf_share.to_bits(), "lane {l}");
+                assert!(a.rms_error.is_finite());
+            }
         }
     }
 }
