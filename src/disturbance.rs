@@ -196,13 +196,13 @@ fn paired_normal<const L: usize>(
     k: usize,
     stream: u32,
 ) -> [f64; L] {
-    if k % 2 == 1 && *spare_step == k {
+    if !k.is_multiple_of(2) && *spare_step == k {
         return *spare;
     }
     let (first, second) = rng.normal_pairs(runs, (k & !1) as u32, stream);
     *spare = second;
     *spare_step = k | 1;
-    if k % 2 == 0 {
+    if k.is_multiple_of(2) {
         first
     } else {
         second

@@ -402,16 +402,18 @@ struct LaneState<'a, const L: usize> {
 /// any of `values`. `limit` is finite, so infinities count as outside. Branch-free over
 /// lanes (it vectorises); the slow per-lane path runs only when some lane is hit.
 #[inline(always)]
+// `!(a <= limit)` on purpose: NaN must count as outside.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn any_outside<const L: usize>(values: &[Lanes<L>], limit: f64, alive: &[bool; L]) -> bool {
     let mut bad = [false; L];
     for v in values {
-        for l in 0..L {
-            bad[l] |= !(v.0[l].abs() <= limit);
+        for (b, x) in bad.iter_mut().zip(v.0) {
+            *b |= !(x.abs() <= limit);
         }
     }
     let mut any = false;
-    for l in 0..L {
-        any |= bad[l] & alive[l];
+    for (b, a) in bad.iter().zip(alive) {
+        any |= b & a;
     }
     any
 }
@@ -512,7 +514,12 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
         let step = study.controller.step(model, &mut memory, &obs);
         // g must be finite and nonzero, u finite and within the threshold.
         let bad_g = any_outside(&[step.g], f64::MAX, alive)
-            || step.g.0.iter().zip(alive.iter()).any(|(&g, &a)| a & (g == 0.0));
+            || step
+                .g
+                .0
+                .iter()
+                .zip(alive.iter())
+                .any(|(&g, &a)| a & (g == 0.0));
         if bad_g || any_outside(&[step.u], limit, alive) {
             for l in 0..L {
                 if !alive[l] {
@@ -657,12 +664,20 @@ mod tests {
         }
         for (i, out) in builds.iter().enumerate() {
             for l in 0..BATCH {
-                same(&portable.metrics[l], &out.metrics[l], &format!("build {i} lane {l}"));
+                same(
+                    &portable.metrics[l],
+                    &out.metrics[l],
+                    &format!("build {i} lane {l}"),
+                );
             }
         }
-        for l in 0..BATCH {
-            let single = run_batch(&study, &[runs[l]], &mut [None]);
-            same(&portable.metrics[l], &single.metrics[0], &format!("lane {l} alone"));
+        for (l, &run) in runs.iter().enumerate() {
+            let single = run_batch(&study, &[run], &mut [None]);
+            same(
+                &portable.metrics[l],
+                &single.metrics[0],
+                &format!("lane {l} alone"),
+            );
         }
     }
 

@@ -14,8 +14,8 @@ pub fn ln(x: f64) -> f64 {
     // x = m 2^e with m in [sqrt(1/2), sqrt(2)). The exponent is turned into a double
     // without an integer conversion (AVX2 has no vector i64 -> f64): 2^52 + e_bits has
     // e_bits in its mantissa, and subtracting 2^52 + 1023 is exact.
-    let mut e = f64::from_bits(0x4330_0000_0000_0000 | ((bits >> 52) & 0x7ff))
-        - (TWO_POW_52 + 1023.0);
+    let mut e =
+        f64::from_bits(0x4330_0000_0000_0000 | ((bits >> 52) & 0x7ff)) - (TWO_POW_52 + 1023.0);
     let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
     if m > std::f64::consts::SQRT_2 {
         m *= 0.5;

@@ -222,7 +222,10 @@ mod tests {
             for l in 0..8 {
                 let (a, b) = rng.normal_pair(runs[l], step, stream::DISTURBANCE);
                 assert_eq!((c[l].to_bits(), s[l].to_bits()), (a.to_bits(), b.to_bits()));
-                assert_eq!(a.to_bits(), rng.normal(runs[l], step, stream::DISTURBANCE).to_bits());
+                assert_eq!(
+                    a.to_bits(),
+                    rng.normal(runs[l], step, stream::DISTURBANCE).to_bits()
+                );
             }
         }
         let ctr = [0x243f6a88u32, 0x85a308d3, 0x13198a2e, 0x03707344];
@@ -230,7 +233,13 @@ mod tests {
         let out = philox4x32_lanes::<1>(ctr.map(|c| [c as u64 | 0xdead_0000_0000_0000]), key);
         assert_eq!(out.map(|w| w[0] as u32), philox4x32(ctr, key));
         // open01 through the exact bit trick equals the integer conversion.
-        for w in [0u64, 1 << 11, u64::MAX, 0x0010_0000_0000_0000 << 11, 0xdead_beef_1234_5678] {
+        for w in [
+            0u64,
+            1 << 11,
+            u64::MAX,
+            0x0010_0000_0000_0000 << 11,
+            0xdead_beef_1234_5678,
+        ] {
             let bits = w >> 11;
             assert_eq!(open01_bits(w), (bits as f64 + 0.5) * TWO_POW_M53);
         }
