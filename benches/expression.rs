@@ -32,7 +32,10 @@ fn bench_batch(c: &mut Criterion) {
     let steps = 2000;
     let mut group = c.benchmark_group("batch_of_16_runs_2000_steps");
     for (name, plant) in [
-        ("builtin_ship", BuiltinPlant::new("ShipCourse", &[]).unwrap()),
+        (
+            "builtin_ship",
+            BuiltinPlant::new("ShipCourse", &[]).unwrap(),
+        ),
         ("expression_ship", ship_expression()),
     ] {
         let cfg = RunConfig {

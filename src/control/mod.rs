@@ -11,6 +11,7 @@ pub use smpc::{feedback_correction, Smpc, SmpcMemory};
 
 use crate::lanes::Real;
 use crate::plant::Plant;
+use crate::surface::SlidingSurface;
 
 /// What the controller sees at step `k` (full state feedback, as in the paper),
 /// for one run (`V = f64`) or a batch of runs in lock-step.
@@ -54,4 +55,27 @@ pub trait Controller {
         memory: &mut Self::Memory<V>,
         obs: &Observation<V>,
     ) -> ControlStep<V>;
+}
+
+/// The sliding variable `s(k)` (6) and what the model says of `s(k+1)` before the input
+/// acts: `s(k+1) = known + g u(k) + w(k)`, `known = [0 Lambda^T] xi_tilde(k) - y_d(k+r) + f`
+/// (eqs. (4), (15)). Every law on a sliding surface starts from these three numbers.
+#[derive(Debug, Clone, Copy)]
+pub struct SlidingPrediction<V> {
+    pub s: V,
+    pub known: V,
+    pub g: V,
+}
+
+/// [`SlidingPrediction`] of the observation under `model`.
+#[inline(always)]
+pub fn sliding_prediction<V: Real, M: Plant<V>>(
+    surface: &SlidingSurface,
+    model: &M,
+    obs: &Observation<V>,
+) -> SlidingPrediction<V> {
+    let s = surface.value(obs.xi_tilde);
+    let (f, g) = model.drift_gain(obs.xi, obs.eta);
+    let known = surface.shifted(obs.xi_tilde) - obs.yd_ahead + f;
+    SlidingPrediction { s, known, g }
 }

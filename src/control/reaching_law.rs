@@ -5,7 +5,9 @@
 //! on the same sliding surface (6) as SMPC. With a boundary layer `phi`, `sgn(s)` is
 //! replaced by `sat(s / phi)`, the usual remedy for chattering.
 
-use super::{ControlStep, Controller, InputBounds, Observation};
+use super::{
+    sliding_prediction, ControlStep, Controller, InputBounds, Observation, SlidingPrediction,
+};
 use crate::error::{Error, Result};
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -109,10 +111,8 @@ impl Controller for ReachingLawSmc {
         _memory: &mut (),
         obs: &Observation<V>,
     ) -> ControlStep<V> {
-        let s = self.surface.value(obs.xi_tilde); // (6)
-        let (f, g) = model.drift_gain(obs.xi, obs.eta);
-        // The model's s(k+1) without g u, as in (4); the law makes s(k+1) the reaching target.
-        let known = self.surface.shifted(obs.xi_tilde) - obs.yd_ahead + f;
+        // The law makes the model's s(k+1) = known + g u the reaching target.
+        let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs);
         let target = s * (1.0 - self.q * self.ts) - self.switching(s) * (self.eps * self.ts);
         let u = self.bounds.clip((target - known) / g);
         ControlStep {

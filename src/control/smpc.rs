@@ -2,7 +2,9 @@
 //! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
 //! (law (14) when the weight is zero).
 
-use super::{ControlStep, Controller, InputBounds, Observation};
+use super::{
+    sliding_prediction, ControlStep, Controller, InputBounds, Observation, SlidingPrediction,
+};
 use crate::error::{Error, Result};
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -122,11 +124,8 @@ impl Controller for Smpc {
         memory: &mut SmpcMemory<V>,
         obs: &Observation<V>,
     ) -> ControlStep<V> {
-        let s = self.surface.value(obs.xi_tilde); // (6)
+        let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs); // (4), (6)
         let s_bar = feedback_correction(memory, s);
-        let (f, g) = model.drift_gain(obs.xi, obs.eta);
-        // [0 Lambda^T] xi_tilde(k) - y_d(k+r) + f: the model's s(k+1) without g u, (4).
-        let known = self.surface.shifted(obs.xi_tilde) - obs.yd_ahead + f;
         let h = known + s * self.gamma + s_bar * self.sigma; // (9)
         let u = self.receding_horizon_law(h, g); // (13), (14)
                                                  // Prediction model (7) with the input actually applied, kept for s_bar(k+1).

@@ -57,7 +57,9 @@ fn reduce_by_kwargs<'py, T: pyo3::PyClass>(
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let py = slf.py();
     let rebuild = py.import("smpc_rs._pickle")?.getattr("rebuild")?;
-    let args = (slf.as_any().get_type(), kwargs).into_pyobject(py)?.into_any();
+    let args = (slf.as_any().get_type(), kwargs)
+        .into_pyobject(py)?
+        .into_any();
     Ok((rebuild, args))
 }
 
