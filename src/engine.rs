@@ -614,6 +614,42 @@ mod tests {
     use crate::scenario::Signal;
     use crate::uncertainty::Uncertainty;
 
+    fn same_bits(a: &RunMetrics, b: &RunMetrics, what: &str) {
+        assert!(a.rms_error.is_finite(), "{what}");
+        for (x, y) in [
+            (a.rms_error, b.rms_error),
+            (a.tv_u, b.tv_u),
+            (a.hf_share, b.hf_share),
+            (a.max_abs_u, b.max_abs_u),
+        ] {
+            assert_eq!(x.to_bits(), y.to_bits(), "{what}");
+        }
+    }
+
+    /// Runs `study` through the portable loop, the dispatched one and (where the CPU has
+    /// it) the AVX2 one, checks they agree bit for bit, and returns the portable result.
+    fn assert_builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
+        let portable = run_batch_portable(study, runs, &mut [const { None }; BATCH]);
+        let mut builds = vec![run_batch(study, runs, &mut [const { None }; BATCH])];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: checked just above.
+                builds.push(unsafe { run_batch_avx2(study, runs, &mut [const { None }; BATCH]) });
+            }
+        }
+        for (i, out) in builds.iter().enumerate() {
+            for l in 0..BATCH {
+                same_bits(
+                    &portable.metrics[l],
+                    &out.metrics[l],
+                    &format!("build {i} lane {l}"),
+                );
+            }
+        }
+        portable
+    }
+
     /// W1's ship (its own loop instance, with the precomputed kernel): every build gives
     /// the same bits, and a lane's result does not depend on its batch.
     #[test]
@@ -646,34 +682,10 @@ mod tests {
             scenario: &scenario,
         };
         let runs: [u64; BATCH] = std::array::from_fn(|l| 7 + l as u64);
-        let same = |a: &RunMetrics, b: &RunMetrics, what: &str| {
-            assert!(a.rms_error.is_finite(), "{what}");
-            assert_eq!(a.rms_error.to_bits(), b.rms_error.to_bits(), "{what}");
-            assert_eq!(a.tv_u.to_bits(), b.tv_u.to_bits(), "{what}");
-            assert_eq!(a.hf_share.to_bits(), b.hf_share.to_bits(), "{what}");
-            assert_eq!(a.max_abs_u.to_bits(), b.max_abs_u.to_bits(), "{what}");
-        };
-        let portable = run_batch_portable(&study, &runs, &mut [const { None }; BATCH]);
-        let mut builds = vec![run_batch(&study, &runs, &mut [const { None }; BATCH])];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: checked just above.
-                builds.push(unsafe { run_batch_avx2(&study, &runs, &mut [const { None }; BATCH]) });
-            }
-        }
-        for (i, out) in builds.iter().enumerate() {
-            for l in 0..BATCH {
-                same(
-                    &portable.metrics[l],
-                    &out.metrics[l],
-                    &format!("build {i} lane {l}"),
-                );
-            }
-        }
+        let portable = assert_builds_agree(&study, &runs);
         for (l, &run) in runs.iter().enumerate() {
             let single = run_batch(&study, &[run], &mut [None]);
-            same(
+            same_bits(
                 &portable.metrics[l],
                 &single.metrics[0],
                 &format!("lane {l} alone"),
@@ -718,23 +730,6 @@ mod tests {
             scenario: &scenario,
         };
         let runs: [u64; BATCH] = std::array::from_fn(|l| 100 + l as u64);
-        let portable = run_batch_portable(&study, &runs, &mut [const { None }; BATCH]);
-        let mut others = vec![run_batch(&study, &runs, &mut [const { None }; BATCH])];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: checked just above.
-                others.push(unsafe { run_batch_avx2(&study, &runs, &mut [const { None }; BATCH]) });
-            }
-        }
-        for other in &others {
-            for l in 0..BATCH {
-                let (a, b) = (portable.metrics[l], other.metrics[l]);
-                assert_eq!(a.rms_error.to_bits(), b.rms_error.to_bits(), "lane {l}");
-                assert_eq!(a.tv_u.to_bits(), b.tv_u.to_bits(), "lane {l}");
-                assert_eq!(a.hf_share.to_bits(), b.hf_share.to_bits(), "lane {l}");
-                assert!(a.rms_error.is_finite());
-            }
-        }
+        assert_builds_agree(&study, &runs);
     }
 }
