@@ -88,3 +88,12 @@ def test_an_extra_long_reference_is_fine_and_only_its_head_is_used():
     # NaN beyond the samples the run needs is not read, hence not an error.
     yd[12:] = np.nan
     sr.simulate(SHIP, CTRL, steps=10, reference=yd)
+
+
+def test_absurd_sizes_are_a_memory_error_not_a_crash():
+    with pytest.raises(MemoryError, match=r"steps = 1000000000000000 needs about .* GiB"):
+        sr.simulate(SHIP, CTRL, steps=10**15)
+    with pytest.raises(MemoryError, match=r"runs = 1000000000000000 needs about .* GiB"):
+        sr.monte_carlo(SHIP, CTRL, steps=10, runs=10**15)
+    with pytest.raises(MemoryError, match=r"steps x len\(record\)"):
+        sr.monte_carlo(SHIP, CTRL, steps=10**13, runs=2, record=[0, 1])

@@ -69,6 +69,27 @@ impl SignalArg<'_> {
     }
 }
 
+/// Checks up front that the result buffers can be allocated, so that an absurd `steps`
+/// or `runs` is a `MemoryError` naming them rather than an abort of the interpreter.
+/// `per_run` and `per_step` are bytes per run and per recorded step.
+fn reserve_check(what: &str, count: usize, bytes_each: usize) -> PyResult<()> {
+    let too_big = || {
+        pyo3::exceptions::PyMemoryError::new_err(format!(
+            "{what} = {count} needs about {:.1} GiB for its results, which could not be allocated",
+            count as f64 * bytes_each as f64 / (1u64 << 30) as f64
+        ))
+    };
+    let bytes = count.checked_mul(bytes_each).ok_or_else(too_big)?;
+    let mut probe: Vec<u8> = Vec::new();
+    probe.try_reserve_exact(bytes).map_err(|_| too_big())
+}
+
+/// Bytes of one recorded step: `y, u, s, s_bar, y_ref, d` plus `xi` and `eta`.
+fn bytes_per_step(plant: &crate::plant::BuiltinPlant) -> usize {
+    use crate::plant::Plant;
+    8 * (6 + Plant::<f64>::r(plant) + Plant::<f64>::eta_dim(plant))
+}
+
 fn positive_steps(steps: i64) -> PyResult<usize> {
     if steps < 1 {
         return Err(PyValueError::new_err(format!(
@@ -133,8 +154,10 @@ fn simulate<'py>(
     model: Option<PyRef<'py, PyPlant>>,
     divergence_threshold: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let steps = positive_steps(steps)?;
+    reserve_check("steps", steps, bytes_per_step(&plant.inner))?;
     let cfg = RunConfig {
-        steps: positive_steps(steps)?,
+        steps,
         reference: reference.signal("reference")?,
         disturbance: disturbance.signal("disturbance")?,
         x0: contiguous("x0", &x0)?,
@@ -184,8 +207,12 @@ fn monte_carlo<'py>(
     let (plant_ref, model_ref) = (&plant, model.as_deref());
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
+    let steps = positive_steps(steps)?;
+    let per_run = std::mem::size_of::<RunMetrics>() + 8 * plant.param_names().len().max(1);
+    reserve_check("runs", runs, per_run)?;
+    reserve_check("steps x len(record)", steps.saturating_mul(record.len()), bytes_per_step(plant))?;
     let scenario = Scenario {
-        steps: positive_steps(steps)?,
+        steps,
         reference: reference.signal("reference")?,
         disturbance: specs::disturbance(disturbance)?,
         measurement_noise,
