@@ -112,6 +112,22 @@ enum Token {
     End,
 }
 
+/// The source as shown in an error: whole if short, else a window around `at`.
+fn excerpt(source: &str, at: usize) -> String {
+    let chars: Vec<char> = source.chars().collect();
+    if chars.len() <= 80 {
+        return source.to_owned();
+    }
+    let start = at.saturating_sub(30).min(chars.len());
+    let end = (at + 30).min(chars.len());
+    let head = if start > 0 { "..." } else { "" };
+    let tail = if end < chars.len() { "..." } else { "" };
+    format!(
+        "{head}{}{tail}",
+        chars[start..end].iter().collect::<String>()
+    )
+}
+
 struct Parser<'s> {
     tokens: Vec<(Token, usize)>,
     pos: usize,
@@ -121,7 +137,12 @@ struct Parser<'s> {
     code: Vec<Instr>,
     depth: usize,
     max_depth: usize,
+    /// Recursion depth of `expression`, bounded so that no input can overflow the stack.
+    nesting: usize,
 }
+
+/// The deepest nesting of parentheses, calls and unary operators the parser accepts.
+pub const MAX_NESTING: usize = 200;
 
 fn lex(name: &str, source: &str) -> Result<Vec<(Token, usize)>> {
     let chars: Vec<char> = source.chars().collect();
@@ -129,7 +150,7 @@ fn lex(name: &str, source: &str) -> Result<Vec<(Token, usize)>> {
     let mut i = 0;
     let err = |at: usize, problem: String| Error::Expression {
         name: name.to_owned(),
-        text: source.to_owned(),
+        text: excerpt(source, at),
         position: at,
         problem,
     };
@@ -197,7 +218,7 @@ impl Parser<'_> {
     fn err(&self, at: usize, problem: String) -> Error {
         Error::Expression {
             name: self.name.to_owned(),
-            text: self.source.to_owned(),
+            text: excerpt(self.source, at),
             position: at,
             problem,
         }
@@ -229,6 +250,20 @@ impl Parser<'_> {
     }
 
     fn expression(&mut self, min_power: u8) -> Result<()> {
+        self.nesting += 1;
+        if self.nesting > MAX_NESTING {
+            let at = self.peek().1;
+            return Err(self.err(
+                at,
+                format!("nests too deeply (more than {MAX_NESTING} levels)"),
+            ));
+        }
+        let out = self.operand_and_operators(min_power);
+        self.nesting -= 1;
+        out
+    }
+
+    fn operand_and_operators(&mut self, min_power: u8) -> Result<()> {
         let (tok, at) = self.next();
         match tok {
             Token::Num(v) => self.emit(Instr::Const(v), 1),
@@ -406,6 +441,7 @@ impl Program {
             code: Vec::new(),
             depth: 0,
             max_depth: 0,
+            nesting: 0,
         };
         p.expression(0)?;
         let (tok, at) = p.next();
@@ -578,5 +614,9 @@ mod tests {
         assert!(err("x1)").contains("unexpected ')' after a complete expression"));
         let deep = "1+(".repeat(40) + "1" + &")".repeat(40);
         assert!(err(&deep).contains("nests too deeply"));
+        // no input can overflow the parser's stack
+        let very_deep = "(".repeat(100_000) + "x1" + &")".repeat(100_000);
+        assert!(err(&very_deep).contains("nests too deeply (more than 200 levels)"));
+        assert!(err(&"-".repeat(100_000)).contains("nests too deeply"));
     }
 }

@@ -116,6 +116,14 @@ def test_expression_errors(kwargs, message):
         sr.models.Expression(**args)
 
 
+def test_long_expressions_are_excerpted_in_errors():
+    src = "x1 + " * 40 + "y"
+    with pytest.raises(ValueError) as info:
+        sr.models.Expression(2, 0, f=src, g="1")
+    msg = str(info.value)
+    assert f"at position {len(src) - 1}: unknown name \"y\"" in msg and len(msg) < 300 and "..." in msg
+
+
 def test_expression_type_errors_and_with_params():
     with pytest.raises(TypeError, match="Expression.f must be a string, got int"):
         sr.models.Expression(2, 0, f=1, g="1")

@@ -242,7 +242,10 @@ def test_a_diverging_run_is_flagged_and_the_rest_go_on():
     "kwargs, error, message",
     [
         ({"runs": 0}, ValueError, r"runs must be an integer >= 1, got 0"),
-        ({"threads": 0}, ValueError, r"threads must be an integer >= 1 or None"),
+        ({"threads": 0}, ValueError, r"threads must be an integer in \[1, 1024\] or None"),
+        ({"threads": 10**9}, ValueError, r"threads must be an integer in \[1, 1024\] or None"),
+        ({"seed": 2**70}, ValueError, r"seed and first_run must be integers < 2\*\*64"),
+        ({"record": [-1]}, ValueError, r"record must hold run indices >= 0, got -1"),
         ({"transient": 400}, ValueError, r"transient must be an integer in \[0, steps\) = \[0, 400\), got 400"),
         ({"record": [100]}, ValueError, r"record must be run indices in \[first_run, first_run \+ runs\) = \[0, 100\), got 100"),
         ({"uncertainty": {"Q": 0.1}}, ValueError, r"uncertainty names \"Q\", but ShipCourse has parameters ts, T, K, alpha"),

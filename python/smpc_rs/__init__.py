@@ -8,7 +8,7 @@ Control Theory & Applications 29(12), 2012).
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import disturbance, models, uncertainty
+from . import analysis, disturbance, models, uncertainty
 from ._core import SMPC
 from .baselines import BoundaryLayerSMC, ReachingLawSMC
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
@@ -22,6 +22,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "SMPC",
+    "analysis",
     "BoundaryLayerSMC",
     "ReachingLawSMC",
     "MonteCarloResult",

@@ -24,6 +24,9 @@ from .uncertainty import Uncertainty, as_uncertainty
 
 __all__ = ["MonteCarloResult", "SweepResult", "monte_carlo", "sweep", "METRICS"]
 
+#: The most worker threads a study may ask for (each is an OS thread).
+MAX_THREADS = 1024
+
 #: Per-run metrics, in the order of ``MonteCarloResult.metrics``.
 METRICS = (
     "rms_error",
@@ -159,13 +162,19 @@ def monte_carlo(
         raise ValueError(f"runs must be an integer >= 1, got {runs}")
     if seed < 0 or first_run < 0:
         raise ValueError(f"seed and first_run must be integers >= 0, got seed={seed}, first_run={first_run}")
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1):
-        raise ValueError(f"threads must be an integer >= 1 or None (all cores), got {threads!r}")
+    if threads is not None and (
+        isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= MAX_THREADS
+    ):
+        raise ValueError(f"threads must be an integer in [1, {MAX_THREADS}] or None (all cores), got {threads!r}")
+    if seed >= 2**64 or first_run >= 2**64:
+        raise ValueError(f"seed and first_run must be integers < 2**64, got seed={seed}, first_run={first_run}")
     if transient is None:
         transient = steps // 2
     if isinstance(transient, bool) or not isinstance(transient, numbers.Integral) or transient < 0:
         raise ValueError(f"transient must be an integer in [0, steps), got {transient!r}")
     record = sorted({int(i) for i in record})
+    if record and (record[0] < 0 or record[-1] >= 2**64):
+        raise ValueError(f"record must hold run indices >= 0, got {record[0] if record[0] < 0 else record[-1]}")
     if any(isinstance(p, PythonPlant) for p in (plant, model)):
         threads = 1  # every call into a PythonPlant holds the GIL
     x0_list = [0.0] * plant.r if x0 is None else _vector("x0", x0).tolist()

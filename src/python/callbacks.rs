@@ -74,6 +74,20 @@ impl PyCallbacks {
     }
 }
 
+/// A callable's result as a float, or a `TypeError` naming the callable.
+fn real(name: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
+    v.extract::<f64>().map_err(|_| {
+        let got = v
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into());
+        pyo3::exceptions::PyTypeError::new_err(format!(
+            "PythonPlant.{name} returned {got}, expected a float"
+        ))
+    })
+}
+
 impl PlantCallbacks for PyCallbacks {
     fn r(&self) -> usize {
         self.r
@@ -85,10 +99,10 @@ impl PlantCallbacks for PyCallbacks {
         &self.names
     }
     fn f(&self, xi: &[f64], eta: &[f64], params: &[f64]) -> f64 {
-        self.call(&self.f, xi, eta, params, f64::NAN, |v| v.extract::<f64>())
+        self.call(&self.f, xi, eta, params, f64::NAN, |v| real("f", v))
     }
     fn g(&self, xi: &[f64], eta: &[f64], params: &[f64]) -> f64 {
-        self.call(&self.g, xi, eta, params, f64::NAN, |v| v.extract::<f64>())
+        self.call(&self.g, xi, eta, params, f64::NAN, |v| real("g", v))
     }
     fn p(&self, xi: &[f64], eta: &[f64], params: &[f64], out: &mut [f64]) {
         let m = out.len();

@@ -210,7 +210,11 @@ fn monte_carlo<'py>(
     let steps = positive_steps(steps)?;
     let per_run = std::mem::size_of::<RunMetrics>() + 8 * plant.param_names().len().max(1);
     reserve_check("runs", runs, per_run)?;
-    reserve_check("steps x len(record)", steps.saturating_mul(record.len()), bytes_per_step(plant))?;
+    reserve_check(
+        "steps x len(record)",
+        steps.saturating_mul(record.len()),
+        bytes_per_step(plant),
+    )?;
     let scenario = Scenario {
         steps,
         reference: reference.signal("reference")?,
