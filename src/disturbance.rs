@@ -171,42 +171,62 @@ impl Disturbance {
     }
 }
 
+/// Steps of normals generated ahead per block (even, so a block holds whole pairs).
+pub const AHEAD: usize = 16;
+
 /// Per-run state of a disturbance over `L` lanes: a phase or a walk value per term,
-/// and per term the second normal of the last Box-Muller pair.
+/// and per term a block of standard normals drawn ahead.
 ///
 /// The per-step normal of term `j` at step `k` is `Rng::normal_pair(run, k & !1, stream)`'s
 /// first value for even `k` and its second for odd `k`: one Philox call, one `ln` and one
 /// square root serve two steps. It stays a pure function of `(seed, run, step, stream)`
 /// (the even step numbers never meet the per-run slot `PER_RUN`, which is odd).
+///
+/// The normals of [`AHEAD`] steps are generated at once, in their own tight loop, when
+/// the loop first asks for a step outside the current block: the sampler's constants and
+/// temporaries then stay in registers there, and the dynamics loop keeps its own.
 #[derive(Debug, Clone)]
 pub struct DisturbanceLanes<const L: usize> {
     state: Vec<[f64; L]>,
-    /// `spare[j]`: the second normal of the pair drawn at step `spare_step[j] - 1`.
-    spare: Vec<[f64; L]>,
-    spare_step: Vec<usize>,
+    /// `normals[j][i]`: term `j`'s normals at step `block_start[j] + i`.
+    normals: Vec<[[f64; L]; AHEAD]>,
+    block_start: Vec<usize>,
 }
 
-/// Term `stream`'s standard normal at step `k` for every lane (see [`DisturbanceLanes`]).
+/// Term `stream`'s standard normals at steps `start .. start + AHEAD` (`start` even).
 #[inline(always)]
-fn paired_normal<const L: usize>(
-    spare: &mut [f64; L],
-    spare_step: &mut usize,
+fn fill_normals<const L: usize>(
+    block: &mut [[f64; L]; AHEAD],
+    rng: &Rng,
+    runs: &[u64; L],
+    start: usize,
+    stream: u32,
+) {
+    for (i, pair) in block.chunks_exact_mut(2).enumerate() {
+        let (first, second) = rng.normal_pairs(runs, (start + 2 * i) as u32, stream);
+        pair[0] = first;
+        pair[1] = second;
+    }
+}
+
+/// Term `j`'s standard normal at step `k` for every lane (see [`DisturbanceLanes`]).
+#[inline(always)]
+fn block_normal<const L: usize>(
+    block: &mut [[f64; L]; AHEAD],
+    block_start: &mut usize,
     rng: &Rng,
     runs: &[u64; L],
     k: usize,
     stream: u32,
 ) -> [f64; L] {
-    if !k.is_multiple_of(2) && *spare_step == k {
-        return *spare;
+    let offset = k.wrapping_sub(*block_start);
+    if offset < AHEAD {
+        return block[offset];
     }
-    let (first, second) = rng.normal_pairs(runs, (k & !1) as u32, stream);
-    *spare = second;
-    *spare_step = k | 1;
-    if k.is_multiple_of(2) {
-        first
-    } else {
-        second
-    }
+    let start = k & !1;
+    fill_normals(block, rng, runs, start, stream);
+    *block_start = start;
+    block[k - start]
 }
 
 impl<const L: usize> DisturbanceLanes<L> {
@@ -228,8 +248,9 @@ impl<const L: usize> DisturbanceLanes<L> {
         let n = dist.terms.len();
         DisturbanceLanes {
             state,
-            spare: vec![[0.0; L]; n],
-            spare_step: vec![usize::MAX; n],
+            normals: vec![[[0.0; L]; AHEAD]; n],
+            // No step is in a block until it is filled: `k - start` wraps to >= AHEAD.
+            block_start: vec![usize::MAX - AHEAD; n],
         }
     }
 
@@ -251,9 +272,9 @@ impl<const L: usize> DisturbanceLanes<L> {
         match &dist.terms[j].process {
             Process::Constant(v) => out = [*v; L],
             Process::Gaussian { mean, std } => {
-                let z = paired_normal(
-                    &mut self.spare[j],
-                    &mut self.spare_step[j],
+                let z = block_normal(
+                    &mut self.normals[j],
+                    &mut self.block_start[j],
                     rng,
                     runs,
                     k,
@@ -278,9 +299,9 @@ impl<const L: usize> DisturbanceLanes<L> {
             }
             Process::RandomWalk { step_std, bound } => {
                 out = *state;
-                let z = paired_normal(
-                    &mut self.spare[j],
-                    &mut self.spare_step[j],
+                let z = block_normal(
+                    &mut self.normals[j],
+                    &mut self.block_start[j],
                     rng,
                     runs,
                     k,

@@ -355,11 +355,35 @@ fn run_batch_portable<C: Controller, const L: usize>(
         alive: &mut alive,
         divergence: &mut divergence,
     };
+    // For a single run (latency-bound: `simulate`) the ship's state (r = 2, no eta) is
+    // held in fixed-size arrays, so it stays in registers across steps (57 -> 50 us per
+    // 2000 steps). Wide batches are throughput-bound and already short of registers:
+    // there the arrays were measured slower (244 -> 267 us per batch of 16), so they
+    // keep vectors, as other plants do.
     let metrics = match (&plant, &model) {
-        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
-            step_loop(study, runs, recorders, &p.kernel(), &m.kernel(), lanes)
+        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) if L == 1 => {
+            step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, L>(
+                study,
+                runs,
+                recorders,
+                &p.kernel(),
+                &m.kernel(),
+                lanes,
+            )
         }
-        _ => step_loop(study, runs, recorders, &plant, &model, lanes),
+        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
+            step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L>(
+                study,
+                runs,
+                recorders,
+                &p.kernel(),
+                &m.kernel(),
+                lanes,
+            )
+        }
+        _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L>(
+            study, runs, recorders, &plant, &model, lanes,
+        ),
     };
 
     let values = metrics.finish(steps);
@@ -398,30 +422,103 @@ struct LaneState<'a, const L: usize> {
     divergence: &'a mut [Option<(usize, DivergenceReason)>; L],
 }
 
-/// `true` in lane `l` where `alive[l]` and `v` is outside `[-limit, limit]` or NaN, for
-/// any of `values`. `limit` is finite, so infinities count as outside. Branch-free over
-/// lanes (it vectorises); the slow per-lane path runs only when some lane is hit.
+/// Storage of a per-component state of the loop (`xi`, `eta` and their scratch): a
+/// vector for any dimension, or [`Fixed`] when the dimension is known at compile time.
+trait Buf<const L: usize>: std::ops::DerefMut<Target = [Lanes<L>]> + Sized {
+    /// `v` as this storage (`v.len()` must fit it).
+    fn from_vec(v: Vec<Lanes<L>>) -> Self;
+}
+
+impl<const L: usize> Buf<L> for Vec<Lanes<L>> {
+    #[inline(always)]
+    fn from_vec(v: Vec<Lanes<L>>) -> Self {
+        v
+    }
+}
+
+/// `N` components in an array: lengths known at compile time, so the compiler keeps
+/// them in registers and the per-component loops unroll.
+#[derive(Clone, Copy)]
+struct Fixed<const L: usize, const N: usize>([Lanes<L>; N]);
+
+impl<const L: usize, const N: usize> std::ops::Deref for Fixed<L, N> {
+    type Target = [Lanes<L>];
+    #[inline(always)]
+    fn deref(&self) -> &[Lanes<L>] {
+        &self.0
+    }
+}
+
+impl<const L: usize, const N: usize> std::ops::DerefMut for Fixed<L, N> {
+    #[inline(always)]
+    fn deref_mut(&mut self) -> &mut [Lanes<L>] {
+        &mut self.0
+    }
+}
+
+impl<const L: usize, const N: usize> Buf<L> for Fixed<L, N> {
+    #[inline(always)]
+    fn from_vec(v: Vec<Lanes<L>>) -> Self {
+        assert_eq!(v.len(), N, "state dimension (checked by the scenario)");
+        Fixed(std::array::from_fn(|i| v[i]))
+    }
+}
+
+/// The bits of `|x|`. For the non-negative doubles, the order of their bit patterns as
+/// integers is the order of the values, and NaN's patterns lie above infinity's: for a
+/// finite `limit >= 0`, `abs_bits(x) > limit.to_bits()` exactly when `!(|x| <= limit)`.
 #[inline(always)]
-// `!(a <= limit)` on purpose: NaN must count as outside.
-#[allow(clippy::neg_cmp_op_on_partial_ord)]
-fn any_outside<const L: usize>(values: &[Lanes<L>], limit: f64, alive: &[bool; L]) -> bool {
-    let mut bad = [false; L];
+fn abs_bits(x: f64) -> u64 {
+    x.to_bits() & !(1 << 63)
+}
+
+/// `all ones` in lane `l` if `alive[l]`, else 0 (the lane mask of the checks below).
+#[inline(always)]
+fn live_mask<const L: usize>(alive: &[bool; L]) -> [u64; L] {
+    std::array::from_fn(|l| if alive[l] { u64::MAX } else { 0 })
+}
+
+/// `true` if, in some lane `l` with `live[l]` set, some of `values` is outside
+/// `[-limit, limit]` or NaN (`limit` finite and >= 0, so infinities count as outside).
+/// Integer max over [`abs_bits`], branch-free over lanes (it vectorises); the slow
+/// per-lane path runs only when some lane is hit.
+#[inline(always)]
+fn any_outside<const L: usize>(values: &[Lanes<L>], limit: f64, live: &[u64; L]) -> bool {
+    let mut worst = [0u64; L];
     for v in values {
-        for (b, x) in bad.iter_mut().zip(v.0) {
-            *b |= !(x.abs() <= limit);
+        for (w, x) in worst.iter_mut().zip(v.0) {
+            *w = (*w).max(abs_bits(x));
         }
     }
-    let mut any = false;
-    for (b, a) in bad.iter().zip(alive) {
-        any |= b & a;
+    let mut any = 0u64;
+    for (w, m) in worst.iter().zip(live) {
+        any = any.max(w & m);
     }
-    any
+    any > limit.to_bits()
+}
+
+/// `true` if the gain `g` is zero, infinite or NaN in some lane with `live[l]` set:
+/// `abs_bits(g) - 1` wraps for zero and is at least `abs_bits(f64::MAX)` for inf and NaN.
+#[inline(always)]
+fn any_bad_gain<const L: usize>(g: &Lanes<L>, live: &[u64; L]) -> bool {
+    let mut any = 0u64;
+    for (x, m) in g.0.iter().zip(live) {
+        any = any.max(abs_bits(*x).wrapping_sub(1) & m);
+    }
+    any >= f64::MAX.to_bits()
 }
 
 /// The step loop over a plant `P` and a model `M` (see [`run_batch`]); returns the
 /// accumulated metrics.
 #[inline(always)]
-fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize>(
+fn step_loop<
+    C: Controller,
+    P: Plant<Lanes<L>>,
+    M: Plant<Lanes<L>>,
+    X: Buf<L>,
+    E: Buf<L>,
+    const L: usize,
+>(
     study: &Study<C>,
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
@@ -439,13 +536,20 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
     let recording = recorders.iter().any(Option::is_some);
 
     // State and scratch buffers, all allocated before the loop.
-    let mut xi = spread_init(&sc.x0, &sc.x0_spread, &rng, runs, stream::X0);
-    let mut eta = spread_init(&sc.eta0, &sc.eta0_spread, &rng, runs, stream::ETA0);
-    let mut eta_next = vec![Lanes::<L>::splat(0.0); m];
-    let mut measured = vec![Lanes::<L>::splat(0.0); r];
-    let mut xi_tilde = vec![Lanes::<L>::splat(0.0); r];
-    let mut chain_add = vec![Lanes::<L>::splat(0.0); r];
-    let mut eta_add = vec![Lanes::<L>::splat(0.0); m];
+    let zeros = |n: usize| vec![Lanes::<L>::splat(0.0); n];
+    let mut xi = X::from_vec(spread_init(&sc.x0, &sc.x0_spread, &rng, runs, stream::X0));
+    let mut eta = E::from_vec(spread_init(
+        &sc.eta0,
+        &sc.eta0_spread,
+        &rng,
+        runs,
+        stream::ETA0,
+    ));
+    let mut eta_next = E::from_vec(zeros(m));
+    let mut measured = X::from_vec(zeros(r));
+    let mut xi_tilde = X::from_vec(zeros(r));
+    let mut chain_add = X::from_vec(zeros(r));
+    let mut eta_add = E::from_vec(zeros(m));
     let unmatched = sc
         .disturbance
         .terms
@@ -455,11 +559,13 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
     let mut memory = study.controller.memory::<Lanes<L>>();
 
     let zero = Lanes::<L>::splat(0.0);
+    // Lane masks of `alive`, kept in step with it (the checks' fast path reads these).
+    let mut live = live_mask(alive);
     let mut metrics = MetricsAcc::<Lanes<L>>::new(sc.transient, sc.hf_cutoff);
 
     for k in 0..steps {
         // 1. The state must be finite and inside the threshold.
-        if any_outside(&xi, limit, alive) || any_outside(&eta, limit, alive) {
+        if any_outside(&xi, limit, &live) || any_outside(&eta, limit, &live) {
             for l in 0..L {
                 if !alive[l] {
                     continue;
@@ -488,6 +594,7 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
                     stop(&mut divergence[l], &mut alive[l], k, why);
                 }
             }
+            live = live_mask(alive);
         }
 
         // 2. Measurement (optionally noisy) and tracking error xi_tilde(k) = xi(k) - xi_d(k).
@@ -513,14 +620,7 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
         };
         let step = study.controller.step(model, &mut memory, &obs);
         // g must be finite and nonzero, u finite and within the threshold.
-        let bad_g = any_outside(&[step.g], f64::MAX, alive)
-            || step
-                .g
-                .0
-                .iter()
-                .zip(alive.iter())
-                .any(|(&g, &a)| a & (g == 0.0));
-        if bad_g || any_outside(&[step.u], limit, alive) {
+        if any_bad_gain(&step.g, &live) || any_outside(&[step.u], limit, &live) {
             for l in 0..L {
                 if !alive[l] {
                     continue;
@@ -540,6 +640,7 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
                     stop(&mut divergence[l], &mut alive[l], k, why);
                 }
             }
+            live = live_mask(alive);
         }
 
         // 4. The disturbance terms, summed per channel.
@@ -565,10 +666,10 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
                     tr.y_ref[k] = yd;
                     tr.d[k] = matched.0[l];
                     if alive[l] {
-                        for (slot, x) in tr.x[k * r..(k + 1) * r].iter_mut().zip(&xi) {
+                        for (slot, x) in tr.x[k * r..(k + 1) * r].iter_mut().zip(xi.iter()) {
                             *slot = x.0[l];
                         }
-                        for (slot, e) in tr.eta[k * m..(k + 1) * m].iter_mut().zip(&eta) {
+                        for (slot, e) in tr.eta[k * m..(k + 1) * m].iter_mut().zip(eta.iter()) {
                             *slot = e.0[l];
                         }
                         tr.y[k] = xi[0].0[l];
@@ -587,7 +688,9 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
         // 7. The plant, eq. (1): shift the output chain, x_r(k+1) = f + g u + d_gain d(k).
         let (f, g) = plant.drift_gain(&xi, &eta);
         plant.internal(&xi, &eta, &mut eta_next);
-        xi.rotate_left(1);
+        for i in 0..r - 1 {
+            xi[i] = xi[i + 1];
+        }
         xi[r - 1] = f + g * u + d_gain * matched;
         std::mem::swap(&mut eta, &mut eta_next);
         if unmatched {
@@ -599,7 +702,7 @@ fn step_loop<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usi
             }
         }
 
-        if !recording && !alive.iter().any(|&a| a) {
+        if !recording && live.iter().all(|&m| m == 0) {
             break;
         }
     }
