@@ -78,6 +78,8 @@ pub enum Instr {
     Mul,
     Div,
     Pow,
+    /// A value computed from parameters and constants only, once per batch (see [`Program::prepare`]).
+    Hoisted(usize),
     /// `a ^ n` for a literal integer `n`, `|n| <= 16`, by repeated multiplication
     /// (`x^3 = (x*x)*x`, as a hand-written model would compute it, and far cheaper than `powf`).
     PowI(i32),
@@ -99,6 +101,93 @@ pub struct Scope<'a> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Program {
     code: Vec<Instr>,
+    /// Sub-expressions of parameters and constants only (`ts/T`, `alpha/(T*ts)`, ...):
+    /// loop-invariant, so computed once per batch by [`Program::prepare`], each with
+    /// the same operations in the same order as inline (the same bits).
+    hoisted: Vec<Program>,
+}
+
+/// An expression tree, rebuilt from postfix code to find the hoistable sub-expressions.
+enum Node {
+    Leaf(Instr),
+    Unary(Instr, Box<Node>),
+    Binary(Instr, Box<Node>, Box<Node>),
+}
+
+impl Node {
+    fn from_postfix(code: &[Instr]) -> Node {
+        let mut stack: Vec<Node> = Vec::new();
+        for &ins in code {
+            let node = match ins {
+                Instr::Const(_)
+                | Instr::Xi(_)
+                | Instr::Eta(_)
+                | Instr::Param(_)
+                | Instr::Hoisted(_) => Node::Leaf(ins),
+                Instr::Neg | Instr::PowI(_) | Instr::Call1(_) => {
+                    Node::Unary(ins, Box::new(stack.pop().expect("checked")))
+                }
+                _ => {
+                    let b = stack.pop().expect("checked");
+                    let a = stack.pop().expect("checked");
+                    Node::Binary(ins, Box::new(a), Box::new(b))
+                }
+            };
+            stack.push(node);
+        }
+        stack.pop().expect("an expression has one value")
+    }
+
+    /// Whether the node depends on parameters and constants only.
+    fn invariant(&self) -> bool {
+        match self {
+            Node::Leaf(i) => !matches!(i, Instr::Xi(_) | Instr::Eta(_)),
+            Node::Unary(_, a) => a.invariant(),
+            Node::Binary(_, a, b) => a.invariant() && b.invariant(),
+        }
+    }
+
+    fn postfix(&self, out: &mut Vec<Instr>) {
+        match self {
+            Node::Leaf(i) => out.push(*i),
+            Node::Unary(i, a) => {
+                a.postfix(out);
+                out.push(*i);
+            }
+            Node::Binary(i, a, b) => {
+                a.postfix(out);
+                b.postfix(out);
+                out.push(*i);
+            }
+        }
+    }
+
+    /// Postfix code with every maximal invariant sub-expression (more than a leaf)
+    /// replaced by `Hoisted(k)`, its own code pushed to `hoisted`.
+    fn emit(&self, out: &mut Vec<Instr>, hoisted: &mut Vec<Program>) {
+        if self.invariant() && !matches!(self, Node::Leaf(_)) {
+            let mut code = Vec::new();
+            self.postfix(&mut code);
+            out.push(Instr::Hoisted(hoisted.len()));
+            hoisted.push(Program {
+                code,
+                hoisted: Vec::new(),
+            });
+            return;
+        }
+        match self {
+            Node::Leaf(i) => out.push(*i),
+            Node::Unary(i, a) => {
+                a.emit(out, hoisted);
+                out.push(*i);
+            }
+            Node::Binary(i, a, b) => {
+                a.emit(out, hoisted);
+                b.emit(out, hoisted);
+                out.push(*i);
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -460,7 +549,10 @@ impl Program {
                 ),
             ));
         }
-        Ok(Program { code: p.code })
+        let tree = Node::from_postfix(&p.code);
+        let (mut code, mut hoisted) = (Vec::new(), Vec::new());
+        tree.emit(&mut code, &mut hoisted);
+        Ok(Program { code, hoisted })
     }
 
     /// Whether the program reads any state variable.
@@ -470,9 +562,23 @@ impl Program {
             .any(|i| matches!(i, Instr::Xi(_) | Instr::Eta(_)))
     }
 
-    /// Evaluates over `V` (one run or a batch of lanes). No allocation.
-    #[inline(always)]
+    /// The hoisted (parameter-only) values for these parameters: once per batch.
+    pub fn prepare<V: Real>(&self, params: &[V]) -> Vec<V> {
+        self.hoisted
+            .iter()
+            .map(|h| h.eval_prepared(&[], &[], params, &[]))
+            .collect()
+    }
+
+    /// Evaluates over `V` (one run or a batch of lanes), preparing the hoisted values
+    /// on the way (allocates; the engine uses [`Program::eval_prepared`]).
     pub fn eval<V: Real>(&self, xi: &[V], eta: &[V], params: &[V]) -> V {
+        self.eval_prepared(xi, eta, params, &self.prepare(params))
+    }
+
+    /// Evaluates with the values [`Program::prepare`] returned. No allocation.
+    #[inline(always)]
+    pub fn eval_prepared<V: Real>(&self, xi: &[V], eta: &[V], params: &[V], hoisted: &[V]) -> V {
         let mut stack = [MaybeUninit::<V>::uninit(); MAX_STACK];
         let mut sp = 0usize;
         // `compile` checked that every pop follows a push and the depth fits.
@@ -489,6 +595,7 @@ impl Program {
                 Instr::Xi(i) => xi[i],
                 Instr::Eta(i) => eta[i],
                 Instr::Param(j) => params[j],
+                Instr::Hoisted(j) => hoisted[j],
                 Instr::Neg => -pop!(),
                 Instr::PowI(n) => {
                     let a = pop!();
@@ -590,6 +697,22 @@ mod tests {
         assert_eq!(eval("x2^0"), 1.0);
         assert_eq!(eval("x1^0.5"), 0.5f64.sqrt());
         assert_eq!(eval("2^3^2"), 512.0);
+        // parameter-only parts are hoisted, with the same bits as inline
+        let params = vec!["ts".to_owned(), "T".to_owned()];
+        let sc = Scope {
+            r: 2,
+            eta_dim: 0,
+            params: &params,
+        };
+        let prog = Program::compile("f", "(ts/T - 1)*x1 + (2 - ts/T)*x2 + ts^2", &sc).unwrap();
+        assert_eq!(prog.hoisted.len(), 3);
+        assert_eq!(prog.code.len(), 9, "{:?}", prog.code);
+        let (ts, t, x1, x2) = (0.1f64, 114.64f64, -0.05f64, 0.013f64);
+        let want = (ts / t - 1.0) * x1 + (2.0 - ts / t) * x2 + ts * ts;
+        assert_eq!(
+            prog.eval(&[x1, x2], &[], &[ts, t]).to_bits(),
+            want.to_bits()
+        );
     }
 
     #[test]

@@ -2,18 +2,21 @@
 //! the same number of heap allocations (all of them before the loop).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use smpc_rs::control::InputBounds;
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Per thread, so that tests running in parallel do not count each other's allocations.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -43,11 +46,29 @@ fn allocations_for(plant: &BuiltinPlant, steps: usize) -> usize {
         eta0: Some(&eta0),
         threshold: f64::INFINITY,
     };
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = ALLOCATIONS.with(Cell::get);
     let tr = simulate(plant, plant, &ctrl, &cfg).unwrap();
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = ALLOCATIONS.with(Cell::get);
     assert!(tr.divergence.is_none());
     after - before
+}
+
+#[test]
+fn expression_plants_allocate_nothing_in_the_loop_either() {
+    let params = vec![("a".to_owned(), 0.5), ("b".to_owned(), 0.2)];
+    let plant = BuiltinPlant::Expression(
+        smpc_rs::plant::ExpressionPlant::new(
+            2,
+            1,
+            "(a/b)*sin(x1) + b*x2^2 + 0.1*tanh(eta1)",
+            "1 + a/(1 + x1^2)",
+            &["0.5*eta1 + b*x2".to_owned()],
+            "a*b",
+            params,
+        )
+        .unwrap(),
+    );
+    assert_eq!(allocations_for(&plant, 10), allocations_for(&plant, 10_000));
 }
 
 #[test]

@@ -28,6 +28,8 @@ pub struct ExpressionModel {
 pub struct ExpressionPlant<V = f64> {
     model: Arc<ExpressionModel>,
     params: Vec<V>,
+    /// Each program's hoisted parameter-only values (f, g, p_1 .. p_m, dgain).
+    hoisted: Vec<Vec<V>>,
 }
 
 const RESERVED: [&str; 2] = ["pi", "e"];
@@ -106,12 +108,9 @@ impl ExpressionPlant {
                 .collect(),
             param_names: names,
         };
-        let plant = ExpressionPlant {
-            model: Arc::new(model),
-            params: values,
-        };
-        plant.validate_values(&plant.params)?;
-        Ok(plant)
+        let model = Arc::new(model);
+        ExpressionPlant::validate_with(&model, &values)?;
+        Ok(ExpressionPlant::prepared(model, values))
     }
 
     /// Parameter names, in the order given.
@@ -128,20 +127,21 @@ impl ExpressionPlant {
         &self.model.sources
     }
 
-    /// Every parameter must be finite.
-    pub fn validate_values(&self, values: &[f64]) -> Result<()> {
-        for (name, v) in self.model.param_names.iter().zip(values) {
+    fn validate_with(model: &ExpressionModel, values: &[f64]) -> Result<()> {
+        for (name, v) in model.param_names.iter().zip(values) {
             crate::error::finite(&format!("Expression.{name}"), *v)?;
         }
         Ok(())
     }
 
+    /// Every parameter must be finite.
+    pub fn validate_values(&self, values: &[f64]) -> Result<()> {
+        Self::validate_with(&self.model, values)
+    }
+
     /// The same equations with other parameter values (e.g. one per lane).
-    pub fn with_values<V: Copy>(&self, values: &[V]) -> ExpressionPlant<V> {
-        ExpressionPlant {
-            model: Arc::clone(&self.model),
-            params: values.to_vec(),
-        }
+    pub fn with_values<V: Real>(&self, values: &[V]) -> ExpressionPlant<V> {
+        ExpressionPlant::prepared(Arc::clone(&self.model), values.to_vec())
     }
 
     /// A copy with the named parameters changed, validated.
@@ -165,6 +165,22 @@ impl ExpressionPlant {
     }
 }
 
+impl<V: Real> ExpressionPlant<V> {
+    /// The plant with its loop-invariant (parameter-only) values computed.
+    fn prepared(model: Arc<ExpressionModel>, params: Vec<V>) -> Self {
+        let programs = [&model.f, &model.g]
+            .into_iter()
+            .chain(&model.p)
+            .chain(std::iter::once(&model.dgain));
+        let hoisted = programs.map(|prog| prog.prepare(&params)).collect();
+        ExpressionPlant {
+            model,
+            params,
+            hoisted,
+        }
+    }
+}
+
 impl<V: Real> Plant<V> for ExpressionPlant<V> {
     fn r(&self) -> usize {
         self.model.r
@@ -174,19 +190,25 @@ impl<V: Real> Plant<V> for ExpressionPlant<V> {
     }
     #[inline(always)]
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
+        let (p, h) = (&self.params, &self.hoisted);
         (
-            self.model.f.eval(xi, eta, &self.params),
-            self.model.g.eval(xi, eta, &self.params),
+            self.model.f.eval_prepared(xi, eta, p, &h[0]),
+            self.model.g.eval_prepared(xi, eta, p, &h[1]),
         )
     }
     #[inline(always)]
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
-        for (next, p) in eta_next.iter_mut().zip(&self.model.p) {
-            *next = p.eval(xi, eta, &self.params);
+        for ((next, p), h) in eta_next
+            .iter_mut()
+            .zip(&self.model.p)
+            .zip(&self.hoisted[2..])
+        {
+            *next = p.eval_prepared(xi, eta, &self.params, h);
         }
     }
     #[inline(always)]
     fn disturbance_gain(&self) -> V {
-        self.model.dgain.eval(&[], &[], &self.params)
+        let h = self.hoisted.last().expect("dgain is always prepared");
+        self.model.dgain.eval_prepared(&[], &[], &self.params, h)
     }
 }

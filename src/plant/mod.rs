@@ -192,7 +192,7 @@ macro_rules! builtin_plants {
 
             /// The same kind with the given parameter values (in declaration order) over `V`,
             /// e.g. one value per lane of a batch. Not validated: see [`BuiltinPlant::with_params`].
-            pub fn with_values<V: Copy>(&self, values: &[V]) -> BuiltinPlant<V> {
+            pub fn with_values<V: Real>(&self, values: &[V]) -> BuiltinPlant<V> {
                 match self {
                     $(BuiltinPlant::$model(_) => BuiltinPlant::$model($model::from_values(values)),)+
                     BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.with_values(values)),
