@@ -8,15 +8,15 @@ use crate::lanes::Real;
 /// `x2(k+1) = 2 x2 - x1 - (b ts/J)(x2 - x1) - (ts^2 m grav l/J) sin(x1) + (ts^2/J)(u + d)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Manipulator<V = f64> {
-    /// Sampling period [s].
+    /// Sampling period (s).
     pub ts: V,
-    /// Link mass [kg].
+    /// Link mass (kg).
     pub m: V,
-    /// Link length [m].
+    /// Link length (m).
     pub l: V,
-    /// Viscous friction [N m s].
+    /// Viscous friction (N m s).
     pub b: V,
-    /// Gravitational acceleration [m/s^2].
+    /// Gravitational acceleration (m/s^2).
     pub grav: V,
 }
 

@@ -10,13 +10,13 @@ use crate::lanes::Real;
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct ShipCourse<V = f64> {
-    /// Sampling period `t_s` [s].
+    /// Sampling period `t_s` (s).
     pub ts: V,
-    /// Time constant `T` [s].
+    /// Time constant `T` (s).
     pub T: V,
-    /// Rudder gain `K` [1/s].
+    /// Rudder gain `K` (1/s).
     pub K: V,
-    /// Norrbin nonlinearity `alpha` [s^2].
+    /// Norrbin nonlinearity `alpha` (s^2).
     pub alpha: V,
 }
 
@@ -90,7 +90,7 @@ pub struct ShipKernel<V> {
 }
 
 impl<V: Real> ShipCourse<V> {
-    /// The precomputed form of this model (see [`ShipKernel`]).
+    /// The precomputed form of this model (coefficients computed once; see `ShipKernel`).
     pub fn kernel(&self) -> ShipKernel<V> {
         let a = self.ts / self.T;
         ShipKernel {
