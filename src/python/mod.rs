@@ -109,16 +109,24 @@ fn reason_code(d: Option<(usize, DivergenceReason)>) -> i8 {
     })
 }
 
+/// A row-major buffer as a `(rows, cols)` array (moved, not copied).
+fn matrix(rows: usize, cols: usize, v: Vec<f64>) -> PyResult<Array2<f64>> {
+    let len = v.len();
+    Array2::from_shape_vec((rows, cols), v).map_err(|_| {
+        pyo3::exceptions::PyRuntimeError::new_err(format!(
+            "internal error: a buffer of {len} values cannot have shape ({rows}, {cols}); please report it"
+        ))
+    })
+}
+
 /// A recorded run as a dict of numpy arrays (the fields of `SimulationResult`).
 fn trajectory_dict<'py>(py: Python<'py>, tr: Trajectory) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
-    let steps = tr.steps;
-    let matrix = |v: Vec<f64>, cols: usize| {
-        Array2::from_shape_vec((steps, cols), v)
-            .expect("trajectory buffers have shape steps x cols")
-    };
-    out.set_item("x", matrix(tr.x, tr.r).into_pyarray(py))?;
-    out.set_item("eta", matrix(tr.eta, tr.eta_dim).into_pyarray(py))?;
+    out.set_item("x", matrix(tr.steps, tr.r, tr.x)?.into_pyarray(py))?;
+    out.set_item(
+        "eta",
+        matrix(tr.steps, tr.eta_dim, tr.eta)?.into_pyarray(py),
+    )?;
     for (name, series) in [
         ("y", tr.y),
         ("u", tr.u),
@@ -259,9 +267,10 @@ fn monte_carlo<'py>(
         ),
     )?;
     let n_params = plant.param_names().len();
-    let params = Array2::from_shape_vec((n_runs, n_params), out.params)
-        .expect("params buffer has shape runs x n_params");
-    dict.set_item("params", params.into_pyarray(py))?;
+    dict.set_item(
+        "params",
+        matrix(n_runs, n_params, out.params)?.into_pyarray(py),
+    )?;
     dict.set_item("param_names", plant.param_names().to_vec())?;
     let trajectories = PyList::empty(py);
     for (run, tr) in out.trajectories {
