@@ -56,3 +56,11 @@ def test_reproduce_without_matplotlib_says_how_to_get_it(tmp_path):
 def test_console_script_is_installed():
     proc = subprocess.run(["smpc-rs", "--version"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.startswith("smpc-rs ")
+
+
+def test_console_script_is_quiet_when_its_pipe_closes(tmp_path):
+    proc = subprocess.run(
+        f"smpc-rs reproduce --out {tmp_path} --steps-exact 100 --steps-bounded 100 | head -1",
+        shell=True, capture_output=True, text=True, timeout=120,
+    )
+    assert proc.stdout.startswith("paper_exact:") and "Traceback" not in proc.stderr

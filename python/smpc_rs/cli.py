@@ -162,5 +162,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     return 2
 
 
+def entry_point() -> int:
+    """The console script: `main`, quiet when its output pipe closes early (`| head`)."""
+    try:
+        return main()
+    except BrokenPipeError:
+        # Point stdout at devnull so the interpreter's final flush does not raise again.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(entry_point())
