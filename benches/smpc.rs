@@ -105,24 +105,32 @@ fn bench_run(c: &mut Criterion) {
     g.finish();
 }
 
-fn bench_batch(c: &mut Criterion) {
+/// Runs `f` on W1's study: the nominal ship, the controller and the W1 scenario.
+fn with_w1_study<R>(f: impl FnOnce(&Study<Smpc>) -> R) -> R {
     let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
     let ctrl = ship_controller();
     let reference = w1_reference();
     let scenario = w1_scenario(&reference);
-    let study = Study {
+    f(&Study {
         plant: &ship,
         model: &ship,
         controller: &ctrl,
         scenario: &scenario,
-    };
+    })
+}
+
+fn bench_batch(c: &mut Criterion) {
+    with_w1_study(|study| bench_batch_of(c, study));
+}
+
+fn bench_batch_of(c: &mut Criterion, study: &Study<Smpc>) {
     let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
     let mut g = c.benchmark_group("batch");
     g.throughput(Throughput::Elements((STEPS * BATCH) as u64));
     g.bench_function("batch_16_lanes_w1", |b| {
         b.iter(|| {
             black_box(run_batch::<Smpc, BATCH>(
-                &study,
+                study,
                 black_box(&runs),
                 &mut [const { None }; BATCH],
             ))
@@ -132,16 +140,10 @@ fn bench_batch(c: &mut Criterion) {
 }
 
 fn bench_w1(c: &mut Criterion) {
-    let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-    let ctrl = ship_controller();
-    let reference = w1_reference();
-    let scenario = w1_scenario(&reference);
-    let study = Study {
-        plant: &ship,
-        model: &ship,
-        controller: &ctrl,
-        scenario: &scenario,
-    };
+    with_w1_study(|study| bench_w1_of(c, study));
+}
+
+fn bench_w1_of(c: &mut Criterion, study: &Study<Smpc>) {
     let runs = if measuring() { 20_000 } else { 320 };
     let mut g = c.benchmark_group("w1");
     g.sample_size(10);
@@ -150,7 +152,7 @@ fn bench_w1(c: &mut Criterion) {
         g.bench_function(format!("w1_threads_{threads}"), |b| {
             b.iter(|| {
                 let control = RunControl::default();
-                black_box(monte_carlo(&study, 0, runs, &[], Some(threads), &control).unwrap())
+                black_box(monte_carlo(study, 0, runs, &[], Some(threads), &control).unwrap())
             })
         });
     }
