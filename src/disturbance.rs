@@ -7,7 +7,7 @@
 //! gain) or an unmatched one (added to `x_i(k+1)`, `i < r`, or to `eta_i(k+1)`).
 
 use crate::error::{Error, Result};
-use crate::random::{stream, Rng, PER_RUN};
+use crate::random::{box_muller, stream, Rng, PER_RUN};
 
 /// One scalar process over steps `k`.
 #[derive(Debug, Clone, PartialEq)]
@@ -194,6 +194,8 @@ pub struct DisturbanceLanes<const L: usize> {
 }
 
 /// Term `stream`'s standard normals at steps `start .. start + AHEAD` (`start` even).
+/// The uniforms of the whole block are drawn first and transformed after: two short
+/// dependency chains per pair instead of one long one, so the CPU overlaps more pairs.
 #[inline(always)]
 fn fill_normals<const L: usize>(
     block: &mut [[f64; L]; AHEAD],
@@ -203,9 +205,13 @@ fn fill_normals<const L: usize>(
     stream: u32,
 ) {
     for (i, pair) in block.chunks_exact_mut(2).enumerate() {
-        let (first, second) = rng.normal_pairs(runs, (start + 2 * i) as u32, stream);
-        pair[0] = first;
-        pair[1] = second;
+        (pair[0], pair[1]) = rng.uniform_pairs(runs, (start + 2 * i) as u32, stream);
+    }
+    for pair in block.chunks_exact_mut(2) {
+        let (first, second) = pair.split_at_mut(1);
+        for (c, s) in first[0].iter_mut().zip(second[0].iter_mut()) {
+            (*c, *s) = box_muller(*c, *s);
+        }
     }
 }
 

@@ -270,8 +270,9 @@ pub fn run_batch<C: Controller, const L: usize>(
             // SAFETY: the CPU supports these AVX-512 subsets, checked just above.
             return unsafe { run_batch_avx512(study, runs, recorders) };
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
             return unsafe { run_batch_avx2(study, runs, recorders) };
         }
     }
@@ -279,7 +280,7 @@ pub fn run_batch<C: Controller, const L: usize>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn run_batch_avx2<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],
@@ -292,7 +293,7 @@ unsafe fn run_batch_avx2<C: Controller, const L: usize>(
 /// are available to this build but never formed (Rust does not contract `a * b + c`),
 /// so it computes the same bits as the portable build.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
 unsafe fn run_batch_avx512<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],
@@ -691,7 +692,7 @@ fn step_loop<
         for i in 0..r - 1 {
             xi[i] = xi[i + 1];
         }
-        xi[r - 1] = f + g * u + d_gain * matched;
+        xi[r - 1] = g.mul_add(u, d_gain.mul_add(matched, f));
         std::mem::swap(&mut eta, &mut eta_next);
         if unmatched {
             for i in 0..r - 1 {
@@ -736,7 +737,9 @@ mod tests {
         let mut builds = vec![run_batch(study, runs, &mut [const { None }; BATCH])];
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
                 // SAFETY: checked just above.
                 builds.push(unsafe { run_batch_avx2(study, runs, &mut [const { None }; BATCH]) });
             }

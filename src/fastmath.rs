@@ -24,12 +24,12 @@ pub fn ln(x: f64) -> f64 {
     // ln(m) = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716.
     let f = (m - 1.0) / (m + 1.0);
     let f2 = f * f;
-    let mut p = 1.0 / 23.0;
+    let mut p: f64 = 1.0 / 23.0;
     for c in [21.0, 19.0, 17.0, 15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0] {
-        p = p * f2 + 1.0 / c;
+        p = p.mul_add(f2, 1.0 / c);
     }
-    let ln_m = 2.0 * f * (p * f2 + 1.0);
-    e * LN2_HI + (ln_m + e * LN2_LO)
+    let ln_m = 2.0 * f * p.mul_add(f2, 1.0);
+    e.mul_add(LN2_HI, e.mul_add(LN2_LO, ln_m))
 }
 
 /// `cos(2 pi u)` for `u` in [0, 1].
@@ -52,8 +52,8 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
     let x = std::f64::consts::TAU * if use_sin { 0.25 - v } else { v };
     let x2 = x * x;
     // Taylor polynomials to x^16 / x^17: error < 2e-17 on [0, pi/4].
-    let mut c = 1.0 / 20_922_789_888_000.0; // 1/16!
-    let mut s = 1.0 / 355_687_428_096_000.0; // 1/17!
+    let mut c: f64 = 1.0 / 20_922_789_888_000.0; // 1/16!
+    let mut s: f64 = 1.0 / 355_687_428_096_000.0; // 1/17!
     let cos_k = [
         -1.0 / 87_178_291_200.0,
         1.0 / 479_001_600.0,
@@ -75,8 +75,8 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
         1.0,
     ];
     for (kc, ks) in cos_k.iter().zip(sin_k.iter()) {
-        c = c * x2 + kc;
-        s = s * x2 + ks;
+        c = c.mul_add(x2, *kc);
+        s = s.mul_add(x2, *ks);
     }
     let (near, far) = (c, s * x); // cos and sin of x
     if use_sin {

@@ -53,6 +53,9 @@ pub trait Real:
     fn sign(self) -> Self;
     /// Clips to `[lo, hi]`, leaving NaN as NaN (so divergence stays visible).
     fn clip(self, lo: f64, hi: f64) -> Self;
+    /// `self * a + b` with one rounding (IEEE fused multiply-add): the same double on
+    /// every platform, one instruction where the CPU has FMA.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 /// Scalar sign with `sign(0) = 0`, NaN kept.
@@ -176,6 +179,10 @@ impl Real for f64 {
     #[inline(always)]
     fn clip(self, lo: f64, hi: f64) -> Self {
         clip(self, lo, hi)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
 }
 
@@ -327,6 +334,14 @@ impl<const L: usize> Real for Lanes<L> {
     #[inline(always)]
     fn clip(self, lo: f64, hi: f64) -> Self {
         self.map(|u| clip(u, lo, hi))
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        let mut out = self.0;
+        for ((v, a), b) in out.iter_mut().zip(a.0).zip(b.0) {
+            *v = v.mul_add(a, b);
+        }
+        Lanes(out)
     }
 }
 

@@ -102,23 +102,25 @@ impl<V: Real> MetricsAcc<V> {
             self.max_eta = self.max_eta.max(x.abs());
         }
         if k >= self.transient {
-            self.sum_e2 = self.sum_e2 + e * e;
+            self.sum_e2 = e.mul_add(e, self.sum_e2);
             self.max_e = self.max_e.max(e.abs());
             self.max_s = self.max_s.max(s.abs());
-            self.sum_u2 = self.sum_u2 + u * u;
+            self.sum_u2 = u.mul_add(u, self.sum_u2);
             let hp = self.hp;
-            let h = u * hp.b0 - self.x1 * (2.0 * hp.b0) + self.x2 * hp.b0
-                - self.y1 * hp.a1
-                - self.y2 * hp.a2;
+            let h = u * hp.b0;
+            let h = self.x1.mul_add(V::splat(-2.0 * hp.b0), h);
+            let h = self.x2.mul_add(V::splat(hp.b0), h);
+            let h = self.y1.mul_add(V::splat(-hp.a1), h);
+            let h = self.y2.mul_add(V::splat(-hp.a2), h);
             self.x2 = self.x1;
             self.x1 = u;
             self.y2 = self.y1;
             self.y1 = h;
-            self.sum_hp2 = self.sum_hp2 + h * h;
+            self.sum_hp2 = h.mul_add(h, self.sum_hp2);
             if k > self.transient {
                 let du = u - self.prev_u;
                 self.tv_u = self.tv_u + du.abs();
-                self.sum_du2 = self.sum_du2 + du * du;
+                self.sum_du2 = du.mul_add(du, self.sum_du2);
                 if k > self.transient + 1 {
                     self.sign_changes =
                         self.sign_changes + (du * self.prev_du).negative_indicator();

@@ -139,9 +139,29 @@ impl Rng {
     #[inline(always)]
     pub fn normal_pair(&self, run: u64, step: u32, stream: u32) -> (f64, f64) {
         let (u1, u2) = self.uniforms(run, step, stream);
-        let r = (-2.0 * fastmath::ln(u1)).sqrt();
-        let (c, s) = fastmath::sincos_2pi(u2);
-        (r * c, r * s)
+        box_muller(u1, u2)
+    }
+
+    /// [`Rng::uniforms`] for the runs `runs` (one per lane) at once: lane `l` of the
+    /// result is exactly `uniforms(runs[l], step, stream)`, computed so that it vectorises.
+    #[inline(always)]
+    pub fn uniform_pairs<const L: usize>(
+        &self,
+        runs: &[u64; L],
+        step: u32,
+        stream: u32,
+    ) -> ([f64; L], [f64; L]) {
+        let lo: [u64; L] = std::array::from_fn(|l| runs[l] & 0xffff_ffff);
+        let hi: [u64; L] = std::array::from_fn(|l| runs[l] >> 32);
+        let [b0, b1, b2, b3] =
+            philox4x32_lanes([lo, hi, [step as u64; L], [stream as u64; L]], self.key);
+        let (mut u1, mut u2) = ([0.0; L], [0.0; L]);
+        for l in 0..L {
+            let m = 0xffff_ffff;
+            u1[l] = open01_bits(((b0[l] & m) << 32) | (b1[l] & m));
+            u2[l] = open01_bits(((b2[l] & m) << 32) | (b3[l] & m));
+        }
+        (u1, u2)
     }
 
     /// [`Rng::normal_pair`] for the runs `runs` (one per lane) at once: lane `l` of the
@@ -153,22 +173,22 @@ impl Rng {
         step: u32,
         stream: u32,
     ) -> ([f64; L], [f64; L]) {
-        let lo: [u64; L] = std::array::from_fn(|l| runs[l] & 0xffff_ffff);
-        let hi: [u64; L] = std::array::from_fn(|l| runs[l] >> 32);
-        let [b0, b1, b2, b3] =
-            philox4x32_lanes([lo, hi, [step as u64; L], [stream as u64; L]], self.key);
-        let (mut c, mut s) = ([0.0; L], [0.0; L]);
-        for l in 0..L {
-            let m = 0xffff_ffff;
-            let u1 = open01_bits(((b0[l] & m) << 32) | (b1[l] & m));
-            let u2 = open01_bits(((b2[l] & m) << 32) | (b3[l] & m));
-            let r = (-2.0 * fastmath::ln(u1)).sqrt();
-            let (cl, sl) = fastmath::sincos_2pi(u2);
-            c[l] = r * cl;
-            s[l] = r * sl;
+        let (mut c, mut s) = self.uniform_pairs(runs, step, stream);
+        for (c, s) in c.iter_mut().zip(s.iter_mut()) {
+            (*c, *s) = box_muller(*c, *s);
         }
         (c, s)
     }
+}
+
+/// Box-Muller: two independent standard normals `(r cos(2 pi u2), r sin(2 pi u2))`,
+/// `r = sqrt(-2 ln u1)`, from two uniforms in (0, 1); branch-free `ln` and `sincos`,
+/// so that it vectorises over lanes.
+#[inline(always)]
+pub fn box_muller(u1: f64, u2: f64) -> (f64, f64) {
+    let r = (-2.0 * fastmath::ln(u1)).sqrt();
+    let (c, s) = fastmath::sincos_2pi(u2);
+    (r * c, r * s)
 }
 
 #[cfg(test)]

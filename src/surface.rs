@@ -46,17 +46,19 @@ impl SlidingSurface {
     }
 
     /// `s(k) = [Lambda^T 1] xi_tilde(k)`, eq. (6). `xi_tilde` has length `r`.
-    #[inline]
+    /// (Always inlined, as everything the step loop calls: compiled on its own, for the
+    /// baseline CPU, its multiply-adds would be library calls.)
+    #[inline(always)]
     pub fn value<V: Real>(&self, xi_tilde: &[V]) -> V {
         let r = self.r();
-        dot(&self.lam, &xi_tilde[..r - 1]) + xi_tilde[r - 1]
+        dot(&self.lam, &xi_tilde[..r - 1], xi_tilde[r - 1])
     }
 
-    /// `[0 Lambda^T] xi_tilde(k) = sum_i lambda_i y~(k+i)`, `i = 1..r-1`: the part of
-    /// `s(k+1)` already known at step `k` (eqs. (4), (7)).
-    #[inline]
-    pub fn shifted<V: Real>(&self, xi_tilde: &[V]) -> V {
-        dot(&self.lam, &xi_tilde[1..])
+    /// `offset + [0 Lambda^T] xi_tilde(k) = offset + sum_i lambda_i y~(k+i)`, `i = 1..r-1`:
+    /// the part of `s(k+1)` already known at step `k` (eqs. (4), (7)), plus `offset`.
+    #[inline(always)]
+    pub fn shifted<V: Real>(&self, xi_tilde: &[V], offset: V) -> V {
+        dot(&self.lam, &xi_tilde[1..], offset)
     }
 
     /// The roots of `H(z)` (the poles of the error dynamics on `s = 0`).
@@ -65,12 +67,12 @@ impl SlidingSurface {
     }
 }
 
-/// `sum_i lam[i] * x[i]`, accumulated left to right.
+/// `init + sum_i lam[i] * x[i]`, accumulated left to right with fused multiply-adds.
 #[inline(always)]
-fn dot<V: Real>(lam: &[f64], x: &[V]) -> V {
-    let mut acc = V::splat(0.0);
+fn dot<V: Real>(lam: &[f64], x: &[V], init: V) -> V {
+    let mut acc = init;
     for (l, v) in lam.iter().zip(x) {
-        acc = acc + *v * *l;
+        acc = v.mul_add(V::splat(*l), acc);
     }
     acc
 }
@@ -162,7 +164,7 @@ mod tests {
         let s = SlidingSurface::new(vec![]).unwrap();
         assert_eq!(s.r(), 1);
         assert_eq!(s.value(&[0.3]), 0.3);
-        assert_eq!(s.shifted(&[0.3]), 0.0);
+        assert_eq!(s.shifted(&[0.3], 0.25), 0.25);
     }
 
     #[test]
@@ -181,8 +183,10 @@ mod tests {
     fn surface_value_and_shift_follow_eq_6() {
         let s = SlidingSurface::new(vec![0.06, -0.5]).unwrap(); // H = z^2 - 0.5 z + 0.06 = (z-0.2)(z-0.3)
         let xt = [1.0, 2.0, 3.0];
-        assert_eq!(s.value(&xt), 0.06 * 1.0 - 0.5 * 2.0 + 3.0);
-        assert_eq!(s.shifted(&xt), 0.06 * 2.0 - 0.5 * 3.0);
+        let close = |a: f64, b: f64| (a - b).abs() <= 4.0 * f64::EPSILON * b.abs();
+        assert!(close(s.value(&xt), 0.06 * 1.0 - 0.5 * 2.0 + 3.0));
+        assert!(close(s.shifted(&xt, 0.0), 0.06 * 2.0 - 0.5 * 3.0));
+        assert!(close(s.shifted(&xt, 1.5), 0.06 * 2.0 - 0.5 * 3.0 + 1.5));
         let mut roots: Vec<f64> = s.roots().iter().map(|z| z.re).collect();
         roots.sort_by(f64::total_cmp);
         assert!((roots[0] - 0.2).abs() < 1e-12 && (roots[1] - 0.3).abs() < 1e-12);

@@ -51,9 +51,14 @@ impl InputBounds {
         self.hi.is_finite().then_some(self.hi)
     }
 
-    /// `u` clipped to the box (NaN stays NaN, so divergence is still detected).
+    /// `u` clipped to the box (NaN stays NaN, so divergence is still detected);
+    /// `u` itself when there are no bounds (no compares in the step loop then).
     #[inline(always)]
     pub fn clip<V: Real>(&self, u: V) -> V {
-        u.clip(self.lo, self.hi)
+        if self.lo == f64::NEG_INFINITY && self.hi == f64::INFINITY {
+            u
+        } else {
+            u.clip(self.lo, self.hi)
+        }
     }
 }

@@ -76,6 +76,6 @@ pub fn sliding_prediction<V: Real, M: Plant<V>>(
 ) -> SlidingPrediction<V> {
     let s = surface.value(obs.xi_tilde);
     let (f, g) = model.drift_gain(obs.xi, obs.eta);
-    let known = surface.shifted(obs.xi_tilde) - obs.yd_ahead + f;
+    let known = surface.shifted(obs.xi_tilde, V::splat(-obs.yd_ahead)) + f;
     SlidingPrediction { s, known, g }
 }

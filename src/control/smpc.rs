@@ -126,10 +126,12 @@ impl Controller for Smpc {
     ) -> ControlStep<V> {
         let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs); // (4), (6)
         let s_bar = feedback_correction(memory, s);
-        let h = known + s * self.gamma + s_bar * self.sigma; // (9)
+        // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
+        let reaching = s.mul_add(V::splat(self.gamma), known);
+        let h = s_bar.mul_add(V::splat(self.sigma), reaching); // (9)
         let u = self.receding_horizon_law(h, g); // (13), (14)
-                                                 // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
-        memory.s_m = Some(known + g * u + s * self.gamma);
+        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+        memory.s_m = Some(g.mul_add(u, reaching));
         ControlStep { u, s, s_bar, g }
     }
 }

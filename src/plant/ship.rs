@@ -61,13 +61,10 @@ impl<V: Real> Plant<V> for ShipCourse<V> {
     fn eta_dim(&self) -> usize {
         0
     }
+    /// Through [`ShipKernel`] (one definition of (26); its coefficients computed here per call).
     #[inline(always)]
-    fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
-        let (x1, x2) = (xi[0], xi[1]);
-        let a = self.ts / self.T;
-        let dx = x2 - x1;
-        let f = (a - 1.0) * x1 + (-a + 2.0) * x2 - self.alpha / (self.T * self.ts) * dx * dx * dx;
-        (f, self.gain())
+    fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
+        self.kernel().drift_gain(xi, eta)
     }
     #[inline(always)]
     fn internal(&self, _xi: &[V], _eta: &[V], _eta_next: &mut [V]) {}
@@ -109,11 +106,14 @@ impl<V: Real> Plant<V> for ShipKernel<V> {
     fn eta_dim(&self) -> usize {
         0
     }
+    /// `f = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3` with fused
+    /// multiply-adds (shorter dependency chain per step), `g = ts^2 K / T`.
     #[inline(always)]
     fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let dx = x2 - x1;
-        let f = self.a_minus_1 * x1 + self.two_minus_a * x2 - self.cubic * dx * dx * dx;
+        let linear = self.a_minus_1.mul_add(x1, self.two_minus_a * x2);
+        let f = (-(self.cubic * dx * dx)).mul_add(dx, linear);
         (f, self.gain)
     }
     #[inline(always)]
