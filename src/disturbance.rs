@@ -7,7 +7,7 @@
 //! gain) or an unmatched one (added to `x_i(k+1)`, `i < r`, or to `eta_i(k+1)`).
 
 use crate::error::{Error, Result};
-use crate::random::{box_muller, stream, Rng, PER_RUN};
+use crate::random::{stream, Rng, PER_RUN};
 
 /// One scalar process over steps `k`.
 #[derive(Debug, Clone, PartialEq)]
@@ -171,68 +171,51 @@ impl Disturbance {
     }
 }
 
-/// Steps of normals generated ahead per block (even, so a block holds whole pairs).
-pub const AHEAD: usize = 16;
+/// Steps of normals kept ready ahead of the loop (even).
+pub const AHEAD: usize = 8;
 
 /// Per-run state of a disturbance over `L` lanes: a phase or a walk value per term,
-/// and per term a block of standard normals drawn ahead.
+/// and per term the standard normals of the next [`AHEAD`] steps.
 ///
 /// The per-step normal of term `j` at step `k` is `Rng::normal_pair(run, k & !1, stream)`'s
 /// first value for even `k` and its second for odd `k`: one Philox call, one `ln` and one
 /// square root serve two steps. It stays a pure function of `(seed, run, step, stream)`
 /// (the even step numbers never meet the per-run slot `PER_RUN`, which is odd).
 ///
-/// The normals of [`AHEAD`] steps are generated at once, in their own tight loop, when
-/// the loop first asks for a step outside the current block: the sampler's constants and
-/// temporaries then stay in registers there, and the dynamics loop keeps its own.
+/// The pair for steps `k + AHEAD - 1, k + AHEAD` is drawn at (odd) step `k`: it depends
+/// on nothing the loop computes, so the CPU draws it while the step's own chain of
+/// dependent operations (the law's division, the plant) runs, and it is ready long
+/// before it is needed.
 #[derive(Debug, Clone)]
 pub struct DisturbanceLanes<const L: usize> {
     state: Vec<[f64; L]>,
-    /// `normals[j][i]`: term `j`'s normals at step `block_start[j] + i`.
+    /// `normals[j][k % AHEAD]`: term `j`'s normals at step `k`.
     normals: Vec<[[f64; L]; AHEAD]>,
-    block_start: Vec<usize>,
 }
 
-/// Term `stream`'s standard normals at steps `start .. start + AHEAD` (`start` even).
-/// The uniforms of the whole block are drawn first and transformed after: two short
-/// dependency chains per pair instead of one long one, so the CPU overlaps more pairs.
+/// Term `stream`'s standard normal at step `k` for every lane, from `ring` (see
+/// [`DisturbanceLanes`]); steps must come in order from 0.
 #[inline(always)]
-fn fill_normals<const L: usize>(
-    block: &mut [[f64; L]; AHEAD],
-    rng: &Rng,
-    runs: &[u64; L],
-    start: usize,
-    stream: u32,
-) {
-    for (i, pair) in block.chunks_exact_mut(2).enumerate() {
-        (pair[0], pair[1]) = rng.uniform_pairs(runs, (start + 2 * i) as u32, stream);
-    }
-    for pair in block.chunks_exact_mut(2) {
-        let (first, second) = pair.split_at_mut(1);
-        for (c, s) in first[0].iter_mut().zip(second[0].iter_mut()) {
-            (*c, *s) = box_muller(*c, *s);
-        }
-    }
-}
-
-/// Term `j`'s standard normal at step `k` for every lane (see [`DisturbanceLanes`]).
-#[inline(always)]
-fn block_normal<const L: usize>(
-    block: &mut [[f64; L]; AHEAD],
-    block_start: &mut usize,
+fn ring_normal<const L: usize>(
+    ring: &mut [[f64; L]; AHEAD],
     rng: &Rng,
     runs: &[u64; L],
     k: usize,
     stream: u32,
 ) -> [f64; L] {
-    let offset = k.wrapping_sub(*block_start);
-    if offset < AHEAD {
-        return block[offset];
+    if k == 0 {
+        for (i, pair) in ring.chunks_exact_mut(2).enumerate() {
+            (pair[0], pair[1]) = rng.normal_pairs(runs, (2 * i) as u32, stream);
+        }
     }
-    let start = k & !1;
-    fill_normals(block, rng, runs, start, stream);
-    *block_start = start;
-    block[k - start]
+    let z = ring[k % AHEAD];
+    if k % 2 == 1 {
+        // Steps k - 1 and k are used: their slots take the pair AHEAD steps on.
+        let start = k - 1 + AHEAD;
+        (ring[start % AHEAD], ring[(start + 1) % AHEAD]) =
+            rng.normal_pairs(runs, start as u32, stream);
+    }
+    z
 }
 
 impl<const L: usize> DisturbanceLanes<L> {
@@ -251,12 +234,9 @@ impl<const L: usize> DisturbanceLanes<L> {
                 _ => [0.0; L],
             })
             .collect();
-        let n = dist.terms.len();
         DisturbanceLanes {
             state,
-            normals: vec![[[0.0; L]; AHEAD]; n],
-            // No step is in a block until it is filled: `k - start` wraps to >= AHEAD.
-            block_start: vec![usize::MAX - AHEAD; n],
+            normals: vec![[[0.0; L]; AHEAD]; dist.terms.len()],
         }
     }
 
@@ -278,14 +258,7 @@ impl<const L: usize> DisturbanceLanes<L> {
         match &dist.terms[j].process {
             Process::Constant(v) => out = [*v; L],
             Process::Gaussian { mean, std } => {
-                let z = block_normal(
-                    &mut self.normals[j],
-                    &mut self.block_start[j],
-                    rng,
-                    runs,
-                    k,
-                    stream,
-                );
+                let z = ring_normal(&mut self.normals[j], rng, runs, k, stream);
                 for (o, z) in out.iter_mut().zip(z) {
                     *o = mean + std * z;
                 }
@@ -305,14 +278,7 @@ impl<const L: usize> DisturbanceLanes<L> {
             }
             Process::RandomWalk { step_std, bound } => {
                 out = *state;
-                let z = block_normal(
-                    &mut self.normals[j],
-                    &mut self.block_start[j],
-                    rng,
-                    runs,
-                    k,
-                    stream,
-                );
+                let z = ring_normal(&mut self.normals[j], rng, runs, k, stream);
                 for (w, z) in state.iter_mut().zip(z) {
                     *w = (*w + step_std * z).clamp(-bound, *bound);
                 }
