@@ -363,7 +363,19 @@ fn run_batch_portable<C: Controller, const L: usize>(
     // keep vectors, as other plants do.
     let metrics = match (&plant, &model) {
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) if L == 1 => {
-            step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, L>(
+            step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, L, true>(
+                study,
+                runs,
+                recorders,
+                &p.kernel(),
+                &m.kernel(),
+                lanes,
+            )
+        }
+        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m))
+            if recorders.iter().all(Option::is_none) =>
+        {
+            step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L, false>(
                 study,
                 runs,
                 recorders,
@@ -373,7 +385,7 @@ fn run_batch_portable<C: Controller, const L: usize>(
             )
         }
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
-            step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L>(
+            step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L, true>(
                 study,
                 runs,
                 recorders,
@@ -382,7 +394,7 @@ fn run_batch_portable<C: Controller, const L: usize>(
                 lanes,
             )
         }
-        _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L>(
+        _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L, true>(
             study, runs, recorders, &plant, &model, lanes,
         ),
     };
@@ -479,34 +491,91 @@ fn live_mask<const L: usize>(alive: &[bool; L]) -> [u64; L] {
     std::array::from_fn(|l| if alive[l] { u64::MAX } else { 0 })
 }
 
-/// `true` if, in some lane `l` with `live[l]` set, some of `values` is outside
-/// `[-limit, limit]` or NaN (`limit` finite and >= 0, so infinities count as outside).
-/// Integer max over [`abs_bits`], branch-free over lanes (it vectorises); the slow
-/// per-lane path runs only when some lane is hit.
-#[inline(always)]
-fn any_outside<const L: usize>(values: &[Lanes<L>], limit: f64, live: &[u64; L]) -> bool {
-    let mut worst = [0u64; L];
-    for v in values {
-        for (w, x) in worst.iter_mut().zip(v.0) {
-            *w = (*w).max(abs_bits(x));
+/// Per lane, the largest [`abs_bits`] seen so far in one step's checks: one branch-free
+/// pass per value, and a single test ([`Worst::any_above`]) per step.
+struct Worst<const L: usize>([u64; L]);
+
+impl<const L: usize> Worst<L> {
+    #[inline(always)]
+    fn new() -> Self {
+        Worst([0; L])
+    }
+
+    /// Takes in `values` (any NaN or infinity ends up above every finite limit).
+    #[inline(always)]
+    fn values(&mut self, values: &[Lanes<L>]) {
+        for v in values {
+            for (w, x) in self.0.iter_mut().zip(v.0) {
+                *w = (*w).max(abs_bits(x));
+            }
         }
     }
-    let mut any = 0u64;
-    for (w, m) in worst.iter().zip(live) {
-        any = any.max(w & m);
+
+    /// Takes in the gain `g`: zero, infinite or NaN counts as `u64::MAX` (above every
+    /// limit). `abs_bits(g) - 1` wraps for zero and is at least `abs_bits(f64::MAX)`
+    /// for inf and NaN.
+    #[inline(always)]
+    fn gain(&mut self, g: &Lanes<L>) {
+        for (w, x) in self.0.iter_mut().zip(g.0) {
+            let bad = abs_bits(x).wrapping_sub(1) >= f64::MAX.to_bits();
+            *w = (*w).max((bad as u64).wrapping_neg());
+        }
     }
-    any > limit.to_bits()
+
+    /// `true` if some lane with `live[l]` set took in a value outside `[-limit, limit]`
+    /// or NaN (`limit` finite and >= 0), or a bad gain.
+    #[inline(always)]
+    fn any_above(&self, limit: f64, live: &[u64; L]) -> bool {
+        let mut any = 0u64;
+        for (w, m) in self.0.iter().zip(live) {
+            any = any.max(w & m);
+        }
+        any > limit.to_bits()
+    }
 }
 
-/// `true` if the gain `g` is zero, infinite or NaN in some lane with `live[l]` set:
-/// `abs_bits(g) - 1` wraps for zero and is at least `abs_bits(f64::MAX)` for inf and NaN.
+/// Why lane `l`'s state `(xi, eta)` is out of bounds, if it is (first component first).
 #[inline(always)]
-fn any_bad_gain<const L: usize>(g: &Lanes<L>, live: &[u64; L]) -> bool {
-    let mut any = 0u64;
-    for (x, m) in g.0.iter().zip(live) {
-        any = any.max(abs_bits(*x).wrapping_sub(1) & m);
+fn state_violation<const L: usize>(
+    xi: &[Lanes<L>],
+    eta: &[Lanes<L>],
+    l: usize,
+    threshold: f64,
+) -> Option<DivergenceReason> {
+    xi.iter()
+        .find_map(|x| {
+            bound_violation(
+                x.0[l],
+                threshold,
+                DivergenceReason::StateBound,
+                DivergenceReason::NonFiniteState,
+            )
+        })
+        .or_else(|| {
+            eta.iter().find_map(|e| {
+                bound_violation(
+                    e.0[l],
+                    threshold,
+                    DivergenceReason::EtaBound,
+                    DivergenceReason::NonFiniteState,
+                )
+            })
+        })
+}
+
+/// Why lane `l`'s gain `g` or input `u` is not acceptable, if it is not.
+#[inline(always)]
+fn input_violation(g: f64, u: f64, threshold: f64) -> Option<DivergenceReason> {
+    if !(g.is_finite() && g != 0.0) {
+        Some(DivergenceReason::InvalidGain)
+    } else {
+        bound_violation(
+            u,
+            threshold,
+            DivergenceReason::InputBound,
+            DivergenceReason::NonFiniteInput,
+        )
     }
-    any >= f64::MAX.to_bits()
 }
 
 /// The step loop over a plant `P` and a model `M` (see [`run_batch`]); returns the
@@ -519,6 +588,7 @@ fn step_loop<
     X: Buf<L>,
     E: Buf<L>,
     const L: usize,
+    const RECORD: bool,
 >(
     study: &Study<C>,
     runs: &[u64; L],
@@ -534,7 +604,7 @@ fn step_loop<
     let d_gain: Lanes<L> = plant.disturbance_gain();
     // |v| <= limit is the fast test for "finite and within the threshold".
     let limit = sc.threshold.min(f64::MAX);
-    let recording = recorders.iter().any(Option::is_some);
+    let recording = RECORD && recorders.iter().any(Option::is_some);
 
     // State and scratch buffers, all allocated before the loop.
     let zeros = |n: usize| vec![Lanes::<L>::splat(0.0); n];
@@ -561,43 +631,18 @@ fn step_loop<
 
     let zero = Lanes::<L>::splat(0.0);
     // Lane masks of `alive`, kept in step with it (the checks' fast path reads these).
+    for l in 0..L {
+        if alive[l] {
+            if let Some(why) = state_violation(&xi, &eta, l, sc.threshold) {
+                stop(&mut divergence[l], &mut alive[l], 0, why);
+            }
+        }
+    }
+    let fresh = if unmatched { 0 } else { r - 1 };
     let mut live = live_mask(alive);
     let mut metrics = MetricsAcc::<Lanes<L>>::new(sc.transient, sc.hf_cutoff);
 
     for k in 0..steps {
-        // 1. The state must be finite and inside the threshold.
-        if any_outside(&xi, limit, &live) || any_outside(&eta, limit, &live) {
-            for l in 0..L {
-                if !alive[l] {
-                    continue;
-                }
-                let why = xi
-                    .iter()
-                    .find_map(|x| {
-                        bound_violation(
-                            x.0[l],
-                            sc.threshold,
-                            DivergenceReason::StateBound,
-                            DivergenceReason::NonFiniteState,
-                        )
-                    })
-                    .or_else(|| {
-                        eta.iter().find_map(|e| {
-                            bound_violation(
-                                e.0[l],
-                                sc.threshold,
-                                DivergenceReason::EtaBound,
-                                DivergenceReason::NonFiniteState,
-                            )
-                        })
-                    });
-                if let Some(why) = why {
-                    stop(&mut divergence[l], &mut alive[l], k, why);
-                }
-            }
-            live = live_mask(alive);
-        }
-
         // 2. Measurement (optionally noisy) and tracking error xi_tilde(k) = xi(k) - xi_d(k).
         for i in 0..r {
             measured[i] = if sc.measurement_noise > 0.0 {
@@ -620,25 +665,19 @@ fn step_loop<
             yd_ahead: sc.reference.at(k + r),
         };
         let step = study.controller.step(model, &mut memory, &obs);
-        // g must be finite and nonzero, u finite and within the threshold.
-        if any_bad_gain(&step.g, &live) || any_outside(&[step.u], limit, &live) {
+        let mut worst = Worst::new();
+        worst.values(&xi[fresh..]);
+        worst.values(&eta);
+        worst.gain(&step.g);
+        worst.values(&[step.u]);
+        if worst.any_above(limit, &live) {
             for l in 0..L {
-                if !alive[l] {
-                    continue;
-                }
-                let (g, u) = (step.g.0[l], step.u.0[l]);
-                let why = if !(g.is_finite() && g != 0.0) {
-                    Some(DivergenceReason::InvalidGain)
-                } else {
-                    bound_violation(
-                        u,
-                        sc.threshold,
-                        DivergenceReason::InputBound,
-                        DivergenceReason::NonFiniteInput,
-                    )
-                };
-                if let Some(why) = why {
-                    stop(&mut divergence[l], &mut alive[l], k, why);
+                if alive[l] {
+                    let why = state_violation(&xi, &eta, l, sc.threshold)
+                        .or_else(|| input_violation(step.g.0[l], step.u.0[l], sc.threshold));
+                    if let Some(why) = why {
+                        stop(&mut divergence[l], &mut alive[l], k, why);
+                    }
                 }
             }
             live = live_mask(alive);

@@ -21,11 +21,13 @@ pub struct Smpc {
     bounds: InputBounds,
 }
 
-/// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`.
-/// At `k = 0` there is none, and `s_bar(0) = 0` by convention.
+/// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`
+/// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), and the law's factor
+/// `k(g)` when the model's gain does not depend on the state (computed at `k = 0`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmpcMemory<V> {
     s_m: Option<V>,
+    law_gain: Option<V>,
 }
 
 impl Smpc {
@@ -87,16 +89,22 @@ impl Smpc {
         self.bounds
     }
 
-    /// The minimiser of `J = (h + g u)^2 + lambda u^2` (12): `u = -h g / (g^2 + lambda)` (13),
-    /// `u = -h / g` when `lambda = 0` (14), clipped to the input bounds.
+    /// The factor `k(g)` of the law `u = k(g) h`: `-g / (g^2 + lambda)` (13), `-1 / g`
+    /// when `lambda = 0` (14).
     #[inline(always)]
-    pub fn receding_horizon_law<V: Real>(&self, h: V, g: V) -> V {
-        let u = if self.weight == 0.0 {
-            -h / g
+    pub fn law_gain<V: Real>(&self, g: V) -> V {
+        if self.weight == 0.0 {
+            -(V::splat(1.0) / g)
         } else {
-            -h * g / (g * g + self.weight)
-        };
-        self.bounds.clip(u)
+            -(g / (g * g + self.weight))
+        }
+    }
+
+    /// The minimiser of `J = (h + g u)^2 + lambda u^2` (12), `u = k(g) h` (see
+    /// [`Smpc::law_gain`]), clipped to the input bounds.
+    #[inline(always)]
+    pub fn receding_horizon_law<V: Real>(&self, h: V, law_gain: V) -> V {
+        self.bounds.clip(h * law_gain)
     }
 }
 
@@ -110,7 +118,10 @@ impl Controller for Smpc {
     type Memory<V: Real> = SmpcMemory<V>;
 
     fn memory<V: Real>(&self) -> SmpcMemory<V> {
-        SmpcMemory { s_m: None }
+        SmpcMemory {
+            s_m: None,
+            law_gain: None,
+        }
     }
 
     fn r(&self) -> usize {
@@ -129,7 +140,18 @@ impl Controller for Smpc {
         // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
         let reaching = s.mul_add(V::splat(self.gamma), known);
         let h = s_bar.mul_add(V::splat(self.sigma), reaching); // (9)
-        let u = self.receding_horizon_law(h, g); // (13), (14)
+        // k(g) once per run when g is constant (the division leaves the step loop).
+        let law_gain = match memory.law_gain {
+            Some(k) => k,
+            None => {
+                let k = self.law_gain(g);
+                if model.gain_is_constant() {
+                    memory.law_gain = Some(k);
+                }
+                k
+            }
+        };
+        let u = self.receding_horizon_law(h, law_gain); // (13), (14)
         // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
         ControlStep { u, s, s_bar, g }

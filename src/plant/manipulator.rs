@@ -71,4 +71,7 @@ impl<V: Real> Plant<V> for Manipulator<V> {
     fn disturbance_gain(&self) -> V {
         self.gain()
     }
+    fn gain_is_constant(&self) -> bool {
+        true
+    }
 }

@@ -37,6 +37,11 @@ pub trait Plant<V: Real = f64> {
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]);
     /// The gain with which the physical disturbance `d(k)` enters `x_r(k+1)`.
     fn disturbance_gain(&self) -> V;
+    /// `true` if `g` does not depend on `xi` or `eta` (then a law may compute what it
+    /// needs of `g` once per run instead of every step).
+    fn gain_is_constant(&self) -> bool {
+        false
+    }
 }
 
 /// Named, validated model parameters (perturbed by name in robustness studies).
@@ -241,6 +246,9 @@ impl<V: Real> Plant<V> for BuiltinPlant<V> {
     #[inline(always)]
     fn disturbance_gain(&self) -> V {
         dispatch!(self, p => p.disturbance_gain())
+    }
+    fn gain_is_constant(&self) -> bool {
+        dispatch!(self, p => Plant::<V>::gain_is_constant(p))
     }
 }
 

@@ -51,4 +51,7 @@ impl<V: Real> Plant<V> for NonMinimumPhase<V> {
     fn disturbance_gain(&self) -> V {
         V::splat(1.0)
     }
+    fn gain_is_constant(&self) -> bool {
+        true
+    }
 }

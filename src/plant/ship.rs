@@ -72,6 +72,9 @@ impl<V: Real> Plant<V> for ShipCourse<V> {
     fn disturbance_gain(&self) -> V {
         -self.gain()
     }
+    fn gain_is_constant(&self) -> bool {
+        true
+    }
 }
 
 /// [`ShipCourse`] with the coefficients of (26) computed once instead of every step:
@@ -121,6 +124,9 @@ impl<V: Real> Plant<V> for ShipKernel<V> {
     #[inline(always)]
     fn disturbance_gain(&self) -> V {
         -self.gain
+    }
+    fn gain_is_constant(&self) -> bool {
+        true
     }
 }
 
