@@ -40,14 +40,14 @@ pub struct MetricsAcc<V> {
     sum_u2: V,
     max_u: V,
     max_eta: V,
+    /// `u(k-1)`.
     prev_u: V,
+    /// `u(k-2)` if step `k-2` is in the window, else 0 (the high-pass starts at rest).
+    prev2_u: V,
     tv_u: V,
     sum_du2: V,
-    prev_du: V,
     sign_changes: V,
-    // high-pass state: inputs u(k-1), u(k-2), outputs h(k-1), h(k-2)
-    x1: V,
-    x2: V,
+    // high-pass outputs h(k-1), h(k-2)
     y1: V,
     y2: V,
     sum_hp2: V,
@@ -82,12 +82,10 @@ impl<V: Real> MetricsAcc<V> {
             max_u: z,
             max_eta: z,
             prev_u: z,
+            prev2_u: z,
             tv_u: z,
             sum_du2: z,
-            prev_du: z,
             sign_changes: z,
-            x1: z,
-            x2: z,
             y1: z,
             y2: z,
             sum_hp2: z,
@@ -106,14 +104,18 @@ impl<V: Real> MetricsAcc<V> {
             self.max_e = self.max_e.max(e.abs());
             self.max_s = self.max_s.max(s.abs());
             self.sum_u2 = u.mul_add(u, self.sum_u2);
+            // High-pass inputs u(k-1), u(k-2): 0 before the window (the filter starts at rest).
+            let x1 = if k > self.transient {
+                self.prev_u
+            } else {
+                V::splat(0.0)
+            };
             let hp = self.hp;
             let h = u * hp.b0;
-            let h = self.x1.mul_add(V::splat(-2.0 * hp.b0), h);
-            let h = self.x2.mul_add(V::splat(hp.b0), h);
+            let h = x1.mul_add(V::splat(-2.0 * hp.b0), h);
+            let h = self.prev2_u.mul_add(V::splat(hp.b0), h);
             let h = self.y1.mul_add(V::splat(-hp.a1), h);
             let h = self.y2.mul_add(V::splat(-hp.a2), h);
-            self.x2 = self.x1;
-            self.x1 = u;
             self.y2 = self.y1;
             self.y1 = h;
             self.sum_hp2 = h.mul_add(h, self.sum_hp2);
@@ -122,11 +124,12 @@ impl<V: Real> MetricsAcc<V> {
                 self.tv_u = self.tv_u + du.abs();
                 self.sum_du2 = du.mul_add(du, self.sum_du2);
                 if k > self.transient + 1 {
-                    self.sign_changes =
-                        self.sign_changes + (du * self.prev_du).negative_indicator();
+                    // du(k-1), recomputed from the same two inputs (the same double).
+                    let prev_du = self.prev_u - self.prev2_u;
+                    self.sign_changes = self.sign_changes + (du * prev_du).negative_indicator();
                 }
-                self.prev_du = du;
             }
+            self.prev2_u = x1;
         }
         self.prev_u = u;
     }
