@@ -122,7 +122,12 @@ pub(crate) fn positive(kind: &str, name: &str, value: f64) -> Result<()> {
 
 /// Checks that `value` is finite, naming it as `Kind.name`.
 pub(crate) fn finite_param(kind: &str, name: &str, value: f64) -> Result<()> {
-    crate::error::finite(&format!("{kind}.{name}"), value).map(|_| ())
+    // The name is formatted only for the error: engines validate every run's draw.
+    if value.is_finite() {
+        Ok(())
+    } else {
+        crate::error::finite(&format!("{kind}.{name}"), value).map(|_| ())
+    }
 }
 
 /// Declares [`BuiltinPlant`], one variant per model plus `Expression`, and everything
