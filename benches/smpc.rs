@@ -159,6 +159,28 @@ fn bench_w1_of(c: &mut Criterion, study: &Study<Smpc>) {
     g.finish();
 }
 
+/// The sampler as the step loop runs it: `steps` steps of one Gaussian term for `BATCH`
+/// lanes (summed, so nothing is optimised away).
+#[inline(always)]
+fn sampler_loop(dist: &Disturbance, rng: &Rng, runs: &[u64; BATCH]) -> [f64; BATCH] {
+    let mut lanes = DisturbanceLanes::<BATCH>::new(dist, rng, runs);
+    let mut acc = [0.0; BATCH];
+    for k in 0..STEPS {
+        let v = lanes.sample(dist, 0, rng, black_box(runs), k);
+        for (a, x) in acc.iter_mut().zip(v) {
+            *a += x;
+        }
+    }
+    acc
+}
+
+/// [`sampler_loop`] compiled for AVX-512, the build the engine runs batches of 16 in.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn sampler_loop_avx512(dist: &Disturbance, rng: &Rng, runs: &[u64; BATCH]) -> [f64; BATCH] {
+    sampler_loop(dist, rng, runs)
+}
+
 fn bench_sampler(c: &mut Criterion) {
     let dist = Disturbance::matched(Process::Gaussian {
         mean: 0.05,
@@ -166,19 +188,21 @@ fn bench_sampler(c: &mut Criterion) {
     });
     let rng = Rng::new(0);
     let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
+    #[cfg(target_arch = "x86_64")]
+    let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+        && std::arch::is_x86_feature_detected!("fma");
     let mut g = c.benchmark_group("sampler");
     g.throughput(Throughput::Elements((STEPS * BATCH) as u64));
     g.bench_function("gaussian_sampler_16_lanes_2000_steps", |b| {
         b.iter(|| {
-            let mut lanes = DisturbanceLanes::<BATCH>::new(&dist, &rng, &runs);
-            let mut acc = [0.0; BATCH];
-            for k in 0..STEPS {
-                let v = lanes.sample(&dist, 0, &rng, black_box(&runs), k);
-                for (a, x) in acc.iter_mut().zip(v) {
-                    *a += x;
-                }
+            #[cfg(target_arch = "x86_64")]
+            if avx512 {
+                // SAFETY: the CPU has these features, checked above.
+                return black_box(unsafe { sampler_loop_avx512(&dist, &rng, &runs) });
             }
-            black_box(acc)
+            black_box(sampler_loop(&dist, &rng, &runs))
         })
     });
     g.finish();

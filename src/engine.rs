@@ -250,9 +250,13 @@ fn bound_violation(
 /// Advances the runs `runs` (one per lane) through the whole scenario in lock-step.
 /// `recorders[l]`, when given, receives lane `l`'s trajectory.
 ///
-/// On x86-64 the same code is also compiled with AVX2 and with AVX-512 enabled, and the
-/// widest the CPU has is chosen at run time. All versions do the same IEEE operations
-/// in the same order (no fused multiply-add is formed), so the results are identical.
+/// On x86-64 the same code is also compiled with AVX2 + FMA and with AVX-512 enabled, and
+/// the widest the CPU has is chosen at run time. All versions do the same IEEE operations
+/// in the same order: fused multiply-adds are written out (`Real::mul_add`, correctly
+/// rounded everywhere; the portable build calls libm's `fma`) and the compiler forms
+/// none of its own, so the results are identical. Everything the loop calls is
+/// `#[inline(always)]`: a function compiled on its own, for the baseline CPU, would
+/// turn each multiply-add into a library call.
 pub fn run_batch<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],
@@ -289,9 +293,9 @@ unsafe fn run_batch_avx2<C: Controller, const L: usize>(
     run_batch_portable(study, runs, recorders)
 }
 
-/// The loop with 512-bit vectors (8 lanes of f64 per register). Fused multiply-adds
-/// are available to this build but never formed (Rust does not contract `a * b + c`),
-/// so it computes the same bits as the portable build.
+/// The loop with 512-bit vectors (8 lanes of f64 per register). The compiler forms no
+/// fused multiply-adds of its own (Rust does not contract `a * b + c`), so it computes
+/// the same bits as the portable build.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
 unsafe fn run_batch_avx512<C: Controller, const L: usize>(

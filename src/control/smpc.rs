@@ -140,7 +140,7 @@ impl Controller for Smpc {
         // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
         let reaching = s.mul_add(V::splat(self.gamma), known);
         let h = s_bar.mul_add(V::splat(self.sigma), reaching); // (9)
-        // k(g) once per run when g is constant (the division leaves the step loop).
+                                                               // k(g) once per run when g is constant (the division leaves the step loop).
         let law_gain = match memory.law_gain {
             Some(k) => k,
             None => {
@@ -152,7 +152,7 @@ impl Controller for Smpc {
             }
         };
         let u = self.receding_horizon_law(h, law_gain); // (13), (14)
-        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+                                                        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
         ControlStep { u, s, s_bar, g }
     }
