@@ -775,7 +775,20 @@ mod tests {
 
     /// Runs `study` through the portable loop, the dispatched one and (where the CPU has
     /// it) the AVX2 one, checks they agree bit for bit, and returns the portable result.
+    /// On a thread with a 16 MiB stack: unoptimised (test) builds inline the whole loop
+    /// into one frame, larger than a test thread's 2 MiB (release frames are ~30 KB).
     fn assert_builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
+        std::thread::scope(|scope| {
+            std::thread::Builder::new()
+                .stack_size(16 << 20)
+                .spawn_scoped(scope, || builds_agree(study, runs))
+                .expect("a test thread")
+                .join()
+                .expect("no panic")
+        })
+    }
+
+    fn builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
         let portable = run_batch_portable(study, runs, &mut [const { None }; BATCH]);
         let mut builds = vec![run_batch(study, runs, &mut [const { None }; BATCH])];
         #[cfg(target_arch = "x86_64")]
