@@ -7,7 +7,7 @@
 //!   `montecarlo::monte_carlo`, on 1 and 2 threads;
 //! - `gaussian_sampler_16_lanes_2000_steps`: the disturbance sampler alone, as the loop calls it.
 //!
-//! The `Expression` plant vs built-in comparison waits for the Expression plant (a later issue).
+//! The `Expression` plant vs the built-in ship is in `benches/expression.rs`.
 //!
 //! Under `cargo test --all-targets` criterion runs each benchmark once; W1 then uses
 //! 320 runs instead of 20,000 so the test suite stays fast.
