@@ -7,6 +7,7 @@
 //! gain) or an unmatched one (added to `x_i(k+1)`, `i < r`, or to `eta_i(k+1)`).
 
 use crate::error::{Error, Result};
+use crate::lanes::{Lanes, Real};
 use crate::random::{stream, Rng, PER_RUN};
 
 /// One scalar process over steps `k`.
@@ -189,15 +190,16 @@ pub const AHEAD: usize = 8;
 #[derive(Debug, Clone)]
 pub struct DisturbanceLanes<const L: usize> {
     state: Vec<[f64; L]>,
-    /// `normals[j][k % AHEAD]`: term `j`'s normals at step `k`.
-    normals: Vec<[[f64; L]; AHEAD]>,
+    /// `normals[j][k % AHEAD]`: term `j`'s normals at step `k` (in `Lanes`, aligned to
+    /// a cache line, so no 512-bit load of them straddles two lines).
+    normals: Vec<[Lanes<L>; AHEAD]>,
 }
 
 /// Term `stream`'s standard normal at step `k` for every lane, from `ring` (see
 /// [`DisturbanceLanes`]); steps must come in order from 0.
 #[inline(always)]
 fn ring_normal<const L: usize>(
-    ring: &mut [[f64; L]; AHEAD],
+    ring: &mut [Lanes<L>; AHEAD],
     rng: &Rng,
     runs: &[u64; L],
     k: usize,
@@ -205,14 +207,14 @@ fn ring_normal<const L: usize>(
 ) -> [f64; L] {
     if k == 0 {
         for (i, pair) in ring.chunks_exact_mut(2).enumerate() {
-            (pair[0], pair[1]) = rng.normal_pairs(runs, (2 * i) as u32, stream);
+            (pair[0].0, pair[1].0) = rng.normal_pairs(runs, (2 * i) as u32, stream);
         }
     }
-    let z = ring[k % AHEAD];
+    let z = ring[k % AHEAD].0;
     if k % 2 == 1 {
         // Steps k - 1 and k are used: their slots take the pair AHEAD steps on.
         let start = k - 1 + AHEAD;
-        (ring[start % AHEAD], ring[(start + 1) % AHEAD]) =
+        (ring[start % AHEAD].0, ring[(start + 1) % AHEAD].0) =
             rng.normal_pairs(runs, start as u32, stream);
     }
     z
@@ -236,7 +238,7 @@ impl<const L: usize> DisturbanceLanes<L> {
             .collect();
         DisturbanceLanes {
             state,
-            normals: vec![[[0.0; L]; AHEAD]; dist.terms.len()],
+            normals: vec![[Lanes::splat(0.0); AHEAD]; dist.terms.len()],
         }
     }
 

@@ -186,9 +186,12 @@ impl Real for f64 {
     }
 }
 
-/// `L` values, one per run, operated on lane by lane.
+/// `L` values, one per run, operated on lane by lane. Aligned to a cache line (64 bytes):
+/// otherwise a 512-bit load or store of 8 lanes straddles two lines 7 times in 8, and
+/// where buffers happen to land (which changes from process to process) moved the whole
+/// study's speed by up to 15 %.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[repr(transparent)]
+#[repr(C, align(64))]
 pub struct Lanes<const L: usize>(pub [f64; L]);
 
 impl<const L: usize> Lanes<L> {
