@@ -363,40 +363,24 @@ fn run_batch_portable<C: Controller, const L: usize>(
     // For a single run (latency-bound: `simulate`) the ship's state (r = 2, no eta) is
     // held in fixed-size arrays, so it stays in registers across steps (57 -> 50 us per
     // 2000 steps). Wide batches are throughput-bound and already short of registers:
-    // there the arrays were measured slower (244 -> 267 us per batch of 16), so they
-    // keep vectors, as other plants do.
+    // there the arrays were measured slower (142 -> 158 us per batch of 16), so they
+    // keep vectors, as other plants do; a study without recorded runs gets a loop
+    // without the recording code (148 vs 157 us per batch).
     let metrics = match (&plant, &model) {
-        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) if L == 1 => {
-            step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, L, true>(
-                study,
-                runs,
-                recorders,
-                &p.kernel(),
-                &m.kernel(),
-                lanes,
-            )
-        }
-        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m))
-            if recorders.iter().all(Option::is_none) =>
-        {
-            step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L, false>(
-                study,
-                runs,
-                recorders,
-                &p.kernel(),
-                &m.kernel(),
-                lanes,
-            )
-        }
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
-            step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L, true>(
-                study,
-                runs,
-                recorders,
-                &p.kernel(),
-                &m.kernel(),
-                lanes,
-            )
+            let (p, m) = (p.kernel(), m.kernel());
+            macro_rules! ship_loop {
+                ($x:ty, $e:ty, $record:literal) => {
+                    step_loop::<_, _, _, $x, $e, L, $record>(study, runs, recorders, &p, &m, lanes)
+                };
+            }
+            if L == 1 {
+                ship_loop!(Fixed<L, 2>, Fixed<L, 0>, true)
+            } else if recorders.iter().all(Option::is_none) {
+                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, false)
+            } else {
+                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, true)
+            }
         }
         _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L, true>(
             study, runs, recorders, &plant, &model, lanes,
