@@ -30,7 +30,7 @@ fn ship_expression() -> BuiltinPlant {
 fn bench_batch(c: &mut Criterion) {
     let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
     let steps = 2000;
-    let mut group = c.benchmark_group("batch_of_16_runs_2000_steps");
+    let mut group = c.benchmark_group("batch_of_runs_2000_steps");
     for (name, plant) in [
         (
             "builtin_ship",

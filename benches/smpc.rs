@@ -2,10 +2,10 @@
 //!
 //! - `smpc_step_ship`: one SMPC step (law + model) on one run;
 //! - `simulate_ship_2000_steps`: one recorded 2000-step closed loop (`simulate`);
-//! - `batch_16_lanes_w1`: one batch of `BATCH` lanes of W1 (2000 steps, Gaussian noise);
+//! - `batch_lanes_w1`: one batch of `BATCH` lanes of W1 (2000 steps, Gaussian noise);
 //! - `w1_threads_{1,2}`: the whole W1 study (20,000 runs x 2000 steps) through
 //!   `montecarlo::monte_carlo`, on 1 and 2 threads;
-//! - `gaussian_sampler_16_lanes_2000_steps`: the disturbance sampler alone, as the loop calls it.
+//! - `gaussian_sampler_batch_2000_steps`: the disturbance sampler alone for `BATCH` lanes, as the loop calls it.
 //!
 //! The `Expression` plant vs the built-in ship is in `benches/expression.rs`.
 //!
@@ -127,7 +127,7 @@ fn bench_batch_of(c: &mut Criterion, study: &Study<Smpc>) {
     let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
     let mut g = c.benchmark_group("batch");
     g.throughput(Throughput::Elements((STEPS * BATCH) as u64));
-    g.bench_function("batch_16_lanes_w1", |b| {
+    g.bench_function("batch_lanes_w1", |b| {
         b.iter(|| {
             black_box(run_batch::<Smpc, BATCH>(
                 study,
@@ -174,7 +174,7 @@ fn sampler_loop(dist: &Disturbance, rng: &Rng, runs: &[u64; BATCH]) -> [f64; BAT
     acc
 }
 
-/// [`sampler_loop`] compiled for AVX-512, the build the engine runs batches of 16 in.
+/// [`sampler_loop`] compiled for AVX-512, the build the engine runs its batches in.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
 unsafe fn sampler_loop_avx512(dist: &Disturbance, rng: &Rng, runs: &[u64; BATCH]) -> [f64; BATCH] {
@@ -195,7 +195,7 @@ fn bench_sampler(c: &mut Criterion) {
         && std::arch::is_x86_feature_detected!("fma");
     let mut g = c.benchmark_group("sampler");
     g.throughput(Throughput::Elements((STEPS * BATCH) as u64));
-    g.bench_function("gaussian_sampler_16_lanes_2000_steps", |b| {
+    g.bench_function("gaussian_sampler_batch_2000_steps", |b| {
         b.iter(|| {
             #[cfg(target_arch = "x86_64")]
             if avx512 {

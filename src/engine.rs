@@ -14,8 +14,10 @@ use crate::plant::{BuiltinPlant, Plant};
 use crate::random::{stream, Rng, PER_RUN};
 use crate::scenario::Scenario;
 
-/// Runs per batch in Monte Carlo studies.
-pub const BATCH: usize = 16;
+/// Runs per batch in Monte Carlo studies: 4 AVX-512 registers per value, so four
+/// independent dependency chains per step (W1 on one thread: 16 -> 4.65, 24 -> 4.3,
+/// 32 -> 4.2, 48 -> 5.0 ns/step, more spills).
+pub const BATCH: usize = 32;
 
 /// Why a run stopped early.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -363,7 +365,7 @@ fn run_batch_portable<C: Controller, const L: usize>(
     // For a single run (latency-bound: `simulate`) the ship's state (r = 2, no eta) is
     // held in fixed-size arrays, so it stays in registers across steps (57 -> 50 us per
     // 2000 steps). Wide batches are throughput-bound and already short of registers:
-    // there the arrays were measured slower (142 -> 158 us per batch of 16), so they
+    // there the arrays were measured slower (142 -> 158 us per batch of 16 runs), so they
     // keep vectors, as other plants do; a study without recorded runs gets a loop
     // without the recording code (148 vs 157 us per batch).
     let metrics = match (&plant, &model) {

@@ -34,6 +34,11 @@ pub struct MonteCarloOutput {
     pub cancelled: bool,
 }
 
+/// Stack of each worker thread. An optimised build's batch frame is kilobytes, but an
+/// unoptimised one (tests, debug builds of programs using the crate) inlines the whole
+/// step loop into one frame of several MiB, above the 2 MiB threads get by default.
+const WORKER_STACK: usize = 32 << 20;
+
 /// Runs `first_run .. first_run + runs` of `study` on `threads` threads (`None`: all cores).
 /// `record` lists run indices whose full trajectories are kept.
 pub fn monte_carlo<C: Controller + Sync>(
@@ -76,6 +81,7 @@ pub fn monte_carlo<C: Controller + Sync>(
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
+        .stack_size(WORKER_STACK)
         .build()
         .map_err(|e| Error::Mismatch(format!("threads: could not start the thread pool: {e}")))?;
 
