@@ -167,7 +167,7 @@ fn sampler_loop(dist: &Disturbance, rng: &Rng, runs: &[u64; BATCH]) -> [f64; BAT
     let mut acc = [0.0; BATCH];
     for k in 0..STEPS {
         let v = lanes.sample(dist, 0, rng, black_box(runs), k);
-        for (a, x) in acc.iter_mut().zip(v) {
+        for (a, x) in acc.iter_mut().zip(v.0) {
             *a += x;
         }
     }

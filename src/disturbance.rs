@@ -251,22 +251,22 @@ impl<const L: usize> DisturbanceLanes<L> {
         rng: &Rng,
         runs: &[u64; L],
         k: usize,
-    ) -> [f64; L] {
+    ) -> Lanes<L> {
         let stream = stream::DISTURBANCE + j as u32;
         let step = k as u32;
         let state = &mut self.state[j];
         // Explicit loops rather than array::from_fn: they inline and vectorise.
-        let mut out = [0.0; L];
+        let mut out = Lanes::splat(0.0);
         match &dist.terms[j].process {
-            Process::Constant(v) => out = [*v; L],
+            Process::Constant(v) => out = Lanes::splat(*v),
             Process::Gaussian { mean, std } => {
                 let z = ring_normal(&mut self.normals[j], rng, runs, k, stream);
-                for (o, z) in out.iter_mut().zip(z) {
+                for (o, z) in out.0.iter_mut().zip(z) {
                     *o = mean + std * z;
                 }
             }
             Process::Uniform { low, high } => {
-                for (o, run) in out.iter_mut().zip(runs) {
+                for (o, run) in out.0.iter_mut().zip(runs) {
                     *o = low + (high - low) * rng.uniform(*run, step, stream);
                 }
             }
@@ -274,18 +274,18 @@ impl<const L: usize> DisturbanceLanes<L> {
                 amplitude, period, ..
             } => {
                 let arg = std::f64::consts::TAU * k as f64 / period;
-                for (o, phase) in out.iter_mut().zip(state.iter()) {
+                for (o, phase) in out.0.iter_mut().zip(state.iter()) {
                     *o = amplitude * (arg + phase).sin();
                 }
             }
             Process::RandomWalk { step_std, bound } => {
-                out = *state;
+                out = Lanes(*state);
                 let z = ring_normal(&mut self.normals[j], rng, runs, k, stream);
                 for (w, z) in state.iter_mut().zip(z) {
                     *w = (*w + step_std * z).clamp(-bound, *bound);
                 }
             }
-            Process::Sequence(v) => out = [v[k]; L],
+            Process::Sequence(v) => out = Lanes::splat(v[k]),
         }
         out
     }

@@ -483,6 +483,7 @@ fn live_mask<const L: usize>(alive: &[bool; L]) -> [u64; L] {
 
 /// Per lane, the largest [`abs_bits`] seen so far in one step's checks: one branch-free
 /// pass per value, and a single test ([`Worst::any_above`]) per step.
+#[repr(C, align(64))]
 struct Worst<const L: usize>([u64; L]);
 
 impl<const L: usize> Worst<L> {
@@ -680,7 +681,7 @@ fn step_loop<
             eta_add.fill(zero);
         }
         for (j, term) in sc.disturbance.terms.iter().enumerate() {
-            let v = Lanes(dist.sample(&sc.disturbance, j, &rng, runs, k));
+            let v = dist.sample(&sc.disturbance, j, &rng, runs, k);
             match term.channel {
                 Channel::Matched => matched = matched + v,
                 Channel::Chain(i) => chain_add[i - 1] = chain_add[i - 1] + v,
