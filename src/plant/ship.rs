@@ -61,7 +61,7 @@ impl<V: Real> Plant<V> for ShipCourse<V> {
     fn eta_dim(&self) -> usize {
         0
     }
-    /// Through [`ShipKernel`] (one definition of (26); its coefficients computed here per call).
+    /// Through `ShipKernel` (one definition of (26); its coefficients computed here per call).
     #[inline(always)]
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
         self.kernel().drift_gain(xi, eta)
