@@ -21,11 +21,12 @@ pub fn ln(x: f64) -> f64 {
         m *= 0.5;
         e += 1.0;
     }
-    // ln(m) = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716.
+    // ln(m) = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716: the series to f^19 / 19
+    // (the next term is below 2.4e-17 of ln(m)).
     let f = (m - 1.0) / (m + 1.0);
     let f2 = f * f;
-    let mut p: f64 = 1.0 / 23.0;
-    for c in [21.0, 19.0, 17.0, 15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0] {
+    let mut p: f64 = 1.0 / 19.0;
+    for c in [17.0, 15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0] {
         p = p.mul_add(f2, 1.0 / c);
     }
     let ln_m = 2.0 * f * p.mul_add(f2, 1.0);
@@ -51,34 +52,32 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
     let use_sin = v > 0.125;
     let x = std::f64::consts::TAU * if use_sin { 0.25 - v } else { v };
     let x2 = x * x;
-    // Taylor polynomials to x^16 / x^17: error < 2e-17 on [0, pi/4].
-    let mut c: f64 = 1.0 / 20_922_789_888_000.0; // 1/16!
-    let mut s: f64 = 1.0 / 355_687_428_096_000.0; // 1/17!
-    let cos_k = [
-        -1.0 / 87_178_291_200.0,
-        1.0 / 479_001_600.0,
-        -1.0 / 3_628_800.0,
-        1.0 / 40_320.0,
-        -1.0 / 720.0,
-        1.0 / 24.0,
-        -0.5,
-        1.0,
+    // fdlibm's minimax kernels on [-pi/4, pi/4] (error below 2^-58):
+    // sin x = x + x z S(z), cos x = 1 + z (-1/2 + z C(z)), z = x^2.
+    const S: [u64; 6] = [
+        0x3DE5_D93A_5ACF_D57C,
+        0xBE5A_E5E6_8A2B_9CEB,
+        0x3EC7_1DE3_57B1_FE7D,
+        0xBF2A_01A0_19C1_61D5,
+        0x3F81_1111_1110_F8A6,
+        0xBFC5_5555_5555_5549,
     ];
-    let sin_k = [
-        -1.0 / 1_307_674_368_000.0,
-        1.0 / 6_227_020_800.0,
-        -1.0 / 39_916_800.0,
-        1.0 / 362_880.0,
-        -1.0 / 5_040.0,
-        1.0 / 120.0,
-        -1.0 / 6.0,
-        1.0,
+    const C: [u64; 6] = [
+        0xBDA8_FAE9_BE88_38D4,
+        0x3E21_EE9E_BDB4_B1C4,
+        0xBE92_7E4F_809C_52AD,
+        0x3EFA_01A0_19CB_1590,
+        0xBF56_C16C_16C1_5177,
+        0x3FA5_5555_5555_554C,
     ];
-    for (kc, ks) in cos_k.iter().zip(sin_k.iter()) {
-        c = c.mul_add(x2, *kc);
-        s = s.mul_add(x2, *ks);
+    let (mut ps, mut pc) = (f64::from_bits(S[0]), f64::from_bits(C[0]));
+    for (ks, kc) in S[1..].iter().zip(&C[1..]) {
+        ps = ps.mul_add(x2, f64::from_bits(*ks));
+        pc = pc.mul_add(x2, f64::from_bits(*kc));
     }
-    let (near, far) = (c, s * x); // cos and sin of x
+    let s = (x * x2).mul_add(ps, x);
+    let c = x2.mul_add(x2.mul_add(pc, -0.5), 1.0);
+    let (near, far) = (c, s); // cos and sin of x
     if use_sin {
         (sign * far, sin_sign * near)
     } else {
