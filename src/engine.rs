@@ -630,6 +630,7 @@ fn step_loop<
         }
     }
     let fresh = if unmatched { 0 } else { r - 1 };
+    let gain_constant = model.gain_is_constant();
     let mut live = live_mask(alive);
     let mut metrics = MetricsAcc::<Lanes<L>>::new(sc.transient, sc.hf_cutoff);
 
@@ -656,10 +657,18 @@ fn step_loop<
             yd_ahead: sc.reference.at(k + r),
         };
         let step = study.controller.step(model, &mut memory, &obs);
+        // One test per step, branch-free over lanes: the state must be finite and inside
+        // the threshold, g finite and nonzero (tested once when it does not depend on the
+        // state), u finite and inside the threshold. Of the state only what the last step
+        // changed is tested (`xi(0)` was tested before the loop, and the chain shift moves
+        // tested values); the per-lane scan, in the order state, gain, input, runs only
+        // when the test fires.
         let mut worst = Worst::new();
         worst.values(&xi[fresh..]);
         worst.values(&eta);
-        worst.gain(&step.g);
+        if k == 0 || !gain_constant {
+            worst.gain(&step.g);
+        }
         worst.values(&[step.u]);
         if worst.any_above(limit, &live) {
             for l in 0..L {

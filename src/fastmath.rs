@@ -21,15 +21,24 @@ pub fn ln(x: f64) -> f64 {
         m *= 0.5;
         e += 1.0;
     }
-    // ln(m) = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716: the series to f^19 / 19
-    // (the next term is below 2.4e-17 of ln(m)).
+    // ln(m) = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716, as 2 f + f z R(z), z = f^2,
+    // with fdlibm's minimax R (error below 2^-58; R(z) ~ 2/3 + 2z/5 + 2z^2/7 + ...).
+    const LG: [u64; 7] = [
+        0x3FC2_F112_DF3E_5244,
+        0x3FC3_9A09_D078_C69F,
+        0x3FC7_4664_96CB_03DE,
+        0x3FCC_71C5_1D8E_78AF,
+        0x3FD2_4924_9422_9359,
+        0x3FD9_9999_9997_FA04,
+        0x3FE5_5555_5555_5593,
+    ];
     let f = (m - 1.0) / (m + 1.0);
-    let f2 = f * f;
-    let mut p: f64 = 1.0 / 19.0;
-    for c in [17.0, 15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0] {
-        p = p.mul_add(f2, 1.0 / c);
+    let z = f * f;
+    let mut r = f64::from_bits(LG[0]);
+    for k in &LG[1..] {
+        r = r.mul_add(z, f64::from_bits(*k));
     }
-    let ln_m = 2.0 * f * p.mul_add(f2, 1.0);
+    let ln_m = (f * z).mul_add(r, 2.0 * f);
     e.mul_add(LN2_HI, e.mul_add(LN2_LO, ln_m))
 }
 
