@@ -84,13 +84,12 @@ pub fn sincos_2pi(u: f64) -> (f64, f64) {
         ps = ps.mul_add(x2, f64::from_bits(*ks));
         pc = pc.mul_add(x2, f64::from_bits(*kc));
     }
-    let s = (x * x2).mul_add(ps, x);
-    let c = x2.mul_add(x2.mul_add(pc, -0.5), 1.0);
-    let (near, far) = (c, s); // cos and sin of x
+    let sin_x = (x * x2).mul_add(ps, x);
+    let cos_x = x2.mul_add(x2.mul_add(pc, -0.5), 1.0);
     if use_sin {
-        (sign * far, sin_sign * near)
+        (sign * sin_x, sin_sign * cos_x)
     } else {
-        (sign * near, sin_sign * far)
+        (sign * cos_x, sin_sign * sin_x)
     }
 }
 
