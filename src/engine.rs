@@ -181,11 +181,15 @@ pub struct Study<'a, C> {
 }
 
 impl<C: Controller> Study<'_, C> {
-    /// Run `run`'s true plant parameters (declaration order): nominal, or drawn.
-    pub fn draw_params(&self, rng: &Rng, run: u64) -> Vec<f64> {
-        let mut values = self.plant.param_values();
+    /// The true plant parameters of the runs `runs` (one per lane), in declaration
+    /// order: nominal, or drawn (lane `l` of entry `p` is run `runs[l]`'s parameter `p`).
+    /// Inlined so that the lane Philox calls get the batch loop's vector instructions.
+    #[inline(always)]
+    pub fn draw_params<const L: usize>(&self, rng: &Rng, runs: &[u64; L]) -> Vec<Lanes<L>> {
+        let nominal = self.plant.param_values();
+        let mut values: Vec<Lanes<L>> = nominal.iter().map(|&v| Lanes::splat(v)).collect();
         for (index, u) in &self.scenario.uncertainty {
-            values[*index] = u.draw(values[*index], rng, run, *index);
+            values[*index] = Lanes(u.draw_lanes(nominal[*index], rng, runs, *index));
         }
         values
     }
@@ -194,8 +198,9 @@ impl<C: Controller> Study<'_, C> {
 /// What one batch returns: metrics and drawn parameters per lane.
 pub struct BatchOutput<const L: usize> {
     pub metrics: [RunMetrics; L],
-    /// `params[l]`: lane `l`'s true plant parameters.
-    pub params: Vec<Vec<f64>>,
+    /// `params[p].0[l]`: lane `l`'s true value of plant parameter `p` (as drawn, also
+    /// when invalid).
+    pub params: Vec<Lanes<L>>,
 }
 
 /// A lane's initial state component: nominal plus a uniform spread.
@@ -323,19 +328,19 @@ fn run_batch_portable<C: Controller, const L: usize>(
     let mut alive = [true; L];
     let mut divergence: [Option<(usize, DivergenceReason)>; L] = [None; L];
     let nominal = study.plant.param_values();
-    let params: Vec<Vec<f64>> = (0..L).map(|l| study.draw_params(&rng, runs[l])).collect();
+    let params = study.draw_params(&rng, runs);
     // Validated once per lane (validation formats names, so it is not free).
-    let valid: [bool; L] = std::array::from_fn(|l| study.plant.validate_values(&params[l]).is_ok());
-    let lane_params: Vec<Lanes<L>> = (0..nominal.len())
-        .map(|p| {
-            Lanes(std::array::from_fn(|l| {
-                if valid[l] {
-                    params[l][p]
-                } else {
-                    nominal[p]
-                }
-            }))
-        })
+    let mut values = vec![0.0; nominal.len()];
+    let valid: [bool; L] = std::array::from_fn(|l| {
+        for (v, p) in values.iter_mut().zip(&params) {
+            *v = p.0[l];
+        }
+        study.plant.validate_values(&values).is_ok()
+    });
+    let lane_params: Vec<Lanes<L>> = params
+        .iter()
+        .zip(&nominal)
+        .map(|(p, &n)| Lanes(std::array::from_fn(|l| if valid[l] { p.0[l] } else { n })))
         .collect();
     for l in 0..L {
         if !valid[l] {
@@ -849,6 +854,64 @@ mod tests {
                 &format!("lane {l} alone"),
             );
         }
+    }
+
+    /// A batch's drawn parameters are each run's own draws (and the engine runs the
+    /// valid ones with them); a parameter listed twice is rejected.
+    #[test]
+    fn batch_parameters_are_the_per_run_draws() {
+        let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+        let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+        let mut scenario = Scenario {
+            steps: 20,
+            reference: Signal::Constant(0.0),
+            disturbance: Disturbance::matched(Process::Constant(0.0)),
+            measurement_noise: 0.0,
+            x0: vec![0.1, 0.0],
+            x0_spread: Vec::new(),
+            eta0: Vec::new(),
+            eta0_spread: Vec::new(),
+            // A 400 % spread of T makes some draws negative (invalid); K normal.
+            uncertainty: vec![
+                (1, Uncertainty::Uniform(4.0)),
+                (2, Uncertainty::Normal(0.1)),
+                (3, Uncertainty::Uniform(0.05)),
+            ],
+            seed: 5,
+            transient: 10,
+            threshold: 1e6,
+            hf_cutoff: 0.25,
+        };
+        let study = Study {
+            plant: &plant,
+            model: &plant,
+            controller: &ctrl,
+            scenario: &scenario,
+        };
+        let runs: [u64; BATCH] = std::array::from_fn(|l| 40 + 3 * l as u64);
+        let out = run_batch(&study, &runs, &mut [const { None }; BATCH]);
+        let rng = Rng::new(5);
+        let nominal = plant.param_values();
+        let mut invalid = 0;
+        for (l, &run) in runs.iter().enumerate() {
+            let mut want = nominal.clone();
+            for (i, u) in &scenario.uncertainty {
+                want[*i] = u.draw(nominal[*i], &rng, run, *i);
+            }
+            let got: Vec<f64> = out.params.iter().map(|p| p.0[l]).collect();
+            assert_eq!(got, want, "lane {l}");
+            let bad = plant.validate_values(&want).is_err();
+            invalid += bad as usize;
+            let stopped = out.metrics[l].divergence.map(|(_, why)| why);
+            assert_eq!(stopped == Some(DivergenceReason::InvalidParameters), bad);
+        }
+        assert!(invalid > 0 && invalid < BATCH, "{invalid} invalid draws");
+        scenario.uncertainty.push((2, Uncertainty::Uniform(0.1)));
+        let err = scenario.validate(&plant, &plant, &ctrl).unwrap_err();
+        assert!(
+            err.to_string().contains("\"K\" is given more than once"),
+            "{err}"
+        );
     }
 
     /// The AVX2 build of the loop and the portable one give the same bits.

@@ -122,8 +122,10 @@ pub fn monte_carlo<C: Controller + Sync>(
                 }
                 let out = run_batch::<C, BATCH>(study, &lanes, &mut recorders);
                 metrics.copy_from_slice(&out.metrics[..n]);
-                for (row, drawn) in params.chunks_mut(stride).zip(&out.params) {
-                    row[..n_params].copy_from_slice(drawn);
+                for (l, row) in params.chunks_mut(stride).enumerate() {
+                    for (slot, drawn) in row.iter_mut().zip(&out.params) {
+                        *slot = drawn.0[l];
+                    }
                 }
                 let kept: Vec<(u64, Trajectory)> = traces
                     .into_iter()

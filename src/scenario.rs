@@ -151,6 +151,11 @@ impl Scenario<'_> {
                 .get(*index)
                 .ok_or_else(|| Error::Mismatch(format!("parameter index {index}")))?;
             u.validate(name)?;
+            if self.uncertainty.iter().filter(|(i, _)| i == index).count() > 1 {
+                return Err(Error::Mismatch(format!(
+                    "uncertainty: parameter {name:?} is given more than once"
+                )));
+            }
         }
         if self.transient >= self.steps {
             return Err(Error::out_of_range(

@@ -2,7 +2,7 @@
 //! keeps the nominal model. Draws are pure functions of `(seed, run, parameter)`.
 
 use crate::error::{Error, Result};
-use crate::random::{stream, Rng, PER_RUN};
+use crate::random::{box_muller, stream, Rng, PER_RUN};
 
 /// How one parameter `p` is drawn per run.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,17 +42,65 @@ impl Uncertainty {
     /// Run `run`'s value of the parameter with nominal value `nominal` (index `index`).
     #[inline]
     pub fn draw(&self, nominal: f64, rng: &Rng, run: u64, index: usize) -> f64 {
-        let stream = stream::PARAMETER + index as u32;
+        let (u1, u2) = rng.uniforms(run, PER_RUN, stream::PARAMETER + index as u32);
+        self.from_uniforms(nominal, u1, u2)
+    }
+
+    /// [`Uncertainty::draw`] for the runs `runs` (one per lane) at once: lane `l` is
+    /// exactly `draw(nominal, rng, runs[l], index)`, with the lanes' Philox calls vectorised.
+    #[inline(always)]
+    pub fn draw_lanes<const L: usize>(
+        &self,
+        nominal: f64,
+        rng: &Rng,
+        runs: &[u64; L],
+        index: usize,
+    ) -> [f64; L] {
+        let (u1, u2) = rng.uniform_pairs(runs, PER_RUN, stream::PARAMETER + index as u32);
+        std::array::from_fn(|l| self.from_uniforms(nominal, u1[l], u2[l]))
+    }
+
+    /// The drawn value from the two uniforms of the parameter's `(run, PER_RUN, stream)`
+    /// (a uniform draw and a choice use the first; a normal is Box-Muller's first).
+    #[inline(always)]
+    fn from_uniforms(&self, nominal: f64, u1: f64, u2: f64) -> f64 {
         match self {
-            Uncertainty::Uniform(rel) => {
-                nominal * (1.0 + rel * (2.0 * rng.uniform(run, PER_RUN, stream) - 1.0))
-            }
-            Uncertainty::Normal(rel_std) => {
-                nominal * (1.0 + rel_std * rng.normal(run, PER_RUN, stream))
-            }
+            Uncertainty::Uniform(rel) => nominal * (1.0 + rel * (2.0 * u1 - 1.0)),
+            Uncertainty::Normal(rel_std) => nominal * (1.0 + rel_std * box_muller(u1, u2).0),
             Uncertainty::Choice(values) => {
-                let u = rng.uniform(run, PER_RUN, stream);
-                values[((u * values.len() as f64) as usize).min(values.len() - 1)]
+                values[((u1 * values.len() as f64) as usize).min(values.len() - 1)]
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_draws_are_the_per_run_draws_and_follow_their_definitions() {
+        let rng = Rng::new(77);
+        let runs: [u64; 32] = std::array::from_fn(|l| 1000 + 37 * l as u64);
+        let choice = Uncertainty::Choice(vec![1.0, 2.5, -4.0]);
+        for (index, u) in [Uncertainty::Uniform(0.05), Uncertainty::Normal(0.1), choice]
+            .iter()
+            .enumerate()
+        {
+            let lanes = u.draw_lanes(3.0, &rng, &runs, index);
+            for (l, &run) in runs.iter().enumerate() {
+                let drawn = u.draw(3.0, &rng, run, index);
+                assert_eq!(lanes[l].to_bits(), drawn.to_bits(), "{u:?} lane {l}");
+                // The definitions, through the generator's scalar draws.
+                let s = stream::PARAMETER + index as u32;
+                let want = match u {
+                    Uncertainty::Uniform(rel) => {
+                        3.0 * (1.0 + rel * (2.0 * rng.uniform(run, PER_RUN, s) - 1.0))
+                    }
+                    Uncertainty::Normal(rel) => 3.0 * (1.0 + rel * rng.normal(run, PER_RUN, s)),
+                    Uncertainty::Choice(v) => v[(rng.uniform(run, PER_RUN, s) * 3.0) as usize],
+                };
+                assert_eq!(drawn.to_bits(), want.to_bits(), "{u:?} run {run}");
             }
         }
     }
