@@ -373,9 +373,9 @@ fn run_batch_portable<C: Controller, const L: usize>(
     // there the arrays were measured slower (142 -> 158 us per batch of 16 runs), so they
     // keep vectors, as other plants do; a study without recorded runs gets a loop
     // without the recording code (148 vs 157 us per batch).
-    let metrics = match (&plant, &model) {
+    let metrics = match (&plant, study.model) {
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
-            let (p, m) = (p.kernel(), m.kernel());
+            let (p, m) = (p.kernel(), m.splat_kernel());
             macro_rules! ship_loop {
                 ($x:ty, $e:ty, $record:literal) => {
                     step_loop::<_, _, _, $x, $e, L, $record>(study, runs, recorders, &p, &m, lanes)

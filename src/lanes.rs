@@ -58,6 +58,32 @@ pub trait Real:
     fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
+/// A coefficient of equations over `V`: a `V` (one value per lane), or a [`Splat`].
+pub trait Coefficient<V>: Copy {
+    fn value(self) -> V;
+}
+
+impl<V: Real> Coefficient<V> for V {
+    #[inline(always)]
+    fn value(self) -> V {
+        self
+    }
+}
+
+/// One coefficient shared by every lane (the controller's nominal model), broadcast
+/// where it is used: over a batch it takes one register instead of one per lane group,
+/// which the batch loop, short of registers, would otherwise spill. The same bits as
+/// the per-lane value, since every lane computes it with the same scalar operations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Splat(pub f64);
+
+impl<V: Real> Coefficient<V> for Splat {
+    #[inline(always)]
+    fn value(self) -> V {
+        V::splat(self.0)
+    }
+}
+
 /// Scalar sign with `sign(0) = 0`, NaN kept.
 #[inline(always)]
 pub fn sign(x: f64) -> f64 {

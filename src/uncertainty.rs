@@ -43,7 +43,7 @@ impl Uncertainty {
     #[inline]
     pub fn draw(&self, nominal: f64, rng: &Rng, run: u64, index: usize) -> f64 {
         let (u1, u2) = rng.uniforms(run, PER_RUN, stream::PARAMETER + index as u32);
-        self.from_uniforms(nominal, u1, u2)
+        self.value_of(nominal, u1, u2)
     }
 
     /// [`Uncertainty::draw`] for the runs `runs` (one per lane) at once: lane `l` is
@@ -57,13 +57,13 @@ impl Uncertainty {
         index: usize,
     ) -> [f64; L] {
         let (u1, u2) = rng.uniform_pairs(runs, PER_RUN, stream::PARAMETER + index as u32);
-        std::array::from_fn(|l| self.from_uniforms(nominal, u1[l], u2[l]))
+        std::array::from_fn(|l| self.value_of(nominal, u1[l], u2[l]))
     }
 
     /// The drawn value from the two uniforms of the parameter's `(run, PER_RUN, stream)`
     /// (a uniform draw and a choice use the first; a normal is Box-Muller's first).
     #[inline(always)]
-    fn from_uniforms(&self, nominal: f64, u1: f64, u2: f64) -> f64 {
+    fn value_of(&self, nominal: f64, u1: f64, u2: f64) -> f64 {
         match self {
             Uncertainty::Uniform(rel) => nominal * (1.0 + rel * (2.0 * u1 - 1.0)),
             Uncertainty::Normal(rel_std) => nominal * (1.0 + rel_std * box_muller(u1, u2).0),

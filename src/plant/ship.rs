@@ -2,7 +2,7 @@
 //! forward differences into the normal form (26) with `x1 = psi(k)`, `x2 = psi(k+1)`.
 
 use super::{finite_param, named_params, positive, Plant};
-use crate::lanes::Real;
+use crate::lanes::{Coefficient, Real, Splat};
 
 /// Ship course dynamics, eq. (26):
 /// `x2(k+1) = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3 + (ts^2 K/T) (delta - d)`.
@@ -80,13 +80,14 @@ impl<V: Real> Plant<V> for ShipCourse<V> {
 /// [`ShipCourse`] with the coefficients of (26) computed once instead of every step:
 /// `ts/T - 1`, `2 - ts/T`, `alpha/(T ts)` and `g = ts^2 K / T`. The same equations
 /// in the same operation order as [`ShipCourse`]'s, so the same bits; the engine
-/// uses it for the step loop (three divisions per plant and step saved).
+/// uses it for the step loop (three divisions per plant and step saved). The
+/// coefficients `C` are per lane (`V`) or shared by all lanes ([`Splat`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ShipKernel<V> {
-    a_minus_1: V,
-    two_minus_a: V,
-    cubic: V,
-    gain: V,
+pub struct ShipKernel<C> {
+    a_minus_1: C,
+    two_minus_a: C,
+    cubic: C,
+    gain: C,
 }
 
 impl<V: Real> ShipCourse<V> {
@@ -102,7 +103,20 @@ impl<V: Real> ShipCourse<V> {
     }
 }
 
-impl<V: Real> Plant<V> for ShipKernel<V> {
+impl ShipCourse {
+    /// [`ShipCourse::kernel`] with its coefficients shared by every lane of a batch.
+    pub fn splat_kernel(&self) -> ShipKernel<Splat> {
+        let k = self.kernel();
+        ShipKernel {
+            a_minus_1: Splat(k.a_minus_1),
+            two_minus_a: Splat(k.two_minus_a),
+            cubic: Splat(k.cubic),
+            gain: Splat(k.gain),
+        }
+    }
+}
+
+impl<V: Real, C: Coefficient<V>> Plant<V> for ShipKernel<C> {
     fn r(&self) -> usize {
         2
     }
@@ -115,15 +129,18 @@ impl<V: Real> Plant<V> for ShipKernel<V> {
     fn drift_gain(&self, xi: &[V], _eta: &[V]) -> (V, V) {
         let (x1, x2) = (xi[0], xi[1]);
         let dx = x2 - x1;
-        let linear = self.a_minus_1.mul_add(x1, self.two_minus_a * x2);
-        let f = (-(self.cubic * dx * dx)).mul_add(dx, linear);
-        (f, self.gain)
+        let linear = self
+            .a_minus_1
+            .value()
+            .mul_add(x1, self.two_minus_a.value() * x2);
+        let f = (-(self.cubic.value() * dx * dx)).mul_add(dx, linear);
+        (f, self.gain.value())
     }
     #[inline(always)]
     fn internal(&self, _xi: &[V], _eta: &[V], _eta_next: &mut [V]) {}
     #[inline(always)]
     fn disturbance_gain(&self) -> V {
-        -self.gain
+        -self.gain.value()
     }
     fn gain_is_constant(&self) -> bool {
         true
@@ -133,6 +150,7 @@ impl<V: Real> Plant<V> for ShipKernel<V> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lanes::Lanes;
 
     #[test]
     fn kernel_gives_the_same_bits_as_the_model() {
@@ -152,5 +170,16 @@ mod tests {
             ship.disturbance_gain().to_bits(),
             kernel.disturbance_gain().to_bits()
         );
+        // Shared by the lanes of a batch: every lane gets the scalar model's bits.
+        let splat = ship.splat_kernel();
+        let lanes = [Lanes([-0.05, 0.3, 1e-3]), Lanes([0.0, -0.2, 2e-3])];
+        let (f, g): (Lanes<3>, Lanes<3>) = splat.drift_gain(&lanes, &[]);
+        for (l, xi) in [[-0.05, 0.0], [0.3, -0.2], [1e-3, 2e-3]].iter().enumerate() {
+            let (fs, gs) = ship.drift_gain(xi, &[]);
+            assert_eq!(
+                (f.0[l].to_bits(), g.0[l].to_bits()),
+                (fs.to_bits(), gs.to_bits())
+            );
+        }
     }
 }
