@@ -204,17 +204,17 @@ fn ring_normal<const L: usize>(
     runs: &[u64; L],
     k: usize,
     stream: u32,
-) -> [f64; L] {
+) -> Lanes<L> {
     if k == 0 {
         for (i, pair) in ring.chunks_exact_mut(2).enumerate() {
-            (pair[0].0, pair[1].0) = rng.normal_pairs(runs, (2 * i) as u32, stream);
+            (pair[0], pair[1]) = rng.normal_pairs(runs, (2 * i) as u32, stream);
         }
     }
-    let z = ring[k % AHEAD].0;
+    let z = ring[k % AHEAD];
     if k % 2 == 1 {
         // Steps k - 1 and k are used: their slots take the pair AHEAD steps on.
         let start = k - 1 + AHEAD;
-        (ring[start % AHEAD].0, ring[(start + 1) % AHEAD].0) =
+        (ring[start % AHEAD], ring[(start + 1) % AHEAD]) =
             rng.normal_pairs(runs, start as u32, stream);
     }
     z
@@ -261,7 +261,7 @@ impl<const L: usize> DisturbanceLanes<L> {
             Process::Constant(v) => out = Lanes::splat(*v),
             Process::Gaussian { mean, std } => {
                 let z = ring_normal(&mut self.normals[j], rng, runs, k, stream);
-                for (o, z) in out.0.iter_mut().zip(z) {
+                for (o, z) in out.0.iter_mut().zip(z.0.iter()) {
                     *o = mean + std * z;
                 }
             }
@@ -281,7 +281,7 @@ impl<const L: usize> DisturbanceLanes<L> {
             Process::RandomWalk { step_std, bound } => {
                 out = Lanes(*state);
                 let z = ring_normal(&mut self.normals[j], rng, runs, k, stream);
-                for (w, z) in state.iter_mut().zip(z) {
+                for (w, z) in state.iter_mut().zip(z.0.iter()) {
                     *w = (*w + step_std * z).clamp(-bound, *bound);
                 }
             }

@@ -220,25 +220,30 @@ impl Real for f64 {
 #[repr(C, align(64))]
 pub struct Lanes<const L: usize>(pub [f64; L]);
 
+// The lane loops below index `Lanes` values in place: a temporary `[f64; L]` (a copy
+// of `.0`, or an array iterator) is aligned to 8 or 16 bytes only, and in the batch
+// loop such temporaries became stack slots whose 512-bit accesses split cache lines
+// and which LLVM took apart into 128-bit pieces (measured in the Python extension's
+// build: ~10 % more instructions in the W1 loop).
 impl<const L: usize> Lanes<L> {
     /// Lane-wise map.
     #[inline(always)]
     pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        let mut out = self.0;
-        for v in out.iter_mut() {
-            *v = f(*v);
+        let mut out = Lanes([0.0; L]);
+        for (o, v) in out.0.iter_mut().zip(self.0.iter()) {
+            *o = f(*v);
         }
-        Lanes(out)
+        out
     }
 
     /// Lane-wise combination of two batches.
     #[inline(always)]
     pub fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
-        let mut out = self.0;
-        for (v, o) in out.iter_mut().zip(other.0) {
-            *v = f(*v, o);
+        let mut out = Lanes([0.0; L]);
+        for ((o, a), b) in out.0.iter_mut().zip(self.0.iter()).zip(other.0.iter()) {
+            *o = f(*a, *b);
         }
-        Lanes(out)
+        out
     }
 }
 
@@ -366,11 +371,17 @@ impl<const L: usize> Real for Lanes<L> {
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
-        let mut out = self.0;
-        for ((v, a), b) in out.iter_mut().zip(a.0).zip(b.0) {
-            *v = v.mul_add(a, b);
+        let mut out = Lanes([0.0; L]);
+        for (((o, v), a), b) in out
+            .0
+            .iter_mut()
+            .zip(self.0.iter())
+            .zip(a.0.iter())
+            .zip(b.0.iter())
+        {
+            *o = v.mul_add(*a, *b);
         }
-        Lanes(out)
+        out
     }
 }
 

@@ -6,6 +6,7 @@
 //! easy as 1, 2, 3", SC 2011), checked against the Random123 known-answer vectors.
 
 use crate::fastmath;
+use crate::lanes::Lanes;
 
 /// Philox4x32-10: 128 random bits from a 128-bit counter and a 64-bit key.
 #[inline(always)]
@@ -143,23 +144,24 @@ impl Rng {
     }
 
     /// [`Rng::uniforms`] for the runs `runs` (one per lane) at once: lane `l` of the
-    /// result is exactly `uniforms(runs[l], step, stream)`, computed so that it vectorises.
+    /// result is exactly `uniforms(runs[l], step, stream)`, computed so that it vectorises
+    /// (into `Lanes`, whose 64-byte alignment keeps the batch loop's accesses whole).
     #[inline(always)]
     pub fn uniform_pairs<const L: usize>(
         &self,
         runs: &[u64; L],
         step: u32,
         stream: u32,
-    ) -> ([f64; L], [f64; L]) {
+    ) -> (Lanes<L>, Lanes<L>) {
         let lo: [u64; L] = std::array::from_fn(|l| runs[l] & 0xffff_ffff);
         let hi: [u64; L] = std::array::from_fn(|l| runs[l] >> 32);
         let [b0, b1, b2, b3] =
             philox4x32_lanes([lo, hi, [step as u64; L], [stream as u64; L]], self.key);
-        let (mut u1, mut u2) = ([0.0; L], [0.0; L]);
+        let (mut u1, mut u2) = (Lanes([0.0; L]), Lanes([0.0; L]));
         for l in 0..L {
             let m = 0xffff_ffff;
-            u1[l] = open01_bits(((b0[l] & m) << 32) | (b1[l] & m));
-            u2[l] = open01_bits(((b2[l] & m) << 32) | (b3[l] & m));
+            u1.0[l] = open01_bits(((b0[l] & m) << 32) | (b1[l] & m));
+            u2.0[l] = open01_bits(((b2[l] & m) << 32) | (b3[l] & m));
         }
         (u1, u2)
     }
@@ -172,9 +174,9 @@ impl Rng {
         runs: &[u64; L],
         step: u32,
         stream: u32,
-    ) -> ([f64; L], [f64; L]) {
+    ) -> (Lanes<L>, Lanes<L>) {
         let (mut c, mut s) = self.uniform_pairs(runs, step, stream);
-        for (c, s) in c.iter_mut().zip(s.iter_mut()) {
+        for (c, s) in c.0.iter_mut().zip(s.0.iter_mut()) {
             (*c, *s) = box_muller(*c, *s);
         }
         (c, s)
@@ -241,7 +243,10 @@ mod tests {
             let (c, s) = rng.normal_pairs(&runs, step, stream::DISTURBANCE);
             for l in 0..8 {
                 let (a, b) = rng.normal_pair(runs[l], step, stream::DISTURBANCE);
-                assert_eq!((c[l].to_bits(), s[l].to_bits()), (a.to_bits(), b.to_bits()));
+                assert_eq!(
+                    (c.0[l].to_bits(), s.0[l].to_bits()),
+                    (a.to_bits(), b.to_bits())
+                );
                 assert_eq!(
                     a.to_bits(),
                     rng.normal(runs[l], step, stream::DISTURBANCE).to_bits()

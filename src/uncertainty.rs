@@ -57,7 +57,7 @@ impl Uncertainty {
         index: usize,
     ) -> [f64; L] {
         let (u1, u2) = rng.uniform_pairs(runs, PER_RUN, stream::PARAMETER + index as u32);
-        std::array::from_fn(|l| self.value_of(nominal, u1[l], u2[l]))
+        std::array::from_fn(|l| self.value_of(nominal, u1.0[l], u2.0[l]))
     }
 
     /// The drawn value from the two uniforms of the parameter's `(run, PER_RUN, stream)`
