@@ -241,15 +241,15 @@ mod tests {
         let runs: [u64; 8] = std::array::from_fn(|l| (l as u64) * 0x1_0000_0001 + 3);
         for step in [0u32, 1, 2, 1000, u32::MAX] {
             let (c, s) = rng.normal_pairs(&runs, step, stream::DISTURBANCE);
-            for l in 0..8 {
-                let (a, b) = rng.normal_pair(runs[l], step, stream::DISTURBANCE);
+            for (l, &run) in runs.iter().enumerate() {
+                let (a, b) = rng.normal_pair(run, step, stream::DISTURBANCE);
                 assert_eq!(
                     (c.0[l].to_bits(), s.0[l].to_bits()),
                     (a.to_bits(), b.to_bits())
                 );
                 assert_eq!(
                     a.to_bits(),
-                    rng.normal(runs[l], step, stream::DISTURBANCE).to_bits()
+                    rng.normal(run, step, stream::DISTURBANCE).to_bits()
                 );
             }
         }
