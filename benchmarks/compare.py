@@ -159,6 +159,13 @@ def python_simulate(yd, steps=STEPS):
 
 # ---------------------------------------------------------------- NumPy, vectorised over runs
 def numpy_study(params, yd, d_std, rng, steps=STEPS):
+    # Diverging runs overflow to inf/NaN before they are masked out (as in smpc_rs, their
+    # metrics are NaN): the warnings say nothing about the result.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _numpy_study(params, yd, d_std, rng, steps)
+
+
+def _numpy_study(params, yd, d_std, rng, steps):
     T, K, alpha = params[:, 0], params[:, 1], params[:, 2]
     n_runs = len(T)
     am, gm, cm = TS / T0, TS * TS * K0 / T0, ALPHA0 / (T0 * TS)
