@@ -779,13 +779,19 @@ mod tests {
     /// On a thread with a 16 MiB stack: unoptimised (test) builds inline the whole loop
     /// into one frame, larger than a test thread's 2 MiB (release frames are ~30 KB).
     fn assert_builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
+        on_big_stack(|| builds_agree(study, runs))
+    }
+
+    /// Runs `f` on a thread with a 16 MiB stack (see [`assert_builds_agree`]); a panic
+    /// in `f` fails the test with its message.
+    fn on_big_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
         std::thread::scope(|scope| {
             std::thread::Builder::new()
                 .stack_size(16 << 20)
-                .spawn_scoped(scope, || builds_agree(study, runs))
+                .spawn_scoped(scope, f)
                 .expect("a test thread")
                 .join()
-                .expect("no panic")
+                .unwrap_or_else(|e| std::panic::resume_unwind(e))
         })
     }
 
@@ -813,6 +819,26 @@ mod tests {
         portable
     }
 
+    /// `steps` steps of the ship's shape (r = 2) with no reference, disturbance, noise,
+    /// spread or uncertainty, metrics over the second half: tests override what they need.
+    fn plain_scenario(steps: usize) -> Scenario<'static> {
+        Scenario {
+            steps,
+            reference: Signal::Constant(0.0),
+            disturbance: Disturbance::default(),
+            measurement_noise: 0.0,
+            x0: vec![0.0, 0.0],
+            x0_spread: Vec::new(),
+            eta0: Vec::new(),
+            eta0_spread: Vec::new(),
+            uncertainty: Vec::new(),
+            seed: 0,
+            transient: steps / 2,
+            threshold: 1e6,
+            hf_cutoff: 0.25,
+        }
+    }
+
     /// W1's ship (its own loop instance, with the precomputed kernel): every build gives
     /// the same bits, and a lane's result does not depend on its batch.
     #[test]
@@ -821,22 +847,15 @@ mod tests {
         let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
         let reference: Vec<f64> = (0..402).map(|k| 0.1 * (k as f64 * 0.01).sin()).collect();
         let scenario = Scenario {
-            steps: 400,
             reference: Signal::Samples(&reference),
             disturbance: Disturbance::matched(Process::Gaussian {
                 mean: 0.05,
                 std: 0.01,
             }),
-            measurement_noise: 0.0,
             x0: vec![-0.05, 0.0],
-            x0_spread: Vec::new(),
-            eta0: Vec::new(),
-            eta0_spread: Vec::new(),
             uncertainty: (1..4).map(|i| (i, Uncertainty::Uniform(0.05))).collect(),
             seed: 3,
-            transient: 200,
-            threshold: 1e6,
-            hf_cutoff: 0.25,
+            ..plain_scenario(400)
         };
         let study = Study {
             plant: &plant,
@@ -863,14 +882,7 @@ mod tests {
         let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
         let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
         let mut scenario = Scenario {
-            steps: 20,
-            reference: Signal::Constant(0.0),
-            disturbance: Disturbance::matched(Process::Constant(0.0)),
-            measurement_noise: 0.0,
             x0: vec![0.1, 0.0],
-            x0_spread: Vec::new(),
-            eta0: Vec::new(),
-            eta0_spread: Vec::new(),
             // A 400 % spread of T makes some draws negative (invalid); K normal.
             uncertainty: vec![
                 (1, Uncertainty::Uniform(4.0)),
@@ -878,9 +890,7 @@ mod tests {
                 (3, Uncertainty::Uniform(0.05)),
             ],
             seed: 5,
-            transient: 10,
-            threshold: 1e6,
-            hf_cutoff: 0.25,
+            ..plain_scenario(20)
         };
         let study = Study {
             plant: &plant,
@@ -889,7 +899,7 @@ mod tests {
             scenario: &scenario,
         };
         let runs: [u64; BATCH] = std::array::from_fn(|l| 40 + 3 * l as u64);
-        let out = run_batch(&study, &runs, &mut [const { None }; BATCH]);
+        let out = on_big_stack(|| run_batch(&study, &runs, &mut [const { None }; BATCH]));
         let rng = Rng::new(5);
         let nominal = plant.param_values();
         let mut invalid = 0;
