@@ -220,11 +220,12 @@ impl Real for f64 {
 #[repr(C, align(64))]
 pub struct Lanes<const L: usize>(pub [f64; L]);
 
-// The lane loops below index `Lanes` values in place: a temporary `[f64; L]` (a copy
-// of `.0`, or an array iterator) is aligned to 8 or 16 bytes only, and in the batch
-// loop such temporaries became stack slots whose 512-bit accesses split cache lines
-// and which LLVM took apart into 128-bit pieces (measured in the Python extension's
-// build: ~10 % more instructions in the W1 loop).
+// The lane loops below fill a fresh `Lanes` (64-byte aligned). A temporary `[f64; L]`
+// (a copy of `.0`, or an array iterator) is aligned to 8 or 16 bytes only: in the
+// batch loop such temporaries became stack slots that LLVM took apart into 128-bit
+// pieces (the Python extension's W1 loop had ~10 % more instructions for it). Starting
+// from a copy of `self` instead would copy a `Lanes<1>`'s 56 bytes of padding on every
+// operation (`simulate`: 38 -> 99 us).
 impl<const L: usize> Lanes<L> {
     /// Lane-wise map.
     #[inline(always)]
