@@ -111,11 +111,17 @@ pub fn monte_carlo<C: Controller + Sync>(
                 let n = metrics.len();
                 // A partial last batch repeats its last run in the spare lanes (results discarded).
                 let lanes: [u64; BATCH] = std::array::from_fn(|l| start + l.min(n - 1) as u64);
-                let mut traces: Vec<Option<Trajectory>> = (0..BATCH)
-                    .map(|l| {
-                        (l < n && record.contains(&lanes[l])).then(|| Trajectory::new(steps, r, m))
-                    })
-                    .collect();
+                // Studies without recorded runs allocate nothing here (this vector is ~8 kB).
+                let mut traces: Vec<Option<Trajectory>> = if record.is_empty() {
+                    Vec::new()
+                } else {
+                    (0..BATCH)
+                        .map(|l| {
+                            (l < n && record.contains(&lanes[l]))
+                                .then(|| Trajectory::new(steps, r, m))
+                        })
+                        .collect()
+                };
                 let mut recorders: [Option<&mut Trajectory>; BATCH] = [const { None }; BATCH];
                 for (slot, trace) in recorders.iter_mut().zip(traces.iter_mut()) {
                     *slot = trace.as_mut();
