@@ -10,6 +10,7 @@ __all__ = [
     "PLANT_KINDS",
     "DIVERGENCE_REASONS",
     "BATCH",
+    "METRIC_NAMES",
     "Plant",
     "SMPC",
     "ReachingLawSMC",
@@ -21,6 +22,7 @@ __all__ = [
 
 DIVERGENCE_REASONS: list[str]
 BATCH: int
+METRIC_NAMES: list[str]
 
 PLANT_KINDS: list[str]
 

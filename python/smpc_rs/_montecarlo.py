@@ -28,21 +28,7 @@ __all__ = ["MonteCarloResult", "SweepResult", "monte_carlo", "sweep", "METRICS"]
 MAX_THREADS = 1024
 
 #: Per-run metrics, in the order of ``MonteCarloResult.metrics``.
-METRICS = (
-    "rms_error",
-    "max_abs_error",
-    "max_abs_s",
-    "tv_u",
-    "effort",
-    "max_abs_u",
-    "max_abs_eta",
-    "du_sign_changes",
-    "rms_du",
-    "hf_share",
-    "diverged",
-    "diverged_at",
-    "diverged_reason",
-)
+METRICS = (*_core.METRIC_NAMES, "diverged", "diverged_at", "diverged_reason")
 
 
 def _pandas() -> Any:
@@ -89,7 +75,7 @@ class MonteCarloResult:
     def summary(self) -> dict[str, float]:
         """Mean of each numeric metric over the runs that did not diverge, and the diverged fraction."""
         ok = ~self.metrics["diverged"]
-        out = {f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan for m in METRICS[:10]}
+        out = {f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan for m in _core.METRIC_NAMES}
         out["diverged_fraction"] = float(np.mean(~ok))
         return out
 
@@ -206,7 +192,7 @@ def monte_carlo(
             bar.close()
 
     reasons = np.array([None, *_core.DIVERGENCE_REASONS], dtype=object)
-    metrics = {m: out[m] for m in METRICS[:10]}
+    metrics = {m: out[m] for m in _core.METRIC_NAMES}
     metrics["diverged"] = out["diverged_at"] >= 0
     metrics["diverged_at"] = out["diverged_at"]
     metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]

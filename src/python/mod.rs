@@ -286,22 +286,25 @@ fn raise_callback_errors(plant: &PyPlant, model: Option<&PyPlant>) -> PyResult<(
     model.map_or(Ok(()), PyPlant::take_error)
 }
 
+/// The per-run metric columns, in the order `metrics_dict` fills them (exported to
+/// Python as `_core.METRIC_NAMES`).
+const METRIC_NAMES: [&str; 10] = [
+    "rms_error",
+    "max_abs_error",
+    "max_abs_s",
+    "tv_u",
+    "effort",
+    "max_abs_u",
+    "max_abs_eta",
+    "du_sign_changes",
+    "rms_du",
+    "hf_share",
+];
+
 /// The metric columns of a study, one array per metric, filled in one pass over the
 /// runs (a column at a time through function pointers cost ~10x more: 0.2 ms of a
 /// 20,000-run study).
 fn metrics_dict<'py>(py: Python<'py>, metrics: &[RunMetrics]) -> PyResult<Bound<'py, PyDict>> {
-    const NAMES: [&str; 10] = [
-        "rms_error",
-        "max_abs_error",
-        "max_abs_s",
-        "tv_u",
-        "effort",
-        "max_abs_u",
-        "max_abs_eta",
-        "du_sign_changes",
-        "rms_du",
-        "hf_share",
-    ];
     let mut columns: [Vec<f64>; 10] = std::array::from_fn(|_| Vec::with_capacity(metrics.len()));
     for m in metrics {
         let row = [
@@ -321,7 +324,7 @@ fn metrics_dict<'py>(py: Python<'py>, metrics: &[RunMetrics]) -> PyResult<Bound<
         }
     }
     let dict = PyDict::new(py);
-    for (name, column) in NAMES.into_iter().zip(columns) {
+    for (name, column) in METRIC_NAMES.into_iter().zip(columns) {
         dict.set_item(name, PyArray1::from_vec(py, column))?;
     }
     Ok(dict)
@@ -453,5 +456,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
             .collect::<Vec<_>>(),
     )?;
     m.add("BATCH", crate::engine::BATCH)?;
+    m.add("METRIC_NAMES", METRIC_NAMES.to_vec())?;
     Ok(())
 }
