@@ -189,7 +189,7 @@ impl<C: Controller> Study<'_, C> {
         let nominal = self.plant.param_values();
         let mut values: Vec<Lanes<L>> = nominal.iter().map(|&v| Lanes::splat(v)).collect();
         for (index, u) in &self.scenario.uncertainty {
-            values[*index] = Lanes(u.draw_lanes(nominal[*index], rng, runs, *index));
+            values[*index] = u.draw_lanes(nominal[*index], rng, runs, *index);
         }
         values
     }

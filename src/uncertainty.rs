@@ -2,6 +2,7 @@
 //! keeps the nominal model. Draws are pure functions of `(seed, run, parameter)`.
 
 use crate::error::{Error, Result};
+use crate::lanes::Lanes;
 use crate::random::{box_muller, stream, Rng, PER_RUN};
 
 /// How one parameter `p` is drawn per run.
@@ -55,9 +56,12 @@ impl Uncertainty {
         rng: &Rng,
         runs: &[u64; L],
         index: usize,
-    ) -> [f64; L] {
-        let (u1, u2) = rng.uniform_pairs(runs, PER_RUN, stream::PARAMETER + index as u32);
-        std::array::from_fn(|l| self.value_of(nominal, u1.0[l], u2.0[l]))
+    ) -> Lanes<L> {
+        let (mut u1, u2) = rng.uniform_pairs(runs, PER_RUN, stream::PARAMETER + index as u32);
+        for (v, u2) in u1.0.iter_mut().zip(u2.0.iter()) {
+            *v = self.value_of(nominal, *v, *u2);
+        }
+        u1
     }
 
     /// The drawn value from the two uniforms of the parameter's `(run, PER_RUN, stream)`
@@ -90,7 +94,7 @@ mod tests {
             let lanes = u.draw_lanes(3.0, &rng, &runs, index);
             for (l, &run) in runs.iter().enumerate() {
                 let drawn = u.draw(3.0, &rng, run, index);
-                assert_eq!(lanes[l].to_bits(), drawn.to_bits(), "{u:?} lane {l}");
+                assert_eq!(lanes.0[l].to_bits(), drawn.to_bits(), "{u:?} lane {l}");
                 // The definitions, through the generator's scalar draws.
                 let s = stream::PARAMETER + index as u32;
                 let want = match u {
