@@ -9,7 +9,7 @@
 use crate::control::{Controller, Observation};
 use crate::disturbance::{Channel, DisturbanceLanes};
 use crate::lanes::{Lanes, Real};
-use crate::metrics::{MetricValues, MetricsAcc};
+use crate::metrics::{Accumulate, BlockedMetrics, MetricValues, MetricsAcc, GROUP};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::random::{stream, Rng, PER_RUN};
 use crate::scenario::Scenario;
@@ -321,7 +321,6 @@ fn run_batch_portable<C: Controller, const L: usize>(
     recorders: &mut [Option<&mut Trajectory>; L],
 ) -> BatchOutput<L> {
     let sc = study.scenario;
-    let steps = sc.steps;
     let rng = Rng::new(sc.seed);
 
     // Per-run draws: true plant parameters (invalid draws stop the run at k = 0).
@@ -330,12 +329,12 @@ fn run_batch_portable<C: Controller, const L: usize>(
     let nominal = study.plant.param_values();
     let params = study.draw_params(&rng, runs);
     // Validated once per lane (validation formats names, so it is not free).
-    let mut values = vec![0.0; nominal.len()];
+    let mut drawn = vec![0.0; nominal.len()];
     let valid: [bool; L] = std::array::from_fn(|l| {
-        for (v, p) in values.iter_mut().zip(&params) {
+        for (v, p) in drawn.iter_mut().zip(&params) {
             *v = p.0[l];
         }
-        study.plant.validate_values(&values).is_ok()
+        study.plant.validate_values(&drawn).is_ok()
     });
     let lane_params: Vec<Lanes<L>> = params
         .iter()
@@ -373,28 +372,29 @@ fn run_batch_portable<C: Controller, const L: usize>(
     // there the arrays were measured slower (142 -> 158 us per batch of 16 runs), so they
     // keep vectors, as other plants do; a study without recorded runs gets a loop
     // without the recording code (148 vs 157 us per batch).
-    let metrics = match (&plant, study.model) {
+    let values = match (&plant, study.model) {
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
             let (p, m) = (p.kernel(), m.splat_kernel());
             macro_rules! ship_loop {
-                ($x:ty, $e:ty, $record:literal) => {
-                    step_loop::<_, _, _, $x, $e, L, $record>(study, runs, recorders, &p, &m, lanes)
+                ($x:ty, $e:ty, $a:ty, $record:literal) => {
+                    step_loop::<_, _, _, $x, $e, $a, L, $record>(
+                        study, runs, recorders, &p, &m, lanes,
+                    )
                 };
             }
             if L == 1 {
-                ship_loop!(Fixed<L, 2>, Fixed<L, 0>, true)
+                ship_loop!(Fixed<L, 2>, Fixed<L, 0>, MetricsAcc<Lanes<L>>, true)
             } else if recorders.iter().all(Option::is_none) {
-                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, false)
+                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, false)
             } else {
-                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, true)
+                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, true)
             }
         }
-        _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, L, true>(
+        _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, L, true>(
             study, runs, recorders, &plant, &model, lanes,
         ),
     };
 
-    let values = metrics.finish(steps);
     let metrics = std::array::from_fn(|l| {
         if alive[l] {
             RunMetrics::from(MetricValues {
@@ -575,7 +575,7 @@ fn input_violation(g: f64, u: f64, threshold: f64) -> Option<DivergenceReason> {
 }
 
 /// The step loop over a plant `P` and a model `M` (see [`run_batch`]); returns the
-/// accumulated metrics.
+/// metrics of the runs.
 #[inline(always)]
 fn step_loop<
     C: Controller,
@@ -583,6 +583,7 @@ fn step_loop<
     M: Plant<Lanes<L>>,
     X: Buf<L>,
     E: Buf<L>,
+    A: Accumulate<Lanes<L>>,
     const L: usize,
     const RECORD: bool,
 >(
@@ -592,7 +593,7 @@ fn step_loop<
     plant: &P,
     model: &M,
     lanes: LaneState<'_, L>,
-) -> MetricsAcc<Lanes<L>> {
+) -> MetricValues<Lanes<L>> {
     let LaneState { alive, divergence } = lanes;
     let sc = study.scenario;
     let (r, m, steps) = (plant.r(), plant.eta_dim(), sc.steps);
@@ -637,7 +638,7 @@ fn step_loop<
     let fresh = if unmatched { 0 } else { r - 1 };
     let gain_constant = model.gain_is_constant();
     let mut live = live_mask(alive);
-    let mut metrics = MetricsAcc::<Lanes<L>>::new(sc.transient, sc.hf_cutoff);
+    let mut metrics = A::new(sc.transient, sc.hf_cutoff);
 
     for k in 0..steps {
         // 2. Measurement (optionally noisy) and tracking error xi_tilde(k) = xi(k) - xi_d(k).
@@ -751,7 +752,7 @@ fn step_loop<
             break;
         }
     }
-    metrics
+    metrics.finish(steps)
 }
 
 #[cfg(test)]

@@ -237,6 +237,20 @@ impl<const L: usize> Lanes<L> {
         out
     }
 
+    /// Lanes `c W .. (c + 1) W`.
+    #[inline(always)]
+    pub fn chunk<const W: usize>(&self, c: usize) -> Lanes<W> {
+        let mut out = Lanes([0.0; W]);
+        out.0.copy_from_slice(&self.0[c * W..(c + 1) * W]);
+        out
+    }
+
+    /// Sets lanes `c W .. (c + 1) W` to `v`.
+    #[inline(always)]
+    pub fn set_chunk<const W: usize>(&mut self, c: usize, v: Lanes<W>) {
+        self.0[c * W..(c + 1) * W].copy_from_slice(&v.0);
+    }
+
     /// Lane-wise combination of two batches.
     #[inline(always)]
     pub fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {

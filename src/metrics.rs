@@ -5,7 +5,7 @@
 //! Window metrics cover `k in [transient, steps)`; increments `du(k) = u(k) - u(k-1)`
 //! count when both steps are in the window.
 
-use crate::lanes::Real;
+use crate::lanes::{Lanes, Real};
 
 /// A second-order Butterworth high-pass (bilinear transform), direct form I.
 #[derive(Debug, Clone, Copy)]
@@ -95,10 +95,23 @@ impl<V: Real> MetricsAcc<V> {
     /// Adds step `k`: tracking error `e = y - y_d`, sliding variable, input, internal state.
     #[inline(always)]
     pub fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]) {
-        self.max_u = self.max_u.max(u.abs());
+        self.update_eta(eta);
+        self.update_output(k, e, s, u);
+    }
+
+    /// Adds step `k`'s internal state (to the whole-run maximum of `|eta_i|`), in any order
+    /// relative to [`MetricsAcc::update_output`] (the two touch different accumulators).
+    #[inline(always)]
+    pub fn update_eta(&mut self, eta: &[V]) {
         for x in eta {
             self.max_eta = self.max_eta.max(x.abs());
         }
+    }
+
+    /// Adds step `k`'s tracking error `e = y - y_d`, sliding variable and input (steps in order).
+    #[inline(always)]
+    fn update_output(&mut self, k: usize, e: V, s: V, u: V) {
+        self.max_u = self.max_u.max(u.abs());
         if k >= self.transient {
             self.sum_e2 = e.mul_add(e, self.sum_e2);
             self.max_e = self.max_e.max(e.abs());
@@ -153,6 +166,162 @@ impl<V: Real> MetricsAcc<V> {
     }
 }
 
+impl<const L: usize> MetricsAcc<Lanes<L>> {
+    /// The accumulators of lanes `c W .. (c + 1) W`.
+    #[inline(always)]
+    fn group<const W: usize>(&self, c: usize) -> MetricsAcc<Lanes<W>> {
+        MetricsAcc {
+            hp: self.hp,
+            transient: self.transient,
+            sum_e2: self.sum_e2.chunk(c),
+            max_e: self.max_e.chunk(c),
+            max_s: self.max_s.chunk(c),
+            sum_u2: self.sum_u2.chunk(c),
+            max_u: self.max_u.chunk(c),
+            max_eta: self.max_eta.chunk(c),
+            prev_u: self.prev_u.chunk(c),
+            prev2_u: self.prev2_u.chunk(c),
+            tv_u: self.tv_u.chunk(c),
+            sum_du2: self.sum_du2.chunk(c),
+            sign_changes: self.sign_changes.chunk(c),
+            y1: self.y1.chunk(c),
+            y2: self.y2.chunk(c),
+            sum_hp2: self.sum_hp2.chunk(c),
+        }
+    }
+
+    /// Sets the accumulators of lanes `c W .. (c + 1) W`.
+    #[inline(always)]
+    fn set_group<const W: usize>(&mut self, c: usize, g: &MetricsAcc<Lanes<W>>) {
+        self.sum_e2.set_chunk(c, g.sum_e2);
+        self.max_e.set_chunk(c, g.max_e);
+        self.max_s.set_chunk(c, g.max_s);
+        self.sum_u2.set_chunk(c, g.sum_u2);
+        self.max_u.set_chunk(c, g.max_u);
+        self.max_eta.set_chunk(c, g.max_eta);
+        self.prev_u.set_chunk(c, g.prev_u);
+        self.prev2_u.set_chunk(c, g.prev2_u);
+        self.tv_u.set_chunk(c, g.tv_u);
+        self.sum_du2.set_chunk(c, g.sum_du2);
+        self.sign_changes.set_chunk(c, g.sign_changes);
+        self.y1.set_chunk(c, g.y1);
+        self.y2.set_chunk(c, g.y2);
+        self.sum_hp2.set_chunk(c, g.sum_hp2);
+    }
+}
+
+/// How the step loop takes in its metrics: step by step ([`MetricsAcc`]: a single run,
+/// latency-bound) or in blocks ([`BlockedMetrics`]: a batch, short of registers).
+pub trait Accumulate<V> {
+    fn new(transient: usize, hf_cutoff: f64) -> Self;
+    /// Adds step `k` (steps in order from 0): as [`MetricsAcc::update`].
+    fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]);
+    /// The metrics of runs of `steps` steps (as [`MetricsAcc::finish`]).
+    fn finish(self, steps: usize) -> MetricValues<V>;
+}
+
+impl<V: Real> Accumulate<V> for MetricsAcc<V> {
+    fn new(transient: usize, hf_cutoff: f64) -> Self {
+        MetricsAcc::new(transient, hf_cutoff)
+    }
+    #[inline(always)]
+    fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]) {
+        MetricsAcc::update(self, k, e, s, u, eta)
+    }
+    #[inline(always)]
+    fn finish(self, steps: usize) -> MetricValues<V> {
+        MetricsAcc::finish(&self, steps)
+    }
+}
+
+/// Steps a [`BlockedMetrics`] buffers before taking them in (W1, one batch of 32
+/// runs: 230 us per batch unbuffered, 219 / 217 / 216 us with 4 / 8 / 16).
+pub const BLOCK: usize = 8;
+
+/// Lanes per group of a [`BlockedMetrics`] in the engine: one AVX-512 register (two
+/// AVX2 ones: there too the blocked metrics measured faster, 426 -> 412 us per W1 batch).
+/// The engine's builds share it: a const generic per build changed the AVX-512 loop's
+/// code for the worse (217 -> 227 us per batch, with the same operations).
+pub const GROUP: usize = 8;
+
+/// The metrics of a batch of `L` runs, taken in [`BLOCK`] steps at a time and `W` lanes
+/// (one vector register) at a time: over a block, one lane group's 14 accumulators stay
+/// in registers. Taken in step by step, every accumulator of every lane is loaded and
+/// stored every step, since the batch loop has no registers left for them. Lane by lane
+/// the same operations in the same order as [`MetricsAcc::update`], so the same bits.
+/// A batch that is not a whole number of groups (`L % W != 0`: a single run) is taken
+/// in step by step.
+pub struct BlockedMetrics<const L: usize, const W: usize> {
+    acc: MetricsAcc<Lanes<L>>,
+    /// The buffered steps are `first .. first + len`.
+    first: usize,
+    len: usize,
+    e: [Lanes<L>; BLOCK],
+    s: [Lanes<L>; BLOCK],
+    u: [Lanes<L>; BLOCK],
+}
+
+impl<const L: usize, const W: usize> Accumulate<Lanes<L>> for BlockedMetrics<L, W> {
+    fn new(transient: usize, hf_cutoff: f64) -> Self {
+        let z = Lanes::splat(0.0);
+        BlockedMetrics {
+            acc: MetricsAcc::new(transient, hf_cutoff),
+            first: 0,
+            len: 0,
+            e: [z; BLOCK],
+            s: [z; BLOCK],
+            u: [z; BLOCK],
+        }
+    }
+
+    #[inline(always)]
+    fn update(&mut self, k: usize, e: Lanes<L>, s: Lanes<L>, u: Lanes<L>, eta: &[Lanes<L>]) {
+        if L % W != 0 {
+            self.acc.update(k, e, s, u, eta);
+            return;
+        }
+        self.acc.update_eta(eta);
+        if self.len == 0 {
+            self.first = k;
+        }
+        let j = self.len;
+        self.e[j] = e;
+        self.s[j] = s;
+        self.u[j] = u;
+        self.len += 1;
+        if self.len == BLOCK {
+            self.flush();
+        }
+    }
+
+    #[inline(always)]
+    fn finish(mut self, steps: usize) -> MetricValues<Lanes<L>> {
+        self.flush();
+        self.acc.finish(steps)
+    }
+}
+
+impl<const L: usize, const W: usize> BlockedMetrics<L, W> {
+    /// Takes in the buffered steps, lane group by lane group.
+    #[inline(always)]
+    fn flush(&mut self) {
+        let (first, len) = (self.first, self.len);
+        for c in 0..L / W {
+            let mut group = self.acc.group::<W>(c);
+            for j in 0..len {
+                group.update_output(
+                    first + j,
+                    self.e[j].chunk(c),
+                    self.s[j].chunk(c),
+                    self.u[j].chunk(c),
+                );
+            }
+            self.acc.set_group(c, &group);
+        }
+        self.len = 0;
+    }
+}
+
 /// The metrics of a recorded run (`eta` row-major `(steps, eta_dim)`).
 #[allow(clippy::too_many_arguments)]
 pub fn trajectory_metrics(
@@ -176,4 +345,85 @@ pub fn trajectory_metrics(
         );
     }
     acc.finish(y.len())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::random::Rng;
+
+    /// `BlockedMetrics<L, W>` against one scalar `MetricsAcc` per lane, bit for bit:
+    /// blocks cut anywhere relative to the window start, a last partial block, and
+    /// increments of both signs and zero (sign changes).
+    fn blocked_equals_per_lane<const L: usize, const W: usize>(steps: usize, transient: usize) {
+        let rng = Rng::new(7);
+        let value = |l: usize, k: usize, what: u32| -> f64 {
+            let v = 2.0 * rng.uniform(l as u64, k as u32, what) - 1.0;
+            // Some repeated inputs, so that some increments are exactly zero.
+            if what == 2 && k % 5 == 3 {
+                2.0 * rng.uniform(l as u64, k as u32 - 1, what) - 1.0
+            } else {
+                v
+            }
+        };
+        let lanes = |k: usize, what: u32| Lanes::<L>(std::array::from_fn(|l| value(l, k, what)));
+        let mut blocked = <BlockedMetrics<L, W> as Accumulate<_>>::new(transient, 0.2);
+        let mut scalar: Vec<MetricsAcc<f64>> =
+            (0..L).map(|_| MetricsAcc::new(transient, 0.2)).collect();
+        for k in 0..steps {
+            let eta = [lanes(k, 3), lanes(k, 4)];
+            blocked.update(k, lanes(k, 0), lanes(k, 1), lanes(k, 2), &eta);
+            for (l, acc) in scalar.iter_mut().enumerate() {
+                let eta = [value(l, k, 3), value(l, k, 4)];
+                acc.update(k, value(l, k, 0), value(l, k, 1), value(l, k, 2), &eta);
+            }
+        }
+        let got = blocked.finish(steps);
+        for (l, acc) in scalar.iter().enumerate() {
+            let want = acc.finish(steps);
+            let pairs = [
+                (got.rms_error, want.rms_error),
+                (got.max_abs_error, want.max_abs_error),
+                (got.max_abs_s, want.max_abs_s),
+                (got.tv_u, want.tv_u),
+                (got.effort, want.effort),
+                (got.max_abs_u, want.max_abs_u),
+                (got.max_abs_eta, want.max_abs_eta),
+                (got.du_sign_changes, want.du_sign_changes),
+                (got.rms_du, want.rms_du),
+                (got.hf_share, want.hf_share),
+            ];
+            for (i, (g, w)) in pairs.iter().enumerate() {
+                assert_eq!(
+                    g.0[l].to_bits(),
+                    w.to_bits(),
+                    "L {L} W {W} steps {steps} transient {transient} lane {l} metric {i}: {} vs {w}",
+                    g.0[l]
+                );
+            }
+        }
+        // The data exercise the sign-change count (on windows long enough to have some).
+        assert!(scalar[0].finish(steps).du_sign_changes > 0.0 || steps < transient + 20);
+    }
+
+    #[test]
+    fn blocked_metrics_give_the_per_lane_bits() {
+        for (steps, transient) in [
+            (37, 0),
+            (37, 3),
+            (37, 7),
+            (37, 8),
+            (37, 36),
+            (8, 2),
+            (5, 1),
+            (64, 20),
+        ] {
+            blocked_equals_per_lane::<16, 2>(steps, transient);
+            blocked_equals_per_lane::<16, 4>(steps, transient);
+            blocked_equals_per_lane::<16, 8>(steps, transient);
+            // Not a whole number of groups: taken in step by step.
+            blocked_equals_per_lane::<3, 2>(steps, transient);
+            blocked_equals_per_lane::<1, 8>(steps, transient);
+        }
+    }
 }
