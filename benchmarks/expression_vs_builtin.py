@@ -21,17 +21,24 @@ CTRL = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5)
 STEPS, RUNS = 2000, 20_000
 
 
-def ns_per_step(plant) -> float:
-    times = []
-    for _ in range(5):
-        t = time.perf_counter()
-        sr.monte_carlo(plant, CTRL, STEPS, RUNS, x0=[-0.05, 0.0], disturbance=0.05, uncertainty={"K": 0.05}, threads=1)
-        times.append(time.perf_counter() - t)
-    return statistics.median(times) / (STEPS * RUNS) * 1e9
+def seconds(plant) -> float:
+    t = time.perf_counter()
+    sr.monte_carlo(plant, CTRL, STEPS, RUNS, x0=[-0.05, 0.0], disturbance=0.05, uncertainty={"K": 0.05}, threads=1)
+    return time.perf_counter() - t
+
+
+def ns_per_step(repeats: int = 7) -> tuple[float, float]:
+    """Median ns per step of the built-in ship and of its Expression copy, the two timed
+    in turn (so that a busy period of this shared machine slows both, not one)."""
+    times = {"builtin": [], "expr": []}
+    for _ in range(repeats):
+        times["builtin"].append(seconds(SHIP))
+        times["expr"].append(seconds(EXPR))
+    return tuple(statistics.median(times[k]) / (STEPS * RUNS) * 1e9 for k in ("builtin", "expr"))
 
 
 if __name__ == "__main__":
-    builtin, expr = ns_per_step(SHIP), ns_per_step(EXPR)
+    builtin, expr = ns_per_step()
     print(f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, 1 thread")
     print(f"built-in ShipCourse: {builtin:.2f} ns/step")
     print(f"Expression copy:     {expr:.2f} ns/step")
