@@ -371,7 +371,9 @@ fn run_batch_portable<C: Controller, const L: usize>(
     // 2000 steps). Wide batches are throughput-bound and already short of registers:
     // there the arrays were measured slower (142 -> 158 us per batch of 16 runs), so they
     // keep vectors, as other plants do; a study without recorded runs gets a loop
-    // without the recording code (148 vs 157 us per batch).
+    // without the recording code (148 vs 157 us per batch). Batches take in their
+    // metrics in blocks (`BlockedMetrics`: 231 -> 217 us per batch); the single run keeps
+    // the step-by-step accumulator (buffered, `simulate` took 57 instead of 39 us).
     let values = match (&plant, study.model) {
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
             let (p, m) = (p.kernel(), m.splat_kernel());

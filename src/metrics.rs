@@ -421,6 +421,8 @@ mod tests {
             blocked_equals_per_lane::<16, 2>(steps, transient);
             blocked_equals_per_lane::<16, 4>(steps, transient);
             blocked_equals_per_lane::<16, 8>(steps, transient);
+            // The engine's batch and group.
+            blocked_equals_per_lane::<{ crate::engine::BATCH }, GROUP>(steps, transient);
             // Not a whole number of groups: taken in step by step.
             blocked_equals_per_lane::<3, 2>(steps, transient);
             blocked_equals_per_lane::<1, 8>(steps, transient);

@@ -5,7 +5,10 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use smpc_rs::control::InputBounds;
-use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc};
+use smpc_rs::disturbance::{Disturbance, Process};
+use smpc_rs::engine::{run_batch, Study, BATCH};
+use smpc_rs::uncertainty::Uncertainty;
+use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Scenario, Signal, Smpc};
 
 struct Counting;
 
@@ -86,4 +89,61 @@ fn allocation_count_does_not_grow_with_steps() {
         assert_eq!(short, long, "{kind}: allocations inside the step loop");
         assert!(short > 0, "the counter works");
     }
+}
+
+/// Allocations of one W1-like batch of `BATCH` runs (drawn parameters, Gaussian
+/// disturbance: the Monte Carlo path, whose metrics are taken in blocks).
+fn batch_allocations_for(steps: usize) -> usize {
+    let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+    let reference: Vec<f64> = (0..steps + 2)
+        .map(|k| 0.1 * (k as f64 * 0.01).sin())
+        .collect();
+    let scenario = Scenario {
+        steps,
+        reference: Signal::Samples(&reference),
+        disturbance: Disturbance::matched(Process::Gaussian {
+            mean: 0.05,
+            std: 0.01,
+        }),
+        measurement_noise: 0.0,
+        x0: vec![-0.05, 0.0],
+        x0_spread: Vec::new(),
+        eta0: Vec::new(),
+        eta0_spread: Vec::new(),
+        uncertainty: (1..4).map(|p| (p, Uncertainty::Uniform(0.05))).collect(),
+        seed: 3,
+        transient: steps / 2,
+        threshold: 1e6,
+        hf_cutoff: 0.25,
+    };
+    let study = Study {
+        plant: &ship,
+        model: &ship,
+        controller: &ctrl,
+        scenario: &scenario,
+    };
+    let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
+    let before = ALLOCATIONS.with(Cell::get);
+    let out = run_batch::<Smpc, BATCH>(&study, &runs, &mut [const { None }; BATCH]);
+    let after = ALLOCATIONS.with(Cell::get);
+    assert!(out
+        .metrics
+        .iter()
+        .all(|m| m.divergence.is_none() && m.rms_error.is_finite()));
+    after - before
+}
+
+#[test]
+fn batches_allocate_nothing_in_the_loop() {
+    // On a thread with a large stack: a test build inlines the 32-lane loop into one
+    // frame larger than a test thread's 2 MiB.
+    let (short, long) = std::thread::Builder::new()
+        .stack_size(32 << 20)
+        .spawn(|| (batch_allocations_for(10), batch_allocations_for(10_000)))
+        .unwrap()
+        .join()
+        .unwrap();
+    assert_eq!(short, long, "allocations inside the batch loop");
+    assert!(short > 0, "the counter works");
 }
