@@ -276,7 +276,7 @@ impl<const L: usize, const W: usize> Accumulate<Lanes<L>> for BlockedMetrics<L, 
 
     #[inline(always)]
     fn update(&mut self, k: usize, e: Lanes<L>, s: Lanes<L>, u: Lanes<L>, eta: &[Lanes<L>]) {
-        if L % W != 0 {
+        if !L.is_multiple_of(W) {
             self.acc.update(k, e, s, u, eta);
             return;
         }
