@@ -99,23 +99,24 @@ fn batch_allocations_for(steps: usize) -> usize {
     let reference: Vec<f64> = (0..steps + 2)
         .map(|k| 0.1 * (k as f64 * 0.01).sin())
         .collect();
-    let scenario = Scenario {
+    let cfg = RunConfig {
         steps,
         reference: Signal::Samples(&reference),
-        disturbance: Disturbance::matched(Process::Gaussian {
-            mean: 0.05,
-            std: 0.01,
-        }),
-        measurement_noise: 0.0,
-        x0: vec![-0.05, 0.0],
-        x0_spread: Vec::new(),
-        eta0: Vec::new(),
-        eta0_spread: Vec::new(),
-        uncertainty: (1..4).map(|p| (p, Uncertainty::Uniform(0.05))).collect(),
-        seed: 3,
-        transient: steps / 2,
+        disturbance: Signal::Constant(0.0),
+        x0: &[-0.05, 0.0],
+        eta0: None,
         threshold: 1e6,
-        hf_cutoff: 0.25,
+    };
+    let gaussian = Process::Gaussian {
+        mean: 0.05,
+        std: 0.01,
+    };
+    let scenario = Scenario {
+        disturbance: Disturbance::matched(gaussian),
+        // T, K and alpha drawn per run.
+        uncertainty: (1..4).map(|p| (p, Uncertainty::Uniform(0.05))).collect(),
+        transient: steps / 2,
+        ..cfg.scenario(&ship)
     };
     let study = Study {
         plant: &ship,
