@@ -100,7 +100,7 @@ impl<V: Real> MetricsAcc<V> {
     }
 
     /// Adds step `k`'s internal state (to the whole-run maximum of `|eta_i|`), in any order
-    /// relative to [`MetricsAcc::update_output`] (the two touch different accumulators).
+    /// relative to the step's output (`update_output`: the two touch different accumulators).
     #[inline(always)]
     pub fn update_eta(&mut self, eta: &[V]) {
         for x in eta {
