@@ -1,6 +1,8 @@
 //! Per-run metrics, accumulated step by step (so a study keeps no trajectories),
 //! over one run (`f64`) or a batch of runs in lock-step. The same accumulator
 //! serves Monte Carlo studies and `SimulationResult.metrics()`: one definition.
+//! A batch feeds it in blocks of steps, a group of lanes at a time
+//! ([`BlockedMetrics`]), which changes where the values wait, not what is computed.
 //!
 //! Window metrics cover `k in [transient, steps)`; increments `du(k) = u(k) - u(k-1)`
 //! count when both steps are in the window.
