@@ -366,30 +366,30 @@ fn run_batch_portable<C: Controller, const L: usize>(
         alive: &mut alive,
         divergence: &mut divergence,
     };
-    // For a single run (latency-bound: `simulate`) the ship's state (r = 2, no eta) is
-    // held in fixed-size arrays, so it stays in registers across steps (57 -> 50 us per
-    // 2000 steps). Wide batches are throughput-bound and already short of registers:
-    // there the arrays were measured slower (142 -> 158 us per batch of 16 runs), so they
-    // keep vectors, as other plants do; a study without recorded runs gets a loop
-    // without the recording code (148 vs 157 us per batch). Batches take in their
-    // metrics in blocks (`BlockedMetrics`: 231 -> 217 us per batch); the single run keeps
-    // the step-by-step accumulator (buffered, `simulate` took 57 instead of 39 us).
+    // The ship's state (r = 2, no eta) is held in fixed-size arrays, so it stays in
+    // registers across steps: for a single run (latency-bound: `simulate`) 57 -> 50 us
+    // per 2000 steps; for batches too, since their metrics are taken in blocks
+    // (`BlockedMetrics`: 231 -> 217 us per batch of 32, then the arrays 217 -> 205 us;
+    // before the blocks, the metrics' registers made the arrays slower there). Other
+    // plants keep vectors. A study without recorded runs gets a loop without the
+    // recording code (148 vs 157 us per batch). The single run keeps the step-by-step
+    // accumulator (buffered, `simulate` took 57 instead of 39 us).
     let values = match (&plant, study.model) {
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
             let (p, m) = (p.kernel(), m.splat_kernel());
             macro_rules! ship_loop {
-                ($x:ty, $e:ty, $a:ty, $record:literal) => {
-                    step_loop::<_, _, _, $x, $e, $a, L, $record>(
+                ($a:ty, $record:literal) => {
+                    step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record>(
                         study, runs, recorders, &p, &m, lanes,
                     )
                 };
             }
             if L == 1 {
-                ship_loop!(Fixed<L, 2>, Fixed<L, 0>, MetricsAcc<Lanes<L>>, true)
+                ship_loop!(MetricsAcc<Lanes<L>>, true)
             } else if recorders.iter().all(Option::is_none) {
-                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, false)
+                ship_loop!(BlockedMetrics<L, GROUP>, false)
             } else {
-                ship_loop!(Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, true)
+                ship_loop!(BlockedMetrics<L, GROUP>, true)
             }
         }
         _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, L, true>(
