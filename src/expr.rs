@@ -65,26 +65,83 @@ const FUNCTIONS2: [(&str, Fn2); 4] = [
     ("pow", Fn2::Pow),
 ];
 
-/// One instruction of a compiled expression (a stack machine).
+/// A value an instruction reads directly.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Instr {
+pub enum Operand {
     Const(f64),
     Xi(usize),
     Eta(usize),
     Param(usize),
-    Neg,
+    /// A value computed from parameters and constants only, once per batch (see [`Program::prepare`]).
+    Hoisted(usize),
+}
+
+impl Operand {
+    #[inline(always)]
+    fn load<V: Real>(self, xi: &[V], eta: &[V], params: &[V], hoisted: &[V]) -> V {
+        match self {
+            Operand::Const(c) => V::splat(c),
+            Operand::Xi(i) => xi[i],
+            Operand::Eta(i) => eta[i],
+            Operand::Param(j) => params[j],
+            Operand::Hoisted(j) => hoisted[j],
+        }
+    }
+
+    fn is_state(self) -> bool {
+        matches!(self, Operand::Xi(_) | Operand::Eta(_))
+    }
+}
+
+/// The four arithmetic operators.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arith {
     Add,
     Sub,
     Mul,
     Div,
+}
+
+impl Arith {
+    #[inline(always)]
+    fn apply<V: Real>(self, a: V, b: V) -> V {
+        match self {
+            Arith::Add => a + b,
+            Arith::Sub => a - b,
+            Arith::Mul => a * b,
+            Arith::Div => a / b,
+        }
+    }
+}
+
+/// One instruction of a compiled expression (a stack machine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Instr {
+    Push(Operand),
+    Neg,
+    /// `a op b` of the two values on top of the stack.
+    Arith(Arith),
+    /// `a op v` of the value on top of the stack and an operand: an [`Instr::Arith`]
+    /// whose right side is an operand, read without pushing and popping it (the same
+    /// operation on the same values, so the same bits; for 32 lanes each push and pop
+    /// moves 256 bytes).
+    ArithWith(Arith, Operand),
     Pow,
-    /// A value computed from parameters and constants only, once per batch (see [`Program::prepare`]).
-    Hoisted(usize),
     /// `a ^ n` for a literal integer `n`, `|n| <= 16`, by repeated multiplication
     /// (`x^3 = (x*x)*x`, as a hand-written model would compute it, and far cheaper than `powf`).
     PowI(i32),
     Call1(Fn1),
     Call2(Fn2),
+}
+
+impl Instr {
+    /// Whether the instruction reads a state variable.
+    fn reads_state(&self) -> bool {
+        match self {
+            Instr::Push(v) | Instr::ArithWith(_, v) => v.is_state(),
+            _ => false,
+        }
+    }
 }
 
 /// What names mean in an expression.
@@ -119,14 +176,15 @@ impl Node {
         let mut stack: Vec<Node> = Vec::new();
         for &ins in code {
             let node = match ins {
-                Instr::Const(_)
-                | Instr::Xi(_)
-                | Instr::Eta(_)
-                | Instr::Param(_)
-                | Instr::Hoisted(_) => Node::Leaf(ins),
+                Instr::Push(_) => Node::Leaf(ins),
                 Instr::Neg | Instr::PowI(_) | Instr::Call1(_) => {
                     Node::Unary(ins, Box::new(stack.pop().expect("checked")))
                 }
+                Instr::ArithWith(op, v) => Node::Binary(
+                    Instr::Arith(op),
+                    Box::new(stack.pop().expect("checked")),
+                    Box::new(Node::Leaf(Instr::Push(v))),
+                ),
                 _ => {
                     let b = stack.pop().expect("checked");
                     let a = stack.pop().expect("checked");
@@ -141,7 +199,7 @@ impl Node {
     /// Whether the node depends on parameters and constants only.
     fn invariant(&self) -> bool {
         match self {
-            Node::Leaf(i) => !matches!(i, Instr::Xi(_) | Instr::Eta(_)),
+            Node::Leaf(i) => !i.reads_state(),
             Node::Unary(_, a) => a.invariant(),
             Node::Binary(_, a, b) => a.invariant() && b.invariant(),
         }
@@ -163,12 +221,13 @@ impl Node {
     }
 
     /// Postfix code with every maximal invariant sub-expression (more than a leaf)
-    /// replaced by `Hoisted(k)`, its own code pushed to `hoisted`.
+    /// replaced by `Hoisted(k)`, its own code pushed to `hoisted`, and every arithmetic
+    /// operation whose right side is a single push fused with it (`ArithWith`).
     fn emit(&self, out: &mut Vec<Instr>, hoisted: &mut Vec<Program>) {
         if self.invariant() && !matches!(self, Node::Leaf(_)) {
             let mut code = Vec::new();
             self.postfix(&mut code);
-            out.push(Instr::Hoisted(hoisted.len()));
+            out.push(Instr::Push(Operand::Hoisted(hoisted.len())));
             hoisted.push(Program {
                 code,
                 hoisted: Vec::new(),
@@ -184,7 +243,13 @@ impl Node {
             Node::Binary(i, a, b) => {
                 a.emit(out, hoisted);
                 b.emit(out, hoisted);
-                out.push(*i);
+                match (*i, out.last()) {
+                    (Instr::Arith(op), Some(&Instr::Push(v))) => {
+                        out.pop();
+                        out.push(Instr::ArithWith(op, v));
+                    }
+                    _ => out.push(*i),
+                }
             }
         }
     }
@@ -355,7 +420,7 @@ impl Parser<'_> {
     fn operand_and_operators(&mut self, min_power: u8) -> Result<()> {
         let (tok, at) = self.next();
         match tok {
-            Token::Num(v) => self.emit(Instr::Const(v), 1),
+            Token::Num(v) => self.emit(Instr::Push(Operand::Const(v)), 1),
             Token::Op('-') => {
                 self.expression(PREFIX_MINUS)?;
                 self.emit(Instr::Neg, 0);
@@ -396,12 +461,14 @@ impl Parser<'_> {
             self.next();
             self.expression(right)?;
             let ins = match op {
-                '+' => Instr::Add,
-                '-' => Instr::Sub,
-                '*' => Instr::Mul,
-                '/' => Instr::Div,
+                '+' => Instr::Arith(Arith::Add),
+                '-' => Instr::Arith(Arith::Sub),
+                '*' => Instr::Arith(Arith::Mul),
+                '/' => Instr::Arith(Arith::Div),
                 _ => match self.code.last() {
-                    Some(&Instr::Const(n)) if n.fract() == 0.0 && n.abs() <= 16.0 => {
+                    Some(&Instr::Push(Operand::Const(n)))
+                        if n.fract() == 0.0 && n.abs() <= 16.0 =>
+                    {
                         self.code.pop();
                         self.emit(Instr::PowI(n as i32), 0);
                         continue;
@@ -422,15 +489,15 @@ impl Parser<'_> {
                 .and_then(|n| n.parse::<usize>().ok())
         };
         if let Some(j) = self.scope.params.iter().position(|p| p == name) {
-            self.emit(Instr::Param(j), 1);
+            self.emit(Instr::Push(Operand::Param(j)), 1);
         } else if name == "pi" {
-            self.emit(Instr::Const(std::f64::consts::PI), 1);
+            self.emit(Instr::Push(Operand::Const(std::f64::consts::PI)), 1);
         } else if name == "e" {
-            self.emit(Instr::Const(std::f64::consts::E), 1);
+            self.emit(Instr::Push(Operand::Const(std::f64::consts::E)), 1);
         } else if let Some(i) = index("x").filter(|&i| (1..=self.scope.r).contains(&i)) {
-            self.emit(Instr::Xi(i - 1), 1);
+            self.emit(Instr::Push(Operand::Xi(i - 1)), 1);
         } else if let Some(i) = index("eta").filter(|&i| (1..=self.scope.eta_dim).contains(&i)) {
-            self.emit(Instr::Eta(i - 1), 1);
+            self.emit(Instr::Push(Operand::Eta(i - 1)), 1);
         } else {
             let range = |prefix: &str, n: usize| match n {
                 1 => format!("{prefix}1"),
@@ -557,9 +624,7 @@ impl Program {
 
     /// Whether the program reads any state variable.
     pub fn reads_state(&self) -> bool {
-        self.code
-            .iter()
-            .any(|i| matches!(i, Instr::Xi(_) | Instr::Eta(_)))
+        self.code.iter().any(Instr::reads_state)
     }
 
     /// The hoisted (parameter-only) values for these parameters: once per batch.
@@ -591,11 +656,8 @@ impl Program {
         }
         for ins in &self.code {
             let v = match *ins {
-                Instr::Const(c) => V::splat(c),
-                Instr::Xi(i) => xi[i],
-                Instr::Eta(i) => eta[i],
-                Instr::Param(j) => params[j],
-                Instr::Hoisted(j) => hoisted[j],
+                Instr::Push(v) => v.load(xi, eta, params, hoisted),
+                Instr::ArithWith(op, v) => op.apply(pop!(), v.load(xi, eta, params, hoisted)),
                 Instr::Neg => -pop!(),
                 Instr::PowI(n) => {
                     let a = pop!();
@@ -632,10 +694,7 @@ impl Program {
                     let b = pop!();
                     let a = pop!();
                     match binary {
-                        Instr::Add => a + b,
-                        Instr::Sub => a - b,
-                        Instr::Mul => a * b,
-                        Instr::Div => a / b,
+                        Instr::Arith(op) => op.apply(a, b),
                         Instr::Pow | Instr::Call2(Fn2::Pow) => a.powf(b),
                         Instr::Call2(Fn2::Atan2) => a.atan2(b),
                         Instr::Call2(Fn2::Min) => a.min(b),
@@ -706,7 +765,19 @@ mod tests {
         };
         let prog = Program::compile("f", "(ts/T - 1)*x1 + (2 - ts/T)*x2 + ts^2", &sc).unwrap();
         assert_eq!(prog.hoisted.len(), 3);
-        assert_eq!(prog.code.len(), 9, "{:?}", prog.code);
+        // Arithmetic with an operand on its right is one instruction.
+        use Operand::{Hoisted, Xi};
+        assert_eq!(
+            prog.code,
+            [
+                Instr::Push(Hoisted(0)),
+                Instr::ArithWith(Arith::Mul, Xi(0)),
+                Instr::Push(Hoisted(1)),
+                Instr::ArithWith(Arith::Mul, Xi(1)),
+                Instr::Arith(Arith::Add),
+                Instr::ArithWith(Arith::Add, Hoisted(2)),
+            ]
+        );
         let (ts, t, x1, x2) = (0.1f64, 114.64f64, -0.05f64, 0.013f64);
         let want = (ts / t - 1.0) * x1 + (2.0 - ts / t) * x2 + ts * ts;
         assert_eq!(
