@@ -172,6 +172,7 @@ enum Node {
 }
 
 impl Node {
+    /// The tree of the parser's postfix code (before hoisting and fusing).
     fn from_postfix(code: &[Instr]) -> Node {
         let mut stack: Vec<Node> = Vec::new();
         for &ins in code {
@@ -180,11 +181,7 @@ impl Node {
                 Instr::Neg | Instr::PowI(_) | Instr::Call1(_) => {
                     Node::Unary(ins, Box::new(stack.pop().expect("checked")))
                 }
-                Instr::ArithWith(op, v) => Node::Binary(
-                    Instr::Arith(op),
-                    Box::new(stack.pop().expect("checked")),
-                    Box::new(Node::Leaf(Instr::Push(v))),
-                ),
+                Instr::ArithWith(..) => unreachable!("the parser emits no fused instructions"),
                 _ => {
                     let b = stack.pop().expect("checked");
                     let a = stack.pop().expect("checked");
