@@ -44,8 +44,17 @@ REL = 0.05
 TRANSIENT = STEPS // 2
 THRESHOLD = 1e6  # sr.monte_carlo's default divergence_threshold: a run stops, its metrics are NaN
 HF_CUTOFF = 0.25
-METRICS = ("rms_error", "max_abs_error", "max_abs_s", "tv_u", "effort", "max_abs_u",
-           "du_sign_changes", "rms_du", "hf_share")
+METRICS = (
+    "rms_error",
+    "max_abs_error",
+    "max_abs_s",
+    "tv_u",
+    "effort",
+    "max_abs_u",
+    "du_sign_changes",
+    "rms_du",
+    "hf_share",
+)
 
 
 def reference(steps=STEPS):
@@ -212,8 +221,19 @@ def _numpy_study(params, yd, d_std, rng, steps):
         fp = ap1 * x1 + ap2 * x2 - cp * dx3
         x1, x2 = x2, fp + gp * u - gp * d
     n = steps - TRANSIENT
-    out = np.column_stack([np.sqrt(sum_e2 / n), max_e, max_s, tv, sum_u2 / n, max_u, signs,
-                           np.sqrt(sum_du2 / max(n - 1, 1)), sum_hp2 / sum_u2])
+    out = np.column_stack(
+        [
+            np.sqrt(sum_e2 / n),
+            max_e,
+            max_s,
+            tv,
+            sum_u2 / n,
+            max_u,
+            signs,
+            np.sqrt(sum_du2 / max(n - 1, 1)),
+            sum_hp2 / sum_u2,
+        ]
+    )
     out[~alive] = np.nan
     return out
 
@@ -251,8 +271,18 @@ UNCERTAINTY = {"T": REL, "K": REL, "alpha": REL}
 
 def smpc_study(runs, yd, noisy, threads, seed=0):
     dist = sr.disturbance.Gaussian(mean=D_MEAN, std=D_STD) if noisy else D_MEAN
-    return sr.monte_carlo(SHIP, CTRL, steps=STEPS, runs=runs, reference=yd, x0=list(X0),
-                          disturbance=dist, uncertainty=UNCERTAINTY, seed=seed, threads=threads)
+    return sr.monte_carlo(
+        SHIP,
+        CTRL,
+        steps=STEPS,
+        runs=runs,
+        reference=yd,
+        x0=list(X0),
+        disturbance=dist,
+        uncertainty=UNCERTAINTY,
+        seed=seed,
+        threads=threads,
+    )
 
 
 def smpc_metrics(mc):
@@ -286,14 +316,16 @@ def means_agree(a, b, label):
     worst = abs(pa - pb) / se
     ok = worst <= 4.0
     a, b = a[~da], b[~db]
-    for j, name in enumerate(METRICS):
+    for j, _name in enumerate(METRICS):
         xa, xb = a[:, j], b[:, j]
         se = math.sqrt(xa.var(ddof=1) / len(xa) + xb.var(ddof=1) / len(xb))
         z = abs(xa.mean() - xb.mean()) / se if se > 0 else (0.0 if xa.mean() == xb.mean() else math.inf)
         worst = max(worst, z)
         ok &= z <= 4.0
-    return ok, (f"{label}: diverged {100 * pa:.2f}% vs {100 * pb:.2f}%; diverged share and mean "
-                f"metrics within {worst:.2f} standard errors (limit 4) -> {'OK' if ok else 'FAIL'}")
+    return ok, (
+        f"{label}: diverged {100 * pa:.2f}% vs {100 * pb:.2f}%; diverged share and mean "
+        f"metrics within {worst:.2f} standard errors (limit 4) -> {'OK' if ok else 'FAIL'}"
+    )
 
 
 def runs_agree(a, b, label, rtol=1e-6):
@@ -306,8 +338,11 @@ def runs_agree(a, b, label, rtol=1e-6):
     worst = float(np.max(cont))
     same_counts = float(np.mean(a[:, counts] == b[:, counts]))
     ok = worst <= rtol and same_counts >= 0.99 and same_diverged
-    return ok, (f"{label}: run for run, same runs diverged: {same_diverged}, worst relative difference {worst:.1e} (limit {rtol:g}), "
-                f"sign-change counts equal in {100 * same_counts:.1f}% of runs -> {'OK' if ok else 'FAIL'}")
+    return ok, (
+        f"{label}: run for run, same runs diverged: {same_diverged}, "
+        f"worst relative difference {worst:.1e} (limit {rtol:g}), "
+        f"sign-change counts equal in {100 * same_counts:.1f}% of runs -> {'OK' if ok else 'FAIL'}"
+    )
 
 
 # ---------------------------------------------------------------- machine
@@ -363,13 +398,17 @@ def main():
     smpc_study(64, yd, True, 1)  # warm-up (thread pool, pages)
     mc_by_threads = {}
     for threads in (1, 2):
-        t, mc = timed(lambda: smpc_study(runs, yd, True, threads), reps)
+        t, mc = timed(lambda threads=threads: smpc_study(runs, yd, True, threads), reps)
         mc_by_threads[threads] = mc
         row("smpc_rs sr.monte_carlo", threads, t, runs)
     rs = smpc_metrics(mc_by_threads[1])
-    checks.append((np.array_equal(rs, smpc_metrics(mc_by_threads[2]), equal_nan=True),
-                   "smpc_rs: 1 and 2 threads bit-identical -> "
-                   + ("OK" if np.array_equal(rs, smpc_metrics(mc_by_threads[2]), equal_nan=True) else "FAIL")))
+    checks.append(
+        (
+            np.array_equal(rs, smpc_metrics(mc_by_threads[2]), equal_nan=True),
+            "smpc_rs: 1 and 2 threads bit-identical -> "
+            + ("OK" if np.array_equal(rs, smpc_metrics(mc_by_threads[2]), equal_nan=True) else "FAIL"),
+        )
+    )
 
     rng = np.random.default_rng(1)
     params = draw_params(rng, runs)
@@ -384,7 +423,7 @@ def main():
         numba_study(params[:16], yd, D_STD, 1, steps=STEPS)  # compile
         numba_study(params[:16], yd, D_STD, 2, steps=STEPS)
         for threads in (1, 2):
-            t, nbm = timed(lambda: numba_study(params, yd, D_STD, threads), reps)
+            t, nbm = timed(lambda threads=threads: numba_study(params, yd, D_STD, threads), reps)
             row("numba @njit" + (" prange" if threads > 1 else " serial"), threads, t, runs)
         checks.append(means_agree(nbm, rs, "numba vs smpc_rs (W1, independent draws)"))
 
@@ -397,13 +436,12 @@ def main():
     # Deterministic variant (d = 0.05, no noise): same drawn plants, run for run.
     det = smpc_study(args.check_runs, yd, False, 2)
     det_rs, det_params = smpc_metrics(det), smpc_params(det)
-    checks.append(runs_agree(numpy_study(det_params, yd, 0.0, None), det_rs,
-                             "NumPy vs smpc_rs (no noise)"))
+    checks.append(runs_agree(numpy_study(det_params, yd, 0.0, None), det_rs, "NumPy vs smpc_rs (no noise)"))
     if numba is not None:
-        checks.append(runs_agree(numba_study(det_params, yd, 0.0, 2), det_rs,
-                                 "numba vs smpc_rs (no noise)"))
-    checks.append(runs_agree(python_study(det_params[:20], yd, 0.0), det_rs[:20],
-                             "plain Python vs smpc_rs (no noise, 20 runs)"))
+        checks.append(runs_agree(numba_study(det_params, yd, 0.0, 2), det_rs, "numba vs smpc_rs (no noise)"))
+    checks.append(
+        runs_agree(python_study(det_params[:20], yd, 0.0), det_rs[:20], "plain Python vs smpc_rs (no noise, 20 runs)")
+    )
 
     # One sr.simulate call of 2000 steps, end to end from Python, vs plain Python.
     sim_times, py_times = [], []
@@ -420,8 +458,10 @@ def main():
     sim_us, py_us = statistics.median(sim_times) * 1e6, statistics.median(py_times) * 1e6
     ok = np.allclose(res.y, py_y, rtol=1e-9, atol=1e-12) and np.allclose(res.u, py_u, rtol=1e-7, atol=1e-9)
     checks.append((ok, "sr.simulate vs plain Python (y, u) -> " + ("OK" if ok else "FAIL")))
-    print(f"  sr.simulate 2000 steps: {sim_us:.1f} us (median of {len(sim_times)}); "
-          f"plain Python: {py_us:.0f} us; {py_us / sim_us:.0f}x")
+    print(
+        f"  sr.simulate 2000 steps: {sim_us:.1f} us (median of {len(sim_times)}); "
+        f"plain Python: {py_us:.0f} us; {py_us / sim_us:.0f}x"
+    )
 
     print("\nAgreement:")
     for _, text in checks:

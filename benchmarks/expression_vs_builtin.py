@@ -14,7 +14,11 @@ import smpc_rs as sr
 
 SHIP = sr.models.ShipCourse()
 EXPR = sr.models.Expression(
-    2, 0, f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3", g="ts^2*K/T", dgain="-ts^2*K/T",
+    2,
+    0,
+    f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
+    g="ts^2*K/T",
+    dgain="-ts^2*K/T",
     params=SHIP.params,
 )
 CTRL = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5)

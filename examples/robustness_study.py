@@ -30,8 +30,9 @@ sw = sr.sweep(
 )
 elapsed = time.perf_counter() - start
 runs = len(sw.points) * 500
-print(f"{len(sw.points)} grid points x 500 runs x {steps} steps = {runs * steps:.3g} closed-loop steps "
-      f"in {elapsed:.2f} s")
+print(
+    f"{len(sw.points)} grid points x 500 runs x {steps} steps = {runs * steps:.3g} closed-loop steps in {elapsed:.2f} s"
+)
 
 agg = sw.aggregate()
 print("\nFraction of runs that diverged (rows: gamma, columns: sigma)")

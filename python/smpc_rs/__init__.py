@@ -10,9 +10,9 @@ from importlib.metadata import PackageNotFoundError, version
 
 from . import analysis, disturbance, models, uncertainty
 from ._core import SMPC
-from .baselines import BoundaryLayerSMC, ReachingLawSMC
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
+from .baselines import BoundaryLayerSMC, ReachingLawSMC
 from .surface import surface_from_poles
 
 try:

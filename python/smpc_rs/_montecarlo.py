@@ -11,8 +11,9 @@ from __future__ import annotations
 import itertools
 import math
 import numbers
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
@@ -181,11 +182,27 @@ def monte_carlo(
 
     try:
         out = _core.monte_carlo(
-            plant._core, controller, int(steps), int(runs), _signal("reference", reference), x0_list, eta0_list,
-            terms, _uncertainty_specs(uncertainty), float(measurement_noise),
-            _spread("x0_spread", x0_spread, plant.r), _spread("eta0_spread", eta0_spread, plant.eta_dim),
-            int(seed), int(first_run), threads, int(transient), float(divergence_threshold), record,
-            None if model is None else model._core, float(hf_cutoff), callback,
+            plant._core,
+            controller,
+            int(steps),
+            int(runs),
+            _signal("reference", reference),
+            x0_list,
+            eta0_list,
+            terms,
+            _uncertainty_specs(uncertainty),
+            float(measurement_noise),
+            _spread("x0_spread", x0_spread, plant.r),
+            _spread("eta0_spread", eta0_spread, plant.eta_dim),
+            int(seed),
+            int(first_run),
+            threads,
+            int(transient),
+            float(divergence_threshold),
+            record,
+            None if model is None else model._core,
+            float(hf_cutoff),
+            callback,
         )
     finally:
         if bar is not None:
@@ -199,8 +216,6 @@ def monte_carlo(
     params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
     trajectories = {int(i): _result(d) for i, d in out["trajectories"]}
     return MonteCarloResult(metrics, params, trajectories, int(first_run), int(seed), int(transient))
-
-
 
 
 @dataclass(frozen=True)
@@ -242,8 +257,8 @@ def sweep(
     """``monte_carlo`` at every point of the Cartesian product of ``grid``.
 
     Keys naming the controller's parameters (``controller.params``: for SMPC
-    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a plant parameter whose uncertainty level (a
-    float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
+    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a
+    plant parameter whose uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
     ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
     so run ``i`` sees the same disturbance and plant draw everywhere. Other
     keyword arguments go to ``monte_carlo``.
@@ -274,7 +289,7 @@ def sweep(
             point = {k: (tuple(float(x) for x in v) if k == "lam" else v) for k, v in zip(keys, combo)}
             ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
             ctrl_args["lam"] = list(ctrl_args["lam"])
-            unc = dict(uncertainty or {})
+            unc: dict[str, Any] = dict(uncertainty or {})
             unc.update({k: v for k, v in point.items() if k not in base})
             res = monte_carlo(plant, type(controller)(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
             points.append({k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()})

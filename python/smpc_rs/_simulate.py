@@ -68,8 +68,14 @@ class SimulationResult:
         if isinstance(transient, bool) or not isinstance(transient, numbers.Integral):
             raise TypeError(f"transient must be an integer, got {type(transient).__name__}")
         out = _core.trajectory_metrics(
-            self.y, self.y_ref, self.s, self.u, np.ascontiguousarray(self.eta).ravel(),
-            self.eta.shape[1], int(transient), float(hf_cutoff),
+            self.y,
+            self.y_ref,
+            self.s,
+            self.u,
+            np.ascontiguousarray(self.eta).ravel(),
+            self.eta.shape[1],
+            int(transient),
+            float(hf_cutoff),
         )
         return {name: float(v[0]) for name, v in out.items()}
 
@@ -148,4 +154,4 @@ def simulate(
         None if model is None else model._core,
         float(divergence_threshold),
     )
-    return SimulationResult(**out)
+    return SimulationResult(**out)  # type: ignore[arg-type]

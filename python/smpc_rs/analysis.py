@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -429,9 +430,7 @@ def internal_dynamics_bounded(
         drives[name] = (first, second)
     firsts = [f for f, _ in drives.values()]
     seconds = [s for _, s in drives.values()]
-    bounded = all(
-        math.isfinite(f) and math.isfinite(s) and s <= growth_tol * f + 1e-12 for f, s in drives.values()
-    )
+    bounded = all(math.isfinite(f) and math.isfinite(s) and s <= growth_tol * f + 1e-12 for f, s in drives.values())
     return InternalDynamicsResult(
         bounded=bounded,
         max_abs_eta=max(max(firsts), max(seconds)),

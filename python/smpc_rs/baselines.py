@@ -8,7 +8,8 @@ reference preview as SMPC, so comparisons are fair.
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from collections.abc import Sequence
+from typing import Optional
 
 from ._core import ReachingLawSMC
 
@@ -27,5 +28,5 @@ class BoundaryLayerSMC(ReachingLawSMC):
         phi: float,
         u_min: Optional[float] = None,
         u_max: Optional[float] = None,
-    ) -> "BoundaryLayerSMC":
+    ) -> BoundaryLayerSMC:
         return super().__new__(cls, list(lam), q, eps, ts, u_min=u_min, u_max=u_max, phi=phi)

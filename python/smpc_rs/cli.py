@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
 
@@ -42,12 +43,12 @@ def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
         e = np.abs(res.y - res.y_ref)
         outside = np.flatnonzero(~(e < SETTLE_BAND))
         settle = 0.0 if outside.size == 0 else (outside[-1] + 1) * TS
-        tail = e[-max(1, res.steps // 10):]
+        tail = e[-max(1, res.steps // 10) :]
         print(
             f"{run.name}: max|delta| = {np.nanmax(np.abs(res.u)):.4g} rad, "
             f"max|psi - psi_d| = {np.nanmax(e):.4g} rad, "
             f"inside +-{SETTLE_BAND} rad from t = {settle:.1f} s on, "
-            f"RMS error over the last 10% = {np.sqrt(np.nanmean(tail ** 2)):.3g} rad"
+            f"RMS error over the last 10% = {np.sqrt(np.nanmean(tail**2)):.3g} rad"
             + (f", DIVERGED at step {res.diverged_at}" if res.diverged else "")
         )
     for path in plot_example1(runs, results, out):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -68,8 +68,14 @@ def window_metrics(res: SimulationResult, start: int, stop: int) -> dict[str, fl
     w = slice(start, stop)
     eta = res.eta[w]
     out = _core.trajectory_metrics(
-        np.ascontiguousarray(res.y[w]), np.ascontiguousarray(res.y_ref[w]), np.ascontiguousarray(res.s[w]),
-        np.ascontiguousarray(res.u[w]), np.ascontiguousarray(eta).ravel(), eta.shape[1], 0, 0.25,
+        np.ascontiguousarray(res.y[w]),
+        np.ascontiguousarray(res.y_ref[w]),
+        np.ascontiguousarray(res.s[w]),
+        np.ascontiguousarray(res.u[w]),
+        np.ascontiguousarray(eta).ravel(),
+        eta.shape[1],
+        0,
+        0.25,
     )
     return {name: float(v[0]) for name, v in out.items()}
 
@@ -88,15 +94,19 @@ def run_compare(setup: CompareSetup) -> tuple[list[dict[str, Any]], dict[tuple[s
                 "steady state (150-300 s)": (STEPS // 2, STEPS),
             }.items():
                 m = window_metrics(res, a, b)
-                rows.append({"disturbance": dname, "controller": cname, "regime": regime,
-                             **{k: m[k] for k in TABLE_METRICS}})
+                rows.append(
+                    {"disturbance": dname, "controller": cname, "regime": regime, **{k: m[k] for k in TABLE_METRICS}}
+                )
     return rows, runs
 
 
 def _markdown(rows: list[dict[str, Any]]) -> str:
     head = ["disturbance", "regime", "controller", *TABLE_METRICS]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    fmt: Callable[[Any], str] = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
+
+    def fmt(v: Any) -> str:
+        return f"{v:.3g}" if isinstance(v, float) else str(v)
+
     for row in sorted(rows, key=lambda r: (r["disturbance"], r["regime"] != "transient (0-10 s)")):
         lines.append("| " + " | ".join(fmt(row[h]) for h in head) + " |")
     return "\n".join(lines) + "\n"

@@ -12,7 +12,8 @@ dead rayon pool.
 from __future__ import annotations
 
 import numbers
-from typing import Any, Iterable, Optional, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any, Optional
 
 import numpy as np
 

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Iterable, Optional, Sequence as Seq, Tuple, Union
+from collections.abc import Iterable
+from collections.abc import Sequence as Seq
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -31,7 +33,7 @@ __all__ = [
     "as_disturbance",
 ]
 
-ChannelLike = Union[str, Tuple[str, int]]
+ChannelLike = Union[str, tuple[str, int]]
 
 
 def _channel(channel: ChannelLike) -> tuple[str, int]:
@@ -60,7 +62,7 @@ class Disturbance:
     def _terms(self) -> list[tuple[str, list[float], str, int]]:
         raise NotImplementedError
 
-    def __add__(self, other: "Disturbance") -> "Sum":
+    def __add__(self, other: Disturbance) -> Sum:
         if not isinstance(other, Disturbance):
             return NotImplemented
         return Sum([self, other])
@@ -180,7 +182,7 @@ class Sum(Disturbance):
     """The sum of several disturbances (also written ``a + b``)."""
 
     def __init__(self, parts: Iterable[Disturbance]) -> None:
-        self.parts = []
+        self.parts: list[Disturbance] = []
         for p in parts:
             if not isinstance(p, Disturbance):
                 raise TypeError(f"Sum takes disturbances, got {type(p).__name__}")

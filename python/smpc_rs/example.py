@@ -88,9 +88,7 @@ def example1_runs(steps_exact: int = 3000, steps_bounded: int = 25000) -> list[E
     the paper's ``x2(0) = 0`` means an initial yaw rate of ``0.05 / ts = 0.5 rad/s``, which a
     bounded rudder needs minutes to take out."""
     exact = SMPC(lam=list(LAM), gamma=GAMMA, sigma=SIGMA, weight=WEIGHT)
-    bounded = SMPC(
-        lam=list(LAM), gamma=GAMMA, sigma=SIGMA, weight=WEIGHT, u_min=-RUDDER_LIMIT, u_max=RUDDER_LIMIT
-    )
+    bounded = SMPC(lam=list(LAM), gamma=GAMMA, sigma=SIGMA, weight=WEIGHT, u_min=-RUDDER_LIMIT, u_max=RUDDER_LIMIT)
     return [
         Example1Run("paper_exact", "Paper-exact law (14)", exact, steps_exact),
         Example1Run("rudder_bounded", "Same law, rudder bounded to +-35 deg", bounded, steps_bounded),

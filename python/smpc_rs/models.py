@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import copy
 import numbers
-from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
+from collections.abc import Mapping, Sequence
+from typing import Any, Callable, ClassVar, Optional, Union
 
 from . import _core
 
@@ -56,13 +57,12 @@ class Plant:
         """Gain with which the physical disturbance ``d(k)`` enters ``x_r(k+1)``."""
         return self._core.disturbance_gain
 
-    def with_params(self, **changes: float) -> "Plant":
+    def with_params(self, **changes: float) -> Plant:
         """A new plant of the same kind with the named parameters changed."""
         unknown = sorted(set(changes) - set(self.params))
         if unknown:
             raise TypeError(
-                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are "
-                + ", ".join(self.params)
+                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are " + ", ".join(self.params)
             )
         new = copy.copy(self)
         new._core = self._core.with_params({n: _real(self._kind, n, v) for n, v in changes.items()})
@@ -123,9 +123,7 @@ class Manipulator(Plant):
 
     _kind = "Manipulator"
 
-    def __init__(
-        self, ts: float = 0.01, m: float = 1.0, l: float = 1.0, b: float = 0.5, grav: float = 9.81
-    ) -> None:
+    def __init__(self, ts: float = 0.01, m: float = 1.0, l: float = 1.0, b: float = 0.5, grav: float = 9.81) -> None:
         super().__init__(ts=ts, m=m, l=l, b=b, grav=grav)
 
 
@@ -199,9 +197,9 @@ class Expression(Plant):
         for name, value in (("r", r), ("eta_dim", eta_dim)):
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
                 raise TypeError(f"Expression.{name} must be a non-negative integer, got {value!r}")
-        for name, value in (("f", f), ("g", g), ("dgain", dgain)):
-            if not isinstance(value, str):
-                raise TypeError(f"Expression.{name} must be a string, got {type(value).__name__}")
+        for name, text in (("f", f), ("g", g), ("dgain", dgain)):
+            if not isinstance(text, str):
+                raise TypeError(f"Expression.{name} must be a string, got {type(text).__name__}")
         if isinstance(p, str) or not all(isinstance(q, str) for q in p):
             raise TypeError("Expression.p must be a sequence of strings, one per internal state")
         checked = [(str(k), _real("Expression", str(k), v)) for k, v in dict(params).items()]
@@ -209,13 +207,13 @@ class Expression(Plant):
 
     def _init_args(self) -> dict:
         src, m = self._core.sources, self.eta_dim
-        return dict(r=self.r, eta_dim=m, f=src[0], g=src[1], p=list(src[2:2 + m]), dgain=src[-1], params=self.params)
+        return dict(r=self.r, eta_dim=m, f=src[0], g=src[1], p=list(src[2 : 2 + m]), dgain=src[-1], params=self.params)
 
     def __repr__(self) -> str:
         src = self._core.sources
         m = self.eta_dim
         return (
-            f"Expression(r={self.r}, eta_dim={m}, f={src[0]!r}, g={src[1]!r}, p={src[2:2 + m]!r}, "
+            f"Expression(r={self.r}, eta_dim={m}, f={src[0]!r}, g={src[1]!r}, p={src[2 : 2 + m]!r}, "
             f"dgain={src[-1]!r}, params={self.params!r})"
         )
 

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -27,8 +28,7 @@ def require_matplotlib() -> Any:
         import matplotlib.pyplot as plt
     except ImportError as exc:
         raise MissingPlotDependency(
-            "plots need matplotlib, which is an optional extra: pip install 'smpc_rs[plot]' "
-            "(or pip install matplotlib)"
+            "plots need matplotlib, which is an optional extra: pip install 'smpc_rs[plot]' (or pip install matplotlib)"
         ) from exc
     return plt
 
@@ -41,9 +41,7 @@ _FIGURES = (
 )
 
 
-def plot_example1(
-    runs: Sequence[Example1Run], results: Sequence[SimulationResult], out_dir: Path
-) -> list[Path]:
+def plot_example1(runs: Sequence[Example1Run], results: Sequence[SimulationResult], out_dir: Path) -> list[Path]:
     """Writes the paper's three figures, one panel per run, and returns their paths."""
     plt = require_matplotlib()
     paths = []
@@ -63,8 +61,13 @@ def plot_example1(
                     ax.set_yscale("symlog", linthresh=1.0)
                 if series == "u":
                     ax.text(
-                        0.99, 0.95, f"max |delta| = {np.nanmax(np.abs(values)):.3g} rad",
-                        transform=ax.transAxes, ha="right", va="top", fontsize=8,
+                        0.99,
+                        0.95,
+                        f"max |delta| = {np.nanmax(np.abs(values)):.3g} rad",
+                        transform=ax.transAxes,
+                        ha="right",
+                        va="top",
+                        fontsize=8,
                     )
             ax.set_title("\n".join([run.title, *textwrap.wrap(run.caption(), 120)]), fontsize=8)
             ax.set_xlabel("t = k ts [s]")

@@ -8,14 +8,15 @@ matplotlib is imported only by :func:`plot_stability_map`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple, Optional, Sequence, Union
+from typing import Any, NamedTuple, Optional, Union
 
 import numpy as np
 
 from . import analysis
-from ._montecarlo import sweep
 from ._core import SMPC
+from ._montecarlo import sweep
 from .models import Plant, ShipCourse
 
 #: A 1-D grid of values: a sequence or a numpy array.
@@ -74,9 +75,16 @@ def measured_stability(
             raise TypeError(f"measured_stability sets {key} itself (exact model, all runs recorded)")
     ctrl = SMPC(lam=list(lam), gamma=0.0, sigma=0.0, weight=0.0, u_min=None, u_max=None)
     sw = sweep(
-        plant, ctrl, grid={"gamma": [float(v) for v in g], "sigma": [float(v) for v in s]},
-        runs=runs, steps=steps, x0=None if x0 is None else list(x0), disturbance=disturbance,
-        divergence_threshold=float(divergence_threshold), record=range(runs), **monte_carlo_kwargs,
+        plant,
+        ctrl,
+        grid={"gamma": [float(v) for v in g], "sigma": [float(v) for v in s]},
+        runs=runs,
+        steps=steps,
+        x0=None if x0 is None else list(x0),
+        disturbance=disturbance,
+        divergence_threshold=float(divergence_threshold),
+        record=range(runs),
+        **monte_carlo_kwargs,
     )
     stable = np.empty(len(sw.points), dtype=bool)
     for p, res in enumerate(sw.results):
@@ -130,10 +138,17 @@ def plot_stability_map(
     ax.scatter(G[measured], S[measured], s=14, marker="o", c="#1a7f1a", label="measured stable")
     ax.scatter(G[~measured], S[~measured], s=18, marker="x", c="#b22222", label="measured unstable")
     if not agree.all():
-        ax.scatter(G[~agree], S[~agree], s=90, facecolors="none", edgecolors="k", lw=1.2,
-                   label="measured != predicted")
-    ax.plot([0.8], [0.5], marker="*", ms=14, c="#ffb000", mec="k", ls="none",
-            label="counterexample gamma = 0.8, sigma = 0.5")
+        ax.scatter(G[~agree], S[~agree], s=90, facecolors="none", edgecolors="k", lw=1.2, label="measured != predicted")
+    ax.plot(
+        [0.8],
+        [0.5],
+        marker="*",
+        ms=14,
+        c="#ffb000",
+        mec="k",
+        ls="none",
+        label="counterexample gamma = 0.8, sigma = 0.5",
+    )
 
     name = type(plant).__name__ if plant is not None else "ShipCourse(ts=0.1), Example 1"
     ax.set_title(

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numbers
-from typing import Sequence, Union
+from collections.abc import Sequence
+from typing import Union
 
 import numpy as np
 
@@ -25,9 +26,13 @@ def surface_from_poles(poles: Sequence[Union[complex, float]]) -> list[float]:
         raise ValueError("poles must be finite")
     for i, p in enumerate(z):
         if abs(p) >= 1:
-            raise ValueError(f"poles[{i}] = {p} has |z| = {abs(p):.6g}, but every pole must lie strictly inside the unit circle")
+            raise ValueError(
+                f"poles[{i}] = {p} has |z| = {abs(p):.6g}, but every pole must lie strictly inside the unit circle"
+            )
     for i, p in enumerate(z):
-        if p.imag != 0 and np.sum(np.isclose(z, p.conjugate(), rtol=0, atol=1e-12)) != np.sum(np.isclose(z, p, rtol=0, atol=1e-12)):
+        if p.imag != 0 and np.sum(np.isclose(z, p.conjugate(), rtol=0, atol=1e-12)) != np.sum(
+            np.isclose(z, p, rtol=0, atol=1e-12)
+        ):
             raise ValueError(f"poles[{i}] = {p} has no complex-conjugate partner, so Lambda would not be real")
     coeffs = np.real_if_close(np.poly(z), tol=1e6) if z.size else np.array([1.0])
     coeffs = np.real(coeffs)

@@ -5,7 +5,8 @@ plant parameters by name; the controller keeps the nominal model. A bare float
 from __future__ import annotations
 
 import numbers
-from typing import Any, Sequence, Union
+from collections.abc import Sequence
+from typing import Any, Union
 
 __all__ = ["Uncertainty", "Uniform", "Normal", "Choice", "as_uncertainty"]
 
@@ -20,7 +21,7 @@ class Uncertainty:
         return (name, self._kind, self._values())
 
     def __eq__(self, other: object) -> bool:
-        return type(self) is type(other) and self._values() == other._values()  # type: ignore[attr-defined]
+        return type(self) is type(other) and self._values() == other._values()  # type: ignore[attr-defined, unused-ignore]
 
     def __hash__(self) -> int:
         return hash((self._kind, tuple(self._values())))

@@ -18,7 +18,8 @@ EXPR = dict(
 
 def python_twin():
     return sr.models.PythonPlant(
-        3, 1,
+        3,
+        1,
         f=lambda x, eta, p: 0.3 * math.sin(x[0]) + 0.2 * x[2] + p["b"] * eta[0],
         g=lambda x, eta, p: 2 + 0.5 * math.sin(x[1]),
         p=lambda x, eta, p: [0.6 * eta[0] + 0.1 * x[1]],
@@ -41,8 +42,16 @@ def test_python_plant_equals_the_expression_plant():
     b = sr.simulate(expr, ctrl, 200, yd, X0, ETA0, 0.02)
     for key in ("y", "u", "s", "x", "eta"):
         np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=1e-12, atol=1e-15, err_msg=key)
-    kw = dict(steps=100, runs=20, x0=X0, eta0=ETA0, disturbance=sr.disturbance.Gaussian(0.0, 0.01),
-              uncertainty={"b": 0.3}, seed=2, threads=2)
+    kw = dict(
+        steps=100,
+        runs=20,
+        x0=X0,
+        eta0=ETA0,
+        disturbance=sr.disturbance.Gaussian(0.0, 0.01),
+        uncertainty={"b": 0.3},
+        seed=2,
+        threads=2,
+    )
     ma, mb = sr.monte_carlo(py, ctrl, **kw), sr.monte_carlo(expr, ctrl, **kw)
     np.testing.assert_array_equal(ma.params["b"], mb.params["b"])
     assert ma.params["b"].std() > 0
@@ -59,8 +68,10 @@ def test_an_exception_in_a_callable_reaches_the_caller_with_its_traceback():
 
     plant = sr.models.PythonPlant(2, 0, f=f, g=lambda x, eta, p: 1.0)
     ctrl = sr.SMPC(lam=[-0.5])
-    for run in (lambda: sr.simulate(plant, ctrl, 100, reference=1.0, x0=[0.0, 0.0]),
-                lambda: sr.monte_carlo(plant, ctrl, 100, 3, reference=1.0, x0=[0.0, 0.0])):
+    for run in (
+        lambda: sr.simulate(plant, ctrl, 100, reference=1.0, x0=[0.0, 0.0]),
+        lambda: sr.monte_carlo(plant, ctrl, 100, 3, reference=1.0, x0=[0.0, 0.0]),
+    ):
         with pytest.raises(RuntimeError, match="model undefined at x1 = ") as info:
             run()
         assert any(entry.name == "f" for entry in info.traceback), "the callable's frame is in the traceback"
@@ -70,11 +81,10 @@ def test_an_exception_in_a_callable_reaches_the_caller_with_its_traceback():
 
 
 def test_nan_from_a_callable_flags_the_run():
-    plant = sr.models.PythonPlant(2, 0, f=lambda x, eta, p: math.nan if x[0] > 0.05 else x[1],
-                                  g=lambda x, eta, p: 1.0)
+    plant = sr.models.PythonPlant(2, 0, f=lambda x, eta, p: math.nan if x[0] > 0.05 else x[1], g=lambda x, eta, p: 1.0)
     res = sr.simulate(plant, sr.SMPC(lam=[-0.5]), 50, reference=0.1, x0=[0.0, 0.0])
     assert res.diverged and res.diverged_reason in ("non-finite input", "non-finite state")
-    assert np.all(np.isnan(res.u[res.diverged_at:]))
+    assert np.all(np.isnan(res.u[res.diverged_at :]))
 
 
 def test_python_plant_argument_errors():

@@ -47,8 +47,12 @@ def internal_benchmark(a1=0.5, a2=0.2, a3=0.3, b0=1.0, b1=0.5, c1=0.5, c2=0.2, c
 
 def non_minimum_phase(a=0.3, b=0.5, c=1.1):
     return OraclePlant(
-        2, 1, lambda x, eta: a * math.tanh(eta[0]) + 0.5 * x[1], lambda x, eta: 1.0,
-        lambda x, eta: [c * eta[0] + b * x[0]], 1.0,
+        2,
+        1,
+        lambda x, eta: a * math.tanh(eta[0]) + 0.5 * x[1],
+        lambda x, eta: 1.0,
+        lambda x, eta: [c * eta[0] + b * x[0]],
+        1.0,
     )
 
 

@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 import pytest
+from oracle import oracle_for
 
 import smpc_rs as sr
 from smpc_rs import _core
-from oracle import oracle_for
 
 MODELS = [sr.models.ShipCourse, sr.models.Manipulator, sr.models.InternalBenchmark, sr.models.NonMinimumPhase]
 

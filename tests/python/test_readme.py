@@ -3,7 +3,7 @@
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text()
 
 
@@ -24,3 +24,4 @@ def test_ci_runs_the_readme_test_command():
     assert commands[0].startswith("pip install '.[plot]' && smpc-rs reproduce")
     ci = (ROOT / ".ci" / "run").read_text()
     assert commands[1] in ci.splitlines(), "the README's test command, verbatim, in .ci/run"
+    assert commands[2].startswith("cargo fmt --check") and commands[2] in ci.splitlines(), "the lint command too"

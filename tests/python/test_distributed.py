@@ -36,11 +36,14 @@ def assert_same(a, b):
 
 
 def test_objects_pickle():
-    for obj in (sr.models.ShipCourse(K=0.07), sr.models.InternalBenchmark(),
-                sr.models.Expression(2, 1, f="a*x1 + eta1", g="1", p=["0.5*eta1"], params={"a": 0.2}),
-                sr.SMPC(lam=[-0.5], gamma=-0.3, sigma=0.2, weight=0.1, u_min=-1.0),
-                sr.ReachingLawSMC(lam=[-0.5], q=2.0, eps=0.1, ts=0.1),
-                sr.BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.1, ts=0.1, phi=0.01)):
+    for obj in (
+        sr.models.ShipCourse(K=0.07),
+        sr.models.InternalBenchmark(),
+        sr.models.Expression(2, 1, f="a*x1 + eta1", g="1", p=["0.5*eta1"], params={"a": 0.2}),
+        sr.SMPC(lam=[-0.5], gamma=-0.3, sigma=0.2, weight=0.1, u_min=-1.0),
+        sr.ReachingLawSMC(lam=[-0.5], q=2.0, eps=0.1, ts=0.1),
+        sr.BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.1, ts=0.1, phi=0.01),
+    ):
         back = pickle.loads(pickle.dumps(obj))
         assert type(back) is type(obj) and repr(back) == repr(obj)
 
@@ -59,7 +62,9 @@ def test_concat_checks_contiguity():
     args = study_args()
     a = sr.monte_carlo(**{**args, "runs": 10, "record": []})
     c = sr.monte_carlo(**{**args, "runs": 10, "first_run": 20, "record": []})
-    with pytest.raises(ValueError, match=r"consecutive chunks of one study: runs \[0, 10\) are followed by a chunk starting at 20"):
+    with pytest.raises(
+        ValueError, match=r"consecutive chunks of one study: runs \[0, 10\) are followed by a chunk starting at 20"
+    ):
         concat([a, c])
     with pytest.raises(TypeError, match="executor must have a submit"):
         monte_carlo_distributed(object(), **args)
@@ -70,7 +75,9 @@ def test_on_a_dask_cluster():
 
     args = study_args()
     whole = sr.monte_carlo(**args)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        Client(cluster) as client,
+    ):
         parts = monte_carlo_distributed(client, chunk_runs=20, threads=1, **args)
     assert_same(parts, whole)

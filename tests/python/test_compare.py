@@ -2,10 +2,10 @@
 README's statements about chattering hold."""
 
 import numpy as np
+from oracle import numpy_metrics
 
 from smpc_rs.cli import main
 from smpc_rs.compare import STEPS, TRANSIENT_STEPS, compare_setup, run_compare
-from oracle import numpy_metrics
 
 
 class Window:

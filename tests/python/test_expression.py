@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from oracle import OraclePlant, smpc_run
 
 import smpc_rs as sr
-from oracle import OraclePlant, smpc_run
 
 SHIP_EQ = dict(
     f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
@@ -22,29 +22,58 @@ def ship_expression():
 
 # (expression plant, oracle twin, lam, x0, eta0) for r = 1, 3, 4, each with internal dynamics
 def r1():
-    e = sr.models.Expression(1, 1, f="a*x1 + 0.2*tanh(eta1)", g="1 + 0.1*cos(x1)", p=["0.5*eta1 + 0.1*sin(x1)"],
-                             params={"a": 0.8})
-    o = OraclePlant(1, 1, lambda x, h: 0.8 * x[0] + 0.2 * math.tanh(h[0]), lambda x, h: 1 + 0.1 * math.cos(x[0]),
-                    lambda x, h: [0.5 * h[0] + 0.1 * math.sin(x[0])], 1.0)
+    e = sr.models.Expression(
+        1, 1, f="a*x1 + 0.2*tanh(eta1)", g="1 + 0.1*cos(x1)", p=["0.5*eta1 + 0.1*sin(x1)"], params={"a": 0.8}
+    )
+    o = OraclePlant(
+        1,
+        1,
+        lambda x, h: 0.8 * x[0] + 0.2 * math.tanh(h[0]),
+        lambda x, h: 1 + 0.1 * math.cos(x[0]),
+        lambda x, h: [0.5 * h[0] + 0.1 * math.sin(x[0])],
+        1.0,
+    )
     return e, o, [], [0.3], [0.1]
 
 
 def r3():
     e = sr.models.Expression(
-        3, 1, f="0.3*sin(x1) + 0.2*x3 + b*eta1", g="2 + 0.5*sin(x2)", p=["0.6*eta1 + 0.1*x2"],
-        dgain="0.5", params={"b": 0.1})
-    o = OraclePlant(3, 1, lambda x, h: 0.3 * math.sin(x[0]) + 0.2 * x[2] + 0.1 * h[0],
-                    lambda x, h: 2 + 0.5 * math.sin(x[1]), lambda x, h: [0.6 * h[0] + 0.1 * x[1]], 0.5)
+        3,
+        1,
+        f="0.3*sin(x1) + 0.2*x3 + b*eta1",
+        g="2 + 0.5*sin(x2)",
+        p=["0.6*eta1 + 0.1*x2"],
+        dgain="0.5",
+        params={"b": 0.1},
+    )
+    o = OraclePlant(
+        3,
+        1,
+        lambda x, h: 0.3 * math.sin(x[0]) + 0.2 * x[2] + 0.1 * h[0],
+        lambda x, h: 2 + 0.5 * math.sin(x[1]),
+        lambda x, h: [0.6 * h[0] + 0.1 * x[1]],
+        0.5,
+    )
     return e, o, sr.surface_from_poles([0.5, 0.4]), [0.1, 0.05, 0.0], [0.2]
 
 
 def r4():
     e = sr.models.Expression(
-        4, 2, f="x4 - 0.5*x3 + 0.1*atan(x1) - 0.05*eta2^2", g="1.5 + 0.2*tanh(x4)",
-        p=["0.5*eta1 + 0.1*x1*x2", "-0.3*eta2 + 0.2*eta1"], params={})
-    o = OraclePlant(4, 2, lambda x, h: x[3] - 0.5 * x[2] + 0.1 * math.atan(x[0]) - 0.05 * h[1] ** 2,
-                    lambda x, h: 1.5 + 0.2 * math.tanh(x[3]),
-                    lambda x, h: [0.5 * h[0] + 0.1 * x[0] * x[1], -0.3 * h[1] + 0.2 * h[0]], 1.0)
+        4,
+        2,
+        f="x4 - 0.5*x3 + 0.1*atan(x1) - 0.05*eta2^2",
+        g="1.5 + 0.2*tanh(x4)",
+        p=["0.5*eta1 + 0.1*x1*x2", "-0.3*eta2 + 0.2*eta1"],
+        params={},
+    )
+    o = OraclePlant(
+        4,
+        2,
+        lambda x, h: x[3] - 0.5 * x[2] + 0.1 * math.atan(x[0]) - 0.05 * h[1] ** 2,
+        lambda x, h: 1.5 + 0.2 * math.tanh(x[3]),
+        lambda x, h: [0.5 * h[0] + 0.1 * x[0] * x[1], -0.3 * h[1] + 0.2 * h[0]],
+        1.0,
+    )
     return e, o, sr.surface_from_poles([0.5, 0.3 + 0.2j, 0.3 - 0.2j]), [0.1, 0.0, -0.05, 0.02], [0.1, -0.1]
 
 
@@ -80,15 +109,23 @@ def test_expression_copy_of_the_ship_gives_the_same_runs():
     # which this paper-exact loop (rudder ~1e4 at first) amplifies to ~1e-11.
     for key in ("y", "u", "s", "x"):
         np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=1e-9, atol=1e-12, err_msg=key)
-    kw = dict(steps=500, runs=40, x0=[-0.05, 0.0], disturbance=sr.disturbance.Gaussian(0.05, 0.01),
-              uncertainty={"K": 0.1, "T": sr.uncertainty.Normal(0.05)}, seed=4, record=[7])
+    kw = dict(
+        steps=500,
+        runs=40,
+        x0=[-0.05, 0.0],
+        disturbance=sr.disturbance.Gaussian(0.05, 0.01),
+        uncertainty={"K": 0.1, "T": sr.uncertainty.Normal(0.05)},
+        seed=4,
+        record=[7],
+    )
     ma, mb = sr.monte_carlo(expr, ctrl, **kw), sr.monte_carlo(ship, ctrl, **kw)
     np.testing.assert_array_equal(ma.params["K"], mb.params["K"])
     np.testing.assert_allclose(ma.metrics["rms_error"], mb.metrics["rms_error"], rtol=1e-9)
     # the drawn parameters reach the expression plant: run 7 is simulate of the drawn plant
     drawn = expr.with_params(**{n: float(ma.params[n][7]) for n in expr.params})
-    again = sr.simulate(drawn, ctrl, 500, 0.0, [-0.05, 0.0], None, ma.trajectories[7].d, model=expr,
-                        divergence_threshold=1e6)
+    again = sr.simulate(
+        drawn, ctrl, 500, 0.0, [-0.05, 0.0], None, ma.trajectories[7].d, model=expr, divergence_threshold=1e6
+    )
     np.testing.assert_array_equal(again.u, ma.trajectories[7].u)
     sw = sr.sweep(expr, ctrl, grid={"K": [0.0, 0.2]}, runs=8, steps=100, x0=[-0.05, 0.0])
     assert np.all(sw.results[0].params["K"] == 0.063) and sw.results[1].params["K"].std() > 0
@@ -124,7 +161,7 @@ def test_long_expressions_are_excerpted_in_errors():
     with pytest.raises(ValueError) as info:
         sr.models.Expression(2, 0, f=src, g="1")
     msg = str(info.value)
-    assert f"at position {len(src) - 1}: unknown name \"y\"" in msg and len(msg) < 300 and "..." in msg
+    assert f'at position {len(src) - 1}: unknown name "y"' in msg and len(msg) < 300 and "..." in msg
 
 
 def test_expression_type_errors_and_with_params():
@@ -146,8 +183,11 @@ def test_surface_from_poles():
     roots = np.sort_complex(np.roots([1.0, *lam[::-1]]))
     np.testing.assert_allclose(roots, np.sort_complex(np.array([0.3 - 0.2j, 0.3 + 0.2j, 0.5])), atol=1e-12)
     ctrl = sr.SMPC(lam=lam)
-    np.testing.assert_allclose(sorted(abs(complex(*z)) for z in ctrl.surface_roots()),
-                               sorted([0.5, abs(0.3 + 0.2j), abs(0.3 + 0.2j)]), atol=1e-12)
+    np.testing.assert_allclose(
+        sorted(abs(complex(*z)) for z in ctrl.surface_roots()),
+        sorted([0.5, abs(0.3 + 0.2j), abs(0.3 + 0.2j)]),
+        atol=1e-12,
+    )
     assert sr.surface_from_poles([]) == [] and sr.surface_from_poles([0.5]) == [-0.5]
     with pytest.raises(ValueError, match=r"poles\[0\] = \(1\.2\+0j\) has \|z\| = 1\.2"):
         sr.surface_from_poles([1.2])

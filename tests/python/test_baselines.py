@@ -5,9 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from oracle import numpy_metrics, oracle_for
 
 import smpc_rs as sr
-from oracle import numpy_metrics, oracle_for
 
 STEPS = 400
 
@@ -53,13 +53,16 @@ def test_baselines_match_the_oracle(plant, x0, eta0, ts, mismatch, phi):
     else:
         ctrl = sr.BoundaryLayerSMC(lam=[-0.6], q=q, eps=eps, ts=ts, phi=phi)
     res = sr.simulate(plant, ctrl, STEPS, yd, x0, eta0 or None, d, model=model)
-    u, s = reaching_law_oracle(oracle_for(plant), oracle_for(model), [-0.6], q, eps, ts, phi, None, None,
-                               yd, d, x0, eta0)
+    u, s = reaching_law_oracle(
+        oracle_for(plant), oracle_for(model), [-0.6], q, eps, ts, phi, None, None, yd, d, x0, eta0
+    )
     np.testing.assert_allclose(res.u, u, rtol=1e-9, atol=1e-12 * np.max(np.abs(u)))
     np.testing.assert_allclose(res.s, s, rtol=1e-9, atol=1e-14)
     assert np.all(res.s_bar == 0.0)
     # The same controller runs in monte_carlo: run 0 without draws is this run.
-    mc = sr.monte_carlo(plant, ctrl, STEPS, 1, yd, x0, eta0 or None, sr.disturbance.Sequence(d), model=model, record=[0])
+    mc = sr.monte_carlo(
+        plant, ctrl, STEPS, 1, yd, x0, eta0 or None, sr.disturbance.Sequence(d), model=model, record=[0]
+    )
     np.testing.assert_array_equal(mc.trajectories[0].u, res.u)
 
 
@@ -77,11 +80,14 @@ def test_bounds_and_sweep_over_baseline_parameters():
     ctrl = sr.BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.05, ts=0.1, phi=0.01, u_min=-0.6, u_max=0.6)
     res = sr.simulate(ship, ctrl, 300, 0.0, [-0.05, 0.0], None, 0.05)
     assert np.max(np.abs(res.u)) <= 0.6 and np.any(np.abs(res.u) == 0.6)
-    sw = sr.sweep(ship, ctrl, grid={"q": [1.0, 5.0], "phi": [0.01, 0.1]}, runs=8, steps=200,
-                  x0=[-0.05, 0.0], disturbance=0.05)
+    sw = sr.sweep(
+        ship, ctrl, grid={"q": [1.0, 5.0], "phi": [0.01, 0.1]}, runs=8, steps=200, x0=[-0.05, 0.0], disturbance=0.05
+    )
     assert [p["q"] for p in sw.points] == [1.0, 1.0, 5.0, 5.0]
     assert isinstance(sw.results, list) and len(sw.aggregate()) == 4
-    assert repr(ctrl).startswith("BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.05, ts=0.1, u_min=-0.6, u_max=0.6, phi=0.01")
+    assert repr(ctrl).startswith(
+        "BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.05, ts=0.1, u_min=-0.6, u_max=0.6, phi=0.01"
+    )
 
 
 @pytest.mark.parametrize(
@@ -106,16 +112,27 @@ def test_baseline_validation(kwargs, message):
 @pytest.mark.parametrize("transient, fc", [(0, 0.25), (150, 0.1), (397, 0.4)])
 def test_chattering_metrics_match_numpy(transient, fc):
     ib = sr.models.InternalBenchmark()
-    res = sr.simulate(ib, sr.ReachingLawSMC(lam=[-0.6], q=2.0, eps=0.3, ts=0.1), STEPS, 0.1, [0.2, 0.0],
-                      [0.3, -0.2], np.zeros(STEPS))
+    res = sr.simulate(
+        ib, sr.ReachingLawSMC(lam=[-0.6], q=2.0, eps=0.3, ts=0.1), STEPS, 0.1, [0.2, 0.0], [0.3, -0.2], np.zeros(STEPS)
+    )
     got = res.metrics(transient=transient, hf_cutoff=fc)
     want = numpy_metrics(res, transient, fc)
     assert set(got) == set(want)
     for name in want:
         assert got[name] == pytest.approx(want[name], rel=1e-10, abs=1e-15), name
     # the Monte Carlo metrics are the same numbers
-    mc = sr.monte_carlo(ib, sr.ReachingLawSMC(lam=[-0.6], q=2.0, eps=0.3, ts=0.1), STEPS, 1, 0.1, [0.2, 0.0],
-                        [0.3, -0.2], 0.0, transient=transient, hf_cutoff=fc)
+    mc = sr.monte_carlo(
+        ib,
+        sr.ReachingLawSMC(lam=[-0.6], q=2.0, eps=0.3, ts=0.1),
+        STEPS,
+        1,
+        0.1,
+        [0.2, 0.0],
+        [0.3, -0.2],
+        0.0,
+        transient=transient,
+        hf_cutoff=fc,
+    )
     for name in want:
         assert mc.metrics[name][0] == got[name] or (math.isnan(got[name]) and math.isnan(mc.metrics[name][0]))
 
@@ -124,9 +141,12 @@ def test_a_sign_law_chatters_and_the_boundary_layer_does_not():
     """A pure sign law switches every step near the surface (du changes sign each step, most of the
     energy at high frequency); a boundary layer wide enough removes it."""
     ship = sr.models.ShipCourse()
-    sign = sr.simulate(ship, sr.ReachingLawSMC(lam=[-0.5], q=2.0, eps=0.01, ts=0.1), 2000, 0.0, [-0.05, 0.0], None, 0.05)
-    layer = sr.simulate(ship, sr.BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.01, ts=0.1, phi=0.01), 2000, 0.0,
-                        [-0.05, 0.0], None, 0.05)
+    sign = sr.simulate(
+        ship, sr.ReachingLawSMC(lam=[-0.5], q=2.0, eps=0.01, ts=0.1), 2000, 0.0, [-0.05, 0.0], None, 0.05
+    )
+    layer = sr.simulate(
+        ship, sr.BoundaryLayerSMC(lam=[-0.5], q=2.0, eps=0.01, ts=0.1, phi=0.01), 2000, 0.0, [-0.05, 0.0], None, 0.05
+    )
     ms, ml = sign.metrics(), layer.metrics()
     assert ms["du_sign_changes"] > 900 and ml["du_sign_changes"] < 10
     assert ms["tv_u"] > 100 * ml["tv_u"]

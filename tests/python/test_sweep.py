@@ -9,14 +9,25 @@ from smpc_rs.cli import main
 
 SHIP = sr.models.ShipCourse()
 BASE = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5)
-ARGS = dict(runs=24, steps=300, x0=[-0.05, 0.0], disturbance=dist.Gaussian(0.05, 0.01),
-            uncertainty={"K": 0.2}, seed=3, record=[0])
+ARGS = dict(
+    runs=24,
+    steps=300,
+    x0=[-0.05, 0.0],
+    disturbance=dist.Gaussian(0.05, 0.01),
+    uncertainty={"K": 0.2},
+    seed=3,
+    record=[0],
+)
 
 
 def test_each_point_is_the_monte_carlo_of_its_controller_with_common_draws():
     sw = sr.sweep(SHIP, BASE, grid={"gamma": [-0.5, 0.3], "sigma": [0.0, 0.6]}, **ARGS)
-    assert sw.points == [{"gamma": -0.5, "sigma": 0.0}, {"gamma": -0.5, "sigma": 0.6},
-                         {"gamma": 0.3, "sigma": 0.0}, {"gamma": 0.3, "sigma": 0.6}]
+    assert sw.points == [
+        {"gamma": -0.5, "sigma": 0.0},
+        {"gamma": -0.5, "sigma": 0.6},
+        {"gamma": 0.3, "sigma": 0.0},
+        {"gamma": 0.3, "sigma": 0.6},
+    ]
     for point, res in zip(sw.points, sw.results):
         direct = sr.monte_carlo(SHIP, sr.SMPC(lam=[-0.5], **point), **ARGS)
         for m in ("rms_error", "tv_u", "diverged_at"):
@@ -100,13 +111,24 @@ def test_sweep_command_writes_the_per_run_table(tmp_path, capsys, monkeypatch, p
     files = {p.name for p in (tmp_path / "out").iterdir()}
     table_name = "res.parquet" if pyarrow == "installed" else "res.csv"
     assert files == {table_name, "res_aggregate.csv"}
-    table = pd.read_parquet(tmp_path / "out" / table_name) if table_name.endswith("parquet") else pd.read_csv(tmp_path / "out" / table_name)
+    table = (
+        pd.read_parquet(tmp_path / "out" / table_name)
+        if table_name.endswith("parquet")
+        else pd.read_csv(tmp_path / "out" / table_name)
+    )
     assert len(table) == 6 * 10
     k = np.arange(302)
     direct = sr.monte_carlo(
-        SHIP, sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5), 300, 10, reference=0.1 * np.sin(2 * np.pi * k / 600),
-        x0=[-0.05, 0.0], disturbance=dist.Gaussian(0.05, 0.01) + dist.Sine(0.01, 100, channel=("x", 1)),
-        uncertainty={"K": 0.2, "T": sr.uncertainty.Normal(0.05)}, seed=3)
+        SHIP,
+        sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5),
+        300,
+        10,
+        reference=0.1 * np.sin(2 * np.pi * k / 600),
+        x0=[-0.05, 0.0],
+        disturbance=dist.Gaussian(0.05, 0.01) + dist.Sine(0.01, 100, channel=("x", 1)),
+        uncertainty={"K": 0.2, "T": sr.uncertainty.Normal(0.05)},
+        seed=3,
+    )
     row = table[(table.gamma == 0.0) & (table.sigma == 0.5)]
     np.testing.assert_allclose(row["rms_error"].to_numpy(), direct.metrics["rms_error"], rtol=1e-15)
     assert "6 grid points x 10 runs" in capsys.readouterr().out
@@ -117,6 +139,8 @@ def test_sweep_config_errors(tmp_path):
     cfg.write_text('plant = "Boat"\n[grid]\ngamma = [0.1]\n[study]\nsteps = 10\nruns = 1\n')
     with pytest.raises(ValueError, match="plant must name a class of smpc_rs.models, got 'Boat'"):
         main(["sweep", str(cfg), "--out", str(tmp_path / "x")])
-    cfg.write_text('plant = "ShipCourse"\n[controller]\nlam = [-0.5]\n[study]\nsteps = 10\nruns = 1\n[[disturbance]]\nkind = "Wind"\n[grid]\ngamma = [0.1]\n')
+    cfg.write_text(
+        'plant = "ShipCourse"\n[controller]\nlam = [-0.5]\n[study]\nsteps = 10\nruns = 1\n[[disturbance]]\nkind = "Wind"\n[grid]\ngamma = [0.1]\n'
+    )
     with pytest.raises(ValueError, match="disturbance kind must name a class of smpc_rs.disturbance, got 'Wind'"):
         main(["sweep", str(cfg), "--out", str(tmp_path / "x")])

@@ -21,8 +21,15 @@ def test_reproduce_writes_three_figures_and_the_numbers(tmp_path, capsys):
     # The CSV is the run, recomputed independently here from the stated choices.
     exact = np.genfromtxt(tmp_path / "paper_exact.csv", delimiter=",", names=True)
     assert exact.dtype.names == CSV_COLUMNS and exact.shape == (400,)
-    res = sr.simulate(sr.models.ShipCourse(ts=0.1), sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5), 400,
-                      reference_course(400), X0, None, DISTURBANCE)
+    res = sr.simulate(
+        sr.models.ShipCourse(ts=0.1),
+        sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5),
+        400,
+        reference_course(400),
+        X0,
+        None,
+        DISTURBANCE,
+    )
     np.testing.assert_array_equal(exact["psi"], res.y)
     np.testing.assert_array_equal(exact["delta"], res.u)
     np.testing.assert_array_equal(exact["s"], res.s)
@@ -61,6 +68,9 @@ def test_console_script_is_installed():
 def test_console_script_is_quiet_when_its_pipe_closes(tmp_path):
     proc = subprocess.run(
         f"smpc-rs reproduce --out {tmp_path} --steps-exact 100 --steps-bounded 100 | head -1",
-        shell=True, capture_output=True, text=True, timeout=120,
+        shell=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.stdout.startswith("paper_exact:") and "Traceback" not in proc.stderr

@@ -8,11 +8,11 @@ import time
 
 import numpy as np
 import pytest
+from oracle import oracle_for, smpc_run
 
 import smpc_rs as sr
 from smpc_rs import disturbance as dist
 from smpc_rs import uncertainty as unc
-from oracle import oracle_for, smpc_run
 
 SHIP = sr.models.ShipCourse()
 CTRL = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5)
@@ -23,8 +23,15 @@ NOISY = dist.Gaussian(mean=0.05, std=0.01)
 
 
 def study(**kw):
-    args = dict(steps=STEPS, runs=100, reference=YD, x0=[-0.05, 0.0], disturbance=NOISY,
-                uncertainty={"K": 0.2, "T": 0.2}, seed=7)
+    args = dict(
+        steps=STEPS,
+        runs=100,
+        reference=YD,
+        x0=[-0.05, 0.0],
+        disturbance=NOISY,
+        uncertainty={"K": 0.2, "T": 0.2},
+        seed=7,
+    )
     args.update(kw)
     return sr.monte_carlo(SHIP, CTRL, **args)
 
@@ -57,8 +64,7 @@ def test_recorded_runs_are_what_simulate_gives_with_the_same_draws():
     assert sorted(mc.trajectories) == [0, 17, 99]
     for i, tr in mc.trajectories.items():
         true_plant = SHIP.with_params(**{n: float(mc.params[n][i]) for n in SHIP.params})
-        res = sr.simulate(true_plant, CTRL, STEPS, YD, [-0.05, 0.0], None, tr.d, model=SHIP,
-                          divergence_threshold=1e6)
+        res = sr.simulate(true_plant, CTRL, STEPS, YD, [-0.05, 0.0], None, tr.d, model=SHIP, divergence_threshold=1e6)
         for key in ("y", "u", "s", "s_bar", "x", "d", "y_ref"):
             np.testing.assert_array_equal(getattr(res, key), getattr(tr, key), err_msg=f"run {i} {key}")
 
@@ -67,9 +73,19 @@ def test_metrics_agree_with_numpy_on_recorded_trajectories():
     ib = sr.models.InternalBenchmark()
     ctrl = sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3)
     steps, transient = 300, 120
-    mc = sr.monte_carlo(ib, ctrl, steps, 20, reference=0.1, x0=[0.2, 0.0], eta0=[0.3, -0.2],
-                        disturbance=dist.Uniform(-0.05, 0.05), uncertainty={"b0": 0.1}, transient=transient,
-                        record=range(20))
+    mc = sr.monte_carlo(
+        ib,
+        ctrl,
+        steps,
+        20,
+        reference=0.1,
+        x0=[0.2, 0.0],
+        eta0=[0.3, -0.2],
+        disturbance=dist.Uniform(-0.05, 0.05),
+        uncertainty={"b0": 0.1},
+        transient=transient,
+        record=range(20),
+    )
     for i, tr in mc.trajectories.items():
         w = slice(transient, steps)
         e = tr.y - tr.y_ref
@@ -95,8 +111,7 @@ def d_of(mc):
 
 
 def recorded(disturbance, runs=40, steps=2000, **kw):
-    return sr.monte_carlo(SHIP, CTRL, steps, runs, x0=[0.0, 0.0], disturbance=disturbance,
-                          record=range(runs), **kw)
+    return sr.monte_carlo(SHIP, CTRL, steps, runs, x0=[0.0, 0.0], disturbance=disturbance, record=range(runs), **kw)
 
 
 def test_gaussian_and_uniform_sample_statistics():
@@ -158,12 +173,33 @@ def test_unmatched_channels_enter_where_they_say():
     ctrl = sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3)
     steps = 60
     for channel in (("x", 1), ("eta", 1), ("eta", 2)):
-        mc = sr.monte_carlo(ib, ctrl, steps, 1, x0=[0.2, 0.1], eta0=[0.3, -0.2],
-                            disturbance=dist.Constant(0.01, channel=channel), record=[0])
+        mc = sr.monte_carlo(
+            ib,
+            ctrl,
+            steps,
+            1,
+            x0=[0.2, 0.1],
+            eta0=[0.3, -0.2],
+            disturbance=dist.Constant(0.01, channel=channel),
+            record=[0],
+        )
         tr = mc.trajectories[0]
         assert np.all(tr.d == 0.0), "no matched disturbance"
-        want = smpc_run(oracle_for(ib), oracle_for(ib), [-0.6], 0.4, 0.3, 0.0, None, None, steps,
-                        np.zeros(steps + 2), np.zeros(steps), [0.2, 0.1], [0.3, -0.2])
+        want = smpc_run(
+            oracle_for(ib),
+            oracle_for(ib),
+            [-0.6],
+            0.4,
+            0.3,
+            0.0,
+            None,
+            None,
+            steps,
+            np.zeros(steps + 2),
+            np.zeros(steps),
+            [0.2, 0.1],
+            [0.3, -0.2],
+        )
         # Recompute with the oracle, adding the unmatched term by hand.
         x, eta = [0.2, 0.1], [0.3, -0.2]
         o = oracle_for(ib)
@@ -196,8 +232,12 @@ def test_uncertainty_draws_and_nominal_controller():
     assert set(np.unique(ad)) == {10.0, 30.0} and abs(np.mean(ad == 10.0) - 0.5) < 0.05
     assert np.all(mc.params["ts"] == 0.1)
     # The same seed draws the same plants whatever the disturbance.
-    other = study(runs=4000, steps=5, disturbance=0.0,
-                  uncertainty={"K": 0.2, "T": unc.Normal(0.1), "alpha": unc.Choice([10.0, 30.0])})
+    other = study(
+        runs=4000,
+        steps=5,
+        disturbance=0.0,
+        uncertainty={"K": 0.2, "T": unc.Normal(0.1), "alpha": unc.Choice([10.0, 30.0])},
+    )
     np.testing.assert_array_equal(other.params["K"], Kd)
 
 
@@ -217,8 +257,16 @@ def test_initial_state_spread_and_measurement_noise():
 
 def test_a_diverging_run_is_flagged_and_the_rest_go_on():
     # Half the plants have the rudder the wrong way round: the law pushes them away.
-    mc = sr.monte_carlo(SHIP, CTRL, 3000, 64, x0=[-0.05, 0.0], disturbance=0.05,
-                        uncertainty={"K": unc.Choice([0.063, -0.063])}, record=[0, 1, 2, 3])
+    mc = sr.monte_carlo(
+        SHIP,
+        CTRL,
+        3000,
+        64,
+        x0=[-0.05, 0.0],
+        disturbance=0.05,
+        uncertainty={"K": unc.Choice([0.063, -0.063])},
+        record=[0, 1, 2, 3],
+    )
     wrong = mc.params["K"] < 0
     assert 10 < wrong.sum() < 54
     assert np.all(mc.metrics["diverged"] == wrong)
@@ -247,15 +295,35 @@ def test_a_diverging_run_is_flagged_and_the_rest_go_on():
         ({"seed": 2**70}, ValueError, r"seed and first_run must be integers < 2\*\*64"),
         ({"record": [-1]}, ValueError, r"record must hold run indices >= 0, got -1"),
         ({"transient": 400}, ValueError, r"transient must be an integer in \[0, steps\) = \[0, 400\), got 400"),
-        ({"record": [100]}, ValueError, r"record must be run indices in \[first_run, first_run \+ runs\) = \[0, 100\), got 100"),
-        ({"uncertainty": {"Q": 0.1}}, ValueError, r"uncertainty names \"Q\", but ShipCourse has parameters ts, T, K, alpha"),
-        ({"uncertainty": {"K": -0.1}}, ValueError, r"uncertainty\[\"K\"\] must be a relative half-width >= 0, got -0.1"),
+        (
+            {"record": [100]},
+            ValueError,
+            r"record must be run indices in \[first_run, first_run \+ runs\) = \[0, 100\), got 100",
+        ),
+        (
+            {"uncertainty": {"Q": 0.1}},
+            ValueError,
+            r"uncertainty names \"Q\", but ShipCourse has parameters ts, T, K, alpha",
+        ),
+        (
+            {"uncertainty": {"K": -0.1}},
+            ValueError,
+            r"uncertainty\[\"K\"\] must be a relative half-width >= 0, got -0.1",
+        ),
         ({"uncertainty": [0.1]}, TypeError, r"uncertainty must be a dict"),
         ({"disturbance": dist.Gaussian(0.0, -1.0)}, ValueError, r"Gaussian.std must be a finite number >= 0, got -1"),
         ({"disturbance": dist.Uniform(1.0, 0.0)}, ValueError, r"Uniform.high must be finite and >= low = 1, got 0"),
         ({"disturbance": dist.Sine(1.0, 0.0)}, ValueError, r"Sine.period must be a finite number of steps > 0"),
-        ({"disturbance": dist.Sequence(np.zeros(10))}, ValueError, r"Sequence has length 10, but it must cover every step \(at least 400 samples\)"),
-        ({"disturbance": "wind"}, TypeError, r"disturbance must be a float, a 1-D array or an smpc_rs.disturbance process, got str"),
+        (
+            {"disturbance": dist.Sequence(np.zeros(10))},
+            ValueError,
+            r"Sequence has length 10, but it must cover every step \(at least 400 samples\)",
+        ),
+        (
+            {"disturbance": "wind"},
+            TypeError,
+            r"disturbance must be a float, a 1-D array or an smpc_rs.disturbance process, got str",
+        ),
         ({"measurement_noise": -1.0}, ValueError, r"measurement_noise must be a finite standard deviation >= 0"),
         ({"x0_spread": [0.1]}, ValueError, r"x0_spread has length 1, but one half-width per state \(2\)"),
         ({"divergence_threshold": 0.0}, ValueError, r"divergence_threshold must be a number > 0"),

@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from oracle import oracle_for, smpc_run
 
 import smpc_rs as sr
-from oracle import oracle_for, smpc_run
 
 STEPS = 300
 
@@ -58,8 +58,19 @@ def test_simulate_matches_oracle(name, case):
     res = sr.simulate(plant, ctrl, steps=STEPS, reference=yd, x0=x0, eta0=eta0, disturbance=d, model=model)
 
     want = smpc_run(
-        oracle_for(plant), oracle_for(model), [-0.6], 0.4, 0.3, weight, u_min, u_max,
-        STEPS, yd, d, x0, eta0 or [0.0] * plant.eta_dim,
+        oracle_for(plant),
+        oracle_for(model),
+        [-0.6],
+        0.4,
+        0.3,
+        weight,
+        u_min,
+        u_max,
+        STEPS,
+        yd,
+        d,
+        x0,
+        eta0 or [0.0] * plant.eta_dim,
     )
     assert not res.diverged
     for key in ("y", "u", "s", "s_bar", "x", "eta"):
@@ -73,8 +84,9 @@ def test_simulate_matches_oracle(name, case):
         assert np.all(res.u >= u_min) and np.all(res.u <= u_max)
         assert np.any(res.u == u_min) or np.any(res.u == u_max), "bounds never active: test would be vacuous"
     if weight > 0:
-        plain = sr.simulate(plant, sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3, u_min=u_min, u_max=u_max),
-                            STEPS, yd, x0, eta0, d, model)
+        plain = sr.simulate(
+            plant, sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3, u_min=u_min, u_max=u_max), STEPS, yd, x0, eta0, d, model
+        )
         assert not np.allclose(plain.u, res.u), "weight had no effect: test would be vacuous"
 
 
@@ -104,8 +116,9 @@ def test_theorem1_counterexample_gamma_08_sigma_05_diverges():
     gamma, sigma = 0.8, 0.5
     root = (-gamma - math.sqrt(gamma**2 + 4 * gamma * sigma)) / 2
     assert abs(root) > 1.1
-    res = sr.simulate(sr.models.ShipCourse(), sr.SMPC(lam=[-0.5], gamma=gamma, sigma=sigma), 60, 0.0,
-                      [-0.05, 0.0], None, 0.05)
+    res = sr.simulate(
+        sr.models.ShipCourse(), sr.SMPC(lam=[-0.5], gamma=gamma, sigma=sigma), 60, 0.0, [-0.05, 0.0], None, 0.05
+    )
     # After the other root (0.348) has died out, each step multiplies s by the dominant root.
     ratio = res.s[31:60] / res.s[30:59]
     np.testing.assert_allclose(ratio, root, rtol=1e-6)

@@ -14,7 +14,10 @@ CTRL = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5)
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"lam": [-1.5]}, r"lam = \[-1\.5\] gives H\(z\) = z - 1\.5, which is not Schur: its root z = 1\.500000 has \|z\| = 1\.500000"),
+        (
+            {"lam": [-1.5]},
+            r"lam = \[-1\.5\] gives H\(z\) = z - 1\.5, which is not Schur: its root z = 1\.500000 has \|z\| = 1\.500000",
+        ),
         ({"lam": [1.0]}, r"not Schur: its root z = -1\.000000 has \|z\| = 1\.000000"),
         ({"lam": [1.0, -2.0]}, r"H\(z\) = z\^2 - 2\*z \+ 1, which is not Schur"),
         ({"lam": [math.nan]}, r"lam must be finite, but entry 0 is NaN"),
@@ -59,23 +62,46 @@ def test_controller_accepts_the_extended_ranges():
         ({"x0": [[0.1, 0.2]]}, ValueError, r"x0 must be a 1-D sequence of floats, got an array of shape \(1, 2\)"),
         ({"x0": "ab"}, TypeError, r"x0 must be a 1-D sequence of floats, got str"),
         ({"eta0": [0.0]}, ValueError, r"eta0 has length 1, but the plant has eta_dim internal states \(0\)"),
-        ({"reference": np.zeros(11)}, ValueError, r"reference has length 11, but at least 12 samples are needed \(y_d\(0\) \.\. y_d\(steps \+ r - 1\)\)"),
+        (
+            {"reference": np.zeros(11)},
+            ValueError,
+            r"reference has length 11, but at least 12 samples are needed \(y_d\(0\) \.\. y_d\(steps \+ r - 1\)\)",
+        ),
         ({"reference": np.full(12, math.nan)}, ValueError, r"reference must be finite, but entry 0 is NaN"),
         ({"reference": math.inf}, ValueError, r"reference must be a finite number, got inf"),
-        ({"reference": np.zeros((12, 1))}, ValueError, r"reference must be a float or a 1-D array of floats, got an array of shape \(12, 1\)"),
+        (
+            {"reference": np.zeros((12, 1))},
+            ValueError,
+            r"reference must be a float or a 1-D array of floats, got an array of shape \(12, 1\)",
+        ),
         ({"reference": {"a": 1}}, TypeError, r"reference must be a float or a 1-D array of floats, got dict"),
-        ({"disturbance": np.zeros(9)}, ValueError, r"disturbance has length 9, but at least 10 samples are needed \(d\(0\) \.\. d\(steps - 1\)\)"),
+        (
+            {"disturbance": np.zeros(9)},
+            ValueError,
+            r"disturbance has length 9, but at least 10 samples are needed \(d\(0\) \.\. d\(steps - 1\)\)",
+        ),
         ({"disturbance": math.nan}, ValueError, r"disturbance must be a finite number, got NaN"),
-        ({"controller": sr.SMPC(lam=[])}, ValueError, r"lam has length 0, but the plant has relative degree r = 2, so lam needs r - 1 = 1 entries"),
-        ({"controller": "smpc"}, TypeError, r"controller must be an smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC, got str"),
+        (
+            {"controller": sr.SMPC(lam=[])},
+            ValueError,
+            r"lam has length 0, but the plant has relative degree r = 2, so lam needs r - 1 = 1 entries",
+        ),
+        (
+            {"controller": "smpc"},
+            TypeError,
+            r"controller must be an smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC, got str",
+        ),
         ({"plant": "ship"}, TypeError, r"plant must be an smpc_rs.models plant, got str"),
-        ({"model": sr.models.InternalBenchmark()}, ValueError, r"model must have the plant's shape \(r = 2, eta_dim = 0\), got r = 2, eta_dim = 2"),
+        (
+            {"model": sr.models.InternalBenchmark()},
+            ValueError,
+            r"model must have the plant's shape \(r = 2, eta_dim = 0\), got r = 2, eta_dim = 2",
+        ),
         ({"model": 3}, TypeError, r"model must be an smpc_rs.models plant or None, got int"),
     ],
 )
 def test_simulate_validation(kwargs, error, message):
-    args = {"plant": SHIP, "controller": CTRL, "steps": 10, "reference": 0.0, "x0": [-0.05, 0.0],
-            "disturbance": 0.05}
+    args = {"plant": SHIP, "controller": CTRL, "steps": 10, "reference": 0.0, "x0": [-0.05, 0.0], "disturbance": 0.05}
     args.update(kwargs)
     with pytest.raises(error, match=message):
         sr.simulate(**args)

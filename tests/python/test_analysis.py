@@ -141,8 +141,16 @@ def test_counterexample_gamma_08_sigma_05_grows_by_the_predicted_factor():
 
 
 def test_counterexample_through_sweep():
-    sw = sr.sweep(PLANTS["ShipCourse"][0], ctrl(0.5, 0.5), grid={"gamma": [0.5, 0.8], "sigma": [0.5]},
-                  runs=4, steps=500, x0=[-0.05, 0.0], x0_spread=0.02, disturbance=0.05)
+    sw = sr.sweep(
+        PLANTS["ShipCourse"][0],
+        ctrl(0.5, 0.5),
+        grid={"gamma": [0.5, 0.8], "sigma": [0.5]},
+        runs=4,
+        steps=500,
+        x0=[-0.05, 0.0],
+        x0_spread=0.02,
+        disturbance=0.05,
+    )
     agg = sw.aggregate().set_index("gamma")
     assert agg.loc[0.8, "diverged_fraction"] == 1.0
     assert agg.loc[0.5, "diverged_fraction"] == 0.0
@@ -273,8 +281,12 @@ def test_measured_stability_agrees_with_is_stable_away_from_the_boundary(default
     predicted = analysis.stability_region(gammas, sigmas)
     far = np.array([[analysis.boundary_distance(g, s) > 0.03 for s in sigmas] for g in gammas])
     assert far.sum() > 700
-    mismatch = [(g, s) for (i, g) in enumerate(gammas) for (j, s) in enumerate(sigmas)
-                if far[i, j] and default_map[i, j] != predicted[i, j]]
+    mismatch = [
+        (g, s)
+        for (i, g) in enumerate(gammas)
+        for (j, s) in enumerate(sigmas)
+        if far[i, j] and default_map[i, j] != predicted[i, j]
+    ]
     assert mismatch == []
     # the map contains both kinds, including unstable points inside the paper's (0, 1)^2
     assert (~default_map[far]).sum() == (~predicted[far]).sum() > 50
@@ -295,8 +307,9 @@ def test_plot_stability_map_writes_a_png(tmp_path, default_map):
 
 def test_measured_stability_on_another_plant_and_grid():
     gammas, sigmas = [-0.5, 0.3, 0.7, 0.9], [0.0, 0.6]
-    measured = stability_map.measured_stability(sr.models.Manipulator(), gammas, sigmas, steps=800,
-                                                runs=2, x0=[0.1, 0.0], x0_spread=0.05)
+    measured = stability_map.measured_stability(
+        sr.models.Manipulator(), gammas, sigmas, steps=800, runs=2, x0=[0.1, 0.0], x0_spread=0.05
+    )
     np.testing.assert_array_equal(measured, analysis.stability_region(gammas, sigmas))
 
 
