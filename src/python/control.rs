@@ -1,57 +1,39 @@
-//! Python classes over the core types: a built-in plant and the SMPC controller.
-//! Validation happens in the core constructors; these only convert.
+//! The controller classes (`SMPC`, `ReachingLawSMC`) and the dispatch of a Python
+//! controller object to its core type, for which the engine is monomorphised.
 
-use std::collections::HashMap;
-
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::control::{InputBounds, ReachingLawSmc};
-use std::sync::{Arc, Mutex};
-
-use super::callbacks::{ErrorSlot, PyCallbacks};
-use crate::plant::{BuiltinPlant, CallbackPlant, ExpressionPlant, Plant};
 use crate::Smpc;
 
-/// A built-in plant in normal form (1), by kind name and parameters.
-#[pyclass(name = "Plant", module = "smpc_rs._core", frozen)]
-pub struct PyPlant {
-    pub inner: BuiltinPlant,
-    /// For a `PythonPlant`: where its callables leave the first exception of a run.
-    pub errors: Option<ErrorSlot>,
+/// Any of the controllers; the engine is monomorphised for each.
+#[derive(FromPyObject)]
+pub(super) enum AnyController<'py> {
+    Smpc(PyRef<'py, PySmpc>),
+    ReachingLaw(PyRef<'py, PyReachingLaw>),
 }
 
-impl PyPlant {
-    /// Re-raises (once) the exception a Python callable raised during the last run.
-    pub fn take_error(&self) -> PyResult<()> {
-        match self
-            .errors
-            .as_ref()
-            .and_then(|slot| slot.lock().ok().and_then(|mut e| e.take()))
-        {
-            Some(err) => Err(err),
-            None => Ok(()),
+/// Runs `$body` with `$ctrl` bound to the core controller inside `$any`.
+macro_rules! with_controller {
+    ($any:expr, $ctrl:ident => $body:expr) => {
+        match &$any {
+            AnyController::Smpc(c) => {
+                let $ctrl = &c.inner;
+                $body
+            }
+            AnyController::ReachingLaw(c) => {
+                let $ctrl = &c.inner;
+                $body
+            }
         }
-    }
+    };
 }
-
-fn as_changes(params: &HashMap<String, f64>) -> Vec<(&str, f64)> {
-    params.iter().map(|(k, v)| (k.as_str(), *v)).collect()
-}
-
-/// A plant's parameters as a Python dict, in declaration order.
-pub fn params_dict<'py>(py: Python<'py>, plant: &BuiltinPlant) -> PyResult<Bound<'py, PyDict>> {
-    let dict = PyDict::new(py);
-    for (name, value) in plant.param_names().iter().zip(plant.param_values()) {
-        dict.set_item(name, value)?;
-    }
-    Ok(dict)
-}
+pub(super) use with_controller;
 
 /// `(smpc_rs._pickle.rebuild, (cls, kwargs))`: rebuilds `cls(**kwargs)` on unpickling,
 /// for the controller classes and their Python subclasses alike.
-fn reduce_by_kwargs<'py, T: pyo3::PyClass>(
+pub(super) fn reduce_by_kwargs<'py, T: pyo3::PyClass>(
     slf: &Bound<'py, T>,
     kwargs: Bound<'py, PyDict>,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
@@ -61,145 +43,6 @@ fn reduce_by_kwargs<'py, T: pyo3::PyClass>(
         .into_pyobject(py)?
         .into_any();
     Ok((rebuild, args))
-}
-
-fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
-    if got == want {
-        Ok(())
-    } else {
-        Err(PyValueError::new_err(format!(
-            "{name} has length {got}, but the plant needs {want}"
-        )))
-    }
-}
-
-#[pymethods]
-impl PyPlant {
-    /// `kind` is one of the built-in plants; `params` overrides its defaults by name.
-    #[new]
-    #[pyo3(signature = (kind, params = HashMap::new()))]
-    fn new(kind: &str, params: HashMap<String, f64>) -> PyResult<Self> {
-        Ok(PyPlant {
-            inner: BuiltinPlant::new(kind, &as_changes(&params))?,
-            errors: None,
-        })
-    }
-
-    /// A user-defined plant from expression strings (see `smpc_rs.models.Expression`).
-    #[staticmethod]
-    #[pyo3(signature = (r, eta_dim, f, g, p, dgain, params))]
-    fn expression(
-        r: usize,
-        eta_dim: usize,
-        f: &str,
-        g: &str,
-        p: Vec<String>,
-        dgain: &str,
-        params: Vec<(String, f64)>,
-    ) -> PyResult<Self> {
-        Ok(PyPlant {
-            inner: BuiltinPlant::Expression(ExpressionPlant::new(
-                r, eta_dim, f, g, &p, dgain, params,
-            )?),
-            errors: None,
-        })
-    }
-
-    /// A plant whose `f`, `g`, `p` are Python callables (see `smpc_rs.models.PythonPlant`).
-    #[staticmethod]
-    #[pyo3(signature = (r, eta_dim, f, g, p, dgain, params))]
-    fn python(
-        r: usize,
-        eta_dim: usize,
-        f: Py<PyAny>,
-        g: Py<PyAny>,
-        p: Option<Py<PyAny>>,
-        dgain: Bound<'_, PyAny>,
-        params: Vec<(String, f64)>,
-    ) -> PyResult<Self> {
-        let dgain = match dgain.extract::<f64>() {
-            Ok(v) => Err(v),
-            Err(_) => Ok(dgain.unbind()),
-        };
-        let (names, values): (Vec<String>, Vec<f64>) = params.into_iter().unzip();
-        let error: ErrorSlot = Arc::new(Mutex::new(None));
-        let callbacks = PyCallbacks {
-            r,
-            eta_dim,
-            names,
-            f,
-            g,
-            p,
-            dgain,
-            error: Arc::clone(&error),
-        };
-        Ok(PyPlant {
-            inner: BuiltinPlant::Callback(CallbackPlant::new(Arc::new(callbacks), values)?),
-            errors: Some(error),
-        })
-    }
-
-    #[getter]
-    fn kind(&self) -> &'static str {
-        self.inner.kind()
-    }
-
-    /// The equations as written (`f`, `g`, `p_1 .. p_m`, `dgain`) for an expression plant, else empty.
-    #[getter]
-    fn sources(&self) -> Vec<String> {
-        match &self.inner {
-            BuiltinPlant::Expression(p) => p.sources().to_vec(),
-            _ => Vec::new(),
-        }
-    }
-
-    /// Relative degree `r`.
-    #[getter]
-    fn r(&self) -> usize {
-        self.inner.r()
-    }
-
-    /// Dimension of the internal state `eta`.
-    #[getter]
-    fn eta_dim(&self) -> usize {
-        self.inner.eta_dim()
-    }
-
-    /// Gain with which the physical disturbance enters the `x_r` equation.
-    #[getter]
-    fn disturbance_gain(&self) -> f64 {
-        self.inner.disturbance_gain()
-    }
-
-    /// Parameters as a dict in declaration order.
-    #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        params_dict(py, &self.inner)
-    }
-
-    /// A new plant with the given parameters changed.
-    fn with_params(&self, params: HashMap<String, f64>) -> PyResult<Self> {
-        Ok(PyPlant {
-            inner: self.inner.with_params(&as_changes(&params))?,
-            errors: self.errors.clone(),
-        })
-    }
-
-    /// `(f, g)` at `(xi, eta)`, eq. (1).
-    fn drift_gain(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<(f64, f64)> {
-        check_len("xi", xi.len(), self.inner.r())?;
-        check_len("eta", eta.len(), self.inner.eta_dim())?;
-        Ok(self.inner.drift_gain(&xi, &eta))
-    }
-
-    /// `p(xi, eta)`, the next internal state, eq. (1).
-    fn internal(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<Vec<f64>> {
-        check_len("xi", xi.len(), self.inner.r())?;
-        check_len("eta", eta.len(), self.inner.eta_dim())?;
-        let mut out = vec![0.0; eta.len()];
-        self.inner.internal(&xi, &eta, &mut out);
-        Ok(out)
-    }
 }
 
 /// The paper's sliding-mode predictive controller, eqs. (6)-(14).

@@ -1,0 +1,100 @@
+//! The per-run metric columns, and the metrics of one recorded run.
+
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::convert::contiguous;
+use crate::engine::RunMetrics;
+use crate::metrics::trajectory_metrics as accumulate_metrics;
+
+/// The per-run metric columns, in the order `metrics_dict` fills them (exported to
+/// Python as `_core.METRIC_NAMES`).
+pub(super) const METRIC_NAMES: [&str; 10] = [
+    "rms_error",
+    "max_abs_error",
+    "max_abs_s",
+    "tv_u",
+    "effort",
+    "max_abs_u",
+    "max_abs_eta",
+    "du_sign_changes",
+    "rms_du",
+    "hf_share",
+];
+
+/// The metric columns of a study, one array per metric, filled in one pass over the
+/// runs (a column at a time through function pointers cost ~10x more: 0.2 ms of a
+/// 20,000-run study).
+pub(super) fn metrics_dict<'py>(
+    py: Python<'py>,
+    metrics: &[RunMetrics],
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut columns: [Vec<f64>; 10] = std::array::from_fn(|_| Vec::with_capacity(metrics.len()));
+    for m in metrics {
+        let row = [
+            m.rms_error,
+            m.max_abs_error,
+            m.max_abs_s,
+            m.tv_u,
+            m.effort,
+            m.max_abs_u,
+            m.max_abs_eta,
+            m.du_sign_changes,
+            m.rms_du,
+            m.hf_share,
+        ];
+        for (column, v) in columns.iter_mut().zip(row) {
+            column.push(v);
+        }
+    }
+    let dict = PyDict::new(py);
+    for (name, column) in METRIC_NAMES.into_iter().zip(columns) {
+        dict.set_item(name, PyArray1::from_vec(py, column))?;
+    }
+    Ok(dict)
+}
+
+/// The metrics of one recorded run, by the same accumulator the studies use.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn trajectory_metrics<'py>(
+    py: Python<'py>,
+    y: PyReadonlyArray1<'py, f64>,
+    y_ref: PyReadonlyArray1<'py, f64>,
+    s: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    eta: PyReadonlyArray1<'py, f64>,
+    eta_dim: usize,
+    transient: usize,
+    hf_cutoff: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (y, y_ref, s, u, eta) = (
+        contiguous("y", &y)?,
+        contiguous("y_ref", &y_ref)?,
+        contiguous("s", &s)?,
+        contiguous("u", &u)?,
+        contiguous("eta", &eta)?,
+    );
+    let n = y.len();
+    if n == 0 || y_ref.len() != n || s.len() != n || u.len() != n || eta.len() != n * eta_dim {
+        return Err(PyValueError::new_err(
+            "y, y_ref, s, u must have one entry per step and eta one row per step",
+        ));
+    }
+    if transient >= n {
+        return Err(PyValueError::new_err(format!(
+            "transient must be an integer in [0, steps) = [0, {n}), got {transient}"
+        )));
+    }
+    if !(hf_cutoff > 0.0 && hf_cutoff < 0.5) {
+        return Err(PyValueError::new_err(format!(
+            "hf_cutoff must be in (0, 0.5) cycles per step, got {hf_cutoff}"
+        )));
+    }
+    let m = RunMetrics::from(accumulate_metrics(
+        y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff,
+    ));
+    metrics_dict(py, &[m])
+}

@@ -1,0 +1,189 @@
+//! `monte_carlo`: a study on the rayon pool, GIL released, Ctrl-C and progress
+//! watched from the calling thread.
+
+use std::sync::atomic::Ordering;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use super::control::{with_controller, AnyController};
+use super::convert::{bytes_per_step, matrix, positive_steps, reserve_check, SignalArg};
+use super::metrics::metrics_dict;
+use super::plant::{raise_callback_errors, PyPlant};
+use super::sim::trajectory_dict;
+use super::specs;
+use crate::control::Controller;
+use crate::engine::{DivergenceReason, RunMetrics, Study};
+use crate::montecarlo::{monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl};
+use crate::scenario::Scenario;
+
+/// The index of a divergence reason in `DIVERGENCE_REASONS`, -1 for none.
+pub(super) fn reason_code(d: Option<(usize, DivergenceReason)>) -> i8 {
+    d.map_or(-1, |(_, why)| {
+        DivergenceReason::ALL
+            .iter()
+            .position(|w| *w == why)
+            .unwrap_or(0) as i8
+    })
+}
+
+/// A Monte Carlo study; returns a dict of per-run arrays (see `smpc_rs.monte_carlo`).
+#[pyfunction]
+#[pyo3(signature = (
+    plant, controller, steps, runs, reference, x0, eta0, disturbance, uncertainty, measurement_noise,
+    x0_spread, eta0_spread, seed, first_run, threads, transient, divergence_threshold, record, model,
+    hf_cutoff = crate::sim::DEFAULT_HF_CUTOFF, progress = None
+))]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn monte_carlo<'py>(
+    py: Python<'py>,
+    plant: PyRef<'py, PyPlant>,
+    controller: AnyController<'py>,
+    steps: i64,
+    runs: usize,
+    reference: SignalArg<'py>,
+    x0: Vec<f64>,
+    eta0: Vec<f64>,
+    disturbance: Vec<specs::TermSpec>,
+    uncertainty: Vec<specs::UncertaintySpec>,
+    measurement_noise: f64,
+    x0_spread: Vec<f64>,
+    eta0_spread: Vec<f64>,
+    seed: u64,
+    first_run: u64,
+    threads: Option<usize>,
+    transient: usize,
+    divergence_threshold: f64,
+    record: Vec<u64>,
+    model: Option<PyRef<'py, PyPlant>>,
+    hf_cutoff: f64,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (plant_ref, model_ref) = (&plant, model.as_deref());
+    let plant = &plant.inner;
+    let model = model.as_ref().map_or(plant, |m| &m.inner);
+    let steps = positive_steps(steps)?;
+    let per_run = std::mem::size_of::<RunMetrics>() + 8 * plant.param_names().len().max(1);
+    reserve_check("runs", runs, per_run)?;
+    reserve_check(
+        "steps x len(record)",
+        steps.saturating_mul(record.len()),
+        bytes_per_step(plant),
+    )?;
+    let scenario = Scenario {
+        steps,
+        reference: reference.signal("reference")?,
+        disturbance: specs::disturbance(disturbance)?,
+        measurement_noise,
+        x0,
+        x0_spread,
+        eta0,
+        eta0_spread,
+        uncertainty: specs::uncertainty(plant, uncertainty)?,
+        seed,
+        transient,
+        threshold: divergence_threshold,
+        hf_cutoff,
+    };
+    let out = with_controller!(controller, ctrl => {
+        let study = Study { plant, model, controller: ctrl, scenario: &scenario };
+        run_study(py, &study, first_run, runs, &record, threads, progress.as_ref())
+    });
+    raise_callback_errors(plant_ref, model_ref)?;
+    let out = out?;
+    let n_runs = out.metrics.len();
+    let dict = metrics_dict(py, &out.metrics)?;
+    dict.set_item(
+        "diverged_at",
+        PyArray1::from_vec(
+            py,
+            out.metrics
+                .iter()
+                .map(|m| m.divergence.map_or(-1, |(k, _)| k as i64))
+                .collect(),
+        ),
+    )?;
+    dict.set_item(
+        "reason_code",
+        PyArray1::from_vec(
+            py,
+            out.metrics
+                .iter()
+                .map(|m| reason_code(m.divergence))
+                .collect(),
+        ),
+    )?;
+    let n_params = plant.param_names().len();
+    dict.set_item(
+        "params",
+        matrix(n_runs, n_params, out.params)?.into_pyarray(py),
+    )?;
+    dict.set_item("param_names", plant.param_names().to_vec())?;
+    let trajectories = PyList::empty(py);
+    for (run, tr) in out.trajectories {
+        trajectories.append((run, trajectory_dict(py, tr)?))?;
+    }
+    dict.set_item("trajectories", trajectories)?;
+    Ok(dict)
+}
+
+/// Runs a study on the pool while this (the main) thread, GIL released, wakes every
+/// 50 ms to check for Ctrl-C and to feed the progress callback.
+pub(super) fn run_study<C: Controller + Sync>(
+    py: Python<'_>,
+    study: &Study<C>,
+    first_run: u64,
+    runs: usize,
+    record: &[u64],
+    threads: Option<usize>,
+    progress: Option<&Py<PyAny>>,
+) -> PyResult<MonteCarloOutput> {
+    let control = RunControl::default();
+
+    let mut interrupt: Option<PyErr> = None;
+    let result = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (tx, rx) = mpsc::channel();
+            let control = &control;
+            scope.spawn(move || {
+                let _ = tx.send(run_monte_carlo(
+                    study, first_run, runs, record, threads, control,
+                ));
+            });
+            loop {
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(out) => break out,
+                    Err(mpsc::RecvTimeoutError::Timeout) => {}
+                    Err(mpsc::RecvTimeoutError::Disconnected) => {
+                        break Err(crate::Error::Mismatch(
+                            "the Monte Carlo worker stopped unexpectedly".into(),
+                        ))
+                    }
+                }
+                Python::attach(|py| {
+                    if interrupt.is_none() {
+                        if let Err(err) = py.check_signals() {
+                            control.cancel.store(true, Ordering::Relaxed);
+                            interrupt = Some(err);
+                        }
+                    }
+                    if let Some(cb) = progress {
+                        // A failing progress callback must not stop the study.
+                        let _ = cb.call1(py, (control.done.load(Ordering::Relaxed),));
+                    }
+                });
+            }
+        })
+    });
+    if let Some(err) = interrupt {
+        return Err(err);
+    }
+    let out = result?;
+    if let Some(cb) = progress {
+        cb.call1(py, (out.metrics.len() as u64,))?;
+    }
+    Ok(out)
+}

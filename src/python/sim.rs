@@ -1,0 +1,77 @@
+//! `simulate`: one closed-loop run, recorded.
+
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::control::{with_controller, AnyController};
+use super::convert::{
+    bytes_per_step, contiguous, matrix, positive_steps, reserve_check, SignalArg,
+};
+use super::plant::{raise_callback_errors, PyPlant};
+use crate::engine::Trajectory;
+use crate::sim::{simulate as run, RunConfig};
+
+/// A recorded run as a dict of numpy arrays (the fields of `SimulationResult`).
+pub(super) fn trajectory_dict<'py>(
+    py: Python<'py>,
+    tr: Trajectory,
+) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("x", matrix(tr.steps, tr.r, tr.x)?.into_pyarray(py))?;
+    out.set_item(
+        "eta",
+        matrix(tr.steps, tr.eta_dim, tr.eta)?.into_pyarray(py),
+    )?;
+    for (name, series) in [
+        ("y", tr.y),
+        ("u", tr.u),
+        ("s", tr.s),
+        ("s_bar", tr.s_bar),
+        ("y_ref", tr.y_ref),
+        ("d", tr.d),
+    ] {
+        out.set_item(name, PyArray1::from_vec(py, series))?;
+    }
+    out.set_item("diverged", tr.divergence.is_some())?;
+    out.set_item("diverged_at", tr.divergence.map(|(k, _)| k))?;
+    out.set_item(
+        "diverged_reason",
+        tr.divergence.map(|(_, why)| why.as_str()),
+    )?;
+    Ok(out)
+}
+
+/// One closed-loop run; returns a dict of numpy arrays (see `smpc_rs.simulate`).
+#[pyfunction]
+#[pyo3(signature = (plant, controller, steps, reference, disturbance, x0, eta0 = None, model = None, divergence_threshold = f64::INFINITY))]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn simulate<'py>(
+    py: Python<'py>,
+    plant: PyRef<'py, PyPlant>,
+    controller: AnyController<'py>,
+    steps: i64,
+    reference: SignalArg<'py>,
+    disturbance: SignalArg<'py>,
+    x0: PyReadonlyArray1<'py, f64>,
+    eta0: Option<PyReadonlyArray1<'py, f64>>,
+    model: Option<PyRef<'py, PyPlant>>,
+    divergence_threshold: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let steps = positive_steps(steps)?;
+    reserve_check("steps", steps, bytes_per_step(&plant.inner))?;
+    let cfg = RunConfig {
+        steps,
+        reference: reference.signal("reference")?,
+        disturbance: disturbance.signal("disturbance")?,
+        x0: contiguous("x0", &x0)?,
+        eta0: eta0.as_ref().map(|a| contiguous("eta0", a)).transpose()?,
+        threshold: divergence_threshold,
+    };
+    let (plant_ref, model_ref) = (&plant, model.as_deref());
+    let plant = &plant.inner;
+    let model = model.as_ref().map_or(plant, |m| &m.inner);
+    let tr = with_controller!(controller, ctrl => py.detach(|| run(plant, model, ctrl, &cfg)));
+    raise_callback_errors(plant_ref, model_ref)?;
+    trajectory_dict(py, tr?)
+}
