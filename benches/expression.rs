@@ -2,7 +2,7 @@
 //! Carlo step (issue target: at most 3x). Run with `cargo bench --bench expression`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use smpc_rs::control::InputBounds;
+use smpc_rs::control::SmpcParams;
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::plant::ExpressionPlant;
 use smpc_rs::{BuiltinPlant, RunConfig, Signal, Smpc};
@@ -28,7 +28,15 @@ fn ship_expression() -> BuiltinPlant {
 }
 
 fn bench_batch(c: &mut Criterion) {
-    let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+    let ctrl = Smpc::new(SmpcParams {
+        lam: vec![-0.5],
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: None,
+        u_max: None,
+    })
+    .unwrap();
     let steps = 2000;
     let mut group = c.benchmark_group("batch_of_runs_2000_steps");
     for (name, plant) in [

@@ -13,7 +13,7 @@
 //! 320 runs instead of 20,000 so the test suite stays fast.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use smpc_rs::control::{Controller, InputBounds, Observation};
+use smpc_rs::control::{Controller, Observation, SmpcParams};
 use smpc_rs::disturbance::{Disturbance, DisturbanceLanes, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::montecarlo::{monte_carlo, RunControl};
@@ -31,7 +31,15 @@ fn measuring() -> bool {
 }
 
 fn ship_controller() -> Smpc {
-    Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap()
+    Smpc::new(SmpcParams {
+        lam: vec![-0.5],
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: None,
+        u_max: None,
+    })
+    .unwrap()
 }
 
 /// W1's reference `y_d(k) = 0.1 sin(2 pi k ts / 60)`, `k = 0 .. steps + 1`.

@@ -760,7 +760,7 @@ fn step_loop<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{InputBounds, Smpc};
+    use crate::control::{Smpc, SmpcParams};
     use crate::disturbance::{Disturbance, Process};
     use crate::scenario::Signal;
     use crate::uncertainty::Uncertainty;
@@ -847,7 +847,15 @@ mod tests {
     #[test]
     fn ship_loop_builds_agree_bit_for_bit() {
         let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-        let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+        let ctrl = Smpc::new(SmpcParams {
+            lam: vec![-0.5],
+            gamma: 0.5,
+            sigma: 0.5,
+            weight: 0.0,
+            u_min: None,
+            u_max: None,
+        })
+        .unwrap();
         let reference: Vec<f64> = (0..402).map(|k| 0.1 * (k as f64 * 0.01).sin()).collect();
         let scenario = Scenario {
             reference: Signal::Samples(&reference),
@@ -883,7 +891,15 @@ mod tests {
     #[test]
     fn batch_parameters_are_the_per_run_draws() {
         let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-        let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+        let ctrl = Smpc::new(SmpcParams {
+            lam: vec![-0.5],
+            gamma: 0.5,
+            sigma: 0.5,
+            weight: 0.0,
+            u_min: None,
+            u_max: None,
+        })
+        .unwrap();
         let mut scenario = Scenario {
             x0: vec![0.1, 0.0],
             // A 400 % spread of T makes some draws negative (invalid); K normal.
@@ -931,13 +947,14 @@ mod tests {
     #[test]
     fn avx2_and_portable_loops_agree_bit_for_bit() {
         let plant = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
-        let ctrl = Smpc::new(
-            vec![-0.6],
-            0.4,
-            0.3,
-            0.1,
-            InputBounds::new(Some(-2.0), Some(2.0)).unwrap(),
-        )
+        let ctrl = Smpc::new(SmpcParams {
+            lam: vec![-0.6],
+            gamma: 0.4,
+            sigma: 0.3,
+            weight: 0.1,
+            u_min: Some(-2.0),
+            u_max: Some(2.0),
+        })
         .unwrap();
         let scenario = Scenario {
             steps: 300,

@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use smpc_rs::control::InputBounds;
+use smpc_rs::control::SmpcParams;
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::uncertainty::Uncertainty;
@@ -31,13 +31,14 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn allocations_for(plant: &BuiltinPlant, steps: usize) -> usize {
-    let ctrl = Smpc::new(
-        vec![-0.5],
-        0.5,
-        0.5,
-        0.0,
-        InputBounds::new(Some(-1.0), Some(1.0)).unwrap(),
-    )
+    let ctrl = Smpc::new(SmpcParams {
+        lam: vec![-0.5],
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: Some(-1.0),
+        u_max: Some(1.0),
+    })
     .unwrap();
     let reference: Vec<f64> = (0..steps + 2).map(|k| (k as f64 * 0.01).sin()).collect();
     let eta0 = vec![0.1; plant.eta_dim()];
@@ -95,7 +96,15 @@ fn allocation_count_does_not_grow_with_steps() {
 /// disturbance: the Monte Carlo path, whose metrics are taken in blocks).
 fn batch_allocations_for(steps: usize) -> usize {
     let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-    let ctrl = Smpc::new(vec![-0.5], 0.5, 0.5, 0.0, InputBounds::unbounded()).unwrap();
+    let ctrl = Smpc::new(SmpcParams {
+        lam: vec![-0.5],
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: None,
+        u_max: None,
+    })
+    .unwrap();
     let reference: Vec<f64> = (0..steps + 2)
         .map(|k| 0.1 * (k as f64 * 0.01).sin())
         .collect();

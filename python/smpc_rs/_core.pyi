@@ -11,6 +11,8 @@ __all__ = [
     "DIVERGENCE_REASONS",
     "BATCH",
     "METRIC_NAMES",
+    "CONTROLLER_KINDS",
+    "SMPC_RANGES",
     "Plant",
     "SMPC",
     "ReachingLawSMC",
@@ -23,6 +25,8 @@ __all__ = [
 DIVERGENCE_REASONS: list[str]
 BATCH: int
 METRIC_NAMES: list[str]
+CONTROLLER_KINDS: list[str]
+SMPC_RANGES: dict[str, tuple[float, float, bool, bool, str]]
 
 PLANT_KINDS: list[str]
 
@@ -61,7 +65,7 @@ class Plant:
     def drift_gain(self, xi: list[float], eta: list[float]) -> tuple[float, float]: ...
     def internal(self, xi: list[float], eta: list[float]) -> list[float]: ...
 
-@final
+@disjoint_base
 class SMPC:
     """The paper's sliding-mode predictive controller, eqs. (6)-(14)."""
 
@@ -73,7 +77,7 @@ class SMPC:
         weight: float = 0.0,
         u_min: Optional[float] = None,
         u_max: Optional[float] = None,
-    ) -> SMPC: ...
+    ) -> Self: ...
     @property
     def lam(self) -> list[float]: ...
     @property
@@ -122,6 +126,7 @@ class ReachingLawSMC:
     def u_min(self) -> Optional[float]: ...
     @property
     def u_max(self) -> Optional[float]: ...
+    def surface_roots(self) -> list[tuple[float, float]]: ...
     @property
     def params(self) -> dict[str, Any]: ...
 

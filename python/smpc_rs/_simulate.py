@@ -10,6 +10,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _core
+from ._controllers import CONTROLLERS, describe_controllers
 from .models import Plant
 
 __all__ = ["SimulationResult", "simulate"]
@@ -17,8 +18,6 @@ __all__ = ["SimulationResult", "simulate"]
 ArrayLike = Any
 Signal = Union[float, ArrayLike]
 Controller = Union[_core.SMPC, _core.ReachingLawSMC]
-#: The controller classes every entry point accepts.
-CONTROLLERS = (_core.SMPC, _core.ReachingLawSMC)
 
 
 @dataclass(frozen=True)
@@ -105,9 +104,7 @@ def _check_types(plant: Any, controller: Any, model: Any, **integers: Any) -> No
     if model is not None and not isinstance(model, Plant):
         raise TypeError(f"model must be an smpc_rs.models plant or None, got {type(model).__name__}")
     if not isinstance(controller, CONTROLLERS):
-        raise TypeError(
-            f"controller must be an smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC, got {type(controller).__name__}"
-        )
+        raise TypeError(f"controller must be an {describe_controllers()}, got {type(controller).__name__}")
     for name, value in integers.items():
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise TypeError(f"{name} must be an integer, got {type(value).__name__}")

@@ -34,6 +34,8 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
+from . import _core
+
 #: A 1-D sequence of floats or a numpy array.
 FloatArray = Union[Sequence[float], np.ndarray]
 
@@ -69,18 +71,21 @@ def _real(name: str, value: Any) -> float:
     return x
 
 
+def _smpc_range(name: str, value: Any) -> float:
+    """``value`` checked against the interval the SMPC constructor allows for ``name``."""
+    x = _real(name, value)
+    lo, hi, lo_closed, hi_closed, text = _core.SMPC_RANGES[name]
+    if not ((x >= lo if lo_closed else x > lo) and (x <= hi if hi_closed else x < hi)):
+        raise ValueError(f"{name} must be in {text}, got {x}")
+    return x
+
+
 def _gamma(value: Any) -> float:
-    g = _real("gamma", value)
-    if not -1.0 < g < 1.0:
-        raise ValueError(f"gamma must be in (-1, 1), got {g}")
-    return g
+    return _smpc_range("gamma", value)
 
 
 def _sigma(value: Any) -> float:
-    s = _real("sigma", value)
-    if not 0.0 <= s < 1.0:
-        raise ValueError(f"sigma must be in [0, 1), got {s}")
-    return s
+    return _smpc_range("sigma", value)
 
 
 def _nonneg(name: str, value: Any) -> float:

@@ -1,13 +1,22 @@
 //! Controllers: one abstraction the closed loop drives, so the paper's law and
-//! later baselines run through the same engine.
+//! the baselines run through the same engine. The built-in ones are listed once, in
+//! [`registry`].
 
 mod bounds;
+mod interval;
+mod params;
 mod reaching_law;
+pub mod registry;
 mod smpc;
 
 pub use bounds::InputBounds;
+pub use interval::Interval;
+pub use params::ParamValue;
 pub use reaching_law::ReachingLawSmc;
-pub use smpc::{feedback_correction, Smpc, SmpcMemory};
+#[cfg_attr(not(feature = "python"), allow(unused_imports))]
+pub(crate) use registry::with_controller;
+pub use registry::{BuiltinController, ReachingLawParams, SmpcParams};
+pub use smpc::{feedback_correction, Smpc, SmpcMemory, GAMMA_RANGE, SIGMA_RANGE};
 
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -40,14 +49,75 @@ pub struct ControlStep<V> {
     pub g: V,
 }
 
-/// A per-step control law over a model plant.
+/// A per-step control law over a model plant: what the engine (`simulate`, Monte
+/// Carlo, sweeps) drives. One implementation serves one run (`V = f64`) and a batch of
+/// runs in lock-step (`V = Lanes<L>`): write it with [`Real`]'s operations only
+/// (`mul_add`, `clip`, `sign`, ...), so every lane computes the same bits as a single
+/// run.
+///
+/// Mandatory: [`Controller::Memory`] (what the law carries from step to step; `()` for
+/// none), [`Controller::memory`] (its value at `k = 0`), [`Controller::surface`] (the
+/// sliding surface `s(k)` is taken on, which also fixes the relative degree) and
+/// [`Controller::step`]. Mark `step` `#[inline(always)]`: the engine's loop is compiled
+/// per CPU feature level, and a law compiled on its own would turn every multiply-add
+/// into a library call.
+///
+/// To make a new controller available from Python and to the studies, add its entry
+/// (type, parameter struct, parameters with defaults) to
+/// [`registry::for_each_controller`] and give its type `new(params) -> Result<Self>` and
+/// `params(&self)`; everything else (Python class, `params`, pickling, dispatch) is
+/// generated.
+///
+/// # Example
+///
+/// A deadbeat law on the model: `u(k)` makes the predicted `s(k+1)` zero (Gao's reaching
+/// law with `q ts = 1`, `eps = 0`).
+///
+/// ```
+/// use smpc_rs::control::{sliding_prediction, ControlStep, Controller, Observation};
+/// use smpc_rs::lanes::Real;
+/// use smpc_rs::plant::Plant;
+/// use smpc_rs::SlidingSurface;
+///
+/// struct Deadbeat {
+///     surface: SlidingSurface,
+/// }
+///
+/// impl Controller for Deadbeat {
+///     type Memory<V: Real> = ();
+///     fn memory<V: Real>(&self) {}
+///     fn surface(&self) -> &SlidingSurface {
+///         &self.surface
+///     }
+///     #[inline(always)]
+///     fn step<V: Real, M: Plant<V>>(&self, model: &M, _: &mut (), obs: &Observation<V>) -> ControlStep<V> {
+///         let p = sliding_prediction(&self.surface, model, obs); // s(k+1) = known + g u
+///         let u = -(p.known / p.g);
+///         ControlStep { u, s: p.s, s_bar: V::splat(0.0), g: p.g }
+///     }
+/// }
+///
+/// // One step on the paper's ship at xi = [0.1, 0.1], tracking 0: s(k+1) is zero.
+/// let ship = smpc_rs::BuiltinPlant::new("ShipCourse", &[]).unwrap();
+/// let law = Deadbeat { surface: SlidingSurface::new(vec![-0.5]).unwrap() };
+/// let xi = [0.1, 0.1];
+/// let obs = Observation { xi: &xi, eta: &[], xi_tilde: &xi, yd_ahead: 0.0 };
+/// let step = law.step(&ship, &mut (), &obs);
+/// let (f, g) = ship.drift_gain(&xi, &[]);
+/// let next = [xi[1], f + g * step.u];
+/// assert!(law.surface().value(&next).abs() < 1e-12);
+/// ```
 pub trait Controller {
     /// Memory carried from one step to the next (fresh for every run).
     type Memory<V: Real>: Clone;
     /// The memory at `k = 0`.
     fn memory<V: Real>(&self) -> Self::Memory<V>;
-    /// The relative degree the controller is built for.
-    fn r(&self) -> usize;
+    /// The sliding surface (6) the law works on.
+    fn surface(&self) -> &SlidingSurface;
+    /// The relative degree the controller is built for (`len(lam) + 1`).
+    fn r(&self) -> usize {
+        self.surface().r()
+    }
     /// Computes `u(k)` from the observation, using `model` for `f` and `g`.
     fn step<V: Real, M: Plant<V>>(
         &self,
@@ -62,8 +132,11 @@ pub trait Controller {
 /// (eqs. (4), (15)). Every law on a sliding surface starts from these three numbers.
 #[derive(Debug, Clone, Copy)]
 pub struct SlidingPrediction<V> {
+    /// `s(k)`, eq. (6).
     pub s: V,
+    /// Everything in the model's `s(k+1)` that the input does not multiply.
     pub known: V,
+    /// The model's input gain `g(xi, eta)`.
     pub g: V,
 }
 

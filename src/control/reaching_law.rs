@@ -6,35 +6,29 @@
 //! replaced by `sat(s / phi)`, the usual remedy for chattering.
 
 use super::{
-    sliding_prediction, ControlStep, Controller, InputBounds, Observation, SlidingPrediction,
+    sliding_prediction, ControlStep, Controller, InputBounds, Observation, ReachingLawParams,
+    SlidingPrediction,
 };
 use crate::error::{Error, Result};
 use crate::lanes::Real;
 use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
-/// Reaching-law SMC on the surface `[Lambda^T 1] xi_tilde`.
+/// Reaching-law SMC on the surface `[Lambda^T 1] xi_tilde`, built from validated
+/// [`ReachingLawParams`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReachingLawSmc {
+    params: ReachingLawParams,
     surface: SlidingSurface,
-    q: f64,
-    eps: f64,
-    ts: f64,
-    /// Boundary-layer width; `None` is the pure `sgn` law.
-    phi: Option<f64>,
     bounds: InputBounds,
 }
 
 impl ReachingLawSmc {
     /// Validates `q > 0`, `eps >= 0`, `ts > 0`, `1 - q ts > 0` and `phi > 0`.
-    pub fn new(
-        lam: Vec<f64>,
-        q: f64,
-        eps: f64,
-        ts: f64,
-        phi: Option<f64>,
-        bounds: InputBounds,
-    ) -> Result<Self> {
+    pub fn new(params: ReachingLawParams) -> Result<Self> {
+        let ReachingLawParams {
+            q, eps, ts, phi, ..
+        } = params;
         if !(ts.is_finite() && ts > 0.0) {
             return Err(Error::out_of_range("ts", "a finite number > 0", ts));
         }
@@ -57,30 +51,21 @@ impl ReachingLawSmc {
             }
         }
         Ok(ReachingLawSmc {
-            surface: SlidingSurface::new(lam)?,
-            q,
-            eps,
-            ts,
-            phi,
-            bounds,
+            bounds: InputBounds::new(params.u_min, params.u_max)?,
+            surface: SlidingSurface::new(params.lam.clone())?,
+            params,
         })
     }
 
+    /// The parameters it was built from.
+    pub fn params(&self) -> &ReachingLawParams {
+        &self.params
+    }
+    /// The sliding surface (6).
     pub fn surface(&self) -> &SlidingSurface {
         &self.surface
     }
-    pub fn q(&self) -> f64 {
-        self.q
-    }
-    pub fn eps(&self) -> f64 {
-        self.eps
-    }
-    pub fn ts(&self) -> f64 {
-        self.ts
-    }
-    pub fn phi(&self) -> Option<f64> {
-        self.phi
-    }
+    /// The input bounds.
     pub fn bounds(&self) -> InputBounds {
         self.bounds
     }
@@ -88,7 +73,7 @@ impl ReachingLawSmc {
     /// The switching term: `sgn(s)`, or `sat(s / phi)` inside a boundary layer.
     #[inline(always)]
     fn switching<V: Real>(&self, s: V) -> V {
-        match self.phi {
+        match self.params.phi {
             None => s.sign(),
             Some(phi) => (s / phi).clip(-1.0, 1.0),
         }
@@ -100,8 +85,8 @@ impl Controller for ReachingLawSmc {
 
     fn memory<V: Real>(&self) {}
 
-    fn r(&self) -> usize {
-        self.surface.r()
+    fn surface(&self) -> &SlidingSurface {
+        &self.surface
     }
 
     #[inline(always)]
@@ -113,7 +98,8 @@ impl Controller for ReachingLawSmc {
     ) -> ControlStep<V> {
         // The law makes the model's s(k+1) = known + g u the reaching target.
         let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs);
-        let target = s * (1.0 - self.q * self.ts) - self.switching(s) * (self.eps * self.ts);
+        let ReachingLawParams { q, eps, ts, .. } = self.params;
+        let target = s * (1.0 - q * ts) - self.switching(s) * (eps * ts);
         let u = self.bounds.clip((target - known) / g);
         ControlStep {
             u,

@@ -3,21 +3,19 @@
 //! (law (14) when the weight is zero).
 
 use super::{
-    sliding_prediction, ControlStep, Controller, InputBounds, Observation, SlidingPrediction,
+    sliding_prediction, ControlStep, Controller, InputBounds, Interval, Observation,
+    SlidingPrediction, SmpcParams,
 };
 use crate::error::{Error, Result};
 use crate::lanes::Real;
 use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
-/// SMPC configuration: sliding surface `Lambda`, reaching rate `gamma` (7),
-/// feedback correction rate `sigma` (8), input weight `lambda` (11) and input bounds.
+/// The SMPC law, built from validated [`SmpcParams`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Smpc {
+    params: SmpcParams,
     surface: SlidingSurface,
-    gamma: f64,
-    sigma: f64,
-    weight: f64,
     bounds: InputBounds,
 }
 
@@ -30,61 +28,54 @@ pub struct SmpcMemory<V> {
     law_gain: Option<V>,
 }
 
+/// `gamma` of (7): the paper asks for (0, 1); a negative `gamma` gives a reaching phase
+/// whose sign does not flip every step (a damped oscillation for `sigma > |gamma| / 4`,
+/// see docs/theory.md).
+pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
+/// `sigma` of (8).
+pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
+
 impl Smpc {
-    /// Validates and builds the controller.
-    ///
-    /// `gamma` in (-1, 1): the paper asks for (0, 1); a negative `gamma` gives a
-    /// reaching phase whose sign does not flip every step (a damped oscillation for
-    /// `sigma > |gamma| / 4`, see docs/theory.md). `sigma` in [0, 1), `weight >= 0`.
-    pub fn new(
-        lam: Vec<f64>,
-        gamma: f64,
-        sigma: f64,
-        weight: f64,
-        bounds: InputBounds,
-    ) -> Result<Self> {
-        if !(gamma > -1.0 && gamma < 1.0) {
-            return Err(Error::out_of_range(
-                "gamma",
-                "in the open interval (-1, 1)",
-                gamma,
-            ));
-        }
-        if !(0.0..1.0).contains(&sigma) {
-            return Err(Error::out_of_range(
-                "sigma",
-                "in the interval [0, 1)",
-                sigma,
-            ));
-        }
-        if !(weight >= 0.0 && weight.is_finite()) {
+    /// Validates and builds the controller: `gamma` in [`GAMMA_RANGE`], `sigma` in
+    /// [`SIGMA_RANGE`], `weight >= 0` and finite, a Schur `lam`, consistent bounds.
+    pub fn new(params: SmpcParams) -> Result<Self> {
+        GAMMA_RANGE.check("gamma", params.gamma)?;
+        SIGMA_RANGE.check("sigma", params.sigma)?;
+        if !(params.weight >= 0.0 && params.weight.is_finite()) {
             return Err(Error::out_of_range(
                 "weight",
                 "a finite number >= 0",
-                weight,
+                params.weight,
             ));
         }
         Ok(Smpc {
-            surface: SlidingSurface::new(lam)?,
-            gamma,
-            sigma,
-            weight,
-            bounds,
+            bounds: InputBounds::new(params.u_min, params.u_max)?,
+            surface: SlidingSurface::new(params.lam.clone())?,
+            params,
         })
     }
 
+    /// The parameters it was built from.
+    pub fn params(&self) -> &SmpcParams {
+        &self.params
+    }
+    /// The sliding surface (6).
     pub fn surface(&self) -> &SlidingSurface {
         &self.surface
     }
+    /// The reaching rate `gamma` of (7).
     pub fn gamma(&self) -> f64 {
-        self.gamma
+        self.params.gamma
     }
+    /// The feedback-correction rate `sigma` of (8).
     pub fn sigma(&self) -> f64 {
-        self.sigma
+        self.params.sigma
     }
+    /// The input weight `lambda` of (11).
     pub fn weight(&self) -> f64 {
-        self.weight
+        self.params.weight
     }
+    /// The input bounds.
     pub fn bounds(&self) -> InputBounds {
         self.bounds
     }
@@ -93,10 +84,10 @@ impl Smpc {
     /// when `lambda = 0` (14).
     #[inline(always)]
     pub fn law_gain<V: Real>(&self, g: V) -> V {
-        if self.weight == 0.0 {
+        if self.params.weight == 0.0 {
             -(V::splat(1.0) / g)
         } else {
-            -(g / (g * g + self.weight))
+            -(g / (g * g + self.params.weight))
         }
     }
 
@@ -124,8 +115,8 @@ impl Controller for Smpc {
         }
     }
 
-    fn r(&self) -> usize {
-        self.surface.r()
+    fn surface(&self) -> &SlidingSurface {
+        &self.surface
     }
 
     #[inline(always)]
@@ -138,9 +129,9 @@ impl Controller for Smpc {
         let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs); // (4), (6)
         let s_bar = feedback_correction(memory, s);
         // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
-        let reaching = s.mul_add(V::splat(self.gamma), known);
-        let h = s_bar.mul_add(V::splat(self.sigma), reaching); // (9)
-                                                               // k(g) once per run when g is constant (the division leaves the step loop).
+        let reaching = s.mul_add(V::splat(self.params.gamma), known);
+        let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
+                                                                      // k(g) once per run when g is constant (the division leaves the step loop).
         let law_gain = match memory.law_gain {
             Some(k) => k,
             None => {

@@ -16,7 +16,6 @@ mod specs;
 use pyo3::prelude::*;
 
 use crate::engine::DivergenceReason;
-use control::{PyReachingLaw, PySmpc};
 use metrics::{trajectory_metrics, METRIC_NAMES};
 use montecarlo::monte_carlo;
 use plant::{default_params, PyPlant};
@@ -26,13 +25,17 @@ use sim::simulate;
 #[pyo3(name = "_core")]
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlant>()?;
-    m.add_class::<PySmpc>()?;
-    m.add_class::<PyReachingLaw>()?;
+    control::add_classes(m)?;
     m.add_function(wrap_pyfunction!(trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add("PLANT_KINDS", crate::plant::BuiltinPlant::KINDS.to_vec())?;
+    m.add("SMPC_RANGES", smpc_ranges(m.py())?)?;
+    m.add(
+        "CONTROLLER_KINDS",
+        crate::control::BuiltinController::KINDS.to_vec(),
+    )?;
     m.add(
         "DIVERGENCE_REASONS",
         DivergenceReason::ALL
@@ -43,4 +46,18 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("BATCH", crate::engine::BATCH)?;
     m.add("METRIC_NAMES", METRIC_NAMES.to_vec())?;
     Ok(())
+}
+
+/// The allowed intervals of SMPC's `gamma` and `sigma`, as
+/// `{name: (lo, hi, lo_closed, hi_closed, description)}` (the Python theory module checks
+/// the same ranges as the constructor).
+fn smpc_ranges(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
+    let dict = pyo3::types::PyDict::new(py);
+    for (name, r) in [
+        ("gamma", crate::control::GAMMA_RANGE),
+        ("sigma", crate::control::SIGMA_RANGE),
+    ] {
+        dict.set_item(name, (r.lo, r.hi, r.lo_closed, r.hi_closed, r.to_string()))?;
+    }
+    Ok(dict)
 }

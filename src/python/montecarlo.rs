@@ -9,13 +9,13 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use super::control::{with_controller, AnyController};
+use super::control::AnyController;
 use super::convert::{bytes_per_step, matrix, positive_steps, reserve_check, SignalArg};
 use super::metrics::metrics_dict;
 use super::plant::{raise_callback_errors, PyPlant};
 use super::sim::trajectory_dict;
 use super::specs;
-use crate::control::Controller;
+use crate::control::{with_controller, Controller};
 use crate::engine::{DivergenceReason, RunMetrics, Study};
 use crate::montecarlo::{monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl};
 use crate::scenario::Scenario;
@@ -88,7 +88,7 @@ pub(super) fn monte_carlo<'py>(
         threshold: divergence_threshold,
         hf_cutoff,
     };
-    let out = with_controller!(controller, ctrl => {
+    let out = with_controller!(&controller.builtin(), ctrl => {
         let study = Study { plant, model, controller: ctrl, scenario: &scenario };
         run_study(py, &study, first_run, runs, &record, threads, progress.as_ref())
     });

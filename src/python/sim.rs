@@ -4,11 +4,12 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::control::{with_controller, AnyController};
+use super::control::AnyController;
 use super::convert::{
     bytes_per_step, contiguous, matrix, positive_steps, reserve_check, SignalArg,
 };
 use super::plant::{raise_callback_errors, PyPlant};
+use crate::control::with_controller;
 use crate::engine::Trajectory;
 use crate::sim::{simulate as run, RunConfig};
 
@@ -71,7 +72,7 @@ pub(super) fn simulate<'py>(
     let (plant_ref, model_ref) = (&plant, model.as_deref());
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
-    let tr = with_controller!(controller, ctrl => py.detach(|| run(plant, model, ctrl, &cfg)));
+    let tr = with_controller!(&controller.builtin(), ctrl => py.detach(|| run(plant, model, ctrl, &cfg)));
     raise_callback_errors(plant_ref, model_ref)?;
     trajectory_dict(py, tr?)
 }

@@ -372,10 +372,10 @@ def test_non_minimum_phase_s_vanishes_while_eta_diverges():
 )
 def test_gamma_and_sigma_ranges_are_enforced(call):
     for bad in (1.0, -1.0, 1.5):
-        with pytest.raises(ValueError, match=r"gamma must be in \(-1, 1\), got"):
+        with pytest.raises(ValueError, match=r"gamma must be in the open interval \(-1, 1\), got"):
             call(bad, 0.5)
     for bad in (1.0, -0.1):
-        with pytest.raises(ValueError, match=r"sigma must be in \[0, 1\), got"):
+        with pytest.raises(ValueError, match=r"sigma must be in the interval \[0, 1\), got"):
             call(0.5, bad)
     for bad in (math.nan, math.inf):
         with pytest.raises(ValueError, match=r"gamma must be finite"):
@@ -417,7 +417,7 @@ def test_other_argument_checks():
         analysis.sliding_response(0.5, 0.5, [0.0], s0=math.inf)
     with pytest.raises(ValueError, match=r"sigmas must be a non-empty 1-D sequence"):
         analysis.stability_region([0.1], [])
-    with pytest.raises(ValueError, match=r"sigma must be in \[0, 1\)"):
+    with pytest.raises(ValueError, match=r"sigma must be in the interval \[0, 1\)"):
         analysis.stability_boundary([0.2, 1.0])
     with pytest.raises(ValueError, match=r"plant.disturbance_gain must be finite and non-zero"):
         analysis.physical_disturbance(types.SimpleNamespace(disturbance_gain=0.0), [1.0])
