@@ -61,6 +61,27 @@ pub enum Error {
     /// Two objects that must agree in shape do not (e.g. plant and model).
     #[error("{0}")]
     Mismatch(String),
+    /// A bound law's step whose model gain `g` is zero or not finite: the law divides by
+    /// it (the paper assumes `g != 0`). The law's memory is left as it was.
+    #[error(
+        "the model's input gain g = {g} at {at} is zero or not finite: the law divides by g \
+         (the paper assumes g != 0); the law's memory is unchanged"
+    )]
+    InvalidGain {
+        /// The gain.
+        g: f64,
+        /// Where: the state (and lane) of the step.
+        at: String,
+    },
+    /// A bound law's step whose input came out NaN or infinite (an overflow in the model's
+    /// `f` or the reference). The law's memory is left as it was.
+    #[error("the law's input u = {u} at {at} is not finite; the law's memory is unchanged")]
+    NonFiniteInput {
+        /// The input.
+        u: f64,
+        /// Where: the state (and lane) of the step.
+        at: String,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -94,16 +94,7 @@ impl Scenario<'_> {
         if self.steps == 0 {
             return Err(Error::out_of_range("steps", "an integer >= 1", 0.0));
         }
-        if controller.r() != r {
-            return Err(Error::Length {
-                name: "lam".to_owned(),
-                expected: format!(
-                    "the plant has relative degree r = {r}, so lam needs r - 1 = {} entries",
-                    r - 1
-                ),
-                got: controller.r() - 1,
-            });
-        }
+        check_lam_fits(controller.r(), r, "the plant")?;
         let (mr, mm) = (Plant::<f64>::r(model), Plant::<f64>::eta_dim(model));
         if mr != r || mm != m {
             return Err(Error::Mismatch(format!(
@@ -180,4 +171,21 @@ impl Scenario<'_> {
         }
         Ok(())
     }
+}
+
+/// Checks that a controller built for relative degree `controller_r` fits `what` (the
+/// plant, or a bound law's model) of relative degree `r`: the surface needs `r - 1`
+/// coefficients.
+pub(crate) fn check_lam_fits(controller_r: usize, r: usize, what: &str) -> Result<()> {
+    if controller_r == r {
+        return Ok(());
+    }
+    Err(Error::Length {
+        name: "lam".to_owned(),
+        expected: format!(
+            "{what} has relative degree r = {r}, so lam needs r - 1 = {} entries",
+            r - 1
+        ),
+        got: controller_r - 1,
+    })
 }

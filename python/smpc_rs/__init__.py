@@ -9,7 +9,7 @@ Control Theory & Applications 29(12), 2012).
 from importlib.metadata import PackageNotFoundError, version
 
 from . import analysis, disturbance, models, uncertainty
-from ._core import SMPC
+from ._core import SMPC, BatchLaw, BoundLaw
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
 from .baselines import BoundaryLayerSMC, ReachingLawSMC
@@ -22,6 +22,8 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "SMPC",
+    "BatchLaw",
+    "BoundLaw",
     "analysis",
     "BoundaryLayerSMC",
     "ReachingLawSMC",

@@ -2,6 +2,7 @@
 //! the baselines run through the same engine. The built-in ones are listed once, in
 //! [`registry`].
 
+mod bound;
 mod bounds;
 mod interval;
 mod params;
@@ -9,13 +10,14 @@ mod reaching_law;
 pub mod registry;
 mod smpc;
 
+pub use bound::{BoundLaw, LawState, Preview};
 pub use bounds::InputBounds;
 pub use interval::Interval;
 pub use params::ParamValue;
 pub use reaching_law::ReachingLawSmc;
 #[cfg_attr(not(feature = "python"), allow(unused_imports))]
 pub(crate) use registry::with_controller;
-pub use registry::{BuiltinController, ReachingLawParams, SmpcParams};
+pub use registry::{BuiltinController, BuiltinLaw, ReachingLawParams, SmpcParams};
 pub use smpc::{feedback_correction, Smpc, SmpcMemory, GAMMA_RANGE, SIGMA_RANGE};
 
 use crate::lanes::Real;
@@ -56,7 +58,7 @@ pub struct ControlStep<V> {
 /// run.
 ///
 /// Mandatory: [`Controller::Memory`] (what the law carries from step to step; `()` for
-/// none), [`Controller::memory`] (its value at `k = 0`), [`Controller::surface`] (the
+/// none; its `f64` form implements [`MemoryState`] for checkpoints of bound laws), [`Controller::memory`] (its value at `k = 0`), [`Controller::surface`] (the
 /// sliding surface `s(k)` is taken on, which also fixes the relative degree) and
 /// [`Controller::step`]. Mark `step` `#[inline(always)]`: the engine's loop is compiled
 /// per CPU feature level, and a law compiled on its own would turn every multiply-add
@@ -125,6 +127,25 @@ pub trait Controller {
         memory: &mut Self::Memory<V>,
         obs: &Observation<V>,
     ) -> ControlStep<V>;
+}
+
+/// A controller's memory (of one run) as numbers: what a bound law's checkpoint holds
+/// ([`BoundLaw::state`]). Loading what was saved must continue the law exactly.
+pub trait MemoryState: Sized {
+    /// The memory as numbers.
+    fn save(&self) -> Vec<f64>;
+    /// The memory from [`MemoryState::save`]'s numbers; `None` if they cannot be one.
+    fn load(saved: &[f64]) -> Option<Self>;
+}
+
+/// No memory (laws that look only at the present sample).
+impl MemoryState for () {
+    fn save(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn load(saved: &[f64]) -> Option<Self> {
+        saved.is_empty().then_some(())
+    }
 }
 
 /// The sliding variable `s(k)` (6) and what the model says of `s(k+1)` before the input

@@ -122,6 +122,38 @@ macro_rules! declare_controllers {
             }
         }
 
+        /// A [`BoundLaw`](super::BoundLaw) of any built-in controller (the step API).
+        #[derive(Debug, Clone)]
+        pub enum BuiltinLaw {
+            $( $(#[doc = $doc])* $variant(super::BoundLaw<$ty>), )+
+        }
+
+        impl BuiltinLaw {
+            /// `controller` bound to `model` for `lanes` loops (see [`BoundLaw::new`](super::BoundLaw::new)).
+            pub fn new(
+                controller: BuiltinController,
+                model: crate::plant::BuiltinPlant,
+                lanes: usize,
+            ) -> crate::error::Result<Self> {
+                Ok(match controller {
+                    $(BuiltinController::$variant(c) => {
+                        BuiltinLaw::$variant(super::BoundLaw::new(c, model, lanes)?)
+                    })+
+                })
+            }
+        }
+
+        /// Runs `$body` with `$l` bound to the concrete bound law inside `$law` (a
+        /// `&BuiltinLaw` or `&mut BuiltinLaw`).
+        macro_rules! with_law {
+            ($law:expr, $l:ident => $body:expr) => {
+                match $law {
+                    $($crate::control::BuiltinLaw::$variant($l) => $body,)+
+                }
+            };
+        }
+        pub(crate) use with_law;
+
         /// Runs `$body` with `$c` bound to the concrete controller inside `$any` (a
         /// `&BuiltinController`): the code in `$body` is compiled once per controller.
         macro_rules! with_controller {

@@ -3,7 +3,7 @@
 //! (law (14) when the weight is zero).
 
 use super::{
-    sliding_prediction, ControlStep, Controller, InputBounds, Interval, Observation,
+    sliding_prediction, ControlStep, Controller, InputBounds, Interval, MemoryState, Observation,
     SlidingPrediction, SmpcParams,
 };
 use crate::error::{Error, Result};
@@ -34,6 +34,27 @@ pub struct SmpcMemory<V> {
 pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 /// `sigma` of (8).
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
+
+/// Saved as `[s_m(k)]` (empty at `k = 0`). The cached factor `k(g)` is not saved: it is
+/// recomputed from the same constant `g` at the next step, to the same bits.
+impl MemoryState for SmpcMemory<f64> {
+    fn save(&self) -> Vec<f64> {
+        self.s_m.into_iter().collect()
+    }
+    fn load(saved: &[f64]) -> Option<Self> {
+        match saved {
+            [] => Some(SmpcMemory {
+                s_m: None,
+                law_gain: None,
+            }),
+            [s_m] if s_m.is_finite() => Some(SmpcMemory {
+                s_m: Some(*s_m),
+                law_gain: None,
+            }),
+            _ => None,
+        }
+    }
+}
 
 impl Smpc {
     /// Validates and builds the controller: `gamma` in [`GAMMA_RANGE`], `sigma` in

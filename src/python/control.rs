@@ -99,6 +99,18 @@ macro_rules! python_controllers {
                     self.inner.surface().roots().iter().map(|z| (z.re, z.im)).collect()
                 }
 
+                /// This controller bound to its nominal `model` (any `smpc_rs.models` plant)
+                /// for your own loop: a `BoundLaw` stepped one sample at a time, or with
+                /// `batch=n` a `BatchLaw` of `n` loops in lock-step.
+                #[pyo3(signature = (model, batch = None))]
+                fn bind<'py>(
+                    slf: &Bound<'py, Self>,
+                    model: &Bound<'py, PyAny>,
+                    batch: Option<&Bound<'py, PyAny>>,
+                ) -> PyResult<Bound<'py, PyAny>> {
+                    super::law::bind(slf.as_any(), slf.get().inner.clone().into(), model, batch)
+                }
+
                 /// The constructor's arguments, by name (`type(c)(**c.params)` rebuilds `c`).
                 #[getter]
                 fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

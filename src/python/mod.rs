@@ -7,6 +7,7 @@ mod callbacks;
 mod control;
 mod convert;
 mod error;
+mod law;
 mod metrics;
 mod montecarlo;
 mod plant;
@@ -26,6 +27,8 @@ use sim::simulate;
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlant>()?;
     control::add_classes(m)?;
+    m.add_class::<law::BoundLaw>()?;
+    m.add_class::<law::BatchLaw>()?;
     m.add_function(wrap_pyfunction!(trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;

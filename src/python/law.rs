@@ -1,0 +1,538 @@
+//! The step API: `controller.bind(model)` gives a `BoundLaw` that the user steps one
+//! sample at a time from their own loop, `controller.bind(model, batch=n)` a `BatchLaw`
+//! of `n` loops in lock-step. Both run the core's [`BuiltinLaw`] (the engine's
+//! `Controller::step`); this file only converts arguments and results.
+
+use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyFloat, PyInt, PyList, PyTuple};
+
+use super::plant::{raise_callback_errors, PyPlant};
+use crate::control::{BuiltinController, BuiltinLaw, ControlStep, LawState, Preview};
+
+/// The Python plant object passed as a model (an `smpc_rs.models` plant, or its `_core`)
+/// and its core plant.
+pub(super) fn model_plant<'py>(model: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyPlant>> {
+    if let Ok(p) = model.cast::<PyPlant>() {
+        return Ok(p.clone());
+    }
+    model
+        .getattr("_core")
+        .ok()
+        .and_then(|c| c.cast_into::<PyPlant>().ok())
+        .ok_or_else(|| {
+            PyTypeError::new_err(format!(
+                "model must be an smpc_rs.models plant, got {}",
+                type_name(model)
+            ))
+        })
+}
+
+fn type_name(ob: &Bound<'_, PyAny>) -> String {
+    ob.get_type()
+        .name()
+        .map_or_else(|_| "?".to_owned(), |n| n.to_string())
+}
+
+/// Appends the floats of a tuple, list or 1-D array-like `ob` to `out` (tuples and lists
+/// without going through numpy: the step API's common case is a few floats).
+fn floats_into(name: &str, ob: &Bound<'_, PyAny>, out: &mut Vec<f64>) -> PyResult<()> {
+    let item = |v: Bound<'_, PyAny>| {
+        v.extract::<f64>().map_err(|_| {
+            PyTypeError::new_err(format!(
+                "{name} must hold real numbers, got an item of type {}",
+                type_name(&v)
+            ))
+        })
+    };
+    if let Ok(t) = ob.cast::<PyTuple>() {
+        for v in t.iter() {
+            out.push(item(v)?);
+        }
+    } else if let Ok(l) = ob.cast::<PyList>() {
+        for v in l.iter() {
+            out.push(item(v)?);
+        }
+    } else {
+        let a = array(name, ob)?;
+        if a.ndim() != 1 {
+            return Err(PyValueError::new_err(format!(
+                "{name} must be a 1-D sequence of floats, got an array of shape {:?}",
+                a.shape()
+            )));
+        }
+        out.extend(a.as_array().iter());
+    }
+    Ok(())
+}
+
+/// `ob` as a float64 array (numpy's `asarray`); a `TypeError` naming `name` otherwise.
+fn array<'py>(
+    name: &str,
+    ob: &Bound<'py, PyAny>,
+) -> PyResult<PyArrayLikeDyn<'py, f64, AllowTypeChange>> {
+    ob.extract().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{name} must be an array of real numbers, got {}",
+            type_name(ob)
+        ))
+    })
+}
+
+/// A real number given as a Python float or int (not bool).
+fn real(ob: &Bound<'_, PyAny>) -> Option<f64> {
+    if ob.is_instance_of::<PyFloat>()
+        || (ob.is_instance_of::<PyInt>() && !ob.is_instance_of::<pyo3::types::PyBool>())
+    {
+        ob.extract().ok()
+    } else {
+        None
+    }
+}
+
+/// A state dict `{"k", "memory", "last"}` of a law (see `BoundLaw.state`).
+fn state_dict<'py>(py: Python<'py>, state: LawState) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("k", state.k)?;
+    d.set_item("memory", state.memory)?;
+    let last: Vec<[f64; 4]> = state
+        .last
+        .iter()
+        .map(|s| [s.u, s.s, s.s_bar, s.g])
+        .collect();
+    d.set_item("last", last)?;
+    Ok(d)
+}
+
+fn state_from(state: &Bound<'_, PyAny>) -> PyResult<LawState> {
+    let get = |key: &str| {
+        state.get_item(key).map_err(|_| {
+            PyValueError::new_err(format!(
+                "state must be a dict with keys 'k', 'memory', 'last' (from law.state), missing {key:?}"
+            ))
+        })
+    };
+    let last: Vec<[f64; 4]> = get("last")?.extract()?;
+    Ok(LawState {
+        k: get("k")?.extract()?,
+        memory: get("memory")?.extract()?,
+        last: last
+            .into_iter()
+            .map(|[u, s, s_bar, g]| ControlStep { u, s, s_bar, g })
+            .collect(),
+    })
+}
+
+/// What the single and the batched law share: the core law, the Python controller and
+/// model it was bound from (for pickling and display), and input buffers kept between
+/// calls (no allocation per step).
+struct Binding {
+    law: BuiltinLaw,
+    controller: Py<PyAny>,
+    model: Py<PyAny>,
+    plant: Py<PyPlant>,
+    xi: Vec<f64>,
+    eta: Vec<f64>,
+    reference: Vec<f64>,
+}
+
+impl Binding {
+    fn new(
+        controller: &Bound<'_, PyAny>,
+        c: BuiltinController,
+        model: &Bound<'_, PyAny>,
+        lanes: usize,
+    ) -> PyResult<Self> {
+        let plant = model_plant(model)?;
+        let law = BuiltinLaw::new(c, plant.get().inner.clone(), lanes)?;
+        Ok(Binding {
+            law,
+            controller: controller.clone().unbind(),
+            model: model.clone().unbind(),
+            plant: plant.unbind(),
+            xi: Vec::new(),
+            eta: Vec::new(),
+            reference: Vec::new(),
+        })
+    }
+
+    /// Steps the core law with the buffered inputs; a Python plant's exception wins.
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        shared_reference: Option<f64>,
+        per_lane: bool,
+        u: &mut [f64],
+    ) -> PyResult<()> {
+        let preview = match shared_reference {
+            Some(v) => Preview::Constant(v),
+            None if per_lane => Preview::PerLane {
+                samples: &self.reference,
+                stride: self.reference.len() / self.law.lanes(),
+            },
+            None => Preview::Shared(&self.reference),
+        };
+        let result = self.law.step(&self.xi, &self.eta, preview, u);
+        raise_callback_errors(self.plant.bind(py).get(), None)?;
+        Ok(result?)
+    }
+
+    fn reduce<'py>(
+        &self,
+        py: Python<'py>,
+        batch: Option<usize>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let rebuild = py.import("smpc_rs._pickle")?.getattr("rebuild_law")?;
+        let args = PyTuple::new(
+            py,
+            [
+                self.controller.bind(py).clone(),
+                self.model.bind(py).clone(),
+                batch.into_pyobject(py)?,
+                state_dict(py, self.law.state())?.into_any(),
+            ],
+        )?;
+        Ok((rebuild, args))
+    }
+
+    fn repr(&self, py: Python<'_>, name: &str) -> PyResult<String> {
+        let lanes = self.law.lanes();
+        let batch = if name == "BatchLaw" {
+            format!(", batch={lanes}")
+        } else {
+            String::new()
+        };
+        Ok(format!(
+            "{name}({}, model={}{batch}, k={})",
+            self.controller.bind(py).repr()?,
+            self.model.bind(py).repr()?,
+            self.law.k()
+        ))
+    }
+}
+
+/// A controller bound to its nominal model, stepped one sample at a time (see
+/// `smpc_rs.SMPC.bind`). `step` returns `u(k)`; `last`, `k`, `reset`, `state` and
+/// `set_state` give what a control loop needs around it.
+#[pyclass(module = "smpc_rs")]
+pub struct BoundLaw {
+    inner: Binding,
+}
+
+#[pymethods]
+impl BoundLaw {
+    /// `u(k)` from the measured `xi(k) = [y(k) .. y(k+r-1)]`, `eta(k)` and the reference:
+    /// a float (constant) or the preview `y_d(k), ..., y_d(k + r)` (longer previews are
+    /// allowed, extra samples ignored). A bad sample raises and leaves the law unchanged.
+    #[pyo3(signature = (xi, eta = None, reference = None))]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        xi: &Bound<'_, PyAny>,
+        eta: Option<&Bound<'_, PyAny>>,
+        reference: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<f64> {
+        let b = &mut self.inner;
+        b.xi.clear();
+        floats_into("xi", xi, &mut b.xi)?;
+        b.eta.clear();
+        if let Some(eta) = eta {
+            floats_into("eta", eta, &mut b.eta)?;
+        }
+        let constant = reference.map_or(Some(0.0), real);
+        if let (None, Some(preview)) = (constant, reference) {
+            b.reference.clear();
+            floats_into("reference", preview, &mut b.reference)?;
+        }
+        let mut u = [0.0];
+        b.step(py, constant, false, &mut u)?;
+        Ok(u[0])
+    }
+
+    /// The last step as a dict `{u, s, s_bar, g}` (`None` before the first step).
+    #[getter]
+    fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.inner
+            .law
+            .last()
+            .first()
+            .map(|s| step_dict(py, s))
+            .transpose()
+    }
+
+    /// Steps taken since the start (or the last `reset`).
+    #[getter]
+    fn k(&self) -> u64 {
+        self.inner.law.k()
+    }
+
+    /// Starts again at `k = 0` (`s_bar(0) = 0`).
+    fn reset(&mut self) {
+        self.inner.law.reset();
+    }
+
+    /// `{"k", "memory", "last"}`: everything `set_state` needs to continue exactly.
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        state_dict(py, self.inner.law.state())
+    }
+
+    /// Continues from a `state` (of this law or one bound the same way).
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        Ok(self.inner.law.set_state(&state_from(state)?)?)
+    }
+
+    /// The controller this law was bound from.
+    #[getter]
+    fn controller(&self, py: Python<'_>) -> Py<PyAny> {
+        self.inner.controller.clone_ref(py)
+    }
+
+    /// The nominal model (the `f`, `g` the law predicts with).
+    #[getter]
+    fn model(&self, py: Python<'_>) -> Py<PyAny> {
+        self.inner.model.clone_ref(py)
+    }
+
+    /// Length of `xi`.
+    #[getter]
+    fn r(&self) -> usize {
+        self.inner.law.r()
+    }
+
+    /// Length of `eta`.
+    #[getter]
+    fn eta_dim(&self) -> usize {
+        self.inner.law.eta_dim()
+    }
+
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        self.inner.reduce(py, None)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        self.inner.repr(py, "BoundLaw")
+    }
+}
+
+fn step_dict<'py>(py: Python<'py>, s: &ControlStep<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in [("u", s.u), ("s", s.s), ("s_bar", s.s_bar), ("g", s.g)] {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
+/// `n` loops of one controller and model in lock-step (see `smpc_rs.SMPC.bind`): lane
+/// `i` computes exactly what a `BoundLaw` fed lane `i`'s data computes.
+#[pyclass(module = "smpc_rs")]
+pub struct BatchLaw {
+    inner: Binding,
+}
+
+/// `ob` as a row-major `(lanes, cols)` matrix appended to `out`.
+fn matrix_into(
+    name: &str,
+    ob: &Bound<'_, PyAny>,
+    lanes: usize,
+    cols: usize,
+    out: &mut Vec<f64>,
+) -> PyResult<()> {
+    let a = array(name, ob)?;
+    if a.shape() != [lanes, cols] {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape ({lanes}, {cols}) (lanes, components), got {:?}",
+            a.shape()
+        )));
+    }
+    match a.as_slice() {
+        Ok(s) => out.extend_from_slice(s),
+        Err(_) => out.extend(a.as_array().iter()),
+    }
+    Ok(())
+}
+
+#[pymethods]
+impl BatchLaw {
+    /// `u(k)` of every lane, shape `(batch,)`, from `xi` `(batch, r)`, `eta`
+    /// `(batch, eta_dim)` (omit when `eta_dim = 0`) and the reference: a float, one preview
+    /// `(>= r + 1,)` for all lanes, or one per lane `(batch, >= r + 1)`. A bad sample in any
+    /// lane raises and leaves every lane unchanged.
+    #[pyo3(signature = (xi, eta = None, reference = None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        xi: &Bound<'py, PyAny>,
+        eta: Option<&Bound<'py, PyAny>>,
+        reference: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let (n, r, m) = (
+            self.inner.law.lanes(),
+            self.inner.law.r(),
+            self.inner.law.eta_dim(),
+        );
+        let b = &mut self.inner;
+        b.xi.clear();
+        matrix_into("xi", xi, n, r, &mut b.xi)?;
+        b.eta.clear();
+        match eta {
+            Some(eta) => matrix_into("eta", eta, n, m, &mut b.eta)?,
+            None if m > 0 => {
+                return Err(PyValueError::new_err(format!(
+                    "eta must be given: the model has eta_dim = {m} internal states per lane"
+                )))
+            }
+            None => {}
+        }
+        let constant = reference.map_or(Some(0.0), real);
+        let mut per_lane = false;
+        if let (None, Some(preview)) = (constant, reference) {
+            let a = array("reference", preview)?;
+            b.reference.clear();
+            match a.ndim() {
+                1 => b.reference.extend(a.as_array().iter()),
+                2 if a.shape()[0] == n => {
+                    per_lane = true;
+                    b.reference.extend(a.as_array().iter());
+                }
+                _ => {
+                    return Err(PyValueError::new_err(format!(
+                        "reference must be a float, a preview (>= r + 1,) or one preview per lane ({n}, >= r + 1), got shape {:?}",
+                        a.shape()
+                    )))
+                }
+            }
+        }
+        let mut u = vec![0.0; n];
+        b.step(py, constant, per_lane, &mut u)?;
+        Ok(u.into_pyarray(py))
+    }
+
+    /// The last step as a dict of arrays `{u, s, s_bar, g}` (`None` before the first step).
+    #[getter]
+    fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let last = self.inner.law.last();
+        if last.is_empty() {
+            return Ok(None);
+        }
+        let d = PyDict::new(py);
+        for (k, f) in [
+            (
+                "u",
+                (|s: &ControlStep<f64>| s.u) as fn(&ControlStep<f64>) -> f64,
+            ),
+            ("s", |s| s.s),
+            ("s_bar", |s| s.s_bar),
+            ("g", |s| s.g),
+        ] {
+            d.set_item(k, last.iter().map(f).collect::<Vec<f64>>().into_pyarray(py))?;
+        }
+        Ok(Some(d))
+    }
+
+    /// Steps taken since the start (or the last `reset`).
+    #[getter]
+    fn k(&self) -> u64 {
+        self.inner.law.k()
+    }
+
+    /// Number of lanes.
+    #[getter]
+    fn batch(&self) -> usize {
+        self.inner.law.lanes()
+    }
+
+    /// Starts every lane again at `k = 0`.
+    fn reset(&mut self) {
+        self.inner.law.reset();
+    }
+
+    /// `{"k", "memory", "last"}` (per lane): everything `set_state` needs to continue exactly.
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        state_dict(py, self.inner.law.state())
+    }
+
+    /// Continues from a `state`.
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        Ok(self.inner.law.set_state(&state_from(state)?)?)
+    }
+
+    /// The controller this law was bound from.
+    #[getter]
+    fn controller(&self, py: Python<'_>) -> Py<PyAny> {
+        self.inner.controller.clone_ref(py)
+    }
+
+    /// The nominal model.
+    #[getter]
+    fn model(&self, py: Python<'_>) -> Py<PyAny> {
+        self.inner.model.clone_ref(py)
+    }
+
+    /// Length of each lane's `xi`.
+    #[getter]
+    fn r(&self) -> usize {
+        self.inner.law.r()
+    }
+
+    /// Length of each lane's `eta`.
+    #[getter]
+    fn eta_dim(&self) -> usize {
+        self.inner.law.eta_dim()
+    }
+
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        self.inner.reduce(py, Some(self.inner.law.lanes()))
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        self.inner.repr(py, "BatchLaw")
+    }
+}
+
+/// `controller.bind(model, batch)`: a `BoundLaw`, or a `BatchLaw` of `batch` lanes.
+pub(super) fn bind<'py>(
+    controller: &Bound<'py, PyAny>,
+    core: BuiltinController,
+    model: &Bound<'py, PyAny>,
+    batch: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = controller.py();
+    match batch {
+        None => Ok(Bound::new(
+            py,
+            BoundLaw {
+                inner: Binding::new(controller, core, model, 1)?,
+            },
+        )?
+        .into_any()),
+        Some(n) => {
+            let integer = n.is_instance_of::<PyInt>() && !n.is_instance_of::<pyo3::types::PyBool>();
+            let lanes = integer
+                .then(|| n.extract::<usize>().ok())
+                .flatten()
+                .filter(|&v| v >= 1)
+                .ok_or_else(|| {
+                    PyValueError::new_err(format!(
+                        "batch must be an integer >= 1 or None, got {}",
+                        n.repr().map_or_else(|_| type_name(n), |r| r.to_string())
+                    ))
+                })?;
+            Ok(Bound::new(
+                py,
+                BatchLaw {
+                    inner: Binding::new(controller, core, model, lanes)?,
+                },
+            )?
+            .into_any())
+        }
+    }
+}
