@@ -114,6 +114,14 @@ class ShipCourse(Plant):
     def __init__(self, ts: float = 0.1, T: float = 114.64, K: float = 0.063, alpha: float = 30.0) -> None:
         super().__init__(ts=ts, T=T, K=K, alpha=alpha)
 
+    def xi_from_heading(self, psi: float, yaw_rate: float) -> list[float]:
+        """The normal-form state from what a compass and a rate gyro give.
+
+        ``xi = [psi(k), psi(k+1)] = [psi, psi + ts r]``: heading ``psi`` (rad) and yaw rate
+        ``r = psi'`` (rad/s), by the forward difference that turns (25) into (26).
+        """
+        return [float(psi), float(psi) + self.params["ts"] * float(yaw_rate)]
+
 
 class Manipulator(Plant):
     """The 1-joint rigid arm of Remark 1, ``J th'' + b th' + m grav l sin(th) = tau + d``
@@ -125,6 +133,11 @@ class Manipulator(Plant):
 
     def __init__(self, ts: float = 0.01, m: float = 1.0, l: float = 1.0, b: float = 0.5, grav: float = 9.81) -> None:
         super().__init__(ts=ts, m=m, l=l, b=b, grav=grav)
+
+    def xi_from_angle(self, theta: float, rate: float) -> list[float]:
+        """The normal-form state from the joint angle ``theta`` (rad) and its rate (rad/s):
+        ``xi = [theta, theta + ts rate]``, the forward difference of the discretization."""
+        return [float(theta), float(theta) + self.params["ts"] * float(rate)]
 
 
 class InternalBenchmark(Plant):

@@ -349,9 +349,12 @@ fn matrix_into(
             a.shape()
         )));
     }
-    match a.as_slice() {
-        Ok(s) => out.extend_from_slice(s),
-        Err(_) => out.extend(a.as_array().iter()),
+    // Row-major order whatever the layout (numpy's `as_slice` would also accept an
+    // F-ordered buffer).
+    let view = a.as_array();
+    match view.as_slice() {
+        Some(s) => out.extend_from_slice(s),
+        None => out.extend(view.iter()),
     }
     Ok(())
 }
