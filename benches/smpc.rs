@@ -1,6 +1,8 @@
 //! Criterion benchmarks of the core (issue 6). Run with `cargo bench`.
 //!
 //! - `smpc_step_ship`: one SMPC step (law + model) on one run;
+//! - `bound_law_step_ship`, `bound_law_batch/ship_10000_lanes`: one step of the step API's
+//!   bound law, single and for 10,000 lanes;
 //! - `simulate_ship_2000_steps`: one recorded 2000-step closed loop (`simulate`);
 //! - `batch_lanes_w1`: one batch of `BATCH` lanes of W1 (2000 steps, Gaussian noise);
 //! - `w1_threads_{1,2}`: the whole W1 study (20,000 runs x 2000 steps) through
@@ -13,7 +15,7 @@
 //! 320 runs instead of 20,000 so the test suite stays fast.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use smpc_rs::control::{Controller, Observation, SmpcParams};
+use smpc_rs::control::{BoundLaw, Controller, Observation, Preview, SmpcParams};
 use smpc_rs::disturbance::{Disturbance, DisturbanceLanes, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::montecarlo::{monte_carlo, RunControl};
@@ -89,6 +91,34 @@ fn bench_step(c: &mut Criterion) {
             black_box(ctrl.step(&ship, &mut memory, &obs))
         })
     });
+    // The step API: one sample through a bound law (input checks, the law, the commit).
+    let model = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let mut law = BoundLaw::new(ship_controller(), model.clone(), 1).unwrap();
+    let preview = [0.0; 3];
+    let mut u = [0.0];
+    c.bench_function("bound_law_step_ship", |b| {
+        b.iter(|| {
+            law.step(black_box(&xi), &[], Preview::Shared(&preview), &mut u)
+                .unwrap();
+            black_box(u[0])
+        })
+    });
+    // A batch of 10,000 lanes per call (per-lane cost = time / 10,000).
+    let lanes = 10_000;
+    let mut batch = BoundLaw::new(ship_controller(), model, lanes).unwrap();
+    let states: Vec<f64> = (0..2 * lanes).map(|i| -0.05 + 1e-6 * i as f64).collect();
+    let mut us = vec![0.0; lanes];
+    let mut group = c.benchmark_group("bound_law_batch");
+    group.throughput(Throughput::Elements(lanes as u64));
+    group.bench_function("ship_10000_lanes", |b| {
+        b.iter(|| {
+            batch
+                .step(black_box(&states), &[], Preview::Shared(&preview), &mut us)
+                .unwrap();
+            black_box(us[0])
+        })
+    });
+    group.finish();
 }
 
 fn bench_run(c: &mut Criterion) {

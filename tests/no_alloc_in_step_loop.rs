@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use smpc_rs::control::SmpcParams;
+use smpc_rs::control::{BoundLaw, Preview, SmpcParams};
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::uncertainty::Uncertainty;
@@ -156,4 +156,40 @@ fn batches_allocate_nothing_in_the_loop() {
         .unwrap();
     assert_eq!(short, long, "allocations inside the batch loop");
     assert!(short > 0, "the counter works");
+}
+
+/// Allocations of `steps` steps of a bound law (the step API) after its first step, for
+/// a single law and a batch of 16 lanes on the ship: none.
+fn bound_law_allocations(lanes: usize, steps: usize) -> usize {
+    let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let ctrl = Smpc::new(SmpcParams {
+        lam: vec![-0.5],
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: Some(-0.6),
+        u_max: Some(0.6),
+    })
+    .unwrap();
+    let mut law = BoundLaw::new(ctrl, ship, lanes).unwrap();
+    let xi: Vec<f64> = (0..2 * lanes).map(|i| 0.001 * i as f64).collect();
+    let preview = [0.1, 0.1, 0.1];
+    let mut u = vec![0.0; lanes];
+    law.step(&xi, &[], Preview::Shared(&preview), &mut u)
+        .unwrap();
+    let before = ALLOCATIONS.with(Cell::get);
+    for _ in 0..steps {
+        law.step(&xi, &[], Preview::Shared(&preview), &mut u)
+            .unwrap();
+    }
+    let after = ALLOCATIONS.with(Cell::get);
+    assert!(u.iter().all(|v| v.is_finite()) && law.k() == steps as u64 + 1);
+    after - before
+}
+
+#[test]
+fn bound_law_steps_allocate_nothing() {
+    for lanes in [1, 16] {
+        assert_eq!(bound_law_allocations(lanes, 1000), 0, "{lanes} lane(s)");
+    }
 }

@@ -183,52 +183,91 @@ where
             Plant::<f64>::eta_dim(&self.model),
             self.lanes,
         );
-        let rows = |what: &str, want: usize| format!("the law has {n} lane(s) of {want} {what}");
+        let rows = |what: &'static str, want: usize| {
+            move || format!("the law has {n} lane(s) of {want} {what}")
+        };
         check_len(
             "xi",
             xi.len(),
             n * r,
-            &rows("states xi = [y(k) .. y(k+r-1)]", r),
+            rows("states xi = [y(k) .. y(k+r-1)]", r),
         )?;
-        check_len("eta", eta.len(), n * m, &rows("internal states eta", m))?;
-        check_len("u", u.len(), n, &rows("inputs", 1))?;
+        check_len("eta", eta.len(), n * m, rows("internal states eta", m))?;
+        check_len("u", u.len(), n, rows("inputs", 1))?;
         crate::error::all_finite("xi", xi)?;
         crate::error::all_finite("eta", eta)?;
         reference.validate(n, r)?;
-        for l in 0..n {
-            let (xi, eta) = (&xi[l * r..(l + 1) * r], &eta[l * m..(l + 1) * m]);
-            for (j, t) in self.xi_tilde.iter_mut().enumerate() {
-                *t = xi[j] - reference.at(l, j);
-            }
-            let obs = Observation {
-                xi,
-                eta,
-                xi_tilde: &self.xi_tilde,
-                yd_ahead: reference.at(l, r),
-            };
-            let mut memory = self.memory[l].clone();
-            let step = self.controller.step(&self.model, &mut memory, &obs);
-            if !(step.g.is_finite() && step.g != 0.0) {
-                return Err(Error::InvalidGain {
-                    g: step.g,
-                    at: describe_state(n, l, xi, eta),
-                });
-            }
-            if !step.u.is_finite() {
-                return Err(Error::NonFiniteInput {
-                    u: step.u,
-                    at: describe_state(n, l, xi, eta),
-                });
-            }
-            self.next[l] = memory;
-            self.next_last[l] = step;
-            u[l] = step.u;
-        }
+        self.step_lanes(xi, eta, reference, u)?;
         std::mem::swap(&mut self.memory, &mut self.next);
         std::mem::swap(&mut self.last, &mut self.next_last);
         self.has_last = true;
         self.k += 1;
         Ok(())
+    }
+
+    /// Every lane's step into `next`, `next_last` and `u` (inputs checked by the caller).
+    /// Like the engine's loop, also compiled with AVX2 + FMA and chosen at run time: the
+    /// same IEEE operations (fused multiply-adds written out), so the same bits.
+    fn step_lanes(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+    ) -> Result<()> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+                return unsafe { self.step_lanes_avx2(xi, eta, reference, u) };
+            }
+        }
+        self.step_lanes_portable(xi, eta, reference, u)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn step_lanes_avx2(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+    ) -> Result<()> {
+        self.step_lanes_portable(xi, eta, reference, u)
+    }
+
+    /// The ship's model enters with its coefficients computed once per step instead of
+    /// once per lane ([`crate::plant::ShipKernel`]: the same operations, the same bits), as
+    /// in the engine's loop.
+    #[inline(always)]
+    fn step_lanes_portable(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+    ) -> Result<()> {
+        let work = Work {
+            memory: &self.memory,
+            next: &mut self.next,
+            next_last: &mut self.next_last,
+            xi_tilde: &mut self.xi_tilde,
+        };
+        match &self.model {
+            BuiltinPlant::ShipCourse(ship) => step_each(
+                &self.controller,
+                &ship.kernel(),
+                work,
+                xi,
+                eta,
+                reference,
+                u,
+            ),
+            model => step_each(&self.controller, model, work, xi, eta, reference, u),
+        }
     }
 
     /// The law's state, for [`BoundLaw::set_state`] (checkpoint and resume).
@@ -242,19 +281,13 @@ where
 
     /// Continues from a saved state: the next step is the one that followed it.
     pub fn set_state(&mut self, state: &LawState) -> Result<()> {
-        check_len(
-            "state memory",
-            state.memory.len(),
-            self.lanes,
-            "one memory per lane",
-        )?;
+        check_len("state memory", state.memory.len(), self.lanes, || {
+            "one memory per lane".into()
+        })?;
         if !state.last.is_empty() {
-            check_len(
-                "state last",
-                state.last.len(),
-                self.lanes,
-                "one last step per lane, or none",
-            )?;
+            check_len("state last", state.last.len(), self.lanes, || {
+                "one last step per lane, or none".into()
+            })?;
         }
         let memory = state
             .memory
@@ -274,13 +307,69 @@ where
     }
 }
 
-fn check_len(name: &str, got: usize, want: usize, why: &str) -> Result<()> {
+/// Where a step's lanes read the memories and write their results.
+struct Work<'a, C: Controller> {
+    memory: &'a [C::Memory<f64>],
+    next: &'a mut [C::Memory<f64>],
+    next_last: &'a mut [ControlStep<f64>],
+    xi_tilde: &'a mut [f64],
+}
+
+/// The lanes' steps over `model`: lane `l` reads `xi[l * r ..]`, `eta[l * m ..]` and its
+/// preview, and writes its memory, step and `u[l]`; the first lane whose gain or input is
+/// not acceptable stops it with an error.
+#[inline(always)]
+fn step_each<C: Controller, M: Plant<f64>>(
+    controller: &C,
+    model: &M,
+    work: Work<'_, C>,
+    xi: &[f64],
+    eta: &[f64],
+    reference: Preview,
+    u: &mut [f64],
+) -> Result<()> {
+    let (r, m, n) = (controller.r(), model.eta_dim(), u.len());
+    for l in 0..n {
+        let (xi, eta) = (&xi[l * r..(l + 1) * r], &eta[l * m..(l + 1) * m]);
+        for (j, t) in work.xi_tilde.iter_mut().enumerate() {
+            *t = xi[j] - reference.at(l, j);
+        }
+        let obs = Observation {
+            xi,
+            eta,
+            xi_tilde: &work.xi_tilde,
+            yd_ahead: reference.at(l, r),
+        };
+        let mut memory = work.memory[l].clone();
+        let step = controller.step(model, &mut memory, &obs);
+        if !(step.g.is_finite() && step.g != 0.0) {
+            return Err(Error::InvalidGain {
+                g: step.g,
+                at: describe_state(n, l, xi, eta),
+            });
+        }
+        if !step.u.is_finite() {
+            return Err(Error::NonFiniteInput {
+                u: step.u,
+                at: describe_state(n, l, xi, eta),
+            });
+        }
+        work.next[l] = memory;
+        work.next_last[l] = step;
+        u[l] = step.u;
+    }
+    Ok(())
+}
+
+/// `got == want`, else a length error whose explanation `why` is formatted only then
+/// (the step path allocates nothing).
+fn check_len(name: &str, got: usize, want: usize, why: impl FnOnce() -> String) -> Result<()> {
     if got == want {
         Ok(())
     } else {
         Err(Error::Length {
             name: name.to_owned(),
-            expected: format!("{why} ({want} values)"),
+            expected: format!("{} ({want} values)", why()),
             got,
         })
     }
