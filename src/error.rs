@@ -1,10 +1,13 @@
 //! The core error type. Every message names the offending argument and what is
-//! allowed, because it reaches users verbatim (the bindings map it to
-//! `ValueError` in one place, `python/error.rs`).
+//! allowed, because it reaches users verbatim. The bindings map each variant to a
+//! class of `smpc_rs.exceptions` in one place, `python/error.rs`: the configuration
+//! errors to `ParameterError`, `ExpressionError` and `MismatchError` (all
+//! `ValueError`s), `Internal` to `InternalError` (a `RuntimeError`: a bug).
 
 use thiserror::Error as ThisError;
 
-/// Everything that can be wrong with a configuration before a run starts.
+/// Everything that can be wrong with a configuration before a run starts, and the
+/// few failures that are not the caller's (`Resource`, `Internal`).
 /// (A run that goes non-finite is not an error: it is flagged in its result.)
 #[derive(Debug, Clone, PartialEq, ThisError)]
 pub enum Error {
@@ -14,6 +17,14 @@ pub enum Error {
         name: String,
         allowed: String,
         got: f64,
+    },
+    /// A value that is not a number outside a range but none of the allowed ones
+    /// (a name the plant does not have, a name given twice).
+    #[error("{name} must be {allowed}, got {got}")]
+    Invalid {
+        name: String,
+        allowed: String,
+        got: String,
     },
     /// An array of the wrong length.
     #[error("{name} has length {got}, but {expected}")]
@@ -58,9 +69,16 @@ pub enum Error {
         position: usize,
         problem: String,
     },
-    /// Two objects that must agree in shape do not (e.g. plant and model).
+    /// Two objects that must agree in shape do not: plant and model, plant and
+    /// controller (`lam` against `r`), a disturbance channel and the plant's states.
     #[error("{0}")]
     Mismatch(String),
+    /// The operating system refused what a study needs (its worker threads).
+    #[error("{0}")]
+    Resource(String),
+    /// A broken invariant or a worker that died: never the caller's fault.
+    #[error("internal error: {0}; this is a bug in smpc_rs, please report it")]
+    Internal(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -93,5 +111,29 @@ pub(crate) fn all_finite(name: &str, values: &[f64]) -> Result<()> {
             index,
             value: values[index],
         }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_name_the_argument_and_an_internal_error_asks_for_a_report() {
+        let got = Error::out_of_range("gamma", "in the open interval (-1, 1)", 1.5).to_string();
+        assert_eq!(got, "gamma must be in the open interval (-1, 1), got 1.5");
+        let invalid = Error::Invalid {
+            name: "uncertainty".into(),
+            allowed: "parameters of ShipCourse (ts, T, K, alpha)".into(),
+            got: "\"Q\"".into(),
+        };
+        assert_eq!(
+            invalid.to_string(),
+            "uncertainty must be parameters of ShipCourse (ts, T, K, alpha), got \"Q\""
+        );
+        assert_eq!(
+            Error::Internal("the Monte Carlo worker stopped".into()).to_string(),
+            "internal error: the Monte Carlo worker stopped; this is a bug in smpc_rs, please report it"
+        );
     }
 }

@@ -83,7 +83,7 @@ pub fn monte_carlo<C: Controller + Sync>(
         .num_threads(threads.unwrap_or(0))
         .stack_size(WORKER_STACK)
         .build()
-        .map_err(|e| Error::Mismatch(format!("threads: could not start the thread pool: {e}")))?;
+        .map_err(|e| Error::Resource(format!("threads: could not start the thread pool: {e}")))?;
 
     let n_params = study.plant.param_names().len();
     let (r, m, steps) = (

@@ -95,14 +95,11 @@ impl Scenario<'_> {
             return Err(Error::out_of_range("steps", "an integer >= 1", 0.0));
         }
         if controller.r() != r {
-            return Err(Error::Length {
-                name: "lam".to_owned(),
-                expected: format!(
-                    "the plant has relative degree r = {r}, so lam needs r - 1 = {} entries",
-                    r - 1
-                ),
-                got: controller.r() - 1,
-            });
+            return Err(Error::Mismatch(format!(
+                "lam has length {}, but the plant has relative degree r = {r}, so lam needs r - 1 = {} entries",
+                controller.r() - 1,
+                r - 1
+            )));
         }
         let (mr, mm) = (Plant::<f64>::r(model), Plant::<f64>::eta_dim(model));
         if mr != r || mm != m {
@@ -147,9 +144,13 @@ impl Scenario<'_> {
         }
         let names = plant.param_names();
         for (index, u) in &self.uncertainty {
-            let name = names
-                .get(*index)
-                .ok_or_else(|| Error::Mismatch(format!("parameter index {index}")))?;
+            let name = names.get(*index).ok_or_else(|| {
+                Error::out_of_range(
+                    "uncertainty parameter index",
+                    &format!("below the plant's {} parameters", names.len()),
+                    *index as f64,
+                )
+            })?;
             u.validate(name)?;
             if self.uncertainty.iter().filter(|(i, _)| i == index).count() > 1 {
                 return Err(Error::Mismatch(format!(

@@ -8,11 +8,19 @@ Control Theory & Applications 29(12), 2012).
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import analysis, disturbance, models, uncertainty
+from . import analysis, disturbance, exceptions, models, uncertainty
 from ._core import SMPC
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
 from .baselines import BoundaryLayerSMC, ReachingLawSMC
+from .exceptions import (
+    ArgumentTypeError,
+    ExpressionError,
+    InternalError,
+    MismatchError,
+    ParameterError,
+    SmpcError,
+)
 from .surface import surface_from_poles
 
 try:
@@ -22,6 +30,13 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "SMPC",
+    "ArgumentTypeError",
+    "ExpressionError",
+    "InternalError",
+    "MismatchError",
+    "ParameterError",
+    "SmpcError",
+    "exceptions",
     "analysis",
     "BoundaryLayerSMC",
     "ReachingLawSMC",

@@ -6,6 +6,9 @@ import numpy as np
 import numpy.typing as npt
 from typing_extensions import Self, disjoint_base
 
+from .disturbance import Disturbance
+from .uncertainty import Uncertainty
+
 __all__ = [
     "PLANT_KINDS",
     "DIVERGENCE_REASONS",
@@ -137,6 +140,7 @@ def simulate(
     divergence_threshold: float = ...,
 ) -> dict[str, object]: ...
 def monte_carlo(
+    *,
     plant: Plant,
     controller: Union[SMPC, ReachingLawSMC],
     steps: int,
@@ -144,8 +148,8 @@ def monte_carlo(
     reference: Union[float, npt.NDArray[np.float64]],
     x0: list[float],
     eta0: list[float],
-    disturbance: list[tuple[str, list[float], str, int]],
-    uncertainty: list[tuple[str, str, list[float]]],
+    disturbance: Disturbance,
+    uncertainty: list[tuple[str, Uncertainty]],
     measurement_noise: float,
     x0_spread: list[float],
     eta0_spread: list[float],
@@ -155,8 +159,8 @@ def monte_carlo(
     transient: int,
     divergence_threshold: float,
     record: list[int],
-    model: Optional[Plant],
-    hf_cutoff: float = ...,
+    hf_cutoff: float,
+    model: Optional[Plant] = None,
     progress: Optional[Callable[[int], object]] = None,
 ) -> dict[str, Any]: ...
 def trajectory_metrics(

@@ -17,9 +17,10 @@ from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
-from . import _core
-from ._simulate import Controller, SimulationResult, _check_types, _signal, _vector
+from . import _args, _core
+from ._simulate import Controller, SimulationResult
 from .disturbance import as_disturbance
+from .exceptions import ParameterError
 from .models import Plant, PythonPlant
 from .uncertainty import Uncertainty, as_uncertainty
 
@@ -86,19 +87,20 @@ def _result(d: dict) -> SimulationResult:
 
 
 def _spread(name: str, value: Any, n: int) -> list[float]:
+    """Half-widths of the initial-state spread: none, one for every component, or one per component."""
     if value is None:
         return []
-    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+    if _args.is_real(value):
         return [float(value)] * n
-    return _vector(name, value).tolist()
+    return _args.vector(name, value).tolist()
 
 
-def _uncertainty_specs(uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]) -> list:
+def _uncertainty(uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]) -> list[tuple[str, Uncertainty]]:
+    """``(parameter name, distribution)`` pairs, in the order given."""
     if uncertainty is None:
         return []
-    if not isinstance(uncertainty, Mapping):
-        raise TypeError(f"uncertainty must be a dict of parameter name -> level, got {type(uncertainty).__name__}")
-    return [as_uncertainty(v)._spec(str(k)) for k, v in uncertainty.items()]
+    levels = _args.mapping("uncertainty", uncertainty, "a dict of parameter name -> level")
+    return [(str(k), as_uncertainty(v, f'uncertainty["{k}"]')) for k, v in levels.items()]
 
 
 def monte_carlo(
@@ -144,29 +146,28 @@ def monte_carlo(
     divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
     """
-    _check_types(plant, controller, model, steps=steps, runs=runs, seed=seed, first_run=first_run)
-    if runs < 1:
-        raise ValueError(f"runs must be an integer >= 1, got {runs}")
-    if seed < 0 or first_run < 0:
-        raise ValueError(f"seed and first_run must be integers >= 0, got seed={seed}, first_run={first_run}")
-    if threads is not None and (
-        isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= MAX_THREADS
-    ):
-        raise ValueError(f"threads must be an integer in [1, {MAX_THREADS}] or None (all cores), got {threads!r}")
-    if seed >= 2**64 or first_run >= 2**64:
-        raise ValueError(f"seed and first_run must be integers < 2**64, got seed={seed}, first_run={first_run}")
-    if transient is None:
-        transient = steps // 2
-    if isinstance(transient, bool) or not isinstance(transient, numbers.Integral) or transient < 0:
-        raise ValueError(f"transient must be an integer in [0, steps), got {transient!r}")
-    record = sorted({int(i) for i in record})
-    if record and (record[0] < 0 or record[-1] >= 2**64):
-        raise ValueError(f"record must hold run indices >= 0, got {record[0] if record[0] < 0 else record[-1]}")
+    _args.plant_and_controller(plant, controller, model)
+    steps = _args.integer("steps", steps)
+    runs = _args.integer("runs", runs, min=1)
+    seed, first_run = _args.u64("seed", seed), _args.u64("first_run", first_run)
+    if threads is not None:
+        threads = _args.integer(
+            "threads", threads, min=1, max=MAX_THREADS, allowed=f"an integer in [1, {MAX_THREADS}] or None (all cores)"
+        )
+    transient = steps // 2 if transient is None else _args.integer("transient", transient, min=0)
+    recorded = sorted({_args.u64(f"record[{j}]", i) for j, i in enumerate(record)})
     if any(isinstance(p, PythonPlant) for p in (plant, model)):
         threads = 1  # every call into a PythonPlant holds the GIL
-    x0_list = [0.0] * plant.r if x0 is None else _vector("x0", x0).tolist()
-    eta0_list = [0.0] * plant.eta_dim if eta0 is None else _vector("eta0", eta0).tolist()
-    terms = as_disturbance(disturbance)._terms()
+    reference = _args.signal("reference", reference)
+    x0_list = [0.0] * plant.r if x0 is None else _args.vector("x0", x0).tolist()
+    eta0_list = [0.0] * plant.eta_dim if eta0 is None else _args.vector("eta0", eta0).tolist()
+    x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
+    eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)
+    measurement_noise = _args.real("measurement_noise", measurement_noise)
+    divergence_threshold = _args.real("divergence_threshold", divergence_threshold)
+    hf_cutoff = _args.real("hf_cutoff", hf_cutoff)
+    disturbance = as_disturbance(disturbance)
+    draws = _uncertainty(uncertainty)
 
     bar = None
     callback: Optional[Callable[[int], None]] = None
@@ -182,27 +183,27 @@ def monte_carlo(
 
     try:
         out = _core.monte_carlo(
-            plant._core,
-            controller,
-            int(steps),
-            int(runs),
-            _signal("reference", reference),
-            x0_list,
-            eta0_list,
-            terms,
-            _uncertainty_specs(uncertainty),
-            float(measurement_noise),
-            _spread("x0_spread", x0_spread, plant.r),
-            _spread("eta0_spread", eta0_spread, plant.eta_dim),
-            int(seed),
-            int(first_run),
-            threads,
-            int(transient),
-            float(divergence_threshold),
-            record,
-            None if model is None else model._core,
-            float(hf_cutoff),
-            callback,
+            plant=plant._core,
+            controller=controller,
+            steps=steps,
+            runs=runs,
+            reference=reference,
+            x0=x0_list,
+            eta0=eta0_list,
+            disturbance=disturbance,
+            uncertainty=draws,
+            measurement_noise=measurement_noise,
+            x0_spread=x0_half_widths,
+            eta0_spread=eta0_half_widths,
+            seed=seed,
+            first_run=first_run,
+            threads=threads,
+            transient=transient,
+            divergence_threshold=divergence_threshold,
+            record=recorded,
+            model=None if model is None else model._core,
+            hf_cutoff=hf_cutoff,
+            progress=callback,
         )
     finally:
         if bar is not None:
@@ -215,7 +216,7 @@ def monte_carlo(
     metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
     params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
     trajectories = {int(i): _result(d) for i, d in out["trajectories"]}
-    return MonteCarloResult(metrics, params, trajectories, int(first_run), int(seed), int(transient))
+    return MonteCarloResult(metrics, params, trajectories, first_run, seed, transient)
 
 
 @dataclass(frozen=True)
@@ -263,20 +264,28 @@ def sweep(
     so run ``i`` sees the same disturbance and plant draw everywhere. Other
     keyword arguments go to ``monte_carlo``.
     """
-    if not isinstance(grid, Mapping) or not grid:
-        raise ValueError("grid must be a non-empty dict of name -> sequence of values")
-    _check_types(plant, controller, None)
+    allowed = "a non-empty dict of name -> sequence of values"
+    if not _args.mapping("grid", grid, allowed):
+        raise _args.out_of_range("grid", allowed, grid)
+    _args.plant_and_controller(plant, controller)
     base = controller.params
     keys = list(grid)
     unknown = [k for k in keys if k not in base and k not in plant.params]
     if unknown:
-        raise ValueError(
-            f"grid key {unknown[0]!r} is neither a controller parameter ({', '.join(base)}) "
-            f"nor a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
+        of_controller = f"a controller parameter ({', '.join(base)})"
+        of_plant = f"a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
+        raise ParameterError(
+            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant}",
+            "grid",
+            f"keys naming {of_controller} or {of_plant}",
+            unknown[0],
         )
     values = [list(grid[k]) for k in keys]
-    if any(len(v) == 0 for v in values):
-        raise ValueError("every grid entry needs at least one value")
+    empty = [k for k, v in zip(keys, values) if len(v) == 0]
+    if empty:
+        raise ParameterError(
+            "every grid entry needs at least one value", f"grid[{empty[0]!r}]", "at least one value", []
+        )
     points, results = [], []
     combos = list(itertools.product(*values))
     bar = None

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from typing import Any, Optional, Union
 
 import numpy as np
 
-from . import _core
+from . import _args, _core
 from .models import Plant
 
 __all__ = ["SimulationResult", "simulate"]
@@ -17,8 +16,6 @@ __all__ = ["SimulationResult", "simulate"]
 ArrayLike = Any
 Signal = Union[float, ArrayLike]
 Controller = Union[_core.SMPC, _core.ReachingLawSMC]
-#: The controller classes every entry point accepts.
-CONTROLLERS = (_core.SMPC, _core.ReachingLawSMC)
 
 
 @dataclass(frozen=True)
@@ -64,9 +61,7 @@ class SimulationResult:
         passed by a second-order Butterworth high-pass at ``hf_cutoff`` cycles per step);
         ``max_abs_u`` and ``max_abs_eta`` cover the whole run. A diverged run gives NaN.
         """
-        transient = self.steps // 2 if transient is None else transient
-        if isinstance(transient, bool) or not isinstance(transient, numbers.Integral):
-            raise TypeError(f"transient must be an integer, got {type(transient).__name__}")
+        transient = self.steps // 2 if transient is None else _args.integer("transient", transient, min=0)
         out = _core.trajectory_metrics(
             self.y,
             self.y_ref,
@@ -74,43 +69,10 @@ class SimulationResult:
             self.u,
             np.ascontiguousarray(self.eta).ravel(),
             self.eta.shape[1],
-            int(transient),
-            float(hf_cutoff),
+            transient,
+            _args.real("hf_cutoff", hf_cutoff),
         )
         return {name: float(v[0]) for name, v in out.items()}
-
-
-def _vector(name: str, value: ArrayLike, allowed: str = "a 1-D sequence of floats") -> np.ndarray:
-    """``value`` as a contiguous float64 1-D array; errors name the argument and what is allowed."""
-    try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be {allowed}, got {type(value).__name__}") from exc
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be {allowed}, got an array of shape {arr.shape}")
-    return arr
-
-
-def _signal(name: str, value: Signal) -> Union[float, np.ndarray]:
-    """A float stays a constant; anything else must be a 1-D array of floats."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool):
-        return float(value)
-    return _vector(name, value, "a float or a 1-D array of floats")
-
-
-def _check_types(plant: Any, controller: Any, model: Any, **integers: Any) -> None:
-    """TypeErrors for the arguments every entry point shares."""
-    if not isinstance(plant, Plant):
-        raise TypeError(f"plant must be an smpc_rs.models plant, got {type(plant).__name__}")
-    if model is not None and not isinstance(model, Plant):
-        raise TypeError(f"model must be an smpc_rs.models plant or None, got {type(model).__name__}")
-    if not isinstance(controller, CONTROLLERS):
-        raise TypeError(
-            f"controller must be an smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC, got {type(controller).__name__}"
-        )
-    for name, value in integers.items():
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
 
 
 def simulate(
@@ -140,18 +102,19 @@ def simulate(
     divergence_threshold : stop when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it (default: only
         on non-finite values; ``monte_carlo`` defaults to 1e6).
     """
-    _check_types(plant, controller, model, steps=steps)
-    x0_arr = np.zeros(plant.r) if x0 is None else _vector("x0", x0)
-    eta0_arr = None if eta0 is None else _vector("eta0", eta0)
+    _args.plant_and_controller(plant, controller, model)
+    steps = _args.integer("steps", steps)
+    x0_arr = np.zeros(plant.r) if x0 is None else _args.vector("x0", x0)
+    eta0_arr = None if eta0 is None else _args.vector("eta0", eta0)
     out = _core.simulate(
         plant._core,
         controller,
-        int(steps),
-        _signal("reference", reference),
-        _signal("disturbance", disturbance),
+        steps,
+        _args.signal("reference", reference),
+        _args.signal("disturbance", disturbance),
         x0_arr,
         eta0_arr,
         None if model is None else model._core,
-        float(divergence_threshold),
+        _args.real("divergence_threshold", divergence_threshold),
     )
     return SimulationResult(**out)  # type: ignore[arg-type]

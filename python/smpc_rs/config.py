@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from . import _core, disturbance, models, uncertainty
+from .exceptions import ParameterError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -50,18 +51,22 @@ _SECTIONS = {"plant", "plant_params", "controller", "study", "disturbance", "unc
 def _grid_values(name: str, spec: Any) -> list:
     if isinstance(spec, dict):
         if set(spec) != {"linspace"} or len(spec["linspace"]) != 3:
-            raise ValueError(f"grid.{name}: give a list or {{ linspace = [start, stop, num] }}, got {spec!r}")
+            allowed = "a list or { linspace = [start, stop, num] }"
+            raise ParameterError(f"grid.{name}: give {allowed}, got {spec!r}", f"grid.{name}", allowed, spec)
         start, stop, num = spec["linspace"]
         return np.linspace(float(start), float(stop), int(num)).tolist()
     if not isinstance(spec, list) or not spec:
-        raise ValueError(f"grid.{name} must be a non-empty list, got {spec!r}")
+        raise ParameterError(
+            f"grid.{name} must be a non-empty list, got {spec!r}", f"grid.{name}", "a non-empty list", spec
+        )
     return spec
 
 
 def _uncertainty(name: str, spec: Any) -> Any:
     if isinstance(spec, dict):
         if len(spec) != 1 or next(iter(spec)) not in _UNCERTAINTY:
-            raise ValueError(f"uncertainty.{name}: give a float or one of {{ {' | '.join(_UNCERTAINTY)} = ... }}")
+            allowed = f"a float or one of {{ {' | '.join(_UNCERTAINTY)} = ... }}"
+            raise ParameterError(f"uncertainty.{name}: give {allowed}", f"uncertainty.{name}", allowed, spec)
         kind, value = next(iter(spec.items()))
         return _UNCERTAINTY[kind](value)
     return spec
@@ -70,7 +75,8 @@ def _uncertainty(name: str, spec: Any) -> Any:
 def _reference(spec: Any, steps: int, r: int) -> Any:
     if isinstance(spec, dict):
         if set(spec) != {"sine"}:
-            raise ValueError(f"study.reference: give a float or {{ sine = {{ amplitude, period }} }}, got {spec!r}")
+            allowed = "a float or { sine = { amplitude, period } }"
+            raise ParameterError(f"study.reference: give {allowed}, got {spec!r}", "study.reference", allowed, spec)
         k = np.arange(steps + r)
         return float(spec["sine"]["amplitude"]) * np.sin(2 * np.pi * k / float(spec["sine"]["period"]))
     return spec
@@ -83,7 +89,12 @@ def _disturbance(terms: list) -> Any:
         kind = term.pop("kind", None)
         cls = getattr(disturbance, str(kind), None)
         if not (isinstance(cls, type) and issubclass(cls, disturbance.Disturbance)) or cls is disturbance.Sum:
-            raise ValueError(f"disturbance kind must name a class of smpc_rs.disturbance, got {kind!r}")
+            raise ParameterError(
+                f"disturbance kind must name a class of smpc_rs.disturbance, got {kind!r}",
+                "disturbance.kind",
+                "a class of smpc_rs.disturbance",
+                kind,
+            )
         if isinstance(term.get("channel"), list):
             term["channel"] = tuple(term["channel"])
         part = cls(**term)
@@ -97,18 +108,28 @@ def load_sweep(path: Path) -> dict[str, Any]:
         cfg = tomllib.load(fh)
     unknown = set(cfg) - _SECTIONS
     if unknown:
-        raise ValueError(f"{path}: unknown section {sorted(unknown)[0]!r}; the sections are {sorted(_SECTIONS)}")
+        first = sorted(unknown)[0]
+        raise ParameterError(
+            f"{path}: unknown section {first!r}; the sections are {sorted(_SECTIONS)}",
+            first,
+            f"one of the sections {sorted(_SECTIONS)}",
+        )
     plant_cls = getattr(models, str(cfg.get("plant")), None)
     if not (isinstance(plant_cls, type) and issubclass(plant_cls, models.Plant)) or plant_cls is models.Plant:
-        raise ValueError(f"{path}: plant must name a class of smpc_rs.models, got {cfg.get('plant')!r}")
+        raise ParameterError(
+            f"{path}: plant must name a class of smpc_rs.models, got {cfg.get('plant')!r}",
+            "plant",
+            "a class of smpc_rs.models",
+            cfg.get("plant"),
+        )
     plant = plant_cls(**cfg.get("plant_params", {}))
     study = dict(cfg.get("study", {}))
     for required in ("steps", "runs"):
         if required not in study:
-            raise ValueError(f"{path}: [study] needs {required!r}")
+            raise ParameterError(f"{path}: [study] needs {required!r}", f"study.{required}", "required")
     study["reference"] = _reference(study.get("reference", 0.0), int(study["steps"]), plant.r)
     if "grid" not in cfg:
-        raise ValueError(f"{path}: a sweep needs a [grid] section")
+        raise ParameterError(f"{path}: a sweep needs a [grid] section", "grid", "required")
     return dict(
         plant=plant,
         controller=_core.SMPC(**cfg.get("controller", {})),

@@ -11,13 +11,14 @@ dead rayon pool.
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Iterable, Sequence
 from typing import Any, Optional
 
 import numpy as np
 
+from . import _args
 from ._montecarlo import MonteCarloResult, monte_carlo
+from .exceptions import MismatchError, ParameterError
 
 __all__ = ["concat", "monte_carlo_distributed"]
 
@@ -25,10 +26,10 @@ __all__ = ["concat", "monte_carlo_distributed"]
 def concat(parts: Sequence[MonteCarloResult]) -> MonteCarloResult:
     """Consecutive chunks of one study (``first_run`` contiguous, same seed) as one result."""
     if not parts:
-        raise ValueError("concat needs at least one result")
+        raise ParameterError("concat needs at least one result", "parts", "at least one result", len(parts))
     for a, b in zip(parts, parts[1:]):
         if b.first_run != a.first_run + a.runs or b.seed != a.seed or b.transient != a.transient:
-            raise ValueError(
+            raise MismatchError(
                 f"results must be consecutive chunks of one study: runs [{a.first_run}, {a.first_run + a.runs}) "
                 f"are followed by a chunk starting at {b.first_run} (seed {b.seed} vs {a.seed})"
             )
@@ -54,19 +55,16 @@ def monte_carlo_distributed(
     chunks of ``chunk_runs`` runs (default: ``runs`` split in 8) submitted to ``executor``.
     ``record`` indices go to the chunk that holds them. Each task uses all the cores of
     its worker unless ``threads`` is given."""
-    if isinstance(runs, bool) or not isinstance(runs, numbers.Integral) or runs < 1:
-        raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
-    if chunk_runs is None:
-        chunk_runs = max(1, -(-runs // 8))
-    if isinstance(chunk_runs, bool) or not isinstance(chunk_runs, numbers.Integral) or chunk_runs < 1:
-        raise ValueError(f"chunk_runs must be an integer >= 1, got {chunk_runs!r}")
+    runs = _args.integer("runs", runs, min=1)
+    first_run = _args.u64("first_run", first_run)
+    chunk_runs = max(1, -(-runs // 8)) if chunk_runs is None else _args.integer("chunk_runs", chunk_runs, min=1)
     if not hasattr(executor, "submit"):
-        raise TypeError(f"executor must have a submit(fn, *args, **kwargs) method, got {type(executor).__name__}")
-    record = sorted({int(i) for i in record})
+        raise _args.wrong_type("executor", "an object with a submit(fn, *args, **kwargs) method", executor)
+    recorded = sorted({_args.u64(f"record[{j}]", i) for j, i in enumerate(record)})
     futures = []
     for start in range(first_run, first_run + runs, chunk_runs):
         n = min(chunk_runs, first_run + runs - start)
-        mine = [i for i in record if start <= i < start + n]
+        mine = [i for i in recorded if start <= i < start + n]
         futures.append(
             executor.submit(monte_carlo, plant, controller, steps, n, first_run=start, record=mine, **kwargs)
         )

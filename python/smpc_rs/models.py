@@ -8,19 +8,18 @@ studies can perturb them (``plant.with_params(K=0.07)``).
 from __future__ import annotations
 
 import copy
-import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any, Callable, ClassVar, Optional, Union
 
-from . import _core
+from . import _args, _core
+from .exceptions import ArgumentTypeError
 
 __all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase", "Expression", "PythonPlant"]
 
 
-def _real(owner: str, name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{owner}.{name} must be a real number, got {type(value).__name__}")
-    return float(value)
+def _params(owner: str, params: Any) -> dict[str, float]:
+    """Parameter values by name (a mapping or ``(name, value)`` pairs), each a real number."""
+    return {str(name): _args.real(f"{owner}.{name}", v) for name, v in dict(params).items()}
 
 
 class Plant:
@@ -34,8 +33,7 @@ class Plant:
     _kind: ClassVar[str]
 
     def __init__(self, **params: float) -> None:
-        checked = {name: _real(self._kind, name, v) for name, v in params.items()}
-        self._core = _core.Plant(self._kind, checked)
+        self._core = _core.Plant(self._kind, _params(self._kind, params))
 
     @property
     def r(self) -> int:
@@ -61,11 +59,15 @@ class Plant:
         """A new plant of the same kind with the named parameters changed."""
         unknown = sorted(set(changes) - set(self.params))
         if unknown:
-            raise TypeError(
-                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are " + ", ".join(self.params)
+            known = ", ".join(self.params)
+            raise ArgumentTypeError(
+                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are {known}",
+                unknown[0],
+                f"a parameter of {self._kind} ({known})",
+                changes[unknown[0]],
             )
         new = copy.copy(self)
-        new._core = self._core.with_params({n: _real(self._kind, n, v) for n, v in changes.items()})
+        new._core = self._core.with_params(_params(self._kind, changes))
         return new
 
     def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
@@ -194,16 +196,15 @@ class Expression(Plant):
         dgain: str = "1",
         params: Mapping[str, float] = {},
     ) -> None:
-        for name, value in (("r", r), ("eta_dim", eta_dim)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-                raise TypeError(f"Expression.{name} must be a non-negative integer, got {value!r}")
-        for name, text in (("f", f), ("g", g), ("dgain", dgain)):
-            if not isinstance(text, str):
-                raise TypeError(f"Expression.{name} must be a string, got {type(text).__name__}")
-        if isinstance(p, str) or not all(isinstance(q, str) for q in p):
-            raise TypeError("Expression.p must be a sequence of strings, one per internal state")
-        checked = [(str(k), _real("Expression", str(k), v)) for k, v in dict(params).items()]
-        self._core = _core.Plant.expression(int(r), int(eta_dim), f, g, list(p), dgain, checked)
+        self._core = _core.Plant.expression(
+            _args.integer("Expression.r", r, min=0),
+            _args.integer("Expression.eta_dim", eta_dim, min=0),
+            _args.string("Expression.f", f),
+            _args.string("Expression.g", g),
+            _args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
+            _args.string("Expression.dgain", dgain),
+            list(_params("Expression", params).items()),
+        )
 
     def _init_args(self) -> dict:
         src, m = self._core.sources, self.eta_dim
@@ -245,19 +246,16 @@ class PythonPlant(Plant):
         dgain: Union[float, Callable[..., float]] = 1.0,
         params: Optional[Mapping[str, float]] = None,
     ) -> None:
-        for name, value in (("r", r), ("eta_dim", eta_dim)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-                raise TypeError(f"PythonPlant.{name} must be a non-negative integer, got {value!r}")
-        for name, func in (("f", f), ("g", g)):
-            if not callable(func):
-                raise TypeError(f"PythonPlant.{name} must be callable, got {type(func).__name__}")
-        if eta_dim > 0 and not callable(p):
-            raise TypeError(f"PythonPlant.p must be callable when eta_dim = {eta_dim} > 0")
+        r = _args.integer("PythonPlant.r", r, min=0)
+        eta_dim = _args.integer("PythonPlant.eta_dim", eta_dim, min=0)
+        _args.function("PythonPlant.f", f)
+        _args.function("PythonPlant.g", g)
+        if eta_dim > 0:
+            _args.function("PythonPlant.p", p, f"callable when eta_dim = {eta_dim} > 0")
         if not callable(dgain):
-            dgain = _real("PythonPlant", "dgain", dgain)
-        checked = [(str(k), _real("PythonPlant", str(k), v)) for k, v in dict(params or {}).items()]
+            dgain = _args.real("PythonPlant.dgain", dgain)
         self._callables = (f, g, p, dgain)
-        self._core = _core.Plant.python(int(r), int(eta_dim), f, g, p, dgain, checked)
+        self._core = _core.Plant.python(r, eta_dim, f, g, p, dgain, list(_params("PythonPlant", params or {}).items()))
 
     def _identity(self) -> tuple:
         return (self._kind, tuple(id(c) for c in self._callables), tuple(self.params.items()))

@@ -1,45 +1,39 @@
 """Plant uncertainty for ``monte_carlo`` and ``sweep``: each run draws its true
 plant parameters by name; the controller keeps the nominal model. A bare float
-``rel`` means ``Uniform(rel)``. Draws are pure functions of ``(seed, run)``."""
+``rel`` means ``Uniform(rel)``. Draws are pure functions of ``(seed, run)``.
+
+The core reads each distribution's fields (the attributes its constructor sets)
+directly: each class is one variant of the core's ``Uncertainty``
+(``src/python/specs.rs``)."""
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Sequence
-from typing import Any, Union
+from typing import Union
+
+from . import _args
 
 __all__ = ["Uncertainty", "Uniform", "Normal", "Choice", "as_uncertainty"]
 
 
 class Uncertainty:
-    _kind: str
+    """Base class: how one plant parameter is drawn per run."""
 
     def _values(self) -> list[float]:
         raise NotImplementedError
-
-    def _spec(self, name: str) -> tuple[str, str, list[float]]:
-        return (name, self._kind, self._values())
 
     def __eq__(self, other: object) -> bool:
         return type(self) is type(other) and self._values() == other._values()  # type: ignore[attr-defined, unused-ignore]
 
     def __hash__(self) -> int:
-        return hash((self._kind, tuple(self._values())))
-
-
-def _real(owner: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{owner} takes a real number, got {type(value).__name__}")
-    return float(value)
+        return hash((type(self).__name__, tuple(self._values())))
 
 
 class Uniform(Uncertainty):
     """``p * (1 + rel * U(-1, 1))``."""
 
-    _kind = "uniform"
-
     def __init__(self, rel: float) -> None:
-        self.rel = _real("Uniform", rel)
+        self.rel = _args.real("Uniform.rel", rel)
 
     def _values(self) -> list[float]:
         return [self.rel]
@@ -51,10 +45,8 @@ class Uniform(Uncertainty):
 class Normal(Uncertainty):
     """``p * (1 + rel_std * N(0, 1))`` (a draw outside the parameter's range stops that run)."""
 
-    _kind = "normal"
-
     def __init__(self, rel_std: float) -> None:
-        self.rel_std = _real("Normal", rel_std)
+        self.rel_std = _args.real("Normal.rel_std", rel_std)
 
     def _values(self) -> list[float]:
         return [self.rel_std]
@@ -66,10 +58,8 @@ class Normal(Uncertainty):
 class Choice(Uncertainty):
     """One of the given absolute values, each equally likely."""
 
-    _kind = "choice"
-
     def __init__(self, values: Sequence[float]) -> None:
-        self.values = [_real("Choice", v) for v in values]
+        self.values = [_args.real(f"Choice.values[{i}]", v) for i, v in enumerate(values)]
 
     def _values(self) -> list[float]:
         return list(self.values)
@@ -78,7 +68,10 @@ class Choice(Uncertainty):
         return f"Choice({self.values!r})"
 
 
-def as_uncertainty(value: Union[float, Uncertainty]) -> Uncertainty:
+def as_uncertainty(value: Union[float, Uncertainty], name: str = "uncertainty level") -> Uncertainty:
+    """A distribution stays as it is; a float ``rel`` is ``Uniform(rel)`` (``name`` is the argument, for errors)."""
     if isinstance(value, Uncertainty):
         return value
-    return Uniform(_real("uncertainty level", value))
+    if not _args.is_real(value):
+        raise _args.wrong_type(name, "a real number or an smpc_rs.uncertainty distribution", value)
+    return Uniform(float(value))

@@ -1,14 +1,86 @@
-//! The one place core errors become Python exceptions: every configuration error
-//! is a `ValueError` carrying the core message (which names the argument and the
-//! allowed range).
+//! The one place errors become Python exceptions: each core [`Error`] becomes the
+//! class of `smpc_rs.exceptions` it stands for, with the core message (which names
+//! the argument and the allowed range) and the facts as attributes. The classes are
+//! defined in Python (`python/smpc_rs/exceptions.py`, pure Python, part of the same
+//! package) so that users can import, catch and pickle them; `import_exception!`
+//! imports that module when the first error is raised.
 
-use pyo3::exceptions::PyValueError;
-use pyo3::PyErr;
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
 
 use crate::error::Error;
 
+mod classes {
+    pyo3::import_exception!(smpc_rs.exceptions, ParameterError);
+    pyo3::import_exception!(smpc_rs.exceptions, ExpressionError);
+    pyo3::import_exception!(smpc_rs.exceptions, MismatchError);
+    pyo3::import_exception!(smpc_rs.exceptions, ArgumentTypeError);
+    pyo3::import_exception!(smpc_rs.exceptions, InternalError);
+}
+use classes::{ArgumentTypeError, ExpressionError, InternalError, MismatchError, ParameterError};
+
 impl From<Error> for PyErr {
     fn from(err: Error) -> PyErr {
-        PyValueError::new_err(err.to_string())
+        let message = err.to_string();
+        // `ParameterError(message, name, allowed, value)`, as in `exceptions.py`.
+        match err {
+            Error::OutOfRange { name, allowed, got } => {
+                ParameterError::new_err((message, name, allowed, got))
+            }
+            Error::Invalid { name, allowed, got } => {
+                ParameterError::new_err((message, name, allowed, got))
+            }
+            Error::Length {
+                name,
+                expected,
+                got,
+            } => ParameterError::new_err((message, name, expected, got)),
+            Error::NonFinite { name, value, .. } => {
+                ParameterError::new_err((message, name, "finite numbers", value))
+            }
+            Error::NotSchur { lam, .. } => ParameterError::new_err((
+                message,
+                "lam",
+                "such that H(z) is Schur (every root strictly inside the unit circle)",
+                lam,
+            )),
+            Error::UnknownParameter {
+                plant,
+                name,
+                allowed,
+            } => ParameterError::new_err((
+                message,
+                name,
+                format!("a parameter of {plant} ({allowed})"),
+                None::<f64>,
+            )),
+            Error::UnknownPlant { kind, allowed } => {
+                ParameterError::new_err((message, "kind", allowed, kind))
+            }
+            Error::Expression {
+                name,
+                text,
+                position,
+                problem,
+            } => ExpressionError::new_err((message, name, text, position, problem)),
+            Error::Mismatch(_) => MismatchError::new_err(message),
+            Error::Resource(_) => PyRuntimeError::new_err(message),
+            Error::Internal(_) => InternalError::new_err(message),
+        }
     }
+}
+
+/// An argument of the wrong type at the boundary (the core itself is typed):
+/// `ArgumentTypeError(message, name, allowed, value)`.
+pub(super) fn wrong_type(name: &str, allowed: &str, value: &Bound<'_, PyAny>) -> PyErr {
+    let got = value
+        .get_type()
+        .name()
+        .map_or_else(|_| "an object".to_owned(), |n| n.to_string());
+    ArgumentTypeError::new_err((
+        format!("{name} must be {allowed}, got {got}"),
+        name.to_owned(),
+        allowed.to_owned(),
+        value.clone().unbind(),
+    ))
 }

@@ -1,6 +1,8 @@
 //! `monte_carlo`: a study on the rayon pool, GIL released, Ctrl-C and progress
 //! watched from the calling thread.
 
+use std::any::Any;
+use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::Ordering;
 use std::sync::mpsc;
 use std::time::Duration;
@@ -30,12 +32,13 @@ pub(super) fn reason_code(d: Option<(usize, DivergenceReason)>) -> i8 {
     })
 }
 
-/// A Monte Carlo study; returns a dict of per-run arrays (see `smpc_rs.monte_carlo`).
+/// A Monte Carlo study; returns a dict of per-run arrays (see `smpc_rs.monte_carlo`,
+/// which checks and converts the arguments and passes them by keyword).
 #[pyfunction]
 #[pyo3(signature = (
-    plant, controller, steps, runs, reference, x0, eta0, disturbance, uncertainty, measurement_noise,
-    x0_spread, eta0_spread, seed, first_run, threads, transient, divergence_threshold, record, model,
-    hf_cutoff = crate::sim::DEFAULT_HF_CUTOFF, progress = None
+    *, plant, controller, steps, runs, reference, x0, eta0, disturbance, uncertainty,
+    measurement_noise, x0_spread, eta0_spread, seed, first_run, threads, transient,
+    divergence_threshold, record, hf_cutoff, model = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn monte_carlo<'py>(
@@ -47,8 +50,8 @@ pub(super) fn monte_carlo<'py>(
     reference: SignalArg<'py>,
     x0: Vec<f64>,
     eta0: Vec<f64>,
-    disturbance: Vec<specs::TermSpec>,
-    uncertainty: Vec<specs::UncertaintySpec>,
+    disturbance: specs::DisturbanceArg,
+    uncertainty: Vec<(String, specs::UncertaintyArg)>,
     measurement_noise: f64,
     x0_spread: Vec<f64>,
     eta0_spread: Vec<f64>,
@@ -58,8 +61,8 @@ pub(super) fn monte_carlo<'py>(
     transient: usize,
     divergence_threshold: f64,
     record: Vec<u64>,
-    model: Option<PyRef<'py, PyPlant>>,
     hf_cutoff: f64,
+    model: Option<PyRef<'py, PyPlant>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (plant_ref, model_ref) = (&plant, model.as_deref());
@@ -76,7 +79,7 @@ pub(super) fn monte_carlo<'py>(
     let scenario = Scenario {
         steps,
         reference: reference.signal("reference")?,
-        disturbance: specs::disturbance(disturbance)?,
+        disturbance: disturbance.0,
         measurement_noise,
         x0,
         x0_spread,
@@ -130,6 +133,15 @@ pub(super) fn monte_carlo<'py>(
     Ok(dict)
 }
 
+/// The text a panic was raised with (`panic!("...")` gives a `&str` or a `String`).
+fn panic_message(payload: &(dyn Any + Send)) -> &str {
+    payload
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("a panic without a message")
+}
+
 /// Runs a study on the pool while this (the main) thread, GIL released, wakes every
 /// 50 ms to check for Ctrl-C and to feed the progress callback.
 pub(super) fn run_study<C: Controller + Sync>(
@@ -149,17 +161,25 @@ pub(super) fn run_study<C: Controller + Sync>(
             let (tx, rx) = mpsc::channel();
             let control = &control;
             scope.spawn(move || {
-                let _ = tx.send(run_monte_carlo(
-                    study, first_run, runs, record, threads, control,
-                ));
+                // A panic in the engine is a bug: it reaches Python as an InternalError.
+                let out = panic::catch_unwind(AssertUnwindSafe(|| {
+                    run_monte_carlo(study, first_run, runs, record, threads, control)
+                }))
+                .unwrap_or_else(|payload| {
+                    Err(crate::Error::Internal(format!(
+                        "the Monte Carlo worker panicked: {}",
+                        panic_message(payload.as_ref())
+                    )))
+                });
+                let _ = tx.send(out);
             });
             loop {
                 match rx.recv_timeout(Duration::from_millis(50)) {
                     Ok(out) => break out,
                     Err(mpsc::RecvTimeoutError::Timeout) => {}
                     Err(mpsc::RecvTimeoutError::Disconnected) => {
-                        break Err(crate::Error::Mismatch(
-                            "the Monte Carlo worker stopped unexpectedly".into(),
+                        break Err(crate::Error::Internal(
+                            "the Monte Carlo worker stopped without a result".into(),
                         ))
                     }
                 }

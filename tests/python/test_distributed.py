@@ -63,10 +63,13 @@ def test_concat_checks_contiguity():
     a = sr.monte_carlo(**{**args, "runs": 10, "record": []})
     c = sr.monte_carlo(**{**args, "runs": 10, "first_run": 20, "record": []})
     with pytest.raises(
-        ValueError, match=r"consecutive chunks of one study: runs \[0, 10\) are followed by a chunk starting at 20"
+        sr.MismatchError,
+        match=r"consecutive chunks of one study: runs \[0, 10\) are followed by a chunk starting at 20",
     ):
         concat([a, c])
-    with pytest.raises(TypeError, match="executor must have a submit"):
+    with pytest.raises(
+        sr.ArgumentTypeError, match=r"executor must be an object with a submit\(fn, \*args, \*\*kwargs\) method"
+    ):
         monte_carlo_distributed(object(), **args)
 
 

@@ -292,8 +292,13 @@ def test_a_diverging_run_is_flagged_and_the_rest_go_on():
         ({"runs": 0}, ValueError, r"runs must be an integer >= 1, got 0"),
         ({"threads": 0}, ValueError, r"threads must be an integer in \[1, 1024\] or None"),
         ({"threads": 10**9}, ValueError, r"threads must be an integer in \[1, 1024\] or None"),
-        ({"seed": 2**70}, ValueError, r"seed and first_run must be integers < 2\*\*64"),
-        ({"record": [-1]}, ValueError, r"record must hold run indices >= 0, got -1"),
+        ({"seed": 2**70}, sr.ParameterError, r"seed must be an integer in \[0, 2\*\*64\), got 1180591620717411303424"),
+        (
+            {"first_run": 2**64},
+            sr.ParameterError,
+            r"first_run must be an integer in \[0, 2\*\*64\), got 18446744073709551616",
+        ),
+        ({"record": [3, -1]}, sr.ParameterError, r"record\[1\] must be an integer in \[0, 2\*\*64\), got -1"),
         ({"transient": 400}, ValueError, r"transient must be an integer in \[0, steps\) = \[0, 400\), got 400"),
         (
             {"record": [100]},
@@ -302,8 +307,8 @@ def test_a_diverging_run_is_flagged_and_the_rest_go_on():
         ),
         (
             {"uncertainty": {"Q": 0.1}},
-            ValueError,
-            r"uncertainty names \"Q\", but ShipCourse has parameters ts, T, K, alpha",
+            sr.ParameterError,
+            r"uncertainty must be keyed by parameters of ShipCourse \(ts, T, K, alpha\), got \"Q\"",
         ),
         (
             {"uncertainty": {"K": -0.1}},
@@ -327,7 +332,7 @@ def test_a_diverging_run_is_flagged_and_the_rest_go_on():
         ({"measurement_noise": -1.0}, ValueError, r"measurement_noise must be a finite standard deviation >= 0"),
         ({"x0_spread": [0.1]}, ValueError, r"x0_spread has length 1, but one half-width per state \(2\)"),
         ({"divergence_threshold": 0.0}, ValueError, r"divergence_threshold must be a number > 0"),
-        ({"seed": -1}, ValueError, r"seed and first_run must be integers >= 0"),
+        ({"seed": -1}, sr.ParameterError, r"seed must be an integer in \[0, 2\*\*64\), got -1"),
         ({"steps": 0}, ValueError, r"steps must be an integer >= 1, got 0"),
     ],
 )

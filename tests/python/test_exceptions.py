@@ -1,0 +1,232 @@
+"""smpc_rs.exceptions: each class raised by a real bad input, with its attributes, and
+still caught by the ValueError/TypeError handlers written before the classes existed."""
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+import smpc_rs as sr
+from smpc_rs.distributed import concat
+
+SHIP = sr.models.ShipCourse()
+CTRL = sr.SMPC(lam=[-0.5])
+
+
+def raised(call, cls):
+    """The exception ``call()`` raises, asserted to be a ``cls``."""
+    with pytest.raises(cls) as info:
+        call()
+    return info.value
+
+
+def test_the_hierarchy_keeps_existing_handlers_working():
+    for cls in (sr.ParameterError, sr.ExpressionError, sr.MismatchError):
+        assert issubclass(cls, sr.SmpcError) and issubclass(cls, ValueError)
+    assert issubclass(sr.ArgumentTypeError, TypeError) and not issubclass(sr.ArgumentTypeError, ValueError)
+    # No input reaches an InternalError (a worker that panics, a result buffer of the
+    # wrong size: the latter is unit-tested in src/python/convert.rs); an
+    # `except ValueError` around a study must not swallow one.
+    assert issubclass(sr.InternalError, RuntimeError)
+    assert not issubclass(sr.InternalError, (ValueError, TypeError, sr.SmpcError))
+    assert sr.exceptions.__all__ == [
+        "SmpcError",
+        "ParameterError",
+        "ExpressionError",
+        "MismatchError",
+        "ArgumentTypeError",
+        "InternalError",
+    ]
+
+
+@pytest.mark.parametrize(
+    "call, name, allowed, value",
+    [
+        # core errors (src/error.rs), mapped in src/python/error.rs
+        (lambda: sr.SMPC(lam=[-0.5], gamma=1.0), "gamma", "in the open interval (-1, 1)", 1.0),
+        (lambda: sr.SMPC(lam=[-0.5], sigma=-0.1), "sigma", "in the interval [0, 1)", -0.1),
+        (
+            lambda: sr.SMPC(lam=[-1.5]),
+            "lam",
+            "such that H(z) is Schur (every root strictly inside the unit circle)",
+            [-1.5],
+        ),
+        (lambda: sr.SMPC(lam=[math.nan]), "lam", "finite numbers", math.nan),
+        (
+            lambda: sr.simulate(SHIP, CTRL, 10, x0=[0.1]),
+            "x0",
+            "the plant has r states xi = [y(0) .. y(r-1)] (2)",
+            1,
+        ),
+        (lambda: sr.simulate(SHIP, CTRL, 10, x0=[0.1, math.inf]), "x0", "finite numbers", math.inf),
+        (lambda: sr.simulate(SHIP, CTRL, 0), "steps", "an integer >= 1", 0),
+        (
+            lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"K": sr.uncertainty.Normal(-0.1)}),
+            'uncertainty["K"]',
+            "a relative standard deviation >= 0",
+            -0.1,
+        ),
+        (
+            lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"Q": 0.1}),
+            "uncertainty",
+            "keyed by parameters of ShipCourse (ts, T, K, alpha)",
+            '"Q"',
+        ),
+        (
+            lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, transient=10),
+            "transient",
+            "an integer in [0, steps) = [0, 10)",
+            10,
+        ),
+        (
+            lambda: sr._core.Plant("Boat"),
+            "kind",
+            "ShipCourse, Manipulator, InternalBenchmark, NonMinimumPhase",
+            "Boat",
+        ),
+        (lambda: sr._core.Plant("ShipCourse", {"Q": 1.0}), "Q", "a parameter of ShipCourse (ts, T, K, alpha)", None),
+        # raised by the Python layer (smpc_rs._args)
+        (lambda: sr.monte_carlo(SHIP, CTRL, 10, 0), "runs", "an integer >= 1", 0),
+        (
+            lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, threads=0),
+            "threads",
+            "an integer in [1, 1024] or None (all cores)",
+            0,
+        ),
+        (lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, seed=-3), "seed", "an integer in [0, 2**64)", -3),
+        (lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, record=[0, -1]), "record[1]", "an integer in [0, 2**64)", -1),
+        (
+            lambda: sr.disturbance.Constant(0.1, channel=("x", 0)),
+            "channel",
+            "'matched', ('x', i) or ('eta', i) with i >= 1",
+            ("x", 0),
+        ),
+        (lambda: sr.simulate(SHIP, CTRL, 10, x0=[[0.1, 0.0]]), "x0", "a 1-D sequence of floats", (1, 2)),
+    ],
+)
+def test_parameter_errors_carry_the_argument_the_range_and_the_value(call, name, allowed, value):
+    err = raised(call, sr.ParameterError)
+    assert (err.name, err.allowed) == (name, allowed) and name in str(err)
+    assert err.value == value or (math.isnan(value) and math.isnan(err.value))
+    assert isinstance(err, ValueError) and isinstance(err, sr.SmpcError)
+
+
+def test_an_expression_error_points_into_the_expression():
+    err = raised(lambda: sr.models.Expression(2, 0, f="a*x1", g="1 + (x2 * ", params={"a": 1.0}), sr.ExpressionError)
+    assert (err.name, err.expression, err.position) == ("g", "1 + (x2 * ", 10)
+    assert err.problem == "expected a number, a name or '(', found the end of the expression"
+    assert str(err) == f'g = "1 + (x2 * ": at position 10: {err.problem}'
+    err = raised(lambda: sr.models.Expression(2, 1, f="x1", g="1", p=["eta1 + x3"]), ValueError)
+    assert isinstance(err, sr.ExpressionError)
+    assert (err.name, err.position, err.problem) == (
+        "p[0]",
+        7,
+        'unknown name "x3" (known: x1..x2, eta1, no parameters, pi, e)',
+    )
+    assert err.expression[err.position :].startswith("x3")
+    # Longer than 80 characters: the expression is the part around the position.
+    src = "x1 + " * 40 + "y"
+    err = raised(lambda: sr.models.Expression(2, 0, f=src, g="1"), sr.ExpressionError)
+    assert err.position == len(src) - 1 and err.expression.startswith("...") and err.expression.endswith("y")
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (
+            lambda: sr.simulate(SHIP, sr.SMPC(lam=[-0.5, 0.1]), 10),
+            r"lam has length 2, but the plant has relative degree r = 2, so lam needs r - 1 = 1 entries",
+        ),
+        (
+            lambda: sr.simulate(SHIP, CTRL, 10, model=sr.models.InternalBenchmark()),
+            r"model must have the plant's shape \(r = 2, eta_dim = 0\), got r = 2, eta_dim = 2",
+        ),
+        (
+            lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, disturbance=sr.disturbance.Constant(0.1, channel=("eta", 1))),
+            r"disturbance channel eta1: the plant has eta_dim = 0",
+        ),
+        (
+            lambda: concat([sr.monte_carlo(SHIP, CTRL, 10, 2), sr.monte_carlo(SHIP, CTRL, 10, 2, first_run=5)]),
+            r"runs \[0, 2\) are followed by a chunk starting at 5",
+        ),
+    ],
+)
+def test_mismatch_errors_name_both_sides(call, message):
+    with pytest.raises(ValueError, match=message) as info:
+        call()
+    assert isinstance(info.value, sr.MismatchError)
+
+
+class Wind(sr.disturbance.Disturbance):
+    """A disturbance class the core does not know."""
+
+
+@pytest.mark.parametrize(
+    "call, name, allowed, value",
+    [
+        (lambda: sr.simulate(SHIP, CTRL, 2.5), "steps", "an integer", 2.5),
+        (
+            lambda: sr.simulate(SHIP, "smpc", 10),
+            "controller",
+            "an smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC",
+            "smpc",
+        ),
+        (lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, seed=1.0), "seed", "an integer", 1.0),
+        (lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, hf_cutoff="high"), "hf_cutoff", "a real number", "high"),
+        (lambda: sr.disturbance.Gaussian(0.0, "big"), "Gaussian.std", "a real number", "big"),
+        (lambda: sr.uncertainty.Choice([1.0, None]), "Choice.values[1]", "a real number", None),
+        (lambda: sr.models.Expression(2, 0, f=1, g="1"), "Expression.f", "a string", 1),
+        (lambda: SHIP.with_params(Q=1.0), "Q", "a parameter of ShipCourse (ts, T, K, alpha)", 1.0),
+    ],
+)
+def test_type_errors_carry_the_argument_and_what_is_accepted(call, name, allowed, value):
+    err = raised(call, sr.ArgumentTypeError)
+    assert (err.name, err.allowed, err.value) == (name, allowed, value)
+    assert isinstance(err, TypeError) and not isinstance(err, ValueError)
+
+
+def test_objects_the_core_cannot_read_are_type_errors_from_the_core():
+    # A Disturbance subclass the core has no variant for, alone or in a sum.
+    for disturbance in (Wind(), sr.disturbance.Constant(0.1) + Wind()):
+        err = raised(lambda d=disturbance: sr.monte_carlo(SHIP, CTRL, 10, 2, disturbance=d), sr.ArgumentTypeError)
+        assert err.name == "disturbance term" and isinstance(err.value, Wind)
+        assert str(err).endswith("(Constant, Gaussian, Uniform, Sine, RandomWalk, Sequence), got Wind")
+        assert "no attribute 'value'" in str(err.__cause__)
+
+    class Skewed(sr.uncertainty.Uncertainty):
+        def _values(self):
+            return []
+
+    err = raised(lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"K": Skewed()}), sr.ArgumentTypeError)
+    assert err.name == "uncertainty" and isinstance(err.value, Skewed)
+    # The core's typed signature: keywords only.
+    with pytest.raises(TypeError, match="takes 0 positional arguments"):
+        sr._core.monte_carlo(SHIP._core, CTRL)
+
+
+def test_a_subclass_of_a_known_process_crosses_with_its_fields():
+    class Gust(sr.disturbance.Constant):
+        pass
+
+    a = sr.monte_carlo(SHIP, CTRL, 50, 3, disturbance=Gust(0.05), record=[1])
+    b = sr.monte_carlo(SHIP, CTRL, 50, 3, disturbance=0.05, record=[1])
+    np.testing.assert_array_equal(a.trajectories[1].d, np.full(50, 0.05))
+    np.testing.assert_array_equal(a.trajectories[1].y, b.trajectories[1].y)
+
+
+@pytest.mark.parametrize(
+    "call, cls",
+    [
+        (lambda: sr.SMPC(lam=[-0.5], gamma=1.0), sr.ParameterError),
+        (lambda: sr.models.Expression(2, 0, f="x1 +", g="1"), sr.ExpressionError),
+        (lambda: sr.simulate(SHIP, sr.SMPC(lam=[]), 10), sr.MismatchError),
+        (lambda: sr.simulate(SHIP, CTRL, 2.5), sr.ArgumentTypeError),
+    ],
+)
+def test_exceptions_pickle_with_their_attributes(call, cls):
+    # Studies on Dask or process pools send a worker's exception back by pickle.
+    err = raised(call, cls)
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is cls and str(back) == str(err) and back.args == err.args
+    assert vars(back) == vars(err)
