@@ -284,7 +284,10 @@ def sweep(
     empty = [k for k, v in zip(keys, values) if len(v) == 0]
     if empty:
         raise ParameterError(
-            "every grid entry needs at least one value", f"grid[{empty[0]!r}]", "at least one value", []
+            f'every grid entry needs at least one value; grid["{empty[0]}"] has none',
+            f'grid["{empty[0]}"]',
+            "at least one value",
+            [],
         )
     points, results = [], []
     combos = list(itertools.product(*values))

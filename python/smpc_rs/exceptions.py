@@ -26,6 +26,11 @@ what is allowed; the attributes carry the same facts for programs.
   broken invariant). It is a bug to report, never the caller's fault, so it is
   neither an ``SmpcError`` nor a ``ValueError``.
 
+Outside the hierarchy: results too large to allocate are a ``MemoryError``, the
+operating system refusing a study's worker threads a plain ``RuntimeError`` (as
+``threading`` raises), and an exception raised by a ``PythonPlant`` callable reaches
+the caller as it is.
+
 Every class takes the message first and pickles with its attributes (studies on
 Dask or process pools send exceptions back by pickle).
 """
