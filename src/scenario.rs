@@ -138,9 +138,13 @@ impl Scenario<'_> {
         }
         let names = plant.param_names();
         for (index, u) in &self.uncertainty {
-            let name = names
-                .get(*index)
-                .ok_or_else(|| Error::Mismatch(format!("parameter index {index}")))?;
+            let name = names.get(*index).ok_or_else(|| {
+                Error::out_of_range(
+                    "uncertainty parameter index",
+                    &format!("below the plant's {} parameters", names.len()),
+                    *index as f64,
+                )
+            })?;
             u.validate(name)?;
             if self.uncertainty.iter().filter(|(i, _)| i == index).count() > 1 {
                 return Err(Error::Mismatch(format!(
@@ -180,12 +184,9 @@ pub(crate) fn check_lam_fits(controller_r: usize, r: usize, what: &str) -> Resul
     if controller_r == r {
         return Ok(());
     }
-    Err(Error::Length {
-        name: "lam".to_owned(),
-        expected: format!(
-            "{what} has relative degree r = {r}, so lam needs r - 1 = {} entries",
-            r - 1
-        ),
-        got: controller_r - 1,
-    })
+    Err(Error::Mismatch(format!(
+        "lam has length {}, but {what} has relative degree r = {r}, so lam needs r - 1 = {} entries",
+        controller_r - 1,
+        r - 1
+    )))
 }

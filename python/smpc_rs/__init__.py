@@ -8,11 +8,19 @@ Control Theory & Applications 29(12), 2012).
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import analysis, disturbance, models, uncertainty
+from . import analysis, disturbance, exceptions, models, uncertainty
 from ._core import SMPC, BatchLaw, BoundLaw
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
 from .baselines import BoundaryLayerSMC, ReachingLawSMC
+from .exceptions import (
+    ArgumentTypeError,
+    ExpressionError,
+    InternalError,
+    MismatchError,
+    ParameterError,
+    SmpcError,
+)
 from .surface import surface_from_poles
 
 try:
@@ -24,6 +32,13 @@ __all__ = [
     "SMPC",
     "BatchLaw",
     "BoundLaw",
+    "ArgumentTypeError",
+    "ExpressionError",
+    "InternalError",
+    "MismatchError",
+    "ParameterError",
+    "SmpcError",
+    "exceptions",
     "analysis",
     "BoundaryLayerSMC",
     "ReachingLawSMC",

@@ -337,7 +337,7 @@ fn step_each<C: Controller, M: Plant<f64>>(
         let obs = Observation {
             xi,
             eta,
-            xi_tilde: &work.xi_tilde,
+            xi_tilde: work.xi_tilde,
             yd_ahead: reference.at(l, r),
         };
         let mut memory = work.memory[l].clone();
