@@ -1,0 +1,1 @@
+"""Bridges to other control libraries (optional dependencies)."""

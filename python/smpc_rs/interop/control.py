@@ -1,0 +1,132 @@
+"""python-control interop: a bound law and a plant as discrete-time
+``control.NonlinearIOSystem`` objects, for ``control.interconnect`` and
+``control.input_output_response``.
+
+Requires the ``control`` package (``pip install 'smpc_rs[control]'``).
+
+Signals (``r`` = relative degree, ``m = eta_dim``):
+
+* ``law_system(controller, model)``: inputs ``xi[0..r-1]``, ``eta[0..m-1]`` (the
+  measured state) and ``yd[0..r]`` (the reference preview ``y_d(k) .. y_d(k+r)``);
+  output ``u``; states ``k`` and ``memory[i]``, the law's memory (what
+  ``BoundLaw.state`` holds), so the system is a function of its state like any
+  python-control system. Its output is the step API's ``law.step`` bit for bit.
+* ``plant_system(plant)``: inputs ``u`` and ``d`` (the physical disturbance);
+  states and outputs ``xi[0..r-1]``, ``eta[0..m-1]``; the normal form (1).
+* ``closed_loop(plant, controller, model=None)``: the two interconnected, with
+  external inputs ``yd[0..r]``, ``d`` and outputs ``xi``, ``eta``, ``u``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+try:
+    import control as ct
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError(
+        "smpc_rs.interop.control needs the python-control package: pip install 'smpc_rs[control]'"
+    ) from exc
+
+from .. import models
+
+__all__ = ["closed_loop", "law_system", "plant_system"]
+
+
+def _names(prefix: str, n: int) -> list[str]:
+    return [f"{prefix}[{i}]" for i in range(n)]
+
+
+def _dt(plant: Any) -> Any:
+    """The plant's sampling period when it has one (``ts``), else an unspecified one."""
+    ts = plant.params.get("ts")
+    return float(ts) if ts is not None else True
+
+
+def _memory_size(controller: Any) -> tuple[int, list[float]]:
+    """The length of the law's memory once it has stepped, and its value at ``k = 0``
+    (probed on a trivial plant with ``f = 0``, ``g = 1``)."""
+    probe = controller.bind(models.Expression(controller.r, 0, f="0", g="1"))
+    initial = list(probe.state["memory"][0])
+    probe.step([0.0] * controller.r)
+    return len(probe.state["memory"][0]), initial
+
+
+def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -> Any:
+    """``controller`` bound to ``model`` as a discrete-time ``NonlinearIOSystem``.
+
+    The state vector is ``[k, memory...]``: start it at zeros (``k = 0`` is a fresh law).
+    """
+    law = controller.bind(model)
+    r, m = law.r, law.eta_dim
+    size, initial = _memory_size(controller)
+
+    def state_of(x: np.ndarray) -> dict:
+        k = int(round(float(x[0])))
+        memory = initial if k == 0 else [float(v) for v in x[1 : 1 + size]]
+        return {"k": k, "memory": [memory], "last": []}
+
+    def step(x: np.ndarray, u: np.ndarray) -> float:
+        law.set_state(state_of(x))
+        return law.step(u[:r], u[r : r + m], reference=u[r + m :])
+
+    def update(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+        step(x, u)
+        memory = law.state["memory"][0]
+        return np.array([x[0] + 1.0, *memory, *([0.0] * (size - len(memory)))])
+
+    def output(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+        return np.array([step(x, u)])
+
+    return ct.nlsys(
+        update,
+        output,
+        inputs=_names("xi", r) + _names("eta", m) + _names("yd", r + 1),
+        outputs=["u"],
+        states=["k"] + _names("memory", size),
+        dt=_dt(model) if dt is None else dt,
+        name=name,
+    )
+
+
+def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
+    """``plant`` (any ``smpc_rs.models`` plant) as a discrete-time ``NonlinearIOSystem``
+    in the normal form (1): ``x_r(k+1) = f + g u + dgain d``, the chain shifted,
+    ``eta(k+1) = p(xi, eta)``; outputs the state."""
+    r, m = plant.r, plant.eta_dim
+    dgain = plant.disturbance_gain
+
+    def update(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+        xi, eta = x[:r], x[r:]
+        f, g = plant.drift_gain(xi, eta)
+        nxt = np.empty(r + m)
+        nxt[: r - 1] = xi[1:]
+        nxt[r - 1] = f + g * u[0] + dgain * u[1]
+        nxt[r:] = plant.internal(xi, eta) if m else []
+        return nxt
+
+    def output(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
+        return np.asarray(x, dtype=float)
+
+    states = _names("xi", r) + _names("eta", m)
+    return ct.nlsys(
+        update, output, inputs=["u", "d"], outputs=states, states=states, dt=_dt(plant) if dt is None else dt, name=name
+    )
+
+
+def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: Any = None) -> Any:
+    """``plant`` under ``controller`` (built on ``model``, default ``plant``), composed with
+    ``control.interconnect``: inputs ``yd[0..r]`` and ``d``; outputs ``xi``, ``eta``, ``u``.
+    Initial state: ``[xi(0), eta(0), 0, 0...]`` (plant first, then the law)."""
+    p = plant_system(plant, dt=dt)
+    c = law_system(controller, plant if model is None else model, dt=p.dt)
+    r, m = plant.r, plant.eta_dim
+    return ct.interconnect(
+        [p, c],
+        inplist=_names("yd", r + 1) + ["d"],
+        outlist=_names("xi", r) + _names("eta", m) + ["u"],
+        dt=p.dt,
+        name="closed_loop",
+    )
