@@ -17,6 +17,9 @@ def test_readme_python_examples_run():
     assert len(namespace["df"]) == 10_000 and namespace["mc"].trajectories[0].u.shape == (2000,)
     assert not namespace["res3"].diverged and namespace["mc3"].params["b"].std() > 0
     assert not namespace["res_py"].diverged
+    # Drive your own plant: the 10 deg course change with the rudder at its stops, as printed.
+    assert namespace["law"].k == 3000 and abs(namespace["rudder_deg"]).max() <= 35.0 + 1e-12
+    assert namespace["settled"] == 42.5 and namespace["course"].max() < 10.01
 
 
 def test_ci_runs_the_readme_test_command():
