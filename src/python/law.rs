@@ -3,7 +3,9 @@
 //! of `n` loops in lock-step. Both run the core's [`BuiltinLaw`] (the engine's
 //! `Controller::step`); this file only converts arguments and results.
 
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFloat, PyInt, PyList, PyTuple};
@@ -54,6 +56,14 @@ fn floats_into(name: &str, ob: &Bound<'_, PyAny>, out: &mut Vec<f64>) -> PyResul
         for v in l.iter() {
             out.push(item(v)?);
         }
+    } else if let Some(s) = ob
+        .cast::<PyArray1<f64>>()
+        .ok()
+        .and_then(|a| a.try_readonly().ok())
+        .filter(|a| a.as_slice().is_ok())
+    {
+        // A contiguous float64 vector (a row of a recorded trajectory): read in place.
+        out.extend_from_slice(s.as_slice()?);
     } else {
         let a = array(name, ob)?;
         if a.ndim() != 1 {
