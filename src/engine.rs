@@ -662,7 +662,7 @@ fn step_loop<
             xi: &measured,
             eta: &eta,
             xi_tilde: &xi_tilde,
-            yd_ahead: sc.reference.at(k + r),
+            yd_ahead: Lanes::splat(sc.reference.at(k + r)),
         };
         let step = study.controller.step(model, &mut memory, &obs);
         // One test per step, branch-free over lanes: the state must be finite and inside

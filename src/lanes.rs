@@ -12,6 +12,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 /// The arithmetic the models need. Constants go on the right (`x * 2.0`).
 pub trait Real:
     Copy
+    + std::fmt::Debug
     + Add<Output = Self>
     + Sub<Output = Self>
     + Mul<Output = Self>

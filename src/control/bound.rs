@@ -5,12 +5,19 @@
 //! the engine's inputs bit for bit. A law holds `lanes` independent copies of the
 //! controller's memory advanced in lock-step (one for a single loop, many for batched
 //! loops); each lane computes exactly what a single law fed that lane's data computes.
+//! A batch runs in groups of [`GROUP`] lanes over [`Lanes`] (the engine's vector
+//! arithmetic: the same operations per lane, so the same bits), the lanes left over
+//! one at a time.
 
 use super::registry::with_law;
 use super::{ControlStep, Controller, MemoryState, Observation};
 use crate::error::{Error, Result};
+use crate::lanes::{Lanes, Real};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::scenario::check_lam_fits;
+
+/// Lanes per vector group of a batched law (one 512-bit register per value).
+pub const GROUP: usize = 8;
 
 /// The reference preview of one step: `y_d(k), ..., y_d(k + r)` (what the law needs:
 /// `xi_d(k)` and `y_d(k + r)`); longer previews are allowed, extra samples ignored.
@@ -83,27 +90,86 @@ pub struct LawState {
     pub last: Vec<ControlStep<f64>>,
 }
 
+/// The memories of a law's lanes: full groups of [`GROUP`] lanes, then single lanes.
+#[derive(Debug, Clone)]
+struct Memories<C: Controller> {
+    groups: Vec<C::Memory<Lanes<GROUP>>>,
+    singles: Vec<C::Memory<f64>>,
+}
+
+impl<C: Controller> Memories<C>
+where
+    C::Memory<f64>: MemoryState<f64>,
+    C::Memory<Lanes<GROUP>>: MemoryState<Lanes<GROUP>>,
+{
+    /// Every lane at `k = 0`.
+    fn fresh(controller: &C, lanes: usize) -> Self {
+        Memories {
+            groups: vec![controller.memory::<Lanes<GROUP>>(); lanes / GROUP],
+            singles: vec![controller.memory::<f64>(); lanes % GROUP],
+        }
+    }
+
+    /// Lane by lane, the memories as numbers.
+    fn save(&self) -> Vec<Vec<f64>> {
+        let grouped = self
+            .groups
+            .iter()
+            .flat_map(|g| (0..GROUP).map(|l| g.save(l)));
+        grouped
+            .chain(self.singles.iter().map(|m| m.save(0)))
+            .collect()
+    }
+
+    /// The memories from [`Memories::save`]'s numbers (one entry per lane).
+    fn load(saved: &[Vec<f64>]) -> Option<Self> {
+        let (grouped, singles) = saved.split_at(saved.len() / GROUP * GROUP);
+        Some(Memories {
+            groups: grouped
+                .chunks(GROUP)
+                .map(MemoryState::load)
+                .collect::<Option<_>>()?,
+            singles: singles
+                .chunks(1)
+                .map(MemoryState::load)
+                .collect::<Option<_>>()?,
+        })
+    }
+}
+
+/// A lane group's inputs gathered from the row-major arrays (allocated once).
+#[derive(Debug, Clone)]
+struct GroupInputs {
+    xi: Vec<Lanes<GROUP>>,
+    eta: Vec<Lanes<GROUP>>,
+    xi_tilde: Vec<Lanes<GROUP>>,
+}
+
 /// A controller with its nominal model and the memory of `lanes` loops.
 #[derive(Debug, Clone)]
 pub struct BoundLaw<C: Controller> {
     controller: C,
     model: BuiltinPlant,
+    /// The model over lane groups (its parameters shared by every lane).
+    group_model: BuiltinPlant<Lanes<GROUP>>,
     lanes: usize,
     k: u64,
-    memory: Vec<C::Memory<f64>>,
+    memory: Memories<C>,
     /// Per lane, the last step; meaningful when `has_last`.
     last: Vec<ControlStep<f64>>,
     has_last: bool,
     /// The memories and steps a step computes, committed only when every lane succeeded.
-    next: Vec<C::Memory<f64>>,
+    next: Memories<C>,
     next_last: Vec<ControlStep<f64>>,
-    /// `xi_tilde` of the lane being computed.
+    /// `xi_tilde` of a single lane, and a group's inputs.
     xi_tilde: Vec<f64>,
+    group: GroupInputs,
 }
 
 impl<C: Controller> BoundLaw<C>
 where
-    C::Memory<f64>: MemoryState,
+    C::Memory<f64>: MemoryState<f64>,
+    C::Memory<Lanes<GROUP>>: MemoryState<Lanes<GROUP>>,
 {
     /// Binds `controller` to `model` (the `f`, `g` it predicts with) for `lanes >= 1`
     /// loops. The controller must fit the model's relative degree.
@@ -112,20 +178,29 @@ where
         if lanes == 0 {
             return Err(Error::out_of_range("batch", "an integer >= 1", 0.0));
         }
-        let memory = vec![controller.memory::<f64>(); lanes];
+        let (r, m) = (controller.r(), Plant::<f64>::eta_dim(&model));
+        let shared: Vec<Lanes<GROUP>> =
+            model.param_values().into_iter().map(Lanes::splat).collect();
         let nan = ControlStep {
             u: f64::NAN,
             s: f64::NAN,
             s_bar: f64::NAN,
             g: f64::NAN,
         };
+        let zeros = |n: usize| vec![Lanes::splat(0.0); n];
         Ok(BoundLaw {
-            xi_tilde: vec![0.0; controller.r()],
-            next: memory.clone(),
-            memory,
+            memory: Memories::fresh(&controller, lanes),
+            next: Memories::fresh(&controller, lanes),
             last: vec![nan; lanes],
             has_last: false,
             next_last: vec![nan; lanes],
+            xi_tilde: vec![0.0; r],
+            group: GroupInputs {
+                xi: zeros(r),
+                eta: zeros(m),
+                xi_tilde: zeros(r),
+            },
+            group_model: model.with_values(&shared),
             controller,
             model,
             lanes,
@@ -160,8 +235,7 @@ where
 
     /// Back to `k = 0`: every lane's memory as at the start (`s_bar(0) = 0`).
     pub fn reset(&mut self) {
-        let fresh = self.controller.memory::<f64>();
-        self.memory.iter_mut().for_each(|m| *m = fresh.clone());
+        self.memory = Memories::fresh(&self.controller, self.lanes);
         self.has_last = false;
         self.k = 0;
     }
@@ -206,8 +280,9 @@ where
     }
 
     /// Every lane's step into `next`, `next_last` and `u` (inputs checked by the caller).
-    /// Like the engine's loop, also compiled with AVX2 + FMA and chosen at run time: the
-    /// same IEEE operations (fused multiply-adds written out), so the same bits.
+    /// Like the engine's loop, also compiled with AVX-512 and with AVX2 + FMA and chosen
+    /// at run time: the same IEEE operations (fused multiply-adds written out), so the
+    /// same bits on every build.
     fn step_lanes(
         &mut self,
         xi: &[f64],
@@ -217,13 +292,28 @@ where
     ) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            use std::arch::is_x86_feature_detected as has;
+            if self.lanes >= GROUP && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
+                // SAFETY: the CPU supports these AVX-512 subsets, checked just above.
+                return unsafe { self.step_lanes_avx512(xi, eta, reference, u) };
+            }
+            if has!("avx2") && has!("fma") {
                 // SAFETY: the CPU supports AVX2 and FMA, checked just above.
                 return unsafe { self.step_lanes_avx2(xi, eta, reference, u) };
             }
         }
+        self.step_lanes_portable(xi, eta, reference, u)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    unsafe fn step_lanes_avx512(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+    ) -> Result<()> {
         self.step_lanes_portable(xi, eta, reference, u)
     }
 
@@ -239,9 +329,9 @@ where
         self.step_lanes_portable(xi, eta, reference, u)
     }
 
-    /// The ship's model enters with its coefficients computed once per step instead of
-    /// once per lane ([`crate::plant::ShipKernel`]: the same operations, the same bits), as
-    /// in the engine's loop.
+    /// The groups, then the single lanes. The ship's model enters with its coefficients
+    /// computed once per step ([`crate::plant::ShipKernel`]: the same operations, the same
+    /// bits), as in the engine's loop.
     #[inline(always)]
     fn step_lanes_portable(
         &mut self,
@@ -250,23 +340,43 @@ where
         reference: Preview,
         u: &mut [f64],
     ) -> Result<()> {
-        let work = Work {
-            memory: &self.memory,
-            next: &mut self.next,
-            next_last: &mut self.next_last,
+        let grouped = self.memory.groups.len() * GROUP;
+        let (group_last, single_last) = self.next_last.split_at_mut(grouped);
+        let groups = Work {
+            first: 0,
+            memory: &self.memory.groups,
+            next: &mut self.next.groups,
+            last: group_last,
+            xi_tilde: &mut self.group.xi_tilde,
+        };
+        let singles = Work {
+            first: grouped,
+            memory: &self.memory.singles,
+            next: &mut self.next.singles,
+            last: single_last,
             xi_tilde: &mut self.xi_tilde,
         };
-        match &self.model {
-            BuiltinPlant::ShipCourse(ship) => step_each(
-                &self.controller,
-                &ship.kernel(),
-                work,
-                xi,
-                eta,
-                reference,
-                u,
-            ),
-            model => step_each(&self.controller, model, work, xi, eta, reference, u),
+        let (gxi, geta) = (&mut self.group.xi, &mut self.group.eta);
+        let c = &self.controller;
+        match (&self.model, &self.group_model) {
+            (BuiltinPlant::ShipCourse(ship), _) => {
+                step_group_lanes(
+                    c,
+                    &ship.splat_kernel(),
+                    groups,
+                    gxi,
+                    geta,
+                    xi,
+                    eta,
+                    reference,
+                    u,
+                )?;
+                step_single_lanes(c, &ship.kernel(), singles, xi, eta, reference, u)
+            }
+            (model, group_model) => {
+                step_group_lanes(c, group_model, groups, gxi, geta, xi, eta, reference, u)?;
+                step_single_lanes(c, model, singles, xi, eta, reference, u)
+            }
         }
     }
 
@@ -274,7 +384,7 @@ where
     pub fn state(&self) -> LawState {
         LawState {
             k: self.k,
-            memory: self.memory.iter().map(MemoryState::save).collect(),
+            memory: self.memory.save(),
             last: self.last().to_vec(),
         }
     }
@@ -289,15 +399,9 @@ where
                 "one last step per lane, or none".into()
             })?;
         }
-        let memory = state
-            .memory
-            .iter()
-            .map(|saved| C::Memory::<f64>::load(saved))
-            .collect::<Option<Vec<_>>>()
-            .ok_or_else(|| {
-                Error::Mismatch("state memory does not hold this controller's memory".to_owned())
-            })?;
-        self.memory = memory;
+        self.memory = Memories::load(&state.memory).ok_or_else(|| {
+            Error::Mismatch("state memory does not hold this controller's memory".to_owned())
+        })?;
         self.has_last = !state.last.is_empty();
         if self.has_last {
             self.last.copy_from_slice(&state.last);
@@ -307,56 +411,140 @@ where
     }
 }
 
-/// Where a step's lanes read the memories and write their results.
-struct Work<'a, C: Controller> {
-    memory: &'a [C::Memory<f64>],
-    next: &'a mut [C::Memory<f64>],
-    next_last: &'a mut [ControlStep<f64>],
-    xi_tilde: &'a mut [f64],
+/// The lanes of one kind (the groups over `V = Lanes<GROUP>`, or the single lanes over
+/// `V = f64`): where they read their memories and write their results. Unit `i` (a group
+/// or a lane) starts at law lane `first + i * V::WIDTH`.
+struct Work<'a, M, V> {
+    first: usize,
+    memory: &'a [M],
+    next: &'a mut [M],
+    last: &'a mut [ControlStep<f64>],
+    xi_tilde: &'a mut [V],
 }
 
-/// The lanes' steps over `model`: lane `l` reads `xi[l * r ..]`, `eta[l * m ..]` and its
-/// preview, and writes its memory, step and `u[l]`; the first lane whose gain or input is
-/// not acceptable stops it with an error.
+/// The lane groups' steps: each group's inputs gathered from the row-major arrays into
+/// [`Lanes`], one vector step of the law, the per-lane checks, the results scattered.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn step_each<C: Controller, M: Plant<f64>>(
+fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     controller: &C,
     model: &M,
-    work: Work<'_, C>,
+    work: Work<'_, C::Memory<Lanes<GROUP>>, Lanes<GROUP>>,
+    gxi: &mut [Lanes<GROUP>],
+    geta: &mut [Lanes<GROUP>],
     xi: &[f64],
     eta: &[f64],
     reference: Preview,
     u: &mut [f64],
 ) -> Result<()> {
-    let (r, m, n) = (controller.r(), model.eta_dim(), u.len());
-    for l in 0..n {
-        let (xi, eta) = (&xi[l * r..(l + 1) * r], &eta[l * m..(l + 1) * m]);
+    let (r, m) = (controller.r(), model.eta_dim());
+    for (i, memory) in work.memory.iter().enumerate() {
+        let base = work.first + i * GROUP;
+        // Filled in place lane by lane (`array::from_fn` is not inlined into the
+        // feature-specific builds of this loop).
+        let mut yd_ahead = Lanes([0.0; GROUP]);
+        for l in 0..GROUP {
+            let lane = base + l;
+            for j in 0..r {
+                let x = xi[lane * r + j];
+                gxi[j].0[l] = x;
+                work.xi_tilde[j].0[l] = x - reference.at(lane, j);
+            }
+            for j in 0..m {
+                geta[j].0[l] = eta[lane * m + j];
+            }
+            yd_ahead.0[l] = reference.at(lane, r);
+        }
+        let obs = Observation {
+            xi: gxi,
+            eta: geta,
+            xi_tilde: work.xi_tilde,
+            yd_ahead,
+        };
+        let mut next = memory.clone();
+        let step = controller.step(model, &mut next, &obs);
+        for l in 0..GROUP {
+            let lane = base + l;
+            let one = ControlStep {
+                u: step.u.0[l],
+                s: step.s.0[l],
+                s_bar: step.s_bar.0[l],
+                g: step.g.0[l],
+            };
+            acceptable(
+                &one,
+                work.last.len() + work.first,
+                lane,
+                &xi[lane * r..(lane + 1) * r],
+                &eta[lane * m..(lane + 1) * m],
+            )?;
+            work.last[lane - work.first] = one;
+            u[lane] = one.u;
+        }
+        work.next[i] = next;
+    }
+    Ok(())
+}
+
+/// The single lanes' steps (a law of one lane, or what is left after the groups).
+#[inline(always)]
+fn step_single_lanes<C: Controller, M: Plant<f64>>(
+    controller: &C,
+    model: &M,
+    work: Work<'_, C::Memory<f64>, f64>,
+    xi: &[f64],
+    eta: &[f64],
+    reference: Preview,
+    u: &mut [f64],
+) -> Result<()> {
+    let (r, m) = (controller.r(), model.eta_dim());
+    let lanes = work.first + work.memory.len();
+    for (i, memory) in work.memory.iter().enumerate() {
+        let lane = work.first + i;
+        let (xi, eta) = (
+            &xi[lane * r..(lane + 1) * r],
+            &eta[lane * m..(lane + 1) * m],
+        );
         for (j, t) in work.xi_tilde.iter_mut().enumerate() {
-            *t = xi[j] - reference.at(l, j);
+            *t = xi[j] - reference.at(lane, j);
         }
         let obs = Observation {
             xi,
             eta,
             xi_tilde: work.xi_tilde,
-            yd_ahead: reference.at(l, r),
+            yd_ahead: reference.at(lane, r),
         };
-        let mut memory = work.memory[l].clone();
-        let step = controller.step(model, &mut memory, &obs);
-        if !(step.g.is_finite() && step.g != 0.0) {
-            return Err(Error::InvalidGain {
-                g: step.g,
-                at: describe_state(n, l, xi, eta),
-            });
-        }
-        if !step.u.is_finite() {
-            return Err(Error::NonFiniteInput {
-                u: step.u,
-                at: describe_state(n, l, xi, eta),
-            });
-        }
-        work.next[l] = memory;
-        work.next_last[l] = step;
-        u[l] = step.u;
+        let mut next = memory.clone();
+        let step = controller.step(model, &mut next, &obs);
+        acceptable(&step, lanes, lane, xi, eta)?;
+        work.next[i] = next;
+        work.last[i] = step;
+        u[lane] = step.u;
+    }
+    Ok(())
+}
+
+/// A step's gain must be finite and nonzero and its input finite; else the error names
+/// the lane (of `lanes`) and its state.
+#[inline(always)]
+fn acceptable(
+    step: &ControlStep<f64>,
+    lanes: usize,
+    lane: usize,
+    xi: &[f64],
+    eta: &[f64],
+) -> Result<()> {
+    if !(step.g.is_finite() && step.g != 0.0) {
+        return Err(Error::InvalidGain {
+            g: step.g,
+            at: describe_state(lanes, lane, xi, eta),
+        });
+    }
+    if !step.u.is_finite() {
+        return Err(Error::NonFiniteInput {
+            u: step.u,
+            at: describe_state(lanes, lane, xi, eta),
+        });
     }
     Ok(())
 }

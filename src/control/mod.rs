@@ -35,7 +35,7 @@ pub struct Observation<'a, V> {
     /// `xi_tilde(k) = xi(k) - xi_d(k)`.
     pub xi_tilde: &'a [V],
     /// `y_d(k + r)`, the reference preview the law needs (eq. (7)).
-    pub yd_ahead: f64,
+    pub yd_ahead: V,
 }
 
 /// What a controller returns for one step.
@@ -58,7 +58,7 @@ pub struct ControlStep<V> {
 /// run.
 ///
 /// Mandatory: [`Controller::Memory`] (what the law carries from step to step; `()` for
-/// none; its `f64` form implements [`MemoryState`] for checkpoints of bound laws), [`Controller::memory`] (its value at `k = 0`), [`Controller::surface`] (the
+/// none; it implements [`MemoryState`] for checkpoints of bound laws), [`Controller::memory`] (its value at `k = 0`), [`Controller::surface`] (the
 /// sliding surface `s(k)` is taken on, which also fixes the relative degree) and
 /// [`Controller::step`]. Mark `step` `#[inline(always)]`: the engine's loop is compiled
 /// per CPU feature level, and a law compiled on its own would turn every multiply-add
@@ -111,7 +111,7 @@ pub struct ControlStep<V> {
 /// ```
 pub trait Controller {
     /// Memory carried from one step to the next (fresh for every run).
-    type Memory<V: Real>: Clone;
+    type Memory<V: Real>: Clone + std::fmt::Debug;
     /// The memory at `k = 0`.
     fn memory<V: Real>(&self) -> Self::Memory<V>;
     /// The sliding surface (6) the law works on.
@@ -129,22 +129,23 @@ pub trait Controller {
     ) -> ControlStep<V>;
 }
 
-/// A controller's memory (of one run) as numbers: what a bound law's checkpoint holds
+/// A controller's memory as numbers, lane by lane: what a bound law's checkpoint holds
 /// ([`BoundLaw::state`]). Loading what was saved must continue the law exactly.
-pub trait MemoryState: Sized {
-    /// The memory as numbers.
-    fn save(&self) -> Vec<f64>;
-    /// The memory from [`MemoryState::save`]'s numbers; `None` if they cannot be one.
-    fn load(saved: &[f64]) -> Option<Self>;
+pub trait MemoryState<V: Real>: Sized {
+    /// Lane `lane`'s memory as numbers.
+    fn save(&self, lane: usize) -> Vec<f64>;
+    /// The memory of `V::WIDTH` lanes from their saved numbers (one entry per lane);
+    /// `None` if they cannot be one.
+    fn load(saved: &[Vec<f64>]) -> Option<Self>;
 }
 
 /// No memory (laws that look only at the present sample).
-impl MemoryState for () {
-    fn save(&self) -> Vec<f64> {
+impl<V: Real> MemoryState<V> for () {
+    fn save(&self, _lane: usize) -> Vec<f64> {
         Vec::new()
     }
-    fn load(saved: &[f64]) -> Option<Self> {
-        saved.is_empty().then_some(())
+    fn load(saved: &[Vec<f64>]) -> Option<Self> {
+        (saved.len() == V::WIDTH && saved.iter().all(Vec::is_empty)).then_some(())
     }
 }
 
@@ -170,6 +171,6 @@ pub fn sliding_prediction<V: Real, M: Plant<V>>(
 ) -> SlidingPrediction<V> {
     let s = surface.value(obs.xi_tilde);
     let (f, g) = model.drift_gain(obs.xi, obs.eta);
-    let known = surface.shifted(obs.xi_tilde, V::splat(-obs.yd_ahead)) + f;
+    let known = surface.shifted(obs.xi_tilde, -obs.yd_ahead) + f;
     SlidingPrediction { s, known, g }
 }

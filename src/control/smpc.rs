@@ -35,24 +35,33 @@ pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 /// `sigma` of (8).
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
 
-/// Saved as `[s_m(k)]` (empty at `k = 0`). The cached factor `k(g)` is not saved: it is
-/// recomputed from the same constant `g` at the next step, to the same bits.
-impl MemoryState for SmpcMemory<f64> {
-    fn save(&self) -> Vec<f64> {
-        self.s_m.into_iter().collect()
+/// Saved as `[s_m(k)]` per lane (empty at `k = 0`). The cached factor `k(g)` is not
+/// saved: it is recomputed from the same constant `g` at the next step, to the same bits.
+impl<V: Real> MemoryState<V> for SmpcMemory<V> {
+    fn save(&self, lane: usize) -> Vec<f64> {
+        self.s_m.map(|s_m| s_m.lane(lane)).into_iter().collect()
     }
-    fn load(saved: &[f64]) -> Option<Self> {
-        match saved {
-            [] => Some(SmpcMemory {
+    fn load(saved: &[Vec<f64>]) -> Option<Self> {
+        if saved.len() != V::WIDTH {
+            return None;
+        }
+        if saved.iter().all(Vec::is_empty) {
+            return Some(SmpcMemory {
                 s_m: None,
                 law_gain: None,
-            }),
-            [s_m] if s_m.is_finite() => Some(SmpcMemory {
-                s_m: Some(*s_m),
-                law_gain: None,
-            }),
-            _ => None,
+            });
         }
+        let mut s_m = V::splat(0.0);
+        for (lane, values) in saved.iter().enumerate() {
+            match values.as_slice() {
+                [v] if v.is_finite() => s_m.set_lane(lane, *v),
+                _ => return None,
+            }
+        }
+        Some(SmpcMemory {
+            s_m: Some(s_m),
+            law_gain: None,
+        })
     }
 }
 

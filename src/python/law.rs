@@ -138,7 +138,9 @@ fn state_from(state: &Bound<'_, PyAny>) -> PyResult<LawState> {
 /// model it was bound from (for pickling and display), and input buffers kept between
 /// calls (no allocation per step).
 struct Binding {
-    law: BuiltinLaw,
+    /// Boxed: the law holds 64-byte aligned lane groups, and a Python object's memory is
+    /// only 16-byte aligned.
+    law: Box<BuiltinLaw>,
     controller: Py<PyAny>,
     model: Py<PyAny>,
     plant: Py<PyPlant>,
@@ -155,7 +157,7 @@ impl Binding {
         lanes: usize,
     ) -> PyResult<Self> {
         let plant = model_plant(model)?;
-        let law = BuiltinLaw::new(c, plant.get().inner.clone(), lanes)?;
+        let law = Box::new(BuiltinLaw::new(c, plant.get().inner.clone(), lanes)?);
         Ok(Binding {
             law,
             controller: controller.clone().unbind(),

@@ -117,7 +117,7 @@ def test_batch_lanes_are_single_laws():
     rng = np.random.default_rng(3)
     plant = sr.models.InternalBenchmark()
     ctrl = sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3, weight=0.01, u_min=-2.0, u_max=2.0)
-    n = 7
+    n = 19  # two groups of 8 lanes and three single lanes
     batch = ctrl.bind(plant, batch=n)
     singles = [ctrl.bind(plant) for _ in range(n)]
     assert batch.batch == n and batch.r == 2 and batch.eta_dim == 2
