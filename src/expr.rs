@@ -135,6 +135,15 @@ pub enum Instr {
 }
 
 impl Instr {
+    /// How many values the instruction pops (each pushes one).
+    fn pops(&self) -> usize {
+        match self {
+            Instr::Push(_) => 0,
+            Instr::Neg | Instr::PowI(_) | Instr::Call1(_) | Instr::ArithWith(..) => 1,
+            Instr::Arith(_) | Instr::Pow | Instr::Call2(_) => 2,
+        }
+    }
+
     /// Whether the instruction reads a state variable.
     fn reads_state(&self) -> bool {
         match self {
@@ -164,92 +173,72 @@ pub struct Program {
     hoisted: Vec<Program>,
 }
 
-/// An expression tree, rebuilt from postfix code to find the hoistable sub-expressions.
-enum Node {
-    Leaf(Instr),
-    Unary(Instr, Box<Node>),
-    Binary(Instr, Box<Node>, Box<Node>),
-}
-
-impl Node {
-    /// The tree of the parser's postfix code (before hoisting and fusing).
-    fn from_postfix(code: &[Instr]) -> Node {
-        let mut stack: Vec<Node> = Vec::new();
-        for &ins in code {
-            let node = match ins {
-                Instr::Push(_) => Node::Leaf(ins),
-                Instr::Neg | Instr::PowI(_) | Instr::Call1(_) => {
-                    Node::Unary(ins, Box::new(stack.pop().expect("checked")))
-                }
-                Instr::ArithWith(..) => unreachable!("the parser emits no fused instructions"),
-                _ => {
-                    let b = stack.pop().expect("checked");
-                    let a = stack.pop().expect("checked");
-                    Node::Binary(ins, Box::new(a), Box::new(b))
-                }
-            };
-            stack.push(node);
+/// Rewrites the parser's postfix code for evaluation: every maximal sub-expression of
+/// parameters and constants only (more than a single push) becomes `Hoisted(k)`, its own
+/// code (unchanged) the `k`-th hoisted program, and every arithmetic operation whose
+/// right side is a single push is fused with it (`ArithWith`).
+///
+/// One pass to find each value's sub-expression (its code is the contiguous range from
+/// `start` to the instruction that computes it), one to emit: linear time and no
+/// recursion, so no length of expression can overflow the stack.
+fn hoist_and_fuse(code: &[Instr]) -> (Vec<Instr>, Vec<Program>) {
+    let n = code.len();
+    let (mut start, mut invariant, mut parent) = (vec![0; n], vec![true; n], vec![None; n]);
+    let mut stack: Vec<usize> = Vec::new();
+    for (i, ins) in code.iter().enumerate() {
+        start[i] = i;
+        invariant[i] = !ins.reads_state();
+        // Operands come off the stack right to left, so the last one popped starts the range.
+        for _ in 0..ins.pops() {
+            let operand = stack
+                .pop()
+                .expect("the parser emits well-formed postfix code");
+            parent[operand] = Some(i);
+            invariant[i] &= invariant[operand];
+            start[i] = start[operand];
         }
-        stack.pop().expect("an expression has one value")
+        stack.push(i);
     }
-
-    /// Whether the node depends on parameters and constants only.
-    fn invariant(&self) -> bool {
-        match self {
-            Node::Leaf(i) => !i.reads_state(),
-            Node::Unary(_, a) => a.invariant(),
-            Node::Binary(_, a, b) => a.invariant() && b.invariant(),
+    // `hoist_end[s] = Some(i)`: the hoisted sub-expression `code[s..=i]` (they are disjoint).
+    let mut hoist_end = vec![None; n];
+    for i in 0..n {
+        let maximal = parent[i].is_none_or(|p| !invariant[p]);
+        if invariant[i] && start[i] < i && maximal {
+            hoist_end[start[i]] = Some(i);
         }
     }
-
-    fn postfix(&self, out: &mut Vec<Instr>) {
-        match self {
-            Node::Leaf(i) => out.push(*i),
-            Node::Unary(i, a) => {
-                a.postfix(out);
-                out.push(*i);
-            }
-            Node::Binary(i, a, b) => {
-                a.postfix(out);
-                b.postfix(out);
-                out.push(*i);
-            }
-        }
-    }
-
-    /// Postfix code with every maximal invariant sub-expression (more than a leaf)
-    /// replaced by `Hoisted(k)`, its own code pushed to `hoisted`, and every arithmetic
-    /// operation whose right side is a single push fused with it (`ArithWith`).
-    fn emit(&self, out: &mut Vec<Instr>, hoisted: &mut Vec<Program>) {
-        if self.invariant() && !matches!(self, Node::Leaf(_)) {
-            let mut code = Vec::new();
-            self.postfix(&mut code);
+    let (mut out, mut hoisted) = (Vec::with_capacity(n), Vec::new());
+    let mut i = 0;
+    while i < n {
+        if let Some(end) = hoist_end[i] {
             out.push(Instr::Push(Operand::Hoisted(hoisted.len())));
             hoisted.push(Program {
-                code,
+                code: code[i..=end].to_vec(),
                 hoisted: Vec::new(),
             });
-            return;
+            i = end + 1;
+            continue;
         }
-        match self {
-            Node::Leaf(i) => out.push(*i),
-            Node::Unary(i, a) => {
-                a.emit(out, hoisted);
-                out.push(*i);
+        match (code[i], out.last()) {
+            (Instr::Arith(op), Some(&Instr::Push(v))) => {
+                out.pop();
+                out.push(Instr::ArithWith(op, v));
             }
-            Node::Binary(i, a, b) => {
-                a.emit(out, hoisted);
-                b.emit(out, hoisted);
-                match (*i, out.last()) {
-                    (Instr::Arith(op), Some(&Instr::Push(v))) => {
-                        out.pop();
-                        out.push(Instr::ArithWith(op, v));
-                    }
-                    _ => out.push(*i),
-                }
-            }
+            (ins, _) => out.push(ins),
         }
+        i += 1;
     }
+    (out, hoisted)
+}
+
+/// The deepest evaluation stack `code` needs.
+fn stack_need(code: &[Instr]) -> usize {
+    let (mut depth, mut most) = (0usize, 0usize);
+    for ins in code {
+        depth = depth + 1 - ins.pops();
+        most = most.max(depth);
+    }
+    most
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -286,8 +275,6 @@ struct Parser<'s> {
     source: &'s str,
     scope: &'s Scope<'s>,
     code: Vec<Instr>,
-    depth: usize,
-    max_depth: usize,
     /// Recursion depth of `expression`, bounded so that no input can overflow the stack.
     nesting: usize,
 }
@@ -385,12 +372,6 @@ impl Parser<'_> {
         t
     }
 
-    fn emit(&mut self, ins: Instr, pushes: isize) {
-        self.code.push(ins);
-        self.depth = (self.depth as isize + pushes) as usize;
-        self.max_depth = self.max_depth.max(self.depth);
-    }
-
     fn expect(&mut self, want: Token, what: &str) -> Result<()> {
         let (tok, at) = self.next();
         if tok == want {
@@ -417,10 +398,10 @@ impl Parser<'_> {
     fn operand_and_operators(&mut self, min_power: u8) -> Result<()> {
         let (tok, at) = self.next();
         match tok {
-            Token::Num(v) => self.emit(Instr::Push(Operand::Const(v)), 1),
+            Token::Num(v) => self.code.push(Instr::Push(Operand::Const(v))),
             Token::Op('-') => {
                 self.expression(PREFIX_MINUS)?;
-                self.emit(Instr::Neg, 0);
+                self.code.push(Instr::Neg);
             }
             Token::Op('+') => self.expression(PREFIX_MINUS)?,
             Token::LParen => {
@@ -467,13 +448,13 @@ impl Parser<'_> {
                         if n.fract() == 0.0 && n.abs() <= 16.0 =>
                     {
                         self.code.pop();
-                        self.emit(Instr::PowI(n as i32), 0);
+                        self.code.push(Instr::PowI(n as i32));
                         continue;
                     }
                     _ => Instr::Pow,
                 },
             };
-            self.emit(ins, -1);
+            self.code.push(ins);
         }
     }
 
@@ -486,15 +467,17 @@ impl Parser<'_> {
                 .and_then(|n| n.parse::<usize>().ok())
         };
         if let Some(j) = self.scope.params.iter().position(|p| p == name) {
-            self.emit(Instr::Push(Operand::Param(j)), 1);
+            self.code.push(Instr::Push(Operand::Param(j)));
         } else if name == "pi" {
-            self.emit(Instr::Push(Operand::Const(std::f64::consts::PI)), 1);
+            self.code
+                .push(Instr::Push(Operand::Const(std::f64::consts::PI)));
         } else if name == "e" {
-            self.emit(Instr::Push(Operand::Const(std::f64::consts::E)), 1);
+            self.code
+                .push(Instr::Push(Operand::Const(std::f64::consts::E)));
         } else if let Some(i) = index("x").filter(|&i| (1..=self.scope.r).contains(&i)) {
-            self.emit(Instr::Push(Operand::Xi(i - 1)), 1);
+            self.code.push(Instr::Push(Operand::Xi(i - 1)));
         } else if let Some(i) = index("eta").filter(|&i| (1..=self.scope.eta_dim).contains(&i)) {
-            self.emit(Instr::Push(Operand::Eta(i - 1)), 1);
+            self.code.push(Instr::Push(Operand::Eta(i - 1)));
         } else {
             let range = |prefix: &str, n: usize| match n {
                 1 => format!("{prefix}1"),
@@ -561,8 +544,8 @@ impl Parser<'_> {
             ));
         }
         match (f1, f2) {
-            (Some(f), _) => self.emit(Instr::Call1(f), 0),
-            (_, Some(f)) => self.emit(Instr::Call2(f), -1),
+            (Some(f), _) => self.code.push(Instr::Call1(f)),
+            (_, Some(f)) => self.code.push(Instr::Call2(f)),
             _ => unreachable!("arity was found above"),
         }
         Ok(())
@@ -592,8 +575,6 @@ impl Program {
             source,
             scope,
             code: Vec::new(),
-            depth: 0,
-            max_depth: 0,
             nesting: 0,
         };
         p.expression(0)?;
@@ -604,18 +585,18 @@ impl Program {
                 format!("unexpected {} after a complete expression", describe(&tok)),
             ));
         }
-        if p.max_depth > MAX_STACK {
+        let (code, hoisted) = hoist_and_fuse(&p.code);
+        let need = std::iter::once(&code)
+            .chain(hoisted.iter().map(|h| &h.code))
+            .map(|c| stack_need(c))
+            .max()
+            .unwrap_or(0);
+        if need > MAX_STACK {
             return Err(p.err(
                 0,
-                format!(
-                    "nests too deeply (needs a stack of {}, at most {MAX_STACK})",
-                    p.max_depth
-                ),
+                format!("nests too deeply (needs a stack of {need}, at most {MAX_STACK})"),
             ));
         }
-        let tree = Node::from_postfix(&p.code);
-        let (mut code, mut hoisted) = (Vec::new(), Vec::new());
-        tree.emit(&mut code, &mut hoisted);
         Ok(Program { code, hoisted })
     }
 
@@ -809,5 +790,52 @@ mod tests {
         let very_deep = "(".repeat(100_000) + "x1" + &")".repeat(100_000);
         assert!(err(&very_deep).contains("nests too deeply (more than 200 levels)"));
         assert!(err(&"-".repeat(100_000)).contains("nests too deeply"));
+    }
+
+    #[test]
+    fn long_flat_expressions_compile_in_linear_time_without_recursion() {
+        // A 200,000-term chain: the parser loops over it, and hoisting and fusing
+        // are linear passes (a recursive compiler overflowed the stack here).
+        let params = vec!["k".to_owned()];
+        let terms = 200_000;
+        let ones = vec!["1"; terms].join("+");
+        let prog = Program::compile("f", &ones, &scope(&params)).unwrap();
+        assert_eq!(prog.eval(&[0.5, -2.0], &[3.0], &[10.0]), terms as f64);
+        // All constant: hoisted whole, so the per-step code is one push.
+        assert_eq!(prog.code, [Instr::Push(Operand::Hoisted(0))]);
+        let states = vec!["x1"; terms].join("+");
+        let prog = Program::compile("f", &states, &scope(&params)).unwrap();
+        assert_eq!(prog.eval(&[0.5, -2.0], &[3.0], &[10.0]), terms as f64 * 0.5);
+        // x1 then (terms - 1) fused additions: a stack of one.
+        assert_eq!(prog.code.len(), terms);
+        assert_eq!(stack_need(&prog.code), 1);
+        let mixed = vec!["k*x1"; terms].join("-");
+        let prog = Program::compile("f", &mixed, &scope(&params)).unwrap();
+        let want = (1..terms).fold(10.0 * 0.5, |acc, _| acc - 10.0 * 0.5);
+        assert_eq!(prog.eval(&[0.5, -2.0], &[3.0], &[10.0]), want);
+    }
+
+    #[test]
+    fn stack_need_counts_integer_powers_as_in_place() {
+        // `x1^2` is `Push x1, PowI(2)`: a stack of 1 per term, 2 for the sum.
+        let params = vec![];
+        let sum = vec!["x1^2"; 31].join("+");
+        let prog = Program::compile("f", &sum, &scope(&params)).unwrap();
+        assert_eq!(stack_need(&prog.code), 2);
+        assert_eq!(prog.eval(&[0.5, -2.0], &[3.0], &[]), 31.0 * 0.25);
+        let sum = vec!["x1^2"; 1000].join("+");
+        assert!(Program::compile("f", &sum, &scope(&params)).is_ok());
+        // What is checked is the stack the code needs: 33 pending left operands
+        // (the innermost `x1+x1` is one push and a fused add).
+        let deep = "x1+(".repeat(33) + "x1" + &")".repeat(33);
+        let msg = Program::compile("f", &deep, &scope(&params))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("nests too deeply (needs a stack of 33, at most 32)"),
+            "{msg}"
+        );
+        let fits = "x1+(".repeat(32) + "x1" + &")".repeat(32);
+        assert!(Program::compile("f", &fits, &scope(&params)).is_ok());
     }
 }
