@@ -29,16 +29,16 @@ pub enum Error {
         index: usize,
         value: f64,
     },
-    /// `Lambda` whose polynomial `H(z)` of eq. (3) is not Schur.
+    /// `Lambda` whose polynomial `H(z)` of eq. (3) is not Schur. `lam` and `poly` are
+    /// shortened for long `lam`; `root` names the offending root where it was located.
     #[error(
-        "lam = {lam:?} gives H(z) = {poly}, which is not Schur: its root z = {root} has \
-         |z| = {modulus:.6}, but every root must lie strictly inside the unit circle (|z| < 1)"
+        "lam = {lam} gives H(z) = {poly}, which is not Schur: {root}, but every root must \
+         lie strictly inside the unit circle (|z| < 1)"
     )]
     NotSchur {
-        lam: Vec<f64>,
+        lam: String,
         poly: String,
         root: String,
-        modulus: f64,
     },
     /// A parameter name the plant does not have.
     #[error("{plant} has no parameter {name:?}; its parameters are {allowed}")]

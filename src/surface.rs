@@ -9,6 +9,16 @@ use nalgebra::{Complex, DMatrix};
 use crate::error::{all_finite, Error, Result};
 use crate::lanes::Real;
 
+/// The longest `lam` accepted: its Schur-Cohn test costs `len(lam)^2 / 2` multiply-adds.
+pub const MAX_LAM: usize = 1024;
+
+/// The highest degree of `H(z)` whose roots an error message locates (the eigenvalues of
+/// its companion matrix cost `O(degree^3)`: milliseconds here, seconds at degree 500).
+const MAX_ROOT_DEGREE: usize = 64;
+
+/// The most `lam` entries (and `H(z)` terms) an error message writes out.
+const MAX_SHOWN: usize = 16;
+
 /// `[Lambda^T 1]` of eq. (6), for a plant of relative degree `r = lam.len() + 1`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SlidingSurface {
@@ -16,20 +26,25 @@ pub struct SlidingSurface {
 }
 
 impl SlidingSurface {
-    /// Builds the surface, rejecting a non-finite `lam` or one whose `H(z)` is not Schur.
-    /// An empty `lam` is the `r = 1` surface `s = y~(k)`.
+    /// Builds the surface, rejecting a non-finite or over-long `lam` (see [`MAX_LAM`]) or
+    /// one whose `H(z)` is not Schur. An empty `lam` is the `r = 1` surface `s = y~(k)`.
     pub fn new(lam: Vec<f64>) -> Result<Self> {
+        if lam.len() > MAX_LAM {
+            return Err(Error::Length {
+                name: "lam".to_owned(),
+                expected: format!(
+                    "lam may have at most {MAX_LAM} entries (relative degree r <= {})",
+                    MAX_LAM + 1
+                ),
+                got: lam.len(),
+            });
+        }
         all_finite("lam", &lam)?;
         if !is_schur(&lam) {
-            let (root, modulus) = match largest_root(&lam) {
-                Some(z) => (format_complex(z), z.norm()),
-                None => ("(root finder did not converge)".to_owned(), f64::NAN),
-            };
             return Err(Error::NotSchur {
+                lam: shown(&lam),
                 poly: h_polynomial(&lam),
-                lam,
-                root,
-                modulus,
+                root: offending_root(&lam),
             });
         }
         Ok(SlidingSurface { lam })
@@ -83,16 +98,36 @@ fn dot<V: Real>(lam: &[f64], x: &[V], init: V) -> V {
 pub fn is_schur(lam: &[f64]) -> bool {
     // Coefficients of H, lowest degree first: lambda_1, ..., lambda_{r-1}, 1.
     let mut c: Vec<f64> = lam.iter().copied().chain(std::iter::once(1.0)).collect();
+    let mut next = Vec::with_capacity(c.len());
     while c.len() > 1 {
+        rescale(&mut c);
         let m = c.len() - 1;
         let (c0, cm) = (c[0], c[m]);
         // `>=` is false for NaN, but lam is checked finite before this is called.
         if c0.abs() >= cm.abs() {
             return false;
         }
-        c = (0..m).map(|i| cm * c[i + 1] - c0 * c[m - 1 - i]).collect();
+        next.clear();
+        next.extend((0..m).map(|i| cm * c[i + 1] - c0 * c[m - 1 - i]));
+        std::mem::swap(&mut c, &mut next);
     }
     true
+}
+
+/// Multiplies `c` by the power of two that brings its largest magnitude into `[1, 2)`.
+/// Exact, and each step of the recursion is homogeneous, so the test decides as it
+/// would without it; but the coefficients, whose scale squares at every step, no
+/// longer underflow to zero (which rejected `z^21 + 0.5`) or overflow.
+fn rescale(c: &mut [f64]) {
+    let largest = c.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if largest == 0.0 || !largest.is_finite() {
+        return;
+    }
+    let exponent = (largest.log2().floor() as i64).clamp(-1022, 1022);
+    let factor = f64::from_bits(((1023 - exponent) as u64) << 52);
+    for v in c {
+        *v *= factor;
+    }
 }
 
 /// Roots of `H(z)`: eigenvalues of its companion matrix. `None` if the QR iteration
@@ -116,10 +151,29 @@ pub fn h_roots(lam: &[f64]) -> Option<Vec<Complex<f64>>> {
     Some(schur.complex_eigenvalues().iter().copied().collect())
 }
 
-fn largest_root(lam: &[f64]) -> Option<Complex<f64>> {
-    h_roots(lam)?
-        .into_iter()
-        .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+/// The clause of the not-Schur message naming the largest root of `H(z)`.
+fn offending_root(lam: &[f64]) -> String {
+    if lam.len() > MAX_ROOT_DEGREE {
+        return format!(
+            "a root lies on or outside the unit circle (roots are located up to degree \
+             {MAX_ROOT_DEGREE}; this H(z) has degree {})",
+            lam.len()
+        );
+    }
+    let largest = h_roots(lam).and_then(|roots| {
+        roots
+            .into_iter()
+            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+    });
+    match largest {
+        Some(z) => format!(
+            "its root z = {} has |z| = {:.6}",
+            format_complex(z),
+            z.norm()
+        ),
+        None => "a root lies on or outside the unit circle (the root finder did not converge)"
+            .to_owned(),
+    }
 }
 
 fn format_complex(z: Complex<f64>) -> String {
@@ -130,7 +184,27 @@ fn format_complex(z: Complex<f64>) -> String {
     }
 }
 
-/// `H(z)` written out, for error messages.
+/// `lam` for error messages: whole if short, else its first and last entries.
+fn shown(lam: &[f64]) -> String {
+    if lam.len() <= MAX_SHOWN {
+        return format!("{lam:?}");
+    }
+    let (head, tail) = (&lam[..MAX_SHOWN / 2], &lam[lam.len() - 2..]);
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "[{}, ..., {}] ({} entries)",
+        list(head),
+        list(tail),
+        lam.len()
+    )
+}
+
+/// `H(z)` written out, for error messages (the middle terms elided for long `lam`).
 fn h_polynomial(lam: &[f64]) -> String {
     let m = lam.len();
     let mut out = match m {
@@ -139,6 +213,12 @@ fn h_polynomial(lam: &[f64]) -> String {
         _ => format!("z^{m}"),
     };
     for (power, &l) in lam.iter().enumerate().rev() {
+        if m > MAX_SHOWN && (2..m - MAX_SHOWN / 2).contains(&power) {
+            if power == 2 {
+                out.push_str(" + ...");
+            }
+            continue;
+        }
         let sign = if l < 0.0 { '-' } else { '+' };
         let term = match power {
             0 => format!("{}", l.abs()),
@@ -238,5 +318,80 @@ mod tests {
         assert!(msg.contains("H(z) = z - 1.5"), "{msg}");
         let err = SlidingSurface::new(vec![f64::NAN]).unwrap_err();
         assert!(err.to_string().contains("lam must be finite"), "{err}");
+    }
+
+    /// The coefficients `lambda_1 .. lambda_m` of `prod (z - root)`, lowest degree first.
+    fn lam_of_roots(roots: &[f64]) -> Vec<f64> {
+        let mut c = vec![1.0]; // highest degree last, monic
+        for &r in roots {
+            let mut next = vec![0.0; c.len() + 1];
+            for (i, &v) in c.iter().enumerate() {
+                next[i + 1] += v;
+                next[i] -= r * v;
+            }
+            c = next;
+        }
+        c.pop();
+        c
+    }
+
+    #[test]
+    fn high_degrees_are_decided_without_underflow() {
+        // z^m + a: every root has |z| = |a|^(1/m), Schur iff |a| < 1. Without rescaling
+        // the recursion's coefficients underflowed to zero from m = 21 on.
+        for m in (1..=200).chain([500, MAX_LAM]) {
+            let mut lam = vec![0.0; m];
+            lam[0] = 0.5;
+            assert!(is_schur(&lam), "z^{m} + 0.5");
+            lam[0] = -1.0;
+            assert!(!is_schur(&lam), "z^{m} - 1");
+            lam[0] = 1.5;
+            assert!(!is_schur(&lam), "z^{m} + 1.5");
+        }
+        // Products of known real roots, one of them moved outside.
+        for m in [5, 20, 60, 120] {
+            let mut roots: Vec<f64> = (0..m).map(|i| 0.9 * (i as f64 / m as f64) - 0.45).collect();
+            assert!(is_schur(&lam_of_roots(&roots)), "m = {m}");
+            roots[m / 2] = 1.05;
+            assert!(!is_schur(&lam_of_roots(&roots)), "m = {m}");
+        }
+    }
+
+    #[test]
+    fn long_lam_is_bounded_in_cost_and_message() {
+        let mut lam = vec![0.0; MAX_LAM + 1];
+        lam[0] = 1.5;
+        let msg = SlidingSurface::new(lam).unwrap_err().to_string();
+        assert_eq!(
+            msg,
+            "lam has length 1025, but lam may have at most 1024 entries (relative degree r <= 1025)"
+        );
+        // Not Schur, past the degree whose roots are located: the message is short.
+        let mut lam = vec![0.0; MAX_LAM];
+        lam[0] = 1.5;
+        let start = std::time::Instant::now();
+        let msg = SlidingSurface::new(lam).unwrap_err().to_string();
+        assert!(start.elapsed().as_secs_f64() < 1.0);
+        assert!(msg.len() < 400, "{msg}");
+        assert!(
+            msg.starts_with(
+                "lam = [1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ..., 0.0, 0.0] (1024 entries) \
+                 gives H(z) = z^1024 + 0*z^1023"
+            ),
+            "{msg}"
+        );
+        assert!(msg.contains(" + ... + 0*z + 1.5, which is not Schur: a root lies on or outside the unit circle (roots are located up to degree 64; this H(z) has degree 1024)"), "{msg}");
+        // Up to degree 64 the root is named.
+        let mut roots: Vec<f64> = (0..MAX_ROOT_DEGREE)
+            .map(|i| 0.01 * i as f64 - 0.3)
+            .collect();
+        roots[10] = 1.05;
+        let msg = SlidingSurface::new(lam_of_roots(&roots))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("its root z = 1.050000 has |z| = 1.050000"),
+            "{msg}"
+        );
     }
 }
