@@ -259,6 +259,17 @@ class PythonPlant(Plant):
         self._callables = (f, g, p, dgain)
         self._core = _core.Plant.python(int(r), int(eta_dim), f, g, p, dgain, checked)
 
+    # Each use of the core plant (a simulate or monte_carlo call, a drift_gain) gets a copy
+    # of its own (`with_params({})`), whose callables keep the exceptions they raise for
+    # that use alone and know how deeply PythonPlant calls nest on this thread.
+    @property
+    def _core(self) -> _core.Plant:
+        return self._plant.with_params({})
+
+    @_core.setter
+    def _core(self, plant: _core.Plant) -> None:
+        self._plant = plant
+
     def _identity(self) -> tuple:
         return (self._kind, tuple(id(c) for c in self._callables), tuple(self.params.items()))
 

@@ -2,34 +2,56 @@
 //! Python-callable plants. Validation happens in the core constructors; this only converts.
 
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::callbacks::{ErrorSlot, PyCallbacks};
+use super::callbacks::{PyCallables, PyCallbacks};
 use crate::plant::{BuiltinPlant, CallbackPlant, ExpressionPlant, Plant};
 
 /// A built-in plant in normal form (1), by kind name and parameters.
 #[pyclass(name = "Plant", module = "smpc_rs._core", frozen)]
 pub struct PyPlant {
     pub inner: BuiltinPlant,
-    /// For a `PythonPlant`: where its callables leave the first exception of a run.
-    pub errors: Option<ErrorSlot>,
+    /// For a `PythonPlant`: the callbacks `inner` evaluates, which keep the first
+    /// exception its callables raise.
+    pub callbacks: Option<Arc<PyCallbacks>>,
 }
 
 impl PyPlant {
-    /// Re-raises (once) the exception a Python callable raised during the last run.
+    /// Re-raises (once) the exception a Python callable raised while this plant ran.
     pub fn take_error(&self) -> PyResult<()> {
-        match self
-            .errors
-            .as_ref()
-            .and_then(|slot| slot.lock().ok().and_then(|mut e| e.take()))
-        {
+        match self.callbacks.as_ref().and_then(|c| c.take_error()) {
             Some(err) => Err(err),
             None => Ok(()),
         }
+    }
+
+    /// `inner` (this plant or a copy of it) as a plant of its own: for a `PythonPlant`,
+    /// evaluated through callbacks of its own, which start with no exception and belong
+    /// to a call started on this thread (see [`PyCallbacks::for_call`]).
+    fn owning(&self, inner: BuiltinPlant) -> PyResult<PyPlant> {
+        match (&self.callbacks, &inner) {
+            (Some(callbacks), BuiltinPlant::Callback(plant)) => {
+                let fresh = Arc::new(PyCallbacks::for_call(Arc::clone(callbacks.callables())));
+                let plant = CallbackPlant::new(fresh.clone(), plant.param_values())?;
+                Ok(PyPlant {
+                    inner: BuiltinPlant::Callback(plant),
+                    callbacks: Some(fresh),
+                })
+            }
+            _ => Ok(PyPlant {
+                inner,
+                callbacks: None,
+            }),
+        }
+    }
+
+    /// This plant for one evaluation, so that what its callables raise is raised there.
+    fn for_call(&self) -> PyResult<PyPlant> {
+        self.owning(self.inner.clone())
     }
 }
 
@@ -64,7 +86,7 @@ impl PyPlant {
     fn new(kind: &str, params: HashMap<String, f64>) -> PyResult<Self> {
         Ok(PyPlant {
             inner: BuiltinPlant::new(kind, &as_changes(&params))?,
-            errors: None,
+            callbacks: None,
         })
     }
 
@@ -84,7 +106,7 @@ impl PyPlant {
             inner: BuiltinPlant::Expression(ExpressionPlant::new(
                 r, eta_dim, f, g, &p, dgain, params,
             )?),
-            errors: None,
+            callbacks: None,
         })
     }
 
@@ -105,8 +127,7 @@ impl PyPlant {
             Err(_) => Ok(dgain.unbind()),
         };
         let (names, values): (Vec<String>, Vec<f64>) = params.into_iter().unzip();
-        let error: ErrorSlot = Arc::new(Mutex::new(None));
-        let callbacks = PyCallbacks {
+        let callables = PyCallables {
             r,
             eta_dim,
             names,
@@ -114,11 +135,11 @@ impl PyPlant {
             g,
             p,
             dgain,
-            error: Arc::clone(&error),
         };
+        let callbacks = Arc::new(PyCallbacks::for_call(Arc::new(callables)));
         Ok(PyPlant {
-            inner: BuiltinPlant::Callback(CallbackPlant::new(Arc::new(callbacks), values)?),
-            errors: Some(error),
+            inner: BuiltinPlant::Callback(CallbackPlant::new(callbacks.clone(), values)?),
+            callbacks: Some(callbacks),
         })
     }
 
@@ -150,8 +171,11 @@ impl PyPlant {
 
     /// Gain with which the physical disturbance enters the `x_r` equation.
     #[getter]
-    fn disturbance_gain(&self) -> f64 {
-        self.inner.disturbance_gain()
+    fn disturbance_gain(&self) -> PyResult<f64> {
+        let plant = self.for_call()?;
+        let gain = plant.inner.disturbance_gain();
+        plant.take_error()?;
+        Ok(gain)
     }
 
     /// Parameters as a dict in declaration order.
@@ -160,27 +184,30 @@ impl PyPlant {
         params_dict(py, &self.inner)
     }
 
-    /// A new plant with the given parameters changed.
+    /// A new plant with the given parameters changed (a `PythonPlant`'s copy keeps its
+    /// own exceptions).
     fn with_params(&self, params: HashMap<String, f64>) -> PyResult<Self> {
-        Ok(PyPlant {
-            inner: self.inner.with_params(&as_changes(&params))?,
-            errors: self.errors.clone(),
-        })
+        self.owning(self.inner.with_params(&as_changes(&params))?)
     }
 
     /// `(f, g)` at `(xi, eta)`, eq. (1).
     fn drift_gain(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<(f64, f64)> {
         check_len("xi", xi.len(), self.inner.r())?;
         check_len("eta", eta.len(), self.inner.eta_dim())?;
-        Ok(self.inner.drift_gain(&xi, &eta))
+        let plant = self.for_call()?;
+        let out = plant.inner.drift_gain(&xi, &eta);
+        plant.take_error()?;
+        Ok(out)
     }
 
     /// `p(xi, eta)`, the next internal state, eq. (1).
     fn internal(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<Vec<f64>> {
         check_len("xi", xi.len(), self.inner.r())?;
         check_len("eta", eta.len(), self.inner.eta_dim())?;
+        let plant = self.for_call()?;
         let mut out = vec![0.0; eta.len()];
-        self.inner.internal(&xi, &eta, &mut out);
+        plant.inner.internal(&xi, &eta, &mut out);
+        plant.take_error()?;
         Ok(out)
     }
 }
