@@ -16,8 +16,10 @@ pub const MAX_LAM: usize = 1024;
 /// its companion matrix cost `O(degree^3)`: milliseconds here, seconds at degree 500).
 const MAX_ROOT_DEGREE: usize = 64;
 
-/// The most `lam` entries (and `H(z)` terms) an error message writes out.
+/// The most `lam` entries (and `H(z)` terms) an error message writes out; of a longer
+/// `lam` it shows the first `SHOWN_HEAD` and the last two.
 const MAX_SHOWN: usize = 16;
+const SHOWN_HEAD: usize = 4;
 
 /// `[Lambda^T 1]` of eq. (6), for a plant of relative degree `r = lam.len() + 1`.
 #[derive(Debug, Clone, PartialEq)]
@@ -189,7 +191,7 @@ fn shown(lam: &[f64]) -> String {
     if lam.len() <= MAX_SHOWN {
         return format!("{lam:?}");
     }
-    let (head, tail) = (&lam[..MAX_SHOWN / 2], &lam[lam.len() - 2..]);
+    let (head, tail) = (&lam[..SHOWN_HEAD], &lam[lam.len() - 2..]);
     let list = |v: &[f64]| {
         v.iter()
             .map(|x| format!("{x:?}"))
@@ -213,7 +215,7 @@ fn h_polynomial(lam: &[f64]) -> String {
         _ => format!("z^{m}"),
     };
     for (power, &l) in lam.iter().enumerate().rev() {
-        if m > MAX_SHOWN && (2..m - MAX_SHOWN / 2).contains(&power) {
+        if m > MAX_SHOWN && (2..m - SHOWN_HEAD).contains(&power) {
             if power == 2 {
                 out.push_str(" + ...");
             }
@@ -372,15 +374,15 @@ mod tests {
         let start = std::time::Instant::now();
         let msg = SlidingSurface::new(lam).unwrap_err().to_string();
         assert!(start.elapsed().as_secs_f64() < 1.0);
-        assert!(msg.len() < 400, "{msg}");
+        assert!(msg.len() < 350, "{msg}");
         assert!(
             msg.starts_with(
-                "lam = [1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ..., 0.0, 0.0] (1024 entries) \
-                 gives H(z) = z^1024 + 0*z^1023"
+                "lam = [1.5, 0.0, 0.0, 0.0, ..., 0.0, 0.0] (1024 entries) gives H(z) = z^1024 \
+                 + 0*z^1023 + 0*z^1022 + 0*z^1021 + 0*z^1020 + ... + 0*z + 1.5, which"
             ),
             "{msg}"
         );
-        assert!(msg.contains(" + ... + 0*z + 1.5, which is not Schur: a root lies on or outside the unit circle (roots are located up to degree 64; this H(z) has degree 1024)"), "{msg}");
+        assert!(msg.contains("is not Schur: a root lies on or outside the unit circle (roots are located up to degree 64; this H(z) has degree 1024)"), "{msg}");
         // Up to degree 64 the root is named.
         let mut roots: Vec<f64> = (0..MAX_ROOT_DEGREE)
             .map(|i| 0.01 * i as f64 - 0.3)

@@ -38,8 +38,8 @@ def test_a_long_lam_that_is_not_schur_gets_a_short_message_quickly():
         sr.SMPC(lam=[1.5] + [0.0] * 1023)
     assert time.perf_counter() - start < 1.0
     msg = str(info.value)
-    assert len(msg) < 400, msg
-    assert msg.startswith("lam = [1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ..., 0.0, 0.0] (1024 entries) gives H(z) = ")
+    assert len(msg) < 350, msg
+    assert msg.startswith("lam = [1.5, 0.0, 0.0, 0.0, ..., 0.0, 0.0] (1024 entries) gives H(z) = z^1024 + 0*z^1023 + ")
     assert "which is not Schur: a root lies on or outside the unit circle" in msg
 
 

@@ -74,5 +74,5 @@ def test_a_callable_running_monte_carlo_on_its_own_plant_raises_recursion_error(
         levels, most_threads, message = line.split(" ", 2)
         # the top-level call and 32 nested ones called f; the 34th call raised
         assert int(levels) == 33
-        assert int(most_threads) < 200
+        assert int(most_threads) < 100  # two per level (the study and its pool), not thousands
         assert message.startswith("PythonPlant calls nest more than 32 deep")
