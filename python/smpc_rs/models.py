@@ -230,7 +230,10 @@ class PythonPlant(Plant):
     Python with the GIL held: it runs on one thread and is orders of magnitude slower
     than a built-in or ``Expression`` plant (use ``Expression`` once the model settles).
     An exception raised by a callable stops the run and propagates to the caller with
-    its traceback; a callable returning NaN flags the run as diverged.
+    its traceback (that call only: not to other calls on this plant or its copies); a
+    callable returning NaN flags the run as diverged. A callable may itself run
+    ``simulate`` or ``monte_carlo`` on a ``PythonPlant``; nested more than 32 deep, that
+    raises ``RecursionError``.
     """
 
     _kind = "PythonPlant"
