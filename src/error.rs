@@ -43,11 +43,12 @@ pub enum Error {
     /// `Lambda` whose polynomial `H(z)` of eq. (3) is not Schur. `lam` and `poly` are
     /// shortened for long `lam`; `root` names the offending root where it was located.
     #[error(
-        "lam = {lam} gives H(z) = {poly}, which is not Schur: {root}, but every root must \
-         lie strictly inside the unit circle (|z| < 1)"
+        "lam = {} gives H(z) = {poly}, which is not Schur: {root}, but every root must \
+         lie strictly inside the unit circle (|z| < 1)",
+        crate::surface::shown(.lam)
     )]
     NotSchur {
-        lam: String,
+        lam: Vec<f64>,
         poly: String,
         root: String,
     },

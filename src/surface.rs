@@ -44,7 +44,7 @@ impl SlidingSurface {
         all_finite("lam", &lam)?;
         if !is_schur(&lam) {
             return Err(Error::NotSchur {
-                lam: shown(&lam),
+                lam: lam.clone(),
                 poly: h_polynomial(&lam),
                 root: offending_root(&lam),
             });
@@ -187,7 +187,7 @@ fn format_complex(z: Complex<f64>) -> String {
 }
 
 /// `lam` for error messages: whole if short, else its first and last entries.
-fn shown(lam: &[f64]) -> String {
+pub(crate) fn shown(lam: &[f64]) -> String {
     if lam.len() <= MAX_SHOWN {
         return format!("{lam:?}");
     }
