@@ -143,6 +143,8 @@ struct GroupInputs {
     xi: Vec<Lanes<GROUP>>,
     eta: Vec<Lanes<GROUP>>,
     xi_tilde: Vec<Lanes<GROUP>>,
+    /// A shared preview `y_d(k) .. y_d(k + r)` as vectors.
+    yd: Vec<Lanes<GROUP>>,
 }
 
 /// A controller with its nominal model and the memory of `lanes` loops.
@@ -199,6 +201,7 @@ where
                 xi: zeros(r),
                 eta: zeros(m),
                 xi_tilde: zeros(r),
+                yd: zeros(r + 1),
             },
             group_model: model.with_values(&shared),
             controller,
@@ -356,7 +359,7 @@ where
             last: single_last,
             xi_tilde: &mut self.xi_tilde,
         };
-        let (gxi, geta) = (&mut self.group.xi, &mut self.group.eta);
+        let (gxi, geta, gyd) = (&mut self.group.xi, &mut self.group.eta, &mut self.group.yd);
         let c = &self.controller;
         match (&self.model, &self.group_model) {
             (BuiltinPlant::ShipCourse(ship), _) => {
@@ -366,6 +369,7 @@ where
                     groups,
                     gxi,
                     geta,
+                    gyd,
                     xi,
                     eta,
                     reference,
@@ -374,7 +378,18 @@ where
                 step_single_lanes(c, &ship.kernel(), singles, xi, eta, reference, u)
             }
             (model, group_model) => {
-                step_group_lanes(c, group_model, groups, gxi, geta, xi, eta, reference, u)?;
+                step_group_lanes(
+                    c,
+                    group_model,
+                    groups,
+                    gxi,
+                    geta,
+                    gyd,
+                    xi,
+                    eta,
+                    reference,
+                    u,
+                )?;
                 step_single_lanes(c, model, singles, xi, eta, reference, u)
             }
         }
@@ -432,29 +447,53 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     work: Work<'_, C::Memory<Lanes<GROUP>>, Lanes<GROUP>>,
     gxi: &mut [Lanes<GROUP>],
     geta: &mut [Lanes<GROUP>],
+    gyd: &mut [Lanes<GROUP>],
     xi: &[f64],
     eta: &[f64],
     reference: Preview,
     u: &mut [f64],
 ) -> Result<()> {
     let (r, m) = (controller.r(), model.eta_dim());
+    // A preview shared by every lane enters as vectors, once per step.
+    let shared: Option<&[Lanes<GROUP>]> = match reference {
+        Preview::PerLane { .. } => None,
+        _ => {
+            for (j, y) in gyd.iter_mut().enumerate() {
+                *y = Lanes::splat(reference.at(0, j));
+            }
+            Some(gyd)
+        }
+    };
     for (i, memory) in work.memory.iter().enumerate() {
         let base = work.first + i * GROUP;
         // Filled in place lane by lane (`array::from_fn` is not inlined into the
         // feature-specific builds of this loop).
-        let mut yd_ahead = Lanes([0.0; GROUP]);
         for l in 0..GROUP {
-            let lane = base + l;
             for j in 0..r {
-                let x = xi[lane * r + j];
-                gxi[j].0[l] = x;
-                work.xi_tilde[j].0[l] = x - reference.at(lane, j);
+                gxi[j].0[l] = xi[(base + l) * r + j];
             }
             for j in 0..m {
-                geta[j].0[l] = eta[lane * m + j];
+                geta[j].0[l] = eta[(base + l) * m + j];
             }
-            yd_ahead.0[l] = reference.at(lane, r);
         }
+        let yd_ahead = match shared {
+            Some(yd) => {
+                for j in 0..r {
+                    work.xi_tilde[j] = gxi[j] - yd[j];
+                }
+                yd[r]
+            }
+            None => {
+                let mut ahead = Lanes([0.0; GROUP]);
+                for l in 0..GROUP {
+                    for (j, (t, x)) in work.xi_tilde.iter_mut().zip(gxi.iter()).enumerate() {
+                        t.0[l] = x.0[l] - reference.at(base + l, j);
+                    }
+                    ahead.0[l] = reference.at(base + l, r);
+                }
+                ahead
+            }
+        };
         let obs = Observation {
             xi: gxi,
             eta: geta,
@@ -463,6 +502,11 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
         };
         let mut next = memory.clone();
         let step = controller.step(model, &mut next, &obs);
+        // One test for the group; the lane is looked for only when it fails.
+        let bad = (0..GROUP).fold(false, |bad, l| {
+            let (g, u) = (step.g.0[l], step.u.0[l]);
+            bad | !(g.is_finite() & (g != 0.0) & u.is_finite())
+        });
         for l in 0..GROUP {
             let lane = base + l;
             let one = ControlStep {
@@ -471,13 +515,14 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
                 s_bar: step.s_bar.0[l],
                 g: step.g.0[l],
             };
-            acceptable(
-                &one,
-                work.last.len() + work.first,
-                lane,
-                &xi[lane * r..(lane + 1) * r],
-                &eta[lane * m..(lane + 1) * m],
-            )?;
+            if bad {
+                let lanes = work.last.len() + work.first;
+                let state = (
+                    &xi[lane * r..(lane + 1) * r],
+                    &eta[lane * m..(lane + 1) * m],
+                );
+                acceptable(&one, lanes, lane, state.0, state.1)?;
+            }
             work.last[lane - work.first] = one;
             u[lane] = one.u;
         }
