@@ -9,6 +9,8 @@
 //! The pyo3 bindings live in `python` behind the `python` cargo feature, so the
 //! core builds, tests and benchmarks without libpython.
 
+#![warn(missing_docs)]
+
 pub mod control;
 pub mod disturbance;
 pub mod engine;
