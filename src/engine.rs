@@ -9,7 +9,9 @@
 use crate::control::{Controller, Observation};
 use crate::disturbance::{Channel, DisturbanceLanes};
 use crate::lanes::{Lanes, Real};
-use crate::metrics::{Accumulate, BlockedMetrics, MetricValues, MetricsAcc, GROUP};
+use crate::metrics::{
+    with_metrics, Accumulate, BlockedMetrics, MetricValues, MetricsAcc, GROUP, METRIC_COUNT,
+};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::random::{stream, Rng, PER_RUN};
 use crate::scenario::Scenario;
@@ -62,69 +64,46 @@ impl DivergenceReason {
     }
 }
 
-/// Per-run summary. Window metrics cover `k in [transient, steps)`; NaN if the run diverged.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RunMetrics {
-    /// RMS of `y(k) - y_d(k)` over the window.
-    pub rms_error: f64,
-    /// Max of `|y(k) - y_d(k)|` over the window.
-    pub max_abs_error: f64,
-    /// Max of `|s(k)|` over the window.
-    pub max_abs_s: f64,
-    /// `sum |u(k) - u(k-1)|` over consecutive steps inside the window (chattering index).
-    pub tv_u: f64,
-    /// Mean of `u(k)^2` over the window.
-    pub effort: f64,
-    /// Max of `|u(k)|` over the whole run.
-    pub max_abs_u: f64,
-    /// Max of `|eta_i(k)|` over the whole run (0 without internal dynamics).
-    pub max_abs_eta: f64,
-    /// Number of sign changes of `u(k) - u(k-1)` inside the window.
-    pub du_sign_changes: f64,
-    /// RMS of `u(k) - u(k-1)` inside the window.
-    pub rms_du: f64,
-    /// Share of `u`'s energy in the window above the high-frequency cutoff.
-    pub hf_share: f64,
-    /// Step and reason, if the run stopped early.
-    pub divergence: Option<(usize, DivergenceReason)>,
+/// [`RunMetrics`] from the metric list (`metrics::with_metrics`).
+macro_rules! run_metrics {
+    ($($(#[doc = $doc:literal])* $name:ident,)*) => {
+        /// Per-run summary. Window metrics cover `k in [transient, steps)`; NaN if the run diverged.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct RunMetrics {
+            $($(#[doc = $doc])* pub $name: f64,)*
+            /// Step and reason, if the run stopped early.
+            pub divergence: Option<(usize, DivergenceReason)>,
+        }
+
+        impl From<MetricValues<f64>> for RunMetrics {
+            fn from(m: MetricValues<f64>) -> Self {
+                RunMetrics {
+                    $($name: m.$name,)*
+                    divergence: None,
+                }
+            }
+        }
+
+        impl Default for RunMetrics {
+            /// All metrics NaN, no divergence: the state of a run not yet run.
+            fn default() -> Self {
+                RunMetrics {
+                    $($name: f64::NAN,)*
+                    divergence: None,
+                }
+            }
+        }
+
+        impl RunMetrics {
+            /// The metric values in `metrics::METRIC_NAMES` order.
+            pub fn values(&self) -> [f64; METRIC_COUNT] {
+                [$(self.$name),*]
+            }
+        }
+    };
 }
 
-impl Default for RunMetrics {
-    /// All metrics NaN, no divergence: the state of a run not yet run.
-    fn default() -> Self {
-        RunMetrics {
-            rms_error: f64::NAN,
-            max_abs_error: f64::NAN,
-            max_abs_s: f64::NAN,
-            tv_u: f64::NAN,
-            effort: f64::NAN,
-            max_abs_u: f64::NAN,
-            max_abs_eta: f64::NAN,
-            du_sign_changes: f64::NAN,
-            rms_du: f64::NAN,
-            hf_share: f64::NAN,
-            divergence: None,
-        }
-    }
-}
-
-impl From<MetricValues<f64>> for RunMetrics {
-    fn from(m: MetricValues<f64>) -> Self {
-        RunMetrics {
-            rms_error: m.rms_error,
-            max_abs_error: m.max_abs_error,
-            max_abs_s: m.max_abs_s,
-            tv_u: m.tv_u,
-            effort: m.effort,
-            max_abs_u: m.max_abs_u,
-            max_abs_eta: m.max_abs_eta,
-            du_sign_changes: m.du_sign_changes,
-            rms_du: m.rms_du,
-            hf_share: m.hf_share,
-            divergence: None,
-        }
-    }
-}
+with_metrics!(run_metrics);
 
 /// A recorded run. Entry `k` of each series is the value at step `k`; from the
 /// divergence step on, the state, input and sliding series are NaN (the applied
@@ -399,18 +378,7 @@ fn run_batch_portable<C: Controller, const L: usize>(
 
     let metrics = std::array::from_fn(|l| {
         if alive[l] {
-            RunMetrics::from(MetricValues {
-                rms_error: values.rms_error.0[l],
-                max_abs_error: values.max_abs_error.0[l],
-                max_abs_s: values.max_abs_s.0[l],
-                tv_u: values.tv_u.0[l],
-                effort: values.effort.0[l],
-                max_abs_u: values.max_abs_u.0[l],
-                max_abs_eta: values.max_abs_eta.0[l],
-                du_sign_changes: values.du_sign_changes.0[l],
-                rms_du: values.rms_du.0[l],
-                hf_share: values.hf_share.0[l],
-            })
+            RunMetrics::from(values.map(|v| v.0[l]))
         } else {
             RunMetrics {
                 divergence: divergence[l],

@@ -31,69 +31,139 @@ impl HighPass {
     }
 }
 
-/// The accumulated sums and maxima of one run (or one lane per run).
-#[derive(Debug, Clone, Copy)]
-pub struct MetricsAcc<V> {
-    hp: HighPass,
-    transient: usize,
-    sum_e2: V,
-    max_e: V,
-    max_s: V,
-    sum_u2: V,
-    max_u: V,
-    max_eta: V,
-    /// `u(k-1)`.
-    prev_u: V,
-    /// `u(k-2)` if step `k-2` is in the window, else 0 (the high-pass starts at rest).
-    prev2_u: V,
-    tv_u: V,
-    sum_du2: V,
-    sign_changes: V,
-    // high-pass outputs h(k-1), h(k-2)
-    y1: V,
-    y2: V,
-    sum_hp2: V,
+/// The per-run metrics, in the order Python sees them (`_core.METRIC_NAMES`), each with
+/// what it measures: the one list of them. `with_metrics!(then)` calls the macro `then`
+/// with the list (`/// doc` and name per metric), which generates a type from it:
+/// [`MetricValues`] and its names here, `engine::RunMetrics` in the engine. Adding a
+/// metric is a line here, its formula in [`MetricsAcc::finish`], and the accumulators it
+/// needs.
+macro_rules! with_metrics {
+    ($then:ident) => {
+        $then! {
+            /// RMS of `y(k) - y_d(k)` over the window.
+            rms_error,
+            /// Max of `|y(k) - y_d(k)|` over the window.
+            max_abs_error,
+            /// Max of `|s(k)|` over the window.
+            max_abs_s,
+            /// `sum |u(k) - u(k-1)|` over consecutive steps inside the window (chattering index).
+            tv_u,
+            /// Mean of `u(k)^2` over the window.
+            effort,
+            /// Max of `|u(k)|` over the whole run.
+            max_abs_u,
+            /// Max of `|eta_i(k)|` over the whole run (0 without internal dynamics).
+            max_abs_eta,
+            /// Number of sign changes of `u(k) - u(k-1)` inside the window.
+            du_sign_changes,
+            /// RMS of `u(k) - u(k-1)` inside the window.
+            rms_du,
+            /// Share of `u`'s energy in the window above the high-frequency cutoff.
+            hf_share,
+        }
+    };
+}
+pub(crate) use with_metrics;
+
+/// [`MetricValues`], [`METRIC_NAMES`] and [`METRIC_COUNT`] from the metric list.
+macro_rules! metric_values {
+    ($($(#[doc = $doc:literal])* $name:ident,)*) => {
+        /// How many metrics there are.
+        pub const METRIC_COUNT: usize = [$(stringify!($name)),*].len();
+
+        /// Metric values of one run (`f64`) or of a batch's lanes (`Lanes<L>`).
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct MetricValues<V> {
+            $($(#[doc = $doc])* pub $name: V,)*
+        }
+
+        /// The metric names, in the list's order (exported to Python as `_core.METRIC_NAMES`).
+        pub const METRIC_NAMES: [&str; METRIC_COUNT] = [$(stringify!($name)),*];
+
+        impl<V> MetricValues<V> {
+            /// `f` of every metric (by reference: a batch's values are kilobytes).
+            #[inline(always)]
+            pub fn map<W>(&self, mut f: impl FnMut(&V) -> W) -> MetricValues<W> {
+                MetricValues { $($name: f(&self.$name),)* }
+            }
+
+            /// The values in [`METRIC_NAMES`] order.
+            #[inline]
+            pub fn into_array(self) -> [V; METRIC_COUNT] {
+                [$(self.$name),*]
+            }
+        }
+    };
 }
 
-/// Metric values of one run; see `RunMetrics` for their meaning.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MetricValues<V> {
-    pub rms_error: V,
-    pub max_abs_error: V,
-    pub max_abs_s: V,
-    pub tv_u: V,
-    pub effort: V,
-    pub max_abs_u: V,
-    pub max_abs_eta: V,
-    pub du_sign_changes: V,
-    pub rms_du: V,
-    pub hf_share: V,
+with_metrics!(metric_values);
+
+/// [`MetricsAcc`] with the accumulators listed (`/// doc` and name each, all of type
+/// `V`), and what is done to every one of them: start at zero, and move a lane
+/// group's values out of and back into a batch's ([`BlockedMetrics`]).
+macro_rules! metrics_acc {
+    ($($(#[doc = $doc:literal])* $name:ident,)*) => {
+        /// The accumulated sums and maxima of one run (or one lane per run).
+        #[derive(Debug, Clone, Copy)]
+        pub struct MetricsAcc<V> {
+            hp: HighPass,
+            transient: usize,
+            $($(#[doc = $doc])* $name: V,)*
+        }
+
+        impl<V: Real> MetricsAcc<V> {
+            /// `hf_cutoff` in cycles per step, `0 < hf_cutoff < 0.5`.
+            pub fn new(transient: usize, hf_cutoff: f64) -> Self {
+                MetricsAcc {
+                    hp: HighPass::new(hf_cutoff),
+                    transient,
+                    $($name: V::splat(0.0),)*
+                }
+            }
+        }
+
+        impl<const L: usize> MetricsAcc<Lanes<L>> {
+            /// The accumulators of lanes `c W .. (c + 1) W`.
+            #[inline(always)]
+            fn group<const W: usize>(&self, c: usize) -> MetricsAcc<Lanes<W>> {
+                MetricsAcc {
+                    hp: self.hp,
+                    transient: self.transient,
+                    $($name: self.$name.chunk(c),)*
+                }
+            }
+
+            /// Sets the accumulators of lanes `c W .. (c + 1) W`.
+            #[inline(always)]
+            fn set_group<const W: usize>(&mut self, c: usize, g: &MetricsAcc<Lanes<W>>) {
+                $(self.$name.set_chunk(c, g.$name);)*
+            }
+        }
+    };
+}
+
+metrics_acc! {
+    sum_e2,
+    max_e,
+    max_s,
+    sum_u2,
+    max_u,
+    max_eta,
+    /// `u(k-1)`.
+    prev_u,
+    /// `u(k-2)` if step `k-2` is in the window, else 0 (the high-pass starts at rest).
+    prev2_u,
+    tv_u,
+    sum_du2,
+    sign_changes,
+    /// High-pass output `h(k-1)`.
+    y1,
+    /// High-pass output `h(k-2)`.
+    y2,
+    sum_hp2,
 }
 
 impl<V: Real> MetricsAcc<V> {
-    /// `hf_cutoff` in cycles per step, `0 < hf_cutoff < 0.5`.
-    pub fn new(transient: usize, hf_cutoff: f64) -> Self {
-        let z = V::splat(0.0);
-        MetricsAcc {
-            hp: HighPass::new(hf_cutoff),
-            transient,
-            sum_e2: z,
-            max_e: z,
-            max_s: z,
-            sum_u2: z,
-            max_u: z,
-            max_eta: z,
-            prev_u: z,
-            prev2_u: z,
-            tv_u: z,
-            sum_du2: z,
-            sign_changes: z,
-            y1: z,
-            y2: z,
-            sum_hp2: z,
-        }
-    }
-
     /// Adds step `k`: tracking error `e = y - y_d`, sliding variable, input, internal state.
     #[inline(always)]
     pub fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]) {
@@ -165,50 +235,6 @@ impl<V: Real> MetricsAcc<V> {
             rms_du: (self.sum_du2 / pairs).sqrt(),
             hf_share: self.sum_hp2 / self.sum_u2,
         }
-    }
-}
-
-impl<const L: usize> MetricsAcc<Lanes<L>> {
-    /// The accumulators of lanes `c W .. (c + 1) W`.
-    #[inline(always)]
-    fn group<const W: usize>(&self, c: usize) -> MetricsAcc<Lanes<W>> {
-        MetricsAcc {
-            hp: self.hp,
-            transient: self.transient,
-            sum_e2: self.sum_e2.chunk(c),
-            max_e: self.max_e.chunk(c),
-            max_s: self.max_s.chunk(c),
-            sum_u2: self.sum_u2.chunk(c),
-            max_u: self.max_u.chunk(c),
-            max_eta: self.max_eta.chunk(c),
-            prev_u: self.prev_u.chunk(c),
-            prev2_u: self.prev2_u.chunk(c),
-            tv_u: self.tv_u.chunk(c),
-            sum_du2: self.sum_du2.chunk(c),
-            sign_changes: self.sign_changes.chunk(c),
-            y1: self.y1.chunk(c),
-            y2: self.y2.chunk(c),
-            sum_hp2: self.sum_hp2.chunk(c),
-        }
-    }
-
-    /// Sets the accumulators of lanes `c W .. (c + 1) W`.
-    #[inline(always)]
-    fn set_group<const W: usize>(&mut self, c: usize, g: &MetricsAcc<Lanes<W>>) {
-        self.sum_e2.set_chunk(c, g.sum_e2);
-        self.max_e.set_chunk(c, g.max_e);
-        self.max_s.set_chunk(c, g.max_s);
-        self.sum_u2.set_chunk(c, g.sum_u2);
-        self.max_u.set_chunk(c, g.max_u);
-        self.max_eta.set_chunk(c, g.max_eta);
-        self.prev_u.set_chunk(c, g.prev_u);
-        self.prev2_u.set_chunk(c, g.prev2_u);
-        self.tv_u.set_chunk(c, g.tv_u);
-        self.sum_du2.set_chunk(c, g.sum_du2);
-        self.sign_changes.set_chunk(c, g.sign_changes);
-        self.y1.set_chunk(c, g.y1);
-        self.y2.set_chunk(c, g.y2);
-        self.sum_hp2.set_chunk(c, g.sum_hp2);
     }
 }
 
@@ -383,19 +409,8 @@ mod tests {
         let got = blocked.finish(steps);
         for (l, acc) in scalar.iter().enumerate() {
             let want = acc.finish(steps);
-            let pairs = [
-                (got.rms_error, want.rms_error),
-                (got.max_abs_error, want.max_abs_error),
-                (got.max_abs_s, want.max_abs_s),
-                (got.tv_u, want.tv_u),
-                (got.effort, want.effort),
-                (got.max_abs_u, want.max_abs_u),
-                (got.max_abs_eta, want.max_abs_eta),
-                (got.du_sign_changes, want.du_sign_changes),
-                (got.rms_du, want.rms_du),
-                (got.hf_share, want.hf_share),
-            ];
-            for (i, (g, w)) in pairs.iter().enumerate() {
+            let pairs = got.into_array().into_iter().zip(want.into_array());
+            for (i, (g, w)) in pairs.enumerate() {
                 assert_eq!(
                     g.0[l].to_bits(),
                     w.to_bits(),

@@ -7,22 +7,11 @@ use pyo3::types::PyDict;
 
 use super::convert::contiguous;
 use crate::engine::RunMetrics;
-use crate::metrics::trajectory_metrics as accumulate_metrics;
+use crate::metrics::{trajectory_metrics as accumulate_metrics, METRIC_COUNT};
 
 /// The per-run metric columns, in the order `metrics_dict` fills them (exported to
 /// Python as `_core.METRIC_NAMES`).
-pub(super) const METRIC_NAMES: [&str; 10] = [
-    "rms_error",
-    "max_abs_error",
-    "max_abs_s",
-    "tv_u",
-    "effort",
-    "max_abs_u",
-    "max_abs_eta",
-    "du_sign_changes",
-    "rms_du",
-    "hf_share",
-];
+pub(super) use crate::metrics::METRIC_NAMES;
 
 /// The metric columns of a study, one array per metric, filled in one pass over the
 /// runs (a column at a time through function pointers cost ~10x more: 0.2 ms of a
@@ -31,21 +20,10 @@ pub(super) fn metrics_dict<'py>(
     py: Python<'py>,
     metrics: &[RunMetrics],
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mut columns: [Vec<f64>; 10] = std::array::from_fn(|_| Vec::with_capacity(metrics.len()));
+    let mut columns: [Vec<f64>; METRIC_COUNT] =
+        std::array::from_fn(|_| Vec::with_capacity(metrics.len()));
     for m in metrics {
-        let row = [
-            m.rms_error,
-            m.max_abs_error,
-            m.max_abs_s,
-            m.tv_u,
-            m.effort,
-            m.max_abs_u,
-            m.max_abs_eta,
-            m.du_sign_changes,
-            m.rms_du,
-            m.hf_share,
-        ];
-        for (column, v) in columns.iter_mut().zip(row) {
+        for (column, v) in columns.iter_mut().zip(m.values()) {
             column.push(v);
         }
     }
