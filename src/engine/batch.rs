@@ -1,0 +1,68 @@
+//! One batch from start to end: the per-run draws, the lanes' plant and model, the
+//! step loop, and each lane's result.
+
+use super::checks::{stop, LaneState};
+use super::instance::run_loop;
+use super::{BatchOutput, DivergenceReason, RunMetrics, Study, Trajectory};
+use crate::control::Controller;
+use crate::lanes::{Lanes, Real};
+use crate::plant::BuiltinPlant;
+use crate::random::Rng;
+
+/// Runs the batch (the body of every build, see [`super::run_batch`]).
+#[inline(always)]
+pub(super) fn run<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) -> BatchOutput<L> {
+    let sc = study.scenario;
+    let rng = Rng::new(sc.seed);
+
+    // Per-run draws: true plant parameters (invalid draws stop the run at k = 0).
+    let mut alive = [true; L];
+    let mut divergence: [Option<(usize, DivergenceReason)>; L] = [None; L];
+    let params = study.draw_params(&rng, runs);
+    let (valid, lane_params) = study.valid_params(&params);
+    for l in 0..L {
+        if !valid[l] {
+            stop(
+                &mut divergence[l],
+                &mut alive[l],
+                0,
+                DivergenceReason::InvalidParameters,
+            );
+        }
+    }
+    let plant: BuiltinPlant<Lanes<L>> = study.plant.with_values(&lane_params);
+    let model_values: Vec<Lanes<L>> = study
+        .model
+        .param_values()
+        .into_iter()
+        .map(Lanes::splat)
+        .collect();
+    let model: BuiltinPlant<Lanes<L>> = study.model.with_values(&model_values);
+
+    let lanes = LaneState {
+        alive: &mut alive,
+        divergence: &mut divergence,
+    };
+    let values = run_loop(study, runs, recorders, &plant, &model, lanes);
+
+    let metrics = std::array::from_fn(|l| {
+        if alive[l] {
+            RunMetrics::from(values.map(|v| v.0[l]))
+        } else {
+            RunMetrics {
+                divergence: divergence[l],
+                ..RunMetrics::default()
+            }
+        }
+    });
+    for (l, rec) in recorders.iter_mut().enumerate() {
+        if let Some(tr) = rec {
+            tr.divergence = divergence[l];
+        }
+    }
+    BatchOutput { metrics, params }
+}

@@ -1,0 +1,143 @@
+//! What a run produces: its metrics (or why it stopped), its trajectory when recorded,
+//! and a batch's drawn parameters.
+
+use crate::lanes::Lanes;
+use crate::metrics::{with_metrics, MetricValues, METRIC_COUNT};
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DivergenceReason {
+    /// `xi` or `eta` became NaN or infinite.
+    NonFiniteState,
+    /// `|xi_i|` exceeded the divergence threshold.
+    StateBound,
+    /// `|eta_i|` exceeded the divergence threshold.
+    EtaBound,
+    /// The law produced a NaN or infinite input.
+    NonFiniteInput,
+    /// `|u|` exceeded the divergence threshold.
+    InputBound,
+    /// The model's input gain `g` was zero or not finite (the paper assumes `g != 0`).
+    InvalidGain,
+    /// The run's drawn plant parameters are outside their ranges (e.g. `T <= 0`).
+    InvalidParameters,
+}
+
+impl DivergenceReason {
+    pub const ALL: [DivergenceReason; 7] = [
+        DivergenceReason::NonFiniteState,
+        DivergenceReason::StateBound,
+        DivergenceReason::EtaBound,
+        DivergenceReason::NonFiniteInput,
+        DivergenceReason::InputBound,
+        DivergenceReason::InvalidGain,
+        DivergenceReason::InvalidParameters,
+    ];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            DivergenceReason::NonFiniteState => "non-finite state",
+            DivergenceReason::StateBound => "|xi| above threshold",
+            DivergenceReason::EtaBound => "|eta| above threshold",
+            DivergenceReason::NonFiniteInput => "non-finite input",
+            DivergenceReason::InputBound => "|u| above threshold",
+            DivergenceReason::InvalidGain => "zero or non-finite input gain g",
+            DivergenceReason::InvalidParameters => "invalid plant parameters drawn",
+        }
+    }
+}
+
+/// [`RunMetrics`] from the metric list (`metrics::with_metrics`).
+macro_rules! run_metrics {
+    ($($(#[doc = $doc:literal])* $name:ident,)*) => {
+        /// Per-run summary. Window metrics cover `k in [transient, steps)`; NaN if the run diverged.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct RunMetrics {
+            $($(#[doc = $doc])* pub $name: f64,)*
+            /// Step and reason, if the run stopped early.
+            pub divergence: Option<(usize, DivergenceReason)>,
+        }
+
+        impl From<MetricValues<f64>> for RunMetrics {
+            fn from(m: MetricValues<f64>) -> Self {
+                RunMetrics {
+                    $($name: m.$name,)*
+                    divergence: None,
+                }
+            }
+        }
+
+        impl Default for RunMetrics {
+            /// All metrics NaN, no divergence: the state of a run not yet run.
+            fn default() -> Self {
+                RunMetrics {
+                    $($name: f64::NAN,)*
+                    divergence: None,
+                }
+            }
+        }
+
+        impl RunMetrics {
+            /// The metric values in `metrics::METRIC_NAMES` order.
+            pub fn values(&self) -> [f64; METRIC_COUNT] {
+                [$(self.$name),*]
+            }
+        }
+    };
+}
+
+with_metrics!(run_metrics);
+
+/// A recorded run. Entry `k` of each series is the value at step `k`; from the
+/// divergence step on, the state, input and sliding series are NaN (the applied
+/// reference and matched disturbance are kept).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    pub steps: usize,
+    pub r: usize,
+    pub eta_dim: usize,
+    /// `xi(k)`, row-major `(steps, r)`.
+    pub x: Vec<f64>,
+    /// `eta(k)`, row-major `(steps, eta_dim)`.
+    pub eta: Vec<f64>,
+    pub y: Vec<f64>,
+    pub u: Vec<f64>,
+    /// `s(k)`, eq. (6).
+    pub s: Vec<f64>,
+    /// `s_bar(k) = s(k) - s_m(k)`, eq. (9) (0 at `k = 0`).
+    pub s_bar: Vec<f64>,
+    pub y_ref: Vec<f64>,
+    /// The matched disturbance `d(k)` applied (before the plant's disturbance gain).
+    pub d: Vec<f64>,
+    /// The step at which the run stopped, and why.
+    pub divergence: Option<(usize, DivergenceReason)>,
+}
+
+impl Trajectory {
+    /// Buffers for a run of `steps` steps, NaN until written.
+    pub fn new(steps: usize, r: usize, eta_dim: usize) -> Self {
+        let nan = |n: usize| vec![f64::NAN; n];
+        Trajectory {
+            steps,
+            r,
+            eta_dim,
+            x: nan(steps * r),
+            eta: nan(steps * eta_dim),
+            y: nan(steps),
+            u: nan(steps),
+            s: nan(steps),
+            s_bar: nan(steps),
+            y_ref: nan(steps),
+            d: nan(steps),
+            divergence: None,
+        }
+    }
+}
+
+/// What one batch returns: metrics and drawn parameters per lane.
+pub struct BatchOutput<const L: usize> {
+    pub metrics: [RunMetrics; L],
+    /// `params[p].0[l]`: lane `l`'s true value of plant parameter `p` (as drawn, also
+    /// when invalid).
+    pub params: Vec<Lanes<L>>,
+}
