@@ -1,19 +1,28 @@
-//! The step loop: all steps of a batch, each the stages of the module doc of
-//! [`crate::engine`].
+//! The step loop: all steps of a batch, each step the stages of the module doc of
+//! [`crate::engine`] in order: measure, control, check, disturb, record, advance. Each
+//! stage is an `#[inline(always)]` function, so the loop is still compiled as one
+//! function (a stage compiled on its own would turn its multiply-adds into calls).
+//!
+//! The loop's state (`xi`, `eta`, their scratch buffers, the sampler, the controller's
+//! memory, the metrics) stays in separate local variables of [`step_loop`], and each
+//! stage borrows the ones it reads or writes; only what no stage changes is gathered,
+//! in [`Ctx`]. Gathered in one struct, or reached through one, the state was kept in
+//! memory instead of registers (`simulate` +30 %: see `benchmarks/RESULTS.md`).
 
 use super::checks::{input_violation, live_mask, state_violation, stop, LaneState, Worst};
 use super::state::Buf;
 use super::study::spread_init;
 use super::{Study, Trajectory};
-use crate::control::{Controller, Observation};
+use crate::control::{ControlStep, Controller, Observation};
 use crate::disturbance::{Channel, DisturbanceLanes};
 use crate::lanes::{Lanes, Real};
 use crate::metrics::{Accumulate, MetricValues};
 use crate::plant::Plant;
 use crate::random::{stream, Rng};
+use crate::scenario::Scenario;
 
-/// The step loop over a plant `P` and a model `M` (see [`run_batch`]); returns the
-/// metrics of the runs.
+/// The step loop over a plant `P` and a model `M` (see [`super::run_batch`]); returns
+/// the metrics of the runs.
 #[inline(always)]
 pub(super) fn step_loop<
     C: Controller,
@@ -30,14 +39,12 @@ pub(super) fn step_loop<
     recorders: &mut [Option<&mut Trajectory>; L],
     plant: &P,
     model: &M,
-    lanes: LaneState<'_, L>,
+    mut lanes: LaneState<'_, L>,
 ) -> MetricValues<Lanes<L>> {
-    let LaneState { alive, divergence } = lanes;
     let sc = study.scenario;
     let (r, m, steps) = (plant.r(), plant.eta_dim(), sc.steps);
     let rng = Rng::new(sc.seed);
     let d_gain: Lanes<L> = plant.disturbance_gain();
-    // |v| <= limit is the fast test for "finite and within the threshold".
     let limit = sc.threshold.min(f64::MAX);
     let recording = RECORD && recorders.iter().any(Option::is_some);
 
@@ -64,23 +71,93 @@ pub(super) fn step_loop<
     let mut dist = DisturbanceLanes::new(&sc.disturbance, &rng, runs);
     let mut memory = study.controller.memory::<Lanes<L>>();
 
-    let zero = Lanes::<L>::splat(0.0);
-    // Lane masks of `alive`, kept in step with it (the checks' fast path reads these).
+    // The initial state is checked here; the loop checks what each step changes.
     for l in 0..L {
-        if alive[l] {
+        if lanes.alive[l] {
             if let Some(why) = state_violation(&xi, &eta, l, sc.threshold) {
-                stop(&mut divergence[l], &mut alive[l], 0, why);
+                stop(&mut lanes.divergence[l], &mut lanes.alive[l], 0, why);
             }
         }
     }
-    let fresh = if unmatched { 0 } else { r - 1 };
-    let gain_constant = model.gain_is_constant();
-    let mut live = live_mask(alive);
+    let cx = Ctx {
+        sc,
+        controller: study.controller,
+        plant,
+        model,
+        runs,
+        rng,
+        d_gain,
+        limit,
+        unmatched,
+        fresh: if unmatched { 0 } else { r - 1 },
+        gain_constant: model.gain_is_constant(),
+    };
+    // Lane masks of `lanes.alive`, kept in step with it (the checks' fast path reads these).
+    let mut live = live_mask(lanes.alive);
     let mut metrics = A::new(sc.transient, sc.hf_cutoff);
 
     for k in 0..steps {
-        // 2. Measurement (optionally noisy) and tracking error xi_tilde(k) = xi(k) - xi_d(k).
-        for i in 0..r {
+        cx.measure(k, &xi, &mut measured, &mut xi_tilde);
+        let step = cx.control(k, &mut memory, &measured, &eta, &xi_tilde);
+        cx.check(k, &step, &xi, &eta, &mut live, &mut lanes);
+        let matched = cx.disturb(k, &mut dist, &mut chain_add, &mut eta_add);
+        // Record: the trajectories' rows, and the step into the metrics (lane-wise; a
+        // stopped lane's values are discarded at the end).
+        let yd = sc.reference.at(k);
+        if recording {
+            record(k, yd, &step, matched, &xi, &eta, lanes.alive, recorders);
+        }
+        metrics.update(k, xi[0] - yd, step.s, step.u, &eta);
+        cx.advance(
+            step.u,
+            matched,
+            &mut xi,
+            &mut eta,
+            &mut eta_next,
+            &chain_add,
+            &eta_add,
+        );
+        if !recording && live.iter().all(|&m| m == 0) {
+            break;
+        }
+    }
+    metrics.finish(steps)
+}
+
+/// What the stages read and never change: the study's parts, the lanes' runs, and
+/// constants of the scenario.
+struct Ctx<'a, C, P, M, const L: usize> {
+    sc: &'a Scenario<'a>,
+    controller: &'a C,
+    plant: &'a P,
+    model: &'a M,
+    runs: &'a [u64; L],
+    rng: Rng,
+    /// The plant's gain of the matched disturbance.
+    d_gain: Lanes<L>,
+    /// `|v| <= limit` is the fast test for "finite and within the threshold".
+    limit: f64,
+    /// Some disturbance term enters outside the input channel.
+    unmatched: bool,
+    /// The first component of `xi` a step changes (the others were shifted, so tested).
+    fresh: usize,
+    /// The model's gain does not depend on the state (so it is tested once, at `k = 0`).
+    gain_constant: bool,
+}
+
+impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<'_, C, P, M, L> {
+    /// Measure: `xi(k)` as measured (optionally noisy) and the tracking error
+    /// `xi_tilde(k) = xi(k) - xi_d(k)`.
+    #[inline(always)]
+    fn measure(
+        &self,
+        k: usize,
+        xi: &[Lanes<L>],
+        measured: &mut [Lanes<L>],
+        xi_tilde: &mut [Lanes<L>],
+    ) {
+        let (sc, rng, runs) = (self.sc, &self.rng, self.runs);
+        for i in 0..xi.len() {
             measured[i] = if sc.measurement_noise > 0.0 {
                 let s = stream::MEASUREMENT + i as u32;
                 xi[i]
@@ -92,92 +169,140 @@ pub(super) fn step_loop<
             };
             xi_tilde[i] = measured[i] - sc.reference.at(k + i);
         }
+    }
 
-        // 3. The control law over the controller's model.
+    /// Control: `u(k)` from the law over the controller's model (eqs. (6)-(14)).
+    #[inline(always)]
+    fn control(
+        &self,
+        k: usize,
+        memory: &mut C::Memory<Lanes<L>>,
+        measured: &[Lanes<L>],
+        eta: &[Lanes<L>],
+        xi_tilde: &[Lanes<L>],
+    ) -> ControlStep<Lanes<L>> {
         let obs = Observation {
-            xi: &measured,
-            eta: &eta,
-            xi_tilde: &xi_tilde,
-            yd_ahead: sc.reference.at(k + r),
+            xi: measured,
+            eta,
+            xi_tilde,
+            yd_ahead: self.sc.reference.at(k + measured.len()),
         };
-        let step = study.controller.step(model, &mut memory, &obs);
-        // One test per step, branch-free over lanes: the state must be finite and inside
-        // the threshold, g finite and nonzero (tested once when it does not depend on the
-        // state), u finite and inside the threshold. Of the state only what the last step
-        // changed is tested (`xi(0)` was tested before the loop, and the chain shift moves
-        // tested values); the per-lane scan, in the order state, gain, input, runs only
-        // when the test fires.
+        self.controller.step(self.model, memory, &obs)
+    }
+
+    /// Check: one test per step, branch-free over lanes: the state must be finite and
+    /// inside the threshold, `g` finite and nonzero (tested once when it does not depend
+    /// on the state), `u` finite and inside the threshold. Of the state only what the
+    /// last step changed is tested (`xi(0)` was tested before the loop, and the chain
+    /// shift moves tested values); the per-lane scan, in the order state, gain, input,
+    /// runs only when the test fires, and stops the lanes out of bounds at step `k`.
+    #[inline(always)]
+    fn check(
+        &self,
+        k: usize,
+        step: &ControlStep<Lanes<L>>,
+        xi: &[Lanes<L>],
+        eta: &[Lanes<L>],
+        live: &mut [u64; L],
+        lanes: &mut LaneState<'_, L>,
+    ) {
         let mut worst = Worst::new();
-        worst.values(&xi[fresh..]);
-        worst.values(&eta);
-        if k == 0 || !gain_constant {
+        worst.values(&xi[self.fresh..]);
+        worst.values(eta);
+        if k == 0 || !self.gain_constant {
             worst.gain(&step.g);
         }
         worst.values(&[step.u]);
-        if worst.any_above(limit, &live) {
+        if worst.any_above(self.limit, live) {
+            let threshold = self.sc.threshold;
             for l in 0..L {
-                if alive[l] {
-                    let why = state_violation(&xi, &eta, l, sc.threshold)
-                        .or_else(|| input_violation(step.g.0[l], step.u.0[l], sc.threshold));
+                if lanes.alive[l] {
+                    let why = state_violation(xi, eta, l, threshold)
+                        .or_else(|| input_violation(step.g.0[l], step.u.0[l], threshold));
                     if let Some(why) = why {
-                        stop(&mut divergence[l], &mut alive[l], k, why);
+                        stop(&mut lanes.divergence[l], &mut lanes.alive[l], k, why);
                     }
                 }
             }
-            live = live_mask(alive);
+            *live = live_mask(lanes.alive);
         }
+    }
 
-        // 4. The disturbance terms, summed per channel.
+    /// Disturb: step `k`'s disturbance terms, summed per channel; returns the matched
+    /// one `d(k)` and leaves the others in `chain_add` and `eta_add`.
+    #[inline(always)]
+    fn disturb(
+        &self,
+        k: usize,
+        dist: &mut DisturbanceLanes<L>,
+        chain_add: &mut [Lanes<L>],
+        eta_add: &mut [Lanes<L>],
+    ) -> Lanes<L> {
+        let zero = Lanes::<L>::splat(0.0);
         let mut matched = zero;
-        if unmatched {
+        if self.unmatched {
             chain_add.fill(zero);
             eta_add.fill(zero);
         }
-        for (j, term) in sc.disturbance.terms.iter().enumerate() {
-            let v = dist.sample(&sc.disturbance, j, &rng, runs, k);
-            match term.channel {
-                Channel::Matched => matched = matched + v,
-                Channel::Chain(i) => chain_add[i - 1] = chain_add[i - 1] + v,
-                Channel::Eta(i) => eta_add[i - 1] = eta_add[i - 1] + v,
+        // The first term outside the loop over the others: in front of a loop over the
+        // terms the compiler computes what every kind of process would need from `k`
+        // (`simulate` +10 %), and a disturbance of one term (the usual case, W1 and
+        // `simulate`) now never enters the loop.
+        let terms = &self.sc.disturbance.terms;
+        if !terms.is_empty() {
+            self.add_term(k, 0, dist, &mut matched, chain_add, eta_add);
+            for j in 1..terms.len() {
+                self.add_term(k, j, dist, &mut matched, chain_add, eta_add);
             }
         }
+        matched
+    }
 
-        // 5. Recording (state before the step, as everywhere in the paper).
-        let yd = sc.reference.at(k);
-        if recording {
-            for (l, rec) in recorders.iter_mut().enumerate() {
-                if let Some(tr) = rec {
-                    tr.y_ref[k] = yd;
-                    tr.d[k] = matched.0[l];
-                    if alive[l] {
-                        for (slot, x) in tr.x[k * r..(k + 1) * r].iter_mut().zip(xi.iter()) {
-                            *slot = x.0[l];
-                        }
-                        for (slot, e) in tr.eta[k * m..(k + 1) * m].iter_mut().zip(eta.iter()) {
-                            *slot = e.0[l];
-                        }
-                        tr.y[k] = xi[0].0[l];
-                        tr.u[k] = step.u.0[l];
-                        tr.s[k] = step.s.0[l];
-                        tr.s_bar[k] = step.s_bar.0[l];
-                    }
-                }
-            }
+    /// Adds term `j`'s value at step `k` to its channel's sum.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn add_term(
+        &self,
+        k: usize,
+        j: usize,
+        dist: &mut DisturbanceLanes<L>,
+        matched: &mut Lanes<L>,
+        chain_add: &mut [Lanes<L>],
+        eta_add: &mut [Lanes<L>],
+    ) {
+        let disturbance = &self.sc.disturbance;
+        let v = dist.sample(disturbance, j, &self.rng, self.runs, k);
+        match disturbance.terms[j].channel {
+            Channel::Matched => *matched = *matched + v,
+            Channel::Chain(i) => chain_add[i - 1] = chain_add[i - 1] + v,
+            Channel::Eta(i) => eta_add[i - 1] = eta_add[i - 1] + v,
         }
+    }
 
-        // 6. Metrics (lane-wise; a stopped lane's values are discarded at the end).
-        let u = step.u;
-        metrics.update(k, xi[0] - yd, step.s, u, &eta);
-
-        // 7. The plant, eq. (1): shift the output chain, x_r(k+1) = f + g u + d_gain d(k).
-        let (f, g) = plant.drift_gain(&xi, &eta);
-        plant.internal(&xi, &eta, &mut eta_next);
+    /// Advance: the plant, eq. (1): shift the output chain,
+    /// `x_r(k+1) = f + g u(k) + d_gain d(k)`, step the internal dynamics, and add the
+    /// unmatched disturbance.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn advance<E: Buf<L>>(
+        &self,
+        u: Lanes<L>,
+        matched: Lanes<L>,
+        xi: &mut [Lanes<L>],
+        eta: &mut E,
+        eta_next: &mut E,
+        chain_add: &[Lanes<L>],
+        eta_add: &[Lanes<L>],
+    ) {
+        let (r, m) = (xi.len(), eta.len());
+        let (f, g) = self.plant.drift_gain(xi, eta);
+        self.plant.internal(xi, eta, eta_next);
         for i in 0..r - 1 {
             xi[i] = xi[i + 1];
         }
-        xi[r - 1] = g.mul_add(u, d_gain.mul_add(matched, f));
-        std::mem::swap(&mut eta, &mut eta_next);
-        if unmatched {
+        xi[r - 1] = g.mul_add(u, self.d_gain.mul_add(matched, f));
+        std::mem::swap(eta, eta_next);
+        if self.unmatched {
             for i in 0..r - 1 {
                 xi[i] = xi[i] + chain_add[i];
             }
@@ -185,10 +310,40 @@ pub(super) fn step_loop<
                 eta[i] = eta[i] + eta_add[i];
             }
         }
+    }
+}
 
-        if !recording && live.iter().all(|&m| m == 0) {
-            break;
+/// Record: step `k`'s rows of the recorded lanes' trajectories, the state before the
+/// step as everywhere in the paper (a stopped lane's rows stay NaN); `yd = y_d(k)`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn record<const L: usize>(
+    k: usize,
+    yd: f64,
+    step: &ControlStep<Lanes<L>>,
+    matched: Lanes<L>,
+    xi: &[Lanes<L>],
+    eta: &[Lanes<L>],
+    alive: &[bool; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) {
+    let (r, m) = (xi.len(), eta.len());
+    for (l, rec) in recorders.iter_mut().enumerate() {
+        if let Some(tr) = rec {
+            tr.y_ref[k] = yd;
+            tr.d[k] = matched.0[l];
+            if alive[l] {
+                for (slot, x) in tr.x[k * r..(k + 1) * r].iter_mut().zip(xi.iter()) {
+                    *slot = x.0[l];
+                }
+                for (slot, e) in tr.eta[k * m..(k + 1) * m].iter_mut().zip(eta.iter()) {
+                    *slot = e.0[l];
+                }
+                tr.y[k] = xi[0].0[l];
+                tr.u[k] = step.u.0[l];
+                tr.s[k] = step.s.0[l];
+                tr.s_bar[k] = step.s_bar.0[l];
+            }
         }
     }
-    metrics.finish(steps)
 }
