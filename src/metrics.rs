@@ -262,14 +262,14 @@ impl<V: Real> Accumulate<V> for MetricsAcc<V> {
     }
 }
 
-/// Steps a [`BlockedMetrics`] buffers before taking them in (W1, one batch of 32
-/// runs: 230 us per batch unbuffered, 219 / 217 / 216 us with 4 / 8 / 16).
+/// Steps a [`BlockedMetrics`] buffers before taking them in: longer blocks measured
+/// barely faster, with larger buffers (`benchmarks/RESULTS.md`, round 5).
 pub const BLOCK: usize = 8;
 
 /// Lanes per group of a [`BlockedMetrics`] in the engine: one AVX-512 register (two
-/// AVX2 ones: there too the blocked metrics measured faster, 426 -> 412 us per W1 batch).
-/// The engine's builds share it: a const generic per build changed the AVX-512 loop's
-/// code for the worse (217 -> 227 us per batch, with the same operations).
+/// AVX2 ones: there too the blocked metrics measured faster). The engine's builds share
+/// it: a const generic per build changed the AVX-512 loop's code for the worse, with the
+/// same operations (`benchmarks/RESULTS.md`, round 5).
 pub const GROUP: usize = 8;
 
 /// The metrics of a batch of `L` runs, taken in [`BLOCK`] steps at a time and `W` lanes
