@@ -11,6 +11,7 @@
 
 use super::registry::with_law;
 use super::{ControlStep, Controller, MemoryState, Observation};
+use crate::engine::dispatch::{widest_build, Build};
 use crate::error::{Error, Result};
 use crate::lanes::{Lanes, Real};
 use crate::plant::{BuiltinPlant, Plant};
@@ -293,24 +294,19 @@ where
         reference: Preview,
         u: &mut [f64],
     ) -> Result<()> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if self.lanes >= GROUP && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
-                // SAFETY: the CPU supports these AVX-512 subsets, checked just above.
-                return unsafe { self.step_lanes_avx512(xi, eta, reference, u) };
-            }
-            if has!("avx2") && has!("fma") {
-                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.step_lanes_avx2(xi, eta, reference, u) };
-            }
+        match widest_build(self.lanes) {
+            // SAFETY: `widest_build` chose these builds because the CPU supports them.
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx512 => unsafe { self.step_lanes_avx512(xi, eta, reference, u) },
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx2 => unsafe { self.step_lanes_avx2(xi, eta, reference, u) },
+            _ => self.step_lanes_portable(xi, eta, reference, u),
         }
-        self.step_lanes_portable(xi, eta, reference, u)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    unsafe fn step_lanes_avx512(
+    fn step_lanes_avx512(
         &mut self,
         xi: &[f64],
         eta: &[f64],
@@ -322,7 +318,7 @@ where
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn step_lanes_avx2(
+    fn step_lanes_avx2(
         &mut self,
         xi: &[f64],
         eta: &[f64],

@@ -1,0 +1,87 @@
+//! The builds of the batch for the CPU it runs on. On x86-64 the same code is also
+//! compiled with AVX2 + FMA and with AVX-512 enabled, and the widest the CPU has is
+//! chosen at run time. All builds do the same IEEE operations in the same order: fused
+//! multiply-adds are written out (`Real::mul_add`, correctly rounded everywhere; the
+//! portable build calls libm's `fma`) and the compiler forms none of its own (Rust does
+//! not contract `a * b + c`), so the results are identical. Everything the loop calls
+//! is `#[inline(always)]`: a function compiled on its own, for the baseline CPU, would
+//! turn each multiply-add into a library call.
+
+use super::{batch, BatchOutput, Study, Trajectory};
+use crate::control::Controller;
+
+/// The builds a lane loop is compiled in (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Build {
+    /// 512-bit vectors (x86-64 with AVX-512F/DQ/VL).
+    Avx512,
+    /// 256-bit vectors with FMA (x86-64 with AVX2 and FMA).
+    Avx2,
+    /// The baseline CPU of the target.
+    Portable,
+}
+
+/// The widest build this CPU runs, for a loop over `lanes` lanes: 512-bit registers only
+/// pay for batches that fill them (a single run is latency-bound and measured slower
+/// with them).
+#[inline]
+pub(crate) fn widest_build(lanes: usize) -> Build {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if lanes >= 8 && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
+            return Build::Avx512;
+        }
+        if has!("avx2") && has!("fma") {
+            return Build::Avx2;
+        }
+    }
+    let _ = lanes;
+    Build::Portable
+}
+
+/// Advances the runs `runs` (one per lane) through the whole scenario in lock-step, in
+/// the widest build the CPU has (see the module doc). `recorders[l]`, when given,
+/// receives lane `l`'s trajectory.
+pub fn run_batch<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) -> BatchOutput<L> {
+    match widest_build(L) {
+        // SAFETY: `widest_build` chose these builds because the CPU supports them.
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx512 => unsafe { run_batch_avx512(study, runs, recorders) },
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx2 => unsafe { run_batch_avx2(study, runs, recorders) },
+        _ => run_batch_portable(study, runs, recorders),
+    }
+}
+
+/// One function per build, each [`batch::run`] compiled with the given attributes.
+macro_rules! builds {
+    ($($(#[$attr:meta])* fn $name:ident;)*) => {$(
+        $(#[$attr])*
+        pub(super) fn $name<C: Controller, const L: usize>(
+            study: &Study<C>,
+            runs: &[u64; L],
+            recorders: &mut [Option<&mut Trajectory>; L],
+        ) -> BatchOutput<L> {
+            batch::run(study, runs, recorders)
+        }
+    )*};
+}
+
+builds! {
+    /// The baseline CPU's build (inlined into [`run_batch`]).
+    #[inline(always)]
+    fn run_batch_portable;
+    /// 256-bit vectors with FMA (4 lanes of f64 per register).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn run_batch_avx2;
+    /// 512-bit vectors (8 lanes of f64 per register).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn run_batch_avx512;
+}
