@@ -16,18 +16,36 @@ pub enum Process {
     /// `d(k) = value`.
     Constant(f64),
     /// White Gaussian: `d(k) = mean + std * n(k)`, fresh every step.
-    Gaussian { mean: f64, std: f64 },
-    /// White uniform on `[low, high)`, fresh every step.
-    Uniform { low: f64, high: f64 },
+    Gaussian {
+        /// Mean of `d(k)`.
+        mean: f64,
+        /// Standard deviation of `d(k)`, `>= 0`.
+        std: f64,
+    },
+    /// White uniform on `(low, high)`, fresh every step.
+    Uniform {
+        /// Lower end.
+        low: f64,
+        /// Upper end, `>= low` (`low == high` is the constant `low`).
+        high: f64,
+    },
     /// `d(k) = amplitude * sin(2 pi k / period + phase)`, `period` in steps; `phase = None`
-    /// draws a phase uniformly in `[0, 2 pi)` per run.
+    /// draws a phase uniformly in `(0, 2 pi)` per run.
     Sine {
+        /// Amplitude, in the units of `d`.
         amplitude: f64,
+        /// Period in steps (`> 0`, need not be an integer).
         period: f64,
+        /// Phase at `k = 0` (rad); `None`: drawn per run.
         phase: Option<f64>,
     },
     /// `d(0) = 0`, `d(k+1) = clip(d(k) + step_std * n(k), -bound, bound)`.
-    RandomWalk { step_std: f64, bound: f64 },
+    RandomWalk {
+        /// Standard deviation of one step's increment, `>= 0`.
+        step_std: f64,
+        /// The walk is clipped to `[-bound, bound]`, `bound > 0` (`inf`: unbounded).
+        bound: f64,
+    },
     /// The same samples for every run; must cover every step.
     Sequence(Vec<f64>),
 }
@@ -46,13 +64,16 @@ pub enum Channel {
 /// One term of a disturbance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Term {
+    /// The term's `d(k)`.
     pub process: Process,
+    /// The equation it is added to.
     pub channel: Channel,
 }
 
 /// A sum of terms. The empty sum is no disturbance.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Disturbance {
+    /// The terms, each drawing from its own stream (`stream::DISTURBANCE + j` for term `j`).
     pub terms: Vec<Term>,
 }
 

@@ -14,60 +14,88 @@ pub enum Error {
     /// A scalar outside its allowed range (or not finite).
     #[error("{name} must be {allowed}, got {got}")]
     OutOfRange {
+        /// The argument, as the user wrote it (`gamma`, `ShipCourse.T`).
         name: String,
+        /// The allowed range, as a phrase (`in the open interval (-1, 1)`).
         allowed: String,
+        /// The value given.
         got: f64,
     },
     /// A value that is not a number outside a range but none of the allowed ones
     /// (a name the plant does not have, a name given twice).
     #[error("{name} must be {allowed}, got {got}")]
     Invalid {
+        /// The argument.
         name: String,
+        /// The allowed values, as a phrase.
         allowed: String,
+        /// The value given, as text.
         got: String,
     },
     /// An array of the wrong length.
     #[error("{name} has length {got}, but {expected}")]
     Length {
+        /// The array.
         name: String,
+        /// What its length must be and why, as a phrase (the message's second half).
         expected: String,
+        /// Its actual length.
         got: usize,
     },
     /// An array holding NaN or infinity.
     #[error("{name} must be finite, but entry {index} is {value}")]
     NonFinite {
+        /// The array.
         name: String,
+        /// The first non-finite entry (0-based).
         index: usize,
+        /// That entry's value (NaN or infinite).
         value: f64,
     },
-    /// `Lambda` whose polynomial `H(z)` of eq. (3) is not Schur. `lam` and `poly` are
-    /// shortened for long `lam`; `root` names the offending root where it was located.
+    /// `Lambda` whose polynomial `H(z)` of eq. (3) is not Schur. The message shortens
+    /// a long `lam`; the field keeps it whole.
     #[error(
         "lam = {} gives H(z) = {poly}, which is not Schur: {root}, but every root must \
          lie strictly inside the unit circle (|z| < 1)",
         crate::surface::shown(.lam)
     )]
     NotSchur {
+        /// The rejected `Lambda = [lambda_1 ... lambda_{r-1}]`, every entry.
         lam: Vec<f64>,
+        /// `H(z)` written out (the middle terms elided for a long `lam`).
         poly: String,
+        /// The clause naming the largest root and its modulus, or saying why no root
+        /// was located (degree above the root finder's limit, no convergence).
         root: String,
     },
     /// A parameter name the plant does not have.
     #[error("{plant} has no parameter {name:?}; its parameters are {allowed}")]
     UnknownParameter {
+        /// The plant's kind (`ShipCourse`, `Expression`, `PythonPlant`).
         plant: String,
+        /// The name asked for.
         name: String,
+        /// The plant's parameter names, comma-separated.
         allowed: String,
     },
     /// A plant kind that does not exist.
     #[error("unknown plant kind {kind:?}; the built-in plants are {allowed}")]
-    UnknownPlant { kind: String, allowed: String },
+    UnknownPlant {
+        /// The kind asked for.
+        kind: String,
+        /// The built-in kinds, comma-separated.
+        allowed: String,
+    },
     /// An expression of a user-defined plant that does not parse or names unknown things.
     #[error("{name} = {text:?}: at position {position}: {problem}")]
     Expression {
+        /// Which expression (`f`, `g`, `p[0]`, `dgain`).
         name: String,
+        /// The source: whole if short, else a window around `position`.
         text: String,
+        /// Where the problem is: a character index (0-based) into the whole source.
         position: usize,
+        /// What is wrong there (`unknown name "z" (known: ...)`).
         problem: String,
     },
     /// Two objects that must agree in shape do not: plant and model, plant and
@@ -103,6 +131,7 @@ pub enum Error {
     Internal(String),
 }
 
+/// The crate's result type: every fallible function fails with an [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {

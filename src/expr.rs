@@ -17,28 +17,46 @@ pub const MAX_STACK: usize = 32;
 /// One-argument functions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fn1 {
+    /// `sin(a)`, `a` in radians.
     Sin,
+    /// `cos(a)`, `a` in radians.
     Cos,
+    /// `tan(a)`, `a` in radians.
     Tan,
+    /// `asin(a)`, in `[-pi/2, pi/2]`; NaN outside `[-1, 1]`.
     Asin,
+    /// `acos(a)`, in `[0, pi]`; NaN outside `[-1, 1]`.
     Acos,
+    /// `atan(a)`, in `(-pi/2, pi/2)`.
     Atan,
+    /// `sinh(a)`.
     Sinh,
+    /// `cosh(a)`.
     Cosh,
+    /// `tanh(a)`.
     Tanh,
+    /// `exp(a)`.
     Exp,
+    /// `log(a)`: the natural logarithm; NaN for `a < 0`.
     Log,
+    /// `sqrt(a)`; NaN for `a < 0`.
     Sqrt,
+    /// `abs(a)`.
     Abs,
+    /// `sign(a)`: `-1`, `0` or `1` (`sign(0) = 0`, NaN stays NaN), as in [`Real::sign`].
     Sign,
 }
 
 /// Two-argument functions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fn2 {
+    /// `atan2(a, b)`: the angle of the point `(b, a)`, in `[-pi, pi]`.
     Atan2,
+    /// `min(a, b)` (the other one if either is NaN, as `f64::min`).
     Min,
+    /// `max(a, b)` (the other one if either is NaN, as `f64::max`).
     Max,
+    /// `pow(a, b) = a^b` by `powf`, whatever `b` is (unlike `^` with a small integer literal).
     Pow,
 }
 
@@ -68,9 +86,13 @@ const FUNCTIONS2: [(&str, Fn2); 4] = [
 /// A value an instruction reads directly.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Operand {
+    /// A literal number, or `pi` / `e`.
     Const(f64),
+    /// State `x_{i+1}` of `xi` (the name `x1` is `Xi(0)`).
     Xi(usize),
+    /// Internal state `eta_{i+1}` (the name `eta1` is `Eta(0)`).
     Eta(usize),
+    /// The `j`-th named parameter of the [`Scope`] (0-based).
     Param(usize),
     /// A value computed from parameters and constants only, once per batch (see [`Program::prepare`]).
     Hoisted(usize),
@@ -96,9 +118,13 @@ impl Operand {
 /// The four arithmetic operators.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Arith {
+    /// `a + b`.
     Add,
+    /// `a - b`.
     Sub,
+    /// `a * b`.
     Mul,
+    /// `a / b`.
     Div,
 }
 
@@ -117,7 +143,9 @@ impl Arith {
 /// One instruction of a compiled expression (a stack machine).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Instr {
+    /// Pushes the operand's value.
     Push(Operand),
+    /// `-a` of the value on top of the stack (unary minus).
     Neg,
     /// `a op b` of the two values on top of the stack.
     Arith(Arith),
@@ -126,11 +154,15 @@ pub enum Instr {
     /// operation on the same values, so the same bits; for 32 lanes each push and pop
     /// moves 256 bytes).
     ArithWith(Arith, Operand),
+    /// `a ^ b` of the two values on top of the stack, by `powf` (a non-integer or large
+    /// exponent, or one that is not a literal).
     Pow,
     /// `a ^ n` for a literal integer `n`, `|n| <= 16`, by repeated multiplication
     /// (`x^3 = (x*x)*x`, as a hand-written model would compute it, and far cheaper than `powf`).
     PowI(i32),
+    /// `f(a)` of the value on top of the stack.
     Call1(Fn1),
+    /// `f(a, b)` of the two values on top of the stack (`b` on top).
     Call2(Fn2),
 }
 
@@ -160,6 +192,9 @@ pub struct Scope<'a> {
     pub r: usize,
     /// `eta1 .. eta_m` for `i <= m`.
     pub eta_dim: usize,
+    /// The parameter names, in the order of the values the program is evaluated with
+    /// (they shadow `pi`, `e`, `x<i>` and `eta<i>`; [`ExpressionPlant`](crate::plant::ExpressionPlant)
+    /// rejects such names).
     pub params: &'a [String],
 }
 

@@ -23,6 +23,7 @@ pub trait Real:
     + Mul<f64, Output = Self>
     + Div<f64, Output = Self>
 {
+    /// `v` in every lane (a constant of the equations, or a fresh accumulator).
     fn splat(v: f64) -> Self;
     /// How many runs one value holds.
     const WIDTH: usize;
@@ -30,21 +31,37 @@ pub trait Real:
     fn lane(&self, l: usize) -> f64;
     /// Sets run `l`'s value.
     fn set_lane(&mut self, l: usize, v: f64);
+    /// Sine (radians), lane-wise `f64::sin`; likewise for the functions below.
     fn sin(self) -> Self;
+    /// Cosine (radians).
     fn cos(self) -> Self;
+    /// Hyperbolic tangent.
     fn tanh(self) -> Self;
+    /// Tangent (radians).
     fn tan(self) -> Self;
+    /// Arcsine, in `[-pi/2, pi/2]` (NaN outside `[-1, 1]`).
     fn asin(self) -> Self;
+    /// Arccosine, in `[0, pi]` (NaN outside `[-1, 1]`).
     fn acos(self) -> Self;
+    /// Arctangent, in `(-pi/2, pi/2)`.
     fn atan(self) -> Self;
+    /// Hyperbolic sine.
     fn sinh(self) -> Self;
+    /// Hyperbolic cosine.
     fn cosh(self) -> Self;
+    /// `e^self`.
     fn exp(self) -> Self;
+    /// Natural logarithm (NaN where negative).
     fn ln(self) -> Self;
+    /// The angle of the point `(x, self)`, in `[-pi, pi]` (`self` is the ordinate).
     fn atan2(self, x: Self) -> Self;
+    /// `self^e` for a real exponent.
     fn powf(self, e: Self) -> Self;
+    /// The smaller of the two (the other one if either is NaN, as `f64::min`).
     fn min(self, other: Self) -> Self;
+    /// Absolute value.
     fn abs(self) -> Self;
+    /// Square root (NaN where negative).
     fn sqrt(self) -> Self;
     /// The larger of the two (the other one if either is NaN, as `f64::max`).
     fn max(self, other: Self) -> Self;
@@ -61,6 +78,7 @@ pub trait Real:
 
 /// A coefficient of equations over `V`: a `V` (one value per lane), or a [`Splat`].
 pub trait Coefficient<V>: Copy {
+    /// The coefficient as a `V`, where an equation uses it.
     fn value(self) -> V;
 }
 

@@ -25,12 +25,16 @@ pub struct RunControl {
 /// What a study returns, in run order.
 #[derive(Debug, Clone)]
 pub struct MonteCarloOutput {
+    /// Each run's metrics, one per run from `first_run` on ([`RunMetrics::default`]
+    /// for a run a cancelled study skipped).
     pub metrics: Vec<RunMetrics>,
-    /// Row-major `(runs, n_params)`: each run's true plant parameters.
+    /// Row-major `(runs, n_params)`: each run's true plant parameters (NaN for a skipped
+    /// run; empty for a plant without parameters).
     pub params: Vec<f64>,
     /// `(run index, trajectory)` for each recorded run, by run index.
     pub trajectories: Vec<(u64, Trajectory)>,
-    /// True if the study was cancelled before every run finished.
+    /// True if [`RunControl::cancel`] was set by the end of the study: batches not yet
+    /// started then were skipped (possibly none, if it came after the last one).
     pub cancelled: bool,
 }
 

@@ -45,6 +45,7 @@ pub mod stream {
     pub const PARAMETER: u32 = 0x300;
     /// Initial-state spread of `xi_i` (`X0 + i`) and `eta_i` (`ETA0 + i`).
     pub const X0: u32 = 0x400;
+    /// Initial-state spread of `eta_i`: `ETA0 + i` (see [`X0`]).
     pub const ETA0: u32 = 0x500;
 }
 
@@ -104,6 +105,7 @@ pub fn philox4x32_lanes<const L: usize>(ctr: [[u64; L]; 4], key: [u32; 2]) -> [[
 }
 
 impl Rng {
+    /// The source keyed by a study's `seed` (the 64 bits are Philox's key).
     pub fn new(seed: u64) -> Self {
         Rng {
             key: [seed as u32, (seed >> 32) as u32],

@@ -11,11 +11,14 @@ use crate::uncertainty::Uncertainty;
 /// A scalar signal over steps: a constant or samples (indexed by step).
 #[derive(Debug, Clone, Copy)]
 pub enum Signal<'a> {
+    /// The same value at every step.
     Constant(f64),
+    /// `samples[k]` at step `k`; validated to cover the steps a run reads.
     Samples(&'a [f64]),
 }
 
 impl Signal<'_> {
+    /// The value at step `k` (panics past the samples: call [`Signal::validate`] first).
     #[inline(always)]
     pub fn at(&self, k: usize) -> f64 {
         match self {
@@ -53,14 +56,19 @@ pub struct Scenario<'a> {
     pub disturbance: Disturbance,
     /// Standard deviation of white Gaussian noise on each measured `xi_i` (0 = none).
     pub measurement_noise: f64,
-    /// `xi(0)`, and per component the half-width of a uniform spread around it (empty = none).
+    /// `xi(0) = [y(0) .. y(r-1)]`, length `r`: every run's nominal initial state.
     pub x0: Vec<f64>,
+    /// Per component of `x0`, the half-width `w_i` of a uniform spread: each run starts
+    /// from `x0_i + w_i U(-1, 1)` (empty = none).
     pub x0_spread: Vec<f64>,
-    /// `eta(0)` and its spread, likewise.
+    /// `eta(0)`, length `eta_dim`: the nominal initial internal state.
     pub eta0: Vec<f64>,
+    /// The spread of `eta0`, as `x0_spread` is of `x0`.
     pub eta0_spread: Vec<f64>,
     /// Per-run draws of true plant parameters, by parameter index.
     pub uncertainty: Vec<(usize, Uncertainty)>,
+    /// Key of every random draw ([`crate::random::Rng`]): with the run index, it fixes
+    /// a run's disturbance, noise, initial state and parameters.
     pub seed: u64,
     /// Metrics cover `k in [transient, steps)` (some the whole run).
     pub transient: usize,

@@ -17,6 +17,8 @@ pub enum Uncertainty {
 }
 
 impl Uncertainty {
+    /// Checks the spread (finite and `>= 0`) or the values (non-empty, finite) for the
+    /// plant parameter named `param` (named `uncertainty["param"]` in the error).
     pub fn validate(&self, param: &str) -> Result<()> {
         let bad = |allowed: &str, got: f64| {
             Err(Error::out_of_range(

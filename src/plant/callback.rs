@@ -12,8 +12,11 @@ use crate::lanes::Real;
 
 /// The equations of a plant, evaluated for one run.
 pub trait PlantCallbacks: Send + Sync + Debug {
+    /// Relative degree `r >= 1` (length of `xi`), as in [`Plant::r`].
     fn r(&self) -> usize;
+    /// Dimension of the internal state `eta`, as in [`Plant::eta_dim`].
     fn eta_dim(&self) -> usize;
+    /// The parameter names; `params` of the other methods holds their values in this order.
     fn param_names(&self) -> &[String];
     /// `f(xi, eta)`; NaN if the callback failed.
     fn f(&self, xi: &[f64], eta: &[f64], params: &[f64]) -> f64;
@@ -21,7 +24,8 @@ pub trait PlantCallbacks: Send + Sync + Debug {
     fn g(&self, xi: &[f64], eta: &[f64], params: &[f64]) -> f64;
     /// `p(xi, eta)` into `out`; NaN entries if the callback failed.
     fn p(&self, xi: &[f64], eta: &[f64], params: &[f64], out: &mut [f64]);
-    /// The disturbance gain for these parameters.
+    /// The gain with which `d(k)` enters `x_r(k+1)`, for these parameters (as
+    /// [`Plant::disturbance_gain`]); NaN if the callback failed.
     fn dgain(&self, params: &[f64]) -> f64;
 }
 
@@ -38,7 +42,7 @@ impl<V: PartialEq> PartialEq for CallbackPlant<V> {
     }
 }
 
-/// Copies lane `l` of each value into `out` (at most 16 entries per state vector).
+/// Copies lane `l` of each value into `out` (at most [`MAX_CALLBACK_DIM`] entries).
 #[inline]
 fn gather<V: Real>(values: &[V], l: usize, out: &mut [f64]) {
     for (o, v) in out.iter_mut().zip(values) {
@@ -50,6 +54,9 @@ fn gather<V: Real>(values: &[V], l: usize, out: &mut [f64]) {
 pub const MAX_CALLBACK_DIM: usize = 32;
 
 impl CallbackPlant {
+    /// The plant with parameter values `params` (in the order of
+    /// [`PlantCallbacks::param_names`]), checked: `r >= 1`, `r`, `eta_dim` and the
+    /// number of parameters at most [`MAX_CALLBACK_DIM`], every value finite.
     pub fn new(callbacks: Arc<dyn PlantCallbacks>, params: Vec<f64>) -> Result<Self> {
         let dims = [callbacks.r(), callbacks.eta_dim(), params.len()];
         if callbacks.r() == 0 {
@@ -67,6 +74,7 @@ impl CallbackPlant {
         Ok(plant)
     }
 
+    /// Parameter names, in the callbacks' order.
     pub fn param_names(&self) -> Vec<&str> {
         self.callbacks
             .param_names()
@@ -75,10 +83,12 @@ impl CallbackPlant {
             .collect()
     }
 
+    /// Parameter values, in the order of [`CallbackPlant::param_names`].
     pub fn param_values(&self) -> Vec<f64> {
         self.params.clone()
     }
 
+    /// Every parameter must be finite (named `PythonPlant.<name>` in the error).
     pub fn validate_values(&self, values: &[f64]) -> Result<()> {
         for (name, v) in self.callbacks.param_names().iter().zip(values) {
             crate::error::finite(&format!("PythonPlant.{name}"), *v)?;
@@ -86,6 +96,8 @@ impl CallbackPlant {
         Ok(())
     }
 
+    /// The same callbacks with other parameter values (e.g. one per lane). Not
+    /// validated: see [`CallbackPlant::with_params`].
     pub fn with_values<V: Copy>(&self, values: &[V]) -> CallbackPlant<V> {
         CallbackPlant {
             callbacks: Arc::clone(&self.callbacks),
@@ -93,6 +105,7 @@ impl CallbackPlant {
         }
     }
 
+    /// A copy with the named parameters changed, validated.
     pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
         let names = self.callbacks.param_names();
         let mut values = self.params.clone();

@@ -118,6 +118,7 @@ impl ExpressionPlant {
         self.model.param_names.iter().map(String::as_str).collect()
     }
 
+    /// Parameter values, in the order of [`ExpressionPlant::param_names`].
     pub fn param_values(&self) -> Vec<f64> {
         self.params.clone()
     }

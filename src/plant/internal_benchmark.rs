@@ -9,14 +9,26 @@ use crate::lanes::Real;
 /// `eta1(k+1) = c1 eta1 + c2 sin(x2)`, `eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InternalBenchmark<V = f64> {
+    /// Weight `a1` of `sin(x1)` in the drift `f`.
     pub a1: V,
+    /// Weight `a2` of `x2` in the drift `f`.
     pub a2: V,
+    /// Weight `a3` of `tanh(eta1)` in the drift `f`: how the internal state feeds back
+    /// into the output chain.
     pub a3: V,
+    /// Constant part `b0` of the input gain `g`.
     pub b0: V,
+    /// State-dependent part `b1` of the input gain `g` (the weight of `1/(1 + x1^2)`):
+    /// `g` lies between `b0` and `b0 + b1`, so it stays away from 0 (the paper's
+    /// `g != 0`) when both are nonzero and of one sign.
     pub b1: V,
+    /// Pole `c1` of `eta1`'s own dynamics (`|c1| < 1` for ISS).
     pub c1: V,
+    /// Coupling `c2` of `sin(x2)` into `eta1`.
     pub c2: V,
+    /// Pole `c3` of `eta2`'s own dynamics (`|c3| < 1` for ISS).
     pub c3: V,
+    /// Coupling `c4` of `eta1 x1/(1 + x1^2)` into `eta2`.
     pub c4: V,
 }
 

@@ -134,13 +134,19 @@ pub(crate) fn finite_param(kind: &str, name: &str, value: f64) -> Result<()> {
 /// that must list every model (construction by kind name, per-kind dispatch), once.
 macro_rules! builtin_plants {
     ($($model:ident),+ $(,)?) => {
-        /// The plants the engine runs, as one type: the built-in models and user-defined
-        /// expression plants. Over `f64` it is one plant with validated named parameters;
-        /// over lanes, a batch of plants of one kind with per-run parameters.
+        /// The plants the engine runs, as one type: the built-in models, user-defined
+        /// expression plants and callback plants. Over `f64` it is one plant with
+        /// validated named parameters; over lanes, a batch of plants of one kind with
+        /// per-run parameters.
         #[derive(Debug, Clone, PartialEq)]
         pub enum BuiltinPlant<V = f64> {
-            $($model($model<V>),)+
+            $(
+                /// A built-in model (the variant's name is its kind).
+                $model($model<V>),
+            )+
+            /// A plant given by expression strings (kind `"Expression"`).
             Expression(ExpressionPlant<V>),
+            /// A plant given by host-language callbacks (kind `"PythonPlant"`).
             Callback(CallbackPlant<V>),
         }
 
@@ -173,7 +179,7 @@ macro_rules! builtin_plants {
                 plant.with_params(params)
             }
 
-            /// The model's name (`"ShipCourse"`, ..., `"Expression"`).
+            /// The model's name (`"ShipCourse"`, ..., `"Expression"`, `"PythonPlant"`).
             pub fn kind(&self) -> &'static str {
                 match self {
                     $(BuiltinPlant::$model(_) => $model::KIND,)+

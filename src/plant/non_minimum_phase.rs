@@ -10,8 +10,11 @@ use crate::lanes::Real;
 /// For `|c| > 1` the zero dynamics `eta1(k+1) = c eta1 + b y_d` are unstable.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NonMinimumPhase<V = f64> {
+    /// Weight `a` of `tanh(eta1)` in the drift `f`.
     pub a: V,
+    /// Coupling `b` of the output `x1 = y` into `eta1`.
     pub b: V,
+    /// Pole `c` of the internal dynamics: `|c| > 1` makes the plant non-minimum phase.
     pub c: V,
 }
 
