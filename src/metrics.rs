@@ -241,6 +241,8 @@ impl<V: Real> MetricsAcc<V> {
 /// How the step loop takes in its metrics: step by step ([`MetricsAcc`]: a single run,
 /// latency-bound) or in blocks ([`BlockedMetrics`]: a batch, short of registers).
 pub trait Accumulate<V> {
+    /// Empty accumulators for a window starting at `transient`, the high-pass cutoff
+    /// `hf_cutoff` in cycles per step.
     fn new(transient: usize, hf_cutoff: f64) -> Self;
     /// Adds step `k` (steps in order from 0): as [`MetricsAcc::update`].
     fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]);

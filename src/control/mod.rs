@@ -66,7 +66,7 @@ pub struct ControlStep<V> {
 ///
 /// To make a new controller available from Python and to the studies, add its entry
 /// (type, parameter struct, parameters with defaults) to
-/// [`registry::for_each_controller`] and give its type `new(params) -> Result<Self>` and
+/// `registry::for_each_controller!` and give its type `new(params) -> Result<Self>` and
 /// `params(&self)`; everything else (Python class, `params`, pickling, dispatch) is
 /// generated.
 ///

@@ -1,12 +1,12 @@
 //! The registry of built-in controllers: every controller's core type, its Python
 //! class name and its parameters (name, type, default, doc), listed once in
-//! [`for_each_controller!`]. The core builds from the list each controller's
+//! `for_each_controller!`. The core builds from the list each controller's
 //! parameter struct, [`BuiltinController`] and the dispatch to the engine
-//! ([`with_controller!`]); the bindings build the Python classes from the same list
+//! (`with_controller!`); the bindings build the Python classes from the same list
 //! (constructor with its defaults, getters, `params`, `__repr__`, pickling).
 //!
 //! Adding a controller: write its file (the type, `new(params)` with the validation,
-//! and its [`Controller`](super::Controller) implementation; see that trait's doc),
+//! and its [`Controller`] implementation; see that trait's doc),
 //! then add its entry below.
 
 use super::{Controller, ParamValue, ReachingLawSmc, Smpc};
@@ -97,7 +97,7 @@ macro_rules! declare_controllers {
         )+
 
         /// Every built-in controller, as one type. The engine is monomorphised for each
-        /// (see [`with_controller!`]), so the enum never enters the step loop.
+        /// (see `with_controller!`), so the enum never enters the step loop.
         #[derive(Debug, Clone, PartialEq)]
         pub enum BuiltinController {
             $( $(#[doc = $doc])* $variant($ty), )+

@@ -24,6 +24,7 @@ pub enum DivergenceReason {
 }
 
 impl DivergenceReason {
+    /// Every reason, in the order of `_core.DIVERGENCE_REASONS` (the Python reason codes).
     pub const ALL: [DivergenceReason; 7] = [
         DivergenceReason::NonFiniteState,
         DivergenceReason::StateBound,
@@ -34,6 +35,7 @@ impl DivergenceReason {
         DivergenceReason::InvalidParameters,
     ];
 
+    /// The reason as users read it in `diverged_reason`.
     pub fn as_str(&self) -> &'static str {
         match self {
             DivergenceReason::NonFiniteState => "non-finite state",
@@ -93,19 +95,25 @@ with_metrics!(run_metrics);
 /// reference and matched disturbance are kept).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
+    /// Steps recorded, `k = 0 .. steps - 1`.
     pub steps: usize,
+    /// The plant's relative degree (columns of `x`).
     pub r: usize,
+    /// The plant's internal dimension (columns of `eta`).
     pub eta_dim: usize,
     /// `xi(k)`, row-major `(steps, r)`.
     pub x: Vec<f64>,
     /// `eta(k)`, row-major `(steps, eta_dim)`.
     pub eta: Vec<f64>,
+    /// The output `y(k) = x_1(k)`.
     pub y: Vec<f64>,
+    /// The input `u(k)` applied.
     pub u: Vec<f64>,
     /// `s(k)`, eq. (6).
     pub s: Vec<f64>,
     /// `s_bar(k) = s(k) - s_m(k)`, eq. (9) (0 at `k = 0`).
     pub s_bar: Vec<f64>,
+    /// The reference `y_d(k)`.
     pub y_ref: Vec<f64>,
     /// The matched disturbance `d(k)` applied (before the plant's disturbance gain).
     pub d: Vec<f64>,
@@ -136,6 +144,7 @@ impl Trajectory {
 
 /// What one batch returns: metrics and drawn parameters per lane.
 pub struct BatchOutput<const L: usize> {
+    /// Lane `l`'s metrics (NaN and the reason if it stopped early).
     pub metrics: [RunMetrics; L],
     /// `params[p].0[l]`: lane `l`'s true value of plant parameter `p` (as drawn, also
     /// when invalid).

@@ -9,9 +9,13 @@ use crate::scenario::Scenario;
 
 /// One study's fixed parts: the nominal true plant, the controller's model, the controller, the scenario.
 pub struct Study<'a, C> {
+    /// The true plant at its nominal parameters (runs may draw others).
     pub plant: &'a BuiltinPlant,
+    /// The controller's model: the `f`, `g` it predicts with.
     pub model: &'a BuiltinPlant,
+    /// The control law.
     pub controller: &'a C,
+    /// Steps, reference, disturbances, draws, seed, metric window.
     pub scenario: &'a Scenario<'a>,
 }
 
