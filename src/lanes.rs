@@ -234,7 +234,7 @@ impl Real for f64 {
 /// `L` values, one per run, operated on lane by lane. Aligned to a cache line (64 bytes):
 /// otherwise a 512-bit load or store of 8 lanes straddles two lines 7 times in 8, and
 /// where buffers happen to land (which changes from process to process) moved the whole
-/// study's speed by up to 15 %.
+/// study's speed (`benchmarks/RESULTS.md`, round 3).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(64))]
 pub struct Lanes<const L: usize>(pub [f64; L]);
@@ -242,9 +242,9 @@ pub struct Lanes<const L: usize>(pub [f64; L]);
 // The lane loops below fill a fresh `Lanes` (64-byte aligned). A temporary `[f64; L]`
 // (a copy of `.0`, or an array iterator) is aligned to 8 or 16 bytes only: in the
 // batch loop such temporaries became stack slots that LLVM took apart into 128-bit
-// pieces (the Python extension's W1 loop had ~10 % more instructions for it). Starting
-// from a copy of `self` instead would copy a `Lanes<1>`'s 56 bytes of padding on every
-// operation (`simulate`: 38 -> 99 us).
+// pieces (more instructions in the Python extension's loop). Starting from a copy of
+// `self` instead would copy a `Lanes<1>`'s 56 bytes of padding on every operation, which
+// made single runs much slower (`benchmarks/RESULTS.md`, round 4).
 impl<const L: usize> Lanes<L> {
     /// Lane-wise map.
     #[inline(always)]

@@ -7,7 +7,7 @@
 //! memory, the metrics) stays in separate local variables of [`step_loop`], and each
 //! stage borrows the ones it reads or writes; only what no stage changes is gathered,
 //! in [`Ctx`]. Gathered in one struct, or reached through one, the state was kept in
-//! memory instead of registers (`simulate` +30 %: see `benchmarks/RESULTS.md`).
+//! memory instead of registers (much slower single runs: see `benchmarks/RESULTS.md`).
 
 use super::checks::{input_violation, live_mask, state_violation, stop, LaneState, Worst};
 use super::state::Buf;
@@ -246,7 +246,7 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
         }
         // The first term outside the loop over the others: in front of a loop over the
         // terms the compiler computes what every kind of process would need from `k`
-        // (`simulate` +10 %), and a disturbance of one term (the usual case, W1 and
+        // (slower single runs), and a disturbance of one term (the usual case, W1 and
         // `simulate`) now never enters the loop.
         let terms = &self.sc.disturbance.terms;
         if !terms.is_empty() {

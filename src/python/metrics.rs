@@ -14,8 +14,8 @@ use crate::metrics::{trajectory_metrics as accumulate_metrics, METRIC_COUNT};
 pub(super) use crate::metrics::METRIC_NAMES;
 
 /// The metric columns of a study, one array per metric, filled in one pass over the
-/// runs (a column at a time through function pointers cost ~10x more: 0.2 ms of a
-/// 20,000-run study).
+/// runs (a column at a time through function pointers cost several times more;
+/// `benchmarks/RESULTS.md`, round 4).
 pub(super) fn metrics_dict<'py>(
     py: Python<'py>,
     metrics: &[RunMetrics],
