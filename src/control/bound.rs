@@ -143,7 +143,6 @@ where
 struct GroupInputs {
     xi: Vec<Lanes<GROUP>>,
     eta: Vec<Lanes<GROUP>>,
-    xi_tilde: Vec<Lanes<GROUP>>,
     /// A shared preview `y_d(k) .. y_d(k + r)` as vectors.
     yd: Vec<Lanes<GROUP>>,
 }
@@ -164,8 +163,9 @@ pub struct BoundLaw<C: Controller> {
     /// The memories and steps a step computes, committed only when every lane succeeded.
     next: Memories<C>,
     next_last: Vec<ControlStep<f64>>,
-    /// `xi_tilde` of a single lane, and a group's inputs.
+    /// `xi_tilde` of a single lane and of a group, and a group's inputs.
     xi_tilde: Vec<f64>,
+    group_xi_tilde: Vec<Lanes<GROUP>>,
     group: GroupInputs,
 }
 
@@ -201,9 +201,9 @@ where
             group: GroupInputs {
                 xi: zeros(r),
                 eta: zeros(m),
-                xi_tilde: zeros(r),
                 yd: zeros(r + 1),
             },
+            group_xi_tilde: zeros(r),
             group_model: model.with_values(&shared),
             controller,
             model,
@@ -346,7 +346,7 @@ where
             memory: &self.memory.groups,
             next: &mut self.next.groups,
             last: group_last,
-            xi_tilde: &mut self.group.xi_tilde,
+            xi_tilde: &mut self.group_xi_tilde,
         };
         let singles = Work {
             first: grouped,
@@ -355,38 +355,16 @@ where
             last: single_last,
             xi_tilde: &mut self.xi_tilde,
         };
-        let (gxi, geta, gyd) = (&mut self.group.xi, &mut self.group.eta, &mut self.group.yd);
-        let c = &self.controller;
+        let (c, group) = (&self.controller, &mut self.group);
+        let io = (xi, eta, reference);
         match (&self.model, &self.group_model) {
             (BuiltinPlant::ShipCourse(ship), _) => {
-                step_group_lanes(
-                    c,
-                    &ship.splat_kernel(),
-                    groups,
-                    gxi,
-                    geta,
-                    gyd,
-                    xi,
-                    eta,
-                    reference,
-                    u,
-                )?;
-                step_single_lanes(c, &ship.kernel(), singles, xi, eta, reference, u)
+                step_group_lanes(c, &ship.splat_kernel(), groups, group, io, u)?;
+                step_single_lanes(c, &ship.kernel(), singles, io, u)
             }
             (model, group_model) => {
-                step_group_lanes(
-                    c,
-                    group_model,
-                    groups,
-                    gxi,
-                    geta,
-                    gyd,
-                    xi,
-                    eta,
-                    reference,
-                    u,
-                )?;
-                step_single_lanes(c, model, singles, xi, eta, reference, u)
+                step_group_lanes(c, group_model, groups, group, io, u)?;
+                step_single_lanes(c, model, singles, io, u)
             }
         }
     }
@@ -433,22 +411,26 @@ struct Work<'a, M, V> {
     xi_tilde: &'a mut [V],
 }
 
+/// A step's inputs: `xi` `(lanes, r)` and `eta` `(lanes, eta_dim)` row-major, the preview.
+type Inputs<'a> = (&'a [f64], &'a [f64], Preview<'a>);
+
 /// The lane groups' steps: each group's inputs gathered from the row-major arrays into
 /// [`Lanes`], one vector step of the law, the per-lane checks, the results scattered.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     controller: &C,
     model: &M,
     work: Work<'_, C::Memory<Lanes<GROUP>>, Lanes<GROUP>>,
-    gxi: &mut [Lanes<GROUP>],
-    geta: &mut [Lanes<GROUP>],
-    gyd: &mut [Lanes<GROUP>],
-    xi: &[f64],
-    eta: &[f64],
-    reference: Preview,
+    group: &mut GroupInputs,
+    (xi, eta, reference): Inputs<'_>,
     u: &mut [f64],
 ) -> Result<()> {
+    let GroupInputs {
+        xi: gxi,
+        eta: geta,
+        yd: gyd,
+        ..
+    } = group;
     let (r, m) = (controller.r(), model.eta_dim());
     // A preview shared by every lane enters as vectors, once per step.
     let shared: Option<&[Lanes<GROUP>]> = match reference {
@@ -533,9 +515,7 @@ fn step_single_lanes<C: Controller, M: Plant<f64>>(
     controller: &C,
     model: &M,
     work: Work<'_, C::Memory<f64>, f64>,
-    xi: &[f64],
-    eta: &[f64],
-    reference: Preview,
+    (xi, eta, reference): Inputs<'_>,
     u: &mut [f64],
 ) -> Result<()> {
     let (r, m) = (controller.r(), model.eta_dim());

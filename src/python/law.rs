@@ -144,6 +144,8 @@ struct Binding {
     controller: Py<PyAny>,
     model: Py<PyAny>,
     plant: Py<PyPlant>,
+    /// `None` for a single law, `Some(lanes)` for a batch (as `bind` was called).
+    batch: Option<usize>,
     xi: Vec<f64>,
     eta: Vec<f64>,
     reference: Vec<f64>,
@@ -154,12 +156,17 @@ impl Binding {
         controller: &Bound<'_, PyAny>,
         c: BuiltinController,
         model: &Bound<'_, PyAny>,
-        lanes: usize,
+        batch: Option<usize>,
     ) -> PyResult<Self> {
         let plant = model_plant(model)?;
-        let law = Box::new(BuiltinLaw::new(c, plant.get().inner.clone(), lanes)?);
+        let law = Box::new(BuiltinLaw::new(
+            c,
+            plant.get().inner.clone(),
+            batch.unwrap_or(1),
+        )?);
         Ok(Binding {
             law,
+            batch,
             controller: controller.clone().unbind(),
             model: model.clone().unbind(),
             plant: plant.unbind(),
@@ -190,18 +197,14 @@ impl Binding {
         Ok(result?)
     }
 
-    fn reduce<'py>(
-        &self,
-        py: Python<'py>,
-        batch: Option<usize>,
-    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+    fn reduce<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let rebuild = py.import("smpc_rs._pickle")?.getattr("rebuild_law")?;
         let args = PyTuple::new(
             py,
             [
                 self.controller.bind(py).clone(),
                 self.model.bind(py).clone(),
-                batch.into_pyobject(py)?,
+                self.batch.into_pyobject(py)?,
                 state_dict(py, self.law.state())?.into_any(),
             ],
         )?;
@@ -209,12 +212,7 @@ impl Binding {
     }
 
     fn repr(&self, py: Python<'_>, name: &str) -> PyResult<String> {
-        let lanes = self.law.lanes();
-        let batch = if name == "BatchLaw" {
-            format!(", batch={lanes}")
-        } else {
-            String::new()
-        };
+        let batch = self.batch.map_or(String::new(), |n| format!(", batch={n}"));
         Ok(format!(
             "{name}({}, model={}{batch}, k={})",
             self.controller.bind(py).repr()?,
@@ -224,110 +222,125 @@ impl Binding {
     }
 }
 
-/// A controller bound to its nominal model, stepped one sample at a time (see
-/// `smpc_rs.SMPC.bind`). `step` returns `u(k)`; `last`, `k`, `reset`, `state` and
-/// `set_state` give what a control loop needs around it.
-#[pyclass(module = "smpc_rs")]
-pub struct BoundLaw {
-    inner: Binding,
+/// Declares a law class: its own methods (`step`, `last`, ...) and those every law has
+/// (`k`, `reset`, `state`, `set_state`, `controller`, `model`, `r`, `eta_dim`, pickling,
+/// `repr`), over a [`Binding`].
+macro_rules! law_class {
+    ($(#[$doc:meta])* $name:ident { $($own:tt)* }) => {
+        $(#[$doc])*
+        #[pyclass(module = "smpc_rs")]
+        pub struct $name {
+            inner: Binding,
+        }
+
+        #[pymethods]
+        impl $name {
+            $($own)*
+
+            /// Steps taken since the start (or the last `reset`).
+            #[getter]
+            fn k(&self) -> u64 {
+                self.inner.law.k()
+            }
+
+            /// Starts again at `k = 0` (`s_bar(0) = 0`), every lane.
+            fn reset(&mut self) {
+                self.inner.law.reset();
+            }
+
+            /// `{"k", "memory", "last"}` (per lane): everything `set_state` needs to
+            /// continue exactly.
+            #[getter]
+            fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                state_dict(py, self.inner.law.state())
+            }
+
+            /// Continues from a `state` (of this law or one bound the same way).
+            fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+                Ok(self.inner.law.set_state(&state_from(state)?)?)
+            }
+
+            /// The controller this law was bound from.
+            #[getter]
+            fn controller(&self, py: Python<'_>) -> Py<PyAny> {
+                self.inner.controller.clone_ref(py)
+            }
+
+            /// The nominal model (the `f`, `g` the law predicts with).
+            #[getter]
+            fn model(&self, py: Python<'_>) -> Py<PyAny> {
+                self.inner.model.clone_ref(py)
+            }
+
+            /// Length of (each lane's) `xi`.
+            #[getter]
+            fn r(&self) -> usize {
+                self.inner.law.r()
+            }
+
+            /// Length of (each lane's) `eta`.
+            #[getter]
+            fn eta_dim(&self) -> usize {
+                self.inner.law.eta_dim()
+            }
+
+            fn __reduce__<'py>(
+                &self,
+                py: Python<'py>,
+            ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+                self.inner.reduce(py)
+            }
+
+            fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+                self.inner.repr(py, stringify!($name))
+            }
+        }
+    };
 }
 
-#[pymethods]
-impl BoundLaw {
-    /// `u(k)` from the measured `xi(k) = [y(k) .. y(k+r-1)]`, `eta(k)` and the reference:
-    /// a float (constant) or the preview `y_d(k), ..., y_d(k + r)` (longer previews are
-    /// allowed, extra samples ignored). A bad sample raises and leaves the law unchanged.
-    #[pyo3(signature = (xi, eta = None, reference = None))]
-    fn step(
-        &mut self,
-        py: Python<'_>,
-        xi: &Bound<'_, PyAny>,
-        eta: Option<&Bound<'_, PyAny>>,
-        reference: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<f64> {
-        let b = &mut self.inner;
-        b.xi.clear();
-        floats_into("xi", xi, &mut b.xi)?;
-        b.eta.clear();
-        if let Some(eta) = eta {
-            floats_into("eta", eta, &mut b.eta)?;
+law_class! {
+    /// A controller bound to its nominal model, stepped one sample at a time (see
+    /// `smpc_rs.SMPC.bind`). `step` returns `u(k)`; `last`, `k`, `reset`, `state` and
+    /// `set_state` give what a control loop needs around it.
+    BoundLaw {
+        /// `u(k)` from the measured `xi(k) = [y(k) .. y(k+r-1)]`, `eta(k)` and the reference:
+        /// a float (constant) or the preview `y_d(k), ..., y_d(k + r)` (longer previews are
+        /// allowed, extra samples ignored). A bad sample raises and leaves the law unchanged.
+        #[pyo3(signature = (xi, eta = None, reference = None))]
+        fn step(
+            &mut self,
+            py: Python<'_>,
+            xi: &Bound<'_, PyAny>,
+            eta: Option<&Bound<'_, PyAny>>,
+            reference: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<f64> {
+            let b = &mut self.inner;
+            b.xi.clear();
+            floats_into("xi", xi, &mut b.xi)?;
+            b.eta.clear();
+            if let Some(eta) = eta {
+                floats_into("eta", eta, &mut b.eta)?;
+            }
+            let constant = reference.map_or(Some(0.0), real);
+            if let (None, Some(preview)) = (constant, reference) {
+                b.reference.clear();
+                floats_into("reference", preview, &mut b.reference)?;
+            }
+            let mut u = [0.0];
+            b.step(py, constant, false, &mut u)?;
+            Ok(u[0])
         }
-        let constant = reference.map_or(Some(0.0), real);
-        if let (None, Some(preview)) = (constant, reference) {
-            b.reference.clear();
-            floats_into("reference", preview, &mut b.reference)?;
+
+        /// The last step as a dict `{u, s, s_bar, g}` (`None` before the first step).
+        #[getter]
+        fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+            self.inner
+                .law
+                .last()
+                .first()
+                .map(|s| step_dict(py, s))
+                .transpose()
         }
-        let mut u = [0.0];
-        b.step(py, constant, false, &mut u)?;
-        Ok(u[0])
-    }
-
-    /// The last step as a dict `{u, s, s_bar, g}` (`None` before the first step).
-    #[getter]
-    fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        self.inner
-            .law
-            .last()
-            .first()
-            .map(|s| step_dict(py, s))
-            .transpose()
-    }
-
-    /// Steps taken since the start (or the last `reset`).
-    #[getter]
-    fn k(&self) -> u64 {
-        self.inner.law.k()
-    }
-
-    /// Starts again at `k = 0` (`s_bar(0) = 0`).
-    fn reset(&mut self) {
-        self.inner.law.reset();
-    }
-
-    /// `{"k", "memory", "last"}`: everything `set_state` needs to continue exactly.
-    #[getter]
-    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        state_dict(py, self.inner.law.state())
-    }
-
-    /// Continues from a `state` (of this law or one bound the same way).
-    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        Ok(self.inner.law.set_state(&state_from(state)?)?)
-    }
-
-    /// The controller this law was bound from.
-    #[getter]
-    fn controller(&self, py: Python<'_>) -> Py<PyAny> {
-        self.inner.controller.clone_ref(py)
-    }
-
-    /// The nominal model (the `f`, `g` the law predicts with).
-    #[getter]
-    fn model(&self, py: Python<'_>) -> Py<PyAny> {
-        self.inner.model.clone_ref(py)
-    }
-
-    /// Length of `xi`.
-    #[getter]
-    fn r(&self) -> usize {
-        self.inner.law.r()
-    }
-
-    /// Length of `eta`.
-    #[getter]
-    fn eta_dim(&self) -> usize {
-        self.inner.law.eta_dim()
-    }
-
-    fn __reduce__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-        self.inner.reduce(py, None)
-    }
-
-    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        self.inner.repr(py, "BoundLaw")
     }
 }
 
@@ -337,13 +350,6 @@ fn step_dict<'py>(py: Python<'py>, s: &ControlStep<f64>) -> PyResult<Bound<'py, 
         d.set_item(k, v)?;
     }
     Ok(d)
-}
-
-/// `n` loops of one controller and model in lock-step (see `smpc_rs.SMPC.bind`): lane
-/// `i` computes exactly what a `BoundLaw` fed lane `i`'s data computes.
-#[pyclass(module = "smpc_rs")]
-pub struct BatchLaw {
-    inner: Binding,
 }
 
 /// `ob` as a row-major `(lanes, cols)` matrix appended to `out`.
@@ -371,145 +377,91 @@ fn matrix_into(
     Ok(())
 }
 
-#[pymethods]
-impl BatchLaw {
-    /// `u(k)` of every lane, shape `(batch,)`, from `xi` `(batch, r)`, `eta`
-    /// `(batch, eta_dim)` (omit when `eta_dim = 0`) and the reference: a float, one preview
-    /// `(>= r + 1,)` for all lanes, or one per lane `(batch, >= r + 1)`. A bad sample in any
-    /// lane raises and leaves every lane unchanged.
-    #[pyo3(signature = (xi, eta = None, reference = None))]
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        xi: &Bound<'py, PyAny>,
-        eta: Option<&Bound<'py, PyAny>>,
-        reference: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-        let (n, r, m) = (
-            self.inner.law.lanes(),
-            self.inner.law.r(),
-            self.inner.law.eta_dim(),
-        );
-        let b = &mut self.inner;
-        b.xi.clear();
-        matrix_into("xi", xi, n, r, &mut b.xi)?;
-        b.eta.clear();
-        match eta {
-            Some(eta) => matrix_into("eta", eta, n, m, &mut b.eta)?,
-            None if m > 0 => {
-                return Err(PyValueError::new_err(format!(
-                    "eta must be given: the model has eta_dim = {m} internal states per lane"
-                )))
-            }
-            None => {}
-        }
-        let constant = reference.map_or(Some(0.0), real);
-        let mut per_lane = false;
-        if let (None, Some(preview)) = (constant, reference) {
-            let a = array("reference", preview)?;
-            b.reference.clear();
-            match a.ndim() {
-                1 => b.reference.extend(a.as_array().iter()),
-                2 if a.shape()[0] == n => {
-                    per_lane = true;
-                    b.reference.extend(a.as_array().iter());
-                }
-                _ => {
+law_class! {
+    /// `n` loops of one controller and model in lock-step (see `smpc_rs.SMPC.bind`): lane
+    /// `i` computes exactly what a `BoundLaw` fed lane `i`'s data computes.
+    BatchLaw {
+        /// `u(k)` of every lane, shape `(batch,)`, from `xi` `(batch, r)`, `eta`
+        /// `(batch, eta_dim)` (omit when `eta_dim = 0`) and the reference: a float, one preview
+        /// `(>= r + 1,)` for all lanes, or one per lane `(batch, >= r + 1)`. A bad sample in any
+        /// lane raises and leaves every lane unchanged.
+        #[pyo3(signature = (xi, eta = None, reference = None))]
+        fn step<'py>(
+            &mut self,
+            py: Python<'py>,
+            xi: &Bound<'py, PyAny>,
+            eta: Option<&Bound<'py, PyAny>>,
+            reference: Option<&Bound<'py, PyAny>>,
+        ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+            let (n, r, m) = (
+                self.inner.law.lanes(),
+                self.inner.law.r(),
+                self.inner.law.eta_dim(),
+            );
+            let b = &mut self.inner;
+            b.xi.clear();
+            matrix_into("xi", xi, n, r, &mut b.xi)?;
+            b.eta.clear();
+            match eta {
+                Some(eta) => matrix_into("eta", eta, n, m, &mut b.eta)?,
+                None if m > 0 => {
                     return Err(PyValueError::new_err(format!(
-                        "reference must be a float, a preview (>= r + 1,) or one preview per lane ({n}, >= r + 1), got shape {:?}",
-                        a.shape()
+                        "eta must be given: the model has eta_dim = {m} internal states per lane"
                     )))
                 }
+                None => {}
             }
+            let constant = reference.map_or(Some(0.0), real);
+            let mut per_lane = false;
+            if let (None, Some(preview)) = (constant, reference) {
+                let a = array("reference", preview)?;
+                b.reference.clear();
+                match a.ndim() {
+                    1 => b.reference.extend(a.as_array().iter()),
+                    2 if a.shape()[0] == n => {
+                        per_lane = true;
+                        b.reference.extend(a.as_array().iter());
+                    }
+                    _ => {
+                        return Err(PyValueError::new_err(format!(
+                            "reference must be a float, a preview (>= r + 1,) or one preview per lane ({n}, >= r + 1), got shape {:?}",
+                            a.shape()
+                        )))
+                    }
+                }
+            }
+            let mut u = vec![0.0; n];
+            b.step(py, constant, per_lane, &mut u)?;
+            Ok(u.into_pyarray(py))
         }
-        let mut u = vec![0.0; n];
-        b.step(py, constant, per_lane, &mut u)?;
-        Ok(u.into_pyarray(py))
-    }
 
-    /// The last step as a dict of arrays `{u, s, s_bar, g}` (`None` before the first step).
-    #[getter]
-    fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let last = self.inner.law.last();
-        if last.is_empty() {
-            return Ok(None);
+        /// The last step as a dict of arrays `{u, s, s_bar, g}` (`None` before the first step).
+        #[getter]
+        fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+            let last = self.inner.law.last();
+            if last.is_empty() {
+                return Ok(None);
+            }
+            let d = PyDict::new(py);
+            for (k, f) in [
+                (
+                    "u",
+                    (|s: &ControlStep<f64>| s.u) as fn(&ControlStep<f64>) -> f64,
+                ),
+                ("s", |s| s.s),
+                ("s_bar", |s| s.s_bar),
+                ("g", |s| s.g),
+            ] {
+                d.set_item(k, last.iter().map(f).collect::<Vec<f64>>().into_pyarray(py))?;
+            }
+            Ok(Some(d))
         }
-        let d = PyDict::new(py);
-        for (k, f) in [
-            (
-                "u",
-                (|s: &ControlStep<f64>| s.u) as fn(&ControlStep<f64>) -> f64,
-            ),
-            ("s", |s| s.s),
-            ("s_bar", |s| s.s_bar),
-            ("g", |s| s.g),
-        ] {
-            d.set_item(k, last.iter().map(f).collect::<Vec<f64>>().into_pyarray(py))?;
+
+        /// Number of lanes.
+        #[getter]
+        fn batch(&self) -> usize {
+            self.inner.law.lanes()
         }
-        Ok(Some(d))
-    }
-
-    /// Steps taken since the start (or the last `reset`).
-    #[getter]
-    fn k(&self) -> u64 {
-        self.inner.law.k()
-    }
-
-    /// Number of lanes.
-    #[getter]
-    fn batch(&self) -> usize {
-        self.inner.law.lanes()
-    }
-
-    /// Starts every lane again at `k = 0`.
-    fn reset(&mut self) {
-        self.inner.law.reset();
-    }
-
-    /// `{"k", "memory", "last"}` (per lane): everything `set_state` needs to continue exactly.
-    #[getter]
-    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        state_dict(py, self.inner.law.state())
-    }
-
-    /// Continues from a `state`.
-    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        Ok(self.inner.law.set_state(&state_from(state)?)?)
-    }
-
-    /// The controller this law was bound from.
-    #[getter]
-    fn controller(&self, py: Python<'_>) -> Py<PyAny> {
-        self.inner.controller.clone_ref(py)
-    }
-
-    /// The nominal model.
-    #[getter]
-    fn model(&self, py: Python<'_>) -> Py<PyAny> {
-        self.inner.model.clone_ref(py)
-    }
-
-    /// Length of each lane's `xi`.
-    #[getter]
-    fn r(&self) -> usize {
-        self.inner.law.r()
-    }
-
-    /// Length of each lane's `eta`.
-    #[getter]
-    fn eta_dim(&self) -> usize {
-        self.inner.law.eta_dim()
-    }
-
-    fn __reduce__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-        self.inner.reduce(py, Some(self.inner.law.lanes()))
-    }
-
-    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        self.inner.repr(py, "BatchLaw")
     }
 }
 
@@ -525,7 +477,7 @@ pub(super) fn bind<'py>(
         None => Ok(Bound::new(
             py,
             BoundLaw {
-                inner: Binding::new(controller, core, model, 1)?,
+                inner: Binding::new(controller, core, model, None)?,
             },
         )?
         .into_any()),
@@ -544,7 +496,7 @@ pub(super) fn bind<'py>(
             Ok(Bound::new(
                 py,
                 BatchLaw {
-                    inner: Binding::new(controller, core, model, lanes)?,
+                    inner: Binding::new(controller, core, model, Some(lanes))?,
                 },
             )?
             .into_any())
