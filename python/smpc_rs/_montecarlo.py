@@ -12,19 +12,19 @@ import itertools
 import math
 import numbers
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
 from . import _args, _core
-from ._simulate import Controller, SimulationResult
+from ._simulate import Controller, SimulationResult, run_description
 from .disturbance import as_disturbance
 from .exceptions import ParameterError
 from .models import Plant, PythonPlant
 from .uncertainty import Uncertainty, as_uncertainty
 
-__all__ = ["MonteCarloResult", "SweepResult", "monte_carlo", "sweep", "METRICS"]
+__all__ = ["MonteCarloResult", "Summary", "SweepResult", "monte_carlo", "sweep", "METRICS", "PARAM_PREFIX"]
 
 #: The most worker threads a study may ask for (each is an OS thread).
 MAX_THREADS = 1024
@@ -33,15 +33,51 @@ MAX_THREADS = 1024
 METRICS = (*_core.METRIC_NAMES, "diverged", "diverged_at", "diverged_reason")
 
 
+#: Prefix of the drawn parameters' columns in ``to_pandas()`` (``param_K``): a bare ``T`` would be
+#: shadowed by ``DataFrame.T`` (the transpose) in ``df.T``, and a user's parameter may be named
+#: ``mean`` or ``index``.
+PARAM_PREFIX = "param_"
+#: Prefix of a grid key that is a plant parameter (its value is that parameter's uncertainty level).
+UNCERTAINTY_PREFIX = "uncertainty_"
+
+
+class Summary(dict):
+    """``MonteCarloResult.summary()``: ``{"mean_<metric>": ..., "diverged_fraction": ...}``,
+    a plain dict that prints as a two-column table."""
+
+    def __repr__(self) -> str:
+        width = max(map(len, self), default=0)
+        return "\n".join(f"{k:<{width}}  {v:.4g}" for k, v in self.items())
+
+    def _repr_html_(self) -> str:
+        return _html_table(["", "value"], [[k, f"{v:.4g}"] for k, v in self.items()])
+
+
+def _html_table(head: Sequence[str], rows: Iterable[Sequence[Any]], caption: str = "") -> str:
+    cap = f"<caption>{caption}</caption>" if caption else ""
+    th = "".join(f"<th>{h}</th>" for h in head)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table>{cap}<tr>{th}</tr>{body}</table>"
+
+
 def _pandas() -> Any:
     try:
         import pandas
     except ImportError as exc:  # pragma: no cover - exercised only without pandas
-        raise ImportError("to_pandas needs pandas: pip install pandas") from exc
+        raise ImportError("to_pandas needs pandas: pip install 'smpc_rs[pandas]' (or pip install pandas)") from exc
     return pandas
 
 
-@dataclass(frozen=True)
+def _tqdm(total: int) -> Any:
+    """A progress bar over ``total`` runs, or a clear error without tqdm."""
+    try:
+        from tqdm.auto import tqdm
+    except ImportError as exc:
+        raise ImportError("progress=True needs tqdm: pip install 'smpc_rs[progress]' (or pip install tqdm)") from exc
+    return tqdm(total=total, unit="run")
+
+
+@dataclass(frozen=True, repr=False)
 class MonteCarloResult:
     """Runs ``first_run .. first_run + runs - 1`` of a study.
 
@@ -67,23 +103,90 @@ class MonteCarloResult:
         return np.arange(self.first_run, self.first_run + self.runs, dtype=np.int64)
 
     def to_pandas(self) -> Any:
-        """One row per run: ``run``, the drawn parameters, then the metrics."""
+        """One row per run: ``run``, the drawn parameters as ``param_<name>`` (``param_K``; the
+        prefix keeps them clear of DataFrame attributes such as ``T``), then the metrics."""
         pd = _pandas()
         columns: dict[str, Any] = {"run": self.run_index}
-        columns.update(self.params)
+        columns.update({PARAM_PREFIX + name: values for name, values in self.params.items()})
         columns.update(self.metrics)
         return pd.DataFrame(columns)
 
-    def summary(self) -> dict[str, float]:
-        """Mean of each numeric metric over the runs that did not diverge, and the diverged fraction."""
+    def summary(self) -> Summary:
+        """Mean of each numeric metric over the runs that did not diverge, and the diverged fraction
+        (a dict that prints as a table)."""
         ok = ~self.metrics["diverged"]
         out = {f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan for m in _core.METRIC_NAMES}
         out["diverged_fraction"] = float(np.mean(~ok))
-        return out
+        return Summary(out)
+
+    def plot(
+        self,
+        metrics: Union[str, Sequence[str]] = ("rms_error", "max_abs_u"),
+        against: Optional[str] = None,
+        units: Any = None,
+        bins: int = 40,
+        log: Optional[bool] = None,
+    ) -> Any:
+        """One panel per metric (names as in ``metrics``): its histogram over the runs that did
+        not diverge, or with ``against="K"`` the metric of every run against that drawn parameter,
+        diverged runs marked along the top edge. ``units`` as in ``SimulationResult.plot``
+        (``"deg"`` converts the metrics in output or input units). ``log=None`` picks a log axis
+        when the values are positive and span more than three decades.
+
+        Returns ``Plot(figure, axes)``. Needs matplotlib (``[plot]``).
+        """
+        from .plotting import plot_monte_carlo
+
+        return plot_monte_carlo(self, metrics, against, units, bins, log)
+
+    def _overview(self) -> tuple[list[tuple[str, str]], list[list[str]]]:
+        """Facts (name, value) and a metric table (mean, median, 95th percentile, max) of the
+        runs that did not diverge, for ``repr`` and notebooks."""
+        diverged = self.metrics["diverged"]
+        last = self.first_run + self.runs - 1
+        facts = [
+            ("runs", f"{self.runs} ({self.first_run} .. {last}), seed {self.seed}, metrics over k >= {self.transient}")
+        ]
+        spread = {k: v for k, v in self.params.items() if v.size and v.min() != v.max()}
+        if spread:
+            facts.append(("drawn", ", ".join(f"{k} in [{v.min():.4g}, {v.max():.4g}]" for k, v in spread.items())))
+        reasons = ", ".join(
+            f"{n} {r}"
+            for r, n in zip(*np.unique(self.metrics["diverged_reason"][diverged].astype(str), return_counts=True))
+        )
+        facts.append(
+            ("diverged", f"{int(diverged.sum())} ({np.mean(diverged):.1%})" + (f": {reasons}" if reasons else ""))
+        )
+        if self.trajectories:
+            facts.append(("recorded", ", ".join(map(str, sorted(self.trajectories)))))
+        table = []
+        for m in _core.METRIC_NAMES:
+            v = self.metrics[m][~diverged]
+            if m == "max_abs_eta" and not np.any(v):
+                continue
+            stats = (np.mean(v), np.median(v), np.percentile(v, 95), np.max(v)) if v.size else (math.nan,) * 4
+            table.append([m, *(f"{x:.4g}" for x in stats)])
+        return facts, table
+
+    def __repr__(self) -> str:
+        facts, table = self._overview()
+        lines = ["MonteCarloResult"] + [f"  {k + ':':<10}{v}" for k, v in facts]
+        lines.append(f"  {'metric':<16}" + "".join(f"{h:>11}" for h in _STATS))
+        lines += [f"  {row[0]:<16}" + "".join(f"{c:>11}" for c in row[1:]) for row in table]
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        facts, table = self._overview()
+        head = "".join(f"<b>{k}</b>: {v}<br>" for k, v in facts)
+        return f"<div><b>MonteCarloResult</b><br>{head}{_html_table(['metric', *_STATS], table)}</div>"
 
 
-def _result(d: dict) -> SimulationResult:
-    return SimulationResult(**d)
+#: The columns of a result's metric table (over the runs that did not diverge).
+_STATS = ("mean", "median", "p95", "max")
+
+
+def _result(d: dict, description: dict) -> SimulationResult:
+    return SimulationResult(**d, **description)
 
 
 def _spread(name: str, value: Any, n: int) -> list[float]:
@@ -172,11 +275,7 @@ def monte_carlo(
     bar = None
     callback: Optional[Callable[[int], None]] = None
     if progress:
-        try:
-            from tqdm.auto import tqdm
-        except ImportError as exc:
-            raise ImportError("progress=True needs tqdm: pip install tqdm") from exc
-        bar = tqdm(total=runs, unit="run")
+        bar = _tqdm(runs)
 
         def callback(done: int) -> None:
             bar.update(done - bar.n)
@@ -215,34 +314,129 @@ def monte_carlo(
     metrics["diverged_at"] = out["diverged_at"]
     metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
     params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
-    trajectories = {int(i): _result(d) for i, d in out["trajectories"]}
+    description = run_description(plant, controller)
+    trajectories = {int(i): _result(d, description) for i, d in out["trajectories"]}
     return MonteCarloResult(metrics, params, trajectories, first_run, seed, transient)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class SweepResult:
-    """One ``MonteCarloResult`` per grid point, all with the same runs and draws."""
+    """One ``MonteCarloResult`` per grid point, all with the same runs and draws.
+
+    ``points[p]`` holds grid point ``p``'s values by grid key; ``uncertain`` names the keys
+    that are plant parameters (their values are uncertainty levels, not parameter values).
+    """
 
     points: list[dict[str, Any]]
-    results: list[MonteCarloResult] = field(repr=False)
+    results: list[MonteCarloResult]
+    uncertain: tuple[str, ...] = ()
+
+    def column_name(self, key: str) -> str:
+        """A grid key's column name: a plant parameter's level is ``uncertainty_<name>``, so it
+        cannot be mistaken for the drawn ``param_<name>`` or shadowed by a DataFrame attribute."""
+        return UNCERTAINTY_PREFIX + key if key in self.uncertain else key
 
     def to_pandas(self) -> Any:
-        """One row per (grid point, run): ``point``, the grid values, then the run's columns."""
+        """One row per (grid point, run): ``point``, the grid values, then the run's columns
+        (``run``, ``param_<name>``, metrics). A grid key naming a plant parameter is the column
+        ``uncertainty_<name>``."""
         pd = _pandas()
         frames = []
         for p, (point, res) in enumerate(zip(self.points, self.results)):
             df = res.to_pandas()
             for key, value in reversed(list(point.items())):
-                df.insert(0, key, [value] * len(df) if isinstance(value, tuple) else value)
+                df.insert(0, self.column_name(key), [value] * len(df) if isinstance(value, tuple) else value)
             df.insert(0, "point", p)
             frames.append(df)
         return pd.concat(frames, ignore_index=True)
 
     def aggregate(self) -> Any:
-        """One row per grid point: grid values, mean of each metric over non-diverged runs, diverged fraction."""
+        """One row per grid point: grid values (named as in ``to_pandas``), the mean of each metric
+        over non-diverged runs (``mean_<metric>``), the diverged fraction."""
         pd = _pandas()
-        rows = [{"point": p, **point, **res.summary()} for p, (point, res) in enumerate(zip(self.points, self.results))]
+        rows = [
+            {"point": p, **{self.column_name(k): v for k, v in point.items()}, **res.summary()}
+            for p, (point, res) in enumerate(zip(self.points, self.results))
+        ]
         return pd.DataFrame(rows)
+
+    def plot(
+        self,
+        metrics: Union[str, Sequence[str]] = "diverged_fraction",
+        x: Optional[str] = None,
+        y: Optional[str] = None,
+        where: Optional[Mapping[str, Any]] = None,
+        units: Any = None,
+        log: Optional[bool] = None,
+        annotate: Optional[bool] = None,
+    ) -> Any:
+        """One panel per aggregate metric: ``"diverged_fraction"`` or a metric name (its mean over
+        the runs that did not diverge, as in ``aggregate``). Over two varying grid keys a heatmap
+        (``x``, ``y`` default to the first two; cells where every run diverged are gray), over one a
+        line. A grid with more varying keys needs the others fixed: ``where={"weight": 0.0}``.
+        ``units`` as in ``SimulationResult.plot``; ``log=None`` picks a log colour scale when the
+        values span more than two decades; ``annotate`` writes the values into the cells (default:
+        grids up to 64 cells).
+
+        Returns ``Plot(figure, axes)``. Needs matplotlib (``[plot]``).
+        """
+        from .plotting import plot_sweep
+
+        return plot_sweep(self, metrics, x, y, where, units, log, annotate)
+
+    def lowest(self, metric: str = "rms_error") -> tuple[dict[str, Any], float]:
+        """The grid point with the lowest mean ``metric`` over its non-diverged runs, and that mean
+        (``(point, nan)`` if every run of every point diverged)."""
+        if metric not in _core.METRIC_NAMES:
+            raise _args.out_of_range("metric", f"one of {', '.join(_core.METRIC_NAMES)}", metric)
+        means = np.array([res.summary()[f"mean_{metric}"] for res in self.results])
+        if np.isnan(means).all():
+            return self.points[0], math.nan
+        best = int(np.nanargmin(means))
+        return self.points[best], float(means[best])
+
+    def _overview(self) -> list[tuple[str, str]]:
+        grid = []
+        for key in self.points[0] if self.points else []:
+            values = []
+            for point in self.points:
+                if point[key] not in values:
+                    values.append(point[key])
+            shown = (
+                f"{format_grid_value(values[0])} .. {format_grid_value(values[-1])}"
+                if len(values) > 1
+                else format_grid_value(values[0])
+            )
+            grid.append(f"{key} ({len(values)} values: {shown})" if len(values) > 1 else f"{key} = {shown}")
+        fractions = np.array([res.summary()["diverged_fraction"] for res in self.results])
+        point, mean = self.lowest()
+        runs = self.results[0].runs if self.results else 0
+        return [
+            ("points", f"{len(self.points)} x {runs} runs"),
+            ("grid", ", ".join(grid)),
+            (
+                "diverged",
+                f"fraction per point min {fractions.min():.3g}, mean {fractions.mean():.3g}, max {fractions.max():.3g}"
+                f"; {int(np.sum(fractions == 0))} points without a diverged run",
+            ),
+            (
+                "lowest mean rms_error",
+                f"{mean:.4g} at " + ", ".join(f"{k} = {format_grid_value(v)}" for k, v in point.items()),
+            ),
+        ]
+
+    def __repr__(self) -> str:
+        return "\n".join(["SweepResult"] + [f"  {k + ':':<23}{v}" for k, v in self._overview()])
+
+    def _repr_html_(self) -> str:
+        return _html_table(["SweepResult", ""], self._overview())
+
+
+def format_grid_value(v: Any) -> str:
+    """A grid value as written: ``0.05``, ``[-0.5]``, an uncertainty's repr."""
+    if isinstance(v, tuple):
+        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+    return f"{v:g}" if isinstance(v, float) else repr(v)
 
 
 def sweep(
@@ -291,11 +485,7 @@ def sweep(
         )
     points, results = [], []
     combos = list(itertools.product(*values))
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(combos) * runs, unit="run")
+    bar = _tqdm(len(combos) * runs) if progress else None
     try:
         for combo in combos:
             point = {k: (tuple(float(x) for x in v) if k == "lam" else v) for k, v in zip(keys, combo)}
@@ -311,4 +501,4 @@ def sweep(
     finally:
         if bar is not None:
             bar.close()
-    return SweepResult(points, results)
+    return SweepResult(points, results, tuple(k for k in keys if k not in base))

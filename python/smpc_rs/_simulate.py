@@ -18,13 +18,14 @@ Signal = Union[float, ArrayLike]
 Controller = Union[_core.SMPC, _core.ReachingLawSMC]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class SimulationResult:
     """One run. Entry ``k`` of each series is its value at step ``k``.
 
     If the run diverged (state or input non-finite, or the model's ``g`` zero or
     non-finite), ``diverged_at`` is that step and every state, input and sliding
     entry from it on is NaN; ``y_ref`` and ``d`` still hold what was applied.
+    ``ts``, ``u_min`` and ``u_max`` describe the run for pictures and summaries.
     """
 
     y: np.ndarray
@@ -46,10 +47,79 @@ class SimulationResult:
     diverged: bool
     diverged_at: Optional[int]
     diverged_reason: Optional[str]
+    ts: Optional[float] = None
+    """Sampling period [s]: the plant's parameter ``ts`` if it has one (time axes in seconds)."""
+    u_min: Optional[float] = None
+    """The controller's lower input bound, if any."""
+    u_max: Optional[float] = None
+    """The controller's upper input bound, if any."""
 
     @property
     def steps(self) -> int:
         return int(self.y.shape[0])
+
+    def settling_step(self, band: float) -> Optional[int]:
+        """The first step from which ``|y - y_d| < band`` holds to the end of the run (``None``
+        if it does not hold at the last step, e.g. a diverged run)."""
+        band = _args.real("band", band)
+        if not band > 0:
+            raise _args.out_of_range("band", "a positive number", band)
+        outside = np.flatnonzero(~(np.abs(self.y - self.y_ref) < band))
+        if outside.size == 0:
+            return 0
+        return None if outside[-1] == self.steps - 1 else int(outside[-1]) + 1
+
+    def plot(
+        self,
+        units: Any = None,
+        y_label: str = "output y",
+        u_label: str = "input u",
+        label: Optional[str] = None,
+        ts: Optional[float] = None,
+        axes: Any = None,
+        title: Optional[str] = None,
+    ) -> Any:
+        """Draws output and reference, input with its bounds, and the sliding variable over time.
+
+        ``units``: ``"deg"`` draws a run computed in rad in degrees (both sides), or give
+        ``{"y": "deg", "u": "N m"}`` per side (``"y"``: output, reference and ``s``; ``"u"``: input;
+        a unit other than ``"deg"`` is only written into the labels). ``y_label``, ``u_label``: the
+        signals' names (``"course ψ"``); ``label`` names this run in the legends. Time is in
+        seconds when ``ts`` (default: ``self.ts``) is known, else in steps. ``axes``: three
+        matplotlib axes to draw into (overlay runs: ``p = a.plot(); b.plot(axes=p.axes)``).
+
+        Returns ``Plot(figure, axes)`` (``fig, axes = res.plot()``). Needs matplotlib (``[plot]``).
+        """
+        from .plotting import plot_simulation
+
+        return plot_simulation(self, units, y_label, u_label, label, ts, axes, title)
+
+    def _overview(self) -> list[tuple[str, str]]:
+        """(name, value) rows for ``repr`` and notebooks: length, bounds, and what happened."""
+        e = np.abs(self.y - self.y_ref)
+        duration = f", ts = {self.ts:g} s ({self.steps * self.ts:g} s)" if self.ts else ""
+        rows = [("steps", f"{self.steps}{duration}")]
+        if self.u_min is not None or self.u_max is not None:
+            rows.append(("input bounds", f"[{_fmt(self.u_min)}, {_fmt(self.u_max)}]"))
+        if self.diverged:
+            rows.append(("diverged", f"at step {self.diverged_at}: {self.diverged_reason}"))
+        rows += [
+            ("max |y - y_d|", _fmt(float(np.nanmax(e)) if np.isfinite(e).any() else math.nan)),
+            ("final |y - y_d|", _fmt(float(e[-1]))),
+            ("max |u|", _fmt(float(np.nanmax(np.abs(self.u))) if np.isfinite(self.u).any() else math.nan)),
+        ]
+        bounded = [b for b in (self.u_min, self.u_max) if b is not None]
+        if bounded:
+            at_bound = np.isin(self.u, bounded)
+            rows.append(("steps at a bound", f"{int(at_bound.sum())}"))
+        return rows
+
+    def __repr__(self) -> str:
+        return "SimulationResult(" + ", ".join(f"{k}: {v}" for k, v in self._overview()) + ")"
+
+    def _repr_html_(self) -> str:
+        cells = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in self._overview())
+        return f"<table><caption>SimulationResult</caption>{cells}</table>"
 
     def metrics(self, transient: Optional[int] = None, hf_cutoff: float = 0.25) -> dict[str, float]:
         """This run's metrics, computed exactly as ``monte_carlo`` computes them.
@@ -117,4 +187,18 @@ def simulate(
         None if model is None else model._core,
         _args.real("divergence_threshold", divergence_threshold),
     )
-    return SimulationResult(**out)  # type: ignore[arg-type]
+    return SimulationResult(**out, **run_description(plant, controller))  # type: ignore[arg-type]
+
+
+def run_description(plant: Plant, controller: Controller) -> dict[str, Optional[float]]:
+    """The ``ts``, ``u_min``, ``u_max`` a result carries for its pictures."""
+    ts = plant.params.get("ts")
+    return {
+        "ts": None if ts is None else float(ts),
+        "u_min": getattr(controller, "u_min", None),
+        "u_max": getattr(controller, "u_max", None),
+    }
+
+
+def _fmt(v: Optional[float]) -> str:
+    return "none" if v is None else f"{v:.4g}"

@@ -1,82 +1,512 @@
-"""Figures of the paper's Example 1 (matplotlib is the optional ``plot`` extra)."""
+"""Pictures of results in one call, in engineering units.
+
+``SimulationResult.plot``, ``MonteCarloResult.plot`` and ``SweepResult.plot`` call
+:func:`plot_simulation`, :func:`plot_monte_carlo` and :func:`plot_sweep`; the CLI's
+figures use the helpers below. Each returns a :class:`Plot` ``(figure, axes)`` for
+restyling. matplotlib is the optional ``plot`` extra, imported only here and only
+when a picture is drawn.
+
+Units: the engine computes in the plant's own units; ``units`` says what they are,
+per side: ``"y"`` (output, reference, sliding variable, tracking errors) and ``"u"``
+(input). ``"deg"`` means "computed in rad, draw in degrees"; any other string is
+only written into the labels. ``units="deg"`` puts both sides in degrees (the ship).
+"""
 
 from __future__ import annotations
 
-import textwrap
-from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
+import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple, Optional, Union
 
 import numpy as np
 
-from ._simulate import SimulationResult
-from .example import TS, Example1Run
+from . import _args
+from ._montecarlo import format_grid_value
+from .exceptions import ParameterError
 
-__all__ = ["MissingPlotDependency", "require_matplotlib", "plot_example1"]
+if TYPE_CHECKING:  # pragma: no cover
+    from ._montecarlo import MonteCarloResult, SweepResult
+    from ._simulate import SimulationResult
+
+__all__ = [
+    "MissingPlotDependency",
+    "Plot",
+    "Units",
+    "METRIC_LABELS",
+    "plot_simulation",
+    "plot_monte_carlo",
+    "plot_sweep",
+    "require_matplotlib",
+    "new_figure",
+    "auto_log",
+    "caption",
+    "draw_bounds",
+    "engineering_scale",
+    "sweep_metric",
+    "time_axis",
+    "wrap_items",
+]
+
+#: What a ``units`` argument may be: ``None``, one unit for both sides, or ``{"y": .., "u": ..}``.
+UnitsSpec = Union[None, str, Mapping[str, str]]
 
 
 class MissingPlotDependency(ImportError):
     """matplotlib is not installed."""
 
 
+class Plot(NamedTuple):
+    """A drawn picture: the matplotlib ``Figure`` and its ``Axes`` (a list, top to bottom, left to right)."""
+
+    figure: Any
+    axes: list
+
+
 def require_matplotlib() -> Any:
-    """Imports matplotlib with a headless backend, or says how to get it."""
+    """Imports matplotlib, or says how to get it."""
     try:
         import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.figure  # noqa: F401
     except ImportError as exc:
         raise MissingPlotDependency(
             "plots need matplotlib, which is an optional extra: pip install 'smpc_rs[plot]' (or pip install matplotlib)"
         ) from exc
-    return plt
+    return matplotlib
 
 
-# (file name, figure title, y label, series getter) for the paper's three figures.
-_FIGURES = (
-    ("fig1_course.png", "Fig. 1  Course angle psi(k) and reference course psi_d(k)", "course [rad]", None),
-    ("fig2_rudder.png", "Fig. 2  Rudder angle delta(k)", "rudder [rad]", "u"),
-    ("fig3_sliding.png", "Fig. 3  Sliding variable s(k)", "s(k)", "s"),
-)
+def new_figure(nrows: int, ncols: int, figsize: tuple[float, float], pyplot: bool = False, **kwargs: Any) -> Plot:
+    """A figure with a grid of axes and constrained layout. ``pyplot=True`` registers it with
+    pyplot (so ``plt.show()`` and notebooks display it); files written by the CLI do not need that."""
+    require_matplotlib()
+    if pyplot:
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=figsize, layout="constrained")
+    else:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kwargs)
+    return Plot(fig, [ax for row in axes for ax in row])
 
 
-def plot_example1(runs: Sequence[Example1Run], results: Sequence[SimulationResult], out_dir: Path) -> list[Path]:
-    """Writes the paper's three figures, one panel per run, and returns their paths."""
-    plt = require_matplotlib()
-    paths = []
-    for file_name, title, ylabel, series in _FIGURES:
-        fig, axes = plt.subplots(len(runs), 1, figsize=(9, 3.2 * len(runs)), squeeze=False)
-        for ax, run, res in zip(axes[:, 0], runs, results):
-            t = np.arange(res.steps) * TS
-            if series is None:
-                ax.plot(t, res.y_ref, "k--", lw=1.2, label="reference psi_d")
-                ax.plot(t, res.y, "C0", lw=1.0, label="course psi")
-                ax.legend(loc="best", fontsize=8)
-            else:
-                values = getattr(res, series)
-                ax.plot(t, values, "C1" if series == "u" else "C2", lw=0.8)
-                if series == "u" and np.nanmax(np.abs(values)) > 100.0:
-                    # The exact law's first steps are 4 orders above the rest: log-like scale.
-                    ax.set_yscale("symlog", linthresh=1.0)
-                if series == "u":
-                    ax.text(
-                        0.99,
-                        0.95,
-                        f"max |delta| = {np.nanmax(np.abs(values)):.3g} rad",
-                        transform=ax.transAxes,
-                        ha="right",
-                        va="top",
-                        fontsize=8,
-                    )
-            ax.set_title("\n".join([run.title, *textwrap.wrap(run.caption(), 120)]), fontsize=8)
-            ax.set_xlabel("t = k ts [s]")
-            ax.set_ylabel(ylabel)
-            ax.grid(True, alpha=0.3)
+class Units:
+    """The unit of the output side ``"y"`` and the input side ``"u"`` (see the module doc)."""
+
+    SIDES = ("y", "u")
+
+    def __init__(self, units: UnitsSpec = None) -> None:
+        if units is None or isinstance(units, str):
+            spec = {side: units for side in self.SIDES}
+        elif isinstance(units, Mapping) and set(units) <= set(self.SIDES):
+            spec = {side: units.get(side) for side in self.SIDES}
+        else:
+            raise _args.out_of_range("units", 'None, a unit string or a dict with keys "y" and/or "u"', units)
+        for side, unit in spec.items():
+            if unit is not None and not isinstance(unit, str):
+                raise _args.wrong_type(f'units["{side}"]', "a string", unit)
+        self._unit = spec
+
+    def scale(self, side: Optional[str], power: int = 1) -> float:
+        """Factor from the engine's units to the drawn ones (``180/pi`` per power for ``"deg"``)."""
+        return (180.0 / math.pi) ** power if side is not None and self._unit[side] == "deg" else 1.0
+
+    def unit(self, side: Optional[str], power: int = 1) -> Optional[str]:
+        unit = None if side is None else self._unit[side]
+        if unit is None:
+            return None
+        return unit if power == 1 else f"{unit}²" if power == 2 else f"{unit}^{power}"
+
+    def label(self, name: str, side: Optional[str], power: int = 1) -> str:
+        unit = self.unit(side, power)
+        return name if unit is None else f"{name} [{unit}]"
+
+
+def time_axis(steps: int, ts: Optional[float]) -> tuple[np.ndarray, str]:
+    """``t = k ts`` in seconds when the sampling period is known, else the step ``k``."""
+    k = np.arange(steps, dtype=np.float64)
+    return (k * ts, "time t [s]") if ts else (k, "step k")
+
+
+def draw_bounds(ax: Any, lo: Optional[float], hi: Optional[float], label: str, color: str = "#c0392b") -> None:
+    """Dashed horizontal lines at the input bounds (one legend entry)."""
+    first = True
+    for value in (lo, hi):
+        if value is not None and math.isfinite(value):
+            ax.axhline(value, color=color, ls="--", lw=1.0, label=label if first else None)
+            first = False
+
+
+def engineering_scale(values: np.ndarray) -> tuple[float, str]:
+    """A power of 1000 that brings ``values`` to 0.1 .. 1000, and how to write it in a label
+    (``"10⁻⁶ "``), so small signals get readable ticks instead of a floating ``1e-6`` offset."""
+    finite = np.abs(values[np.isfinite(values)])
+    peak = float(finite.max()) if finite.size else 0.0
+    if peak == 0.0 or 1e-2 <= peak < 1e4:
+        return 1.0, ""
+    exponent = 3 * math.floor(math.log10(peak) / 3)
+    superscript = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+    return 10.0**-exponent, f"10{str(exponent).translate(superscript)} "
+
+
+def wrap_items(items: Sequence[str], width: int, sep: str = ", ") -> str:
+    """Joins ``items`` into lines of at most ``width`` characters, breaking only between items
+    (a caption never wraps mid-formula)."""
+    lines: list[str] = []
+    line = ""
+    for item in items:
+        candidate = item if not line else line + sep + item
+        if line and len(candidate) > width:
+            lines.append(line + sep.rstrip())
+            line = item
+        else:
+            line = candidate
+    return "\n".join([*lines, line])
+
+
+def auto_log(values: np.ndarray, log: Optional[bool], span: float = 1e3) -> bool:
+    """Whether to draw on a log scale: as asked, or (``log=None``) when every finite value is
+    positive and they span more than ``span``."""
+    if log is not None:
+        return bool(log)
+    v = values[np.isfinite(values)]
+    return bool(v.size > 1 and np.all(v > 0) and v.max() / v.min() > span)
+
+
+# ------------------------------------------------------------------------------------------------
+# one run
+
+_DIVERGED_COLOR = "#c0392b"
+
+
+def plot_simulation(
+    res: SimulationResult,
+    units: UnitsSpec = None,
+    y_label: str = "output y",
+    u_label: str = "input u",
+    label: Optional[str] = None,
+    ts: Optional[float] = None,
+    axes: Optional[Sequence[Any]] = None,
+    title: Optional[str] = None,
+) -> Plot:
+    """Three panels over time: output and reference, input with its bounds, sliding variable.
+    See ``SimulationResult.plot``."""
+    u_ = Units(units)
+    ts = res.ts if ts is None else ts
+    if axes is None:
+        fig, axs = new_figure(3, 1, (8.0, 7.0), pyplot=True, sharex=True)
+    else:
+        axs = list(axes)
+        if len(axs) != 3:
+            raise ParameterError(
+                f"axes must be 3 matplotlib Axes (output, input, sliding variable), got {len(axs)}",
+                "axes",
+                "3 matplotlib Axes",
+                len(axs),
+            )
+        fig = axs[0].figure
+    ax_y, ax_u, ax_s = axs
+    t, t_label = time_axis(res.steps, ts)
+    ky, ku = u_.scale("y"), u_.scale("u")
+    fresh = not ax_y.lines  # reference and bounds once, when the axes are new
+    if fresh:
+        ax_y.plot(t, res.y_ref * ky, "k--", lw=1.2, label="reference y_d" if y_label == "output y" else "reference")
+    ax_y.plot(t, res.y * ky, lw=1.4, label=label or y_label)
+    ax_u.plot(t, res.u * ku, lw=1.0, label=label or u_label)
+    ax_s.plot(t, res.s * ky, lw=1.0, label=label or "s")
+    if fresh:
+        lo, hi = res.u_min, res.u_max
+        draw_bounds(ax_u, None if lo is None else lo * ku, None if hi is None else hi * ku, "input bounds")
+        ax_s.axhline(0.0, color="k", lw=0.6)
+    if res.diverged and res.diverged_at is not None:
+        for ax in axs:
+            ax.axvline(t[res.diverged_at], color=_DIVERGED_COLOR, lw=1.0, ls=":")
+        ax_y.text(
+            t[res.diverged_at],
+            0.98,
+            f" diverged: {res.diverged_reason}",
+            transform=ax_y.get_xaxis_transform(),
+            va="top",
+            color=_DIVERGED_COLOR,
+            fontsize=8,
+        )
+    ax_y.set_ylabel(u_.label(y_label, "y"))
+    ax_u.set_ylabel(u_.label(u_label, "u"))
+    ax_s.set_ylabel(u_.label("sliding variable s", "y"))
+    ax_s.set_xlabel(t_label)
+    for ax in axs:
+        ax.grid(True, alpha=0.3)
+    ax_y.legend(loc="best", fontsize=8)
+    if ax_u.get_legend_handles_labels()[0] and (label is not None or res.u_min is not None or res.u_max is not None):
+        ax_u.legend(loc="best", fontsize=8)
+    if title:
         fig.suptitle(title, fontsize=10)
-        fig.tight_layout()
-        path = out_dir / file_name
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    return Plot(fig, axs)
+
+
+# ------------------------------------------------------------------------------------------------
+# many runs
+
+#: Axis names of the per-run metrics, and which side's unit (and power) each is in.
+METRIC_LABELS: dict[str, tuple[str, Optional[str], int]] = {
+    "rms_error": ("RMS tracking error", "y", 1),
+    "max_abs_error": ("max |y - y_d|", "y", 1),
+    "max_abs_s": ("max |s|", "y", 1),
+    "tv_u": ("total variation of u", "u", 1),
+    "effort": ("effort, mean u²", "u", 2),
+    "max_abs_u": ("max |u|", "u", 1),
+    "max_abs_eta": ("max |η|", None, 1),
+    "du_sign_changes": ("sign changes of Δu", None, 1),
+    "rms_du": ("RMS of Δu", "u", 1),
+    "hf_share": ("high-frequency share of u's energy", None, 1),
+    "diverged_fraction": ("fraction of runs diverged", None, 1),
+}
+
+
+def _metric(name: Any, allowed: Sequence[str], what: str) -> str:
+    if not isinstance(name, str) or name not in allowed:
+        raise _args.out_of_range(what, f"one of {', '.join(allowed)}", name)
+    return name
+
+
+def _as_list(value: Union[str, Sequence[str]]) -> list[str]:
+    return [value] if isinstance(value, str) else list(value)
+
+
+def plot_monte_carlo(
+    mc: MonteCarloResult,
+    metrics: Union[str, Sequence[str]] = ("rms_error", "max_abs_u"),
+    against: Optional[str] = None,
+    units: UnitsSpec = None,
+    bins: int = 40,
+    log: Optional[bool] = None,
+) -> Plot:
+    """One panel per metric: its histogram over the runs that did not diverge, or (``against``
+    a drawn parameter) the metric of every run against that parameter, diverged runs marked
+    along the top edge. See ``MonteCarloResult.plot``."""
+    from . import _core
+
+    names = [_metric(m, _core.METRIC_NAMES, "metrics") for m in _as_list(metrics)]
+    if not names:
+        raise _args.out_of_range("metrics", f"at least one of {', '.join(_core.METRIC_NAMES)}", metrics)
+    if against is not None and against not in mc.params:
+        drawn = ", ".join(mc.params) or "none: the study drew no parameters"
+        raise _args.out_of_range("against", f"a drawn parameter ({drawn}) or None", against)
+    u_ = Units(units)
+    diverged = np.asarray(mc.metrics["diverged"], dtype=bool)
+    n_div = int(diverged.sum())
+    fig, axs = new_figure(1, len(names), (4.2 * len(names) + 0.6, 3.6), pyplot=True)
+    for ax, name in zip(axs, names):
+        text, side, power = METRIC_LABELS[name]
+        values = np.asarray(mc.metrics[name], dtype=np.float64) * u_.scale(side, power)
+        ok = ~diverged & np.isfinite(values)
+        use_log = auto_log(values[ok], log)
+        if against is None:
+            data = values[ok]
+            if use_log:
+                data = data[data > 0]
+                edges = np.geomspace(data.min(), data.max(), bins + 1) if data.size else bins
+                ax.set_xscale("log")
+            else:
+                edges = bins
+            ax.hist(data, bins=edges, color="C0", alpha=0.85)
+            ax.set_xlabel(u_.label(text, side, power))
+            ax.set_ylabel("runs")
+        else:
+            x = np.asarray(mc.params[against], dtype=np.float64)
+            ax.plot(x[ok], values[ok], ".", ms=3, alpha=0.6, label="runs")
+            if n_div:
+                ax.plot(
+                    x[diverged],
+                    np.full(n_div, 0.97),
+                    "x",
+                    color=_DIVERGED_COLOR,
+                    ms=5,
+                    transform=ax.get_xaxis_transform(),
+                    label=f"diverged ({n_div}, metrics NaN)",
+                )
+                ax.legend(loc="lower right", fontsize=8)
+            if use_log:
+                ax.set_yscale("log")
+            ax.set_xlabel(f"{against} (drawn per run)")
+            ax.set_ylabel(u_.label(text, side, power))
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(
+        f"{mc.runs} runs, metrics over k ≥ {mc.transient}"
+        + (f"; {n_div} diverged ({n_div / mc.runs:.1%})" + (", not in the histograms" if against is None else ""))
+        * bool(n_div),
+        fontsize=10,
+    )
+    return Plot(fig, axs)
+
+
+# ------------------------------------------------------------------------------------------------
+# grids
+
+
+def _point_values(sw: SweepResult, key: str) -> list[Any]:
+    return [p[key] for p in sw.points]
+
+
+def _distinct(values: list[Any]) -> list[Any]:
+    out: list[Any] = []
+    for v in values:
+        if v not in out:
+            out.append(v)
+    return out
+
+
+def _numeric(values: list[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _edges(values: list[Any]) -> tuple[np.ndarray, bool]:
+    """Cell edges of a heatmap axis: a numeric axis for evenly spaced numbers (cells centred on
+    the values), else one equal cell per value (labelled with it), so cells stay readable."""
+    if _numeric(values):
+        c = np.asarray(values, dtype=np.float64)
+        step = np.diff(c)
+        if step.size and np.all(step > 0) and np.allclose(step, step[0], rtol=1e-6, atol=0.0):
+            return np.concatenate([c - step[0] / 2, [c[-1] + step[0] / 2]]), True
+    return np.arange(len(values) + 1) - 0.5, False
+
+
+def sweep_metric(sw: SweepResult, name: str) -> np.ndarray:
+    """Per grid point: the diverged fraction, or the mean of a metric over the runs that did not diverge."""
+    key = "diverged_fraction" if name == "diverged_fraction" else f"mean_{name}"
+    return np.array([res.summary()[key] for res in sw.results], dtype=np.float64)
+
+
+def plot_sweep(
+    sw: SweepResult,
+    metrics: Union[str, Sequence[str]] = "diverged_fraction",
+    x: Optional[str] = None,
+    y: Optional[str] = None,
+    where: Optional[Mapping[str, Any]] = None,
+    units: UnitsSpec = None,
+    log: Optional[bool] = None,
+    annotate: Optional[bool] = None,
+) -> Plot:
+    """One panel per aggregate metric over the grid: a heatmap over two varying grid keys, a
+    line over one. See ``SweepResult.plot``."""
+    from . import _core
+
+    allowed = ["diverged_fraction", *_core.METRIC_NAMES]
+    names = [
+        _metric(m.removeprefix("mean_") if isinstance(m, str) else m, allowed, "metrics") for m in _as_list(metrics)
+    ]
+    if not names:
+        raise _args.out_of_range("metrics", f"at least one of {', '.join(allowed)}", metrics)
+    keys = list(sw.points[0]) if sw.points else []
+    selected = np.ones(len(sw.points), dtype=bool)
+    for key, value in (where or {}).items():
+        if key not in keys:
+            raise _args.out_of_range("where", f"a dict of grid keys ({', '.join(keys)}) -> value", key)
+        selected &= np.array([p[key] == value for p in sw.points])
+        if not selected.any():
+            raise ParameterError(
+                f"where: no grid point has {key} = {value!r}", f"where[{key!r}]", "a grid value", value
+            )
+    varying = [k for k in keys if len(_distinct([p[k] for p, s in zip(sw.points, selected) if s])) > 1]
+    axes_keys = [k for k in (x, y) if k is not None] or varying[:2]
+    for k in axes_keys:
+        if k not in varying:
+            raise _args.out_of_range("x and y", f"grid keys with more than one value ({', '.join(varying)})", k)
+    others = [k for k in varying if k not in axes_keys]
+    if others or not axes_keys:
+        raise ParameterError(
+            "a sweep picture needs one or two varying grid keys; "
+            + (
+                f"fix {', '.join(others)} with where={{...}} or choose x and y" if others else "this grid has one point"
+            ),
+            "where",
+            "values for every varying grid key but x and y",
+        )
+    u_ = Units(units)
+    idx = np.flatnonzero(selected)
+    fig, axs = new_figure(1, len(names), (5.2 * len(names) + 0.4, 4.4), pyplot=True)
+    runs = sw.results[0].runs
+    for ax, name in zip(axs, names):
+        text, side, power = METRIC_LABELS[name]
+        values = sweep_metric(sw, name)[idx] * u_.scale(side, power)
+        what = text if name == "diverged_fraction" else f"mean {text} (runs not diverged)"
+        label = u_.label(what, side, power)
+        if len(axes_keys) == 1:
+            key = axes_keys[0]
+            _sweep_line(ax, [sw.points[i][key] for i in idx], values, sw.column_name(key), label, name, log)
+        else:
+            _sweep_heatmap(ax, sw, idx, axes_keys, values, label, name, log, annotate)
+    fixed = [f"{sw.column_name(k)} = {format_grid_value(sw.points[idx[0]][k])}" for k in keys if k not in varying]
+    fig.suptitle(f"{len(idx)} grid points × {runs} runs" + (f"; {', '.join(fixed)}" if fixed else ""), fontsize=10)
+    return Plot(fig, axs)
+
+
+def _sweep_line(
+    ax: Any, xs: list[Any], values: np.ndarray, key: str, label: str, name: str, log: Optional[bool]
+) -> None:
+    numeric = _numeric(xs)
+    pos = np.asarray(xs, dtype=np.float64) if numeric else np.arange(len(xs), dtype=np.float64)
+    ax.plot(pos, values, "o-", ms=4)
+    if not numeric:
+        ax.set_xticks(pos, [format_grid_value(v) for v in xs], rotation=30)
+    if name == "diverged_fraction":
+        ax.set_ylim(-0.03, 1.03)
+    elif auto_log(values, log):
+        ax.set_yscale("log")
+    ax.set_xlabel(key)
+    ax.set_ylabel(label)
+    ax.grid(True, alpha=0.3)
+
+
+def _sweep_heatmap(
+    ax: Any,
+    sw: SweepResult,
+    idx: np.ndarray,
+    keys: list[str],
+    values: np.ndarray,
+    label: str,
+    name: str,
+    log: Optional[bool],
+    annotate: Optional[bool],
+) -> None:
+    from matplotlib.colors import LogNorm, Normalize
+
+    kx, ky = keys
+    xs = _distinct([sw.points[i][kx] for i in idx])
+    ys = _distinct([sw.points[i][ky] for i in idx])
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for i, v in zip(idx, values):
+        grid[ys.index(sw.points[i][ky]), xs.index(sw.points[i][kx])] = v
+    ex, num_x = _edges(xs)
+    ey, num_y = _edges(ys)
+    if name == "diverged_fraction":
+        norm, cmap = Normalize(0.0, 1.0), "Reds"
+    elif auto_log(grid.ravel(), log, span=1e2):
+        finite = grid[np.isfinite(grid)]
+        norm, cmap = LogNorm(finite.min(), finite.max()), "viridis"
+    else:
+        norm, cmap = None, "viridis"
+    ax.set_facecolor("#9e9e9e")  # cells with NaN: every run there diverged
+    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), norm=norm, cmap=cmap, shading="flat")
+    ax.figure.colorbar(mesh, ax=ax, label=label)
+    cx = np.asarray(xs, dtype=np.float64) if num_x else np.arange(len(xs), dtype=np.float64)
+    cy = np.asarray(ys, dtype=np.float64) if num_y else np.arange(len(ys), dtype=np.float64)
+    if not num_x:
+        ax.set_xticks(cx, [format_grid_value(v) for v in xs], rotation=30)
+    if not num_y:
+        ax.set_yticks(cy, [format_grid_value(v) for v in ys])
+    if annotate if annotate is not None else grid.size <= 64:
+        for (r, c), v in np.ndenumerate(grid):
+            text = "all\ndiverged" if not np.isfinite(v) else f"{v:.2f}" if name == "diverged_fraction" else f"{v:.2g}"
+            shade = mesh.norm(v) if np.isfinite(v) else 0.0
+            dark = np.isfinite(v) and (shade > 0.6 if cmap == "Reds" else shade < 0.5)
+            ax.text(cx[c], cy[r], text, ha="center", va="center", fontsize=7, color="w" if dark else "k")
+    if np.isnan(grid).any():
+        ax.set_title("gray: every run diverged", fontsize=8)
+    ax.set_xlabel(sw.column_name(kx))
+    ax.set_ylabel(sw.column_name(ky))
+
+
+def caption(fig: Any, items: Sequence[str], width: int = 150) -> None:
+    """Writes ``items`` as the figure's footnote, wrapped between items."""
+    fig.supxlabel(wrap_items(items, width), fontsize=8, x=0.01, ha="left", multialignment="left")
