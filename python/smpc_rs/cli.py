@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Optional
@@ -11,24 +12,25 @@ from typing import Optional
 import numpy as np
 
 from . import __version__
-from .example import TS, example1_runs
+from ._montecarlo import format_grid_value
+from .example import SETTLE_BAND, TS, example1_runs
 
 __all__ = ["main"]
 
-CSV_COLUMNS = ("k", "t", "psi_d", "psi", "delta", "s", "d")
-#: Tracking-error band [rad] used to report when a run has settled.
-SETTLE_BAND = 0.01
+#: The CSV columns, their units in the names: the data keep the engine's radians (the figures show degrees).
+CSV_COLUMNS = ("k", "t_s", "psi_d_rad", "psi_rad", "delta_rad", "s_rad", "d_rad")
 
 
 def write_csv(path: Path, result) -> None:
-    """The numbers behind the figures: one row per step."""
+    """The numbers behind the figures: one row per step, angles in rad."""
     k = np.arange(result.steps)
     table = np.column_stack([k, k * TS, result.y_ref, result.y, result.u, result.s, result.d])
     np.savetxt(path, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.17g")
 
 
 def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
-    from .plotting import MissingPlotDependency, plot_example1, require_matplotlib
+    from .example_figures import plot_example1
+    from .plotting import MissingPlotDependency, require_matplotlib
 
     try:
         require_matplotlib()
@@ -41,13 +43,15 @@ def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
     for run, res in zip(runs, results):
         write_csv(out / f"{run.name}.csv", res)
         e = np.abs(res.y - res.y_ref)
-        outside = np.flatnonzero(~(e < SETTLE_BAND))
-        settle = 0.0 if outside.size == 0 else (outside[-1] + 1) * TS
+        settled = res.settling_step(SETTLE_BAND)
+        inside = "never inside" if settled is None else "inside"
+        settle = f" from t = {settled * TS:.1f} s on" if settled is not None else ""
         tail = e[-max(1, res.steps // 10) :]
+        max_u = np.nanmax(np.abs(res.u))
         print(
-            f"{run.name}: max|delta| = {np.nanmax(np.abs(res.u)):.4g} rad, "
-            f"max|psi - psi_d| = {np.nanmax(e):.4g} rad, "
-            f"inside +-{SETTLE_BAND} rad from t = {settle:.1f} s on, "
+            f"{run.name}: max|delta| = {max_u:.4g} rad ({np.degrees(max_u):.4g} deg), "
+            f"max|psi - psi_d| = {np.nanmax(e):.4g} rad ({np.degrees(np.nanmax(e)):.4g} deg), "
+            f"{inside} +-{SETTLE_BAND} rad{settle}, "
             f"RMS error over the last 10% = {np.sqrt(np.nanmean(tail**2)):.3g} rad"
             + (f", DIVERGED at step {res.diverged_at}" if res.diverged else "")
         )
@@ -59,13 +63,21 @@ def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
 
 
 def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
-    """Runs the sweep a TOML file describes; writes the per-run table and the per-point aggregate."""
+    """Runs the sweep a TOML file describes; writes the per-run table, the per-point aggregate
+    and a heatmap of it, and prints a one-line summary."""
     from . import sweep
     from .config import load_sweep
+    from .plotting import MissingPlotDependency
 
     kwargs = load_sweep(config)
+    start = time.perf_counter()
     result = sweep(threads=threads, progress=progress, **kwargs)
-    table = result.to_pandas()
+    elapsed = time.perf_counter() - start
+    try:
+        table = result.to_pandas()
+    except ImportError as exc:
+        print(f"smpc-rs sweep: {exc}", file=sys.stderr)
+        return 2
     table["diverged_reason"] = table["diverged_reason"].astype("string")
     if "lam" in table:
         table["lam"] = table["lam"].astype(str)
@@ -80,8 +92,31 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
         table.to_csv(path, index=False)
     agg_path = out.with_name(out.stem + "_aggregate.csv")
     result.aggregate().to_csv(agg_path, index=False)
-    print(f"{len(result.points)} grid points x {kwargs['runs']} runs: wrote {path} and {agg_path}")
+    written = [path, agg_path]
+    try:
+        picture = result.plot(["diverged_fraction", "rms_error"])
+        runs = result.results[0].runs
+        picture.figure.suptitle(f"{config.name}: {len(result.points)} grid points × {runs} runs", fontsize=10)
+        png = out.with_name(out.stem + "_aggregate.png")
+        picture.figure.savefig(png, dpi=110)
+        written.append(png)
+    except (MissingPlotDependency, ValueError) as exc:  # no matplotlib, or more than two varying grid keys
+        print(f"smpc-rs sweep: no heatmap ({exc})", file=sys.stderr)
+    print(sweep_summary(result, elapsed) + "; wrote " + ", ".join(map(str, written)))
     return 0
+
+
+def sweep_summary(result, elapsed: float) -> str:
+    """One line: the size of the study, its time, how many runs diverged, the best grid point."""
+    runs = result.results[0].runs
+    total = len(result.points) * runs
+    diverged = sum(int(res.metrics["diverged"].sum()) for res in result.results)
+    point, mean = result.lowest("rms_error")
+    where = ", ".join(f"{k} = {format_grid_value(v)}" for k, v in point.items())
+    return (
+        f"{len(result.points)} grid points x {runs} runs = {total:,} runs in {elapsed:.2f} s: "
+        f"{diverged / total:.1%} diverged; lowest mean rms_error {mean:.3g} at {where}"
+    )
 
 
 def run_stability_map(out: Path) -> int:
@@ -134,7 +169,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     swp = sub.add_parser(
         "sweep",
         help="run a robustness sweep described by a TOML file and write the per-run table "
-        "(Parquet when pyarrow is installed, else CSV) and a per-grid-point aggregate (CSV)",
+        "(Parquet when pyarrow is installed, else CSV), a per-grid-point aggregate (CSV) and its heatmap (PNG)",
     )
     swp.add_argument("config", type=Path, help="TOML file (see smpc_rs.config for the format)")
     swp.add_argument("--out", type=Path, required=True, help="output path without suffix")

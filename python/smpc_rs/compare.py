@@ -18,7 +18,15 @@ from .baselines import BoundaryLayerSMC, ReachingLawSMC
 from .example import DISTURBANCE, LAM, X0, reference_course
 from .models import ShipCourse
 
-__all__ = ["CompareSetup", "compare_setup", "run_compare", "window_metrics", "write_compare"]
+__all__ = [
+    "CompareSetup",
+    "compare_figures",
+    "compare_setup",
+    "overlapping",
+    "run_compare",
+    "window_metrics",
+    "write_compare",
+]
 
 #: The ship and its sampling period (Example 1 as in `example.py`).
 TS = 0.1
@@ -112,11 +120,102 @@ def _markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: How each controller is drawn, so that curves lying on one another stay visible (widest first).
+_STYLE = {
+    "SMPC gamma=0.5 sigma=0.5": dict(color="C0", lw=3.2, alpha=0.45, ls="-"),
+    "SMPC gamma=-0.5 sigma=0.5": dict(color="C1", lw=1.6, ls="--"),
+    "ReachingLawSMC": dict(color="C2", lw=0.8, ls="-"),
+    "BoundaryLayerSMC": dict(color="C3", lw=1.4, ls=":"),
+}
+#: The windows drawn: the reaching transient and the last 20 s of the steady state.
+WINDOWS = {"transient, first 10 s": slice(0, TRANSIENT_STEPS), "steady state, last 20 s": slice(STEPS - 200, STEPS)}
+
+
+def display_name(controller: str) -> str:
+    """A controller's name in the figures, in the paper's symbols."""
+    return controller.replace("gamma=", "γ = ").replace(" sigma=", ", σ = ")
+
+
+def overlapping(curves: dict[str, np.ndarray], atol: float, rtol: float = 0.01) -> list[list[str]]:
+    """Groups of curves that lie on one another: at every sample ``|a - b| <= rtol max(|a|, |b|) + atol``
+    (so the reader is told that a hidden curve is there)."""
+    groups: list[list[str]] = []
+    for name, values in curves.items():
+        for group in groups:
+            ref = curves[group[0]]
+            if np.all(np.abs(ref - values) <= rtol * np.maximum(np.abs(ref), np.abs(values)) + atol):
+                group.append(name)
+                break
+        else:
+            groups.append([name])
+    return [g for g in groups if len(g) > 1]
+
+
+def compare_figures(setup: CompareSetup, runs: dict[tuple[str, str], SimulationResult]) -> list[Any]:
+    """One figure per disturbance: rudder and sliding variable (rows) in the transient and the
+    steady state (columns), in degrees, one legend for all panels, overlapping curves named."""
+    from .example import REF_AMPLITUDE, REF_PERIOD, RUDDER_LIMIT
+    from .plotting import caption, draw_bounds, engineering_scale, new_figure, symlog_beyond
+
+    stops = np.degrees(RUDDER_LIMIT)
+    t = np.arange(STEPS) * TS
+    figures = []
+    for dname in setup.disturbances:
+        fig, axes = new_figure(2, 2, (11.0, 7.4))
+        for col, (wname, w) in enumerate(WINDOWS.items()):
+            ax_u, ax_s = axes[col], axes[2 + col]
+            for ax, signal, name in ((ax_u, "u", "rudder δ"), (ax_s, "s", "sliding variable s")):
+                curves = {c: np.degrees(getattr(runs[(dname, c)], signal)[w]) for c in setup.controllers}
+                scale, prefix = (1.0, "") if signal == "u" else engineering_scale(np.concatenate(list(curves.values())))
+                for cname, values in curves.items():
+                    ax.plot(t[w], values * scale, label=display_name(cname), **_STYLE.get(cname, {}))
+                peak = max(float(np.nanmax(np.abs(v))) for v in curves.values())
+                linear_span = 2 * peak
+                if signal == "u":
+                    draw_bounds(ax, -stops, stops, f"rudder stops ±{stops:.0f}° (not enforced)", color="0.35")
+                    if peak > 10 * stops:
+                        symlog_beyond(ax, stops, peak)
+                        linear_span = 2 * stops
+                ax.set_ylabel(f"{name} [{prefix}deg]")
+                ax.set_title(f"{name}, {wname}", fontsize=9, loc="left")
+                ax.set_xlabel("time t [s]")
+                ax.grid(True, alpha=0.3)
+                groups = overlapping(curves, atol=0.005 * linear_span)
+                if groups:
+                    note = "; ".join(" = ".join(display_name(c) for c in g) for g in groups)
+                    ax.text(
+                        0.01,
+                        0.02,
+                        f"on one another:\n{note}",
+                        transform=ax.transAxes,
+                        fontsize=7,
+                        va="bottom",
+                        bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9),
+                    )
+        handles, labels = axes[0].get_legend_handles_labels()
+        # The title heads the shared legend: a separate suptitle would overlap an outside legend.
+        title = f"Ship (Example 1), {dname}: SMPC vs discrete SMC on the same surface Λ = {list(LAM)}"
+        fig.legend(handles, labels, loc="outside upper center", ncol=3, fontsize=8, title=title, title_fontsize=10)
+        caption(
+            fig,
+            [
+                f"ts = {TS} s, unbounded rudder, ψ_d = {REF_AMPLITUDE} rad · sin(2π t / {REF_PERIOD:g} s)",
+                f"x0 = {list(X0)} rad",
+                "reaching law: q ts = 0.5, ε twice the disturbance's largest effect on s per step",
+                "boundary layer: φ = 10 ε ts",
+            ],
+            width=150,
+            lead="Settings: ",
+        )
+        figures.append(fig)
+    return figures
+
+
 def write_compare(out: Path) -> list[Path]:
     """Runs the comparison and writes ``compare.csv``, ``compare.md`` and one figure per disturbance."""
     from .plotting import require_matplotlib
 
-    plt = require_matplotlib()
+    require_matplotlib()
     out.mkdir(parents=True, exist_ok=True)
     setup = compare_setup()
     rows, runs = run_compare(setup)
@@ -127,27 +226,8 @@ def write_compare(out: Path) -> list[Path]:
     md = out / "compare.md"
     md.write_text(_markdown(rows))
     written += [csv, md]
-    t = np.arange(STEPS) * TS
-    windows = {"transient": slice(0, TRANSIENT_STEPS), "steady state (last 20 s)": slice(STEPS - 200, STEPS)}
-    for i, dname in enumerate(setup.disturbances):
-        fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
-        for col, (wname, w) in enumerate(windows.items()):
-            for cname in setup.controllers:
-                res = runs[(dname, cname)]
-                axes[0, col].plot(t[w], res.u[w], lw=0.9, label=cname)
-                axes[1, col].plot(t[w], res.s[w], lw=0.9, label=cname)
-            axes[0, col].set_title(f"rudder u, {wname}", fontsize=9)
-            axes[1, col].set_title(f"sliding variable s, {wname}", fontsize=9)
-            if col == 0:
-                axes[0, col].set_yscale("symlog", linthresh=1.0)
-            for ax in axes[:, col]:
-                ax.grid(True, alpha=0.3)
-                ax.set_xlabel("t [s]")
-        axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"Ship (Example 1), {dname}: SMPC vs discrete SMC on the same surface", fontsize=10)
-        fig.tight_layout()
+    for i, fig in enumerate(compare_figures(setup, runs)):
         path = out / f"compare_{i + 1}.png"
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         written.append(path)
     return written

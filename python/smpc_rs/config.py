@@ -29,6 +29,7 @@ A file names the plant, the controller, the study and the grid::
 from __future__ import annotations
 
 import sys
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -42,10 +43,20 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python < 3.11
     import tomli as tomllib
 
-__all__ = ["load_sweep"]
+__all__ = ["linspace_as_entered", "load_sweep"]
 
 _UNCERTAINTY = {"uniform": uncertainty.Uniform, "normal": uncertainty.Normal, "choice": uncertainty.Choice}
 _SECTIONS = {"plant", "plant_params", "controller", "study", "disturbance", "uncertainty", "grid"}
+
+
+def linspace_as_entered(start: float, stop: float, num: int) -> list[float]:
+    """``num`` evenly spaced values from ``start`` to ``stop``, each the double nearest the exact
+    ``start + i (stop - start) / (num - 1)`` of the decimals as written, so a grid entered as
+    ``[0.0, 0.95, 20]`` holds 0.05, not numpy's 0.049999999999999996."""
+    a, b = Fraction(repr(float(start))), Fraction(repr(float(stop)))
+    if num == 1:
+        return [float(a)]
+    return [float(a + (b - a) * i / (num - 1)) for i in range(num)]
 
 
 def _grid_values(name: str, spec: Any) -> list:
@@ -54,7 +65,7 @@ def _grid_values(name: str, spec: Any) -> list:
             allowed = "a list or { linspace = [start, stop, num] }"
             raise ParameterError(f"grid.{name}: give {allowed}, got {spec!r}", f"grid.{name}", allowed, spec)
         start, stop, num = spec["linspace"]
-        return np.linspace(float(start), float(stop), int(num)).tolist()
+        return linspace_as_entered(start, stop, int(num))
     if not isinstance(spec, list) or not spec:
         raise ParameterError(
             f"grid.{name} must be a non-empty list, got {spec!r}", f"grid.{name}", "a non-empty list", spec

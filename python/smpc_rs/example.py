@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from ._core import SMPC
 from ._simulate import SimulationResult, simulate
 from .models import ShipCourse
 
-__all__ = ["Example1Run", "RUDDER_LIMIT", "example1_runs", "reference_course"]
+__all__ = ["Example1Run", "RUDDER_LIMIT", "SETTLE_BAND", "example1_runs", "reference_course", "settings"]
 
 #: Sampling period [s] (our choice; the paper gives none).
 TS = 0.1
@@ -40,6 +41,25 @@ DISTURBANCE = 0.05
 X0 = (-0.05, 0.0)
 #: Rudder stops at +-35 degrees.
 RUDDER_LIMIT = math.radians(35.0)
+#: Tracking-error band [rad] used to report when a run has settled.
+SETTLE_BAND = 0.01
+
+
+def settings() -> list[str]:
+    """The settings both runs share, one item per setting, for captions (in the paper's symbols)."""
+    yaw_rate = (X0[1] - X0[0]) / TS
+    vessel = ShipCourse(ts=TS).params
+    return [
+        f"ts = {TS} s",
+        f"Λ = {list(LAM)}",
+        f"γ = {GAMMA}",
+        f"σ = {SIGMA}",
+        f"λ = {WEIGHT:g} (law (14))",
+        f"d = {DISTURBANCE} rad ({math.degrees(DISTURBANCE):.2f}°, rudder-angle units)",
+        f"x1(0) = {X0[0]} rad, x2(0) = {X0[1]:g} (an initial yaw rate of {yaw_rate:g} rad/s)",
+        f"ψ_d = {REF_AMPLITUDE} rad · sin(2π t / {REF_PERIOD:g} s)",
+        f"T = {vessel['T']:g} s, K = {vessel['K']:g} 1/s, α = {vessel['alpha']:g} s² (the paper's vessel)",
+    ]
 
 
 def reference_course(steps: int, ts: float = TS) -> np.ndarray:
@@ -50,27 +70,18 @@ def reference_course(steps: int, ts: float = TS) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Example1Run:
-    """One configured run of Example 1 and its description for captions."""
+    """One configured run of Example 1, its title for the figures and what they enlarge."""
 
     name: str
     title: str
     controller: SMPC
     steps: int
+    zoom: Optional[float] = None
+    """Length [s] of the start shown enlarged in the figures; ``None``: enlarge the settling instead."""
 
     @property
     def plant(self) -> ShipCourse:
         return ShipCourse(ts=TS)
-
-    def caption(self) -> str:
-        bounds = (
-            "unbounded rudder"
-            if self.controller.u_max is None
-            else f"rudder bounded to +-{math.degrees(self.controller.u_max):.0f} deg"
-        )
-        return (
-            f"ts={TS} s, Lambda={list(LAM)}, gamma={GAMMA}, sigma={SIGMA}, lambda={WEIGHT}, {bounds}; "
-            f"d={DISTURBANCE}, x0={list(X0)}, psi_d={REF_AMPLITUDE} sin(2 pi t/{REF_PERIOD:g} s)"
-        )
 
     def run(self) -> SimulationResult:
         return simulate(
@@ -90,6 +101,8 @@ def example1_runs(steps_exact: int = 3000, steps_bounded: int = 25000) -> list[E
     exact = SMPC(lam=list(LAM), gamma=GAMMA, sigma=SIGMA, weight=WEIGHT)
     bounded = SMPC(lam=list(LAM), gamma=GAMMA, sigma=SIGMA, weight=WEIGHT, u_min=-RUDDER_LIMIT, u_max=RUDDER_LIMIT)
     return [
-        Example1Run("paper_exact", "Paper-exact law (14)", exact, steps_exact),
-        Example1Run("rudder_bounded", "Same law, rudder bounded to +-35 deg", bounded, steps_bounded),
+        Example1Run("paper_exact", "Paper-exact law (14), unbounded rudder", exact, steps_exact, zoom=3.0),
+        Example1Run(
+            "rudder_bounded", f"Same law, rudder bounded to ±{math.degrees(RUDDER_LIMIT):.0f}°", bounded, steps_bounded
+        ),
     ]

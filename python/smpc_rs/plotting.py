@@ -43,6 +43,7 @@ __all__ = [
     "draw_bounds",
     "engineering_scale",
     "sweep_metric",
+    "symlog_beyond",
     "time_axis",
     "wrap_items",
 ]
@@ -147,6 +148,19 @@ def engineering_scale(values: np.ndarray) -> tuple[float, str]:
     exponent = 3 * math.floor(math.log10(peak) / 3)
     superscript = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
     return 10.0**-exponent, f"10{str(exponent).translate(superscript)} "
+
+
+def symlog_beyond(ax: Any, limit: float, peak: float) -> None:
+    """A y axis linear inside ``±limit`` (e.g. the rudder stops) and logarithmic beyond, up to
+    ``peak``; ticked at 0, the limits and every other decade from 10^3."""
+    ax.set_yscale("symlog", linthresh=limit, linscale=1.5)
+    decades = [10.0**e for e in range(3, math.ceil(math.log10(max(peak, 1e3))) + 1, 2)]
+    ticks = [-d for d in reversed(decades)] + [-limit, 0.0, limit] + decades
+    labels = [f"$-10^{{{round(math.log10(-v))}}}$" for v in ticks if v < -limit]
+    labels += [f"{-limit:g}", "0", f"{limit:g}"]
+    labels += [f"$10^{{{round(math.log10(v))}}}$" for v in ticks if v > limit]
+    ax.set_yticks(ticks, labels)
+    ax.minorticks_off()
 
 
 def wrap_items(items: Sequence[str], width: int, sep: str = ", ") -> str:
@@ -507,6 +521,8 @@ def _sweep_heatmap(
     ax.set_ylabel(sw.column_name(ky))
 
 
-def caption(fig: Any, items: Sequence[str], width: int = 150) -> None:
-    """Writes ``items`` as the figure's footnote, wrapped between items."""
-    fig.supxlabel(wrap_items(items, width), fontsize=8, x=0.01, ha="left", multialignment="left")
+def caption(fig: Any, items: Sequence[str], width: int = 150, lead: str = "") -> None:
+    """Writes ``lead`` and ``items`` as the figure's footnote, wrapped between items."""
+    fig.supxlabel(
+        wrap_items([lead + items[0], *items[1:]], width), fontsize=8, x=0.01, ha="left", multialignment="left"
+    )

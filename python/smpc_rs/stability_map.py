@@ -3,7 +3,7 @@
 Predicted: :func:`smpc_rs.analysis.is_stable`, i.e. ``gamma (1 + sigma) < 1`` (see
 ``docs/theory.md``). Measured: closed-loop runs of the Rust engine through
 :func:`smpc_rs.sweep` with the exact model, by default the paper's Example 1 ship.
-matplotlib is imported only by :func:`plot_stability_map`.
+matplotlib is imported only by :func:`stability_map_figure`.
 """
 
 from __future__ import annotations
@@ -22,7 +22,14 @@ from .models import Plant, ShipCourse
 #: A 1-D grid of values: a sequence or a numpy array.
 Grid = Union[Sequence[float], np.ndarray]
 
-__all__ = ["DEFAULT_GAMMAS", "DEFAULT_SIGMAS", "StabilityMapPlot", "measured_stability", "plot_stability_map"]
+__all__ = [
+    "DEFAULT_GAMMAS",
+    "DEFAULT_SIGMAS",
+    "StabilityMapPlot",
+    "measured_stability",
+    "plot_stability_map",
+    "stability_map_figure",
+]
 
 #: The default grid of the map: 39 x 20 = 780 points.
 DEFAULT_GAMMAS = np.linspace(-0.95, 0.95, 39)
@@ -102,6 +109,57 @@ class StabilityMapPlot(NamedTuple):
     agreement: int
 
 
+def stability_map_figure(
+    gammas: Grid = DEFAULT_GAMMAS,
+    sigmas: Grid = DEFAULT_SIGMAS,
+    plant: Optional[Plant] = None,
+    steps: int = 2000,
+    **measured_kwargs: Any,
+) -> tuple[Any, int]:
+    """The map as a matplotlib figure (not written), and at how many grid points the measured
+    stability agreed with ``is_stable``."""
+    from .plotting import new_figure
+
+    g = np.asarray(gammas, dtype=np.float64)
+    s = np.asarray(sigmas, dtype=np.float64)
+    predicted = analysis.stability_region(g, s)
+    measured = measured_stability(plant, g, s, steps=steps, **measured_kwargs)
+    agree = predicted == measured
+    agreement = int(np.count_nonzero(agree))
+
+    fig, (ax,) = new_figure(1, 1, (10.5, 5.5))
+    # Predicted region on a fine grid: the margin 1 - gamma (1 + sigma) > 0 is stable.
+    gg, ss = np.meshgrid(np.linspace(-1.0, 1.0, 401), np.linspace(0.0, 1.0, 201))
+    margin = 1.0 - gg * (1.0 + ss)
+    ax.contourf(gg, ss, margin, levels=[-np.inf, 0.0, np.inf], colors=["#f4c7c3", "#cfe8cf"], alpha=0.8)
+    ax.fill([], [], color="#cfe8cf", label="predicted stable")
+    ax.fill([], [], color="#f4c7c3", label="predicted unstable")
+    sig_line = np.linspace(0.0, 1.0, 201)
+    ax.plot(1.0 / (1.0 + sig_line), sig_line, "k-", lw=1.5, label="γ (1 + σ) = 1 (predicted boundary)")
+    # The paper's square, drawn inside the frame (the axes extend past it) so its edges show.
+    ax.plot([0, 1, 1, 0, 0], [0, 0, 1, 1, 0], color="#1f4e9c", ls="--", lw=2.0, label="paper's range 0 < γ, σ < 1")
+
+    G, S = np.meshgrid(g, s, indexing="ij")
+    ax.scatter(G[measured], S[measured], s=14, marker="o", c="#1a7f1a", label="measured stable", zorder=3)
+    ax.scatter(G[~measured], S[~measured], s=18, marker="x", c="#b22222", label="measured unstable", zorder=3)
+    if not agree.all():
+        ax.scatter(G[~agree], S[~agree], s=90, facecolors="none", edgecolors="k", lw=1.2, label="measured ≠ predicted")
+    ax.plot([0.8], [0.5], marker="*", ms=14, c="#ffb000", mec="k", ls="none", label="counterexample γ = 0.8, σ = 0.5")
+
+    name = type(plant).__name__ if plant is not None else "ShipCourse(ts=0.1), Example 1"
+    ax.set_title(
+        "Poles of z² + γ z - γ σ: predicted vs measured stability\n"
+        f"{name}, exact model, {steps} steps per run: agreement at {agreement} of {agree.size} grid points",
+        fontsize=9,
+    )
+    ax.set_xlabel("γ, reaching rate of the prediction (7)")
+    ax.set_ylabel("σ, feedback-correction rate (8)")
+    ax.set_xlim(-1.04, 1.06)
+    ax.set_ylim(-0.04, 1.05)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
+    return fig, agreement
+
+
 def plot_stability_map(
     path: Union[str, Path],
     gammas: Grid = DEFAULT_GAMMAS,
@@ -114,54 +172,7 @@ def plot_stability_map(
     boundary) and the measured stability of each grid point (markers; disagreements
     ringed), and returns ``(path, agreement count)``. Prints nothing; about a second on
     the default 780-point grid. Needs matplotlib (``pip install 'smpc_rs[plot]'``)."""
-    from .plotting import require_matplotlib
-
-    plt = require_matplotlib()
     path = Path(path)
-    g = np.asarray(gammas, dtype=np.float64)
-    s = np.asarray(sigmas, dtype=np.float64)
-    predicted = analysis.stability_region(g, s)
-    measured = measured_stability(plant, g, s, steps=steps, **measured_kwargs)
-    agree = predicted == measured
-    agreement = int(np.count_nonzero(agree))
-
-    fig, ax = plt.subplots(figsize=(10.5, 5.5))
-    # Predicted region on a fine grid: the margin 1 - gamma (1 + sigma) > 0 is stable.
-    gg, ss = np.meshgrid(np.linspace(-1.0, 1.0, 401), np.linspace(0.0, 1.0, 201))
-    margin = 1.0 - gg * (1.0 + ss)
-    ax.contourf(gg, ss, margin, levels=[-np.inf, 0.0, np.inf], colors=["#f4c7c3", "#cfe8cf"], alpha=0.8)
-    sig_line = np.linspace(0.0, 1.0, 201)
-    ax.plot(1.0 / (1.0 + sig_line), sig_line, "k-", lw=1.5, label="gamma (1 + sigma) = 1 (predicted boundary)")
-    ax.plot([0, 1, 1, 0, 0], [0, 0, 1, 1, 0], "k:", lw=1.0, label="paper's range (0, 1)^2 for gamma, sigma")
-
-    G, S = np.meshgrid(g, s, indexing="ij")
-    ax.scatter(G[measured], S[measured], s=14, marker="o", c="#1a7f1a", label="measured stable")
-    ax.scatter(G[~measured], S[~measured], s=18, marker="x", c="#b22222", label="measured unstable")
-    if not agree.all():
-        ax.scatter(G[~agree], S[~agree], s=90, facecolors="none", edgecolors="k", lw=1.2, label="measured != predicted")
-    ax.plot(
-        [0.8],
-        [0.5],
-        marker="*",
-        ms=14,
-        c="#ffb000",
-        mec="k",
-        ls="none",
-        label="counterexample gamma = 0.8, sigma = 0.5",
-    )
-
-    name = type(plant).__name__ if plant is not None else "ShipCourse(ts=0.1), Example 1"
-    ax.set_title(
-        f"Poles of z^2 + gamma z - gamma sigma: predicted vs measured stability\n"
-        f"{name}, exact model, {steps} steps per run: agreement at {agreement} of {agree.size} grid points",
-        fontsize=9,
-    )
-    ax.set_xlabel("gamma")
-    ax.set_ylabel("sigma")
-    ax.set_xlim(-1.0, 1.0)
-    ax.set_ylim(0.0, 1.0)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
-    fig.tight_layout()
+    fig, agreement = stability_map_figure(gammas, sigmas, plant, steps, **measured_kwargs)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return StabilityMapPlot(path, agreement)

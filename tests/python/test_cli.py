@@ -7,7 +7,7 @@ import numpy as np
 
 import smpc_rs as sr
 from smpc_rs.cli import CSV_COLUMNS, main
-from smpc_rs.example import DISTURBANCE, RUDDER_LIMIT, X0, example1_runs, reference_course
+from smpc_rs.example import DISTURBANCE, RUDDER_LIMIT, X0, example1_runs, reference_course, settings
 
 
 def test_reproduce_writes_three_figures_and_the_numbers(tmp_path, capsys):
@@ -30,21 +30,24 @@ def test_reproduce_writes_three_figures_and_the_numbers(tmp_path, capsys):
         None,
         DISTURBANCE,
     )
-    np.testing.assert_array_equal(exact["psi"], res.y)
-    np.testing.assert_array_equal(exact["delta"], res.u)
-    np.testing.assert_array_equal(exact["s"], res.s)
-    np.testing.assert_array_equal(exact["t"], np.arange(400) * 0.1)
+    np.testing.assert_array_equal(exact["psi_rad"], res.y)
+    np.testing.assert_array_equal(exact["delta_rad"], res.u)
+    np.testing.assert_array_equal(exact["s_rad"], res.s)
+    np.testing.assert_array_equal(exact["t_s"], np.arange(400) * 0.1)
 
     bounded = np.genfromtxt(tmp_path / "rudder_bounded.csv", delimiter=",", names=True)
     assert bounded.shape == (600,)
-    assert np.max(np.abs(bounded["delta"])) == RUDDER_LIMIT
-    assert np.max(np.abs(exact["delta"])) > 1000, "the exact law asks for a rudder far beyond any stop"
+    assert np.max(np.abs(bounded["delta_rad"])) == RUDDER_LIMIT
+    assert np.max(np.abs(exact["delta_rad"])) > 1000, "the exact law asks for a rudder far beyond any stop"
 
 
 def test_example_runs_state_their_choices():
     exact, bounded = example1_runs(10, 10)
-    assert "Lambda=[-0.5], gamma=0.5, sigma=0.5, lambda=0.0" in exact.caption()
-    assert "unbounded rudder" in exact.caption() and "+-35 deg" in bounded.caption()
+    items = settings()
+    for item in ("ts = 0.1 s", "Λ = [-0.5]", "γ = 0.5", "σ = 0.5", "λ = 0 (law (14))"):
+        assert item in items
+    assert "an initial yaw rate of 0.5 rad/s" in " ".join(items), "x2(0) = 0 said plainly"
+    assert "unbounded rudder" in exact.title and "±35°" in bounded.title
     assert bounded.controller.u_min == -RUDDER_LIMIT
 
 

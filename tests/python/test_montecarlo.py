@@ -352,8 +352,11 @@ def test_to_pandas_and_summary():
     mc = study(runs=20)
     df = mc.to_pandas()
     assert len(df) == 20 and list(df["run"]) == list(range(20))
-    assert {"K", "T", "rms_error", "tv_u", "diverged_reason"} <= set(df.columns)
-    np.testing.assert_array_equal(df["K"].to_numpy(), mc.params["K"])
+    assert {"param_K", "param_T", "rms_error", "tv_u", "diverged_reason"} <= set(df.columns)
+    np.testing.assert_array_equal(df["param_K"].to_numpy(), mc.params["K"])
+    # the prefix keeps the drawn T clear of DataFrame.T (the transpose)
+    np.testing.assert_array_equal(df.param_T.to_numpy(), mc.params["T"])
+    assert not set(mc.params) & set(df.columns)
     s = mc.summary()
     assert s["mean_rms_error"] == pytest.approx(np.mean(mc.metrics["rms_error"][~mc.metrics["diverged"]]))
 

@@ -110,7 +110,7 @@ def test_sweep_command_writes_the_per_run_table(tmp_path, capsys, monkeypatch, p
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "out" / "res")]) == 0
     files = {p.name for p in (tmp_path / "out").iterdir()}
     table_name = "res.parquet" if pyarrow == "installed" else "res.csv"
-    assert files == {table_name, "res_aggregate.csv"}
+    assert files == {table_name, "res_aggregate.csv", "res_aggregate.png"}
     table = (
         pd.read_parquet(tmp_path / "out" / table_name)
         if table_name.endswith("parquet")
@@ -131,7 +131,15 @@ def test_sweep_command_writes_the_per_run_table(tmp_path, capsys, monkeypatch, p
     )
     row = table[(table.gamma == 0.0) & (table.sigma == 0.5)]
     np.testing.assert_allclose(row["rms_error"].to_numpy(), direct.metrics["rms_error"], rtol=1e-15)
-    assert "6 grid points x 10 runs" in capsys.readouterr().out
+    line = capsys.readouterr().out
+    diverged = table["diverged"].astype(bool).mean()
+    assert line.startswith("6 grid points x 10 runs = 60 runs in ") and line.count("\n") == 1
+    assert f": {diverged:.1%} diverged; lowest mean rms_error " in line
+    agg = pd.read_csv(tmp_path / "out" / "res_aggregate.csv")
+    best = agg.loc[agg["mean_rms_error"].idxmin()]
+    assert f"{best.mean_rms_error:.3g} at gamma = {best.gamma:g}, sigma = {best.sigma:g}; wrote" in line
+    # grid values as entered: linspace [-0.5, 0.5, 3] holds exactly -0.5, 0, 0.5
+    assert sorted(set(agg["gamma"])) == [-0.5, 0.0, 0.5]
 
 
 def test_sweep_config_errors(tmp_path):
