@@ -118,9 +118,12 @@ class Units:
             return None
         return unit if power == 1 else f"{unit}²" if power == 2 else f"{unit}^{power}"
 
-    def label(self, name: str, side: Optional[str], power: int = 1) -> str:
+    def label(self, name: str, side: Optional[str], power: int = 1, prefix: str = "") -> str:
+        """``name [unit]``, with an ``engineering_scale`` prefix when the values were scaled."""
         unit = self.unit(side, power)
-        return name if unit is None else f"{name} [{unit}]"
+        if unit is None:
+            return f"{name} [{prefix.strip()}]" if prefix else name
+        return f"{name} [{prefix}{unit}]"
 
 
 def time_axis(steps: int, ts: Optional[float]) -> tuple[np.ndarray, str]:
@@ -315,6 +318,9 @@ def plot_monte_carlo(
         values = np.asarray(mc.metrics[name], dtype=np.float64) * u_.scale(side, power)
         ok = ~diverged & np.isfinite(values)
         use_log = auto_log(values[ok], log)
+        factor, prefix = (1.0, "") if use_log else engineering_scale(values[ok])
+        values = values * factor
+        label = u_.label(text, side, power, prefix)
         if against is None:
             data = values[ok]
             if use_log:
@@ -324,7 +330,7 @@ def plot_monte_carlo(
             else:
                 edges = bins
             ax.hist(data, bins=edges, color="C0", alpha=0.85)
-            ax.set_xlabel(u_.label(text, side, power))
+            ax.set_xlabel(label)
             ax.set_ylabel("runs")
         else:
             x = np.asarray(mc.params[against], dtype=np.float64)
@@ -343,7 +349,7 @@ def plot_monte_carlo(
             if use_log:
                 ax.set_yscale("log")
             ax.set_xlabel(f"{against} (drawn per run)")
-            ax.set_ylabel(u_.label(text, side, power))
+            ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     fig.suptitle(
         f"{mc.runs} runs, metrics over k ≥ {mc.transient}"
@@ -444,28 +450,30 @@ def plot_sweep(
         text, side, power = METRIC_LABELS[name]
         values = sweep_metric(sw, name)[idx] * u_.scale(side, power)
         what = text if name == "diverged_fraction" else f"mean {text} (runs not diverged)"
-        label = u_.label(what, side, power)
+        fraction = name == "diverged_fraction"
+        use_log = not fraction and auto_log(values, log, span=1e3 if len(axes_keys) == 1 else 1e2)
+        factor, prefix = (1.0, "") if use_log or fraction else engineering_scale(values)
+        values = values * factor
+        label = u_.label(what, side, power, prefix)
         if len(axes_keys) == 1:
             key = axes_keys[0]
-            _sweep_line(ax, [sw.points[i][key] for i in idx], values, sw.column_name(key), label, name, log)
+            _sweep_line(ax, [sw.points[i][key] for i in idx], values, sw.column_name(key), label, fraction, use_log)
         else:
-            _sweep_heatmap(ax, sw, idx, axes_keys, values, label, name, log, annotate)
+            _sweep_heatmap(ax, sw, idx, axes_keys, values, label, fraction, use_log, annotate)
     fixed = [f"{sw.column_name(k)} = {format_grid_value(sw.points[idx[0]][k])}" for k in keys if k not in varying]
     fig.suptitle(f"{len(idx)} grid points × {runs} runs" + (f"; {', '.join(fixed)}" if fixed else ""), fontsize=10)
     return Plot(fig, axs)
 
 
-def _sweep_line(
-    ax: Any, xs: list[Any], values: np.ndarray, key: str, label: str, name: str, log: Optional[bool]
-) -> None:
+def _sweep_line(ax: Any, xs: list[Any], values: np.ndarray, key: str, label: str, fraction: bool, log: bool) -> None:
     numeric = _numeric(xs)
     pos = np.asarray(xs, dtype=np.float64) if numeric else np.arange(len(xs), dtype=np.float64)
     ax.plot(pos, values, "o-", ms=4)
     if not numeric:
         ax.set_xticks(pos, [format_grid_value(v) for v in xs], rotation=30)
-    if name == "diverged_fraction":
+    if fraction:
         ax.set_ylim(-0.03, 1.03)
-    elif auto_log(values, log):
+    elif log:
         ax.set_yscale("log")
     ax.set_xlabel(key)
     ax.set_ylabel(label)
@@ -479,8 +487,8 @@ def _sweep_heatmap(
     keys: list[str],
     values: np.ndarray,
     label: str,
-    name: str,
-    log: Optional[bool],
+    fraction: bool,
+    log: bool,
     annotate: Optional[bool],
 ) -> None:
     from matplotlib.colors import LogNorm, Normalize
@@ -493,9 +501,9 @@ def _sweep_heatmap(
         grid[ys.index(sw.points[i][ky]), xs.index(sw.points[i][kx])] = v
     ex, num_x = _edges(xs)
     ey, num_y = _edges(ys)
-    if name == "diverged_fraction":
+    if fraction:
         norm, cmap = Normalize(0.0, 1.0), "Reds"
-    elif auto_log(grid.ravel(), log, span=1e2):
+    elif log:
         finite = grid[np.isfinite(grid)]
         norm, cmap = LogNorm(finite.min(), finite.max()), "viridis"
     else:
@@ -511,7 +519,7 @@ def _sweep_heatmap(
         ax.set_yticks(cy, [format_grid_value(v) for v in ys])
     if annotate if annotate is not None else grid.size <= 64:
         for (r, c), v in np.ndenumerate(grid):
-            text = "all\ndiverged" if not np.isfinite(v) else f"{v:.2f}" if name == "diverged_fraction" else f"{v:.2g}"
+            text = "all\ndiverged" if not np.isfinite(v) else f"{v:.2f}" if fraction else f"{v:.2g}"
             shade = mesh.norm(v) if np.isfinite(v) else 0.0
             dark = np.isfinite(v) and (shade > 0.6 if cmap == "Reds" else shade < 0.5)
             ax.text(cx[c], cy[r], text, ha="center", va="center", fontsize=7, color="w" if dark else "k")
