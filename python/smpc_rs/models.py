@@ -244,7 +244,10 @@ class PythonPlant(Plant):
     Python with the GIL held: it runs on one thread and is orders of magnitude slower
     than a built-in or ``Expression`` plant (use ``Expression`` once the model settles).
     An exception raised by a callable stops the run and propagates to the caller with
-    its traceback; a callable returning NaN flags the run as diverged.
+    its traceback (that call only: not to other calls on this plant or its copies); a
+    callable returning NaN flags the run as diverged. A callable may itself run
+    ``simulate`` or ``monte_carlo`` on a ``PythonPlant``; nested more than 32 deep, that
+    raises ``RecursionError``.
     """
 
     _kind = "PythonPlant"
@@ -269,6 +272,17 @@ class PythonPlant(Plant):
             dgain = _args.real("PythonPlant.dgain", dgain)
         self._callables = (f, g, p, dgain)
         self._core = _core.Plant.python(r, eta_dim, f, g, p, dgain, list(_params("PythonPlant", params or {}).items()))
+
+    # Each use of the core plant (a simulate or monte_carlo call, a drift_gain) gets a copy
+    # of its own (`with_params({})`), whose callables keep the exceptions they raise for
+    # that use alone and know how deeply PythonPlant calls nest on this thread.
+    @property
+    def _core(self) -> _core.Plant:
+        return self._plant.with_params({})
+
+    @_core.setter
+    def _core(self, plant: _core.Plant) -> None:
+        self._plant = plant
 
     def _identity(self) -> tuple:
         return (self._kind, tuple(id(c) for c in self._callables), tuple(self.params.items()))

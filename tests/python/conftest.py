@@ -4,7 +4,8 @@ from pathlib import Path
 
 # The oracle module lives beside the tests.
 sys.path.insert(0, str(Path(__file__).parent))
-# Pictures are drawn headless (Agg); pyplot figures opened by the tests are closed after each.
+# Figures render off-screen (README examples call plt.show()); pyplot figures opened by a test
+# are closed after it.
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import pytest  # noqa: E402
