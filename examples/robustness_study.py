@@ -40,5 +40,5 @@ print(agg.pivot(index="gamma", columns="sigma", values="diverged_fraction").to_s
 print("\nMean RMS tracking error [rad] of the runs that did not diverge, second half of the run")
 print(agg.pivot(index="gamma", columns="sigma", values="mean_rms_error").to_string(float_format="%.2e"))
 print("\nPer-run table (first rows)")
-cols = ["point", "gamma", "sigma", "run", "K", "T", "rms_error", "tv_u", "diverged"]
+cols = ["point", "gamma", "sigma", "run", "param_K", "param_T", "rms_error", "tv_u", "diverged"]
 print(sw.to_pandas()[cols].head(4).to_string(index=False))

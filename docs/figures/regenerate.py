@@ -1,0 +1,52 @@
+"""Writes every figure the README shows into this directory:
+
+    python docs/figures/regenerate.py
+
+The CLI figures come from the CLI commands the README gives (``reproduce``, ``compare``,
+``stability-map``, ``sweep examples/sweep_ship.toml``); the quick start's and the Monte Carlo
+example's from running the README's Python examples here, in order, as a reader would.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+#: The CLI's files the README embeds or links, by the command that writes them.
+CLI_FIGURES = {
+    "reproduce": ["fig1_course.png", "fig2_rudder.png", "fig3_sliding.png"],
+    "compare": ["compare_1.png", "compare_2.png"],
+}
+
+
+def smpc_rs(*args: str) -> None:
+    subprocess.run([sys.executable, "-m", "smpc_rs.cli", *args], check=True)
+
+
+def main() -> None:
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    with tempfile.TemporaryDirectory() as tmp:
+        for command, names in CLI_FIGURES.items():
+            smpc_rs(command, "--out", f"{tmp}/{command}")
+            for name in names:
+                shutil.copy(f"{tmp}/{command}/{name}", HERE / name)
+        smpc_rs("sweep", str(ROOT / "examples" / "sweep_ship.toml"), "--out", f"{tmp}/ship_sweep")
+        shutil.copy(f"{tmp}/ship_sweep_aggregate.png", HERE / "ship_sweep_aggregate.png")
+    smpc_rs("stability-map", "--out", str(HERE / "stability_map.png"))
+    # The README's examples save course_change.png and monte_carlo.png into the working directory.
+    os.chdir(HERE)
+    namespace: dict = {}
+    for block in re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S):
+        exec(compile(block, "README.md", "exec"), namespace)
+    print(f"wrote the README's figures into {HERE}")
+
+
+if __name__ == "__main__":
+    main()
