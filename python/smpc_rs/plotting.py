@@ -142,8 +142,9 @@ def draw_bounds(ax: Any, lo: Optional[float], hi: Optional[float], label: str, c
 
 
 def engineering_scale(values: np.ndarray) -> tuple[float, str]:
-    """A power of 1000 that brings ``values`` to 0.1 .. 1000, and how to write it in a label
-    (``"10⁻⁶ "``), so small signals get readable ticks instead of a floating ``1e-6`` offset."""
+    """For values whose peak lies outside ``[0.01, 10^4)``: the power of 1000 that brings the peak
+    to ``1 .. 1000``, and how to write it in a label (``"10⁻⁶ "``), so small or large signals get
+    readable ticks instead of a floating ``1e-6`` offset. Otherwise ``(1, "")``."""
     finite = np.abs(values[np.isfinite(values)])
     peak = float(finite.max()) if finite.size else 0.0
     if peak == 0.0 or 1e-2 <= peak < 1e4:
