@@ -11,6 +11,7 @@
 
 use super::registry::with_law;
 use super::{ControlStep, Controller, MemoryState, Observation};
+use crate::engine::dispatch::{widest_build, Build};
 use crate::error::{Error, Result};
 use crate::lanes::{Lanes, Real};
 use crate::plant::{BuiltinPlant, Plant};
@@ -143,6 +144,8 @@ struct GroupInputs {
     xi: Vec<Lanes<GROUP>>,
     eta: Vec<Lanes<GROUP>>,
     xi_tilde: Vec<Lanes<GROUP>>,
+    /// A shared preview `y_d(k) .. y_d(k + r)` as vectors.
+    yd: Vec<Lanes<GROUP>>,
 }
 
 /// A controller with its nominal model and the memory of `lanes` loops.
@@ -199,6 +202,7 @@ where
                 xi: zeros(r),
                 eta: zeros(m),
                 xi_tilde: zeros(r),
+                yd: zeros(r + 1),
             },
             group_model: model.with_values(&shared),
             controller,
@@ -290,24 +294,19 @@ where
         reference: Preview,
         u: &mut [f64],
     ) -> Result<()> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if self.lanes >= GROUP && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
-                // SAFETY: the CPU supports these AVX-512 subsets, checked just above.
-                return unsafe { self.step_lanes_avx512(xi, eta, reference, u) };
-            }
-            if has!("avx2") && has!("fma") {
-                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.step_lanes_avx2(xi, eta, reference, u) };
-            }
+        match widest_build(self.lanes) {
+            // SAFETY: `widest_build` chose these builds because the CPU supports them.
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx512 => unsafe { self.step_lanes_avx512(xi, eta, reference, u) },
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx2 => unsafe { self.step_lanes_avx2(xi, eta, reference, u) },
+            _ => self.step_lanes_portable(xi, eta, reference, u),
         }
-        self.step_lanes_portable(xi, eta, reference, u)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    unsafe fn step_lanes_avx512(
+    fn step_lanes_avx512(
         &mut self,
         xi: &[f64],
         eta: &[f64],
@@ -319,7 +318,7 @@ where
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn step_lanes_avx2(
+    fn step_lanes_avx2(
         &mut self,
         xi: &[f64],
         eta: &[f64],
@@ -356,7 +355,7 @@ where
             last: single_last,
             xi_tilde: &mut self.xi_tilde,
         };
-        let (gxi, geta) = (&mut self.group.xi, &mut self.group.eta);
+        let (gxi, geta, gyd) = (&mut self.group.xi, &mut self.group.eta, &mut self.group.yd);
         let c = &self.controller;
         match (&self.model, &self.group_model) {
             (BuiltinPlant::ShipCourse(ship), _) => {
@@ -366,6 +365,7 @@ where
                     groups,
                     gxi,
                     geta,
+                    gyd,
                     xi,
                     eta,
                     reference,
@@ -374,7 +374,18 @@ where
                 step_single_lanes(c, &ship.kernel(), singles, xi, eta, reference, u)
             }
             (model, group_model) => {
-                step_group_lanes(c, group_model, groups, gxi, geta, xi, eta, reference, u)?;
+                step_group_lanes(
+                    c,
+                    group_model,
+                    groups,
+                    gxi,
+                    geta,
+                    gyd,
+                    xi,
+                    eta,
+                    reference,
+                    u,
+                )?;
                 step_single_lanes(c, model, singles, xi, eta, reference, u)
             }
         }
@@ -432,29 +443,53 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     work: Work<'_, C::Memory<Lanes<GROUP>>, Lanes<GROUP>>,
     gxi: &mut [Lanes<GROUP>],
     geta: &mut [Lanes<GROUP>],
+    gyd: &mut [Lanes<GROUP>],
     xi: &[f64],
     eta: &[f64],
     reference: Preview,
     u: &mut [f64],
 ) -> Result<()> {
     let (r, m) = (controller.r(), model.eta_dim());
+    // A preview shared by every lane enters as vectors, once per step.
+    let shared: Option<&[Lanes<GROUP>]> = match reference {
+        Preview::PerLane { .. } => None,
+        _ => {
+            for (j, y) in gyd.iter_mut().enumerate() {
+                *y = Lanes::splat(reference.at(0, j));
+            }
+            Some(gyd)
+        }
+    };
     for (i, memory) in work.memory.iter().enumerate() {
         let base = work.first + i * GROUP;
         // Filled in place lane by lane (`array::from_fn` is not inlined into the
         // feature-specific builds of this loop).
-        let mut yd_ahead = Lanes([0.0; GROUP]);
         for l in 0..GROUP {
-            let lane = base + l;
             for j in 0..r {
-                let x = xi[lane * r + j];
-                gxi[j].0[l] = x;
-                work.xi_tilde[j].0[l] = x - reference.at(lane, j);
+                gxi[j].0[l] = xi[(base + l) * r + j];
             }
             for j in 0..m {
-                geta[j].0[l] = eta[lane * m + j];
+                geta[j].0[l] = eta[(base + l) * m + j];
             }
-            yd_ahead.0[l] = reference.at(lane, r);
         }
+        let yd_ahead = match shared {
+            Some(yd) => {
+                for j in 0..r {
+                    work.xi_tilde[j] = gxi[j] - yd[j];
+                }
+                yd[r]
+            }
+            None => {
+                let mut ahead = Lanes([0.0; GROUP]);
+                for l in 0..GROUP {
+                    for (j, (t, x)) in work.xi_tilde.iter_mut().zip(gxi.iter()).enumerate() {
+                        t.0[l] = x.0[l] - reference.at(base + l, j);
+                    }
+                    ahead.0[l] = reference.at(base + l, r);
+                }
+                ahead
+            }
+        };
         let obs = Observation {
             xi: gxi,
             eta: geta,
@@ -463,6 +498,11 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
         };
         let mut next = memory.clone();
         let step = controller.step(model, &mut next, &obs);
+        // One test for the group; the lane is looked for only when it fails.
+        let bad = (0..GROUP).fold(false, |bad, l| {
+            let (g, u) = (step.g.0[l], step.u.0[l]);
+            bad | !(g.is_finite() & (g != 0.0) & u.is_finite())
+        });
         for l in 0..GROUP {
             let lane = base + l;
             let one = ControlStep {
@@ -471,13 +511,14 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
                 s_bar: step.s_bar.0[l],
                 g: step.g.0[l],
             };
-            acceptable(
-                &one,
-                work.last.len() + work.first,
-                lane,
-                &xi[lane * r..(lane + 1) * r],
-                &eta[lane * m..(lane + 1) * m],
-            )?;
+            if bad {
+                let lanes = work.last.len() + work.first;
+                let state = (
+                    &xi[lane * r..(lane + 1) * r],
+                    &eta[lane * m..(lane + 1) * m],
+                );
+                acceptable(&one, lanes, lane, state.0, state.1)?;
+            }
             work.last[lane - work.first] = one;
             u[lane] = one.u;
         }
@@ -616,5 +657,69 @@ impl super::BuiltinLaw {
     /// See [`BoundLaw::set_state`].
     pub fn set_state(&mut self, state: &LawState) -> Result<()> {
         with_law!(self, law => law.set_state(state))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{Smpc, SmpcParams};
+
+    fn smpc() -> Smpc {
+        Smpc::new(SmpcParams {
+            lam: vec![-0.6],
+            gamma: 0.4,
+            sigma: 0.3,
+            weight: 0.01,
+            u_min: Some(-2.0),
+            u_max: Some(2.0),
+        })
+        .unwrap()
+    }
+
+    /// Lane `l` of a batch (groups of 8 and single lanes) is a single law fed lane `l`'s
+    /// data, bit for bit; a checkpoint continues the batch exactly.
+    #[test]
+    fn batch_lanes_are_single_laws_and_checkpoints_continue() {
+        let model = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
+        let n = 2 * GROUP + 3;
+        let mut batch = BoundLaw::new(smpc(), model.clone(), n).unwrap();
+        let mut singles: Vec<_> = (0..n)
+            .map(|_| BoundLaw::new(smpc(), model.clone(), 1).unwrap())
+            .collect();
+        let data = |k: usize, i: usize| ((k * 31 + i * 7) % 23) as f64 / 23.0 - 0.5;
+        let mut saved = None;
+        for k in 0..12 {
+            let xi: Vec<f64> = (0..2 * n).map(|i| 0.3 * data(k, i)).collect();
+            let eta: Vec<f64> = (0..2 * n).map(|i| 0.2 * data(k + 5, i)).collect();
+            let preview: Vec<f64> = (0..3 * n).map(|i| 0.1 * data(k + 9, i)).collect();
+            let mut u = vec![0.0; n];
+            batch
+                .step(
+                    &xi,
+                    &eta,
+                    Preview::PerLane {
+                        samples: &preview,
+                        stride: 3,
+                    },
+                    &mut u,
+                )
+                .unwrap();
+            for (l, law) in singles.iter_mut().enumerate() {
+                let mut one = [0.0];
+                let p = Preview::Shared(&preview[3 * l..3 * l + 3]);
+                law.step(&xi[2 * l..2 * l + 2], &eta[2 * l..2 * l + 2], p, &mut one)
+                    .unwrap();
+                assert_eq!(u[l].to_bits(), one[0].to_bits(), "step {k} lane {l}");
+                assert_eq!(batch.last()[l], law.last()[0]);
+            }
+            if k == 5 {
+                saved = Some(batch.state());
+            }
+        }
+        let mut resumed = BoundLaw::new(smpc(), model, n).unwrap();
+        resumed.set_state(saved.as_ref().unwrap()).unwrap();
+        assert_eq!(resumed.k(), 6);
+        assert_eq!(resumed.state(), *saved.as_ref().unwrap());
     }
 }
