@@ -391,6 +391,12 @@ def test_wrap_items_breaks_only_between_items():
     assert plotting.wrap_items(items, width=1000) == ", ".join(items)
 
 
+def test_every_metric_has_an_axis_name_and_a_unit_side():
+    from smpc_rs import _core
+
+    assert set(plotting.METRIC_LABELS) == {*_core.METRIC_NAMES, "diverged_fraction"}, "a new metric needs its label"
+
+
 def test_engineering_scale():
     assert plotting.engineering_scale(np.array([3e-5, -7.4e-5])) == (1e6, "10⁻⁶ ")
     assert plotting.engineering_scale(np.array([0.5, 12.0])) == (1.0, "")
