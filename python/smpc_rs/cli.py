@@ -66,10 +66,11 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
     """Runs the sweep a TOML file describes; writes the per-run table, the per-point aggregate
     and a heatmap of it, and prints a one-line summary."""
     from . import sweep
-    from .config import load_sweep
+    from .config import load_sweep, load_units
     from .plotting import MissingPlotDependency
 
     kwargs = load_sweep(config)
+    units = load_units(config)
     start = time.perf_counter()
     result = sweep(threads=threads, progress=progress, **kwargs)
     elapsed = time.perf_counter() - start
@@ -94,7 +95,7 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
     result.aggregate().to_csv(agg_path, index=False)
     written = [path, agg_path]
     try:
-        picture = result.plot(["diverged_fraction", "rms_error"])
+        picture = result.plot(["diverged_fraction", "rms_error"], units=units)
         runs = result.results[0].runs
         picture.figure.suptitle(f"{config.name}: {len(result.points)} grid points × {runs} runs", fontsize=10)
         png = out.with_name(out.stem + "_aggregate.png")

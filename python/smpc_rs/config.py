@@ -3,6 +3,7 @@
 A file names the plant, the controller, the study and the grid::
 
     plant = "ShipCourse"            # a class of smpc_rs.models
+    units = "deg"                   # optional: the heatmap's units, as in SimulationResult.plot
     [plant_params]                  # optional: nominal parameters
     ts = 0.1
     [controller]                    # arguments of smpc_rs.SMPC
@@ -43,10 +44,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python < 3.11
     import tomli as tomllib
 
-__all__ = ["linspace_as_entered", "load_sweep"]
+__all__ = ["linspace_as_entered", "load_sweep", "load_units"]
 
 _UNCERTAINTY = {"uniform": uncertainty.Uniform, "normal": uncertainty.Normal, "choice": uncertainty.Choice}
-_SECTIONS = {"plant", "plant_params", "controller", "study", "disturbance", "uncertainty", "grid"}
+_SECTIONS = {"plant", "units", "plant_params", "controller", "study", "disturbance", "uncertainty", "grid"}
 
 
 def linspace_as_entered(start: float, stop: float, num: int) -> list[float]:
@@ -111,6 +112,16 @@ def _disturbance(terms: list) -> Any:
         part = cls(**term)
         total = part if total is None else total + part
     return 0.0 if total is None else total
+
+
+def load_units(path: Path) -> Any:
+    """The file's ``units`` for the sweep's picture (``None``, a unit, or ``{y = .., u = ..}``), checked."""
+    from .plotting import Units
+
+    with open(path, "rb") as fh:
+        units = tomllib.load(fh).get("units")
+    Units(units)  # raises ParameterError / ArgumentTypeError naming units
+    return units
 
 
 def load_sweep(path: Path) -> dict[str, Any]:

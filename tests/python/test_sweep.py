@@ -142,6 +142,17 @@ def test_sweep_command_writes_the_per_run_table(tmp_path, capsys, monkeypatch, p
     assert sorted(set(agg["gamma"])) == [-0.5, 0.0, 0.5]
 
 
+def test_sweep_file_units_are_checked(tmp_path):
+    from smpc_rs.config import load_units
+
+    cfg = tmp_path / "u.toml"
+    cfg.write_text('plant = "ShipCourse"\nunits = "deg"\n' + CONFIG.split("\n", 2)[2])
+    assert load_units(cfg) == "deg"
+    cfg.write_text('plant = "ShipCourse"\nunits = { x = "deg" }\n')
+    with pytest.raises(sr.ParameterError, match='units must be None, a unit string or a dict with keys "y" and/or "u"'):
+        load_units(cfg)
+
+
 def test_sweep_config_errors(tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text('plant = "Boat"\n[grid]\ngamma = [0.1]\n[study]\nsteps = 10\nruns = 1\n')
