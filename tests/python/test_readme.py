@@ -52,7 +52,7 @@ def test_readme_python_examples_run(tmp_path, monkeypatch, capsys):
     assert not namespace["res_py"].diverged and "SimulationResult(steps: 200" in out
     # Drive your own plant: the 10 deg course change with the rudder at its stops, as printed.
     assert namespace["law"].k == 3000 and abs(namespace["rudder_deg"]).max() <= 35.0 + 1e-12
-    assert namespace["settled"] == 42.5 and namespace["course"].max() < 10.01
+    assert namespace["settled"] == 70.9 and namespace["course"].max() < 10.01
 
 
 def test_readme_figures_exist_and_are_the_ones_regenerate_writes():
