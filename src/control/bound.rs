@@ -444,15 +444,17 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     };
     for (i, memory) in work.memory.iter().enumerate() {
         let base = work.first + i * GROUP;
-        // Filled in place lane by lane (`array::from_fn` is not inlined into the
-        // feature-specific builds of this loop).
-        for l in 0..GROUP {
-            for j in 0..r {
-                gxi[j].0[l] = xi[(base + l) * r + j];
-            }
-            for j in 0..m {
-                geta[j].0[l] = eta[(base + l) * m + j];
-            }
+        // Each component gathered into a local vector, then stored whole: lane-by-lane
+        // stores into the buffer, read back as one vector, stall the load
+        // (`array::from_fn` is not inlined into the feature-specific builds).
+        // Each component gathered into a local vector, then stored whole: lane-by-lane
+        // stores into the buffer, read back as one vector, stall the load
+        // (`array::from_fn` is not inlined into the feature-specific builds).
+        for (j, x) in gxi.iter_mut().enumerate() {
+            *x = gather(xi, base, r, j);
+        }
+        for (j, e) in geta.iter_mut().enumerate() {
+            *e = gather(eta, base, m, j);
         }
         let yd_ahead = match shared {
             Some(yd) => {
@@ -507,6 +509,16 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
         work.next[i] = next;
     }
     Ok(())
+}
+
+/// Component `j` of lanes `base .. base + GROUP` of a row-major `(lanes, width)` array.
+#[inline(always)]
+fn gather(values: &[f64], base: usize, width: usize, j: usize) -> Lanes<GROUP> {
+    let mut v = Lanes([0.0; GROUP]);
+    for (l, slot) in v.0.iter_mut().enumerate() {
+        *slot = values[(base + l) * width + j];
+    }
+    v
 }
 
 /// The single lanes' steps (a law of one lane, or what is left after the groups).
