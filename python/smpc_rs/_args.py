@@ -10,6 +10,7 @@ give early errors and guard the conversions into it (an ``int`` into a ``u64``).
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
@@ -71,6 +72,14 @@ def real(name: str, value: Any) -> float:
     if not is_real(value):
         raise wrong_type(name, "a real number", value)
     return float(value)
+
+
+def finite(name: str, value: Any) -> float:
+    """``value`` as a finite float (for checks made in Python, such as ``smpc_rs.analysis``)."""
+    x = real(name, value)
+    if not math.isfinite(x):
+        raise out_of_range(name, "a finite number", x)
+    return x
 
 
 def _integer_range(min: Optional[int], max: Optional[int]) -> str:

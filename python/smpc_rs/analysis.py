@@ -27,14 +27,13 @@ with bounded ``xi`` to tell an ISS internal dynamics from an unstable one.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Optional, Union
 
 import numpy as np
 
-from . import _core
+from . import _args, _core
 
 #: A 1-D sequence of floats or a numpy array.
 FloatArray = Union[Sequence[float], np.ndarray]
@@ -62,21 +61,12 @@ __all__ = [
 # ---------------------------------------------------------------- validation
 
 
-def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {x}")
-    return x
-
-
 def _smpc_range(name: str, value: Any) -> float:
     """``value`` checked against the interval the SMPC constructor allows for ``name``."""
-    x = _real(name, value)
+    x = _args.finite(name, value)
     lo, hi, lo_closed, hi_closed, text = _core.SMPC_RANGES[name]
     if not ((x >= lo if lo_closed else x > lo) and (x <= hi if hi_closed else x < hi)):
-        raise ValueError(f"{name} must be in {text}, got {x}")
+        raise _args.out_of_range(name, f"in {text}", x)
     return x
 
 
@@ -89,18 +79,14 @@ def _sigma(value: Any) -> float:
 
 
 def _nonneg(name: str, value: Any) -> float:
-    x = _real(name, value)
+    x = _args.finite(name, value)
     if x < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {x}")
+        raise _args.out_of_range(name, "a finite number >= 0", x)
     return x
 
 
 def _count(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
-    if value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value}")
-    return int(value)
+    return _args.integer(name, value, min=minimum)
 
 
 def _grid(name: str, values: Any, check: Any) -> np.ndarray:
@@ -229,7 +215,7 @@ def impulse_l1_norm(gamma: float, sigma: float, rtol: float = 1e-12, max_terms: 
     is reached, which takes ``1 - rho < ~4e-7``).
     """
     g, s = _gamma(gamma), _sigma(sigma)
-    rtol = _real("rtol", rtol)
+    rtol = _args.finite("rtol", rtol)
     if not rtol > 0.0:
         raise ValueError(f"rtol must be > 0, got {rtol}")
     max_terms = _count("max_terms", max_terms)
@@ -295,7 +281,7 @@ def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0)
     if not np.all(np.isfinite(w_arr)):
         raise ValueError("w must be finite")
     s = np.empty(w_arr.size + 1)
-    s[0] = _real("s0", s0)
+    s[0] = _args.finite("s0", s0)
     s_bar = 0.0
     for k, wk in enumerate(w_arr):
         s[k + 1] = -g * s[k] - sg * s_bar + wk
@@ -398,12 +384,12 @@ def internal_dynamics_bounded(
     b = _nonneg("xi_bound", xi_bound)
     steps = _count("steps", steps, 2)
     seed = _count("seed", seed, 0)
-    ref = _real("reference", reference)
+    ref = _args.finite("reference", reference)
     random_drives = _count("random_drives", random_drives, 0)
-    growth_tol = _real("growth_tol", growth_tol)
+    growth_tol = _args.finite("growth_tol", growth_tol)
     if growth_tol < 1.0:
         raise ValueError(f"growth_tol must be >= 1, got {growth_tol}")
-    blowup = _real("blowup", blowup)
+    blowup = _args.finite("blowup", blowup)
     if blowup <= 0.0:
         raise ValueError(f"blowup must be > 0, got {blowup}")
     r, dim = int(plant.r), int(plant.eta_dim)
