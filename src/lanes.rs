@@ -53,6 +53,8 @@ pub trait Real:
     fn sign(self) -> Self;
     /// Clips to `[lo, hi]`, leaving NaN as NaN (so divergence stays visible).
     fn clip(self, lo: f64, hi: f64) -> Self;
+    /// Clips to `[lo, hi]` given per lane (`lo <= hi`), leaving NaN as NaN.
+    fn clip_between(self, lo: Self, hi: Self) -> Self;
     /// `self * a + b` with one rounding (IEEE fused multiply-add): the same double on
     /// every platform, one instruction where the CPU has FMA.
     fn mul_add(self, a: Self, b: Self) -> Self;
@@ -204,6 +206,10 @@ impl Real for f64 {
     }
     #[inline(always)]
     fn clip(self, lo: f64, hi: f64) -> Self {
+        clip(self, lo, hi)
+    }
+    #[inline(always)]
+    fn clip_between(self, lo: Self, hi: Self) -> Self {
         clip(self, lo, hi)
     }
     #[inline(always)]
@@ -385,6 +391,20 @@ impl<const L: usize> Real for Lanes<L> {
         self.map(|u| clip(u, lo, hi))
     }
     #[inline(always)]
+    fn clip_between(self, lo: Self, hi: Self) -> Self {
+        let mut out = Lanes([0.0; L]);
+        for (((o, u), lo), hi) in out
+            .0
+            .iter_mut()
+            .zip(self.0.iter())
+            .zip(lo.0.iter())
+            .zip(hi.0.iter())
+        {
+            *o = clip(*u, *lo, *hi);
+        }
+        out
+    }
+    #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
         let mut out = Lanes([0.0; L]);
         for (((o, v), a), b) in out
@@ -418,5 +438,9 @@ mod tests {
         }
         assert!(Lanes([f64::NAN, 5.0]).clip(-1.0, 1.0).0[0].is_nan());
         assert_eq!(Lanes([f64::NAN, 5.0]).clip(-1.0, 1.0).0[1], 1.0);
+        let (lo, hi) = (Lanes([0.0, -1.0, 2.0]), Lanes([1.0, 0.5, 3.0]));
+        let got = Lanes([f64::NAN, 5.0, 0.0]).clip_between(lo, hi);
+        assert!(got.0[0].is_nan());
+        assert_eq!(&got.0[1..], &[0.5, 2.0]);
     }
 }

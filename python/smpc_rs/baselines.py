@@ -28,5 +28,20 @@ class BoundaryLayerSMC(ReachingLawSMC):
         phi: float,
         u_min: Optional[float] = None,
         u_max: Optional[float] = None,
+        du_max: Optional[float] = None,
+        du_min: Optional[float] = None,
+        u_prev0: float = 0.0,
     ) -> BoundaryLayerSMC:
-        return super().__new__(cls, list(lam), q, eps, ts, u_min=u_min, u_max=u_max, phi=phi)
+        return super().__new__(
+            cls,
+            list(lam),
+            q,
+            eps,
+            ts,
+            u_min=u_min,
+            u_max=u_max,
+            phi=phi,
+            du_max=du_max,
+            du_min=du_min,
+            u_prev0=u_prev0,
+        )

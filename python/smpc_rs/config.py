@@ -9,6 +9,8 @@ A file names the plant, the controller, the study and the grid::
     lam = [-0.5]
     gamma = 0.5
     sigma = 0.5
+    u_max = 0.6109                  # optional: rudder stops (u_min likewise)
+    du_max = 0.004                  # optional: rate limit per sample (du_min: -du_max)
     [study]                         # arguments of smpc_rs.monte_carlo
     steps = 2000
     runs = 200
@@ -24,6 +26,7 @@ A file names the plant, the controller, the study and the grid::
     [grid]                          # parameter = list, or { linspace = [start, stop, num] }
     gamma = { linspace = [-0.9, 0.9, 7] }
     sigma = [0.0, 0.5]
+    du_max = [0.002, 0.004]         # any controller parameter (a missing du_max: no rate limit)
 """
 
 from __future__ import annotations

@@ -289,10 +289,11 @@ where
                 "one last step per lane, or none".into()
             })?;
         }
+        let fresh = self.controller.memory::<f64>();
         let memory = state
             .memory
             .iter()
-            .map(|saved| C::Memory::<f64>::load(saved))
+            .map(|saved| C::Memory::<f64>::load(&fresh, saved))
             .collect::<Option<Vec<_>>>()
             .ok_or_else(|| {
                 Error::Mismatch("state memory does not hold this controller's memory".to_owned())

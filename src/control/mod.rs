@@ -11,13 +11,15 @@ pub mod registry;
 mod smpc;
 
 pub use bound::{BoundLaw, LawState, Preview};
-pub use bounds::InputBounds;
+pub use bounds::{Actuator, InputBounds, RateLimits};
 pub use interval::Interval;
 pub use params::ParamValue;
-pub use reaching_law::ReachingLawSmc;
+pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};
 #[cfg_attr(not(feature = "python"), allow(unused_imports))]
 pub(crate) use registry::with_controller;
-pub use registry::{BuiltinController, BuiltinLaw, ReachingLawParams, SmpcParams};
+pub use registry::{
+    BuiltinController, BuiltinLaw, ReachingLawConfig, ReachingLawParams, SmpcConfig, SmpcParams,
+};
 pub use smpc::{feedback_correction, Smpc, SmpcMemory, GAMMA_RANGE, SIGMA_RANGE};
 
 use crate::lanes::Real;
@@ -135,7 +137,9 @@ pub trait MemoryState: Sized {
     /// The memory as numbers.
     fn save(&self) -> Vec<f64>;
     /// The memory from [`MemoryState::save`]'s numbers; `None` if they cannot be one.
-    fn load(saved: &[f64]) -> Option<Self>;
+    /// `fresh` is the same controller's memory at `k = 0` ([`Controller::memory`]): it
+    /// tells what the numbers hold (for example whether a previous input is among them).
+    fn load(fresh: &Self, saved: &[f64]) -> Option<Self>;
 }
 
 /// No memory (laws that look only at the present sample).
@@ -143,7 +147,7 @@ impl MemoryState for () {
     fn save(&self) -> Vec<f64> {
         Vec::new()
     }
-    fn load(saved: &[f64]) -> Option<Self> {
+    fn load(_fresh: &Self, saved: &[f64]) -> Option<Self> {
         saved.is_empty().then_some(())
     }
 }

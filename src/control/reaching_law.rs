@@ -3,11 +3,12 @@
 //! `s(k+1) = (1 - q ts) s(k) - eps ts sgn(s(k))`,
 //! realised by equivalent control from the known `f`, `g` and the reference preview,
 //! on the same sliding surface (6) as SMPC. With a boundary layer `phi`, `sgn(s)` is
-//! replaced by `sat(s / phi)`, the usual remedy for chattering.
+//! replaced by `sat(s / phi)`, the usual remedy for chattering. The input is limited
+//! to the box and the rate limits like SMPC's.
 
 use super::{
-    sliding_prediction, ControlStep, Controller, InputBounds, Observation, ReachingLawParams,
-    SlidingPrediction,
+    sliding_prediction, Actuator, ControlStep, Controller, InputBounds, MemoryState, Observation,
+    ReachingLawConfig, SlidingPrediction,
 };
 use crate::error::{Error, Result};
 use crate::lanes::Real;
@@ -15,18 +16,42 @@ use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
 /// Reaching-law SMC on the surface `[Lambda^T 1] xi_tilde`, built from validated
-/// [`ReachingLawParams`].
+/// [`ReachingLawConfig`] (or the first release's
+/// [`ReachingLawParams`](super::ReachingLawParams)).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReachingLawSmc {
-    params: ReachingLawParams,
+    params: ReachingLawConfig,
     surface: SlidingSurface,
-    bounds: InputBounds,
+    actuator: Actuator,
+}
+
+/// What the reaching law remembers: the input `u(k-1)` when the rate is limited
+/// (nothing otherwise: the law looks only at the present sample).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReachingLawMemory<V> {
+    u_prev: Option<V>,
+}
+
+/// Saved as `[u(k-1)]` when the rate is limited, else `[]`.
+impl MemoryState for ReachingLawMemory<f64> {
+    fn save(&self) -> Vec<f64> {
+        self.u_prev.into_iter().collect()
+    }
+    fn load(fresh: &Self, saved: &[f64]) -> Option<Self> {
+        match (fresh.u_prev, saved) {
+            (None, []) => Some(ReachingLawMemory { u_prev: None }),
+            (Some(_), [u]) if u.is_finite() => Some(ReachingLawMemory { u_prev: Some(*u) }),
+            _ => None,
+        }
+    }
 }
 
 impl ReachingLawSmc {
-    /// Validates `q > 0`, `eps >= 0`, `ts > 0`, `1 - q ts > 0` and `phi > 0`.
-    pub fn new(params: ReachingLawParams) -> Result<Self> {
-        let ReachingLawParams {
+    /// Validates `q > 0`, `eps >= 0`, `ts > 0`, `1 - q ts > 0`, `phi > 0`, the bounds and
+    /// the rate limits (see [`Actuator::new`]).
+    pub fn new(params: impl Into<ReachingLawConfig>) -> Result<Self> {
+        let params = params.into();
+        let ReachingLawConfig {
             q, eps, ts, phi, ..
         } = params;
         if !(ts.is_finite() && ts > 0.0) {
@@ -51,14 +76,20 @@ impl ReachingLawSmc {
             }
         }
         Ok(ReachingLawSmc {
-            bounds: InputBounds::new(params.u_min, params.u_max)?,
+            actuator: Actuator::new(
+                params.u_min,
+                params.u_max,
+                params.du_min,
+                params.du_max,
+                params.u_prev0,
+            )?,
             surface: SlidingSurface::new(params.lam.clone())?,
             params,
         })
     }
 
     /// The parameters it was built from.
-    pub fn params(&self) -> &ReachingLawParams {
+    pub fn params(&self) -> &ReachingLawConfig {
         &self.params
     }
     /// The sliding surface (6).
@@ -67,7 +98,11 @@ impl ReachingLawSmc {
     }
     /// The input bounds.
     pub fn bounds(&self) -> InputBounds {
-        self.bounds
+        self.actuator.bounds()
+    }
+    /// The input's limits (box and rate).
+    pub fn actuator(&self) -> &Actuator {
+        &self.actuator
     }
 
     /// The switching term: `sgn(s)`, or `sat(s / phi)` inside a boundary layer.
@@ -81,9 +116,13 @@ impl ReachingLawSmc {
 }
 
 impl Controller for ReachingLawSmc {
-    type Memory<V: Real> = ();
+    type Memory<V: Real> = ReachingLawMemory<V>;
 
-    fn memory<V: Real>(&self) {}
+    fn memory<V: Real>(&self) -> ReachingLawMemory<V> {
+        ReachingLawMemory {
+            u_prev: self.actuator.initial_previous(),
+        }
+    }
 
     fn surface(&self) -> &SlidingSurface {
         &self.surface
@@ -93,14 +132,19 @@ impl Controller for ReachingLawSmc {
     fn step<V: Real, M: Plant<V>>(
         &self,
         model: &M,
-        _memory: &mut (),
+        memory: &mut ReachingLawMemory<V>,
         obs: &Observation<V>,
     ) -> ControlStep<V> {
         // The law makes the model's s(k+1) = known + g u the reaching target.
         let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs);
-        let ReachingLawParams { q, eps, ts, .. } = self.params;
+        let ReachingLawConfig { q, eps, ts, .. } = self.params;
         let target = s * (1.0 - q * ts) - self.switching(s) * (eps * ts);
-        let u = self.bounds.clip((target - known) / g);
+        // The reaching target is met exactly when the limits allow; otherwise the input
+        // nearest to it (a one-dimensional least-squares problem, like SMPC's (12)).
+        let u = self.actuator.limit((target - known) / g, memory.u_prev);
+        if memory.u_prev.is_some() {
+            memory.u_prev = Some(u);
+        }
         ControlStep {
             u,
             s,

@@ -8,21 +8,28 @@
 //! Adding a controller: write its file (the type, `new(params)` with the validation,
 //! and its [`Controller`](super::Controller) implementation; see that trait's doc),
 //! then add its entry below.
+//!
+//! Each controller has two parameter structs: `*Params`, the parameters it had when it
+//! was first released, and `*Config`, all of them (what the type is built from and
+//! reports). A parameter added later goes after the `;` of its entry, with a default:
+//! it joins `*Config` only, and `From<*Params>` fills it with that default, so struct
+//! literals of `*Params` in users' code keep compiling and keep their meaning.
 
 use super::{Controller, ParamValue, ReachingLawSmc, Smpc};
 
 /// Calls `$callback! { .. }` with the list of every built-in controller. An entry reads
-/// `Variant(CoreType, ParamsType) as PythonName { param: Type = default, .. }`; a
-/// parameter without a default is required. Defaults are single tokens (`0.5`, `None`,
-/// or a parenthesised expression).
+/// `Variant(CoreType, ParamsType, ConfigType) as PythonName { param: Type = default, ..;
+/// added: Type = default, .. }`; a parameter without a default is required, the ones
+/// after `;` (added since the first release) all have one. Defaults are single tokens
+/// (`0.5`, `None`, `1`, or a parenthesised expression).
 macro_rules! for_each_controller {
     ($callback:ident) => {
         $callback! {
             /// The paper's sliding-mode predictive controller, eqs. (6)-(14): sliding
             /// surface (6), prediction model (7), feedback correction (8)-(9) and the
             /// one-step receding-horizon law (13) (law (14) for `weight = 0`), clipped to
-            /// the input bounds.
-            Smpc(Smpc, SmpcParams) as SMPC {
+            /// the input bounds and, with `du_max`/`du_min`, to the rate limits.
+            Smpc(Smpc, SmpcParams, SmpcConfig) as SMPC {
                 /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6);
                 /// `H(z)` of eq. (3) must be Schur.
                 lam: Vec<f64>,
@@ -35,13 +42,20 @@ macro_rules! for_each_controller {
                 /// Lower input bound (`None`: open).
                 u_min: Option<f64> = None,
                 /// Upper input bound (`None`: open).
-                u_max: Option<f64> = None,
+                u_max: Option<f64> = None;
+                /// Rate limit: `u(k) - u(k-1) <= du_max` per sample (`None`: open).
+                du_max: Option<f64> = None,
+                /// Rate limit: `u(k) - u(k-1) >= du_min` per sample (`None`: `-du_max`).
+                du_min: Option<f64> = None,
+                /// The input `u(-1)` before the first sample, for the rate limits.
+                u_prev0: f64 = 0.0,
             }
             /// Discrete SMC with Gao's reaching law `s(k+1) = (1 - q ts) s(k) - eps ts
             /// sgn(s(k))` by equivalent control on the same surface and model as SMPC;
             /// with a boundary layer `phi`, `sgn(s)` becomes `sat(s / phi)` (the Python
-            /// class `BoundaryLayerSMC` is this with `phi` required).
-            ReachingLaw(ReachingLawSmc, ReachingLawParams) as ReachingLawSMC {
+            /// class `BoundaryLayerSMC` is this with `phi` required); clipped to the input
+            /// bounds and the rate limits like SMPC.
+            ReachingLaw(ReachingLawSmc, ReachingLawParams, ReachingLawConfig) as ReachingLawSMC {
                 /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6).
                 lam: Vec<f64>,
                 /// Exponential reaching rate `q > 0` (with `1 - q ts > 0`).
@@ -55,7 +69,13 @@ macro_rules! for_each_controller {
                 /// Upper input bound (`None`: open).
                 u_max: Option<f64> = None,
                 /// Boundary-layer width `phi > 0` (`None`: the pure `sgn` law).
-                phi: Option<f64> = None,
+                phi: Option<f64> = None;
+                /// Rate limit: `u(k) - u(k-1) <= du_max` per sample (`None`: open).
+                du_max: Option<f64> = None,
+                /// Rate limit: `u(k) - u(k-1) >= du_min` per sample (`None`: `-du_max`).
+                du_min: Option<f64> = None,
+                /// The input `u(-1)` before the first sample, for the rate limits.
+                u_prev0: f64 = 0.0,
             }
         }
     };
@@ -63,29 +83,51 @@ macro_rules! for_each_controller {
 #[cfg_attr(not(feature = "python"), allow(unused_imports))]
 pub(crate) use for_each_controller;
 
-/// Declares, from the registry, each controller's parameter struct,
+/// Declares, from the registry, each controller's parameter structs,
 /// [`BuiltinController`] and [`with_controller!`].
 macro_rules! declare_controllers {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident) as $py:ident {
-            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* $(,)?
+        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident {
+            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
+            $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
     )+) => {
         $(
-            #[doc = concat!("The parameters of [`", stringify!($ty), "`] (Python: `smpc_rs.", stringify!($py), "`), as given to its constructor.")]
+            #[doc = concat!("The parameters [`", stringify!($ty), "`] was first released with (Python: `smpc_rs.", stringify!($py), "`); the ones added since take their defaults (see [`", stringify!($config), "`]).")]
             #[derive(Debug, Clone, PartialEq)]
             pub struct $params {
                 $( $(#[doc = $pdoc])* pub $name: $pty, )*
             }
 
-            impl $params {
+            #[doc = concat!("All the parameters of [`", stringify!($ty), "`] (Python: `smpc_rs.", stringify!($py), "`), as given to its constructor.")]
+            #[derive(Debug, Clone, PartialEq)]
+            pub struct $config {
+                $( $(#[doc = $pdoc])* pub $name: $pty, )*
+                $( $(#[doc = $xdoc])* pub $xname: $xty, )*
+            }
+
+            impl $config {
                 /// Parameter names, in declaration order (the constructor's order).
-                pub const NAMES: &'static [&'static str] = &[$(stringify!($name)),*];
+                pub const NAMES: &'static [&'static str] =
+                    &[$(stringify!($name),)* $(stringify!($xname),)*];
 
                 /// Every parameter's name and value, in declaration order.
                 pub fn values(&self) -> Vec<(&'static str, ParamValue)> {
-                    vec![$((stringify!($name), ParamValue::from(self.$name.clone()))),*]
+                    vec![
+                        $((stringify!($name), ParamValue::from(self.$name.clone())),)*
+                        $((stringify!($xname), ParamValue::from(self.$xname.clone())),)*
+                    ]
+                }
+            }
+
+            /// The parameters added since the first release take their defaults.
+            impl From<$params> for $config {
+                fn from(p: $params) -> Self {
+                    $config {
+                        $($name: p.$name,)*
+                        $($xname: $xdefault,)*
+                    }
                 }
             }
 
@@ -203,6 +245,29 @@ mod tests {
         .unwrap()
     }
 
+    /// A `*Params` literal (the first release's parameters) builds the controller with the
+    /// added parameters at their defaults.
+    #[test]
+    fn first_release_params_take_the_added_defaults() {
+        let config = SmpcConfig::from(SmpcParams {
+            lam: vec![-0.5],
+            gamma: 0.5,
+            sigma: 0.25,
+            weight: 0.0,
+            u_min: None,
+            u_max: Some(0.6),
+        });
+        assert_eq!(&config, smpc().params());
+        assert_eq!(
+            (config.lam, config.sigma, config.u_max),
+            (vec![-0.5], 0.25, Some(0.6))
+        );
+        assert_eq!(
+            (config.du_max, config.du_min, config.u_prev0),
+            (None, None, 0.0)
+        );
+    }
+
     /// The generated lists agree with each other and with the constructors' arguments.
     #[test]
     fn kinds_names_and_values_come_from_one_list() {
@@ -211,10 +276,11 @@ mod tests {
         assert_eq!(c.kind(), "SMPC");
         assert_eq!(c.r(), 2);
         let names: Vec<&str> = c.params().iter().map(|(n, _)| *n).collect();
-        assert_eq!(names, SmpcParams::NAMES);
+        assert_eq!(names, SmpcConfig::NAMES);
         assert_eq!(
             c.describe(),
-            "SMPC(lam=[-0.5], gamma=0.5, sigma=0.25, weight=0.0, u_min=None, u_max=0.6)"
+            "SMPC(lam=[-0.5], gamma=0.5, sigma=0.25, weight=0.0, u_min=None, u_max=0.6, \
+             du_max=None, du_min=None, u_prev0=0.0)"
         );
         let rl = ReachingLawSmc::new(ReachingLawParams {
             lam: vec![-0.5],
@@ -228,10 +294,7 @@ mod tests {
         .unwrap();
         let c = BuiltinController::from(rl.clone());
         assert_eq!(c.kind(), "ReachingLawSMC");
-        assert_eq!(
-            c.params().last(),
-            Some(&("phi", ParamValue::Optional(Some(0.05))))
-        );
-        assert_eq!(ReachingLawParams::NAMES.len(), rl.params().values().len());
+        assert_eq!(c.params()[6], ("phi", ParamValue::Optional(Some(0.05))));
+        assert_eq!(ReachingLawConfig::NAMES.len(), rl.params().values().len());
     }
 }

@@ -1,30 +1,33 @@
 //! The paper's sliding-mode predictive controller: prediction model (7), feedback
 //! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
-//! (law (14) when the weight is zero).
+//! (law (14) when the weight is zero), limited to the box and the rate limits.
 
 use super::{
-    sliding_prediction, ControlStep, Controller, InputBounds, Interval, MemoryState, Observation,
-    SlidingPrediction, SmpcParams,
+    sliding_prediction, Actuator, ControlStep, Controller, InputBounds, Interval, MemoryState,
+    Observation, SlidingPrediction, SmpcConfig,
 };
 use crate::error::{Error, Result};
 use crate::lanes::Real;
 use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
-/// The SMPC law, built from validated [`SmpcParams`].
+/// The SMPC law, built from validated [`SmpcConfig`] (or the first release's
+/// [`SmpcParams`](super::SmpcParams)).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Smpc {
-    params: SmpcParams,
+    params: SmpcConfig,
     surface: SlidingSurface,
-    bounds: InputBounds,
+    actuator: Actuator,
 }
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`
-/// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), and the law's factor
-/// `k(g)` when the model's gain does not depend on the state (computed at `k = 0`).
+/// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), the input `u(k-1)`
+/// when the rate is limited, and the law's factor `k(g)` when the model's gain does not
+/// depend on the state (computed at `k = 0`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmpcMemory<V> {
     s_m: Option<V>,
+    u_prev: Option<V>,
     law_gain: Option<V>,
 }
 
@@ -35,31 +38,36 @@ pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 /// `sigma` of (8).
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
 
-/// Saved as `[s_m(k)]` (empty at `k = 0`). The cached factor `k(g)` is not saved: it is
-/// recomputed from the same constant `g` at the next step, to the same bits.
+/// Saved as `[s_m(k)]` (empty at `k = 0`), followed by `u(k-1)` when the rate is
+/// limited. The cached factor `k(g)` is not saved: it is recomputed from the same
+/// constant `g` at the next step, to the same bits.
 impl MemoryState for SmpcMemory<f64> {
     fn save(&self) -> Vec<f64> {
-        self.s_m.into_iter().collect()
+        self.s_m.into_iter().chain(self.u_prev).collect()
     }
-    fn load(saved: &[f64]) -> Option<Self> {
-        match saved {
-            [] => Some(SmpcMemory {
-                s_m: None,
-                law_gain: None,
-            }),
-            [s_m] if s_m.is_finite() => Some(SmpcMemory {
-                s_m: Some(*s_m),
-                law_gain: None,
-            }),
-            _ => None,
-        }
+    fn load(fresh: &Self, saved: &[f64]) -> Option<Self> {
+        let (s_m, u_prev) = match (fresh.u_prev.is_some(), saved) {
+            (false, []) => (None, None),
+            (false, [s_m]) => (Some(*s_m), None),
+            (true, [u_prev]) => (None, Some(*u_prev)),
+            (true, [s_m, u_prev]) => (Some(*s_m), Some(*u_prev)),
+            _ => return None,
+        };
+        let finite = s_m.into_iter().chain(u_prev).all(f64::is_finite);
+        finite.then_some(SmpcMemory {
+            s_m,
+            u_prev,
+            law_gain: None,
+        })
     }
 }
 
 impl Smpc {
     /// Validates and builds the controller: `gamma` in [`GAMMA_RANGE`], `sigma` in
-    /// [`SIGMA_RANGE`], `weight >= 0` and finite, a Schur `lam`, consistent bounds.
-    pub fn new(params: SmpcParams) -> Result<Self> {
+    /// [`SIGMA_RANGE`], `weight >= 0` and finite, a Schur `lam`, consistent bounds and
+    /// rate limits (see [`Actuator::new`]).
+    pub fn new(params: impl Into<SmpcConfig>) -> Result<Self> {
+        let params = params.into();
         GAMMA_RANGE.check("gamma", params.gamma)?;
         SIGMA_RANGE.check("sigma", params.sigma)?;
         if !(params.weight >= 0.0 && params.weight.is_finite()) {
@@ -70,14 +78,20 @@ impl Smpc {
             ));
         }
         Ok(Smpc {
-            bounds: InputBounds::new(params.u_min, params.u_max)?,
+            actuator: Actuator::new(
+                params.u_min,
+                params.u_max,
+                params.du_min,
+                params.du_max,
+                params.u_prev0,
+            )?,
             surface: SlidingSurface::new(params.lam.clone())?,
             params,
         })
     }
 
     /// The parameters it was built from.
-    pub fn params(&self) -> &SmpcParams {
+    pub fn params(&self) -> &SmpcConfig {
         &self.params
     }
     /// The sliding surface (6).
@@ -98,7 +112,11 @@ impl Smpc {
     }
     /// The input bounds.
     pub fn bounds(&self) -> InputBounds {
-        self.bounds
+        self.actuator.bounds()
+    }
+    /// The input's limits (box and rate).
+    pub fn actuator(&self) -> &Actuator {
+        &self.actuator
     }
 
     /// The factor `k(g)` of the law `u = k(g) h`: `-g / (g^2 + lambda)` (13), `-1 / g`
@@ -112,11 +130,13 @@ impl Smpc {
         }
     }
 
-    /// The minimiser of `J = (h + g u)^2 + lambda u^2` (12), `u = k(g) h` (see
-    /// [`Smpc::law_gain`]), clipped to the input bounds.
+    /// The minimiser of `J = (h + g u)^2 + lambda u^2` (12) over the input's limits:
+    /// `u = k(g) h` (see [`Smpc::law_gain`]) clipped to the box and to the rate interval
+    /// around `u_prev = u(k-1)` (exact, since (12) is a convex parabola in `u`; see
+    /// [`Actuator`]).
     #[inline(always)]
-    pub fn receding_horizon_law<V: Real>(&self, h: V, law_gain: V) -> V {
-        self.bounds.clip(h * law_gain)
+    pub fn receding_horizon_law<V: Real>(&self, h: V, law_gain: V, u_prev: Option<V>) -> V {
+        self.actuator.limit(h * law_gain, u_prev)
     }
 }
 
@@ -132,6 +152,7 @@ impl Controller for Smpc {
     fn memory<V: Real>(&self) -> SmpcMemory<V> {
         SmpcMemory {
             s_m: None,
+            u_prev: self.actuator.initial_previous(),
             law_gain: None,
         }
     }
@@ -163,8 +184,11 @@ impl Controller for Smpc {
                 k
             }
         };
-        let u = self.receding_horizon_law(h, law_gain); // (13), (14)
-                                                        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+        let u = self.receding_horizon_law(h, law_gain, memory.u_prev); // (13), (14)
+        if memory.u_prev.is_some() {
+            memory.u_prev = Some(u);
+        }
+        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
         ControlStep { u, s, s_bar, g }
     }

@@ -57,8 +57,9 @@ fn repr(slf: &Bound<'_, PyAny>, params: &[(&'static str, ParamValue)]) -> PyResu
 macro_rules! python_controllers {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident) as $py:ident {
-            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* $(,)?
+        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident {
+            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
+            $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
     )+) => {
         $(
@@ -72,10 +73,10 @@ macro_rules! python_controllers {
             #[pymethods]
             impl $py {
                 #[new]
-                #[pyo3(signature = ($($name $(= $default)?),*))]
+                #[pyo3(signature = ($($name $(= $default)?,)* $($xname = $xdefault,)*))]
                 #[allow(clippy::too_many_arguments)]
-                fn new($($name: $pty),*) -> PyResult<Self> {
-                    let params = crate::control::$params { $($name),* };
+                fn new($($name: $pty,)* $($xname: $xty,)*) -> PyResult<Self> {
+                    let params = crate::control::$config { $($name,)* $($xname,)* };
                     Ok($py { inner: crate::control::$ty::new(params)? })
                 }
 
@@ -84,6 +85,13 @@ macro_rules! python_controllers {
                     #[getter]
                     fn $name(&self) -> $pty {
                         self.inner.params().$name.clone()
+                    }
+                )*
+                $(
+                    $(#[doc = $xdoc])*
+                    #[getter]
+                    fn $xname(&self) -> $xty {
+                        self.inner.params().$xname.clone()
                     }
                 )*
 

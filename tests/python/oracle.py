@@ -69,13 +69,33 @@ def oracle_for(plant) -> OraclePlant:
     return ORACLES[type(plant).__name__](**plant.params)
 
 
-def smpc_run(plant, model, lam, gamma, sigma, weight, u_min, u_max, steps, yd, d, x0, eta0):
-    """Closed loop of plant (1) under eqs. (3)-(13). ``yd`` has ``steps + r`` samples."""
+def rate_limited(u, u_prev, du_min, du_max, u_min=None, u_max=None):
+    """The minimiser of a parabola with unconstrained minimiser ``u`` over the box and the
+    rate interval ``[u_prev + du_min, u_prev + du_max]``: the clip to their intersection;
+    when they do not meet (``u_prev`` outside the box), the rate interval's end nearest
+    the box (the input moves toward the box at the full rate)."""
+    lo = u_prev + (du_min if du_min is not None else -du_max if du_max is not None else -math.inf)
+    hi = u_prev + (du_max if du_max is not None else math.inf)
+    box_lo = -math.inf if u_min is None else u_min
+    box_hi = math.inf if u_max is None else u_max
+    if box_hi < lo:
+        return lo
+    if box_lo > hi:
+        return hi
+    return min(max(u, max(lo, box_lo)), min(hi, box_hi))
+
+
+def smpc_run(
+    plant, model, lam, gamma, sigma, weight, u_min, u_max, steps, yd, d, x0, eta0, du_min=None, du_max=None, u_prev0=0.0
+):
+    """Closed loop of plant (1) under eqs. (3)-(13). ``yd`` has ``steps + r`` samples.
+    With ``du_max``/``du_min`` the input is also rate-limited (``u(-1) = u_prev0``)."""
     r = plant.r
     x = list(map(float, x0))
     eta = list(map(float, eta0))
     out = {k: [] for k in ("y", "u", "s", "s_bar", "x", "eta")}
     s_m_prev = None  # s_m(k) predicted at k-1; none at k = 0
+    u_prev = u_prev0
     for k in range(steps):
         xt = [x[i] - yd[k + i] for i in range(r)]  # xi_tilde(k)
         s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]  # (3), (6)
@@ -84,10 +104,14 @@ def smpc_run(plant, model, lam, gamma, sigma, weight, u_min, u_max, steps, yd, d
         f, g = model.f(x, eta), model.g(x, eta)
         h = shifted - yd[k + r] + f + gamma * s + sigma * s_bar  # (9)
         u = -h * g / (g * g + weight)  # (13); weight = 0 gives (14)
-        if u_min is not None:
-            u = max(u, u_min)
-        if u_max is not None:
-            u = min(u, u_max)
+        if du_min is None and du_max is None:
+            if u_min is not None:
+                u = max(u, u_min)
+            if u_max is not None:
+                u = min(u, u_max)
+        else:
+            u = rate_limited(u, u_prev, du_min, du_max, u_min, u_max)
+        u_prev = u
         s_m_prev = shifted - yd[k + r] + f + g * u + gamma * s  # (7)
         for key, val in (("y", x[0]), ("u", u), ("s", s), ("s_bar", s_bar), ("x", list(x)), ("eta", list(eta))):
             out[key].append(val)

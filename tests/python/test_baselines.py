@@ -5,18 +5,21 @@ import math
 
 import numpy as np
 import pytest
-from oracle import numpy_metrics, oracle_for
+from oracle import numpy_metrics, oracle_for, rate_limited
 
 import smpc_rs as sr
 
 STEPS = 400
 
 
-def reaching_law_oracle(plant, model, lam, q, eps, ts, phi, u_min, u_max, yd, d, x0, eta0):
+def reaching_law_oracle(
+    plant, model, lam, q, eps, ts, phi, u_min, u_max, yd, d, x0, eta0, du_min=None, du_max=None, u_prev0=0.0
+):
     """Gao's reaching law by equivalent control, written out from the formulas."""
     r = plant.r
     x, eta = list(x0), list(eta0)
     us, ss = [], []
+    u_prev = u_prev0
     for k in range(len(d)):
         xt = [x[i] - yd[k + i] for i in range(r)]
         s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]
@@ -24,8 +27,12 @@ def reaching_law_oracle(plant, model, lam, q, eps, ts, phi, u_min, u_max, yd, d,
         target = (1 - q * ts) * s - eps * ts * switch
         known = sum(lam[i - 1] * xt[i] for i in range(1, r)) - yd[k + r] + model.f(x, eta)
         u = (target - known) / model.g(x, eta)
-        u = u if u_min is None else max(u, u_min)
-        u = u if u_max is None else min(u, u_max)
+        if du_min is None and du_max is None:
+            u = u if u_min is None else max(u, u_min)
+            u = u if u_max is None else min(u, u_max)
+        else:
+            u = rate_limited(u, u_prev, du_min, du_max, u_min, u_max)
+        u_prev = u
         us.append(u)
         ss.append(s)
         x_next = plant.f(x, eta) + plant.g(x, eta) * u + plant.dgain * d[k]
@@ -64,6 +71,29 @@ def test_baselines_match_the_oracle(plant, x0, eta0, ts, mismatch, phi):
         plant, ctrl, STEPS, 1, yd, x0, eta0 or None, sr.disturbance.Sequence(d), model=model, record=[0]
     )
     np.testing.assert_array_equal(mc.trajectories[0].u, res.u)
+
+
+@pytest.mark.parametrize("phi", [None, 0.02])
+@pytest.mark.parametrize("plant, x0, eta0, ts, mismatch", CASES, ids=["ship", "manipulator", "internal"])
+def test_rate_limited_baselines_match_the_oracle(plant, x0, eta0, ts, mismatch, phi):
+    yd = 0.1 * np.sin(0.05 * np.arange(STEPS + 2))
+    d = 0.05 + 0.02 * np.cos(0.3 * np.arange(STEPS))
+    model = plant.with_params(**mismatch)
+    free = sr.simulate(plant, sr.ReachingLawSMC(lam=[-0.6], q=2.0, eps=0.05, ts=ts), STEPS, yd, x0, eta0 or None, d)
+    du_max = 0.1 * float(np.max(np.abs(np.diff(free.u))))
+    limits = dict(u_min=-0.8 * float(np.max(np.abs(free.u))), du_max=du_max, du_min=-0.7 * du_max, u_prev0=0.1)
+    common = dict(lam=[-0.6], q=2.0, eps=0.05, ts=ts, **limits)
+    ctrl = sr.ReachingLawSMC(**common) if phi is None else sr.BoundaryLayerSMC(phi=phi, **common)
+    res = sr.simulate(plant, ctrl, STEPS, yd, x0, eta0 or None, d, model=model)
+    u, s = reaching_law_oracle(
+        oracle_for(plant), oracle_for(model), [-0.6], q=2.0, eps=0.05, ts=ts, phi=phi, u_max=None, yd=yd, d=d,
+        x0=x0, eta0=eta0, **limits,
+    )  # fmt: skip
+    np.testing.assert_allclose(res.u, u, rtol=1e-9, atol=1e-12 * np.max(np.abs(u)))
+    np.testing.assert_allclose(res.s, s, rtol=1e-9, atol=1e-14)
+    du = np.diff(np.r_[limits["u_prev0"], res.u])
+    assert np.all(du <= du_max * (1 + 1e-12)) and np.all(du >= -0.7 * du_max * (1 + 1e-12))
+    assert np.sum(np.isclose(np.abs(du), du_max) | np.isclose(du, -0.7 * du_max)) >= 5, "rate limit never active"
 
 
 def test_reaching_law_reaches_the_surface_as_gao_says():

@@ -48,7 +48,9 @@ def test_controller_accepts_the_extended_ranges():
     c = sr.SMPC(lam=[-0.5], gamma=-0.9, sigma=0.0, weight=0.0, u_min=-1.0, u_max=-1.0)
     assert (c.gamma, c.sigma, c.u_min, c.u_max, c.r) == (-0.9, 0.0, -1.0, -1.0, 2)
     assert c.surface_roots() == [(0.5, 0.0)]
-    assert repr(sr.SMPC(lam=[-0.5])) == "SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, weight=0.0, u_min=None, u_max=None)"
+    assert repr(sr.SMPC(lam=[-0.5])) == (
+        "SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, weight=0.0, u_min=None, u_max=None, du_max=None, du_min=None, u_prev0=0.0)"
+    )
 
 
 @pytest.mark.parametrize(
