@@ -6,6 +6,7 @@ mod bound;
 mod bounds;
 mod interval;
 mod params;
+pub mod qp;
 mod reaching_law;
 pub mod registry;
 mod smpc;

@@ -1,0 +1,703 @@
+//! The quadratic program of the horizon law (docs/theory.md, Section 11.4):
+//!
+//! ```text
+//! minimise 1/2 v^T H v + q^T v   over v in R^n,
+//! subject to lo_j <= v_j <= hi_j,   down <= v_j - v_{j-1} <= up   (v_{-1} = u_prev),
+//! ```
+//!
+//! `H` symmetric positive definite. Solved exactly by a primal active-set method
+//! written for this structure: every constraint bounds one input or the step between
+//! two neighbours, so a working set splits the plan into blocks of inputs tied by active
+//! rate constraints, each either pinned (by an active box constraint, or by the first
+//! rate constraint through `u_prev`) or free with one unknown. The equality-constrained
+//! problem of a working set is then a dense system with one row per free block, formed by
+//! summing blocks of `H`, and the multipliers are partial sums of the gradient along the
+//! blocks. Plain `f64` arithmetic without fused operations: the same bits in every build.
+
+/// A constraint's state in the working set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    Free,
+    Lower,
+    Upper,
+}
+
+/// The problem's data (borrowed; `h` row-major `n x n`).
+#[derive(Debug, Clone, Copy)]
+pub struct BoxRateQp<'a> {
+    /// `H`, row-major, symmetric positive definite.
+    pub h: &'a [f64],
+    /// `q`.
+    pub q: &'a [f64],
+    /// Per-input lower bounds (may be `-inf`).
+    pub lo: &'a [f64],
+    /// Per-input upper bounds (may be `inf`).
+    pub hi: &'a [f64],
+    /// Lower rate limit (`< 0`, may be `-inf`).
+    pub down: f64,
+    /// Upper rate limit (`> 0`, may be `inf`).
+    pub up: f64,
+    /// The input before the plan, `v_{-1}`.
+    pub u_prev: f64,
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpStatus {
+    /// At the minimiser (the KKT conditions hold to rounding).
+    Optimal,
+    /// The iteration cap was reached; the point is feasible but may not be optimal.
+    IterationCap,
+    /// A working set's reduced matrix was not positive definite to rounding; the point
+    /// is feasible.
+    Singular,
+}
+
+/// Buffers of a solve, reused from one solve to the next (no allocation once grown).
+#[derive(Debug, Default, Clone)]
+pub struct QpWorkspace {
+    box_side: Vec<Side>,
+    rate_side: Vec<Side>,
+    /// Per input: its free block's index, or `usize::MAX` when its block is pinned.
+    free_of: Vec<usize>,
+    w: Vec<f64>,
+    vhat: Vec<f64>,
+    step: Vec<f64>,
+    grad: Vec<f64>,
+    rowsum: Vec<f64>,
+    reduced: Vec<f64>,
+    rhs: Vec<f64>,
+}
+
+impl QpWorkspace {
+    fn resize(&mut self, n: usize) {
+        self.box_side.resize(n, Side::Free);
+        self.rate_side.resize(n, Side::Free);
+        self.free_of.resize(n, 0);
+        for v in [
+            &mut self.w,
+            &mut self.vhat,
+            &mut self.step,
+            &mut self.grad,
+            &mut self.rhs,
+        ] {
+            v.resize(n, 0.0);
+        }
+        self.rowsum.resize(n * n, 0.0);
+        self.reduced.resize(n * n, 0.0);
+    }
+}
+
+impl BoxRateQp<'_> {
+    fn n(&self) -> usize {
+        self.q.len()
+    }
+
+    /// `v_j - v_{j-1}` (with `v_{-1} = u_prev`).
+    fn rate_of(&self, v: &[f64], j: usize) -> f64 {
+        v[j] - if j == 0 { self.u_prev } else { v[j - 1] }
+    }
+
+    /// The rate bound an active rate constraint holds.
+    fn rate_bound(&self, side: Side) -> f64 {
+        if side == Side::Upper {
+            self.up
+        } else {
+            self.down
+        }
+    }
+
+    /// Makes `v` feasible in place, moving it as little as a left-to-right pass can: each
+    /// input clipped to its box and to the rate interval around its (already feasible)
+    /// predecessor. A feasible `v` is left as it is. The relaxed boxes of an out-of-box
+    /// `u_prev` (see `horizon.rs`) keep every interval non-empty.
+    pub fn make_feasible(&self, v: &mut [f64]) {
+        let mut prev = self.u_prev;
+        for (j, x) in v.iter_mut().enumerate() {
+            let lo = self.lo[j].max(prev + self.down);
+            let hi = self.hi[j].min(prev + self.up);
+            *x = if *x < lo {
+                lo
+            } else if *x > hi {
+                hi
+            } else {
+                *x
+            };
+            prev = *x;
+        }
+    }
+
+    /// `H v + q`.
+    fn gradient(&self, v: &[f64], out: &mut [f64]) {
+        let n = self.n();
+        for (i, o) in out.iter_mut().enumerate() {
+            let row = &self.h[i * n..(i + 1) * n];
+            let mut acc = self.q[i];
+            for (hij, vj) in row.iter().zip(v) {
+                acc += hij * vj;
+            }
+            *o = acc;
+        }
+    }
+
+    /// Minimises from the feasible `v` (made feasible first if it is not); `v` holds the
+    /// result. At most `3 n + 10` active-set iterations.
+    pub fn solve(&self, v: &mut [f64], ws: &mut QpWorkspace) -> QpStatus {
+        let n = self.n();
+        ws.resize(n);
+        self.make_feasible(v);
+        let vscale = 1.0 + v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let active_tol = 1e-12 * vscale;
+        self.initial_working_set(v, ws, active_tol);
+        let hscale = (0..n).fold(0.0f64, |m, i| m.max(self.h[i * n + i].abs()));
+        let qscale = self.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let mult_tol = 1e-11 * (qscale + hscale * vscale * n as f64);
+        for _ in 0..3 * n + 10 {
+            if !self.working_set_minimiser(ws) {
+                return QpStatus::Singular;
+            }
+            let mut moved = 0.0f64;
+            for ((p, vhat), x) in ws.step.iter_mut().zip(&ws.vhat).zip(v.iter()) {
+                *p = vhat - x;
+                moved = moved.max(p.abs());
+            }
+            if moved > 1e-15 * vscale {
+                if let Some((alpha, j, is_rate, side)) = self.blocking(v, ws) {
+                    for (x, p) in v.iter_mut().zip(&ws.step) {
+                        *x += alpha * p;
+                    }
+                    if is_rate {
+                        ws.rate_side[j] = side;
+                    } else {
+                        ws.box_side[j] = side;
+                    }
+                    continue;
+                }
+            }
+            // The full step is feasible: v is the working set's minimiser.
+            v.copy_from_slice(&ws.vhat);
+            match self.most_negative_multiplier(v, ws, mult_tol) {
+                None => return QpStatus::Optimal,
+                Some((j, true)) => ws.rate_side[j] = Side::Free,
+                Some((j, false)) => ws.box_side[j] = Side::Free,
+            }
+        }
+        QpStatus::IterationCap
+    }
+
+    /// The constraints active at `v` (within `tol`), keeping at most one pin per block
+    /// (a second one would be linearly dependent on the first).
+    fn initial_working_set(&self, v: &[f64], ws: &mut QpWorkspace, tol: f64) {
+        let n = self.n();
+        let mut pinned = false;
+        for j in 0..n {
+            let rate = self.rate_of(v, j);
+            ws.rate_side[j] = if rate - self.down <= tol {
+                Side::Lower
+            } else if self.up - rate <= tol {
+                Side::Upper
+            } else {
+                Side::Free
+            };
+            if ws.rate_side[j] == Side::Free {
+                pinned = false;
+            } else if j == 0 {
+                pinned = true;
+            }
+            ws.box_side[j] = if v[j] - self.lo[j] <= tol {
+                Side::Lower
+            } else if self.hi[j] - v[j] <= tol {
+                Side::Upper
+            } else {
+                Side::Free
+            };
+            if ws.box_side[j] != Side::Free {
+                if pinned {
+                    ws.box_side[j] = Side::Free;
+                } else {
+                    pinned = true;
+                }
+            }
+        }
+    }
+
+    /// The minimiser of the working set's equality-constrained problem into `ws.vhat`;
+    /// `false` if its reduced matrix is not positive definite to rounding.
+    #[allow(clippy::needless_range_loop)] // j indexes H's row, w and the block map together
+    fn working_set_minimiser(&self, ws: &mut QpWorkspace) -> bool {
+        let n = self.n();
+        // Blocks, their fixed values and in-block offsets (w), and the free blocks.
+        let mut free = 0usize;
+        let mut s = 0usize;
+        while s < n {
+            let mut e = s;
+            while e + 1 < n && ws.rate_side[e + 1] != Side::Free {
+                e += 1;
+            }
+            let pin = (s..=e).find(|&j| ws.box_side[j] != Side::Free);
+            if let Some(p) = pin {
+                ws.w[p] = if ws.box_side[p] == Side::Upper {
+                    self.hi[p]
+                } else {
+                    self.lo[p]
+                };
+                for i in p + 1..=e {
+                    ws.w[i] = ws.w[i - 1] + self.rate_bound(ws.rate_side[i]);
+                }
+                for i in (s..p).rev() {
+                    ws.w[i] = ws.w[i + 1] - self.rate_bound(ws.rate_side[i + 1]);
+                }
+            } else if s == 0 && ws.rate_side[0] != Side::Free {
+                ws.w[0] = self.u_prev + self.rate_bound(ws.rate_side[0]);
+                for i in 1..=e {
+                    ws.w[i] = ws.w[i - 1] + self.rate_bound(ws.rate_side[i]);
+                }
+            } else {
+                ws.w[s] = 0.0;
+                for i in s + 1..=e {
+                    ws.w[i] = ws.w[i - 1] + self.rate_bound(ws.rate_side[i]);
+                }
+                for i in s..=e {
+                    ws.free_of[i] = free;
+                }
+                free += 1;
+                s = e + 1;
+                continue;
+            }
+            for i in s..=e {
+                ws.free_of[i] = usize::MAX;
+            }
+            s = e + 1;
+        }
+        // rowsum[i * free + b] = sum of H[i, j] over j in free block b; rhs = -(H w + q).
+        let m = free;
+        ws.rowsum[..n * m].fill(0.0);
+        for i in 0..n {
+            let row = &self.h[i * n..(i + 1) * n];
+            let mut hw = self.q[i];
+            for j in 0..n {
+                hw += row[j] * ws.w[j];
+                let b = ws.free_of[j];
+                if b != usize::MAX {
+                    ws.rowsum[i * m + b] += row[j];
+                }
+            }
+            ws.grad[i] = -hw;
+        }
+        ws.reduced[..m * m].fill(0.0);
+        ws.rhs[..m].fill(0.0);
+        for i in 0..n {
+            let a = ws.free_of[i];
+            if a == usize::MAX {
+                continue;
+            }
+            ws.rhs[a] += ws.grad[i];
+            for b in 0..m {
+                ws.reduced[a * m + b] += ws.rowsum[i * m + b];
+            }
+        }
+        if !cholesky_solve(&mut ws.reduced[..m * m], &mut ws.rhs[..m], m) {
+            return false;
+        }
+        for i in 0..n {
+            let b = ws.free_of[i];
+            ws.vhat[i] = ws.w[i] + if b == usize::MAX { 0.0 } else { ws.rhs[b] };
+        }
+        true
+    }
+
+    /// The active constraint with the most negative multiplier below `-tol`, as
+    /// `(index, is_rate)`; `None` at a KKT point.
+    fn most_negative_multiplier(
+        &self,
+        v: &[f64],
+        ws: &mut QpWorkspace,
+        tol: f64,
+    ) -> Option<(usize, bool)> {
+        let n = self.n();
+        self.gradient(v, &mut ws.grad);
+        // Tail sums T_i of the gradient over each block, right to left, in ws.step.
+        let mut worst: Option<(f64, usize, bool)> = None;
+        let mut consider = |mu: f64, j: usize, is_rate: bool| {
+            if mu < -tol && worst.is_none_or(|(w, _, _)| mu < w) {
+                worst = Some((mu, j, is_rate));
+            }
+        };
+        let sign = |side: Side| if side == Side::Upper { 1.0 } else { -1.0 };
+        let mut e = n;
+        while e > 0 {
+            let end = e - 1;
+            let mut s = end;
+            while s > 0 && ws.rate_side[s] != Side::Free {
+                s -= 1;
+            }
+            // Block [s, end]; rate constraints at s+1 ..= end tie it, rate s may pin it at 0.
+            let mut tail = 0.0;
+            for i in (s..=end).rev() {
+                tail += ws.grad[i];
+                ws.step[i] = tail;
+            }
+            let total = ws.step[s];
+            let pin = (s..=end).find(|&j| ws.box_side[j] != Side::Free);
+            for i in s + 1..=end {
+                let nu = match pin {
+                    Some(p) if i <= p => total - ws.step[i],
+                    _ => -ws.step[i],
+                };
+                consider(sign(ws.rate_side[i]) * nu, i, true);
+            }
+            if let Some(p) = pin {
+                consider(sign(ws.box_side[p]) * -total, p, false);
+            } else if s == 0 && ws.rate_side[0] != Side::Free {
+                consider(sign(ws.rate_side[0]) * -total, 0, true);
+            }
+            e = s;
+        }
+        worst.map(|(_, j, is_rate)| (j, is_rate))
+    }
+
+    /// The first constraint outside the working set that the step `ws.step` from `v`
+    /// reaches, as `(alpha, index, is_rate, side)`; `None` if the full step is feasible.
+    fn blocking(&self, v: &[f64], ws: &QpWorkspace) -> Option<(f64, usize, bool, Side)> {
+        let mut best: Option<(f64, usize, bool, Side)> = None;
+        let mut test = |value: f64, slope: f64, lo: f64, hi: f64, j: usize, is_rate: bool| {
+            let (bound, side) = if slope < 0.0 {
+                (lo, Side::Lower)
+            } else if slope > 0.0 {
+                (hi, Side::Upper)
+            } else {
+                return;
+            };
+            if !bound.is_finite() {
+                return;
+            }
+            let alpha = ((bound - value) / slope).max(0.0);
+            if alpha < 1.0 && best.is_none_or(|(a, ..)| alpha < a) {
+                best = Some((alpha, j, is_rate, side));
+            }
+        };
+        for j in 0..self.n() {
+            if ws.box_side[j] == Side::Free {
+                test(v[j], ws.step[j], self.lo[j], self.hi[j], j, false);
+            }
+            if ws.rate_side[j] == Side::Free {
+                let slope = ws.step[j] - if j == 0 { 0.0 } else { ws.step[j - 1] };
+                test(self.rate_of(v, j), slope, self.down, self.up, j, true);
+            }
+        }
+        best
+    }
+}
+
+/// Solves `M x = b` in place (`b` becomes `x`) for symmetric positive definite `M`
+/// (row-major `m x m`, overwritten by its Cholesky factor); `false` if a pivot is not
+/// positive to rounding.
+fn cholesky_solve(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
+    let scale = (0..m).fold(0.0f64, |s, i| s.max(a[i * m + i]));
+    for j in 0..m {
+        let mut d = a[j * m + j];
+        for k in 0..j {
+            d -= a[j * m + k] * a[j * m + k];
+        }
+        if d.is_nan() || d <= 1e-14 * scale {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j * m + j] = d;
+        for i in j + 1..m {
+            let mut x = a[i * m + j];
+            for k in 0..j {
+                x -= a[i * m + k] * a[j * m + k];
+            }
+            a[i * m + j] = x / d;
+        }
+    }
+    for i in 0..m {
+        let mut x = b[i];
+        for k in 0..i {
+            x -= a[i * m + k] * b[k];
+        }
+        b[i] = x / a[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let mut x = b[i];
+        for k in i + 1..m {
+            x -= a[k * m + i] * b[k];
+        }
+        b[i] = x / a[i * m + i];
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// A small deterministic generator (tests only).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+    }
+
+    struct Problem {
+        h: Vec<f64>,
+        q: Vec<f64>,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        down: f64,
+        up: f64,
+        u_prev: f64,
+    }
+
+    impl Problem {
+        fn random(rng: &mut Lcg, n: usize) -> Self {
+            // H = B^T B + 0.01 I with B random: positive definite, moderately conditioned.
+            let b = DMatrix::from_fn(n, n, |_, _| rng.range(-1.0, 1.0));
+            let h = b.transpose() * &b + DMatrix::identity(n, n) * 0.01;
+            let lo_box = -rng.range(0.2, 1.0);
+            let hi_box = rng.range(0.2, 1.0);
+            Problem {
+                h: h.transpose().as_slice().to_vec(),
+                q: (0..n).map(|_| rng.range(-3.0, 3.0)).collect(),
+                lo: vec![lo_box; n],
+                hi: vec![hi_box; n],
+                down: -rng.range(0.05, 0.5),
+                up: rng.range(0.05, 0.5),
+                u_prev: rng.range(lo_box, hi_box),
+            }
+        }
+        fn qp(&self) -> BoxRateQp<'_> {
+            BoxRateQp {
+                h: &self.h,
+                q: &self.q,
+                lo: &self.lo,
+                hi: &self.hi,
+                down: self.down,
+                up: self.up,
+                u_prev: self.u_prev,
+            }
+        }
+        fn cost(&self, v: &[f64]) -> f64 {
+            let n = v.len();
+            let mut c = 0.0;
+            for i in 0..n {
+                c += self.q[i] * v[i];
+                for j in 0..n {
+                    c += 0.5 * v[i] * self.h[i * n + j] * v[j];
+                }
+            }
+            c
+        }
+        /// Feasible to `tol`.
+        fn feasible(&self, v: &[f64], tol: f64) -> bool {
+            let mut prev = self.u_prev;
+            v.iter().enumerate().all(|(j, &x)| {
+                let ok = x >= self.lo[j] - tol
+                    && x <= self.hi[j] + tol
+                    && x - prev >= self.down - tol
+                    && x - prev <= self.up + tol;
+                prev = x;
+                ok
+            })
+        }
+        /// The constraint rows `c^T v` and their bounds: `v_j` in the box, `v_j - v_{j-1}`
+        /// in the rate interval (the `u_prev` term moved into the bounds).
+        fn rows(&self, n: usize) -> Vec<(Vec<f64>, f64, f64)> {
+            let mut rows = Vec::new();
+            for j in 0..n {
+                let mut e = vec![0.0; n];
+                e[j] = 1.0;
+                rows.push((e, self.lo[j], self.hi[j]));
+                let mut d = vec![0.0; n];
+                d[j] = 1.0;
+                let shift = if j == 0 { self.u_prev } else { 0.0 };
+                if j > 0 {
+                    d[j - 1] = -1.0;
+                }
+                rows.push((d, self.down + shift, self.up + shift));
+            }
+            rows
+        }
+    }
+
+    /// The minimum by brute force: every assignment of the 2n constraints to lower, upper
+    /// or inactive, each equality problem solved from its KKT system; the least cost among
+    /// the feasible solutions is the minimum (the minimiser solves its own active set's
+    /// equality problem).
+    fn enumerate(p: &Problem, n: usize) -> f64 {
+        let rows = p.rows(n);
+        let h = DMatrix::from_row_slice(n, n, &p.h);
+        let mut best = f64::INFINITY;
+        for code in 0..3usize.pow(2 * n as u32) {
+            let mut c = code;
+            let mut active: Vec<(Vec<f64>, f64)> = Vec::new();
+            for (row, lo, hi) in &rows {
+                match c % 3 {
+                    1 => active.push((row.clone(), *lo)),
+                    2 => active.push((row.clone(), *hi)),
+                    _ => {}
+                }
+                c /= 3;
+            }
+            let k = active.len();
+            let mut kkt = DMatrix::zeros(n + k, n + k);
+            let mut rhs = DVector::zeros(n + k);
+            kkt.view_mut((0, 0), (n, n)).copy_from(&h);
+            for i in 0..n {
+                rhs[i] = -p.q[i];
+            }
+            for (a, (row, bound)) in active.iter().enumerate() {
+                for i in 0..n {
+                    kkt[(n + a, i)] = row[i];
+                    kkt[(i, n + a)] = row[i];
+                }
+                rhs[n + a] = *bound;
+            }
+            if let Some(x) = kkt.lu().solve(&rhs) {
+                let v: Vec<f64> = x.iter().take(n).copied().collect();
+                if v.iter().all(|x| x.is_finite()) && p.feasible(&v, 1e-12) {
+                    best = best.min(p.cost(&v));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn small_problems_reach_the_brute_force_minimum() {
+        let mut rng = Lcg(1);
+        let mut active = 0;
+        for trial in 0..300 {
+            let n = 1 + trial % 3;
+            let p = Problem::random(&mut rng, n);
+            let mut v = vec![p.u_prev; n];
+            let mut ws = QpWorkspace::default();
+            assert_eq!(p.qp().solve(&mut v, &mut ws), QpStatus::Optimal);
+            assert!(p.feasible(&v, 1e-12), "{v:?}");
+            let want = enumerate(&p, n);
+            assert!(
+                (p.cost(&v) - want).abs() <= 1e-10 * (1.0 + want.abs()),
+                "trial {trial}: {} vs {want}",
+                p.cost(&v)
+            );
+            let mut free = v.clone();
+            let h = DMatrix::from_row_slice(n, n, &p.h);
+            let x = h.lu().solve(&-DVector::from_vec(p.q.clone())).unwrap();
+            free.copy_from_slice(x.as_slice());
+            if !p.feasible(&free, 0.0) {
+                active += 1;
+            }
+        }
+        assert!(active > 100, "constraints active in {active} of 300 trials");
+    }
+
+    /// A reference solve by ADMM (the OSQP iteration, run long): the active-set solution
+    /// agrees with it on large problems, from a cold start and from a poor warm start.
+    #[test]
+    fn large_problems_agree_with_a_long_admm_solve() {
+        let mut rng = Lcg(2);
+        for _ in 0..3 {
+            let n = 24;
+            let p = Problem::random(&mut rng, n);
+            let reference = admm(&p, n, 20_000);
+            for start in [vec![p.u_prev; n], reference.iter().map(|x| -x).collect()] {
+                let mut v = start;
+                let mut ws = QpWorkspace::default();
+                assert_eq!(p.qp().solve(&mut v, &mut ws), QpStatus::Optimal);
+                assert!(p.feasible(&v, 1e-12));
+                let gap = p.cost(&v) - p.cost(&reference);
+                assert!(gap <= 1e-8, "cost above the reference by {gap}");
+                let dist = v
+                    .iter()
+                    .zip(&reference)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                assert!(dist < 1e-5, "{dist}");
+            }
+        }
+    }
+
+    fn admm(p: &Problem, n: usize, iters: usize) -> Vec<f64> {
+        let rows = p.rows(n);
+        let c = DMatrix::from_fn(2 * n, n, |i, j| rows[i].0[j]);
+        let (rho, sigma) = (1.0, 1e-6);
+        let h = DMatrix::from_row_slice(n, n, &p.h);
+        let k = (&h + DMatrix::identity(n, n) * sigma + c.transpose() * &c * rho)
+            .cholesky()
+            .unwrap();
+        let q = DVector::from_vec(p.q.clone());
+        let ct = c.transpose();
+        let (mut x, mut z, mut y) = (
+            DVector::zeros(n),
+            DVector::zeros(2 * n),
+            DVector::zeros(2 * n),
+        );
+        for _ in 0..iters {
+            x = k.solve(&(&x * sigma - &q + &ct * (&z * rho - &y)));
+            let cx = &c * &x;
+            for i in 0..2 * n {
+                z[i] = (cx[i] + y[i] / rho).clamp(rows[i].1, rows[i].2);
+            }
+            y += (&cx - &z) * rho;
+        }
+        x.iter().copied().collect()
+    }
+
+    #[test]
+    fn out_of_box_start_moves_at_the_full_rate_and_unbounded_sides_work() {
+        // u_prev above a box whose upper bounds are relaxed to what the rate reaches.
+        let n = 5;
+        let (down, up, u_prev) = (-0.1, 0.1, 1.0);
+        let hi: Vec<f64> = (0..n)
+            .map(|j| 0.5f64.max(u_prev + (j + 1) as f64 * down))
+            .collect();
+        let lo = vec![-0.5; n];
+        let h: Vec<f64> = (0..n * n)
+            .map(|i| if i % (n + 1) == 0 { 1.0 } else { 0.0 })
+            .collect();
+        let q = vec![-10.0; n]; // wants v = 10: held at the relaxed upper bounds
+        let qp = BoxRateQp {
+            h: &h,
+            q: &q,
+            lo: &lo,
+            hi: &hi,
+            down,
+            up,
+            u_prev,
+        };
+        let mut v = vec![0.0; n];
+        assert_eq!(
+            qp.solve(&mut v, &mut QpWorkspace::default()),
+            QpStatus::Optimal
+        );
+        for (j, x) in v.iter().enumerate() {
+            assert!((x - hi[j]).abs() < 1e-12, "{v:?}");
+        }
+        // No box at all, no lower rate: the unconstrained minimiser when it is feasible.
+        let inf = vec![f64::INFINITY; n];
+        let qp = BoxRateQp {
+            lo: &inf.iter().map(|x| -x).collect::<Vec<_>>(),
+            hi: &inf,
+            down: f64::NEG_INFINITY,
+            up: 100.0,
+            u_prev: 0.0,
+            h: &h,
+            q: &q,
+        };
+        let mut v = vec![0.0; n];
+        assert_eq!(
+            qp.solve(&mut v, &mut QpWorkspace::default()),
+            QpStatus::Optimal
+        );
+        assert!(v.iter().all(|x| (x - 10.0).abs() < 1e-12), "{v:?}");
+    }
+}
