@@ -123,16 +123,17 @@ where
     }
 
     /// The memories from [`Memories::save`]'s numbers (one entry per lane).
-    fn load(saved: &[Vec<f64>]) -> Option<Self> {
+    fn load(controller: &C, saved: &[Vec<f64>]) -> Option<Self> {
         let (grouped, singles) = saved.split_at(saved.len() / GROUP * GROUP);
+        let (fresh_group, fresh_single) = (controller.memory(), controller.memory());
         Some(Memories {
             groups: grouped
                 .chunks(GROUP)
-                .map(MemoryState::load)
+                .map(|g| MemoryState::load(&fresh_group, g))
                 .collect::<Option<_>>()?,
             singles: singles
                 .chunks(1)
-                .map(MemoryState::load)
+                .map(|l| MemoryState::load(&fresh_single, l))
                 .collect::<Option<_>>()?,
         })
     }
@@ -388,7 +389,7 @@ where
                 "one last step per lane, or none".into()
             })?;
         }
-        self.memory = Memories::load(&state.memory).ok_or_else(|| {
+        self.memory = Memories::load(&self.controller, &state.memory).ok_or_else(|| {
             Error::Mismatch("state memory does not hold this controller's memory".to_owned())
         })?;
         self.has_last = !state.last.is_empty();

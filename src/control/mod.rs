@@ -6,18 +6,21 @@ mod bound;
 mod bounds;
 mod interval;
 mod params;
+pub mod qp;
 mod reaching_law;
 pub mod registry;
 mod smpc;
 
 pub use bound::{BoundLaw, LawState, Preview};
-pub use bounds::InputBounds;
+pub use bounds::{Actuator, InputBounds, RateLimits};
 pub use interval::Interval;
 pub use params::ParamValue;
-pub use reaching_law::ReachingLawSmc;
+pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};
 #[cfg_attr(not(feature = "python"), allow(unused_imports))]
 pub(crate) use registry::with_controller;
-pub use registry::{BuiltinController, BuiltinLaw, ReachingLawParams, SmpcParams};
+pub use registry::{
+    BuiltinController, BuiltinLaw, ReachingLawConfig, ReachingLawParams, SmpcConfig, SmpcParams,
+};
 pub use smpc::{feedback_correction, Smpc, SmpcMemory, GAMMA_RANGE, SIGMA_RANGE};
 
 use crate::lanes::Real;
@@ -135,8 +138,10 @@ pub trait MemoryState<V: Real>: Sized {
     /// Lane `lane`'s memory as numbers.
     fn save(&self, lane: usize) -> Vec<f64>;
     /// The memory of `V::WIDTH` lanes from their saved numbers (one entry per lane);
-    /// `None` if they cannot be one.
-    fn load(saved: &[Vec<f64>]) -> Option<Self>;
+    /// `None` if they cannot be one. `fresh` is the same controller's memory at `k = 0`
+    /// ([`Controller::memory`]): it tells what the numbers hold (for example whether a
+    /// previous input is among them).
+    fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self>;
 }
 
 /// No memory (laws that look only at the present sample).
@@ -144,9 +149,23 @@ impl<V: Real> MemoryState<V> for () {
     fn save(&self, _lane: usize) -> Vec<f64> {
         Vec::new()
     }
-    fn load(saved: &[Vec<f64>]) -> Option<Self> {
+    fn load(_fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
         (saved.len() == V::WIDTH && saved.iter().all(Vec::is_empty)).then_some(())
     }
+}
+
+/// Entry `i` of every lane's saved numbers (`saved[lane][i]`) as one value over lanes;
+/// `None` if a lane lacks it or it is not finite (a helper for [`MemoryState::load`]).
+pub fn saved_lanes<V: Real>(saved: &[Vec<f64>], i: usize) -> Option<V> {
+    let mut v = V::splat(0.0);
+    for (lane, values) in saved.iter().enumerate() {
+        let x = *values.get(i)?;
+        if !x.is_finite() {
+            return None;
+        }
+        v.set_lane(lane, x);
+    }
+    Some(v)
 }
 
 /// The sliding variable `s(k)` (6) and what the model says of `s(k+1)` before the input

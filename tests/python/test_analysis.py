@@ -378,9 +378,9 @@ def test_gamma_and_sigma_ranges_are_enforced(call):
         with pytest.raises(ValueError, match=r"sigma must be in the interval \[0, 1\), got"):
             call(0.5, bad)
     for bad in (math.nan, math.inf):
-        with pytest.raises(ValueError, match=r"gamma must be finite"):
+        with pytest.raises(ValueError, match=r"gamma must be a finite number"):
             call(bad, 0.5)
-        with pytest.raises(ValueError, match=r"sigma must be finite"):
+        with pytest.raises(ValueError, match=r"sigma must be a finite number"):
             call(0.5, bad)
     with pytest.raises(TypeError, match="gamma must be a real number"):
         call("0.5", 0.5)
@@ -389,17 +389,17 @@ def test_gamma_and_sigma_ranges_are_enforced(call):
 
 
 def test_other_argument_checks():
-    with pytest.raises(ValueError, match=r"mu must be >= 0, got -1"):
+    with pytest.raises(ValueError, match=r"mu must be a finite number >= 0, got -1"):
         analysis.ultimate_bound(0.5, 0.5, -1.0)
-    with pytest.raises(ValueError, match=r"mu must be finite"):
+    with pytest.raises(ValueError, match=r"mu must be a finite number"):
         analysis.ultimate_bound(0.5, 0.5, math.nan)
-    with pytest.raises(ValueError, match=r"mu must be >= 0"):
+    with pytest.raises(ValueError, match=r"mu must be a finite number >= 0"):
         analysis.worst_case_disturbance(0.5, 0.5, -1e-3, 10)
-    with pytest.raises(ValueError, match=r"mu must be >= 0"):
+    with pytest.raises(ValueError, match=r"mu must be a finite number >= 0"):
         analysis.paper_bound(-1.0)
-    with pytest.raises(ValueError, match=r"eps must be >= 0"):
+    with pytest.raises(ValueError, match=r"eps must be a finite number >= 0"):
         analysis.paper_bound(1.0, eps=-0.5)
-    with pytest.raises(ValueError, match=r"mu must be finite"):
+    with pytest.raises(ValueError, match=r"mu must be a finite number"):
         analysis.paper_bound(math.inf)
     with pytest.raises(ValueError, match=r"steps must be an integer >= 1, got 0"):
         analysis.worst_case_disturbance(0.5, 0.5, 1.0, 0)
@@ -413,7 +413,7 @@ def test_other_argument_checks():
         analysis.sliding_response(0.5, 0.5, [0.0, math.nan])
     with pytest.raises(ValueError, match=r"w must be a 1-D sequence"):
         analysis.sliding_response(0.5, 0.5, [[0.0]])
-    with pytest.raises(ValueError, match=r"s0 must be finite"):
+    with pytest.raises(ValueError, match=r"s0 must be a finite number"):
         analysis.sliding_response(0.5, 0.5, [0.0], s0=math.inf)
     with pytest.raises(ValueError, match=r"sigmas must be a non-empty 1-D sequence"):
         analysis.stability_region([0.1], [])
@@ -422,9 +422,9 @@ def test_other_argument_checks():
     with pytest.raises(ValueError, match=r"plant.disturbance_gain must be finite and non-zero"):
         analysis.physical_disturbance(types.SimpleNamespace(disturbance_gain=0.0), [1.0])
     plant = sr.models.InternalBenchmark()
-    with pytest.raises(ValueError, match=r"xi_bound must be >= 0"):
+    with pytest.raises(ValueError, match=r"xi_bound must be a finite number >= 0"):
         analysis.internal_dynamics_bounded(plant, -0.1)
-    with pytest.raises(ValueError, match=r"xi_bound must be finite"):
+    with pytest.raises(ValueError, match=r"xi_bound must be a finite number"):
         analysis.internal_dynamics_bounded(plant, math.nan)
     with pytest.raises(ValueError, match=r"steps must be an integer >= 2, got 1"):
         analysis.internal_dynamics_bounded(plant, 0.1, steps=1)
