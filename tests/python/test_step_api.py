@@ -113,10 +113,12 @@ def test_longer_previews_and_constant_references_mean_the_same():
     assert a.k == 20 and a.last["s_bar"] != 0.0
 
 
-def test_batch_lanes_are_single_laws():
+@pytest.mark.parametrize("rate_limited", [False, True], ids=["box", "box_and_rate"])
+def test_batch_lanes_are_single_laws(rate_limited):
     rng = np.random.default_rng(3)
     plant = sr.models.InternalBenchmark()
-    ctrl = sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3, weight=0.01, u_min=-2.0, u_max=2.0)
+    rate = dict(du_max=0.05, u_prev0=0.1) if rate_limited else {}
+    ctrl = sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3, weight=0.01, u_min=-2.0, u_max=2.0, **rate)
     n = 19  # two groups of 8 lanes and three single lanes
     batch = ctrl.bind(plant, batch=n)
     singles = [ctrl.bind(plant) for _ in range(n)]
@@ -144,10 +146,11 @@ def run(law, states, refs):
     return [law.step(x, reference=r) for x, r in zip(states, refs)]
 
 
-@pytest.mark.parametrize("batch", [None, 3])
-def test_checkpoints_continue_exactly(batch):
+@pytest.mark.parametrize("rate", [{}, {"du_max": 0.01}], ids=["box", "box_and_rate"])
+@pytest.mark.parametrize("batch", [None, 3, 11])
+def test_checkpoints_continue_exactly(batch, rate):
     ship = sr.models.ShipCourse()
-    ctrl = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, u_min=-0.6, u_max=0.6)
+    ctrl = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, u_min=-0.6, u_max=0.6, **rate)
     rng = np.random.default_rng(0)
     shape = (2,) if batch is None else (batch, 2)
     states = [rng.normal(0, 0.05, shape) for _ in range(40)]
