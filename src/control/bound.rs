@@ -341,8 +341,11 @@ fn step_each<C: Controller, M: Plant<f64>>(
             xi_tilde: work.xi_tilde,
             yd_ahead: reference.at(l, r),
         };
-        let mut memory = work.memory[l].clone();
-        let step = controller.step(model, &mut memory, &obs);
+        // Into the lane's slot of `next` (kept only if every lane succeeds), reusing its
+        // buffers: a memory with a plan allocates nothing after the first step.
+        let memory = &mut work.next[l];
+        memory.clone_from(&work.memory[l]);
+        let step = controller.step(model, memory, &obs);
         if !(step.g.is_finite() && step.g != 0.0) {
             return Err(Error::InvalidGain {
                 g: step.g,
@@ -355,7 +358,6 @@ fn step_each<C: Controller, M: Plant<f64>>(
                 at: describe_state(n, l, xi, eta),
             });
         }
-        work.next[l] = memory;
         work.next_last[l] = step;
         u[l] = step.u;
     }

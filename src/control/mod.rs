@@ -4,6 +4,7 @@
 
 mod bound;
 mod bounds;
+mod horizon;
 mod interval;
 mod params;
 pub mod qp;
@@ -13,6 +14,7 @@ mod smpc;
 
 pub use bound::{BoundLaw, LawState, Preview};
 pub use bounds::{Actuator, InputBounds, RateLimits};
+pub use horizon::{HorizonMemory, MAX_HORIZON, SQP_MAX_SOLVES, SQP_TOLERANCE};
 pub use interval::Interval;
 pub use params::ParamValue;
 pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};

@@ -12,6 +12,8 @@ pub enum ParamValue {
     Reals(Vec<f64>),
     /// A number that may be absent (`u_min`, `phi`, ...).
     Optional(Option<f64>),
+    /// A whole number (`horizon`).
+    Integer(i64),
 }
 
 impl From<f64> for ParamValue {
@@ -26,6 +28,12 @@ impl From<Vec<f64>> for ParamValue {
     }
 }
 
+impl From<i64> for ParamValue {
+    fn from(v: i64) -> Self {
+        ParamValue::Integer(v)
+    }
+}
+
 impl From<Option<f64>> for ParamValue {
     fn from(v: Option<f64>) -> Self {
         ParamValue::Optional(v)
@@ -33,12 +41,13 @@ impl From<Option<f64>> for ParamValue {
 }
 
 impl fmt::Display for ParamValue {
-    /// As Python writes it: `0.5`, `[-0.5]`, `None`.
+    /// As Python writes it: `0.5`, `[-0.5]`, `None`, `3`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ParamValue::Real(v) | ParamValue::Optional(Some(v)) => write!(f, "{v:?}"),
             ParamValue::Reals(v) => write!(f, "{v:?}"),
             ParamValue::Optional(None) => write!(f, "None"),
+            ParamValue::Integer(v) => write!(f, "{v}"),
         }
     }
 }

@@ -12,7 +12,8 @@
 //! rate constraint through `u_prev`) or free with one unknown. The equality-constrained
 //! problem of a working set is then a dense system with one row per free block, formed by
 //! summing blocks of `H`, and the multipliers are partial sums of the gradient along the
-//! blocks. Plain `f64` arithmetic without fused operations: the same bits in every build.
+//! blocks. Plain `f64` arithmetic without fused operations: the same bits in every build
+//! (everything is inlined into its caller, which is compiled per CPU feature level).
 
 /// A constraint's state in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,47 +59,47 @@ pub enum QpStatus {
 pub struct QpWorkspace {
     box_side: Vec<Side>,
     rate_side: Vec<Side>,
-    /// Per input: its free block's index, or `usize::MAX` when its block is pinned.
-    free_of: Vec<usize>,
+    /// The working set's blocks: first and last input, free block index or `usize::MAX`.
+    blocks: Vec<(usize, usize, usize)>,
     w: Vec<f64>,
     vhat: Vec<f64>,
     step: Vec<f64>,
-    grad: Vec<f64>,
-    rowsum: Vec<f64>,
     reduced: Vec<f64>,
     rhs: Vec<f64>,
+    iterations: usize,
 }
 
 impl QpWorkspace {
+    /// Active-set iterations of the last solve.
+    pub fn iterations(&self) -> usize {
+        self.iterations
+    }
+
     fn resize(&mut self, n: usize) {
         self.box_side.resize(n, Side::Free);
         self.rate_side.resize(n, Side::Free);
-        self.free_of.resize(n, 0);
-        for v in [
-            &mut self.w,
-            &mut self.vhat,
-            &mut self.step,
-            &mut self.grad,
-            &mut self.rhs,
-        ] {
+        self.blocks.reserve(n);
+        for v in [&mut self.w, &mut self.vhat, &mut self.step, &mut self.rhs] {
             v.resize(n, 0.0);
         }
-        self.rowsum.resize(n * n, 0.0);
         self.reduced.resize(n * n, 0.0);
     }
 }
 
 impl BoxRateQp<'_> {
+    #[inline(always)]
     fn n(&self) -> usize {
         self.q.len()
     }
 
     /// `v_j - v_{j-1}` (with `v_{-1} = u_prev`).
+    #[inline(always)]
     fn rate_of(&self, v: &[f64], j: usize) -> f64 {
         v[j] - if j == 0 { self.u_prev } else { v[j - 1] }
     }
 
     /// The rate bound an active rate constraint holds.
+    #[inline(always)]
     fn rate_bound(&self, side: Side) -> f64 {
         if side == Side::Upper {
             self.up
@@ -111,6 +112,7 @@ impl BoxRateQp<'_> {
     /// input clipped to its box and to the rate interval around its (already feasible)
     /// predecessor. A feasible `v` is left as it is. The relaxed boxes of an out-of-box
     /// `u_prev` (see `horizon.rs`) keep every interval non-empty.
+    #[inline(always)]
     pub fn make_feasible(&self, v: &mut [f64]) {
         let mut prev = self.u_prev;
         for (j, x) in v.iter_mut().enumerate() {
@@ -127,24 +129,13 @@ impl BoxRateQp<'_> {
         }
     }
 
-    /// `H v + q`.
-    fn gradient(&self, v: &[f64], out: &mut [f64]) {
-        let n = self.n();
-        for (i, o) in out.iter_mut().enumerate() {
-            let row = &self.h[i * n..(i + 1) * n];
-            let mut acc = self.q[i];
-            for (hij, vj) in row.iter().zip(v) {
-                acc += hij * vj;
-            }
-            *o = acc;
-        }
-    }
-
     /// Minimises from the feasible `v` (made feasible first if it is not); `v` holds the
     /// result. At most `3 n + 10` active-set iterations.
+    #[inline(always)]
     pub fn solve(&self, v: &mut [f64], ws: &mut QpWorkspace) -> QpStatus {
         let n = self.n();
         ws.resize(n);
+        ws.iterations = 0;
         self.make_feasible(v);
         let vscale = 1.0 + v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let active_tol = 1e-12 * vscale;
@@ -153,6 +144,7 @@ impl BoxRateQp<'_> {
         let qscale = self.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let mult_tol = 1e-11 * (qscale + hscale * vscale * n as f64);
         for _ in 0..3 * n + 10 {
+            ws.iterations += 1;
             if !self.working_set_minimiser(ws) {
                 return QpStatus::Singular;
             }
@@ -187,6 +179,7 @@ impl BoxRateQp<'_> {
 
     /// The constraints active at `v` (within `tol`), keeping at most one pin per block
     /// (a second one would be linearly dependent on the first).
+    #[inline(always)]
     fn initial_working_set(&self, v: &[f64], ws: &mut QpWorkspace, tol: f64) {
         let n = self.n();
         let mut pinned = false;
@@ -221,12 +214,13 @@ impl BoxRateQp<'_> {
         }
     }
 
-    /// The minimiser of the working set's equality-constrained problem into `ws.vhat`;
-    /// `false` if its reduced matrix is not positive definite to rounding.
-    #[allow(clippy::needless_range_loop)] // j indexes H's row, w and the block map together
-    fn working_set_minimiser(&self, ws: &mut QpWorkspace) -> bool {
+    /// Splits the plan into the working set's blocks (`ws.blocks`: first and last input,
+    /// and the free block's index or `usize::MAX` when pinned) and sets `ws.w` to the
+    /// pinned values and the offsets inside free blocks; returns the number of free blocks.
+    #[inline(always)]
+    fn blocks(&self, ws: &mut QpWorkspace) -> usize {
         let n = self.n();
-        // Blocks, their fixed values and in-block offsets (w), and the free blocks.
+        ws.blocks.clear();
         let mut free = 0usize;
         let mut s = 0usize;
         while s < n {
@@ -235,79 +229,84 @@ impl BoxRateQp<'_> {
                 e += 1;
             }
             let pin = (s..=e).find(|&j| ws.box_side[j] != Side::Free);
-            if let Some(p) = pin {
+            let id = if let Some(p) = pin {
                 ws.w[p] = if ws.box_side[p] == Side::Upper {
                     self.hi[p]
                 } else {
                     self.lo[p]
                 };
-                for i in p + 1..=e {
-                    ws.w[i] = ws.w[i - 1] + self.rate_bound(ws.rate_side[i]);
-                }
                 for i in (s..p).rev() {
                     ws.w[i] = ws.w[i + 1] - self.rate_bound(ws.rate_side[i + 1]);
                 }
+                usize::MAX
             } else if s == 0 && ws.rate_side[0] != Side::Free {
                 ws.w[0] = self.u_prev + self.rate_bound(ws.rate_side[0]);
-                for i in 1..=e {
-                    ws.w[i] = ws.w[i - 1] + self.rate_bound(ws.rate_side[i]);
-                }
+                usize::MAX
             } else {
                 ws.w[s] = 0.0;
-                for i in s + 1..=e {
-                    ws.w[i] = ws.w[i - 1] + self.rate_bound(ws.rate_side[i]);
-                }
-                for i in s..=e {
-                    ws.free_of[i] = free;
-                }
                 free += 1;
-                s = e + 1;
-                continue;
+                free - 1
+            };
+            let from = pin.unwrap_or(s);
+            for i in from + 1..=e {
+                ws.w[i] = ws.w[i - 1] + self.rate_bound(ws.rate_side[i]);
             }
-            for i in s..=e {
-                ws.free_of[i] = usize::MAX;
-            }
+            ws.blocks.push((s, e, id));
             s = e + 1;
         }
-        // rowsum[i * free + b] = sum of H[i, j] over j in free block b; rhs = -(H w + q).
-        let m = free;
-        ws.rowsum[..n * m].fill(0.0);
-        for i in 0..n {
-            let row = &self.h[i * n..(i + 1) * n];
-            let mut hw = self.q[i];
-            for j in 0..n {
-                hw += row[j] * ws.w[j];
-                let b = ws.free_of[j];
-                if b != usize::MAX {
-                    ws.rowsum[i * m + b] += row[j];
-                }
-            }
-            ws.grad[i] = -hw;
-        }
+        free
+    }
+
+    /// The minimiser of the working set's equality-constrained problem into `ws.vhat`;
+    /// `false` if its reduced matrix is not positive definite to rounding.
+    #[inline(always)]
+    fn working_set_minimiser(&self, ws: &mut QpWorkspace) -> bool {
+        let n = self.n();
+        let m = self.blocks(ws);
+        // reduced[a][b] = sum of H over rows of free block a and columns of free block b,
+        // rhs[a] = -sum of (H w + q) over the rows of a (lower triangle, then mirrored).
         ws.reduced[..m * m].fill(0.0);
         ws.rhs[..m].fill(0.0);
-        for i in 0..n {
-            let a = ws.free_of[i];
+        for &(s, e, a) in &ws.blocks {
             if a == usize::MAX {
                 continue;
             }
-            ws.rhs[a] += ws.grad[i];
-            for b in 0..m {
-                ws.reduced[a * m + b] += ws.rowsum[i * m + b];
+            for i in s..=e {
+                let row = &self.h[i * n..(i + 1) * n];
+                ws.rhs[a] -= self.q[i] + dot(row, &ws.w[..n]);
+                let out = &mut ws.reduced[a * m..a * m + a + 1];
+                for &(sb, eb, b) in &ws.blocks {
+                    if b == usize::MAX {
+                        continue;
+                    }
+                    if b > a {
+                        break; // free blocks are numbered left to right
+                    }
+                    out[b] += if sb == eb { row[sb] } else { sum(&row[sb..=eb]) };
+                }
+            }
+        }
+        for a in 0..m {
+            for b in 0..a {
+                ws.reduced[b * m + a] = ws.reduced[a * m + b];
             }
         }
         if !cholesky_solve(&mut ws.reduced[..m * m], &mut ws.rhs[..m], m) {
             return false;
         }
-        for i in 0..n {
-            let b = ws.free_of[i];
-            ws.vhat[i] = ws.w[i] + if b == usize::MAX { 0.0 } else { ws.rhs[b] };
+        for &(s, e, b) in &ws.blocks {
+            let t = if b == usize::MAX { 0.0 } else { ws.rhs[b] };
+            for i in s..=e {
+                ws.vhat[i] = ws.w[i] + t;
+            }
         }
         true
     }
 
     /// The active constraint with the most negative multiplier below `-tol`, as
-    /// `(index, is_rate)`; `None` at a KKT point.
+    /// `(index, is_rate)`; `None` at a KKT point. Only blocks holding an active constraint
+    /// have multipliers: the gradient is needed on their inputs alone.
+    #[inline(always)]
     fn most_negative_multiplier(
         &self,
         v: &[f64],
@@ -315,8 +314,6 @@ impl BoxRateQp<'_> {
         tol: f64,
     ) -> Option<(usize, bool)> {
         let n = self.n();
-        self.gradient(v, &mut ws.grad);
-        // Tail sums T_i of the gradient over each block, right to left, in ws.step.
         let mut worst: Option<(f64, usize, bool)> = None;
         let mut consider = |mu: f64, j: usize, is_rate: bool| {
             if mu < -tol && worst.is_none_or(|(w, _, _)| mu < w) {
@@ -324,22 +321,19 @@ impl BoxRateQp<'_> {
             }
         };
         let sign = |side: Side| if side == Side::Upper { 1.0 } else { -1.0 };
-        let mut e = n;
-        while e > 0 {
-            let end = e - 1;
-            let mut s = end;
-            while s > 0 && ws.rate_side[s] != Side::Free {
-                s -= 1;
+        for &(s, e, id) in &ws.blocks {
+            if s == e && id != usize::MAX {
+                continue; // a single free input: no constraint
             }
-            // Block [s, end]; rate constraints at s+1 ..= end tie it, rate s may pin it at 0.
+            // Tail sums T_i of the gradient over the block, right to left, in ws.step.
             let mut tail = 0.0;
-            for i in (s..=end).rev() {
-                tail += ws.grad[i];
+            for i in (s..=e).rev() {
+                tail += self.q[i] + dot(&self.h[i * n..(i + 1) * n], v);
                 ws.step[i] = tail;
             }
             let total = ws.step[s];
-            let pin = (s..=end).find(|&j| ws.box_side[j] != Side::Free);
-            for i in s + 1..=end {
+            let pin = (s..=e).find(|&j| ws.box_side[j] != Side::Free);
+            for i in s + 1..=e {
                 let nu = match pin {
                     Some(p) if i <= p => total - ws.step[i],
                     _ => -ws.step[i],
@@ -351,13 +345,13 @@ impl BoxRateQp<'_> {
             } else if s == 0 && ws.rate_side[0] != Side::Free {
                 consider(sign(ws.rate_side[0]) * -total, 0, true);
             }
-            e = s;
         }
         worst.map(|(_, j, is_rate)| (j, is_rate))
     }
 
     /// The first constraint outside the working set that the step `ws.step` from `v`
     /// reaches, as `(alpha, index, is_rate, side)`; `None` if the full step is feasible.
+    #[inline(always)]
     fn blocking(&self, v: &[f64], ws: &QpWorkspace) -> Option<(f64, usize, bool, Side)> {
         let mut best: Option<(f64, usize, bool, Side)> = None;
         let mut test = |value: f64, slope: f64, lo: f64, hi: f64, j: usize, is_rate: bool| {
@@ -392,32 +386,32 @@ impl BoxRateQp<'_> {
 /// Solves `M x = b` in place (`b` becomes `x`) for symmetric positive definite `M`
 /// (row-major `m x m`, overwritten by its Cholesky factor); `false` if a pivot is not
 /// positive to rounding.
+#[inline(always)]
 fn cholesky_solve(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
     let scale = (0..m).fold(0.0f64, |s, i| s.max(a[i * m + i]));
     for j in 0..m {
-        let mut d = a[j * m + j];
-        for k in 0..j {
-            d -= a[j * m + k] * a[j * m + k];
-        }
+        let (done, rest) = a.split_at_mut(j * m);
+        let row_j = &mut rest[..m];
+        let d = row_j[j] - dot(&row_j[..j], &row_j[..j]);
         if d.is_nan() || d <= 1e-14 * scale {
             return false;
         }
         let d = d.sqrt();
-        a[j * m + j] = d;
+        row_j[j] = d;
+        // Column j of the factor, stored in row j's upper part (the matrix is symmetric:
+        // a[j][i] = a[i][j] for i > j before the update), so each dot product runs over
+        // two contiguous rows of the factor.
+        let _ = done;
         for i in j + 1..m {
-            let mut x = a[i * m + j];
-            for k in 0..j {
-                x -= a[i * m + k] * a[j * m + k];
-            }
-            a[i * m + j] = x / d;
+            let (upper, lower) = a.split_at_mut(i * m);
+            let row_j = &upper[j * m..j * m + m];
+            let row_i = &mut lower[..m];
+            row_i[j] = (row_i[j] - dot(&row_i[..j], &row_j[..j])) / d;
         }
     }
     for i in 0..m {
-        let mut x = b[i];
-        for k in 0..i {
-            x -= a[i * m + k] * b[k];
-        }
-        b[i] = x / a[i * m + i];
+        let row = &a[i * m..i * m + m];
+        b[i] = (b[i] - dot(&row[..i], &b[..i])) / row[i];
     }
     for i in (0..m).rev() {
         let mut x = b[i];
@@ -427,6 +421,40 @@ fn cholesky_solve(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
         b[i] = x / a[i * m + i];
     }
     true
+}
+
+/// `sum_i a_i b_i` in four interleaved partial sums (a fixed order: the same bits in
+/// every build, and four independent additions in flight instead of one chain).
+#[inline(always)]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    for (x, y) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut tail = 0.0;
+    for (x, y) in a.chunks_exact(4).remainder().iter().zip(b.chunks_exact(4).remainder()) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// `sum_i a_i`, in the partial sums of [`dot`].
+#[inline(always)]
+fn sum(a: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    for x in a.chunks_exact(4) {
+        acc[0] += x[0];
+        acc[1] += x[1];
+        acc[2] += x[2];
+        acc[3] += x[3];
+    }
+    let tail: f64 = a.chunks_exact(4).remainder().iter().sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[cfg(test)]

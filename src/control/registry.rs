@@ -28,7 +28,8 @@ macro_rules! for_each_controller {
             /// The paper's sliding-mode predictive controller, eqs. (6)-(14): sliding
             /// surface (6), prediction model (7), feedback correction (8)-(9) and the
             /// one-step receding-horizon law (13) (law (14) for `weight = 0`), clipped to
-            /// the input bounds and, with `du_max`/`du_min`, to the rate limits.
+            /// the input bounds and, with `du_max`/`du_min`, to the rate limits; with
+            /// `horizon = N > 1`, the N-step law planned under the limits.
             Smpc(Smpc, SmpcParams, SmpcConfig) as SMPC {
                 /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6);
                 /// `H(z)` of eq. (3) must be Schur.
@@ -49,6 +50,11 @@ macro_rules! for_each_controller {
                 du_min: Option<f64> = None,
                 /// The input `u(-1)` before the first sample, for the rate limits.
                 u_prev0: f64 = 0.0,
+                /// Steps `N` planned at every sample (1: the paper's one-step law; more:
+                /// the horizon law of docs/theory.md, Section 11), at most 256.
+                horizon: i64 = 1,
+                /// Weight `rho >= 0` of the input steps `(u(k) - u(k-1))^2` in the cost (12').
+                rate_weight: f64 = 0.0,
             }
             /// Discrete SMC with Gao's reaching law `s(k+1) = (1 - q ts) s(k) - eps ts
             /// sgn(s(k))` by equivalent control on the same surface and model as SMPC;
@@ -266,6 +272,7 @@ mod tests {
             (config.du_max, config.du_min, config.u_prev0),
             (None, None, 0.0)
         );
+        assert_eq!((config.horizon, config.rate_weight), (1, 0.0));
     }
 
     /// The generated lists agree with each other and with the constructors' arguments.
@@ -280,7 +287,7 @@ mod tests {
         assert_eq!(
             c.describe(),
             "SMPC(lam=[-0.5], gamma=0.5, sigma=0.25, weight=0.0, u_min=None, u_max=0.6, \
-             du_max=None, du_min=None, u_prev0=0.0)"
+             du_max=None, du_min=None, u_prev0=0.0, horizon=1, rate_weight=0.0)"
         );
         let rl = ReachingLawSmc::new(ReachingLawParams {
             lam: vec![-0.5],

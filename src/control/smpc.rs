@@ -1,7 +1,9 @@
 //! The paper's sliding-mode predictive controller: prediction model (7), feedback
 //! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
-//! (law (14) when the weight is zero), limited to the box and the rate limits.
+//! (law (14) when the weight is zero), limited to the box and the rate limits; with a
+//! horizon `N > 1`, the N-step law of [`super::horizon`] (docs/theory.md, Section 11).
 
+use super::horizon::{Horizon, HorizonMemory, MAX_HORIZON};
 use super::{
     sliding_prediction, Actuator, ControlStep, Controller, InputBounds, Interval, MemoryState,
     Observation, SlidingPrediction, SmpcConfig,
@@ -18,17 +20,39 @@ pub struct Smpc {
     params: SmpcConfig,
     surface: SlidingSurface,
     actuator: Actuator,
+    /// The N-step law, for `horizon > 1`.
+    horizon: Option<Horizon>,
 }
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`
 /// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), the input `u(k-1)`
-/// when the rate is limited, and the law's factor `k(g)` when the model's gain does not
-/// depend on the state (computed at `k = 0`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// when the law needs it (rate limits, a rate weight, a horizon), the previous plan
+/// (horizon law), and the law's factor `k(g)` when the model's gain does not depend on
+/// the state (computed at `k = 0`).
+#[derive(Debug, PartialEq)]
 pub struct SmpcMemory<V> {
     s_m: Option<V>,
     u_prev: Option<V>,
     law_gain: Option<V>,
+    horizon: Option<HorizonMemory<V>>,
+}
+
+impl<V: Clone> Clone for SmpcMemory<V> {
+    fn clone(&self) -> Self {
+        SmpcMemory {
+            s_m: self.s_m.clone(),
+            u_prev: self.u_prev.clone(),
+            law_gain: self.law_gain.clone(),
+            horizon: self.horizon.clone(),
+        }
+    }
+    /// Reuses the plan's buffers (the step API clones a memory every step).
+    fn clone_from(&mut self, source: &Self) {
+        self.s_m.clone_from(&source.s_m);
+        self.u_prev.clone_from(&source.u_prev);
+        self.law_gain.clone_from(&source.law_gain);
+        self.horizon.clone_from(&source.horizon);
+    }
 }
 
 /// `gamma` of (7): the paper asks for (0, 1); a negative `gamma` gives a reaching phase
@@ -38,26 +62,43 @@ pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 /// `sigma` of (8).
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
 
-/// Saved as `[s_m(k)]` (empty at `k = 0`), followed by `u(k-1)` when the rate is
-/// limited. The cached factor `k(g)` is not saved: it is recomputed from the same
-/// constant `g` at the next step, to the same bits.
+/// Saved as `[s_m(k)]` (empty at `k = 0`), followed by `u(k-1)` when the law keeps it
+/// and by the shifted plan (`N` inputs) of the horizon law. The cached factor `k(g)` is
+/// not saved: it is recomputed from the same constant `g` at the next step, to the same
+/// bits.
 impl MemoryState for SmpcMemory<f64> {
     fn save(&self) -> Vec<f64> {
-        self.s_m.into_iter().chain(self.u_prev).collect()
+        let plan = self.horizon.as_ref().map_or(&[][..], |h| h.plan());
+        self.s_m
+            .into_iter()
+            .chain(self.u_prev)
+            .chain(plan.iter().copied())
+            .collect()
     }
     fn load(fresh: &Self, saved: &[f64]) -> Option<Self> {
-        let (s_m, u_prev) = match (fresh.u_prev.is_some(), saved) {
-            (false, []) => (None, None),
-            (false, [s_m]) => (Some(*s_m), None),
-            (true, [u_prev]) => (None, Some(*u_prev)),
-            (true, [s_m, u_prev]) => (Some(*s_m), Some(*u_prev)),
+        let plan_len = fresh.horizon.as_ref().map_or(0, |h| h.plan().len());
+        let kept = usize::from(fresh.u_prev.is_some()) + plan_len;
+        let (s_m, rest) = match saved.len().checked_sub(kept)? {
+            0 => (None, saved),
+            1 => (Some(saved[0]), &saved[1..]),
             _ => return None,
         };
-        let finite = s_m.into_iter().chain(u_prev).all(f64::is_finite);
-        finite.then_some(SmpcMemory {
+        let (u_prev, plan) = match fresh.u_prev {
+            Some(_) => (Some(rest[0]), &rest[1..]),
+            None => (None, rest),
+        };
+        if !saved.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let horizon = match &fresh.horizon {
+            Some(h) => Some(h.with_plan(plan)?),
+            None => None,
+        };
+        Some(SmpcMemory {
             s_m,
             u_prev,
             law_gain: None,
+            horizon,
         })
     }
 }
@@ -65,9 +106,24 @@ impl MemoryState for SmpcMemory<f64> {
 impl Smpc {
     /// Validates and builds the controller: `gamma` in [`GAMMA_RANGE`], `sigma` in
     /// [`SIGMA_RANGE`], `weight >= 0` and finite, a Schur `lam`, consistent bounds and
-    /// rate limits (see [`Actuator::new`]).
+    /// rate limits (see [`Actuator::new`]), `horizon` in `1 ..= MAX_HORIZON`,
+    /// `rate_weight >= 0` and finite.
     pub fn new(params: impl Into<SmpcConfig>) -> Result<Self> {
         let params = params.into();
+        if !(1..=MAX_HORIZON as i64).contains(&params.horizon) {
+            return Err(Error::out_of_range(
+                "horizon",
+                &format!("an integer in 1 ..= {MAX_HORIZON}"),
+                params.horizon as f64,
+            ));
+        }
+        if !(params.rate_weight >= 0.0 && params.rate_weight.is_finite()) {
+            return Err(Error::out_of_range(
+                "rate_weight",
+                "a finite number >= 0",
+                params.rate_weight,
+            ));
+        }
         GAMMA_RANGE.check("gamma", params.gamma)?;
         SIGMA_RANGE.check("sigma", params.sigma)?;
         if !(params.weight >= 0.0 && params.weight.is_finite()) {
@@ -77,15 +133,35 @@ impl Smpc {
                 params.weight,
             ));
         }
+        let actuator = Actuator::new(
+            params.u_min,
+            params.u_max,
+            params.du_min,
+            params.du_max,
+            params.u_prev0,
+        )?;
+        let surface = SlidingSurface::new(params.lam.clone())?;
+        let bounds = actuator.bounds();
+        let rate = actuator.rate();
+        let horizon = (params.horizon > 1).then(|| {
+            Horizon::new(
+                params.horizon as usize,
+                &surface,
+                params.gamma,
+                params.sigma,
+                params.weight,
+                params.rate_weight,
+                (
+                    bounds.lower().unwrap_or(f64::NEG_INFINITY),
+                    bounds.upper().unwrap_or(f64::INFINITY),
+                ),
+                rate.map_or((f64::NEG_INFINITY, f64::INFINITY), |r| (r.down(), r.up())),
+            )
+        });
         Ok(Smpc {
-            actuator: Actuator::new(
-                params.u_min,
-                params.u_max,
-                params.du_min,
-                params.du_max,
-                params.u_prev0,
-            )?,
-            surface: SlidingSurface::new(params.lam.clone())?,
+            actuator,
+            surface,
+            horizon,
             params,
         })
     }
@@ -109,6 +185,10 @@ impl Smpc {
     /// The input weight `lambda` of (11).
     pub fn weight(&self) -> f64 {
         self.params.weight
+    }
+    /// The number of steps planned (1: the paper's law).
+    pub fn horizon(&self) -> usize {
+        self.params.horizon as usize
     }
     /// The input bounds.
     pub fn bounds(&self) -> InputBounds {
@@ -138,6 +218,15 @@ impl Smpc {
     pub fn receding_horizon_law<V: Real>(&self, h: V, law_gain: V, u_prev: Option<V>) -> V {
         self.actuator.limit(h * law_gain, u_prev)
     }
+
+    /// The minimiser of `J_1 = (h + g u)^2 + lambda u^2 + rho (u - u(k-1))^2` ((12') for
+    /// `N = 1`), `u = (rho u(k-1) - g h) / (g^2 + lambda + rho)`, over the input's limits.
+    #[inline(always)]
+    fn rate_weighted_law<V: Real>(&self, h: V, g: V, u_prev: V) -> V {
+        let rho = self.params.rate_weight;
+        let u = (u_prev * rho - g * h) / (g.mul_add(g, V::splat(self.params.weight + rho)));
+        self.actuator.limit(u, Some(u_prev))
+    }
 }
 
 /// Feedback correction `s_bar(k) = s(k) - s_m(k)` (8)-(9); 0 before the first prediction.
@@ -150,10 +239,17 @@ impl Controller for Smpc {
     type Memory<V: Real> = SmpcMemory<V>;
 
     fn memory<V: Real>(&self) -> SmpcMemory<V> {
+        let keeps_previous = self.actuator.rate().is_some()
+            || self.params.rate_weight > 0.0
+            || self.horizon.is_some();
         SmpcMemory {
             s_m: None,
-            u_prev: self.actuator.initial_previous(),
+            u_prev: keeps_previous.then(|| V::splat(self.params.u_prev0)),
             law_gain: None,
+            horizon: self
+                .horizon
+                .as_ref()
+                .map(|h| h.memory(self.params.u_prev0)),
         }
     }
 
@@ -172,19 +268,34 @@ impl Controller for Smpc {
         let s_bar = feedback_correction(memory, s);
         // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
         let reaching = s.mul_add(V::splat(self.params.gamma), known);
-        let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
-                                                                      // k(g) once per run when g is constant (the division leaves the step loop).
-        let law_gain = match memory.law_gain {
-            Some(k) => k,
-            None => {
-                let k = self.law_gain(g);
-                if model.gain_is_constant() {
-                    memory.law_gain = Some(k);
+        let u = match (&self.horizon, &mut memory.horizon, memory.u_prev) {
+            (Some(horizon), Some(plan), Some(u_prev)) => {
+                let planned = horizon.step(model, obs, s, s_bar, u_prev, plan); // (12')
+                self.actuator.limit(planned, Some(u_prev))
+            }
+            _ => {
+                let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
+                match memory.u_prev {
+                    Some(u_prev) if self.params.rate_weight > 0.0 => {
+                        self.rate_weighted_law(h, g, u_prev)
+                    }
+                    _ => {
+                        // k(g) once per run when g is constant (the division leaves the step loop).
+                        let law_gain = match memory.law_gain {
+                            Some(k) => k,
+                            None => {
+                                let k = self.law_gain(g);
+                                if model.gain_is_constant() {
+                                    memory.law_gain = Some(k);
+                                }
+                                k
+                            }
+                        };
+                        self.receding_horizon_law(h, law_gain, memory.u_prev) // (13), (14)
+                    }
                 }
-                k
             }
         };
-        let u = self.receding_horizon_law(h, law_gain, memory.u_prev); // (13), (14)
         if memory.u_prev.is_some() {
             memory.u_prev = Some(u);
         }

@@ -21,6 +21,7 @@ fn params_dict<'py>(
             ParamValue::Real(v) => dict.set_item(name, v)?,
             ParamValue::Reals(v) => dict.set_item(name, v)?,
             ParamValue::Optional(v) => dict.set_item(name, v)?,
+            ParamValue::Integer(v) => dict.set_item(name, v)?,
         }
     }
     Ok(dict)
