@@ -171,28 +171,52 @@ impl Horizon {
         u_prev: V,
         memory: &mut HorizonMemory<V>,
     ) -> V {
+        self.plan(
+            model,
+            obs,
+            (s, s_bar, u_prev),
+            memory,
+            SQP_MAX_SOLVES,
+            SQP_TOLERANCE,
+        );
+        let u = memory.plan[0];
+        memory.plan.copy_within(1.., 0);
+        u
+    }
+
+    /// The memory's plan improved by at most `solves` Gauss-Newton steps, each lane until
+    /// its plan moves by at most `tolerance (1 + max |v|)`. The rollouts run here, over all
+    /// lanes (compiled with the caller's CPU features), the linear algebra per lane.
+    #[inline(always)]
+    fn plan<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        (s, s_bar, u_prev): (V, V, V),
+        memory: &mut HorizonMemory<V>,
+        solves: usize,
+        tolerance: f64,
+    ) {
         let (n, r, m) = (self.n, obs.xi.len(), obs.eta.len());
         let sc = &mut memory.scratch;
         sc.resize(n, r, m, V::WIDTH);
         sc.pending.fill(true);
-        LANE_WORK.with_borrow_mut(|work| {
-            work.resize(n, r + m);
-            for _ in 0..SQP_MAX_SOLVES {
-                self.rollout(model, obs, s, s_bar, &memory.plan, sc);
+        for _ in 0..solves {
+            self.rollout(model, obs, s, s_bar, &memory.plan, sc);
+            LANE_WORK.with_borrow_mut(|work| {
+                work.resize(n, r + m);
                 for lane in 0..V::WIDTH {
                     if sc.pending[lane] {
                         let up = u_prev.lane(lane);
-                        sc.pending[lane] = !self.solve_lane(lane, sc, up, &mut memory.plan, work);
+                        let moved = self.solve_lane(lane, sc, up, &mut memory.plan, work);
+                        sc.pending[lane] = moved.is_some_and(|moved| moved > tolerance);
                     }
                 }
-                if !sc.pending.iter().any(|&p| p) {
-                    break;
-                }
+            });
+            if !sc.pending.iter().any(|&p| p) {
+                break;
             }
-        });
-        let u = memory.plan[0];
-        memory.plan.copy_within(1.., 0);
-        u
+        }
     }
 
     /// Rolls the model forward along `plan` from the observation (11.1): residuals,
@@ -273,7 +297,8 @@ impl Horizon {
     }
 
     /// One Gauss-Newton step of lane `lane`: the QP (11.3) at its current plan, solved from
-    /// it; `true` when the lane is done (converged, or its data are not finite). Like the
+    /// it; how far the plan moved, relative to `1 + max |v|`, or `None` when the lane cannot
+    /// go on (its data are not finite: its plan becomes NaN; or the QP was singular). Like the
     /// engine's loop, also compiled with AVX2 and chosen at run time: plain additions and
     /// multiplications in a fixed order (no fused operations), so the same bits.
     fn solve_lane<V: Real>(
@@ -283,7 +308,7 @@ impl Horizon {
         u_prev: f64,
         plan: &mut [V],
         w: &mut LaneWork,
-    ) -> bool {
+    ) -> Option<f64> {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
@@ -303,7 +328,7 @@ impl Horizon {
         u_prev: f64,
         plan: &mut [V],
         w: &mut LaneWork,
-    ) -> bool {
+    ) -> Option<f64> {
         self.solve_lane_portable(lane, sc, u_prev, plan, w)
     }
 
@@ -315,7 +340,7 @@ impl Horizon {
         u_prev: f64,
         plan: &mut [V],
         w: &mut LaneWork,
-    ) -> bool {
+    ) -> Option<f64> {
         let n = self.n;
         for (x, p) in w.v_old.iter_mut().zip(plan.iter()) {
             *x = p.lane(lane);
@@ -324,7 +349,7 @@ impl Horizon {
             for p in plan.iter_mut() {
                 p.set_lane(lane, f64::NAN);
             }
-            return true;
+            return None;
         }
         for j in 0..n {
             let reach = (j + 1) as f64;
@@ -348,7 +373,7 @@ impl Horizon {
             size = size.max(w.v[j].abs());
             p.set_lane(lane, w.v[j]);
         }
-        status == QpStatus::Singular || moved <= SQP_TOLERANCE * (1.0 + size)
+        (status != QpStatus::Singular).then_some(moved / (1.0 + size))
     }
 
     /// `H` and `q` of the QP (11.3) for lane `lane`, linearised at its plan `w.v_old`,
@@ -368,14 +393,14 @@ impl Horizon {
         // Sensitivities dz(k+j)/dv_i (row c, column i), propagated along the horizon;
         // A is stored by columns: a[i * n + j] = d e_{j+1} / dv_i
         // = ds^(k+j+1)/dv_i + gamma ds^(k+j)/dv_i, zero for i > j.
-        w.ds_prev.fill(0.0);
         w.a.fill(0.0);
         for j in 0..n {
             if j >= 1 {
                 // Columns i < j: dz(k+j+1)/dv_i = F_j dz(k+j)/dv_i (the shift, then the rows).
                 let at = j * (1 + m) * nz;
                 for c in 0..r - 1 {
-                    w.sens_next[c * n..c * n + j].copy_from_slice(&w.sens[(c + 1) * n..(c + 1) * n + j]);
+                    w.sens_next[c * n..c * n + j]
+                        .copy_from_slice(&w.sens[(c + 1) * n..(c + 1) * n + j]);
                 }
                 for row in 0..=m {
                     let target = if row == 0 { r - 1 } else { r + row - 1 };
@@ -398,13 +423,18 @@ impl Horizon {
             w.sens_next[(r - 1) * n + j] = sc.gain[j].lane(lane);
             w.ds[..=j].fill(0.0);
             for (c, coeff) in self.coeffs.iter().enumerate() {
-                for (d, x) in w.ds[..=j].iter_mut().zip(&w.sens_next[c * n..c * n + j + 1]) {
+                for (d, x) in w.ds[..=j]
+                    .iter_mut()
+                    .zip(&w.sens_next[c * n..c * n + j + 1])
+                {
                     *d += coeff * x;
                 }
             }
-            for i in 0..=j {
+            // ds^(k+j)/dv_j = 0: v_j acts from k+j+1 on.
+            for i in 0..j {
                 w.a[i * n + j] = w.ds[i] + self.gamma * w.ds_prev[i];
             }
+            w.a[j * n + j] = w.ds[j];
             std::mem::swap(&mut w.ds, &mut w.ds_prev);
             std::mem::swap(&mut w.sens, &mut w.sens_next);
         }
@@ -444,7 +474,10 @@ impl Horizon {
         let inv = 1.0 / scale;
         w.h.iter_mut().for_each(|x| *x *= inv);
         w.q.iter_mut().for_each(|x| *x *= inv);
-        w.h.iter().chain(&w.q).chain(&w.v_old).all(|x| x.is_finite())
+        w.h.iter()
+            .chain(&w.q)
+            .chain(&w.v_old)
+            .all(|x| x.is_finite())
     }
 }
 
@@ -508,5 +541,171 @@ impl LaneWork {
         ] {
             buf.resize(len, 0.0);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::BuiltinPlant;
+
+    /// The S2 ship (ts = 1 s) with the rudder's stops and rate, horizon 30.
+    fn s2(n: usize) -> Horizon {
+        let surface = SlidingSurface::new(vec![-0.9]).unwrap();
+        let (box_, rate) = (35f64.to_radians(), 2.32f64.to_radians());
+        Horizon::new(
+            n,
+            &surface,
+            0.0,
+            0.3,
+            0.0,
+            1e-8,
+            (-box_, box_),
+            (-rate, rate),
+        )
+    }
+
+    struct Case {
+        plant: BuiltinPlant,
+        xi: Vec<f64>,
+        eta: Vec<f64>,
+        yd: f64,
+        u_prev: f64,
+    }
+
+    fn cases() -> Vec<Case> {
+        let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+        let arm = BuiltinPlant::new("Manipulator", &[("ts", 0.05)]).unwrap();
+        let internal = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
+        vec![
+            // At rest, 0.2 rad to go: the plan runs into the rate and then the stops.
+            Case {
+                plant: ship.clone(),
+                xi: vec![0.0, 0.0],
+                eta: vec![],
+                yd: 0.2,
+                u_prev: 0.0,
+            },
+            // Turning toward the course at speed: the plan must counter-steer in time.
+            Case {
+                plant: ship,
+                xi: vec![0.1, 0.115],
+                eta: vec![],
+                yd: 0.2,
+                u_prev: 0.6,
+            },
+            Case {
+                plant: arm,
+                xi: vec![1.2, 1.25],
+                eta: vec![],
+                yd: 0.0,
+                u_prev: 0.3,
+            },
+            Case {
+                plant: internal,
+                xi: vec![0.5, -0.4],
+                eta: vec![0.3, -0.2],
+                yd: 0.1,
+                u_prev: -0.2,
+            },
+        ]
+    }
+
+    fn observe(c: &Case) -> (Vec<f64>, f64) {
+        let tilde: Vec<f64> = c.xi.iter().map(|x| x - c.yd).collect();
+        let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+        (tilde, s)
+    }
+
+    /// Along a closed-loop run (warm started as in the law), each step's plan after at most
+    /// SQP_MAX_SOLVES Gauss-Newton steps against the same iteration from the same memory
+    /// run to convergence (50 steps, tolerance 0): the input applied agrees to 1e-9 rad, on
+    /// the ship and on the more nonlinear manipulator and internal-dynamics plants.
+    #[test]
+    fn capped_iteration_applies_the_converged_input() {
+        for c in cases() {
+            let h = s2(30);
+            let (mut xi, mut eta) = (c.xi.clone(), c.eta.clone());
+            let mut memory = h.memory::<f64>(c.u_prev);
+            let mut u_prev = c.u_prev;
+            let mut worst = 0.0f64;
+            for _ in 0..60 {
+                let tilde: Vec<f64> = xi.iter().map(|x| x - c.yd).collect();
+                let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+                let obs = Observation {
+                    xi: &xi,
+                    eta: &eta,
+                    xi_tilde: &tilde,
+                    yd_ahead: c.yd,
+                };
+                let mut converged = memory.clone();
+                h.plan(&c.plant, &obs, (s, 0.0, u_prev), &mut converged, 50, 0.0);
+                let u = h.step(&c.plant, &obs, s, 0.0, u_prev, &mut memory);
+                assert!(u.is_finite());
+                worst = worst.max((u - converged.plan[0]).abs());
+                let (f, g) = c.plant.drift_gain(&xi, &eta);
+                let mut eta_next = vec![0.0; eta.len()];
+                c.plant.internal(&xi, &eta, &mut eta_next);
+                xi.rotate_left(1);
+                *xi.last_mut().unwrap() = f + g * u;
+                eta = eta_next;
+                u_prev = u;
+            }
+            assert!(
+                worst <= 1e-9,
+                "{}: inputs differ by {worst}",
+                c.plant.kind()
+            );
+        }
+    }
+
+    /// The portable and the AVX2 build of the per-lane algebra give the same bits.
+    #[test]
+    fn builds_agree_bit_for_bit() {
+        for c in cases() {
+            let h = s2(30);
+            let (tilde, s) = observe(&c);
+            let obs = Observation {
+                xi: &c.xi,
+                eta: &c.eta,
+                xi_tilde: &tilde,
+                yd_ahead: c.yd,
+            };
+            let mut memory = h.memory::<f64>(c.u_prev);
+            memory.scratch.resize(30, c.xi.len(), c.eta.len(), 1);
+            h.rollout(&c.plant, &obs, s, 0.0, &memory.plan, &mut memory.scratch);
+            let mut work = LaneWork::default();
+            work.resize(30, c.xi.len() + c.eta.len());
+            let mut portable = memory.plan.clone();
+            let a = h.solve_lane_portable(0, &memory.scratch, c.u_prev, &mut portable, &mut work);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut wide = memory.plan.clone();
+                // SAFETY: the CPU supports AVX2, checked just above.
+                let b = unsafe {
+                    h.solve_lane_avx2(0, &memory.scratch, c.u_prev, &mut wide, &mut work)
+                };
+                assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&portable), bits(&wide), "{}", c.plant.kind());
+            }
+        }
+    }
+
+    /// Non-finite data make the lane's plan NaN and stop it; nothing panics or loops.
+    #[test]
+    fn non_finite_lanes_stop() {
+        let c = &cases()[0];
+        let h = s2(8);
+        let xi = [f64::NAN, 0.0];
+        let obs = Observation {
+            xi: &xi,
+            eta: &[],
+            xi_tilde: &xi,
+            yd_ahead: 0.2,
+        };
+        let mut memory = h.memory::<f64>(0.0);
+        let u = h.step(&c.plant, &obs, f64::NAN, 0.0, 0.0, &mut memory);
+        assert!(u.is_nan());
     }
 }

@@ -282,7 +282,11 @@ impl BoxRateQp<'_> {
                     if b > a {
                         break; // free blocks are numbered left to right
                     }
-                    out[b] += if sb == eb { row[sb] } else { sum(&row[sb..=eb]) };
+                    out[b] += if sb == eb {
+                        row[sb]
+                    } else {
+                        sum(&row[sb..=eb])
+                    };
                 }
             }
         }
@@ -437,7 +441,12 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
         acc[3] += x[3] * y[3];
     }
     let mut tail = 0.0;
-    for (x, y) in a.chunks_exact(4).remainder().iter().zip(b.chunks_exact(4).remainder()) {
+    for (x, y) in a
+        .chunks_exact(4)
+        .remainder()
+        .iter()
+        .zip(b.chunks_exact(4).remainder())
+    {
         tail += x * y;
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail

@@ -246,10 +246,7 @@ impl Controller for Smpc {
             s_m: None,
             u_prev: keeps_previous.then(|| V::splat(self.params.u_prev0)),
             law_gain: None,
-            horizon: self
-                .horizon
-                .as_ref()
-                .map(|h| h.memory(self.params.u_prev0)),
+            horizon: self.horizon.as_ref().map(|h| h.memory(self.params.u_prev0)),
         }
     }
 

@@ -155,3 +155,23 @@ def numpy_metrics(res, transient, fc):
         "rms_du": np.sqrt(np.mean(du**2)),
         "hf_share": np.sum(hp**2) / np.sum(u[w] ** 2),
     }
+
+
+def horizon_cost(model, lam, gamma, sigma, weight, rate_weight, xi, eta, yd, s_bar, u_prev, v):
+    """The N-step cost (12') of a plan ``v``: the model rolled forward from ``(xi, eta)``
+    with the planned inputs, ``yd`` the preview ``y_d(k) .. y_d(k+r)`` (held beyond it),
+    ``s~_m(k+j) = s^(k+j) + gamma s^(k+j-1) + sigma s_bar``, plus the input and step weights."""
+    r = model.r
+    x, eta = list(map(float, xi)), list(map(float, eta))
+    tilde = [x[i] - yd[i] for i in range(r)]
+    s_prev = sum(lam[i] * tilde[i] for i in range(r - 1)) + tilde[r - 1]
+    cost, prev = 0.0, u_prev
+    for vj in v:
+        nxt = model.f(x, eta) + model.g(x, eta) * vj
+        eta = model.p(x, eta)
+        x = x[1:] + [nxt]
+        tilde = tilde[1:] + [nxt - yd[r]]
+        s_next = sum(lam[i] * tilde[i] for i in range(r - 1)) + tilde[r - 1]
+        cost += (s_next + gamma * s_prev + sigma * s_bar) ** 2 + weight * vj**2 + rate_weight * (vj - prev) ** 2
+        s_prev, prev = s_next, vj
+    return cost
