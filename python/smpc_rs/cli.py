@@ -113,6 +113,23 @@ def run_compare_command(out: Path) -> int:
     return 0
 
 
+def run_constrained(out: Path, dompc: Optional[Path], uncertain_runs: int) -> int:
+    """Scenario S2 (issue 14): the rate-limited one-step law, the horizon law, and do-mpc's
+    result when given."""
+    from .constrained import write_constrained
+    from .plotting import MissingPlotDependency
+
+    try:
+        paths = write_constrained(out, dompc, uncertain_runs)
+    except MissingPlotDependency as exc:
+        print(f"smpc-rs constrained: {exc}", file=sys.stderr)
+        return 2
+    print((out / "constrained.md").read_text())
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -150,7 +167,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         help="draw the predicted stability region gamma (1 + sigma) < 1 beside the stability measured by a sweep",
     )
     smap.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    con = sub.add_parser(
+        "constrained",
+        help="scenario S2: a course change with rudder stops and rate limit, one-step vs horizon law "
+        "(table CSV/Markdown, plots of course and rudder)",
+    )
+    con.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
+    con.add_argument("--dompc", type=Path, default=None, help="a benchmarks/dompc_s2.py result to add as a row")
+    con.add_argument(
+        "--uncertain-runs", type=_positive_int, default=1000, help="runs of the study under +-10 %% K and T"
+    )
     args = parser.parse_args(argv)
+    if args.command == "constrained":
+        return run_constrained(args.out, args.dompc, args.uncertain_runs)
     if args.command == "stability-map":
         return run_stability_map(args.out)
     if args.command == "compare":
