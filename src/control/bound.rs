@@ -481,8 +481,9 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
             xi_tilde: work.xi_tilde,
             yd_ahead,
         };
-        let mut next = memory.clone();
-        let step = controller.step(model, &mut next, &obs);
+        let next = &mut work.next[i];
+        next.clone_from(memory);
+        let step = controller.step(model, next, &obs);
         // One test for the group; the lane is looked for only when it fails.
         let bad = (0..GROUP).fold(false, |bad, l| {
             let (g, u) = (step.g.0[l], step.u.0[l]);
@@ -507,7 +508,6 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
             work.last[lane - work.first] = one;
             u[lane] = one.u;
         }
-        work.next[i] = next;
     }
     Ok(())
 }
@@ -548,10 +548,12 @@ fn step_single_lanes<C: Controller, M: Plant<f64>>(
             xi_tilde: work.xi_tilde,
             yd_ahead: reference.at(lane, r),
         };
-        let mut next = memory.clone();
-        let step = controller.step(model, &mut next, &obs);
+        // Into the lane's slot of `next` (kept only if every lane succeeds), reusing its
+        // buffers: a memory with a plan allocates nothing after the first step.
+        let next = &mut work.next[i];
+        next.clone_from(memory);
+        let step = controller.step(model, next, &obs);
         acceptable(&step, lanes, lane, xi, eta)?;
-        work.next[i] = next;
         work.last[i] = step;
         u[lane] = step.u;
     }

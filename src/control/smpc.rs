@@ -1,7 +1,9 @@
 //! The paper's sliding-mode predictive controller: prediction model (7), feedback
 //! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
-//! (law (14) when the weight is zero), limited to the box and the rate limits.
+//! (law (14) when the weight is zero), limited to the box and the rate limits; with a
+//! horizon `N > 1`, the N-step law of [`super::horizon`] (docs/theory.md, Section 11).
 
+use super::horizon::{Horizon, HorizonMemory, MAX_HORIZON};
 use super::saved_lanes;
 use super::{
     sliding_prediction, Actuator, ControlStep, Controller, InputBounds, Interval, MemoryState,
@@ -19,17 +21,39 @@ pub struct Smpc {
     params: SmpcConfig,
     surface: SlidingSurface,
     actuator: Actuator,
+    /// The N-step law, for `horizon > 1`.
+    horizon: Option<Horizon>,
 }
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`
 /// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), the input `u(k-1)`
-/// when the rate is limited, and the law's factor `k(g)` when the model's gain does not
-/// depend on the state (computed at `k = 0`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// when the law needs it (rate limits, a rate weight, a horizon), the previous plan
+/// (horizon law), and the law's factor `k(g)` when the model's gain does not depend on
+/// the state (computed at `k = 0`).
+#[derive(Debug, PartialEq)]
 pub struct SmpcMemory<V> {
     s_m: Option<V>,
     u_prev: Option<V>,
     law_gain: Option<V>,
+    horizon: Option<HorizonMemory<V>>,
+}
+
+impl<V: Clone> Clone for SmpcMemory<V> {
+    fn clone(&self) -> Self {
+        SmpcMemory {
+            s_m: self.s_m.clone(),
+            u_prev: self.u_prev.clone(),
+            law_gain: self.law_gain.clone(),
+            horizon: self.horizon.clone(),
+        }
+    }
+    /// Reuses the plan's buffers (the step API clones a memory every step).
+    fn clone_from(&mut self, source: &Self) {
+        self.s_m.clone_from(&source.s_m);
+        self.u_prev.clone_from(&source.u_prev);
+        self.law_gain.clone_from(&source.law_gain);
+        self.horizon.clone_from(&source.horizon);
+    }
 }
 
 /// `gamma` of (7): the paper asks for (0, 1); a negative `gamma` gives a reaching phase
@@ -39,14 +63,19 @@ pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 /// `sigma` of (8).
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
 
-/// Saved per lane as `[s_m(k)]` (empty at `k = 0`), followed by `u(k-1)` when the rate
-/// is limited. The cached factor `k(g)` is not saved: it is recomputed from the same
-/// constant `g` at the next step, to the same bits.
+/// Saved per lane as `[s_m(k)]` (empty at `k = 0`), followed by `u(k-1)` when the law
+/// keeps it and by the shifted plan (`N` inputs) of the horizon law. The cached factor
+/// `k(g)` is not saved: it is recomputed from the same constant `g` at the next step, to
+/// the same bits.
 impl<V: Real> MemoryState<V> for SmpcMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
-        let s_m = self.s_m.map(|v| v.lane(lane));
-        s_m.into_iter()
-            .chain(self.u_prev.map(|v| v.lane(lane)))
+        let plan = self.horizon.as_ref().map_or(&[][..], |h| h.plan());
+        let at = |v: &V| v.lane(lane);
+        self.s_m
+            .iter()
+            .chain(self.u_prev.iter())
+            .chain(plan.iter())
+            .map(at)
             .collect()
     }
     fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
@@ -54,24 +83,35 @@ impl<V: Real> MemoryState<V> for SmpcMemory<V> {
         if saved.len() != V::WIDTH || saved.iter().any(|s| s.len() != n) {
             return None;
         }
-        let limited = fresh.u_prev.is_some();
-        let has_s_m = match (limited, n) {
-            (false, 0) | (true, 1) => false,
-            (false, 1) | (true, 2) => true,
+        let plan_len = fresh.horizon.as_ref().map_or(0, |h| h.plan().len());
+        let kept = usize::from(fresh.u_prev.is_some()) + plan_len;
+        let first = match n.checked_sub(kept)? {
+            0 => 0,
+            1 => 1,
             _ => return None,
         };
+        let s_m = if first == 1 {
+            Some(saved_lanes(saved, 0)?)
+        } else {
+            None
+        };
+        let u_prev = match fresh.u_prev {
+            Some(_) => Some(saved_lanes(saved, first)?),
+            None => None,
+        };
+        let plan_at = first + usize::from(u_prev.is_some());
+        let horizon = match &fresh.horizon {
+            Some(h) => {
+                let plan = (0..plan_len).map(|j| saved_lanes(saved, plan_at + j));
+                Some(h.with_plan(plan.collect::<Option<Vec<V>>>()?)?)
+            }
+            None => None,
+        };
         Some(SmpcMemory {
-            s_m: if has_s_m {
-                Some(saved_lanes(saved, 0)?)
-            } else {
-                None
-            },
-            u_prev: if limited {
-                Some(saved_lanes(saved, n - 1)?)
-            } else {
-                None
-            },
+            s_m,
+            u_prev,
             law_gain: None,
+            horizon,
         })
     }
 }
@@ -79,9 +119,24 @@ impl<V: Real> MemoryState<V> for SmpcMemory<V> {
 impl Smpc {
     /// Validates and builds the controller: `gamma` in [`GAMMA_RANGE`], `sigma` in
     /// [`SIGMA_RANGE`], `weight >= 0` and finite, a Schur `lam`, consistent bounds and
-    /// rate limits (see [`Actuator::new`]).
+    /// rate limits (see [`Actuator::new`]), `horizon` in `1 ..= MAX_HORIZON`,
+    /// `rate_weight >= 0` and finite.
     pub fn new(params: impl Into<SmpcConfig>) -> Result<Self> {
         let params = params.into();
+        if !(1..=MAX_HORIZON as i64).contains(&params.horizon) {
+            return Err(Error::out_of_range(
+                "horizon",
+                &format!("an integer in 1 ..= {MAX_HORIZON}"),
+                params.horizon as f64,
+            ));
+        }
+        if !(params.rate_weight >= 0.0 && params.rate_weight.is_finite()) {
+            return Err(Error::out_of_range(
+                "rate_weight",
+                "a finite number >= 0",
+                params.rate_weight,
+            ));
+        }
         GAMMA_RANGE.check("gamma", params.gamma)?;
         SIGMA_RANGE.check("sigma", params.sigma)?;
         if !(params.weight >= 0.0 && params.weight.is_finite()) {
@@ -91,15 +146,35 @@ impl Smpc {
                 params.weight,
             ));
         }
+        let actuator = Actuator::new(
+            params.u_min,
+            params.u_max,
+            params.du_min,
+            params.du_max,
+            params.u_prev0,
+        )?;
+        let surface = SlidingSurface::new(params.lam.clone())?;
+        let bounds = actuator.bounds();
+        let rate = actuator.rate();
+        let horizon = (params.horizon > 1).then(|| {
+            Horizon::new(
+                params.horizon as usize,
+                &surface,
+                params.gamma,
+                params.sigma,
+                params.weight,
+                params.rate_weight,
+                (
+                    bounds.lower().unwrap_or(f64::NEG_INFINITY),
+                    bounds.upper().unwrap_or(f64::INFINITY),
+                ),
+                rate.map_or((f64::NEG_INFINITY, f64::INFINITY), |r| (r.down(), r.up())),
+            )
+        });
         Ok(Smpc {
-            actuator: Actuator::new(
-                params.u_min,
-                params.u_max,
-                params.du_min,
-                params.du_max,
-                params.u_prev0,
-            )?,
-            surface: SlidingSurface::new(params.lam.clone())?,
+            actuator,
+            surface,
+            horizon,
             params,
         })
     }
@@ -123,6 +198,10 @@ impl Smpc {
     /// The input weight `lambda` of (11).
     pub fn weight(&self) -> f64 {
         self.params.weight
+    }
+    /// The number of steps planned (1: the paper's law).
+    pub fn horizon(&self) -> usize {
+        self.params.horizon as usize
     }
     /// The input bounds.
     pub fn bounds(&self) -> InputBounds {
@@ -152,6 +231,15 @@ impl Smpc {
     pub fn receding_horizon_law<V: Real>(&self, h: V, law_gain: V, u_prev: Option<V>) -> V {
         self.actuator.limit(h * law_gain, u_prev)
     }
+
+    /// The minimiser of `J_1 = (h + g u)^2 + lambda u^2 + rho (u - u(k-1))^2` ((12') for
+    /// `N = 1`), `u = (rho u(k-1) - g h) / (g^2 + lambda + rho)`, over the input's limits.
+    #[inline(always)]
+    fn rate_weighted_law<V: Real>(&self, h: V, g: V, u_prev: V) -> V {
+        let rho = self.params.rate_weight;
+        let u = (u_prev * rho - g * h) / (g.mul_add(g, V::splat(self.params.weight + rho)));
+        self.actuator.limit(u, Some(u_prev))
+    }
 }
 
 /// Feedback correction `s_bar(k) = s(k) - s_m(k)` (8)-(9); 0 before the first prediction.
@@ -164,10 +252,14 @@ impl Controller for Smpc {
     type Memory<V: Real> = SmpcMemory<V>;
 
     fn memory<V: Real>(&self) -> SmpcMemory<V> {
+        let keeps_previous = self.actuator.rate().is_some()
+            || self.params.rate_weight > 0.0
+            || self.horizon.is_some();
         SmpcMemory {
             s_m: None,
-            u_prev: self.actuator.initial_previous(),
+            u_prev: keeps_previous.then(|| V::splat(self.params.u_prev0)),
             law_gain: None,
+            horizon: self.horizon.as_ref().map(|h| h.memory(self.params.u_prev0)),
         }
     }
 
@@ -186,19 +278,34 @@ impl Controller for Smpc {
         let s_bar = feedback_correction(memory, s);
         // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
         let reaching = s.mul_add(V::splat(self.params.gamma), known);
-        let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
-                                                                      // k(g) once per run when g is constant (the division leaves the step loop).
-        let law_gain = match memory.law_gain {
-            Some(k) => k,
-            None => {
-                let k = self.law_gain(g);
-                if model.gain_is_constant() {
-                    memory.law_gain = Some(k);
+        let u = match (&self.horizon, &mut memory.horizon, memory.u_prev) {
+            (Some(horizon), Some(plan), Some(u_prev)) => {
+                let planned = horizon.step(model, obs, s, s_bar, u_prev, plan); // (12')
+                self.actuator.limit(planned, Some(u_prev))
+            }
+            _ => {
+                let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
+                match memory.u_prev {
+                    Some(u_prev) if self.params.rate_weight > 0.0 => {
+                        self.rate_weighted_law(h, g, u_prev)
+                    }
+                    _ => {
+                        // k(g) once per run when g is constant (the division leaves the step loop).
+                        let law_gain = match memory.law_gain {
+                            Some(k) => k,
+                            None => {
+                                let k = self.law_gain(g);
+                                if model.gain_is_constant() {
+                                    memory.law_gain = Some(k);
+                                }
+                                k
+                            }
+                        };
+                        self.receding_horizon_law(h, law_gain, memory.u_prev) // (13), (14)
+                    }
                 }
-                k
             }
         };
-        let u = self.receding_horizon_law(h, law_gain, memory.u_prev); // (13), (14)
         if memory.u_prev.is_some() {
             memory.u_prev = Some(u);
         }

@@ -113,11 +113,15 @@ def test_longer_previews_and_constant_references_mean_the_same():
     assert a.k == 20 and a.last["s_bar"] != 0.0
 
 
-@pytest.mark.parametrize("rate_limited", [False, True], ids=["box", "box_and_rate"])
-def test_batch_lanes_are_single_laws(rate_limited):
+@pytest.mark.parametrize(
+    "limits",
+    [{}, {"du_max": 0.05, "u_prev0": 0.1}, {"du_max": 0.05, "horizon": 4}],
+    ids=["box", "box_and_rate", "horizon"],
+)
+def test_batch_lanes_are_single_laws(limits):
     rng = np.random.default_rng(3)
     plant = sr.models.InternalBenchmark()
-    rate = dict(du_max=0.05, u_prev0=0.1) if rate_limited else {}
+    rate = limits
     ctrl = sr.SMPC(lam=[-0.6], gamma=0.4, sigma=0.3, weight=0.01, u_min=-2.0, u_max=2.0, **rate)
     n = 19  # two groups of 8 lanes and three single lanes
     batch = ctrl.bind(plant, batch=n)
@@ -146,7 +150,9 @@ def run(law, states, refs):
     return [law.step(x, reference=r) for x, r in zip(states, refs)]
 
 
-@pytest.mark.parametrize("rate", [{}, {"du_max": 0.01}], ids=["box", "box_and_rate"])
+@pytest.mark.parametrize(
+    "rate", [{}, {"du_max": 0.01}, {"du_max": 0.01, "horizon": 3}], ids=["box", "box_and_rate", "horizon"]
+)
 @pytest.mark.parametrize("batch", [None, 3, 11])
 def test_checkpoints_continue_exactly(batch, rate):
     ship = sr.models.ShipCourse()
