@@ -34,7 +34,9 @@ pub struct SmpcMemory<V> {
     s_m: Option<V>,
     u_prev: Option<V>,
     law_gain: Option<V>,
-    horizon: Option<HorizonMemory<V>>,
+    /// Boxed: the one-step law's memory stays a few words (it lives in registers in the
+    /// engine's loop).
+    horizon: Option<Box<HorizonMemory<V>>>,
 }
 
 impl<V: Clone> Clone for SmpcMemory<V> {
@@ -91,7 +93,7 @@ impl MemoryState for SmpcMemory<f64> {
             return None;
         }
         let horizon = match &fresh.horizon {
-            Some(h) => Some(h.with_plan(plan)?),
+            Some(h) => Some(Box::new(h.with_plan(plan)?)),
             None => None,
         };
         Some(SmpcMemory {
@@ -219,6 +221,27 @@ impl Smpc {
         self.actuator.limit(h * law_gain, u_prev)
     }
 
+    /// `k(g)` of [`Smpc::law_gain`], computed once per run when `g` is constant (the
+    /// division leaves the step loop).
+    #[inline(always)]
+    fn cached_law_gain<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        memory: &mut SmpcMemory<V>,
+        g: V,
+    ) -> V {
+        match memory.law_gain {
+            Some(k) => k,
+            None => {
+                let k = self.law_gain(g);
+                if model.gain_is_constant() {
+                    memory.law_gain = Some(k);
+                }
+                k
+            }
+        }
+    }
+
     /// The minimiser of `J_1 = (h + g u)^2 + lambda u^2 + rho (u - u(k-1))^2` ((12') for
     /// `N = 1`), `u = (rho u(k-1) - g h) / (g^2 + lambda + rho)`, over the input's limits.
     #[inline(always)]
@@ -246,7 +269,10 @@ impl Controller for Smpc {
             s_m: None,
             u_prev: keeps_previous.then(|| V::splat(self.params.u_prev0)),
             law_gain: None,
-            horizon: self.horizon.as_ref().map(|h| h.memory(self.params.u_prev0)),
+            horizon: self
+                .horizon
+                .as_ref()
+                .map(|h| Box::new(h.memory(self.params.u_prev0))),
         }
     }
 
@@ -265,37 +291,33 @@ impl Controller for Smpc {
         let s_bar = feedback_correction(memory, s);
         // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
         let reaching = s.mul_add(V::splat(self.params.gamma), known);
-        let u = match (&self.horizon, &mut memory.horizon, memory.u_prev) {
-            (Some(horizon), Some(plan), Some(u_prev)) => {
-                let planned = horizon.step(model, obs, s, s_bar, u_prev, plan); // (12')
-                self.actuator.limit(planned, Some(u_prev))
-            }
-            _ => {
+        let u = match memory.u_prev {
+            // The paper's law (13), (14) clipped to the box: no limit needs u(k-1).
+            None => {
                 let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
-                match memory.u_prev {
-                    Some(u_prev) if self.params.rate_weight > 0.0 => {
-                        self.rate_weighted_law(h, g, u_prev)
+                let law_gain = self.cached_law_gain(model, memory, g);
+                self.receding_horizon_law(h, law_gain, None)
+            }
+            Some(u_prev) => {
+                let u = match (&self.horizon, &mut memory.horizon) {
+                    (Some(horizon), Some(plan)) => {
+                        let planned = horizon.step(model, obs, s, s_bar, u_prev, plan); // (12')
+                        self.actuator.limit(planned, Some(u_prev))
                     }
                     _ => {
-                        // k(g) once per run when g is constant (the division leaves the step loop).
-                        let law_gain = match memory.law_gain {
-                            Some(k) => k,
-                            None => {
-                                let k = self.law_gain(g);
-                                if model.gain_is_constant() {
-                                    memory.law_gain = Some(k);
-                                }
-                                k
-                            }
-                        };
-                        self.receding_horizon_law(h, law_gain, memory.u_prev) // (13), (14)
+                        let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
+                        if self.params.rate_weight > 0.0 {
+                            self.rate_weighted_law(h, g, u_prev)
+                        } else {
+                            let law_gain = self.cached_law_gain(model, memory, g);
+                            self.receding_horizon_law(h, law_gain, Some(u_prev))
+                        }
                     }
-                }
+                };
+                memory.u_prev = Some(u);
+                u
             }
         };
-        if memory.u_prev.is_some() {
-            memory.u_prev = Some(u);
-        }
         // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
         ControlStep { u, s, s_bar, g }
