@@ -6,13 +6,19 @@ contiguous float64 array) or raises ``ArgumentTypeError`` for a wrong type and
 ``"{name} must be {allowed}, got {value}"``. Checks that need the plant or the run
 length (``lam`` against ``r``, ``transient < steps``) are the core's; the ones here
 give early errors and guard the conversions into it (an ``int`` into a ``u64``).
+
+The rules, shared with the core's side of the boundary (``src/python/args.rs``): a real
+number is a Python or numpy float or integer (any ``numbers.Real``), never a ``bool``,
+a string or a complex number; an array of them is a sequence or numpy array of a real
+numeric dtype (any layout or byte order; a 0-d array is a number), never one of bools,
+complex numbers, strings or other objects.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
@@ -24,18 +30,23 @@ if TYPE_CHECKING:  # only for the annotations (typing.TypeGuard needs Python 3.1
     from typing_extensions import TypeGuard
 
 __all__ = [
+    "I64_MAX",
     "U64_MAX",
     "controller",
     "function",
+    "indices",
     "integer",
     "is_integer",
     "is_real",
     "mapping",
+    "named",
     "out_of_range",
     "plant",
     "plant_and_controller",
     "real",
+    "shown",
     "signal",
+    "size",
     "string",
     "strings",
     "u64",
@@ -45,16 +56,28 @@ __all__ = [
 
 #: The largest seed, run index or ``first_run`` (they are ``u64`` in the core).
 U64_MAX = 2**64 - 1
+#: The largest step or run count and ``transient`` (``i64`` in the core).
+I64_MAX = 2**63 - 1
+
+_FLOAT_RANGE = "a real number within the float range (magnitude below 1.8e308)"
+
+
+def shown(value: Any) -> str:
+    """``repr(value)``, shortened to about 60 characters (a 400-digit ``int`` in a message helps nobody)."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:24]}...{text[-12:]} ({len(text)} characters)"
 
 
 def out_of_range(name: str, allowed: str, value: Any) -> ParameterError:
     """The error for ``value`` of ``name`` outside ``allowed``."""
-    return ParameterError(f"{name} must be {allowed}, got {value!r}", name, allowed, value)
+    return ParameterError(f"{name} must be {allowed}, got {shown(value)}", name, allowed, value)
 
 
-def wrong_type(name: str, allowed: str, value: Any) -> ArgumentTypeError:
-    """The error for ``value`` of ``name`` not being of the ``allowed`` kind."""
-    return ArgumentTypeError(f"{name} must be {allowed}, got {type(value).__name__}", name, allowed, value)
+def wrong_type(name: str, allowed: str, value: Any, got: Optional[str] = None) -> ArgumentTypeError:
+    """The error for ``value`` of ``name`` not being of the ``allowed`` kind; ``got`` describes
+    it (default: its type's name)."""
+    got = type(value).__name__ if got is None else got
+    return ArgumentTypeError(f"{name} must be {allowed}, got {got}", name, allowed, value)
 
 
 def is_real(value: Any) -> TypeGuard[numbers.Real]:
@@ -71,7 +94,10 @@ def real(name: str, value: Any) -> float:
     """``value`` as a float; any real number is accepted (the core checks ranges and finiteness)."""
     if not is_real(value):
         raise wrong_type(name, "a real number", value)
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range
+        raise out_of_range(name, _FLOAT_RANGE, value) from None
 
 
 def finite(name: str, value: Any) -> float:
@@ -106,22 +132,86 @@ def u64(name: str, value: Any) -> int:
     return integer(name, value, min=0, max=U64_MAX, allowed="an integer in [0, 2**64)")
 
 
+def size(name: str, value: Any, *, min: int) -> int:
+    """A count the core holds as a 64-bit integer (``steps``, ``runs``, ``transient``): an
+    integer ``>= min`` and below ``2**63``."""
+    n = integer(name, value, min=min)
+    if n > I64_MAX:
+        raise out_of_range(name, f"an integer in [{min}, 2**63)", n)
+    return n
+
+
+_MISSING = object()
+
+
+def _not_reals(name: str, allowed: str, value: Any) -> ArgumentTypeError:
+    """The error for an array-like ``value`` that does not hold real numbers: names the
+    array's dtype, or the first item that is not a real number."""
+    try:
+        bad = next((v for v in np.asarray(value, dtype=object).flat if not is_real(v)), _MISSING)
+    except (TypeError, ValueError):
+        bad = _MISSING
+    holding = "" if bad is _MISSING or bad is value else f" holding {type(bad).__name__}"
+    if isinstance(value, np.ndarray):
+        got = f"an array of dtype {value.dtype}" + (holding if value.dtype.kind == "O" else "")
+    else:
+        got = f"a {type(value).__name__}{holding}" if holding else type(value).__name__
+    return wrong_type(name, allowed, value, got)
+
+
+def _numeric(name: str, value: Any, allowed: str) -> np.ndarray:
+    """``value`` as a numpy array of real numbers, not yet converted: any real numeric dtype,
+    layout or byte order, or an object array holding real numbers."""
+    if isinstance(value, (str, bytes)):
+        raise wrong_type(name, allowed, value)
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nesting, objects numpy cannot hold
+        raise wrong_type(name, allowed, value) from exc
+    kind = arr.dtype.kind
+    if kind in "iuf":
+        # numpy turns [True, 0.5] into floats: a bool among numbers is still no number.
+        if isinstance(value, (list, tuple)) and arr.ndim == 1 and any(isinstance(v, (bool, np.bool_)) for v in value):
+            raise _not_reals(name, allowed, value)
+        return arr
+    if kind == "O" and all(is_real(v) for v in arr.flat):
+        return arr
+    raise _not_reals(name, allowed, value)
+
+
+def _float64(name: str, arr: np.ndarray) -> np.ndarray:
+    """A checked array as a contiguous float64 array (an object array may hold an ``int``
+    beyond the float range)."""
+    try:
+        return np.ascontiguousarray(arr, dtype=np.float64)
+    except OverflowError:
+        raise out_of_range(name, "real numbers within the float range (magnitude below 1.8e308)", arr) from None
+
+
+def _wrong_shape(name: str, allowed: str, value: Any, arr: np.ndarray) -> ParameterError:
+    number = arr.ndim == 0 and not isinstance(value, np.ndarray)
+    got = f"the number {value!r}" if number else f"an array of shape {arr.shape}"
+    return ParameterError(f"{name} must be {allowed}, got {got}", name, allowed, arr.shape)
+
+
 def vector(name: str, value: Any, allowed: str = "a 1-D sequence of floats") -> np.ndarray:
     """``value`` as a contiguous float64 1-D array."""
-    try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise wrong_type(name, allowed, value) from exc
+    arr = _numeric(name, value, allowed)
     if arr.ndim != 1:
-        raise ParameterError(f"{name} must be {allowed}, got an array of shape {arr.shape}", name, allowed, arr.shape)
-    return arr
+        raise _wrong_shape(name, allowed, value, arr)
+    return _float64(name, arr)
 
 
-def signal(name: str, value: Any) -> Union[float, np.ndarray]:
-    """A float (constant over the steps) or a 1-D array of floats (one per step)."""
+def signal(name: str, value: Any, allowed: str = "a float or a 1-D array of floats") -> Union[float, np.ndarray]:
+    """A float (constant over the steps; a 0-d array is one) or a 1-D array of floats (one per step)."""
     if is_real(value):
-        return float(value)
-    return vector(name, value, "a float or a 1-D array of floats")
+        return real(name, value)
+    arr = _numeric(name, value, allowed)
+    if arr.ndim == 0:
+        return real(name, arr.item())
+    if arr.ndim != 1:
+        raise _wrong_shape(name, allowed, value, arr)
+    return _float64(name, arr)
 
 
 def string(name: str, value: Any) -> str:
@@ -147,6 +237,28 @@ def mapping(name: str, value: Any, allowed: str) -> Mapping[Any, Any]:
     if not isinstance(value, Mapping):
         raise wrong_type(name, allowed, value)
     return value
+
+
+def named(name: str, value: Any, allowed: str) -> dict[str, Any]:
+    """A mapping keyed by names (strings), or ``(name, value)`` pairs, as a dict: a key that
+    is not a string is an error, not ``str(key)`` (``{1: a, "1": b}`` would keep one value)."""
+    if isinstance(value, (str, bytes)):
+        raise wrong_type(name, allowed, value)
+    try:
+        pairs = dict(value)
+    except (TypeError, ValueError) as exc:
+        raise wrong_type(name, allowed, value) from exc
+    for key in pairs:
+        if not isinstance(key, str):
+            raise wrong_type(name, allowed, value, f"a key of type {type(key).__name__} ({shown(key)})")
+    return pairs
+
+
+def indices(name: str, value: Any) -> list[int]:
+    """Run indices (``record``): an iterable of integers in ``[0, 2**64)``, sorted, without repeats."""
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise wrong_type(name, "an iterable of run indices (integers)", value)
+    return sorted({u64(f"{name}[{j}]", i) for j, i in enumerate(value)})
 
 
 def plant(name: str, value: Any, *, optional: bool = False) -> None:

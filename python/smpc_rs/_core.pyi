@@ -77,7 +77,7 @@ class SMPC:
 
     def __new__(
         cls,
-        lam: list[float],
+        lam: Union[Sequence[float], npt.ArrayLike],
         gamma: float = 0.5,
         sigma: float = 0.5,
         weight: float = 0.0,
@@ -124,7 +124,7 @@ class ReachingLawSMC:
 
     def __new__(
         cls,
-        lam: list[float],
+        lam: Union[Sequence[float], npt.ArrayLike],
         q: float,
         eps: float,
         ts: float,

@@ -194,7 +194,7 @@ def _spread(name: str, value: Any, n: int) -> list[float]:
     if value is None:
         return []
     if _args.is_real(value):
-        return [float(value)] * n
+        return [_args.real(name, value)] * n
     return _args.vector(name, value).tolist()
 
 
@@ -202,8 +202,9 @@ def _uncertainty(uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]])
     """``(parameter name, distribution)`` pairs, in the order given."""
     if uncertainty is None:
         return []
-    levels = _args.mapping("uncertainty", uncertainty, "a dict of parameter name -> level")
-    return [(str(k), as_uncertainty(v, f'uncertainty["{k}"]')) for k, v in levels.items()]
+    allowed = "a dict of parameter name -> level"
+    levels = _args.named("uncertainty", _args.mapping("uncertainty", uncertainty, allowed), allowed)
+    return [(k, as_uncertainty(v, f'uncertainty["{k}"]')) for k, v in levels.items()]
 
 
 def monte_carlo(
@@ -250,15 +251,15 @@ def monte_carlo(
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
     """
     _args.plant_and_controller(plant, controller, model)
-    steps = _args.integer("steps", steps)
-    runs = _args.integer("runs", runs, min=1)
+    steps = _args.size("steps", steps, min=1)
+    runs = _args.size("runs", runs, min=1)
     seed, first_run = _args.u64("seed", seed), _args.u64("first_run", first_run)
     if threads is not None:
         threads = _args.integer(
             "threads", threads, min=1, max=MAX_THREADS, allowed=f"an integer in [1, {MAX_THREADS}] or None (all cores)"
         )
-    transient = steps // 2 if transient is None else _args.integer("transient", transient, min=0)
-    recorded = sorted({_args.u64(f"record[{j}]", i) for j, i in enumerate(record)})
+    transient = steps // 2 if transient is None else _args.size("transient", transient, min=0)
+    recorded = _args.indices("record", record)
     if any(isinstance(p, PythonPlant) for p in (plant, model)):
         threads = 1  # every call into a PythonPlant holds the GIL
     reference = _args.signal("reference", reference)
@@ -439,6 +440,13 @@ def format_grid_value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else repr(v)
 
 
+def _grid_values(key: str, values: Any) -> list[Any]:
+    """A grid entry's values: a sequence or a 1-D array (a string is not a sequence of values)."""
+    if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, (Sequence, np.ndarray)):
+        raise _args.wrong_type(f'grid["{key}"]', "a sequence of values", values)
+    return list(values)
+
+
 def sweep(
     plant: Plant,
     controller: Controller,
@@ -462,6 +470,7 @@ def sweep(
     if not _args.mapping("grid", grid, allowed):
         raise _args.out_of_range("grid", allowed, grid)
     _args.plant_and_controller(plant, controller)
+    runs, steps = _args.size("runs", runs, min=1), _args.size("steps", steps, min=1)
     base = controller.params
     keys = list(grid)
     unknown = [k for k in keys if k not in base and k not in plant.params]
@@ -474,7 +483,7 @@ def sweep(
             f"keys naming {of_controller} or {of_plant}",
             unknown[0],
         )
-    values = [list(grid[k]) for k in keys]
+    values = [_grid_values(k, grid[k]) for k in keys]
     empty = [k for k, v in zip(keys, values) if len(v) == 0]
     if empty:
         raise ParameterError(
@@ -488,7 +497,9 @@ def sweep(
     bar = _tqdm(len(combos) * runs) if progress else None
     try:
         for combo in combos:
-            point = {k: (tuple(float(x) for x in v) if k == "lam" else v) for k, v in zip(keys, combo)}
+            point = dict(zip(keys, combo))
+            if "lam" in point:
+                point["lam"] = tuple(_args.vector('grid["lam"]', point["lam"]).tolist())
             ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
             ctrl_args["lam"] = list(ctrl_args["lam"])
             unc: dict[str, Any] = dict(uncertainty or {})

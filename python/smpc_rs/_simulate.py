@@ -131,7 +131,7 @@ class SimulationResult:
         passed by a second-order Butterworth high-pass at ``hf_cutoff`` cycles per step);
         ``max_abs_u`` and ``max_abs_eta`` cover the whole run. A diverged run gives NaN.
         """
-        transient = self.steps // 2 if transient is None else _args.integer("transient", transient, min=0)
+        transient = self.steps // 2 if transient is None else _args.size("transient", transient, min=0)
         out = _core.trajectory_metrics(
             self.y,
             self.y_ref,
@@ -173,7 +173,7 @@ def simulate(
         on non-finite values; ``monte_carlo`` defaults to 1e6).
     """
     _args.plant_and_controller(plant, controller, model)
-    steps = _args.integer("steps", steps)
+    steps = _args.size("steps", steps, min=1)
     x0_arr = np.zeros(plant.r) if x0 is None else _args.vector("x0", x0)
     eta0_arr = None if eta0 is None else _args.vector("eta0", eta0)
     out = _core.simulate(

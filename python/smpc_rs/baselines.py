@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Optional
 
+from . import _args
 from ._core import ReachingLawSMC
 
 __all__ = ["ReachingLawSMC", "BoundaryLayerSMC"]
@@ -32,9 +33,11 @@ class BoundaryLayerSMC(ReachingLawSMC):
         du_min: Optional[float] = None,
         u_prev0: float = 0.0,
     ) -> BoundaryLayerSMC:
+        if phi is None:  # None would be ReachingLawSMC's pure sgn law, not a boundary layer
+            raise _args.wrong_type("phi", "a real number > 0 (the boundary-layer width)", phi)
         return super().__new__(
             cls,
-            list(lam),
+            lam,
             q,
             eps,
             ts,

@@ -126,7 +126,7 @@ class Sequence(_Process):
 
     def __init__(self, values: Any, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
-        self.values = _args.vector("Sequence", values, "a 1-D array of floats")
+        self.values = _args.vector("Sequence.values", values, "a 1-D array of floats")
 
     def __repr__(self) -> str:
         return f"Sequence(<{self.values.size} samples>)"
@@ -150,9 +150,5 @@ def as_disturbance(value: Union[float, Seq[float], np.ndarray, Disturbance]) -> 
     """A float is a ``Constant``, an array a ``Sequence``; a disturbance stays as it is."""
     if isinstance(value, Disturbance):
         return value
-    if _args.is_real(value):
-        return Constant(float(value))
-    try:
-        return Sequence(value)
-    except TypeError as exc:
-        raise _args.wrong_type("disturbance", "a float, a 1-D array or an smpc_rs.disturbance process", value) from exc
+    d = _args.signal("disturbance", value, "a float, a 1-D array or an smpc_rs.disturbance process")
+    return Constant(d) if isinstance(d, float) else Sequence(d)

@@ -19,7 +19,8 @@ __all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimu
 
 def _params(owner: str, params: Any) -> dict[str, float]:
     """Parameter values by name (a mapping or ``(name, value)`` pairs), each a real number."""
-    return {str(name): _args.real(f"{owner}.{name}", v) for name, v in dict(params).items()}
+    named = _args.named(f"{owner}.params", params, "a dict of parameter name (str) -> real number")
+    return {name: _args.real(f"{owner}.{name}", v) for name, v in named.items()}
 
 
 class Plant:
@@ -72,11 +73,11 @@ class Plant:
 
     def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
         """``(f, g)`` of the ``x_r`` equation at ``(xi, eta)``."""
-        return self._core.drift_gain([float(v) for v in xi], [float(v) for v in eta])
+        return self._core.drift_gain(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
 
     def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
         """``p(xi, eta)``: the next internal state."""
-        return self._core.internal([float(v) for v in xi], [float(v) for v in eta])
+        return self._core.internal(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())

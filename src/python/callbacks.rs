@@ -130,16 +130,13 @@ impl PyCallbacks {
     }
 }
 
-/// A callable's result as a float, or a `TypeError` naming the callable.
+/// A callable's result as a float (a real number or a 0-d array of one, never a `bool`
+/// or a string: the rules of [`super::args`]), or a `TypeError` naming the callable.
 fn real(name: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
-    v.extract::<f64>().map_err(|_| {
-        let got = v
-            .get_type()
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_else(|_| "?".into());
+    super::args::scalar(&format!("the result of PythonPlant.{name}"), v)?.ok_or_else(|| {
         PyTypeError::new_err(format!(
-            "PythonPlant.{name} returned {got}, expected a float"
+            "PythonPlant.{name} returned {}, expected a float",
+            super::args::type_name(v)
         ))
     })
 }
@@ -169,7 +166,7 @@ impl PlantCallbacks for PyCallbacks {
             return;
         };
         let values = self.call(p, xi, eta, params, |v| {
-            let values: Vec<f64> = v.extract()?;
+            let values = super::args::reals("the result of PythonPlant.p", v)?;
             if values.len() == m {
                 Ok(values)
             } else {
@@ -188,7 +185,12 @@ impl PlantCallbacks for PyCallbacks {
         match &self.callables.dgain {
             Err(constant) => *constant,
             Ok(func) => self
-                .invoke(|py| func.call1(py, (self.params(py, params)?,))?.extract(py))
+                .invoke(|py| {
+                    real(
+                        "dgain",
+                        func.call1(py, (self.params(py, params)?,))?.bind(py),
+                    )
+                })
                 .unwrap_or(f64::NAN),
         }
     }

@@ -1,12 +1,14 @@
 //! The controller classes, generated from the core's registry
 //! ([`crate::control::registry`]): for each controller a Python class with the
-//! constructor (its parameters and defaults), a getter per parameter, `r`, `params`,
+//! constructor (its parameters and defaults, each converted by [`super::args`]), a
+//! getter per parameter, `r`, `params`,
 //! `surface_roots`, `__repr__` and pickling; and [`AnyController`], the conversion of any
 //! of them to the core's [`BuiltinController`].
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
+use super::args::Arg;
 use crate::control::registry::for_each_controller;
 use crate::control::{BuiltinController, Controller, ParamValue};
 
@@ -64,6 +66,23 @@ macro_rules! python_controllers {
         }
     )+) => {
         $(
+            /// The constructor's conversion of each parameter, named as the parameter (by the
+            /// rules of [`super::args`]: a bool or a string is no number).
+            #[allow(non_snake_case)]
+            mod $variant {
+                use super::*;
+                $(
+                    pub(super) fn $name(ob: &Bound<'_, PyAny>) -> PyResult<$pty> {
+                        <$pty as Arg>::from_arg(stringify!($name), ob)
+                    }
+                )*
+                $(
+                    pub(super) fn $xname(ob: &Bound<'_, PyAny>) -> PyResult<$xty> {
+                        <$xty as Arg>::from_arg(stringify!($xname), ob)
+                    }
+                )*
+            }
+
             $(#[doc = $doc])*
             #[pyclass(module = "smpc_rs", frozen, subclass)]
             #[allow(clippy::upper_case_acronyms)]
@@ -76,7 +95,10 @@ macro_rules! python_controllers {
                 #[new]
                 #[pyo3(signature = ($($name $(= $default)?,)* $($xname = $xdefault,)*))]
                 #[allow(clippy::too_many_arguments)]
-                fn new($($name: $pty,)* $($xname: $xty,)*) -> PyResult<Self> {
+                fn new(
+                    $(#[pyo3(from_py_with = $variant::$name)] $name: $pty,)*
+                    $(#[pyo3(from_py_with = $variant::$xname)] $xname: $xty,)*
+                ) -> PyResult<Self> {
                     let params = crate::control::$config { $($name,)* $($xname,)* };
                     Ok($py { inner: crate::control::$ty::new(params)? })
                 }

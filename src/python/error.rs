@@ -79,10 +79,16 @@ impl From<Error> for PyErr {
 /// An argument of the wrong type at the boundary (the core itself is typed):
 /// `ArgumentTypeError(message, name, allowed, value)`.
 pub(super) fn wrong_type(name: &str, allowed: &str, value: &Bound<'_, PyAny>) -> PyErr {
-    let got = value
-        .get_type()
-        .name()
-        .map_or_else(|_| "an object".to_owned(), |n| n.to_string());
+    wrong_type_got(name, allowed, value, &super::args::type_name(value))
+}
+
+/// As [`wrong_type`], with what was given described as `got` (`"a list holding str"`).
+pub(super) fn wrong_type_got(
+    name: &str,
+    allowed: &str,
+    value: &Bound<'_, PyAny>,
+    got: &str,
+) -> PyErr {
     ArgumentTypeError::new_err((
         format!("{name} must be {allowed}, got {got}"),
         name.to_owned(),

@@ -4,14 +4,19 @@
 //! `Controller::step`); this file only converts arguments and results.
 
 use numpy::{
-    AllowTypeChange, IntoPyArray, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn,
+    PyUntypedArray, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::PyValueError;
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyFloat, PyInt, PyList, PyTuple};
+use pyo3::types::{PyBytes, PyDict, PyFloat, PyList, PyString, PyTuple};
 
+use super::args;
+use super::error::wrong_type;
 use super::plant::{raise_callback_errors, PyPlant};
 use crate::control::{BuiltinController, BuiltinLaw, ControlStep, LawState, Preview};
+use crate::error::Error;
 
 /// The Python plant object passed as a model (an `smpc_rs.models` plant, or its `_core`)
 /// and its core plant.
@@ -23,30 +28,21 @@ pub(super) fn model_plant<'py>(model: &Bound<'py, PyAny>) -> PyResult<Bound<'py,
         .getattr("_core")
         .ok()
         .and_then(|c| c.cast_into::<PyPlant>().ok())
-        .ok_or_else(|| {
-            PyTypeError::new_err(format!(
-                "model must be an smpc_rs.models plant, got {}",
-                type_name(model)
-            ))
-        })
-}
-
-fn type_name(ob: &Bound<'_, PyAny>) -> String {
-    ob.get_type()
-        .name()
-        .map_or_else(|_| "?".to_owned(), |n| n.to_string())
+        .ok_or_else(|| wrong_type("model", "an smpc_rs.models plant", model))
 }
 
 /// Appends the floats of a tuple, list or 1-D array-like `ob` to `out` (tuples and lists
 /// without going through numpy: the step API's common case is a few floats).
-fn floats_into(name: &str, ob: &Bound<'_, PyAny>, out: &mut Vec<f64>) -> PyResult<()> {
-    let item = |v: Bound<'_, PyAny>| {
-        v.extract::<f64>().map_err(|_| {
-            PyTypeError::new_err(format!(
-                "{name} must hold real numbers, got an item of type {}",
-                type_name(&v)
-            ))
-        })
+fn floats_into(
+    name: &str,
+    allowed: &str,
+    ob: &Bound<'_, PyAny>,
+    out: &mut Vec<f64>,
+) -> PyResult<()> {
+    let item = |v: Bound<'_, PyAny>| match v.cast::<PyFloat>() {
+        Ok(f) => Ok(f.value()),
+        Err(_) if args::is_real(&v)? => args::real(name, &v),
+        Err(_) => Err(args::not_reals(name, allowed, ob)),
     };
     if let Ok(t) = ob.cast::<PyTuple>() {
         for v in t.iter() {
@@ -65,40 +61,60 @@ fn floats_into(name: &str, ob: &Bound<'_, PyAny>, out: &mut Vec<f64>) -> PyResul
         // A contiguous float64 vector (a row of a recorded trajectory): read in place.
         out.extend_from_slice(s.as_slice()?);
     } else {
-        let a = array(name, ob)?;
+        let a = array(name, allowed, ob)?;
         if a.ndim() != 1 {
-            return Err(PyValueError::new_err(format!(
-                "{name} must be a 1-D sequence of floats, got an array of shape {:?}",
-                a.shape()
-            )));
+            return Err(Error::Invalid {
+                name: name.to_owned(),
+                allowed: allowed.to_owned(),
+                got: format!("an array of shape {}", args::shape(a.shape())),
+            }
+            .into());
         }
         out.extend(a.as_array().iter());
     }
     Ok(())
 }
 
-/// `ob` as a float64 array (numpy's `asarray`); a `TypeError` naming `name` otherwise.
+/// What a law's `reference` must be, for messages.
+const PREVIEW: &str = "a float or an array of real numbers (the preview)";
+
+/// `ob` as an aligned float64 array: a numpy array (or anything `numpy.asarray` makes one
+/// of) of a real numeric dtype, any layout or byte order (copied when not aligned or not
+/// float64); an `ArgumentTypeError` naming `name` for strings, bools, complex numbers
+/// and other objects.
 fn array<'py>(
     name: &str,
+    allowed: &str,
     ob: &Bound<'py, PyAny>,
-) -> PyResult<PyArrayLikeDyn<'py, f64, AllowTypeChange>> {
-    ob.extract().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "{name} must be an array of real numbers, got {}",
-            type_name(ob)
-        ))
-    })
-}
-
-/// A real number given as a Python float or int (not bool).
-fn real(ob: &Bound<'_, PyAny>) -> Option<f64> {
-    if ob.is_instance_of::<PyFloat>()
-        || (ob.is_instance_of::<PyInt>() && !ob.is_instance_of::<pyo3::types::PyBool>())
-    {
-        ob.extract().ok()
-    } else {
-        None
+) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
+    let py = ob.py();
+    let numpy = py.import(intern!(py, "numpy"))?;
+    let arr = match ob.cast::<PyUntypedArray>() {
+        Ok(_) => ob.clone(),
+        Err(_) if ob.is_instance_of::<PyString>() || ob.is_instance_of::<PyBytes>() => {
+            return Err(wrong_type(name, allowed, ob))
+        }
+        Err(_) => numpy
+            .call_method1(intern!(py, "asarray"), (ob,))
+            .map_err(|_| wrong_type(name, allowed, ob))?,
+    };
+    let a = arr.cast::<PyUntypedArray>()?;
+    let numeric = args::real_dtype(a)
+        || (a.dtype().kind() == b'O'
+            && arr
+                .call_method0(intern!(py, "ravel"))?
+                .try_iter()?
+                .all(|v| v.and_then(|v| args::is_real(&v)).unwrap_or(false)));
+    if !numeric {
+        return Err(args::not_reals(name, allowed, ob));
     }
+    let kwargs = PyDict::new(py);
+    kwargs.set_item(intern!(py, "dtype"), intern!(py, "float64"))?;
+    kwargs.set_item(intern!(py, "requirements"), intern!(py, "A"))?;
+    let converted = numpy
+        .call_method(intern!(py, "require"), (&arr,), Some(&kwargs))
+        .map_err(|_| args::not_reals(name, allowed, ob))?;
+    Ok(converted.cast_into::<PyArrayDyn<f64>>()?.readonly())
 }
 
 /// A state dict `{"k", "memory", "last"}` of a law (see `BoundLaw.state`).
@@ -115,21 +131,57 @@ fn state_dict<'py>(py: Python<'py>, state: LawState) -> PyResult<Bound<'py, PyDi
     Ok(d)
 }
 
+/// A `state` dict back as the core's state, each entry checked as `law.state` writes it.
 fn state_from(state: &Bound<'_, PyAny>) -> PyResult<LawState> {
+    const KEYS: &str = "a dict with keys 'k', 'memory', 'last' (from law.state)";
+    let state = state
+        .cast::<PyDict>()
+        .map_err(|_| wrong_type("state", KEYS, state))?;
     let get = |key: &str| {
-        state.get_item(key).map_err(|_| {
-            PyValueError::new_err(format!(
-                "state must be a dict with keys 'k', 'memory', 'last' (from law.state), missing {key:?}"
-            ))
-        })
+        state
+            .get_item(key)?
+            .ok_or_else(|| PyValueError::new_err(format!("state must be {KEYS}, missing {key:?}")))
     };
-    let last: Vec<[f64; 4]> = get("last")?.extract()?;
+    let rows = |key: &str, width: Option<usize>| -> PyResult<Vec<Vec<f64>>> {
+        let value = get(key)?;
+        let name = format!("state[{key:?}]");
+        let items = value
+            .try_iter()
+            .map_err(|_| wrong_type(&name, "a list with one entry per lane", &value))?;
+        let mut out = Vec::new();
+        for item in items {
+            let row = args::reals(&format!("{name}[{}]", out.len()), &item?)?;
+            if let Some(w) = width.filter(|&w| w != row.len()) {
+                return Err(Error::Length {
+                    name: format!("{name}[{}]", out.len()),
+                    expected: format!("each lane's last step holds {w} values (u, s, s_bar, g)"),
+                    got: row.len(),
+                }
+                .into());
+            }
+            out.push(row);
+        }
+        Ok(out)
+    };
+    let k = get("k")?;
+    let k = u64::try_from(args::integer("state[\"k\"]", &k)?).map_err(|_| {
+        PyErr::from(Error::Invalid {
+            name: "state[\"k\"]".to_owned(),
+            allowed: "an integer >= 0".to_owned(),
+            got: args::shown(&k),
+        })
+    })?;
     Ok(LawState {
-        k: get("k")?.extract()?,
-        memory: get("memory")?.extract()?,
-        last: last
+        k,
+        memory: rows("memory", None)?,
+        last: rows("last", Some(4))?
             .into_iter()
-            .map(|[u, s, s_bar, g]| ControlStep { u, s, s_bar, g })
+            .map(|v| ControlStep {
+                u: v[0],
+                s: v[1],
+                s_bar: v[2],
+                g: v[3],
+            })
             .collect(),
     })
 }
@@ -316,15 +368,15 @@ law_class! {
         ) -> PyResult<f64> {
             let b = &mut self.inner;
             b.xi.clear();
-            floats_into("xi", xi, &mut b.xi)?;
+            floats_into("xi", args::REALS, xi, &mut b.xi)?;
             b.eta.clear();
             if let Some(eta) = eta {
-                floats_into("eta", eta, &mut b.eta)?;
+                floats_into("eta", args::REALS, eta, &mut b.eta)?;
             }
-            let constant = reference.map_or(Some(0.0), real);
+            let constant = reference.map_or(Ok(Some(0.0)), |r| args::scalar("reference", r))?;
             if let (None, Some(preview)) = (constant, reference) {
                 b.reference.clear();
-                floats_into("reference", preview, &mut b.reference)?;
+                floats_into("reference", PREVIEW, preview, &mut b.reference)?;
             }
             let mut u = [0.0];
             b.step(py, constant, false, &mut u)?;
@@ -360,7 +412,7 @@ fn matrix_into(
     cols: usize,
     out: &mut Vec<f64>,
 ) -> PyResult<()> {
-    let a = array(name, ob)?;
+    let a = array(name, "an array of real numbers", ob)?;
     if a.shape() != [lanes, cols] {
         return Err(PyValueError::new_err(format!(
             "{name} must have shape ({lanes}, {cols}) (lanes, components), got {:?}",
@@ -411,10 +463,10 @@ law_class! {
                 }
                 None => {}
             }
-            let constant = reference.map_or(Some(0.0), real);
+            let constant = reference.map_or(Ok(Some(0.0)), |r| args::scalar("reference", r))?;
             let mut per_lane = false;
             if let (None, Some(preview)) = (constant, reference) {
-                let a = array("reference", preview)?;
+                let a = array("reference", PREVIEW, preview)?;
                 b.reference.clear();
                 match a.ndim() {
                     1 => b.reference.extend(a.as_array().iter()),
@@ -482,16 +534,18 @@ pub(super) fn bind<'py>(
         )?
         .into_any()),
         Some(n) => {
-            let integer = n.is_instance_of::<PyInt>() && !n.is_instance_of::<pyo3::types::PyBool>();
-            let lanes = integer
-                .then(|| n.extract::<usize>().ok())
-                .flatten()
+            const BATCH: &str = "an integer >= 1 or None";
+            if !args::is_integer(n)? {
+                return Err(wrong_type("batch", BATCH, n));
+            }
+            let lanes = n
+                .extract::<usize>()
+                .ok()
                 .filter(|&v| v >= 1)
-                .ok_or_else(|| {
-                    PyValueError::new_err(format!(
-                        "batch must be an integer >= 1 or None, got {}",
-                        n.repr().map_or_else(|_| type_name(n), |r| r.to_string())
-                    ))
+                .ok_or_else(|| Error::Invalid {
+                    name: "batch".to_owned(),
+                    allowed: BATCH.to_owned(),
+                    got: args::shown(n),
                 })?;
             Ok(Bound::new(
                 py,

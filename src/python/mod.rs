@@ -1,8 +1,9 @@
 //! pyo3 bindings (`smpc_rs._core`): argument conversion, numpy in and out, and
 //! running the core with the GIL released. No control logic lives here. One file per
 //! core module it binds (`plant`, `control`, `sim`, `montecarlo`, `metrics`), plus the
-//! conversions (`convert`, `specs`, `callbacks`) and the error mapping (`error`).
+//! conversions (`args`, `convert`, `specs`, `callbacks`) and the error mapping (`error`).
 
+mod args;
 mod callbacks;
 mod control;
 mod convert;

@@ -230,9 +230,15 @@ def test_bad_samples_raise_and_change_nothing():
         (lambda l: l.step((0.1, math.inf)), r"xi must be finite, but entry 1 is inf"),
         (lambda l: l.step((0.1, 0.1), reference=math.nan), r"reference must be a finite number, got NaN"),
         (lambda l: l.step((0.1, 0.1), reference=[0.1, math.nan, 0.1]), r"reference must be finite, but entry 1 is NaN"),
-        (lambda l: l.step(("a", 0.1)), r"xi must hold real numbers, got an item of type str"),
-        (lambda l: l.step("ab"), r"xi must be an array of real numbers, got str"),
-        (lambda l: l.step(np.zeros((2, 2))), r"xi must be a 1-D sequence of floats, got an array of shape \[2, 2\]"),
+        (lambda l: l.step(("a", 0.1)), r"xi must be a 1-D sequence of floats, got a tuple holding str"),
+        (lambda l: l.step([True, 0.1]), r"xi must be a 1-D sequence of floats, got a list holding bool"),
+        (lambda l: l.step("ab"), r"xi must be a 1-D sequence of floats, got str"),
+        (lambda l: l.step(np.array(["0.1", "0"])), r"xi must be a 1-D sequence of floats, got an array of dtype <U3"),
+        (
+            lambda l: l.step(np.array([0.1j, 0])),
+            r"xi must be a 1-D sequence of floats, got an array of dtype complex128",
+        ),
+        (lambda l: l.step(np.zeros((2, 2))), r"xi must be a 1-D sequence of floats, got an array of shape \(2, 2\)"),
     ]
     for bad, message in cases:
         assert re.search(message, unchanged_after(law, bad)), message
@@ -278,9 +284,13 @@ def test_bind_arguments_are_checked():
         ValueError, match=r"lam has length 1, but the model has relative degree r = 3, so lam needs r - 1 = 2 entries"
     ):
         ctrl.bind(sr.models.Expression(3, 0, f="x3", g="1"))
-    for batch in (0, -1, True, 2.0, "2"):
-        with pytest.raises(ValueError, match="batch must be an integer >= 1 or None"):
+    for batch in (0, -1, 2**64):
+        with pytest.raises(sr.ParameterError, match="batch must be an integer >= 1 or None"):
             ctrl.bind(sr.models.ShipCourse(), batch=batch)
+    for batch, kind in ((True, "bool"), (2.0, "float"), ("2", "str")):
+        with pytest.raises(sr.ArgumentTypeError, match=f"batch must be an integer >= 1 or None, got {kind}"):
+            ctrl.bind(sr.models.ShipCourse(), batch=batch)
+    assert ctrl.bind(sr.models.ShipCourse(), batch=np.int64(3)).batch == 3
     law = ctrl.bind(sr.models.ShipCourse())
     with pytest.raises(ValueError, match="state memory does not hold this controller's memory"):
         law.set_state({"k": 3, "memory": [[1.0, 2.0]], "last": []})
