@@ -80,14 +80,19 @@ def wrong_type(name: str, allowed: str, value: Any, got: Optional[str] = None) -
     return ArgumentTypeError(f"{name} must be {allowed}, got {got}", name, allowed, value)
 
 
+def _zero_dim(value: Any, kinds: str) -> bool:
+    """``value`` is a 0-d numpy array of one of the dtype ``kinds`` (numpy treats it as a number)."""
+    return isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in kinds
+
+
 def is_real(value: Any) -> TypeGuard[numbers.Real]:
-    """``value`` is a real number (a ``bool`` is not one)."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+    """``value`` is a real number, Python's or numpy's, or a 0-d array of one (a ``bool`` is not one)."""
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)) or _zero_dim(value, "iuf")
 
 
 def is_integer(value: Any) -> TypeGuard[numbers.Integral]:
-    """``value`` is an integer, Python's or numpy's (a ``bool`` is not one)."""
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    """``value`` is an integer, Python's or numpy's, or a 0-d array of one (a ``bool`` is not one)."""
+    return (isinstance(value, numbers.Integral) and not isinstance(value, bool)) or _zero_dim(value, "iu")
 
 
 def real(name: str, value: Any) -> float:
@@ -240,9 +245,9 @@ def mapping(name: str, value: Any, allowed: str) -> Mapping[Any, Any]:
 
 
 def named(name: str, value: Any, allowed: str) -> dict[str, Any]:
-    """A mapping keyed by names (strings), or ``(name, value)`` pairs, as a dict: a key that
-    is not a string is an error, not ``str(key)`` (``{1: a, "1": b}`` would keep one value)."""
-    if isinstance(value, (str, bytes)):
+    """A mapping keyed by names (strings), or a sequence of ``(name, value)`` pairs, as a dict:
+    a key that is not a string is an error, not ``str(key)`` (``{1: a, "1": b}`` would keep one value)."""
+    if not isinstance(value, (Mapping, list, tuple)):
         raise wrong_type(name, allowed, value)
     try:
         pairs = dict(value)

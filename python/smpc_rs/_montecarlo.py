@@ -100,7 +100,8 @@ class MonteCarloResult:
 
     @property
     def run_index(self) -> np.ndarray:
-        return np.arange(self.first_run, self.first_run + self.runs, dtype=np.int64)
+        """The run indices, ``uint64`` as in the core (``first_run`` may be up to ``2**64 - runs``)."""
+        return np.arange(self.runs, dtype=np.uint64) + np.uint64(self.first_run)
 
     def to_pandas(self) -> Any:
         """One row per run: ``run``, the drawn parameters as ``param_<name>`` (``param_K``; the
@@ -198,12 +199,14 @@ def _spread(name: str, value: Any, n: int) -> list[float]:
     return _args.vector(name, value).tolist()
 
 
+UNCERTAINTY_ALLOWED = "a dict of parameter name -> level"
+
+
 def _uncertainty(uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]) -> list[tuple[str, Uncertainty]]:
     """``(parameter name, distribution)`` pairs, in the order given."""
     if uncertainty is None:
         return []
-    allowed = "a dict of parameter name -> level"
-    levels = _args.named("uncertainty", _args.mapping("uncertainty", uncertainty, allowed), allowed)
+    levels = _args.named("uncertainty", uncertainty, UNCERTAINTY_ALLOWED)
     return [(k, as_uncertainty(v, f'uncertainty["{k}"]')) for k, v in levels.items()]
 
 
@@ -440,6 +443,14 @@ def format_grid_value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else repr(v)
 
 
+def _plain(v: Any) -> Any:
+    """A grid value as a Python number (a numpy scalar from ``linspace`` prints as a float; an
+    integer such as ``horizon`` stays one, so a point rebuilds its controller)."""
+    if isinstance(v, numbers.Integral) and not isinstance(v, bool):
+        return int(v)
+    return float(v) if isinstance(v, numbers.Real) else v
+
+
 def _grid_values(key: str, values: Any) -> list[Any]:
     """A grid entry's values: a sequence or a 1-D array (a string is not a sequence of values)."""
     if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, (Sequence, np.ndarray)):
@@ -471,6 +482,7 @@ def sweep(
         raise _args.out_of_range("grid", allowed, grid)
     _args.plant_and_controller(plant, controller)
     runs, steps = _args.size("runs", runs, min=1), _args.size("steps", steps, min=1)
+    levels = {} if uncertainty is None else _args.named("uncertainty", uncertainty, UNCERTAINTY_ALLOWED)
     base = controller.params
     keys = list(grid)
     unknown = [k for k in keys if k not in base and k not in plant.params]
@@ -502,10 +514,10 @@ def sweep(
                 point["lam"] = tuple(_args.vector('grid["lam"]', point["lam"]).tolist())
             ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
             ctrl_args["lam"] = list(ctrl_args["lam"])
-            unc: dict[str, Any] = dict(uncertainty or {})
+            unc: dict[str, Any] = dict(levels)
             unc.update({k: v for k, v in point.items() if k not in base})
             res = monte_carlo(plant, type(controller)(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
-            points.append({k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()})
+            points.append({k: _plain(v) for k, v in point.items()})
             results.append(res)
             if bar is not None:
                 bar.update(runs)

@@ -123,7 +123,8 @@ class ShipCourse(Plant):
         ``xi = [psi(k), psi(k+1)] = [psi, psi + ts r]``: heading ``psi`` (rad) and yaw rate
         ``r = psi'`` (rad/s), by the forward difference that turns (25) into (26).
         """
-        return [float(psi), float(psi) + self.params["ts"] * float(yaw_rate)]
+        psi, yaw_rate = _args.real("psi", psi), _args.real("yaw_rate", yaw_rate)
+        return [psi, psi + self.params["ts"] * yaw_rate]
 
 
 class Manipulator(Plant):
@@ -140,7 +141,8 @@ class Manipulator(Plant):
     def xi_from_angle(self, theta: float, rate: float) -> list[float]:
         """The normal-form state from the joint angle ``theta`` (rad) and its rate (rad/s):
         ``xi = [theta, theta + ts rate]``, the forward difference of the discretization."""
-        return [float(theta), float(theta) + self.params["ts"] * float(rate)]
+        theta, rate = _args.real("theta", theta), _args.real("rate", rate)
+        return [theta, theta + self.params["ts"] * rate]
 
 
 class InternalBenchmark(Plant):

@@ -76,4 +76,4 @@ def as_uncertainty(value: Union[float, Uncertainty], name: str = "uncertainty le
         return value
     if not _args.is_real(value):
         raise _args.wrong_type(name, "a real number or an smpc_rs.uncertainty distribution", value)
-    return Uniform(float(value))
+    return Uniform(_args.real(name, value))

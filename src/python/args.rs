@@ -26,8 +26,14 @@ pub(super) const REALS: &str = "a 1-D sequence of floats";
 static REAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static INTEGRAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
+/// `ob` is a 0-d numpy array of one of the dtype `kinds` (numpy treats it as a number).
+fn zero_dim(ob: &Bound<'_, PyAny>, kinds: &[u8]) -> bool {
+    ob.cast::<PyUntypedArray>()
+        .is_ok_and(|a| a.ndim() == 0 && kinds.contains(&a.dtype().kind()))
+}
+
 /// `ob` is a real number: an `int` or `float` (not a `bool`), a numpy float or integer
-/// scalar, or another `numbers.Real`.
+/// scalar, another `numbers.Real`, or a 0-d array of one.
 pub(super) fn is_real(ob: &Bound<'_, PyAny>) -> PyResult<bool> {
     if ob.is_instance_of::<PyFloat>() {
         return Ok(true);
@@ -38,11 +44,11 @@ pub(super) fn is_real(ob: &Bound<'_, PyAny>) -> PyResult<bool> {
     if ob.is_instance_of::<PyInt>() {
         return Ok(true);
     }
-    ob.is_instance(REAL.import(ob.py(), "numbers", "Real")?)
+    Ok(ob.is_instance(REAL.import(ob.py(), "numbers", "Real")?)? || zero_dim(ob, b"fiu"))
 }
 
-/// `ob` is an integer: an `int` (not a `bool`), a numpy integer scalar, or another
-/// `numbers.Integral`.
+/// `ob` is an integer: an `int` (not a `bool`), a numpy integer scalar, another
+/// `numbers.Integral`, or a 0-d array of one.
 pub(super) fn is_integer(ob: &Bound<'_, PyAny>) -> PyResult<bool> {
     if ob.is_instance_of::<PyBool>() {
         return Ok(false);
@@ -50,7 +56,7 @@ pub(super) fn is_integer(ob: &Bound<'_, PyAny>) -> PyResult<bool> {
     if ob.is_instance_of::<PyInt>() {
         return Ok(true);
     }
-    ob.is_instance(INTEGRAL.import(ob.py(), "numbers", "Integral")?)
+    Ok(ob.is_instance(INTEGRAL.import(ob.py(), "numbers", "Integral")?)? || zero_dim(ob, b"iu"))
 }
 
 /// `repr(ob)`, shortened to at most about 60 characters (a 400-digit `int` in a message
@@ -101,9 +107,8 @@ pub(super) fn integer(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<i64> {
     })
 }
 
-/// A real number given as one: a scalar, or a 0-d array of a real numeric dtype (as
-/// numpy treats it); `None` for anything else (an array to read as samples, or a
-/// wrong type for the caller to report).
+/// A real number given as one (see [`is_real`]); `None` for anything else (an array to
+/// read as samples, or a wrong type for the caller to report).
 pub(super) fn scalar(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
     if let Ok(f) = ob.cast::<PyFloat>() {
         return Ok(Some(f.value()));
@@ -111,12 +116,7 @@ pub(super) fn scalar(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<Option<f64>>
     if is_real(ob)? {
         return real(name, ob).map(Some);
     }
-    match ob.cast::<PyUntypedArray>() {
-        Ok(a) if a.ndim() == 0 && real_dtype(a) => {
-            real(name, &ob.call_method0(intern!(ob.py(), "item"))?).map(Some)
-        }
-        _ => Ok(None),
-    }
+    Ok(None)
 }
 
 /// A numpy array of a real numeric dtype (floats, signed or unsigned integers).

@@ -121,6 +121,35 @@ def smpc_run(
     return {k: np.array(v, dtype=float) for k, v in out.items()}
 
 
+def reaching_law_oracle(
+    plant, model, lam, q, eps, ts, phi, u_min, u_max, yd, d, x0, eta0, du_min=None, du_max=None, u_prev0=0.0
+):
+    """Gao's reaching law by equivalent control, written out from the formulas."""
+    r = plant.r
+    x, eta = list(x0), list(eta0)
+    us, ss = [], []
+    u_prev = u_prev0
+    for k in range(len(d)):
+        xt = [x[i] - yd[k + i] for i in range(r)]
+        s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]
+        switch = np.sign(s) if phi is None else min(1.0, max(-1.0, s / phi))
+        target = (1 - q * ts) * s - eps * ts * switch
+        known = sum(lam[i - 1] * xt[i] for i in range(1, r)) - yd[k + r] + model.f(x, eta)
+        u = (target - known) / model.g(x, eta)
+        if du_min is None and du_max is None:
+            u = u if u_min is None else max(u, u_min)
+            u = u if u_max is None else min(u, u_max)
+        else:
+            u = rate_limited(u, u_prev, du_min, du_max, u_min, u_max)
+        u_prev = u
+        us.append(u)
+        ss.append(s)
+        x_next = plant.f(x, eta) + plant.g(x, eta) * u + plant.dgain * d[k]
+        eta = plant.p(x, eta)
+        x = x[1:] + [x_next]
+    return np.array(us), np.array(ss)
+
+
 def butterworth_highpass(u, fc):
     """Second-order Butterworth high-pass by the bilinear transform, direct form I, zero state."""
     k = math.tan(math.pi * fc)

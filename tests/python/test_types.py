@@ -312,3 +312,36 @@ def test_nan_and_inf_still_reach_the_range_checks():
         sr.SMPC(lam=[-0.5], gamma=np.float32(math.nan))
     with pytest.raises(sr.ParameterError, match=r"x0 must be finite, but entry 1 is inf"):
         sim(x0=np.array([0, np.inf], dtype=np.float16))
+
+
+# Found by the property suites (test_properties_*.py), in nobody's defect list:
+
+
+def test_run_indices_beyond_2_63_are_uint64():
+    """``run_index`` and ``to_pandas()`` raised OverflowError for ``first_run >= 2**63``."""
+    mc = sr.monte_carlo(SHIP, CTRL, 3, 2, first_run=2**64 - 2, threads=1, record=[2**64 - 1])
+    assert mc.run_index.dtype == np.uint64 and mc.run_index.tolist() == [2**64 - 2, 2**64 - 1]
+    assert list(mc.trajectories) == [2**64 - 1]
+    assert mc.to_pandas()["run"].tolist() == [2**64 - 2, 2**64 - 1]
+
+
+def test_sweep_points_keep_integer_grid_values():
+    """A point's values rebuild its controller (``horizon`` was recorded as 1.0, which SMPC refuses)."""
+    sw = sr.sweep(SHIP, CTRL, {"horizon": [1, 2]}, runs=1, steps=4, threads=1)
+    assert [p["horizon"] for p in sw.points] == [1, 2] and all(type(p["horizon"]) is int for p in sw.points)
+    assert sr.SMPC(**{**CTRL.params, **sw.points[1]}).horizon == 2
+
+
+def test_sweep_checks_its_uncertainty_and_huge_levels():
+    with pytest.raises(sr.ArgumentTypeError, match="uncertainty must be a dict of parameter name -> level, got bool"):
+        sr.sweep(SHIP, CTRL, {"gamma": [0.1]}, runs=1, steps=4, uncertainty=True)
+    with pytest.raises(sr.ParameterError, match=r'uncertainty\["K"\] must be a real number within the float range'):
+        sr.sweep(SHIP, CTRL, {"K": [10**400]}, runs=1, steps=4)
+
+
+def test_physical_coordinates_take_real_numbers_only():
+    assert SHIP.xi_from_heading(np.float32(0.5), 1) == [0.5, 0.5 + 0.1]
+    with pytest.raises(sr.ArgumentTypeError, match="psi must be a real number, got str"):
+        SHIP.xi_from_heading("0.1", 0.0)
+    with pytest.raises(sr.ArgumentTypeError, match="rate must be a real number, got bool"):
+        sr.models.Manipulator().xi_from_angle(0.1, True)
