@@ -144,6 +144,18 @@ impl Error {
     }
 }
 
+/// A user's name (of a parameter, a variable, a function) quoted for a message, cut to
+/// its first 24 characters when longer than 40 (a message must stay short whatever the input).
+pub(crate) fn quoted(name: &str) -> String {
+    let len = name.chars().count();
+    if len <= 40 {
+        format!("{name:?}")
+    } else {
+        let head: String = name.chars().take(24).collect();
+        format!("{head:?}... ({len} characters)")
+    }
+}
+
 /// Checks that `value` is finite, naming it in the error.
 pub(crate) fn finite(name: &str, value: f64) -> Result<f64> {
     if value.is_finite() {
@@ -168,6 +180,16 @@ pub(crate) fn all_finite(name: &str, values: &[f64]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn long_names_are_cut_in_messages() {
+        assert_eq!(quoted("k1"), "\"k1\"");
+        assert_eq!(quoted(&"x".repeat(40)), format!("{:?}", "x".repeat(40)));
+        assert_eq!(
+            quoted(&"ab".repeat(1000)),
+            format!("{:?}... (2000 characters)", "ab".repeat(12))
+        );
+    }
 
     #[test]
     fn messages_name_the_argument_and_an_internal_error_asks_for_a_report() {

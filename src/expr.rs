@@ -8,7 +8,7 @@
 
 use std::mem::MaybeUninit;
 
-use crate::error::{Error, Result};
+use crate::error::{quoted, Error, Result};
 use crate::lanes::Real;
 
 /// The deepest evaluation stack an expression may need.
@@ -287,6 +287,26 @@ enum Token {
     End,
 }
 
+/// Names for a message: each cut (see [`quoted`]), at most 8 of them, unquoted.
+fn shown_list(names: &[&str]) -> String {
+    let mut shown: Vec<String> = names
+        .iter()
+        .take(8)
+        .map(|n| {
+            let q = quoted(n);
+            if q.len() == n.len() + 2 {
+                (*n).to_owned() // short: as written
+            } else {
+                q
+            }
+        })
+        .collect();
+    if names.len() > 8 {
+        shown.push(format!("... ({} in all)", names.len()));
+    }
+    shown.join(", ")
+}
+
 /// The source as shown in an error: whole if short, else a window around `at`.
 fn excerpt(source: &str, at: usize) -> String {
     let chars: Vec<char> = source.chars().collect();
@@ -527,11 +547,15 @@ impl Parser<'_> {
             let params = if self.scope.params.is_empty() {
                 "no parameters".to_owned()
             } else {
-                format!("parameters {}", self.scope.params.join(", "))
+                let names: Vec<&str> = self.scope.params.iter().map(String::as_str).collect();
+                format!("parameters {}", shown_list(&names))
             };
             return Err(self.err(
                 at,
-                format!("unknown name {name:?} (known: {vars}, {params}, pi, e)"),
+                format!(
+                    "unknown name {} (known: {vars}, {params}, pi, e)",
+                    quoted(name)
+                ),
             ));
         }
         Ok(())
@@ -551,7 +575,11 @@ impl Parser<'_> {
                     .collect();
                 return Err(self.err(
                     at,
-                    format!("unknown function {name:?} (known: {})", known.join(" ")),
+                    format!(
+                        "unknown function {} (known: {})",
+                        quoted(name),
+                        known.join(" ")
+                    ),
                 ));
             }
         };

@@ -36,6 +36,7 @@ __all__ = [
     "function",
     "indices",
     "integer",
+    "is_collection",
     "is_integer",
     "is_real",
     "mapping",
@@ -259,9 +260,17 @@ def named(name: str, value: Any, allowed: str) -> dict[str, Any]:
     return pairs
 
 
+def is_collection(value: Any) -> bool:
+    """``value`` holds items to go through: an iterable that is not a string, a mapping or a
+    0-d array (whose iteration fails)."""
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        return False
+    return not (isinstance(value, np.ndarray) and value.ndim == 0)
+
+
 def indices(name: str, value: Any) -> list[int]:
     """Run indices (``record``): an iterable of integers in ``[0, 2**64)``, sorted, without repeats."""
-    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+    if not is_collection(value):
         raise wrong_type(name, "an iterable of run indices (integers)", value)
     return sorted({u64(f"{name}[{j}]", i) for j, i in enumerate(value)})
 

@@ -453,7 +453,7 @@ def _plain(v: Any) -> Any:
 
 def _grid_values(key: str, values: Any) -> list[Any]:
     """A grid entry's values: a sequence or a 1-D array (a string is not a sequence of values)."""
-    if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, (Sequence, np.ndarray)):
+    if not (_args.is_collection(values) and isinstance(values, (Sequence, np.ndarray))):
         raise _args.wrong_type(f'grid["{key}"]', "a sequence of values", values)
     return list(values)
 

@@ -136,6 +136,8 @@ class Sum(Disturbance):
     """The sum of several disturbances (also written ``a + b``)."""
 
     def __init__(self, parts: Iterable[Disturbance]) -> None:
+        if not _args.is_collection(parts):
+            raise _args.wrong_type("Sum.parts", "a sequence of smpc_rs.disturbance processes", parts)
         self.parts: list[Disturbance] = []
         for p in parts:
             if not isinstance(p, Disturbance):

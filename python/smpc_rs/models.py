@@ -213,8 +213,8 @@ class Expression(Plant):
         params: Mapping[str, float] = {},
     ) -> None:
         self._core = _core.Plant.expression(
-            _args.integer("Expression.r", r, min=0),
-            _args.integer("Expression.eta_dim", eta_dim, min=0),
+            _args.size("Expression.r", r, min=0),
+            _args.size("Expression.eta_dim", eta_dim, min=0),
             _args.string("Expression.f", f),
             _args.string("Expression.g", g),
             _args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
@@ -265,12 +265,14 @@ class PythonPlant(Plant):
         dgain: Union[float, Callable[..., float]] = 1.0,
         params: Optional[Mapping[str, float]] = None,
     ) -> None:
-        r = _args.integer("PythonPlant.r", r, min=0)
-        eta_dim = _args.integer("PythonPlant.eta_dim", eta_dim, min=0)
+        r = _args.size("PythonPlant.r", r, min=0)
+        eta_dim = _args.size("PythonPlant.eta_dim", eta_dim, min=0)
         _args.function("PythonPlant.f", f)
         _args.function("PythonPlant.g", g)
         if eta_dim > 0:
             _args.function("PythonPlant.p", p, f"callable when eta_dim = {eta_dim} > 0")
+        elif p is not None:
+            _args.function("PythonPlant.p", p, "callable or None")
         if not callable(dgain):
             dgain = _args.real("PythonPlant.dgain", dgain)
         self._callables = (f, g, p, dgain)

@@ -8,7 +8,7 @@ directly: each class is one variant of the core's ``Uncertainty``
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from typing import Union
 
 from . import _args
@@ -59,7 +59,7 @@ class Choice(Uncertainty):
     """One of the given absolute values, each equally likely."""
 
     def __init__(self, values: Sequence[float]) -> None:
-        if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        if not _args.is_collection(values):
             raise _args.wrong_type("Choice.values", "a sequence of real numbers", values)
         self.values = [_args.real(f"Choice.values[{i}]", v) for i, v in enumerate(values)]
 

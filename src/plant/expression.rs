@@ -72,11 +72,15 @@ impl ExpressionPlant {
                 || state_like("eta")
             {
                 return Err(Error::Mismatch(format!(
-                    "params: {name:?} cannot be a parameter name (it must be an identifier other than pi, e, x<i>, eta<i>)"
+                    "params: {} cannot be a parameter name (it must be an identifier other than pi, e, x<i>, eta<i>)",
+                    crate::error::quoted(name)
                 )));
             }
             if names[..i].contains(name) {
-                return Err(Error::Mismatch(format!("params: {name:?} is given twice")));
+                return Err(Error::Mismatch(format!(
+                    "params: {} is given twice",
+                    crate::error::quoted(name)
+                )));
             }
         }
         let scope = Scope {

@@ -85,34 +85,50 @@ def rate_limited(u, u_prev, du_min, du_max, u_min=None, u_max=None):
     return min(max(u, max(lo, box_lo)), min(hi, box_hi))
 
 
+class SmpcLaw:
+    """The law (6)-(13) one sample at a time: ``step(x, eta, yd)`` with ``yd`` the preview
+    ``y_d(k) .. y_d(k + r)``. With ``du_max``/``du_min`` the input is also rate-limited
+    (``u(-1) = u_prev0``)."""
+
+    def __init__(self, model, lam, gamma, sigma, weight, u_min, u_max, du_min=None, du_max=None, u_prev0=0.0):
+        self.model, self.lam, self.gamma, self.sigma, self.weight = model, lam, gamma, sigma, weight
+        self.u_min, self.u_max, self.du_min, self.du_max = u_min, u_max, du_min, du_max
+        self.s_m_prev = None  # s_m(k) predicted at k-1; none at k = 0
+        self.u_prev = u_prev0
+
+    def step(self, x, eta, yd):
+        """``(u, s, s_bar)`` at state ``x``, ``eta``."""
+        r, lam, gamma = len(x), self.lam, self.gamma
+        xt = [x[i] - yd[i] for i in range(r)]  # xi_tilde(k)
+        s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]  # (3), (6)
+        s_bar = 0.0 if self.s_m_prev is None else s - self.s_m_prev  # (8), (9)
+        shifted = sum(lam[i - 1] * xt[i] for i in range(1, r))  # [0 Lambda^T] xi_tilde
+        f, g = self.model.f(x, eta), self.model.g(x, eta)
+        h = shifted - yd[r] + f + gamma * s + self.sigma * s_bar  # (9)
+        u = -h * g / (g * g + self.weight)  # (13); weight = 0 gives (14)
+        if self.du_min is None and self.du_max is None:
+            if self.u_min is not None:
+                u = max(u, self.u_min)
+            if self.u_max is not None:
+                u = min(u, self.u_max)
+        else:
+            u = rate_limited(u, self.u_prev, self.du_min, self.du_max, self.u_min, self.u_max)
+        self.u_prev = u
+        self.s_m_prev = shifted - yd[r] + f + g * u + gamma * s  # (7)
+        return u, s, s_bar
+
+
 def smpc_run(
     plant, model, lam, gamma, sigma, weight, u_min, u_max, steps, yd, d, x0, eta0, du_min=None, du_max=None, u_prev0=0.0
 ):
-    """Closed loop of plant (1) under eqs. (3)-(13). ``yd`` has ``steps + r`` samples.
-    With ``du_max``/``du_min`` the input is also rate-limited (``u(-1) = u_prev0``)."""
+    """Closed loop of plant (1) under eqs. (3)-(13) (``SmpcLaw``). ``yd`` has ``steps + r`` samples."""
     r = plant.r
     x = list(map(float, x0))
     eta = list(map(float, eta0))
     out = {k: [] for k in ("y", "u", "s", "s_bar", "x", "eta")}
-    s_m_prev = None  # s_m(k) predicted at k-1; none at k = 0
-    u_prev = u_prev0
+    law = SmpcLaw(model, lam, gamma, sigma, weight, u_min, u_max, du_min, du_max, u_prev0)
     for k in range(steps):
-        xt = [x[i] - yd[k + i] for i in range(r)]  # xi_tilde(k)
-        s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]  # (3), (6)
-        s_bar = 0.0 if s_m_prev is None else s - s_m_prev  # (8), (9)
-        shifted = sum(lam[i - 1] * xt[i] for i in range(1, r))  # [0 Lambda^T] xi_tilde
-        f, g = model.f(x, eta), model.g(x, eta)
-        h = shifted - yd[k + r] + f + gamma * s + sigma * s_bar  # (9)
-        u = -h * g / (g * g + weight)  # (13); weight = 0 gives (14)
-        if du_min is None and du_max is None:
-            if u_min is not None:
-                u = max(u, u_min)
-            if u_max is not None:
-                u = min(u, u_max)
-        else:
-            u = rate_limited(u, u_prev, du_min, du_max, u_min, u_max)
-        u_prev = u
-        s_m_prev = shifted - yd[k + r] + f + g * u + gamma * s  # (7)
+        u, s, s_bar = law.step(x, eta, yd[k : k + r + 1])
         for key, val in (("y", x[0]), ("u", u), ("s", s), ("s_bar", s_bar), ("x", list(x)), ("eta", list(eta))):
             out[key].append(val)
         x_r_next = plant.f(x, eta) + plant.g(x, eta) * u + plant.dgain * d[k]  # (1)
@@ -121,27 +137,42 @@ def smpc_run(
     return {k: np.array(v, dtype=float) for k, v in out.items()}
 
 
+class ReachingLaw:
+    """Gao's reaching law by equivalent control, one sample at a time (``step`` as for ``SmpcLaw``)."""
+
+    def __init__(self, model, lam, q, eps, ts, phi, u_min, u_max, du_min=None, du_max=None, u_prev0=0.0):
+        self.model, self.lam, self.q, self.eps, self.ts, self.phi = model, lam, q, eps, ts, phi
+        self.u_min, self.u_max, self.du_min, self.du_max = u_min, u_max, du_min, du_max
+        self.u_prev = u_prev0
+
+    def step(self, x, eta, yd):
+        """``(u, s, 0)`` at state ``x``, ``eta`` (the reaching law has no feedback correction)."""
+        r, lam, phi = len(x), self.lam, self.phi
+        xt = [x[i] - yd[i] for i in range(r)]
+        s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]
+        switch = np.sign(s) if phi is None else min(1.0, max(-1.0, s / phi))
+        target = (1 - self.q * self.ts) * s - self.eps * self.ts * switch
+        known = sum(lam[i - 1] * xt[i] for i in range(1, r)) - yd[r] + self.model.f(x, eta)
+        u = (target - known) / self.model.g(x, eta)
+        if self.du_min is None and self.du_max is None:
+            u = u if self.u_min is None else max(u, self.u_min)
+            u = u if self.u_max is None else min(u, self.u_max)
+        else:
+            u = rate_limited(u, self.u_prev, self.du_min, self.du_max, self.u_min, self.u_max)
+        self.u_prev = u
+        return u, s, 0.0
+
+
 def reaching_law_oracle(
     plant, model, lam, q, eps, ts, phi, u_min, u_max, yd, d, x0, eta0, du_min=None, du_max=None, u_prev0=0.0
 ):
-    """Gao's reaching law by equivalent control, written out from the formulas."""
+    """The closed loop under ``ReachingLaw`` for ``len(d)`` steps: ``(u, s)``."""
     r = plant.r
     x, eta = list(x0), list(eta0)
     us, ss = [], []
-    u_prev = u_prev0
+    law = ReachingLaw(model, lam, q, eps, ts, phi, u_min, u_max, du_min, du_max, u_prev0)
     for k in range(len(d)):
-        xt = [x[i] - yd[k + i] for i in range(r)]
-        s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]
-        switch = np.sign(s) if phi is None else min(1.0, max(-1.0, s / phi))
-        target = (1 - q * ts) * s - eps * ts * switch
-        known = sum(lam[i - 1] * xt[i] for i in range(1, r)) - yd[k + r] + model.f(x, eta)
-        u = (target - known) / model.g(x, eta)
-        if du_min is None and du_max is None:
-            u = u if u_min is None else max(u, u_min)
-            u = u if u_max is None else min(u, u_max)
-        else:
-            u = rate_limited(u, u_prev, du_min, du_max, u_min, u_max)
-        u_prev = u
+        u, s, _ = law.step(x, eta, yd[k : k + r + 1])
         us.append(u)
         ss.append(s)
         x_next = plant.f(x, eta) + plant.g(x, eta) * u + plant.dgain * d[k]
