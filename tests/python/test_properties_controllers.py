@@ -219,7 +219,9 @@ def plant_for(r: int):
         return sr.models.ShipCourse(), oracle.oracle_for(sr.models.ShipCourse())
     f = f"0.5*x{r} + 0.1*x1"
     plant = sr.models.Expression(r, 0, f=f, g="2")
-    twin = oracle.OraclePlant(r, 0, lambda x, eta: 0.5 * x[r - 1] + 0.1 * x[0], lambda x, eta: 2.0, lambda x, eta: [], 1.0)
+    twin = oracle.OraclePlant(
+        r, 0, lambda x, eta: 0.5 * x[r - 1] + 0.1 * x[0], lambda x, eta: 2.0, lambda x, eta: [], 1.0
+    )
     return plant, twin
 
 
@@ -278,7 +280,19 @@ def controller_case(rng, names_hostile: frozenset, kind: str):
     return given
 
 
-SMPC_NAMES = ["lam", "gamma", "sigma", "weight", "u_min", "u_max", "du_max", "du_min", "u_prev0", "horizon", "rate_weight"]
+SMPC_NAMES = [
+    "lam",
+    "gamma",
+    "sigma",
+    "weight",
+    "u_min",
+    "u_max",
+    "du_max",
+    "du_min",
+    "u_prev0",
+    "horizon",
+    "rate_weight",
+]
 REACHING_NAMES = ["lam", "q", "eps", "ts", "u_min", "u_max", "phi", "du_max", "du_min", "u_prev0"]
 
 

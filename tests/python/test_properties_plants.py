@@ -160,7 +160,11 @@ def expression_case(rng):
     names = states + list(params)
     depth = int(rng.integers(1, 5))
     f = tree(rng, names, depth)
-    g = _binary("+", leaf_number(float(np.round(rng.uniform(1, 2), 2))), _binary("*", leaf_number(0.5), _call("tanh", tree(rng, names, depth))))
+    g = _binary(
+        "+",
+        leaf_number(float(np.round(rng.uniform(1, 2), 2))),
+        _binary("*", leaf_number(0.5), _call("tanh", tree(rng, names, depth))),
+    )
     # p: a contraction of eta plus a bounded input from the states (keeps eta moderate)
     p = [
         _binary("+", _binary("*", leaf_number(0.5), leaf_name(f"eta{i + 1}")), _call("sin", tree(rng, names, depth)))
@@ -314,7 +318,9 @@ def hostile_expression_case(rng, hostile: frozenset):
         elif name in ("f", "g", "dgain"):
             args[name] = pick(rng, [pick(rng, BAD_SOURCES), pick(rng, NOT_NUMBERS), "x1 + k9", "eta1"])
         elif name == "p":
-            args[name] = pick(rng, [pick(rng, NOT_NUMBERS), ["x1"] * (case["eta_dim"] + 1), [1.0], [pick(rng, BAD_SOURCES)], "x1"])
+            args[name] = pick(
+                rng, [pick(rng, NOT_NUMBERS), ["x1"] * (case["eta_dim"] + 1), [1.0], [pick(rng, BAD_SOURCES)], "x1"]
+            )
         else:
             args[name] = pick(
                 rng,
@@ -389,7 +395,18 @@ def callables(rng, r: int, m: int, names: list[str]):
         if kind == "value":
             bad = pick(
                 rng,
-                [math.nan, math.inf, None, "0.1", True, 1j, [0.1], np.array([0.1, 0.2]), np.float32(0.5), np.array(0.5)],
+                [
+                    math.nan,
+                    math.inf,
+                    None,
+                    "0.1",
+                    True,
+                    1j,
+                    [0.1],
+                    np.array([0.1, 0.2]),
+                    np.float32(0.5),
+                    np.array(0.5),
+                ],
             )
             if which == "p":
                 bad = pick(rng, [[0.1] * (m + 1), [], ["0.1"] * m, None, 0.5, [math.nan] * m, np.zeros(m)])

@@ -23,7 +23,6 @@ from hostile import (
     seeds,
 )
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 import smpc_rs as sr
 
@@ -43,7 +42,10 @@ FIELDS = {
         "period": gen.uniform(rng, 2, 100),
         "phase": pick(rng, [None, gen.uniform(rng, -7, 7)]),
     },
-    "RandomWalk": lambda rng: {"step_std": gen.uniform(rng, 0, 0.2), "bound": pick(rng, [math.inf, gen.uniform(rng, 0.01, 2)])},
+    "RandomWalk": lambda rng: {
+        "step_std": gen.uniform(rng, 0, 0.2),
+        "bound": pick(rng, [math.inf, gen.uniform(rng, 0.01, 2)]),
+    },
     "Sequence": lambda rng: {"values": gen.samples(rng, 40, -1, 1)},
 }
 CHANNELS = ["matched", ("x", 1), ("eta", 1), ("eta", 2)]
@@ -54,7 +56,10 @@ def process_case(rng, hostile: bool):
     made hostile."""
     kind = pick(rng, sorted(FIELDS))
     args = FIELDS[kind](rng)
-    given_ = {k: (in_some_layout(rng, v) if k == "values" else (v if v is None else number_as(rng, v))) for k, v in args.items()}
+    given_ = {
+        k: (in_some_layout(rng, v) if k == "values" else (v if v is None else number_as(rng, v)))
+        for k, v in args.items()
+    }
     bad = set()
     if hostile:
         for name in rng.choice(sorted(args) + ["channel"], size=int(rng.integers(1, 3)), replace=False):
@@ -94,7 +99,11 @@ def overflows(kind: str, args: dict, steps: int) -> bool:
         if kind == "Sine":
             return not math.isfinite(2 * math.pi * max(steps, 2) / max(v("period"), 5e-324))
         if kind == "Uniform":
-            return not math.isfinite(float(args["high"]) - float(args["low"])) if "high" in args and "low" in args else False
+            return (
+                not math.isfinite(float(args["high"]) - float(args["low"]))
+                if "high" in args and "low" in args
+                else False
+            )
         if kind == "Gaussian":
             return v("mean") + 40 * v("std") > 1e307
         if kind == "RandomWalk":
@@ -126,7 +135,9 @@ def check_process(kind: str, args: dict, d: np.ndarray) -> None:
     elif kind == "Sine":
         angle = 2 * np.pi * k / a["period"]
         if a["phase"] is not None:
-            np.testing.assert_allclose(d, np.broadcast_to(a["amplitude"] * np.sin(angle + a["phase"]), d.shape), rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(
+                d, np.broadcast_to(a["amplitude"] * np.sin(angle + a["phase"]), d.shape), rtol=1e-9, atol=1e-12
+            )
         else:
             # each run's phase in [0, 2 pi): d(k) = A sin(angle + phase) for one phase per run
             assert np.all(np.abs(d) <= abs(a["amplitude"]) * (1 + 1e-12))
@@ -177,7 +188,10 @@ def test_disturbances_with_hostile_arguments_keep_the_contract(rng):
         process = outcome(lambda: D.Sum([process, pick(rng, [D.Constant(0.1), 0.5, None, "x"])]), {"Sum.parts"})
         if isinstance(process, Rejected):
             return
-    mc = outcome(lambda: sr.monte_carlo(plant, CTRL, steps, 2, disturbance=process, threads=1, record=[0, 1]), names | {"Sum.parts"})
+    mc = outcome(
+        lambda: sr.monte_carlo(plant, CTRL, steps, 2, disturbance=process, threads=1, record=[0, 1]),
+        names | {"Sum.parts"},
+    )
     if isinstance(mc, Rejected):
         return
     for tr in mc.trajectories.values():
@@ -236,14 +250,17 @@ def test_uncertainty_with_hostile_arguments_keeps_the_contract(rng):
     plant = pick(rng, PLANTS)
     name = pick(rng, sorted(plant.params))
     kind = pick(rng, ["Uniform", "Normal", "Choice", "level", "key"])
-    if kind == "Choice":
-        make = lambda: U.Choice(pick(rng, [[], [math.nan], [math.inf], ["1"], [True], "12", 5, None, [10**400], hostile_array(rng, 3), [plant.params[name] * -1]]))  # noqa: E731
-    elif kind in ("Uniform", "Normal"):
-        make = lambda: getattr(U, kind)(pick(rng, [hostile_number(rng), -0.1, 1.0, 10.0, 1e308]))  # noqa: E731
-    elif kind == "level":
-        make = lambda: pick(rng, [hostile_number(rng), -0.1, 1.0, 10.0])  # noqa: E731
-    else:
-        make = lambda: 0.1  # noqa: E731
+    choices = [[], [math.nan], [math.inf], ["1"], [True], "12", 5, None, [10**400], hostile_array(rng, 3)]
+    choices.append([plant.params[name] * -1])
+    levels = [hostile_number(rng), -0.1, 1.0, 10.0, 1e308]
+
+    def make():
+        if kind == "Choice":
+            return U.Choice(pick(rng, choices))
+        if kind in ("Uniform", "Normal"):
+            return getattr(U, kind)(pick(rng, levels))
+        return pick(rng, levels[:4]) if kind == "level" else 0.1
+
     names = {"uncertainty", name, "Uniform", "Normal", "Choice", "level", f'uncertainty["{name}"]'}
     dist = outcome(make, names)
     if isinstance(dist, Rejected):
