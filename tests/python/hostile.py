@@ -275,6 +275,37 @@ def in_layout(rng: np.random.Generator, values: Any, unaligned: bool = True) -> 
     return a.astype(dtype)
 
 
+def in_layout_2d(rng: np.random.Generator, matrix: Any) -> Any:
+    """The 2-D float64 ``matrix`` as nested lists or a numpy array in C or F order, strided,
+    big-endian, read-only, unaligned, or of a narrower dtype that holds it."""
+    a = np.asarray(matrix, dtype=np.float64)
+    options = ["lists", "C", "F", "strided", "big-endian", "read-only", "unaligned", "object"]
+    if np.all(np.isfinite(a)) and np.all(a == np.round(a)) and np.all(np.abs(a) < 2**62):
+        options.append("int64")
+    if np.array_equal(a.astype(np.float32), a):
+        options.append("float32")
+    layout = pick(rng, options)
+    if layout == "lists":
+        return a.tolist()
+    if layout == "F":
+        return np.asfortranarray(a)
+    if layout == "strided":
+        wide = np.zeros((a.shape[0], 2 * a.shape[1]))
+        wide[:, ::2] = a
+        return wide[:, ::2]
+    if layout == "big-endian":
+        return a.astype(">f8")
+    if layout == "read-only":
+        ro = a.copy()
+        ro.setflags(write=False)
+        return ro
+    if layout == "unaligned":
+        return unaligned_of(a)
+    if layout == "object":
+        return np.array(a.tolist(), dtype=object)
+    return a.astype({"C": np.float64, "int64": np.int64, "float32": np.float32}[layout])
+
+
 def hostile_array(rng: np.random.Generator, length: int) -> Any:
     """What a 1-D float array of ``length`` entries may be handed instead: wrong dtypes
     (bool, complex, strings, bytes, objects, dates, records), wrong shapes (0-d, 2-D, empty,
