@@ -69,7 +69,7 @@ def pytest_terminal_summary(terminalreporter):
         return
     terminalreporter.section("property suites: generated cases per entry point")
     for entry, n in sorted(CASES.items()):
-        terminalreporter.write_line(f"{entry:<22} {n:>7}")
+        terminalreporter.write_line(f"{entry:<36} {n:>7}")
     for entry, n in _short_entries().items():
         terminalreporter.write_line(f"FAILED: {entry} ran {n} cases, fewer than {MIN_CASES}")
 

@@ -422,7 +422,7 @@ def sweep_case(rng):
 
 
 @given(seeds().map(sweep_case))
-@settings(max_examples=examples(1100))
+@settings(max_examples=examples(1200))
 @counted("sweep")
 def test_sweep_points_are_the_monte_carlo_runs(case):
     sw = sr.sweep(**case)

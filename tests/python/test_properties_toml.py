@@ -197,7 +197,7 @@ DEFECT_9 = [
     ("grid", "gamma", {"linspace": [0.1, 0.2, 10**11]}),  # builds 10**11 values (minutes, then MemoryError)
     ("top", "plant_params", 5),  # TypeError: ... argument after ** must be a mapping, not int
     ("top", "controller", 5),  # TypeError: smpc_rs.SMPC() argument after ** must be a mapping, not int
-    ("top", "disturbance", 5),  # TypeError: dict() got multiple values for keyword argument 'disturbance'
+    ("top", "disturbance", 5),  # TypeError: 'int' object is not iterable
     ("disturbance", "kind", "Disturbance"),  # TypeError: Disturbance() takes no arguments (the base class)
 ]
 
