@@ -2,34 +2,57 @@
 //! core buffers into numpy arrays, and the up-front memory check.
 
 use numpy::ndarray::Array2;
-use numpy::PyReadonlyArray1;
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::error::Error;
 use crate::scenario::Signal;
 
+/// A float64 1-D numpy array, read by the core as a slice. numpy allows arrays that are
+/// strided or whose data is not 8-byte aligned (pickle protocol 5 and Dask hand
+/// out-of-band buffers over at any offset); those are copied once into a fresh array,
+/// so every float64 array numpy holds is accepted, whatever its layout.
+pub(super) struct Floats<'py>(PyReadonlyArray1<'py, f64>);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Floats<'py> {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let array = obj.cast::<PyArray1<f64>>()?;
+        let readable = if array.is_aligned() && array.is_contiguous() {
+            array.to_owned()
+        } else {
+            array.cast_array::<f64>(false)?
+        };
+        Ok(Floats(readable.try_into_readonly()?))
+    }
+}
+
+impl Floats<'_> {
+    /// The values. A fresh numpy array is aligned and contiguous, so a failure is a bug.
+    pub(super) fn as_slice(&self) -> Result<&[f64], Error> {
+        self.0.as_slice().map_err(|_| {
+            Error::Internal("a copied float64 array is not aligned and contiguous".to_owned())
+        })
+    }
+
+    /// The values, copied.
+    pub(super) fn to_vec(&self) -> Vec<f64> {
+        self.0.as_array().to_vec()
+    }
+}
+
 /// A float (constant) or a float64 1-D array (samples by step).
 #[derive(FromPyObject)]
 pub(super) enum SignalArg<'py> {
-    Samples(PyReadonlyArray1<'py, f64>),
+    Samples(Floats<'py>),
     Constant(f64),
 }
 
-pub(super) fn contiguous<'a>(
-    name: &str,
-    a: &'a PyReadonlyArray1<'_, f64>,
-) -> Result<&'a [f64], Error> {
-    a.as_slice().map_err(|_| Error::Invalid {
-        name: name.to_owned(),
-        allowed: "a contiguous 1-D float64 array".to_owned(),
-        got: "a strided view".to_owned(),
-    })
-}
-
 impl SignalArg<'_> {
-    pub(super) fn signal(&self, name: &str) -> Result<Signal<'_>, Error> {
+    pub(super) fn signal(&self) -> Result<Signal<'_>, Error> {
         Ok(match self {
-            SignalArg::Samples(a) => Signal::Samples(contiguous(name, a)?),
+            SignalArg::Samples(a) => Signal::Samples(a.as_slice()?),
             SignalArg::Constant(v) => Signal::Constant(*v),
         })
     }

@@ -1,11 +1,11 @@
 //! The per-run metric columns, and the metrics of one recorded run.
 
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::convert::contiguous;
+use super::convert::Floats;
 use crate::engine::RunMetrics;
 use crate::metrics::{trajectory_metrics as accumulate_metrics, METRIC_COUNT};
 
@@ -39,21 +39,21 @@ pub(super) fn metrics_dict<'py>(
 #[allow(clippy::too_many_arguments)]
 pub(super) fn trajectory_metrics<'py>(
     py: Python<'py>,
-    y: PyReadonlyArray1<'py, f64>,
-    y_ref: PyReadonlyArray1<'py, f64>,
-    s: PyReadonlyArray1<'py, f64>,
-    u: PyReadonlyArray1<'py, f64>,
-    eta: PyReadonlyArray1<'py, f64>,
+    y: Floats<'py>,
+    y_ref: Floats<'py>,
+    s: Floats<'py>,
+    u: Floats<'py>,
+    eta: Floats<'py>,
     eta_dim: usize,
     transient: usize,
     hf_cutoff: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (y, y_ref, s, u, eta) = (
-        contiguous("y", &y)?,
-        contiguous("y_ref", &y_ref)?,
-        contiguous("s", &s)?,
-        contiguous("u", &u)?,
-        contiguous("eta", &eta)?,
+        y.as_slice()?,
+        y_ref.as_slice()?,
+        s.as_slice()?,
+        u.as_slice()?,
+        eta.as_slice()?,
     );
     let n = y.len();
     if n == 0 || y_ref.len() != n || s.len() != n || u.len() != n || eta.len() != n * eta_dim {

@@ -1,13 +1,11 @@
 //! `simulate`: one closed-loop run, recorded.
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::control::AnyController;
-use super::convert::{
-    bytes_per_step, contiguous, matrix, positive_steps, reserve_check, SignalArg,
-};
+use super::convert::{bytes_per_step, matrix, positive_steps, reserve_check, Floats, SignalArg};
 use super::plant::{raise_callback_errors, PyPlant};
 use crate::control::with_controller;
 use crate::engine::Trajectory;
@@ -54,8 +52,8 @@ pub(super) fn simulate<'py>(
     steps: i64,
     reference: SignalArg<'py>,
     disturbance: SignalArg<'py>,
-    x0: PyReadonlyArray1<'py, f64>,
-    eta0: Option<PyReadonlyArray1<'py, f64>>,
+    x0: Floats<'py>,
+    eta0: Option<Floats<'py>>,
     model: Option<PyRef<'py, PyPlant>>,
     divergence_threshold: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -63,10 +61,10 @@ pub(super) fn simulate<'py>(
     reserve_check("steps", steps, bytes_per_step(&plant.inner))?;
     let cfg = RunConfig {
         steps,
-        reference: reference.signal("reference")?,
-        disturbance: disturbance.signal("disturbance")?,
-        x0: contiguous("x0", &x0)?,
-        eta0: eta0.as_ref().map(|a| contiguous("eta0", a)).transpose()?,
+        reference: reference.signal()?,
+        disturbance: disturbance.signal()?,
+        x0: x0.as_slice()?,
+        eta0: eta0.as_ref().map(Floats::as_slice).transpose()?,
         threshold: divergence_threshold,
     };
     let (plant_ref, model_ref) = (&plant, model.as_deref());

@@ -5,10 +5,10 @@
 //! extracts is the object's class). An object that is none of them is an
 //! `ArgumentTypeError` naming what is accepted; no kind is matched by name.
 
-use numpy::PyReadonlyArray1;
 use pyo3::intern;
 use pyo3::prelude::*;
 
+use super::convert::Floats;
 use super::error::wrong_type;
 use crate::disturbance::{Channel, Disturbance, Process, Term};
 use crate::error::Error;
@@ -39,7 +39,7 @@ enum ProcessArg<'py> {
         bound: f64,
     },
     Sequence {
-        values: PyReadonlyArray1<'py, f64>,
+        values: Floats<'py>,
     },
 }
 
@@ -59,7 +59,7 @@ impl From<ProcessArg<'_>> for Process {
                 phase,
             },
             ProcessArg::RandomWalk { step_std, bound } => Process::RandomWalk { step_std, bound },
-            ProcessArg::Sequence { values } => Process::Sequence(values.as_array().to_vec()),
+            ProcessArg::Sequence { values } => Process::Sequence(values.to_vec()),
         }
     }
 }
