@@ -43,16 +43,16 @@ pub struct MonteCarloOutput {
 /// step loop into one frame of several MiB, above the 2 MiB threads get by default.
 const WORKER_STACK: usize = 32 << 20;
 
-/// Runs `first_run .. first_run + runs` of `study` on `threads` threads (`None`: all cores).
-/// `record` lists run indices whose full trajectories are kept.
-pub fn monte_carlo<C: Controller + Sync>(
+/// Checks a study's arguments as [`monte_carlo`] does before it runs anything: the
+/// scenario against the plant, model and controller, `runs >= 1`, `first_run + runs`
+/// within 64 bits, every `record` index in `[first_run, first_run + runs)`, `threads != 0`.
+pub fn check<C: Controller>(
     study: &Study<C>,
     first_run: u64,
     runs: usize,
     record: &[u64],
     threads: Option<usize>,
-    control: &RunControl,
-) -> Result<MonteCarloOutput> {
+) -> Result<()> {
     study
         .scenario
         .validate(study.plant, study.model, study.controller)?;
@@ -83,6 +83,20 @@ pub fn monte_carlo<C: Controller + Sync>(
             0.0,
         ));
     }
+    Ok(())
+}
+
+/// Runs `first_run .. first_run + runs` of `study` on `threads` threads (`None`: all cores).
+/// `record` lists run indices whose full trajectories are kept.
+pub fn monte_carlo<C: Controller + Sync>(
+    study: &Study<C>,
+    first_run: u64,
+    runs: usize,
+    record: &[u64],
+    threads: Option<usize>,
+    control: &RunControl,
+) -> Result<MonteCarloOutput> {
+    check(study, first_run, runs, record, threads)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .stack_size(WORKER_STACK)

@@ -252,6 +252,7 @@ def monte_carlo(
     hf_cutoff: float,
     model: Optional[Plant] = None,
     progress: Optional[Callable[[int], object]] = None,
+    check_only: bool = False,
 ) -> dict[str, Any]: ...
 def trajectory_metrics(
     y: npt.NDArray[np.float64],

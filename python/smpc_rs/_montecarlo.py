@@ -11,7 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 import numbers
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Union
 
@@ -249,6 +249,77 @@ def monte_carlo(
     divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
     """
+    args = monte_carlo_arguments(
+        plant,
+        controller,
+        steps,
+        runs,
+        reference=reference,
+        x0=x0,
+        eta0=eta0,
+        disturbance=disturbance,
+        uncertainty=uncertainty,
+        seed=seed,
+        first_run=first_run,
+        threads=threads,
+        transient=transient,
+        record=record,
+        model=model,
+        measurement_noise=measurement_noise,
+        x0_spread=x0_spread,
+        eta0_spread=eta0_spread,
+        divergence_threshold=divergence_threshold,
+        hf_cutoff=hf_cutoff,
+    )
+    bar = None
+    callback: Optional[Callable[[int], None]] = None
+    if progress:
+        bar = _tqdm(args["runs"])
+
+        def callback(done: int) -> None:
+            bar.update(done - bar.n)
+
+    try:
+        out = _core.monte_carlo(**args, progress=callback)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    reasons = np.array([None, *_core.DIVERGENCE_REASONS], dtype=object)
+    metrics = {m: out[m] for m in _core.METRIC_NAMES}
+    metrics["diverged"] = out["diverged_at"] >= 0
+    metrics["diverged_at"] = out["diverged_at"]
+    metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
+    params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
+    description = run_description(plant, controller)
+    trajectories = {int(i): _result(d, description) for i, d in out["trajectories"]}
+    return MonteCarloResult(metrics, params, trajectories, args["first_run"], args["seed"], args["transient"])
+
+
+def monte_carlo_arguments(
+    plant: Plant,
+    controller: Controller,
+    steps: int,
+    runs: int,
+    reference: Any = 0.0,
+    x0: Any = None,
+    eta0: Any = None,
+    disturbance: Any = 0.0,
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+    seed: int = 0,
+    first_run: int = 0,
+    threads: Optional[int] = None,
+    transient: Optional[int] = None,
+    record: Iterable[int] = (),
+    model: Optional[Plant] = None,
+    measurement_noise: float = 0.0,
+    x0_spread: Any = None,
+    eta0_spread: Any = None,
+    divergence_threshold: float = 1e6,
+    hf_cutoff: float = 0.25,
+) -> dict[str, Any]:
+    """``monte_carlo``'s arguments (all but ``progress``), checked and converted into the
+    keywords of the core's ``monte_carlo``."""
     _args.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps)
     runs = _args.integer("runs", runs, min=1)
@@ -272,51 +343,38 @@ def monte_carlo(
     disturbance = as_disturbance(disturbance)
     draws = _uncertainty(uncertainty)
 
-    bar = None
-    callback: Optional[Callable[[int], None]] = None
-    if progress:
-        bar = _tqdm(runs)
+    return dict(
+        plant=plant._core,
+        controller=controller,
+        steps=steps,
+        runs=runs,
+        reference=reference,
+        x0=x0_list,
+        eta0=eta0_list,
+        disturbance=disturbance,
+        uncertainty=draws,
+        measurement_noise=measurement_noise,
+        x0_spread=x0_half_widths,
+        eta0_spread=eta0_half_widths,
+        seed=seed,
+        first_run=first_run,
+        threads=threads,
+        transient=transient,
+        divergence_threshold=divergence_threshold,
+        record=recorded,
+        model=None if model is None else model._core,
+        hf_cutoff=hf_cutoff,
+    )
 
-        def callback(done: int) -> None:
-            bar.update(done - bar.n)
 
-    try:
-        out = _core.monte_carlo(
-            plant=plant._core,
-            controller=controller,
-            steps=steps,
-            runs=runs,
-            reference=reference,
-            x0=x0_list,
-            eta0=eta0_list,
-            disturbance=disturbance,
-            uncertainty=draws,
-            measurement_noise=measurement_noise,
-            x0_spread=x0_half_widths,
-            eta0_spread=eta0_half_widths,
-            seed=seed,
-            first_run=first_run,
-            threads=threads,
-            transient=transient,
-            divergence_threshold=divergence_threshold,
-            record=recorded,
-            model=None if model is None else model._core,
-            hf_cutoff=hf_cutoff,
-            progress=callback,
-        )
-    finally:
-        if bar is not None:
-            bar.close()
-
-    reasons = np.array([None, *_core.DIVERGENCE_REASONS], dtype=object)
-    metrics = {m: out[m] for m in _core.METRIC_NAMES}
-    metrics["diverged"] = out["diverged_at"] >= 0
-    metrics["diverged_at"] = out["diverged_at"]
-    metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
-    params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
-    description = run_description(plant, controller)
-    trajectories = {int(i): _result(d, description) for i, d in out["trajectories"]}
-    return MonteCarloResult(metrics, params, trajectories, first_run, seed, transient)
+def check_monte_carlo(plant: Plant, controller: Controller, steps: int, runs: int, **kwargs: Any) -> dict[str, Any]:
+    """Makes every check ``monte_carlo(plant, controller, steps, runs, **kwargs)`` makes, in
+    Python and in the core, and raises what it would raise, without running a step. Returns
+    the checked arguments as the core takes them (``runs``, ``first_run``, ``record`` sorted)."""
+    kwargs.pop("progress", None)
+    args = monte_carlo_arguments(plant, controller, steps, runs, **kwargs)
+    _core.monte_carlo(**args, check_only=True)
+    return args
 
 
 @dataclass(frozen=True, repr=False)
@@ -439,25 +497,44 @@ def format_grid_value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else repr(v)
 
 
-def sweep(
+@dataclass(frozen=True)
+class SweepPlan:
+    """A sweep's grid, checked: its keys in order and the Cartesian product of their values.
+    ``studies()`` gives each grid point's study as ``sweep`` runs it."""
+
+    plant: Plant
+    controller: Controller
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]
+    keys: list[str]
+    combos: list[tuple[Any, ...]]
+
+    @property
+    def uncertain(self) -> tuple[str, ...]:
+        """The keys that are plant parameters (their values are uncertainty levels)."""
+        return tuple(k for k in self.keys if k not in self.controller.params)
+
+    def studies(self) -> Iterator[tuple[dict[str, Any], Controller, dict[str, Any]]]:
+        """For each grid point in order: its values as ``SweepResult.points`` holds them, its
+        controller and its ``uncertainty`` (built as the point comes up, so that a point's
+        error arrives after the points before it ran, as in ``sweep``)."""
+        base = self.controller.params
+        for combo in self.combos:
+            point = {k: (tuple(float(x) for x in v) if k == "lam" else v) for k, v in zip(self.keys, combo)}
+            ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
+            ctrl_args["lam"] = list(ctrl_args["lam"])
+            unc: dict[str, Any] = dict(self.uncertainty or {})
+            unc.update({k: v for k, v in point.items() if k not in base})
+            recorded = {k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()}
+            yield recorded, type(self.controller)(**ctrl_args), unc
+
+
+def sweep_plan(
     plant: Plant,
     controller: Controller,
     grid: Mapping[str, Sequence[Any]],
-    runs: int,
-    steps: int,
     uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
-    progress: bool = False,
-    **kwargs: Any,
-) -> SweepResult:
-    """``monte_carlo`` at every point of the Cartesian product of ``grid``.
-
-    Keys naming the controller's parameters (``controller.params``: for SMPC
-    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a
-    plant parameter whose uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
-    ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
-    so run ``i`` sees the same disturbance and plant draw everywhere. Other
-    keyword arguments go to ``monte_carlo``.
-    """
+) -> SweepPlan:
+    """``sweep``'s grid checked against the plant and the controller."""
     allowed = "a non-empty dict of name -> sequence of values"
     if not _args.mapping("grid", grid, allowed):
         raise _args.out_of_range("grid", allowed, grid)
@@ -483,22 +560,38 @@ def sweep(
             "at least one value",
             [],
         )
+    return SweepPlan(plant, controller, uncertainty, keys, list(itertools.product(*values)))
+
+
+def sweep(
+    plant: Plant,
+    controller: Controller,
+    grid: Mapping[str, Sequence[Any]],
+    runs: int,
+    steps: int,
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+    progress: bool = False,
+    **kwargs: Any,
+) -> SweepResult:
+    """``monte_carlo`` at every point of the Cartesian product of ``grid``.
+
+    Keys naming the controller's parameters (``controller.params``: for SMPC
+    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a
+    plant parameter whose uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
+    ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
+    so run ``i`` sees the same disturbance and plant draw everywhere. Other
+    keyword arguments go to ``monte_carlo``.
+    """
+    plan = sweep_plan(plant, controller, grid, uncertainty)
     points, results = [], []
-    combos = list(itertools.product(*values))
-    bar = _tqdm(len(combos) * runs) if progress else None
+    bar = _tqdm(len(plan.combos) * runs) if progress else None
     try:
-        for combo in combos:
-            point = {k: (tuple(float(x) for x in v) if k == "lam" else v) for k, v in zip(keys, combo)}
-            ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
-            ctrl_args["lam"] = list(ctrl_args["lam"])
-            unc: dict[str, Any] = dict(uncertainty or {})
-            unc.update({k: v for k, v in point.items() if k not in base})
-            res = monte_carlo(plant, type(controller)(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
-            points.append({k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()})
-            results.append(res)
+        for point, ctrl, unc in plan.studies():
+            results.append(monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs))
+            points.append(point)
             if bar is not None:
                 bar.update(runs)
     finally:
         if bar is not None:
             bar.close()
-    return SweepResult(points, results, tuple(k for k in keys if k not in base))
+    return SweepResult(points, results, plan.uncertain)

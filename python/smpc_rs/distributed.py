@@ -1,8 +1,10 @@
-"""Studies larger than one machine: split the runs of ``monte_carlo`` into chunks by
-``first_run`` and hand them to an executor: a ``dask.distributed.Client``, a
-``concurrent.futures`` pool, or anything with ``submit(fn, *args, **kwargs)`` returning
-a future with ``.result()``. Because run ``i`` depends only on ``(seed, i)``, the
-concatenated result equals one ``monte_carlo`` call bit for bit.
+"""Studies larger than one machine: split the runs of ``monte_carlo`` (and of every grid
+point of ``sweep``) into chunks by ``first_run`` and hand them to an executor: a
+``dask.distributed.Client``, a ``concurrent.futures`` pool, or anything with
+``submit(fn, *args, **kwargs)`` returning a future with ``.result()``. Because run ``i``
+depends only on ``(seed, i)``, the concatenated result equals one ``monte_carlo`` (or
+``sweep``) call bit for bit. Every argument is checked here, as the local call checks it,
+before anything is submitted.
 
 Plants, controllers and disturbances pickle (a ``PythonPlant`` only if its callables
 do). Use process pools with the ``spawn`` start method: a forked child inherits a
@@ -11,16 +13,27 @@ dead rayon pool.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
-from typing import Any, Optional
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, Optional, Union
 
 import numpy as np
 
 from . import _args
-from ._montecarlo import MonteCarloResult, monte_carlo
+from ._montecarlo import (
+    MonteCarloResult,
+    SweepResult,
+    _tqdm,
+    check_monte_carlo,
+    monte_carlo,
+    sweep_plan,
+)
 from .exceptions import MismatchError, ParameterError
+from .uncertainty import Uncertainty
 
-__all__ = ["concat", "monte_carlo_distributed"]
+__all__ = ["concat", "monte_carlo_distributed", "sweep_distributed"]
+
+#: How many tasks a study is split into when ``chunk_runs`` is not given.
+DEFAULT_TASKS = 8
 
 
 def concat(parts: Sequence[MonteCarloResult]) -> MonteCarloResult:
@@ -40,6 +53,42 @@ def concat(parts: Sequence[MonteCarloResult]) -> MonteCarloResult:
     return MonteCarloResult(metrics, params, trajectories, first.first_run, first.seed, first.transient)
 
 
+def _chunk_runs(chunk_runs: Optional[int], runs: int, studies: int) -> int:
+    """``chunk_runs`` checked, or by default the runs of all ``studies`` split into
+    ``DEFAULT_TASKS`` tasks (one study is never split coarser than whole)."""
+    if chunk_runs is not None:
+        return _args.integer("chunk_runs", chunk_runs, min=1)
+    return min(runs, max(1, -(-runs * studies // DEFAULT_TASKS)))
+
+
+def _executor(executor: Any) -> Any:
+    if not hasattr(executor, "submit"):
+        raise _args.wrong_type("executor", "an object with a submit(fn, *args, **kwargs) method", executor)
+    return executor
+
+
+def _submit(
+    executor: Any,
+    plant: Any,
+    controller: Any,
+    steps: int,
+    checked: dict[str, Any],
+    chunk_runs: int,
+    kwargs: dict[str, Any],
+) -> list[Any]:
+    """Submits one study, checked by ``check_monte_carlo``, as chunks of ``chunk_runs`` runs by
+    ``first_run``; each chunk records the ``record`` indices it holds. Returns the futures in
+    run order."""
+    runs, first_run, recorded = checked["runs"], checked["first_run"], checked["record"]
+    rest = {k: v for k, v in kwargs.items() if k not in ("first_run", "record")}
+    futures = []
+    for start in range(first_run, first_run + runs, chunk_runs):
+        n = min(chunk_runs, first_run + runs - start)
+        mine = [i for i in recorded if start <= i < start + n]
+        futures.append(executor.submit(monte_carlo, plant, controller, steps, n, first_run=start, record=mine, **rest))
+    return futures
+
+
 def monte_carlo_distributed(
     executor: Any,
     plant: Any,
@@ -51,21 +100,59 @@ def monte_carlo_distributed(
     record: Iterable[int] = (),
     **kwargs: Any,
 ) -> MonteCarloResult:
-    """``monte_carlo(plant, controller, steps, runs, first_run=first_run, **kwargs)``, run as
-    chunks of ``chunk_runs`` runs (default: ``runs`` split in 8) submitted to ``executor``.
+    """``monte_carlo(plant, controller, steps, runs, first_run=first_run, record=record, **kwargs)``,
+    run as chunks of ``chunk_runs`` runs (default: ``runs`` split in 8) submitted to ``executor``.
     ``record`` indices go to the chunk that holds them. Each task uses all the cores of
-    its worker unless ``threads`` is given."""
-    runs = _args.integer("runs", runs, min=1)
-    first_run = _args.u64("first_run", first_run)
-    chunk_runs = max(1, -(-runs // 8)) if chunk_runs is None else _args.integer("chunk_runs", chunk_runs, min=1)
-    if not hasattr(executor, "submit"):
-        raise _args.wrong_type("executor", "an object with a submit(fn, *args, **kwargs) method", executor)
-    recorded = sorted({_args.u64(f"record[{j}]", i) for j, i in enumerate(record)})
-    futures = []
-    for start in range(first_run, first_run + runs, chunk_runs):
-        n = min(chunk_runs, first_run + runs - start)
-        mine = [i for i in recorded if start <= i < start + n]
-        futures.append(
-            executor.submit(monte_carlo, plant, controller, steps, n, first_run=start, record=mine, **kwargs)
-        )
+    its worker unless ``threads`` is given. The arguments are checked first, and a bad one
+    raises what ``monte_carlo`` raises, with nothing submitted."""
+    kwargs = {**kwargs, "first_run": first_run, "record": record}
+    checked = check_monte_carlo(plant, controller, steps, runs, **kwargs)
+    chunk_runs = _chunk_runs(chunk_runs, checked["runs"], 1)
+    futures = _submit(_executor(executor), plant, controller, steps, checked, chunk_runs, kwargs)
     return concat([f.result() for f in futures])
+
+
+def sweep_distributed(
+    executor: Any,
+    plant: Any,
+    controller: Any,
+    grid: Mapping[str, Sequence[Any]],
+    runs: int,
+    steps: int,
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+    progress: bool = False,
+    chunk_runs: Optional[int] = None,
+    **kwargs: Any,
+) -> SweepResult:
+    """``sweep(plant, controller, grid, runs, steps, uncertainty, **kwargs)`` with every grid
+    point's study run as chunks of ``chunk_runs`` runs (default: all the runs split in 8
+    tasks, at most one per grid point) submitted to ``executor``; every chunk is submitted
+    before the first result is awaited. Equal to ``sweep`` bit for bit: the same points,
+    seeds and draws. Every grid point's arguments are checked first, in order, and a bad
+    one raises what ``sweep`` raises, with nothing submitted. ``progress`` shows a tqdm bar
+    here, advanced as the chunks' results arrive (in grid order); ``threads`` and the other
+    ``monte_carlo`` arguments go to every task."""
+    plan = sweep_plan(plant, controller, grid, uncertainty)
+    studies = []
+    for point, ctrl, unc in plan.studies():
+        studies.append((point, ctrl, unc, check_monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs)))
+    chunk_runs = _chunk_runs(chunk_runs, studies[0][3]["runs"], len(studies))
+    executor = _executor(executor)
+    submitted = [
+        _submit(executor, plant, ctrl, steps, checked, chunk_runs, {**kwargs, "uncertainty": unc})
+        for _, ctrl, unc, checked in studies
+    ]
+    bar = _tqdm(len(studies) * studies[0][3]["runs"]) if progress else None
+    results = []
+    try:
+        for futures in submitted:
+            parts = []
+            for f in futures:
+                parts.append(f.result())
+                if bar is not None:
+                    bar.update(parts[-1].runs)
+            results.append(concat(parts))
+    finally:
+        if bar is not None:
+            bar.close()
+    return SweepResult([point for point, *_ in studies], results, plan.uncertain)

@@ -19,7 +19,9 @@ use super::sim::trajectory_dict;
 use super::specs;
 use crate::control::{with_controller, Controller};
 use crate::engine::{DivergenceReason, RunMetrics, Study};
-use crate::montecarlo::{monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl};
+use crate::montecarlo::{
+    check as check_study, monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl,
+};
 use crate::scenario::Scenario;
 
 /// The index of a divergence reason in `DIVERGENCE_REASONS`, -1 for none.
@@ -33,12 +35,14 @@ pub(super) fn reason_code(d: Option<(usize, DivergenceReason)>) -> i8 {
 }
 
 /// A Monte Carlo study; returns a dict of per-run arrays (see `smpc_rs.monte_carlo`,
-/// which checks and converts the arguments and passes them by keyword).
+/// which checks and converts the arguments and passes them by keyword). With
+/// `check_only` it makes every check the study makes, then returns an empty dict
+/// without running a step (how `smpc_rs.distributed` validates before submitting).
 #[pyfunction]
 #[pyo3(signature = (
     *, plant, controller, steps, runs, reference, x0, eta0, disturbance, uncertainty,
     measurement_noise, x0_spread, eta0_spread, seed, first_run, threads, transient,
-    divergence_threshold, record, hf_cutoff, model = None, progress = None
+    divergence_threshold, record, hf_cutoff, model = None, progress = None, check_only = false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn monte_carlo<'py>(
@@ -64,6 +68,7 @@ pub(super) fn monte_carlo<'py>(
     hf_cutoff: f64,
     model: Option<PyRef<'py, PyPlant>>,
     progress: Option<Py<PyAny>>,
+    check_only: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (plant_ref, model_ref) = (&plant, model.as_deref());
     let plant = &plant.inner;
@@ -78,7 +83,7 @@ pub(super) fn monte_carlo<'py>(
     )?;
     let scenario = Scenario {
         steps,
-        reference: reference.signal("reference")?,
+        reference: reference.signal()?,
         disturbance: disturbance.0,
         measurement_noise,
         x0,
@@ -93,6 +98,10 @@ pub(super) fn monte_carlo<'py>(
     };
     let out = with_controller!(&controller.builtin(), ctrl => {
         let study = Study { plant, model, controller: ctrl, scenario: &scenario };
+        if check_only {
+            check_study(&study, first_run, runs, &record, threads)?;
+            return Ok(PyDict::new(py));
+        }
         run_study(py, &study, first_run, runs, &record, threads, progress.as_ref())
     });
     raise_callback_errors(plant_ref, model_ref)?;
