@@ -1,0 +1,96 @@
+//! `montecarlo::check` is what `monte_carlo` checks before it runs: the same error for
+//! every argument it refuses, and `Ok` for a study it runs (the distributed helpers call it
+//! through the bindings before submitting anything).
+
+use smpc_rs::control::{Smpc, SmpcParams};
+use smpc_rs::engine::Study;
+use smpc_rs::montecarlo::{check, monte_carlo, RunControl};
+use smpc_rs::plant::BuiltinPlant;
+use smpc_rs::scenario::Signal;
+use smpc_rs::sim::RunConfig;
+
+fn smpc(lam: Vec<f64>) -> Smpc {
+    Smpc::new(SmpcParams {
+        lam,
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: None,
+        u_max: None,
+    })
+    .unwrap()
+}
+
+#[test]
+fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
+    let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let (good, mismatched) = (smpc(vec![-0.5]), smpc(vec![-0.5, 0.1]));
+    let cfg = RunConfig {
+        steps: 40,
+        reference: Signal::Constant(0.1),
+        disturbance: Signal::Constant(0.0),
+        x0: &[0.0, 0.0],
+        eta0: None,
+        threshold: f64::INFINITY,
+    };
+    let scenario = cfg.scenario(&plant);
+    let study = |ctrl| Study {
+        plant: &plant,
+        model: &plant,
+        controller: ctrl,
+        scenario: &scenario,
+    };
+    // (controller, first_run, runs, record, threads) and the message each must give
+    let refused: [(&Smpc, u64, usize, &[u64], Option<usize>, &str); 6] = [
+        (&good, 0, 0, &[], None, "runs must be an integer >= 1"),
+        (
+            &good,
+            u64::MAX - 3,
+            5,
+            &[],
+            None,
+            "first_run must be such that first_run + runs fits in 64 bits",
+        ),
+        (
+            &good,
+            10,
+            5,
+            &[12, 15],
+            None,
+            "record must be run indices in [first_run, first_run + runs) = [10, 15), got 15",
+        ),
+        (
+            &good,
+            10,
+            5,
+            &[9],
+            None,
+            "record must be run indices in [first_run, first_run + runs) = [10, 15), got 9",
+        ),
+        (
+            &good,
+            0,
+            5,
+            &[],
+            Some(0),
+            "threads must be an integer >= 1 or None (all cores)",
+        ),
+        (&mismatched, 0, 5, &[], None, "lam has length 2"),
+    ];
+    for (ctrl, first_run, runs, record, threads, message) in refused {
+        let s = study(ctrl);
+        let checked = check(&s, first_run, runs, record, threads).unwrap_err();
+        let ran =
+            monte_carlo(&s, first_run, runs, record, threads, &RunControl::default()).unwrap_err();
+        assert_eq!(checked, ran);
+        assert!(checked.to_string().starts_with(message), "{checked}");
+    }
+    let s = study(&good);
+    check(&s, 10, 5, &[10, 14], Some(1)).unwrap();
+    let out = monte_carlo(&s, 10, 5, &[10, 14], Some(1), &RunControl::default()).unwrap();
+    assert_eq!(out.metrics.len(), 5);
+    assert_eq!(
+        out.trajectories.iter().map(|t| t.0).collect::<Vec<_>>(),
+        [10, 14]
+    );
+}
