@@ -53,6 +53,8 @@ def test_readme_python_examples_run(tmp_path, monkeypatch, capsys):
     # Drive your own plant: the 10 deg course change with the rudder at its stops, as printed.
     assert namespace["law"].k == 3000 and abs(namespace["rudder_deg"]).max() <= 35.0 + 1e-12
     assert namespace["settled"] == 70.9 and namespace["course"].max() < 10.01
+    # Studies larger than one machine: a sweep in chunks on a spawned process pool is sr.sweep.
+    assert namespace["same_as_sweep"] is True and len(namespace["spread"].results[0].metrics["rms_error"]) == 500
 
 
 def test_readme_figures_exist_and_are_the_ones_regenerate_writes():
