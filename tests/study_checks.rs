@@ -21,6 +21,36 @@ fn smpc(lam: Vec<f64>) -> Smpc {
     .unwrap()
 }
 
+/// A study's run arguments, and the start of the message refusing them.
+struct Call<'a> {
+    ctrl: &'a Smpc,
+    first_run: u64,
+    runs: usize,
+    record: &'a [u64],
+    threads: Option<usize>,
+    message: &'a str,
+}
+
+impl<'a> Call<'a> {
+    fn new(
+        ctrl: &'a Smpc,
+        first_run: u64,
+        runs: usize,
+        record: &'a [u64],
+        threads: Option<usize>,
+        message: &'a str,
+    ) -> Self {
+        Call {
+            ctrl,
+            first_run,
+            runs,
+            record,
+            threads,
+            message,
+        }
+    }
+}
+
 #[test]
 fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
     let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
@@ -40,10 +70,9 @@ fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
         controller: ctrl,
         scenario: &scenario,
     };
-    // (controller, first_run, runs, record, threads) and the message each must give
-    let refused: [(&Smpc, u64, usize, &[u64], Option<usize>, &str); 6] = [
-        (&good, 0, 0, &[], None, "runs must be an integer >= 1"),
-        (
+    let refused = [
+        Call::new(&good, 0, 0, &[], None, "runs must be an integer >= 1"),
+        Call::new(
             &good,
             u64::MAX - 3,
             5,
@@ -51,7 +80,7 @@ fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
             None,
             "first_run must be such that first_run + runs fits in 64 bits",
         ),
-        (
+        Call::new(
             &good,
             10,
             5,
@@ -59,7 +88,7 @@ fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
             None,
             "record must be run indices in [first_run, first_run + runs) = [10, 15), got 15",
         ),
-        (
+        Call::new(
             &good,
             10,
             5,
@@ -67,7 +96,7 @@ fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
             None,
             "record must be run indices in [first_run, first_run + runs) = [10, 15), got 9",
         ),
-        (
+        Call::new(
             &good,
             0,
             5,
@@ -75,15 +104,22 @@ fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
             Some(0),
             "threads must be an integer >= 1 or None (all cores)",
         ),
-        (&mismatched, 0, 5, &[], None, "lam has length 2"),
+        Call::new(&mismatched, 0, 5, &[], None, "lam has length 2"),
     ];
-    for (ctrl, first_run, runs, record, threads, message) in refused {
-        let s = study(ctrl);
-        let checked = check(&s, first_run, runs, record, threads).unwrap_err();
-        let ran =
-            monte_carlo(&s, first_run, runs, record, threads, &RunControl::default()).unwrap_err();
+    for c in refused {
+        let s = study(c.ctrl);
+        let checked = check(&s, c.first_run, c.runs, c.record, c.threads).unwrap_err();
+        let ran = monte_carlo(
+            &s,
+            c.first_run,
+            c.runs,
+            c.record,
+            c.threads,
+            &RunControl::default(),
+        )
+        .unwrap_err();
         assert_eq!(checked, ran);
-        assert!(checked.to_string().starts_with(message), "{checked}");
+        assert!(checked.to_string().starts_with(c.message), "{checked}");
     }
     let s = study(&good);
     check(&s, 10, 5, &[10, 14], Some(1)).unwrap();
