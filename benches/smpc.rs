@@ -4,6 +4,9 @@
 //! - `bound_law_step_ship`, `bound_law_batch/ship_10000_lanes`: one step of the step API's
 //!   bound law, single and for 10,000 lanes;
 //! - `simulate_ship_2000_steps`: one recorded 2000-step closed loop (`simulate`);
+//! - `simulate_ship_rate_limited_2000_steps`, `simulate_ship_horizon_10_200_steps`: the
+//!   same with the rudder's stops and rate limit, by the one-step law and by the horizon
+//!   law (`N = 10`, 200 steps);
 //! - `batch_lanes_w1`: one batch of `BATCH` lanes of W1 (2000 steps, Gaussian noise);
 //! - `w1_threads_{1,2}`: the whole W1 study (20,000 runs x 2000 steps) through
 //!   `montecarlo::monte_carlo`, on 1 and 2 threads;
@@ -15,7 +18,9 @@
 //! 320 runs instead of 20,000 so the test suite stays fast.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use smpc_rs::control::{BoundLaw, Controller, Observation, Preview, SmpcParams};
+use smpc_rs::control::{
+    BoundLaw, Controller, Observation, Preview, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams,
+};
 use smpc_rs::disturbance::{Disturbance, DisturbanceLanes, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::montecarlo::{monte_carlo, RunControl};
@@ -40,6 +45,27 @@ fn ship_controller() -> Smpc {
         weight: 0.0,
         u_min: None,
         u_max: None,
+    })
+    .unwrap()
+}
+
+/// The law on the ship with a rudder's stops (+-0.6 rad) and rate limit (0.05 rad per
+/// sample), `horizon` steps planned; `Lambda = -0.9`, `gamma = sigma = 0` as S2's
+/// horizon law.
+fn limited_controller(horizon: i64) -> Smpc {
+    Smpc::new(SmpcConfig {
+        u_min: Some(-0.6),
+        u_max: Some(0.6),
+        du_max: Some(0.05),
+        horizon,
+        ..SmpcConfig::from(SmpcParams {
+            lam: vec![-0.9],
+            gamma: 0.0,
+            sigma: 0.0,
+            weight: 0.0,
+            u_min: None,
+            u_max: None,
+        })
     })
     .unwrap()
 }
@@ -139,6 +165,34 @@ fn bench_run(c: &mut Criterion) {
             };
             black_box(simulate(&ship, &ship, &ctrl, &cfg).unwrap())
         })
+    });
+    g.finish();
+}
+
+/// `simulate` of the ship with the rudder's limits: the rate-limited one-step law over
+/// 2000 steps, the horizon law (`N = 10`) over 200.
+fn bench_limited(c: &mut Criterion) {
+    let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let reference = w1_reference();
+    let cfg = |steps| RunConfig {
+        steps,
+        reference: Signal::Samples(&reference),
+        disturbance: Signal::Constant(0.05),
+        x0: &[-0.05, 0.0],
+        eta0: None,
+        threshold: f64::INFINITY,
+    };
+    let mut g = c.benchmark_group("run");
+    g.throughput(Throughput::Elements(STEPS as u64));
+    let limited = limited_controller(1);
+    g.bench_function("simulate_ship_rate_limited_2000_steps", |b| {
+        b.iter(|| black_box(simulate(&ship, &ship, &limited, &cfg(STEPS)).unwrap()))
+    });
+    let steps = STEPS / 10;
+    g.throughput(Throughput::Elements(steps as u64));
+    let planned = SmpcHorizon::selected_by(&limited_controller(10)).unwrap();
+    g.bench_function("simulate_ship_horizon_10_200_steps", |b| {
+        b.iter(|| black_box(simulate(&ship, &ship, &planned, &cfg(steps)).unwrap()))
     });
     g.finish();
 }
@@ -250,6 +304,7 @@ criterion_group!(
     benches,
     bench_step,
     bench_run,
+    bench_limited,
     bench_batch,
     bench_w1,
     bench_sampler

@@ -11,6 +11,7 @@ pub mod qp;
 mod reaching_law;
 pub mod registry;
 mod smpc;
+mod smpc_horizon;
 
 pub use bound::{BoundLaw, LawState, Preview};
 pub use bounds::{Actuator, InputBounds, RateLimits};
@@ -21,9 +22,11 @@ pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};
 #[cfg_attr(not(feature = "python"), allow(unused_imports))]
 pub(crate) use registry::with_controller;
 pub use registry::{
-    BuiltinController, BuiltinLaw, ReachingLawConfig, ReachingLawParams, SmpcConfig, SmpcParams,
+    BuiltinController, BuiltinLaw, ReachingLawConfig, ReachingLawParams, SelectedLaw, SmpcConfig,
+    SmpcParams,
 };
 pub use smpc::{feedback_correction, Smpc, SmpcMemory, GAMMA_RANGE, SIGMA_RANGE};
+pub use smpc_horizon::{SmpcHorizon, SmpcHorizonMemory};
 
 use crate::lanes::Real;
 use crate::plant::Plant;

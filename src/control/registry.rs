@@ -9,18 +9,31 @@
 //! and its [`Controller`] implementation; see that trait's doc),
 //! then add its entry below.
 //!
+//! An entry may end its head with `| Law`: a second controller type that the entry's
+//! parameters can select ([`SelectedLaw`]; `SMPC(horizon=N)` selects [`SmpcHorizon`]).
+//! It has no Python class of its own: `with_controller!` and [`BuiltinLaw`] run it in
+//! place of the entry's type, compiled as an engine instance of its own, so that a law
+//! whose memory and code are large stays out of the other's loop.
+//!
 //! Each controller has two parameter structs: `*Params`, the parameters it had when it
 //! was first released, and `*Config`, all of them (what the type is built from and
 //! reports). A parameter added later goes after the `;` of its entry, with a default:
 //! it joins `*Config` only, and `From<*Params>` fills it with that default, so struct
 //! literals of `*Params` in users' code keep compiling and keep their meaning.
 
-use super::{Controller, ParamValue, ReachingLawSmc, Smpc};
+use super::{Controller, ParamValue, ReachingLawSmc, Smpc, SmpcHorizon};
+
+/// A law that a registered controller's parameters select instead of the controller's
+/// own (an entry's `| Law` in `for_each_controller!`; see the module doc).
+pub trait SelectedLaw<C>: Controller + Sized {
+    /// The law `c`'s parameters select, or `None` when `c` runs as itself.
+    fn selected_by(c: &C) -> Option<Self>;
+}
 
 /// Calls `$callback! { .. }` with the list of every built-in controller. An entry reads
-/// `Variant(CoreType, ParamsType, ConfigType) as PythonName { param: Type = default, ..;
-/// added: Type = default, .. }`; a parameter without a default is required, the ones
-/// after `;` (added since the first release) all have one. Defaults are single tokens
+/// `Variant(CoreType, ParamsType, ConfigType) as PythonName [| SelectedType] { param: Type =
+/// default, ..; added: Type = default, .. }`; a parameter without a default is required,
+/// the ones after `;` (added since the first release) all have one. Defaults are single tokens
 /// (`0.5`, `None`, `1`, or a parenthesised expression).
 macro_rules! for_each_controller {
     ($callback:ident) => {
@@ -29,8 +42,8 @@ macro_rules! for_each_controller {
             /// surface (6), prediction model (7), feedback correction (8)-(9) and the
             /// one-step receding-horizon law (13) (law (14) for `weight = 0`), clipped to
             /// the input bounds and, with `du_max`/`du_min`, to the rate limits; with
-            /// `horizon = N > 1`, the N-step law planned under the limits.
-            Smpc(Smpc, SmpcParams, SmpcConfig) as SMPC {
+            /// `horizon = N > 1`, the N-step law planned under the limits ([`SmpcHorizon`]).
+            Smpc(Smpc, SmpcParams, SmpcConfig) as SMPC | SmpcHorizon {
                 /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6);
                 /// `H(z)` of eq. (3) must be Schur.
                 lam: Vec<f64>,
@@ -94,7 +107,7 @@ pub(crate) use for_each_controller;
 macro_rules! declare_controllers {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident {
+        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)? {
             $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
             $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
@@ -170,14 +183,22 @@ macro_rules! declare_controllers {
             }
         }
 
-        /// A [`BoundLaw`](super::BoundLaw) of any built-in controller (the step API).
+        /// A [`BoundLaw`](super::BoundLaw) of any built-in controller (the step API), or
+        /// of the law its parameters select.
         #[derive(Debug, Clone)]
         pub enum BuiltinLaw {
-            $( $(#[doc = $doc])* $variant(super::BoundLaw<$ty>), )+
+            $(
+                $(#[doc = $doc])* $variant(super::BoundLaw<$ty>),
+                $(
+                    #[doc = concat!("[`", stringify!($alt), "`], as the parameters of a `", stringify!($py), "` select it.")]
+                    $alt(super::BoundLaw<$alt>),
+                )?
+            )+
         }
 
         impl BuiltinLaw {
-            /// `controller` bound to `model` for `lanes` loops (see [`BoundLaw::new`](super::BoundLaw::new)).
+            /// `controller` (or the law its parameters select) bound to `model` for `lanes`
+            /// loops (see [`BoundLaw::new`](super::BoundLaw::new)).
             pub fn new(
                 controller: BuiltinController,
                 model: crate::plant::BuiltinPlant,
@@ -185,6 +206,11 @@ macro_rules! declare_controllers {
             ) -> crate::error::Result<Self> {
                 Ok(match controller {
                     $(BuiltinController::$variant(c) => {
+                        $(
+                            if let Some(law) = <$alt as SelectedLaw<$ty>>::selected_by(&c) {
+                                return Ok(BuiltinLaw::$alt(super::BoundLaw::new(law, model, lanes)?));
+                            }
+                        )?
                         BuiltinLaw::$variant(super::BoundLaw::new(c, model, lanes)?)
                     })+
                 })
@@ -196,18 +222,33 @@ macro_rules! declare_controllers {
         macro_rules! with_law {
             ($law:expr, $l:ident => $body:expr) => {
                 match $law {
-                    $($crate::control::BuiltinLaw::$variant($l) => $body,)+
+                    $(
+                        $crate::control::BuiltinLaw::$variant($l) => $body,
+                        $($crate::control::BuiltinLaw::$alt($l) => $body,)?
+                    )+
                 }
             };
         }
         pub(crate) use with_law;
 
         /// Runs `$body` with `$c` bound to the concrete controller inside `$any` (a
-        /// `&BuiltinController`): the code in `$body` is compiled once per controller.
+        /// `&BuiltinController`), or to the law its parameters select: the code in
+        /// `$body` is compiled once per controller and selected law.
         macro_rules! with_controller {
             ($any:expr, $c:ident => $body:expr) => {
                 match $any {
-                    $($crate::control::BuiltinController::$variant($c) => $body,)+
+                    $($crate::control::BuiltinController::$variant(c) => {
+                        $(
+                            if let Some(law) = <$crate::control::$alt as $crate::control::SelectedLaw<_>>::selected_by(c) {
+                                let $c = &law;
+                                $body
+                            } else
+                        )?
+                        {
+                            let $c = c;
+                            $body
+                        }
+                    })+
                 }
             };
         }

@@ -1,9 +1,9 @@
 //! The paper's sliding-mode predictive controller: prediction model (7), feedback
 //! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
-//! (law (14) when the weight is zero), limited to the box and the rate limits; with a
-//! horizon `N > 1`, the N-step law of [`super::horizon`] (docs/theory.md, Section 11).
+//! (law (14) when the weight is zero), limited to the box and the rate limits. With a
+//! horizon `N > 1` the parameters select the N-step law, [`super::SmpcHorizon`].
 
-use super::horizon::{Horizon, HorizonMemory, MAX_HORIZON};
+use super::horizon::MAX_HORIZON;
 use super::saved_lanes;
 use super::{
     sliding_prediction, Actuator, ControlStep, Controller, InputBounds, Interval, MemoryState,
@@ -21,41 +21,18 @@ pub struct Smpc {
     params: SmpcConfig,
     surface: SlidingSurface,
     actuator: Actuator,
-    /// The N-step law, for `horizon > 1`.
-    horizon: Option<Horizon>,
 }
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`
 /// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), the input `u(k-1)`
-/// when the law needs it (rate limits, a rate weight, a horizon), the previous plan
-/// (horizon law), and the law's factor `k(g)` when the model's gain does not depend on
-/// the state (computed at `k = 0`).
-#[derive(Debug, PartialEq)]
+/// when the law needs it (rate limits, a rate weight), and the law's factor `k(g)` when
+/// the model's gain does not depend on the state (computed at `k = 0`). A few words,
+/// `Copy`: it stays in registers in the engine's loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmpcMemory<V> {
     s_m: Option<V>,
     u_prev: Option<V>,
     law_gain: Option<V>,
-    /// Boxed: the one-step law's memory stays a few words (it lives in registers in the
-    /// engine's loop).
-    horizon: Option<Box<HorizonMemory<V>>>,
-}
-
-impl<V: Clone> Clone for SmpcMemory<V> {
-    fn clone(&self) -> Self {
-        SmpcMemory {
-            s_m: self.s_m.clone(),
-            u_prev: self.u_prev.clone(),
-            law_gain: self.law_gain.clone(),
-            horizon: self.horizon.clone(),
-        }
-    }
-    /// Reuses the plan's buffers (the step API clones a memory every step).
-    fn clone_from(&mut self, source: &Self) {
-        self.s_m.clone_from(&source.s_m);
-        self.u_prev.clone_from(&source.u_prev);
-        self.law_gain.clone_from(&source.law_gain);
-        self.horizon.clone_from(&source.horizon);
-    }
 }
 
 /// `gamma` of (7): the paper asks for (0, 1); a negative `gamma` gives a reaching phase
@@ -66,55 +43,42 @@ pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
 
 /// Saved per lane as `[s_m(k)]` (empty at `k = 0`), followed by `u(k-1)` when the law
-/// keeps it and by the shifted plan (`N` inputs) of the horizon law. The cached factor
-/// `k(g)` is not saved: it is recomputed from the same constant `g` at the next step, to
-/// the same bits.
+/// keeps it. The cached factor `k(g)` is not saved: it is recomputed from the same
+/// constant `g` at the next step, to the same bits.
 impl<V: Real> MemoryState<V> for SmpcMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
-        let plan = self.horizon.as_ref().map_or(&[][..], |h| h.plan());
         let at = |v: &V| v.lane(lane);
-        self.s_m
-            .iter()
-            .chain(self.u_prev.iter())
-            .chain(plan.iter())
-            .map(at)
-            .collect()
+        self.s_m.iter().chain(self.u_prev.iter()).map(at).collect()
     }
     fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
-        let n = saved.first()?.len();
-        if saved.len() != V::WIDTH || saved.iter().any(|s| s.len() != n) {
-            return None;
-        }
-        let plan_len = fresh.horizon.as_ref().map_or(0, |h| h.plan().len());
-        let kept = usize::from(fresh.u_prev.is_some()) + plan_len;
-        let first = match n.checked_sub(kept)? {
-            0 => 0,
-            1 => 1,
-            _ => return None,
-        };
-        let s_m = if first == 1 {
-            Some(saved_lanes(saved, 0)?)
-        } else {
-            None
-        };
+        let (s_m, first) = saved_prediction(saved, usize::from(fresh.u_prev.is_some()))?;
         let u_prev = match fresh.u_prev {
             Some(_) => Some(saved_lanes(saved, first)?),
-            None => None,
-        };
-        let plan_at = first + usize::from(u_prev.is_some());
-        let horizon = match &fresh.horizon {
-            Some(h) => {
-                let plan = (0..plan_len).map(|j| saved_lanes(saved, plan_at + j));
-                Some(Box::new(h.with_plan(plan.collect::<Option<Vec<V>>>()?)?))
-            }
             None => None,
         };
         Some(SmpcMemory {
             s_m,
             u_prev,
             law_gain: None,
-            horizon,
         })
+    }
+}
+
+/// The saved prediction `s_m(k)` of `V::WIDTH` lanes whose numbers are `[s_m(k)]` (absent
+/// at `k = 0`) followed by `kept` more, and the index of the first of those; `None` if
+/// the lanes' numbers cannot be that.
+pub(super) fn saved_prediction<V: Real>(
+    saved: &[Vec<f64>],
+    kept: usize,
+) -> Option<(Option<V>, usize)> {
+    let n = saved.first()?.len();
+    if saved.len() != V::WIDTH || saved.iter().any(|s| s.len() != n) {
+        return None;
+    }
+    match n.checked_sub(kept)? {
+        0 => Some((None, 0)),
+        1 => Some((Some(saved_lanes(saved, 0)?), 1)),
+        _ => None,
     }
 }
 
@@ -155,28 +119,9 @@ impl Smpc {
             params.du_max,
             params.u_prev0,
         )?;
-        let surface = SlidingSurface::new(params.lam.clone())?;
-        let bounds = actuator.bounds();
-        let rate = actuator.rate();
-        let horizon = (params.horizon > 1).then(|| {
-            Horizon::new(
-                params.horizon as usize,
-                &surface,
-                params.gamma,
-                params.sigma,
-                params.weight,
-                params.rate_weight,
-                (
-                    bounds.lower().unwrap_or(f64::NEG_INFINITY),
-                    bounds.upper().unwrap_or(f64::INFINITY),
-                ),
-                rate.map_or((f64::NEG_INFINITY, f64::INFINITY), |r| (r.down(), r.up())),
-            )
-        });
         Ok(Smpc {
             actuator,
-            surface,
-            horizon,
+            surface: SlidingSurface::new(params.lam.clone())?,
             params,
         })
     }
@@ -201,7 +146,8 @@ impl Smpc {
     pub fn weight(&self) -> f64 {
         self.params.weight
     }
-    /// The number of steps planned (1: the paper's law).
+    /// The number of steps planned (1: the paper's law, which this type runs; more: the
+    /// parameters select [`SmpcHorizon`](super::SmpcHorizon)).
     pub fn horizon(&self) -> usize {
         self.params.horizon as usize
     }
@@ -255,6 +201,13 @@ impl Smpc {
         }
     }
 
+    /// `known + gamma s`: the part of the prediction (7) and of `h` (9) that does not
+    /// depend on `s_bar` or `u`.
+    #[inline(always)]
+    pub(super) fn reaching<V: Real>(&self, s: V, known: V) -> V {
+        s.mul_add(V::splat(self.params.gamma), known)
+    }
+
     /// The minimiser of `J_1 = (h + g u)^2 + lambda u^2 + rho (u - u(k-1))^2` ((12') for
     /// `N = 1`), `u = (rho u(k-1) - g h) / (g^2 + lambda + rho)`, over the input's limits.
     #[inline(always)]
@@ -268,24 +221,34 @@ impl Smpc {
 /// Feedback correction `s_bar(k) = s(k) - s_m(k)` (8)-(9); 0 before the first prediction.
 #[inline(always)]
 pub fn feedback_correction<V: Real>(memory: &SmpcMemory<V>, s: V) -> V {
-    memory.s_m.map_or(V::splat(0.0), |s_m| s - s_m)
+    correction(memory.s_m, s)
+}
+
+/// `s(k) - s_m(k)`, 0 without a prediction (see [`feedback_correction`]).
+#[inline(always)]
+pub(super) fn correction<V: Real>(s_m: Option<V>, s: V) -> V {
+    s_m.map_or(V::splat(0.0), |s_m| s - s_m)
 }
 
 impl Controller for Smpc {
     type Memory<V: Real> = SmpcMemory<V>;
 
+    /// # Panics
+    ///
+    /// With `horizon > 1`: those parameters select the N-step law, which runs as
+    /// [`SmpcHorizon`](super::SmpcHorizon) (`SmpcHorizon::selected_by(&smpc)`; Python and
+    /// the engine's dispatch do this).
     fn memory<V: Real>(&self) -> SmpcMemory<V> {
-        let keeps_previous = self.actuator.rate().is_some()
-            || self.params.rate_weight > 0.0
-            || self.horizon.is_some();
+        assert!(
+            self.params.horizon == 1,
+            "Smpc runs the one-step law: horizon = {} runs as SmpcHorizon::selected_by(&smpc)",
+            self.params.horizon
+        );
+        let keeps_previous = self.actuator.rate().is_some() || self.params.rate_weight > 0.0;
         SmpcMemory {
             s_m: None,
             u_prev: keeps_previous.then(|| V::splat(self.params.u_prev0)),
             law_gain: None,
-            horizon: self
-                .horizon
-                .as_ref()
-                .map(|h| Box::new(h.memory(self.params.u_prev0))),
         }
     }
 
@@ -302,8 +265,7 @@ impl Controller for Smpc {
     ) -> ControlStep<V> {
         let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs); // (4), (6)
         let s_bar = feedback_correction(memory, s);
-        // known + gamma s: the part of (7) and of h that does not depend on s_bar or u.
-        let reaching = s.mul_add(V::splat(self.params.gamma), known);
+        let reaching = self.reaching(s, known);
         let u = match memory.u_prev {
             // The paper's law (13), (14) clipped to the box: no limit needs u(k-1).
             None => {
@@ -311,21 +273,14 @@ impl Controller for Smpc {
                 let law_gain = self.cached_law_gain(model, memory, g);
                 self.receding_horizon_law(h, law_gain, None)
             }
+            // The limited laws: the rate interval, or the rate weight, needs u(k-1).
             Some(u_prev) => {
-                let u = match (&self.horizon, &mut memory.horizon) {
-                    (Some(horizon), Some(plan)) => {
-                        let planned = horizon.step(model, obs, s, s_bar, u_prev, plan); // (12')
-                        self.actuator.limit(planned, Some(u_prev))
-                    }
-                    _ => {
-                        let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
-                        if self.params.rate_weight > 0.0 {
-                            self.rate_weighted_law(h, g, u_prev)
-                        } else {
-                            let law_gain = self.cached_law_gain(model, memory, g);
-                            self.receding_horizon_law(h, law_gain, Some(u_prev))
-                        }
-                    }
+                let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
+                let u = if self.params.rate_weight > 0.0 {
+                    self.rate_weighted_law(h, g, u_prev)
+                } else {
+                    let law_gain = self.cached_law_gain(model, memory, g);
+                    self.receding_horizon_law(h, law_gain, Some(u_prev))
                 };
                 memory.u_prev = Some(u);
                 u

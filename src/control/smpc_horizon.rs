@@ -1,0 +1,144 @@
+//! SMPC with a horizon `N > 1` (docs/theory.md, Section 11): the paper's surface (6),
+//! prediction (7) and feedback correction (8)-(9), with the N-step plan of
+//! [`super::horizon`] under the box and the rate limits in place of the one-step law
+//! (13). `SMPC(horizon=N)` selects it ([`SelectedLaw`]): a controller of its own, so the
+//! engine compiles it apart from the one-step law, whose loop keeps its few words of
+//! memory in registers.
+
+use super::horizon::{Horizon, HorizonMemory};
+use super::registry::SelectedLaw;
+use super::saved_lanes;
+use super::smpc::{correction, saved_prediction};
+use super::{
+    sliding_prediction, ControlStep, Controller, MemoryState, Observation, SlidingPrediction, Smpc,
+};
+use crate::lanes::Real;
+use crate::plant::Plant;
+use crate::surface::SlidingSurface;
+
+/// The N-step SMPC law of an [`Smpc`] whose `horizon` is `N > 1`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SmpcHorizon {
+    smpc: Smpc,
+    horizon: Horizon,
+}
+
+/// What the N-step law remembers between steps: the prediction `s_m(k)` made at `k - 1`
+/// (none at `k = 0`), the input `u(k-1)` and the previous plan, shifted.
+#[derive(Debug, PartialEq)]
+pub struct SmpcHorizonMemory<V> {
+    s_m: Option<V>,
+    u_prev: V,
+    plan: HorizonMemory<V>,
+}
+
+impl<V: Clone> Clone for SmpcHorizonMemory<V> {
+    fn clone(&self) -> Self {
+        SmpcHorizonMemory {
+            s_m: self.s_m.clone(),
+            u_prev: self.u_prev.clone(),
+            plan: self.plan.clone(),
+        }
+    }
+    /// Reuses the plan's buffers (the step API clones a memory every step).
+    fn clone_from(&mut self, source: &Self) {
+        self.s_m.clone_from(&source.s_m);
+        self.u_prev.clone_from(&source.u_prev);
+        self.plan.clone_from(&source.plan);
+    }
+}
+
+/// Saved per lane as `[s_m(k)]` (empty at `k = 0`), `u(k-1)` and the shifted plan (`N`
+/// inputs): the one-step law's layout with the plan after it.
+impl<V: Real> MemoryState<V> for SmpcHorizonMemory<V> {
+    fn save(&self, lane: usize) -> Vec<f64> {
+        let at = |v: &V| v.lane(lane);
+        let u_prev = std::iter::once(&self.u_prev);
+        let plan = self.plan.plan().iter();
+        self.s_m.iter().chain(u_prev).chain(plan).map(at).collect()
+    }
+    fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
+        let plan_len = fresh.plan.plan().len();
+        let (s_m, first) = saved_prediction(saved, 1 + plan_len)?;
+        let plan = (0..plan_len).map(|j| saved_lanes(saved, first + 1 + j));
+        Some(SmpcHorizonMemory {
+            s_m,
+            u_prev: saved_lanes(saved, first)?,
+            plan: fresh.plan.with_plan(plan.collect::<Option<Vec<V>>>()?)?,
+        })
+    }
+}
+
+impl SmpcHorizon {
+    /// The controller it plans for (its parameters, surface and limits).
+    pub fn smpc(&self) -> &Smpc {
+        &self.smpc
+    }
+}
+
+/// `horizon > 1` selects the N-step law.
+impl SelectedLaw<Smpc> for SmpcHorizon {
+    fn selected_by(smpc: &Smpc) -> Option<Self> {
+        let p = smpc.params();
+        if p.horizon <= 1 {
+            return None;
+        }
+        let actuator = smpc.actuator();
+        let (bounds, rate) = (actuator.bounds(), actuator.rate());
+        let horizon = Horizon::new(
+            smpc.horizon(),
+            smpc.surface(),
+            p.gamma,
+            p.sigma,
+            p.weight,
+            p.rate_weight,
+            (
+                bounds.lower().unwrap_or(f64::NEG_INFINITY),
+                bounds.upper().unwrap_or(f64::INFINITY),
+            ),
+            rate.map_or((f64::NEG_INFINITY, f64::INFINITY), |r| (r.down(), r.up())),
+        );
+        Some(SmpcHorizon {
+            smpc: smpc.clone(),
+            horizon,
+        })
+    }
+}
+
+impl Controller for SmpcHorizon {
+    type Memory<V: Real> = SmpcHorizonMemory<V>;
+
+    fn memory<V: Real>(&self) -> SmpcHorizonMemory<V> {
+        let u_prev0 = self.smpc.params().u_prev0;
+        SmpcHorizonMemory {
+            s_m: None,
+            u_prev: V::splat(u_prev0),
+            plan: self.horizon.memory(u_prev0),
+        }
+    }
+
+    fn surface(&self) -> &SlidingSurface {
+        self.smpc.surface()
+    }
+
+    #[inline(always)]
+    fn step<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        memory: &mut SmpcHorizonMemory<V>,
+        obs: &Observation<V>,
+    ) -> ControlStep<V> {
+        let SlidingPrediction { s, known, g } = sliding_prediction(self.smpc.surface(), model, obs); // (4), (6)
+        let s_bar = correction(memory.s_m, s); // (8)-(9)
+        let reaching = self.smpc.reaching(s, known);
+        let u_prev = memory.u_prev;
+        let planned = self
+            .horizon
+            .step(model, obs, s, s_bar, u_prev, &mut memory.plan); // (12')
+        let u = self.smpc.actuator().limit(planned, Some(u_prev));
+        memory.u_prev = u;
+        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+        memory.s_m = Some(g.mul_add(u, reaching));
+        ControlStep { u, s, s_bar, g }
+    }
+}
