@@ -114,6 +114,9 @@ struct LaneWork {
     hi: Vec<f64>,
     v: Vec<f64>,
     v_old: Vec<f64>,
+    /// The plan to improve is the previous step's shifted (the step's first solve): the
+    /// QP tries the previous plan's working set first ([`BoxRateQp::solve_shifted`]).
+    shifted: bool,
     qp: QpWorkspace,
 }
 
@@ -201,10 +204,11 @@ impl Horizon {
         let sc = &mut memory.scratch;
         sc.resize(n, r, m, V::WIDTH);
         sc.pending.fill(true);
-        for _ in 0..solves {
+        for solve in 0..solves {
             self.rollout(model, obs, s, s_bar, &memory.plan, sc);
             LANE_WORK.with_borrow_mut(|work| {
                 work.resize(n, r + m);
+                work.shifted = solve == 0;
                 for lane in 0..V::WIDTH {
                     if sc.pending[lane] {
                         let up = u_prev.lane(lane);
@@ -366,7 +370,11 @@ impl Horizon {
             up: self.up,
             u_prev,
         };
-        let status = qp.solve(&mut w.v, &mut w.qp);
+        let status = if w.shifted {
+            qp.solve_shifted(&mut w.v, &mut w.qp)
+        } else {
+            qp.solve(&mut w.v, &mut w.qp)
+        };
         let (mut moved, mut size) = (0.0f64, 0.0f64);
         for (j, p) in plan.iter_mut().enumerate() {
             moved = moved.max((w.v[j] - w.v_old[j]).abs());

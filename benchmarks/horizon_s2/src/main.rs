@@ -1,0 +1,63 @@
+//! Scenario S2's horizon law (the paper's ship at ts = 1 s, a 0.2 rad course change,
+//! d = 0.05, rudder +-35 deg and +-2.32 deg/s, 1200 s; `smpc_rs.constrained.HORIZON_LAW`:
+//! Lambda = -0.9, gamma = sigma = 0, N = 25) through `smpc_rs::simulate`, for instruction
+//! counts (`valgrind --tool=callgrind target/release/horizon_s2 1`) and native timing
+//! (`cargo run --release -- 21`: the median of 21 runs). Prints the time per step and a
+//! checksum of the inputs (the same bits before and after a change that keeps them).
+//!
+//! `cargo run --release -- REPS [N]` (defaults 21, 25).
+
+use std::time::Instant;
+
+use smpc_rs::control::SmpcConfig;
+use smpc_rs::{simulate, BuiltinPlant, RunConfig, Signal, Smpc};
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let reps: usize = args.next().map_or(21, |a| a.parse().expect("REPS"));
+    let n: i64 = args.next().map_or(25, |a| a.parse().expect("N"));
+    let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).expect("ship");
+    let (rudder, rate) = (35f64.to_radians(), 2.32f64.to_radians());
+    let law = Smpc::new(SmpcConfig {
+        lam: vec![-0.9],
+        gamma: 0.0,
+        sigma: 0.0,
+        weight: 0.0,
+        u_min: Some(-rudder),
+        u_max: Some(rudder),
+        du_max: Some(rate),
+        du_min: None,
+        u_prev0: 0.0,
+        horizon: n,
+        rate_weight: 0.0,
+    })
+    .expect("law");
+    let steps = 1200;
+    let cfg = RunConfig {
+        steps,
+        reference: Signal::Constant(0.2),
+        disturbance: Signal::Constant(0.05),
+        x0: &[0.0, 0.0],
+        eta0: None,
+        threshold: f64::INFINITY,
+    };
+    let mut times = Vec::with_capacity(reps);
+    let mut run = None;
+    for _ in 0..reps {
+        let t = Instant::now();
+        run = Some(simulate(&ship, &ship, &law, &cfg).expect("run"));
+        times.push(t.elapsed().as_secs_f64());
+    }
+    let run = run.expect("reps >= 1");
+    times.sort_by(f64::total_cmp);
+    let checksum = run
+        .u
+        .iter()
+        .fold(0u64, |h, u| h.rotate_left(5) ^ u.to_bits());
+    let iae: f64 = run.y.iter().map(|y| (y - 0.2).abs()).sum();
+    println!(
+        "N = {n}: median {:.2} us/step, min {:.2} (of {reps}); IAE {iae:.6}; u checksum {checksum:016x}",
+        times[reps / 2] / steps as f64 * 1e6,
+        times[0] / steps as f64 * 1e6,
+    );
+}
