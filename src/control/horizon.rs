@@ -284,13 +284,14 @@ impl Horizon {
     fn linearise<V: Real, M: Plant<V>>(&self, model: &M, v: V, at: usize, sc: &mut Rollout<V>) {
         let (r, m) = (sc.x.len(), sc.eta.len());
         let nz = r + m;
+        sc.x_pert.copy_from_slice(&sc.x);
+        sc.eta_pert.copy_from_slice(&sc.eta);
         for c in 0..nz {
             let base = if c < r { sc.x[c] } else { sc.eta[c - r] };
             let delta = base.abs().max(V::splat(1.0)) * FD_STEP;
             let (plus, minus) = (base + delta, base - delta);
+            // The state with entry c at `value` (put back to `base` after both evaluations).
             let mut eval = |value: V, p_out: &mut Vec<V>| {
-                sc.x_pert.copy_from_slice(&sc.x);
-                sc.eta_pert.copy_from_slice(&sc.eta);
                 if c < r {
                     sc.x_pert[c] = value;
                 } else {
@@ -303,6 +304,11 @@ impl Horizon {
             let mut p_plus = std::mem::take(&mut sc.p_plus);
             let mut p_minus = std::mem::take(&mut sc.p_minus);
             let (fp, fm) = (eval(plus, &mut p_plus), eval(minus, &mut p_minus));
+            if c < r {
+                sc.x_pert[c] = base;
+            } else {
+                sc.eta_pert[c - r] = base;
+            }
             let width = plus - minus;
             sc.jacobian[at + c] = (fp - fm) / width;
             for e in 0..m {

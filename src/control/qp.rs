@@ -64,7 +64,11 @@ pub struct QpWorkspace {
     rate_kept: Vec<Side>,
     /// The working set's blocks: first and last input, free block index or `usize::MAX`.
     blocks: Vec<(usize, usize, usize)>,
+    /// The free blocks' first and last inputs, left to right.
+    free: Vec<(usize, usize)>,
     w: Vec<f64>,
+    /// `H w`.
+    hw: Vec<f64>,
     vhat: Vec<f64>,
     step: Vec<f64>,
     reduced: Vec<f64>,
@@ -88,7 +92,14 @@ impl QpWorkspace {
             v.resize(n, Side::Free);
         }
         self.blocks.reserve(n);
-        for v in [&mut self.w, &mut self.vhat, &mut self.step, &mut self.rhs] {
+        self.free.reserve(n);
+        for v in [
+            &mut self.w,
+            &mut self.hw,
+            &mut self.vhat,
+            &mut self.step,
+            &mut self.rhs,
+        ] {
             v.resize(n, 0.0);
         }
         self.reduced.resize(n * n, 0.0);
@@ -338,37 +349,41 @@ impl BoxRateQp<'_> {
     fn working_set_minimiser(&self, ws: &mut QpWorkspace) -> bool {
         let n = self.n();
         let m = self.blocks(ws);
-        // reduced[a][b] = sum of H over rows of free block a and columns of free block b,
-        // rhs[a] = -sum of (H w + q) over the rows of a (lower triangle, then mirrored).
-        ws.reduced[..m * m].fill(0.0);
-        ws.rhs[..m].fill(0.0);
-        for &(s, e, a) in &ws.blocks {
-            if a == usize::MAX {
-                continue;
+        // H w over the inputs where w is not zero (pinned values, offsets inside blocks;
+        // H is symmetric, so its rows serve as columns).
+        ws.hw.fill(0.0);
+        for (k, &wk) in ws.w.iter().enumerate() {
+            if wk != 0.0 {
+                for (o, x) in ws.hw.iter_mut().zip(&self.h[k * n..(k + 1) * n]) {
+                    *o += wk * x;
+                }
             }
+        }
+        // reduced[a][b] (b <= a) = sum of H over rows of free block a and columns of free
+        // block b, rhs[a] = -sum of (H w + q) over the rows of a.
+        ws.free.clear();
+        ws.free.extend(
+            ws.blocks
+                .iter()
+                .filter(|b| b.2 != usize::MAX)
+                .map(|&(s, e, _)| (s, e)),
+        );
+        for (a, &(s, e)) in ws.free.iter().enumerate() {
+            let out = &mut ws.reduced[a * m..a * m + a + 1];
+            out.fill(0.0);
+            let mut rhs = 0.0;
             for i in s..=e {
                 let row = &self.h[i * n..(i + 1) * n];
-                ws.rhs[a] -= self.q[i] + dot(row, &ws.w[..n]);
-                let out = &mut ws.reduced[a * m..a * m + a + 1];
-                for &(sb, eb, b) in &ws.blocks {
-                    if b == usize::MAX {
-                        continue;
-                    }
-                    if b > a {
-                        break; // free blocks are numbered left to right
-                    }
-                    out[b] += if sb == eb {
+                rhs -= self.q[i] + ws.hw[i];
+                for (o, &(sb, eb)) in out.iter_mut().zip(&ws.free) {
+                    *o += if sb == eb {
                         row[sb]
                     } else {
                         sum(&row[sb..=eb])
                     };
                 }
             }
-        }
-        for a in 0..m {
-            for b in 0..a {
-                ws.reduced[b * m + a] = ws.reduced[a * m + b];
-            }
+            ws.rhs[a] = rhs;
         }
         if !cholesky_solve(&mut ws.reduced[..m * m], &mut ws.rhs[..m], m) {
             return false;
@@ -463,29 +478,26 @@ impl BoxRateQp<'_> {
 }
 
 /// Solves `M x = b` in place (`b` becomes `x`) for symmetric positive definite `M`
-/// (row-major `m x m`, overwritten by its Cholesky factor); `false` if a pivot is not
-/// positive to rounding.
+/// (row-major `m x m`; only its lower triangle is read, and overwritten by the Cholesky
+/// factor `L`); `false` if a pivot is not positive to rounding.
 #[inline(always)]
 fn cholesky_solve(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
     let scale = (0..m).fold(0.0f64, |s, i| s.max(a[i * m + i]));
     for j in 0..m {
-        let (done, rest) = a.split_at_mut(j * m);
-        let row_j = &mut rest[..m];
+        // Column j of L: L_jj from row j, then L_ij = (M_ij - L_i. L_j.) / L_jj for the
+        // rows below (independent dot products over two contiguous rows each).
+        let (upper, lower) = a.split_at_mut((j + 1) * m);
+        let row_j = &mut upper[j * m..j * m + j + 1];
         let d = row_j[j] - dot(&row_j[..j], &row_j[..j]);
         if d.is_nan() || d <= 1e-14 * scale {
             return false;
         }
         let d = d.sqrt();
         row_j[j] = d;
-        // Column j of the factor, stored in row j's upper part (the matrix is symmetric:
-        // a[j][i] = a[i][j] for i > j before the update), so each dot product runs over
-        // two contiguous rows of the factor.
-        let _ = done;
-        for i in j + 1..m {
-            let (upper, lower) = a.split_at_mut(i * m);
-            let row_j = &upper[j * m..j * m + m];
-            let row_i = &mut lower[..m];
-            row_i[j] = (row_i[j] - dot(&row_i[..j], &row_j[..j])) / d;
+        let inv = 1.0 / d;
+        let row_j = &row_j[..j];
+        for row_i in lower.chunks_exact_mut(m) {
+            row_i[j] = (row_i[j] - dot(&row_i[..j], row_j)) * inv;
         }
     }
     for i in 0..m {
