@@ -286,36 +286,51 @@ impl Horizon {
         let nz = r + m;
         sc.x_pert.copy_from_slice(&sc.x);
         sc.eta_pert.copy_from_slice(&sc.eta);
+        let mut p_plus = std::mem::take(&mut sc.p_plus);
+        let mut p_minus = std::mem::take(&mut sc.p_minus);
         for c in 0..nz {
             let base = if c < r { sc.x[c] } else { sc.eta[c - r] };
             let delta = base.abs().max(V::splat(1.0)) * FD_STEP;
             let (plus, minus) = (base + delta, base - delta);
-            // The state with entry c at `value` (put back to `base` after both evaluations).
-            let mut eval = |value: V, p_out: &mut Vec<V>| {
-                if c < r {
-                    sc.x_pert[c] = value;
-                } else {
-                    sc.eta_pert[c - r] = value;
-                }
-                model.internal(&sc.x_pert, &sc.eta_pert, p_out);
-                let (f, g) = model.drift_gain(&sc.x_pert, &sc.eta_pert);
-                g.mul_add(v, f)
-            };
-            let mut p_plus = std::mem::take(&mut sc.p_plus);
-            let mut p_minus = std::mem::take(&mut sc.p_minus);
-            let (fp, fm) = (eval(plus, &mut p_plus), eval(minus, &mut p_minus));
-            if c < r {
-                sc.x_pert[c] = base;
-            } else {
-                sc.eta_pert[c - r] = base;
-            }
+            let fp = Self::perturbed(model, v, c, plus, sc, &mut p_plus);
+            let fm = Self::perturbed(model, v, c, minus, sc, &mut p_minus);
+            Self::perturbed_entry(c, sc, base);
             let width = plus - minus;
             sc.jacobian[at + c] = (fp - fm) / width;
             for e in 0..m {
                 sc.jacobian[at + (1 + e) * nz + c] = (p_plus[e] - p_minus[e]) / width;
             }
-            sc.p_plus = p_plus;
-            sc.p_minus = p_minus;
+        }
+        sc.p_plus = p_plus;
+        sc.p_minus = p_minus;
+    }
+
+    /// `f + g v` (and `p` into `p_out`) at the perturbed state with entry `c` set to
+    /// `value` (a method rather than a closure: closures do not inherit the caller's CPU
+    /// features, and `mul_add` would become a library call).
+    #[inline(always)]
+    fn perturbed<V: Real, M: Plant<V>>(
+        model: &M,
+        v: V,
+        c: usize,
+        value: V,
+        sc: &mut Rollout<V>,
+        p_out: &mut [V],
+    ) -> V {
+        Self::perturbed_entry(c, sc, value);
+        model.internal(&sc.x_pert, &sc.eta_pert, p_out);
+        let (f, g) = model.drift_gain(&sc.x_pert, &sc.eta_pert);
+        g.mul_add(v, f)
+    }
+
+    /// Sets entry `c` of the perturbed state `(x, eta)`.
+    #[inline(always)]
+    fn perturbed_entry<V: Real>(c: usize, sc: &mut Rollout<V>, value: V) {
+        let r = sc.x_pert.len();
+        if c < r {
+            sc.x_pert[c] = value;
+        } else {
+            sc.eta_pert[c - r] = value;
         }
     }
 
