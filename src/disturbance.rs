@@ -102,10 +102,11 @@ impl Process {
             }
             Process::Uniform { low, high } => {
                 check(fin(*low), "Uniform.low", "a finite number", *low)?;
+                // The width `high - low` scales every draw: it must be a double too.
                 check(
-                    fin(*high) && high >= low,
+                    fin(*high) && high >= low && fin(high - low),
                     "Uniform.high",
-                    &format!("finite and >= low = {low}"),
+                    &format!("finite, >= low = {low} and with high - low finite"),
                     *high,
                 )
             }
@@ -127,7 +128,21 @@ impl Process {
                     *period,
                 )?;
                 let p = phase.unwrap_or(0.0);
-                check(fin(p), "Sine.phase", "a finite number or None", p)
+                check(fin(p), "Sine.phase", "a finite number or None", p)?;
+                // The sine's argument, computed as `sample` does, must stay finite up to
+                // the last step (it grows with k; a drawn phase is below 2 pi).
+                let tau = std::f64::consts::TAU;
+                let last = steps.saturating_sub(1) as f64;
+                check(
+                    fin(tau * last / period + phase.unwrap_or(tau).max(0.0)),
+                    "Sine.period",
+                    &format!(
+                        "long enough that 2 pi k / period + phase is finite for every step \
+                         (k up to {last}: a period of at least about {:.1e} steps)",
+                        tau * last / f64::MAX
+                    ),
+                    *period,
+                )
             }
             Process::RandomWalk { step_std, bound } => {
                 check(

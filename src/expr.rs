@@ -354,6 +354,15 @@ fn lex(name: &str, source: &str) -> Result<Vec<(Token, usize)>> {
             let value = text
                 .parse::<f64>()
                 .map_err(|_| err(start, format!("malformed number {text:?}")))?;
+            if value.is_infinite() {
+                return Err(err(
+                    start,
+                    format!(
+                        "the number {text} is too large for a double (at most {:e})",
+                        f64::MAX
+                    ),
+                ));
+            }
             out.push((Token::Num(value), start));
         } else if c.is_alphabetic() || c == '_' {
             let start = i;
@@ -819,6 +828,12 @@ mod tests {
         assert!(err("x1 x2").contains("at position 3: expected an operator, found name \"x2\""));
         assert!(err("x1 $ 2").contains("at position 3: unexpected character '$'"));
         assert!(err("x1)").contains("unexpected ')' after a complete expression"));
+        // A literal beyond the doubles is refused, not read as inf (a tiny one is 0, as in numpy).
+        assert!(err("x1 * 1e99999").contains(
+            "at position 5: the number 1e99999 is too large for a double (at most 1.7976931348623157e308)"
+        ));
+        assert!(err("2e308").contains("the number 2e308 is too large"));
+        assert_eq!(eval("1e308 + 1e-99999"), 1e308);
         let deep = "1+(".repeat(40) + "1" + &")".repeat(40);
         assert!(err(&deep).contains("nests too deeply"));
         // no input can overflow the parser's stack

@@ -58,7 +58,8 @@ macro_rules! with_metrics {
             du_sign_changes,
             /// RMS of `u(k) - u(k-1)` inside the window.
             rms_du,
-            /// Share of `u`'s energy in the window above the high-frequency cutoff.
+            /// Share of `u`'s energy in the window above the high-frequency cutoff (0 when
+            /// `u` is 0 throughout the window).
             hf_share,
         }
     };
@@ -144,6 +145,9 @@ macro_rules! metrics_acc {
 
 metrics_acc! {
     sum_e2,
+    /// `sum (e 2^-600)^2`: the squares of errors too large to square (`|e| > 1.3e154`),
+    /// read only where `sum_e2` overflowed.
+    sum_e2_scaled,
     max_e,
     max_s,
     sum_u2,
@@ -186,6 +190,8 @@ impl<V: Real> MetricsAcc<V> {
         self.max_u = self.max_u.max(u.abs());
         if k >= self.transient {
             self.sum_e2 = e.mul_add(e, self.sum_e2);
+            let e_scaled = e * SCALE_DOWN;
+            self.sum_e2_scaled = e_scaled.mul_add(e_scaled, self.sum_e2_scaled);
             self.max_e = self.max_e.max(e.abs());
             self.max_s = self.max_s.max(s.abs());
             self.sum_u2 = u.mul_add(u, self.sum_u2);
@@ -224,7 +230,7 @@ impl<V: Real> MetricsAcc<V> {
         let n = (steps - self.transient) as f64;
         let pairs = (n - 1.0).max(1.0);
         MetricValues {
-            rms_error: (self.sum_e2 / n).sqrt(),
+            rms_error: rms(self.sum_e2, self.sum_e2_scaled, n),
             max_abs_error: self.max_e,
             max_abs_s: self.max_s,
             tv_u: self.tv_u,
@@ -233,9 +239,40 @@ impl<V: Real> MetricsAcc<V> {
             max_abs_eta: self.max_eta,
             du_sign_changes: self.sign_changes,
             rms_du: (self.sum_du2 / pairs).sqrt(),
-            hf_share: self.sum_hp2 / self.sum_u2,
+            hf_share: share(self.sum_hp2, self.sum_u2),
         }
     }
+}
+
+/// `2^-600` and `2^600`: an error `e` with `|e| <= f64::MAX` squares to at most `2^848`
+/// once scaled down, and an RMS of the scaled errors scales back up exactly.
+const SCALE_DOWN: f64 = f64::from_bits((1023 - 600) << 52);
+const SCALE_UP: f64 = f64::from_bits((1023 + 600) << 52);
+
+/// The RMS `sqrt(sum_sq / n)`, lane by lane; where the sum of squares overflowed (finite
+/// errors above `sqrt(f64::MAX) = 1.3e154`), from the scaled sum `sum_sq_scaled`
+/// instead, so that a finite RMS is finite. Elsewhere the plain sum's bits.
+fn rms<V: Real>(sum_sq: V, sum_sq_scaled: V, n: f64) -> V {
+    let mut out = (sum_sq / n).sqrt();
+    for l in 0..V::WIDTH {
+        if sum_sq.lane(l) == f64::INFINITY {
+            out.set_lane(l, (sum_sq_scaled.lane(l) / n).sqrt() * SCALE_UP);
+        }
+    }
+    out
+}
+
+/// `part / whole` lane by lane, 0 where `whole` is 0: an input that is 0 throughout the
+/// window has no energy, so none of it is high-frequency (0/0 would poison the means of
+/// a study's summary).
+fn share<V: Real>(part: V, whole: V) -> V {
+    let mut out = part / whole;
+    for l in 0..V::WIDTH {
+        if whole.lane(l) == 0.0 {
+            out.set_lane(l, 0.0);
+        }
+    }
+    out
 }
 
 /// How the step loop takes in its metrics: step by step ([`MetricsAcc`]: a single run,
@@ -275,7 +312,7 @@ pub const BLOCK: usize = 8;
 pub const GROUP: usize = 8;
 
 /// The metrics of a batch of `L` runs, taken in [`BLOCK`] steps at a time and `W` lanes
-/// (one vector register) at a time: over a block, one lane group's 14 accumulators stay
+/// (one vector register) at a time: over a block, one lane group's 15 accumulators stay
 /// in registers. Taken in step by step, every accumulator of every lane is loaded and
 /// stored every step, since the batch loop has no registers left for them. Lane by lane
 /// the same operations in the same order as [`MetricsAcc::update`], so the same bits.
@@ -446,5 +483,74 @@ mod tests {
             blocked_equals_per_lane::<3, 2>(steps, transient);
             blocked_equals_per_lane::<1, 8>(steps, transient);
         }
+    }
+
+    /// The metrics of a run given by its errors and inputs (`s = 0`, no `eta`).
+    fn metrics_of(e: &[f64], u: &[f64], transient: usize) -> MetricValues<f64> {
+        let mut acc = MetricsAcc::<f64>::new(transient, 0.25);
+        for (k, (&e, &u)) in e.iter().zip(u).enumerate() {
+            acc.update(k, e, 0.0, u, &[]);
+        }
+        acc.finish(e.len())
+    }
+
+    #[test]
+    fn rms_error_of_errors_too_large_to_square_is_finite() {
+        // The oracle: the RMS scaled by the largest error, sqrt(mean((e / m)^2)) m.
+        let oracle = |e: &[f64]| {
+            let m = e.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let mean = e.iter().map(|x| (x / m) * (x / m)).sum::<f64>() / e.len() as f64;
+            mean.sqrt() * m
+        };
+        let u = vec![0.5; 40];
+        for e in [
+            vec![1e200; 40],
+            (0..40)
+                .map(|k| (k as f64 - 17.5) * 3e300)
+                .collect::<Vec<_>>(),
+            (0..40)
+                .map(|k| if k % 7 == 0 { -f64::MAX } else { 1.0 })
+                .collect(),
+            (0..40).map(|k| 1.5e154 * (k as f64).sin()).collect(),
+        ] {
+            let got = metrics_of(&e, &u, 0).rms_error;
+            let want = oracle(&e);
+            assert!(
+                got.is_finite() && (got - want).abs() <= 1e-15 * want,
+                "{got} vs {want}"
+            );
+            // The window only: the same over the second half.
+            let got = metrics_of(&e, &u, 20).rms_error;
+            let want = oracle(&e[20..]);
+            assert!((got - want).abs() <= 1e-15 * want, "{got} vs {want}");
+        }
+        // Below the overflow the plain sum's bits, as before.
+        let e: Vec<f64> = (0..40).map(|k| 1e150 * (k as f64 * 0.3).cos()).collect();
+        let n = 40.0;
+        let sum = e.iter().fold(0.0f64, |acc, x| x.mul_add(*x, acc));
+        assert_eq!(
+            metrics_of(&e, &u, 0).rms_error.to_bits(),
+            (sum / n).sqrt().to_bits()
+        );
+        // An error that is itself infinite gives an infinite RMS.
+        let mut e = vec![1.0; 40];
+        e[3] = f64::INFINITY;
+        assert_eq!(metrics_of(&e, &u, 0).rms_error, f64::INFINITY);
+    }
+
+    #[test]
+    fn hf_share_of_an_input_at_zero_is_zero() {
+        let e = vec![0.1; 50];
+        // u = 0 throughout the window (not before it): no energy, so no share of it.
+        let mut u = vec![0.0; 50];
+        u[..10].fill(3.0);
+        let m = metrics_of(&e, &u, 25);
+        assert_eq!((m.hf_share, m.effort, m.tv_u), (0.0, 0.0, 0.0));
+        // Otherwise the ratio as before: an alternating input is nearly all high-frequency.
+        let u: Vec<f64> = (0..50)
+            .map(|k| if k % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        let share = metrics_of(&e, &u, 25).hf_share;
+        assert!(share > 0.9 && share <= 1.5, "{share}");
     }
 }

@@ -153,12 +153,15 @@ impl Scenario<'_> {
                     *index as f64,
                 )
             })?;
-            u.validate(name)?;
             if self.uncertainty.iter().filter(|(i, _)| i == index).count() > 1 {
                 return Err(Error::Mismatch(format!(
                     "uncertainty: parameter {name:?} is given more than once"
                 )));
             }
+        }
+        // The levels once the names are known to be right.
+        for (index, u) in &self.uncertainty {
+            u.validate(names[*index])?;
         }
         if self.transient >= self.steps {
             return Err(Error::out_of_range(
@@ -179,6 +182,17 @@ impl Scenario<'_> {
                 "divergence_threshold",
                 "a number > 0 (inf for none)",
                 self.threshold,
+            ));
+        }
+        // Checked last: a `PythonPlant`'s gain is a call of its dgain callable. (The
+        // built-in and expression plants check theirs with their parameters; a run whose
+        // drawn parameters give no finite gain stops at k = 0.)
+        let d_gain = Plant::<f64>::disturbance_gain(plant);
+        if !d_gain.is_finite() {
+            return Err(Error::out_of_range(
+                &format!("{}.dgain", plant.kind()),
+                "finite at the plant's nominal parameters (d_gain d(k) enters x_r(k+1) every step)",
+                d_gain,
             ));
         }
         Ok(())

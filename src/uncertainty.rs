@@ -17,8 +17,10 @@ pub enum Uncertainty {
 }
 
 impl Uncertainty {
-    /// Checks the spread (finite and `>= 0`) or the values (non-empty, finite) for the
-    /// plant parameter named `param` (named `uncertainty["param"]` in the error).
+    /// Checks the spread (finite, `>= 0` and below 1, so that a relative draw keeps the
+    /// parameter's sign, or nearly always for a normal one) or the values (non-empty,
+    /// finite) for the plant parameter named `param` (named `uncertainty["param"]` in
+    /// the error).
     pub fn validate(&self, param: &str) -> Result<()> {
         let bad = |allowed: &str, got: f64| {
             Err(Error::out_of_range(
@@ -34,6 +36,22 @@ impl Uncertainty {
             Uncertainty::Normal(s) if !(s.is_finite() && *s >= 0.0) => {
                 bad("a relative standard deviation >= 0", *s)
             }
+            // A level of 1 or more is a percentage written as a number (10 for 10 %) far
+            // more often than meant: it draws the parameter as zero or of the other sign.
+            Uncertainty::Uniform(rel) if *rel >= 1.0 => bad(
+                &format!(
+                    "a relative half-width below 1 ({param} (1 + rel U(-1, 1)) with rel >= 1 \
+                     can be zero or change sign; 10 % is 0.1)"
+                ),
+                *rel,
+            ),
+            Uncertainty::Normal(s) if *s >= 1.0 => bad(
+                &format!(
+                    "a relative standard deviation below 1 ({param} (1 + rel_std N(0, 1)) with \
+                     rel_std >= 1 changes sign in 16 % of runs or more; 10 % is 0.1)"
+                ),
+                *s,
+            ),
             Uncertainty::Choice(v) if v.is_empty() => bad("a non-empty list of values", f64::NAN),
             Uncertainty::Choice(v) => {
                 crate::error::all_finite(&format!("uncertainty[{param:?}]"), v)
@@ -108,6 +126,45 @@ mod tests {
                 };
                 assert_eq!(drawn.to_bits(), want.to_bits(), "{u:?} run {run}");
             }
+        }
+    }
+
+    #[test]
+    fn relative_levels_of_one_or_more_are_refused_by_name() {
+        for (u, ok) in [
+            (Uncertainty::Uniform(0.999), true),
+            (Uncertainty::Uniform(1.0), false),
+            (Uncertainty::Uniform(10.0), false),
+            (Uncertainty::Normal(0.999), true),
+            (Uncertainty::Normal(1.0), false),
+            (Uncertainty::Normal(10.0), false),
+        ] {
+            assert_eq!(u.validate("K").is_ok(), ok, "{u:?}");
+        }
+        let msg = Uncertainty::Uniform(10.0)
+            .validate("K")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            msg,
+            "uncertainty[\"K\"] must be a relative half-width below 1 (K (1 + rel U(-1, 1)) \
+             with rel >= 1 can be zero or change sign; 10 % is 0.1), got 10"
+        );
+        let msg = Uncertainty::Normal(1.0)
+            .validate("T")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.starts_with("uncertainty[\"T\"] must be a relative standard deviation below 1")
+                && msg.ends_with("got 1"),
+            "{msg}"
+        );
+        // Below 1 a uniform draw keeps the sign: 1 + rel (2 u - 1) > 0 for u in [0, 1).
+        let rng = Rng::new(5);
+        let runs: [u64; 32] = std::array::from_fn(|l| l as u64);
+        for index in 0..64 {
+            let drawn = Uncertainty::Uniform(0.999).draw_lanes(-0.063, &rng, &runs, index);
+            assert!(drawn.0.iter().all(|&v| v < 0.0), "{drawn:?}");
         }
     }
 }

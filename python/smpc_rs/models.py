@@ -187,8 +187,11 @@ class Expression(Plant):
     parentheses, numbers (``1e-3``), ``pi``, ``e`` and the functions ``sin cos tan asin
     acos atan atan2 sinh cosh tanh exp log sqrt abs min max sign pow``. They are parsed
     and checked once, here (a ``ValueError`` names the expression, the position and the
-    problem), and evaluated in Rust over batches of runs. Parameters work with
-    ``with_params`` and ``uncertainty`` like a built-in plant's.
+    problem), and evaluated in Rust over batches of runs. A number too large for a double
+    (``1e999``) is an error, and so is a ``dgain`` that is not finite at ``params``
+    (``"1/a"`` with ``a = 0``): it enters every step. Parameters work with ``with_params``
+    and ``uncertainty`` like a built-in plant's; a run whose drawn parameters give a
+    non-finite ``dgain`` stops at ``k = 0`` ("invalid plant parameters drawn").
 
     Example, the ship of eq. (26)::
 
@@ -237,17 +240,26 @@ class PythonPlant(Plant):
 
     ``f(x, eta, params) -> float`` and ``g(x, eta, params) -> float`` give the ``x_r``
     equation, ``p(x, eta, params) -> sequence of eta_dim floats`` the internal dynamics
-    (omit for ``eta_dim = 0``), ``dgain`` the disturbance gain (a float, or a callable of
-    ``params``). ``x`` and ``eta`` are lists of floats, ``params`` a dict name -> float.
+    (omit for ``eta_dim = 0``), ``dgain`` the disturbance gain (a finite float, or a
+    callable of ``params``). ``x`` and ``eta`` are lists of floats, ``params`` a dict
+    name -> float.
 
     It runs in ``simulate``, ``monte_carlo`` and ``sweep``, but every evaluation calls
     Python with the GIL held: it runs on one thread and is orders of magnitude slower
     than a built-in or ``Expression`` plant (use ``Expression`` once the model settles).
-    An exception raised by a callable stops the run and propagates to the caller with
-    its traceback (that call only: not to other calls on this plant or its copies); a
-    callable returning NaN flags the run as diverged. A callable may itself run
-    ``simulate`` or ``monte_carlo`` on a ``PythonPlant``; nested more than 32 deep, that
-    raises ``RecursionError``.
+    The callables are called for live runs only, at states that passed the divergence
+    checks: once a run stops (a state or input beyond ``divergence_threshold``, a
+    non-finite value), they are not called for it again, so a run that stops at step 7
+    reports ``diverged_at = 7`` as the same ``Expression`` plant does, whatever ``f``
+    would do beyond the threshold; the spare lanes of a partial batch are never
+    evaluated (``runs=1`` costs one evaluation per step of ``f`` and ``g`` for the plant
+    and one for the controller's model). An exception raised by a callable for a live run
+    stops the whole call and propagates to the caller with its traceback (that call only:
+    not to other calls on this plant or its copies); a callable returning NaN flags the
+    run as diverged; a ``dgain`` that is not finite is an error at the nominal parameters
+    and stops a run at ``k = 0`` at drawn ones. A callable may itself run ``simulate`` or
+    ``monte_carlo`` on a ``PythonPlant``; nested more than 32 deep, that raises
+    ``RecursionError``.
     """
 
     _kind = "PythonPlant"
@@ -269,7 +281,7 @@ class PythonPlant(Plant):
         if eta_dim > 0:
             _args.function("PythonPlant.p", p, f"callable when eta_dim = {eta_dim} > 0")
         if not callable(dgain):
-            dgain = _args.real("PythonPlant.dgain", dgain)
+            dgain = _args.finite("PythonPlant.dgain", dgain)
         self._callables = (f, g, p, dgain)
         self._core = _core.Plant.python(r, eta_dim, f, g, p, dgain, list(_params("PythonPlant", params or {}).items()))
 

@@ -33,6 +33,10 @@ pub(super) fn run<C: Controller, const L: usize>(
                 DivergenceReason::InvalidParameters,
             );
         }
+        // A spare lane (its run is an earlier lane's: see `run_batch`) is not run.
+        if runs[..l].contains(&runs[l]) {
+            alive[l] = false;
+        }
     }
     let plant: BuiltinPlant<Lanes<L>> = study.plant.with_values(&lane_params);
     let model_values: Vec<Lanes<L>> = study

@@ -42,7 +42,9 @@ pub(crate) fn widest_build(lanes: usize) -> Build {
 
 /// Advances the runs `runs` (one per lane) through the whole scenario in lock-step, in
 /// the widest build the CPU has (see the module doc). `recorders[l]`, when given,
-/// receives lane `l`'s trajectory.
+/// receives lane `l`'s trajectory. A lane whose run is also an earlier lane's is a
+/// spare (a partial batch fills its lanes by repeating its last run): it is not run,
+/// and its metrics are NaN with no divergence.
 pub fn run_batch<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],

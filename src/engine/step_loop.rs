@@ -12,7 +12,7 @@
 use super::checks::{input_violation, live_mask, state_violation, stop, LaneState, Worst};
 use super::state::Buf;
 use super::study::spread_init;
-use super::{Study, Trajectory};
+use super::{DivergenceReason, Study, Trajectory};
 use crate::control::{ControlStep, Controller, Observation};
 use crate::disturbance::{Channel, DisturbanceLanes};
 use crate::lanes::{Lanes, Real};
@@ -44,7 +44,6 @@ pub(super) fn step_loop<
     let sc = study.scenario;
     let (r, m, steps) = (plant.r(), plant.eta_dim(), sc.steps);
     let rng = Rng::new(sc.seed);
-    let d_gain: Lanes<L> = plant.disturbance_gain();
     let limit = sc.threshold.min(f64::MAX);
     let recording = RECORD && recorders.iter().any(Option::is_some);
 
@@ -79,6 +78,17 @@ pub(super) fn step_loop<
             }
         }
     }
+    retire(plant, model, lanes.alive);
+    // A lane whose plant has no finite disturbance gain (a `PythonPlant`'s dgain at the
+    // run's parameters) cannot run: `d_gain d(k)` would be NaN even for `d = 0`.
+    let d_gain: Lanes<L> = plant.disturbance_gain();
+    for l in 0..L {
+        if lanes.alive[l] && !d_gain.0[l].is_finite() {
+            let why = DivergenceReason::InvalidParameters;
+            stop(&mut lanes.divergence[l], &mut lanes.alive[l], 0, why);
+        }
+    }
+    retire(plant, model, lanes.alive);
     let cx = Ctx {
         sc,
         controller: study.controller,
@@ -91,12 +101,16 @@ pub(super) fn step_loop<
         unmatched,
         fresh: if unmatched { 0 } else { r - 1 },
         gain_constant: model.gain_is_constant(),
+        state_first: model.evaluates_per_run(),
     };
     // Lane masks of `lanes.alive`, kept in step with it (the checks' fast path reads these).
     let mut live = live_mask(lanes.alive);
     let mut metrics = A::new(sc.transient, sc.hf_cutoff);
 
     for k in 0..steps {
+        if cx.state_first {
+            cx.check_state(k, &xi, &eta, &mut live, &mut lanes);
+        }
         cx.measure(k, &xi, &mut measured, &mut xi_tilde);
         let step = cx.control(k, &mut memory, &measured, &eta, &xi_tilde);
         cx.check(k, &step, &xi, &eta, &mut live, &mut lanes);
@@ -143,6 +157,20 @@ struct Ctx<'a, C, P, M, const L: usize> {
     fresh: usize,
     /// The model's gain does not depend on the state (so it is tested once, at `k = 0`).
     gain_constant: bool,
+    /// The model is evaluated per run ([`Plant::evaluates_per_run`]): the state is
+    /// checked before the law evaluates the model at it.
+    state_first: bool,
+}
+
+/// Tells plant and model which lanes are live (see [`Plant::set_live`]).
+#[inline(always)]
+fn retire<const L: usize, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>>(
+    plant: &P,
+    model: &M,
+    alive: &[bool; L],
+) {
+    plant.set_live(alive);
+    model.set_live(alive);
 }
 
 impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<'_, C, P, M, L> {
@@ -225,6 +253,35 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
                 }
             }
             *live = live_mask(lanes.alive);
+            retire(self.plant, self.model, lanes.alive);
+        }
+    }
+
+    /// Check the state alone, before the law: the state part of [`Ctx::check`], for a
+    /// model evaluated per run, which must not be called at a state out of bounds (a
+    /// lane stops at the same step, for the same reason, as in `check`).
+    #[inline(always)]
+    fn check_state(
+        &self,
+        k: usize,
+        xi: &[Lanes<L>],
+        eta: &[Lanes<L>],
+        live: &mut [u64; L],
+        lanes: &mut LaneState<'_, L>,
+    ) {
+        let mut worst = Worst::new();
+        worst.values(&xi[self.fresh..]);
+        worst.values(eta);
+        if worst.any_above(self.limit, live) {
+            for l in 0..L {
+                if lanes.alive[l] {
+                    if let Some(why) = state_violation(xi, eta, l, self.sc.threshold) {
+                        stop(&mut lanes.divergence[l], &mut lanes.alive[l], k, why);
+                    }
+                }
+            }
+            *live = live_mask(lanes.alive);
+            retire(self.plant, self.model, lanes.alive);
         }
     }
 

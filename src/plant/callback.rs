@@ -1,9 +1,12 @@
 //! Plants whose `f`, `g`, `p` are host-language callbacks (the Python bindings use
 //! this for `PythonPlant`): evaluated one run at a time, so slow, and meant for
 //! prototyping. A callback that fails returns NaN (the run is flagged diverged);
-//! the host keeps the error and raises it after the run.
+//! the host keeps the error and raises it after the run. Only live runs are
+//! evaluated: the step loop marks the lanes of runs that stopped, and the spare lanes
+//! of a partial batch, with [`Plant::set_live`].
 
 use std::fmt::Debug;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use super::Plant;
@@ -34,6 +37,42 @@ pub trait PlantCallbacks: Send + Sync + Debug {
 pub struct CallbackPlant<V = f64> {
     callbacks: Arc<dyn PlantCallbacks>,
     params: Vec<V>,
+    /// The lanes the callbacks are called for.
+    live: LiveLanes,
+}
+
+/// The lanes of a batch still running, as bits (bit `l` for lane `l`; lanes from 64 on
+/// always count as live). Atomic only so that the plant stays `Sync`: a batch's plant
+/// is used by the one thread that runs the batch.
+#[derive(Debug)]
+struct LiveLanes(AtomicU64);
+
+impl LiveLanes {
+    fn all() -> Self {
+        LiveLanes(AtomicU64::new(u64::MAX))
+    }
+
+    fn set(&self, live: &[bool]) {
+        let bits = live
+            .iter()
+            .take(64)
+            .enumerate()
+            .fold(
+                u64::MAX,
+                |bits, (l, &on)| if on { bits } else { bits & !(1 << l) },
+            );
+        self.0.store(bits, Ordering::Relaxed);
+    }
+
+    fn contains(&self, l: usize) -> bool {
+        l >= 64 || self.0.load(Ordering::Relaxed) & (1 << l) != 0
+    }
+}
+
+impl Clone for LiveLanes {
+    fn clone(&self) -> Self {
+        LiveLanes(AtomicU64::new(self.0.load(Ordering::Relaxed)))
+    }
 }
 
 impl<V: PartialEq> PartialEq for CallbackPlant<V> {
@@ -69,7 +108,11 @@ impl CallbackPlant {
                 d as f64,
             ));
         }
-        let plant = CallbackPlant { callbacks, params };
+        let plant = CallbackPlant {
+            callbacks,
+            params,
+            live: LiveLanes::all(),
+        };
         plant.validate_values(&plant.params)?;
         Ok(plant)
     }
@@ -102,6 +145,7 @@ impl CallbackPlant {
         CallbackPlant {
             callbacks: Arc::clone(&self.callbacks),
             params: values.to_vec(),
+            live: LiveLanes::all(),
         }
     }
 
@@ -125,7 +169,7 @@ impl CallbackPlant {
 }
 
 impl<V: Real> CallbackPlant<V> {
-    /// Runs `each(l, xi_l, eta_l, params_l)` for every lane, on stack buffers.
+    /// Runs `each(l, xi_l, eta_l, params_l)` for every live lane, on stack buffers.
     #[inline]
     fn per_lane(&self, xi: &[V], eta: &[V], mut each: impl FnMut(usize, &[f64], &[f64], &[f64])) {
         let (mut x, mut e, mut p) = (
@@ -134,7 +178,7 @@ impl<V: Real> CallbackPlant<V> {
             [0.0; MAX_CALLBACK_DIM],
         );
         let (r, m, n) = (xi.len(), eta.len(), self.params.len());
-        for l in 0..V::WIDTH {
+        for l in (0..V::WIDTH).filter(|&l| self.live.contains(l)) {
             gather(xi, l, &mut x[..r]);
             gather(eta, l, &mut e[..m]);
             gather(&self.params, l, &mut p[..n]);
@@ -151,7 +195,7 @@ impl<V: Real> Plant<V> for CallbackPlant<V> {
         self.callbacks.eta_dim()
     }
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
-        let (mut f, mut g) = (V::splat(0.0), V::splat(0.0));
+        let (mut f, mut g) = (V::splat(f64::NAN), V::splat(f64::NAN));
         self.per_lane(xi, eta, |l, x, e, p| {
             f.set_lane(l, self.callbacks.f(x, e, p));
             g.set_lane(l, self.callbacks.g(x, e, p));
@@ -161,6 +205,7 @@ impl<V: Real> Plant<V> for CallbackPlant<V> {
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
         let mut out = [0.0; MAX_CALLBACK_DIM];
         let m = eta_next.len();
+        eta_next.fill(V::splat(f64::NAN));
         self.per_lane(xi, eta, |l, x, e, p| {
             self.callbacks.p(x, e, p, &mut out[..m]);
             for (next, v) in eta_next.iter_mut().zip(&out[..m]) {
@@ -169,13 +214,140 @@ impl<V: Real> Plant<V> for CallbackPlant<V> {
         });
     }
     fn disturbance_gain(&self) -> V {
-        let mut d = V::splat(0.0);
+        let mut d = V::splat(f64::NAN);
         let mut p = [0.0; MAX_CALLBACK_DIM];
         let n = self.params.len();
-        for l in 0..V::WIDTH {
+        for l in (0..V::WIDTH).filter(|&l| self.live.contains(l)) {
             gather(&self.params, l, &mut p[..n]);
             d.set_lane(l, self.callbacks.dgain(&p[..n]));
         }
         d
+    }
+    fn evaluates_per_run(&self) -> bool {
+        true
+    }
+    fn set_live(&self, live: &[bool]) {
+        self.live.set(live);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::AtomicUsize;
+
+    use super::*;
+    use crate::control::SmpcParams;
+    use crate::engine::{DivergenceReason, Study};
+    use crate::montecarlo::{monte_carlo, RunControl};
+    use crate::{BuiltinPlant, RunConfig, Signal, Smpc};
+
+    /// `x1(k+1) = 2 x1(k) + 1e-9 u(k)` (r = 1), counting the calls of `f`, and those at a
+    /// state beyond `THRESHOLD` (where a Python `f` might raise).
+    #[derive(Debug, Default)]
+    struct Doubling {
+        calls: AtomicUsize,
+        beyond: AtomicUsize,
+        names: Vec<String>,
+    }
+
+    const THRESHOLD: f64 = 100.0;
+
+    impl PlantCallbacks for Doubling {
+        fn r(&self) -> usize {
+            1
+        }
+        fn eta_dim(&self) -> usize {
+            0
+        }
+        fn param_names(&self) -> &[String] {
+            &self.names
+        }
+        fn f(&self, xi: &[f64], _: &[f64], _: &[f64]) -> f64 {
+            self.calls.fetch_add(1, Ordering::Relaxed);
+            if xi[0].abs() > THRESHOLD {
+                self.beyond.fetch_add(1, Ordering::Relaxed);
+            }
+            2.0 * xi[0]
+        }
+        fn g(&self, _: &[f64], _: &[f64], _: &[f64]) -> f64 {
+            1e-9
+        }
+        fn p(&self, _: &[f64], _: &[f64], _: &[f64], _: &mut [f64]) {}
+        fn dgain(&self, _: &[f64]) -> f64 {
+            1.0
+        }
+    }
+
+    fn doubling() -> (Arc<Doubling>, BuiltinPlant) {
+        let callbacks = Arc::new(Doubling::default());
+        let plant = CallbackPlant::new(callbacks.clone(), Vec::new()).unwrap();
+        (callbacks, BuiltinPlant::Callback(plant))
+    }
+
+    fn calls(c: &Doubling) -> (usize, usize) {
+        (
+            c.calls.load(Ordering::Relaxed),
+            c.beyond.load(Ordering::Relaxed),
+        )
+    }
+
+    fn on_big_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+        std::thread::scope(|s| {
+            std::thread::Builder::new()
+                .stack_size(64 << 20)
+                .spawn_scoped(s, f)
+                .unwrap()
+                .join()
+                .unwrap()
+        })
+    }
+
+    #[test]
+    fn only_live_runs_are_evaluated() {
+        // The input (at most 1, times g = 1e-9) cannot stop the doubling: from x0 = 1 the
+        // state is 2^k, beyond the threshold first at k = 7.
+        let ctrl = Smpc::new(SmpcParams {
+            lam: vec![],
+            gamma: 0.0,
+            sigma: 0.0,
+            weight: 0.0,
+            u_min: Some(-1.0),
+            u_max: Some(1.0),
+        })
+        .unwrap();
+        let cfg = |x0: &'static [f64; 1]| RunConfig {
+            steps: 20,
+            reference: Signal::Constant(0.0),
+            disturbance: Signal::Constant(0.0),
+            x0,
+            eta0: None,
+            threshold: THRESHOLD,
+        };
+        let ((plant_calls, model_calls), tr) = on_big_stack(|| {
+            let ((pc, plant), (mc, model)) = (doubling(), doubling());
+            let tr = crate::simulate(&plant, &model, &ctrl, &cfg(&[1.0])).unwrap();
+            ((calls(&pc), calls(&mc)), tr)
+        });
+        assert_eq!(tr.divergence, Some((7, DivergenceReason::StateBound)));
+        // Steps 0 .. 6 advance the plant and evaluate the model; step 7 neither.
+        assert_eq!(plant_calls, (7, 0));
+        assert_eq!(model_calls, (7, 0));
+
+        // A study: each run once per step, none for the spare lanes of a batch.
+        for runs in [1, 3, 40] {
+            let ((pc, plant), (mc, model)) = (doubling(), doubling());
+            let cfg = cfg(&[1e-6]);
+            let scenario = cfg.scenario(&plant);
+            let study = Study {
+                plant: &plant,
+                model: &model,
+                controller: &ctrl,
+                scenario: &scenario,
+            };
+            let out = monte_carlo(&study, 0, runs, &[], Some(1), &RunControl::default()).unwrap();
+            assert!(out.metrics.iter().all(|m| m.divergence.is_none()));
+            assert_eq!(calls(&pc), (20 * runs, 0), "{runs} runs");
+            assert_eq!(calls(&mc), (20 * runs, 0), "{runs} runs");
+        }
     }
 }

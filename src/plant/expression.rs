@@ -132,10 +132,30 @@ impl ExpressionPlant {
         for (name, v) in model.param_names.iter().zip(values) {
             crate::error::finite(&format!("Expression.{name}"), *v)?;
         }
+        // `d_gain d(k)` enters every step, so a non-finite gain makes every state NaN.
+        let dgain = model.dgain.eval(&[], &[], values);
+        if !dgain.is_finite() {
+            let at: Vec<String> = (model.param_names.iter().zip(values))
+                .map(|(name, v)| format!("{name} = {v}"))
+                .collect();
+            let source = model.sources.last().map_or("", String::as_str);
+            return Err(Error::out_of_range(
+                "Expression.dgain",
+                &format!(
+                    "finite at the plant's parameters (dgain = {source:?} at {})",
+                    if at.is_empty() {
+                        "no parameters".to_owned()
+                    } else {
+                        at.join(", ")
+                    }
+                ),
+                dgain,
+            ));
+        }
         Ok(())
     }
 
-    /// Every parameter must be finite.
+    /// Every parameter must be finite, and the disturbance gain at them.
     pub fn validate_values(&self, values: &[f64]) -> Result<()> {
         Self::validate_with(&self.model, values)
     }

@@ -42,6 +42,20 @@ pub trait Plant<V: Real = f64> {
     fn gain_is_constant(&self) -> bool {
         false
     }
+    /// `true` if the plant evaluates its lanes one run at a time through calls out of
+    /// the engine ([`CallbackPlant`]), so that evaluating a run that has stopped costs a
+    /// call and may fail: the step loop then tells it which runs are live
+    /// ([`Plant::set_live`]) and tests each state before the controller's model is
+    /// evaluated at it.
+    fn evaluates_per_run(&self) -> bool {
+        false
+    }
+    /// Which lanes are still running (`live[l]` for lane `l`). A plant that
+    /// [`evaluates_per_run`](Plant::evaluates_per_run) evaluates only those from now on
+    /// (the other lanes' values are NaN); the others ignore it.
+    fn set_live(&self, live: &[bool]) {
+        let _ = live;
+    }
 }
 
 /// Named, validated model parameters (perturbed by name in robustness studies).
@@ -260,6 +274,12 @@ impl<V: Real> Plant<V> for BuiltinPlant<V> {
     }
     fn gain_is_constant(&self) -> bool {
         dispatch!(self, p => Plant::<V>::gain_is_constant(p))
+    }
+    fn evaluates_per_run(&self) -> bool {
+        dispatch!(self, p => Plant::<V>::evaluates_per_run(p))
+    }
+    fn set_live(&self, live: &[bool]) {
+        dispatch!(self, p => Plant::<V>::set_live(p, live))
     }
 }
 
