@@ -102,11 +102,17 @@ impl Process {
             }
             Process::Uniform { low, high } => {
                 check(fin(*low), "Uniform.low", "a finite number", *low)?;
-                // The width `high - low` scales every draw: it must be a double too.
                 check(
-                    fin(*high) && high >= low && fin(high - low),
+                    fin(*high) && high >= low,
                     "Uniform.high",
-                    &format!("finite, >= low = {low} and with high - low finite"),
+                    &format!("finite and >= low = {low}"),
+                    *high,
+                )?;
+                // The width scales every draw: it must be a double too.
+                check(
+                    fin(high - low),
+                    "Uniform.high",
+                    &format!("within f64::MAX of low = {low} (high - low overflows)"),
                     *high,
                 )
             }
