@@ -6,7 +6,7 @@
 //! plant's disturbance input of the `x_r` equation, scaled by its disturbance
 //! gain) or an unmatched one (added to `x_i(k+1)`, `i < r`, or to `eta_i(k+1)`).
 
-use crate::error::{Error, Result};
+use crate::error::{number, Error, Result};
 use crate::lanes::{Lanes, Real};
 use crate::random::{stream, Rng, PER_RUN};
 
@@ -105,14 +105,17 @@ impl Process {
                 check(
                     fin(*high) && high >= low,
                     "Uniform.high",
-                    &format!("finite and >= low = {low}"),
+                    &format!("finite and >= low = {}", number(*low)),
                     *high,
                 )?;
                 // The width scales every draw: it must be a double too.
                 check(
                     fin(high - low),
                     "Uniform.high",
-                    &format!("within f64::MAX of low = {low} (high - low overflows)"),
+                    &format!(
+                        "within f64::MAX of low = {} (high - low overflows)",
+                        number(*low)
+                    ),
                     *high,
                 )
             }

@@ -12,7 +12,7 @@ use thiserror::Error as ThisError;
 #[derive(Debug, Clone, PartialEq, ThisError)]
 pub enum Error {
     /// A scalar outside its allowed range (or not finite).
-    #[error("{name} must be {allowed}, got {got}")]
+    #[error("{name} must be {allowed}, got {}", number(*.got))]
     OutOfRange {
         /// The argument, as the user wrote it (`gamma`, `ShipCourse.T`).
         name: String,
@@ -144,6 +144,18 @@ impl Error {
     }
 }
 
+/// `v` as messages show it: plain decimals at moderate magnitudes (`0.1`, `1.5`, `30`),
+/// exponent notation beyond them (`1e308`, `5e-324`, whose plain forms run to hundreds
+/// of digits), as Python's `repr` switches.
+pub(crate) fn number(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || !a.is_finite() || (1e-5..1e16).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Checks that `value` is finite, naming it in the error.
 pub(crate) fn finite(name: &str, value: f64) -> Result<f64> {
     if value.is_finite() {
@@ -173,6 +185,24 @@ mod tests {
     fn messages_name_the_argument_and_an_internal_error_asks_for_a_report() {
         let got = Error::out_of_range("gamma", "in the open interval (-1, 1)", 1.5).to_string();
         assert_eq!(got, "gamma must be in the open interval (-1, 1), got 1.5");
+        // Extreme values in exponent notation (Rust's plain form of 1e308 has 309 digits).
+        let shown: Vec<String> = [1e308, -5e-324, 1e16, 9.9e15, 1e-5, 9e-6, 0.0, f64::NAN]
+            .into_iter()
+            .map(number)
+            .collect();
+        assert_eq!(
+            shown,
+            [
+                "1e308",
+                "-5e-324",
+                "1e16",
+                "9900000000000000",
+                "0.00001",
+                "9e-6",
+                "0",
+                "NaN"
+            ]
+        );
         let invalid = Error::Invalid {
             name: "uncertainty".into(),
             allowed: "parameters of ShipCourse (ts, T, K, alpha)".into(),

@@ -332,9 +332,16 @@ class SweepResult:
     uncertain: tuple[str, ...] = ()
 
     def column_name(self, key: str) -> str:
-        """A grid key's column name: a plant parameter's level is ``uncertainty_<name>``, so it
-        cannot be mistaken for the drawn ``param_<name>`` or shadowed by a DataFrame attribute."""
-        return UNCERTAINTY_PREFIX + key if key in self.uncertain else key
+        """A grid key's column name: a controller parameter's is its name (``gamma``), a plant
+        parameter's level is ``uncertainty_<name>``, so it cannot be mistaken for the drawn
+        ``param_<name>`` or shadowed by a DataFrame attribute."""
+        if key in self.uncertain and not key.startswith(UNCERTAINTY_PREFIX):
+            return UNCERTAINTY_PREFIX + key
+        return key
+
+    def grid_columns(self) -> list[str]:
+        """The grid keys' columns in ``to_pandas`` and ``aggregate``, in grid order."""
+        return [self.column_name(key) for key in (self.points[0] if self.points else {})]
 
     def to_pandas(self) -> Any:
         """One row per (grid point, run): ``point``, the grid values, then the run's columns
@@ -439,6 +446,13 @@ def format_grid_value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else repr(v)
 
 
+def _uncertain_parameter(key: str, plant: Plant) -> Optional[str]:
+    """The plant parameter a grid key sets the uncertainty level of (``K`` for ``"K"`` and
+    ``"uncertainty_K"``), ``None`` if it names none."""
+    name = key[len(UNCERTAINTY_PREFIX) :] if key.startswith(UNCERTAINTY_PREFIX) and key not in plant.params else key
+    return name if name in plant.params else None
+
+
 def sweep(
     plant: Plant,
     controller: Controller,
@@ -452,11 +466,14 @@ def sweep(
     """``monte_carlo`` at every point of the Cartesian product of ``grid``.
 
     Keys naming the controller's parameters (``controller.params``: for SMPC
-    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a
-    plant parameter whose uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
-    ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
-    so run ``i`` sees the same disturbance and plant draw everywhere. Other
-    keyword arguments go to ``monte_carlo``.
+    ``lam, gamma, sigma, weight, u_min, u_max``, ...) replace them (columns named as the
+    key); a key naming a plant parameter, or written ``uncertainty_<name>``, is that
+    parameter's uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution),
+    which replaces the one in ``uncertainty`` (column ``uncertainty_<name>``; the drawn values
+    are ``param_<name>``). A name both have (``ts`` of ``ReachingLawSMC`` and of the ship)
+    is the controller's; ``uncertainty_ts`` is the plant's. Every grid point runs the same
+    ``runs`` with the same seed, so run ``i`` sees the same disturbance and plant draw
+    everywhere. Other keyword arguments go to ``monte_carlo``.
     """
     allowed = "a non-empty dict of name -> sequence of values"
     if not _args.mapping("grid", grid, allowed):
@@ -464,15 +481,27 @@ def sweep(
     _args.plant_and_controller(plant, controller)
     base = controller.params
     keys = list(grid)
-    unknown = [k for k in keys if k not in base and k not in plant.params]
+    # The plant parameter whose uncertainty level each non-controller key sets.
+    found = {k: _uncertain_parameter(k, plant) for k in keys if k not in base}
+    unknown = [k for k, name in found.items() if name is None]
     if unknown:
         of_controller = f"a controller parameter ({', '.join(base)})"
         of_plant = f"a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
         raise ParameterError(
-            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant}",
+            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant} (or uncertainty_<parameter>)",
             "grid",
             f"keys naming {of_controller} or {of_plant}",
             unknown[0],
+        )
+    levels = {k: name for k, name in found.items() if name is not None}
+    named = list(levels.values())
+    twice = [k for k, name in levels.items() if named.count(name) > 1]
+    if twice:
+        raise ParameterError(
+            f"grid keys {' and '.join(map(repr, twice))} both set the uncertainty level of {levels[twice[0]]}",
+            "grid",
+            "one key per plant parameter",
+            twice[0],
         )
     values = [list(grid[k]) for k in keys]
     empty = [k for k, v in zip(keys, values) if len(v) == 0]
@@ -492,7 +521,7 @@ def sweep(
             ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
             ctrl_args["lam"] = list(ctrl_args["lam"])
             unc: dict[str, Any] = dict(uncertainty or {})
-            unc.update({k: v for k, v in point.items() if k not in base})
+            unc.update({levels[k]: v for k, v in point.items() if k in levels})
             res = monte_carlo(plant, type(controller)(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
             points.append({k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()})
             results.append(res)

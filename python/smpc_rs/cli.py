@@ -12,6 +12,7 @@ from typing import Optional
 import numpy as np
 
 from . import __version__
+from ._args import is_real
 from ._montecarlo import format_grid_value
 from .example import SETTLE_BAND, TS, example1_runs
 
@@ -64,15 +65,25 @@ def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
 
 def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
     """Runs the sweep a TOML file describes; writes the per-run table, the per-point aggregate
-    and a heatmap of it, and prints a one-line summary."""
+    and a heatmap of it, and prints a one-line summary. ``threads`` and ``progress`` given on
+    the command line override the file's ``[study]`` values. A problem with the file, found
+    reading it or running its study, raises ``smpc_rs.config.ConfigError``."""
     from . import sweep
-    from .config import load_sweep, load_units
+    from .config import in_file, load_sweep, load_units
+    from .exceptions import ArgumentTypeError, SmpcError
     from .plotting import MissingPlotDependency
 
     kwargs = load_sweep(config)
     units = load_units(config)
+    if threads is not None:
+        kwargs["threads"] = threads
+    if progress:
+        kwargs["progress"] = True
     start = time.perf_counter()
-    result = sweep(threads=threads, progress=progress, **kwargs)
+    try:
+        result = sweep(**kwargs)
+    except (SmpcError, ArgumentTypeError) as exc:
+        raise in_file(config, exc) from exc
     elapsed = time.perf_counter() - start
     try:
         table = result.to_pandas()
@@ -80,8 +91,8 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
         print(f"smpc-rs sweep: {exc}", file=sys.stderr)
         return 2
     table["diverged_reason"] = table["diverged_reason"].astype("string")
-    if "lam" in table:
-        table["lam"] = table["lam"].astype(str)
+    for column in result.grid_columns():
+        table[column] = _as_written(table[column])
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         import pyarrow  # noqa: F401
@@ -105,6 +116,14 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
         print(f"smpc-rs sweep: no heatmap ({exc})", file=sys.stderr)
     print(sweep_summary(result, elapsed) + "; wrote " + ", ".join(map(str, written)))
     return 0
+
+
+def _as_written(column):
+    """A grid column as a table file takes it: numbers (and ``None``) as they are, a column
+    holding anything else (``lam``'s tuples, uncertainty distributions) as the values' text."""
+    if all(v is None or is_real(v) for v in column):
+        return column
+    return column.map(format_grid_value)
 
 
 def sweep_summary(result, elapsed: float) -> str:
@@ -229,9 +248,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def entry_point() -> int:
-    """The console script: `main`, quiet when its output pipe closes early (`| head`)."""
+    """The console script: `main`, quiet when its output pipe closes early (`| head`); a
+    sweep file's problem is one line on stderr and exit status 2."""
+    from .config import ConfigError
+
     try:
         return main()
+    except ConfigError as exc:
+        print(f"smpc-rs sweep: {exc}", file=sys.stderr)
+        return 2
     except BrokenPipeError:
         # Point stdout at devnull so the interpreter's final flush does not raise again.
         import os

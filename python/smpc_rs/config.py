@@ -28,29 +28,124 @@ A file names the plant, the controller, the study and the grid::
     gamma = { linspace = [-0.9, 0.9, 7] }
     sigma = [0.0, 0.5]
     du_max = [0.002, 0.004]         # any controller parameter (a missing du_max: no rate limit)
+    K = [0.1, 0.2]                  # a plant parameter: its uncertainty level (column uncertainty_K)
+
+``[study]`` takes the keyword arguments of ``monte_carlo`` (``threads``, ``progress``,
+``transient``, ``divergence_threshold``, ...); the command line's ``--threads`` and
+``--progress`` override the file's.
+
+A file that cannot be read, is not TOML, has a section or key that does not exist, or holds
+a value of the wrong type or out of range raises ``ConfigError`` (a ``ParameterError``)
+whose message is one line naming the file, the key and the problem,
+``"sweep.toml: [study] runs: runs must be an integer >= 1, got 0"``; the ``smpc-rs``
+command prints it and exits with status 2.
 """
 
 from __future__ import annotations
 
+import inspect
 import sys
+from collections.abc import Mapping
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Optional, TypeVar, Union
 
 import numpy as np
 
-from . import _core, disturbance, models, uncertainty
-from .exceptions import ParameterError
+from . import _args, _core, disturbance, models, uncertainty
+from .exceptions import ArgumentTypeError, ParameterError, SmpcError
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python < 3.11
     import tomli as tomllib
 
-__all__ = ["linspace_as_entered", "load_sweep", "load_units"]
+__all__ = ["ConfigError", "linspace_as_entered", "load_sweep", "load_units", "in_file"]
 
 _UNCERTAINTY = {"uniform": uncertainty.Uniform, "normal": uncertainty.Normal, "choice": uncertainty.Choice}
 _SECTIONS = {"plant", "units", "plant_params", "controller", "study", "disturbance", "uncertainty", "grid"}
+#: Arguments of ``monte_carlo`` that ``[study]`` cannot set: the other sections do.
+_NOT_STUDY = {"plant", "controller", "disturbance", "uncertainty", "model"}
+
+T = TypeVar("T")
+
+
+class ConfigError(ParameterError):
+    """A sweep file that cannot be read, or a value in it that smpc_rs rejects (a
+    ``ParameterError``, so a ``ValueError``). The message is one line,
+    ``"{path}: {key}: {problem}"``; ``.path``, ``.key`` (``"[study] runs"``, ``"plant"``;
+    ``None`` for the file as a whole) and ``.problem`` hold its parts, ``.name``,
+    ``.allowed`` and ``.value`` those of the error behind it, if any."""
+
+    def __init__(
+        self,
+        message: str,
+        path: Optional[str] = None,
+        key: Optional[str] = None,
+        problem: Optional[str] = None,
+        name: Optional[str] = None,
+        allowed: Optional[str] = None,
+        value: Any = None,
+    ) -> None:
+        super().__init__(message, name, allowed, value)
+        self.path = path
+        self.key = key
+        self.problem = problem
+
+
+def _error(
+    path: Union[str, Path], key: Optional[str], problem: str, cause: Optional[BaseException] = None
+) -> ConfigError:
+    problem = " ".join(problem.split())  # one line
+    where = f"{key}: " if key else ""
+    facts = (getattr(cause, "name", None), getattr(cause, "allowed", None), getattr(cause, "value", None))
+    return ConfigError(f"{path}: {where}{problem}", str(path), key, problem, *facts)
+
+
+def _checked(path: Path, key: str, build: Callable[..., T], *args: Any, table: Mapping[str, Any] = {}) -> T:
+    """``build(*args, **table)``, its rejection of a value (``ValueError``, ``TypeError``) as a
+    ``ConfigError`` at ``key``, or at the key of ``table`` the error names (``gamma``,
+    ``ShipCourse.T``)."""
+    try:
+        return build(*args, **table)
+    except ConfigError:
+        raise
+    except (ValueError, TypeError) as exc:
+        name = getattr(exc, "name", None)
+        named = [k for k in table if isinstance(name, str) and _names(name, k)]
+        raise _error(path, f"{key} {named[0]}" if named else key, str(exc), exc) from exc
+
+
+def _names(name: str, key: str) -> bool:
+    """The argument ``name`` of an error is the file's ``key``: ``gamma``, ``lam[0]``, ``ShipCourse.T``."""
+    return name == key or name.startswith(key + "[") or name.endswith("." + key)
+
+
+def _table(path: Path, cfg: dict, section: str) -> dict:
+    value = cfg.get(section, {})
+    if not isinstance(value, dict):
+        raise _error(path, f"[{section}]", f"must be a table ([{section}] with key = value lines), got {value!r}")
+    return value
+
+
+def _known_keys(path: Path, section: str, table: Mapping[str, Any], allowed: list[str]) -> None:
+    unknown = [k for k in table if k not in allowed]
+    if unknown:
+        raise _error(path, f"{section} {unknown[0]}", f"unknown key; the keys are {', '.join(allowed)}")
+
+
+def _controller_value(path: Path, key: str, name: str, value: Any) -> None:
+    """A controller parameter as TOML writes one: ``lam`` a list of numbers, the others numbers."""
+    if name == "lam":
+        if not (isinstance(value, list) and all(_args.is_real(v) for v in value)):
+            raise _error(path, key, f"lam must be a list of numbers, got {value!r}")
+    elif not _args.is_real(value):
+        raise _error(path, key, f"{name} must be a number, got {value!r}")
+
+
+def _parameters(callable_: Any) -> list[str]:
+    """The keyword arguments ``callable_`` takes."""
+    return [p for p in inspect.signature(callable_).parameters if p != "self"]
 
 
 def linspace_as_entered(start: float, stop: float, num: int) -> list[float]:
@@ -65,15 +160,14 @@ def linspace_as_entered(start: float, stop: float, num: int) -> list[float]:
 
 def _grid_values(name: str, spec: Any) -> list:
     if isinstance(spec, dict):
-        if set(spec) != {"linspace"} or len(spec["linspace"]) != 3:
-            allowed = "a list or { linspace = [start, stop, num] }"
-            raise ParameterError(f"grid.{name}: give {allowed}, got {spec!r}", f"grid.{name}", allowed, spec)
+        allowed = "a list or { linspace = [start, stop, num] }"
+        if set(spec) != {"linspace"} or not isinstance(spec["linspace"], list) or len(spec["linspace"]) != 3:
+            raise ParameterError(f"give {allowed}, got {spec!r}", f"grid.{name}", allowed, spec)
         start, stop, num = spec["linspace"]
-        return linspace_as_entered(start, stop, int(num))
+        start, stop = _args.finite("linspace start", start), _args.finite("linspace stop", stop)
+        return linspace_as_entered(start, stop, _args.integer("linspace num", num, min=1))
     if not isinstance(spec, list) or not spec:
-        raise ParameterError(
-            f"grid.{name} must be a non-empty list, got {spec!r}", f"grid.{name}", "a non-empty list", spec
-        )
+        raise ParameterError(f"must be a non-empty list, got {spec!r}", f"grid.{name}", "a non-empty list", spec)
     return spec
 
 
@@ -81,85 +175,164 @@ def _uncertainty(name: str, spec: Any) -> Any:
     if isinstance(spec, dict):
         if len(spec) != 1 or next(iter(spec)) not in _UNCERTAINTY:
             allowed = f"a float or one of {{ {' | '.join(_UNCERTAINTY)} = ... }}"
-            raise ParameterError(f"uncertainty.{name}: give {allowed}", f"uncertainty.{name}", allowed, spec)
+            raise ParameterError(f"give {allowed}, got {spec!r}", f"uncertainty.{name}", allowed, spec)
         kind, value = next(iter(spec.items()))
         return _UNCERTAINTY[kind](value)
+    uncertainty.as_uncertainty(spec, name)  # a float (kept as written) or an error naming it
     return spec
+
+
+def _steps(value: Any) -> int:
+    return _args.integer("steps", value, min=1)
 
 
 def _reference(spec: Any, steps: int, r: int) -> Any:
     if isinstance(spec, dict):
-        if set(spec) != {"sine"}:
-            allowed = "a float or { sine = { amplitude, period } }"
-            raise ParameterError(f"study.reference: give {allowed}, got {spec!r}", "study.reference", allowed, spec)
+        allowed = "a float or { sine = { amplitude, period } }"
+        sine = spec.get("sine")
+        if set(spec) != {"sine"} or not isinstance(sine, dict) or set(sine) != {"amplitude", "period"}:
+            raise ParameterError(f"give {allowed}, got {spec!r}", "study.reference", allowed, spec)
+        amplitude = _args.finite("sine amplitude", sine["amplitude"])
+        period = _args.finite("sine period", sine["period"])
+        if period <= 0:
+            raise _args.out_of_range("sine period", "a number of steps > 0", period)
         k = np.arange(steps + r)
-        return float(spec["sine"]["amplitude"]) * np.sin(2 * np.pi * k / float(spec["sine"]["period"]))
+        return amplitude * np.sin(2 * np.pi * k / period)
     return spec
 
 
-def _disturbance(terms: list) -> Any:
+def _disturbance(path: Path, terms: Any) -> Any:
+    if not isinstance(terms, list) or not all(isinstance(t, dict) for t in terms):
+        raise _error(path, "[[disturbance]]", "must be tables ([[disturbance]] with kind = ... and its arguments)")
     total = None
-    for term in terms:
+    for i, term in enumerate(terms, start=1):
+        key = f"[[disturbance]] {i}"
         term = dict(term)
         kind = term.pop("kind", None)
         cls = getattr(disturbance, str(kind), None)
-        if not (isinstance(cls, type) and issubclass(cls, disturbance.Disturbance)) or cls is disturbance.Sum:
-            raise ParameterError(
-                f"disturbance kind must name a class of smpc_rs.disturbance, got {kind!r}",
-                "disturbance.kind",
-                "a class of smpc_rs.disturbance",
-                kind,
+        if not (isinstance(cls, type) and issubclass(cls, disturbance.Disturbance)) or cls in (
+            disturbance.Sum,
+            disturbance.Disturbance,
+        ):
+            raise _error(
+                path, f"{key} kind", f"disturbance kind must name a class of smpc_rs.disturbance, got {kind!r}"
             )
+        _known_keys(path, key, term, ["kind", *_parameters(cls)])
         if isinstance(term.get("channel"), list):
             term["channel"] = tuple(term["channel"])
-        part = cls(**term)
+        part = _checked(path, key, cls, table=term)
         total = part if total is None else total + part
     return 0.0 if total is None else total
+
+
+def _read(path: Path) -> dict:
+    """The file's TOML, or a ``ConfigError`` saying why it cannot be read."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise _error(path, None, f"cannot read the file: {exc.strerror or exc}", exc) from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise _error(path, None, f"not valid TOML: {exc}", exc) from exc
 
 
 def load_units(path: Path) -> Any:
     """The file's ``units`` for the sweep's picture (``None``, a unit, or ``{y = .., u = ..}``), checked."""
     from .plotting import Units
 
-    with open(path, "rb") as fh:
-        units = tomllib.load(fh).get("units")
-    Units(units)  # raises ParameterError / ArgumentTypeError naming units
+    units = _read(path).get("units")
+    _checked(path, "units", Units, units)  # raises naming units
     return units
 
 
 def load_sweep(path: Path) -> dict[str, Any]:
-    """The keyword arguments of ``smpc_rs.sweep`` described by a TOML file."""
-    with open(path, "rb") as fh:
-        cfg = tomllib.load(fh)
+    """The keyword arguments of ``smpc_rs.sweep`` described by a TOML file; a ``ConfigError``
+    naming the file, the key and the problem for anything wrong in it (see the module doc)."""
+    cfg = _read(path)
     unknown = set(cfg) - _SECTIONS
     if unknown:
         first = sorted(unknown)[0]
-        raise ParameterError(
-            f"{path}: unknown section {first!r}; the sections are {sorted(_SECTIONS)}",
-            first,
-            f"one of the sections {sorted(_SECTIONS)}",
-        )
-    plant_cls = getattr(models, str(cfg.get("plant")), None)
+        raise _error(path, first, f"unknown section {first!r}; the sections are {sorted(_SECTIONS)}")
+    kind = cfg.get("plant")
+    plant_cls = getattr(models, str(kind), None)
     if not (isinstance(plant_cls, type) and issubclass(plant_cls, models.Plant)) or plant_cls is models.Plant:
-        raise ParameterError(
-            f"{path}: plant must name a class of smpc_rs.models, got {cfg.get('plant')!r}",
-            "plant",
-            "a class of smpc_rs.models",
-            cfg.get("plant"),
-        )
-    plant = plant_cls(**cfg.get("plant_params", {}))
-    study = dict(cfg.get("study", {}))
+        raise _error(path, "plant", f"plant must name a class of smpc_rs.models, got {kind!r}")
+    plant_params = _table(path, cfg, "plant_params")
+    _known_keys(path, "[plant_params]", plant_params, _parameters(plant_cls))
+    plant = _checked(path, "[plant_params]", plant_cls, table=plant_params)
+    controller_args = _table(path, cfg, "controller")
+    _known_keys(path, "[controller]", controller_args, _parameters(_core.SMPC))
+    for name, value in controller_args.items():
+        _controller_value(path, f"[controller] {name}", name, value)
+    controller = _checked(path, "[controller]", _core.SMPC, table=controller_args)
+
+    from ._montecarlo import monte_carlo
+
+    study = dict(_table(path, cfg, "study"))
+    _known_keys(path, "[study]", study, [p for p in _parameters(monte_carlo) if p not in _NOT_STUDY])
     for required in ("steps", "runs"):
         if required not in study:
-            raise ParameterError(f"{path}: [study] needs {required!r}", f"study.{required}", "required")
-    study["reference"] = _reference(study.get("reference", 0.0), int(study["steps"]), plant.r)
+            raise _error(path, f"[study] {required}", "required")
+    steps = _checked(path, "[study] steps", _steps, study["steps"])
+    study["reference"] = _checked(path, "[study] reference", _reference, study.get("reference", 0.0), steps, plant.r)
+
+    plant_keys = list(plant.params)
+    uncertainty_table = _table(path, cfg, "uncertainty")
+    _known_keys(path, "[uncertainty]", uncertainty_table, plant_keys)
+    levels = {
+        name: _checked(path, f"[uncertainty] {name}", _uncertainty, f'uncertainty["{name}"]', spec)
+        for name, spec in uncertainty_table.items()
+    }
     if "grid" not in cfg:
-        raise ParameterError(f"{path}: a sweep needs a [grid] section", "grid", "required")
+        raise _error(path, "[grid]", "a sweep needs a [grid] section")
+    grid_table = _table(path, cfg, "grid")
+    _known_keys(path, "[grid]", grid_table, [*controller.params, *plant_keys])
+    grid = {}
+    for name, spec in grid_table.items():
+        values = _checked(path, f"[grid] {name}", _grid_values, name, spec)
+        if name in controller.params:
+            for value in values:
+                _controller_value(path, f"[grid] {name}", name, value)
+        else:  # a plant parameter: its uncertainty levels
+            values = [_checked(path, f"[grid] {name}", _uncertainty, f'grid["{name}"]', v) for v in values]
+        grid[name] = values
     return dict(
         plant=plant,
-        controller=_core.SMPC(**cfg.get("controller", {})),
-        grid={name: _grid_values(name, spec) for name, spec in cfg["grid"].items()},
-        disturbance=_disturbance(cfg.get("disturbance", [])),
-        uncertainty={name: _uncertainty(name, spec) for name, spec in cfg.get("uncertainty", {}).items()},
+        controller=controller,
+        grid=grid,
+        disturbance=_disturbance(path, cfg.get("disturbance", [])),
+        uncertainty=levels,
         **study,
     )
+
+
+def _key_of(cfg: dict, name: str) -> Optional[str]:
+    """Where in the file the argument ``name`` of an error comes from: ``"[grid] gamma"``,
+    ``"[uncertainty] K"``, ``"[[disturbance]] 2 std"``; ``None`` if nowhere."""
+    base = name.split("[", 1)[0].split(".", 1)[0]
+    quoted = name.split('"')[1] if name.count('"') >= 2 else None
+    if base in ("uncertainty", "grid") and quoted is not None:
+        for section in ("grid", "uncertainty"):
+            if quoted in cfg.get(section, {}):
+                return f"[{section}] {quoted}"
+    for section in ("grid", "study", "controller"):
+        if isinstance(cfg.get(section), dict) and base in cfg[section]:
+            return f"[{section}] {base}"
+    if "." in name:  # Kind.field: a plant parameter or a disturbance term's argument
+        kind, field = name.split(".", 1)
+        if kind == cfg.get("plant") and field in cfg.get("plant_params", {}):
+            return f"[plant_params] {field}"
+        for i, term in enumerate(cfg.get("disturbance", []), start=1):
+            if isinstance(term, dict) and term.get("kind") == kind:
+                return f"[[disturbance]] {i} {field}"
+    return None
+
+
+def in_file(path: Path, exc: Union[SmpcError, ArgumentTypeError]) -> ConfigError:
+    """An error a sweep described by the file at ``path`` raised, as a ``ConfigError`` at the
+    key it comes from (found by the argument it names), for the command line."""
+    cfg = _read(path)
+    name = getattr(exc, "name", None)
+    if not isinstance(name, str):  # a MismatchError: its message starts with the argument
+        name = str(exc).split(" ", 1)[0]
+    return _error(path, _key_of(cfg, name), str(exc), exc)

@@ -136,7 +136,7 @@ impl ExpressionPlant {
         let dgain = model.dgain.eval(&[], &[], values);
         if !dgain.is_finite() {
             let at: Vec<String> = (model.param_names.iter().zip(values))
-                .map(|(name, v)| format!("{name} = {v}"))
+                .map(|(name, v)| format!("{name} = {}", crate::error::number(*v)))
                 .collect();
             let source = model.sources.last().map_or("", String::as_str);
             return Err(Error::out_of_range(

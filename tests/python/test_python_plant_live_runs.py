@@ -107,7 +107,11 @@ def test_a_run_that_stopped_is_not_evaluated_again():
     res = sr.simulate(doubling_python(calls), BOUNDED, 30, x0=[1.0], **THRESHOLD)
     twin = sr.simulate(DOUBLING_EXPR, BOUNDED, 30, x0=[1.0], **THRESHOLD)
     assert first_step_beyond(1.0) == 7
-    assert (res.diverged_at, res.diverged_reason) == (twin.diverged_at, twin.diverged_reason) == (7, "|xi| above threshold")
+    assert (
+        (res.diverged_at, res.diverged_reason)
+        == (twin.diverged_at, twin.diverged_reason)
+        == (7, "|xi| above threshold")
+    )
     np.testing.assert_array_equal(res.y, twin.y)
     np.testing.assert_array_equal(res.u, twin.u)
     # Steps 0 .. 6: the law's model and the plant's step, at states inside the threshold.
