@@ -145,7 +145,7 @@ impl Scenario<'_> {
             ));
         }
         let names = plant.param_names();
-        for (index, u) in &self.uncertainty {
+        for (index, _) in &self.uncertainty {
             let name = names.get(*index).ok_or_else(|| {
                 Error::out_of_range(
                     "uncertainty parameter index",
