@@ -237,8 +237,9 @@ def monte_carlo(
         defaults to the nominal ``plant`` (the controller never sees the drawn parameters).
     runs : number of runs (``>= 1``).
     disturbance : a float, an array (the same for every run) or an ``smpc_rs.disturbance`` process.
-    uncertainty : ``{parameter name: level}``; a float ``rel`` draws ``p * (1 + rel * U(-1, 1))``
-        per run, or give an ``smpc_rs.uncertainty`` distribution.
+    uncertainty : ``{parameter name: level}``; a float ``rel`` in ``[0, 1)`` draws
+        ``p * (1 + rel * U(-1, 1))`` per run (10 % is 0.1; 1 or more is refused: it can flip
+        ``p``'s sign), or give an ``smpc_rs.uncertainty`` distribution.
     seed, first_run : run ``i``'s randomness is a pure function of ``(seed, i)``.
     threads : worker threads (``None``: all cores; always 1 for a ``PythonPlant``).
     transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.

@@ -30,7 +30,8 @@ class Uncertainty:
 
 
 class Uniform(Uncertainty):
-    """``p * (1 + rel * U(-1, 1))``."""
+    """``p * (1 + rel * U(-1, 1))``, ``rel`` in ``[0, 1)`` (10 % is 0.1): a draw keeps ``p``'s sign.
+    A study refuses ``rel >= 1``, which draws ``p`` as zero or of the other sign."""
 
     def __init__(self, rel: float) -> None:
         self.rel = _args.real("Uniform.rel", rel)
@@ -43,7 +44,10 @@ class Uniform(Uncertainty):
 
 
 class Normal(Uncertainty):
-    """``p * (1 + rel_std * N(0, 1))`` (a draw outside the parameter's range stops that run)."""
+    """``p * (1 + rel_std * N(0, 1))``, ``rel_std`` in ``[0, 1)`` (a study refuses 1 or more,
+    which changes ``p``'s sign in 16 % of runs or more). A draw outside the parameter's range
+    stops that run; a draw of the other sign (probability ``Phi(-1 / rel_std)``: 3e-7 at 0.2)
+    of a parameter without a range runs as drawn."""
 
     def __init__(self, rel_std: float) -> None:
         self.rel_std = _args.real("Normal.rel_std", rel_std)

@@ -6,8 +6,9 @@
 //! tracking error; let the controller compute `u(k)` from its model (eqs. (6)-(14));
 //! check the state, the model's gain and the input (one test for all lanes, the
 //! per-lane scan only when it fires; for a model evaluated per run, a `PythonPlant`,
-//! the state is checked before the law, which then evaluates live runs only); disturb: draw the disturbance terms; record the
-//! step (the trajectory when recorded, the metrics always); advance the plant by (1).
+//! the state is checked before the law, which then evaluates live runs only); disturb:
+//! draw the disturbance terms; record the step (the trajectory when recorded, the
+//! metrics always); advance the plant by (1).
 //! Nothing is allocated inside the loop.
 //!
 //! Modules, by job: `result` what a run produces; `study` the study and the per-run
