@@ -115,11 +115,13 @@ macro_rules! metrics_acc {
         impl<V: Real> MetricsAcc<V> {
             /// `hf_cutoff` in cycles per step, `0 < hf_cutoff < 0.5`.
             pub fn new(transient: usize, hf_cutoff: f64) -> Self {
-                MetricsAcc {
+                let mut acc = MetricsAcc {
                     hp: HighPass::new(hf_cutoff),
                     transient,
                     $($name: V::splat(0.0),)*
-                }
+                };
+                acc.sum_e2_scaled = V::splat(FLOOR);
+                acc
             }
         }
 
@@ -145,8 +147,8 @@ macro_rules! metrics_acc {
 
 metrics_acc! {
     sum_e2,
-    /// `sum (e 2^-600)^2`: the squares of errors too large to square (`|e| > 1.3e154`),
-    /// read only where `sum_e2` overflowed.
+    /// `FLOOR + sum (e 2^-600)^2`: the squares of errors too large to square
+    /// (`|e| > 1.3e154`), read only where `sum_e2` overflowed.
     sum_e2_scaled,
     max_e,
     max_s,
@@ -248,6 +250,12 @@ impl<V: Real> MetricsAcc<V> {
 /// once scaled down, and an RMS of the scaled errors scales back up exactly.
 const SCALE_DOWN: f64 = f64::from_bits((1023 - 600) << 52);
 const SCALE_UP: f64 = f64::from_bits((1023 + 600) << 52);
+/// `2^-1000`, where the scaled sum of squares starts: ordinary errors square to far below
+/// the doubles once scaled, and a sum starting at 0 would make every step's
+/// multiply-add an underflow (a slow microcode path on some CPUs). Where the scaled sum
+/// is read (the plain one overflowed, so the scaled one is at least `2^-176`), the
+/// floor is below its last bit.
+const FLOOR: f64 = f64::from_bits((1023 - 1000) << 52);
 
 /// The RMS `sqrt(sum_sq / n)`, lane by lane; where the sum of squares overflowed (finite
 /// errors above `sqrt(f64::MAX) = 1.3e154`), from the scaled sum `sum_sq_scaled`
@@ -256,7 +264,7 @@ fn rms<V: Real>(sum_sq: V, sum_sq_scaled: V, n: f64) -> V {
     let mut out = (sum_sq / n).sqrt();
     for l in 0..V::WIDTH {
         if sum_sq.lane(l) == f64::INFINITY {
-            out.set_lane(l, (sum_sq_scaled.lane(l) / n).sqrt() * SCALE_UP);
+            out.set_lane(l, ((sum_sq_scaled.lane(l) - FLOOR) / n).sqrt() * SCALE_UP);
         }
     }
     out

@@ -155,8 +155,12 @@ impl Rng {
         step: u32,
         stream: u32,
     ) -> (Lanes<L>, Lanes<L>) {
-        let lo: [u64; L] = std::array::from_fn(|l| runs[l] & 0xffff_ffff);
-        let hi: [u64; L] = std::array::from_fn(|l| runs[l] >> 32);
+        // Explicit loops rather than array::from_fn, which the feature-specific builds
+        // may leave as a call per step.
+        let (mut lo, mut hi) = ([0u64; L], [0u64; L]);
+        for l in 0..L {
+            (lo[l], hi[l]) = (runs[l] & 0xffff_ffff, runs[l] >> 32);
+        }
         let [b0, b1, b2, b3] =
             philox4x32_lanes([lo, hi, [step as u64; L], [stream as u64; L]], self.key);
         let (mut u1, mut u2) = (Lanes([0.0; L]), Lanes([0.0; L]));
