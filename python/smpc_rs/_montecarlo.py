@@ -237,8 +237,9 @@ def monte_carlo(
         defaults to the nominal ``plant`` (the controller never sees the drawn parameters).
     runs : number of runs (``>= 1``).
     disturbance : a float, an array (the same for every run) or an ``smpc_rs.disturbance`` process.
-    uncertainty : ``{parameter name: level}``; a float ``rel`` draws ``p * (1 + rel * U(-1, 1))``
-        per run, or give an ``smpc_rs.uncertainty`` distribution.
+    uncertainty : ``{parameter name: level}``; a float ``rel`` in ``[0, 1)`` draws
+        ``p * (1 + rel * U(-1, 1))`` per run (10 % is 0.1; 1 or more is refused: it can flip
+        ``p``'s sign), or give an ``smpc_rs.uncertainty`` distribution.
     seed, first_run : run ``i``'s randomness is a pure function of ``(seed, i)``.
     threads : worker threads (``None``: all cores; always 1 for a ``PythonPlant``).
     transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.
@@ -390,9 +391,16 @@ class SweepResult:
     uncertain: tuple[str, ...] = ()
 
     def column_name(self, key: str) -> str:
-        """A grid key's column name: a plant parameter's level is ``uncertainty_<name>``, so it
-        cannot be mistaken for the drawn ``param_<name>`` or shadowed by a DataFrame attribute."""
-        return UNCERTAINTY_PREFIX + key if key in self.uncertain else key
+        """A grid key's column name: a controller parameter's is its name (``gamma``), a plant
+        parameter's level is ``uncertainty_<name>``, so it cannot be mistaken for the drawn
+        ``param_<name>`` or shadowed by a DataFrame attribute."""
+        if key in self.uncertain and not key.startswith(UNCERTAINTY_PREFIX):
+            return UNCERTAINTY_PREFIX + key
+        return key
+
+    def grid_columns(self) -> list[str]:
+        """The grid keys' columns in ``to_pandas`` and ``aggregate``, in grid order."""
+        return [self.column_name(key) for key in (self.points[0] if self.points else {})]
 
     def to_pandas(self) -> Any:
         """One row per (grid point, run): ``point``, the grid values, then the run's columns
@@ -497,21 +505,30 @@ def format_grid_value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else repr(v)
 
 
+def _uncertain_parameter(key: str, plant: Plant) -> Optional[str]:
+    """The plant parameter a grid key sets the uncertainty level of (``K`` for ``"K"`` and
+    ``"uncertainty_K"``), ``None`` if it names none."""
+    name = key[len(UNCERTAINTY_PREFIX) :] if key.startswith(UNCERTAINTY_PREFIX) and key not in plant.params else key
+    return name if name in plant.params else None
+
+
 @dataclass(frozen=True)
 class SweepPlan:
-    """A sweep's grid, checked: its keys in order and the Cartesian product of their values.
+    """A sweep's grid, checked: its keys in order, the plant parameter whose uncertainty
+    level each non-controller key sets, and the Cartesian product of their values.
     ``studies()`` gives each grid point's study as ``sweep`` runs it."""
 
     plant: Plant
     controller: Controller
     uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]
     keys: list[str]
+    levels: dict[str, str]
     combos: list[tuple[Any, ...]]
 
     @property
     def uncertain(self) -> tuple[str, ...]:
-        """The keys that are plant parameters (their values are uncertainty levels)."""
-        return tuple(k for k in self.keys if k not in self.controller.params)
+        """The keys that set a plant parameter's uncertainty level."""
+        return tuple(k for k in self.keys if k in self.levels)
 
     def studies(self) -> Iterator[tuple[dict[str, Any], Controller, dict[str, Any]]]:
         """For each grid point in order: its values as ``SweepResult.points`` holds them, its
@@ -523,7 +540,7 @@ class SweepPlan:
             ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
             ctrl_args["lam"] = list(ctrl_args["lam"])
             unc: dict[str, Any] = dict(self.uncertainty or {})
-            unc.update({k: v for k, v in point.items() if k not in base})
+            unc.update({self.levels[k]: v for k, v in point.items() if k in self.levels})
             recorded = {k: (float(v) if isinstance(v, numbers.Real) else v) for k, v in point.items()}
             yield recorded, type(self.controller)(**ctrl_args), unc
 
@@ -541,15 +558,27 @@ def sweep_plan(
     _args.plant_and_controller(plant, controller)
     base = controller.params
     keys = list(grid)
-    unknown = [k for k in keys if k not in base and k not in plant.params]
+    # The plant parameter whose uncertainty level each non-controller key sets.
+    found = {k: _uncertain_parameter(k, plant) for k in keys if k not in base}
+    unknown = [k for k, name in found.items() if name is None]
     if unknown:
         of_controller = f"a controller parameter ({', '.join(base)})"
         of_plant = f"a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
         raise ParameterError(
-            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant}",
+            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant} (or uncertainty_<parameter>)",
             "grid",
             f"keys naming {of_controller} or {of_plant}",
             unknown[0],
+        )
+    levels = {k: name for k, name in found.items() if name is not None}
+    named = list(levels.values())
+    twice = [k for k, name in levels.items() if named.count(name) > 1]
+    if twice:
+        raise ParameterError(
+            f"grid keys {' and '.join(map(repr, twice))} both set the uncertainty level of {levels[twice[0]]}",
+            "grid",
+            "one key per plant parameter",
+            twice[0],
         )
     values = [list(grid[k]) for k in keys]
     empty = [k for k, v in zip(keys, values) if len(v) == 0]
@@ -560,7 +589,7 @@ def sweep_plan(
             "at least one value",
             [],
         )
-    return SweepPlan(plant, controller, uncertainty, keys, list(itertools.product(*values)))
+    return SweepPlan(plant, controller, uncertainty, keys, levels, list(itertools.product(*values)))
 
 
 def sweep(
@@ -576,11 +605,14 @@ def sweep(
     """``monte_carlo`` at every point of the Cartesian product of ``grid``.
 
     Keys naming the controller's parameters (``controller.params``: for SMPC
-    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a
-    plant parameter whose uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
-    ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
-    so run ``i`` sees the same disturbance and plant draw everywhere. Other
-    keyword arguments go to ``monte_carlo``.
+    ``lam, gamma, sigma, weight, u_min, u_max``, ...) replace them (columns named as the
+    key); a key naming a plant parameter, or written ``uncertainty_<name>``, is that
+    parameter's uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution),
+    which replaces the one in ``uncertainty`` (column ``uncertainty_<name>``; the drawn values
+    are ``param_<name>``). A name both have (``ts`` of ``ReachingLawSMC`` and of the ship)
+    is the controller's; ``uncertainty_ts`` is the plant's. Every grid point runs the same
+    ``runs`` with the same seed, so run ``i`` sees the same disturbance and plant draw
+    everywhere. Other keyword arguments go to ``monte_carlo``.
     """
     plan = sweep_plan(plant, controller, grid, uncertainty)
     points, results = [], []
