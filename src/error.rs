@@ -19,7 +19,7 @@ pub enum Error {
         /// The allowed range, as a phrase (`in the open interval (-1, 1)`).
         allowed: String,
         /// The value given.
-        got: f64,
+        got: Number,
     },
     /// A value that is not a number outside a range but none of the allowed ones
     /// (a name the plant does not have, a name given twice).
@@ -87,13 +87,18 @@ pub enum Error {
         allowed: String,
     },
     /// An expression of a user-defined plant that does not parse or names unknown things.
-    #[error("{name} = {text:?}: at position {position}: {problem}")]
+    /// The message shows a long source as a window around `position`; the field keeps
+    /// it whole, so that `position` indexes it.
+    #[error(
+        "{name} = {:?}: at position {position}: {problem}",
+        crate::expr::excerpt(.text, *.position)
+    )]
     Expression {
         /// Which expression (`f`, `g`, `p[0]`, `dgain`).
         name: String,
-        /// The source: whole if short, else a window around `position`.
+        /// The source, whole.
         text: String,
-        /// Where the problem is: a character index (0-based) into the whole source.
+        /// Where the problem is: a character index (0-based) into `text`.
         position: usize,
         /// What is wrong there (`unknown name "z" (known: ...)`).
         problem: String,
@@ -134,12 +139,58 @@ pub enum Error {
 /// The crate's result type: every fallible function fails with an [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// The value an [`Error::OutOfRange`] reports, as given: an integer argument (a run
+/// index, a count) exactly, a real one as `f64` prints (the shortest form that reads
+/// back to the same double).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Number {
+    /// An integer argument (wide enough for every `u64` and `i64`).
+    Integer(i128),
+    /// A real argument.
+    Real(f64),
+}
+
+impl std::fmt::Display for Number {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Number::Integer(i) => write!(f, "{i}"),
+            Number::Real(v) => write!(f, "{v}"),
+        }
+    }
+}
+
+impl From<f64> for Number {
+    fn from(v: f64) -> Self {
+        Number::Real(v)
+    }
+}
+
+/// Integer arguments, converted without loss.
+macro_rules! integer_numbers {
+    ($($t:ty),+) => {
+        $(impl From<$t> for Number {
+            fn from(i: $t) -> Self {
+                Number::Integer(i128::from(i))
+            }
+        })+
+    };
+}
+integer_numbers!(u64, i64, u32, i32);
+
+impl From<usize> for Number {
+    fn from(i: usize) -> Self {
+        // `usize` is at most 64 bits on every supported target.
+        Number::Integer(i as i128)
+    }
+}
+
 impl Error {
-    pub(crate) fn out_of_range(name: &str, allowed: &str, got: f64) -> Self {
+    /// `name must be allowed, got got`; an integer `got` prints exactly.
+    pub(crate) fn out_of_range(name: &str, allowed: &str, got: impl Into<Number>) -> Self {
         Error::OutOfRange {
             name: name.to_owned(),
             allowed: allowed.to_owned(),
-            got,
+            got: got.into(),
         }
     }
 }
@@ -173,6 +224,20 @@ mod tests {
     fn messages_name_the_argument_and_an_internal_error_asks_for_a_report() {
         let got = Error::out_of_range("gamma", "in the open interval (-1, 1)", 1.5).to_string();
         assert_eq!(got, "gamma must be in the open interval (-1, 1), got 1.5");
+        // Integers print exactly, past 2^53 too (as f64, u64::MAX printed 18446744073709552000).
+        let got = Error::out_of_range("first_run", "such that ...", u64::MAX).to_string();
+        assert_eq!(
+            got,
+            "first_run must be such that ..., got 18446744073709551615"
+        );
+        let got = Error::out_of_range("steps", "an integer >= 1", i64::MIN).to_string();
+        assert_eq!(
+            got,
+            "steps must be an integer >= 1, got -9223372036854775808"
+        );
+        assert_eq!(Number::from(0usize).to_string(), "0");
+        assert_eq!(Number::from(0.0).to_string(), "0");
+        assert_eq!(Number::from(f64::NAN).to_string(), "NaN");
         let invalid = Error::Invalid {
             name: "uncertainty".into(),
             allowed: "parameters of ShipCourse (ts, T, K, alpha)".into(),

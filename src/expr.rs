@@ -287,8 +287,9 @@ enum Token {
     End,
 }
 
-/// The source as shown in an error: whole if short, else a window around `at`.
-fn excerpt(source: &str, at: usize) -> String {
+/// The source as an error message shows it: whole if short, else a window around
+/// the character index `at`.
+pub(crate) fn excerpt(source: &str, at: usize) -> String {
     let chars: Vec<char> = source.chars().collect();
     if chars.len() <= 80 {
         return source.to_owned();
@@ -323,7 +324,7 @@ fn lex(name: &str, source: &str) -> Result<Vec<(Token, usize)>> {
     let mut i = 0;
     let err = |at: usize, problem: String| Error::Expression {
         name: name.to_owned(),
-        text: excerpt(source, at),
+        text: source.to_owned(),
         position: at,
         problem,
     };
@@ -391,7 +392,7 @@ impl Parser<'_> {
     fn err(&self, at: usize, problem: String) -> Error {
         Error::Expression {
             name: self.name.to_owned(),
-            text: excerpt(self.source, at),
+            text: self.source.to_owned(),
             position: at,
             problem,
         }

@@ -57,13 +57,13 @@ pub fn check<C: Controller>(
         .scenario
         .validate(study.plant, study.model, study.controller)?;
     if runs == 0 {
-        return Err(Error::out_of_range("runs", "an integer >= 1", 0.0));
+        return Err(Error::out_of_range("runs", "an integer >= 1", runs));
     }
     let last = first_run.checked_add(runs as u64 - 1).ok_or_else(|| {
         Error::out_of_range(
             "first_run",
             "such that first_run + runs fits in 64 bits",
-            first_run as f64,
+            first_run,
         )
     })?;
     if let Some(&bad) = record.iter().find(|&&i| i < first_run || i > last) {
@@ -73,14 +73,14 @@ pub fn check<C: Controller>(
                 "run indices in [first_run, first_run + runs) = [{first_run}, {})",
                 last as u128 + 1
             ),
-            bad as f64,
+            bad,
         ));
     }
     if threads == Some(0) {
         return Err(Error::out_of_range(
             "threads",
             "an integer >= 1 or None (all cores)",
-            0.0,
+            0usize,
         ));
     }
     Ok(())

@@ -100,7 +100,7 @@ impl Scenario<'_> {
     ) -> Result<()> {
         let (r, m) = (Plant::<f64>::r(plant), Plant::<f64>::eta_dim(plant));
         if self.steps == 0 {
-            return Err(Error::out_of_range("steps", "an integer >= 1", 0.0));
+            return Err(Error::out_of_range("steps", "an integer >= 1", self.steps));
         }
         check_lam_fits(controller.r(), r, "the plant")?;
         let (mr, mm) = (Plant::<f64>::r(model), Plant::<f64>::eta_dim(model));
@@ -150,7 +150,7 @@ impl Scenario<'_> {
                 Error::out_of_range(
                     "uncertainty parameter index",
                     &format!("below the plant's {} parameters", names.len()),
-                    *index as f64,
+                    *index,
                 )
             })?;
             u.validate(name)?;
@@ -164,7 +164,7 @@ impl Scenario<'_> {
             return Err(Error::out_of_range(
                 "transient",
                 &format!("an integer in [0, steps) = [0, {})", self.steps),
-                self.transient as f64,
+                self.transient,
             ));
         }
         if !(self.hf_cutoff > 0.0 && self.hf_cutoff < 0.5) {

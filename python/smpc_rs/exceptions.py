@@ -9,7 +9,8 @@ what is allowed; the attributes carry the same facts for programs.
 
   - ``ParameterError``: an argument out of its range or domain: a number out of
     range, a non-finite entry, an array of the wrong length, a name a plant does not
-    have (``.name``, ``.allowed``, ``.value``).
+    have or cannot have (``.name``, ``.allowed``, ``.value``; an integer argument's
+    ``.value`` is the ``int`` given, exactly).
   - ``ExpressionError``: an equation of ``models.Expression`` that does not parse
     or names something unknown (``.name``, ``.expression``, ``.position``,
     ``.problem``).
@@ -87,9 +88,10 @@ class ExpressionError(SmpcError):
         self.name = name
         """Which equation: ``"f"``, ``"g"``, ``"p[i]"`` or ``"dgain"``."""
         self.expression = expression
-        """Its text (for one longer than 80 characters, the part around ``position``)."""
+        """Its text, whole (the message shows one longer than 80 characters as the part
+        around ``position``), so that ``expression[position:]`` starts at the problem."""
         self.position = position
-        """Character offset of the problem in the equation as written (0-based)."""
+        """Character offset of the problem in ``expression`` (0-based, a ``str`` index)."""
         self.problem = problem
         """What is wrong there, e.g. ``'unknown name "x3"'``."""
 

@@ -180,11 +180,9 @@ where
     pub fn new(controller: C, model: BuiltinPlant, lanes: usize) -> Result<Self> {
         check_lam_fits(controller.r(), Plant::<f64>::r(&model), "the model")?;
         if lanes == 0 {
-            return Err(Error::out_of_range("batch", "an integer >= 1", 0.0));
+            return Err(Error::out_of_range("batch", "an integer >= 1", lanes));
         }
         let (r, m) = (controller.r(), Plant::<f64>::eta_dim(&model));
-        let shared: Vec<Lanes<GROUP>> =
-            model.param_values().into_iter().map(Lanes::splat).collect();
         let nan = ControlStep {
             u: f64::NAN,
             s: f64::NAN,
@@ -205,7 +203,7 @@ where
                 yd: zeros(r + 1),
             },
             group_xi_tilde: zeros(r),
-            group_model: model.with_values(&shared),
+            group_model: model.map_values(|_, v| Lanes::splat(v)),
             controller,
             model,
             lanes,

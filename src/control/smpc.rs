@@ -129,7 +129,7 @@ impl Smpc {
             return Err(Error::out_of_range(
                 "horizon",
                 &format!("an integer in 1 ..= {MAX_HORIZON}"),
-                params.horizon as f64,
+                params.horizon,
             ));
         }
         if !(params.rate_weight >= 0.0 && params.rate_weight.is_finite()) {

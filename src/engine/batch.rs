@@ -34,14 +34,8 @@ pub(super) fn run<C: Controller, const L: usize>(
             );
         }
     }
-    let plant: BuiltinPlant<Lanes<L>> = study.plant.with_values(&lane_params);
-    let model_values: Vec<Lanes<L>> = study
-        .model
-        .param_values()
-        .into_iter()
-        .map(Lanes::splat)
-        .collect();
-    let model: BuiltinPlant<Lanes<L>> = study.model.with_values(&model_values);
+    let plant: BuiltinPlant<Lanes<L>> = study.plant.map_values(|j, _| lane_params[j]);
+    let model: BuiltinPlant<Lanes<L>> = study.model.map_values(|_, v| Lanes::splat(v));
 
     let lanes = LaneState {
         alive: &mut alive,

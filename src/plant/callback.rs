@@ -7,7 +7,7 @@ use std::fmt::Debug;
 use std::sync::Arc;
 
 use super::Plant;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::lanes::Real;
 
 /// The equations of a plant, evaluated for one run.
@@ -54,19 +54,24 @@ fn gather<V: Real>(values: &[V], l: usize, out: &mut [f64]) {
 pub const MAX_CALLBACK_DIM: usize = 32;
 
 impl CallbackPlant {
-    /// The plant with parameter values `params` (in the order of
-    /// [`PlantCallbacks::param_names`]), checked: `r >= 1`, `r`, `eta_dim` and the
-    /// number of parameters at most [`MAX_CALLBACK_DIM`], every value finite.
+    /// The plant with parameter values `params` (one per name of
+    /// [`PlantCallbacks::param_names`], in that order), checked: `r >= 1`, `r`, `eta_dim`
+    /// and the number of parameters at most [`MAX_CALLBACK_DIM`], one value per
+    /// parameter, every value finite.
     pub fn new(callbacks: Arc<dyn PlantCallbacks>, params: Vec<f64>) -> Result<Self> {
-        let dims = [callbacks.r(), callbacks.eta_dim(), params.len()];
         if callbacks.r() == 0 {
-            return Err(crate::Error::out_of_range("r", "an integer >= 1", 0.0));
+            return Err(Error::out_of_range("r", "an integer >= 1", 0usize));
         }
-        if let Some(&d) = dims.iter().find(|&&d| d > MAX_CALLBACK_DIM) {
-            return Err(crate::Error::out_of_range(
-                "r, eta_dim and the number of params",
+        let dims = [
+            ("r", callbacks.r()),
+            ("eta_dim", callbacks.eta_dim()),
+            ("the number of params", callbacks.param_names().len()),
+        ];
+        if let Some(&(name, d)) = dims.iter().find(|(_, d)| *d > MAX_CALLBACK_DIM) {
+            return Err(Error::out_of_range(
+                name,
                 &format!("at most {MAX_CALLBACK_DIM}"),
-                d as f64,
+                d,
             ));
         }
         let plant = CallbackPlant { callbacks, params };
@@ -88,20 +93,23 @@ impl CallbackPlant {
         self.params.clone()
     }
 
-    /// Every parameter must be finite (named `PythonPlant.<name>` in the error).
+    /// One value per parameter, every one finite (named `PythonPlant.<name>` in the error).
     pub fn validate_values(&self, values: &[f64]) -> Result<()> {
-        for (name, v) in self.callbacks.param_names().iter().zip(values) {
+        let names = self.callbacks.param_names();
+        super::check_count("PythonPlant", names, values.len())?;
+        for (name, v) in names.iter().zip(values) {
             crate::error::finite(&format!("PythonPlant.{name}"), *v)?;
         }
         Ok(())
     }
 
-    /// The same callbacks with other parameter values (e.g. one per lane). Not
+    /// The same callbacks with parameter `j` set to `value(j, params[j])`, e.g. one value
+    /// per lane; a value for every parameter, as the plant enumerates them. Not
     /// validated: see [`CallbackPlant::with_params`].
-    pub fn with_values<V: Copy>(&self, values: &[V]) -> CallbackPlant<V> {
+    pub fn map_values<V>(&self, value: impl FnMut(usize, f64) -> V) -> CallbackPlant<V> {
         CallbackPlant {
             callbacks: Arc::clone(&self.callbacks),
-            params: values.to_vec(),
+            params: super::mapped(&self.params, value),
         }
     }
 
@@ -110,17 +118,22 @@ impl CallbackPlant {
         let names = self.callbacks.param_names();
         let mut values = self.params.clone();
         for &(name, value) in changes {
-            let j = names.iter().position(|n| n == name).ok_or_else(|| {
-                crate::Error::UnknownParameter {
-                    plant: "PythonPlant".to_owned(),
-                    name: name.to_owned(),
-                    allowed: names.join(", "),
-                }
-            })?;
+            let j =
+                names
+                    .iter()
+                    .position(|n| n == name)
+                    .ok_or_else(|| Error::UnknownParameter {
+                        plant: "PythonPlant".to_owned(),
+                        name: name.to_owned(),
+                        allowed: names.join(", "),
+                    })?;
             values[j] = value;
         }
         self.validate_values(&values)?;
-        Ok(self.with_values(&values))
+        Ok(CallbackPlant {
+            callbacks: Arc::clone(&self.callbacks),
+            params: values,
+        })
     }
 }
 
@@ -177,5 +190,86 @@ impl<V: Real> Plant<V> for CallbackPlant<V> {
             d.set_lane(l, self.callbacks.dgain(&p[..n]));
         }
         d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::Lanes;
+
+    /// `x(k+1) = a x(k) + u(k)`, parameters `names` (`a` first).
+    #[derive(Debug)]
+    struct Linear {
+        names: Vec<String>,
+    }
+
+    impl PlantCallbacks for Linear {
+        fn r(&self) -> usize {
+            1
+        }
+        fn eta_dim(&self) -> usize {
+            0
+        }
+        fn param_names(&self) -> &[String] {
+            &self.names
+        }
+        fn f(&self, xi: &[f64], _: &[f64], params: &[f64]) -> f64 {
+            params[0] * xi[0]
+        }
+        fn g(&self, _: &[f64], _: &[f64], _: &[f64]) -> f64 {
+            1.0
+        }
+        fn p(&self, _: &[f64], _: &[f64], _: &[f64], _: &mut [f64]) {}
+        fn dgain(&self, _: &[f64]) -> f64 {
+            1.0
+        }
+    }
+
+    fn linear(names: &[&str]) -> Arc<dyn PlantCallbacks> {
+        Arc::new(Linear {
+            names: names.iter().map(|n| n.to_string()).collect(),
+        })
+    }
+
+    #[test]
+    fn new_takes_one_value_per_parameter() {
+        for values in [vec![], vec![0.5, 2.0]] {
+            let err = CallbackPlant::new(linear(&["a"]), values.clone()).unwrap_err();
+            assert_eq!(
+                err,
+                Error::Mismatch(format!(
+                    "parameter values must be one per parameter of PythonPlant (a): 1 expected, got {}",
+                    values.len()
+                ))
+            );
+        }
+        let names: Vec<String> = (0..=MAX_CALLBACK_DIM).map(|i| format!("p{i}")).collect();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let err = CallbackPlant::new(linear(&names), vec![0.0; 33]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "the number of params must be at most 32, got 33"
+        );
+        let plant = CallbackPlant::new(linear(&["a", "b"]), vec![0.5, 2.0]).unwrap();
+        assert_eq!(
+            plant.validate_values(&[0.5]).unwrap_err().to_string(),
+            "parameter values must be one per parameter of PythonPlant (a, b): 2 expected, got 1"
+        );
+        assert_eq!(
+            plant.with_params(&[("b", 3.0)]).unwrap().param_values(),
+            [0.5, 3.0]
+        );
+    }
+
+    #[test]
+    fn map_values_gives_each_lane_its_parameters() {
+        let plant = CallbackPlant::new(linear(&["a", "b"]), vec![0.5, 2.0]).unwrap();
+        let lanes: CallbackPlant<Lanes<4>> =
+            plant.map_values(|j, v| Lanes(std::array::from_fn(|l| v + (j * 10 + l) as f64)));
+        let x = Lanes([1.0, 2.0, 3.0, 4.0]);
+        let (f, g) = lanes.drift_gain(&[x], &[]);
+        assert_eq!(f.0, [0.5, 3.0, 7.5, 14.0]); // (0.5 + l) * x_l
+        assert_eq!(g.0, [1.0; 4]);
     }
 }

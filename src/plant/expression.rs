@@ -46,7 +46,7 @@ impl ExpressionPlant {
         params: Vec<(String, f64)>,
     ) -> Result<Self> {
         if r == 0 {
-            return Err(Error::out_of_range("r", "an integer >= 1", 0.0));
+            return Err(Error::out_of_range("r", "an integer >= 1", r));
         }
         if p.len() != eta_dim {
             return Err(Error::Length {
@@ -71,12 +71,20 @@ impl ExpressionPlant {
                 || state_like("x")
                 || state_like("eta")
             {
-                return Err(Error::Mismatch(format!(
-                    "params: {name:?} cannot be a parameter name (it must be an identifier other than pi, e, x<i>, eta<i>)"
-                )));
+                return Err(Error::Invalid {
+                    name: "params".to_owned(),
+                    allowed:
+                        "keyed by identifiers other than pi, e and the state names x<i>, eta<i>"
+                            .to_owned(),
+                    got: format!("{name:?}"),
+                });
             }
             if names[..i].contains(name) {
-                return Err(Error::Mismatch(format!("params: {name:?} is given twice")));
+                return Err(Error::Invalid {
+                    name: "params".to_owned(),
+                    allowed: "keyed by distinct names".to_owned(),
+                    got: format!("{name:?} twice"),
+                });
             }
         }
         let scope = Scope {
@@ -129,20 +137,23 @@ impl ExpressionPlant {
     }
 
     fn validate_with(model: &ExpressionModel, values: &[f64]) -> Result<()> {
+        super::check_count("Expression", &model.param_names, values.len())?;
         for (name, v) in model.param_names.iter().zip(values) {
             crate::error::finite(&format!("Expression.{name}"), *v)?;
         }
         Ok(())
     }
 
-    /// Every parameter must be finite.
+    /// One value per parameter, every one finite.
     pub fn validate_values(&self, values: &[f64]) -> Result<()> {
         Self::validate_with(&self.model, values)
     }
 
-    /// The same equations with other parameter values (e.g. one per lane).
-    pub fn with_values<V: Real>(&self, values: &[V]) -> ExpressionPlant<V> {
-        ExpressionPlant::prepared(Arc::clone(&self.model), values.to_vec())
+    /// The same equations with parameter `j` set to `value(j, params[j])` (e.g. one value
+    /// per lane); a value for every parameter, as the plant enumerates them.
+    pub fn map_values<V: Real>(&self, value: impl FnMut(usize, f64) -> V) -> ExpressionPlant<V> {
+        let params = super::mapped(&self.params, value);
+        ExpressionPlant::prepared(Arc::clone(&self.model), params)
     }
 
     /// A copy with the named parameters changed, validated.
@@ -162,7 +173,7 @@ impl ExpressionPlant {
             values[j] = value;
         }
         self.validate_values(&values)?;
-        Ok(self.with_values(&values))
+        Ok(ExpressionPlant::prepared(Arc::clone(&self.model), values))
     }
 }
 

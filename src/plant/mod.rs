@@ -75,15 +75,21 @@ pub trait NamedParams: Sized + Clone {
 }
 
 /// Implements [`NamedParams`] for a model struct from its kind name and field list,
-/// and `from_values`, which builds the model over any number type from its
-/// parameters in declaration order (per-lane parameters for batched runs).
+/// and `map_values`, which builds the model over any number type from its own
+/// parameters (per-lane parameters for batched runs).
 macro_rules! named_params {
     ($ty:ident, $kind:literal, { $($field:ident),+ $(,)? }, $validate:expr) => {
-        impl<V: Copy> $ty<V> {
-            /// The model from its parameters in declaration order.
-            pub fn from_values(values: &[V]) -> Self {
-                let mut it = values.iter().copied();
-                $ty { $($field: it.next().expect("one value per parameter")),+ }
+        impl $ty {
+            /// The model over `V` with parameter `j` (in declaration order) set to
+            /// `value(j, nominal_j)`: a value for every field, so it always fits.
+            pub fn map_values<V>(&self, mut value: impl FnMut(usize, f64) -> V) -> $ty<V> {
+                let mut j = 0;
+                let mut next = |nominal: f64| {
+                    j += 1;
+                    value(j - 1, nominal)
+                };
+                // Fields are evaluated in the order written, which is declaration order.
+                $ty { $($field: next(self.$field)),+ }
             }
         }
         impl $crate::plant::NamedParams for $ty {
@@ -118,6 +124,32 @@ pub(crate) fn positive(kind: &str, name: &str, value: f64) -> Result<()> {
             value,
         ))
     }
+}
+
+/// Checks that `count` values were given for the parameters `names` of plant `kind`.
+pub(crate) fn check_count<S: AsRef<str>>(kind: &str, names: &[S], count: usize) -> Result<()> {
+    if count == names.len() {
+        return Ok(());
+    }
+    let names: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+    Err(Error::Mismatch(format!(
+        "parameter values must be one per parameter of {kind} ({}): {} expected, got {count}",
+        if names.is_empty() {
+            "none".to_owned()
+        } else {
+            names.join(", ")
+        },
+        names.len(),
+    )))
+}
+
+/// `value(j, values[j])` for every `j`: a plant's parameters over another number type.
+pub(crate) fn mapped<V>(values: &[f64], mut value: impl FnMut(usize, f64) -> V) -> Vec<V> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(j, &v)| value(j, v))
+        .collect()
 }
 
 /// Checks that `value` is finite, naming it as `Kind.name`.
@@ -206,20 +238,27 @@ macro_rules! builtin_plants {
                 }
             }
 
-            /// The same kind with the given parameter values (in declaration order) over `V`,
-            /// e.g. one value per lane of a batch. Not validated: see [`BuiltinPlant::with_params`].
-            pub fn with_values<V: Real>(&self, values: &[V]) -> BuiltinPlant<V> {
+            /// This plant over `V` with parameter `j` (in the order of
+            /// [`BuiltinPlant::param_names`]) set to `value(j, nominal_j)`: e.g.
+            /// `|_, v| Lanes::splat(v)`, or one drawn value per lane. The plant enumerates
+            /// its parameters, so each gets exactly one value. Not validated: see
+            /// [`BuiltinPlant::validate_values`].
+            pub fn map_values<V: Real>(&self, value: impl FnMut(usize, f64) -> V) -> BuiltinPlant<V> {
                 match self {
-                    $(BuiltinPlant::$model(_) => BuiltinPlant::$model($model::from_values(values)),)+
-                    BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.with_values(values)),
-                    BuiltinPlant::Callback(p) => BuiltinPlant::Callback(p.with_values(values)),
+                    $(BuiltinPlant::$model(p) => BuiltinPlant::$model(p.map_values(value)),)+
+                    BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.map_values(value)),
+                    BuiltinPlant::Callback(p) => BuiltinPlant::Callback(p.map_values(value)),
                 }
             }
 
-            /// Validates a full set of parameter values (in declaration order) for this kind.
+            /// Validates a full set of parameter values (one per parameter, in declaration
+            /// order) for this kind; a `Mismatch` error if the count is wrong.
             pub fn validate_values(&self, values: &[f64]) -> Result<()> {
                 match self {
-                    $(BuiltinPlant::$model(_) => $model::from_values(values).validate(),)+
+                    $(BuiltinPlant::$model(p) => {
+                        check_count($model::KIND, $model::NAMES, values.len())?;
+                        p.map_values(|j, _| values[j]).validate()
+                    })+
                     BuiltinPlant::Expression(p) => p.validate_values(values),
                     BuiltinPlant::Callback(p) => p.validate_values(values),
                 }
@@ -286,5 +325,64 @@ mod tests {
                 .contains("ShipCourse, Manipulator, InternalBenchmark, NonMinimumPhase"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_wrong_number_of_values_is_an_error_and_map_values_fits_by_construction() {
+        let ship = BuiltinPlant::new("ShipCourse", &[("K", 0.07)]).unwrap();
+        for count in [0, 3, 5] {
+            let err = ship.validate_values(&vec![1.0; count]).unwrap_err();
+            assert_eq!(
+                err,
+                Error::Mismatch(format!(
+                    "parameter values must be one per parameter of ShipCourse (ts, T, K, alpha): \
+                     4 expected, got {count}"
+                ))
+            );
+        }
+        assert!(ship.validate_values(&[0.1, 114.64, 0.07, 30.0]).is_ok());
+        let expr = BuiltinPlant::Expression(
+            ExpressionPlant::new(
+                1,
+                0,
+                "a*x1",
+                "b",
+                &[],
+                "1",
+                vec![("a".into(), 2.0), ("b".into(), 3.0)],
+            )
+            .unwrap(),
+        );
+        let err = expr.validate_values(&[1.0]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "parameter values must be one per parameter of Expression (a, b): 2 expected, got 1"
+        );
+        let none = BuiltinPlant::Expression(
+            ExpressionPlant::new(1, 0, "x1", "1", &[], "1", vec![]).unwrap(),
+        );
+        assert_eq!(
+            none.validate_values(&[1.0]).unwrap_err().to_string(),
+            "parameter values must be one per parameter of Expression (none): 0 expected, got 1"
+        );
+        // Each parameter gets its own value, in declaration order, on every kind.
+        for plant in [ship, expr] {
+            let nominal = plant.param_values();
+            let seen: Vec<(usize, f64)> = {
+                let mut seen = Vec::new();
+                let _ = plant.map_values(|j, v| {
+                    seen.push((j, v));
+                    v
+                });
+                seen
+            };
+            assert_eq!(
+                seen,
+                nominal.iter().copied().enumerate().collect::<Vec<_>>()
+            );
+            let doubled = plant.map_values(|_, v| 2.0 * v);
+            let want: Vec<f64> = nominal.iter().map(|v| 2.0 * v).collect();
+            assert_eq!(doubled.param_values(), want);
+        }
     }
 }

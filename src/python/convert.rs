@@ -83,7 +83,7 @@ pub(super) fn positive_steps(steps: i64) -> Result<usize, Error> {
     usize::try_from(steps)
         .ok()
         .filter(|&s| s >= 1)
-        .ok_or_else(|| Error::out_of_range("steps", "an integer >= 1", steps as f64))
+        .ok_or_else(|| Error::out_of_range("steps", "an integer >= 1", steps))
 }
 
 /// A row-major buffer as a `(rows, cols)` array (moved, not copied). The engine sizes

@@ -8,7 +8,7 @@
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
-use crate::error::Error;
+use crate::error::{Error, Number};
 
 mod classes {
     pyo3::import_exception!(smpc_rs.exceptions, ParameterError);
@@ -73,6 +73,21 @@ impl From<Error> for PyErr {
             Error::Resource(_) => PyRuntimeError::new_err(message),
             Error::Internal(_) => InternalError::new_err(message),
         }
+    }
+}
+
+/// A reported value as Python sees it: an integer argument as an `int` (exact), a real
+/// one as a `float`.
+impl<'py> IntoPyObject<'py> for Number {
+    type Target = PyAny;
+    type Output = Bound<'py, PyAny>;
+    type Error = PyErr;
+
+    fn into_pyobject(self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(match self {
+            Number::Integer(i) => i.into_pyobject(py)?.into_any(),
+            Number::Real(v) => v.into_pyobject(py)?.into_any(),
+        })
     }
 }
 

@@ -125,10 +125,10 @@ def test_an_expression_error_points_into_the_expression():
         'unknown name "x3" (known: x1..x2, eta1, no parameters, pi, e)',
     )
     assert err.expression[err.position :].startswith("x3")
-    # Longer than 80 characters: the expression is the part around the position.
+    # Longer than 80 characters: the expression is whole, the message shows the part around the position.
     src = "x1 + " * 40 + "y"
     err = raised(lambda: sr.models.Expression(2, 0, f=src, g="1"), sr.ExpressionError)
-    assert err.position == len(src) - 1 and err.expression.startswith("...") and err.expression.endswith("y")
+    assert err.position == len(src) - 1 and err.expression == src and f'f = "...{src[-31:]}"' in str(err)
 
 
 @pytest.mark.parametrize(
