@@ -4,7 +4,7 @@
 //! with `Lambda` chosen so that `H(z) = z^{r-1} + lambda_{r-1} z^{r-2} + ... + lambda_1`
 //! is Schur: on `s = 0` the tracking error then decays.
 
-use nalgebra::{Complex, DMatrix};
+use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::error::{all_finite, Error, Result};
 use crate::lanes::Real;
@@ -78,9 +78,17 @@ impl SlidingSurface {
         dot(&self.lam, &xi_tilde[1..], offset)
     }
 
-    /// The roots of `H(z)` (the poles of the error dynamics on `s = 0`).
-    pub fn roots(&self) -> Vec<Complex<f64>> {
-        h_roots(&self.lam).unwrap_or_default()
+    /// The roots of `H(z)` (the poles of the error dynamics on `s = 0`), from the
+    /// eigenvalues of its companion matrix: `O(len(lam)^3)` work (milliseconds at degree
+    /// 64, seconds at the longest `lam`). An `Internal` error if the QR iteration does
+    /// not converge (see [`h_roots`]).
+    pub fn roots(&self) -> Result<Vec<Complex<f64>>> {
+        h_roots(&self.lam).ok_or_else(|| {
+            Error::Internal(format!(
+                "the roots of H(z) (degree {}) were not found: the QR iteration did not converge",
+                self.lam.len()
+            ))
+        })
     }
 }
 
@@ -132,16 +140,25 @@ fn rescale(c: &mut [f64]) {
     }
 }
 
-/// Roots of `H(z)`: eigenvalues of its companion matrix. `None` if the QR iteration
-/// does not converge (it always does for the small degrees used here).
+/// Roots of `H(z)`: eigenvalues of its companion matrix. The QR iteration stalls on
+/// some companion matrices (`z^m + a` for about half of all `m` up to 64: the shifts
+/// from its trailing block are zero), so where it gives up the roots are the
+/// eigenvalues of the companion matrix reflected by a fixed Householder transform
+/// (the same eigenvalues, a matrix the shifts do not stall on). `None` if neither
+/// converges.
 pub fn h_roots(lam: &[f64]) -> Option<Vec<Complex<f64>>> {
     let m = lam.len();
     if lam.iter().all(|&l| l == 0.0) {
         // H(z) = z^m; nalgebra's QR iteration does not converge on the zero matrix.
         return Some(vec![Complex::new(0.0, 0.0); m]);
     }
-    // Companion matrix of z^m + lam[m-1] z^{m-1} + ... + lam[0]: ones on the subdiagonal,
-    // minus the coefficients in the last column.
+    eigenvalues(companion(lam)).or_else(|| eigenvalues(reflected(companion(lam))))
+}
+
+/// Companion matrix of `z^m + lam[m-1] z^{m-1} + ... + lam[0]`: ones on the subdiagonal,
+/// minus the coefficients in the last column.
+fn companion(lam: &[f64]) -> DMatrix<f64> {
+    let m = lam.len();
     let mut companion = DMatrix::<f64>::zeros(m, m);
     for i in 1..m {
         companion[(i, i - 1)] = 1.0;
@@ -149,7 +166,30 @@ pub fn h_roots(lam: &[f64]) -> Option<Vec<Complex<f64>>> {
     for (i, &l) in lam.iter().enumerate() {
         companion[(i, m - 1)] = -l;
     }
-    let schur = nalgebra::linalg::Schur::try_new(companion, 1e-14, 10_000)?;
+    companion
+}
+
+/// `P c P` with the reflection `P = I - 2 v v^T` (its own inverse) for a fixed unit `v`
+/// with unequal entries (`1 + frac(i phi)`, `phi` the golden ratio), so that the result
+/// is reproducible: `O(m^2)`, as a rank-two update
+/// `c - 2 v (v^T c) - 2 (c v) v^T + 4 (v^T c v) v v^T`.
+fn reflected(c: DMatrix<f64>) -> DMatrix<f64> {
+    let m = c.nrows();
+    let v = DVector::<f64>::from_fn(m, |i, _| 1.0 + (i as f64 * 0.618_033_988_749_895).fract())
+        .normalize();
+    let cv = &c * &v;
+    let vtc = v.transpose() * &c;
+    let vcv = v.dot(&cv);
+    let mut p = c;
+    p -= 2.0 * &v * vtc;
+    p -= 2.0 * cv * v.transpose();
+    p += (4.0 * vcv) * &v * v.transpose();
+    p
+}
+
+/// The eigenvalues of `a` by the QR iteration, `None` if it does not converge.
+fn eigenvalues(a: DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
+    let schur = nalgebra::linalg::Schur::try_new(a, 1e-14, 10_000)?;
     Some(schur.complex_eigenvalues().iter().copied().collect())
 }
 
@@ -269,7 +309,7 @@ mod tests {
         assert!(close(s.value(&xt), 0.06 * 1.0 - 0.5 * 2.0 + 3.0));
         assert!(close(s.shifted(&xt, 0.0), 0.06 * 2.0 - 0.5 * 3.0));
         assert!(close(s.shifted(&xt, 1.5), 0.06 * 2.0 - 0.5 * 3.0 + 1.5));
-        let mut roots: Vec<f64> = s.roots().iter().map(|z| z.re).collect();
+        let mut roots: Vec<f64> = s.roots().unwrap().iter().map(|z| z.re).collect();
         roots.sort_by(f64::total_cmp);
         assert!((roots[0] - 0.2).abs() < 1e-12 && (roots[1] - 0.3).abs() < 1e-12);
     }
@@ -357,6 +397,42 @@ mod tests {
             roots[m / 2] = 1.05;
             assert!(!is_schur(&lam_of_roots(&roots)), "m = {m}");
         }
+    }
+
+    #[test]
+    fn roots_are_found_where_the_qr_iteration_stalls() {
+        // z^m + a: the plain QR iteration gives up on about half of these (the roots were
+        // reported as none); every root is an m-th root of -a. (A failing iteration costs
+        // its 10,000 sweeps before the fallback: few degrees, as tests run unoptimised.)
+        let mut stalled = 0;
+        let cases = (1..=12).flat_map(|m| [(m, 0.5), (m, -0.5), (m, 1.5)]);
+        for (m, a) in cases.chain([(MAX_ROOT_DEGREE, 0.5), (MAX_ROOT_DEGREE, 1.5)]) {
+            let mut lam = vec![0.0; m];
+            lam[0] = a;
+            if m <= 12 && eigenvalues(companion(&lam)).is_none() {
+                stalled += 1;
+            }
+            let roots = h_roots(&lam).unwrap();
+            assert_eq!(roots.len(), m);
+            let modulus = f64::abs(a).powf(1.0 / m as f64);
+            for z in &roots {
+                assert!((z.norm() - modulus).abs() < 1e-13, "m = {m}, a = {a}: {z}");
+                // |z^m + a| = |a| |(1 + dz/z)^m - 1| ~ |a| m |dz|: relative to |a| m.
+                let residual = (z.powu(m as u32) + a).norm() / (a.abs() * m as f64);
+                assert!(
+                    residual < 1e-13,
+                    "m = {m}, a = {a}: |z^m + a| / (|a| m) = {residual:e}"
+                );
+            }
+            if a > 1.0 {
+                // Not Schur: the message names a root of modulus 1.5^(1/m).
+                let msg = SlidingSurface::new(lam).unwrap_err().to_string();
+                assert!(msg.contains(&format!("|z| = {modulus:.6}")), "{msg}");
+            } else if m <= 12 {
+                assert_eq!(SlidingSurface::new(lam).unwrap().roots().unwrap(), roots);
+            }
+        }
+        assert!(stalled >= 10, "{stalled}");
     }
 
     #[test]

@@ -103,9 +103,13 @@ macro_rules! python_controllers {
                 }
 
                 /// Roots of `H(z)` of the sliding surface, eq. (3), as `(re, im)` pairs
-                /// (all inside the unit circle).
-                fn surface_roots(&self) -> Vec<(f64, f64)> {
-                    self.inner.surface().roots().iter().map(|z| (z.re, z.im)).collect()
+                /// (all inside the unit circle): the eigenvalues of its companion matrix,
+                /// `O(len(lam)^3)` work, milliseconds up to `len(lam) = 64` and seconds
+                /// at the longest `lam` (1024). Computed without the GIL, so other Python
+                /// threads run meanwhile; Ctrl-C is answered when it returns.
+                fn surface_roots(&self, py: Python<'_>) -> PyResult<Vec<(f64, f64)>> {
+                    let roots = py.detach(|| self.inner.surface().roots())?;
+                    Ok(roots.iter().map(|z| (z.re, z.im)).collect())
                 }
 
                 /// This controller bound to its nominal `model` (any `smpc_rs.models` plant)
