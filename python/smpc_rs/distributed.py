@@ -77,16 +77,31 @@ def _submit(
     kwargs: dict[str, Any],
 ) -> list[Any]:
     """Submits one study, checked by ``check_monte_carlo``, as chunks of ``chunk_runs`` runs by
-    ``first_run``; each chunk records the ``record`` indices it holds. Returns the futures in
-    run order."""
+    ``first_run``; each chunk records the ``record`` indices it holds and shows no progress
+    bar (a worker's stderr is not the caller's). Returns the futures in run order."""
     runs, first_run, recorded = checked["runs"], checked["first_run"], checked["record"]
     rest = {k: v for k, v in kwargs.items() if k not in ("first_run", "record")}
     futures = []
     for start in range(first_run, first_run + runs, chunk_runs):
         n = min(chunk_runs, first_run + runs - start)
         mine = [i for i in recorded if start <= i < start + n]
-        futures.append(executor.submit(monte_carlo, plant, controller, steps, n, first_run=start, record=mine, **rest))
+        futures.append(
+            executor.submit(
+                monte_carlo, plant, controller, steps, n, first_run=start, record=mine, progress=False, **rest
+            )
+        )
     return futures
+
+
+def _gather(futures: Sequence[Any], bar: Any) -> MonteCarloResult:
+    """The chunks' results, awaited in run order, as one result; ``bar`` (or ``None``)
+    advances by each chunk's runs as it arrives."""
+    parts = []
+    for f in futures:
+        parts.append(f.result())
+        if bar is not None:
+            bar.update(parts[-1].runs)
+    return concat(parts)
 
 
 def monte_carlo_distributed(
@@ -98,18 +113,25 @@ def monte_carlo_distributed(
     chunk_runs: Optional[int] = None,
     first_run: int = 0,
     record: Iterable[int] = (),
+    progress: bool = False,
     **kwargs: Any,
 ) -> MonteCarloResult:
     """``monte_carlo(plant, controller, steps, runs, first_run=first_run, record=record, **kwargs)``,
     run as chunks of ``chunk_runs`` runs (default: ``runs`` split in 8) submitted to ``executor``.
     ``record`` indices go to the chunk that holds them. Each task uses all the cores of
     its worker unless ``threads`` is given. The arguments are checked first, and a bad one
-    raises what ``monte_carlo`` raises, with nothing submitted."""
+    raises what ``monte_carlo`` raises, with nothing submitted. ``progress`` shows a tqdm
+    bar here, advanced as the chunks' results arrive (in run order); the tasks show none."""
     kwargs = {**kwargs, "first_run": first_run, "record": record}
     checked = check_monte_carlo(plant, controller, steps, runs, **kwargs)
     chunk_runs = _chunk_runs(chunk_runs, checked["runs"], 1)
-    futures = _submit(_executor(executor), plant, controller, steps, checked, chunk_runs, kwargs)
-    return concat([f.result() for f in futures])
+    executor = _executor(executor)
+    bar = _tqdm(checked["runs"]) if progress else None
+    try:
+        return _gather(_submit(executor, plant, controller, steps, checked, chunk_runs, kwargs), bar)
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def sweep_distributed(
@@ -130,28 +152,21 @@ def sweep_distributed(
     before the first result is awaited. Equal to ``sweep`` bit for bit: the same points,
     seeds and draws. Every grid point's arguments are checked first, in order, and a bad
     one raises what ``sweep`` raises, with nothing submitted. ``progress`` shows a tqdm bar
-    here, advanced as the chunks' results arrive (in grid order); ``threads`` and the other
-    ``monte_carlo`` arguments go to every task."""
+    here, advanced as the chunks' results arrive (in grid order); the tasks show none.
+    ``threads`` and the other ``monte_carlo`` arguments go to every task."""
     plan = sweep_plan(plant, controller, grid, uncertainty)
     studies = []
     for point, ctrl, unc in plan.studies():
         studies.append((point, ctrl, unc, check_monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs)))
     chunk_runs = _chunk_runs(chunk_runs, studies[0][3]["runs"], len(studies))
     executor = _executor(executor)
-    submitted = [
-        _submit(executor, plant, ctrl, steps, checked, chunk_runs, {**kwargs, "uncertainty": unc})
-        for _, ctrl, unc, checked in studies
-    ]
     bar = _tqdm(len(studies) * studies[0][3]["runs"]) if progress else None
-    results = []
     try:
-        for futures in submitted:
-            parts = []
-            for f in futures:
-                parts.append(f.result())
-                if bar is not None:
-                    bar.update(parts[-1].runs)
-            results.append(concat(parts))
+        submitted = [
+            _submit(executor, plant, ctrl, steps, checked, chunk_runs, {**kwargs, "uncertainty": unc})
+            for _, ctrl, unc, checked in studies
+        ]
+        results = [_gather(futures, bar) for futures in submitted]
     finally:
         if bar is not None:
             bar.close()
