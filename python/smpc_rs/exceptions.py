@@ -74,7 +74,13 @@ class ParameterError(_Rejected, SmpcError):
 
 
 class ExpressionError(SmpcError):
-    """An equation of ``models.Expression`` that does not parse or names something unknown."""
+    """An equation of ``models.Expression`` that does not parse or names something unknown.
+
+    ``expression`` is the equation whole and ``position`` a character index into it, so
+    ``expression[position:]`` starts at the problem (as a parser's error carries the
+    source and an offset into it); the message shows an equation longer than 80
+    characters as the 30 characters either side of the position.
+    """
 
     def __init__(
         self,
