@@ -177,6 +177,7 @@ impl CallbackPlant {
         Ok(CallbackPlant {
             callbacks: Arc::clone(&self.callbacks),
             params: values,
+            live: LiveLanes::all(),
         })
     }
 }
@@ -365,8 +366,9 @@ mod tests {
     }
 }
 
+/// Parameter values: counts checked, values mapped one per parameter.
 #[cfg(test)]
-mod tests {
+mod value_tests {
     use super::*;
     use crate::lanes::Lanes;
 
