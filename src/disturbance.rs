@@ -6,7 +6,7 @@
 //! plant's disturbance input of the `x_r` equation, scaled by its disturbance
 //! gain) or an unmatched one (added to `x_i(k+1)`, `i < r`, or to `eta_i(k+1)`).
 
-use crate::error::{Error, Result};
+use crate::error::{number, Error, Result};
 use crate::lanes::{Lanes, Real};
 use crate::random::{stream, Rng, PER_RUN};
 
@@ -105,7 +105,17 @@ impl Process {
                 check(
                     fin(*high) && high >= low,
                     "Uniform.high",
-                    &format!("finite and >= low = {low}"),
+                    &format!("finite and >= low = {}", number(*low)),
+                    *high,
+                )?;
+                // The width scales every draw: it must be a double too.
+                check(
+                    fin(high - low),
+                    "Uniform.high",
+                    &format!(
+                        "within f64::MAX of low = {} (high - low overflows)",
+                        number(*low)
+                    ),
                     *high,
                 )
             }
@@ -127,7 +137,21 @@ impl Process {
                     *period,
                 )?;
                 let p = phase.unwrap_or(0.0);
-                check(fin(p), "Sine.phase", "a finite number or None", p)
+                check(fin(p), "Sine.phase", "a finite number or None", p)?;
+                // The sine's argument, computed as `sample` does, must stay finite up to
+                // the last step (it grows with k; a drawn phase is below 2 pi).
+                let tau = std::f64::consts::TAU;
+                let last = steps.saturating_sub(1) as f64;
+                check(
+                    fin(tau * last / period + phase.unwrap_or(tau).max(0.0)),
+                    "Sine.period",
+                    &format!(
+                        "long enough that 2 pi k / period + phase is finite for every step \
+                         (k up to {last}: a period of at least about {:.1e} steps)",
+                        tau * last / f64::MAX
+                    ),
+                    *period,
+                )
             }
             Process::RandomWalk { step_std, bound } => {
                 check(

@@ -307,8 +307,9 @@ fn shown_list(names: &[&str]) -> String {
     shown.join(", ")
 }
 
-/// The source as shown in an error: whole if short, else a window around `at`.
-fn excerpt(source: &str, at: usize) -> String {
+/// The source as an error message shows it: whole if short, else a window around
+/// the character index `at`.
+pub(crate) fn excerpt(source: &str, at: usize) -> String {
     let chars: Vec<char> = source.chars().collect();
     if chars.len() <= 80 {
         return source.to_owned();
@@ -343,7 +344,7 @@ fn lex(name: &str, source: &str) -> Result<Vec<(Token, usize)>> {
     let mut i = 0;
     let err = |at: usize, problem: String| Error::Expression {
         name: name.to_owned(),
-        text: excerpt(source, at),
+        text: source.to_owned(),
         position: at,
         problem,
     };
@@ -374,6 +375,15 @@ fn lex(name: &str, source: &str) -> Result<Vec<(Token, usize)>> {
             let value = text
                 .parse::<f64>()
                 .map_err(|_| err(start, format!("malformed number {text:?}")))?;
+            if value.is_infinite() {
+                return Err(err(
+                    start,
+                    format!(
+                        "the number {text} is too large for a double (at most {:e})",
+                        f64::MAX
+                    ),
+                ));
+            }
             out.push((Token::Num(value), start));
         } else if c.is_alphabetic() || c == '_' {
             let start = i;
@@ -411,7 +421,7 @@ impl Parser<'_> {
     fn err(&self, at: usize, problem: String) -> Error {
         Error::Expression {
             name: self.name.to_owned(),
-            text: excerpt(self.source, at),
+            text: self.source.to_owned(),
             position: at,
             problem,
         }
@@ -847,6 +857,12 @@ mod tests {
         assert!(err("x1 x2").contains("at position 3: expected an operator, found name \"x2\""));
         assert!(err("x1 $ 2").contains("at position 3: unexpected character '$'"));
         assert!(err("x1)").contains("unexpected ')' after a complete expression"));
+        // A literal beyond the doubles is refused, not read as inf (a tiny one is 0, as in numpy).
+        assert!(err("x1 * 1e99999").contains(
+            "at position 5: the number 1e99999 is too large for a double (at most 1.7976931348623157e308)"
+        ));
+        assert!(err("2e308").contains("the number 2e308 is too large"));
+        assert_eq!(eval("1e308 + 1e-99999"), 1e308);
         let deep = "1+(".repeat(40) + "1" + &")".repeat(40);
         assert!(err(&deep).contains("nests too deeply"));
         // no input can overflow the parser's stack

@@ -43,6 +43,49 @@ pub struct MonteCarloOutput {
 /// step loop into one frame of several MiB, above the 2 MiB threads get by default.
 const WORKER_STACK: usize = 32 << 20;
 
+/// Checks a study's arguments as [`monte_carlo`] does before it runs anything: the
+/// scenario against the plant, model and controller, `runs >= 1`, `first_run + runs`
+/// within 64 bits, every `record` index in `[first_run, first_run + runs)`, `threads != 0`.
+pub fn check<C: Controller>(
+    study: &Study<C>,
+    first_run: u64,
+    runs: usize,
+    record: &[u64],
+    threads: Option<usize>,
+) -> Result<()> {
+    study
+        .scenario
+        .validate(study.plant, study.model, study.controller)?;
+    if runs == 0 {
+        return Err(Error::out_of_range("runs", "an integer >= 1", runs));
+    }
+    let last = first_run.checked_add(runs as u64 - 1).ok_or_else(|| {
+        Error::out_of_range(
+            "first_run",
+            "such that first_run + runs fits in 64 bits",
+            first_run,
+        )
+    })?;
+    if let Some(&bad) = record.iter().find(|&&i| i < first_run || i > last) {
+        return Err(Error::out_of_range(
+            "record",
+            &format!(
+                "run indices in [first_run, first_run + runs) = [{first_run}, {})",
+                last as u128 + 1
+            ),
+            bad,
+        ));
+    }
+    if threads == Some(0) {
+        return Err(Error::out_of_range(
+            "threads",
+            "an integer >= 1 or None (all cores)",
+            0usize,
+        ));
+    }
+    Ok(())
+}
+
 /// Runs `first_run .. first_run + runs` of `study` on `threads` threads (`None`: all cores).
 /// `record` lists run indices whose full trajectories are kept.
 pub fn monte_carlo<C: Controller + Sync>(
@@ -53,36 +96,7 @@ pub fn monte_carlo<C: Controller + Sync>(
     threads: Option<usize>,
     control: &RunControl,
 ) -> Result<MonteCarloOutput> {
-    study
-        .scenario
-        .validate(study.plant, study.model, study.controller)?;
-    if runs == 0 {
-        return Err(Error::out_of_range("runs", "an integer >= 1", 0.0));
-    }
-    let last = first_run.checked_add(runs as u64 - 1).ok_or_else(|| {
-        Error::out_of_range(
-            "first_run",
-            "such that first_run + runs fits in 64 bits",
-            first_run as f64,
-        )
-    })?;
-    if let Some(&bad) = record.iter().find(|&&i| i < first_run || i > last) {
-        return Err(Error::out_of_range(
-            "record",
-            &format!(
-                "run indices in [first_run, first_run + runs) = [{first_run}, {})",
-                last as u128 + 1
-            ),
-            bad as f64,
-        ));
-    }
-    if threads == Some(0) {
-        return Err(Error::out_of_range(
-            "threads",
-            "an integer >= 1 or None (all cores)",
-            0.0,
-        ));
-    }
+    check(study, first_run, runs, record, threads)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .stack_size(WORKER_STACK)

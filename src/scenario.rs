@@ -100,7 +100,7 @@ impl Scenario<'_> {
     ) -> Result<()> {
         let (r, m) = (Plant::<f64>::r(plant), Plant::<f64>::eta_dim(plant));
         if self.steps == 0 {
-            return Err(Error::out_of_range("steps", "an integer >= 1", 0.0));
+            return Err(Error::out_of_range("steps", "an integer >= 1", self.steps));
         }
         check_lam_fits(controller.r(), r, "the plant")?;
         let (mr, mm) = (Plant::<f64>::r(model), Plant::<f64>::eta_dim(model));
@@ -145,26 +145,29 @@ impl Scenario<'_> {
             ));
         }
         let names = plant.param_names();
-        for (index, u) in &self.uncertainty {
+        for (index, _) in &self.uncertainty {
             let name = names.get(*index).ok_or_else(|| {
                 Error::out_of_range(
                     "uncertainty parameter index",
                     &format!("below the plant's {} parameters", names.len()),
-                    *index as f64,
+                    *index,
                 )
             })?;
-            u.validate(name)?;
             if self.uncertainty.iter().filter(|(i, _)| i == index).count() > 1 {
                 return Err(Error::Mismatch(format!(
                     "uncertainty: parameter {name:?} is given more than once"
                 )));
             }
         }
+        // The levels once the names are known to be right.
+        for (index, u) in &self.uncertainty {
+            u.validate(names[*index])?;
+        }
         if self.transient >= self.steps {
             return Err(Error::out_of_range(
                 "transient",
                 &format!("an integer in [0, steps) = [0, {})", self.steps),
-                self.transient as f64,
+                self.transient,
             ));
         }
         if !(self.hf_cutoff > 0.0 && self.hf_cutoff < 0.5) {
@@ -179,6 +182,17 @@ impl Scenario<'_> {
                 "divergence_threshold",
                 "a number > 0 (inf for none)",
                 self.threshold,
+            ));
+        }
+        // Checked last: a `PythonPlant`'s gain is a call of its dgain callable. (The
+        // built-in and expression plants check theirs with their parameters; a run whose
+        // drawn parameters give no finite gain stops at k = 0.)
+        let d_gain = Plant::<f64>::disturbance_gain(plant);
+        if !d_gain.is_finite() {
+            return Err(Error::out_of_range(
+                &format!("{}.dgain", plant.kind()),
+                "finite at the plant's nominal parameters (d_gain d(k) enters x_r(k+1) every step)",
+                d_gain,
             ));
         }
         Ok(())

@@ -11,7 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 import numbers
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Union
 
@@ -241,8 +241,9 @@ def monte_carlo(
         defaults to the nominal ``plant`` (the controller never sees the drawn parameters).
     runs : number of runs (``>= 1``).
     disturbance : a float, an array (the same for every run) or an ``smpc_rs.disturbance`` process.
-    uncertainty : ``{parameter name: level}``; a float ``rel`` draws ``p * (1 + rel * U(-1, 1))``
-        per run, or give an ``smpc_rs.uncertainty`` distribution.
+    uncertainty : ``{parameter name: level}``; a float ``rel`` in ``[0, 1)`` draws
+        ``p * (1 + rel * U(-1, 1))`` per run (10 % is 0.1; 1 or more is refused: it can flip
+        ``p``'s sign), or give an ``smpc_rs.uncertainty`` distribution.
     seed, first_run : run ``i``'s randomness is a pure function of ``(seed, i)``.
     threads : worker threads (``None``: all cores; always 1 for a ``PythonPlant``).
     transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.
@@ -253,6 +254,77 @@ def monte_carlo(
     divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
     """
+    args = monte_carlo_arguments(
+        plant,
+        controller,
+        steps,
+        runs,
+        reference=reference,
+        x0=x0,
+        eta0=eta0,
+        disturbance=disturbance,
+        uncertainty=uncertainty,
+        seed=seed,
+        first_run=first_run,
+        threads=threads,
+        transient=transient,
+        record=record,
+        model=model,
+        measurement_noise=measurement_noise,
+        x0_spread=x0_spread,
+        eta0_spread=eta0_spread,
+        divergence_threshold=divergence_threshold,
+        hf_cutoff=hf_cutoff,
+    )
+    bar = None
+    callback: Optional[Callable[[int], None]] = None
+    if progress:
+        bar = _tqdm(args["runs"])
+
+        def callback(done: int) -> None:
+            bar.update(done - bar.n)
+
+    try:
+        out = _core.monte_carlo(**args, progress=callback)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    reasons = np.array([None, *_core.DIVERGENCE_REASONS], dtype=object)
+    metrics = {m: out[m] for m in _core.METRIC_NAMES}
+    metrics["diverged"] = out["diverged_at"] >= 0
+    metrics["diverged_at"] = out["diverged_at"]
+    metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
+    params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
+    description = run_description(plant, controller)
+    trajectories = {int(i): _result(d, description) for i, d in out["trajectories"]}
+    return MonteCarloResult(metrics, params, trajectories, args["first_run"], args["seed"], args["transient"])
+
+
+def monte_carlo_arguments(
+    plant: Plant,
+    controller: Controller,
+    steps: int,
+    runs: int,
+    reference: Any = 0.0,
+    x0: Any = None,
+    eta0: Any = None,
+    disturbance: Any = 0.0,
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+    seed: int = 0,
+    first_run: int = 0,
+    threads: Optional[int] = None,
+    transient: Optional[int] = None,
+    record: Iterable[int] = (),
+    model: Optional[Plant] = None,
+    measurement_noise: float = 0.0,
+    x0_spread: Any = None,
+    eta0_spread: Any = None,
+    divergence_threshold: float = 1e6,
+    hf_cutoff: float = 0.25,
+) -> dict[str, Any]:
+    """``monte_carlo``'s arguments (all but ``progress``), checked and converted into the
+    keywords of the core's ``monte_carlo``."""
     _args.plant_and_controller(plant, controller, model)
     steps = _args.size("steps", steps, min=1)
     runs = _args.size("runs", runs, min=1)
@@ -276,51 +348,38 @@ def monte_carlo(
     disturbance = as_disturbance(disturbance)
     draws = _uncertainty(uncertainty)
 
-    bar = None
-    callback: Optional[Callable[[int], None]] = None
-    if progress:
-        bar = _tqdm(runs)
+    return dict(
+        plant=plant._core,
+        controller=controller,
+        steps=steps,
+        runs=runs,
+        reference=reference,
+        x0=x0_list,
+        eta0=eta0_list,
+        disturbance=disturbance,
+        uncertainty=draws,
+        measurement_noise=measurement_noise,
+        x0_spread=x0_half_widths,
+        eta0_spread=eta0_half_widths,
+        seed=seed,
+        first_run=first_run,
+        threads=threads,
+        transient=transient,
+        divergence_threshold=divergence_threshold,
+        record=recorded,
+        model=None if model is None else model._core,
+        hf_cutoff=hf_cutoff,
+    )
 
-        def callback(done: int) -> None:
-            bar.update(done - bar.n)
 
-    try:
-        out = _core.monte_carlo(
-            plant=plant._core,
-            controller=controller,
-            steps=steps,
-            runs=runs,
-            reference=reference,
-            x0=x0_list,
-            eta0=eta0_list,
-            disturbance=disturbance,
-            uncertainty=draws,
-            measurement_noise=measurement_noise,
-            x0_spread=x0_half_widths,
-            eta0_spread=eta0_half_widths,
-            seed=seed,
-            first_run=first_run,
-            threads=threads,
-            transient=transient,
-            divergence_threshold=divergence_threshold,
-            record=recorded,
-            model=None if model is None else model._core,
-            hf_cutoff=hf_cutoff,
-            progress=callback,
-        )
-    finally:
-        if bar is not None:
-            bar.close()
-
-    reasons = np.array([None, *_core.DIVERGENCE_REASONS], dtype=object)
-    metrics = {m: out[m] for m in _core.METRIC_NAMES}
-    metrics["diverged"] = out["diverged_at"] >= 0
-    metrics["diverged_at"] = out["diverged_at"]
-    metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
-    params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
-    description = run_description(plant, controller)
-    trajectories = {int(i): _result(d, description) for i, d in out["trajectories"]}
-    return MonteCarloResult(metrics, params, trajectories, first_run, seed, transient)
+def check_monte_carlo(plant: Plant, controller: Controller, steps: int, runs: int, **kwargs: Any) -> dict[str, Any]:
+    """Makes every check ``monte_carlo(plant, controller, steps, runs, **kwargs)`` makes, in
+    Python and in the core, and raises what it would raise, without running a step. Returns
+    the checked arguments as the core takes them (``runs``, ``first_run``, ``record`` sorted)."""
+    kwargs.pop("progress", None)
+    args = monte_carlo_arguments(plant, controller, steps, runs, **kwargs)
+    _core.monte_carlo(**args, check_only=True)
+    return args
 
 
 @dataclass(frozen=True, repr=False)
@@ -336,9 +395,16 @@ class SweepResult:
     uncertain: tuple[str, ...] = ()
 
     def column_name(self, key: str) -> str:
-        """A grid key's column name: a plant parameter's level is ``uncertainty_<name>``, so it
-        cannot be mistaken for the drawn ``param_<name>`` or shadowed by a DataFrame attribute."""
-        return UNCERTAINTY_PREFIX + key if key in self.uncertain else key
+        """A grid key's column name: a controller parameter's is its name (``gamma``), a plant
+        parameter's level is ``uncertainty_<name>``, so it cannot be mistaken for the drawn
+        ``param_<name>`` or shadowed by a DataFrame attribute."""
+        if key in self.uncertain and not key.startswith(UNCERTAINTY_PREFIX):
+            return UNCERTAINTY_PREFIX + key
+        return key
+
+    def grid_columns(self) -> list[str]:
+        """The grid keys' columns in ``to_pandas`` and ``aggregate``, in grid order."""
+        return [self.column_name(key) for key in (self.points[0] if self.points else {})]
 
     def to_pandas(self) -> Any:
         """One row per (grid point, run): ``point``, the grid values, then the run's columns
@@ -458,6 +524,96 @@ def _grid_values(key: str, values: Any) -> list[Any]:
     return list(values)
 
 
+def _uncertain_parameter(key: str, plant: Plant) -> Optional[str]:
+    """The plant parameter a grid key sets the uncertainty level of (``K`` for ``"K"`` and
+    ``"uncertainty_K"``), ``None`` if it names none."""
+    name = key[len(UNCERTAINTY_PREFIX) :] if key.startswith(UNCERTAINTY_PREFIX) and key not in plant.params else key
+    return name if name in plant.params else None
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """A sweep's grid, checked: its keys in order, the plant parameter whose uncertainty
+    level each non-controller key sets, and the Cartesian product of their values.
+    ``studies()`` gives each grid point's study as ``sweep`` runs it."""
+
+    plant: Plant
+    controller: Controller
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]
+    keys: list[str]
+    levels: dict[str, str]
+    combos: list[tuple[Any, ...]]
+
+    @property
+    def uncertain(self) -> tuple[str, ...]:
+        """The keys that set a plant parameter's uncertainty level."""
+        return tuple(k for k in self.keys if k in self.levels)
+
+    def studies(self) -> Iterator[tuple[dict[str, Any], Controller, dict[str, Any]]]:
+        """For each grid point in order: its values as ``SweepResult.points`` holds them, its
+        controller and its ``uncertainty`` (built as the point comes up, so that a point's
+        error arrives after the points before it ran, as in ``sweep``)."""
+        base = self.controller.params
+        for combo in self.combos:
+            point = dict(zip(self.keys, combo))
+            if "lam" in point:
+                point["lam"] = tuple(_args.vector('grid["lam"]', point["lam"]).tolist())
+            ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
+            ctrl_args["lam"] = list(ctrl_args["lam"])
+            unc: dict[str, Any] = dict(self.uncertainty or {})
+            unc.update({self.levels[k]: v for k, v in point.items() if k in self.levels})
+            recorded = {k: _plain(v) for k, v in point.items()}
+            yield recorded, type(self.controller)(**ctrl_args), unc
+
+
+def sweep_plan(
+    plant: Plant,
+    controller: Controller,
+    grid: Mapping[str, Sequence[Any]],
+    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+) -> SweepPlan:
+    """``sweep``'s grid checked against the plant and the controller."""
+    allowed = "a non-empty dict of name -> sequence of values"
+    if not _args.mapping("grid", grid, allowed):
+        raise _args.out_of_range("grid", allowed, grid)
+    _args.plant_and_controller(plant, controller)
+    base = controller.params
+    keys = list(grid)
+    # The plant parameter whose uncertainty level each non-controller key sets.
+    found = {k: _uncertain_parameter(k, plant) for k in keys if k not in base}
+    unknown = [k for k, name in found.items() if name is None]
+    if unknown:
+        of_controller = f"a controller parameter ({', '.join(base)})"
+        of_plant = f"a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
+        raise ParameterError(
+            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant} (or uncertainty_<parameter>)",
+            "grid",
+            f"keys naming {of_controller} or {of_plant}",
+            unknown[0],
+        )
+    levels = {k: name for k, name in found.items() if name is not None}
+    named = list(levels.values())
+    twice = [k for k, name in levels.items() if named.count(name) > 1]
+    if twice:
+        raise ParameterError(
+            f"grid keys {' and '.join(map(repr, twice))} both set the uncertainty level of {levels[twice[0]]}",
+            "grid",
+            "one key per plant parameter",
+            twice[0],
+        )
+    values = [_grid_values(k, grid[k]) for k in keys]
+    empty = [k for k, v in zip(keys, values) if len(v) == 0]
+    if empty:
+        raise ParameterError(
+            f'every grid entry needs at least one value; grid["{empty[0]}"] has none',
+            f'grid["{empty[0]}"]',
+            "at least one value",
+            [],
+        )
+    given = None if uncertainty is None else _args.named("uncertainty", uncertainty, UNCERTAINTY_ALLOWED)
+    return SweepPlan(plant, controller, given, keys, levels, list(itertools.product(*values)))
+
+
 def sweep(
     plant: Plant,
     controller: Controller,
@@ -471,57 +627,26 @@ def sweep(
     """``monte_carlo`` at every point of the Cartesian product of ``grid``.
 
     Keys naming the controller's parameters (``controller.params``: for SMPC
-    ``lam, gamma, sigma, weight, u_min, u_max``) replace them; any other key is a
-    plant parameter whose uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution) replaces the one in
-    ``uncertainty``. Every grid point runs the same ``runs`` with the same seed,
-    so run ``i`` sees the same disturbance and plant draw everywhere. Other
-    keyword arguments go to ``monte_carlo``.
+    ``lam, gamma, sigma, weight, u_min, u_max``, ...) replace them (columns named as the
+    key); a key naming a plant parameter, or written ``uncertainty_<name>``, is that
+    parameter's uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution),
+    which replaces the one in ``uncertainty`` (column ``uncertainty_<name>``; the drawn values
+    are ``param_<name>``). A name both have (``ts`` of ``ReachingLawSMC`` and of the ship)
+    is the controller's; ``uncertainty_ts`` is the plant's. Every grid point runs the same
+    ``runs`` with the same seed, so run ``i`` sees the same disturbance and plant draw
+    everywhere. Other keyword arguments go to ``monte_carlo``.
     """
-    allowed = "a non-empty dict of name -> sequence of values"
-    if not _args.mapping("grid", grid, allowed):
-        raise _args.out_of_range("grid", allowed, grid)
-    _args.plant_and_controller(plant, controller)
     runs, steps = _args.size("runs", runs, min=1), _args.size("steps", steps, min=1)
-    levels = {} if uncertainty is None else _args.named("uncertainty", uncertainty, UNCERTAINTY_ALLOWED)
-    base = controller.params
-    keys = list(grid)
-    unknown = [k for k in keys if k not in base and k not in plant.params]
-    if unknown:
-        of_controller = f"a controller parameter ({', '.join(base)})"
-        of_plant = f"a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
-        raise ParameterError(
-            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant}",
-            "grid",
-            f"keys naming {of_controller} or {of_plant}",
-            unknown[0],
-        )
-    values = [_grid_values(k, grid[k]) for k in keys]
-    empty = [k for k, v in zip(keys, values) if len(v) == 0]
-    if empty:
-        raise ParameterError(
-            f'every grid entry needs at least one value; grid["{empty[0]}"] has none',
-            f'grid["{empty[0]}"]',
-            "at least one value",
-            [],
-        )
+    plan = sweep_plan(plant, controller, grid, uncertainty)
     points, results = [], []
-    combos = list(itertools.product(*values))
-    bar = _tqdm(len(combos) * runs) if progress else None
+    bar = _tqdm(len(plan.combos) * runs) if progress else None
     try:
-        for combo in combos:
-            point = dict(zip(keys, combo))
-            if "lam" in point:
-                point["lam"] = tuple(_args.vector('grid["lam"]', point["lam"]).tolist())
-            ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
-            ctrl_args["lam"] = list(ctrl_args["lam"])
-            unc: dict[str, Any] = dict(levels)
-            unc.update({k: v for k, v in point.items() if k not in base})
-            res = monte_carlo(plant, type(controller)(**ctrl_args), steps, runs, uncertainty=unc, **kwargs)
-            points.append({k: _plain(v) for k, v in point.items()})
-            results.append(res)
+        for point, ctrl, unc in plan.studies():
+            results.append(monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs))
+            points.append(point)
             if bar is not None:
                 bar.update(runs)
     finally:
         if bar is not None:
             bar.close()
-    return SweepResult(points, results, tuple(k for k in keys if k not in base))
+    return SweepResult(points, results, plan.uncertain)

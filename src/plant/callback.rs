@@ -1,13 +1,16 @@
 //! Plants whose `f`, `g`, `p` are host-language callbacks (the Python bindings use
 //! this for `PythonPlant`): evaluated one run at a time, so slow, and meant for
 //! prototyping. A callback that fails returns NaN (the run is flagged diverged);
-//! the host keeps the error and raises it after the run.
+//! the host keeps the error and raises it after the run. Only live runs are
+//! evaluated: the step loop marks the lanes of runs that stopped, and the spare lanes
+//! of a partial batch, with [`Plant::set_live`].
 
 use std::fmt::Debug;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use super::Plant;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::lanes::Real;
 
 /// The equations of a plant, evaluated for one run.
@@ -34,6 +37,42 @@ pub trait PlantCallbacks: Send + Sync + Debug {
 pub struct CallbackPlant<V = f64> {
     callbacks: Arc<dyn PlantCallbacks>,
     params: Vec<V>,
+    /// The lanes the callbacks are called for.
+    live: LiveLanes,
+}
+
+/// The lanes of a batch still running, as bits (bit `l` for lane `l`; lanes from 64 on
+/// always count as live). Atomic only so that the plant stays `Sync`: a batch's plant
+/// is used by the one thread that runs the batch.
+#[derive(Debug)]
+struct LiveLanes(AtomicU64);
+
+impl LiveLanes {
+    fn all() -> Self {
+        LiveLanes(AtomicU64::new(u64::MAX))
+    }
+
+    fn set(&self, live: &[bool]) {
+        let bits = live
+            .iter()
+            .take(64)
+            .enumerate()
+            .fold(
+                u64::MAX,
+                |bits, (l, &on)| if on { bits } else { bits & !(1 << l) },
+            );
+        self.0.store(bits, Ordering::Relaxed);
+    }
+
+    fn contains(&self, l: usize) -> bool {
+        l >= 64 || self.0.load(Ordering::Relaxed) & (1 << l) != 0
+    }
+}
+
+impl Clone for LiveLanes {
+    fn clone(&self) -> Self {
+        LiveLanes(AtomicU64::new(self.0.load(Ordering::Relaxed)))
+    }
 }
 
 impl<V: PartialEq> PartialEq for CallbackPlant<V> {
@@ -54,22 +93,31 @@ fn gather<V: Real>(values: &[V], l: usize, out: &mut [f64]) {
 pub const MAX_CALLBACK_DIM: usize = 32;
 
 impl CallbackPlant {
-    /// The plant with parameter values `params` (in the order of
-    /// [`PlantCallbacks::param_names`]), checked: `r >= 1`, `r`, `eta_dim` and the
-    /// number of parameters at most [`MAX_CALLBACK_DIM`], every value finite.
+    /// The plant with parameter values `params` (one per name of
+    /// [`PlantCallbacks::param_names`], in that order), checked: `r >= 1`, `r`, `eta_dim`
+    /// and the number of parameters at most [`MAX_CALLBACK_DIM`], one value per
+    /// parameter, every value finite.
     pub fn new(callbacks: Arc<dyn PlantCallbacks>, params: Vec<f64>) -> Result<Self> {
-        let dims = [callbacks.r(), callbacks.eta_dim(), params.len()];
         if callbacks.r() == 0 {
-            return Err(crate::Error::out_of_range("r", "an integer >= 1", 0.0));
+            return Err(Error::out_of_range("r", "an integer >= 1", 0usize));
         }
-        if let Some(&d) = dims.iter().find(|&&d| d > MAX_CALLBACK_DIM) {
-            return Err(crate::Error::out_of_range(
-                "r, eta_dim and the number of params",
+        let dims = [
+            ("r", callbacks.r()),
+            ("eta_dim", callbacks.eta_dim()),
+            ("the number of params", callbacks.param_names().len()),
+        ];
+        if let Some(&(name, d)) = dims.iter().find(|(_, d)| *d > MAX_CALLBACK_DIM) {
+            return Err(Error::out_of_range(
+                name,
                 &format!("at most {MAX_CALLBACK_DIM}"),
-                d as f64,
+                d,
             ));
         }
-        let plant = CallbackPlant { callbacks, params };
+        let plant = CallbackPlant {
+            callbacks,
+            params,
+            live: LiveLanes::all(),
+        };
         plant.validate_values(&plant.params)?;
         Ok(plant)
     }
@@ -88,20 +136,24 @@ impl CallbackPlant {
         self.params.clone()
     }
 
-    /// Every parameter must be finite (named `PythonPlant.<name>` in the error).
+    /// One value per parameter, every one finite (named `PythonPlant.<name>` in the error).
     pub fn validate_values(&self, values: &[f64]) -> Result<()> {
-        for (name, v) in self.callbacks.param_names().iter().zip(values) {
+        let names = self.callbacks.param_names();
+        super::check_count("PythonPlant", names, values.len())?;
+        for (name, v) in names.iter().zip(values) {
             crate::error::finite(&format!("PythonPlant.{name}"), *v)?;
         }
         Ok(())
     }
 
-    /// The same callbacks with other parameter values (e.g. one per lane). Not
+    /// The same callbacks with parameter `j` set to `value(j, params[j])`, e.g. one value
+    /// per lane; a value for every parameter, as the plant enumerates them. Not
     /// validated: see [`CallbackPlant::with_params`].
-    pub fn with_values<V: Copy>(&self, values: &[V]) -> CallbackPlant<V> {
+    pub fn map_values<V>(&self, value: impl FnMut(usize, f64) -> V) -> CallbackPlant<V> {
         CallbackPlant {
             callbacks: Arc::clone(&self.callbacks),
-            params: values.to_vec(),
+            params: super::mapped(&self.params, value),
+            live: LiveLanes::all(),
         }
     }
 
@@ -110,22 +162,28 @@ impl CallbackPlant {
         let names = self.callbacks.param_names();
         let mut values = self.params.clone();
         for &(name, value) in changes {
-            let j = names.iter().position(|n| n == name).ok_or_else(|| {
-                crate::Error::UnknownParameter {
-                    plant: "PythonPlant".to_owned(),
-                    name: name.to_owned(),
-                    allowed: names.join(", "),
-                }
-            })?;
+            let j =
+                names
+                    .iter()
+                    .position(|n| n == name)
+                    .ok_or_else(|| Error::UnknownParameter {
+                        plant: "PythonPlant".to_owned(),
+                        name: name.to_owned(),
+                        allowed: names.join(", "),
+                    })?;
             values[j] = value;
         }
         self.validate_values(&values)?;
-        Ok(self.with_values(&values))
+        Ok(CallbackPlant {
+            callbacks: Arc::clone(&self.callbacks),
+            params: values,
+            live: LiveLanes::all(),
+        })
     }
 }
 
 impl<V: Real> CallbackPlant<V> {
-    /// Runs `each(l, xi_l, eta_l, params_l)` for every lane, on stack buffers.
+    /// Runs `each(l, xi_l, eta_l, params_l)` for every live lane, on stack buffers.
     #[inline]
     fn per_lane(&self, xi: &[V], eta: &[V], mut each: impl FnMut(usize, &[f64], &[f64], &[f64])) {
         let (mut x, mut e, mut p) = (
@@ -134,7 +192,7 @@ impl<V: Real> CallbackPlant<V> {
             [0.0; MAX_CALLBACK_DIM],
         );
         let (r, m, n) = (xi.len(), eta.len(), self.params.len());
-        for l in 0..V::WIDTH {
+        for l in (0..V::WIDTH).filter(|&l| self.live.contains(l)) {
             gather(xi, l, &mut x[..r]);
             gather(eta, l, &mut e[..m]);
             gather(&self.params, l, &mut p[..n]);
@@ -151,7 +209,7 @@ impl<V: Real> Plant<V> for CallbackPlant<V> {
         self.callbacks.eta_dim()
     }
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
-        let (mut f, mut g) = (V::splat(0.0), V::splat(0.0));
+        let (mut f, mut g) = (V::splat(f64::NAN), V::splat(f64::NAN));
         self.per_lane(xi, eta, |l, x, e, p| {
             f.set_lane(l, self.callbacks.f(x, e, p));
             g.set_lane(l, self.callbacks.g(x, e, p));
@@ -161,6 +219,7 @@ impl<V: Real> Plant<V> for CallbackPlant<V> {
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
         let mut out = [0.0; MAX_CALLBACK_DIM];
         let m = eta_next.len();
+        eta_next.fill(V::splat(f64::NAN));
         self.per_lane(xi, eta, |l, x, e, p| {
             self.callbacks.p(x, e, p, &mut out[..m]);
             for (next, v) in eta_next.iter_mut().zip(&out[..m]) {
@@ -169,13 +228,222 @@ impl<V: Real> Plant<V> for CallbackPlant<V> {
         });
     }
     fn disturbance_gain(&self) -> V {
-        let mut d = V::splat(0.0);
+        let mut d = V::splat(f64::NAN);
         let mut p = [0.0; MAX_CALLBACK_DIM];
         let n = self.params.len();
-        for l in 0..V::WIDTH {
+        for l in (0..V::WIDTH).filter(|&l| self.live.contains(l)) {
             gather(&self.params, l, &mut p[..n]);
             d.set_lane(l, self.callbacks.dgain(&p[..n]));
         }
         d
+    }
+    fn evaluates_per_run(&self) -> bool {
+        true
+    }
+    fn set_live(&self, live: &[bool]) {
+        self.live.set(live);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::AtomicUsize;
+
+    use super::*;
+    use crate::control::SmpcParams;
+    use crate::engine::{DivergenceReason, Study};
+    use crate::montecarlo::{monte_carlo, RunControl};
+    use crate::{BuiltinPlant, RunConfig, Signal, Smpc};
+
+    /// `x1(k+1) = 2 x1(k) + 1e-9 u(k)` (r = 1), counting the calls of `f`, and those at a
+    /// state beyond `THRESHOLD` (where a Python `f` might raise).
+    #[derive(Debug, Default)]
+    struct Doubling {
+        calls: AtomicUsize,
+        beyond: AtomicUsize,
+        names: Vec<String>,
+    }
+
+    const THRESHOLD: f64 = 100.0;
+
+    impl PlantCallbacks for Doubling {
+        fn r(&self) -> usize {
+            1
+        }
+        fn eta_dim(&self) -> usize {
+            0
+        }
+        fn param_names(&self) -> &[String] {
+            &self.names
+        }
+        fn f(&self, xi: &[f64], _: &[f64], _: &[f64]) -> f64 {
+            self.calls.fetch_add(1, Ordering::Relaxed);
+            if xi[0].abs() > THRESHOLD {
+                self.beyond.fetch_add(1, Ordering::Relaxed);
+            }
+            2.0 * xi[0]
+        }
+        fn g(&self, _: &[f64], _: &[f64], _: &[f64]) -> f64 {
+            1e-9
+        }
+        fn p(&self, _: &[f64], _: &[f64], _: &[f64], _: &mut [f64]) {}
+        fn dgain(&self, _: &[f64]) -> f64 {
+            1.0
+        }
+    }
+
+    fn doubling() -> (Arc<Doubling>, BuiltinPlant) {
+        let callbacks = Arc::new(Doubling::default());
+        let plant = CallbackPlant::new(callbacks.clone(), Vec::new()).unwrap();
+        (callbacks, BuiltinPlant::Callback(plant))
+    }
+
+    fn calls(c: &Doubling) -> (usize, usize) {
+        (
+            c.calls.load(Ordering::Relaxed),
+            c.beyond.load(Ordering::Relaxed),
+        )
+    }
+
+    fn on_big_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+        std::thread::scope(|s| {
+            std::thread::Builder::new()
+                .stack_size(64 << 20)
+                .spawn_scoped(s, f)
+                .unwrap()
+                .join()
+                .unwrap()
+        })
+    }
+
+    #[test]
+    fn only_live_runs_are_evaluated() {
+        // The input (at most 1, times g = 1e-9) cannot stop the doubling: from x0 = 1 the
+        // state is 2^k, beyond the threshold first at k = 7.
+        let ctrl = Smpc::new(SmpcParams {
+            lam: vec![],
+            gamma: 0.0,
+            sigma: 0.0,
+            weight: 0.0,
+            u_min: Some(-1.0),
+            u_max: Some(1.0),
+        })
+        .unwrap();
+        let cfg = |x0: &'static [f64; 1]| RunConfig {
+            steps: 20,
+            reference: Signal::Constant(0.0),
+            disturbance: Signal::Constant(0.0),
+            x0,
+            eta0: None,
+            threshold: THRESHOLD,
+        };
+        let ((plant_calls, model_calls), tr) = on_big_stack(|| {
+            let ((pc, plant), (mc, model)) = (doubling(), doubling());
+            let tr = crate::simulate(&plant, &model, &ctrl, &cfg(&[1.0])).unwrap();
+            ((calls(&pc), calls(&mc)), tr)
+        });
+        assert_eq!(tr.divergence, Some((7, DivergenceReason::StateBound)));
+        // Steps 0 .. 6 advance the plant and evaluate the model; step 7 neither.
+        assert_eq!(plant_calls, (7, 0));
+        assert_eq!(model_calls, (7, 0));
+
+        // A study: each run once per step, none for the spare lanes of a batch.
+        for runs in [1, 3, 40] {
+            let ((pc, plant), (mc, model)) = (doubling(), doubling());
+            let cfg = cfg(&[1e-6]);
+            let scenario = cfg.scenario(&plant);
+            let study = Study {
+                plant: &plant,
+                model: &model,
+                controller: &ctrl,
+                scenario: &scenario,
+            };
+            let out = monte_carlo(&study, 0, runs, &[], Some(1), &RunControl::default()).unwrap();
+            assert!(out.metrics.iter().all(|m| m.divergence.is_none()));
+            assert_eq!(calls(&pc), (20 * runs, 0), "{runs} runs");
+            assert_eq!(calls(&mc), (20 * runs, 0), "{runs} runs");
+        }
+    }
+}
+
+/// Parameter values: counts checked, values mapped one per parameter.
+#[cfg(test)]
+mod value_tests {
+    use super::*;
+    use crate::lanes::Lanes;
+
+    /// `x(k+1) = a x(k) + u(k)`, parameters `names` (`a` first).
+    #[derive(Debug)]
+    struct Linear {
+        names: Vec<String>,
+    }
+
+    impl PlantCallbacks for Linear {
+        fn r(&self) -> usize {
+            1
+        }
+        fn eta_dim(&self) -> usize {
+            0
+        }
+        fn param_names(&self) -> &[String] {
+            &self.names
+        }
+        fn f(&self, xi: &[f64], _: &[f64], params: &[f64]) -> f64 {
+            params[0] * xi[0]
+        }
+        fn g(&self, _: &[f64], _: &[f64], _: &[f64]) -> f64 {
+            1.0
+        }
+        fn p(&self, _: &[f64], _: &[f64], _: &[f64], _: &mut [f64]) {}
+        fn dgain(&self, _: &[f64]) -> f64 {
+            1.0
+        }
+    }
+
+    fn linear(names: &[&str]) -> Arc<dyn PlantCallbacks> {
+        Arc::new(Linear {
+            names: names.iter().map(|n| n.to_string()).collect(),
+        })
+    }
+
+    #[test]
+    fn new_takes_one_value_per_parameter() {
+        for values in [vec![], vec![0.5, 2.0]] {
+            let err = CallbackPlant::new(linear(&["a"]), values.clone()).unwrap_err();
+            assert_eq!(
+                err,
+                Error::Mismatch(format!(
+                    "parameter values must be one per parameter of PythonPlant (a): 1 expected, got {}",
+                    values.len()
+                ))
+            );
+        }
+        let names: Vec<String> = (0..=MAX_CALLBACK_DIM).map(|i| format!("p{i}")).collect();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let err = CallbackPlant::new(linear(&names), vec![0.0; 33]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "the number of params must be at most 32, got 33"
+        );
+        let plant = CallbackPlant::new(linear(&["a", "b"]), vec![0.5, 2.0]).unwrap();
+        assert_eq!(
+            plant.validate_values(&[0.5]).unwrap_err().to_string(),
+            "parameter values must be one per parameter of PythonPlant (a, b): 2 expected, got 1"
+        );
+        assert_eq!(
+            plant.with_params(&[("b", 3.0)]).unwrap().param_values(),
+            [0.5, 3.0]
+        );
+    }
+
+    #[test]
+    fn map_values_gives_each_lane_its_parameters() {
+        let plant = CallbackPlant::new(linear(&["a", "b"]), vec![0.5, 2.0]).unwrap();
+        let lanes: CallbackPlant<Lanes<4>> =
+            plant.map_values(|j, v| Lanes(std::array::from_fn(|l| v + (j * 10 + l) as f64)));
+        let x = Lanes([1.0, 2.0, 3.0, 4.0]);
+        let (f, g) = lanes.drift_gain(&[x], &[]);
+        assert_eq!(f.0, [0.5, 3.0, 7.5, 14.0]); // (0.5 + l) * x_l
+        assert_eq!(g.0, [1.0; 4]);
     }
 }
