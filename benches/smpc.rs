@@ -20,6 +20,7 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use smpc_rs::control::{
     BoundLaw, Controller, Observation, Preview, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams,
+    SmpcRate,
 };
 use smpc_rs::disturbance::{Disturbance, DisturbanceLanes, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
@@ -184,7 +185,7 @@ fn bench_limited(c: &mut Criterion) {
     };
     let mut g = c.benchmark_group("run");
     g.throughput(Throughput::Elements(STEPS as u64));
-    let limited = limited_controller(1);
+    let limited = SmpcRate::selected_by(&limited_controller(1)).unwrap();
     g.bench_function("simulate_ship_rate_limited_2000_steps", |b| {
         b.iter(|| black_box(simulate(&ship, &ship, &limited, &cfg(STEPS)).unwrap()))
     });

@@ -12,6 +12,7 @@ mod reaching_law;
 pub mod registry;
 mod smpc;
 mod smpc_horizon;
+mod smpc_rate;
 
 pub use bound::{BoundLaw, LawState, Preview};
 pub use bounds::{Actuator, InputBounds, RateLimits};
@@ -27,6 +28,7 @@ pub use registry::{
 };
 pub use smpc::{feedback_correction, Smpc, SmpcMemory, GAMMA_RANGE, SIGMA_RANGE};
 pub use smpc_horizon::{SmpcHorizon, SmpcHorizonMemory};
+pub use smpc_rate::{SmpcRate, SmpcRateMemory};
 
 use crate::lanes::Real;
 use crate::plant::Plant;

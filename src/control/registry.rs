@@ -9,11 +9,12 @@
 //! and its [`Controller`] implementation; see that trait's doc),
 //! then add its entry below.
 //!
-//! An entry may end its head with `| Law`: a second controller type that the entry's
-//! parameters can select ([`SelectedLaw`]; `SMPC(horizon=N)` selects [`SmpcHorizon`]).
-//! It has no Python class of its own: `with_controller!` and [`BuiltinLaw`] run it in
-//! place of the entry's type, compiled as an engine instance of its own, so that a law
-//! whose memory and code are large stays out of the other's loop.
+//! An entry may end its head with `| Law | ..`: other controller types that the entry's
+//! parameters can select ([`SelectedLaw`]; `SMPC(du_max=..)` selects [`SmpcRate`],
+//! `SMPC(horizon=N)` [`SmpcHorizon`]), at most one for any parameters. They have no
+//! Python class of their own: `with_controller!` and [`BuiltinLaw`] run the selected one
+//! in place of the entry's type, compiled as an engine instance of its own, so that each
+//! loop carries only its own law's memory and code.
 //!
 //! Each controller has two parameter structs: `*Params`, the parameters it had when it
 //! was first released, and `*Config`, all of them (what the type is built from and
@@ -21,7 +22,7 @@
 //! it joins `*Config` only, and `From<*Params>` fills it with that default, so struct
 //! literals of `*Params` in users' code keep compiling and keep their meaning.
 
-use super::{Controller, ParamValue, ReachingLawSmc, Smpc, SmpcHorizon};
+use super::{Controller, ParamValue, ReachingLawSmc, Smpc, SmpcHorizon, SmpcRate};
 
 /// A law that a registered controller's parameters select instead of the controller's
 /// own (an entry's `| Law` in `for_each_controller!`; see the module doc).
@@ -31,7 +32,7 @@ pub trait SelectedLaw<C>: Controller + Sized {
 }
 
 /// Calls `$callback! { .. }` with the list of every built-in controller. An entry reads
-/// `Variant(CoreType, ParamsType, ConfigType) as PythonName [| SelectedType] { param: Type =
+/// `Variant(CoreType, ParamsType, ConfigType) as PythonName [| SelectedType ..] { param: Type =
 /// default, ..; added: Type = default, .. }`; a parameter without a default is required,
 /// the ones after `;` (added since the first release) all have one. Defaults are single tokens
 /// (`0.5`, `None`, `1`, or a parenthesised expression).
@@ -42,8 +43,9 @@ macro_rules! for_each_controller {
             /// surface (6), prediction model (7), feedback correction (8)-(9) and the
             /// one-step receding-horizon law (13) (law (14) for `weight = 0`), clipped to
             /// the input bounds and, with `du_max`/`du_min`, to the rate limits; with
-            /// `horizon = N > 1`, the N-step law planned under the limits ([`SmpcHorizon`]).
-            Smpc(Smpc, SmpcParams, SmpcConfig) as SMPC | SmpcHorizon {
+            /// `horizon = N > 1`, the N-step law planned under the limits (the laws with the
+            /// rate and the horizon run as [`SmpcRate`] and [`SmpcHorizon`]).
+            Smpc(Smpc, SmpcParams, SmpcConfig) as SMPC | SmpcRate | SmpcHorizon {
                 /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6);
                 /// `H(z)` of eq. (3) must be Schur.
                 lam: Vec<f64>,
@@ -107,7 +109,7 @@ pub(crate) use for_each_controller;
 macro_rules! declare_controllers {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)? {
+        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)* {
             $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
             $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
@@ -192,7 +194,7 @@ macro_rules! declare_controllers {
                 $(
                     #[doc = concat!("[`", stringify!($alt), "`], as the parameters of a `", stringify!($py), "` select it.")]
                     $alt(super::BoundLaw<$alt>),
-                )?
+                )*
             )+
         }
 
@@ -210,7 +212,7 @@ macro_rules! declare_controllers {
                             if let Some(law) = <$alt as SelectedLaw<$ty>>::selected_by(&c) {
                                 return Ok(BuiltinLaw::$alt(super::BoundLaw::new(law, model, lanes)?));
                             }
-                        )?
+                        )*
                         BuiltinLaw::$variant(super::BoundLaw::new(c, model, lanes)?)
                     })+
                 })
@@ -224,7 +226,7 @@ macro_rules! declare_controllers {
                 match $law {
                     $(
                         $crate::control::BuiltinLaw::$variant($l) => $body,
-                        $($crate::control::BuiltinLaw::$alt($l) => $body,)?
+                        $($crate::control::BuiltinLaw::$alt($l) => $body,)*
                     )+
                 }
             };
@@ -243,7 +245,7 @@ macro_rules! declare_controllers {
                                 let $c = &law;
                                 $body
                             } else
-                        )?
+                        )*
                         {
                             let $c = c;
                             $body
@@ -344,5 +346,60 @@ mod tests {
         assert_eq!(c.kind(), "ReachingLawSMC");
         assert_eq!(c.params()[6], ("phi", ParamValue::Optional(Some(0.05))));
         assert_eq!(ReachingLawConfig::NAMES.len(), rl.params().values().len());
+    }
+
+    /// SMPC's parameters select one law: the paper's without rate or horizon, the law on
+    /// the input's rate with rate limits or a rate weight, the horizon law with `N > 1`
+    /// (whatever the rate); the step API binds the same one.
+    #[test]
+    fn smpc_parameters_select_one_law() {
+        let with = |du_max: Option<f64>, rate_weight: f64, horizon: i64| {
+            Smpc::new(SmpcConfig {
+                du_max,
+                rate_weight,
+                horizon,
+                ..smpc().params().clone()
+            })
+            .unwrap()
+        };
+        let model = crate::plant::BuiltinPlant::new("ShipCourse", &[]).unwrap();
+        for (c, want) in [
+            (with(None, 0.0, 1), "Smpc"),
+            (with(Some(0.1), 0.0, 1), "SmpcRate"),
+            (with(None, 0.5, 1), "SmpcRate"),
+            (with(None, 0.0, 3), "SmpcHorizon"),
+            (with(Some(0.1), 0.5, 3), "SmpcHorizon"),
+        ] {
+            let rate = SmpcRate::selected_by(&c).is_some();
+            let horizon = SmpcHorizon::selected_by(&c).is_some();
+            let selected = match (rate, horizon) {
+                (false, false) => "Smpc",
+                (true, false) => "SmpcRate",
+                (false, true) => "SmpcHorizon",
+                (true, true) => "both",
+            };
+            assert_eq!(selected, want, "{:?}", c.params());
+            let law = BuiltinLaw::new(c.into(), model.clone(), 1).unwrap();
+            let bound = match law {
+                BuiltinLaw::Smpc(_) => "Smpc",
+                BuiltinLaw::SmpcRate(_) => "SmpcRate",
+                BuiltinLaw::SmpcHorizon(_) => "SmpcHorizon",
+                BuiltinLaw::ReachingLaw(_) => "ReachingLaw",
+            };
+            assert_eq!(bound, want);
+        }
+    }
+
+    /// `Smpc` runs only the paper's law: parameters that select another law make it refuse
+    /// to start a run instead of silently dropping the rate limit.
+    #[test]
+    #[should_panic(expected = "Smpc runs the paper's law")]
+    fn smpc_refuses_the_laws_it_selects() {
+        let limited = Smpc::new(SmpcConfig {
+            du_max: Some(0.1),
+            ..smpc().params().clone()
+        })
+        .unwrap();
+        let _ = limited.memory::<f64>();
     }
 }

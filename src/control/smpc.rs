@@ -1,7 +1,10 @@
 //! The paper's sliding-mode predictive controller: prediction model (7), feedback
 //! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
-//! (law (14) when the weight is zero), limited to the box and the rate limits. With a
-//! horizon `N > 1` the parameters select the N-step law, [`super::SmpcHorizon`].
+//! (law (14) when the weight is zero), clipped to the input bounds. Its parameters may
+//! select another law instead ([`super::SelectedLaw`]): with rate limits or a rate weight
+//! the one-step law on the input's rate, [`super::SmpcRate`]; with a horizon `N > 1` the
+//! N-step law, [`super::SmpcHorizon`]. Each is a controller of its own, so that each
+//! engine loop carries only its law's memory and code.
 
 use super::horizon::MAX_HORIZON;
 use super::saved_lanes;
@@ -14,8 +17,9 @@ use crate::lanes::Real;
 use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
-/// The SMPC law, built from validated [`SmpcConfig`] (or the first release's
-/// [`SmpcParams`](super::SmpcParams)).
+/// The SMPC controller, built from validated [`SmpcConfig`] (or the first release's
+/// [`SmpcParams`](super::SmpcParams)); it runs the paper's law, and holds the parameters,
+/// surface and limits the laws it selects run with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Smpc {
     params: SmpcConfig,
@@ -24,14 +28,12 @@ pub struct Smpc {
 }
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`
-/// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), the input `u(k-1)`
-/// when the law needs it (rate limits, a rate weight), and the law's factor `k(g)` when
-/// the model's gain does not depend on the state (computed at `k = 0`). A few words,
-/// `Copy`: it stays in registers in the engine's loop.
+/// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), and the law's factor
+/// `k(g)` when the model's gain does not depend on the state (computed at `k = 0`).
+/// A few words, `Copy`: it stays in registers in the engine's loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmpcMemory<V> {
     s_m: Option<V>,
-    u_prev: Option<V>,
     law_gain: Option<V>,
 }
 
@@ -42,23 +44,16 @@ pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 /// `sigma` of (8).
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
 
-/// Saved per lane as `[s_m(k)]` (empty at `k = 0`), followed by `u(k-1)` when the law
-/// keeps it. The cached factor `k(g)` is not saved: it is recomputed from the same
-/// constant `g` at the next step, to the same bits.
+/// Saved per lane as `[s_m(k)]` (empty at `k = 0`). The cached factor `k(g)` is not
+/// saved: it is recomputed from the same constant `g` at the next step, to the same bits.
 impl<V: Real> MemoryState<V> for SmpcMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
-        let at = |v: &V| v.lane(lane);
-        self.s_m.iter().chain(self.u_prev.iter()).map(at).collect()
+        self.s_m.iter().map(|v| v.lane(lane)).collect()
     }
-    fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
-        let (s_m, first) = saved_prediction(saved, usize::from(fresh.u_prev.is_some()))?;
-        let u_prev = match fresh.u_prev {
-            Some(_) => Some(saved_lanes(saved, first)?),
-            None => None,
-        };
+    fn load(_fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
+        let (s_m, _) = saved_prediction(saved, 0)?;
         Some(SmpcMemory {
             s_m,
-            u_prev,
             law_gain: None,
         })
     }
@@ -146,10 +141,16 @@ impl Smpc {
     pub fn weight(&self) -> f64 {
         self.params.weight
     }
-    /// The number of steps planned (1: the paper's law, which this type runs; more: the
-    /// parameters select [`SmpcHorizon`](super::SmpcHorizon)).
+    /// The number of steps planned (1: a one-step law; more: the parameters select
+    /// [`SmpcHorizon`](super::SmpcHorizon)).
     pub fn horizon(&self) -> usize {
         self.params.horizon as usize
+    }
+    /// Whether the law works on the input's rate (rate limits or a rate weight), so needs
+    /// `u(k-1)`: with `horizon = 1` the parameters then select
+    /// [`SmpcRate`](super::SmpcRate).
+    pub fn uses_rate(&self) -> bool {
+        self.actuator.rate().is_some() || self.params.rate_weight > 0.0
     }
     /// The input bounds.
     pub fn bounds(&self) -> InputBounds {
@@ -183,18 +184,18 @@ impl Smpc {
     /// `k(g)` of [`Smpc::law_gain`], computed once per run when `g` is constant (the
     /// division leaves the step loop).
     #[inline(always)]
-    fn cached_law_gain<V: Real, M: Plant<V>>(
+    pub(super) fn cached_law_gain<V: Real, M: Plant<V>>(
         &self,
         model: &M,
-        memory: &mut SmpcMemory<V>,
+        cache: &mut Option<V>,
         g: V,
     ) -> V {
-        match memory.law_gain {
+        match *cache {
             Some(k) => k,
             None => {
                 let k = self.law_gain(g);
                 if model.gain_is_constant() {
-                    memory.law_gain = Some(k);
+                    *cache = Some(k);
                 }
                 k
             }
@@ -208,10 +209,17 @@ impl Smpc {
         s.mul_add(V::splat(self.params.gamma), known)
     }
 
+    /// `h` of the cost (12): the prediction (7) without the input, corrected by
+    /// `sigma s_bar` (9).
+    #[inline(always)]
+    pub(super) fn corrected<V: Real>(&self, s_bar: V, reaching: V) -> V {
+        s_bar.mul_add(V::splat(self.params.sigma), reaching)
+    }
+
     /// The minimiser of `J_1 = (h + g u)^2 + lambda u^2 + rho (u - u(k-1))^2` ((12') for
     /// `N = 1`), `u = (rho u(k-1) - g h) / (g^2 + lambda + rho)`, over the input's limits.
     #[inline(always)]
-    fn rate_weighted_law<V: Real>(&self, h: V, g: V, u_prev: V) -> V {
+    pub(super) fn rate_weighted_law<V: Real>(&self, h: V, g: V, u_prev: V) -> V {
         let rho = self.params.rate_weight;
         let u = (u_prev * rho - g * h) / (g.mul_add(g, V::splat(self.params.weight + rho)));
         self.actuator.limit(u, Some(u_prev))
@@ -235,19 +243,17 @@ impl Controller for Smpc {
 
     /// # Panics
     ///
-    /// With `horizon > 1`: those parameters select the N-step law, which runs as
-    /// [`SmpcHorizon`](super::SmpcHorizon) (`SmpcHorizon::selected_by(&smpc)`; Python and
-    /// the engine's dispatch do this).
+    /// When the parameters select another law (rate limits, a rate weight, a horizon
+    /// `N > 1`): that law runs as its own controller (`SelectedLaw::selected_by(&smpc)`
+    /// gives it; Python and the registry's dispatch do this).
     fn memory<V: Real>(&self) -> SmpcMemory<V> {
         assert!(
-            self.params.horizon == 1,
-            "Smpc runs the one-step law: horizon = {} runs as SmpcHorizon::selected_by(&smpc)",
-            self.params.horizon
+            self.horizon() == 1 && !self.uses_rate(),
+            "Smpc runs the paper's law; with rate limits, a rate weight or horizon > 1 run \
+             SmpcRate::selected_by(&smpc) or SmpcHorizon::selected_by(&smpc)"
         );
-        let keeps_previous = self.actuator.rate().is_some() || self.params.rate_weight > 0.0;
         SmpcMemory {
             s_m: None,
-            u_prev: keeps_previous.then(|| V::splat(self.params.u_prev0)),
             law_gain: None,
         }
     }
@@ -266,27 +272,10 @@ impl Controller for Smpc {
         let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs); // (4), (6)
         let s_bar = feedback_correction(memory, s);
         let reaching = self.reaching(s, known);
-        let u = match memory.u_prev {
-            // The paper's law (13), (14) clipped to the box: no limit needs u(k-1).
-            None => {
-                let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
-                let law_gain = self.cached_law_gain(model, memory, g);
-                self.receding_horizon_law(h, law_gain, None)
-            }
-            // The limited laws: the rate interval, or the rate weight, needs u(k-1).
-            Some(u_prev) => {
-                let h = s_bar.mul_add(V::splat(self.params.sigma), reaching); // (9)
-                let u = if self.params.rate_weight > 0.0 {
-                    self.rate_weighted_law(h, g, u_prev)
-                } else {
-                    let law_gain = self.cached_law_gain(model, memory, g);
-                    self.receding_horizon_law(h, law_gain, Some(u_prev))
-                };
-                memory.u_prev = Some(u);
-                u
-            }
-        };
-        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+        let h = self.corrected(s_bar, reaching); // (9)
+        let law_gain = self.cached_law_gain(model, &mut memory.law_gain, g);
+        let u = self.receding_horizon_law(h, law_gain, None); // (13), (14)
+                                                              // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
         ControlStep { u, s, s_bar, g }
     }

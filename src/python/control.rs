@@ -58,7 +58,7 @@ fn repr(slf: &Bound<'_, PyAny>, params: &[(&'static str, ParamValue)]) -> PyResu
 macro_rules! python_controllers {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)? {
+        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)* {
             $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
             $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
