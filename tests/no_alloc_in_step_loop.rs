@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use smpc_rs::control::{BoundLaw, Preview, SmpcParams};
+use smpc_rs::control::{BoundLaw, Preview, SmpcConfig, SmpcParams};
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::uncertainty::Uncertainty;
@@ -191,5 +191,126 @@ fn bound_law_allocations(lanes: usize, steps: usize) -> usize {
 fn bound_law_steps_allocate_nothing() {
     for lanes in [1, 16] {
         assert_eq!(bound_law_allocations(lanes, 1000), 0, "{lanes} lane(s)");
+    }
+}
+
+/// The horizon law of scenario S2 (the ship at `ts = 1 s`, rudder stops and rate, 25 steps
+/// planned): the plan, the rollout's buffers and the per-thread workspace of the QPs grow
+/// on the first step and are reused after it.
+fn horizon_law() -> Smpc {
+    let (rudder, rate) = (35f64.to_radians(), 2.32f64.to_radians());
+    Smpc::new(SmpcConfig {
+        lam: vec![-0.9],
+        gamma: 0.0,
+        sigma: 0.0,
+        weight: 0.0,
+        u_min: Some(-rudder),
+        u_max: Some(rudder),
+        du_max: Some(rate),
+        du_min: None,
+        u_prev0: 0.0,
+        horizon: 25,
+        rate_weight: 0.0,
+    })
+    .unwrap()
+}
+
+/// Allocations of one S2 run of `steps` steps through `simulate`.
+fn horizon_allocations_for(steps: usize) -> usize {
+    let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+    let ctrl = horizon_law();
+    let cfg = RunConfig {
+        steps,
+        reference: Signal::Constant(0.2),
+        disturbance: Signal::Constant(0.05),
+        x0: &[0.0, 0.0],
+        eta0: None,
+        threshold: f64::INFINITY,
+    };
+    let before = ALLOCATIONS.with(Cell::get);
+    let tr = simulate(&ship, &ship, &ctrl, &cfg).unwrap();
+    let after = ALLOCATIONS.with(Cell::get);
+    assert!(tr.divergence.is_none() && tr.u.iter().all(|u| u.is_finite()));
+    after - before
+}
+
+#[test]
+fn horizon_law_allocates_nothing_in_the_loop() {
+    // The first run on this thread grows its QP workspace; the runs measured reuse it.
+    horizon_allocations_for(1);
+    // 600 steps: the manoeuvre (limits entering and leaving the working sets) and the
+    // steady state.
+    let (short, long) = (horizon_allocations_for(10), horizon_allocations_for(600));
+    assert_eq!(short, long, "allocations inside the step loop");
+    assert!(short > 0, "the counter works");
+}
+
+/// Allocations of a batch of `BATCH` S2 runs with drawn `T`, `K` (the Monte Carlo path).
+fn horizon_batch_allocations_for(steps: usize) -> usize {
+    let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+    let ctrl = horizon_law();
+    let cfg = RunConfig {
+        steps,
+        reference: Signal::Constant(0.2),
+        disturbance: Signal::Constant(0.05),
+        x0: &[0.0, 0.0],
+        eta0: None,
+        threshold: 1e6,
+    };
+    let scenario = Scenario {
+        uncertainty: (1..3).map(|p| (p, Uncertainty::Uniform(0.1))).collect(),
+        transient: steps / 2,
+        ..cfg.scenario(&ship)
+    };
+    let study = Study {
+        plant: &ship,
+        model: &ship,
+        controller: &ctrl,
+        scenario: &scenario,
+    };
+    let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
+    let before = ALLOCATIONS.with(Cell::get);
+    let out = run_batch::<Smpc, BATCH>(&study, &runs, &mut [const { None }; BATCH]);
+    let after = ALLOCATIONS.with(Cell::get);
+    assert!(out.metrics.iter().all(|m| m.divergence.is_none()));
+    after - before
+}
+
+#[test]
+fn horizon_batches_allocate_nothing_in_the_loop() {
+    let (short, long) = std::thread::Builder::new()
+        .stack_size(32 << 20)
+        .spawn(|| {
+            horizon_batch_allocations_for(1);
+            (
+                horizon_batch_allocations_for(10),
+                horizon_batch_allocations_for(120),
+            )
+        })
+        .unwrap()
+        .join()
+        .unwrap();
+    assert_eq!(short, long, "allocations inside the batch loop");
+    assert!(short > 0, "the counter works");
+}
+
+#[test]
+fn horizon_bound_law_steps_allocate_nothing() {
+    let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+    for lanes in [1, 16] {
+        let mut law = BoundLaw::new(horizon_law(), ship.clone(), lanes).unwrap();
+        let xi: Vec<f64> = (0..2 * lanes).map(|i| 0.001 * i as f64).collect();
+        let preview = [0.2, 0.2, 0.2];
+        let mut u = vec![0.0; lanes];
+        law.step(&xi, &[], Preview::Shared(&preview), &mut u)
+            .unwrap();
+        let before = ALLOCATIONS.with(Cell::get);
+        for _ in 0..200 {
+            law.step(&xi, &[], Preview::Shared(&preview), &mut u)
+                .unwrap();
+        }
+        let after = ALLOCATIONS.with(Cell::get);
+        assert!(u.iter().all(|v| v.is_finite()) && law.k() == 201);
+        assert_eq!(after - before, 0, "{lanes} lane(s)");
     }
 }

@@ -1,7 +1,8 @@
 //! The horizon law (docs/theory.md, Section 11): at every step, the plan
 //! `v_0 .. v_{N-1}` minimising the N-step cost (12') under the box and the rate limits,
 //! by sequential quadratic programming (Gauss-Newton) on the model rolled forward,
-//! warm started from the previous plan shifted by one sample; the first input is applied.
+//! warm started from the previous plan shifted by one sample or as it was (the one of
+//! lower cost); the first input is applied.
 //!
 //! The model is evaluated over the engine's number type `V` (all lanes of a batch at
 //! once: the rollout and the finite-difference derivatives); the linear algebra runs per
@@ -89,6 +90,8 @@ struct Rollout<V> {
     gain: Vec<V>,
     jacobian: Vec<V>,
     pending: Vec<bool>,
+    /// The previous plan as it was, a candidate warm start.
+    previous: Vec<V>,
     x: Vec<V>,
     eta: Vec<V>,
     eta_next: Vec<V>,
@@ -127,9 +130,6 @@ struct LaneWork {
     hi: Vec<f64>,
     v: Vec<f64>,
     v_old: Vec<f64>,
-    /// The plan to improve is the previous step's shifted (the step's first solve): the
-    /// QP tries the previous plan's working set first ([`BoxRateQp::solve_shifted`]).
-    shifted: bool,
     qp: QpWorkspace,
 }
 
@@ -202,8 +202,11 @@ impl Horizon {
 
     /// The memory's plan improved by at most `solves` Gauss-Newton steps, each lane until
     /// its plan moves by at most `tolerance (1 + max |v|)`. The rollouts run here, over all
-    /// lanes (compiled with the caller's CPU features), the linear algebra per lane.
-    #[inline(always)]
+    /// lanes (compiled with the caller's CPU features), the linear algebra per lane. A
+    /// test build keeps it out of line: inlined unoptimised into the engine's batch loop,
+    /// its locals overflow a test thread's stack (the same arithmetic either way).
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    #[cfg_attr(debug_assertions, inline(never))]
     fn plan<V: Real, M: Plant<V>>(
         &self,
         model: &M,
@@ -217,11 +220,12 @@ impl Horizon {
         let sc = &mut memory.scratch;
         sc.resize(n, r, m, V::WIDTH);
         sc.pending.fill(true);
-        for solve in 0..solves {
+        self.choose_start(model, obs, (s, s_bar, u_prev), memory);
+        let sc = &mut memory.scratch;
+        for _ in 0..solves {
             self.rollout(model, obs, s, s_bar, &memory.plan, sc);
             LANE_WORK.with_borrow_mut(|work| {
                 work.resize(n, r + m);
-                work.shifted = solve == 0;
                 for lane in 0..V::WIDTH {
                     if sc.pending[lane] {
                         let up = u_prev.lane(lane);
@@ -236,6 +240,57 @@ impl Horizon {
         }
     }
 
+    /// Each lane's warm start: the memory's plan (the previous plan shifted by one sample,
+    /// its last input repeated) or the previous plan as it was (`u(k-1)` and the shifted
+    /// plan's first `N - 1` inputs), whichever has the lower cost (12'). While the plan
+    /// moves along the horizon (a manoeuvre), the shifted one is the better guess; at a
+    /// steady state under an active limit the plan keeps meeting the limit the same number
+    /// of samples ahead, the previous plan is the new one to rounding, and the first
+    /// solve confirms it. Either way the iteration converges to the same plan.
+    #[inline(always)]
+    fn choose_start<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        (s, s_bar, u_prev): (V, V, V),
+        memory: &mut HorizonMemory<V>,
+    ) {
+        let n = self.n;
+        let sc = &mut memory.scratch;
+        let mut previous = std::mem::take(&mut sc.previous);
+        previous[0] = u_prev;
+        previous[1..].copy_from_slice(&memory.plan[..n - 1]);
+        let mut costs = [V::splat(0.0); 2]; // shifted, previous
+        for (i, cost) in costs.iter_mut().enumerate() {
+            let plan = if i == 0 { &memory.plan } else { &previous };
+            self.roll_forward(model, obs, (s, s_bar), plan, sc, false);
+            *cost = self.cost(plan, u_prev, &sc.residual);
+        }
+        for lane in 0..V::WIDTH {
+            if costs[1].lane(lane) < costs[0].lane(lane) {
+                for (p, q) in memory.plan.iter_mut().zip(&previous) {
+                    p.set_lane(lane, q.lane(lane));
+                }
+            }
+        }
+        sc.previous = previous;
+    }
+
+    /// The cost (12') of `plan` from its rollout's residuals: `sum e_j^2 + lambda sum v_j^2
+    /// + rho sum (v_j - v_{j-1})^2` (`v_{-1} = u(k-1)`).
+    #[inline(always)]
+    fn cost<V: Real>(&self, plan: &[V], u_prev: V, residual: &[V]) -> V {
+        let (mut e2, mut v2, mut dv2) = (V::splat(0.0), V::splat(0.0), V::splat(0.0));
+        let mut before = u_prev;
+        for (&v, &e) in plan.iter().zip(residual) {
+            e2 = e2 + e * e;
+            v2 = v2 + v * v;
+            dv2 = dv2 + (v - before) * (v - before);
+            before = v;
+        }
+        e2 + v2 * self.weight + dv2 * self.rate_weight
+    }
+
     /// Rolls the model forward along `plan` from the observation (11.1): residuals,
     /// gains and the linearisation's rows into `sc`.
     #[inline(always)]
@@ -248,6 +303,20 @@ impl Horizon {
         plan: &[V],
         sc: &mut Rollout<V>,
     ) {
+        self.roll_forward(model, obs, (s, s_bar), plan, sc, true);
+    }
+
+    /// [`rollout`](Self::rollout), the linearisation only with `linearise`.
+    #[inline(always)]
+    fn roll_forward<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        (s, s_bar): (V, V),
+        plan: &[V],
+        sc: &mut Rollout<V>,
+        linearise: bool,
+    ) {
         let (r, m) = (obs.xi.len(), obs.eta.len());
         let nz = r + m;
         sc.x.copy_from_slice(obs.xi);
@@ -256,7 +325,7 @@ impl Horizon {
         let correction = s_bar * self.sigma; // sigma s_bar(k), held over the horizon (9')
         let mut s_prev = s;
         for (j, &v) in plan.iter().enumerate() {
-            if j >= 1 {
+            if linearise && j >= 1 {
                 self.linearise(model, v, j * (1 + m) * nz, sc);
             }
             let (f, g) = model.drift_gain(&sc.x, &sc.eta);
@@ -404,11 +473,7 @@ impl Horizon {
             up: self.up,
             u_prev,
         };
-        let status = if w.shifted {
-            qp.solve_shifted(&mut w.v, &mut w.qp)
-        } else {
-            qp.solve(&mut w.v, &mut w.qp)
-        };
+        let status = qp.solve(&mut w.v, &mut w.qp);
         let (mut moved, mut size) = (0.0f64, 0.0f64);
         for (j, p) in plan.iter_mut().enumerate() {
             moved = moved.max((w.v[j] - w.v_old[j]).abs());
@@ -637,6 +702,7 @@ impl<V> Default for Rollout<V> {
             gain: Vec::new(),
             jacobian: Vec::new(),
             pending: Vec::new(),
+            previous: Vec::new(),
             x: Vec::new(),
             eta: Vec::new(),
             eta_next: Vec::new(),
@@ -657,6 +723,7 @@ impl<V: Real> Rollout<V> {
         self.gain.resize(n, zero);
         self.jacobian.resize(n * (1 + m) * nz, zero);
         self.pending.resize(lanes, true);
+        self.previous.resize(n, zero);
         for (buf, len) in [
             (&mut self.x, r),
             (&mut self.eta, m),

@@ -59,9 +59,6 @@ pub enum QpStatus {
 pub struct QpWorkspace {
     box_side: Vec<Side>,
     rate_side: Vec<Side>,
-    /// The working set at the start point, kept while a guessed one is tried.
-    box_kept: Vec<Side>,
-    rate_kept: Vec<Side>,
     /// The working set's blocks: first and last input, free block index or `usize::MAX`.
     blocks: Vec<(usize, usize, usize)>,
     /// The free blocks' first and last inputs, left to right.
@@ -83,15 +80,12 @@ impl QpWorkspace {
     }
 
     fn resize(&mut self, n: usize) {
-        for v in [
-            &mut self.box_side,
-            &mut self.rate_side,
-            &mut self.box_kept,
-            &mut self.rate_kept,
-        ] {
-            v.resize(n, Side::Free);
-        }
+        self.box_side.resize(n, Side::Free);
+        self.rate_side.resize(n, Side::Free);
+        // Emptied first: `reserve` counts from the length.
+        self.blocks.clear();
         self.blocks.reserve(n);
+        self.free.clear();
         self.free.reserve(n);
         for v in [
             &mut self.w,
@@ -153,24 +147,6 @@ impl BoxRateQp<'_> {
     /// result. At most `3 n + 10` active-set iterations.
     #[inline(always)]
     pub fn solve(&self, v: &mut [f64], ws: &mut QpWorkspace) -> QpStatus {
-        self.solve_from(v, ws, false)
-    }
-
-    /// [`solve`](Self::solve) for a `v` that is the previous plan shifted by one sample:
-    /// the previous plan's working set in its own positions (the shifted point's active
-    /// constraints one input later) is tried first, and kept if its minimiser is feasible.
-    /// At steady state a constraint the plan meets a fixed number of samples ahead stays
-    /// there, and that guess is the optimal working set: one iteration instead of the
-    /// several that move the active constraint back from where the shift put it. The
-    /// minimiser does not depend on the way there (the last iteration solves the same
-    /// working set's system); at most `3 n + 11` iterations.
-    #[inline(always)]
-    pub fn solve_shifted(&self, v: &mut [f64], ws: &mut QpWorkspace) -> QpStatus {
-        self.solve_from(v, ws, true)
-    }
-
-    #[inline(always)]
-    fn solve_from(&self, v: &mut [f64], ws: &mut QpWorkspace, shifted: bool) -> QpStatus {
         let n = self.n();
         ws.resize(n);
         ws.iterations = 0;
@@ -181,36 +157,31 @@ impl BoxRateQp<'_> {
         let hscale = (0..n).fold(0.0f64, |m, i| m.max(self.h[i * n + i].abs()));
         let qscale = self.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let mult_tol = 1e-11 * (qscale + hscale * vscale * n as f64);
-        // `at_minimiser`: `v` is the working set's minimiser (from the guess).
-        let mut at_minimiser = shifted && self.try_previous_working_set(v, ws);
         for _ in 0..3 * n + 10 {
-            if !at_minimiser {
-                ws.iterations += 1;
-                if !self.working_set_minimiser(ws) {
-                    return QpStatus::Singular;
-                }
-                let mut moved = 0.0f64;
-                for ((p, vhat), x) in ws.step.iter_mut().zip(&ws.vhat).zip(v.iter()) {
-                    *p = vhat - x;
-                    moved = moved.max(p.abs());
-                }
-                if moved > 1e-15 * vscale {
-                    if let Some((alpha, j, is_rate, side)) = self.blocking(v, ws) {
-                        for (x, p) in v.iter_mut().zip(&ws.step) {
-                            *x += alpha * p;
-                        }
-                        if is_rate {
-                            ws.rate_side[j] = side;
-                        } else {
-                            ws.box_side[j] = side;
-                        }
-                        continue;
-                    }
-                }
-                // The full step is feasible: v is the working set's minimiser.
-                v.copy_from_slice(&ws.vhat);
+            ws.iterations += 1;
+            if !self.working_set_minimiser(ws) {
+                return QpStatus::Singular;
             }
-            at_minimiser = false;
+            let mut moved = 0.0f64;
+            for ((p, vhat), x) in ws.step.iter_mut().zip(&ws.vhat).zip(v.iter()) {
+                *p = vhat - x;
+                moved = moved.max(p.abs());
+            }
+            if moved > 1e-15 * vscale {
+                if let Some((alpha, j, is_rate, side)) = self.blocking(v, ws) {
+                    for (x, p) in v.iter_mut().zip(&ws.step) {
+                        *x += alpha * p;
+                    }
+                    if is_rate {
+                        ws.rate_side[j] = side;
+                    } else {
+                        ws.box_side[j] = side;
+                    }
+                    continue;
+                }
+            }
+            // The full step is feasible: v is the working set's minimiser.
+            v.copy_from_slice(&ws.vhat);
             match self.most_negative_multiplier(v, ws, mult_tol) {
                 None => return QpStatus::Optimal,
                 Some((j, true)) => ws.rate_side[j] = Side::Free,
@@ -218,49 +189,6 @@ impl BoxRateQp<'_> {
             }
         }
         QpStatus::IterationCap
-    }
-
-    /// Replaces the working set of the shifted point `v` by the previous plan's (every
-    /// constraint one input later; the first input's free) and computes its minimiser
-    /// (one iteration). If the minimiser is feasible, it becomes `v` and the guess the
-    /// working set (a valid start: its constraints hold with equality there); otherwise
-    /// the working set of `v` is restored. `true` if the guess was kept.
-    #[inline(always)]
-    fn try_previous_working_set(&self, v: &mut [f64], ws: &mut QpWorkspace) -> bool {
-        let n = self.n();
-        if ws
-            .box_side
-            .iter()
-            .chain(&ws.rate_side)
-            .all(|&s| s == Side::Free)
-        {
-            return false; // the guess would be the same empty working set
-        }
-        ws.box_kept.copy_from_slice(&ws.box_side);
-        ws.rate_kept.copy_from_slice(&ws.rate_side);
-        ws.box_side.copy_within(..n - 1, 1);
-        ws.rate_side.copy_within(..n - 1, 1);
-        ws.box_side[0] = Side::Free;
-        ws.rate_side[0] = Side::Free;
-        ws.iterations += 1;
-        if self.working_set_minimiser(ws) && self.is_feasible(&ws.vhat, ws) {
-            v.copy_from_slice(&ws.vhat);
-            return true;
-        }
-        ws.box_side.copy_from_slice(&ws.box_kept);
-        ws.rate_side.copy_from_slice(&ws.rate_kept);
-        false
-    }
-
-    /// Every constraint outside the working set holds at `v` (the working set's hold by
-    /// construction of the minimiser, to rounding).
-    #[inline(always)]
-    fn is_feasible(&self, v: &[f64], ws: &QpWorkspace) -> bool {
-        (0..self.n()).all(|j| {
-            let in_box = ws.box_side[j] != Side::Free || (v[j] >= self.lo[j] && v[j] <= self.hi[j]);
-            let rate = self.rate_of(v, j);
-            in_box && (ws.rate_side[j] != Side::Free || (rate >= self.down && rate <= self.up))
-        })
     }
 
     /// The constraints active at `v` (within `tol`), keeping at most one pin per block
@@ -723,94 +651,6 @@ mod tests {
             }
         }
         assert!(active > 100, "constraints active in {active} of 300 trials");
-    }
-
-    /// From shifted starts (random feasible points, and the optimum of a neighbouring
-    /// problem shifted by one input as the horizon law shifts its plan), `solve_shifted`
-    /// reaches the brute-force minimum too, and the bits of `solve` when both end in the
-    /// same working set.
-    #[test]
-    fn shifted_starts_reach_the_brute_force_minimum() {
-        let mut rng = Lcg(3);
-        let mut guessed = 0;
-        for trial in 0..300 {
-            let n = 1 + trial % 3;
-            let p = Problem::random(&mut rng, n);
-            let mut start: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
-            if trial % 2 == 1 {
-                let mut previous = start.clone();
-                p.qp().solve(&mut previous, &mut QpWorkspace::default());
-                start = previous[1..]
-                    .iter()
-                    .chain(&previous[n - 1..])
-                    .copied()
-                    .collect();
-            }
-            let (mut shifted, mut plain) = (start.clone(), start);
-            let mut ws = QpWorkspace::default();
-            assert_eq!(
-                p.qp().solve_shifted(&mut shifted, &mut ws),
-                QpStatus::Optimal
-            );
-            let iterations = ws.iterations();
-            assert_eq!(p.qp().solve(&mut plain, &mut ws), QpStatus::Optimal);
-            guessed += usize::from(iterations < ws.iterations());
-            assert!(p.feasible(&shifted, 1e-12), "{shifted:?}");
-            let want = enumerate(&p, n);
-            assert!(
-                (p.cost(&shifted) - want).abs() <= 1e-10 * (1.0 + want.abs()),
-                "trial {trial}: {} vs {want}",
-                p.cost(&shifted)
-            );
-        }
-        // Random problems seldom keep their working set one input on (6 of these 300 do):
-        // most guesses are rejected, a few kept (and then finished from there).
-        assert!(guessed > 0, "the guess never saved an iteration");
-    }
-
-    /// A start whose active rate constraints sit one input before the optimum's (the
-    /// horizon law's steady state): the guess is the optimal working set, one iteration,
-    /// and the result has the bits of the plain solve.
-    #[test]
-    fn the_previous_working_set_is_one_iteration() {
-        let n = 8;
-        let h: Vec<f64> = (0..n * n)
-            .map(|i| if i % (n + 1) == 0 { 1.0 } else { 0.0 })
-            .collect();
-        // Minimise |v - t|^2 with a step in t the rate cannot follow.
-        let q: Vec<f64> = (0..n).map(|j| if j < 3 { 0.0 } else { -1.0 }).collect();
-        let (lo, hi) = (vec![-5.0; n], vec![5.0; n]);
-        let qp = BoxRateQp {
-            h: &h,
-            q: &q,
-            lo: &lo,
-            hi: &hi,
-            down: -0.3,
-            up: 0.3,
-            u_prev: 0.0,
-        };
-        let mut optimum = vec![0.0; n];
-        let mut ws = QpWorkspace::default();
-        assert_eq!(qp.solve(&mut optimum, &mut ws), QpStatus::Optimal);
-        let active: Vec<usize> = (1..n)
-            .filter(|&j| (qp.rate_of(&optimum, j) - 0.3).abs() < 1e-12)
-            .collect();
-        assert!(!active.is_empty(), "{optimum:?}");
-        // The same rate constraints active one input earlier, nothing else.
-        let mut start = vec![0.0; n];
-        for j in 0..n {
-            let before = if j == 0 { 0.0 } else { start[j - 1] };
-            start[j] = before + if active.contains(&(j + 1)) { 0.3 } else { 0.0 };
-        }
-        let mut v = start.clone();
-        assert_eq!(qp.solve_shifted(&mut v, &mut ws), QpStatus::Optimal);
-        assert_eq!(ws.iterations(), 1);
-        let mut plain = start;
-        assert_eq!(qp.solve(&mut plain, &mut ws), QpStatus::Optimal);
-        assert!(ws.iterations() > 1);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&v), bits(&plain));
-        assert_eq!(bits(&v), bits(&optimum));
     }
 
     /// A reference solve by ADMM (the OSQP iteration, run long): the active-set solution
