@@ -302,15 +302,19 @@ fn horizon_bound_law_steps_allocate_nothing() {
         let xi: Vec<f64> = (0..2 * lanes).map(|i| 0.001 * i as f64).collect();
         let preview = [0.2, 0.2, 0.2];
         let mut u = vec![0.0; lanes];
-        law.step(&xi, &[], Preview::Shared(&preview), &mut u)
-            .unwrap();
+        // Two steps first: the law steps from one memory into the other and swaps them,
+        // and each grows its plan's buffers once.
+        for _ in 0..2 {
+            law.step(&xi, &[], Preview::Shared(&preview), &mut u)
+                .unwrap();
+        }
         let before = ALLOCATIONS.with(Cell::get);
         for _ in 0..200 {
             law.step(&xi, &[], Preview::Shared(&preview), &mut u)
                 .unwrap();
         }
         let after = ALLOCATIONS.with(Cell::get);
-        assert!(u.iter().all(|v| v.is_finite()) && law.k() == 201);
+        assert!(u.iter().all(|v| v.is_finite()) && law.k() == 202);
         assert_eq!(after - before, 0, "{lanes} lane(s)");
     }
 }

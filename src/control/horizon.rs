@@ -84,7 +84,7 @@ impl<V: Real> HorizonMemory<V> {
 /// What one rollout of the model along the plan gives, for every lane: the residuals
 /// `e_j = s~_m(k+j)` (9'), the predicted gains `g(k+j)`, and the rows of the
 /// linearised model that are not shifts (`d(f + g v_j)/dz` and `dp/dz` at step `j`).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 struct Rollout<V> {
     residual: Vec<V>,
     gain: Vec<V>,
@@ -693,6 +693,42 @@ fn all_finite(x: &[f64]) -> bool {
         }
     }
     (acc[0] + acc[1] + acc[2] + acc[3] + tail) == 0.0
+}
+
+impl<V: Clone> Clone for Rollout<V> {
+    fn clone(&self) -> Self {
+        Rollout {
+            residual: self.residual.clone(),
+            gain: self.gain.clone(),
+            jacobian: self.jacobian.clone(),
+            pending: self.pending.clone(),
+            previous: self.previous.clone(),
+            x: self.x.clone(),
+            eta: self.eta.clone(),
+            eta_next: self.eta_next.clone(),
+            tilde: self.tilde.clone(),
+            x_pert: self.x_pert.clone(),
+            eta_pert: self.eta_pert.clone(),
+            p_plus: self.p_plus.clone(),
+            p_minus: self.p_minus.clone(),
+        }
+    }
+    /// Field by field into the buffers there are (the step API clones a memory every step).
+    fn clone_from(&mut self, source: &Self) {
+        self.residual.clone_from(&source.residual);
+        self.gain.clone_from(&source.gain);
+        self.jacobian.clone_from(&source.jacobian);
+        self.pending.clone_from(&source.pending);
+        self.previous.clone_from(&source.previous);
+        self.x.clone_from(&source.x);
+        self.eta.clone_from(&source.eta);
+        self.eta_next.clone_from(&source.eta_next);
+        self.tilde.clone_from(&source.tilde);
+        self.x_pert.clone_from(&source.x_pert);
+        self.eta_pert.clone_from(&source.eta_pert);
+        self.p_plus.clone_from(&source.p_plus);
+        self.p_minus.clone_from(&source.p_minus);
+    }
 }
 
 impl<V> Default for Rollout<V> {
