@@ -5,15 +5,62 @@
 //! (`cargo run --release -- 21`: the median of 21 runs). Prints the time per step and a
 //! checksum of the inputs (the same bits before and after a change that keeps them).
 //!
-//! `cargo run --release -- REPS [N]` (defaults 21, 25).
+//! `cargo run --release -- REPS [N]` (defaults 21, 25); `-- paper REPS`: the paper's law
+//! instead (criterion's `simulate_ship_2000_steps`: the ship at ts = 0.1 s, Lambda = -0.5,
+//! gamma = sigma = 0.5, W1's reference, 2000 steps), to check that the horizon law's code
+//! costs the default law nothing.
 
 use std::time::Instant;
 
-use smpc_rs::control::SmpcConfig;
+use smpc_rs::control::{SmpcConfig, SmpcParams};
 use smpc_rs::{simulate, BuiltinPlant, RunConfig, Signal, Smpc};
 
+/// The paper's law on W1's ship, `reps` runs of 2000 steps.
+fn paper(reps: usize) {
+    let ship = BuiltinPlant::new("ShipCourse", &[]).expect("ship");
+    let law = Smpc::new(SmpcParams {
+        lam: vec![-0.5],
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: None,
+        u_max: None,
+    })
+    .expect("law");
+    let steps = 2000;
+    let reference: Vec<f64> = (0..steps + 2)
+        .map(|k| 0.1 * (2.0 * std::f64::consts::PI * k as f64 * 0.1 / 60.0).sin())
+        .collect();
+    let cfg = RunConfig {
+        steps,
+        reference: Signal::Samples(&reference),
+        disturbance: Signal::Constant(0.05),
+        x0: &[-0.05, 0.0],
+        eta0: None,
+        threshold: f64::INFINITY,
+    };
+    let mut times = Vec::with_capacity(reps);
+    let mut checksum = 0u64;
+    for _ in 0..reps {
+        let t = Instant::now();
+        let run = simulate(&ship, &ship, &law, &cfg).expect("run");
+        times.push(t.elapsed().as_secs_f64());
+        checksum = run.u.iter().fold(0u64, |h, u| h.rotate_left(5) ^ u.to_bits());
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "paper law: median {:.2} us per run of {steps} steps, min {:.2} (of {reps}); u checksum {checksum:016x}",
+        times[reps / 2] * 1e6,
+        times[0] * 1e6
+    );
+}
+
 fn main() {
-    let mut args = std::env::args().skip(1);
+    let mut args = std::env::args().skip(1).peekable();
+    if args.peek().map(String::as_str) == Some("paper") {
+        args.next();
+        return paper(args.next().map_or(21, |a| a.parse().expect("REPS")));
+    }
     let reps: usize = args.next().map_or(21, |a| a.parse().expect("REPS"));
     let n: i64 = args.next().map_or(25, |a| a.parse().expect("N"));
     let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).expect("ship");
