@@ -54,7 +54,7 @@ fn bench_batch(c: &mut Criterion) {
             eta0: None,
             threshold: 1e6,
         };
-        let scenario = cfg.scenario(&plant);
+        let scenario = cfg.scenario(&plant).unwrap();
         let study = Study {
             plant: &plant,
             model: &plant,

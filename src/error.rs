@@ -7,7 +7,8 @@
 use thiserror::Error as ThisError;
 
 /// Everything that can be wrong with a configuration before a run starts, and the
-/// few failures that are not the caller's (`Resource`, `Internal`).
+/// few failures that are not the caller's (`Resource`, `OutOfMemory`, `Interrupted`,
+/// `Internal`).
 /// (A run that goes non-finite is not an error: it is flagged in its result.)
 #[derive(Debug, Clone, PartialEq, ThisError)]
 pub enum Error {
@@ -126,6 +127,21 @@ pub enum Error {
     /// The operating system refused what a study needs (its worker threads).
     #[error("{0}")]
     Resource(String),
+    /// A buffer sized by the request (runs, steps, recorded runs, lanes) that could not
+    /// be allocated ([`crate::memory`]).
+    #[error(
+        "{what} needs {bytes} bytes ({:.1} GiB), which could not be allocated",
+        *.bytes as f64 / (1u64 << 30) as f64
+    )]
+    OutOfMemory {
+        /// What was asked, as a phrase naming the arguments (`runs = 20000000`).
+        what: String,
+        /// All the request needs.
+        bytes: u128,
+    },
+    /// Stopped by an [`crate::interrupt::Interrupt`] before the end; nothing is kept.
+    #[error("interrupted before the end")]
+    Interrupted,
     /// A broken invariant or a worker that died: never the caller's fault.
     #[error("internal error: {0}; this is a bug in smpc_rs, please report it")]
     Internal(String),

@@ -4,19 +4,21 @@
 //! Memory is per run (metrics and drawn parameters), plus the trajectories asked for.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 
 use rayon::prelude::*;
 
 use crate::control::Controller;
-use crate::engine::{run_batch, RunMetrics, Study, Trajectory, BATCH};
+use crate::engine::{run_batch_until, RunMetrics, Study, Trajectory, BATCH};
 use crate::error::{Error, Result};
+use crate::interrupt::Interrupt;
 use crate::plant::Plant;
 
 /// Shared between a running study and whoever watches it: cancel, and progress.
 #[derive(Debug, Default)]
 pub struct RunControl {
-    /// Set to stop: batches not yet started are skipped.
+    /// Set to stop: batches not yet started are skipped, running ones stop within a
+    /// chunk of steps ([`crate::interrupt`]).
     pub cancel: AtomicBool,
     /// Runs finished so far.
     pub done: AtomicU64,
@@ -26,15 +28,16 @@ pub struct RunControl {
 #[derive(Debug, Clone)]
 pub struct MonteCarloOutput {
     /// Each run's metrics, one per run from `first_run` on ([`RunMetrics::default`]
-    /// for a run a cancelled study skipped).
+    /// for a run a cancelled study skipped or stopped).
     pub metrics: Vec<RunMetrics>,
     /// Row-major `(runs, n_params)`: each run's true plant parameters (NaN for a skipped
     /// run; empty for a plant without parameters).
     pub params: Vec<f64>,
     /// `(run index, trajectory)` for each recorded run, by run index.
     pub trajectories: Vec<(u64, Trajectory)>,
-    /// True if [`RunControl::cancel`] was set by the end of the study: batches not yet
-    /// started then were skipped (possibly none, if it came after the last one).
+    /// True if [`RunControl::cancel`] was set by the end of the study: the runs not
+    /// finished by then hold [`RunMetrics::default`] (possibly none, if it came after the
+    /// last one) and their recorded trajectories end early.
     pub cancelled: bool,
 }
 
@@ -44,7 +47,8 @@ pub struct MonteCarloOutput {
 const WORKER_STACK: usize = 32 << 20;
 
 /// Runs `first_run .. first_run + runs` of `study` on `threads` threads (`None`: all cores).
-/// `record` lists run indices whose full trajectories are kept.
+/// `record` lists run indices whose full trajectories are kept. A cancel while the
+/// result buffers are being filled, before any run, is [`Error::Interrupted`].
 pub fn monte_carlo<C: Controller + Sync>(
     study: &Study<C>,
     first_run: u64,
@@ -95,12 +99,30 @@ pub fn monte_carlo<C: Controller + Sync>(
         Plant::<f64>::eta_dim(study.plant),
         study.scenario.steps,
     );
-    let mut metrics = vec![RunMetrics::default(); runs];
+    let cancelled = || control.cancel.load(Ordering::Relaxed);
+    let stop_now = Interrupt::new(&cancelled);
+    // The results' buffers, filled before the runs start (a cancel then stops the study
+    // with `Error::Interrupted`).
+    let results = || format!("runs = {runs} (metrics and drawn parameters)");
+    let results_bytes = runs as u128 * crate::memory::core_bytes_per_run(n_params) as u128;
+    let mut metrics = crate::memory::filled(
+        runs,
+        RunMetrics::default(),
+        results,
+        results_bytes,
+        stop_now,
+    )?;
     // One row of `stride` per run; a plant without parameters still gets a (dummy) column,
     // so that the row chunks below pair with the batches.
     let stride = n_params.max(1);
-    let mut params = vec![f64::NAN; runs * stride];
-    let recorded = Mutex::new(Vec::new());
+    let mut params = crate::memory::filled(
+        runs.saturating_mul(stride),
+        f64::NAN,
+        results,
+        results_bytes,
+        stop_now,
+    )?;
+    let recorded = recorders(record, steps, r, m, stop_now)?;
 
     pool.install(|| {
         metrics
@@ -115,38 +137,26 @@ pub fn monte_carlo<C: Controller + Sync>(
                 let n = metrics.len();
                 // A partial last batch repeats its last run in the spare lanes (results discarded).
                 let lanes: [u64; BATCH] = std::array::from_fn(|l| start + l.min(n - 1) as u64);
-                // Studies without recorded runs allocate nothing here (this vector is ~8 kB).
-                let mut traces: Vec<Option<Trajectory>> = if record.is_empty() {
-                    Vec::new()
-                } else {
-                    (0..BATCH)
-                        .map(|l| {
-                            (l < n && record.contains(&lanes[l]))
-                                .then(|| Trajectory::new(steps, r, m))
-                        })
-                        .collect()
-                };
+                // This batch's recorded runs (each run is in one batch: the locks never wait).
+                let first = recorded.partition_point(|(i, _)| *i < start);
+                let last = recorded.partition_point(|(i, _)| *i < start + n as u64);
+                let mut guards: Vec<_> = recorded[first..last]
+                    .iter()
+                    .map(|(i, t)| (*i, t.lock().unwrap_or_else(PoisonError::into_inner)))
+                    .collect();
                 let mut recorders: [Option<&mut Trajectory>; BATCH] = [const { None }; BATCH];
-                for (slot, trace) in recorders.iter_mut().zip(traces.iter_mut()) {
-                    *slot = trace.as_mut();
+                for (i, trace) in guards.iter_mut() {
+                    recorders[(*i - start) as usize] = Some(&mut **trace);
                 }
-                let out = run_batch::<C, BATCH>(study, &lanes, &mut recorders);
+                let out = run_batch_until::<C, BATCH>(study, &lanes, &mut recorders, stop_now);
+                if out.interrupted {
+                    return;
+                }
                 metrics.copy_from_slice(&out.metrics[..n]);
                 for (l, row) in params.chunks_mut(stride).enumerate() {
                     for (slot, drawn) in row.iter_mut().zip(&out.params) {
                         *slot = drawn.0[l];
                     }
-                }
-                let kept: Vec<(u64, Trajectory)> = traces
-                    .into_iter()
-                    .enumerate()
-                    .filter_map(|(l, t)| t.map(|t| (lanes[l], t)))
-                    .collect();
-                if !kept.is_empty() {
-                    recorded
-                        .lock()
-                        .expect("no panics while holding the lock")
-                        .extend(kept);
                 }
                 control.done.fetch_add(n as u64, Ordering::Relaxed);
             });
@@ -155,15 +165,45 @@ pub fn monte_carlo<C: Controller + Sync>(
     if n_params == 0 {
         params.clear();
     }
-    let mut trajectories = recorded
-        .into_inner()
-        .expect("no panics while holding the lock");
-    trajectories.sort_by_key(|(i, _)| *i);
-    trajectories.dedup_by_key(|(i, _)| *i);
+    let trajectories = recorded
+        .into_iter()
+        .map(|(i, t)| (i, t.into_inner().unwrap_or_else(PoisonError::into_inner)))
+        .collect();
     Ok(MonteCarloOutput {
         metrics,
         params,
         trajectories,
         cancelled: control.cancel.load(Ordering::Relaxed),
     })
+}
+
+/// The trajectories of the recorded runs `record` (sorted, each once), allocated before
+/// the study starts so that a request too large fails at once.
+fn recorders(
+    record: &[u64],
+    steps: usize,
+    r: usize,
+    eta_dim: usize,
+    stop_now: Interrupt<'_>,
+) -> Result<Vec<(u64, Mutex<Trajectory>)>> {
+    let mut runs = record.to_vec();
+    runs.sort_unstable();
+    runs.dedup();
+    let bytes = runs.len() as u128
+        * steps as u128
+        * crate::memory::trajectory_bytes_per_step(r, eta_dim) as u128;
+    let too_big = || Error::OutOfMemory {
+        what: format!("record: {} recorded runs of steps = {steps}", runs.len()),
+        bytes,
+    };
+    let mut out = Vec::new();
+    out.try_reserve_exact(runs.len()).map_err(|_| too_big())?;
+    for &i in &runs {
+        let trace = Trajectory::try_new(steps, r, eta_dim, stop_now).map_err(|e| match e {
+            Error::OutOfMemory { .. } => too_big(),
+            other => other,
+        })?;
+        out.push((i, Mutex::new(trace)));
+    }
+    Ok(out)
 }

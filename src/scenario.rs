@@ -45,6 +45,14 @@ impl Signal<'_> {
     }
 }
 
+/// The longest run, `2^31` steps: the random draws are indexed by a 32-bit step counter
+/// (with a few steps of look-ahead), so longer runs would repeat their noise.
+pub const MAX_STEPS: usize = 1 << 31;
+
+/// `steps`' allowed range, as the error messages say it.
+pub const STEPS_ALLOWED: &str =
+    "an integer in [1, 2**31] (the random draws count steps in 32 bits)";
+
 /// The conditions every run of a study shares; per-run randomness is keyed by `seed`.
 #[derive(Debug, Clone)]
 pub struct Scenario<'a> {
@@ -99,8 +107,12 @@ impl Scenario<'_> {
         controller: &C,
     ) -> Result<()> {
         let (r, m) = (Plant::<f64>::r(plant), Plant::<f64>::eta_dim(plant));
-        if self.steps == 0 {
-            return Err(Error::out_of_range("steps", "an integer >= 1", 0.0));
+        if !(1..=MAX_STEPS).contains(&self.steps) {
+            return Err(Error::out_of_range(
+                "steps",
+                STEPS_ALLOWED,
+                self.steps as f64,
+            ));
         }
         check_lam_fits(controller.r(), r, "the plant")?;
         let (mr, mm) = (Plant::<f64>::r(model), Plant::<f64>::eta_dim(model));

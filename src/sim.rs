@@ -4,8 +4,9 @@
 
 use crate::control::Controller;
 use crate::disturbance::{Disturbance, Process};
-use crate::engine::{run_batch, Study, Trajectory};
-use crate::error::Result;
+use crate::engine::{run_batch_until, Study, Trajectory};
+use crate::error::{Error, Result};
+use crate::interrupt::Interrupt;
 use crate::plant::{BuiltinPlant, Plant};
 use crate::scenario::{Scenario, Signal};
 
@@ -30,13 +31,23 @@ pub struct RunConfig<'a> {
 }
 
 impl<'a> RunConfig<'a> {
-    /// The run as a scenario of the engine: a matched disturbance, no noise, no draws.
-    pub fn scenario(&self, plant: &BuiltinPlant) -> Scenario<'a> {
+    /// The run as a scenario of the engine: a matched disturbance, no noise, no draws
+    /// ([`Error::OutOfMemory`] if the disturbance's samples cannot be copied).
+    pub fn scenario(&self, plant: &BuiltinPlant) -> Result<Scenario<'a>> {
         let process = match self.disturbance {
             Signal::Constant(v) => Process::Constant(v),
-            Signal::Samples(s) => Process::Sequence(s.to_vec()),
+            Signal::Samples(s) => {
+                let mut copy = Vec::new();
+                copy.try_reserve_exact(s.len())
+                    .map_err(|_| Error::OutOfMemory {
+                        what: format!("a copy of disturbance ({} samples)", s.len()),
+                        bytes: 8 * s.len() as u128,
+                    })?;
+                copy.extend_from_slice(s);
+                Process::Sequence(copy)
+            }
         };
-        Scenario {
+        Ok(Scenario {
             steps: self.steps,
             reference: self.reference,
             disturbance: Disturbance::matched(process),
@@ -52,7 +63,7 @@ impl<'a> RunConfig<'a> {
             transient: 0,
             threshold: self.threshold,
             hf_cutoff: DEFAULT_HF_CUTOFF,
-        }
+        })
     }
 }
 
@@ -65,20 +76,34 @@ pub fn simulate<C: Controller>(
     controller: &C,
     cfg: &RunConfig,
 ) -> Result<Trajectory> {
+    simulate_until(plant, model, controller, cfg, Interrupt::NEVER)
+}
+
+/// [`simulate`], asking `stop_now` between chunks of steps ([`crate::interrupt`]): a run
+/// it stops is [`Error::Interrupted`].
+pub fn simulate_until<C: Controller>(
+    plant: &BuiltinPlant,
+    model: &BuiltinPlant,
+    controller: &C,
+    cfg: &RunConfig,
+    stop_now: Interrupt<'_>,
+) -> Result<Trajectory> {
     // Checked here, not as a Sequence process, so the message names `disturbance`.
     cfg.disturbance
         .validate("disturbance", cfg.steps, "d(0) .. d(steps - 1)")?;
-    let scenario = cfg.scenario(plant);
-    simulate_scenario(plant, model, controller, &scenario, 0)
+    let scenario = cfg.scenario(plant)?;
+    simulate_scenario(plant, model, controller, &scenario, 0, stop_now)
 }
 
-/// Run `run` of a scenario, recorded: the trajectory behind run `run`'s Monte Carlo metrics.
+/// Run `run` of a scenario, recorded: the trajectory behind run `run`'s Monte Carlo
+/// metrics (or [`Error::Interrupted`] if `stop_now` stopped it).
 pub fn simulate_scenario<C: Controller>(
     plant: &BuiltinPlant,
     model: &BuiltinPlant,
     controller: &C,
     scenario: &Scenario,
     run: u64,
+    stop_now: Interrupt<'_>,
 ) -> Result<Trajectory> {
     scenario.validate(plant, model, controller)?;
     let study = Study {
@@ -87,11 +112,15 @@ pub fn simulate_scenario<C: Controller>(
         controller,
         scenario,
     };
-    let mut tr = Trajectory::new(
+    let mut tr = Trajectory::try_new(
         scenario.steps,
         Plant::<f64>::r(plant),
         Plant::<f64>::eta_dim(plant),
-    );
-    run_batch::<C, 1>(&study, &[run], &mut [Some(&mut tr)]);
+        stop_now,
+    )?;
+    let out = run_batch_until::<C, 1>(&study, &[run], &mut [Some(&mut tr)], stop_now);
+    if out.interrupted {
+        return Err(Error::Interrupted);
+    }
     Ok(tr)
 }

@@ -125,7 +125,7 @@ fn batch_allocations_for(steps: usize) -> usize {
         // T, K and alpha drawn per run.
         uncertainty: (1..4).map(|p| (p, Uncertainty::Uniform(0.05))).collect(),
         transient: steps / 2,
-        ..cfg.scenario(&ship)
+        ..cfg.scenario(&ship).unwrap()
     };
     let study = Study {
         plant: &ship,

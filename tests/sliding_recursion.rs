@@ -143,7 +143,7 @@ fn a_study_of_a_plant_without_parameters_runs() {
         eta0: None,
         threshold: f64::INFINITY,
     };
-    let scenario = cfg.scenario(&plant);
+    let scenario = cfg.scenario(&plant).unwrap();
     let study = Study {
         plant: &plant,
         model: &plant,

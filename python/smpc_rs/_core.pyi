@@ -15,6 +15,8 @@ __all__ = [
     "DIVERGENCE_REASONS",
     "BATCH",
     "METRIC_NAMES",
+    "MAX_STEPS",
+    "STEPS_ALLOWED",
     "CONTROLLER_KINDS",
     "SMPC_RANGES",
     "Plant",
@@ -26,11 +28,15 @@ __all__ = [
     "simulate",
     "monte_carlo",
     "trajectory_metrics",
+    "reserve",
+    "study_bytes_per_run",
 ]
 
 DIVERGENCE_REASONS: list[str]
 BATCH: int
 METRIC_NAMES: list[str]
+MAX_STEPS: int
+STEPS_ALLOWED: str
 CONTROLLER_KINDS: list[str]
 SMPC_RANGES: dict[str, tuple[float, float, bool, bool, str]]
 
@@ -264,3 +270,5 @@ def trajectory_metrics(
     hf_cutoff: float,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
 def default_params(kind: str) -> dict[str, float]: ...
+def reserve(parts: list[tuple[str, int, int]]) -> None: ...
+def study_bytes_per_run(plant: Plant) -> int: ...

@@ -250,7 +250,7 @@ def monte_carlo(
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
     """
     _args.plant_and_controller(plant, controller, model)
-    steps = _args.integer("steps", steps)
+    steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     runs = _args.integer("runs", runs, min=1)
     seed, first_run = _args.u64("seed", seed), _args.u64("first_run", first_run)
     if threads is not None:
@@ -312,7 +312,7 @@ def monte_carlo(
     metrics = {m: out[m] for m in _core.METRIC_NAMES}
     metrics["diverged"] = out["diverged_at"] >= 0
     metrics["diverged_at"] = out["diverged_at"]
-    metrics["diverged_reason"] = reasons[out["reason_code"].astype(np.int64) + 1]
+    metrics["diverged_reason"] = reasons[out["reason_code"] + 1]  # int8 codes, -1 for none
     params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
     description = run_description(plant, controller)
     trajectories = {int(i): _result(d, description) for i, d in out["trajectories"]}
@@ -432,6 +432,12 @@ class SweepResult:
         return _html_table(["SweepResult", ""], self._overview())
 
 
+def _kept_bytes_per_run(plant: Plant) -> int:
+    """Bytes per run a ``MonteCarloResult`` holds: a float per metric, ``diverged`` (bool),
+    ``diverged_at`` (int64), ``diverged_reason`` (object pointers) and a float per parameter."""
+    return 8 * len(_core.METRIC_NAMES) + 1 + 8 + 8 + 8 * len(plant.params)
+
+
 def format_grid_value(v: Any) -> str:
     """A grid value as written: ``0.05``, ``[-0.5]``, an uncertainty's repr."""
     if isinstance(v, tuple):
@@ -483,6 +489,15 @@ def sweep(
             "at least one value",
             [],
         )
+    # Every point's results are kept: refuse at once what cannot fit (before the grid is built).
+    runs = _args.integer("runs", runs, min=1)
+    n_points = math.prod(len(v) for v in values)
+    _core.reserve(
+        [
+            ("grid points x runs", min(n_points * runs, _args.U64_MAX), _kept_bytes_per_run(plant)),
+            ("runs", runs, _core.study_bytes_per_run(plant._core)),
+        ]
+    )
     points, results = [], []
     combos = list(itertools.product(*values))
     bar = _tqdm(len(combos) * runs) if progress else None

@@ -173,7 +173,7 @@ def simulate(
         on non-finite values; ``monte_carlo`` defaults to 1e6).
     """
     _args.plant_and_controller(plant, controller, model)
-    steps = _args.integer("steps", steps)
+    steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     x0_arr = np.zeros(plant.r) if x0 is None else _args.vector("x0", x0)
     eta0_arr = None if eta0 is None else _args.vector("eta0", eta0)
     out = _core.simulate(

@@ -13,7 +13,9 @@ use super::registry::with_law;
 use super::{ControlStep, Controller, MemoryState, Observation};
 use crate::engine::dispatch::{widest_build, Build};
 use crate::error::{Error, Result};
+use crate::interrupt::{self, Interrupt};
 use crate::lanes::{Lanes, Real};
+use crate::memory::filled;
 use crate::plant::{BuiltinPlant, Plant};
 use crate::scenario::check_lam_fits;
 
@@ -103,12 +105,26 @@ where
     C::Memory<f64>: MemoryState<f64>,
     C::Memory<Lanes<GROUP>>: MemoryState<Lanes<GROUP>>,
 {
-    /// Every lane at `k = 0`.
-    fn fresh(controller: &C, lanes: usize) -> Self {
-        Memories {
-            groups: vec![controller.memory::<Lanes<GROUP>>(); lanes / GROUP],
-            singles: vec![controller.memory::<f64>(); lanes % GROUP],
-        }
+    /// Every lane at `k = 0` ([`Error::OutOfMemory`] naming `batch` if the lanes do not fit).
+    fn fresh(controller: &C, lanes: usize) -> Result<Self> {
+        let bytes = lanes as u128 * std::mem::size_of::<C::Memory<f64>>() as u128;
+        let what = || format!("batch = {lanes} (the lanes' memories)");
+        Ok(Memories {
+            groups: filled(
+                lanes / GROUP,
+                controller.memory(),
+                what,
+                bytes,
+                Interrupt::NEVER,
+            )?,
+            singles: filled(
+                lanes % GROUP,
+                controller.memory(),
+                what,
+                bytes,
+                Interrupt::NEVER,
+            )?,
+        })
     }
 
     /// Lane by lane, the memories as numbers.
@@ -192,12 +208,17 @@ where
             g: f64::NAN,
         };
         let zeros = |n: usize| vec![Lanes::splat(0.0); n];
+        let steps = || {
+            let bytes = lanes as u128 * std::mem::size_of::<ControlStep<f64>>() as u128;
+            let what = || format!("batch = {lanes} (the lanes' last steps)");
+            filled(lanes, nan, what, bytes, Interrupt::NEVER)
+        };
         Ok(BoundLaw {
-            memory: Memories::fresh(&controller, lanes),
-            next: Memories::fresh(&controller, lanes),
-            last: vec![nan; lanes],
+            memory: Memories::fresh(&controller, lanes)?,
+            next: Memories::fresh(&controller, lanes)?,
+            last: steps()?,
             has_last: false,
-            next_last: vec![nan; lanes],
+            next_last: steps()?,
             xi_tilde: vec![0.0; r],
             group: GroupInputs {
                 xi: zeros(r),
@@ -240,7 +261,9 @@ where
 
     /// Back to `k = 0`: every lane's memory as at the start (`s_bar(0) = 0`).
     pub fn reset(&mut self) {
-        self.memory = Memories::fresh(&self.controller, self.lanes);
+        let (group, single) = (self.controller.memory(), self.controller.memory());
+        self.memory.groups.fill(group);
+        self.memory.singles.fill(single);
         self.has_last = false;
         self.k = 0;
     }
@@ -256,6 +279,20 @@ where
         eta: &[f64],
         reference: Preview,
         u: &mut [f64],
+    ) -> Result<()> {
+        self.step_until(xi, eta, reference, u, Interrupt::NEVER)
+    }
+
+    /// [`BoundLaw::step`], asking `stop_now` between chunks of lanes
+    /// ([`crate::interrupt`]); a step it stops is [`Error::Interrupted`] and changes
+    /// nothing but `u`'s entries, as any error.
+    pub fn step_until(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+        stop_now: Interrupt<'_>,
     ) -> Result<()> {
         let (r, m, n) = (
             self.controller.r(),
@@ -276,7 +313,7 @@ where
         crate::error::all_finite("xi", xi)?;
         crate::error::all_finite("eta", eta)?;
         reference.validate(n, r)?;
-        self.step_lanes(xi, eta, reference, u)?;
+        self.step_lanes(xi, eta, reference, u, stop_now)?;
         std::mem::swap(&mut self.memory, &mut self.next);
         std::mem::swap(&mut self.last, &mut self.next_last);
         self.has_last = true;
@@ -294,14 +331,16 @@ where
         eta: &[f64],
         reference: Preview,
         u: &mut [f64],
+        stop_now: Interrupt<'_>,
     ) -> Result<()> {
+        let io = (xi, eta, reference);
         match widest_build(self.lanes) {
             // SAFETY: `widest_build` chose these builds because the CPU supports them.
             #[cfg(target_arch = "x86_64")]
-            Build::Avx512 => unsafe { self.step_lanes_avx512(xi, eta, reference, u) },
+            Build::Avx512 => unsafe { self.step_lanes_avx512(io, u, stop_now) },
             #[cfg(target_arch = "x86_64")]
-            Build::Avx2 => unsafe { self.step_lanes_avx2(xi, eta, reference, u) },
-            _ => self.step_lanes_portable(xi, eta, reference, u),
+            Build::Avx2 => unsafe { self.step_lanes_avx2(io, u, stop_now) },
+            _ => self.step_lanes_portable(io, u, stop_now),
         }
     }
 
@@ -309,24 +348,22 @@ where
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
     fn step_lanes_avx512(
         &mut self,
-        xi: &[f64],
-        eta: &[f64],
-        reference: Preview,
+        io: Inputs<'_>,
         u: &mut [f64],
+        stop_now: Interrupt<'_>,
     ) -> Result<()> {
-        self.step_lanes_portable(xi, eta, reference, u)
+        self.step_lanes_portable(io, u, stop_now)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn step_lanes_avx2(
         &mut self,
-        xi: &[f64],
-        eta: &[f64],
-        reference: Preview,
+        io: Inputs<'_>,
         u: &mut [f64],
+        stop_now: Interrupt<'_>,
     ) -> Result<()> {
-        self.step_lanes_portable(xi, eta, reference, u)
+        self.step_lanes_portable(io, u, stop_now)
     }
 
     /// The groups, then the single lanes. The ship's model enters with its coefficients
@@ -335,10 +372,9 @@ where
     #[inline(always)]
     fn step_lanes_portable(
         &mut self,
-        xi: &[f64],
-        eta: &[f64],
-        reference: Preview,
+        io: Inputs<'_>,
         u: &mut [f64],
+        stop_now: Interrupt<'_>,
     ) -> Result<()> {
         let grouped = self.memory.groups.len() * GROUP;
         let (group_last, single_last) = self.next_last.split_at_mut(grouped);
@@ -357,14 +393,13 @@ where
             xi_tilde: &mut self.xi_tilde,
         };
         let (c, group) = (&self.controller, &mut self.group);
-        let io = (xi, eta, reference);
         match (&self.model, &self.group_model) {
             (BuiltinPlant::ShipCourse(ship), _) => {
-                step_group_lanes(c, &ship.splat_kernel(), groups, group, io, u)?;
+                step_group_lanes(c, &ship.splat_kernel(), groups, group, io, u, stop_now)?;
                 step_single_lanes(c, &ship.kernel(), singles, io, u)
             }
             (model, group_model) => {
-                step_group_lanes(c, group_model, groups, group, io, u)?;
+                step_group_lanes(c, group_model, groups, group, io, u, stop_now)?;
                 step_single_lanes(c, model, singles, io, u)
             }
         }
@@ -416,7 +451,8 @@ struct Work<'a, M, V> {
 type Inputs<'a> = (&'a [f64], &'a [f64], Preview<'a>);
 
 /// The lane groups' steps: each group's inputs gathered from the row-major arrays into
-/// [`Lanes`], one vector step of the law, the per-lane checks, the results scattered.
+/// [`Lanes`], one vector step of the law, the per-lane checks, the results scattered;
+/// `stop_now` asked between chunks of groups.
 #[inline(always)]
 fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     controller: &C,
@@ -425,6 +461,7 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     group: &mut GroupInputs,
     (xi, eta, reference): Inputs<'_>,
     u: &mut [f64],
+    stop_now: Interrupt<'_>,
 ) -> Result<()> {
     let GroupInputs {
         xi: gxi,
@@ -443,11 +480,12 @@ fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
             Some(gyd)
         }
     };
+    let chunk = interrupt::chunk(GROUP);
     for (i, memory) in work.memory.iter().enumerate() {
+        if i > 0 && i % chunk == 0 && stop_now.requested() {
+            return Err(Error::Interrupted);
+        }
         let base = work.first + i * GROUP;
-        // Each component gathered into a local vector, then stored whole: lane-by-lane
-        // stores into the buffer, read back as one vector, stall the load
-        // (`array::from_fn` is not inlined into the feature-specific builds).
         // Each component gathered into a local vector, then stored whole: lane-by-lane
         // stores into the buffer, read back as one vector, stall the load
         // (`array::from_fn` is not inlined into the feature-specific builds).
@@ -620,6 +658,17 @@ impl super::BuiltinLaw {
         u: &mut [f64],
     ) -> Result<()> {
         with_law!(self, law => law.step(xi, eta, reference, u))
+    }
+    /// See [`BoundLaw::step_until`].
+    pub fn step_until(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+        stop_now: Interrupt<'_>,
+    ) -> Result<()> {
+        with_law!(self, law => law.step_until(xi, eta, reference, u, stop_now))
     }
     /// See [`BoundLaw::reset`].
     pub fn reset(&mut self) {

@@ -5,16 +5,18 @@ use super::checks::{stop, LaneState};
 use super::instance::run_loop;
 use super::{BatchOutput, DivergenceReason, RunMetrics, Study, Trajectory};
 use crate::control::Controller;
+use crate::interrupt::Interrupt;
 use crate::lanes::{Lanes, Real};
 use crate::plant::BuiltinPlant;
 use crate::random::Rng;
 
-/// Runs the batch (the body of every build, see [`super::run_batch`]).
+/// Runs the batch (the body of every build, see [`super::run_batch_until`]).
 #[inline(always)]
 pub(super) fn run<C: Controller, const L: usize>(
     study: &Study<C>,
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
+    stop_now: Interrupt<'_>,
 ) -> BatchOutput<L> {
     let sc = study.scenario;
     let rng = Rng::new(sc.seed);
@@ -47,7 +49,13 @@ pub(super) fn run<C: Controller, const L: usize>(
         alive: &mut alive,
         divergence: &mut divergence,
     };
-    let values = run_loop(study, runs, recorders, &plant, &model, lanes);
+    let Some(values) = run_loop(study, runs, recorders, &plant, &model, lanes, stop_now) else {
+        return BatchOutput {
+            metrics: [RunMetrics::default(); L],
+            params,
+            interrupted: true,
+        };
+    };
 
     let metrics = std::array::from_fn(|l| {
         if alive[l] {
@@ -64,5 +72,9 @@ pub(super) fn run<C: Controller, const L: usize>(
             tr.divergence = divergence[l];
         }
     }
-    BatchOutput { metrics, params }
+    BatchOutput {
+        metrics,
+        params,
+        interrupted: false,
+    }
 }

@@ -9,6 +9,7 @@
 
 use super::{batch, BatchOutput, Study, Trajectory};
 use crate::control::Controller;
+use crate::interrupt::Interrupt;
 
 /// The builds a lane loop is compiled in (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,13 +49,25 @@ pub fn run_batch<C: Controller, const L: usize>(
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
 ) -> BatchOutput<L> {
+    run_batch_until(study, runs, recorders, Interrupt::NEVER)
+}
+
+/// [`run_batch`], asking `stop_now` between chunks of steps
+/// ([`crate::interrupt::chunk`]); a batch it stops is marked
+/// [`BatchOutput::interrupted`].
+pub fn run_batch_until<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+    stop_now: Interrupt<'_>,
+) -> BatchOutput<L> {
     match widest_build(L) {
         // SAFETY: `widest_build` chose these builds because the CPU supports them.
         #[cfg(target_arch = "x86_64")]
-        Build::Avx512 => unsafe { run_batch_avx512(study, runs, recorders) },
+        Build::Avx512 => unsafe { run_batch_avx512(study, runs, recorders, stop_now) },
         #[cfg(target_arch = "x86_64")]
-        Build::Avx2 => unsafe { run_batch_avx2(study, runs, recorders) },
-        _ => run_batch_portable(study, runs, recorders),
+        Build::Avx2 => unsafe { run_batch_avx2(study, runs, recorders, stop_now) },
+        _ => run_batch_portable(study, runs, recorders, stop_now),
     }
 }
 
@@ -66,14 +79,15 @@ macro_rules! builds {
             study: &Study<C>,
             runs: &[u64; L],
             recorders: &mut [Option<&mut Trajectory>; L],
+            stop_now: Interrupt<'_>,
         ) -> BatchOutput<L> {
-            batch::run(study, runs, recorders)
+            batch::run(study, runs, recorders, stop_now)
         }
     )*};
 }
 
 builds! {
-    /// The baseline CPU's build (inlined into [`run_batch`]).
+    /// The baseline CPU's build (inlined into [`run_batch_until`]).
     #[inline(always)]
     fn run_batch_portable;
     /// 256-bit vectors with FMA (4 lanes of f64 per register).

@@ -7,12 +7,13 @@ use super::state::Fixed;
 use super::step_loop::step_loop;
 use super::{Study, Trajectory};
 use crate::control::Controller;
+use crate::interrupt::Interrupt;
 use crate::lanes::Lanes;
 use crate::metrics::{BlockedMetrics, MetricValues, MetricsAcc, GROUP};
 use crate::plant::BuiltinPlant;
 
 /// Runs the step loop for `plant` (the lanes' true plants) and `model` (the controller's,
-/// the same in every lane) and returns the lanes' metrics.
+/// the same in every lane) and returns the lanes' metrics (`None` if `stop_now` stopped it).
 ///
 /// The ship runs with its coefficients precomputed (`kernel`) and its state (r = 2, no
 /// eta) in fixed-size arrays, so that the state stays in registers across steps; other
@@ -28,14 +29,15 @@ pub(super) fn run_loop<C: Controller, const L: usize>(
     plant: &BuiltinPlant<Lanes<L>>,
     model: &BuiltinPlant<Lanes<L>>,
     lanes: LaneState<'_, L>,
-) -> MetricValues<Lanes<L>> {
+    stop_now: Interrupt<'_>,
+) -> Option<MetricValues<Lanes<L>>> {
     match (plant, study.model) {
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
             let (p, m) = (p.kernel(), m.splat_kernel());
             macro_rules! ship_loop {
                 ($a:ty, $record:literal) => {
                     step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record>(
-                        study, runs, recorders, &p, &m, lanes,
+                        study, runs, recorders, &p, &m, lanes, stop_now,
                     )
                 };
             }
@@ -48,7 +50,7 @@ pub(super) fn run_loop<C: Controller, const L: usize>(
             }
         }
         _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, L, true>(
-            study, runs, recorders, plant, model, lanes,
+            study, runs, recorders, plant, model, lanes, stop_now,
         ),
     }
 }

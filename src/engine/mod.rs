@@ -7,7 +7,8 @@
 //! check the state, the model's gain and the input (one test for all lanes, the
 //! per-lane scan only when it fires); disturb: draw the disturbance terms; record the
 //! step (the trajectory when recorded, the metrics always); advance the plant by (1).
-//! Nothing is allocated inside the loop.
+//! Nothing is allocated inside the loop. The steps run in chunks; between two, an
+//! [`crate::interrupt::Interrupt`] may stop the batch.
 //!
 //! Modules, by job: `result` what a run produces; `study` the study and the per-run
 //! draws; `dispatch` the CPU builds; `batch` one batch from draws to results;
@@ -26,7 +27,7 @@ mod study;
 #[cfg(test)]
 mod tests;
 
-pub use dispatch::run_batch;
+pub use dispatch::{run_batch, run_batch_until};
 pub use result::{BatchOutput, DivergenceReason, RunMetrics, Trajectory};
 pub use study::Study;
 

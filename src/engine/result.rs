@@ -1,7 +1,10 @@
 //! What a run produces: its metrics (or why it stopped), its trajectory when recorded,
 //! and a batch's drawn parameters.
 
+use crate::error::Result;
+use crate::interrupt::Interrupt;
 use crate::lanes::Lanes;
+use crate::memory::{filled, trajectory_bytes_per_step};
 use crate::metrics::{with_metrics, MetricValues, METRIC_COUNT};
 
 /// Why a run stopped early.
@@ -122,23 +125,39 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// Buffers for a run of `steps` steps, NaN until written.
-    pub fn new(steps: usize, r: usize, eta_dim: usize) -> Self {
-        let nan = |n: usize| vec![f64::NAN; n];
-        Trajectory {
+    /// Buffers for a run of `steps` steps, NaN until written; [`crate::Error::OutOfMemory`]
+    /// naming `steps` if they cannot be allocated, [`crate::Error::Interrupted`] if
+    /// `stop_now` stops the filling (gigabytes take seconds).
+    pub fn try_new(
+        steps: usize,
+        r: usize,
+        eta_dim: usize,
+        stop_now: Interrupt<'_>,
+    ) -> Result<Self> {
+        let bytes = steps as u128 * trajectory_bytes_per_step(r, eta_dim) as u128;
+        let nan = |n: usize| {
+            filled(
+                n,
+                f64::NAN,
+                || format!("a recorded run of steps = {steps}"),
+                bytes,
+                stop_now,
+            )
+        };
+        Ok(Trajectory {
             steps,
             r,
             eta_dim,
-            x: nan(steps * r),
-            eta: nan(steps * eta_dim),
-            y: nan(steps),
-            u: nan(steps),
-            s: nan(steps),
-            s_bar: nan(steps),
-            y_ref: nan(steps),
-            d: nan(steps),
+            x: nan(steps.saturating_mul(r))?,
+            eta: nan(steps.saturating_mul(eta_dim))?,
+            y: nan(steps)?,
+            u: nan(steps)?,
+            s: nan(steps)?,
+            s_bar: nan(steps)?,
+            y_ref: nan(steps)?,
+            d: nan(steps)?,
             divergence: None,
-        }
+        })
     }
 }
 
@@ -149,4 +168,7 @@ pub struct BatchOutput<const L: usize> {
     /// `params[p].0[l]`: lane `l`'s true value of plant parameter `p` (as drawn, also
     /// when invalid).
     pub params: Vec<Lanes<L>>,
+    /// The interrupt stopped the batch before its end: `metrics` are those of runs not
+    /// run ([`RunMetrics::default`]) and recorded trajectories end early (NaN after).
+    pub interrupted: bool,
 }

@@ -15,6 +15,7 @@ use super::study::spread_init;
 use super::{Study, Trajectory};
 use crate::control::{ControlStep, Controller, Observation};
 use crate::disturbance::{Channel, DisturbanceLanes};
+use crate::interrupt::{self, Interrupt};
 use crate::lanes::{Lanes, Real};
 use crate::metrics::{Accumulate, MetricValues};
 use crate::plant::Plant;
@@ -22,7 +23,8 @@ use crate::random::{stream, Rng};
 use crate::scenario::Scenario;
 
 /// The step loop over a plant `P` and a model `M` (see [`super::run_batch`]); returns
-/// the metrics of the runs.
+/// the metrics of the runs, or `None` if `stop_now` stopped it (asked every
+/// [`interrupt::chunk`] steps).
 #[inline(always)]
 pub(super) fn step_loop<
     C: Controller,
@@ -40,7 +42,8 @@ pub(super) fn step_loop<
     plant: &P,
     model: &M,
     mut lanes: LaneState<'_, L>,
-) -> MetricValues<Lanes<L>> {
+    stop_now: Interrupt<'_>,
+) -> Option<MetricValues<Lanes<L>>> {
     let sc = study.scenario;
     let (r, m, steps) = (plant.r(), plant.eta_dim(), sc.steps);
     let rng = Rng::new(sc.seed);
@@ -96,32 +99,39 @@ pub(super) fn step_loop<
     let mut live = live_mask(lanes.alive);
     let mut metrics = A::new(sc.transient, sc.hf_cutoff);
 
-    for k in 0..steps {
-        cx.measure(k, &xi, &mut measured, &mut xi_tilde);
-        let step = cx.control(k, &mut memory, &measured, &eta, &xi_tilde);
-        cx.check(k, &step, &xi, &eta, &mut live, &mut lanes);
-        let matched = cx.disturb(k, &mut dist, &mut chain_add, &mut eta_add);
-        // Record: the trajectories' rows, and the step into the metrics (lane-wise; a
-        // stopped lane's values are discarded at the end).
-        let yd = sc.reference.at(k);
-        if recording {
-            record(k, yd, &step, matched, &xi, &eta, lanes.alive, recorders);
+    // In chunks, the interrupt asked between them (never inside the step).
+    let chunk = interrupt::chunk(L);
+    'steps: for start in (0..steps).step_by(chunk) {
+        if start > 0 && stop_now.requested() {
+            return None;
         }
-        metrics.update(k, xi[0] - yd, step.s, step.u, &eta);
-        cx.advance(
-            step.u,
-            matched,
-            &mut xi,
-            &mut eta,
-            &mut eta_next,
-            &chain_add,
-            &eta_add,
-        );
-        if !recording && live.iter().all(|&m| m == 0) {
-            break;
+        for k in start..steps.min(start + chunk) {
+            cx.measure(k, &xi, &mut measured, &mut xi_tilde);
+            let step = cx.control(k, &mut memory, &measured, &eta, &xi_tilde);
+            cx.check(k, &step, &xi, &eta, &mut live, &mut lanes);
+            let matched = cx.disturb(k, &mut dist, &mut chain_add, &mut eta_add);
+            // Record: the trajectories' rows, and the step into the metrics (lane-wise; a
+            // stopped lane's values are discarded at the end).
+            let yd = sc.reference.at(k);
+            if recording {
+                record(k, yd, &step, matched, &xi, &eta, lanes.alive, recorders);
+            }
+            metrics.update(k, xi[0] - yd, step.s, step.u, &eta);
+            cx.advance(
+                step.u,
+                matched,
+                &mut xi,
+                &mut eta,
+                &mut eta_next,
+                &chain_add,
+                &eta_add,
+            );
+            if !recording && live.iter().all(|&m| m == 0) {
+                break 'steps;
+            }
         }
     }
-    metrics.finish(steps)
+    Some(metrics.finish(steps))
 }
 
 /// What the stages read and never change: the study's parts, the lanes' runs, and

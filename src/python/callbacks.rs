@@ -71,7 +71,8 @@ impl PyCallbacks {
         self.error.lock().ok().and_then(|mut e| e.take())
     }
 
-    fn failed(&self) -> bool {
+    /// Whether a callable raised during this call (which will raise it).
+    pub fn failed(&self) -> bool {
         self.error.lock().map(|e| e.is_some()).unwrap_or(true)
     }
 

@@ -1,12 +1,12 @@
-//! Conversions at the boundary: Python numbers and numpy arrays into core inputs,
-//! core buffers into numpy arrays, and the up-front memory check.
+//! Conversions at the boundary: Python numbers and numpy arrays into core inputs, core
+//! buffers into numpy arrays.
 
 use numpy::ndarray::Array2;
 use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 
 use crate::error::Error;
-use crate::scenario::Signal;
+use crate::scenario::{Signal, MAX_STEPS, STEPS_ALLOWED};
 
 /// A float (constant) or a float64 1-D array (samples by step).
 #[derive(FromPyObject)]
@@ -35,32 +35,12 @@ impl SignalArg<'_> {
     }
 }
 
-/// Checks up front that the result buffers can be allocated, so that an absurd `steps`
-/// or `runs` is a `MemoryError` naming them rather than an abort of the interpreter.
-/// `per_run` and `per_step` are bytes per run and per recorded step.
-pub(super) fn reserve_check(what: &str, count: usize, bytes_each: usize) -> PyResult<()> {
-    let too_big = || {
-        pyo3::exceptions::PyMemoryError::new_err(format!(
-            "{what} = {count} needs about {:.1} GiB for its results, which could not be allocated",
-            count as f64 * bytes_each as f64 / (1u64 << 30) as f64
-        ))
-    };
-    let bytes = count.checked_mul(bytes_each).ok_or_else(too_big)?;
-    let mut probe: Vec<u8> = Vec::new();
-    probe.try_reserve_exact(bytes).map_err(|_| too_big())
-}
-
-/// Bytes of one recorded step: `y, u, s, s_bar, y_ref, d` plus `xi` and `eta`.
-pub(super) fn bytes_per_step(plant: &crate::plant::BuiltinPlant) -> usize {
-    use crate::plant::Plant;
-    8 * (6 + Plant::<f64>::r(plant) + Plant::<f64>::eta_dim(plant))
-}
-
-pub(super) fn positive_steps(steps: i64) -> Result<usize, Error> {
+/// `steps` as a run length: an integer in `[1, MAX_STEPS]` (see [`MAX_STEPS`]).
+pub(super) fn run_length(steps: i64) -> Result<usize, Error> {
     usize::try_from(steps)
         .ok()
-        .filter(|&s| s >= 1)
-        .ok_or_else(|| Error::out_of_range("steps", "an integer >= 1", steps as f64))
+        .filter(|s| (1..=MAX_STEPS).contains(s))
+        .ok_or_else(|| Error::out_of_range("steps", STEPS_ALLOWED, steps as f64))
 }
 
 /// A row-major buffer as a `(rows, cols)` array (moved, not copied). The engine sizes

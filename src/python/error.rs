@@ -5,7 +5,7 @@
 //! package) so that users can import, catch and pickle them; `import_exception!`
 //! imports that module when the first error is raised.
 
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyRuntimeError};
 use pyo3::prelude::*;
 
 use crate::error::Error;
@@ -71,6 +71,8 @@ impl From<Error> for PyErr {
                 ParameterError::new_err((message, "u", "a finite number", u))
             }
             Error::Resource(_) => PyRuntimeError::new_err(message),
+            Error::OutOfMemory { .. } => PyMemoryError::new_err(message),
+            Error::Interrupted => PyKeyboardInterrupt::new_err(message),
             Error::Internal(_) => InternalError::new_err(message),
         }
     }

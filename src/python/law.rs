@@ -11,7 +11,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFloat, PyInt, PyList, PyTuple};
 
 use super::plant::{raise_callback_errors, PyPlant};
+use super::signals::SignalCheck;
 use crate::control::{BuiltinController, BuiltinLaw, ControlStep, LawState, Preview};
+use crate::interrupt::{Interrupt, POLL_LANE_STEPS};
 
 /// The Python plant object passed as a model (an `smpc_rs.models` plant, or its `_core`)
 /// and its core plant.
@@ -192,7 +194,20 @@ impl Binding {
             },
             None => Preview::Shared(&self.reference),
         };
-        let result = self.law.step(&self.xi, &self.eta, preview, u);
+        // A batch of more lanes than a chunk may take long: it answers Ctrl-C.
+        let result = if self.law.lanes() > POLL_LANE_STEPS {
+            let signals = SignalCheck::new();
+            let stop = || signals.stop();
+            let result =
+                self.law
+                    .step_until(&self.xi, &self.eta, preview, u, Interrupt::new(&stop));
+            if let Some(err) = signals.take() {
+                return Err(err);
+            }
+            result
+        } else {
+            self.law.step(&self.xi, &self.eta, preview, u)
+        };
         raise_callback_errors(self.plant.bind(py).get(), None)?;
         Ok(result?)
     }
@@ -367,6 +382,11 @@ fn matrix_into(
             a.shape()
         )));
     }
+    out.try_reserve_exact(lanes * cols)
+        .map_err(|_| crate::Error::OutOfMemory {
+            what: format!("a copy of {name} ({lanes} x {cols})"),
+            bytes: 8 * (lanes * cols) as u128,
+        })?;
     // Row-major order whatever the layout (numpy's `as_slice` would also accept an
     // F-ordered buffer).
     let view = a.as_array();
@@ -416,6 +436,12 @@ law_class! {
             if let (None, Some(preview)) = (constant, reference) {
                 let a = array("reference", preview)?;
                 b.reference.clear();
+                b.reference.try_reserve_exact(a.len()).map_err(|_| {
+                    crate::Error::OutOfMemory {
+                        what: format!("a copy of reference ({} samples)", a.len()),
+                        bytes: 8 * a.len() as u128,
+                    }
+                })?;
                 match a.ndim() {
                     1 => b.reference.extend(a.as_array().iter()),
                     2 if a.shape()[0] == n => {
@@ -430,7 +456,8 @@ law_class! {
                     }
                 }
             }
-            let mut u = vec![0.0; n];
+            let mut u = super::metrics::column_of("batch", n)?;
+            u.resize(n, 0.0);
             b.step(py, constant, per_lane, &mut u)?;
             Ok(u.into_pyarray(py))
         }

@@ -20,8 +20,11 @@ pub(super) fn metrics_dict<'py>(
     py: Python<'py>,
     metrics: &[RunMetrics],
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mut columns: [Vec<f64>; METRIC_COUNT] =
-        std::array::from_fn(|_| Vec::with_capacity(metrics.len()));
+    let n = metrics.len();
+    let mut columns: [Vec<f64>; METRIC_COUNT] = Default::default();
+    for column in &mut columns {
+        *column = column_of("runs", n)?;
+    }
     for m in metrics {
         for (column, v) in columns.iter_mut().zip(m.values()) {
             column.push(v);
@@ -32,6 +35,13 @@ pub(super) fn metrics_dict<'py>(
         dict.set_item(name, PyArray1::from_vec(py, column))?;
     }
     Ok(dict)
+}
+
+/// An empty result column of `n` entries, one per run or lane as `what` (`runs`,
+/// `batch`) counts them; a `MemoryError` naming it if refused.
+pub(super) fn column_of<T>(what: &str, n: usize) -> Result<Vec<T>, crate::Error> {
+    let bytes = n as u128 * std::mem::size_of::<T>() as u128;
+    crate::memory::with_capacity(n, || format!("a result column of {what} = {n}"), bytes)
 }
 
 /// The metrics of one recorded run, by the same accumulator the studies use.

@@ -8,9 +8,11 @@ mod control;
 mod convert;
 mod error;
 mod law;
+mod memory;
 mod metrics;
 mod montecarlo;
 mod plant;
+mod signals;
 mod sim;
 mod specs;
 
@@ -33,6 +35,10 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
+    m.add_function(wrap_pyfunction!(memory::reserve_py, m)?)?;
+    m.add_function(wrap_pyfunction!(memory::study_bytes_per_run_py, m)?)?;
+    m.add("MAX_STEPS", crate::scenario::MAX_STEPS)?;
+    m.add("STEPS_ALLOWED", crate::scenario::STEPS_ALLOWED)?;
     m.add("PLANT_KINDS", crate::plant::BuiltinPlant::KINDS.to_vec())?;
     m.add("SMPC_RANGES", smpc_ranges(m.py())?)?;
     m.add(

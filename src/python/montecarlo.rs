@@ -5,20 +5,21 @@ use std::any::Any;
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::Ordering;
 use std::sync::mpsc;
-use std::time::Duration;
 
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use super::control::AnyController;
-use super::convert::{bytes_per_step, matrix, positive_steps, reserve_check, SignalArg};
-use super::metrics::metrics_dict;
+use super::convert::{matrix, run_length, SignalArg};
+use super::memory::{recorded_bytes_per_step, reserve, study_bytes_per_run};
+use super::metrics::{column_of, metrics_dict};
 use super::plant::{raise_callback_errors, PyPlant};
+use super::signals::CHECK_INTERVAL;
 use super::sim::trajectory_dict;
 use super::specs;
 use crate::control::{with_controller, Controller};
-use crate::engine::{DivergenceReason, RunMetrics, Study};
+use crate::engine::{DivergenceReason, Study};
 use crate::montecarlo::{monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl};
 use crate::scenario::Scenario;
 
@@ -68,14 +69,15 @@ pub(super) fn monte_carlo<'py>(
     let (plant_ref, model_ref) = (&plant, model.as_deref());
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
-    let steps = positive_steps(steps)?;
-    let per_run = std::mem::size_of::<RunMetrics>() + 8 * plant.param_names().len().max(1);
-    reserve_check("runs", runs, per_run)?;
-    reserve_check(
-        "steps x len(record)",
-        steps.saturating_mul(record.len()),
-        bytes_per_step(plant),
-    )?;
+    let steps = run_length(steps)?;
+    reserve(&[
+        ("runs", runs, study_bytes_per_run(plant)),
+        (
+            "steps x len(record)",
+            steps.saturating_mul(record.len()),
+            recorded_bytes_per_step(plant),
+        ),
+    ])?;
     let scenario = Scenario {
         steps,
         reference: reference.signal("reference")?,
@@ -99,26 +101,13 @@ pub(super) fn monte_carlo<'py>(
     let out = out?;
     let n_runs = out.metrics.len();
     let dict = metrics_dict(py, &out.metrics)?;
-    dict.set_item(
-        "diverged_at",
-        PyArray1::from_vec(
-            py,
-            out.metrics
-                .iter()
-                .map(|m| m.divergence.map_or(-1, |(k, _)| k as i64))
-                .collect(),
-        ),
-    )?;
-    dict.set_item(
-        "reason_code",
-        PyArray1::from_vec(
-            py,
-            out.metrics
-                .iter()
-                .map(|m| reason_code(m.divergence))
-                .collect(),
-        ),
-    )?;
+    let (mut diverged_at, mut codes) = (column_of("runs", n_runs)?, column_of("runs", n_runs)?);
+    for m in &out.metrics {
+        diverged_at.push(m.divergence.map_or(-1, |(k, _)| k as i64));
+        codes.push(reason_code(m.divergence));
+    }
+    dict.set_item("diverged_at", PyArray1::from_vec(py, diverged_at))?;
+    dict.set_item("reason_code", PyArray1::from_vec(py, codes))?;
     let n_params = plant.param_names().len();
     dict.set_item(
         "params",
@@ -143,7 +132,8 @@ fn panic_message(payload: &(dyn Any + Send)) -> &str {
 }
 
 /// Runs a study on the pool while this (the main) thread, GIL released, wakes every
-/// 50 ms to check for Ctrl-C and to feed the progress callback.
+/// [`CHECK_INTERVAL`] to check for Ctrl-C (which stops the running batches within a chunk
+/// of steps) and to feed the progress callback.
 pub(super) fn run_study<C: Controller + Sync>(
     py: Python<'_>,
     study: &Study<C>,
@@ -174,7 +164,7 @@ pub(super) fn run_study<C: Controller + Sync>(
                 let _ = tx.send(out);
             });
             loop {
-                match rx.recv_timeout(Duration::from_millis(50)) {
+                match rx.recv_timeout(CHECK_INTERVAL) {
                     Ok(out) => break out,
                     Err(mpsc::RecvTimeoutError::Timeout) => {}
                     Err(mpsc::RecvTimeoutError::Disconnected) => {

@@ -29,6 +29,11 @@ impl PyPlant {
         }
     }
 
+    /// Whether a Python callable of this plant raised during the call it belongs to.
+    pub fn callback_failed(&self) -> bool {
+        self.callbacks.as_ref().is_some_and(|c| c.failed())
+    }
+
     /// `inner` (this plant or a copy of it) as a plant of its own: for a `PythonPlant`,
     /// evaluated through callbacks of its own, which start with no exception and belong
     /// to a call started on this thread (see [`PyCallbacks::for_call`]).

@@ -5,13 +5,14 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::control::AnyController;
-use super::convert::{
-    bytes_per_step, contiguous, matrix, positive_steps, reserve_check, SignalArg,
-};
+use super::convert::{contiguous, matrix, run_length, SignalArg};
+use super::memory::{reserve, simulate_bytes_per_step};
 use super::plant::{raise_callback_errors, PyPlant};
+use super::signals::SignalCheck;
 use crate::control::with_controller;
 use crate::engine::Trajectory;
-use crate::sim::{simulate as run, RunConfig};
+use crate::interrupt::Interrupt;
+use crate::sim::{simulate_until as run, RunConfig};
 
 /// A recorded run as a dict of numpy arrays (the fields of `SimulationResult`).
 pub(super) fn trajectory_dict<'py>(
@@ -59,8 +60,13 @@ pub(super) fn simulate<'py>(
     model: Option<PyRef<'py, PyPlant>>,
     divergence_threshold: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let steps = positive_steps(steps)?;
-    reserve_check("steps", steps, bytes_per_step(&plant.inner))?;
+    let steps = run_length(steps)?;
+    let samples = matches!(disturbance, SignalArg::Samples(_));
+    reserve(&[(
+        "steps",
+        steps,
+        simulate_bytes_per_step(&plant.inner, samples),
+    )])?;
     let cfg = RunConfig {
         steps,
         reference: reference.signal("reference")?,
@@ -72,7 +78,20 @@ pub(super) fn simulate<'py>(
     let (plant_ref, model_ref) = (&plant, model.as_deref());
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
-    let tr = with_controller!(&controller.builtin(), ctrl => py.detach(|| run(plant, model, ctrl, &cfg)));
+    // Stops at Ctrl-C, and once a Python callable has raised (the run is lost then).
+    let signals = SignalCheck::new();
+    let callbacks: &PyPlant = plant_ref;
+    let stop = || {
+        callbacks.callback_failed()
+            || model_ref.is_some_and(PyPlant::callback_failed)
+            || signals.stop()
+    };
+    let tr = with_controller!(&controller.builtin(), ctrl => {
+        py.detach(|| run(plant, model, ctrl, &cfg, Interrupt::new(&stop)))
+    });
     raise_callback_errors(plant_ref, model_ref)?;
+    if let Some(err) = signals.take() {
+        return Err(err);
+    }
     trajectory_dict(py, tr?)
 }

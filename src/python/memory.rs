@@ -1,0 +1,86 @@
+//! The up-front memory check of a call: what its results need at their peak, from the
+//! measured footprints (`benchmarks/RESULTS.md`), reserved once before the call computes,
+//! so that an absurd `runs`, `steps` or `record` is a `MemoryError` naming them at once
+//! rather than after the study. (The buffers themselves are allocated fallibly as well.)
+
+use pyo3::exceptions::PyMemoryError;
+use pyo3::prelude::*;
+
+use crate::memory::{core_bytes_per_run, trajectory_bytes_per_step};
+use crate::metrics::METRIC_COUNT;
+use crate::plant::{BuiltinPlant, Plant};
+
+/// Bytes of the numpy columns `_core.monte_carlo` returns per run: a float per metric,
+/// `diverged_at` (int64) and `reason_code` (int8); the parameters come on top.
+const COLUMNS: usize = 8 * METRIC_COUNT + 8 + 1;
+
+/// Bytes per run at the peak of a `monte_carlo` call with `plant`, the larger of its two
+/// stages: converting (the core's metrics and parameter rows beside the numpy columns made
+/// from them) and `smpc_rs.monte_carlo` after it (the columns and the parameter matrix
+/// beside the arrays derived from them: `diverged` (bool), the reason codes plus one
+/// (int8) and `diverged_reason` (object), and one contiguous copy per parameter).
+pub(super) fn study_bytes_per_run(plant: &BuiltinPlant) -> usize {
+    let n = plant.param_names().len();
+    let converting = core_bytes_per_run(n) + COLUMNS;
+    let wrapping = COLUMNS + 8 * n + 1 + 1 + 8 + 8 * n;
+    converting.max(wrapping)
+}
+
+/// Bytes per step of `simulate`: the recorded run, plus the core's copy of a disturbance
+/// given as samples.
+pub(super) fn simulate_bytes_per_step(plant: &BuiltinPlant, disturbance_samples: bool) -> usize {
+    recorded_bytes_per_step(plant) + if disturbance_samples { 8 } else { 0 }
+}
+
+/// Bytes per step of a recorded run of `plant`.
+pub(super) fn recorded_bytes_per_step(plant: &BuiltinPlant) -> usize {
+    trajectory_bytes_per_step(Plant::<f64>::r(plant), Plant::<f64>::eta_dim(plant))
+}
+
+/// Checks that the parts of a request, `(what, count, bytes each)`, can be allocated
+/// together (by reserving their sum once); else a `MemoryError` naming them.
+pub(super) fn reserve(parts: &[(&str, usize, usize)]) -> PyResult<()> {
+    let bytes: u128 = parts
+        .iter()
+        .map(|&(_, count, each)| count as u128 * each as u128)
+        .sum();
+    let fits = usize::try_from(bytes).ok().is_some_and(|b| {
+        let mut probe = Vec::<u8>::new();
+        let fits = probe.try_reserve_exact(b).is_ok();
+        // Kept observable, so that the allocation is not optimised away.
+        std::hint::black_box(&mut probe);
+        fits
+    });
+    if fits {
+        return Ok(());
+    }
+    let asked: Vec<String> = parts
+        .iter()
+        .filter(|&&(_, count, _)| count > 0)
+        .map(|&(what, count, each)| format!("{what} = {count} ({each} bytes each)"))
+        .collect();
+    let verb = if asked.len() > 1 { "need" } else { "needs" };
+    Err(PyMemoryError::new_err(format!(
+        "{} {verb} about {:.1} GiB for the results, which could not be allocated",
+        asked.join(" and "),
+        bytes as f64 / (1u64 << 30) as f64
+    )))
+}
+
+/// `reserve` for Python: the up-front check of `sweep` (whose results outlive its calls).
+#[pyfunction]
+#[pyo3(name = "reserve")]
+pub(super) fn reserve_py(parts: Vec<(String, usize, usize)>) -> PyResult<()> {
+    let parts: Vec<(&str, usize, usize)> = parts
+        .iter()
+        .map(|(what, count, each)| (what.as_str(), *count, *each))
+        .collect();
+    reserve(&parts)
+}
+
+/// The per-run peak of a `monte_carlo` call with `plant` (see [`study_bytes_per_run`]).
+#[pyfunction]
+#[pyo3(name = "study_bytes_per_run")]
+pub(super) fn study_bytes_per_run_py(plant: PyRef<'_, super::plant::PyPlant>) -> usize {
+    study_bytes_per_run(&plant.inner)
+}
