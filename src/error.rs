@@ -2,7 +2,8 @@
 //! allowed, because it reaches users verbatim. The bindings map each variant to a
 //! class of `smpc_rs.exceptions` in one place, `python/error.rs`: the configuration
 //! errors to `ParameterError`, `ExpressionError` and `MismatchError` (all
-//! `ValueError`s), `Internal` to `InternalError` (a `RuntimeError`: a bug).
+//! `ValueError`s), `OutOfMemory` to `MemoryError`, `Interrupted` to `KeyboardInterrupt`,
+//! `Internal` to `InternalError` (a `RuntimeError`: a bug).
 
 use thiserror::Error as ThisError;
 

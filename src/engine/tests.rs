@@ -4,6 +4,7 @@ use super::dispatch::run_batch_portable;
 use super::*;
 use crate::control::{Smpc, SmpcParams};
 use crate::disturbance::{Disturbance, Process};
+use crate::interrupt::{chunk, Interrupt};
 use crate::plant::BuiltinPlant;
 use crate::random::Rng;
 use crate::scenario::{Scenario, Signal};
@@ -43,7 +44,8 @@ fn on_big_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
 }
 
 fn builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
-    let portable = run_batch_portable(study, runs, &mut [const { None }; BATCH]);
+    let never = Interrupt::NEVER;
+    let portable = run_batch_portable(study, runs, &mut [const { None }; BATCH], never);
     let mut builds = vec![run_batch(study, runs, &mut [const { None }; BATCH])];
     #[cfg(target_arch = "x86_64")]
     {
@@ -51,7 +53,7 @@ fn builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> 
         {
             // SAFETY: checked just above.
             builds.push(unsafe {
-                dispatch::run_batch_avx2(study, runs, &mut [const { None }; BATCH])
+                dispatch::run_batch_avx2(study, runs, &mut [const { None }; BATCH], never)
             });
         }
     }
@@ -227,4 +229,73 @@ fn avx2_and_portable_loops_agree_bit_for_bit() {
     };
     let runs: [u64; BATCH] = std::array::from_fn(|l| 100 + l as u64);
     assert_builds_agree(&study, &runs);
+}
+
+/// An interrupt is asked once per chunk of steps (never before the first), and the first
+/// `true` stops the batch there: a recorded run's rows end at that chunk's start, and
+/// one never interrupted is the uninterrupted run bit for bit.
+#[test]
+fn an_interrupt_stops_the_batch_between_chunks() {
+    let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+    let ctrl = Smpc::new(SmpcParams {
+        lam: vec![-0.5],
+        gamma: 0.5,
+        sigma: 0.5,
+        weight: 0.0,
+        u_min: None,
+        u_max: None,
+    })
+    .unwrap();
+    let steps = 5 * chunk(1) + 7;
+    let scenario = Scenario {
+        x0: vec![-0.05, 0.0],
+        reference: Signal::Constant(0.1),
+        ..plain_scenario(steps)
+    };
+    let study = Study {
+        plant: &plant,
+        model: &plant,
+        controller: &ctrl,
+        scenario: &scenario,
+    };
+    let record = |stop_now: Interrupt<'_>| {
+        let mut tr = Trajectory::try_new(steps, 2, 0, Interrupt::NEVER).unwrap();
+        let out = on_big_stack(|| run_batch_until(&study, &[0], &mut [Some(&mut tr)], stop_now));
+        (out, tr)
+    };
+    let polls = std::sync::atomic::AtomicUsize::new(0);
+    let count = || {
+        polls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        false
+    };
+    let (whole, full) = record(Interrupt::NEVER);
+    let (asked, same) = record(Interrupt::new(&count));
+    assert_eq!(polls.swap(0, std::sync::atomic::Ordering::Relaxed), 5);
+    assert!(!whole.interrupted && !asked.interrupted);
+    assert!(full.u.iter().all(|u| u.is_finite()));
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&full.u), bits(&same.u));
+    same_bits(&whole.metrics[0], &asked.metrics[0], "asked, never stopped");
+
+    let third = || polls.fetch_add(1, std::sync::atomic::Ordering::Relaxed) == 2;
+    let (stopped, partial) = record(Interrupt::new(&third));
+    assert!(stopped.interrupted);
+    assert!(stopped.metrics[0].rms_error.is_nan());
+    let done = 3 * chunk(1);
+    assert_eq!(bits(&partial.u[..done]), bits(&full.u[..done]));
+    assert!(partial.u[done..].iter().all(|u| u.is_nan()));
+
+    // A 32-lane batch is asked every chunk(32) steps.
+    polls.store(0, std::sync::atomic::Ordering::Relaxed);
+    let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
+    let lanes = on_big_stack(|| {
+        run_batch_until(
+            &study,
+            &runs,
+            &mut [const { None }; BATCH],
+            Interrupt::new(&count),
+        )
+    });
+    assert!(!lanes.interrupted);
+    assert_eq!(polls.into_inner(), steps.div_ceil(chunk(BATCH)) - 1);
 }

@@ -18,12 +18,14 @@ const COLUMNS: usize = 8 * METRIC_COUNT + 8 + 1;
 /// stages: converting (the core's metrics and parameter rows beside the numpy columns made
 /// from them) and `smpc_rs.monte_carlo` after it (the columns and the parameter matrix
 /// beside the arrays derived from them: `diverged` (bool), the reason codes plus one
-/// (int8) and `diverged_reason` (object), and one contiguous copy per parameter).
+/// (int8) and `diverged_reason` (object), and one contiguous copy per parameter); plus
+/// 1/64 for what the allocator adds (measured: 0.06 bytes per run).
 pub(super) fn study_bytes_per_run(plant: &BuiltinPlant) -> usize {
     let n = plant.param_names().len();
     let converting = core_bytes_per_run(n) + COLUMNS;
     let wrapping = COLUMNS + 8 * n + 1 + 1 + 8 + 8 * n;
-    converting.max(wrapping)
+    let peak = converting.max(wrapping);
+    peak + peak.div_ceil(64)
 }
 
 /// Bytes per step of `simulate`: the recorded run, plus the core's copy of a disturbance

@@ -1,18 +1,7 @@
 """Inputs that once killed the interpreter (a stack overflow, threads without end) run
 in a child process here, so that a regression fails the test instead of pytest."""
 
-import subprocess
-import sys
-import textwrap
-
-
-def run_child(code: str, timeout: float = 120.0) -> str:
-    """Runs `code` in a fresh interpreter; fails unless it exits normally. Its stdout."""
-    proc = subprocess.run(
-        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=timeout
-    )
-    assert proc.returncode == 0, f"child exited with {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
-    return proc.stdout
+from child import run_child
 
 
 def test_a_million_term_expression_compiles_and_evaluates():

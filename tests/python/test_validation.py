@@ -57,8 +57,9 @@ def test_controller_accepts_the_extended_ranges():
 @pytest.mark.parametrize(
     "kwargs, error, message",
     [
-        ({"steps": 0}, ValueError, r"steps must be an integer >= 1, got 0"),
-        ({"steps": -5}, ValueError, r"steps must be an integer >= 1, got -5"),
+        ({"steps": 0}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 0"),
+        ({"steps": -5}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got -5"),
+        ({"steps": 10**15}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 1000000000000000"),
         ({"steps": 2.5}, TypeError, r"steps must be an integer, got float"),
         ({"x0": [0.1]}, ValueError, r"x0 has length 1, but the plant has r states xi = \[y\(0\) .. y\(r-1\)\] \(2\)"),
         ({"x0": [0.1, math.inf]}, ValueError, r"x0 must be finite, but entry 1 is inf"),
@@ -120,9 +121,11 @@ def test_an_extra_long_reference_is_fine_and_only_its_head_is_used():
 
 
 def test_absurd_sizes_are_a_memory_error_not_a_crash():
-    with pytest.raises(MemoryError, match=r"steps = 1000000000000000 needs about .* GiB"):
-        sr.simulate(SHIP, CTRL, steps=10**15)
-    with pytest.raises(MemoryError, match=r"runs = 1000000000000000 needs about .* GiB"):
+    # Each beyond any address space (128 TiB); smaller ones under a memory limit in
+    # test_memory_limits.py.
+    with pytest.raises(MemoryError, match=r"runs = 1000000000000000 \(221 bytes each\) needs about .* GiB"):
         sr.monte_carlo(SHIP, CTRL, steps=10, runs=10**15)
-    with pytest.raises(MemoryError, match=r"steps x len\(record\)"):
-        sr.monte_carlo(SHIP, CTRL, steps=10**13, runs=2, record=[0, 1])
+    with pytest.raises(MemoryError, match=r"and steps x len\(record\) = 2147483648000000 \(64 bytes each\) need"):
+        sr.monte_carlo(SHIP, CTRL, steps=2**31, runs=10**6, record=range(10**6))
+    with pytest.raises(MemoryError, match=r"grid points x runs = 1000000000000000 \(129 bytes each\)"):
+        sr.sweep(SHIP, CTRL, {"gamma": [0.1] * 10**6}, 10**9, 10)

@@ -1,0 +1,66 @@
+"""Ctrl-C during a long call: every entry point raises ``KeyboardInterrupt`` soon after
+SIGINT (the README says within about 50 ms; the bound here allows for a loaded 2-core CI
+machine), in a child process so that a call that ignores it fails the test instead of
+hanging pytest. Each call would run for seconds to hours uninterrupted."""
+
+import pytest
+from child import run_child
+
+# Sends SIGINT `DELAY` s into `call()` from another thread (as a terminal's Ctrl-C would
+# arrive) and prints how long after it the call raised KeyboardInterrupt.
+PRELUDE = """
+import os, signal, threading, time
+import numpy as np
+import smpc_rs as sr
+
+DELAY = 0.3
+sent = []
+
+def fire():
+    time.sleep(DELAY)
+    sent.append(time.perf_counter())
+    os.kill(os.getpid(), signal.SIGINT)
+
+ship = sr.models.ShipCourse(ts=0.1)
+paper = sr.SMPC(lam=[-0.5])
+horizon = sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.0, horizon=25, u_min=-0.6, u_max=0.6, du_max=0.04)
+python_plant = sr.models.PythonPlant(2, 0, f=lambda x, eta, p: x[1], g=lambda x, eta, p: 1.0)
+# f costs about 50 us per step: a long run of the plant-enum instance of the loop
+expression = sr.models.Expression(2, 0, f="x2+" + "+".join(["0*sin(x1)"] * 300), g="1")
+
+def call():
+    CALL
+
+threading.Thread(target=fire, daemon=True).start()
+start = time.perf_counter()
+try:
+    call()
+    print("finished", time.perf_counter() - start)
+except KeyboardInterrupt:
+    print("interrupted", time.perf_counter() - sent[0])
+"""
+
+CALLS = {
+    # one run of the ship's 1-lane loop under the horizon law (about 25 us per step)
+    "simulate, horizon law": "sr.simulate(ship, horizon, 1_000_000, reference=0.2)",
+    "simulate, Expression plant": "sr.simulate(expression, paper, 1_000_000, reference=0.1)",
+    "simulate, PythonPlant": "sr.simulate(python_plant, paper, 1_000_000, reference=0.1)",
+    # the longest run allowed: one batch of 2**31 steps (was: steps=2**62, forever)
+    "monte_carlo, one long batch": "sr.monte_carlo(ship, paper, sr._core.MAX_STEPS, 1)",
+    # 6250 batches of 20,000 steps
+    "monte_carlo, many batches": "sr.monte_carlo(ship, paper, 20_000, 200_000)",
+    "monte_carlo, horizon law": "sr.monte_carlo(ship, horizon, 1_000_000, 32, reference=0.2)",
+    "monte_carlo, PythonPlant": "sr.monte_carlo(python_plant, paper, 1_000_000, 4, reference=0.1)",
+    "sweep": 'sr.sweep(ship, paper, {"gamma": [0.0, 0.5]}, 2, sr._core.MAX_STEPS)',
+    # one step of 8000 lanes of the horizon law (cold plans: seconds)
+    "BatchLaw.step": "horizon.bind(ship, batch=8000).step(np.zeros((8000, 2)), reference=0.2)",
+}
+
+
+@pytest.mark.parametrize("name", list(CALLS))
+def test_ctrl_c_stops_every_entry_point_within_a_second(name):
+    out = run_child(PRELUDE.replace("CALL", CALLS[name]), timeout=60)
+    status, seconds = out.split()
+    assert status == "interrupted", out
+    print(f"{name}: KeyboardInterrupt {1000 * float(seconds):.0f} ms after SIGINT")
+    assert float(seconds) < 1.0

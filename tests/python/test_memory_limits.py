@@ -1,0 +1,112 @@
+"""Requests larger than the memory there is: a ``MemoryError`` naming them, never an abort
+of the interpreter ("memory allocation of N bytes failed", SIGABRT). The children run
+under an address-space limit (``RLIMIT_AS``, what ``ulimit -v`` sets) 1 GiB above what
+they use after start-up, so that the outcome does not depend on the machine."""
+
+import pytest
+from child import run_child
+
+# `attempt(name, call)` prints "name ok" or "name MemoryError <message>".
+PRELUDE = """
+import resource
+import numpy as np
+import smpc_rs as sr
+
+def vm_size():
+    with open("/proc/self/status") as status:
+        return next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmSize:"))
+
+ship = sr.models.ShipCourse(ts=0.1)
+paper = sr.SMPC(lam=[-0.5])
+per_run = sr._core.study_bytes_per_run(ship._core)
+sr.monte_carlo(ship, paper, 10, 1000)  # the pool's threads and their arenas, once
+HEADROOM = 1 << 30
+limit = vm_size() + HEADROOM
+resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+def attempt(name, call):
+    try:
+        call()
+        print(name, "ok")
+    except MemoryError as exc:
+        print(name, "MemoryError", exc)
+"""
+
+CASES = {
+    # the issue's case: 20M runs need 4.4 GB
+    "monte_carlo, 20M runs": (
+        "sr.monte_carlo(ship, paper, 1, 20_000_000)",
+        r"runs = 20000000 \(221 bytes each\) needs about 4\.1 GiB for the results, which could not be allocated",
+    ),
+    # 160 bytes per run of headroom: the old estimate (128) let this through to an abort
+    "monte_carlo, 160 bytes per run": (
+        "sr.monte_carlo(ship, paper, 1, HEADROOM // 160)",
+        r"runs = 6710886 \(221 bytes each\) needs about 1\.4 GiB",
+    ),
+    "monte_carlo, half the headroom": ("sr.monte_carlo(ship, paper, 1, HEADROOM // 2 // per_run)", None),
+    "monte_carlo, recorded runs": (
+        "sr.monte_carlo(ship, paper, 10_000_000, 4, record=[0, 1, 2, 3])",
+        r"runs = 4 \(221 bytes each\) and steps x len\(record\) = 40000000 \(64 bytes each\) need about 2\.4 GiB",
+    ),
+    "simulate, 50M steps": (
+        "sr.simulate(ship, paper, 50_000_000)",
+        r"steps = 50000000 \(64 bytes each\) needs about 3\.0 GiB for the results",
+    ),
+    "simulate, the longest run": (
+        "sr.simulate(ship, paper, sr._core.MAX_STEPS, disturbance=np.zeros(10))",
+        r"steps = 2147483648 \(72 bytes each\) needs about 144\.0 GiB",
+    ),
+    # refused before the grid is built or any point runs
+    "sweep, 10^4 points x 10^5 runs": (
+        'sr.sweep(ship, paper, {"gamma": np.linspace(-0.5, 0.5, 100), "sigma": np.linspace(0, 0.9, 100)}, 10**5, 10)',
+        r"grid points x runs = 1000000000 \(129 bytes each\) and runs = 100000 \(221 bytes each\) need about 120\.2 GiB",
+    ),
+    "BatchLaw of 10^9 lanes": ("paper.bind(ship, batch=10**9)", r"batch = 1000000000 \(the lanes' memories\) needs"),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_a_request_beyond_the_memory_limit_is_a_memory_error(name):
+    call, message = CASES[name]
+    out = run_child(PRELUDE + f"attempt({name!r}, lambda: {call})\n", timeout=120)
+    assert out.startswith(name + " "), out
+    outcome = out[len(name) + 1 :].strip()
+    if message is None:
+        assert outcome == "ok"
+    else:
+        assert outcome.startswith("MemoryError "), outcome
+        assert __import__("re").search(message, outcome), outcome
+
+
+# Peak resident memory of one `monte_carlo` call of `runs` runs, above that of a small one.
+PEAK = """
+import resource, sys
+import smpc_rs as sr
+names = [f"a{i}" for i in range(16)]
+plants = {
+    "ShipCourse": sr.models.ShipCourse(ts=0.1),
+    "Expression with 16 parameters": sr.models.Expression(
+        2, 0, f="x2+" + "+".join(f"{a}*0" for a in names), g="1", params={a: 1.0 for a in names}
+    ),
+}
+plant = plants[PLANT]
+sr.monte_carlo(plant, sr.SMPC(lam=[-0.5]), 1, 1000)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+sr.monte_carlo(plant, sr.SMPC(lam=[-0.5]), 1, RUNS)
+print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024, sr._core.study_bytes_per_run(plant._core))
+"""
+
+
+@pytest.mark.parametrize("plant", ["ShipCourse", "Expression with 16 parameters"])
+def test_the_per_run_memory_estimate_bounds_the_measured_peak(plant):
+    # The growth of the peak resident memory from 500,000 to 2,000,000 runs, per run:
+    # the estimate the up-front check reserves must cover it, and be close (the study's
+    # parts are counted, not guessed).
+    peaks = {}
+    for runs in (500_000, 2_000_000):
+        code = PEAK.replace("PLANT", repr(plant)).replace("RUNS", str(runs))
+        grown, estimate = map(int, run_child(code, timeout=300).split())
+        peaks[runs] = grown
+    per_run = (peaks[2_000_000] - peaks[500_000]) / 1_500_000
+    print(f"{plant}: {per_run:.2f} bytes per run measured, {estimate} estimated")
+    assert 0.95 * estimate <= per_run <= estimate
