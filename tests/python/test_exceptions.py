@@ -60,7 +60,8 @@ def test_the_hierarchy_keeps_existing_handlers_working():
             1,
         ),
         (lambda: sr.simulate(SHIP, CTRL, 10, x0=[0.1, math.inf]), "x0", "finite numbers", math.inf),
-        (lambda: sr.simulate(SHIP, CTRL, 0), "steps", "an integer >= 1", 0),
+        (lambda: sr.simulate(SHIP, CTRL, 0), "steps", sr._core.STEPS_ALLOWED, 0),
+        (lambda: sr.monte_carlo(SHIP, CTRL, 2**62, 2), "steps", sr._core.STEPS_ALLOWED, 2**62),
         (
             lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"K": sr.uncertainty.Normal(-0.1)}),
             'uncertainty["K"]',

@@ -101,12 +101,15 @@ print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024, sr._
 def test_the_per_run_memory_estimate_bounds_the_measured_peak(plant):
     # The growth of the peak resident memory from 500,000 to 2,000,000 runs, per run:
     # the estimate the up-front check reserves must cover it, and be close (the study's
-    # parts are counted, not guessed).
+    # parts are counted, not guessed). Each size is measured twice and the larger kept:
+    # the allocations are deterministic, but a loaded machine may reclaim a child's
+    # file pages (its libraries) at the peak.
     peaks = {}
     for runs in (500_000, 2_000_000):
         code = PEAK.replace("PLANT", repr(plant)).replace("RUNS", str(runs))
-        grown, estimate = map(int, run_child(code, timeout=300).split())
-        peaks[runs] = grown
+        measured = [tuple(map(int, run_child(code, timeout=300).split())) for _ in range(2)]
+        peaks[runs] = max(grown for grown, _ in measured)
+        estimate = measured[0][1]
     per_run = (peaks[2_000_000] - peaks[500_000]) / 1_500_000
     print(f"{plant}: {per_run:.2f} bytes per run measured, {estimate} estimated")
     assert 0.95 * estimate <= per_run <= estimate

@@ -333,9 +333,17 @@ def test_a_diverging_run_is_flagged_and_the_rest_go_on():
         ({"x0_spread": [0.1]}, ValueError, r"x0_spread has length 1, but one half-width per state \(2\)"),
         ({"divergence_threshold": 0.0}, ValueError, r"divergence_threshold must be a number > 0"),
         ({"seed": -1}, sr.ParameterError, r"seed must be an integer in \[0, 2\*\*64\), got -1"),
-        ({"steps": 0}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 0"),
+        (
+            {"steps": 0},
+            ValueError,
+            r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 0",
+        ),
         # steps=2**62 passed every check and ran forever
-        ({"steps": 2**62}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 4611686018427387904"),
+        (
+            {"steps": 2**62},
+            ValueError,
+            r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 4611686018427387904",
+        ),
         ({"steps": 2**31 + 1}, ValueError, r"steps must be an integer in \[1, 2\*\*31\]"),
     ],
 )

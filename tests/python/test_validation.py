@@ -57,9 +57,21 @@ def test_controller_accepts_the_extended_ranges():
 @pytest.mark.parametrize(
     "kwargs, error, message",
     [
-        ({"steps": 0}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 0"),
-        ({"steps": -5}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got -5"),
-        ({"steps": 10**15}, ValueError, r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 1000000000000000"),
+        (
+            {"steps": 0},
+            ValueError,
+            r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 0",
+        ),
+        (
+            {"steps": -5},
+            ValueError,
+            r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got -5",
+        ),
+        (
+            {"steps": 10**15},
+            ValueError,
+            r"steps must be an integer in \[1, 2\*\*31\] \(the random draws count steps in 32 bits\), got 1000000000000000",
+        ),
         ({"steps": 2.5}, TypeError, r"steps must be an integer, got float"),
         ({"x0": [0.1]}, ValueError, r"x0 has length 1, but the plant has r states xi = \[y\(0\) .. y\(r-1\)\] \(2\)"),
         ({"x0": [0.1, math.inf]}, ValueError, r"x0 must be finite, but entry 1 is inf"),
