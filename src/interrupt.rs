@@ -25,10 +25,18 @@ impl<'a> Interrupt<'a> {
     }
 
     /// Whether to stop now.
-    #[inline]
+    #[inline(always)]
     pub fn requested(&self) -> bool {
-        self.0.is_some_and(|poll| poll())
+        self.0.is_some_and(ask)
     }
+}
+
+/// The poll, out of line and marked cold: the loops that ask keep their state in
+/// registers across the (rare) call.
+#[cold]
+#[inline(never)]
+fn ask(poll: &(dyn Fn() -> bool + Sync)) -> bool {
+    poll()
 }
 
 impl std::fmt::Debug for Interrupt<'_> {
@@ -41,8 +49,14 @@ impl std::fmt::Debug for Interrupt<'_> {
     }
 }
 
-/// Steps per chunk of a loop over `lanes` lanes (or lane groups per chunk, `lanes` lanes each).
+/// Steps per chunk of a loop over `lanes` lanes (or lane groups per chunk, `lanes` lanes
+/// each): a power of two for a power-of-two `lanes`, so that `k % chunk` is a mask.
 #[inline(always)]
-pub(crate) fn chunk(lanes: usize) -> usize {
-    (POLL_LANE_STEPS / lanes).max(1)
+pub(crate) const fn chunk(lanes: usize) -> usize {
+    let steps = POLL_LANE_STEPS / lanes;
+    if steps > 1 {
+        steps
+    } else {
+        1
+    }
 }
