@@ -63,7 +63,7 @@ fn check_refuses_what_monte_carlo_refuses_and_passes_what_it_runs() {
         eta0: None,
         threshold: f64::INFINITY,
     };
-    let scenario = cfg.scenario(&plant);
+    let scenario = cfg.scenario(&plant).unwrap();
     let study = |ctrl| Study {
         plant: &plant,
         model: &plant,

@@ -326,7 +326,7 @@ def monte_carlo_arguments(
     """``monte_carlo``'s arguments (all but ``progress``), checked and converted into the
     keywords of the core's ``monte_carlo``."""
     _args.plant_and_controller(plant, controller, model)
-    steps = _args.size("steps", steps, min=1)
+    steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     runs = _args.size("runs", runs, min=1)
     seed, first_run = _args.u64("seed", seed), _args.u64("first_run", first_run)
     if threads is not None:
@@ -502,6 +502,12 @@ class SweepResult:
         return _html_table(["SweepResult", ""], self._overview())
 
 
+def _kept_bytes_per_run(plant: Plant) -> int:
+    """Bytes per run a ``MonteCarloResult`` holds: a float per metric, ``diverged`` (bool),
+    ``diverged_at`` (int64), ``diverged_reason`` (object pointers) and a float per parameter."""
+    return 8 * len(_core.METRIC_NAMES) + 1 + 8 + 8 + 8 * len(plant.params)
+
+
 def format_grid_value(v: Any) -> str:
     """A grid value as written: ``0.05``, ``[-0.5]``, an uncertainty's repr."""
     if isinstance(v, tuple):
@@ -636,8 +642,15 @@ def sweep(
     ``runs`` with the same seed, so run ``i`` sees the same disturbance and plant draw
     everywhere. Other keyword arguments go to ``monte_carlo``.
     """
-    runs, steps = _args.size("runs", runs, min=1), _args.size("steps", steps, min=1)
+    runs, steps = _args.size("runs", runs, min=1), _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     plan = sweep_plan(plant, controller, grid, uncertainty)
+    # Every point's results are kept: refuse at once what cannot fit (before any point runs).
+    _core.reserve(
+        [
+            ("grid points x runs", min(len(plan.combos) * runs, _args.U64_MAX), _kept_bytes_per_run(plant)),
+            ("runs", runs, _core.study_bytes_per_run(plant._core)),
+        ]
+    )
     points, results = [], []
     bar = _tqdm(len(plan.combos) * runs) if progress else None
     try:

@@ -9,7 +9,8 @@
 //! the state is checked before the law, which then evaluates live runs only); disturb:
 //! draw the disturbance terms; record the step (the trajectory when recorded, the
 //! metrics always); advance the plant by (1).
-//! Nothing is allocated inside the loop.
+//! Nothing is allocated inside the loop. The steps run in chunks; between two, an
+//! [`crate::interrupt::Interrupt`] may stop the batch.
 //!
 //! Modules, by job: `result` what a run produces; `study` the study and the per-run
 //! draws; `dispatch` the CPU builds; `batch` one batch from draws to results;
@@ -28,7 +29,7 @@ mod study;
 #[cfg(test)]
 mod tests;
 
-pub use dispatch::run_batch;
+pub use dispatch::{run_batch, run_batch_until};
 pub use result::{BatchOutput, DivergenceReason, RunMetrics, Trajectory};
 pub use study::Study;
 

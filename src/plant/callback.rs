@@ -351,7 +351,7 @@ mod tests {
         for runs in [1, 3, 40] {
             let ((pc, plant), (mc, model)) = (doubling(), doubling());
             let cfg = cfg(&[1e-6]);
-            let scenario = cfg.scenario(&plant);
+            let scenario = cfg.scenario(&plant).unwrap();
             let study = Study {
                 plant: &plant,
                 model: &model,
