@@ -79,9 +79,16 @@ def test_a_request_beyond_the_memory_limit_is_a_memory_error(name):
 
 
 # Peak resident memory of one `monte_carlo` call of `runs` runs, above that of a small one.
+# VmHWM, the address space's own high-water mark: `ru_maxrss` would start at the parent's
+# resident size (Linux keeps the forked copy's peak across exec), so a large pytest process
+# would hide the child's growth.
 PEAK = """
-import resource, sys
 import smpc_rs as sr
+
+def peak():
+    with open("/proc/self/status") as status:
+        return next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmHWM:"))
+
 names = [f"a{i}" for i in range(16)]
 plants = {
     "ShipCourse": sr.models.ShipCourse(ts=0.1),
@@ -91,9 +98,9 @@ plants = {
 }
 plant = plants[PLANT]
 sr.monte_carlo(plant, sr.SMPC(lam=[-0.5]), 1, 1000)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = peak()
 sr.monte_carlo(plant, sr.SMPC(lam=[-0.5]), 1, RUNS)
-print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024, sr._core.study_bytes_per_run(plant._core))
+print(peak() - before, sr._core.study_bytes_per_run(plant._core))
 """
 
 

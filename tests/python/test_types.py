@@ -154,7 +154,7 @@ WRONG_VALUES = [
     (
         lambda: sr.simulate(SHIP, CTRL, 2**63),
         "steps",
-        "steps must be an integer in [1, 2**63), got 9223372036854775808",
+        "steps must be an integer in [1, 2**31] (the random draws count steps in 32 bits), got 9223372036854775808",
     ),
     (
         lambda: sr.monte_carlo(SHIP, CTRL, 5, 2**64),
