@@ -12,7 +12,8 @@
 
 use proptest::prelude::*;
 use smpc_rs::control::{
-    BuiltinController, BuiltinLaw, Preview, ReachingLawConfig, ReachingLawSmc, SmpcConfig,
+    BuiltinController, BuiltinLaw, Preview, ReachingLawConfig, ReachingLawSmc, SelectedLaw,
+    SmpcConfig, SmpcHorizon, SmpcRate,
 };
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc, Trajectory};
 
@@ -252,7 +253,14 @@ proptest! {
         let (Ok(ctrl), Some(plant)) = (Smpc::new(config), plant) else {
             return Ok(());
         };
-        run(&plant, &ctrl, steps, &x0, &reference, disturbance, threshold);
+        // The law the parameters select, as the registry's dispatch runs it.
+        if let Some(law) = SmpcHorizon::selected_by(&ctrl) {
+            run(&plant, &law, steps, &x0, &reference, disturbance, threshold);
+        } else if let Some(law) = SmpcRate::selected_by(&ctrl) {
+            run(&plant, &law, steps, &x0, &reference, disturbance, threshold);
+        } else {
+            run(&plant, &ctrl, steps, &x0, &reference, disturbance, threshold);
+        }
         step_law(ctrl.into(), plant, lanes, &samples);
     }
 

@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use smpc_rs::control::{BoundLaw, Preview, SmpcConfig, SmpcParams};
+use smpc_rs::control::{BoundLaw, Preview, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams};
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::uncertainty::Uncertainty;
@@ -196,10 +196,11 @@ fn bound_law_steps_allocate_nothing() {
 
 /// The horizon law of scenario S2 (the ship at `ts = 1 s`, rudder stops and rate, 25 steps
 /// planned): the plan, the rollout's buffers and the per-thread workspace of the QPs grow
-/// on the first step and are reused after it.
-fn horizon_law() -> Smpc {
+/// on the first step and are reused after it. The law `horizon = 25` selects, as the
+/// registry's dispatch runs it.
+fn horizon_law() -> SmpcHorizon {
     let (rudder, rate) = (35f64.to_radians(), 2.32f64.to_radians());
-    Smpc::new(SmpcConfig {
+    let smpc = Smpc::new(SmpcConfig {
         lam: vec![-0.9],
         gamma: 0.0,
         sigma: 0.0,
@@ -212,7 +213,8 @@ fn horizon_law() -> Smpc {
         horizon: 25,
         rate_weight: 0.0,
     })
-    .unwrap()
+    .unwrap();
+    SmpcHorizon::selected_by(&smpc).expect("horizon 25 selects the horizon law")
 }
 
 /// Allocations of one S2 run of `steps` steps through `simulate`.
@@ -270,7 +272,7 @@ fn horizon_batch_allocations_for(steps: usize) -> usize {
     };
     let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
     let before = ALLOCATIONS.with(Cell::get);
-    let out = run_batch::<Smpc, BATCH>(&study, &runs, &mut [const { None }; BATCH]);
+    let out = run_batch::<SmpcHorizon, BATCH>(&study, &runs, &mut [const { None }; BATCH]);
     let after = ALLOCATIONS.with(Cell::get);
     assert!(out.metrics.iter().all(|m| m.divergence.is_none()));
     after - before

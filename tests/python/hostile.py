@@ -217,15 +217,13 @@ LAYOUTS = (
 )
 
 
-def in_layout(rng: np.random.Generator, values: Any, unaligned: bool = True) -> Any:
+def in_layout(rng: np.random.Generator, values: Any) -> Any:
     """The 1-D float64 ``values`` handed over in one of ``LAYOUTS`` (integer dtypes only for
     integral values, narrow floats only where they hold the values). The caller reads what
     was meant back with ``np.asarray(array, dtype=float)``."""
     a = np.asarray(values, dtype=np.float64)
     options = ["list", "tuple", "float64", "big-endian", "strided", "reversed", "read-only"]
-    options += ["F-order column", "object", "longdouble"] + ["memory-mapped"] * (a.size > 0)
-    if unaligned:
-        options.append("unaligned")
+    options += ["F-order column", "object", "longdouble", "unaligned"] + ["memory-mapped"] * (a.size > 0)
     if np.all(np.isfinite(a)) and np.all(a == np.round(a)):
         if np.all(np.abs(a) < 2**62):
             options.append("int64")

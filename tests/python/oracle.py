@@ -204,7 +204,7 @@ def numpy_metrics(res, transient, fc):
     du = np.diff(u[w])
     hp = butterworth_highpass(u[w], fc)
     return {
-        "rms_error": np.sqrt(np.mean(e[w] ** 2)),
+        "rms_error": scaled_rms(e[w]),
         "max_abs_error": np.max(np.abs(e[w])),
         "max_abs_s": np.max(np.abs(res.s[w])),
         "tv_u": np.sum(np.abs(du)),
@@ -213,8 +213,14 @@ def numpy_metrics(res, transient, fc):
         "max_abs_eta": np.max(np.abs(res.eta)) if res.eta.size else 0.0,
         "du_sign_changes": float(np.sum(du[1:] * du[:-1] < 0)),
         "rms_du": np.sqrt(np.mean(du**2)),
-        "hf_share": np.sum(hp**2) / np.sum(u[w] ** 2),
+        "hf_share": np.sum(hp**2) / np.sum(u[w] ** 2) if np.any(u[w] != 0) else 0.0,
     }
+
+
+def scaled_rms(e):
+    """The RMS of ``e`` scaled by its largest magnitude, finite for any finite errors."""
+    m = np.max(np.abs(e))
+    return m * np.sqrt(np.mean((e / m) ** 2)) if m > 0 and np.isfinite(m) else np.sqrt(np.mean(e**2))
 
 
 def horizon_cost(model, lam, gamma, sigma, weight, rate_weight, xi, eta, yd, s_bar, u_prev, v):

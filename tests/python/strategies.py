@@ -130,21 +130,17 @@ def samples(rng: np.random.Generator, n: int, lo: float, hi: float) -> np.ndarra
     return values
 
 
-def signal(
-    rng: np.random.Generator, length: int, lo: float = -1.0, hi: float = 1.0, unaligned: bool = True
-) -> tuple[Any, np.ndarray]:
+def signal(rng: np.random.Generator, length: int, lo: float = -1.0, hi: float = 1.0) -> tuple[Any, np.ndarray]:
     """A signal argument (a number, or ``length`` or more samples in some layout) and the
     ``length`` float64 samples the oracle uses."""
     if rng.random() < 0.5:
         x = uniform(rng, lo, hi)
         return number_as(rng, x), np.full(length, x)
-    value = in_layout(rng, samples(rng, length + int(rng.integers(4)), lo, hi), unaligned)
+    value = in_layout(rng, samples(rng, length + int(rng.integers(4)), lo, hi))
     return value, np.asarray(value, dtype=np.float64)[:length]
 
 
-def vector(
-    rng: np.random.Generator, length: int, lo: float = -1.0, hi: float = 1.0, unaligned: bool = True
-) -> tuple[Any, np.ndarray]:
+def vector(rng: np.random.Generator, length: int, lo: float = -1.0, hi: float = 1.0) -> tuple[Any, np.ndarray]:
     """An array argument of ``length`` entries in some layout, and its float64 values."""
-    value = in_layout(rng, samples(rng, length, lo, hi), unaligned)
+    value = in_layout(rng, samples(rng, length, lo, hi))
     return value, np.asarray(value, dtype=np.float64)

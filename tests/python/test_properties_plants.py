@@ -429,11 +429,10 @@ def callables(rng, r: int, m: int, names: list[str]):
             funcs[which] = raising_at
             funcs["calls"] = calls
         else:
-            # Raises while the run is live: beyond a state bound below the divergence threshold.
-            # A bound above it is defect 8 (`values`): the callables are still evaluated for
-            # runs that stopped (and for padding lanes), so such a plant raises where an
-            # Expression plant returns diverged_at; left out here.
+            # Raises beyond a state bound: while the run is live, or (with the divergence
+            # threshold below the bound, in the test) never, since stopped runs are not evaluated.
             bound = gen.uniform(rng, 0.1, 10.0)
+            funcs["bound"] = bound
 
             def raising_beyond(x, eta, params, good=good):
                 if max(abs(v) for v in x) > bound:
@@ -512,6 +511,16 @@ def test_python_plants_run_as_their_callables_say(case, rng):
     if fault is not None and fault[1] == "raise at call" and funcs["calls"]["made"] >= funcs["calls"]["n"]:
         again = sr.simulate(plant.with_params(), ctrl, steps, yd, x0, eta0, 0.01)
         check_trajectory(again, steps, r, m)
+    if "bound" in funcs:
+        # With the divergence threshold below the state bound where a callable raises, the run
+        # stops at the threshold and the callable is never called beyond it: not for a run
+        # that stopped, not for the spare lanes of a batch (defect 8 of issue #16).
+        threshold = funcs["bound"] / 2
+        stopped = sr.simulate(plant, ctrl, steps, yd, x0, eta0, 0.01, divergence_threshold=threshold)
+        check_trajectory(stopped, steps, r, m)
+        study = sr.monte_carlo(plant, ctrl, steps, 3, yd, x0, eta0, 0.01, divergence_threshold=threshold, record=[2])
+        np.testing.assert_array_equal(study.trajectories[2].u, stopped.u)
+        assert study.metrics["diverged_at"][2] == (-1 if stopped.diverged_at is None else stopped.diverged_at)
 
 
 PYTHON_PLANT_ARGS = ["r", "eta_dim", "f", "g", "p", "dgain", "params"]

@@ -65,12 +65,6 @@ def hostile_subset(names: list[str], most: int = 3) -> st.SearchStrategy[frozens
     return st.lists(st.sampled_from(names), min_size=1, max_size=most, unique=True).map(frozenset)
 
 
-# Arrays whose data is not 8-byte aligned are refused by simulate and monte_carlo ("must be a
-# contiguous 1-D float64 array"): defect 7 (the `distributed` helper's). The valid cases below
-# leave them out; set UNALIGNED = True once defect 7 is fixed.
-UNALIGNED = False
-
-
 # ---------------------------------------------------------------------------------------
 # simulate
 
@@ -80,15 +74,15 @@ def simulate_case(rng):
     plant = gen.plant(rng)
     law = gen.law(rng, plant.r)
     steps = int(rng.integers(1, 26))
-    reference, yd = gen.signal(rng, steps + plant.r, unaligned=UNALIGNED)
+    reference, yd = gen.signal(rng, steps + plant.r)
     kwargs = dict(plant=plant, controller=law.controller, steps=steps, reference=reference)
     x0 = np.zeros(plant.r)
     if rng.random() < 0.5:
-        kwargs["x0"], x0 = gen.vector(rng, plant.r, unaligned=UNALIGNED)
+        kwargs["x0"], x0 = gen.vector(rng, plant.r)
     eta0 = np.zeros(plant.eta_dim)
     if rng.random() < 0.5:
-        kwargs["eta0"], eta0 = gen.vector(rng, plant.eta_dim, unaligned=UNALIGNED)
-    kwargs["disturbance"], d = gen.signal(rng, steps, unaligned=UNALIGNED)
+        kwargs["eta0"], eta0 = gen.vector(rng, plant.eta_dim)
+    kwargs["disturbance"], d = gen.signal(rng, steps)
     model = gen.model(rng, plant)
     if model is not None:
         kwargs["model"] = model
@@ -163,10 +157,8 @@ def hostile_value(rng, name: str, kwargs: dict, plant) -> object:
             rng, [*NOT_NUMBERS[1:], sr.models.InternalBenchmark(), sr.models.Expression(3, 0, "x3", "1"), CTRL]
         ),
         "divergence_threshold": lambda: hostile_number(rng),
-        # steps beyond a few million are valid and run for minutes or hours: defect 3
-        # (`interrupts`) makes them interruptible; only invalid counts here. runs of 10**15
-        # need more memory than exists: a MemoryError (defect 2 makes every allocation
-        # fallible); counts that fit but take minutes are left out (defect 3).
+        # Valid counts that run for minutes are not generated (Ctrl-C stops them:
+        # test_interrupts.py); runs of 10**15 need more memory than exists: a MemoryError.
         "runs": lambda: pick(rng, [hostile_integer(rng), 10**15]),
         "uncertainty": lambda: pick(
             rng,
@@ -296,15 +288,15 @@ def monte_carlo_case(rng):
     kwargs = dict(plant=plant, controller=law.controller, steps=steps, runs=runs, first_run=first_run)
     kwargs["seed"] = pick(rng, [0, 1, 2**64 - 1, int(rng.integers(0, 2**63))])
     kwargs["threads"] = pick(rng, [1, 1, 1, 1, 2, None])
-    kwargs["reference"], yd = gen.signal(rng, steps + plant.r, unaligned=UNALIGNED)
+    kwargs["reference"], yd = gen.signal(rng, steps + plant.r)
     if rng.random() < 0.5:
-        kwargs["x0"], _ = gen.vector(rng, plant.r, unaligned=UNALIGNED)
+        kwargs["x0"], _ = gen.vector(rng, plant.r)
     if plant.eta_dim and rng.random() < 0.5:
-        kwargs["eta0"], _ = gen.vector(rng, plant.eta_dim, unaligned=UNALIGNED)
+        kwargs["eta0"], _ = gen.vector(rng, plant.eta_dim)
     if rng.random() < 0.5:
         kwargs["disturbance"] = disturbance_process(rng)
     else:
-        kwargs["disturbance"], _ = gen.signal(rng, steps, unaligned=UNALIGNED)
+        kwargs["disturbance"], _ = gen.signal(rng, steps)
     kwargs["uncertainty"] = uncertainty_spec(rng, plant)
     model = gen.model(rng, plant)
     if model is not None:
@@ -364,10 +356,8 @@ def test_monte_carlo_agrees_with_the_oracle(case):
         if tr.diverged_at is None:
             want_m = numpy_metrics(tr, transient, kwargs["hf_cutoff"])
             for k, v in want_m.items():
-                if k in ("rms_error", "rms_du") and not math.isfinite(v):
-                    continue  # defect 11 (`values`): a sum of squares that overflows; the fix keeps it finite
-                if k == "hf_share" and want_m["effort"] == 0.0:
-                    continue  # defect 11 (`values`): hf_share of u = 0 is NaN; the fix decides it
+                if k == "rms_du" and not math.isfinite(v):
+                    continue  # input steps above sqrt(f64::MAX): the RMS of u's steps overflows, as NumPy's
                 np.testing.assert_allclose(mc.metrics[k][j], v, rtol=1e-9, atol=1e-12 * max(1.0, abs(v)), err_msg=k)
 
 

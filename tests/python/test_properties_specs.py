@@ -17,6 +17,7 @@ from hostile import (
     examples,
     hostile_array,
     hostile_number,
+    in_layout,
     number_as,
     outcome,
     pick,
@@ -57,7 +58,7 @@ def process_case(rng, hostile: bool):
     kind = pick(rng, sorted(FIELDS))
     args = FIELDS[kind](rng)
     given_ = {
-        k: (in_some_layout(rng, v) if k == "values" else (v if v is None else number_as(rng, v)))
+        k: (in_layout(rng, v) if k == "values" else (v if v is None else number_as(rng, v)))
         for k, v in args.items()
     }
     bad = set()
@@ -76,17 +77,13 @@ def process_case(rng, hostile: bool):
     return kind, given_, bad
 
 
-def in_some_layout(rng, values):
-    from hostile import in_layout
-
-    return in_layout(rng, values, unaligned=False)  # unaligned buffers: defect 7 (`distributed`)
-
 
 def overflows(kind: str, args: dict, steps: int) -> bool:
-    """Defect 11 (`values`): accepted parameters whose draws overflow to inf or NaN (a period
-    so short that 2 pi k / period overflows, a uniform span or a Gaussian beyond the float
-    range, a random walk whose steps are). Runs with them are left out of the finiteness
-    checks until the fix rejects or flags them."""
+    """Parameters whose draws can leave the floats: a Gaussian or a random walk whose steps
+    reach 1e307 (a draw of several standard deviations overflows; the run is then flagged
+    as diverged). Their draws are not compared with the process's law. Periods whose
+    phase overflows and uniform spans beyond the floats are refused when the process is
+    built."""
 
     def v(name, default=0.0):
         x = args.get(name, default)
@@ -96,14 +93,6 @@ def overflows(kind: str, args: dict, steps: int) -> bool:
             return 0.0
 
     with np.errstate(all="ignore"):
-        if kind == "Sine":
-            return not math.isfinite(2 * math.pi * max(steps, 2) / max(v("period"), 5e-324))
-        if kind == "Uniform":
-            return (
-                not math.isfinite(float(args["high"]) - float(args["low"]))
-                if "high" in args and "low" in args
-                else False
-            )
         if kind == "Gaussian":
             return v("mean") + 40 * v("std") > 1e307
         if kind == "RandomWalk":

@@ -157,13 +157,14 @@ def test_hostile_samples_leave_the_law_as_it_was(rng, what, batched):
     lanes = int(rng.integers(1, 12)) if batched else None
     if what == "bind":
         model = pick(rng, [*NOT_NUMBERS, sr.models.Expression(r + 1, 0, "x1", "1"), law.controller])
-        batch = pick(rng, [None, lanes, hostile_integer(rng)])
-        if isinstance(batch, int) and batch >= 10**6:
-            # Defect 2 (`interrupts`): a batch of 10**9 lanes aborts the interpreter ("memory
-            # allocation of 56000000000 bytes failed"), 2**63 lanes is a PanicException
-            # ("capacity overflow"); left out until the allocation is fallible (MemoryError).
-            batch = 0
-        outcome(lambda: law.controller.bind(pick(rng, [plant, model]), batch=batch), {"model", "batch", "lam"})
+        # 2**63 lanes and more: a MemoryError naming the request (it aborted the interpreter
+        # before defect 2 of issue #16 was fixed), or a ValueError beyond 64 bits.
+        batch = pick(rng, [None, lanes, hostile_integer(rng), 2**40])
+        outcome(
+            lambda: law.controller.bind(pick(rng, [plant, model]), batch=batch),
+            {"model", "batch", "lam"},
+            sizes=frozenset({"batch"}),
+        )
         return
     bound = law.controller.bind(plant, batch=lanes) if lanes else law.controller.bind(plant)
     for _ in range(int(rng.integers(0, 3))):  # some history first

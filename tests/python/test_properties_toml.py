@@ -157,10 +157,8 @@ def test_sweep_files_load_into_the_study_they_describe(rng):
             np.testing.assert_array_equal(ra.metrics[name], rb.metrics[name], err_msg=name)
 
 
-#: Hostile entries of a sweep file: (section, key, values). Those in DEFECT_9 fail with a raw
-#: exception that names no key (or, for a huge linspace, build a list of that many values):
-#: defect 9 of issue #16 (the `values` helper's). They join the property once DEFECT_9_FIXED.
-HOSTILE_ENTRIES = [
+#: Hostile entries of a sweep file: (section, key, values).
+ENTRIES = [
     ("study", "steps", ["5", True, 5.5, 0, -3, 2**64 - 1]),
     ("study", "runs", ["2", False, 0, [1], 1.5]),
     ("study", "seed", [-1, "0", 1.5, True]),
@@ -187,23 +185,16 @@ HOSTILE_ENTRIES = [
     ("disturbance", "value", ["a", math.nan, [1.0]]),
     ("disturbance", "channel", [["x"], ["y", 1], ["x", 0], "unmatched", 3]),
     ("disturbance", "foo", [1]),
+    # Each raised a raw exception naming no key before defect 9 of issue #16 was fixed (a
+    # huge linspace built a list of that many values first).
+    ("study", "steps", [[5]]),
+    ("study", "reference", [{"sine": {"amplitude": 0.1}}, {"sine": 1}, {"sine": {"amplitude": "a", "period": 5}}]),
+    ("grid", "gamma", [{"linspace": ["a", 0.2, 3]}, {"linspace": [0.1, 0.2, 10**11]}]),
+    ("top", "plant_params", [5]),
+    ("top", "controller", [5]),
+    ("top", "disturbance", [5]),
+    ("disturbance", "kind", ["Disturbance"]),
 ]
-DEFECT_9 = [
-    ("study", "steps", [5]),  # TypeError: int() argument must be ... not 'list' (the loader's int(steps))
-    ("study", "reference", {"sine": {"amplitude": 0.1}}),  # KeyError: 'period'
-    ("study", "reference", {"sine": 1}),  # TypeError: 'int' object is not subscriptable
-    ("study", "reference", {"sine": {"amplitude": "a", "period": 5}}),  # ValueError: could not convert string to float
-    ("grid", "gamma", {"linspace": ["a", 0.2, 3]}),  # ValueError: could not convert string to float
-    ("grid", "gamma", {"linspace": [0.1, 0.2, 10**11]}),  # builds 10**11 values (minutes, then MemoryError)
-    ("top", "plant_params", 5),  # TypeError: ... argument after ** must be a mapping, not int
-    ("top", "controller", 5),  # TypeError: smpc_rs.SMPC() argument after ** must be a mapping, not int
-    ("top", "disturbance", 5),  # TypeError: 'int' object is not iterable
-    ("disturbance", "kind", "Disturbance"),  # TypeError: Disturbance() takes no arguments (the base class)
-]
-
-
-DEFECT_9_FIXED = False
-ENTRIES = HOSTILE_ENTRIES + ([(w, k, [v]) for w, k, v in DEFECT_9] if DEFECT_9_FIXED else [])
 
 
 def apply(cfg: dict, where: str, key: str, value) -> dict:
