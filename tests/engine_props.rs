@@ -141,11 +141,11 @@ fn plant() -> impl Strategy<Value = Option<BuiltinPlant>> {
 
 /// The invariants of a run: finite entries before the divergence step, NaN from it on.
 ///
-/// Excluded (defect 11 of issue #16, the `values` helper's): a sliding variable `s` or
-/// `s_bar` that overflows to infinity while the state and the input stay finite (a
+/// One exception, by design (docs/reliability.md, "Kept as is"): a sliding variable `s` or
+/// `s_bar` that overflows to infinity while the state and the applied input stay finite (a
 /// reference sample near `f64::MAX`, the law's infinite input clipped by a bound or a rate
-/// limit) is not flagged; it is allowed here only when a reference sample, a state or an
-/// input of the run is beyond 1e300.
+/// limit) does not stop the run; it is allowed here only when a reference sample, a state
+/// or an input of the run is beyond 1e300.
 fn check(tr: &Trajectory, reference: &[f64]) {
     let valid = tr.divergence.map_or(tr.steps, |(k, _)| k);
     assert!(valid <= tr.steps);

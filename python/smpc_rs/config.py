@@ -148,6 +148,11 @@ def _parameters(callable_: Any) -> list[str]:
     return [p for p in inspect.signature(callable_).parameters if p != "self"]
 
 
+#: The most values a linspace may give: each is a grid point of at least one run (a larger
+#: one would be built in Python before anything could refuse it).
+MAX_GRID_VALUES = 10**6
+
+
 def linspace_as_entered(start: float, stop: float, num: int) -> list[float]:
     """``num`` evenly spaced values from ``start`` to ``stop``, each the double nearest the exact
     ``start + i (stop - start) / (num - 1)`` of the decimals as written, so a grid entered as
@@ -165,7 +170,7 @@ def _grid_values(name: str, spec: Any) -> list:
             raise ParameterError(f"give {allowed}, got {spec!r}", f"grid.{name}", allowed, spec)
         start, stop, num = spec["linspace"]
         start, stop = _args.finite("linspace start", start), _args.finite("linspace stop", stop)
-        return linspace_as_entered(start, stop, _args.integer("linspace num", num, min=1))
+        return linspace_as_entered(start, stop, _args.integer("linspace num", num, min=1, max=MAX_GRID_VALUES))
     if not isinstance(spec, list) or not spec:
         raise ParameterError(f"must be a non-empty list, got {spec!r}", f"grid.{name}", "a non-empty list", spec)
     return spec
