@@ -576,9 +576,14 @@ def sweep_plan(
     plant: Plant,
     controller: Controller,
     grid: Mapping[str, Sequence[Any]],
+    runs: int,
+    steps: int,
     uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
 ) -> SweepPlan:
-    """``sweep``'s grid checked against the plant and the controller."""
+    """``sweep``'s checks before any point runs, in its order: ``runs``, ``steps``, the grid
+    against the plant and the controller, and the memory every point's results will take."""
+    runs = _args.size("runs", runs, min=1)
+    _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     allowed = "a non-empty dict of name -> sequence of values"
     if not _args.mapping("grid", grid, allowed):
         raise _args.out_of_range("grid", allowed, grid)
@@ -617,7 +622,15 @@ def sweep_plan(
             [],
         )
     given = None if uncertainty is None else _args.named("uncertainty", uncertainty, UNCERTAINTY_ALLOWED)
-    return SweepPlan(plant, controller, given, keys, levels, list(itertools.product(*values)))
+    combos = list(itertools.product(*values))
+    # Every point's results are kept: refuse at once what cannot fit (before any point runs).
+    _core.reserve(
+        [
+            ("grid points x runs", min(len(combos) * runs, _args.U64_MAX), _kept_bytes_per_run(plant)),
+            ("runs", runs, _core.study_bytes_per_run(plant._core)),
+        ]
+    )
+    return SweepPlan(plant, controller, given, keys, levels, combos)
 
 
 def sweep(
@@ -642,15 +655,7 @@ def sweep(
     ``runs`` with the same seed, so run ``i`` sees the same disturbance and plant draw
     everywhere. Other keyword arguments go to ``monte_carlo``.
     """
-    runs, steps = _args.size("runs", runs, min=1), _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
-    plan = sweep_plan(plant, controller, grid, uncertainty)
-    # Every point's results are kept: refuse at once what cannot fit (before any point runs).
-    _core.reserve(
-        [
-            ("grid points x runs", min(len(plan.combos) * runs, _args.U64_MAX), _kept_bytes_per_run(plant)),
-            ("runs", runs, _core.study_bytes_per_run(plant._core)),
-        ]
-    )
+    plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty)
     points, results = [], []
     bar = _tqdm(len(plan.combos) * runs) if progress else None
     try:

@@ -154,7 +154,7 @@ def sweep_distributed(
     one raises what ``sweep`` raises, with nothing submitted. ``progress`` shows a tqdm bar
     here, advanced as the chunks' results arrive (in grid order); the tasks show none.
     ``threads`` and the other ``monte_carlo`` arguments go to every task."""
-    plan = sweep_plan(plant, controller, grid, uncertainty)
+    plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty)
     studies = []
     for point, ctrl, unc in plan.studies():
         studies.append((point, ctrl, unc, check_monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs)))

@@ -130,8 +130,9 @@ def test_simulate_agrees_with_the_oracle(case):
 
 def hostile_value(rng, name: str, kwargs: dict, plant) -> object:
     """A hostile value of one argument of simulate, monte_carlo or sweep."""
-    steps = kwargs["steps"] if isinstance(kwargs.get("steps"), int) and 0 < kwargs["steps"] < 100 else 10
-    runs = kwargs["runs"] if isinstance(kwargs.get("runs"), int) and 0 < kwargs["runs"] < 100 else 2
+    # (an int, not a bool: a hostile True is no length)
+    steps = kwargs["steps"] if type(kwargs.get("steps")) is int and 0 < kwargs["steps"] < 100 else 10
+    runs = kwargs["runs"] if type(kwargs.get("runs")) is int and 0 < kwargs["runs"] < 100 else 2
     r, m = plant.r, plant.eta_dim
     params = sorted(plant.params)
     choices = {
