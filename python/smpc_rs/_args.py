@@ -33,6 +33,7 @@ __all__ = [
     "I64_MAX",
     "U64_MAX",
     "controller",
+    "flag",
     "function",
     "indices",
     "integer",
@@ -104,6 +105,13 @@ def real(name: str, value: Any) -> float:
         return float(value)
     except OverflowError:  # an int beyond the float range
         raise out_of_range(name, _FLOAT_RANGE, value) from None
+
+
+def flag(name: str, value: Any) -> bool:
+    """``value`` as a ``bool``: ``True`` or ``False`` (a numpy bool too), nothing else."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise wrong_type(name, "True or False", value)
 
 
 def finite(name: str, value: Any) -> float:

@@ -278,7 +278,7 @@ def monte_carlo(
     )
     bar = None
     callback: Optional[Callable[[int], None]] = None
-    if progress:
+    if _args.flag("progress", progress):
         bar = _tqdm(args["runs"])
 
         def callback(done: int) -> None:
@@ -657,7 +657,7 @@ def sweep(
     """
     plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty)
     points, results = [], []
-    bar = _tqdm(len(plan.combos) * runs) if progress else None
+    bar = _tqdm(len(plan.combos) * runs) if _args.flag("progress", progress) else None
     try:
         for point, ctrl, unc in plan.studies():
             results.append(monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs))

@@ -126,7 +126,7 @@ def monte_carlo_distributed(
     checked = check_monte_carlo(plant, controller, steps, runs, **kwargs)
     chunk_runs = _chunk_runs(chunk_runs, checked["runs"], 1)
     executor = _executor(executor)
-    bar = _tqdm(checked["runs"]) if progress else None
+    bar = _tqdm(checked["runs"]) if _args.flag("progress", progress) else None
     try:
         return _gather(_submit(executor, plant, controller, steps, checked, chunk_runs, kwargs), bar)
     finally:
@@ -160,7 +160,7 @@ def sweep_distributed(
         studies.append((point, ctrl, unc, check_monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs)))
     chunk_runs = _chunk_runs(chunk_runs, studies[0][3]["runs"], len(studies))
     executor = _executor(executor)
-    bar = _tqdm(len(studies) * studies[0][3]["runs"]) if progress else None
+    bar = _tqdm(len(studies) * studies[0][3]["runs"]) if _args.flag("progress", progress) else None
     try:
         submitted = [
             _submit(executor, plant, ctrl, steps, checked, chunk_runs, {**kwargs, "uncertainty": unc})

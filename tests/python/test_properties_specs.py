@@ -58,8 +58,7 @@ def process_case(rng, hostile: bool):
     kind = pick(rng, sorted(FIELDS))
     args = FIELDS[kind](rng)
     given_ = {
-        k: (in_layout(rng, v) if k == "values" else (v if v is None else number_as(rng, v)))
-        for k, v in args.items()
+        k: (in_layout(rng, v) if k == "values" else (v if v is None else number_as(rng, v))) for k, v in args.items()
     }
     bad = set()
     if hostile:
@@ -75,7 +74,6 @@ def process_case(rng, hostile: bool):
     else:
         given_["channel"] = pick(rng, CHANNELS)
     return kind, given_, bad
-
 
 
 def overflows(kind: str, args: dict, steps: int) -> bool:

@@ -4,11 +4,13 @@ any real numeric dtype, layout or byte order are converted, not refused."""
 
 import math
 import pickle
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
 import smpc_rs as sr
+from smpc_rs.distributed import monte_carlo_distributed
 
 SHIP = sr.models.ShipCourse()
 CTRL = sr.SMPC(lam=[-0.5])
@@ -134,6 +136,18 @@ WRONG_TYPES = [
         lambda: CTRL.bind(SHIP).set_state({"k": True, "memory": [], "last": []}),
         'state["k"]',
         'state["k"] must be an integer, got bool',
+    ),
+    # progress is a flag (a string was taken as true and drew a bar)
+    (lambda: sr.monte_carlo(SHIP, CTRL, 5, 2, progress="yes"), "progress", "progress must be True or False, got str"),
+    (
+        lambda: sr.sweep(SHIP, CTRL, {"gamma": [0.5]}, 2, 5, progress=1),
+        "progress",
+        "progress must be True or False, got int",
+    ),
+    (
+        lambda: monte_carlo_distributed(ThreadPoolExecutor(1), SHIP, CTRL, 5, 2, progress="no"),
+        "progress",
+        "progress must be True or False, got str",
     ),
 ]
 
