@@ -127,10 +127,11 @@ macro_rules! python_controllers {
                 /// Roots of `H(z)` of the sliding surface, eq. (3), as `(re, im)` pairs
                 /// (all inside the unit circle): the eigenvalues of its companion matrix,
                 /// `O(len(lam)^3)` work, milliseconds up to `len(lam) = 64` and seconds
-                /// at the longest `lam` (1024). Computed without the GIL, so other Python
-                /// threads run meanwhile; Ctrl-C is answered when it returns.
+                /// at the longest `lam` (1024). Computed on a thread of its own without the
+                /// GIL, so other Python threads run meanwhile and Ctrl-C is answered at once.
                 fn surface_roots(&self, py: Python<'_>) -> PyResult<Vec<(f64, f64)>> {
-                    let roots = py.detach(|| self.inner.surface().roots())?;
+                    let surface = self.inner.surface().clone();
+                    let roots = super::signals::interruptible(py, move || surface.roots())??;
                     Ok(roots.iter().map(|z| (z.re, z.im)).collect())
                 }
 

@@ -56,3 +56,33 @@ impl SignalCheck {
         self.raised.lock().ok().and_then(|mut e| e.take())
     }
 }
+
+/// Runs `work`, which cannot stop midway, on a thread of its own while the calling
+/// thread, GIL released, lets Python run its signal handlers every [`CHECK_INTERVAL`]:
+/// a `KeyboardInterrupt` is raised at once, and the work finishes on its thread with its
+/// result discarded. For a single long computation (`surface_roots()` at high degree);
+/// loops over steps ask a [`SignalCheck`] instead.
+pub(super) fn interruptible<T: Send + 'static>(
+    py: Python<'_>,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> PyResult<T> {
+    let (tx, mut rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        // The receiver is gone if the call was interrupted: nothing to deliver.
+        let _ = tx.send(work());
+    });
+    loop {
+        // (a `&mut` moves into the closure: a receiver may be sent, not shared)
+        let waiting = &mut rx;
+        match py.detach(move || waiting.recv_timeout(CHECK_INTERVAL)) {
+            Ok(out) => return Ok(out),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => py.check_signals()?,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(crate::Error::Internal(
+                    "the computing thread stopped without a result".into(),
+                )
+                .into())
+            }
+        }
+    }
+}

@@ -54,6 +54,8 @@ CALLS = {
     "sweep": 'sr.sweep(ship, paper, {"gamma": [0.0, 0.5]}, 2, sr._core.MAX_STEPS)',
     # one step of 8000 lanes of the horizon law (cold plans: seconds)
     "BatchLaw.step": "horizon.bind(ship, batch=8000).step(np.zeros((8000, 2)), reference=0.2)",
+    # the roots of z^1024 + 0.5 (the QR iteration stalls, the fallback runs: seconds)
+    "surface_roots": "sr.SMPC(lam=[0.5] + [0.0] * 1023).surface_roots()",
 }
 
 
