@@ -111,39 +111,36 @@ pub(super) fn step_loop<
     let mut live = live_mask(lanes.alive);
     let mut metrics = A::new(sc.transient, sc.hf_cutoff);
 
-    // In chunks, the interrupt asked between them (never inside a step).
-    let chunk = interrupt::chunk(L);
-    'steps: for start in (0..steps).step_by(chunk) {
-        if start > 0 && cx.stop_now.requested() {
+    for k in 0..steps {
+        // Between chunks of steps (a power of two: one test per step), never inside one.
+        if k % interrupt::chunk(L) == 0 && k > 0 && cx.stop_now.requested() {
             return None;
         }
-        for k in start..steps.min(start + chunk) {
-            if cx.state_first {
-                cx.check_state(k, &xi, &eta, &mut live, &mut lanes);
-            }
-            cx.measure(k, &xi, &mut measured, &mut xi_tilde);
-            let step = cx.control(k, &mut memory, &measured, &eta, &xi_tilde);
-            cx.check(k, &step, &xi, &eta, &mut live, &mut lanes);
-            let matched = cx.disturb(k, &mut dist, &mut chain_add, &mut eta_add);
-            // Record: the trajectories' rows, and the step into the metrics (lane-wise; a
-            // stopped lane's values are discarded at the end).
-            let yd = sc.reference.at(k);
-            if recording {
-                record(k, yd, &step, matched, &xi, &eta, lanes.alive, recorders);
-            }
-            metrics.update(k, xi[0] - yd, step.s, step.u, &eta);
-            cx.advance(
-                step.u,
-                matched,
-                &mut xi,
-                &mut eta,
-                &mut eta_next,
-                &chain_add,
-                &eta_add,
-            );
-            if !recording && live.iter().all(|&m| m == 0) {
-                break 'steps;
-            }
+        if cx.state_first {
+            cx.check_state(k, &xi, &eta, &mut live, &mut lanes);
+        }
+        cx.measure(k, &xi, &mut measured, &mut xi_tilde);
+        let step = cx.control(k, &mut memory, &measured, &eta, &xi_tilde);
+        cx.check(k, &step, &xi, &eta, &mut live, &mut lanes);
+        let matched = cx.disturb(k, &mut dist, &mut chain_add, &mut eta_add);
+        // Record: the trajectories' rows, and the step into the metrics (lane-wise; a
+        // stopped lane's values are discarded at the end).
+        let yd = sc.reference.at(k);
+        if recording {
+            record(k, yd, &step, matched, &xi, &eta, lanes.alive, recorders);
+        }
+        metrics.update(k, xi[0] - yd, step.s, step.u, &eta);
+        cx.advance(
+            step.u,
+            matched,
+            &mut xi,
+            &mut eta,
+            &mut eta_next,
+            &chain_add,
+            &eta_add,
+        );
+        if !recording && live.iter().all(|&m| m == 0) {
+            break;
         }
     }
     Some(metrics.finish(steps))
