@@ -270,6 +270,18 @@ impl BuiltinController {
     pub fn describe(&self) -> String {
         describe(self.kind(), &self.params())
     }
+
+    /// [`crate::simulate`] of the law these parameters select (an `Smpc` with rate limits
+    /// runs as [`SmpcRate`], with `horizon > 1` as [`SmpcHorizon`]), as Python's
+    /// `simulate` runs it: the entry for Rust code that holds any controller.
+    pub fn simulate(
+        &self,
+        plant: &crate::plant::BuiltinPlant,
+        model: &crate::plant::BuiltinPlant,
+        cfg: &crate::sim::RunConfig,
+    ) -> crate::error::Result<crate::engine::Trajectory> {
+        with_controller!(self, c => crate::sim::simulate(plant, model, c, cfg))
+    }
 }
 
 /// `kind(name=value, ...)` for a parameter list.
@@ -387,6 +399,58 @@ mod tests {
                 BuiltinLaw::ReachingLaw(_) => "ReachingLaw",
             };
             assert_eq!(bound, want);
+        }
+    }
+
+    /// `BuiltinController::simulate` runs the selected law: the same bits as that law's
+    /// type through `simulate`.
+    #[test]
+    fn builtin_simulate_runs_the_selected_law() {
+        use crate::sim::{simulate, RunConfig};
+        let ship = crate::plant::BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+        let cfg = RunConfig {
+            steps: 60,
+            reference: crate::scenario::Signal::Constant(0.2),
+            disturbance: crate::scenario::Signal::Constant(0.05),
+            x0: &[0.0, 0.0],
+            eta0: None,
+            threshold: f64::INFINITY,
+        };
+        let with = |du_max: Option<f64>, horizon: i64| {
+            Smpc::new(SmpcConfig {
+                lam: vec![-0.9],
+                u_min: Some(-0.6),
+                u_max: Some(0.6),
+                du_max,
+                horizon,
+                ..smpc().params().clone()
+            })
+            .unwrap()
+        };
+        let paper = with(None, 1);
+        let rate = with(Some(0.04), 1);
+        let horizon = with(Some(0.04), 10);
+        let want = [
+            simulate(&ship, &ship, &paper, &cfg).unwrap().u,
+            simulate(&ship, &ship, &SmpcRate::selected_by(&rate).unwrap(), &cfg)
+                .unwrap()
+                .u,
+            simulate(
+                &ship,
+                &ship,
+                &SmpcHorizon::selected_by(&horizon).unwrap(),
+                &cfg,
+            )
+            .unwrap()
+            .u,
+        ];
+        for (c, want) in [paper, rate, horizon].into_iter().zip(want) {
+            let got = BuiltinController::from(c)
+                .simulate(&ship, &ship, &cfg)
+                .unwrap()
+                .u;
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want));
         }
     }
 

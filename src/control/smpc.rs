@@ -245,12 +245,13 @@ impl Controller for Smpc {
     ///
     /// When the parameters select another law (rate limits, a rate weight, a horizon
     /// `N > 1`): that law runs as its own controller (`SelectedLaw::selected_by(&smpc)`
-    /// gives it; Python and the registry's dispatch do this).
+    /// gives it; Python, the registry's dispatch and `BuiltinController::simulate` do this).
     fn memory<V: Real>(&self) -> SmpcMemory<V> {
         assert!(
             self.horizon() == 1 && !self.uses_rate(),
             "Smpc runs the paper's law; with rate limits, a rate weight or horizon > 1 run \
-             SmpcRate::selected_by(&smpc) or SmpcHorizon::selected_by(&smpc)"
+             SmpcRate::selected_by(&smpc) or SmpcHorizon::selected_by(&smpc), or \
+             BuiltinController::from(smpc).simulate(..), which selects it"
         );
         SmpcMemory {
             s_m: None,
