@@ -3,7 +3,7 @@
 //! and divergence threshold, with its validation against the plant.
 
 use crate::control::Controller;
-use crate::disturbance::Disturbance;
+use crate::disturbance::{Channel, Disturbance, Process};
 use crate::error::{all_finite, finite, Error, Result};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::uncertainty::Uncertainty;
@@ -145,6 +145,9 @@ impl Scenario<'_> {
         self.reference
             .validate("reference", self.steps + r, "y_d(0) .. y_d(steps + r - 1)")?;
         self.disturbance.validate(self.steps, r, m)?;
+        if let BuiltinPlant::StateSpace(p) = plant {
+            state_space_disturbance(p.equations().uses_d, &self.disturbance)?;
+        }
         if !(self.measurement_noise.is_finite() && self.measurement_noise >= 0.0) {
             return Err(Error::out_of_range(
                 "measurement_noise",
@@ -205,6 +208,33 @@ impl Scenario<'_> {
         }
         Ok(())
     }
+}
+
+/// A state-space plant takes `d(k)` where its equations read `d`: no unmatched channels,
+/// and no disturbance other than zero if its equations do not read `d` at all.
+fn state_space_disturbance(uses_d: bool, disturbance: &Disturbance) -> Result<()> {
+    for term in &disturbance.terms {
+        if term.channel != Channel::Matched {
+            return Err(Error::Mismatch(
+                "disturbance channels other than the matched one are for normal-form plants: \
+                 a StateSpace plant takes d(k) where its equations write d"
+                    .to_owned(),
+            ));
+        }
+        let zero = match &term.process {
+            Process::Constant(v) => *v == 0.0,
+            Process::Sequence(values) => values.iter().all(|v| *v == 0.0),
+            _ => false,
+        };
+        if !uses_d && !zero {
+            return Err(Error::Mismatch(
+                "disturbance: the StateSpace plant's equations do not read d, so a disturbance \
+                 would have no effect; write d where it enters the equations (rhs or update)"
+                    .to_owned(),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Checks that a controller built for relative degree `controller_r` fits `what` (the

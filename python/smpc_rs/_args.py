@@ -302,3 +302,6 @@ def plant_and_controller(plant_: Any, controller_: Any, model: Any = None) -> No
     plant("plant", plant_)
     plant("model", model, optional=True)
     controller(controller_)
+    from .statespace import refuse_unsupported  # imported here: statespace uses these checks
+
+    refuse_unsupported(plant_, controller_, model)

@@ -22,6 +22,7 @@ from ._simulate import Controller, SimulationResult, run_description
 from .disturbance import as_disturbance
 from .exceptions import ParameterError
 from .models import Plant, PythonPlant
+from .statespace import StateSpace, engine_state
 from .uncertainty import Uncertainty, as_uncertainty
 
 __all__ = ["MonteCarloResult", "Summary", "SweepResult", "monte_carlo", "sweep", "METRICS", "PARAM_PREFIX"]
@@ -338,10 +339,15 @@ def monte_carlo_arguments(
     if any(isinstance(p, PythonPlant) for p in (plant, model)):
         threads = 1  # every call into a PythonPlant holds the GIL
     reference = _args.signal("reference", reference)
-    x0_list = [0.0] * plant.r if x0 is None else _args.vector("x0", x0).tolist()
-    eta0_list = [0.0] * plant.eta_dim if eta0 is None else _args.vector("eta0", eta0).tolist()
-    x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
-    eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)
+    x0_list, eta0_list = engine_state(plant, x0, eta0)
+    if isinstance(plant, StateSpace):
+        # The spread is of the state x(0), the engine's eta(0) (xi(0) follows from it).
+        if eta0_spread is not None:
+            raise _args.out_of_range("eta0_spread", "None for a StateSpace plant (spread x0 instead)", eta0_spread)
+        x0_half_widths, eta0_half_widths = [], _spread("x0_spread", x0_spread, plant.n)
+    else:
+        x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
+        eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)
     measurement_noise = _args.real("measurement_noise", measurement_noise)
     divergence_threshold = _args.real("divergence_threshold", divergence_threshold)
     hf_cutoff = _args.real("hf_cutoff", hf_cutoff)

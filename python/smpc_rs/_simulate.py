@@ -10,6 +10,7 @@ import numpy as np
 
 from . import _args, _core
 from .models import Plant
+from .statespace import StateSpace, engine_state
 
 __all__ = ["SimulationResult", "simulate"]
 
@@ -41,18 +42,30 @@ class SimulationResult:
     d: np.ndarray
     """Physical disturbance ``d(k)`` applied, shape ``(steps,)``."""
     x: np.ndarray
-    """State ``xi(k)``, shape ``(steps, r)``."""
+    """State ``xi(k)``, shape ``(steps, r)`` (for a ``StateSpace`` plant its normal-form
+    coordinates ``xi(x(k))``)."""
     eta: np.ndarray
-    """Internal state ``eta(k)``, shape ``(steps, eta_dim)``."""
+    """Internal state ``eta(k)``, shape ``(steps, eta_dim)`` (for a ``StateSpace`` plant its
+    state ``x(k)``, also ``state``)."""
     diverged: bool
     diverged_at: Optional[int]
     diverged_reason: Optional[str]
+    state_names: Optional[tuple[str, ...]] = None
+    """A ``StateSpace`` plant's state names (``None`` for a normal-form plant)."""
     ts: Optional[float] = None
-    """Sampling period [s]: the plant's parameter ``ts`` if it has one (time axes in seconds)."""
+    """Sampling period [s]: the plant's ``ts`` if it has one (time axes in seconds)."""
     u_min: Optional[float] = None
     """The controller's lower input bound, if any."""
     u_max: Optional[float] = None
     """The controller's upper input bound, if any."""
+
+    @property
+    def state(self) -> np.ndarray:
+        """The plant's state as its model writes it, shape ``(steps, n)``: a ``StateSpace``
+        plant's ``x(k)`` (columns in the order of ``state_names``), else ``[xi, eta]``."""
+        if self.state_names is not None:
+            return self.eta
+        return np.hstack([self.x, self.eta])
 
     @property
     def steps(self) -> int:
@@ -165,8 +178,9 @@ def simulate(
     steps : number of steps ``k = 0 .. steps - 1`` (``>= 1``).
     reference : ``y_d``: a float (constant) or a 1-D array of length ``>= steps + r``
         holding ``y_d(0) .. y_d(steps + r - 1)`` (the law needs ``y_d(k + r)``).
-    x0 : ``xi(0) = [y(0) .. y(r-1)]``; default zeros.
-    eta0 : ``eta(0)``; default zeros.
+    x0 : ``xi(0) = [y(0) .. y(r-1)]``; default zeros. For a ``StateSpace`` plant its state
+        ``x(0)`` (the law starts from ``xi(x(0))``).
+    eta0 : ``eta(0)``; default zeros (not for a ``StateSpace`` plant).
     disturbance : the physical ``d(k)``: a float or a 1-D array of length ``>= steps``.
     model : the plant the controller believes (its ``f`` and ``g``); default ``plant``.
     divergence_threshold : stop when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it (default: only
@@ -174,8 +188,7 @@ def simulate(
     """
     _args.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
-    x0_arr = np.zeros(plant.r) if x0 is None else _args.vector("x0", x0)
-    eta0_arr = None if eta0 is None else _args.vector("eta0", eta0)
+    x0_arr, eta0_arr = engine_state(plant, x0, eta0)
     out = _core.simulate(
         plant._core,
         controller,
@@ -190,10 +203,12 @@ def simulate(
     return SimulationResult(**out, **run_description(plant, controller))  # type: ignore[arg-type]
 
 
-def run_description(plant: Plant, controller: Controller) -> dict[str, Optional[float]]:
-    """The ``ts``, ``u_min``, ``u_max`` a result carries for its pictures."""
-    ts = plant.params.get("ts")
+def run_description(plant: Plant, controller: Controller) -> dict[str, Any]:
+    """The ``ts``, ``u_min``, ``u_max`` a result carries for its pictures, and a
+    ``StateSpace`` plant's state names."""
+    ts = plant.ts if isinstance(plant, StateSpace) else plant.params.get("ts")
     return {
+        "state_names": plant.states if isinstance(plant, StateSpace) else None,
         "ts": None if ts is None else float(ts),
         "u_min": getattr(controller, "u_min", None),
         "u_max": getattr(controller, "u_max", None),

@@ -7,99 +7,23 @@ studies can perturb them (``plant.with_params(K=0.07)``).
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping, Sequence
-from typing import Any, Callable, ClassVar, Optional, Union
+from typing import Callable, Optional, Union
 
 from . import _args, _core
-from .exceptions import ArgumentTypeError
+from ._plant import Plant, _params
+from .statespace import StateSpace
 
-__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase", "Expression", "PythonPlant"]
-
-
-def _params(owner: str, params: Any) -> dict[str, float]:
-    """Parameter values by name (a mapping or ``(name, value)`` pairs), each a real number."""
-    named = _args.named(f"{owner}.params", params, "a dict of parameter name (str) -> real number")
-    return {name: _args.real(f"{owner}.{name}", v) for name, v in named.items()}
-
-
-class Plant:
-    """A discrete-time SISO plant in normal form (1):
-
-    ``x_i(k+1) = x_{i+1}(k)`` for ``i < r``,
-    ``x_r(k+1) = f(xi, eta) + g(xi, eta) u(k) + disturbance_gain * d(k)``,
-    ``eta(k+1) = p(xi, eta)``, ``y = x_1``.
-    """
-
-    _kind: ClassVar[str]
-
-    def __init__(self, **params: float) -> None:
-        self._core = _core.Plant(self._kind, _params(self._kind, params))
-
-    @property
-    def r(self) -> int:
-        """Relative degree (length of ``xi``)."""
-        return self._core.r
-
-    @property
-    def eta_dim(self) -> int:
-        """Dimension ``n - r`` of the internal state ``eta``."""
-        return self._core.eta_dim
-
-    @property
-    def params(self) -> dict[str, float]:
-        """Parameters by name, in declaration order (a copy)."""
-        return self._core.params
-
-    @property
-    def disturbance_gain(self) -> float:
-        """Gain with which the physical disturbance ``d(k)`` enters ``x_r(k+1)``."""
-        return self._core.disturbance_gain
-
-    def with_params(self, **changes: float) -> Plant:
-        """A new plant of the same kind with the named parameters changed."""
-        unknown = sorted(set(changes) - set(self.params))
-        if unknown:
-            known = ", ".join(self.params)
-            raise ArgumentTypeError(
-                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are {known}",
-                unknown[0],
-                f"a parameter of {self._kind} ({known})",
-                changes[unknown[0]],
-            )
-        new = copy.copy(self)
-        new._core = self._core.with_params(_params(self._kind, changes))
-        return new
-
-    def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
-        """``(f, g)`` of the ``x_r`` equation at ``(xi, eta)``."""
-        return self._core.drift_gain(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
-
-    def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
-        """``p(xi, eta)``: the next internal state."""
-        return self._core.internal(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
-        return f"{self._kind}({args})"
-
-    def _identity(self) -> tuple:
-        return (self._kind, tuple(self._core.sources), tuple(self.params.items()))
-
-    def _init_args(self) -> dict:
-        """The constructor's arguments (built-in models: their parameters)."""
-        return self.params
-
-    def __reduce__(self) -> tuple:
-        from ._pickle import rebuild
-
-        return (rebuild, (type(self), self._init_args()))
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Plant) and self._identity() == other._identity()
-
-    def __hash__(self) -> int:
-        return hash(self._identity())
+__all__ = [
+    "Plant",
+    "ShipCourse",
+    "Manipulator",
+    "InternalBenchmark",
+    "NonMinimumPhase",
+    "Expression",
+    "PythonPlant",
+    "StateSpace",
+]
 
 
 class ShipCourse(Plant):

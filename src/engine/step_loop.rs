@@ -72,6 +72,11 @@ pub(super) fn step_loop<
         .any(|t| t.channel != Channel::Matched);
     let mut dist = DisturbanceLanes::new(&sc.disturbance, &rng, runs);
     let mut memory = study.controller.memory::<Lanes<L>>();
+    // A plant in its own coordinates starts from its state (`eta`): `xi = xi(x(0))`.
+    let own = P::MAY_ADVANCE_ITSELF && plant.advances_itself();
+    if own {
+        plant.coordinates(&eta, &mut xi);
+    }
 
     // The initial state is checked here; the loop checks what each step changes.
     for l in 0..L {
@@ -102,7 +107,8 @@ pub(super) fn step_loop<
         d_gain,
         limit,
         unmatched,
-        fresh: if unmatched { 0 } else { r - 1 },
+        own,
+        fresh: if unmatched || own { 0 } else { r - 1 },
         gain_constant: model.gain_is_constant(),
         state_first: model.evaluates_per_run(),
         stop_now,
@@ -161,6 +167,8 @@ struct Ctx<'a, C, P, M, const L: usize> {
     limit: f64,
     /// Some disturbance term enters outside the input channel.
     unmatched: bool,
+    /// The plant advances itself in its own coordinates ([`Plant::advances_itself`]).
+    own: bool,
     /// The first component of `xi` a step changes (the others were shifted, so tested).
     fresh: usize,
     /// The model's gain does not depend on the state (so it is tested once, at `k = 0`).
@@ -348,7 +356,8 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
 
     /// Advance: the plant, eq. (1): shift the output chain,
     /// `x_r(k+1) = f + g u(k) + d_gain d(k)`, step the internal dynamics, and add the
-    /// unmatched disturbance.
+    /// unmatched disturbance. A plant in its own coordinates moves its state `eta = x`
+    /// and `xi = xi(x)` itself, with `d(k)` where its equations read it.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn advance<E: Buf<L>>(
@@ -361,6 +370,10 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
         chain_add: &[Lanes<L>],
         eta_add: &[Lanes<L>],
     ) {
+        if P::MAY_ADVANCE_ITSELF && self.own {
+            self.plant.advance(xi, eta, eta_next, u, matched);
+            return;
+        }
         let (r, m) = (xi.len(), eta.len());
         let (f, g) = self.plant.drift_gain(xi, eta);
         self.plant.internal(xi, eta, eta_next);

@@ -13,6 +13,7 @@ mod internal_benchmark;
 mod manipulator;
 mod non_minimum_phase;
 mod ship;
+mod state_space;
 
 pub use callback::{CallbackPlant, PlantCallbacks, MAX_CALLBACK_DIM};
 pub use expression::ExpressionPlant;
@@ -20,6 +21,7 @@ pub use internal_benchmark::InternalBenchmark;
 pub use manipulator::Manipulator;
 pub use non_minimum_phase::NonMinimumPhase;
 pub use ship::ShipCourse;
+pub use state_space::{Integration, StateSpaceEquations, StateSpacePlant, MAX_LETS, MAX_STATES};
 
 use crate::error::{Error, Result};
 use crate::lanes::Real;
@@ -55,6 +57,27 @@ pub trait Plant<V: Real = f64> {
     /// (the other lanes' values are NaN); the others ignore it.
     fn set_live(&self, live: &[bool]) {
         let _ = live;
+    }
+    /// `false` for every plant type that never [`advances_itself`](Plant::advances_itself),
+    /// so that the engine's test of it vanishes at compile time for those.
+    const MAY_ADVANCE_ITSELF: bool = false;
+    /// `true` for a plant in its own coordinates ([`StateSpacePlant`]): the engine's `eta`
+    /// is then the plant's state `x`, `xi` its normal-form coordinates `xi(x)`
+    /// ([`Plant::coordinates`]), and [`Plant::advance`] moves both over a sample in place
+    /// of the normal form's shift.
+    fn advances_itself(&self) -> bool {
+        false
+    }
+    /// The normal-form coordinates `xi(x)` of a plant that
+    /// [`advances_itself`](Plant::advances_itself), written into `xi`; others leave `xi` as it is.
+    fn coordinates(&self, x: &[V], xi: &mut [V]) {
+        let _ = (x, xi);
+    }
+    /// One sample of a plant that [`advances_itself`](Plant::advances_itself): `x` becomes
+    /// `x(k+1)` under `u(k)` and `d(k)`, `xi` becomes `xi(x(k+1))`; `scratch` has the
+    /// state's length. Never called for other plants (the engine shifts their chain).
+    fn advance(&self, xi: &mut [V], x: &mut [V], scratch: &mut [V], u: V, d: V) {
+        let _ = (xi, x, scratch, u, d);
     }
 }
 
@@ -194,6 +217,8 @@ macro_rules! builtin_plants {
             Expression(ExpressionPlant<V>),
             /// A plant given by host-language callbacks (kind `"PythonPlant"`).
             Callback(CallbackPlant<V>),
+            /// A plant given by state-space equations (kind `"StateSpace"`).
+            StateSpace(StateSpacePlant<V>),
         }
 
         /// Dispatches a method call to the wrapped model.
@@ -203,6 +228,7 @@ macro_rules! builtin_plants {
                     $(BuiltinPlant::$model($m) => $e,)+
                     BuiltinPlant::Expression($m) => $e,
                     BuiltinPlant::Callback($m) => $e,
+                    BuiltinPlant::StateSpace($m) => $e,
                 }
             };
         }
@@ -231,6 +257,7 @@ macro_rules! builtin_plants {
                     $(BuiltinPlant::$model(_) => $model::KIND,)+
                     BuiltinPlant::Expression(_) => "Expression",
                     BuiltinPlant::Callback(_) => "PythonPlant",
+                    BuiltinPlant::StateSpace(_) => "StateSpace",
                 }
             }
 
@@ -240,6 +267,7 @@ macro_rules! builtin_plants {
                     $(BuiltinPlant::$model(_) => $model::NAMES.to_vec(),)+
                     BuiltinPlant::Expression(p) => p.param_names(),
                     BuiltinPlant::Callback(p) => p.param_names(),
+                    BuiltinPlant::StateSpace(p) => p.param_names(),
                 }
             }
 
@@ -249,6 +277,7 @@ macro_rules! builtin_plants {
                     $(BuiltinPlant::$model(p) => p.values(),)+
                     BuiltinPlant::Expression(p) => p.param_values(),
                     BuiltinPlant::Callback(p) => p.param_values(),
+                    BuiltinPlant::StateSpace(p) => p.param_values(),
                 }
             }
 
@@ -262,6 +291,7 @@ macro_rules! builtin_plants {
                     $(BuiltinPlant::$model(p) => BuiltinPlant::$model(p.map_values(value)),)+
                     BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.map_values(value)),
                     BuiltinPlant::Callback(p) => BuiltinPlant::Callback(p.map_values(value)),
+                    BuiltinPlant::StateSpace(p) => BuiltinPlant::StateSpace(p.map_values(value)),
                 }
             }
 
@@ -275,6 +305,7 @@ macro_rules! builtin_plants {
                     })+
                     BuiltinPlant::Expression(p) => p.validate_values(values),
                     BuiltinPlant::Callback(p) => p.validate_values(values),
+                    BuiltinPlant::StateSpace(p) => p.validate_values(values),
                 }
             }
 
@@ -284,6 +315,7 @@ macro_rules! builtin_plants {
                     $(BuiltinPlant::$model(p) => BuiltinPlant::$model(p.with_params(changes)?),)+
                     BuiltinPlant::Expression(p) => BuiltinPlant::Expression(p.with_params(changes)?),
                     BuiltinPlant::Callback(p) => BuiltinPlant::Callback(p.with_params(changes)?),
+                    BuiltinPlant::StateSpace(p) => BuiltinPlant::StateSpace(p.with_params(changes)?),
                 })
             }
         }
@@ -319,6 +351,22 @@ impl<V: Real> Plant<V> for BuiltinPlant<V> {
     }
     fn set_live(&self, live: &[bool]) {
         dispatch!(self, p => Plant::<V>::set_live(p, live))
+    }
+    const MAY_ADVANCE_ITSELF: bool = true;
+    fn advances_itself(&self) -> bool {
+        matches!(self, BuiltinPlant::StateSpace(_))
+    }
+    #[inline(always)]
+    fn coordinates(&self, x: &[V], xi: &mut [V]) {
+        if let BuiltinPlant::StateSpace(p) = self {
+            p.coordinates(x, xi);
+        }
+    }
+    #[inline(always)]
+    fn advance(&self, xi: &mut [V], x: &mut [V], scratch: &mut [V], u: V, d: V) {
+        if let BuiltinPlant::StateSpace(p) = self {
+            p.advance(xi, x, scratch, u, d);
+        }
     }
 }
 

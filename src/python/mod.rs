@@ -36,6 +36,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
+    m.add_function(wrap_pyfunction!(plant::check_expression, m)?)?;
     m.add_function(wrap_pyfunction!(memory::reserve_py, m)?)?;
     m.add_function(wrap_pyfunction!(memory::study_bytes_per_run_py, m)?)?;
     m.add("MAX_STEPS", crate::scenario::MAX_STEPS)?;

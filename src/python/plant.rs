@@ -9,7 +9,11 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::callbacks::{PyCallables, PyCallbacks};
-use crate::plant::{BuiltinPlant, CallbackPlant, ExpressionPlant, Plant};
+use crate::expr::{Program, Scope};
+use crate::plant::{
+    BuiltinPlant, CallbackPlant, ExpressionPlant, Integration, Plant, StateSpaceEquations,
+    StateSpacePlant,
+};
 
 /// A built-in plant in normal form (1), by kind name and parameters.
 #[pyclass(name = "Plant", module = "smpc_rs._core", frozen)]
@@ -148,6 +152,65 @@ impl PyPlant {
         })
     }
 
+    /// A plant from state-space equations over numbered slots, with its derived normal
+    /// form (see `smpc_rs.models.StateSpace`, which translates the user's names).
+    #[staticmethod]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (states, lets, dynamics, coordinates, f, g, dgain, method, ts, substeps, uses_d, params))]
+    fn state_space(
+        states: Vec<String>,
+        lets: Vec<String>,
+        dynamics: Vec<String>,
+        coordinates: Vec<String>,
+        f: String,
+        g: String,
+        dgain: String,
+        method: &str,
+        ts: f64,
+        substeps: usize,
+        uses_d: bool,
+        params: Vec<(String, f64)>,
+    ) -> PyResult<Self> {
+        let integration = match method {
+            "discrete" => Integration::Discrete,
+            "euler" => Integration::Euler { ts, substeps },
+            "rk4" => Integration::Rk4 { ts, substeps },
+            other => {
+                return Err(crate::Error::Invalid {
+                    name: "StateSpace.method".to_owned(),
+                    allowed: "\"rk4\" or \"euler\"".to_owned(),
+                    got: crate::error::quoted(other),
+                }
+                .into())
+            }
+        };
+        let equations = StateSpaceEquations {
+            states,
+            lets,
+            dynamics,
+            coordinates,
+            f,
+            g,
+            dgain,
+            integration,
+            uses_d,
+        };
+        Ok(PyPlant {
+            inner: BuiltinPlant::StateSpace(StateSpacePlant::new(equations, params)?),
+            callbacks: None,
+        })
+    }
+
+    /// `xi(x)`: the normal-form coordinates of a state-space plant's state `x`.
+    fn xi_from_state(&self, x: Vec<f64>) -> PyResult<Vec<f64>> {
+        Ok(self.as_state_space()?.xi_from_state(&x)?)
+    }
+
+    /// `F(x, u, d)` of a state-space plant (`dx/dt`, or `x(k+1)` for a discrete one).
+    fn dynamics(&self, x: Vec<f64>, u: f64, d: f64) -> PyResult<Vec<f64>> {
+        Ok(self.as_state_space()?.dynamics_at(&x, u, d)?)
+    }
+
     #[getter]
     fn kind(&self) -> &'static str {
         self.inner.kind()
@@ -215,6 +278,32 @@ impl PyPlant {
         plant.take_error()?;
         Ok(out)
     }
+}
+
+impl PyPlant {
+    fn as_state_space(&self) -> PyResult<&StateSpacePlant> {
+        match &self.inner {
+            BuiltinPlant::StateSpace(p) => Ok(p),
+            other => Err(crate::Error::Mismatch(format!(
+                "{} is not a StateSpace plant (its state is already in normal form)",
+                other.kind()
+            ))
+            .into()),
+        }
+    }
+}
+
+/// Checks an expression over the given names (every name a value), so that a user's
+/// equation is reported with its own text and position before it is translated.
+#[pyfunction]
+pub(super) fn check_expression(name: &str, source: &str, names: Vec<String>) -> PyResult<()> {
+    let scope = Scope {
+        r: 0,
+        eta_dim: 0,
+        params: &names,
+    };
+    Program::compile(name, source, &scope)?;
+    Ok(())
 }
 
 /// Re-raises an exception a `PythonPlant` callable raised during the run.

@@ -1,0 +1,295 @@
+"""The paper's normal form (1) derived from a state-space model, with SymPy.
+
+``docs/theory.md``, section 12: for a continuous model ``dx/dt = F(x, u, d)`` the output's
+Lie derivatives ``y^(j)`` give the relative degree ``r`` (the first ``y^(j)`` that reads
+``u``) and, by the forward differences that turn the paper's (25) into (26), the
+coordinates ``xi_i = sum_j C(i-1, j) ts^j y^(j)`` and the prediction
+``f + g u = sum_{j<r} C(r, j) ts^j y^(j) + ts^r y^(r)``; for a discrete model
+``x(k+1) = F(x, u, d)`` the coordinates are the predicted outputs and ``f``, ``g`` are
+exact. Expressions are the package's expression language (strings); this module parses
+them into SymPy, differentiates, and prints the results back.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from math import comb
+from typing import Any
+
+import numpy as np
+
+from .exceptions import SmpcError
+
+__all__ = ["Derived", "derive", "names_in", "parse", "rename", "source"]
+
+_NUMBER = r"(?:\d[\d.]*|\.\d[\d.]*)(?:[eE][+-]?\d+)?"
+_TOKEN = re.compile(rf"(?P<space>\s+)|(?P<num>{_NUMBER})|(?P<name>[^\W\d]\w*)|(?P<other>.)")
+
+FUNCTIONS = (
+    "sin cos tan asin acos atan sinh cosh tanh exp log sqrt abs sign atan2 min max pow".split()
+)
+"""The expression language's functions."""
+CONSTANTS = ("pi", "e")
+"""The expression language's named constants."""
+
+
+def _tokens(text: str) -> list[tuple[str, str, bool]]:
+    """``(kind, text, is_call)`` for each token of ``text`` (a checked expression)."""
+    found = [(m.lastgroup or "other", m.group()) for m in _TOKEN.finditer(text)]
+    out = []
+    for i, (kind, tok) in enumerate(found):
+        rest = [t for k, t in found[i + 1 :] if k != "space"]
+        out.append((kind, tok, kind == "name" and bool(rest) and rest[0] == "("))
+    return out
+
+
+def names_in(text: str) -> list[str]:
+    """The names an expression reads (not the functions it calls nor ``pi``, ``e``), in order."""
+    seen: list[str] = []
+    for kind, tok, call in _tokens(text):
+        if kind == "name" and not call and tok not in CONSTANTS and tok not in seen:
+            seen.append(tok)
+    return seen
+
+
+def rename(text: str, names: Mapping[str, str]) -> str:
+    """``text`` with each name read (not a function called) replaced as ``names`` says."""
+    return "".join(
+        names.get(tok, tok) if kind == "name" and not call else tok for kind, tok, call in _tokens(text)
+    )
+
+
+def _sympy() -> Any:
+    try:
+        import sympy
+    except ImportError as err:  # pragma: no cover - sympy is a dependency
+        raise ImportError("StateSpace derives the normal form with SymPy: pip install sympy") from err
+    return sympy
+
+
+def parse(text: str, values: Mapping[str, Any]) -> Any:
+    """The SymPy expression of ``text`` (a checked expression), each name read replaced by
+    ``values[name]`` (a symbol, or an expression such as a ``let`` value)."""
+    sp = _sympy()
+    from sympy.parsing.sympy_parser import parse_expr
+
+    local: dict[str, Any] = {
+        "abs": sp.Abs,
+        "min": sp.Min,
+        "max": sp.Max,
+        "pow": sp.Pow,
+        "sign": sp.sign,
+        "atan2": sp.atan2,
+    }
+    local.update({f: getattr(sp, f) for f in FUNCTIONS if f not in local})
+    placeholders: dict[str, str] = {}
+    parts = []
+    for kind, tok, call in _tokens(text):
+        if kind == "name" and call:
+            parts.append(f"_f_{tok}")
+            local[f"_f_{tok}"] = local[tok]
+        elif kind == "name":
+            key = placeholders.setdefault(tok, f"_v{len(placeholders)}")
+            local[key] = {"pi": sp.pi, "e": sp.E}.get(tok) if tok in CONSTANTS else values[tok]
+            parts.append(key)
+        elif tok == "^":
+            parts.append("**")
+        else:
+            parts.append(tok)
+    local = {k: v for k, v in local.items() if k.startswith("_")}
+    return parse_expr("".join(parts), local_dict=local)
+
+
+class _Printer:
+    """SymPy expressions back into the expression language."""
+
+    def __init__(self) -> None:
+        sp = _sympy()
+        from sympy.printing.str import StrPrinter
+
+        class Printer(StrPrinter):  # type: ignore[misc, valid-type]
+            def _print_Float(self, expr: Any) -> str:
+                return repr(float(expr))
+
+            def _print_Abs(self, expr: Any) -> str:
+                return f"abs({self._print(expr.args[0])})"
+
+            def _print_Exp1(self, expr: Any) -> str:
+                return "e"
+
+            def _minmax(self, name: str, args: Sequence[Any]) -> str:
+                out = self._print(args[0])
+                for a in args[1:]:
+                    out = f"{name}({out}, {self._print(a)})"
+                return out
+
+            def _print_Min(self, expr: Any) -> str:
+                return self._minmax("min", expr.args)
+
+            def _print_Max(self, expr: Any) -> str:
+                return self._minmax("max", expr.args)
+
+        self.sp = sp
+        self.printer = Printer()
+
+    def __call__(self, expr: Any, names: Mapping[Any, Any], what: str) -> str:
+        sp = self.sp
+        # Derivatives of sign, abs, min and max, almost everywhere (docs/theory.md 12.1).
+        expr = expr.replace(sp.DiracDelta, lambda *a: sp.Integer(0))
+        expr = expr.replace(sp.Heaviside, lambda z, *a: (1 + sp.sign(z)) / 2)
+        expr = expr.xreplace(dict(names))
+        allowed = {"sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "exp", "log", "sign", "atan2"}
+        allowed |= {"Abs", "Min", "Max"}
+        for call in expr.atoms(sp.Function):
+            if type(call).__name__ not in allowed:
+                raise SmpcError(
+                    f"{what} contains {type(call).__name__}(...), which the expression language "
+                    "cannot write; rewrite the equations without it"
+                )
+        for number in expr.atoms(sp.Number):
+            if not bool(sp.Abs(number) < sp.oo) or number is sp.nan:
+                raise SmpcError(f"{what} is not finite ({expr}): the equations divide by zero somewhere")
+        return self.printer.doprint(expr).replace("**", "^")
+
+
+def source(expr: Any, names: Mapping[Any, Any], what: str) -> str:
+    """``expr`` written in the expression language, symbols replaced by ``names``
+    (symbols named as the language should read them)."""
+    return _Printer()(expr, names, what)
+
+
+@dataclass(frozen=True)
+class Derived:
+    """The normal form of a state-space model (``docs/theory.md``, section 12), in SymPy.
+
+    ``xi``, ``f``, ``g`` and ``dgain`` read the state and the parameters only (``u = 0`` in
+    ``f``, ``d = 0`` everywhere: the law's model does not know the disturbance).
+    """
+
+    r: int
+    xi: tuple[Any, ...]
+    f: Any
+    g: Any
+    dgain: Any
+    matched: bool
+    """Whether ``d`` first reaches the output where ``u`` does (then ``dgain`` is its gain)."""
+
+
+class _Probe:
+    """Decides whether an expression vanishes identically: zero symbolically, or zero
+    (relative to the size of its terms) at random points of the state, input and
+    disturbance (standard normal) and of the parameters (within 10 % of their nominal
+    values; uniform in (-1, 1) for a nominal 0)."""
+
+    def __init__(self, symbols: Sequence[Any], nominal: Sequence[float], seed: int = 12345) -> None:
+        rng = np.random.default_rng(seed)
+        base = np.asarray(list(nominal), dtype=float)
+        self.symbols = list(symbols)
+        self.points = []
+        for _ in range(12):
+            near = base * (1.0 + 0.1 * rng.uniform(-1.0, 1.0, base.size))
+            near = np.where(base == 0.0, rng.uniform(-1.0, 1.0, base.size), near)
+            self.points.append(np.where(np.isnan(base), rng.normal(0.0, 1.0, base.size), near))
+
+    def vanishes(self, expr: Any) -> bool:
+        sp = _sympy()
+        if expr == 0:
+            return True
+        value = sp.lambdify(self.symbols, expr, modules="numpy")
+        terms = [sp.lambdify(self.symbols, t, modules="numpy") for t in sp.Add.make_args(expr)]
+        seen = False
+        with np.errstate(all="ignore"):
+            for point in self.points:
+                try:
+                    v = abs(complex(value(*point)))
+                    scale = sum(abs(complex(t(*point))) for t in terms)
+                except (ZeroDivisionError, OverflowError, ValueError, TypeError):
+                    continue
+                if np.isfinite(v) and np.isfinite(scale):
+                    seen = True
+                    if v > 1e-12 * scale:
+                        return False
+        return seen or bool(sp.simplify(expr) == 0)
+
+
+def derive(
+    dynamics: Sequence[Any],
+    output: Any,
+    states: Sequence[Any],
+    u: Any,
+    d: Any,
+    params: Mapping[Any, float],
+    ts: float,
+    discrete: bool,
+) -> Derived:
+    """The normal form of ``dx/dt = F`` (or ``x(k+1) = F`` if ``discrete``) with output
+    ``y = output``: SymPy expressions over the symbols ``states``, ``u``, ``d`` and the
+    parameters (``params``: symbol -> nominal value, where the probe samples them)."""
+    sp = _sympy()
+    n = len(states)
+    symbols = [*states, u, d, *params]
+    nominal = [np.nan] * (n + 2) + [float(v) for v in params.values()]
+    probe = _Probe(symbols, nominal)
+
+    def reads(expr: Any, sym: Any) -> bool:
+        return not probe.vanishes(sp.diff(expr, sym))
+
+    if reads(output, u) or reads(output, d):
+        raise SmpcError("output must be a function of the states (and parameters): it reads u or d")
+    # y^(j) (continuous) or y(k+j) (discrete), j = 0 .. r.
+    ys = [output]
+    if discrete:
+        nothing = {u: 0, d: 0}
+        free = [sp.sympify(fi).xreplace(nothing) for fi in dynamics]
+        moved = [sp.sympify(fi) for fi in dynamics]  # x(k+1) from u(k), d(k)
+
+        def later(j: int) -> Any:
+            # y(k+j) = h(F_0^(j-1)(F(x, u, d))): inputs after u(k) do not reach y(k+j), j <= r.
+            at = moved
+            for _ in range(j - 1):
+                at = [fi.xreplace(dict(zip(states, at))) for fi in free]
+            return output.xreplace(dict(zip(states, at)))
+
+        step = later
+    else:
+
+        def step(j: int) -> Any:
+            prev = ys[j - 1]
+            return sum(sp.diff(prev, x) * fi for x, fi in zip(states, dynamics))
+
+    r = 0
+    for j in range(1, n + 1):
+        ys.append(step(j))
+        if reads(ys[j], u):
+            r = j
+            break
+    if r == 0:
+        kind = "y(k+j)" if discrete else "the output's derivatives"
+        raise SmpcError(
+            f"the input never reaches the output: none of {kind} for j = 1 .. {n} (the number of "
+            "states) depends on u, so the plant has no relative degree and no normal form"
+        )
+    top = ys[r]
+    if reads(sp.diff(top, u), u):
+        what = "y(k+r)" if discrete else f"the output's derivative of order r = {r}"
+        raise SmpcError(
+            f"{what} is not affine in u; the derived model f + g u needs it affine "
+            "(linearising at the previous input is not implemented)"
+        )
+    quiet = {d: 0}
+    matched = not any(reads(y, d) for y in ys[:r])
+    if discrete:
+        xi = tuple(ys[i].xreplace({u: 0, d: 0}) for i in range(r))
+        f = top.xreplace({u: 0, d: 0})
+        g = sp.diff(top, u).xreplace(quiet)
+        gain = sp.diff(top, d).xreplace({u: 0})
+    else:
+        zs = [y.xreplace(quiet) for y in ys[:r]]
+        xi = tuple(sum(comb(i, j) * ts**j * zs[j] for j in range(i + 1)) for i in range(r))
+        f = sum(comb(r, j) * ts**j * zs[j] for j in range(r)) + ts**r * top.xreplace({u: 0, d: 0})
+        g = ts**r * sp.diff(top, u).xreplace(quiet)
+        gain = ts**r * sp.diff(top, d).xreplace({u: 0})
+    matched = matched and not any(reads(gain, s) for s in (*states, u, d))
+    return Derived(r=r, xi=xi, f=f, g=g, dgain=gain if matched else sp.Integer(0), matched=matched)

@@ -1,0 +1,444 @@
+"""``StateSpace``: a plant as its user writes it, ``dx/dt = F(x, u, d)`` or
+``x(k+1) = F(x, u, d)`` with an output ``y = h(x)``, and the paper's normal form (1)
+derived from it (``docs/theory.md``, section 12; the derivation is ``smpc_rs.derivation``).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+from . import _args, _core, derivation
+from ._plant import Plant, _params
+from .exceptions import MismatchError, ParameterError, SmpcError
+
+__all__ = ["NormalForm", "StateSpace", "engine_state", "refuse_unsupported"]
+
+_IDENTIFIER = re.compile(r"[^\W\d]\w*")
+_RESERVED = ("u", "d", *derivation.CONSTANTS, *derivation.FUNCTIONS)
+METHODS = ("rk4", "euler")
+"""The integration methods of a continuous ``StateSpace``."""
+DEFAULT_SUBSTEPS = {"rk4": 4, "euler": 1}
+"""Integration steps per sample unless ``substeps`` is given."""
+
+
+def _name(owner: str, name: Any, taken: Sequence[str]) -> str:
+    """A name the equations may use: an identifier, not reserved, not taken."""
+    if not isinstance(name, str):
+        raise _args.wrong_type(owner, "a name (str)", name)
+    if not _IDENTIFIER.fullmatch(name):
+        raise ParameterError(
+            f"{owner} must be an identifier (a letter or _ then letters, digits, _), got {name!r}",
+            owner,
+            "an identifier",
+            name,
+        )
+    if name in _RESERVED:
+        raise ParameterError(
+            f"{owner} may not be {name!r}: u is the input, d the disturbance, and "
+            f"{', '.join(_RESERVED[2:])} belong to the expression language",
+            owner,
+            "a name other than u, d, pi, e and the function names",
+            name,
+        )
+    if name in taken:
+        raise ParameterError(f"{owner}: the name {name!r} is used twice", owner, "distinct names", name)
+    return name
+
+
+def _pairs(owner: str, value: Any) -> list[tuple[str, Any]]:
+    """An ordered mapping (a dict, or a sequence of ``(name, value)`` pairs) as pairs."""
+    if value is None:
+        return []
+    return list(_args.named(owner, value, "a dict (or pairs) of name (str) -> expression (str)").items())
+
+
+@dataclass(frozen=True)
+class NormalForm:
+    """The normal form (1) derived from a ``StateSpace`` (``docs/theory.md``, section 12),
+    in the plant's own names: what the law uses.
+
+    ``xi`` are the coordinates ``xi_1(x) .. xi_r(x)``, ``f`` and ``g`` the ``x_r`` equation
+    ``x_r(k+1) = f(x) + g(x) u(k) + dgain d(k)`` (``dgain`` 0 when ``d`` is unmatched).
+    """
+
+    r: int
+    states: tuple[str, ...]
+    xi: tuple[str, ...]
+    f: str
+    g: str
+    dgain: str
+    matched: bool
+    """Whether ``d`` enters where ``u`` does (``d`` first reaches the output with ``u``)."""
+    _plant: Any = None
+
+    def __str__(self) -> str:
+        rows = [f"relative degree r = {self.r}, state ({', '.join(self.states)})"]
+        rows += [f"xi{i + 1} = {c}" for i, c in enumerate(self.xi)]
+        rows += [f"f = {self.f}", f"g = {self.g}"]
+        rows.append(f"dgain = {self.dgain}" if self.matched else "d is unmatched (dgain = 0)")
+        return "\n".join(rows)
+
+    def expression(self) -> Any:
+        """The normal form as an ``Expression`` plant in ``x1 .. xr``, for a plant without
+        internal dynamics (``r`` = the number of states) whose coordinates SymPy can
+        invert: ``f`` and ``g`` rewritten in ``xi``, parameters as they are now."""
+        return self._plant._expression()
+
+
+class StateSpace(Plant):
+    """A plant given by its state-space equations, with the normal form derived.
+
+    ``states`` names the state (``("psi", "r")``); ``output`` is ``y`` as an expression of
+    them; ``rhs`` gives ``dx/dt`` (a continuous model) or ``update`` gives ``x(k+1)`` (a
+    discrete one), one expression per state, reading the states, the input ``u``, the
+    disturbance ``d`` (the ``disturbance=`` signal ``d(k)``, held over a sample; a plant
+    whose equations never read ``d`` refuses a non-zero disturbance), the parameters and
+    the ``let`` names. ``ts`` is the sampling period (the law's sample; for a discrete
+    model the period its update is). ``params`` are named parameters, uncertain in studies
+    like a built-in plant's (``with_params``, ``uncertainty=``). ``let`` is an ordered
+    mapping of intermediate names, each an expression of the states, ``u``, ``d``, the
+    parameters and the entries before it.
+
+    The expressions are the language of ``Expression``: ``+ - * / ^``, numbers, ``pi``,
+    ``e`` and ``sin cos tan asin acos atan atan2 sinh cosh tanh exp log sqrt abs min max
+    sign pow``. The relative degree ``r`` and the normal form (``xi(x)``, ``f(x)``,
+    ``g(x)``) are derived with SymPy (``normal_form()`` shows them): for a continuous model
+    by the forward differences that turn the paper's (25) into (26), for a discrete one
+    exactly. The true plant runs in its own coordinates: ``x0`` of ``simulate`` and the
+    studies is the state ``x``, results hold it (``res.state``), and a continuous plant is
+    integrated over each sample by ``method="rk4"`` (``substeps`` Runge-Kutta steps, default
+    4) or ``"euler"`` (``substeps`` forward-Euler steps, default 1: the discretisation of
+    (26), so the ship's ODE runs the same loop as ``ShipCourse``).
+
+    Example, the paper's ship (25), ``T psi'' + psi' + alpha psi'^3 = K (delta - d)``::
+
+        StateSpace(("psi", "r"), "psi", rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
+                   ts=0.1, params={"T": 114.64, "K": 0.063, "alpha": 30.0}, method="euler")
+    """
+
+    _kind = "StateSpace"
+
+    def __init__(
+        self,
+        states: Sequence[str],
+        output: str,
+        *,
+        rhs: Optional[Sequence[str]] = None,
+        update: Optional[Sequence[str]] = None,
+        ts: float,
+        params: Optional[Mapping[str, float]] = None,
+        let: Optional[Mapping[str, str]] = None,
+        method: str = "rk4",
+        substeps: Optional[int] = None,
+    ) -> None:
+        names: list[str] = []
+        for i, s in enumerate(_args.strings("StateSpace.states", states, "a sequence of state names (str)")):
+            names.append(_name(f"StateSpace.states[{i}]", s, names))
+        if not names:
+            raise ParameterError(
+                "StateSpace.states must name at least one state", "StateSpace.states", "at least one name", 0
+            )
+        values = _params("StateSpace", params or {})
+        for p in values:
+            _name(f"StateSpace.params[{p!r}]", p, names)
+        lets = _pairs("StateSpace.let", let)
+        let_names: list[str] = []
+        for name, src in lets:
+            _name(f"StateSpace.let[{name!r}]", name, [*names, *values, *let_names])
+            _args.string(f"StateSpace.let[{name!r}]", src)
+            let_names.append(name)
+        if (rhs is None) == (update is None):
+            raise ParameterError(
+                "StateSpace takes either rhs (dx/dt, continuous) or update (x(k+1), discrete), not "
+                + ("both" if rhs is not None else "neither"),
+                "rhs",
+                "one of rhs and update",
+                None,
+            )
+        discrete = update is not None
+        which = "update" if discrete else "rhs"
+        dynamics = _args.strings(f"StateSpace.{which}", update if discrete else rhs, "a sequence of strings")
+        if len(dynamics) != len(names):
+            raise ParameterError(
+                f"StateSpace.{which} must have one expression per state ({len(names)}: {', '.join(names)}), "
+                f"got {len(dynamics)}",
+                f"StateSpace.{which}",
+                f"{len(names)} expressions",
+                len(dynamics),
+            )
+        output = _args.string("StateSpace.output", output)
+        ts = _args.real("StateSpace.ts", ts)
+        if not (np.isfinite(ts) and ts > 0):
+            raise _args.out_of_range("StateSpace.ts", "a finite number > 0 (s)", ts)
+        method = _args.string("StateSpace.method", method)
+        if method not in METHODS:
+            raise ParameterError(
+                f"StateSpace.method must be one of {', '.join(map(repr, METHODS))}, got {method!r}",
+                "StateSpace.method",
+                " or ".join(METHODS),
+                method,
+            )
+        if discrete and method != "rk4" or discrete and substeps is not None:
+            raise ParameterError(
+                "StateSpace.method and substeps are for continuous models (rhs); a discrete update is its own step",
+                "StateSpace.method",
+                "not given with update",
+                method,
+            )
+        steps = DEFAULT_SUBSTEPS[method] if substeps is None else _args.integer("StateSpace.substeps", substeps, min=1)
+
+        # The user's text checked as written, so that errors show it with positions.
+        readable = [*names, "u", "d", *values]
+        for j, (name, src) in enumerate(lets):
+            later = [n for n in derivation.names_in(src) if n in let_names[j:]]
+            if later:
+                raise ParameterError(
+                    f"StateSpace.let[{name!r}] reads {later[0]!r}, which is defined "
+                    + ("by this entry itself" if later[0] == name else "after it")
+                    + ": an entry may read only the entries before it (no cycles)",
+                    f"StateSpace.let[{name!r}]",
+                    "expressions of the states, u, d, the parameters and earlier let names",
+                    src,
+                )
+            _core.check_expression(f"let[{name!r}]", src, [*readable, *let_names[:j]])
+        for i, src in enumerate(dynamics):
+            _core.check_expression(f"{which}[{i}] (d{names[i]}/dt)" if not discrete else f"{which}[{i}]", src, [*readable, *let_names])
+        _core.check_expression("output", output, [*names, *values, *let_names])
+
+        self._spec = dict(
+            states=tuple(names),
+            output=output,
+            rhs=None if discrete else tuple(dynamics),
+            update=tuple(dynamics) if discrete else None,
+            ts=ts,
+            let=tuple(lets),
+            method=method,
+            substeps=substeps,
+        )
+        self._derived = _derive(names, output, dynamics, lets, values, ts, discrete)
+        n = len(names)
+        slot = {s: f"eta{i + 1}" for i, s in enumerate(names)}
+        slot.update({"u": f"eta{n + 1}", "d": f"eta{n + 2}"})
+        slot.update({name: f"eta{n + 3 + j}" for j, (name, _) in enumerate(lets)})
+        slot.update({p: f"par{j + 1}" for j, p in enumerate(values)})
+        symbols = self._derived.symbols
+        to_slots = {symbols[k]: _symbol(v) for k, v in slot.items() if k in symbols}
+        d = self._derived.normal
+        uses_d = any("d" in derivation.names_in(src) for src in [*dynamics, *(s for _, s in lets)])
+        self._core = _core.Plant.state_space(
+            list(names),
+            [derivation.rename(src, slot) for _, src in lets],
+            [derivation.rename(src, slot) for src in dynamics],
+            [derivation.source(c, to_slots, f"xi{i + 1}") for i, c in enumerate(d.xi)],
+            derivation.source(d.f, to_slots, "f"),
+            derivation.source(d.g, to_slots, "g"),
+            derivation.source(d.dgain, to_slots, "dgain"),
+            "discrete" if discrete else method,
+            ts,
+            steps,
+            uses_d,
+            list(values.items()),
+        )
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """The state names."""
+        return self._spec["states"]
+
+    @property
+    def n(self) -> int:
+        """The number of states."""
+        return len(self._spec["states"])
+
+    @property
+    def discrete(self) -> bool:
+        """Whether the model is a discrete update (else ``dx/dt``)."""
+        return self._spec["update"] is not None
+
+    @property
+    def ts(self) -> float:
+        """The sampling period (s)."""
+        return self._spec["ts"]
+
+    @property
+    def eta_dim(self) -> int:
+        """The engine's ``eta`` of a state-space plant is its state: ``n``."""
+        return self._core.eta_dim
+
+    def xi_from_state(self, x: Sequence[float]) -> list[float]:
+        """The normal-form coordinates ``xi(x) = [xi_1 .. xi_r]`` the law sees at state ``x``."""
+        return self._core.xi_from_state(self._state("x", x))
+
+    def dynamics(self, x: Sequence[float], u: float = 0.0, d: float = 0.0) -> list[float]:
+        """``F(x, u, d)``: ``dx/dt`` of a continuous model, ``x(k+1)`` of a discrete one."""
+        return self._core.dynamics(self._state("x", x), _args.real("u", u), _args.real("d", d))
+
+    def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
+        """``(f, g)`` of the derived ``x_r`` equation at the state ``eta = x`` (``xi`` is
+        ``xi_from_state(x)``; ``f`` and ``g`` read the state only)."""
+        return super().drift_gain(xi, eta)
+
+    def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
+        """Not defined: a state-space plant's state moves with ``u`` (see ``dynamics``)."""
+        raise MismatchError(
+            "a StateSpace plant has no u-free internal dynamics p(xi, eta): its state moves with u "
+            "(see StateSpace.dynamics and zero_dynamics in smpc_rs.analysis)"
+        )
+
+    def normal_form(self) -> NormalForm:
+        """The derived normal form in the plant's own names (print it to read ``f`` and ``g``)."""
+        d = self._derived
+        names = {sym: _symbol(name) for name, sym in d.symbols.items()}
+        shown = lambda e, what: derivation.source(e, names, what)  # noqa: E731
+        return NormalForm(
+            r=d.normal.r,
+            states=self.states,
+            xi=tuple(shown(c, f"xi{i + 1}") for i, c in enumerate(d.normal.xi)),
+            f=shown(d.normal.f, "f"),
+            g=shown(d.normal.g, "g"),
+            dgain=shown(d.normal.dgain, "dgain"),
+            matched=d.normal.matched,
+            _plant=self,
+        )
+
+    def _expression(self) -> Any:
+        from .models import Expression
+
+        sp = derivation._sympy()
+        d = self._derived
+        r = d.normal.r
+        if r != self.n:
+            raise MismatchError(
+                f"the normal form has internal dynamics (r = {r} < {self.n} states): it is not an "
+                "Expression in x1 .. xr alone; the law uses f(x), g(x) at the plant's state"
+            )
+        states = [d.symbols[s] for s in self.states]
+        xs = sp.symbols(f"x1:{r + 1}", real=True)
+        solved = sp.solve([sp.Eq(c, x) for c, x in zip(d.normal.xi, xs)], states, dict=True)
+        if len(solved) != 1:
+            raise SmpcError(
+                f"SymPy finds {len(solved)} solutions of xi(x) = (x1 .. x{r}) for the state: the "
+                "coordinates cannot be inverted into one Expression"
+            )
+        back = solved[0]
+        names = {sym: _symbol(name) for name, sym in d.symbols.items()}
+        names.update({x: _symbol(str(x)) for x in xs})
+
+        def shown(e: Any, what: str) -> str:
+            return derivation.source(sp.simplify(e.xreplace(back)), names, what)
+
+        return Expression(
+            r,
+            0,
+            f=shown(d.normal.f, "f"),
+            g=shown(d.normal.g, "g"),
+            dgain=shown(d.normal.dgain, "dgain"),
+            params=self.params,
+        )
+
+    def _state(self, name: str, x: Any) -> list[float]:
+        arr = _args.vector(name, x)
+        if arr.size != self.n:
+            raise ParameterError(
+                f"{name} must have one value per state ({self.n}: {', '.join(self.states)}), got {arr.size}",
+                name,
+                f"{self.n} values",
+                arr.size,
+            )
+        return arr.tolist()
+
+    def _identity(self) -> tuple:
+        return (self._kind, tuple(sorted(self._spec.items(), key=lambda kv: kv[0])), tuple(self.params.items()))
+
+    def _init_args(self) -> dict:
+        spec = dict(self._spec)
+        spec["let"] = list(spec["let"])
+        spec["params"] = self.params
+        if spec["update"] is not None:
+            del spec["method"], spec["substeps"], spec["rhs"]
+        else:
+            del spec["update"]
+        return spec
+
+    def __repr__(self) -> str:
+        s = self._spec
+        eq = f"update={list(s['update'])!r}" if s["update"] is not None else f"rhs={list(s['rhs'])!r}"
+        extra = "" if s["update"] is not None else f", method={s['method']!r}"
+        lets = f", let={dict(s['let'])!r}" if s["let"] else ""
+        return (
+            f"StateSpace({list(s['states'])!r}, {s['output']!r}, {eq}, ts={s['ts']!r}, "
+            f"params={self.params!r}{lets}{extra})"
+        )
+
+
+def _symbol(name: str) -> Any:
+    return derivation._sympy().Symbol(name, real=True)
+
+
+@dataclass(frozen=True)
+class _Derivation:
+    symbols: dict[str, Any]
+    normal: derivation.Derived
+
+
+def _derive(
+    states: Sequence[str],
+    output: str,
+    dynamics: Sequence[str],
+    lets: Sequence[tuple[str, str]],
+    params: Mapping[str, float],
+    ts: float,
+    discrete: bool,
+) -> _Derivation:
+    """The SymPy symbols of every name and the derived normal form."""
+    symbols = {name: _symbol(name) for name in [*states, "u", "d", *params]}
+    values: dict[str, Any] = dict(symbols)
+    for name, src in lets:
+        values[name] = derivation.parse(src, values)
+    normal = derivation.derive(
+        [derivation.parse(src, values) for src in dynamics],
+        derivation.parse(output, values),
+        [symbols[s] for s in states],
+        symbols["u"],
+        symbols["d"],
+        {symbols[p]: v for p, v in params.items()},
+        ts,
+        discrete,
+    )
+    return _Derivation(symbols=symbols, normal=normal)
+
+
+def engine_state(plant: Plant, x0: Any, eta0: Any) -> tuple[list[float], list[float]]:
+    """``(xi(0), eta(0))`` for the engine from an entry point's ``x0`` and ``eta0``: a
+    normal-form plant's as given (zeros by default); a ``StateSpace`` plant's ``x0`` is its
+    state ``x(0)`` (zeros by default), the engine's ``eta(0)``, with ``xi(0) = xi(x(0))``."""
+    if not isinstance(plant, StateSpace):
+        xi = [0.0] * plant.r if x0 is None else _args.vector("x0", x0).tolist()
+        eta = [0.0] * plant.eta_dim if eta0 is None else _args.vector("eta0", eta0).tolist()
+        return xi, eta
+    if eta0 is not None:
+        raise ParameterError(
+            "eta0 is for normal-form plants: a StateSpace plant's initial state is x0, its state "
+            f"({', '.join(plant.states)})",
+            "eta0",
+            "None for a StateSpace plant",
+            eta0,
+        )
+    x = [0.0] * plant.n if x0 is None else plant._state("x0", x0)
+    return plant.xi_from_state(x), x
+
+
+def refuse_unsupported(plant: Plant, controller: Any, model: Optional[Plant]) -> None:
+    """The combinations a ``StateSpace`` plant does not run in yet: a horizon law, whose
+    N-step rollout needs ``u``-free internal dynamics (a state-space model's state moves
+    with ``u``)."""
+    if any(isinstance(p, StateSpace) for p in (model or plant,)) and getattr(controller, "horizon", 1) > 1:
+        raise MismatchError(
+            f"SMPC(horizon={controller.horizon}) predicts with u-free internal dynamics, which a "
+            "StateSpace model does not have; use horizon=1 (rate limits and bounds work)"
+        )

@@ -1,0 +1,428 @@
+//! State-space plants in their own coordinates (docs/theory.md, section 12): the user's
+//! `dx/dt = F(x, u, d)` or `x(k+1) = F(x, u, d)` with output `y = h(x)`, and the normal
+//! form (1) derived from them (`smpc_rs.derivation`, with SymPy): the coordinates
+//! `xi(x)`, and `f(x)`, `g(x)` of the `x_r` equation.
+//!
+//! In the engine the plant's state `x` is the loop's `eta` and `xi = xi(x)`: the plant
+//! advances both itself ([`Plant::advance`]) by integrating its equations over the sample,
+//! and the law reads `xi` and, through the model's `f`, `g`, the state `x`.
+//!
+//! The equations arrive as expression sources over numbered slots (the translation of
+//! the user's names is the Python layer's): `eta1 .. eta_n` the state, `eta_{n+1}` the
+//! input `u`, `eta_{n+2}` the disturbance `d`, `eta_{n+3} ..` the `let` values in order;
+//! `par1 .. par_k` the parameters. The derived `xi`, `f`, `g` read the state only.
+
+use std::mem::MaybeUninit;
+use std::sync::Arc;
+
+use super::Plant;
+use crate::error::{Error, Result};
+use crate::expr::{Program, Scope};
+use crate::lanes::Real;
+
+/// At most this many states (the integrator's stages live on the stack).
+pub const MAX_STATES: usize = 16;
+/// At most this many `let` values.
+pub const MAX_LETS: usize = 32;
+/// Slots of an evaluation of the equations: state, `u`, `d`, `let` values.
+const MAX_SLOTS: usize = MAX_STATES + 2 + MAX_LETS;
+
+/// How the true plant moves over one sample `ts` with `u(k)`, `d(k)` held.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Integration {
+    /// The equations are the update `x(k+1) = F(x, u, d)`.
+    Discrete,
+    /// `substeps` forward-Euler steps of `ts / substeps` of `dx/dt = F(x, u, d)`.
+    Euler {
+        /// Sampling period (s).
+        ts: f64,
+        /// Steps per sample (`>= 1`).
+        substeps: usize,
+    },
+    /// `substeps` classic fourth-order Runge-Kutta steps of `ts / substeps`.
+    Rk4 {
+        /// Sampling period (s).
+        ts: f64,
+        /// Steps per sample (`>= 1`).
+        substeps: usize,
+    },
+}
+
+/// The equations of a state-space plant, as expression sources over the slots of the
+/// module doc.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpaceEquations {
+    /// The state names as the user wrote them (for messages).
+    pub states: Vec<String>,
+    /// The `let` values, in order; each may read the state, `u`, `d` and earlier ones.
+    pub lets: Vec<String>,
+    /// `F(x, u, d)`, one source per state.
+    pub dynamics: Vec<String>,
+    /// The derived normal-form coordinates `xi_1(x) .. xi_r(x)` (`r >= 1` of them).
+    pub coordinates: Vec<String>,
+    /// The derived drift `f(x)` of the `x_r` equation.
+    pub f: String,
+    /// The derived input gain `g(x)`.
+    pub g: String,
+    /// The derived gain of a matched `d` in the `x_r` equation (parameters only; 0 if
+    /// `d` is unmatched or absent).
+    pub dgain: String,
+    /// How the plant moves over a sample.
+    pub integration: Integration,
+    /// Whether the equations read `d`.
+    pub uses_d: bool,
+}
+
+/// A state-space plant's compiled equations, shared by every copy and lane.
+#[derive(Debug, PartialEq)]
+struct StateSpaceModel {
+    equations: StateSpaceEquations,
+    param_names: Vec<String>,
+    lets: Vec<Program>,
+    dynamics: Vec<Program>,
+    coordinates: Vec<Program>,
+    f: Program,
+    g: Program,
+    dgain: Program,
+}
+
+/// A plant given by state-space equations (kind `"StateSpace"`), with per-run (per-lane)
+/// parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpacePlant<V = f64> {
+    model: Arc<StateSpaceModel>,
+    params: Vec<V>,
+    /// Each program's hoisted values: the lets, the dynamics, the coordinates, f, g, dgain.
+    hoisted: Vec<Vec<V>>,
+}
+
+/// The parameter names the sources use: `par1 .. par_k`.
+fn slot_params(count: usize) -> Vec<String> {
+    (1..=count).map(|j| format!("par{j}")).collect()
+}
+
+impl StateSpacePlant {
+    /// Compiles the equations; `params` are the parameters by name with their values.
+    pub fn new(equations: StateSpaceEquations, params: Vec<(String, f64)>) -> Result<Self> {
+        let n = equations.states.len();
+        if !(1..=MAX_STATES).contains(&n) {
+            return Err(Error::out_of_range(
+                "StateSpace.states",
+                &format!("between 1 and {MAX_STATES} states"),
+                n,
+            ));
+        }
+        if equations.lets.len() > MAX_LETS {
+            return Err(Error::out_of_range(
+                "StateSpace.let",
+                &format!("at most {MAX_LETS} entries"),
+                equations.lets.len(),
+            ));
+        }
+        if equations.dynamics.len() != n {
+            return Err(Error::Length {
+                name: "StateSpace dynamics".to_owned(),
+                expected: format!("one expression per state ({n})"),
+                got: equations.dynamics.len(),
+            });
+        }
+        if equations.coordinates.is_empty() || equations.coordinates.len() > n {
+            return Err(Error::out_of_range(
+                "StateSpace relative degree",
+                &format!("between 1 and the number of states ({n})"),
+                equations.coordinates.len(),
+            ));
+        }
+        if let Integration::Euler { ts, substeps } | Integration::Rk4 { ts, substeps } =
+            equations.integration
+        {
+            if !(ts.is_finite() && ts > 0.0) {
+                return Err(Error::out_of_range("StateSpace.ts", "a finite number > 0", ts));
+            }
+            if substeps == 0 {
+                return Err(Error::out_of_range(
+                    "StateSpace.substeps",
+                    "an integer >= 1",
+                    substeps,
+                ));
+            }
+        }
+        let (names, values): (Vec<String>, Vec<f64>) = params.into_iter().unzip();
+        let slots = slot_params(names.len());
+        let scope = |eta_dim: usize| Scope {
+            r: 0,
+            eta_dim,
+            params: &slots,
+        };
+        let compile_all = |what: &str, sources: &[String], eta_dim: &dyn Fn(usize) -> usize| {
+            sources
+                .iter()
+                .enumerate()
+                .map(|(i, src)| Program::compile(&format!("{what}[{i}]"), src, &scope(eta_dim(i))))
+                .collect::<Result<Vec<_>>>()
+        };
+        let lets = compile_all("let", &equations.lets, &|i| n + 2 + i)?;
+        let all = n + 2 + equations.lets.len();
+        let dynamics = compile_all("dynamics", &equations.dynamics, &|_| all)?;
+        let coordinates = compile_all("xi", &equations.coordinates, &|_| n)?;
+        let model = StateSpaceModel {
+            f: Program::compile("f", &equations.f, &scope(n))?,
+            g: Program::compile("g", &equations.g, &scope(n))?,
+            dgain: Program::compile("dgain", &equations.dgain, &scope(0))?,
+            lets,
+            dynamics,
+            coordinates,
+            param_names: names,
+            equations,
+        };
+        let model = Arc::new(model);
+        StateSpacePlant::validate_with(&model, &values)?;
+        Ok(StateSpacePlant::prepared(model, values))
+    }
+
+    /// Parameter names, in the order given.
+    pub fn param_names(&self) -> Vec<&str> {
+        self.model.param_names.iter().map(String::as_str).collect()
+    }
+
+    /// Parameter values, in the order of [`StateSpacePlant::param_names`].
+    pub fn param_values(&self) -> Vec<f64> {
+        self.params.clone()
+    }
+
+    /// The equations it was built from.
+    pub fn equations(&self) -> &StateSpaceEquations {
+        &self.model.equations
+    }
+
+    fn validate_with(model: &StateSpaceModel, values: &[f64]) -> Result<()> {
+        super::check_count("StateSpace", &model.param_names, values.len())?;
+        for (name, v) in model.param_names.iter().zip(values) {
+            crate::error::finite(&format!("StateSpace.{name}"), *v)?;
+        }
+        Ok(())
+    }
+
+    /// One value per parameter, every one finite.
+    pub fn validate_values(&self, values: &[f64]) -> Result<()> {
+        Self::validate_with(&self.model, values)
+    }
+
+    /// The same equations with parameter `j` set to `value(j, params[j])`.
+    pub fn map_values<V: Real>(&self, value: impl FnMut(usize, f64) -> V) -> StateSpacePlant<V> {
+        let params = super::mapped(&self.params, value);
+        StateSpacePlant::prepared(Arc::clone(&self.model), params)
+    }
+
+    /// A copy with the named parameters changed, validated.
+    pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
+        let mut values = self.params.clone();
+        for &(name, value) in changes {
+            let j = self
+                .model
+                .param_names
+                .iter()
+                .position(|n| n == name)
+                .ok_or_else(|| Error::UnknownParameter {
+                    plant: "StateSpace".to_owned(),
+                    name: name.to_owned(),
+                    allowed: self.model.param_names.join(", "),
+                })?;
+            values[j] = value;
+        }
+        self.validate_values(&values)?;
+        Ok(StateSpacePlant::prepared(Arc::clone(&self.model), values))
+    }
+
+    /// `F(x, u, d)` (continuous: `dx/dt`; discrete: `x(k+1)`) at one point.
+    pub fn dynamics_at(&self, x: &[f64], u: f64, d: f64) -> Result<Vec<f64>> {
+        self.check_state_len(x)?;
+        let mut out = vec![0.0; x.len()];
+        let mut slots = [MaybeUninit::<f64>::uninit(); MAX_SLOTS];
+        self.rates(&mut slots, x, u, d, &mut out);
+        Ok(out)
+    }
+
+    /// The normal-form coordinates `xi(x)` at one point.
+    pub fn xi_from_state(&self, x: &[f64]) -> Result<Vec<f64>> {
+        self.check_state_len(x)?;
+        let mut xi = vec![0.0; self.model.coordinates.len()];
+        self.coordinates(x, &mut xi);
+        Ok(xi)
+    }
+
+    fn check_state_len(&self, x: &[f64]) -> Result<()> {
+        let n = self.model.equations.states.len();
+        if x.len() == n {
+            return Ok(());
+        }
+        Err(Error::Length {
+            name: "x".to_owned(),
+            expected: format!(
+                "one value per state ({n}: {})",
+                self.model.equations.states.join(", ")
+            ),
+            got: x.len(),
+        })
+    }
+}
+
+impl<V: Real> StateSpacePlant<V> {
+    /// The plant with its loop-invariant (parameter-only) values computed.
+    fn prepared(model: Arc<StateSpaceModel>, params: Vec<V>) -> Self {
+        let programs = model
+            .lets
+            .iter()
+            .chain(&model.dynamics)
+            .chain(&model.coordinates)
+            .chain([&model.f, &model.g, &model.dgain]);
+        let hoisted = programs.map(|prog| prog.prepare(&params)).collect();
+        StateSpacePlant {
+            model,
+            params,
+            hoisted,
+        }
+    }
+
+    /// `F(x, u, d)` into `out`: the state, `u`, `d` and the `let` values in `slots`.
+    #[inline(always)]
+    fn rates(&self, slots: &mut [MaybeUninit<V>; MAX_SLOTS], x: &[V], u: V, d: V, out: &mut [V]) {
+        let n = x.len();
+        for (slot, &v) in slots.iter_mut().zip(x) {
+            slot.write(v);
+        }
+        slots[n].write(u);
+        slots[n + 1].write(d);
+        let lets = self.model.lets.len();
+        for (j, prog) in self.model.lets.iter().enumerate() {
+            // SAFETY: slots `0 .. n + 2 + j` were written above, and a `let` reads no others
+            // (its scope was `eta_dim = n + 2 + j` when compiled).
+            let read = unsafe { assume_init(&slots[..n + 2 + j]) };
+            let v = prog.eval_prepared(&[], read, &self.params, &self.hoisted[j]);
+            slots[n + 2 + j].write(v);
+        }
+        // SAFETY: every slot up to `n + 2 + lets` is written.
+        let read = unsafe { assume_init(&slots[..n + 2 + lets]) };
+        for (i, (prog, o)) in self.model.dynamics.iter().zip(out.iter_mut()).enumerate() {
+            *o = prog.eval_prepared(&[], read, &self.params, &self.hoisted[lets + i]);
+        }
+    }
+
+    fn hoisted_after_dynamics(&self) -> usize {
+        self.model.lets.len() + self.model.dynamics.len()
+    }
+}
+
+/// The initialised prefix of a slot array as values.
+///
+/// # Safety
+/// Every element of `slots` must have been written.
+#[inline(always)]
+unsafe fn assume_init<V>(slots: &[MaybeUninit<V>]) -> &[V] {
+    // SAFETY: `MaybeUninit<V>` has the layout of `V`, and the caller promises each is written.
+    unsafe { &*(slots as *const [MaybeUninit<V>] as *const [V]) }
+}
+
+impl<V: Real> Plant<V> for StateSpacePlant<V> {
+    fn r(&self) -> usize {
+        self.model.coordinates.len()
+    }
+    /// The engine's `eta` is the plant's state `x`.
+    fn eta_dim(&self) -> usize {
+        self.model.equations.states.len()
+    }
+    /// `f(x)`, `g(x)` at the state `x = eta` (the derived model reads the state only).
+    #[inline(always)]
+    fn drift_gain(&self, _xi: &[V], x: &[V]) -> (V, V) {
+        let (p, h, at) = (&self.params, &self.hoisted, self.hoisted_after_dynamics());
+        let at = at + self.model.coordinates.len();
+        (
+            self.model.f.eval_prepared(&[], x, p, &h[at]),
+            self.model.g.eval_prepared(&[], x, p, &h[at + 1]),
+        )
+    }
+    /// A state-space plant has no `u`-free internal dynamics to predict: its state moves
+    /// with `u` ([`Plant::advance`]). NaN, so that a law predicting with it stops the run
+    /// instead of using a wrong prediction (the Python layer refuses such laws).
+    #[inline(always)]
+    fn internal(&self, _xi: &[V], _eta: &[V], eta_next: &mut [V]) {
+        eta_next.fill(V::splat(f64::NAN));
+    }
+    #[inline(always)]
+    fn disturbance_gain(&self) -> V {
+        let h = self.hoisted.last().expect("dgain is always prepared");
+        self.model.dgain.eval_prepared(&[], &[], &self.params, h)
+    }
+    fn gain_is_constant(&self) -> bool {
+        !self.model.g.reads_state()
+    }
+    const MAY_ADVANCE_ITSELF: bool = true;
+    fn advances_itself(&self) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn coordinates(&self, x: &[V], xi: &mut [V]) {
+        let at = self.hoisted_after_dynamics();
+        for (i, (prog, out)) in self.model.coordinates.iter().zip(xi.iter_mut()).enumerate() {
+            *out = prog.eval_prepared(&[], x, &self.params, &self.hoisted[at + i]);
+        }
+    }
+    #[inline(always)]
+    fn advance(&self, xi: &mut [V], x: &mut [V], rate: &mut [V], u: V, d: V) {
+        let mut slots = [MaybeUninit::<V>::uninit(); MAX_SLOTS];
+        match self.model.equations.integration {
+            Integration::Discrete => {
+                self.rates(&mut slots, x, u, d, rate);
+                x.copy_from_slice(rate);
+            }
+            Integration::Euler { ts, substeps } => {
+                let h = ts / substeps as f64;
+                for _ in 0..substeps {
+                    self.rates(&mut slots, x, u, d, rate);
+                    for (xi_, &dx) in x.iter_mut().zip(rate.iter()) {
+                        *xi_ = *xi_ + dx * h;
+                    }
+                }
+            }
+            Integration::Rk4 { ts, substeps } => {
+                let h = ts / substeps as f64;
+                for _ in 0..substeps {
+                    rk4_step(x, h, rate, |at, out| self.rates(&mut slots, at, u, d, out));
+                }
+            }
+        }
+        self.coordinates(x, xi);
+    }
+}
+
+/// One classic Runge-Kutta step of length `h` of `dx/dt = rates(x)`, in place; `k` is
+/// scratch of the state's length.
+#[inline(always)]
+fn rk4_step<V: Real>(x: &mut [V], h: f64, k: &mut [V], mut rates: impl FnMut(&[V], &mut [V])) {
+    let n = x.len();
+    let mut stage = [MaybeUninit::<V>::uninit(); MAX_STATES];
+    let mut sum = [MaybeUninit::<V>::uninit(); MAX_STATES];
+    rates(x, k);
+    for i in 0..n {
+        sum[i].write(k[i]);
+        stage[i].write(x[i] + k[i] * (0.5 * h));
+    }
+    // k2, k3, k4: each evaluated at the stage the previous one gives.
+    for (weight, next) in [(2.0, Some(0.5 * h)), (2.0, Some(h)), (1.0, None)] {
+        // SAFETY: entries `0 .. n` of `stage` and `sum` are written before this loop and
+        // rewritten in each pass.
+        rates(unsafe { assume_init(&stage[..n]) }, k);
+        for i in 0..n {
+            let s = unsafe { sum[i].assume_init() };
+            sum[i].write(s + k[i] * weight);
+            if let Some(next) = next {
+                stage[i].write(x[i] + k[i] * next);
+            }
+        }
+    }
+    for i in 0..n {
+        // SAFETY: written above.
+        let s = unsafe { sum[i].assume_init() };
+        x[i] = x[i] + s * (h / 6.0);
+    }
+}

@@ -1,0 +1,411 @@
+"""StateSpace plants: the derived normal form against hand derivations and independent
+computations (NumPy iterations of the update map, finite differences, scipy's solve_ivp),
+the closed loop against the paper's ShipCourse, and every bad input's message
+(docs/theory.md, section 12)."""
+
+from __future__ import annotations
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import smpc_rs as sr
+from smpc_rs.models import StateSpace
+
+SHIP = dict(T=114.64, K=0.063, alpha=30.0)
+TS = 0.1
+
+
+def ship_ode(method: str = "euler", **kw) -> StateSpace:
+    """The paper's (25), T psi'' + psi' + alpha psi'^3 = K (delta - d), as its user writes it."""
+    return StateSpace(
+        ("psi", "r"),
+        "psi",
+        rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
+        ts=kw.pop("ts", TS),
+        params=kw.pop("params", SHIP),
+        method=method,
+        **kw,
+    )
+
+
+def ship_with_gear(Tr: float = 2.5) -> StateSpace:
+    """The ship with a first-order steering gear T_r delta' = u - delta: r = 3."""
+    return StateSpace(
+        ("psi", "r", "delta"),
+        "psi",
+        rhs=("r", "(K*(delta - d) - r - alpha*r^3)/T", "(u - delta)/Tr"),
+        ts=TS,
+        params={**SHIP, "Tr": Tr},
+        method="euler",
+    )
+
+
+def states(rng: np.random.Generator, n: int, count: int = 20) -> np.ndarray:
+    return rng.normal(0.0, 0.3, (count, n))
+
+
+# ---------------------------------------------------------------------------------------
+# The ship: the ODE (25) written by a user is the paper's (26)
+
+
+def test_ship_ode_derives_the_papers_normal_form():
+    ss, paper = ship_ode(), sr.models.ShipCourse(ts=TS, **SHIP)
+    assert ss.r == 2 and ss.n == 2 and ss.eta_dim == 2
+    rng = np.random.default_rng(1)
+    for psi, r in states(rng, 2):
+        xi = ss.xi_from_state([psi, r])
+        # The paper's coordinates: x1 = psi(k), x2 = psi(k+1) = psi + ts r (forward difference).
+        np.testing.assert_allclose(xi, paper.xi_from_heading(psi, r), rtol=1e-15, atol=1e-17)
+        f, g = ss.drift_gain(xi, [psi, r])
+        f_paper, g_paper = paper.drift_gain(xi)
+        assert f == pytest.approx(f_paper, rel=1e-13, abs=1e-15)
+        assert g == pytest.approx(g_paper, rel=1e-14)
+    assert ss.disturbance_gain == pytest.approx(paper.disturbance_gain, rel=1e-14)
+    nf = ss.normal_form()
+    assert nf.r == 2 and nf.matched
+    assert "K" in nf.g and "T" in nf.g
+
+
+def test_the_normal_form_as_an_expression_is_eq_26():
+    expr = ship_ode().normal_form().expression()
+    paper = sr.models.ShipCourse(ts=TS, **SHIP)
+    rng = np.random.default_rng(2)
+    for xi in rng.normal(0.0, 0.3, (20, 2)):
+        np.testing.assert_allclose(expr.drift_gain(xi), paper.drift_gain(xi), rtol=1e-12, atol=1e-15)
+    assert expr.disturbance_gain == pytest.approx(paper.disturbance_gain, rel=1e-14)
+    with pytest.raises(sr.MismatchError, match="internal dynamics"):
+        StateSpace(("a", "b"), "a", rhs=("-a + u", "-b + a"), ts=0.1).normal_form().expression()
+
+
+def paper_controller(**kw) -> sr.SMPC:
+    return sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.5, **kw)
+
+
+@pytest.mark.parametrize("bounded", [False, True])
+def test_ship_ode_with_euler_runs_the_same_closed_loop_as_ship_course(bounded):
+    ss, paper = ship_ode("euler"), sr.models.ShipCourse(ts=TS, **SHIP)
+    ctrl = paper_controller(**(dict(u_min=-0.6, u_max=0.6) if bounded else {}))
+    x0 = [-0.05, 0.001]
+    ref = 0.1 * np.sin(2 * np.pi * np.arange(2010) / 500.0)
+    a = sr.simulate(ss, ctrl, 2000, reference=ref, x0=x0, disturbance=0.05)
+    b = sr.simulate(paper, ctrl, 2000, reference=ref, x0=paper.xi_from_heading(*x0), disturbance=0.05)
+    np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-11)
+    # The truth is kept in the user's coordinates: heading and yaw rate.
+    assert a.state_names == ("psi", "r")
+    np.testing.assert_array_equal(a.state[:, 0], a.y)
+    np.testing.assert_allclose(a.state[:, 1], (b.x[:, 1] - b.x[:, 0]) / TS, rtol=0, atol=1e-8)
+    assert a.ts == TS
+
+
+def test_ship_ode_in_monte_carlo_matches_simulate_of_each_drawn_plant():
+    ss = ship_ode("euler")
+    ctrl = paper_controller(u_min=-0.6, u_max=0.6)
+    mc = sr.monte_carlo(
+        ss,
+        ctrl,
+        steps=600,
+        runs=5,
+        reference=0.2,
+        x0=[0.0, 0.0],
+        x0_spread=[0.01, 0.0],
+        uncertainty={"K": 0.2, "T": 0.1},
+        disturbance=0.02,
+        record=range(5),
+        seed=3,
+    )
+    for run in range(5):
+        drawn = {name: float(mc.params[name][run]) for name in ("K", "T")}
+        traj = mc.trajectories[run]
+        x0 = traj.state[0]
+        assert abs(x0[0]) <= 0.01 and x0[1] == 0.0
+        # xi(0) follows the spread state: xi = xi(x(0)).
+        np.testing.assert_array_equal(traj.x[0], ss.xi_from_state(x0))
+        again = sr.simulate(ss.with_params(**drawn), ctrl, 600, reference=0.2, x0=x0, disturbance=0.02, model=ss)
+        np.testing.assert_array_equal(again.u, traj.u)
+        np.testing.assert_array_equal(again.state, traj.state)
+
+
+# ---------------------------------------------------------------------------------------
+# Relative degrees 1, 2, 3, continuous and discrete
+
+
+def test_relative_degree_one_continuous():
+    p = StateSpace(("v",), "v", rhs=("-c*v^2 + b*u + d",), ts=0.5, params={"c": 0.1, "b": 2.0})
+    assert p.r == 1
+    nf = p.normal_form()
+    for v in (-1.0, 0.0, 0.7):
+        # y(k+1) = v + ts v' by one forward difference.
+        assert p.xi_from_state([v]) == [v]
+        f, g = p.drift_gain([v], [v])
+        assert f == pytest.approx(v + 0.5 * (-0.1 * v * v), rel=1e-15, abs=1e-16)
+        assert g == pytest.approx(0.5 * 2.0, rel=1e-15)
+    assert nf.matched and p.disturbance_gain == pytest.approx(0.5)
+
+
+def test_relative_degree_three_with_the_steering_gear():
+    p = ship_with_gear(Tr=2.5)
+    assert p.r == 3 and p.n == 3
+    T, K, a, Tr, ts = SHIP["T"], SHIP["K"], SHIP["alpha"], 2.5, TS
+    rng = np.random.default_rng(4)
+    for psi, r, delta in states(rng, 3):
+        # Derivatives by hand: y' = r, y'' = (K delta - r - a r^3)/T,
+        # y''' = (K delta' - r' (1 + 3 a r^2))/T with delta' = (u - delta)/Tr.
+        y1 = r
+        y2 = (K * delta - r - a * r**3) / T
+        y3_u0 = (K * (-delta / Tr) - y2 * (1 + 3 * a * r**2)) / T
+        xi = [psi, psi + ts * y1, psi + 2 * ts * y1 + ts**2 * y2]
+        np.testing.assert_allclose(p.xi_from_state([psi, r, delta]), xi, rtol=1e-13, atol=1e-16)
+        f, g = p.drift_gain(xi, [psi, r, delta])
+        assert f == pytest.approx(psi + 3 * ts * y1 + 3 * ts**2 * y2 + ts**3 * y3_u0, rel=1e-12, abs=1e-15)
+        assert g == pytest.approx(ts**3 * K / (T * Tr), rel=1e-13)
+    # d enters with delta, one derivative before u: unmatched.
+    assert not p.normal_form().matched and p.disturbance_gain == 0.0
+
+
+def iterate(update, x, u_first, steps):
+    """y(k) .. y(k+steps) of a discrete map in plain Python: u(k) = u_first, later inputs 0."""
+    ys, x = [x[0]], list(x)
+    for j in range(steps):
+        x = update(x, u_first if j == 0 else 0.0)
+        ys.append(x[0])
+    return ys
+
+
+DISCRETE = [
+    # (states, update as text, the same in Python, params, r)
+    (("x1",), ("a*x1 + b*sin(x1) + u",), lambda x, u: [0.8 * x[0] + 0.1 * math.sin(x[0]) + u], {"a": 0.8, "b": 0.1}, 1),
+    (
+        ("th", "om"),
+        ("th + ts*om", "om + ts*(-sin(th) + u)"),
+        lambda x, u: [x[0] + 0.05 * x[1], x[1] + 0.05 * (-math.sin(x[0]) + u)],
+        {"ts": 0.05},
+        2,
+    ),
+    (
+        ("p", "q", "s"),
+        ("q", "s + 0.1*p^2", "0.5*s - 0.2*q + 2*u"),
+        lambda x, u: [x[1], x[2] + 0.1 * x[0] ** 2, 0.5 * x[2] - 0.2 * x[1] + 2 * u],
+        {},
+        3,
+    ),
+]
+
+
+@pytest.mark.parametrize("names,update,python,params,r", DISCRETE)
+def test_discrete_relative_degree_and_exact_normal_form(names, update, python, params, r):
+    p = StateSpace(names, names[0], update=update, ts=0.05, params=params)
+    assert p.r == r
+    rng = np.random.default_rng(5)
+    for x in states(rng, len(names)):
+        ys0 = iterate(python, x, 0.0, r)
+        ys1 = iterate(python, x, 1.0, r)
+        np.testing.assert_allclose(p.xi_from_state(x), ys0[:r], rtol=1e-12, atol=1e-14)
+        f, g = p.drift_gain(ys0[:r], x)
+        # f = y(k+r) at u = 0 and g its change per unit u(k) (affine: exact).
+        assert f == pytest.approx(ys0[r], rel=1e-12, abs=1e-14)
+        assert g == pytest.approx(ys1[r] - ys0[r], rel=1e-10, abs=1e-12)
+
+
+def test_semi_implicit_euler_reaches_the_angle_in_one_step():
+    # A simulator's update: the velocity first, then the angle with the new velocity.
+    # u reaches the angle in one step, so r = 1 (forward differences of the ODE say 2).
+    p = StateSpace(
+        ("th", "om"),
+        "th",
+        update=("th + ts*(om + ts*(u - g0/l*sin(th)))", "om + ts*(u - g0/l*sin(th))"),
+        ts=0.02,
+        params={"ts": 0.02, "g0": 9.81, "l": 1.0},
+    )
+    assert p.r == 1
+    f, g = p.drift_gain([0.3], [0.3, 0.1])
+    assert g == pytest.approx(0.02**2)
+    assert f == pytest.approx(0.3 + 0.02 * (0.1 + 0.02 * (-9.81 * math.sin(0.3))), rel=1e-14)
+
+
+def test_discrete_closed_loop_tracks_exactly_with_an_exact_model():
+    # An exact discrete normal form: with gamma = 0 and no disturbance, s = 0 from k = 1 on.
+    names, update, _, params, _ = DISCRETE[2]
+    p = StateSpace(names, "p", update=update, ts=1.0, params=params)
+    ctrl = sr.SMPC(lam=[0.25, -0.5], gamma=0.0, sigma=0.0)
+    res = sr.simulate(p, ctrl, 60, reference=0.3, x0=[0.1, -0.2, 0.05])
+    assert np.all(np.abs(res.s[1:]) < 1e-12)
+    assert abs(res.y[-1] - 0.3) < 1e-9
+
+
+# ---------------------------------------------------------------------------------------
+# Integration of the true plant
+
+
+def pendulum(method: str, substeps=None) -> StateSpace:
+    return StateSpace(
+        ("th", "om"),
+        "th",
+        rhs=("om", "-g0/l*sin(th) - c*om + u/(m*l^2)"),
+        let=None,
+        ts=0.05,
+        params={"g0": 9.81, "l": 0.8, "c": 0.3, "m": 1.2},
+        method=method,
+        substeps=substeps,
+    )
+
+
+def test_rk4_truth_against_solve_ivp_sample_by_sample():
+    p = pendulum("rk4")
+    ctrl = sr.SMPC(lam=[-0.8], gamma=0.2, sigma=0.3, u_min=-4.0, u_max=4.0)
+    res = sr.simulate(p, ctrl, 300, reference=0.5, x0=[-0.4, 0.0], disturbance=0.0)
+    params = p.params
+
+    def rhs(_t, x, u):
+        return [x[1], -params["g0"] / params["l"] * math.sin(x[0]) - params["c"] * x[1] + u / (params["m"] * params["l"] ** 2)]
+
+    worst = 0.0
+    for k in range(299):
+        sol = solve_ivp(rhs, (0.0, 0.05), res.state[k], args=(res.u[k],), rtol=1e-12, atol=1e-14, method="DOP853")
+        worst = max(worst, float(np.max(np.abs(sol.y[:, -1] - res.state[k + 1]))))
+    assert worst < 1e-8
+    assert res.y[-1] == pytest.approx(0.5, abs=1e-3)
+
+
+def test_rk4_error_falls_with_the_fourth_power_of_the_step():
+    params = {"g0": 9.81, "l": 0.8, "c": 0.3, "m": 1.2}
+
+    def one_sample(substeps: int) -> np.ndarray:
+        p = pendulum("rk4", substeps)
+        # An open loop: a reaching law with zero gains is u = 0 (no model-based term needed).
+        ctrl = sr.SMPC(lam=[-0.8], gamma=0.0, sigma=0.0, u_min=0.0, u_max=0.0)
+        return sr.simulate(p, ctrl, 2, x0=[1.0, 0.0]).state[1]
+
+    def exact() -> np.ndarray:
+        def rhs(_t, x):
+            return [x[1], -params["g0"] / params["l"] * math.sin(x[0]) - params["c"] * x[1]]
+
+        return solve_ivp(rhs, (0.0, 0.05), [1.0, 0.0], rtol=1e-13, atol=1e-15, method="DOP853").y[:, -1]
+
+    truth = exact()
+    e1, e2 = (np.max(np.abs(one_sample(s) - truth)) for s in (1, 2))
+    # Local error O(h^5): halving h divides it by about 32.
+    assert 16 < e1 / e2 < 64
+
+
+def test_euler_substeps_are_steps_of_ts_over_substeps():
+    p = pendulum("euler", substeps=3)
+    ctrl = sr.SMPC(lam=[-0.8], gamma=0.0, sigma=0.0, u_min=0.0, u_max=0.0)
+    x1 = sr.simulate(p, ctrl, 2, x0=[1.0, 0.5]).state[1]
+    x = np.array([1.0, 0.5])
+    for _ in range(3):
+        x = x + (0.05 / 3) * np.array(p.dynamics(x))
+    np.testing.assert_allclose(x1, x, rtol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------
+# Names, let, pickling
+
+
+def test_let_names_intermediate_values():
+    with_let = StateSpace(
+        ("psi", "r"),
+        "psi",
+        rhs=("r", "(K*(u - d) - damping)/T"),
+        let=[("cube", "r^3"), ("damping", "r + alpha*cube")],
+        ts=TS,
+        params=SHIP,
+        method="euler",
+    )
+    plain = ship_ode("euler")
+    rng = np.random.default_rng(6)
+    for x in states(rng, 2):
+        np.testing.assert_allclose(with_let.dynamics(x, 0.3, 0.1), plain.dynamics(x, 0.3, 0.1), rtol=1e-15)
+        np.testing.assert_allclose(
+            with_let.drift_gain(with_let.xi_from_state(x), x), plain.drift_gain(plain.xi_from_state(x), x), rtol=1e-13
+        )
+
+
+def test_pickle_copy_and_with_params_keep_the_model():
+    p = ship_ode("rk4", substeps=2)
+    q = pickle.loads(pickle.dumps(p))
+    assert q == p and q.params == p.params and repr(q) == repr(p)
+    k = p.with_params(K=0.07)
+    assert k.params["K"] == 0.07 and k.r == 2
+    xi = k.xi_from_state([0.1, 0.01])
+    assert k.drift_gain(xi, [0.1, 0.01])[1] == pytest.approx(TS**2 * 0.07 / SHIP["T"], rel=1e-14)
+
+
+# ---------------------------------------------------------------------------------------
+# Bad input: each message names the argument
+
+
+@pytest.mark.parametrize(
+    "kwargs,error,message",
+    [
+        (dict(rhs=("a", "u"), update=("a", "b")), sr.ParameterError, "either rhs .* or update"),
+        (dict(), sr.ParameterError, "either rhs .* or update.*neither"),
+        (dict(rhs=("b",)), sr.ParameterError, r"StateSpace.rhs must have one expression per state \(2: a, b\), got 1"),
+        (dict(rhs=("b", "u + q")), sr.ExpressionError, 'unknown name "q"'),
+        (dict(rhs=("b", "u + (a")), sr.ExpressionError, "rhs\\[1\\]"),
+        (dict(rhs=("b", "-b"), output="a"), sr.SmpcError, "input never reaches the output"),
+        (dict(rhs=("b", "u^2")), sr.SmpcError, "not affine in u"),
+        (dict(rhs=("b", "u"), output="a + u"), sr.SmpcError, "output must be a function of the states"),
+        (dict(rhs=("b", "u"), ts=0.0), sr.ParameterError, "StateSpace.ts must be a finite number > 0"),
+        (dict(rhs=("b", "u"), method="rk45"), sr.ParameterError, "StateSpace.method must be one of 'rk4', 'euler'"),
+        (dict(rhs=("b", "u"), substeps=0), sr.ParameterError, "StateSpace.substeps"),
+        (dict(update=("b", "u"), method="euler"), sr.ParameterError, "for continuous models"),
+        (dict(rhs=("b", "u"), params={"a": 1.0}), sr.ParameterError, "used twice"),
+        (dict(rhs=("b", "u"), params={"u": 1.0}), sr.ParameterError, "may not be 'u'"),
+        (dict(rhs=("b", "u"), params={"k": math.nan}), sr.ParameterError, "StateSpace.k"),
+        (dict(rhs=("b", "w"), let={"w": "v + 1", "v": "a"}), sr.ParameterError, "reads 'v', which is defined after it"),
+        (dict(rhs=("b", "w"), let={"w": "w + 1"}), sr.ParameterError, "by this entry itself"),
+        (dict(rhs=("b", "u"), let={"sin": "a"}), sr.ParameterError, "may not be 'sin'"),
+    ],
+)
+def test_bad_models_name_the_problem(kwargs, error, message):
+    args = dict(output="a", ts=0.1)
+    args.update(kwargs)
+    output = args.pop("output")
+    with pytest.raises(error, match=message):
+        StateSpace(("a", "b"), output, **args)
+
+
+def test_bad_states():
+    with pytest.raises(sr.ParameterError, match="at least one state"):
+        StateSpace((), "a", rhs=(), ts=0.1)
+    with pytest.raises(sr.ParameterError, match="used twice"):
+        StateSpace(("a", "a"), "a", rhs=("u", "a"), ts=0.1)
+    with pytest.raises(sr.ParameterError, match="identifier"):
+        StateSpace(("a b",), "a", rhs=("u",), ts=0.1)
+    with pytest.raises(sr.ArgumentTypeError, match="StateSpace.states"):
+        StateSpace("ab", "a", rhs=("u",), ts=0.1)
+
+
+def test_expression_errors_show_the_users_text_and_position():
+    with pytest.raises(sr.ExpressionError) as info:
+        StateSpace(("psi", "r"), "psi", rhs=("r", "(K*(u - d) - r - alfa*r^3)/T"), ts=0.1, params=SHIP)
+    err = info.value
+    assert err.expression == "(K*(u - d) - r - alfa*r^3)/T"
+    assert err.expression[err.position :].startswith("alfa")
+
+
+def test_bad_runs_name_the_argument():
+    ss = ship_ode()
+    ctrl = paper_controller()
+    with pytest.raises(sr.ParameterError, match=r"x0 must have one value per state \(2: psi, r\), got 3"):
+        sr.simulate(ss, ctrl, 10, x0=[0.0, 0.0, 0.0])
+    with pytest.raises(sr.ParameterError, match="eta0 is for normal-form plants"):
+        sr.simulate(ss, ctrl, 10, eta0=[0.0, 0.0])
+    no_d = StateSpace(("a", "b"), "a", rhs=("b", "u"), ts=0.1)
+    with pytest.raises(sr.MismatchError, match="do not read d"):
+        sr.simulate(no_d, ctrl, 10, disturbance=0.1)
+    assert sr.simulate(no_d, ctrl, 10, disturbance=0.0).steps == 10
+    with pytest.raises(sr.MismatchError, match="channels other than the matched one"):
+        sr.simulate(ss, ctrl, 10, disturbance=sr.disturbance.Constant(0.1, channel="x1"))
+    with pytest.raises(sr.MismatchError, match="horizon"):
+        sr.simulate(ss, sr.SMPC(lam=[-0.9], horizon=5, u_min=-1.0, u_max=1.0), 10)
+    with pytest.raises(sr.MismatchError, match="model must have the plant's shape"):
+        sr.simulate(ss, ctrl, 10, model=sr.models.ShipCourse())
+    with pytest.raises(sr.MismatchError):
+        ss.internal([0.0, 0.0], [0.0, 0.0])
