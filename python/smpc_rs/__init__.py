@@ -20,6 +20,7 @@ from .exceptions import (
     MismatchError,
     ParameterError,
     SmpcError,
+    SmpcWarning,
 )
 from .surface import surface_from_poles
 
@@ -38,6 +39,7 @@ __all__ = [
     "MismatchError",
     "ParameterError",
     "SmpcError",
+    "SmpcWarning",
     "exceptions",
     "analysis",
     "BoundaryLayerSMC",

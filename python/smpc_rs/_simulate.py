@@ -11,6 +11,7 @@ import numpy as np
 from . import _args, _core
 from .models import Plant
 from .statespace import StateSpace, engine_state
+from .zero_dynamics import warn_if_unstable_at_start
 
 __all__ = ["SimulationResult", "simulate"]
 
@@ -188,7 +189,9 @@ def simulate(
     """
     _args.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
-    x0_arr, eta0_arr = engine_state(plant, x0, eta0)
+    xi0, eta0_list = engine_state(plant, x0, eta0)
+    warn_if_unstable_at_start(plant, eta0_list if isinstance(plant, StateSpace) else xi0, eta0_list)
+    x0_arr, eta0_arr = np.array(xi0), np.array(eta0_list)
     out = _core.simulate(
         plant._core,
         controller,

@@ -34,6 +34,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _args, _core
+from .zero_dynamics import ZeroDynamics, ZeroDynamicsWarning, zero_dynamics
 
 #: A 1-D sequence of floats or a numpy array.
 FloatArray = Union[Sequence[float], np.ndarray]
@@ -55,6 +56,9 @@ __all__ = [
     "physical_disturbance",
     "InternalDynamicsResult",
     "internal_dynamics_bounded",
+    "ZeroDynamics",
+    "ZeroDynamicsWarning",
+    "zero_dynamics",
 ]
 
 

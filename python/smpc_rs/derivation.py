@@ -22,7 +22,7 @@ import numpy as np
 
 from .exceptions import SmpcError
 
-__all__ = ["Derived", "derive", "names_in", "parse", "rename", "source"]
+__all__ = ["Derived", "derive", "names_at", "names_in", "parse", "rename", "source"]
 
 _NUMBER = r"(?:\d[\d.]*|\.\d[\d.]*)(?:[eE][+-]?\d+)?"
 _TOKEN = re.compile(rf"(?P<space>\s+)|(?P<num>{_NUMBER})|(?P<name>[^\W\d]\w*)|(?P<other>.)")
@@ -45,13 +45,20 @@ def _tokens(text: str) -> list[tuple[str, str, bool]]:
     return out
 
 
-def names_in(text: str) -> list[str]:
-    """The names an expression reads (not the functions it calls nor ``pi``, ``e``), in order."""
-    seen: list[str] = []
+def names_at(text: str) -> list[tuple[str, int]]:
+    """``(name, position)`` of each name an expression reads (not the functions it calls
+    nor ``pi``, ``e``), in order."""
+    out, at = [], 0
     for kind, tok, call in _tokens(text):
-        if kind == "name" and not call and tok not in CONSTANTS and tok not in seen:
-            seen.append(tok)
-    return seen
+        if kind == "name" and not call and tok not in CONSTANTS:
+            out.append((tok, at))
+        at += len(tok)
+    return out
+
+
+def names_in(text: str) -> list[str]:
+    """The names an expression reads, each once, in order of appearance."""
+    return list(dict.fromkeys(name for name, _ in names_at(text)))
 
 
 def rename(text: str, names: Mapping[str, str]) -> str:
@@ -221,12 +228,13 @@ def derive(
     u: Any,
     d: Any,
     params: Mapping[Any, float],
-    ts: float,
+    ts: Any,
     discrete: bool,
 ) -> Derived:
     """The normal form of ``dx/dt = F`` (or ``x(k+1) = F`` if ``discrete``) with output
-    ``y = output``: SymPy expressions over the symbols ``states``, ``u``, ``d`` and the
-    parameters (``params``: symbol -> nominal value, where the probe samples them)."""
+    ``y = output``: SymPy expressions over the symbols ``states``, ``u``, ``d``, the
+    parameters (``params``: symbol -> nominal value, where the probe samples them) and
+    ``ts`` (the sampling period's symbol)."""
     sp = _sympy()
     n = len(states)
     symbols = [*states, u, d, *params]

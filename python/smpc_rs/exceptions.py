@@ -47,6 +47,7 @@ __all__ = [
     "MismatchError",
     "ArgumentTypeError",
     "InternalError",
+    "SmpcWarning",
 ]
 
 
@@ -112,3 +113,7 @@ class ArgumentTypeError(_Rejected, TypeError):
 
 class InternalError(RuntimeError):
     """A failure inside smpc_rs: a bug in smpc_rs, to be reported (a ``RuntimeError``)."""
+
+
+class SmpcWarning(UserWarning):
+    """Base class of smpc_rs's warnings: something accepted that is likely not what was meant."""

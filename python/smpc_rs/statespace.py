@@ -14,7 +14,7 @@ import numpy as np
 
 from . import _args, _core, derivation
 from ._plant import Plant, _params
-from .exceptions import MismatchError, ParameterError, SmpcError
+from .exceptions import ExpressionError, MismatchError, ParameterError, SmpcError
 
 __all__ = ["NormalForm", "StateSpace", "engine_state", "refuse_unsupported"]
 
@@ -24,6 +24,8 @@ METHODS = ("rk4", "euler")
 """The integration methods of a continuous ``StateSpace``."""
 DEFAULT_SUBSTEPS = {"rk4": 4, "euler": 1}
 """Integration steps per sample unless ``substeps`` is given."""
+TS_SYMBOL = "_ts_"
+"""The sampling period's symbol in the derivation (shown as ``ts``)."""
 
 
 def _name(owner: str, name: Any, taken: Sequence[str]) -> str:
@@ -50,6 +52,26 @@ def _name(owner: str, name: Any, taken: Sequence[str]) -> str:
     return name
 
 
+def _check(what: str, source: str, readable: Sequence[str], known: Mapping[str, Sequence[str]]) -> None:
+    """Checks one of the user's equations as written: its syntax (the core's parser) and
+    that it reads only the names it may, so that errors show the user's text and position."""
+    _core.check_expression(what, source, [*dict.fromkeys([*readable, "u", "d", *(n for ns in known.values() for n in ns)])])
+    for name, at in derivation.names_at(source):
+        if name not in readable:
+            shown = "; ".join(f"{kind} {', '.join(ns)}" for kind, ns in known.items() if ns)
+            why = "u and d are not" if name in ("u", "d") else f"{name!r} is not"
+            problem = f'unknown name "{name}" here'
+            raise ExpressionError(
+                f"{what} = {source!r}: at position {at}: {problem} ({why} readable here; "
+                f"the model's names: {shown}; rhs/update and let also read u and d; a let entry "
+                "only the entries before it)",
+                what,
+                source,
+                at,
+                problem,
+            )
+
+
 def _pairs(owner: str, value: Any) -> list[tuple[str, Any]]:
     """An ordered mapping (a dict, or a sequence of ``(name, value)`` pairs) as pairs."""
     if value is None:
@@ -74,10 +96,12 @@ class NormalForm:
     dgain: str
     matched: bool
     """Whether ``d`` enters where ``u`` does (``d`` first reaches the output with ``u``)."""
+    ts: float = 0.0
+    """The sampling period the expressions' ``ts`` stands for."""
     _plant: Any = None
 
     def __str__(self) -> str:
-        rows = [f"relative degree r = {self.r}, state ({', '.join(self.states)})"]
+        rows = [f"relative degree r = {self.r}, state ({', '.join(self.states)}), ts = {self.ts!r}"]
         rows += [f"xi{i + 1} = {c}" for i, c in enumerate(self.xi)]
         rows += [f"f = {self.f}", f"g = {self.g}"]
         rows.append(f"dgain = {self.dgain}" if self.matched else "d is unmatched (dgain = 0)")
@@ -194,6 +218,7 @@ class StateSpace(Plant):
 
         # The user's text checked as written, so that errors show it with positions.
         readable = [*names, "u", "d", *values]
+        known = dict(states=names, params=list(values), lets=let_names)
         for j, (name, src) in enumerate(lets):
             later = [n for n in derivation.names_in(src) if n in let_names[j:]]
             if later:
@@ -205,10 +230,10 @@ class StateSpace(Plant):
                     "expressions of the states, u, d, the parameters and earlier let names",
                     src,
                 )
-            _core.check_expression(f"let[{name!r}]", src, [*readable, *let_names[:j]])
+            _check(f"let[{name!r}]", src, [*readable, *let_names[:j]], known)
         for i, src in enumerate(dynamics):
-            _core.check_expression(f"{which}[{i}] (d{names[i]}/dt)" if not discrete else f"{which}[{i}]", src, [*readable, *let_names])
-        _core.check_expression("output", output, [*names, *values, *let_names])
+            _check(f"{which}[{i}]", src, [*readable, *let_names], known)
+        _check("output", output, [*names, *values, *let_names], known)
 
         self._spec = dict(
             states=tuple(names),
@@ -228,6 +253,7 @@ class StateSpace(Plant):
         slot.update({p: f"par{j + 1}" for j, p in enumerate(values)})
         symbols = self._derived.symbols
         to_slots = {symbols[k]: _symbol(v) for k, v in slot.items() if k in symbols}
+        to_slots[self._derived.ts] = derivation._sympy().Float(ts)
         d = self._derived.normal
         uses_d = any("d" in derivation.names_in(src) for src in [*dynamics, *(s for _, s in lets)])
         self._core = _core.Plant.state_space(
@@ -290,10 +316,18 @@ class StateSpace(Plant):
             "(see StateSpace.dynamics and zero_dynamics in smpc_rs.analysis)"
         )
 
+    def _shown_names(self) -> dict[Any, Any]:
+        """Symbols as the user reads them: their names, and ``ts`` for the sampling period
+        (its value where a name ``ts`` is the user's own)."""
+        d = self._derived
+        names = {sym: _symbol(name) for name, sym in d.symbols.items()}
+        names[d.ts] = derivation._sympy().Float(self.ts) if "ts" in d.symbols else _symbol("ts")
+        return names
+
     def normal_form(self) -> NormalForm:
         """The derived normal form in the plant's own names (print it to read ``f`` and ``g``)."""
         d = self._derived
-        names = {sym: _symbol(name) for name, sym in d.symbols.items()}
+        names = self._shown_names()
         shown = lambda e, what: derivation.source(e, names, what)  # noqa: E731
         return NormalForm(
             r=d.normal.r,
@@ -303,6 +337,7 @@ class StateSpace(Plant):
             g=shown(d.normal.g, "g"),
             dgain=shown(d.normal.dgain, "dgain"),
             matched=d.normal.matched,
+            ts=self.ts,
             _plant=self,
         )
 
@@ -327,6 +362,7 @@ class StateSpace(Plant):
             )
         back = solved[0]
         names = {sym: _symbol(name) for name, sym in d.symbols.items()}
+        names[d.ts] = sp.Float(self.ts)
         names.update({x: _symbol(str(x)) for x in xs})
 
         def shown(e: Any, what: str) -> str:
@@ -383,6 +419,12 @@ def _symbol(name: str) -> Any:
 @dataclass(frozen=True)
 class _Derivation:
     symbols: dict[str, Any]
+    """A SymPy symbol per name (states, ``u``, ``d``, parameters)."""
+    ts: Any
+    """The sampling period's symbol (the derived expressions read it)."""
+    dynamics: tuple[Any, ...]
+    """``F`` with the ``let`` values substituted."""
+    output: Any
     normal: derivation.Derived
 
 
@@ -397,20 +439,23 @@ def _derive(
 ) -> _Derivation:
     """The SymPy symbols of every name and the derived normal form."""
     symbols = {name: _symbol(name) for name in [*states, "u", "d", *params]}
+    period = _symbol(TS_SYMBOL)
     values: dict[str, Any] = dict(symbols)
     for name, src in lets:
         values[name] = derivation.parse(src, values)
+    F = tuple(derivation.parse(src, values) for src in dynamics)
+    h = derivation.parse(output, values)
     normal = derivation.derive(
-        [derivation.parse(src, values) for src in dynamics],
-        derivation.parse(output, values),
+        F,
+        h,
         [symbols[s] for s in states],
         symbols["u"],
         symbols["d"],
         {symbols[p]: v for p, v in params.items()},
-        ts,
+        period,
         discrete,
     )
-    return _Derivation(symbols=symbols, normal=normal)
+    return _Derivation(symbols=symbols, ts=period, dynamics=F, output=h, normal=normal)
 
 
 def engine_state(plant: Plant, x0: Any, eta0: Any) -> tuple[list[float], list[float]]:

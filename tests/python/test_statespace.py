@@ -255,9 +255,12 @@ def pendulum(method: str, substeps=None) -> StateSpace:
     )
 
 
-def test_rk4_truth_against_solve_ivp_sample_by_sample():
-    p = pendulum("rk4")
-    ctrl = sr.SMPC(lam=[-0.8], gamma=0.2, sigma=0.3, u_min=-4.0, u_max=4.0)
+@pytest.mark.parametrize("substeps,bound", [(None, 2e-7), (16, 3e-10)])
+def test_rk4_truth_against_solve_ivp_sample_by_sample(substeps, bound):
+    # Local error of RK4 ~ h^5: with the default 4 substeps of 12.5 ms about 1e-7 here,
+    # 4^5 times less with 16.
+    p = pendulum("rk4", substeps)
+    ctrl = sr.SMPC(lam=[-0.8], gamma=0.2, sigma=0.3, u_min=-8.0, u_max=8.0)
     res = sr.simulate(p, ctrl, 300, reference=0.5, x0=[-0.4, 0.0], disturbance=0.0)
     params = p.params
 
@@ -268,7 +271,7 @@ def test_rk4_truth_against_solve_ivp_sample_by_sample():
     for k in range(299):
         sol = solve_ivp(rhs, (0.0, 0.05), res.state[k], args=(res.u[k],), rtol=1e-12, atol=1e-14, method="DOP853")
         worst = max(worst, float(np.max(np.abs(sol.y[:, -1] - res.state[k + 1]))))
-    assert worst < 1e-8
+    assert worst < bound
     assert res.y[-1] == pytest.approx(0.5, abs=1e-3)
 
 
@@ -350,7 +353,7 @@ def test_pickle_copy_and_with_params_keep_the_model():
         (dict(rhs=("b", "u + (a")), sr.ExpressionError, "rhs\\[1\\]"),
         (dict(rhs=("b", "-b"), output="a"), sr.SmpcError, "input never reaches the output"),
         (dict(rhs=("b", "u^2")), sr.SmpcError, "not affine in u"),
-        (dict(rhs=("b", "u"), output="a + u"), sr.SmpcError, "output must be a function of the states"),
+        (dict(rhs=("b", "u"), output="a + u"), sr.ExpressionError, 'output .* unknown name "u" here'),
         (dict(rhs=("b", "u"), ts=0.0), sr.ParameterError, "StateSpace.ts must be a finite number > 0"),
         (dict(rhs=("b", "u"), method="rk45"), sr.ParameterError, "StateSpace.method must be one of 'rk4', 'euler'"),
         (dict(rhs=("b", "u"), substeps=0), sr.ParameterError, "StateSpace.substeps"),
@@ -402,10 +405,80 @@ def test_bad_runs_name_the_argument():
         sr.simulate(no_d, ctrl, 10, disturbance=0.1)
     assert sr.simulate(no_d, ctrl, 10, disturbance=0.0).steps == 10
     with pytest.raises(sr.MismatchError, match="channels other than the matched one"):
-        sr.simulate(ss, ctrl, 10, disturbance=sr.disturbance.Constant(0.1, channel="x1"))
+        sr.monte_carlo(ss, ctrl, 10, 2, disturbance=sr.disturbance.Constant(0.1, channel=("x", 1)))
     with pytest.raises(sr.MismatchError, match="horizon"):
         sr.simulate(ss, sr.SMPC(lam=[-0.9], horizon=5, u_min=-1.0, u_max=1.0), 10)
     with pytest.raises(sr.MismatchError, match="model must have the plant's shape"):
         sr.simulate(ss, ctrl, 10, model=sr.models.ShipCourse())
     with pytest.raises(sr.MismatchError):
         ss.internal([0.0, 0.0], [0.0, 0.0])
+
+
+# ---------------------------------------------------------------------------------------
+# Zero dynamics
+
+
+def test_zero_dynamics_of_a_linear_plant_are_its_transfer_function_zeros():
+    from scipy.signal import ss2zpk
+
+    # (s - 1) / ((s + 1)(s + 2)(s + 3)) in controllable canonical form: a zero at +1.
+    p = StateSpace(
+        ("x1", "x2", "x3"),
+        "-x1 + x2",
+        rhs=("x2", "x3", "-6*x1 - 11*x2 - 6*x3 + u"),
+        ts=0.1,
+    )
+    assert p.r == 2
+    zd = sr.analysis.zero_dynamics(p, [0.0, 0.0, 0.0])
+    A = np.array([[0, 1, 0], [0, 0, 1], [-6, -11, -6.0]])
+    zeros, _, _ = ss2zpk(A, [[0], [0], [1.0]], [[-1.0, 1.0, 0.0]], [[0.0]])
+    np.testing.assert_allclose(np.sort(zd.eigenvalues.real), np.sort(zeros.real), atol=1e-12)
+    assert zd.continuous and not zd.stable and zd.u_eq == 0.0
+    np.testing.assert_allclose(zd.discrete, 1.0 + 0.1 * zd.eigenvalues)
+
+
+@pytest.mark.parametrize("a,stable", [(0.5, False), (-2.0, True)])
+def test_zero_dynamics_of_a_nonlinear_plant_by_hand(a, stable):
+    # y = x1 held at 0 forces x2 = 0; what is left is x3' = a x3 + b x1 = a x3: the zero is a.
+    p = StateSpace(
+        ("x1", "x2", "x3"),
+        "x1",
+        rhs=("x2", "-sin(x1) + x3 + u", "a*x3 + b*x1"),
+        ts=0.05,
+        params={"a": a, "b": 0.7},
+    )
+    zd = sr.analysis.zero_dynamics(p, [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(zd.eigenvalues, [a], atol=1e-12)
+    assert zd.stable == stable
+    # Off the origin: x1 = 0.2 held needs x3 = -b x1 / a and u = sin(x1) - x3 (linearised there).
+    x = [0.2, 0.0, -0.7 * 0.2 / a]
+    zd = sr.analysis.zero_dynamics(p, x)
+    assert zd.u_eq == pytest.approx(math.sin(0.2) - x[2], rel=1e-12)
+    np.testing.assert_allclose(zd.eigenvalues, [a], atol=1e-9)
+    with pytest.raises(sr.ParameterError, match="not an equilibrium"):
+        sr.analysis.zero_dynamics(p, [0.2, 0.1, 0.0])
+    ctrl = sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5)
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sr.simulate(p, ctrl, 5, x0=[0.0, 0.0, 0.0])
+    found = [w for w in caught if issubclass(w.category, sr.analysis.ZeroDynamicsWarning)]
+    assert len(found) == (0 if stable else 1)
+    if found:
+        assert "zero dynamics are unstable" in str(found[0].message)
+
+
+def test_zero_dynamics_of_discrete_and_normal_form_plants():
+    p = StateSpace(("x1", "x2", "x3"), "x1", update=("x2", "0.5*x1 + x3 + u", "c*x3 + 0.3*x1"), ts=1.0, params={"c": 0.9})
+    zd = sr.analysis.zero_dynamics(p, [0.0, 0.0, 0.0])
+    assert not zd.continuous and zd.stable
+    np.testing.assert_allclose(zd.eigenvalues, [0.9], atol=1e-12)
+    # Normal form: the eigenvalues of dp/deta (InternalBenchmark: c1 and c3 at the origin).
+    zd = sr.analysis.zero_dynamics(sr.models.InternalBenchmark(), [0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(np.sort(zd.eigenvalues.real), [0.4, 0.5], atol=1e-8)
+    zd = sr.analysis.zero_dynamics(sr.models.NonMinimumPhase(c=1.1), [0.0, 0.0, 0.0])
+    assert not zd.stable
+    np.testing.assert_allclose(zd.eigenvalues, [1.1], atol=1e-8)
+    with pytest.raises(sr.ParameterError, match="x_eq must be"):
+        sr.analysis.zero_dynamics(sr.models.NonMinimumPhase(), [0.0, 0.0])

@@ -1,0 +1,181 @@
+"""Zero dynamics at an operating point (``docs/theory.md``, section 12.4): the motion the
+law leaves free when it holds the output, which Theorem 2 assumes stable.
+
+For a ``StateSpace`` plant they are the invariant zeros of its linearisation
+``(A, b, c)`` at an equilibrium (exact Jacobians from the equations, by SymPy); for a
+normal-form plant the eigenvalues of ``dp/deta`` at ``(xi_eq, eta_eq)``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+from . import _args, derivation
+from ._plant import Plant
+from .exceptions import ParameterError, SmpcWarning
+from .statespace import StateSpace
+
+__all__ = ["ZeroDynamics", "ZeroDynamicsWarning", "zero_dynamics", "warn_if_unstable_at_start"]
+
+
+class ZeroDynamicsWarning(SmpcWarning):
+    """The run starts at an equilibrium whose zero dynamics are unstable: the law can hold
+    the output on the reference while internal states diverge (Theorem 2's assumption fails)."""
+
+
+@dataclass(frozen=True)
+class ZeroDynamics:
+    """The linearised zero dynamics at an operating point.
+
+    ``eigenvalues`` are the zeros (``n - r`` of them; continuous-time for a continuous
+    ``StateSpace`` plant, stable if ``Re < 0``; discrete-time otherwise, stable if
+    ``|z| < 1``). For a continuous plant ``discrete`` holds the zeros of the Euler model the
+    law predicts with, ``1 + ts z``.
+    """
+
+    eigenvalues: np.ndarray
+    stable: bool
+    continuous: bool
+    u_eq: float
+    discrete: Optional[np.ndarray] = None
+
+
+def _jacobians(plant: StateSpace, x: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A = dF/dx``, ``b = dF/du``, ``c = dh/dx`` at ``(x, u, d = 0)``, exact."""
+    sp = derivation._sympy()
+    d = plant._derived
+    states = [d.symbols[s] for s in plant.states]
+    at = {**dict(zip(states, x.tolist())), d.symbols["u"]: u, d.symbols["d"]: 0.0}
+    at.update({d.symbols[p]: v for p, v in plant.params.items()})
+    F = sp.Matrix(d.dynamics)
+
+    def value(m: Any) -> np.ndarray:
+        return np.array(m.xreplace(at).evalf(), dtype=float)
+
+    A = value(F.jacobian(states))
+    b = value(F.diff(d.symbols["u"])).ravel()
+    c = value(sp.Matrix([d.output]).jacobian(states)).ravel()
+    return A, b, c
+
+
+def invariant_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The invariant zeros of a SISO ``(A, b, c)``: the eigenvalues of the output-zeroing
+    closed loop ``(I - b (c A^(r-1) b)^-1 c A^(r-1)) A`` on ``ker [c; cA; ..; cA^(r-1)]``,
+    the subspace it keeps (``r`` the smallest with ``c A^(r-1) b != 0``)."""
+    n = A.shape[0]
+    rows, row = [], c.copy()
+    for _ in range(n):
+        rows.append(row)
+        if abs(row @ b) > 1e-12 * (np.linalg.norm(row) * np.linalg.norm(b) + 1e-300):
+            break
+        row = row @ A
+    else:
+        raise ParameterError("the input does not reach the output at this point (c A^j b = 0 for all j)")
+    O = np.array(rows)
+    zeroing = np.eye(n) - np.outer(b, rows[-1]) / (rows[-1] @ b)
+    closed = zeroing @ A
+    _, sv, vt = np.linalg.svd(O)
+    V = vt[len(rows) :].T  # orthonormal basis of the kernel, dimension n - r
+    if V.shape[1] == 0:
+        return np.zeros(0)
+    return np.linalg.eigvals(V.T @ closed @ V)
+
+
+def _equilibrium_input(plant: StateSpace, x: np.ndarray, u_eq: Optional[float]) -> float:
+    """``u_eq`` given, or the input that makes ``x`` an equilibrium (least squares; ``F`` is
+    affine in ``u`` near ``u = 0`` to first order, refined once)."""
+    target = x if plant.discrete else np.zeros_like(x)
+    if u_eq is None:
+        f0 = np.array(plant.dynamics(x, 0.0)) - target
+        b = np.array(plant.dynamics(x, 1.0)) - target - f0
+        u_eq = 0.0 if not np.any(b) else float(-(b @ f0) / (b @ b))
+    residual = np.array(plant.dynamics(x, u_eq)) - target
+    scale = 1.0 + np.max(np.abs(x))
+    if not np.all(np.abs(residual) <= 1e-9 * scale):
+        raise ParameterError(
+            f"x_eq is not an equilibrium at u_eq = {u_eq:g}: "
+            + ("x(k+1) - x" if plant.discrete else "dx/dt")
+            + f" = {np.array2string(residual, precision=3)}",
+            "x_eq",
+            "an equilibrium of the plant",
+            x.tolist(),
+        )
+    return u_eq
+
+
+def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = None) -> ZeroDynamics:
+    """The linearised zero dynamics of ``plant`` at the equilibrium ``x_eq`` (``u_eq``: the
+    equilibrium's input; found if not given).
+
+    ``x_eq`` is a ``StateSpace`` plant's state, or a normal-form plant's ``[xi, eta]``
+    (``xi`` all equal: the output held at ``y_eq``; ``eta = p(xi, eta)``). Returns a
+    :class:`ZeroDynamics`; ``stable`` says whether all zeros are stable. A ``ParameterError``
+    if ``x_eq`` is not an equilibrium.
+
+    Example: a plant ``(s - 1) / ((s + 1)(s + 2))`` has the zero ``+1``: unstable.
+    """
+    if isinstance(plant, StateSpace):
+        x = np.array(plant._state("x_eq", x_eq))
+        u = _equilibrium_input(plant, x, None if u_eq is None else _args.real("u_eq", u_eq))
+        A, b, c = _jacobians(plant, x, u)
+        if plant.discrete:
+            z = invariant_zeros(A, b, c)
+            return ZeroDynamics(z, bool(np.all(np.abs(z) < 1.0)), False, u)
+        z = invariant_zeros(A, b, c)
+        return ZeroDynamics(z, bool(np.all(z.real < 0.0)), True, u, discrete=1.0 + plant.ts * z)
+    _args.plant("plant", plant)
+    r, m = plant.r, plant.eta_dim
+    state = _args.vector("x_eq", x_eq)
+    if state.size != r + m:
+        raise ParameterError(
+            f"x_eq must be [xi, eta] of the plant ({r} + {m} values), got {state.size}", "x_eq", f"{r + m} values", state.size
+        )
+    xi, eta = state[:r], state[r:]
+    if not np.all(xi == xi[0]) or not np.allclose(plant.internal(xi, eta), eta, rtol=0, atol=1e-9 * (1 + np.max(np.abs(state)))):
+        raise ParameterError(
+            "x_eq is not an equilibrium of the zero dynamics: xi must be y_eq (1 .. 1) and eta = p(xi, eta)",
+            "x_eq",
+            "an equilibrium",
+            state.tolist(),
+        )
+    f, g = plant.drift_gain(xi, eta)
+    u = (xi[0] - f) / g if u_eq is None else _args.real("u_eq", u_eq)
+    if m == 0:
+        return ZeroDynamics(np.zeros(0), True, False, float(u))
+    J = np.empty((m, m))
+    for j in range(m):
+        h = 1e-6 * (1.0 + abs(eta[j]))
+        up, down = eta.copy(), eta.copy()
+        up[j] += h
+        down[j] -= h
+        J[:, j] = (np.array(plant.internal(xi, up)) - np.array(plant.internal(xi, down))) / (2 * h)
+    z = np.linalg.eigvals(J)
+    return ZeroDynamics(z, bool(np.all(np.abs(z) < 1.0)), False, float(u))
+
+
+def warn_if_unstable_at_start(plant: Plant, x0: Sequence[float], eta0: Sequence[float]) -> None:
+    """Warns (:class:`ZeroDynamicsWarning`) if a run starts at an equilibrium whose zero
+    dynamics are unstable. Starts that are not equilibria are not judged."""
+    start = list(x0) if isinstance(plant, StateSpace) else [*x0, *eta0]
+    if isinstance(plant, StateSpace) and plant.n == plant.r:
+        return
+    if not isinstance(plant, StateSpace) and plant.eta_dim == 0:
+        return
+    try:
+        zd = zero_dynamics(plant, start)
+    except (ParameterError, np.linalg.LinAlgError, ZeroDivisionError):
+        return
+    if not zd.stable:
+        worst = zd.eigenvalues[np.argmax(np.abs(zd.eigenvalues) if not zd.continuous else zd.eigenvalues.real)]
+        warnings.warn(
+            f"the run starts at an equilibrium whose zero dynamics are unstable (zero {complex(worst):.4g}): "
+            "the law can hold the output on the reference while the internal states diverge "
+            "(Theorem 2 assumes stable zero dynamics); see smpc_rs.analysis.zero_dynamics",
+            ZeroDynamicsWarning,
+            stacklevel=3,
+        )
