@@ -24,6 +24,7 @@ __all__ = [
     "ReachingLawSMC",
     "BoundLaw",
     "BatchLaw",
+    "check_expression",
     "default_params",
     "simulate",
     "monte_carlo",
@@ -63,6 +64,23 @@ class Plant:
         dgain: Any,
         params: list[tuple[str, float]],
     ) -> Plant: ...
+    @staticmethod
+    def state_space(
+        states: list[str],
+        lets: list[str],
+        dynamics: list[str],
+        coordinates: list[str],
+        f: str,
+        g: str,
+        dgain: str,
+        method: str,
+        ts: float,
+        substeps: int,
+        uses_d: bool,
+        params: list[tuple[str, float]],
+    ) -> Plant: ...
+    def xi_from_state(self, x: list[float]) -> list[float]: ...
+    def dynamics(self, x: list[float], u: float, d: float) -> list[float]: ...
     @property
     def sources(self) -> list[str]: ...
     @property
@@ -271,5 +289,6 @@ def trajectory_metrics(
     hf_cutoff: float,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
 def default_params(kind: str) -> dict[str, float]: ...
+def check_expression(name: str, source: str, names: list[str]) -> None: ...
 def reserve(parts: list[tuple[str, int, int]]) -> None: ...
 def study_bytes_per_run(plant: Plant) -> int: ...

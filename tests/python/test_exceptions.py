@@ -37,7 +37,11 @@ def test_the_hierarchy_keeps_existing_handlers_working():
         "MismatchError",
         "ArgumentTypeError",
         "InternalError",
+        "SmpcWarning",
     ]
+    # Warnings are warnings, never errors an `except ValueError` would catch.
+    assert issubclass(sr.SmpcWarning, UserWarning) and not issubclass(sr.SmpcWarning, ValueError)
+    assert issubclass(sr.analysis.ZeroDynamicsWarning, sr.SmpcWarning)
 
 
 @pytest.mark.parametrize(
