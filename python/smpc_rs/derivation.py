@@ -27,9 +27,7 @@ __all__ = ["Derived", "derive", "names_at", "names_in", "parse", "rename", "sour
 _NUMBER = r"(?:\d[\d.]*|\.\d[\d.]*)(?:[eE][+-]?\d+)?"
 _TOKEN = re.compile(rf"(?P<space>\s+)|(?P<num>{_NUMBER})|(?P<name>[^\W\d]\w*)|(?P<other>.)")
 
-FUNCTIONS = (
-    "sin cos tan asin acos atan sinh cosh tanh exp log sqrt abs sign atan2 min max pow".split()
-)
+FUNCTIONS = "sin cos tan asin acos atan sinh cosh tanh exp log sqrt abs sign atan2 min max pow".split()
 """The expression language's functions."""
 CONSTANTS = ("pi", "e")
 """The expression language's named constants."""
@@ -63,9 +61,7 @@ def names_in(text: str) -> list[str]:
 
 def rename(text: str, names: Mapping[str, str]) -> str:
     """``text`` with each name read (not a function called) replaced as ``names`` says."""
-    return "".join(
-        names.get(tok, tok) if kind == "name" and not call else tok for kind, tok, call in _tokens(text)
-    )
+    return "".join(names.get(tok, tok) if kind == "name" and not call else tok for kind, tok, call in _tokens(text))
 
 
 def _sympy() -> Any:
@@ -116,7 +112,7 @@ class _Printer:
         sp = _sympy()
         from sympy.printing.str import StrPrinter
 
-        class Printer(StrPrinter):  # type: ignore[misc, valid-type]
+        class Printer(StrPrinter):
             def _print_Float(self, expr: Any) -> str:
                 return repr(float(expr))
 

@@ -55,7 +55,9 @@ def _name(owner: str, name: Any, taken: Sequence[str]) -> str:
 def _check(what: str, source: str, readable: Sequence[str], known: Mapping[str, Sequence[str]]) -> None:
     """Checks one of the user's equations as written: its syntax (the core's parser) and
     that it reads only the names it may, so that errors show the user's text and position."""
-    _core.check_expression(what, source, [*dict.fromkeys([*readable, "u", "d", *(n for ns in known.values() for n in ns)])])
+    _core.check_expression(
+        what, source, [*dict.fromkeys([*readable, "u", "d", *(n for ns in known.values() for n in ns)])]
+    )
     for name, at in derivation.names_at(source):
         if name not in readable:
             shown = "; ".join(f"{kind} {', '.join(ns)}" for kind, ns in known.items() if ns)
@@ -235,7 +237,7 @@ class StateSpace(Plant):
             _check(f"{which}[{i}]", src, [*readable, *let_names], known)
         _check("output", output, [*names, *values, *let_names], known)
 
-        self._spec = dict(
+        self._spec: dict[str, Any] = dict(
             states=tuple(names),
             output=output,
             rhs=None if discrete else tuple(dynamics),

@@ -91,10 +91,10 @@ def _equilibrium_input(plant: StateSpace, x: np.ndarray, u_eq: Optional[float]) 
     affine in ``u`` near ``u = 0`` to first order, refined once)."""
     target = x if plant.discrete else np.zeros_like(x)
     if u_eq is None:
-        f0 = np.array(plant.dynamics(x, 0.0)) - target
-        b = np.array(plant.dynamics(x, 1.0)) - target - f0
+        f0 = np.asarray(plant.dynamics(x.tolist(), 0.0), dtype=float) - target
+        b = np.asarray(plant.dynamics(x.tolist(), 1.0), dtype=float) - target - f0
         u_eq = 0.0 if not np.any(b) else float(-(b @ f0) / (b @ b))
-    residual = np.array(plant.dynamics(x, u_eq)) - target
+    residual = np.asarray(plant.dynamics(x.tolist(), u_eq), dtype=float) - target
     scale = 1.0 + np.max(np.abs(x))
     if not np.all(np.abs(residual) <= 1e-9 * scale):
         raise ParameterError(
@@ -133,17 +133,22 @@ def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = N
     state = _args.vector("x_eq", x_eq)
     if state.size != r + m:
         raise ParameterError(
-            f"x_eq must be [xi, eta] of the plant ({r} + {m} values), got {state.size}", "x_eq", f"{r + m} values", state.size
+            f"x_eq must be [xi, eta] of the plant ({r} + {m} values), got {state.size}",
+            "x_eq",
+            f"{r + m} values",
+            state.size,
         )
     xi, eta = state[:r], state[r:]
-    if not np.all(xi == xi[0]) or not np.allclose(plant.internal(xi, eta), eta, rtol=0, atol=1e-9 * (1 + np.max(np.abs(state)))):
+    if not np.all(xi == xi[0]) or not np.allclose(
+        plant.internal(xi.tolist(), eta.tolist()), eta, rtol=0, atol=1e-9 * (1 + np.max(np.abs(state)))
+    ):
         raise ParameterError(
             "x_eq is not an equilibrium of the zero dynamics: xi must be y_eq (1 .. 1) and eta = p(xi, eta)",
             "x_eq",
             "an equilibrium",
             state.tolist(),
         )
-    f, g = plant.drift_gain(xi, eta)
+    f, g = plant.drift_gain(xi.tolist(), eta.tolist())
     u = (xi[0] - f) / g if u_eq is None else _args.real("u_eq", u_eq)
     if m == 0:
         return ZeroDynamics(np.zeros(0), True, False, float(u))
@@ -153,7 +158,9 @@ def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = N
         up, down = eta.copy(), eta.copy()
         up[j] += h
         down[j] -= h
-        J[:, j] = (np.array(plant.internal(xi, up)) - np.array(plant.internal(xi, down))) / (2 * h)
+        ahead = np.asarray(plant.internal(xi.tolist(), up.tolist()), dtype=float)
+        behind = np.asarray(plant.internal(xi.tolist(), down.tolist()), dtype=float)
+        J[:, j] = (ahead - behind) / (2 * h)
     z = np.linalg.eigvals(J)
     return ZeroDynamics(z, bool(np.all(np.abs(z) < 1.0)), False, float(u))
 

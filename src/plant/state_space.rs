@@ -137,7 +137,11 @@ impl StateSpacePlant {
             equations.integration
         {
             if !(ts.is_finite() && ts > 0.0) {
-                return Err(Error::out_of_range("StateSpace.ts", "a finite number > 0", ts));
+                return Err(Error::out_of_range(
+                    "StateSpace.ts",
+                    "a finite number > 0",
+                    ts,
+                ));
             }
             if substeps == 0 {
                 return Err(Error::out_of_range(
@@ -424,5 +428,83 @@ fn rk4_step<V: Real>(x: &mut [V], h: f64, k: &mut [V], mut rates: impl FnMut(&[V
         // SAFETY: written above.
         let s = unsafe { sum[i].assume_init() };
         x[i] = x[i] + s * (h / 6.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `dx/dt = -a x + u` (one state, output x): the sources as the Python layer writes them.
+    fn decay(integration: Integration) -> StateSpacePlant {
+        let equations = StateSpaceEquations {
+            states: vec!["x".into()],
+            lets: vec![],
+            dynamics: vec!["-par1*eta1 + eta2 + eta3".into()],
+            coordinates: vec!["eta1".into()],
+            f: "eta1 - 0.1*par1*eta1".into(),
+            g: "0.1".into(),
+            dgain: "0.1".into(),
+            integration,
+            uses_d: true,
+        };
+        StateSpacePlant::new(equations, vec![("a".into(), 2.0)]).unwrap()
+    }
+
+    fn one_sample(p: &StateSpacePlant, x0: f64, u: f64) -> (f64, f64) {
+        let (mut xi, mut x, mut scratch) = ([0.0], [x0], [0.0]);
+        p.advance(&mut xi, &mut x, &mut scratch, u, 0.0);
+        (xi[0], x[0])
+    }
+
+    #[test]
+    fn euler_rk4_and_discrete_samples_match_their_formulas() {
+        let (a, ts, u, x0) = (2.0_f64, 0.1, 0.7, 0.3);
+        let euler = decay(Integration::Euler { ts, substeps: 1 });
+        let (xi, x) = one_sample(&euler, x0, u);
+        assert_eq!(x, x0 + (-a * x0 + u) * ts);
+        assert_eq!(xi, x);
+        // Two substeps of ts/2.
+        let halves = decay(Integration::Euler { ts, substeps: 2 });
+        let mid = x0 + (-a * x0 + u) * (ts / 2.0);
+        assert_eq!(
+            one_sample(&halves, x0, u).1,
+            mid + (-a * mid + u) * (ts / 2.0)
+        );
+        // RK4 against the exact solution of the linear ODE (local error ~ (a ts)^5 / 120).
+        let exact = u / a + (x0 - u / a) * (-a * ts).exp();
+        let rk4 = decay(Integration::Rk4 { ts, substeps: 1 });
+        assert!((one_sample(&rk4, x0, u).1 - exact).abs() < 3e-7);
+        let fine = decay(Integration::Rk4 { ts, substeps: 8 });
+        assert!((one_sample(&fine, x0, u).1 - exact).abs() < 1e-10);
+        // A discrete model is its own update.
+        let discrete = decay(Integration::Discrete);
+        assert_eq!(one_sample(&discrete, x0, u).1, -a * x0 + u);
+    }
+
+    #[test]
+    fn the_derived_model_reads_the_state_and_bad_equations_are_refused() {
+        let p = decay(Integration::Euler {
+            ts: 0.1,
+            substeps: 1,
+        });
+        assert_eq!((Plant::<f64>::r(&p), Plant::<f64>::eta_dim(&p)), (1, 1));
+        let (f, g) = p.drift_gain(&[0.3], &[0.3]);
+        assert_eq!((f, g), (0.3 - 0.1 * 2.0 * 0.3, 0.1));
+        assert!(Plant::<f64>::gain_is_constant(&p) && Plant::<f64>::advances_itself(&p));
+        assert_eq!(p.xi_from_state(&[0.25]).unwrap(), vec![0.25]);
+        let err = p.xi_from_state(&[0.25, 1.0]).unwrap_err().to_string();
+        assert!(err.contains("one value per state (1: x)"), "{err}");
+        // The derived coordinates may not read u (slot n + 1): compiled over the state only.
+        let mut bad = p.equations().clone();
+        bad.coordinates = vec!["eta2".into()];
+        assert!(StateSpacePlant::new(bad, vec![("a".into(), 2.0)]).is_err());
+        let mut bad = p.equations().clone();
+        bad.integration = Integration::Rk4 {
+            ts: 0.1,
+            substeps: 0,
+        };
+        let err = StateSpacePlant::new(bad, vec![("a".into(), 2.0)]).unwrap_err();
+        assert!(err.to_string().contains("StateSpace.substeps"), "{err}");
     }
 }

@@ -265,7 +265,10 @@ def test_rk4_truth_against_solve_ivp_sample_by_sample(substeps, bound):
     params = p.params
 
     def rhs(_t, x, u):
-        return [x[1], -params["g0"] / params["l"] * math.sin(x[0]) - params["c"] * x[1] + u / (params["m"] * params["l"] ** 2)]
+        return [
+            x[1],
+            -params["g0"] / params["l"] * math.sin(x[0]) - params["c"] * x[1] + u / (params["m"] * params["l"] ** 2),
+        ]
 
     worst = 0.0
     for k in range(299):
@@ -470,7 +473,9 @@ def test_zero_dynamics_of_a_nonlinear_plant_by_hand(a, stable):
 
 
 def test_zero_dynamics_of_discrete_and_normal_form_plants():
-    p = StateSpace(("x1", "x2", "x3"), "x1", update=("x2", "0.5*x1 + x3 + u", "c*x3 + 0.3*x1"), ts=1.0, params={"c": 0.9})
+    p = StateSpace(
+        ("x1", "x2", "x3"), "x1", update=("x2", "0.5*x1 + x3 + u", "c*x3 + 0.3*x1"), ts=1.0, params={"c": 0.9}
+    )
     zd = sr.analysis.zero_dynamics(p, [0.0, 0.0, 0.0])
     assert not zd.continuous and zd.stable
     np.testing.assert_allclose(zd.eigenvalues, [0.9], atol=1e-12)
