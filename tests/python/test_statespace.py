@@ -487,3 +487,70 @@ def test_zero_dynamics_of_discrete_and_normal_form_plants():
     np.testing.assert_allclose(zd.eigenvalues, [1.1], atol=1e-8)
     with pytest.raises(sr.ParameterError, match="x_eq must be"):
         sr.analysis.zero_dynamics(sr.models.NonMinimumPhase(), [0.0, 0.0])
+
+
+# ---------------------------------------------------------------------------------------
+# Sweeps, the TOML sweep file and the distributed helpers take a StateSpace plant
+
+
+def test_sweep_of_a_state_space_plant_is_monte_carlo_at_each_point():
+    ss = ship_ode("euler")
+    ctrl = paper_controller(u_min=-0.6, u_max=0.6)
+    common = dict(reference=0.1, x0=[0.0, 0.0], disturbance=0.02, seed=4)
+    sw = sr.sweep(ss, ctrl, {"gamma": [0.0, 0.3]}, runs=3, steps=400, uncertainty={"K": 0.1}, **common)
+    for i, gamma in enumerate([0.0, 0.3]):
+        mc = sr.monte_carlo(ss, sr.SMPC(**{**ctrl.params, "gamma": gamma}), 400, 3, uncertainty={"K": 0.1}, **common)
+        np.testing.assert_array_equal(sw.results[i].metrics["rms_error"], mc.metrics["rms_error"])
+
+
+def test_a_toml_sweep_file_takes_a_state_space_plant(tmp_path):
+    from smpc_rs.config import load_sweep
+
+    path = tmp_path / "ode.toml"
+    path.write_text(
+        """
+plant = "StateSpace"
+[plant_params]
+states = ["psi", "r"]
+output = "psi"
+rhs = ["r", "(K*(u - d) - r - alpha*r^3)/T"]
+ts = 0.1
+method = "euler"
+[plant_params.params]
+T = 114.64
+K = 0.063
+alpha = 30.0
+[controller]
+lam = [-0.9]
+gamma = 0.0
+sigma = 0.5
+[study]
+steps = 300
+runs = 2
+x0 = [0.0, 0.0]
+reference = 0.1
+[uncertainty]
+K = 0.1
+[grid]
+sigma = [0.0, 0.5]
+"""
+    )
+    kwargs = load_sweep(path)
+    assert kwargs["plant"] == ship_ode("euler")
+    sw = sr.sweep(**kwargs)
+    assert len(sw.results) == 2 and all(np.all(np.isfinite(r.metrics["rms_error"])) for r in sw.results)
+
+
+def test_sweep_distributed_on_a_thread_pool_equals_sweep():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from smpc_rs.distributed import sweep_distributed
+
+    ss = ship_ode("rk4")
+    ctrl = paper_controller(u_min=-0.6, u_max=0.6)
+    args = dict(runs=4, steps=300, uncertainty={"T": 0.1}, reference=0.1, x0=[0.0, 0.0], seed=9)
+    local = sr.sweep(ss, ctrl, {"sigma": [0.0, 0.5]}, **args)
+    with ThreadPoolExecutor(2) as pool:
+        spread = sweep_distributed(pool, ss, ctrl, {"sigma": [0.0, 0.5]}, **args)
+    for a, b in zip(local.results, spread.results):
+        np.testing.assert_array_equal(a.metrics["rms_error"], b.metrics["rms_error"])
