@@ -19,13 +19,13 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use smpc_rs::control::{
-    BoundLaw, Controller, Observation, Preview, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams,
-    SmpcRate,
+    Controller, Observation, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams, SmpcRate,
 };
 use smpc_rs::disturbance::{Disturbance, DisturbanceLanes, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::montecarlo::{monte_carlo, RunControl};
 use smpc_rs::random::Rng;
+use smpc_rs::step_api::{BoundLaw, Preview};
 use smpc_rs::uncertainty::Uncertainty;
 use smpc_rs::{simulate, BuiltinPlant, RunConfig, Scenario, ShipCourse, Signal, Smpc};
 use std::hint::black_box;

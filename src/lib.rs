@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 
 pub mod control;
+pub(crate) mod cpu;
 pub mod disturbance;
 pub mod engine;
 pub mod error;
@@ -26,6 +27,7 @@ pub mod plant;
 pub mod random;
 pub mod scenario;
 pub mod sim;
+pub mod step_api;
 pub mod surface;
 pub mod uncertainty;
 

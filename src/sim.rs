@@ -2,7 +2,7 @@
 //! is no second implementation of the loop: `simulate` and run `i` of a Monte
 //! Carlo study with the same draws produce the same trajectory.
 
-use crate::control::Controller;
+use crate::control::{with_controller, BuiltinController, Controller};
 use crate::disturbance::{Disturbance, Process};
 use crate::engine::{run_batch_until, Study, Trajectory};
 use crate::error::{Error, Result};
@@ -123,4 +123,88 @@ pub fn simulate_scenario<C: Controller>(
         return Err(Error::Interrupted);
     }
     Ok(tr)
+}
+
+impl BuiltinController {
+    /// [`simulate`] of the law these parameters select (an `Smpc` with rate limits runs
+    /// as [`SmpcRate`](crate::control::SmpcRate), with `horizon > 1` as
+    /// [`SmpcHorizon`](crate::control::SmpcHorizon)), as Python's `simulate` runs it: the
+    /// entry for Rust code that holds any controller.
+    pub fn simulate(
+        &self,
+        plant: &BuiltinPlant,
+        model: &BuiltinPlant,
+        cfg: &RunConfig,
+    ) -> Result<Trajectory> {
+        with_controller!(self, c => simulate(plant, model, c, cfg))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{SelectedLaw, Smpc, SmpcConfig, SmpcHorizon, SmpcParams, SmpcRate};
+
+    fn smpc() -> Smpc {
+        Smpc::new(SmpcParams {
+            lam: vec![-0.5],
+            gamma: 0.5,
+            sigma: 0.25,
+            weight: 0.0,
+            u_min: None,
+            u_max: Some(0.6),
+        })
+        .unwrap()
+    }
+
+    /// `BuiltinController::simulate` runs the selected law: the same bits as that law's
+    /// type through `simulate`.
+    #[test]
+    fn builtin_simulate_runs_the_selected_law() {
+        let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+        let cfg = RunConfig {
+            steps: 60,
+            reference: Signal::Constant(0.2),
+            disturbance: Signal::Constant(0.05),
+            x0: &[0.0, 0.0],
+            eta0: None,
+            threshold: f64::INFINITY,
+        };
+        let with = |du_max: Option<f64>, horizon: i64| {
+            Smpc::new(SmpcConfig {
+                lam: vec![-0.9],
+                u_min: Some(-0.6),
+                u_max: Some(0.6),
+                du_max,
+                horizon,
+                ..smpc().params().clone()
+            })
+            .unwrap()
+        };
+        let paper = with(None, 1);
+        let rate = with(Some(0.04), 1);
+        let horizon = with(Some(0.04), 10);
+        let want = [
+            simulate(&ship, &ship, &paper, &cfg).unwrap().u,
+            simulate(&ship, &ship, &SmpcRate::selected_by(&rate).unwrap(), &cfg)
+                .unwrap()
+                .u,
+            simulate(
+                &ship,
+                &ship,
+                &SmpcHorizon::selected_by(&horizon).unwrap(),
+                &cfg,
+            )
+            .unwrap()
+            .u,
+        ];
+        for (c, want) in [paper, rate, horizon].into_iter().zip(want) {
+            let got = BuiltinController::from(c)
+                .simulate(&ship, &ship, &cfg)
+                .unwrap()
+                .u;
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want));
+        }
+    }
 }

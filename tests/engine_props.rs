@@ -12,9 +12,10 @@
 
 use proptest::prelude::*;
 use smpc_rs::control::{
-    BuiltinController, BuiltinLaw, Preview, ReachingLawConfig, ReachingLawSmc, SelectedLaw,
-    SmpcConfig, SmpcHorizon, SmpcRate,
+    BuiltinController, ReachingLawConfig, ReachingLawSmc, SelectedLaw, SmpcConfig, SmpcHorizon,
+    SmpcRate,
 };
+use smpc_rs::step_api::{BuiltinLaw, Preview};
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc, Trajectory};
 
 /// Any double half the time (NaN, infinities, subnormals, huge), a moderate one otherwise.

@@ -4,9 +4,10 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use smpc_rs::control::{BoundLaw, Preview, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams};
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams};
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
+use smpc_rs::step_api::{BoundLaw, Preview};
 use smpc_rs::uncertainty::Uncertainty;
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Scenario, Signal, Smpc};
 

@@ -2,33 +2,27 @@
 //! the baselines run through the same engine. The built-in ones are listed once, in
 //! [`registry`].
 
-mod bound;
-mod bounds;
-mod horizon;
+mod actuator_limits;
 mod interval;
 mod params;
-pub mod qp;
+pub mod planner;
 mod reaching_law;
 pub mod registry;
 mod smpc;
-mod smpc_horizon;
-mod smpc_rate;
 
-pub use bound::{BoundLaw, LawState, Preview};
-pub use bounds::{Actuator, InputBounds, RateLimits};
-pub use horizon::{HorizonMemory, MAX_HORIZON, SQP_MAX_SOLVES, SQP_TOLERANCE};
+pub use actuator_limits::{Actuator, InputBounds, RateLimits};
 pub use interval::Interval;
 pub use params::ParamValue;
+pub use planner::{HorizonMemory, MAX_HORIZON, SQP_MAX_SOLVES, SQP_TOLERANCE};
 pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};
-#[cfg_attr(not(feature = "python"), allow(unused_imports))]
 pub(crate) use registry::with_controller;
 pub use registry::{
-    BuiltinController, BuiltinLaw, ReachingLawConfig, ReachingLawParams, SelectedLaw, SmpcConfig,
-    SmpcParams,
+    BuiltinController, ReachingLawConfig, ReachingLawParams, SelectedLaw, SmpcConfig, SmpcParams,
 };
-pub use smpc::{feedback_correction, Smpc, SmpcMemory, GAMMA_RANGE, SIGMA_RANGE};
-pub use smpc_horizon::{SmpcHorizon, SmpcHorizonMemory};
-pub use smpc_rate::{SmpcRate, SmpcRateMemory};
+pub use smpc::{
+    feedback_correction, Smpc, SmpcHorizon, SmpcHorizonMemory, SmpcMemory, SmpcRate,
+    SmpcRateMemory, GAMMA_RANGE, SIGMA_RANGE,
+};
 
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -140,7 +134,8 @@ pub trait Controller {
 }
 
 /// A controller's memory as numbers, lane by lane: what a bound law's checkpoint holds
-/// ([`BoundLaw::state`]). Loading what was saved must continue the law exactly.
+/// ([`BoundLaw::state`](crate::step_api::BoundLaw::state)). Loading what was saved must
+/// continue the law exactly.
 pub trait MemoryState<V: Real>: Sized {
     /// Lane `lane`'s memory as numbers.
     fn save(&self, lane: usize) -> Vec<f64>;

@@ -12,8 +12,9 @@
 //! An entry may end its head with `| Law | ..`: other controller types that the entry's
 //! parameters can select ([`SelectedLaw`]; `SMPC(du_max=..)` selects [`SmpcRate`],
 //! `SMPC(horizon=N)` [`SmpcHorizon`]), at most one for any parameters. They have no
-//! Python class of their own: `with_controller!` and [`BuiltinLaw`] run the selected one
-//! in place of the entry's type, compiled as an engine instance of its own, so that each
+//! Python class of their own: `with_controller!` and the step API's `BuiltinLaw`
+//! (generated from the same list in `crate::step_api`) run the selected one in place of
+//! the entry's type, compiled as an engine instance of its own, so that each
 //! loop carries only its own law's memory and code.
 //!
 //! Each controller has two parameter structs: `*Params`, the parameters it had when it
@@ -22,7 +23,10 @@
 //! it joins `*Config` only, and `From<*Params>` fills it with that default, so struct
 //! literals of `*Params` in users' code keep compiling and keep their meaning.
 
-use super::{Controller, ParamValue, ReachingLawSmc, Smpc, SmpcHorizon, SmpcRate};
+use super::{Controller, ParamValue, ReachingLawSmc, Smpc};
+// The laws an entry selects, named in the docs (the code names them by path).
+#[cfg(doc)]
+use super::{SmpcHorizon, SmpcRate};
 
 /// A law that a registered controller's parameters select instead of the controller's
 /// own (an entry's `| Law` in `for_each_controller!`; see the module doc).
@@ -101,7 +105,6 @@ macro_rules! for_each_controller {
         }
     };
 }
-#[cfg_attr(not(feature = "python"), allow(unused_imports))]
 pub(crate) use for_each_controller;
 
 /// Declares, from the registry, each controller's parameter structs,
@@ -185,54 +188,6 @@ macro_rules! declare_controllers {
             }
         }
 
-        /// A [`BoundLaw`](super::BoundLaw) of any built-in controller (the step API), or
-        /// of the law its parameters select.
-        #[derive(Debug, Clone)]
-        pub enum BuiltinLaw {
-            $(
-                $(#[doc = $doc])* $variant(super::BoundLaw<$ty>),
-                $(
-                    #[doc = concat!("[`", stringify!($alt), "`], as the parameters of a `", stringify!($py), "` select it.")]
-                    $alt(super::BoundLaw<$alt>),
-                )*
-            )+
-        }
-
-        impl BuiltinLaw {
-            /// `controller` (or the law its parameters select) bound to `model` for `lanes`
-            /// loops (see [`BoundLaw::new`](super::BoundLaw::new)).
-            pub fn new(
-                controller: BuiltinController,
-                model: crate::plant::BuiltinPlant,
-                lanes: usize,
-            ) -> crate::error::Result<Self> {
-                Ok(match controller {
-                    $(BuiltinController::$variant(c) => {
-                        $(
-                            if let Some(law) = <$alt as SelectedLaw<$ty>>::selected_by(&c) {
-                                return Ok(BuiltinLaw::$alt(super::BoundLaw::new(law, model, lanes)?));
-                            }
-                        )*
-                        BuiltinLaw::$variant(super::BoundLaw::new(c, model, lanes)?)
-                    })+
-                })
-            }
-        }
-
-        /// Runs `$body` with `$l` bound to the concrete bound law inside `$law` (a
-        /// `&BuiltinLaw` or `&mut BuiltinLaw`).
-        macro_rules! with_law {
-            ($law:expr, $l:ident => $body:expr) => {
-                match $law {
-                    $(
-                        $crate::control::BuiltinLaw::$variant($l) => $body,
-                        $($crate::control::BuiltinLaw::$alt($l) => $body,)*
-                    )+
-                }
-            };
-        }
-        pub(crate) use with_law;
-
         /// Runs `$body` with `$c` bound to the concrete controller inside `$any` (a
         /// `&BuiltinController`), or to the law its parameters select: the code in
         /// `$body` is compiled once per controller and selected law.
@@ -270,18 +225,6 @@ impl BuiltinController {
     pub fn describe(&self) -> String {
         describe(self.kind(), &self.params())
     }
-
-    /// [`crate::simulate`] of the law these parameters select (an `Smpc` with rate limits
-    /// runs as [`SmpcRate`], with `horizon > 1` as [`SmpcHorizon`]), as Python's
-    /// `simulate` runs it: the entry for Rust code that holds any controller.
-    pub fn simulate(
-        &self,
-        plant: &crate::plant::BuiltinPlant,
-        model: &crate::plant::BuiltinPlant,
-        cfg: &crate::sim::RunConfig,
-    ) -> crate::error::Result<crate::engine::Trajectory> {
-        with_controller!(self, c => crate::sim::simulate(plant, model, c, cfg))
-    }
 }
 
 /// `kind(name=value, ...)` for a parameter list.
@@ -293,6 +236,7 @@ pub fn describe(kind: &str, params: &[(&str, ParamValue)]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::{SmpcHorizon, SmpcRate};
 
     fn smpc() -> Smpc {
         Smpc::new(SmpcParams {
@@ -362,7 +306,7 @@ mod tests {
 
     /// SMPC's parameters select one law: the paper's without rate or horizon, the law on
     /// the input's rate with rate limits or a rate weight, the horizon law with `N > 1`
-    /// (whatever the rate); the step API binds the same one.
+    /// (whatever the rate).
     #[test]
     fn smpc_parameters_select_one_law() {
         let with = |du_max: Option<f64>, rate_weight: f64, horizon: i64| {
@@ -374,7 +318,6 @@ mod tests {
             })
             .unwrap()
         };
-        let model = crate::plant::BuiltinPlant::new("ShipCourse", &[]).unwrap();
         for (c, want) in [
             (with(None, 0.0, 1), "Smpc"),
             (with(Some(0.1), 0.0, 1), "SmpcRate"),
@@ -391,66 +334,6 @@ mod tests {
                 (true, true) => "both",
             };
             assert_eq!(selected, want, "{:?}", c.params());
-            let law = BuiltinLaw::new(c.into(), model.clone(), 1).unwrap();
-            let bound = match law {
-                BuiltinLaw::Smpc(_) => "Smpc",
-                BuiltinLaw::SmpcRate(_) => "SmpcRate",
-                BuiltinLaw::SmpcHorizon(_) => "SmpcHorizon",
-                BuiltinLaw::ReachingLaw(_) => "ReachingLaw",
-            };
-            assert_eq!(bound, want);
-        }
-    }
-
-    /// `BuiltinController::simulate` runs the selected law: the same bits as that law's
-    /// type through `simulate`.
-    #[test]
-    fn builtin_simulate_runs_the_selected_law() {
-        use crate::sim::{simulate, RunConfig};
-        let ship = crate::plant::BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
-        let cfg = RunConfig {
-            steps: 60,
-            reference: crate::scenario::Signal::Constant(0.2),
-            disturbance: crate::scenario::Signal::Constant(0.05),
-            x0: &[0.0, 0.0],
-            eta0: None,
-            threshold: f64::INFINITY,
-        };
-        let with = |du_max: Option<f64>, horizon: i64| {
-            Smpc::new(SmpcConfig {
-                lam: vec![-0.9],
-                u_min: Some(-0.6),
-                u_max: Some(0.6),
-                du_max,
-                horizon,
-                ..smpc().params().clone()
-            })
-            .unwrap()
-        };
-        let paper = with(None, 1);
-        let rate = with(Some(0.04), 1);
-        let horizon = with(Some(0.04), 10);
-        let want = [
-            simulate(&ship, &ship, &paper, &cfg).unwrap().u,
-            simulate(&ship, &ship, &SmpcRate::selected_by(&rate).unwrap(), &cfg)
-                .unwrap()
-                .u,
-            simulate(
-                &ship,
-                &ship,
-                &SmpcHorizon::selected_by(&horizon).unwrap(),
-                &cfg,
-            )
-            .unwrap()
-            .u,
-        ];
-        for (c, want) in [paper, rate, horizon].into_iter().zip(want) {
-            let got = BuiltinController::from(c)
-                .simulate(&ship, &ship, &cfg)
-                .unwrap()
-                .u;
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&got), bits(&want));
         }
     }
 

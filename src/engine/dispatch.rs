@@ -1,45 +1,17 @@
 //! The builds of the batch for the CPU it runs on. On x86-64 the same code is also
 //! compiled with AVX2 + FMA and with AVX-512 enabled, and the widest the CPU has is
-//! chosen at run time. All builds do the same IEEE operations in the same order: fused
-//! multiply-adds are written out (`Real::mul_add`, correctly rounded everywhere; the
-//! portable build calls libm's `fma`) and the compiler forms none of its own (Rust does
-//! not contract `a * b + c`), so the results are identical. Everything the loop calls
-//! is `#[inline(always)]`: a function compiled on its own, for the baseline CPU, would
-//! turn each multiply-add into a library call.
+//! chosen at run time by the crate's one policy ([`crate::cpu::widest_build`]). All
+//! builds do the same IEEE operations in the same order: fused multiply-adds are written
+//! out (`Real::mul_add`, correctly rounded everywhere; the portable build calls libm's
+//! `fma`) and the compiler forms none of its own (Rust does not contract `a * b + c`), so
+//! the results are identical. Everything the loop calls is `#[inline(always)]`: a
+//! function compiled on its own, for the baseline CPU, would turn each multiply-add into
+//! a library call.
 
 use super::{batch, BatchOutput, Study, Trajectory};
 use crate::control::Controller;
+use crate::cpu::{widest_build, Build};
 use crate::interrupt::Interrupt;
-
-/// The builds a lane loop is compiled in (see the module doc).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Build {
-    /// 512-bit vectors (x86-64 with AVX-512F/DQ/VL).
-    Avx512,
-    /// 256-bit vectors with FMA (x86-64 with AVX2 and FMA).
-    Avx2,
-    /// The baseline CPU of the target.
-    Portable,
-}
-
-/// The widest build this CPU runs, for a loop over `lanes` lanes: 512-bit registers only
-/// pay for batches that fill them (a single run is latency-bound and measured slower
-/// with them).
-#[inline]
-pub(crate) fn widest_build(lanes: usize) -> Build {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        if lanes >= 8 && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
-            return Build::Avx512;
-        }
-        if has!("avx2") && has!("fma") {
-            return Build::Avx2;
-        }
-    }
-    let _ = lanes;
-    Build::Portable
-}
 
 /// Advances the runs `runs` (one per lane) through the whole scenario in lock-step, in
 /// the widest build the CPU has (see the module doc). `recorders[l]`, when given,

@@ -144,7 +144,7 @@ macro_rules! python_controllers {
                     model: &Bound<'py, PyAny>,
                     batch: Option<&Bound<'py, PyAny>>,
                 ) -> PyResult<Bound<'py, PyAny>> {
-                    super::law::bind(slf.as_any(), slf.get().inner.clone().into(), model, batch)
+                    super::step_api::bind(slf.as_any(), slf.get().inner.clone().into(), model, batch)
                 }
 
                 /// The constructor's arguments, by name (`type(c)(**c.params)` rebuilds `c`).

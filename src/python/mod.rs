@@ -1,14 +1,14 @@
 //! pyo3 bindings (`smpc_rs._core`): argument conversion, numpy in and out, and
 //! running the core with the GIL released. No control logic lives here. One file per
-//! core module it binds (`plant`, `control`, `sim`, `montecarlo`, `metrics`), plus the
-//! conversions (`args`, `convert`, `specs`, `callbacks`) and the error mapping (`error`).
+//! core module it binds (`plant`, `control`, `step_api`, `sim`, `montecarlo`, `metrics`),
+//! plus the conversions (`args`, `convert`, `specs`, `callbacks`) and the error mapping
+//! (`error`).
 
 mod args;
 mod callbacks;
 mod control;
 mod convert;
 mod error;
-mod law;
 mod memory;
 mod metrics;
 mod montecarlo;
@@ -16,6 +16,7 @@ mod plant;
 mod signals;
 mod sim;
 mod specs;
+mod step_api;
 
 use pyo3::prelude::*;
 
@@ -30,8 +31,8 @@ use sim::simulate;
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlant>()?;
     control::add_classes(m)?;
-    m.add_class::<law::BoundLaw>()?;
-    m.add_class::<law::BatchLaw>()?;
+    m.add_class::<step_api::BoundLaw>()?;
+    m.add_class::<step_api::BatchLaw>()?;
     m.add_function(wrap_pyfunction!(trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;

@@ -14,7 +14,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
-use smpc_rs::control::qp::{BoxRateQp, QpStatus, QpWorkspace};
+use smpc_rs::control::planner::qp::{BoxRateQp, QpStatus, QpWorkspace};
 use smpc_rs::control::SmpcConfig;
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc};
 

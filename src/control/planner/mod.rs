@@ -6,16 +6,19 @@
 //!
 //! The model is evaluated over the engine's number type `V` (all lanes of a batch at
 //! once: the rollout and the finite-difference derivatives); the linear algebra runs per
-//! lane in `f64` ([`super::qp`]), in a per-thread workspace. Each lane iterates until its
+//! lane in `f64` ([`qp`]), in a per-thread workspace. Each lane iterates until its
 //! own plan has converged, so a run's result does not depend on its batch.
 
 use std::cell::RefCell;
 
-use super::qp::{dot, BoxRateQp, QpStatus, QpWorkspace};
-use super::Observation;
+pub mod qp;
+
+use crate::control::Observation;
+use crate::cpu::{widest_build, Build};
 use crate::lanes::Real;
 use crate::plant::Plant;
 use crate::surface::SlidingSurface;
+use qp::{dot, BoxRateQp, QpStatus, QpWorkspace};
 
 /// The longest horizon accepted (the QP is dense: `O(N^2)` memory, up to `O(N^3)` time).
 pub const MAX_HORIZON: usize = 256;
@@ -28,7 +31,7 @@ const FD_STEP: f64 = 6e-6;
 
 /// The horizon law's fixed data.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Horizon {
+pub(crate) struct Horizon {
     n: usize,
     gamma: f64,
     sigma: f64,
@@ -406,8 +409,10 @@ impl Horizon {
     /// One Gauss-Newton step of lane `lane`: the QP (11.3) at its current plan, solved from
     /// it; how far the plan moved, relative to `1 + max |v|`, or `None` when the lane cannot
     /// go on (its data are not finite: its plan becomes NaN; or the QP was singular). Like the
-    /// engine's loop, also compiled with AVX2 and chosen at run time: plain additions and
-    /// multiplications in a fixed order (no fused operations), so the same bits.
+    /// engine's loop, also compiled with AVX2 + FMA and chosen at run time by the crate's
+    /// policy ([`crate::cpu::widest_build`] for one lane: the algebra is scalar, so never
+    /// AVX-512): plain additions and multiplications in a fixed order (no fused
+    /// operations), so the same bits.
     fn solve_lane<V: Real>(
         &self,
         lane: usize,
@@ -416,18 +421,18 @@ impl Horizon {
         plan: &mut [V],
         w: &mut LaneWork,
     ) -> Option<f64> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked just above.
-                return unsafe { self.solve_lane_avx2(lane, sc, u_prev, plan, w) };
-            }
+        match widest_build(1) {
+            // SAFETY: `widest_build` chose this build because the CPU supports it.
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx2 | Build::Avx512 => unsafe {
+                self.solve_lane_avx2(lane, sc, u_prev, plan, w)
+            },
+            _ => self.solve_lane_portable(lane, sc, u_prev, plan, w),
         }
-        self.solve_lane_portable(lane, sc, u_prev, plan, w)
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn solve_lane_avx2<V: Real>(
         &self,
         lane: usize,
@@ -920,7 +925,7 @@ mod tests {
         }
     }
 
-    /// The portable and the AVX2 build of the per-lane algebra give the same bits.
+    /// The portable and the AVX2 + FMA build of the per-lane algebra give the same bits.
     #[test]
     fn builds_agree_bit_for_bit() {
         for c in cases() {
@@ -940,9 +945,9 @@ mod tests {
             let mut portable = memory.plan.clone();
             let a = h.solve_lane_portable(0, &memory.scratch, c.u_prev, &mut portable, &mut work);
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if widest_build(1) != Build::Portable {
                 let mut wide = memory.plan.clone();
-                // SAFETY: the CPU supports AVX2, checked just above.
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
                 let b = unsafe {
                     h.solve_lane_avx2(0, &memory.scratch, c.u_prev, &mut wide, &mut work)
                 };

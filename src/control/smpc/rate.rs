@@ -5,10 +5,10 @@
 //! ([`SelectedLaw`]): a controller of its own, so that the paper's law, which needs no
 //! `u(k-1)`, runs without it.
 
-use super::registry::SelectedLaw;
-use super::saved_lanes;
-use super::smpc::{correction, saved_prediction};
-use super::{
+use super::paper::{correction, saved_prediction};
+use crate::control::registry::SelectedLaw;
+use crate::control::saved_lanes;
+use crate::control::{
     sliding_prediction, ControlStep, Controller, MemoryState, Observation, SlidingPrediction, Smpc,
 };
 use crate::lanes::Real;

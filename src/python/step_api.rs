@@ -16,9 +16,11 @@ use super::args;
 use super::error::wrong_type;
 use super::plant::{raise_callback_errors, PyPlant};
 use super::signals::SignalCheck;
-use crate::control::{BuiltinController, BuiltinLaw, ControlStep, LawState, Preview};
+use crate::control::{BuiltinController, ControlStep};
+
 use crate::error::Error;
 use crate::interrupt::{Interrupt, POLL_LANE_STEPS};
+use crate::step_api::{BuiltinLaw, LawState, Preview};
 
 /// The Python plant object passed as a model (an `smpc_rs.models` plant, or its `_core`)
 /// and its core plant.

@@ -1,15 +1,15 @@
 //! SMPC with a horizon `N > 1` (docs/theory.md, Section 11): the paper's surface (6),
 //! prediction (7) and feedback correction (8)-(9), with the N-step plan of
-//! [`super::horizon`] under the box and the rate limits in place of the one-step law
-//! (13). `SMPC(horizon=N)` selects it ([`SelectedLaw`]): a controller of its own, so the
+//! [`crate::control::planner`] under the box and the rate limits in place of the one-step
+//! law (13). `SMPC(horizon=N)` selects it ([`SelectedLaw`]): a controller of its own, so the
 //! engine compiles it apart from the one-step law, whose loop keeps its few words of
 //! memory in registers.
 
-use super::horizon::{Horizon, HorizonMemory};
-use super::registry::SelectedLaw;
-use super::saved_lanes;
-use super::smpc::{correction, saved_prediction};
-use super::{
+use super::paper::{correction, saved_prediction};
+use crate::control::planner::{Horizon, HorizonMemory};
+use crate::control::registry::SelectedLaw;
+use crate::control::saved_lanes;
+use crate::control::{
     sliding_prediction, ControlStep, Controller, MemoryState, Observation, SlidingPrediction, Smpc,
 };
 use crate::lanes::Real;

@@ -1,14 +1,15 @@
 //! The paper's sliding-mode predictive controller: prediction model (7), feedback
 //! correction (8)-(9), and the closed-form one-step receding-horizon law (13)
 //! (law (14) when the weight is zero), clipped to the input bounds. Its parameters may
-//! select another law instead ([`super::SelectedLaw`]): with rate limits or a rate weight
-//! the one-step law on the input's rate, [`super::SmpcRate`]; with a horizon `N > 1` the
-//! N-step law, [`super::SmpcHorizon`]. Each is a controller of its own, so that each
+//! select another law instead ([`SelectedLaw`](crate::control::SelectedLaw)): with rate
+//! limits or a rate weight the one-step law on the input's rate,
+//! [`SmpcRate`](super::SmpcRate); with a horizon `N > 1` the N-step law,
+//! [`SmpcHorizon`](super::SmpcHorizon). Each is a controller of its own, so that each
 //! engine loop carries only its law's memory and code.
 
-use super::horizon::MAX_HORIZON;
-use super::saved_lanes;
-use super::{
+use crate::control::planner::MAX_HORIZON;
+use crate::control::saved_lanes;
+use crate::control::{
     sliding_prediction, Actuator, ControlStep, Controller, InputBounds, Interval, MemoryState,
     Observation, SlidingPrediction, SmpcConfig,
 };
@@ -18,8 +19,8 @@ use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
 /// The SMPC controller, built from validated [`SmpcConfig`] (or the first release's
-/// [`SmpcParams`](super::SmpcParams)); it runs the paper's law, and holds the parameters,
-/// surface and limits the laws it selects run with.
+/// [`SmpcParams`](crate::control::SmpcParams)); it runs the paper's law, and holds the
+/// parameters, surface and limits the laws it selects run with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Smpc {
     params: SmpcConfig,
@@ -142,13 +143,13 @@ impl Smpc {
         self.params.weight
     }
     /// The number of steps planned (1: a one-step law; more: the parameters select
-    /// [`SmpcHorizon`](super::SmpcHorizon)).
+    /// [`SmpcHorizon`](crate::control::SmpcHorizon)).
     pub fn horizon(&self) -> usize {
         self.params.horizon as usize
     }
     /// Whether the law works on the input's rate (rate limits or a rate weight), so needs
     /// `u(k-1)`: with `horizon = 1` the parameters then select
-    /// [`SmpcRate`](super::SmpcRate).
+    /// [`SmpcRate`](crate::control::SmpcRate).
     pub fn uses_rate(&self) -> bool {
         self.actuator.rate().is_some() || self.params.rate_weight > 0.0
     }

@@ -125,7 +125,7 @@ impl BoxRateQp<'_> {
     /// Makes `v` feasible in place, moving it as little as a left-to-right pass can: each
     /// input clipped to its box and to the rate interval around its (already feasible)
     /// predecessor. A feasible `v` is left as it is. The relaxed boxes of an out-of-box
-    /// `u_prev` (see `horizon.rs`) keep every interval non-empty.
+    /// `u_prev` (see the planner, `super`) keep every interval non-empty.
     #[inline(always)]
     pub fn make_feasible(&self, v: &mut [f64]) {
         let mut prev = self.u_prev;

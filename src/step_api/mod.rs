@@ -9,9 +9,12 @@
 //! arithmetic: the same operations per lane, so the same bits), the lanes left over
 //! one at a time.
 
-use super::registry::with_law;
-use super::{ControlStep, Controller, MemoryState, Observation};
-use crate::engine::dispatch::{widest_build, Build};
+mod builtin;
+
+pub use builtin::BuiltinLaw;
+
+use crate::control::{ControlStep, Controller, MemoryState, Observation};
+use crate::cpu::{widest_build, Build};
 use crate::error::{Error, Result};
 use crate::interrupt::{self, Interrupt};
 use crate::lanes::{Lanes, Real};
@@ -642,63 +645,6 @@ fn describe_state(lanes: usize, lane: usize, xi: &[f64], eta: &[f64]) -> String 
         format!("lane {lane} ({state})")
     } else {
         state
-    }
-}
-
-/// The [`BoundLaw`] methods on a law of any built-in controller.
-impl super::BuiltinLaw {
-    /// See [`BoundLaw::step`].
-    pub fn step(
-        &mut self,
-        xi: &[f64],
-        eta: &[f64],
-        reference: Preview,
-        u: &mut [f64],
-    ) -> Result<()> {
-        with_law!(self, law => law.step(xi, eta, reference, u))
-    }
-    /// See [`BoundLaw::step_until`].
-    pub fn step_until(
-        &mut self,
-        xi: &[f64],
-        eta: &[f64],
-        reference: Preview,
-        u: &mut [f64],
-        stop_now: Interrupt<'_>,
-    ) -> Result<()> {
-        with_law!(self, law => law.step_until(xi, eta, reference, u, stop_now))
-    }
-    /// See [`BoundLaw::reset`].
-    pub fn reset(&mut self) {
-        with_law!(self, law => law.reset())
-    }
-    /// See [`BoundLaw::k`].
-    pub fn k(&self) -> u64 {
-        with_law!(self, law => law.k())
-    }
-    /// See [`BoundLaw::lanes`].
-    pub fn lanes(&self) -> usize {
-        with_law!(self, law => law.lanes())
-    }
-    /// The relative degree `r` (length of `xi`).
-    pub fn r(&self) -> usize {
-        with_law!(self, law => law.controller().r())
-    }
-    /// The model's `eta_dim` (length of `eta`).
-    pub fn eta_dim(&self) -> usize {
-        with_law!(self, law => Plant::<f64>::eta_dim(law.model()))
-    }
-    /// See [`BoundLaw::last`].
-    pub fn last(&self) -> &[ControlStep<f64>] {
-        with_law!(self, law => law.last())
-    }
-    /// See [`BoundLaw::state`].
-    pub fn state(&self) -> LawState {
-        with_law!(self, law => law.state())
-    }
-    /// See [`BoundLaw::set_state`].
-    pub fn set_state(&mut self, state: &LawState) -> Result<()> {
-        with_law!(self, law => law.set_state(state))
     }
 }
 

@@ -1,0 +1,176 @@
+//! [`BuiltinLaw`]: a [`BoundLaw`] of any built-in controller, or of the law its parameters
+//! select, declared from the controller registry's list
+//! ([`crate::control::registry`]), and the [`BoundLaw`] methods on it.
+
+use super::{BoundLaw, LawState, Preview};
+use crate::control::registry::for_each_controller;
+use crate::control::{
+    ControlStep, Controller, ReachingLawSmc, SelectedLaw, Smpc, SmpcHorizon, SmpcRate,
+};
+use crate::error::Result;
+use crate::interrupt::Interrupt;
+use crate::plant::{BuiltinPlant, Plant};
+
+/// Declares, from the registry, [`BuiltinLaw`] and `with_law!`.
+macro_rules! declare_laws {
+    ($(
+        $(#[doc = $doc:literal])*
+        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)* {
+            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
+            $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
+        }
+    )+) => {
+        /// A [`BoundLaw`] of any built-in controller (the step API), or of the law its
+        /// parameters select.
+        #[derive(Debug, Clone)]
+        pub enum BuiltinLaw {
+            $(
+                $(#[doc = $doc])* $variant(BoundLaw<$ty>),
+                $(
+                    #[doc = concat!("[`", stringify!($alt), "`], as the parameters of a `", stringify!($py), "` select it.")]
+                    $alt(BoundLaw<$alt>),
+                )*
+            )+
+        }
+
+        impl BuiltinLaw {
+            /// `controller` (or the law its parameters select) bound to `model` for `lanes`
+            /// loops (see [`BoundLaw::new`]).
+            pub fn new(
+                controller: crate::control::BuiltinController,
+                model: BuiltinPlant,
+                lanes: usize,
+            ) -> Result<Self> {
+                Ok(match controller {
+                    $(crate::control::BuiltinController::$variant(c) => {
+                        $(
+                            if let Some(law) = <$alt as SelectedLaw<$ty>>::selected_by(&c) {
+                                return Ok(BuiltinLaw::$alt(BoundLaw::new(law, model, lanes)?));
+                            }
+                        )*
+                        BuiltinLaw::$variant(BoundLaw::new(c, model, lanes)?)
+                    })+
+                })
+            }
+        }
+
+        /// Runs `$body` with `$l` bound to the concrete bound law inside `$law` (a
+        /// `&BuiltinLaw` or `&mut BuiltinLaw`).
+        macro_rules! with_law {
+            ($law:expr, $l:ident => $body:expr) => {
+                match $law {
+                    $(
+                        BuiltinLaw::$variant($l) => $body,
+                        $(BuiltinLaw::$alt($l) => $body,)*
+                    )+
+                }
+            };
+        }
+    };
+}
+
+for_each_controller!(declare_laws);
+
+/// The [`BoundLaw`] methods on a law of any built-in controller.
+impl BuiltinLaw {
+    /// See [`BoundLaw::step`].
+    pub fn step(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+    ) -> Result<()> {
+        with_law!(self, law => law.step(xi, eta, reference, u))
+    }
+    /// See [`BoundLaw::step_until`].
+    pub fn step_until(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        reference: Preview,
+        u: &mut [f64],
+        stop_now: Interrupt<'_>,
+    ) -> Result<()> {
+        with_law!(self, law => law.step_until(xi, eta, reference, u, stop_now))
+    }
+    /// See [`BoundLaw::reset`].
+    pub fn reset(&mut self) {
+        with_law!(self, law => law.reset())
+    }
+    /// See [`BoundLaw::k`].
+    pub fn k(&self) -> u64 {
+        with_law!(self, law => law.k())
+    }
+    /// See [`BoundLaw::lanes`].
+    pub fn lanes(&self) -> usize {
+        with_law!(self, law => law.lanes())
+    }
+    /// The relative degree `r` (length of `xi`).
+    pub fn r(&self) -> usize {
+        with_law!(self, law => law.controller().r())
+    }
+    /// The model's `eta_dim` (length of `eta`).
+    pub fn eta_dim(&self) -> usize {
+        with_law!(self, law => Plant::<f64>::eta_dim(law.model()))
+    }
+    /// See [`BoundLaw::last`].
+    pub fn last(&self) -> &[ControlStep<f64>] {
+        with_law!(self, law => law.last())
+    }
+    /// See [`BoundLaw::state`].
+    pub fn state(&self) -> LawState {
+        with_law!(self, law => law.state())
+    }
+    /// See [`BoundLaw::set_state`].
+    pub fn set_state(&mut self, state: &LawState) -> Result<()> {
+        with_law!(self, law => law.set_state(state))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{BuiltinController, SmpcConfig, SmpcParams};
+
+    /// The step API binds the law SMPC's parameters select (the registry's
+    /// `smpc_parameters_select_one_law` pins the selection itself).
+    #[test]
+    fn binds_the_selected_law() {
+        let base = Smpc::new(SmpcParams {
+            lam: vec![-0.5],
+            gamma: 0.5,
+            sigma: 0.25,
+            weight: 0.0,
+            u_min: None,
+            u_max: Some(0.6),
+        })
+        .unwrap();
+        let with = |du_max: Option<f64>, rate_weight: f64, horizon: i64| {
+            Smpc::new(SmpcConfig {
+                du_max,
+                rate_weight,
+                horizon,
+                ..base.params().clone()
+            })
+            .unwrap()
+        };
+        let model = BuiltinPlant::new("ShipCourse", &[]).unwrap();
+        for (c, want) in [
+            (with(None, 0.0, 1), "Smpc"),
+            (with(Some(0.1), 0.0, 1), "SmpcRate"),
+            (with(None, 0.5, 1), "SmpcRate"),
+            (with(None, 0.0, 3), "SmpcHorizon"),
+            (with(Some(0.1), 0.5, 3), "SmpcHorizon"),
+        ] {
+            let law = BuiltinLaw::new(BuiltinController::from(c), model.clone(), 1).unwrap();
+            let bound = match law {
+                BuiltinLaw::Smpc(_) => "Smpc",
+                BuiltinLaw::SmpcRate(_) => "SmpcRate",
+                BuiltinLaw::SmpcHorizon(_) => "SmpcHorizon",
+                BuiltinLaw::ReachingLaw(_) => "ReachingLaw",
+            };
+            assert_eq!(bound, want);
+        }
+    }
+}
