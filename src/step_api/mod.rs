@@ -8,81 +8,30 @@
 //! A batch runs in groups of [`GROUP`] lanes over [`Lanes`] (the engine's vector
 //! arithmetic: the same operations per lane, so the same bits), the lanes left over
 //! one at a time.
+//!
+//! The rooms: this file (the bound law, its memories and checkpoints), `preview` (the
+//! reference a step reads), `lane_steps` (one step of the groups and the single lanes) and
+//! `builtin` ([`BuiltinLaw`], a bound law of any registered controller).
 
 mod builtin;
+mod lane_steps;
+mod preview;
 
 pub use builtin::BuiltinLaw;
+pub use preview::Preview;
 
-use crate::control::{ControlStep, Controller, MemoryState, Observation};
+use crate::control::{ControlStep, Controller, MemoryState};
 use crate::cpu::{widest_build, Build};
 use crate::error::{Error, Result};
-use crate::interrupt::{self, Interrupt};
+use crate::interrupt::Interrupt;
 use crate::lanes::{Lanes, Real};
 use crate::memory::filled;
 use crate::plant::{BuiltinPlant, Plant};
 use crate::scenario::check_lam_fits;
+use lane_steps::{step_group_lanes, step_single_lanes, Inputs, Work};
 
 /// Lanes per vector group of a batched law (one 512-bit register per value).
 pub const GROUP: usize = 8;
-
-/// The reference preview of one step: `y_d(k), ..., y_d(k + r)` (what the law needs:
-/// `xi_d(k)` and `y_d(k + r)`); longer previews are allowed, extra samples ignored.
-#[derive(Debug, Clone, Copy)]
-pub enum Preview<'a> {
-    /// A constant reference.
-    Constant(f64),
-    /// One preview for every lane.
-    Shared(&'a [f64]),
-    /// One preview per lane: lane `l`'s is `samples[l * stride .. l * stride + stride]`.
-    PerLane {
-        /// Row-major `(lanes, stride)`.
-        samples: &'a [f64],
-        /// Samples per lane (`>= r + 1`).
-        stride: usize,
-    },
-}
-
-impl Preview<'_> {
-    /// `y_d(k + j)` of lane `lane`.
-    #[inline(always)]
-    fn at(&self, lane: usize, j: usize) -> f64 {
-        match *self {
-            Preview::Constant(v) => v,
-            Preview::Shared(s) => s[j],
-            Preview::PerLane { samples, stride } => samples[lane * stride + j],
-        }
-    }
-
-    /// Checks the preview has `r + 1` finite samples per lane.
-    fn validate(&self, lanes: usize, r: usize) -> Result<()> {
-        let short = |got: usize| Error::Length {
-            name: "reference".to_owned(),
-            expected: format!(
-                "the law needs the preview y_d(k) .. y_d(k + r), r + 1 = {} samples",
-                r + 1
-            ),
-            got,
-        };
-        match *self {
-            Preview::Constant(v) => crate::error::finite("reference", v).map(|_| ()),
-            Preview::Shared(s) if s.len() <= r => Err(short(s.len())),
-            Preview::Shared(s) => crate::error::all_finite("reference", &s[..=r]),
-            Preview::PerLane { stride, .. } if stride <= r => Err(short(stride)),
-            Preview::PerLane { samples, stride } => {
-                if samples.len() != lanes * stride {
-                    return Err(Error::Length {
-                        name: "reference".to_owned(),
-                        expected: format!("one preview row per lane ({lanes} rows of {stride})"),
-                        got: samples.len() / stride.max(1),
-                    });
-                }
-                (0..lanes).try_for_each(|l| {
-                    crate::error::all_finite("reference", &samples[l * stride..l * stride + r + 1])
-                })
-            }
-        }
-    }
-}
 
 /// What a law can be saved as and restored from (checkpoint and resume): the step count,
 /// each lane's memory as numbers ([`MemoryState`]) and the last step's values.
@@ -437,193 +386,6 @@ where
     }
 }
 
-/// The lanes of one kind (the groups over `V = Lanes<GROUP>`, or the single lanes over
-/// `V = f64`): where they read their memories and write their results. Unit `i` (a group
-/// or a lane) starts at law lane `first + i * V::WIDTH`.
-struct Work<'a, M, V> {
-    first: usize,
-    memory: &'a [M],
-    next: &'a mut [M],
-    last: &'a mut [ControlStep<f64>],
-    xi_tilde: &'a mut [V],
-}
-
-/// A step's inputs: `xi` `(lanes, r)` and `eta` `(lanes, eta_dim)` row-major, the preview.
-type Inputs<'a> = (&'a [f64], &'a [f64], Preview<'a>);
-
-/// The lane groups' steps: each group's inputs gathered from the row-major arrays into
-/// [`Lanes`], one vector step of the law, the per-lane checks, the results scattered;
-/// `stop_now` asked between chunks of groups.
-#[inline(always)]
-fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
-    controller: &C,
-    model: &M,
-    work: Work<'_, C::Memory<Lanes<GROUP>>, Lanes<GROUP>>,
-    group: &mut GroupInputs,
-    (xi, eta, reference): Inputs<'_>,
-    u: &mut [f64],
-    stop_now: Interrupt<'_>,
-) -> Result<()> {
-    let GroupInputs {
-        xi: gxi,
-        eta: geta,
-        yd: gyd,
-        ..
-    } = group;
-    let (r, m) = (controller.r(), model.eta_dim());
-    // A preview shared by every lane enters as vectors, once per step.
-    let shared: Option<&[Lanes<GROUP>]> = match reference {
-        Preview::PerLane { .. } => None,
-        _ => {
-            for (j, y) in gyd.iter_mut().enumerate() {
-                *y = Lanes::splat(reference.at(0, j));
-            }
-            Some(gyd)
-        }
-    };
-    let chunk = interrupt::chunk(GROUP);
-    for (i, memory) in work.memory.iter().enumerate() {
-        if i > 0 && i % chunk == 0 && stop_now.requested() {
-            return Err(Error::Interrupted);
-        }
-        let base = work.first + i * GROUP;
-        // Each component gathered into a local vector, then stored whole: lane-by-lane
-        // stores into the buffer, read back as one vector, stall the load
-        // (`array::from_fn` is not inlined into the feature-specific builds).
-        for (j, x) in gxi.iter_mut().enumerate() {
-            *x = gather(xi, base, r, j);
-        }
-        for (j, e) in geta.iter_mut().enumerate() {
-            *e = gather(eta, base, m, j);
-        }
-        let yd_ahead = match shared {
-            Some(yd) => {
-                for j in 0..r {
-                    work.xi_tilde[j] = gxi[j] - yd[j];
-                }
-                yd[r]
-            }
-            None => {
-                let mut ahead = Lanes([0.0; GROUP]);
-                for l in 0..GROUP {
-                    for (j, (t, x)) in work.xi_tilde.iter_mut().zip(gxi.iter()).enumerate() {
-                        t.0[l] = x.0[l] - reference.at(base + l, j);
-                    }
-                    ahead.0[l] = reference.at(base + l, r);
-                }
-                ahead
-            }
-        };
-        let obs = Observation {
-            xi: gxi,
-            eta: geta,
-            xi_tilde: work.xi_tilde,
-            yd_ahead,
-        };
-        let next = &mut work.next[i];
-        next.clone_from(memory);
-        let step = controller.step(model, next, &obs);
-        // One test for the group; the lane is looked for only when it fails.
-        let bad = (0..GROUP).fold(false, |bad, l| {
-            let (g, u) = (step.g.0[l], step.u.0[l]);
-            bad | !(g.is_finite() & (g != 0.0) & u.is_finite())
-        });
-        for l in 0..GROUP {
-            let lane = base + l;
-            let one = ControlStep {
-                u: step.u.0[l],
-                s: step.s.0[l],
-                s_bar: step.s_bar.0[l],
-                g: step.g.0[l],
-            };
-            if bad {
-                let lanes = work.last.len() + work.first;
-                let state = (
-                    &xi[lane * r..(lane + 1) * r],
-                    &eta[lane * m..(lane + 1) * m],
-                );
-                acceptable(&one, lanes, lane, state.0, state.1)?;
-            }
-            work.last[lane - work.first] = one;
-            u[lane] = one.u;
-        }
-    }
-    Ok(())
-}
-
-/// Component `j` of lanes `base .. base + GROUP` of a row-major `(lanes, width)` array.
-#[inline(always)]
-fn gather(values: &[f64], base: usize, width: usize, j: usize) -> Lanes<GROUP> {
-    let mut v = Lanes([0.0; GROUP]);
-    for (l, slot) in v.0.iter_mut().enumerate() {
-        *slot = values[(base + l) * width + j];
-    }
-    v
-}
-
-/// The single lanes' steps (a law of one lane, or what is left after the groups).
-#[inline(always)]
-fn step_single_lanes<C: Controller, M: Plant<f64>>(
-    controller: &C,
-    model: &M,
-    work: Work<'_, C::Memory<f64>, f64>,
-    (xi, eta, reference): Inputs<'_>,
-    u: &mut [f64],
-) -> Result<()> {
-    let (r, m) = (controller.r(), model.eta_dim());
-    let lanes = work.first + work.memory.len();
-    for (i, memory) in work.memory.iter().enumerate() {
-        let lane = work.first + i;
-        let (xi, eta) = (
-            &xi[lane * r..(lane + 1) * r],
-            &eta[lane * m..(lane + 1) * m],
-        );
-        for (j, t) in work.xi_tilde.iter_mut().enumerate() {
-            *t = xi[j] - reference.at(lane, j);
-        }
-        let obs = Observation {
-            xi,
-            eta,
-            xi_tilde: work.xi_tilde,
-            yd_ahead: reference.at(lane, r),
-        };
-        // Into the lane's slot of `next` (kept only if every lane succeeds), reusing its
-        // buffers: a memory with a plan allocates nothing after the first step.
-        let next = &mut work.next[i];
-        next.clone_from(memory);
-        let step = controller.step(model, next, &obs);
-        acceptable(&step, lanes, lane, xi, eta)?;
-        work.last[i] = step;
-        u[lane] = step.u;
-    }
-    Ok(())
-}
-
-/// A step's gain must be finite and nonzero and its input finite; else the error names
-/// the lane (of `lanes`) and its state.
-#[inline(always)]
-fn acceptable(
-    step: &ControlStep<f64>,
-    lanes: usize,
-    lane: usize,
-    xi: &[f64],
-    eta: &[f64],
-) -> Result<()> {
-    if !(step.g.is_finite() && step.g != 0.0) {
-        return Err(Error::InvalidGain {
-            g: step.g,
-            at: describe_state(lanes, lane, xi, eta),
-        });
-    }
-    if !step.u.is_finite() {
-        return Err(Error::NonFiniteInput {
-            u: step.u,
-            at: describe_state(lanes, lane, xi, eta),
-        });
-    }
-    Ok(())
-}
-
 /// `got == want`, else a length error whose explanation `why` is formatted only then
 /// (the step path allocates nothing).
 fn check_len(name: &str, got: usize, want: usize, why: impl FnOnce() -> String) -> Result<()> {
@@ -638,76 +400,5 @@ fn check_len(name: &str, got: usize, want: usize, why: impl FnOnce() -> String) 
     }
 }
 
-/// `xi = [..], eta = [..]`, with the lane when there are several.
-fn describe_state(lanes: usize, lane: usize, xi: &[f64], eta: &[f64]) -> String {
-    let state = format!("xi = {xi:?}, eta = {eta:?}");
-    if lanes > 1 {
-        format!("lane {lane} ({state})")
-    } else {
-        state
-    }
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::control::{Smpc, SmpcParams};
-
-    fn smpc() -> Smpc {
-        Smpc::new(SmpcParams {
-            lam: vec![-0.6],
-            gamma: 0.4,
-            sigma: 0.3,
-            weight: 0.01,
-            u_min: Some(-2.0),
-            u_max: Some(2.0),
-        })
-        .unwrap()
-    }
-
-    /// Lane `l` of a batch (groups of 8 and single lanes) is a single law fed lane `l`'s
-    /// data, bit for bit; a checkpoint continues the batch exactly.
-    #[test]
-    fn batch_lanes_are_single_laws_and_checkpoints_continue() {
-        let model = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
-        let n = 2 * GROUP + 3;
-        let mut batch = BoundLaw::new(smpc(), model.clone(), n).unwrap();
-        let mut singles: Vec<_> = (0..n)
-            .map(|_| BoundLaw::new(smpc(), model.clone(), 1).unwrap())
-            .collect();
-        let data = |k: usize, i: usize| ((k * 31 + i * 7) % 23) as f64 / 23.0 - 0.5;
-        let mut saved = None;
-        for k in 0..12 {
-            let xi: Vec<f64> = (0..2 * n).map(|i| 0.3 * data(k, i)).collect();
-            let eta: Vec<f64> = (0..2 * n).map(|i| 0.2 * data(k + 5, i)).collect();
-            let preview: Vec<f64> = (0..3 * n).map(|i| 0.1 * data(k + 9, i)).collect();
-            let mut u = vec![0.0; n];
-            batch
-                .step(
-                    &xi,
-                    &eta,
-                    Preview::PerLane {
-                        samples: &preview,
-                        stride: 3,
-                    },
-                    &mut u,
-                )
-                .unwrap();
-            for (l, law) in singles.iter_mut().enumerate() {
-                let mut one = [0.0];
-                let p = Preview::Shared(&preview[3 * l..3 * l + 3]);
-                law.step(&xi[2 * l..2 * l + 2], &eta[2 * l..2 * l + 2], p, &mut one)
-                    .unwrap();
-                assert_eq!(u[l].to_bits(), one[0].to_bits(), "step {k} lane {l}");
-                assert_eq!(batch.last()[l], law.last()[0]);
-            }
-            if k == 5 {
-                saved = Some(batch.state());
-            }
-        }
-        let mut resumed = BoundLaw::new(smpc(), model, n).unwrap();
-        resumed.set_state(saved.as_ref().unwrap()).unwrap();
-        assert_eq!(resumed.k(), 6);
-        assert_eq!(resumed.state(), *saved.as_ref().unwrap());
-    }
-}
+mod tests;

@@ -1,0 +1,226 @@
+//! The model rolled forward along a plan over the engine's number type (all lanes at
+//! once): the residuals of the cost (12'), the predicted gains, and the rows of the
+//! linearised model by central differences.
+
+use super::Horizon;
+use crate::control::Observation;
+use crate::lanes::Real;
+use crate::plant::Plant;
+
+/// Relative step of the central differences of `f`, `g`, `p` (about `eps^(1/3)`).
+const FD_STEP: f64 = 6e-6;
+
+/// What one rollout of the model along the plan gives, for every lane: the residuals
+/// `e_j = s~_m(k+j)` (9'), the predicted gains `g(k+j)`, and the rows of the
+/// linearised model that are not shifts (`d(f + g v_j)/dz` and `dp/dz` at step `j`).
+#[derive(Debug, PartialEq)]
+pub(super) struct Rollout<V> {
+    pub(super) residual: Vec<V>,
+    pub(super) gain: Vec<V>,
+    pub(super) jacobian: Vec<V>,
+    pub(super) pending: Vec<bool>,
+    /// The previous plan as it was, a candidate warm start.
+    pub(super) previous: Vec<V>,
+    pub(super) x: Vec<V>,
+    pub(super) eta: Vec<V>,
+    pub(super) eta_next: Vec<V>,
+    pub(super) tilde: Vec<V>,
+    pub(super) x_pert: Vec<V>,
+    pub(super) eta_pert: Vec<V>,
+    pub(super) p_plus: Vec<V>,
+    pub(super) p_minus: Vec<V>,
+}
+
+impl Horizon {
+    /// Rolls the model forward along `plan` from the observation (11.1): residuals,
+    /// gains and the linearisation's rows into `sc`.
+    #[inline(always)]
+    pub(super) fn rollout<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        s: V,
+        s_bar: V,
+        plan: &[V],
+        sc: &mut Rollout<V>,
+    ) {
+        self.roll_forward(model, obs, (s, s_bar), plan, sc, true);
+    }
+
+    /// [`rollout`](Self::rollout), the linearisation only with `linearise`.
+    #[inline(always)]
+    pub(super) fn roll_forward<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        (s, s_bar): (V, V),
+        plan: &[V],
+        sc: &mut Rollout<V>,
+        linearise: bool,
+    ) {
+        let (r, m) = (obs.xi.len(), obs.eta.len());
+        let nz = r + m;
+        sc.x.copy_from_slice(obs.xi);
+        sc.eta.copy_from_slice(obs.eta);
+        sc.tilde.copy_from_slice(obs.xi_tilde);
+        let correction = s_bar * self.sigma; // sigma s_bar(k), held over the horizon (9')
+        let mut s_prev = s;
+        for (j, &v) in plan.iter().enumerate() {
+            if linearise && j >= 1 {
+                self.linearise(model, v, j * (1 + m) * nz, sc);
+            }
+            let (f, g) = model.drift_gain(&sc.x, &sc.eta);
+            sc.gain[j] = g;
+            let next = g.mul_add(v, f);
+            model.internal(&sc.x, &sc.eta, &mut sc.eta_next);
+            std::mem::swap(&mut sc.eta, &mut sc.eta_next);
+            sc.x.copy_within(1.., 0);
+            sc.x[r - 1] = next;
+            // xi_tilde(k+j+1): the reference is held at y_d(k+r) beyond the preview.
+            sc.tilde.copy_within(1.., 0);
+            sc.tilde[r - 1] = next - obs.yd_ahead;
+            let mut s_next = V::splat(0.0);
+            for (c, t) in self.coeffs.iter().zip(&sc.tilde) {
+                s_next = t.mul_add(V::splat(*c), s_next);
+            }
+            sc.residual[j] = s_prev.mul_add(V::splat(self.gamma), s_next) + correction; // (7'), (9')
+            s_prev = s_next;
+        }
+    }
+
+    /// The rows of `dz(k+j+1)/dz(k+j)` that are not shifts, at the rolled-out state and
+    /// input `v`, by central differences: row `r` (`d(f + g v)/dz`), then `dp/dz`.
+    #[inline(always)]
+    fn linearise<V: Real, M: Plant<V>>(&self, model: &M, v: V, at: usize, sc: &mut Rollout<V>) {
+        let (r, m) = (sc.x.len(), sc.eta.len());
+        let nz = r + m;
+        sc.x_pert.copy_from_slice(&sc.x);
+        sc.eta_pert.copy_from_slice(&sc.eta);
+        let mut p_plus = std::mem::take(&mut sc.p_plus);
+        let mut p_minus = std::mem::take(&mut sc.p_minus);
+        for c in 0..nz {
+            let base = if c < r { sc.x[c] } else { sc.eta[c - r] };
+            let delta = base.abs().max(V::splat(1.0)) * FD_STEP;
+            let (plus, minus) = (base + delta, base - delta);
+            let fp = Self::perturbed(model, v, c, plus, sc, &mut p_plus);
+            let fm = Self::perturbed(model, v, c, minus, sc, &mut p_minus);
+            Self::perturbed_entry(c, sc, base);
+            let width = plus - minus;
+            sc.jacobian[at + c] = (fp - fm) / width;
+            for e in 0..m {
+                sc.jacobian[at + (1 + e) * nz + c] = (p_plus[e] - p_minus[e]) / width;
+            }
+        }
+        sc.p_plus = p_plus;
+        sc.p_minus = p_minus;
+    }
+
+    /// `f + g v` (and `p` into `p_out`) at the perturbed state with entry `c` set to
+    /// `value` (a method rather than a closure: closures do not inherit the caller's CPU
+    /// features, and `mul_add` would become a library call).
+    #[inline(always)]
+    fn perturbed<V: Real, M: Plant<V>>(
+        model: &M,
+        v: V,
+        c: usize,
+        value: V,
+        sc: &mut Rollout<V>,
+        p_out: &mut [V],
+    ) -> V {
+        Self::perturbed_entry(c, sc, value);
+        model.internal(&sc.x_pert, &sc.eta_pert, p_out);
+        let (f, g) = model.drift_gain(&sc.x_pert, &sc.eta_pert);
+        g.mul_add(v, f)
+    }
+
+    /// Sets entry `c` of the perturbed state `(x, eta)`.
+    #[inline(always)]
+    fn perturbed_entry<V: Real>(c: usize, sc: &mut Rollout<V>, value: V) {
+        let r = sc.x_pert.len();
+        if c < r {
+            sc.x_pert[c] = value;
+        } else {
+            sc.eta_pert[c - r] = value;
+        }
+    }
+}
+
+impl<V: Clone> Clone for Rollout<V> {
+    fn clone(&self) -> Self {
+        Rollout {
+            residual: self.residual.clone(),
+            gain: self.gain.clone(),
+            jacobian: self.jacobian.clone(),
+            pending: self.pending.clone(),
+            previous: self.previous.clone(),
+            x: self.x.clone(),
+            eta: self.eta.clone(),
+            eta_next: self.eta_next.clone(),
+            tilde: self.tilde.clone(),
+            x_pert: self.x_pert.clone(),
+            eta_pert: self.eta_pert.clone(),
+            p_plus: self.p_plus.clone(),
+            p_minus: self.p_minus.clone(),
+        }
+    }
+    /// Field by field into the buffers there are (the step API clones a memory every step).
+    fn clone_from(&mut self, source: &Self) {
+        self.residual.clone_from(&source.residual);
+        self.gain.clone_from(&source.gain);
+        self.jacobian.clone_from(&source.jacobian);
+        self.pending.clone_from(&source.pending);
+        self.previous.clone_from(&source.previous);
+        self.x.clone_from(&source.x);
+        self.eta.clone_from(&source.eta);
+        self.eta_next.clone_from(&source.eta_next);
+        self.tilde.clone_from(&source.tilde);
+        self.x_pert.clone_from(&source.x_pert);
+        self.eta_pert.clone_from(&source.eta_pert);
+        self.p_plus.clone_from(&source.p_plus);
+        self.p_minus.clone_from(&source.p_minus);
+    }
+}
+
+impl<V> Default for Rollout<V> {
+    fn default() -> Self {
+        Rollout {
+            residual: Vec::new(),
+            gain: Vec::new(),
+            jacobian: Vec::new(),
+            pending: Vec::new(),
+            previous: Vec::new(),
+            x: Vec::new(),
+            eta: Vec::new(),
+            eta_next: Vec::new(),
+            tilde: Vec::new(),
+            x_pert: Vec::new(),
+            eta_pert: Vec::new(),
+            p_plus: Vec::new(),
+            p_minus: Vec::new(),
+        }
+    }
+}
+
+impl<V: Real> Rollout<V> {
+    pub(super) fn resize(&mut self, n: usize, r: usize, m: usize, lanes: usize) {
+        let zero = V::splat(0.0);
+        let nz = r + m;
+        self.residual.resize(n, zero);
+        self.gain.resize(n, zero);
+        self.jacobian.resize(n * (1 + m) * nz, zero);
+        self.pending.resize(lanes, true);
+        self.previous.resize(n, zero);
+        for (buf, len) in [
+            (&mut self.x, r),
+            (&mut self.eta, m),
+            (&mut self.eta_next, m),
+            (&mut self.tilde, r),
+            (&mut self.x_pert, r),
+            (&mut self.eta_pert, m),
+            (&mut self.p_plus, m),
+            (&mut self.p_minus, m),
+        ] {
+            buf.resize(len, zero);
+        }
+    }
+}

@@ -1,0 +1,166 @@
+//! The planner's iteration against its converged plan, its builds against each other,
+//! and non-finite data.
+
+use super::condensing::LaneWork;
+use super::*;
+use crate::cpu::{widest_build, Build};
+use crate::plant::BuiltinPlant;
+
+/// The S2 ship (ts = 1 s) with the rudder's stops and rate, horizon 30.
+fn s2(n: usize) -> Horizon {
+    let surface = SlidingSurface::new(vec![-0.9]).unwrap();
+    let (box_, rate) = (35f64.to_radians(), 2.32f64.to_radians());
+    Horizon::new(
+        n,
+        &surface,
+        0.0,
+        0.3,
+        0.0,
+        1e-8,
+        (-box_, box_),
+        (-rate, rate),
+    )
+}
+
+struct Case {
+    plant: BuiltinPlant,
+    xi: Vec<f64>,
+    eta: Vec<f64>,
+    yd: f64,
+    u_prev: f64,
+}
+
+fn cases() -> Vec<Case> {
+    let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+    let arm = BuiltinPlant::new("Manipulator", &[("ts", 0.05)]).unwrap();
+    let internal = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
+    vec![
+        // At rest, 0.2 rad to go: the plan runs into the rate and then the stops.
+        Case {
+            plant: ship.clone(),
+            xi: vec![0.0, 0.0],
+            eta: vec![],
+            yd: 0.2,
+            u_prev: 0.0,
+        },
+        // Turning toward the course at speed: the plan must counter-steer in time.
+        Case {
+            plant: ship,
+            xi: vec![0.1, 0.115],
+            eta: vec![],
+            yd: 0.2,
+            u_prev: 0.6,
+        },
+        Case {
+            plant: arm,
+            xi: vec![1.2, 1.25],
+            eta: vec![],
+            yd: 0.0,
+            u_prev: 0.3,
+        },
+        Case {
+            plant: internal,
+            xi: vec![0.5, -0.4],
+            eta: vec![0.3, -0.2],
+            yd: 0.1,
+            u_prev: -0.2,
+        },
+    ]
+}
+
+fn observe(c: &Case) -> (Vec<f64>, f64) {
+    let tilde: Vec<f64> = c.xi.iter().map(|x| x - c.yd).collect();
+    let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+    (tilde, s)
+}
+
+/// Along a closed-loop run (warm started as in the law), each step's plan after at most
+/// SQP_MAX_SOLVES Gauss-Newton steps against the same iteration from the same memory
+/// run to convergence (50 steps, tolerance 0): the input applied agrees to 1e-9 rad, on
+/// the ship and on the more nonlinear manipulator and internal-dynamics plants.
+#[test]
+fn capped_iteration_applies_the_converged_input() {
+    for c in cases() {
+        let h = s2(30);
+        let (mut xi, mut eta) = (c.xi.clone(), c.eta.clone());
+        let mut memory = h.memory::<f64>(c.u_prev);
+        let mut u_prev = c.u_prev;
+        let mut worst = 0.0f64;
+        for _ in 0..60 {
+            let tilde: Vec<f64> = xi.iter().map(|x| x - c.yd).collect();
+            let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+            let obs = Observation {
+                xi: &xi,
+                eta: &eta,
+                xi_tilde: &tilde,
+                yd_ahead: c.yd,
+            };
+            let mut converged = memory.clone();
+            h.plan(&c.plant, &obs, (s, 0.0, u_prev), &mut converged, 50, 0.0);
+            let u = h.step(&c.plant, &obs, s, 0.0, u_prev, &mut memory);
+            assert!(u.is_finite());
+            worst = worst.max((u - converged.plan[0]).abs());
+            let (f, g) = c.plant.drift_gain(&xi, &eta);
+            let mut eta_next = vec![0.0; eta.len()];
+            c.plant.internal(&xi, &eta, &mut eta_next);
+            xi.rotate_left(1);
+            *xi.last_mut().unwrap() = f + g * u;
+            eta = eta_next;
+            u_prev = u;
+        }
+        assert!(
+            worst <= 1e-9,
+            "{}: inputs differ by {worst}",
+            c.plant.kind()
+        );
+    }
+}
+
+/// The portable and the AVX2 + FMA build of the per-lane algebra give the same bits.
+#[test]
+fn builds_agree_bit_for_bit() {
+    for c in cases() {
+        let h = s2(30);
+        let (tilde, s) = observe(&c);
+        let obs = Observation {
+            xi: &c.xi,
+            eta: &c.eta,
+            xi_tilde: &tilde,
+            yd_ahead: c.yd,
+        };
+        let mut memory = h.memory::<f64>(c.u_prev);
+        memory.scratch.resize(30, c.xi.len(), c.eta.len(), 1);
+        h.rollout(&c.plant, &obs, s, 0.0, &memory.plan, &mut memory.scratch);
+        let mut work = LaneWork::default();
+        work.resize(30, c.xi.len() + c.eta.len());
+        let mut portable = memory.plan.clone();
+        let a = h.solve_lane_portable(0, &memory.scratch, c.u_prev, &mut portable, &mut work);
+        #[cfg(target_arch = "x86_64")]
+        if widest_build(1) != Build::Portable {
+            let mut wide = memory.plan.clone();
+            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+            let b =
+                unsafe { h.solve_lane_avx2(0, &memory.scratch, c.u_prev, &mut wide, &mut work) };
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&portable), bits(&wide), "{}", c.plant.kind());
+        }
+    }
+}
+
+/// Non-finite data make the lane's plan NaN and stop it; nothing panics or loops.
+#[test]
+fn non_finite_lanes_stop() {
+    let c = &cases()[0];
+    let h = s2(8);
+    let xi = [f64::NAN, 0.0];
+    let obs = Observation {
+        xi: &xi,
+        eta: &[],
+        xi_tilde: &xi,
+        yd_ahead: 0.2,
+    };
+    let mut memory = h.memory::<f64>(0.0);
+    let u = h.step(&c.plant, &obs, f64::NAN, 0.0, 0.0, &mut memory);
+    assert!(u.is_nan());
+}
