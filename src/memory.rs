@@ -1,10 +1,9 @@
 //! Buffers sized by user input (runs, steps, recorded runs, lanes) are allocated
 //! fallibly: a request the system refuses becomes [`Error::OutOfMemory`] naming what was
 //! asked and how many bytes, never an abort of the process. The footprint of a study's
-//! results, measured (`benchmarks/RESULTS.md`), lets callers refuse up front what
-//! cannot fit.
+//! results, measured (`benchmarks/RESULTS.md`; per run, `engine::core_bytes_per_run`),
+//! lets callers refuse up front what cannot fit.
 
-use crate::engine::RunMetrics;
 use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
 
@@ -45,12 +44,6 @@ pub(crate) fn filled<T: Clone>(
         v.resize(n.min(v.len() + FILL_CHUNK), value.clone());
     }
     Ok(v)
-}
-
-/// Bytes per run a study's results hold in the core: the metrics and one row of drawn
-/// parameters (a plant without parameters still has one, dummy, column).
-pub fn core_bytes_per_run(n_params: usize) -> usize {
-    std::mem::size_of::<RunMetrics>() + 8 * n_params.max(1)
 }
 
 /// Bytes per step of a recorded run: `y, u, s, s_bar, y_ref, d`, `xi` (`r`) and `eta`

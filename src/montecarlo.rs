@@ -118,7 +118,7 @@ pub fn monte_carlo<C: Controller + Sync>(
     // The results' buffers, filled before the runs start (a cancel then stops the study
     // with `Error::Interrupted`).
     let results = || format!("runs = {runs} (metrics and drawn parameters)");
-    let results_bytes = runs as u128 * crate::memory::core_bytes_per_run(n_params) as u128;
+    let results_bytes = runs as u128 * crate::engine::core_bytes_per_run(n_params) as u128;
     let mut metrics = crate::memory::filled(
         runs,
         RunMetrics::default(),

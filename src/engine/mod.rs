@@ -30,7 +30,7 @@ mod study;
 mod tests;
 
 pub use dispatch::{run_batch, run_batch_until};
-pub use result::{BatchOutput, DivergenceReason, RunMetrics, Trajectory};
+pub use result::{core_bytes_per_run, BatchOutput, DivergenceReason, RunMetrics, Trajectory};
 pub use study::Study;
 
 /// Runs per batch in Monte Carlo studies: 4 AVX-512 registers per value, so four

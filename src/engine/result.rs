@@ -161,6 +161,12 @@ impl Trajectory {
     }
 }
 
+/// Bytes per run a study's results hold in the core: the metrics and one row of drawn
+/// parameters (a plant without parameters still has one, dummy, column).
+pub fn core_bytes_per_run(n_params: usize) -> usize {
+    std::mem::size_of::<RunMetrics>() + 8 * n_params.max(1)
+}
+
 /// What one batch returns: metrics and drawn parameters per lane.
 pub struct BatchOutput<const L: usize> {
     /// Lane `l`'s metrics (NaN and the reason if it stopped early).

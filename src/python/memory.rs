@@ -6,7 +6,8 @@
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 
-use crate::memory::{core_bytes_per_run, trajectory_bytes_per_step};
+use crate::engine::core_bytes_per_run;
+use crate::memory::trajectory_bytes_per_step;
 use crate::metrics::METRIC_COUNT;
 use crate::plant::{BuiltinPlant, Plant};
 
