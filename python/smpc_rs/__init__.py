@@ -6,10 +6,9 @@ control for discrete-time uncertain nonlinear systems with internal dynamics,
 Control Theory & Applications 29(12), 2012).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 from . import analysis, disturbance, exceptions, models, uncertainty
 from ._core import SMPC, BatchLaw, BoundLaw
+from ._core import __version__ as __version__
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
 from .baselines import BoundaryLayerSMC, ReachingLawSMC
@@ -22,11 +21,6 @@ from .exceptions import (
     SmpcError,
 )
 from .surface import surface_from_poles
-
-try:
-    __version__ = version("smpc_rs")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0"
 
 __all__ = [
     "SMPC",

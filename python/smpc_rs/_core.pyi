@@ -32,6 +32,7 @@ __all__ = [
     "study_bytes_per_run",
 ]
 
+__version__: str
 DIVERGENCE_REASONS: list[str]
 BATCH: int
 METRIC_NAMES: list[str]

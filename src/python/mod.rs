@@ -39,6 +39,8 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_function(wrap_pyfunction!(memory::reserve_py, m)?)?;
     m.add_function(wrap_pyfunction!(memory::study_bytes_per_run_py, m)?)?;
+    // The package version, from Cargo.toml (the one place it is written).
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MAX_STEPS", crate::scenario::MAX_STEPS)?;
     m.add("STEPS_ALLOWED", crate::scenario::STEPS_ALLOWED)?;
     m.add("PLANT_KINDS", crate::plant::BuiltinPlant::KINDS.to_vec())?;
