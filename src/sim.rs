@@ -143,19 +143,8 @@ impl BuiltinController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{SelectedLaw, Smpc, SmpcConfig, SmpcHorizon, SmpcParams, SmpcRate};
-
-    fn smpc() -> Smpc {
-        Smpc::new(SmpcParams {
-            lam: vec![-0.5],
-            gamma: 0.5,
-            sigma: 0.25,
-            weight: 0.0,
-            u_min: None,
-            u_max: Some(0.6),
-        })
-        .unwrap()
-    }
+    use crate::control::registry::fixtures::smpc;
+    use crate::control::{SelectedLaw, Smpc, SmpcConfig, SmpcHorizon, SmpcRate};
 
     /// `BuiltinController::simulate` runs the selected law: the same bits as that law's
     /// type through `simulate`.

@@ -11,6 +11,7 @@ from .disturbance import Disturbance
 from .uncertainty import Uncertainty
 
 __all__ = [
+    "__version__",
     "PLANT_KINDS",
     "DIVERGENCE_REASONS",
     "BATCH",

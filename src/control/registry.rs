@@ -233,12 +233,14 @@ pub fn describe(kind: &str, params: &[(&str, ParamValue)]) -> String {
     format!("{kind}({})", args.join(", "))
 }
 
+/// Controllers the tests of the registry, the step API and `sim` share.
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::control::{SmpcHorizon, SmpcRate};
+pub(crate) mod fixtures {
+    use super::{SmpcConfig, SmpcParams};
+    use crate::control::Smpc;
 
-    fn smpc() -> Smpc {
+    /// An SMPC for relative degree 2 with an upper input bound, the paper's law.
+    pub(crate) fn smpc() -> Smpc {
         Smpc::new(SmpcParams {
             lam: vec![-0.5],
             gamma: 0.5,
@@ -249,6 +251,35 @@ mod tests {
         })
         .unwrap()
     }
+
+    /// [`smpc`] with rate limits, a rate weight or a horizon, and the name of the law
+    /// each selects: the paper's without rate or horizon, the law on the input's rate
+    /// with rate limits or a rate weight, the horizon law with `N > 1` (whatever the rate).
+    pub(crate) fn selection_cases() -> Vec<(Smpc, &'static str)> {
+        let with = |du_max: Option<f64>, rate_weight: f64, horizon: i64| {
+            Smpc::new(SmpcConfig {
+                du_max,
+                rate_weight,
+                horizon,
+                ..smpc().params().clone()
+            })
+            .unwrap()
+        };
+        vec![
+            (with(None, 0.0, 1), "Smpc"),
+            (with(Some(0.1), 0.0, 1), "SmpcRate"),
+            (with(None, 0.5, 1), "SmpcRate"),
+            (with(None, 0.0, 3), "SmpcHorizon"),
+            (with(Some(0.1), 0.5, 3), "SmpcHorizon"),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::{selection_cases, smpc};
+    use super::*;
+    use crate::control::{SmpcHorizon, SmpcRate};
 
     /// A `*Params` literal (the first release's parameters) builds the controller with the
     /// added parameters at their defaults.
@@ -304,27 +335,10 @@ mod tests {
         assert_eq!(ReachingLawConfig::NAMES.len(), rl.params().values().len());
     }
 
-    /// SMPC's parameters select one law: the paper's without rate or horizon, the law on
-    /// the input's rate with rate limits or a rate weight, the horizon law with `N > 1`
-    /// (whatever the rate).
+    /// SMPC's parameters select one law ([`selection_cases`]).
     #[test]
     fn smpc_parameters_select_one_law() {
-        let with = |du_max: Option<f64>, rate_weight: f64, horizon: i64| {
-            Smpc::new(SmpcConfig {
-                du_max,
-                rate_weight,
-                horizon,
-                ..smpc().params().clone()
-            })
-            .unwrap()
-        };
-        for (c, want) in [
-            (with(None, 0.0, 1), "Smpc"),
-            (with(Some(0.1), 0.0, 1), "SmpcRate"),
-            (with(None, 0.5, 1), "SmpcRate"),
-            (with(None, 0.0, 3), "SmpcHorizon"),
-            (with(Some(0.1), 0.5, 3), "SmpcHorizon"),
-        ] {
+        for (c, want) in selection_cases() {
             let rate = SmpcRate::selected_by(&c).is_some();
             let horizon = SmpcHorizon::selected_by(&c).is_some();
             let selected = match (rate, horizon) {

@@ -131,38 +131,15 @@ impl BuiltinLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{BuiltinController, SmpcConfig, SmpcParams};
+    use crate::control::registry::fixtures::selection_cases;
+    use crate::control::BuiltinController;
 
-    /// The step API binds the law SMPC's parameters select (the registry's
-    /// `smpc_parameters_select_one_law` pins the selection itself).
+    /// The step API binds the law SMPC's parameters select (the registry's tests pin the
+    /// selection itself).
     #[test]
     fn binds_the_selected_law() {
-        let base = Smpc::new(SmpcParams {
-            lam: vec![-0.5],
-            gamma: 0.5,
-            sigma: 0.25,
-            weight: 0.0,
-            u_min: None,
-            u_max: Some(0.6),
-        })
-        .unwrap();
-        let with = |du_max: Option<f64>, rate_weight: f64, horizon: i64| {
-            Smpc::new(SmpcConfig {
-                du_max,
-                rate_weight,
-                horizon,
-                ..base.params().clone()
-            })
-            .unwrap()
-        };
         let model = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-        for (c, want) in [
-            (with(None, 0.0, 1), "Smpc"),
-            (with(Some(0.1), 0.0, 1), "SmpcRate"),
-            (with(None, 0.5, 1), "SmpcRate"),
-            (with(None, 0.0, 3), "SmpcHorizon"),
-            (with(Some(0.1), 0.5, 3), "SmpcHorizon"),
-        ] {
+        for (c, want) in selection_cases() {
             let law = BuiltinLaw::new(BuiltinController::from(c), model.clone(), 1).unwrap();
             let bound = match law {
                 BuiltinLaw::Smpc(_) => "Smpc",
