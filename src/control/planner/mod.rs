@@ -1,0 +1,246 @@
+//! The horizon law (docs/theory.md, Section 11): at every step, the plan
+//! `v_0 .. v_{N-1}` minimising the N-step cost (12') under the box and the rate limits,
+//! by sequential quadratic programming (Gauss-Newton) on the model rolled forward,
+//! warm started from the previous plan shifted by one sample or as it was (the one of
+//! lower cost); the first input is applied.
+//!
+//! The model is evaluated over the engine's number type `V` (all lanes of a batch at
+//! once: the rollout and the finite-difference derivatives); the linear algebra runs per
+//! lane in `f64` ([`qp`]), in a per-thread workspace. Each lane iterates until its
+//! own plan has converged, so a run's result does not depend on its batch.
+//!
+//! The rooms: this file (the law's data and memory, the iteration and its warm start),
+//! `rollout` (the model rolled forward along a plan, and its linearisation),
+//! `condensing` (per lane, the QP of one Gauss-Newton step condensed from the
+//! linearisation, and its solve) and [`qp`] (the box-and-rate QP solver).
+
+mod condensing;
+pub mod qp;
+mod rollout;
+
+use crate::control::Observation;
+use crate::lanes::Real;
+use crate::plant::Plant;
+use crate::surface::SlidingSurface;
+use condensing::LANE_WORK;
+use rollout::Rollout;
+
+/// The longest horizon accepted (the QP is dense: `O(N^2)` memory, up to `O(N^3)` time).
+pub const MAX_HORIZON: usize = 256;
+/// Quadratic programs solved per step at most (Gauss-Newton iterations).
+pub const SQP_MAX_SOLVES: usize = 4;
+/// The plan has converged when a solve moves it by at most this times `1 + max |v|`.
+pub const SQP_TOLERANCE: f64 = 1e-10;
+
+/// The horizon law's fixed data.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Horizon {
+    n: usize,
+    gamma: f64,
+    sigma: f64,
+    weight: f64,
+    rate_weight: f64,
+    /// `[Lambda^T 1]` of (6).
+    coeffs: Vec<f64>,
+    u_min: f64,
+    u_max: f64,
+    down: f64,
+    up: f64,
+}
+
+/// The horizon law's part of the controller's memory: the plan made at the previous step
+/// shifted by one sample (its last input repeated), and buffers over `V` for the rollout.
+#[derive(Debug, PartialEq)]
+pub struct HorizonMemory<V> {
+    plan: Vec<V>,
+    scratch: Rollout<V>,
+}
+
+impl<V: Clone> Clone for HorizonMemory<V> {
+    fn clone(&self) -> Self {
+        HorizonMemory {
+            plan: self.plan.clone(),
+            scratch: self.scratch.clone(),
+        }
+    }
+    /// Reuses the buffers (the step API clones a memory every step).
+    fn clone_from(&mut self, source: &Self) {
+        self.plan.clone_from(&source.plan);
+        self.scratch.clone_from(&source.scratch);
+    }
+}
+
+impl<V> HorizonMemory<V> {
+    /// The shifted plan.
+    pub fn plan(&self) -> &[V] {
+        &self.plan
+    }
+}
+
+impl<V: Real> HorizonMemory<V> {
+    /// The same memory with `plan` as its plan; `None` if the length differs.
+    pub fn with_plan(&self, plan: Vec<V>) -> Option<Self> {
+        (plan.len() == self.plan.len()).then(|| HorizonMemory {
+            plan,
+            scratch: Rollout::default(),
+        })
+    }
+}
+
+impl Horizon {
+    /// The law for `n >= 2` steps; the limits as the actuator has them (`inf` when open).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        n: usize,
+        surface: &SlidingSurface,
+        gamma: f64,
+        sigma: f64,
+        weight: f64,
+        rate_weight: f64,
+        (u_min, u_max): (f64, f64),
+        (down, up): (f64, f64),
+    ) -> Self {
+        let mut coeffs = surface.lam().to_vec();
+        coeffs.push(1.0);
+        Horizon {
+            n,
+            gamma,
+            sigma,
+            weight,
+            rate_weight,
+            coeffs,
+            u_min,
+            u_max,
+            down,
+            up,
+        }
+    }
+
+    /// The memory at `k = 0`: the constant plan `u(-1)`.
+    pub(crate) fn memory<V: Real>(&self, u_prev0: f64) -> HorizonMemory<V> {
+        HorizonMemory {
+            plan: vec![V::splat(u_prev0); self.n],
+            scratch: Rollout::default(),
+        }
+    }
+
+    /// The first input of the plan minimising (12') from the observation (with `s(k)`,
+    /// `s_bar(k)` and `u(k-1)` per lane); the memory's plan becomes the new plan shifted
+    /// by one sample. A lane whose data are not finite gets NaN (the engine then stops it).
+    #[inline(always)]
+    pub(crate) fn step<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        s: V,
+        s_bar: V,
+        u_prev: V,
+        memory: &mut HorizonMemory<V>,
+    ) -> V {
+        self.plan(
+            model,
+            obs,
+            (s, s_bar, u_prev),
+            memory,
+            SQP_MAX_SOLVES,
+            SQP_TOLERANCE,
+        );
+        let u = memory.plan[0];
+        memory.plan.copy_within(1.., 0);
+        u
+    }
+
+    /// The memory's plan improved by at most `solves` Gauss-Newton steps, each lane until
+    /// its plan moves by at most `tolerance (1 + max |v|)`. The rollouts run here, over all
+    /// lanes (compiled with the caller's CPU features), the linear algebra per lane. A
+    /// test build keeps it out of line: inlined unoptimised into the engine's batch loop,
+    /// its locals overflow a test thread's stack (the same arithmetic either way).
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    #[cfg_attr(debug_assertions, inline(never))]
+    fn plan<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        (s, s_bar, u_prev): (V, V, V),
+        memory: &mut HorizonMemory<V>,
+        solves: usize,
+        tolerance: f64,
+    ) {
+        let (n, r, m) = (self.n, obs.xi.len(), obs.eta.len());
+        let sc = &mut memory.scratch;
+        sc.resize(n, r, m, V::WIDTH);
+        sc.pending.fill(true);
+        self.choose_start(model, obs, (s, s_bar, u_prev), memory);
+        let sc = &mut memory.scratch;
+        for _ in 0..solves {
+            self.rollout(model, obs, s, s_bar, &memory.plan, sc);
+            LANE_WORK.with_borrow_mut(|work| {
+                work.resize(n, r + m);
+                for lane in 0..V::WIDTH {
+                    if sc.pending[lane] {
+                        let up = u_prev.lane(lane);
+                        let moved = self.solve_lane(lane, sc, up, &mut memory.plan, work);
+                        sc.pending[lane] = moved.is_some_and(|moved| moved > tolerance);
+                    }
+                }
+            });
+            if !sc.pending.iter().any(|&p| p) {
+                break;
+            }
+        }
+    }
+
+    /// Each lane's warm start: the memory's plan (the previous plan shifted by one sample,
+    /// its last input repeated) or the previous plan as it was (`u(k-1)` and the shifted
+    /// plan's first `N - 1` inputs), whichever has the lower cost (12'). While the plan
+    /// moves along the horizon (a manoeuvre), the shifted one is the better guess; at a
+    /// steady state under an active limit the plan keeps meeting the limit the same number
+    /// of samples ahead, the previous plan is the new one to rounding, and the first
+    /// solve confirms it. Either way the iteration converges to the same plan.
+    #[inline(always)]
+    fn choose_start<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        obs: &Observation<V>,
+        (s, s_bar, u_prev): (V, V, V),
+        memory: &mut HorizonMemory<V>,
+    ) {
+        let n = self.n;
+        let sc = &mut memory.scratch;
+        let mut previous = std::mem::take(&mut sc.previous);
+        previous[0] = u_prev;
+        previous[1..].copy_from_slice(&memory.plan[..n - 1]);
+        let mut costs = [V::splat(0.0); 2]; // shifted, previous
+        for (i, cost) in costs.iter_mut().enumerate() {
+            let plan = if i == 0 { &memory.plan } else { &previous };
+            self.roll_forward(model, obs, (s, s_bar), plan, sc, false);
+            *cost = self.cost(plan, u_prev, &sc.residual);
+        }
+        for lane in 0..V::WIDTH {
+            if costs[1].lane(lane) < costs[0].lane(lane) {
+                for (p, q) in memory.plan.iter_mut().zip(&previous) {
+                    p.set_lane(lane, q.lane(lane));
+                }
+            }
+        }
+        sc.previous = previous;
+    }
+
+    /// The cost (12') of `plan` from its rollout's residuals: `sum e_j^2 + lambda sum v_j^2
+    /// + rho sum (v_j - v_{j-1})^2` (`v_{-1} = u(k-1)`).
+    #[inline(always)]
+    fn cost<V: Real>(&self, plan: &[V], u_prev: V, residual: &[V]) -> V {
+        let (mut e2, mut v2, mut dv2) = (V::splat(0.0), V::splat(0.0), V::splat(0.0));
+        let mut before = u_prev;
+        for (&v, &e) in plan.iter().zip(residual) {
+            e2 = e2 + e * e;
+            v2 = v2 + v * v;
+            dv2 = dv2 + (v - before) * (v - before);
+            before = v;
+        }
+        e2 + v2 * self.weight + dv2 * self.rate_weight
+    }
+}
+
+#[cfg(test)]
+mod tests;
