@@ -20,7 +20,8 @@ use crate::control::{BuiltinController, ControlStep};
 
 use crate::error::Error;
 use crate::interrupt::{Interrupt, POLL_LANE_STEPS};
-use crate::step_api::{BuiltinLaw, LawState, Preview};
+use crate::plant::Plant;
+use crate::step_api::{state_coordinates, BuiltinLaw, LawState, Preview};
 
 /// The Python plant object passed as a model (an `smpc_rs.models` plant, or its `_core`)
 /// and its core plant.
@@ -202,6 +203,9 @@ struct Binding {
     plant: Py<PyPlant>,
     /// `None` for a single law, `Some(lanes)` for a batch (as `bind` was called).
     batch: Option<usize>,
+    /// The model is a state-space plant: `step` takes its state `x` (into `xi`'s buffer),
+    /// from which the core computes the coordinates.
+    takes_state: bool,
     xi: Vec<f64>,
     eta: Vec<f64>,
     reference: Vec<f64>,
@@ -215,6 +219,7 @@ impl Binding {
         batch: Option<usize>,
     ) -> PyResult<Self> {
         let plant = model_plant(model)?;
+        let takes_state = plant.get().inner.advances_itself();
         let law = Box::new(BuiltinLaw::new(
             c,
             plant.get().inner.clone(),
@@ -226,6 +231,7 @@ impl Binding {
             controller: controller.clone().unbind(),
             model: model.clone().unbind(),
             plant: plant.unbind(),
+            takes_state,
             xi: Vec::new(),
             eta: Vec::new(),
             reference: Vec::new(),
@@ -240,6 +246,20 @@ impl Binding {
         per_lane: bool,
         u: &mut [f64],
     ) -> PyResult<()> {
+        if self.takes_state {
+            // The buffered `xi` holds the model's state x: the law steps with xi(x), eta = x.
+            if !self.eta.is_empty() {
+                return Err(crate::Error::Mismatch(
+                    "eta is for normal-form models: a law bound to a StateSpace model steps with its \
+                     state alone, step(x, reference=...)"
+                        .to_owned(),
+                )
+                .into());
+            }
+            std::mem::swap(&mut self.xi, &mut self.eta);
+            let model = &self.plant.bind(py).get().inner;
+            state_coordinates(model, &self.eta, self.law.lanes(), &mut self.xi)?;
+        }
         let preview = match shared_reference {
             Some(v) => Preview::Constant(v),
             None if per_lane => Preview::PerLane {
@@ -385,7 +405,7 @@ law_class! {
         ) -> PyResult<f64> {
             let b = &mut self.inner;
             b.xi.clear();
-            floats_into("xi", args::REALS, xi, &mut b.xi)?;
+            floats_into(if b.takes_state { "x" } else { "xi" }, args::REALS, xi, &mut b.xi)?;
             b.eta.clear();
             if let Some(eta) = eta {
                 floats_into("eta", args::REALS, eta, &mut b.eta)?;
@@ -474,11 +494,15 @@ law_class! {
             );
             let b = &mut self.inner;
             b.xi.clear();
-            matrix_into("xi", xi, n, r, &mut b.xi)?;
+            if b.takes_state {
+                matrix_into("x", xi, n, m, &mut b.xi)?;
+            } else {
+                matrix_into("xi", xi, n, r, &mut b.xi)?;
+            }
             b.eta.clear();
             match eta {
                 Some(eta) => matrix_into("eta", eta, n, m, &mut b.eta)?,
-                None if m > 0 => {
+                None if m > 0 && !b.takes_state => {
                     return Err(PyValueError::new_err(format!(
                         "eta must be given: the model has eta_dim = {m} internal states per lane"
                     )))

@@ -10,15 +10,18 @@
 //! one at a time.
 //!
 //! The rooms: this file (the bound law, its memories and checkpoints), `preview` (the
-//! reference a step reads), `lane_steps` (one step of the groups and the single lanes) and
-//! `builtin` ([`BuiltinLaw`], a bound law of any registered controller).
+//! reference a step reads), `lane_steps` (one step of the groups and the single lanes),
+//! `builtin` ([`BuiltinLaw`], a bound law of any registered controller) and `states` (the
+//! coordinates of a state-space model's state, for a law stepped with it).
 
 mod builtin;
 mod lane_steps;
 mod preview;
+mod states;
 
 pub use builtin::BuiltinLaw;
 pub use preview::Preview;
+pub use states::state_coordinates;
 
 use crate::control::{ControlStep, Controller, MemoryState};
 use crate::cpu::{widest_build, Build};
