@@ -8,9 +8,9 @@ studies can perturb them (``plant.with_params(K=0.07)``).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Callable, Optional, Union
+from typing import Any, Callable, Optional, Union
 
-from . import _args, _core
+from . import _args, _core, derivation
 from ._plant import Plant, _params
 from .statespace import StateSpace
 
@@ -120,6 +120,10 @@ class Expression(Plant):
     and ``uncertainty`` like a built-in plant's; a run whose drawn parameters give a
     non-finite ``dgain`` stops at ``k = 0`` ("invalid plant parameters drawn").
 
+    ``let`` is an ordered mapping of intermediate names, each an expression of the states,
+    the parameters and the names before it, usable in ``f``, ``g`` and ``p``
+    (``let={"dx": "x2 - x1"}``; each use evaluates its expression).
+
     Example, the ship of eq. (26)::
 
         Expression(2, 0, f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
@@ -138,28 +142,74 @@ class Expression(Plant):
         p: Sequence[str] = (),
         dgain: str = "1",
         params: Mapping[str, float] = {},
+        let: Optional[Mapping[str, str]] = None,
     ) -> None:
-        self._core = _core.Plant.expression(
-            _args.size("Expression.r", r, min=0),
-            _args.size("Expression.eta_dim", eta_dim, min=0),
-            _args.string("Expression.f", f),
-            _args.string("Expression.g", g),
-            _args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
-            _args.string("Expression.dgain", dgain),
-            list(_params("Expression", params).items()),
+        r = _args.size("Expression.r", r, min=0)
+        eta_dim = _args.size("Expression.eta_dim", eta_dim, min=0)
+        written = dict(
+            f=_args.string("Expression.f", f),
+            g=_args.string("Expression.g", g),
+            p=_args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
+            dgain=_args.string("Expression.dgain", dgain),
         )
+        values = _params("Expression", params)
+        as_written = (
+            {}
+            if let is None
+            else _args.named("Expression.let", let, "a dict (or pairs) of name (str) -> expression (str)")
+        )
+        lets = _lets(r, eta_dim, values, as_written)
+        self._let = tuple(as_written.items())
+        if lets:  # the user's text checked as written, so that errors point into it
+            names = [*(f"x{i + 1}" for i in range(r)), *(f"eta{i + 1}" for i in range(eta_dim)), *values, *lets]
+            for what, src in [
+                ("f", written["f"]),
+                ("g", written["g"]),
+                *((f"p[{i}]", e) for i, e in enumerate(written["p"])),
+            ]:
+                _core.check_expression(what, src, names)
+        expand = lambda src: derivation.rename(src, lets)  # noqa: E731
+        self._core = _core.Plant.expression(
+            r,
+            eta_dim,
+            expand(written["f"]),
+            expand(written["g"]),
+            [expand(src) for src in written["p"]],
+            written["dgain"],
+            list(values.items()),
+        )
+        self._written = written
 
     def _init_args(self) -> dict:
-        src, m = self._core.sources, self.eta_dim
-        return dict(r=self.r, eta_dim=m, f=src[0], g=src[1], p=list(src[2 : 2 + m]), dgain=src[-1], params=self.params)
+        w = self._written
+        args = dict(r=self.r, eta_dim=self.eta_dim, f=w["f"], g=w["g"], p=list(w["p"]), dgain=w["dgain"])
+        args["params"] = self.params
+        if self._let:
+            args["let"] = dict(self._let)
+        return args
 
     def __repr__(self) -> str:
-        src = self._core.sources
-        m = self.eta_dim
+        w = self._written
+        lets = f", let={dict(self._let)!r}" if self._let else ""
         return (
-            f"Expression(r={self.r}, eta_dim={m}, f={src[0]!r}, g={src[1]!r}, p={src[2 : 2 + m]!r}, "
-            f"dgain={src[-1]!r}, params={self.params!r})"
+            f"Expression(r={self.r}, eta_dim={self.eta_dim}, f={w['f']!r}, g={w['g']!r}, p={list(w['p'])!r}, "
+            f"dgain={w['dgain']!r}, params={self.params!r}{lets})"
         )
+
+
+def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str, Any]) -> dict[str, str]:
+    """``let`` names -> their expressions with earlier names expanded, parenthesised: what
+    ``Expression`` substitutes into ``f``, ``g`` and ``p`` (each use evaluates its value)."""
+    states = [f"x{i + 1}" for i in range(r)] + [f"eta{i + 1}" for i in range(eta_dim)]
+    out: dict[str, str] = {}
+    for name, src in pairs.items():
+        owner = f"Expression.let[{name!r}]"
+        if name in (*states, *params, *derivation.CONSTANTS, *derivation.FUNCTIONS) or not name.isidentifier():
+            raise _args.out_of_range(owner, "a new identifier (not a state, parameter, pi, e or function name)", name)
+        _args.string(owner, src)
+        _core.check_expression(f"let[{name!r}]", src, [*states, *params, *out])
+        out[name] = "(" + derivation.rename(src, out) + ")"
+    return out
 
 
 class PythonPlant(Plant):

@@ -178,20 +178,8 @@ impl ExpressionPlant {
 
     /// A copy with the named parameters changed, validated.
     pub fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
-        let mut values = self.params.clone();
-        for &(name, value) in changes {
-            let j = self
-                .model
-                .param_names
-                .iter()
-                .position(|n| n == name)
-                .ok_or_else(|| Error::UnknownParameter {
-                    plant: "Expression".to_owned(),
-                    name: name.to_owned(),
-                    allowed: self.model.param_names.join(", "),
-                })?;
-            values[j] = value;
-        }
+        let values =
+            super::changed_values("Expression", &self.model.param_names, &self.params, changes)?;
         self.validate_values(&values)?;
         Ok(ExpressionPlant::prepared(Arc::clone(&self.model), values))
     }

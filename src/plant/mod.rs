@@ -189,6 +189,29 @@ pub(crate) fn mapped<V>(values: &[f64], mut value: impl FnMut(usize, f64) -> V) 
         .collect()
 }
 
+/// `values` (of the parameters `names`, in order) with the named `changes` applied; an
+/// `UnknownParameter` error naming plant `kind` for a name it does not have.
+pub(crate) fn changed_values(
+    kind: &str,
+    names: &[String],
+    values: &[f64],
+    changes: &[(&str, f64)],
+) -> Result<Vec<f64>> {
+    let mut out = values.to_vec();
+    for &(name, value) in changes {
+        let j = names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| Error::UnknownParameter {
+                plant: kind.to_owned(),
+                name: name.to_owned(),
+                allowed: names.join(", "),
+            })?;
+        out[j] = value;
+    }
+    Ok(out)
+}
+
 /// Checks that `value` is finite, naming it as `Kind.name`.
 pub(crate) fn finite_param(kind: &str, name: &str, value: f64) -> Result<()> {
     // The name is formatted only for the error: engines validate every run's draw.

@@ -554,3 +554,68 @@ def test_sweep_distributed_on_a_thread_pool_equals_sweep():
         spread = sweep_distributed(pool, ss, ctrl, {"sigma": [0.0, 0.5]}, **args)
     for a, b in zip(local.results, spread.results):
         np.testing.assert_array_equal(a.metrics["rms_error"], b.metrics["rms_error"])
+
+
+# ---------------------------------------------------------------------------------------
+# The step API takes the model's state
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_step_api_fed_the_states_equals_simulate(method):
+    ss = ship_ode(method)
+    ctrl = paper_controller(u_min=-0.6, u_max=0.6, du_max=0.01)
+    ref = 0.2 * np.sin(2 * np.pi * np.arange(310) / 200.0)
+    res = sr.simulate(ss, ctrl, 300, reference=ref, x0=[0.05, 0.0], disturbance=0.02)
+    law = ctrl.bind(ss)
+    batch = ctrl.bind(ss, batch=3)
+    for k in range(300):
+        u = law.step(res.state[k], reference=ref[k : k + 3])
+        assert u == res.u[k], k
+        us = batch.step(np.tile(res.state[k], (3, 1)), reference=ref[k : k + 3])
+        np.testing.assert_array_equal(us, np.full(3, res.u[k]))
+    assert law.last["s"] == res.s[-1]
+
+
+def test_step_api_with_a_state_space_model_names_the_state():
+    ss = ship_ode()
+    law = paper_controller().bind(ss)
+    with pytest.raises(sr.SmpcError, match=r"x has length 3, but the law has 1 lane\(s\) of 2 states"):
+        law.step([0.0, 0.0, 0.0])
+    with pytest.raises(sr.MismatchError, match="steps with its state alone"):
+        law.step([0.0, 0.0], eta=[0.0, 0.0])
+    with pytest.raises(sr.SmpcError, match="x"):
+        law.step([math.nan, 0.0])
+    assert law.k == 0  # nothing taken
+    batch = paper_controller().bind(ss, batch=2)
+    with pytest.raises(ValueError, match=r"x must have shape \(2, 2\)"):
+        batch.step(np.zeros((2, 3)))
+
+
+# ---------------------------------------------------------------------------------------
+# Expression takes let= too
+
+
+def test_expression_let_names_intermediate_values():
+    plain = sr.models.Expression(
+        2, 0, f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3", g="ts^2*K/T", params={"ts": 0.1, **SHIP}
+    )
+    named = sr.models.Expression(
+        2,
+        0,
+        f="(a - 1)*x1 + (2 - a)*x2 - alpha/(T*ts)*dx^3",
+        g="ts^2*K/T",
+        params={"ts": 0.1, **SHIP},
+        let={"a": "ts/T", "dx": "x2 - x1"},
+    )
+    rng = np.random.default_rng(7)
+    for xi in rng.normal(0.0, 0.3, (10, 2)):
+        assert named.drift_gain(xi) == plain.drift_gain(xi)
+    again = pickle.loads(pickle.dumps(named))
+    assert again == named and "let={'a': 'ts/T', 'dx': 'x2 - x1'}" in repr(named)
+    with pytest.raises(sr.ExpressionError) as info:
+        sr.models.Expression(2, 0, f="x1 + dy", g="1", let={"dx": "x2 - x1"})
+    assert info.value.expression == "x1 + dy" and info.value.position == 5
+    with pytest.raises(sr.ExpressionError, match="let\\['b'\\]"):
+        sr.models.Expression(2, 0, f="b", g="1", let={"b": "c + 1", "c": "x1"})
+    with pytest.raises(sr.ParameterError, match="Expression.let\\['x1'\\]"):
+        sr.models.Expression(2, 0, f="x1", g="1", let={"x1": "x2"})
