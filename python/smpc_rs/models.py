@@ -146,7 +146,7 @@ class Expression(Plant):
     ) -> None:
         r = _args.size("Expression.r", r, min=0)
         eta_dim = _args.size("Expression.eta_dim", eta_dim, min=0)
-        written = dict(
+        written: dict[str, Any] = dict(
             f=_args.string("Expression.f", f),
             g=_args.string("Expression.g", g),
             p=_args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
