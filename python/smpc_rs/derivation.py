@@ -34,12 +34,16 @@ CONSTANTS = ("pi", "e")
 
 
 def _tokens(text: str) -> list[tuple[str, str, bool]]:
-    """``(kind, text, is_call)`` for each token of ``text`` (a checked expression)."""
+    """``(kind, text, is_call)`` for each token of ``text`` (a checked expression): a name
+    is a call when the next token that is not white space is ``(``."""
     found = [(m.lastgroup or "other", m.group()) for m in _TOKEN.finditer(text)]
-    out = []
-    for i, (kind, tok) in enumerate(found):
-        rest = [t for k, t in found[i + 1 :] if k != "space"]
-        out.append((kind, tok, kind == "name" and bool(rest) and rest[0] == "("))
+    out: list[tuple[str, str, bool]] = []
+    following = ""  # the next token that is not white space, walking backwards
+    for kind, tok in reversed(found):
+        out.append((kind, tok, kind == "name" and following == "("))
+        if kind != "space":
+            following = tok
+    out.reverse()
     return out
 
 

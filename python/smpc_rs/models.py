@@ -168,7 +168,7 @@ class Expression(Plant):
                 *((f"p[{i}]", e) for i, e in enumerate(written["p"])),
             ]:
                 _core.check_expression(what, src, names)
-        expand = lambda src: derivation.rename(src, lets)  # noqa: E731
+        expand = (lambda src: derivation.rename(src, lets)) if lets else (lambda src: src)  # noqa: E731
         self._core = _core.Plant.expression(
             r,
             eta_dim,
