@@ -60,7 +60,9 @@ pub(super) fn step_loop<
         runs,
         stream::ETA0,
     ));
-    let mut eta_next = E::from_vec(zeros(m));
+    // A plant in its own coordinates advances with scratch of its own size instead.
+    let own = P::MAY_ADVANCE_ITSELF && plant.advances_itself();
+    let mut eta_next = E::from_vec(zeros(if own { plant.scratch_len() } else { m }));
     let mut measured = X::from_vec(zeros(r));
     let mut xi_tilde = X::from_vec(zeros(r));
     let mut chain_add = X::from_vec(zeros(r));
@@ -73,7 +75,6 @@ pub(super) fn step_loop<
     let mut dist = DisturbanceLanes::new(&sc.disturbance, &rng, runs);
     let mut memory = study.controller.memory::<Lanes<L>>();
     // A plant in its own coordinates starts from its state (`eta`): `xi = xi(x(0))`.
-    let own = P::MAY_ADVANCE_ITSELF && plant.advances_itself();
     if own {
         plant.coordinates(&eta, &mut xi);
     }

@@ -73,9 +73,14 @@ pub trait Plant<V: Real = f64> {
     fn coordinates(&self, x: &[V], xi: &mut [V]) {
         let _ = (x, xi);
     }
+    /// The length of the scratch [`Plant::advance`] needs (allocated by its caller once).
+    fn scratch_len(&self) -> usize {
+        self.eta_dim()
+    }
     /// One sample of a plant that [`advances_itself`](Plant::advances_itself): `x` becomes
-    /// `x(k+1)` under `u(k)` and `d(k)`, `xi` becomes `xi(x(k+1))`; `scratch` has the
-    /// state's length. Never called for other plants (the engine shifts their chain).
+    /// `x(k+1)` under `u(k)` and `d(k)`, `xi` becomes `xi(x(k+1))`; `scratch` has
+    /// [`Plant::scratch_len`] entries. Never called for other plants (the engine shifts
+    /// their chain).
     fn advance(&self, xi: &mut [V], x: &mut [V], scratch: &mut [V], u: V, d: V) {
         let _ = (xi, x, scratch, u, d);
     }
@@ -378,6 +383,9 @@ impl<V: Real> Plant<V> for BuiltinPlant<V> {
     const MAY_ADVANCE_ITSELF: bool = true;
     fn advances_itself(&self) -> bool {
         matches!(self, BuiltinPlant::StateSpace(_))
+    }
+    fn scratch_len(&self) -> usize {
+        dispatch!(self, p => Plant::<V>::scratch_len(p))
     }
     #[inline(always)]
     fn coordinates(&self, x: &[V], xi: &mut [V]) {

@@ -12,7 +12,6 @@
 //! input `u`, `eta_{n+2}` the disturbance `d`, `eta_{n+3} ..` the `let` values in order;
 //! `par1 .. par_k` the parameters. The derived `xi`, `f`, `g` read the state only.
 
-use std::mem::MaybeUninit;
 use std::sync::Arc;
 
 use super::Plant;
@@ -20,12 +19,10 @@ use crate::error::{Error, Result};
 use crate::expr::{Program, Scope};
 use crate::lanes::Real;
 
-/// At most this many states (the integrator's stages live on the stack).
+/// At most this many states.
 pub const MAX_STATES: usize = 16;
 /// At most this many `let` values.
 pub const MAX_LETS: usize = 32;
-/// Slots of an evaluation of the equations: state, `u`, `d`, `let` values.
-const MAX_SLOTS: usize = MAX_STATES + 2 + MAX_LETS;
 
 /// How the true plant moves over one sample `ts` with `u(k)`, `d(k)` held.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -230,7 +227,7 @@ impl StateSpacePlant {
     pub fn dynamics_at(&self, x: &[f64], u: f64, d: f64) -> Result<Vec<f64>> {
         self.check_state_len(x)?;
         let mut out = vec![0.0; x.len()];
-        let mut slots = [MaybeUninit::<f64>::uninit(); MAX_SLOTS];
+        let mut slots = vec![0.0; self.slots()];
         self.rates(&mut slots, x, u, d, &mut out);
         Ok(out)
     }
@@ -276,27 +273,26 @@ impl<V: Real> StateSpacePlant<V> {
         }
     }
 
-    /// `F(x, u, d)` into `out`: the state, `u`, `d` and the `let` values in `slots`.
+    /// The values one evaluation of the equations reads: the state, `u`, `d`, the lets.
+    fn slots(&self) -> usize {
+        self.model.equations.states.len() + 2 + self.model.lets.len()
+    }
+
+    /// `F(x, u, d)` into `out`, with the state, `u`, `d` and the `let` values in `slots`
+    /// (the `let` values computed in order, each reading the slots before its own).
     #[inline(always)]
-    fn rates(&self, slots: &mut [MaybeUninit<V>; MAX_SLOTS], x: &[V], u: V, d: V, out: &mut [V]) {
+    fn rates(&self, slots: &mut [V], x: &[V], u: V, d: V, out: &mut [V]) {
         let n = x.len();
-        for (slot, &v) in slots.iter_mut().zip(x) {
-            slot.write(v);
-        }
-        slots[n].write(u);
-        slots[n + 1].write(d);
+        slots[..n].copy_from_slice(x);
+        slots[n] = u;
+        slots[n + 1] = d;
         let lets = self.model.lets.len();
         for (j, prog) in self.model.lets.iter().enumerate() {
-            // SAFETY: slots `0 .. n + 2 + j` were written above, and a `let` reads no others
-            // (its scope was `eta_dim = n + 2 + j` when compiled).
-            let read = unsafe { assume_init(&slots[..n + 2 + j]) };
-            let v = prog.eval_prepared(&[], read, &self.params, &self.hoisted[j]);
-            slots[n + 2 + j].write(v);
+            let (read, rest) = slots.split_at_mut(n + 2 + j);
+            rest[0] = prog.eval_prepared(&[], read, &self.params, &self.hoisted[j]);
         }
-        // SAFETY: every slot up to `n + 2 + lets` is written.
-        let read = unsafe { assume_init(&slots[..n + 2 + lets]) };
         for (i, (prog, o)) in self.model.dynamics.iter().zip(out.iter_mut()).enumerate() {
-            *o = prog.eval_prepared(&[], read, &self.params, &self.hoisted[lets + i]);
+            *o = prog.eval_prepared(&[], slots, &self.params, &self.hoisted[lets + i]);
         }
     }
 
@@ -305,16 +301,9 @@ impl<V: Real> StateSpacePlant<V> {
     }
 }
 
-/// The initialised prefix of a slot array as values.
-///
-/// # Safety
-/// Every element of `slots` must have been written.
-#[inline(always)]
-unsafe fn assume_init<V>(slots: &[MaybeUninit<V>]) -> &[V] {
-    // SAFETY: `MaybeUninit<V>` has the layout of `V`, and the caller promises each is written.
-    unsafe { &*(slots as *const [MaybeUninit<V>] as *const [V]) }
-}
-
+// The methods that evaluate programs are out of line in unoptimised (test) builds: there
+// each inlined evaluation keeps its own 32-lane stack, and together they overflowed a test
+// thread's stack in the engine's loop (as the planner's would).
 impl<V: Real> Plant<V> for StateSpacePlant<V> {
     fn r(&self) -> usize {
         self.model.coordinates.len()
@@ -324,7 +313,8 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
         self.model.equations.states.len()
     }
     /// `f(x)`, `g(x)` at the state `x = eta` (the derived model reads the state only).
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    #[cfg_attr(debug_assertions, inline(never))]
     fn drift_gain(&self, _xi: &[V], x: &[V]) -> (V, V) {
         let (p, h, at) = (&self.params, &self.hoisted, self.hoisted_after_dynamics());
         let at = at + self.model.coordinates.len();
@@ -340,7 +330,8 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     fn internal(&self, _xi: &[V], _eta: &[V], eta_next: &mut [V]) {
         eta_next.fill(V::splat(f64::NAN));
     }
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    #[cfg_attr(debug_assertions, inline(never))]
     fn disturbance_gain(&self) -> V {
         let h = self.hoisted.last().expect("dgain is always prepared");
         self.model.dgain.eval_prepared(&[], &[], &self.params, h)
@@ -352,34 +343,45 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     fn advances_itself(&self) -> bool {
         true
     }
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    #[cfg_attr(debug_assertions, inline(never))]
     fn coordinates(&self, x: &[V], xi: &mut [V]) {
         let at = self.hoisted_after_dynamics();
         for (i, (prog, out)) in self.model.coordinates.iter().zip(xi.iter_mut()).enumerate() {
             *out = prog.eval_prepared(&[], x, &self.params, &self.hoisted[at + i]);
         }
     }
-    #[inline(always)]
-    fn advance(&self, xi: &mut [V], x: &mut [V], rate: &mut [V], u: V, d: V) {
-        let mut slots = [MaybeUninit::<V>::uninit(); MAX_SLOTS];
+    /// The evaluation's slots and the integrator's three vectors of the state's length.
+    fn scratch_len(&self) -> usize {
+        self.slots() + 3 * self.model.equations.states.len()
+    }
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    #[cfg_attr(debug_assertions, inline(never))]
+    fn advance(&self, xi: &mut [V], x: &mut [V], scratch: &mut [V], u: V, d: V) {
+        let n = x.len();
+        let (slots, rest) = scratch.split_at_mut(self.slots());
+        let (rate, rest) = rest.split_at_mut(n);
+        let (stage, sum) = rest.split_at_mut(n);
         match self.model.equations.integration {
             Integration::Discrete => {
-                self.rates(&mut slots, x, u, d, rate);
+                self.rates(slots, x, u, d, rate);
                 x.copy_from_slice(rate);
             }
             Integration::Euler { ts, substeps } => {
                 let h = ts / substeps as f64;
                 for _ in 0..substeps {
-                    self.rates(&mut slots, x, u, d, rate);
-                    for (xi_, &dx) in x.iter_mut().zip(rate.iter()) {
-                        *xi_ = *xi_ + dx * h;
+                    self.rates(slots, x, u, d, rate);
+                    for (xj, &dx) in x.iter_mut().zip(rate.iter()) {
+                        *xj = *xj + dx * h;
                     }
                 }
             }
             Integration::Rk4 { ts, substeps } => {
                 let h = ts / substeps as f64;
                 for _ in 0..substeps {
-                    rk4_step(x, h, rate, |at, out| self.rates(&mut slots, at, u, d, out));
+                    rk4_step(x, h, [rate, stage, &mut sum[..n]], |at, out| {
+                        self.rates(slots, at, u, d, out)
+                    });
                 }
             }
         }
@@ -387,35 +389,32 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     }
 }
 
-/// One classic Runge-Kutta step of length `h` of `dx/dt = rates(x)`, in place; `k` is
-/// scratch of the state's length.
+/// One classic Runge-Kutta step of length `h` of `dx/dt = rates(x)`, in place; `k`,
+/// `stage` and `sum` are scratch of the state's length.
 #[inline(always)]
-fn rk4_step<V: Real>(x: &mut [V], h: f64, k: &mut [V], mut rates: impl FnMut(&[V], &mut [V])) {
-    let n = x.len();
-    let mut stage = [MaybeUninit::<V>::uninit(); MAX_STATES];
-    let mut sum = [MaybeUninit::<V>::uninit(); MAX_STATES];
+fn rk4_step<V: Real>(
+    x: &mut [V],
+    h: f64,
+    [k, stage, sum]: [&mut [V]; 3],
+    mut rates: impl FnMut(&[V], &mut [V]),
+) {
     rates(x, k);
-    for i in 0..n {
-        sum[i].write(k[i]);
-        stage[i].write(x[i] + k[i] * (0.5 * h));
+    for i in 0..x.len() {
+        sum[i] = k[i];
+        stage[i] = x[i] + k[i] * (0.5 * h);
     }
     // k2, k3, k4: each evaluated at the stage the previous one gives.
     for (weight, next) in [(2.0, Some(0.5 * h)), (2.0, Some(h)), (1.0, None)] {
-        // SAFETY: entries `0 .. n` of `stage` and `sum` are written before this loop and
-        // rewritten in each pass.
-        rates(unsafe { assume_init(&stage[..n]) }, k);
-        for i in 0..n {
-            let s = unsafe { sum[i].assume_init() };
-            sum[i].write(s + k[i] * weight);
+        rates(stage, k);
+        for i in 0..x.len() {
+            sum[i] = sum[i] + k[i] * weight;
             if let Some(next) = next {
-                stage[i].write(x[i] + k[i] * next);
+                stage[i] = x[i] + k[i] * next;
             }
         }
     }
-    for i in 0..n {
-        // SAFETY: written above.
-        let s = unsafe { sum[i].assume_init() };
-        x[i] = x[i] + s * (h / 6.0);
+    for i in 0..x.len() {
+        x[i] = x[i] + sum[i] * (h / 6.0);
     }
 }
 
@@ -440,7 +439,8 @@ mod tests {
     }
 
     fn one_sample(p: &StateSpacePlant, x0: f64, u: f64) -> (f64, f64) {
-        let (mut xi, mut x, mut scratch) = ([0.0], [x0], [0.0]);
+        let (mut xi, mut x) = ([0.0], [x0]);
+        let mut scratch = vec![0.0; Plant::<f64>::scratch_len(p)];
         p.advance(&mut xi, &mut x, &mut scratch, u, 0.0);
         (xi[0], x[0])
     }
