@@ -19,6 +19,7 @@ from .exceptions import (
     MismatchError,
     ParameterError,
     SmpcError,
+    SmpcWarning,
 )
 from .surface import surface_from_poles
 
@@ -32,6 +33,7 @@ __all__ = [
     "MismatchError",
     "ParameterError",
     "SmpcError",
+    "SmpcWarning",
     "exceptions",
     "analysis",
     "BoundaryLayerSMC",

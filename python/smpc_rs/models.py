@@ -7,99 +7,23 @@ studies can perturb them (``plant.with_params(K=0.07)``).
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping, Sequence
-from typing import Any, Callable, ClassVar, Optional, Union
+from typing import Any, Callable, Optional, Union
 
-from . import _args, _core
-from .exceptions import ArgumentTypeError
+from . import _args, _core, derivation
+from ._plant import Plant, _params
+from .statespace import StateSpace
 
-__all__ = ["Plant", "ShipCourse", "Manipulator", "InternalBenchmark", "NonMinimumPhase", "Expression", "PythonPlant"]
-
-
-def _params(owner: str, params: Any) -> dict[str, float]:
-    """Parameter values by name (a mapping or ``(name, value)`` pairs), each a real number."""
-    named = _args.named(f"{owner}.params", params, "a dict of parameter name (str) -> real number")
-    return {name: _args.real(f"{owner}.{name}", v) for name, v in named.items()}
-
-
-class Plant:
-    """A discrete-time SISO plant in normal form (1):
-
-    ``x_i(k+1) = x_{i+1}(k)`` for ``i < r``,
-    ``x_r(k+1) = f(xi, eta) + g(xi, eta) u(k) + disturbance_gain * d(k)``,
-    ``eta(k+1) = p(xi, eta)``, ``y = x_1``.
-    """
-
-    _kind: ClassVar[str]
-
-    def __init__(self, **params: float) -> None:
-        self._core = _core.Plant(self._kind, _params(self._kind, params))
-
-    @property
-    def r(self) -> int:
-        """Relative degree (length of ``xi``)."""
-        return self._core.r
-
-    @property
-    def eta_dim(self) -> int:
-        """Dimension ``n - r`` of the internal state ``eta``."""
-        return self._core.eta_dim
-
-    @property
-    def params(self) -> dict[str, float]:
-        """Parameters by name, in declaration order (a copy)."""
-        return self._core.params
-
-    @property
-    def disturbance_gain(self) -> float:
-        """Gain with which the physical disturbance ``d(k)`` enters ``x_r(k+1)``."""
-        return self._core.disturbance_gain
-
-    def with_params(self, **changes: float) -> Plant:
-        """A new plant of the same kind with the named parameters changed."""
-        unknown = sorted(set(changes) - set(self.params))
-        if unknown:
-            known = ", ".join(self.params)
-            raise ArgumentTypeError(
-                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are {known}",
-                unknown[0],
-                f"a parameter of {self._kind} ({known})",
-                changes[unknown[0]],
-            )
-        new = copy.copy(self)
-        new._core = self._core.with_params(_params(self._kind, changes))
-        return new
-
-    def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
-        """``(f, g)`` of the ``x_r`` equation at ``(xi, eta)``."""
-        return self._core.drift_gain(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
-
-    def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
-        """``p(xi, eta)``: the next internal state."""
-        return self._core.internal(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
-        return f"{self._kind}({args})"
-
-    def _identity(self) -> tuple:
-        return (self._kind, tuple(self._core.sources), tuple(self.params.items()))
-
-    def _init_args(self) -> dict:
-        """The constructor's arguments (built-in models: their parameters)."""
-        return self.params
-
-    def __reduce__(self) -> tuple:
-        from ._pickle import rebuild
-
-        return (rebuild, (type(self), self._init_args()))
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Plant) and self._identity() == other._identity()
-
-    def __hash__(self) -> int:
-        return hash(self._identity())
+__all__ = [
+    "Plant",
+    "ShipCourse",
+    "Manipulator",
+    "InternalBenchmark",
+    "NonMinimumPhase",
+    "Expression",
+    "PythonPlant",
+    "StateSpace",
+]
 
 
 class ShipCourse(Plant):
@@ -196,6 +120,10 @@ class Expression(Plant):
     and ``uncertainty`` like a built-in plant's; a run whose drawn parameters give a
     non-finite ``dgain`` stops at ``k = 0`` ("invalid plant parameters drawn").
 
+    ``let`` is an ordered mapping of intermediate names, each an expression of the states,
+    the parameters and the names before it, usable in ``f``, ``g`` and ``p``
+    (``let={"dx": "x2 - x1"}``; each use evaluates its expression).
+
     Example, the ship of eq. (26)::
 
         Expression(2, 0, f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
@@ -214,28 +142,74 @@ class Expression(Plant):
         p: Sequence[str] = (),
         dgain: str = "1",
         params: Mapping[str, float] = {},
+        let: Optional[Mapping[str, str]] = None,
     ) -> None:
-        self._core = _core.Plant.expression(
-            _args.size("Expression.r", r, min=0),
-            _args.size("Expression.eta_dim", eta_dim, min=0),
-            _args.string("Expression.f", f),
-            _args.string("Expression.g", g),
-            _args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
-            _args.string("Expression.dgain", dgain),
-            list(_params("Expression", params).items()),
+        r = _args.size("Expression.r", r, min=0)
+        eta_dim = _args.size("Expression.eta_dim", eta_dim, min=0)
+        written: dict[str, Any] = dict(
+            f=_args.string("Expression.f", f),
+            g=_args.string("Expression.g", g),
+            p=_args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
+            dgain=_args.string("Expression.dgain", dgain),
         )
+        values = _params("Expression", params)
+        as_written = (
+            {}
+            if let is None
+            else _args.named("Expression.let", let, "a dict (or pairs) of name (str) -> expression (str)")
+        )
+        lets = _lets(r, eta_dim, values, as_written)
+        self._let = tuple(as_written.items())
+        if lets:  # the user's text checked as written, so that errors point into it
+            names = [*(f"x{i + 1}" for i in range(r)), *(f"eta{i + 1}" for i in range(eta_dim)), *values, *lets]
+            for what, src in [
+                ("f", written["f"]),
+                ("g", written["g"]),
+                *((f"p[{i}]", e) for i, e in enumerate(written["p"])),
+            ]:
+                _core.check_expression(what, src, names)
+        expand = (lambda src: derivation.rename(src, lets)) if lets else (lambda src: src)  # noqa: E731
+        self._core = _core.Plant.expression(
+            r,
+            eta_dim,
+            expand(written["f"]),
+            expand(written["g"]),
+            [expand(src) for src in written["p"]],
+            written["dgain"],
+            list(values.items()),
+        )
+        self._written = written
 
     def _init_args(self) -> dict:
-        src, m = self._core.sources, self.eta_dim
-        return dict(r=self.r, eta_dim=m, f=src[0], g=src[1], p=list(src[2 : 2 + m]), dgain=src[-1], params=self.params)
+        w = self._written
+        args = dict(r=self.r, eta_dim=self.eta_dim, f=w["f"], g=w["g"], p=list(w["p"]), dgain=w["dgain"])
+        args["params"] = self.params
+        if self._let:
+            args["let"] = dict(self._let)
+        return args
 
     def __repr__(self) -> str:
-        src = self._core.sources
-        m = self.eta_dim
+        w = self._written
+        lets = f", let={dict(self._let)!r}" if self._let else ""
         return (
-            f"Expression(r={self.r}, eta_dim={m}, f={src[0]!r}, g={src[1]!r}, p={src[2 : 2 + m]!r}, "
-            f"dgain={src[-1]!r}, params={self.params!r})"
+            f"Expression(r={self.r}, eta_dim={self.eta_dim}, f={w['f']!r}, g={w['g']!r}, p={list(w['p'])!r}, "
+            f"dgain={w['dgain']!r}, params={self.params!r}{lets})"
         )
+
+
+def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str, Any]) -> dict[str, str]:
+    """``let`` names -> their expressions with earlier names expanded, parenthesised: what
+    ``Expression`` substitutes into ``f``, ``g`` and ``p`` (each use evaluates its value)."""
+    states = [f"x{i + 1}" for i in range(r)] + [f"eta{i + 1}" for i in range(eta_dim)]
+    out: dict[str, str] = {}
+    for name, src in pairs.items():
+        owner = f"Expression.let[{name!r}]"
+        if name in (*states, *params, *derivation.CONSTANTS, *derivation.FUNCTIONS) or not name.isidentifier():
+            raise _args.out_of_range(owner, "a new identifier (not a state, parameter, pi, e or function name)", name)
+        _args.string(owner, src)
+        _core.check_expression(f"let[{name!r}]", src, [*states, *params, *out])
+        out[name] = "(" + derivation.rename(src, out) + ")"
+    return out
 
 
 class PythonPlant(Plant):
