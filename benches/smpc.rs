@@ -98,6 +98,8 @@ fn w1_scenario(reference: &[f64]) -> Scenario<'_> {
         transient: STEPS / 2,
         threshold: 1e6,
         hf_cutoff: 0.25,
+        settling_band: smpc_rs::metrics::DEFAULT_SETTLING_BAND,
+        ts: 0.1,
     }
 }
 

@@ -67,6 +67,8 @@ pub trait Real:
     fn max(self, other: Self) -> Self;
     /// `1.0` where negative, else `0.0` (for counting events lane-wise).
     fn negative_indicator(self) -> Self;
+    /// `a` where `self < t`, else `b` (`b` where either is NaN).
+    fn if_less(self, t: Self, a: Self, b: Self) -> Self;
     /// `-1`, `0` or `1` (`sign(0) = 0`; NaN stays NaN).
     fn sign(self) -> Self;
     /// Clips to `[lo, hi]`, leaving NaN as NaN (so divergence stays visible).
@@ -217,6 +219,14 @@ impl Real for f64 {
             1.0
         } else {
             0.0
+        }
+    }
+    #[inline(always)]
+    fn if_less(self, t: Self, a: Self, b: Self) -> Self {
+        if self < t {
+            a
+        } else {
+            b
         }
     }
     #[inline(always)]
@@ -400,6 +410,16 @@ impl<const L: usize> Real for Lanes<L> {
     #[inline(always)]
     fn negative_indicator(self) -> Self {
         self.map(|x| if x < 0.0 { 1.0 } else { 0.0 })
+    }
+    #[inline(always)]
+    fn if_less(self, t: Self, a: Self, b: Self) -> Self {
+        let mut out = b;
+        for l in 0..L {
+            if self.0[l] < t.0[l] {
+                out.0[l] = a.0[l];
+            }
+        }
+        out
     }
     #[inline(always)]
     fn sign(self) -> Self {

@@ -5,8 +5,14 @@
 //! ([`BlockedMetrics`]), which changes where the values wait, not what is computed.
 //!
 //! Window metrics cover `k in [transient, steps)`; increments `du(k) = u(k) - u(k-1)`
-//! count when both steps are in the window.
+//! count when both steps are in the window. The step-response metrics (`settling_time`,
+//! `overshoot`, `iae`) cover the whole run, relative to the run's reference step
+//! `step = (y_d(steps - 1) - y_d(0)) - e(0)`, that is `y_d(steps - 1) - y(0)`.
+//! The settling time needs "from then on", which a stream has only at its end: it keeps
+//! the step after the last one outside the band, which is where the last stretch inside
+//! it began.
 
+use crate::error::{Error, Result};
 use crate::lanes::{Lanes, Real};
 
 /// A second-order Butterworth high-pass (bilinear transform), direct form I.
@@ -61,6 +67,15 @@ macro_rules! with_metrics {
             /// Share of `u`'s energy in the window above the high-frequency cutoff (0 when
             /// `u` is 0 throughout the window).
             hf_share,
+            /// `k_s ts`, `k_s` the first step from which `|e(k)| < band` holds to the end
+            /// of the run (0 if it always holds); infinite if the last step is outside the
+            /// band (never settles); NaN for a band relative to a zero step. Whole run.
+            settling_time,
+            /// `max(0, max_k sign(step) e(k)) / |step|` over the whole run: how far the
+            /// output passes the reference, as a fraction of the step (NaN for a zero step).
+            overshoot,
+            /// `ts sum |e(k)|` over the whole run (integral of the absolute error).
+            iae,
         }
     };
 }
@@ -109,18 +124,30 @@ macro_rules! metrics_acc {
         pub struct MetricsAcc<V> {
             hp: HighPass,
             transient: usize,
+            /// The time unit of `settling_time` and `iae`.
+            ts: f64,
+            /// The band is relative to the step (so undefined for a zero step).
+            relative: bool,
             $($(#[doc = $doc])* $name: V,)*
         }
 
         impl<V: Real> MetricsAcc<V> {
-            /// `hf_cutoff` in cycles per step, `0 < hf_cutoff < 0.5`.
-            pub fn new(transient: usize, hf_cutoff: f64) -> Self {
+            /// Empty accumulators of runs whose initial tracking error is `e0 = y(0) - y_d(0)`.
+            pub fn new(setup: &MetricSetup, e0: V) -> Self {
                 let mut acc = MetricsAcc {
-                    hp: HighPass::new(hf_cutoff),
-                    transient,
+                    hp: HighPass::new(setup.hf_cutoff),
+                    transient: setup.transient,
+                    ts: setup.ts,
+                    relative: matches!(setup.settling_band, SettlingBand::Relative(_)),
                     $($name: V::splat(0.0),)*
                 };
                 acc.sum_e2_scaled = V::splat(FLOOR);
+                acc.step = V::splat(setup.reference_change) - e0;
+                acc.dir = acc.step.sign();
+                acc.band = match setup.settling_band {
+                    SettlingBand::Relative(fraction) => acc.step.abs() * fraction,
+                    SettlingBand::Absolute(band) => V::splat(band),
+                };
                 acc
             }
         }
@@ -132,6 +159,8 @@ macro_rules! metrics_acc {
                 MetricsAcc {
                     hp: self.hp,
                     transient: self.transient,
+                    ts: self.ts,
+                    relative: self.relative,
                     $($name: self.$name.chunk(c),)*
                 }
             }
@@ -167,6 +196,17 @@ metrics_acc! {
     /// High-pass output `h(k-2)`.
     y2,
     sum_hp2,
+    /// The reference step `y_d(steps - 1) - y(0)` (set at the start).
+    step,
+    /// `sign(step)` (0 for a zero step).
+    dir,
+    /// The settling band's half-width in output units (set at the start).
+    band,
+    /// `k + 1` of the last step `k` outside the band (0 before any).
+    last_out,
+    /// `max(0, max sign(step) e(k))`.
+    max_over,
+    sum_abs_e,
 }
 
 impl<V: Real> MetricsAcc<V> {
@@ -190,11 +230,16 @@ impl<V: Real> MetricsAcc<V> {
     #[inline(always)]
     fn update_output(&mut self, k: usize, e: V, s: V, u: V) {
         self.max_u = self.max_u.max(u.abs());
+        let abs_e = e.abs();
+        // Outside the band (or NaN): the last stretch inside it starts at k + 1 at the earliest.
+        self.last_out = abs_e.if_less(self.band, self.last_out, V::splat((k + 1) as f64));
+        self.max_over = self.max_over.max(e * self.dir);
+        self.sum_abs_e = self.sum_abs_e + abs_e;
         if k >= self.transient {
             self.sum_e2 = e.mul_add(e, self.sum_e2);
             let e_scaled = e * SCALE_DOWN;
             self.sum_e2_scaled = e_scaled.mul_add(e_scaled, self.sum_e2_scaled);
-            self.max_e = self.max_e.max(e.abs());
+            self.max_e = self.max_e.max(abs_e);
             self.max_s = self.max_s.max(s.abs());
             self.sum_u2 = u.mul_add(u, self.sum_u2);
             // High-pass inputs u(k-1), u(k-2): 0 before the window (the filter starts at rest).
@@ -242,8 +287,93 @@ impl<V: Real> MetricsAcc<V> {
             du_sign_changes: self.sign_changes,
             rms_du: (self.sum_du2 / pairs).sqrt(),
             hf_share: share(self.sum_hp2, self.sum_u2),
+            settling_time: self.settling_time(steps),
+            overshoot: self.max_over / self.step.abs(),
+            iae: self.sum_abs_e * self.ts,
         }
     }
+
+    /// `last_out ts` lane by lane; infinite where the last step was outside the band,
+    /// NaN where the band is relative to a zero step (there is no band).
+    fn settling_time(&self, steps: usize) -> V {
+        let mut out = self.last_out * self.ts;
+        for l in 0..V::WIDTH {
+            if self.relative && self.step.lane(l) == 0.0 {
+                out.set_lane(l, f64::NAN);
+            } else if self.last_out.lane(l) == steps as f64 {
+                out.set_lane(l, f64::INFINITY);
+            }
+        }
+        out
+    }
+}
+
+/// The settling band of `settling_time`: a fraction of the reference step's size, or a
+/// half-width in the output's units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SettlingBand {
+    /// `|e| < fraction |step|`; `fraction` in `(0, 1]`.
+    Relative(f64),
+    /// `|e| < band`; `band` finite and `> 0`.
+    Absolute(f64),
+}
+
+/// The default band: 2 % of the reference step (MATLAB's `stepinfo`, python-control's
+/// `step_info`).
+pub const DEFAULT_SETTLING_BAND: SettlingBand = SettlingBand::Relative(0.02);
+
+impl SettlingBand {
+    /// The band the arguments `settling_band` (a fraction of the step) and
+    /// `settling_band_abs` (a half-width) give, at most one of them (neither: the
+    /// default), checked.
+    pub fn from_args(relative: Option<f64>, absolute: Option<f64>) -> Result<Self> {
+        let band = match (relative, absolute) {
+            (None, None) => DEFAULT_SETTLING_BAND,
+            (Some(f), None) => SettlingBand::Relative(f),
+            (None, Some(b)) => SettlingBand::Absolute(b),
+            (Some(_), Some(b)) => {
+                return Err(Error::out_of_range(
+                    "settling_band_abs",
+                    "None when settling_band is given (one band: relative or absolute)",
+                    b,
+                ))
+            }
+        };
+        band.validate()?;
+        Ok(band)
+    }
+
+    /// Checks the band's value, naming the argument it came from.
+    pub fn validate(&self) -> Result<()> {
+        match *self {
+            SettlingBand::Relative(f) if !(f > 0.0 && f <= 1.0) => Err(Error::out_of_range(
+                "settling_band",
+                "a fraction of the reference step in (0, 1]",
+                f,
+            )),
+            SettlingBand::Absolute(b) if !(b > 0.0 && b.is_finite()) => Err(Error::out_of_range(
+                "settling_band_abs",
+                "a finite half-width > 0 in the output's units",
+                b,
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// What a run's metrics are computed with besides its signals.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricSetup {
+    /// Window metrics cover `k in [transient, steps)`.
+    pub transient: usize,
+    /// Cutoff of `hf_share`, cycles per step in `(0, 0.5)`.
+    pub hf_cutoff: f64,
+    /// The band of `settling_time`.
+    pub settling_band: SettlingBand,
+    /// The time unit of `settling_time` and `iae` (the sampling period; 1 counts steps).
+    pub ts: f64,
+    /// `y_d(steps - 1) - y_d(0)`: with the initial error, the reference step.
+    pub reference_change: f64,
 }
 
 /// `2^-600` and `2^600`: an error `e` with `|e| <= f64::MAX` squares to at most `2^848`
@@ -286,9 +416,8 @@ fn share<V: Real>(part: V, whole: V) -> V {
 /// How the step loop takes in its metrics: step by step ([`MetricsAcc`]: a single run,
 /// latency-bound) or in blocks ([`BlockedMetrics`]: a batch, short of registers).
 pub trait Accumulate<V> {
-    /// Empty accumulators for a window starting at `transient`, the high-pass cutoff
-    /// `hf_cutoff` in cycles per step.
-    fn new(transient: usize, hf_cutoff: f64) -> Self;
+    /// Empty accumulators (as [`MetricsAcc::new`]).
+    fn new(setup: &MetricSetup, e0: V) -> Self;
     /// Adds step `k` (steps in order from 0): as [`MetricsAcc::update`].
     fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]);
     /// The metrics of runs of `steps` steps (as [`MetricsAcc::finish`]).
@@ -296,8 +425,8 @@ pub trait Accumulate<V> {
 }
 
 impl<V: Real> Accumulate<V> for MetricsAcc<V> {
-    fn new(transient: usize, hf_cutoff: f64) -> Self {
-        MetricsAcc::new(transient, hf_cutoff)
+    fn new(setup: &MetricSetup, e0: V) -> Self {
+        MetricsAcc::new(setup, e0)
     }
     #[inline(always)]
     fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]) {
@@ -337,10 +466,10 @@ pub struct BlockedMetrics<const L: usize, const W: usize> {
 }
 
 impl<const L: usize, const W: usize> Accumulate<Lanes<L>> for BlockedMetrics<L, W> {
-    fn new(transient: usize, hf_cutoff: f64) -> Self {
+    fn new(setup: &MetricSetup, e0: Lanes<L>) -> Self {
         let z = Lanes::splat(0.0);
         BlockedMetrics {
-            acc: MetricsAcc::new(transient, hf_cutoff),
+            acc: MetricsAcc::new(setup, e0),
             first: 0,
             len: 0,
             e: [z; BLOCK],
@@ -397,7 +526,7 @@ impl<const L: usize, const W: usize> BlockedMetrics<L, W> {
     }
 }
 
-/// The metrics of a recorded run (`eta` row-major `(steps, eta_dim)`).
+/// The metrics of a recorded run (`eta` row-major `(steps, eta_dim)`, at least one step).
 #[allow(clippy::too_many_arguments)]
 pub fn trajectory_metrics(
     y: &[f64],
@@ -408,8 +537,17 @@ pub fn trajectory_metrics(
     eta_dim: usize,
     transient: usize,
     hf_cutoff: f64,
+    settling_band: SettlingBand,
+    ts: f64,
 ) -> MetricValues<f64> {
-    let mut acc = MetricsAcc::<f64>::new(transient, hf_cutoff);
+    let setup = MetricSetup {
+        transient,
+        hf_cutoff,
+        settling_band,
+        ts,
+        reference_change: y_ref[y.len() - 1] - y_ref[0],
+    };
+    let mut acc = MetricsAcc::<f64>::new(&setup, y[0] - y_ref[0]);
     for k in 0..y.len() {
         acc.update(
             k,
@@ -430,7 +568,18 @@ mod tests {
     /// `BlockedMetrics<L, W>` against one scalar `MetricsAcc` per lane, bit for bit:
     /// blocks cut anywhere relative to the window start, a last partial block, and
     /// increments of both signs and zero (sign changes).
-    fn blocked_equals_per_lane<const L: usize, const W: usize>(steps: usize, transient: usize) {
+    fn blocked_equals_per_lane<const L: usize, const W: usize>(
+        steps: usize,
+        transient: usize,
+        settling_band: SettlingBand,
+    ) {
+        let setup = &MetricSetup {
+            transient,
+            hf_cutoff: 0.2,
+            settling_band,
+            ts: 0.1,
+            reference_change: 0.3,
+        };
         let rng = Rng::new(7);
         let value = |l: usize, k: usize, what: u32| -> f64 {
             let v = 2.0 * rng.uniform(l as u64, k as u32, what) - 1.0;
@@ -442,9 +591,10 @@ mod tests {
             }
         };
         let lanes = |k: usize, what: u32| Lanes::<L>(std::array::from_fn(|l| value(l, k, what)));
-        let mut blocked = <BlockedMetrics<L, W> as Accumulate<_>>::new(transient, 0.2);
-        let mut scalar: Vec<MetricsAcc<f64>> =
-            (0..L).map(|_| MetricsAcc::new(transient, 0.2)).collect();
+        let mut blocked = <BlockedMetrics<L, W> as Accumulate<_>>::new(setup, lanes(0, 0));
+        let mut scalar: Vec<MetricsAcc<f64>> = (0..L)
+            .map(|l| MetricsAcc::new(setup, value(l, 0, 0)))
+            .collect();
         for k in 0..steps {
             let eta = [lanes(k, 3), lanes(k, 4)];
             blocked.update(k, lanes(k, 0), lanes(k, 1), lanes(k, 2), &eta);
@@ -482,20 +632,30 @@ mod tests {
             (5, 1),
             (64, 20),
         ] {
-            blocked_equals_per_lane::<16, 2>(steps, transient);
-            blocked_equals_per_lane::<16, 4>(steps, transient);
-            blocked_equals_per_lane::<16, 8>(steps, transient);
-            // The engine's batch and group.
-            blocked_equals_per_lane::<{ crate::engine::BATCH }, GROUP>(steps, transient);
-            // Not a whole number of groups: taken in step by step.
-            blocked_equals_per_lane::<3, 2>(steps, transient);
-            blocked_equals_per_lane::<1, 8>(steps, transient);
+            // Errors in [-1, 1]: a band of 0.9 leaves some steps inside, some outside.
+            for band in [SettlingBand::Absolute(0.9), SettlingBand::Relative(0.5)] {
+                blocked_equals_per_lane::<16, 2>(steps, transient, band);
+                blocked_equals_per_lane::<16, 4>(steps, transient, band);
+                blocked_equals_per_lane::<16, 8>(steps, transient, band);
+                // The engine's batch and group.
+                blocked_equals_per_lane::<{ crate::engine::BATCH }, GROUP>(steps, transient, band);
+                // Not a whole number of groups: taken in step by step.
+                blocked_equals_per_lane::<3, 2>(steps, transient, band);
+                blocked_equals_per_lane::<1, 8>(steps, transient, band);
+            }
         }
     }
 
     /// The metrics of a run given by its errors and inputs (`s = 0`, no `eta`).
     fn metrics_of(e: &[f64], u: &[f64], transient: usize) -> MetricValues<f64> {
-        let mut acc = MetricsAcc::<f64>::new(transient, 0.25);
+        let setup = MetricSetup {
+            transient,
+            hf_cutoff: 0.25,
+            settling_band: DEFAULT_SETTLING_BAND,
+            ts: 1.0,
+            reference_change: 0.0,
+        };
+        let mut acc = MetricsAcc::<f64>::new(&setup, e[0]);
         for (k, (&e, &u)) in e.iter().zip(u).enumerate() {
             acc.update(k, e, 0.0, u, &[]);
         }

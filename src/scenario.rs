@@ -5,6 +5,7 @@
 use crate::control::Controller;
 use crate::disturbance::Disturbance;
 use crate::error::{all_finite, finite, Error, Result};
+use crate::metrics::{MetricSetup, SettlingBand};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::uncertainty::Uncertainty;
 
@@ -84,6 +85,10 @@ pub struct Scenario<'a> {
     pub threshold: f64,
     /// Cutoff of the high-frequency share metric, cycles per step in (0, 0.5).
     pub hf_cutoff: f64,
+    /// The band of the `settling_time` metric.
+    pub settling_band: SettlingBand,
+    /// The sampling period, the time unit of `settling_time` and `iae` (1: in steps).
+    pub ts: f64,
 }
 
 fn check_len(name: &str, got: usize, want: usize, what: &str) -> Result<()> {
@@ -99,6 +104,17 @@ fn check_len(name: &str, got: usize, want: usize, what: &str) -> Result<()> {
 }
 
 impl Scenario<'_> {
+    /// What the runs' metrics are computed with.
+    pub fn metric_setup(&self) -> MetricSetup {
+        MetricSetup {
+            transient: self.transient,
+            hf_cutoff: self.hf_cutoff,
+            settling_band: self.settling_band,
+            ts: self.ts,
+            reference_change: self.reference.at(self.steps - 1) - self.reference.at(0),
+        }
+    }
+
     /// Checks the scenario against the plant, the controller's model and the controller.
     pub fn validate<C: Controller>(
         &self,
@@ -183,6 +199,14 @@ impl Scenario<'_> {
                 "hf_cutoff",
                 "in (0, 0.5) cycles per step",
                 self.hf_cutoff,
+            ));
+        }
+        self.settling_band.validate()?;
+        if !(self.ts > 0.0 && self.ts.is_finite()) {
+            return Err(Error::out_of_range(
+                "ts",
+                "a finite sampling period > 0 (the time unit of settling_time and iae)",
+                self.ts,
             ));
         }
         if self.threshold.is_nan() || self.threshold <= 0.0 {

@@ -7,6 +7,7 @@ use crate::disturbance::{Disturbance, Process};
 use crate::engine::{run_batch_until, Study, Trajectory};
 use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
+use crate::metrics::DEFAULT_SETTLING_BAND;
 use crate::plant::{BuiltinPlant, Plant};
 use crate::scenario::{Scenario, Signal};
 
@@ -63,6 +64,8 @@ impl<'a> RunConfig<'a> {
             transient: 0,
             threshold: self.threshold,
             hf_cutoff: DEFAULT_HF_CUTOFF,
+            settling_band: DEFAULT_SETTLING_BAND,
+            ts: plant.sample_time(),
         })
     }
 }

@@ -203,6 +203,8 @@ fn default_smpc_is_the_paper_law_in_monte_carlo() {
             transient: steps / 2,
             threshold: 1e6,
             hf_cutoff: 0.25,
+            settling_band: smpc_rs::metrics::DEFAULT_SETTLING_BAND,
+            ts: plant.sample_time(),
         };
         for params in cases(g) {
             let paper = PaperLaw::new(&params);

@@ -22,6 +22,7 @@ from .exceptions import (
     SmpcError,
 )
 from .surface import surface_from_poles
+from .tuning import TuneResult, tune
 
 try:
     __version__ = version("smpc_rs")
@@ -51,6 +52,8 @@ __all__ = [
     "simulate",
     "surface_from_poles",
     "sweep",
+    "TuneResult",
+    "tune",
     "uncertainty",
     "__version__",
 ]

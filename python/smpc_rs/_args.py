@@ -107,6 +107,11 @@ def real(name: str, value: Any) -> float:
         raise out_of_range(name, _FLOAT_RANGE, value) from None
 
 
+def optional_real(name: str, value: Any) -> Optional[float]:
+    """``None``, or ``value`` as a float (as ``real``)."""
+    return None if value is None else real(name, value)
+
+
 def flag(name: str, value: Any) -> bool:
     """``value`` as a ``bool``: ``True`` or ``False`` (a numpy bool too), nothing else."""
     if isinstance(value, (bool, np.bool_)):

@@ -256,6 +256,8 @@ def monte_carlo(
     divergence_threshold: float,
     record: list[int],
     hf_cutoff: float,
+    settling_band: Optional[float] = None,
+    settling_band_abs: Optional[float] = None,
     model: Optional[Plant] = None,
     progress: Optional[Callable[[int], object]] = None,
     check_only: bool = False,
@@ -269,6 +271,9 @@ def trajectory_metrics(
     eta_dim: int,
     transient: int,
     hf_cutoff: float,
+    settling_band: Optional[float],
+    settling_band_abs: Optional[float],
+    ts: float,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
 def default_params(kind: str) -> dict[str, float]: ...
 def reserve(parts: list[tuple[str, int, int]]) -> None: ...

@@ -82,8 +82,9 @@ class MonteCarloResult:
     """Runs ``first_run .. first_run + runs - 1`` of a study.
 
     ``metrics[name][j]`` and ``params[name][j]`` belong to run ``first_run + j``.
-    Window metrics cover ``k in [transient, steps)``; ``max_abs_u`` and
-    ``max_abs_eta`` the whole run. A diverged run has NaN metrics, its step in
+    Window metrics cover ``k in [transient, steps)``; ``max_abs_u``, ``max_abs_eta`` and
+    the step-response metrics ``settling_time``, ``overshoot``, ``iae`` (defined in
+    ``SimulationResult.metrics``) the whole run. A diverged run has NaN metrics, its step in
     ``diverged_at`` (-1 otherwise) and a reason in ``diverged_reason``.
     """
 
@@ -165,7 +166,7 @@ class MonteCarloResult:
             v = self.metrics[m][~diverged]
             if m == "max_abs_eta" and not np.any(v):
                 continue
-            stats = (np.mean(v), np.median(v), np.percentile(v, 95), np.max(v)) if v.size else (math.nan,) * 4
+            stats = (np.mean(v), np.median(v), percentile(v, 95), np.max(v)) if v.size else (math.nan,) * 4
             table.append([m, *(f"{x:.4g}" for x in stats)])
         return facts, table
 
@@ -180,6 +181,16 @@ class MonteCarloResult:
         facts, table = self._overview()
         head = "".join(f"<b>{k}</b>: {v}<br>" for k, v in facts)
         return f"<div><b>MonteCarloResult</b><br>{head}{_html_table(['metric', *_STATS], table)}</div>"
+
+
+def percentile(values: np.ndarray, q: float) -> float:
+    """NumPy's (linear) ``q``-th percentile of ``values``, infinite where it interpolates towards an
+    infinite value (a run that never settles: NumPy gives NaN there, from ``inf - inf``)."""
+    if values.size == 0 or np.isnan(values).any():
+        return math.nan
+    # The order statistic above the q-th position is infinite: the interpolation reaches it.
+    above = float(np.percentile(values, q, method="higher"))
+    return above if math.isinf(above) else float(np.percentile(values, q))
 
 
 #: The columns of a result's metric table (over the runs that did not diverge).
@@ -232,6 +243,8 @@ def monte_carlo(
     eta0_spread: Any = None,
     divergence_threshold: float = 1e6,
     hf_cutoff: float = 0.25,
+    settling_band: Optional[float] = None,
+    settling_band_abs: Optional[float] = None,
 ) -> MonteCarloResult:
     """Runs ``first_run .. first_run + runs - 1`` of a closed-loop study in Rust on all cores.
 
@@ -253,6 +266,18 @@ def monte_carlo(
     x0_spread, eta0_spread : half-widths of a uniform spread of the initial state (float or per component).
     divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
+    settling_band, settling_band_abs : the band of ``settling_time``: a fraction in (0, 1] of each
+        run's reference step (default 0.02), or a half-width in the output's units; at most one.
+        The step-response metrics ``settling_time``, ``overshoot`` and ``iae`` are defined in
+        ``SimulationResult.metrics``; their times are in units of the plant's ``ts``.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> ship, law = sr.models.ShipCourse(ts=1.0), sr.SMPC(lam=[-0.9], u_min=-0.6, u_max=0.6)
+    >>> mc = sr.monte_carlo(ship, law, 400, 20, reference=0.2, uncertainty={"K": 0.2}, settling_band_abs=0.01)
+    >>> float(mc.metrics["settling_time"].max()) < 70
+    True
     """
     args = monte_carlo_arguments(
         plant,
@@ -275,6 +300,8 @@ def monte_carlo(
         eta0_spread=eta0_spread,
         divergence_threshold=divergence_threshold,
         hf_cutoff=hf_cutoff,
+        settling_band=settling_band,
+        settling_band_abs=settling_band_abs,
     )
     bar = None
     callback: Optional[Callable[[int], None]] = None
@@ -322,6 +349,8 @@ def monte_carlo_arguments(
     eta0_spread: Any = None,
     divergence_threshold: float = 1e6,
     hf_cutoff: float = 0.25,
+    settling_band: Optional[float] = None,
+    settling_band_abs: Optional[float] = None,
 ) -> dict[str, Any]:
     """``monte_carlo``'s arguments (all but ``progress``), checked and converted into the
     keywords of the core's ``monte_carlo``."""
@@ -345,6 +374,8 @@ def monte_carlo_arguments(
     measurement_noise = _args.real("measurement_noise", measurement_noise)
     divergence_threshold = _args.real("divergence_threshold", divergence_threshold)
     hf_cutoff = _args.real("hf_cutoff", hf_cutoff)
+    settling_band = _args.optional_real("settling_band", settling_band)
+    settling_band_abs = _args.optional_real("settling_band_abs", settling_band_abs)
     disturbance = as_disturbance(disturbance)
     draws = _uncertainty(uncertainty)
 
@@ -369,6 +400,8 @@ def monte_carlo_arguments(
         record=recorded,
         model=None if model is None else model._core,
         hf_cutoff=hf_cutoff,
+        settling_band=settling_band,
+        settling_band_abs=settling_band_abs,
     )
 
 

@@ -121,7 +121,13 @@ class SimulationResult:
         cells = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in self._overview())
         return f"<table><caption>SimulationResult</caption>{cells}</table>"
 
-    def metrics(self, transient: Optional[int] = None, hf_cutoff: float = 0.25) -> dict[str, float]:
+    def metrics(
+        self,
+        transient: Optional[int] = None,
+        hf_cutoff: float = 0.25,
+        settling_band: Optional[float] = None,
+        settling_band_abs: Optional[float] = None,
+    ) -> dict[str, float]:
         """This run's metrics, computed exactly as ``monte_carlo`` computes them.
 
         Window metrics cover ``k in [transient, steps)`` (default ``steps // 2``):
@@ -130,6 +136,39 @@ class SimulationResult:
         ``du(k) = u(k) - u(k-1)``), ``rms_du`` and ``hf_share`` (the share of ``u``'s energy
         passed by a second-order Butterworth high-pass at ``hf_cutoff`` cycles per step);
         ``max_abs_u`` and ``max_abs_eta`` cover the whole run. A diverged run gives NaN.
+
+        The step-response metrics cover the whole run, with ``e(k) = y(k) - y_d(k)`` and the
+        run's reference step ``step = y_d(steps - 1) - y(0)``, times in units of ``ts`` (the
+        plant's parameter ``ts``; in steps for a plant without one):
+
+        * ``settling_time``: ``k_s ts``, where ``k_s`` is the first step from which
+          ``|e(k)| < band`` holds to the end of the run (0 if it holds throughout). ``inf`` if
+          the last step is outside the band (the run never settles); NaN if the band is
+          relative and the step is zero (there is no band). ``band`` is ``settling_band``
+          times ``|step|`` (default 0.02: 2 % of the step) or ``settling_band_abs`` (in the
+          output's units; give at most one of the two).
+        * ``overshoot``: ``max(0, max_k sign(step) e(k)) / |step|``, how far the output goes
+          past the reference as a fraction of the step (0.1 is 10 %); NaN for a zero step.
+        * ``iae``: ``ts sum_k |e(k)|``, the integral of the absolute error.
+
+        Parameters
+        ----------
+        transient : int, optional
+            First step of the window metrics; default ``steps // 2``.
+        hf_cutoff : float
+            Cutoff of ``hf_share`` in cycles per step, in (0, 0.5).
+        settling_band : float, optional
+            The settling band as a fraction of the step, in (0, 1]; default 0.02.
+        settling_band_abs : float, optional
+            The settling band's half-width in the output's units (instead of ``settling_band``).
+
+        Examples
+        --------
+        >>> import smpc_rs as sr
+        >>> res = sr.simulate(sr.models.ShipCourse(ts=1.0), sr.SMPC(lam=[-0.9]), 400, reference=0.2)
+        >>> m = res.metrics(settling_band_abs=0.01)
+        >>> m["settling_time"], m["settling_time"] == res.settling_step(0.01) * res.ts
+        (30.0, True)
         """
         transient = self.steps // 2 if transient is None else _args.size("transient", transient, min=0)
         out = _core.trajectory_metrics(
@@ -141,6 +180,9 @@ class SimulationResult:
             self.eta.shape[1],
             transient,
             _args.real("hf_cutoff", hf_cutoff),
+            _args.optional_real("settling_band", settling_band),
+            _args.optional_real("settling_band_abs", settling_band_abs),
+            1.0 if self.ts is None else self.ts,
         )
         return {name: float(v[0]) for name, v in out.items()}
 

@@ -84,6 +84,9 @@ def window_metrics(res: SimulationResult, start: int, stop: int) -> dict[str, fl
         eta.shape[1],
         0,
         0.25,
+        None,
+        None,
+        1.0 if res.ts is None else res.ts,
     )
     return {name: float(v[0]) for name, v in out.items()}
 

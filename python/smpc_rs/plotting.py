@@ -36,6 +36,7 @@ __all__ = [
     "plot_simulation",
     "plot_monte_carlo",
     "plot_sweep",
+    "plot_tuning",
     "require_matplotlib",
     "new_figure",
     "auto_log",
@@ -277,6 +278,9 @@ METRIC_LABELS: dict[str, tuple[str, Optional[str], int]] = {
     "du_sign_changes": ("sign changes of Δu", None, 1),
     "rms_du": ("RMS of Δu", "u", 1),
     "hf_share": ("high-frequency share of u's energy", None, 1),
+    "settling_time": ("settling time (units of ts)", None, 1),
+    "overshoot": ("overshoot, fraction of the step", None, 1),
+    "iae": ("IAE, ts sum |y - y_d|", "y", 1),
     "diverged_fraction": ("fraction of runs diverged", None, 1),
 }
 
@@ -535,3 +539,52 @@ def caption(fig: Any, items: Sequence[str], width: int = 150, lead: str = "") ->
     fig.supxlabel(
         wrap_items([lead + items[0], *items[1:]], width), fontsize=8, x=0.01, ha="left", multialignment="left"
     )
+
+
+# ------------------------------------------------------------------------------------------------
+# tuning
+
+
+def plot_tuning(result: Any, references: Mapping[str, Sequence[float]]) -> Plot:
+    """The objective of every completed trial by trial number, the running best of the feasible
+    ones drawn over it; for two objectives a second panel with the trials in the objectives'
+    plane, the Pareto front joined. ``references``: name -> objective values, marked in both
+    panels. See ``TuneResult.plot``."""
+    objectives = result.objectives
+    two = len(objectives) == 2
+    fig, axs = new_figure(1, 2 if two else 1, (10.0 if two else 6.0, 4.0), pyplot=True)
+    done = [t for t in result.study.trials if t.state.name == "COMPLETE"]
+    feasible = [t for t in done if t.user_attrs["feasible"]]
+    ax = axs[0]
+    xs = [t.number for t in done]
+    first = [t.values[0] for t in done]
+    ax.plot(xs, first, ".", color="0.6", label="trial")
+    ax.plot(
+        [t.number for t in feasible], [t.values[0] for t in feasible], "o", mfc="none", color="C0", label="feasible"
+    )
+    best, line = math.inf, []
+    for t in feasible:
+        best = min(best, t.values[0])
+        line.append((t.number, best))
+    if line:
+        ax.step(*zip(*line), where="post", color="C0", label="best so far")
+    for i, (name, values) in enumerate(references.items()):
+        ax.axhline(values[0], color=f"C{i + 1}", ls="--", lw=1, label=name)
+    ax.set(xlabel="trial", ylabel=objectives[0], title=f"{len(done)} trials run, {len(feasible)} feasible")
+    if auto_log(np.array(first, dtype=float), None):
+        ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    if two:
+        ax = axs[1]
+        ax.plot([t.values[0] for t in done], [t.values[1] for t in done], ".", color="0.6", label="trial")
+        front = result.pareto
+        ax.plot(
+            [p[objectives[0]] for p in front], [p[objectives[1]] for p in front], "o-", color="C0", label="Pareto front"
+        )
+        for i, (name, values) in enumerate(references.items()):
+            ax.plot(values[0], values[1], "*", ms=12, color=f"C{i + 1}", label=name)
+        ax.set(xlabel=objectives[0], ylabel=objectives[1])
+        ax.legend(fontsize=7)
+    for ax in axs:
+        ax.grid(True, alpha=0.3)
+    return Plot(fig, axs)

@@ -109,7 +109,7 @@ pub(super) fn step_loop<
     };
     // Lane masks of `lanes.alive`, kept in step with it (the checks' fast path reads these).
     let mut live = live_mask(lanes.alive);
-    let mut metrics = A::new(sc.transient, sc.hf_cutoff);
+    let mut metrics = A::new(&sc.metric_setup(), xi[0] - sc.reference.at(0));
 
     for k in 0..steps {
         // Between chunks of steps (a power of two: one test per step), never inside one.

@@ -86,6 +86,8 @@ fn plain_scenario(steps: usize) -> Scenario<'static> {
         transient: steps / 2,
         threshold: 1e6,
         hf_cutoff: 0.25,
+        settling_band: crate::metrics::DEFAULT_SETTLING_BAND,
+        ts: 0.1,
     }
 }
 
@@ -220,6 +222,8 @@ fn avx2_and_portable_loops_agree_bit_for_bit() {
         transient: 100,
         threshold: 1e6,
         hf_cutoff: 0.25,
+        settling_band: crate::metrics::DEFAULT_SETTLING_BAND,
+        ts: 1.0,
     };
     let study = Study {
         plant: &plant,

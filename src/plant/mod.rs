@@ -252,6 +252,16 @@ macro_rules! builtin_plants {
                 }
             }
 
+            /// The sampling period the time metrics (`settling_time`, `iae`) are in: the
+            /// parameter `ts` if the plant has one, else 1 (times in steps).
+            pub fn sample_time(&self) -> f64 {
+                let names = self.param_names();
+                names
+                    .iter()
+                    .position(|n| *n == "ts")
+                    .map_or(1.0, |j| self.param_values()[j])
+            }
+
             /// This plant over `V` with parameter `j` (in the order of
             /// [`BuiltinPlant::param_names`]) set to `value(j, nominal_j)`: e.g.
             /// `|_, v| Lanes::splat(v)`, or one drawn value per lane. The plant enumerates

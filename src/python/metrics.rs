@@ -7,7 +7,7 @@ use pyo3::types::PyDict;
 
 use super::convert::Floats;
 use crate::engine::RunMetrics;
-use crate::metrics::{trajectory_metrics as accumulate_metrics, METRIC_COUNT};
+use crate::metrics::{trajectory_metrics as accumulate_metrics, SettlingBand, METRIC_COUNT};
 
 /// The per-run metric columns, in the order `metrics_dict` fills them (exported to
 /// Python as `_core.METRIC_NAMES`).
@@ -46,6 +46,7 @@ pub(super) fn column_of<T>(what: &str, n: usize) -> Result<Vec<T>, crate::Error>
 
 /// The metrics of one recorded run, by the same accumulator the studies use.
 #[pyfunction]
+#[pyo3(signature = (y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff, settling_band, settling_band_abs, ts))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn trajectory_metrics<'py>(
     py: Python<'py>,
@@ -57,6 +58,9 @@ pub(super) fn trajectory_metrics<'py>(
     eta_dim: usize,
     transient: usize,
     hf_cutoff: f64,
+    settling_band: Option<f64>,
+    settling_band_abs: Option<f64>,
+    ts: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (y, y_ref, s, u, eta) = (
         y.as_slice()?,
@@ -81,8 +85,14 @@ pub(super) fn trajectory_metrics<'py>(
             "hf_cutoff must be in (0, 0.5) cycles per step, got {hf_cutoff}"
         )));
     }
+    if !(ts > 0.0 && ts.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "ts must be a finite sampling period > 0, got {ts}"
+        )));
+    }
+    let band = SettlingBand::from_args(settling_band, settling_band_abs)?;
     let m = RunMetrics::from(accumulate_metrics(
-        y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff,
+        y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff, band, ts,
     ));
     metrics_dict(py, &[m])
 }

@@ -23,6 +23,7 @@ use crate::engine::{DivergenceReason, Study};
 use crate::montecarlo::{
     check as check_study, monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl,
 };
+use crate::metrics::SettlingBand;
 use crate::scenario::Scenario;
 
 /// The index of a divergence reason in `DIVERGENCE_REASONS`, -1 for none.
@@ -43,7 +44,8 @@ pub(super) fn reason_code(d: Option<(usize, DivergenceReason)>) -> i8 {
 #[pyo3(signature = (
     *, plant, controller, steps, runs, reference, x0, eta0, disturbance, uncertainty,
     measurement_noise, x0_spread, eta0_spread, seed, first_run, threads, transient,
-    divergence_threshold, record, hf_cutoff, model = None, progress = None, check_only = false
+    divergence_threshold, record, hf_cutoff, settling_band = None, settling_band_abs = None,
+    model = None, progress = None, check_only = false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn monte_carlo<'py>(
@@ -67,6 +69,8 @@ pub(super) fn monte_carlo<'py>(
     divergence_threshold: f64,
     record: Vec<u64>,
     hf_cutoff: f64,
+    settling_band: Option<f64>,
+    settling_band_abs: Option<f64>,
     model: Option<PyRef<'py, PyPlant>>,
     progress: Option<Py<PyAny>>,
     check_only: bool,
@@ -97,6 +101,8 @@ pub(super) fn monte_carlo<'py>(
         transient,
         threshold: divergence_threshold,
         hf_cutoff,
+        settling_band: SettlingBand::from_args(settling_band, settling_band_abs)?,
+        ts: plant.sample_time(),
     };
     let out = with_controller!(&controller.builtin(), ctrl => {
         let study = Study { plant, model, controller: ctrl, scenario: &scenario };

@@ -198,7 +198,7 @@ def butterworth_highpass(u, fc):
     return out
 
 
-def numpy_metrics(res, transient, fc):
+def numpy_metrics(res, transient, fc, settling_band=None, settling_band_abs=None):
     w = slice(transient, res.steps)
     e, u = res.y - res.y_ref, res.u
     du = np.diff(u[w])
@@ -214,7 +214,30 @@ def numpy_metrics(res, transient, fc):
         "du_sign_changes": float(np.sum(du[1:] * du[:-1] < 0)),
         "rms_du": np.sqrt(np.mean(du**2)),
         "hf_share": np.sum(hp**2) / np.sum(u[w] ** 2) if np.any(u[w] != 0) else 0.0,
+        **step_response_metrics(res, settling_band, settling_band_abs),
     }
+
+
+def step_response_metrics(res, settling_band=None, settling_band_abs=None):
+    """Settling time, overshoot and IAE of a recorded run from the whole trajectory at once:
+    the reference step ``y_d(N-1) - y(0)``, the band a fraction of its size (default 2 %) or
+    absolute, times in ``res.ts`` (1 without one)."""
+    ts = 1.0 if res.ts is None else res.ts
+    e = res.y - res.y_ref
+    step = (res.y_ref[-1] - res.y_ref[0]) - e[0]
+    relative = settling_band_abs is None
+    band = (0.02 if settling_band is None else settling_band) * abs(step) if relative else settling_band_abs
+    outside = np.flatnonzero(~(np.abs(e) < band))
+    if relative and step == 0:
+        settle = math.nan
+    elif outside.size == 0:
+        settle = 0.0
+    elif outside[-1] == e.size - 1:
+        settle = math.inf
+    else:
+        settle = (outside[-1] + 1) * ts
+    overshoot = max(0.0, float(np.max(np.sign(step) * e))) / abs(step) if step != 0 else math.nan
+    return {"settling_time": settle, "overshoot": overshoot, "iae": ts * math.fsum(np.abs(e))}
 
 
 def scaled_rms(e):

@@ -14,7 +14,7 @@ class Window:
     def __init__(self, res, a, b):
         for key in ("y", "y_ref", "s", "u", "eta"):
             setattr(self, key, getattr(res, key)[a:b])
-        self.steps = b - a
+        self.steps, self.ts = b - a, res.ts
 
 
 def test_rows_are_the_window_metrics_of_the_runs():

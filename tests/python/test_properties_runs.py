@@ -189,6 +189,8 @@ def hostile_value(rng, name: str, kwargs: dict, plant) -> object:
         "x0_spread": lambda: pick(rng, [hostile_number(rng), hostile_array(rng, r)]),
         "eta0_spread": lambda: pick(rng, [hostile_number(rng), hostile_array(rng, m)]),
         "hf_cutoff": lambda: hostile_number(rng),
+        "settling_band": lambda: hostile_number(rng),
+        "settling_band_abs": lambda: hostile_number(rng),
     }
     return choices[name]()
 
@@ -205,6 +207,8 @@ RELATED = {
     "disturbance": {"channel", "Sequence", "x", "eta"},
     "uncertainty": {"Choice", "Normal", "Uniform"},
     "record": {"runs", "first_run"},
+    "settling_band": {"settling_band_abs"},
+    "settling_band_abs": {"settling_band"},
 }
 
 
@@ -310,6 +314,9 @@ def monte_carlo_case(rng):
         kwargs["measurement_noise"] = gen.uniform(rng, 0.0, 0.01)
     kwargs["divergence_threshold"] = pick(rng, [1e6, 1e3, math.inf])
     kwargs["hf_cutoff"] = pick(rng, [0.25, 0.1, 0.45])
+    band = pick(rng, ["settling_band", "settling_band_abs", None])
+    if band is not None:
+        kwargs[band] = pick(rng, [0.05, 0.5, 1.0])
     kwargs["record"] = [first_run + int(i) for i in rng.integers(0, runs, int(rng.integers(0, runs + 1)))]
     return kwargs, law, yd
 
@@ -355,7 +362,8 @@ def test_monte_carlo_agrees_with_the_oracle(case):
             want = law.run(drawn, model, steps, yd, tr.d, tr.x[0], tr.eta[0])
             compare(tr, {"u": want["u"], "s": want["s"]}, valid)
         if tr.diverged_at is None:
-            want_m = numpy_metrics(tr, transient, kwargs["hf_cutoff"])
+            bands = {k: kwargs[k] for k in ("settling_band", "settling_band_abs") if k in kwargs}
+            want_m = numpy_metrics(tr, transient, kwargs["hf_cutoff"], **bands)
             for k, v in want_m.items():
                 if k == "rms_du" and not math.isfinite(v):
                     continue  # input steps above sqrt(f64::MAX): the RMS of u's steps overflows, as NumPy's
@@ -363,7 +371,7 @@ def test_monte_carlo_agrees_with_the_oracle(case):
 
 
 MC_ARGS = [*SIMULATE_ARGS, "runs", "uncertainty", "seed", "first_run", "threads", "transient", "record"]
-MC_ARGS += ["measurement_noise", "x0_spread", "eta0_spread", "hf_cutoff"]
+MC_ARGS += ["measurement_noise", "x0_spread", "eta0_spread", "hf_cutoff", "settling_band", "settling_band_abs"]
 
 
 @st.composite
