@@ -7,7 +7,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -192,6 +192,70 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def controller_toml(controller: Any, comment: str) -> str:
+    """A ``[controller]`` table of ``controller``'s parameters (those set: ``None`` has no TOML),
+    which a sweep or tuning file reads back."""
+    lines = [f"# {comment}", "[controller]"]
+    for name, value in controller.params.items():
+        if value is None:
+            continue
+        if isinstance(value, list):
+            lines.append(f"{name} = [{', '.join(repr(float(v)) for v in value)}]")
+        else:
+            lines.append(f"{name} = {value!r}")
+    return "\n".join(lines) + "\n"
+
+
+def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
+    """Runs the tuning a TOML file describes (``smpc_rs.config.load_tune``); writes
+    ``trials.csv`` (one row per trial), ``best.toml`` (the best controller as a ``[controller]``
+    table), ``tune.png`` (objective by trial; the Pareto front for two objectives, the file's
+    own controller marked) into ``out``, and prints a summary."""
+    from .config import in_file, load_tune
+    from .exceptions import ArgumentTypeError, SmpcError
+    from .plotting import MissingPlotDependency
+    from .tuning import tune
+
+    kwargs = load_tune(config)
+    if threads is not None:
+        kwargs["threads"] = threads
+    if progress:
+        kwargs["progress"] = True
+    start = time.perf_counter()
+    try:
+        result = tune(**kwargs)
+    except (SmpcError, ArgumentTypeError) as exc:
+        raise in_file(config, exc) from exc
+    elapsed = time.perf_counter() - start
+    out.mkdir(parents=True, exist_ok=True)
+    trials_path = out / "trials.csv"
+    try:
+        result.trials.to_pandas().to_csv(trials_path, index=False)
+    except ImportError as exc:
+        print(f"smpc-rs tune: {exc}", file=sys.stderr)
+        return 2
+    written = [trials_path]
+    try:
+        best = result.controller
+    except SmpcError as exc:
+        print(f"smpc-rs tune: {exc}", file=sys.stderr)
+        return 1
+    best_path = out / "best.toml"
+    best_path.write_text(
+        controller_toml(best, f"smpc-rs tune {config.name}: the best of {len(result.study.trials)} trials")
+    )
+    written.append(best_path)
+    try:
+        picture = result.plot(references={"the file's controller": kwargs["controller"]})
+        png = out / "tune.png"
+        picture.figure.savefig(png, dpi=110)
+        written.append(png)
+    except MissingPlotDependency as exc:
+        print(f"smpc-rs tune: no picture ({exc})", file=sys.stderr)
+    print(f"{result!r}\n{elapsed:.1f} s; wrote " + ", ".join(map(str, written)))
+    return 0
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="smpc-rs", description="Sliding-mode predictive control toolkit.")
     parser.add_argument("--version", action="version", version=f"smpc-rs {__version__}")
@@ -212,6 +276,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     swp.add_argument("--out", type=Path, required=True, help="output path without suffix")
     swp.add_argument("--threads", type=_positive_int, default=None, help="worker threads (default: all cores)")
     swp.add_argument("--progress", action="store_true", help="show a progress bar (needs tqdm)")
+    tun = sub.add_parser(
+        "tune",
+        help="choose the controller's parameters by Optuna over Monte Carlo studies described by a TOML file "
+        "(the sweep file's format with a [tune] section); writes trials.csv, best.toml and tune.png",
+    )
+    tun.add_argument("config", type=Path, help="TOML file (see smpc_rs.config.load_tune for the [tune] section)")
+    tun.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
+    tun.add_argument("--threads", type=_positive_int, default=None, help="worker threads per trial (default: all)")
+    tun.add_argument("--progress", action="store_true", help="show Optuna's progress bar")
     cmp = sub.add_parser(
         "compare",
         help="SMPC vs reaching-law and boundary-layer SMC on the ship: metrics table (CSV, Markdown) and plots",
@@ -243,6 +316,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return reproduce(args.out, args.steps_exact, args.steps_bounded)
     if args.command == "sweep":
         return run_sweep(args.config, args.out, args.threads, args.progress)
+    if args.command == "tune":
+        return run_tune(args.config, args.out, args.threads, args.progress)
     parser.error(f"unknown command {args.command}")  # pragma: no cover
     return 2
 
@@ -255,7 +330,8 @@ def entry_point() -> int:
     try:
         return main()
     except ConfigError as exc:
-        print(f"smpc-rs sweep: {exc}", file=sys.stderr)
+        command = "tune" if "tune" in sys.argv[1:2] else "sweep"
+        print(f"smpc-rs {command}: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         # Point stdout at devnull so the interpreter's final flush does not raise again.

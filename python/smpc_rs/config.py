@@ -60,7 +60,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python < 3.11
     import tomli as tomllib
 
-__all__ = ["ConfigError", "linspace_as_entered", "load_sweep", "load_units", "in_file"]
+__all__ = ["ConfigError", "linspace_as_entered", "load_sweep", "load_tune", "load_units", "in_file"]
 
 _UNCERTAINTY = {"uniform": uncertainty.Uniform, "normal": uncertainty.Normal, "choice": uncertainty.Choice}
 _SECTIONS = {"plant", "units", "plant_params", "controller", "study", "disturbance", "uncertainty", "grid"}
@@ -250,14 +250,13 @@ def load_units(path: Path) -> Any:
     return units
 
 
-def load_sweep(path: Path) -> dict[str, Any]:
-    """The keyword arguments of ``smpc_rs.sweep`` described by a TOML file; a ``ConfigError``
-    naming the file, the key and the problem for anything wrong in it (see the module doc)."""
-    cfg = _read(path)
-    unknown = set(cfg) - _SECTIONS
+def _load_study(path: Path, cfg: dict, sections: set[str]) -> dict[str, Any]:
+    """The plant, controller and study of a file (everything but its ``[grid]`` or ``[tune]``):
+    ``plant``, ``controller``, ``disturbance``, ``uncertainty`` and the ``[study]`` keys."""
+    unknown = set(cfg) - sections
     if unknown:
         first = sorted(unknown)[0]
-        raise _error(path, first, f"unknown section {first!r}; the sections are {sorted(_SECTIONS)}")
+        raise _error(path, first, f"unknown section {first!r}; the sections are {sorted(sections)}")
     kind = cfg.get("plant")
     plant_cls = getattr(models, str(kind), None)
     if not (isinstance(plant_cls, type) and issubclass(plant_cls, models.Plant)) or plant_cls is models.Plant:
@@ -281,17 +280,31 @@ def load_sweep(path: Path) -> dict[str, Any]:
     steps = _checked(path, "[study] steps", _steps, study["steps"])
     study["reference"] = _checked(path, "[study] reference", _reference, study.get("reference", 0.0), steps, plant.r)
 
-    plant_keys = list(plant.params)
     uncertainty_table = _table(path, cfg, "uncertainty")
-    _known_keys(path, "[uncertainty]", uncertainty_table, plant_keys)
+    _known_keys(path, "[uncertainty]", uncertainty_table, list(plant.params))
     levels = {
         name: _checked(path, f"[uncertainty] {name}", _uncertainty, f'uncertainty["{name}"]', spec)
         for name, spec in uncertainty_table.items()
     }
+    return dict(
+        plant=plant,
+        controller=controller,
+        disturbance=_disturbance(path, cfg.get("disturbance", [])),
+        uncertainty=levels,
+        **study,
+    )
+
+
+def load_sweep(path: Path) -> dict[str, Any]:
+    """The keyword arguments of ``smpc_rs.sweep`` described by a TOML file; a ``ConfigError``
+    naming the file, the key and the problem for anything wrong in it (see the module doc)."""
+    cfg = _read(path)
+    args = _load_study(path, cfg, _SECTIONS)
+    plant, controller = args["plant"], args["controller"]
     if "grid" not in cfg:
         raise _error(path, "[grid]", "a sweep needs a [grid] section")
     grid_table = _table(path, cfg, "grid")
-    _known_keys(path, "[grid]", grid_table, [*controller.params, *plant_keys])
+    _known_keys(path, "[grid]", grid_table, [*controller.params, *plant.params])
     grid = {}
     for name, spec in grid_table.items():
         values = _checked(path, f"[grid] {name}", _grid_values, name, spec)
@@ -301,14 +314,83 @@ def load_sweep(path: Path) -> dict[str, Any]:
         else:  # a plant parameter: its uncertainty levels
             values = [_checked(path, f"[grid] {name}", _uncertainty, f'grid["{name}"]', v) for v in values]
         grid[name] = values
-    return dict(
-        plant=plant,
-        controller=controller,
-        grid=grid,
-        disturbance=_disturbance(path, cfg.get("disturbance", [])),
-        uncertainty=levels,
-        **study,
-    )
+    return dict(grid=grid, **args)
+
+
+#: How ``[tune.space]`` writes the dimensions of ``tune``'s ``space`` (TOML has no tuples).
+_SPACE_KINDS = "{ uniform = [lo, hi] }, { log = [lo, hi] }, { int = [lo, hi] or [lo, hi, step] }, { choice = [...] }"
+#: The keys of ``[tune]`` besides its tables ``space`` and ``constraints``.
+_TUNE_KEYS = ["objective", "trials", "sampler"]
+_SAMPLERS = ("tpe", "random", "cmaes", "nsga2")
+
+
+def _dimension(name: str, spec: Any) -> Any:
+    """A ``[tune.space]`` entry as ``tune``'s space takes it."""
+    if not (isinstance(spec, dict) and len(spec) == 1):
+        raise ParameterError(f"give {_SPACE_KINDS}, got {spec!r}", f"tune.space.{name}", _SPACE_KINDS, spec)
+    kind, value = next(iter(spec.items()))
+    if kind == "choice" and isinstance(value, list):
+        return list(value)
+    if kind in ("uniform", "log") and isinstance(value, list) and len(value) == 2:
+        return tuple(value) if kind == "uniform" else ("log", *value)
+    if kind == "int" and isinstance(value, list) and len(value) in (2, 3) and all(map(_args.is_integer, value)):
+        step = value[2] if len(value) == 3 else 1
+        return range(value[0], value[1] + 1, step)
+    raise ParameterError(f"give {_SPACE_KINDS}, got {spec!r}", f"tune.space.{name}", _SPACE_KINDS, spec)
+
+
+def load_tune(path: Path) -> dict[str, Any]:
+    """The keyword arguments of ``smpc_rs.tune`` described by a TOML file: the sweep file's
+    sections (a ``[tune]`` section in place of ``[grid]``)::
+
+        [tune]
+        objective = "p95:settling_time"   # or a list of them (a Pareto front)
+        trials = 200
+        sampler = "tpe"                   # optional: tpe, random, cmaes, nsga2 (seeded by [study] seed)
+        [tune.space]
+        poles = { uniform = [0.8, 0.97] }
+        gamma = { uniform = [-0.9, 0.9] }
+        rate_weight = { log = [1e-12, 1e-6] }
+        horizon = { int = [5, 60] }        # both ends included; [lo, hi, step]
+        weight = { choice = [0.0, 0.1] }
+        [tune.constraints]
+        diverged_fraction = 0.0
+        "p95:overshoot" = 0.1
+
+    Problems are ``ConfigError`` naming the file and key, as for sweeps."""
+    import optuna
+
+    cfg = _read(path)
+    args = _load_study(path, cfg, (_SECTIONS - {"grid"}) | {"tune"})
+    if "tune" not in cfg:
+        raise _error(path, "[tune]", "a tuning needs a [tune] section")
+    table = _table(path, cfg, "tune")
+    _known_keys(path, "[tune]", table, [*_TUNE_KEYS, "space", "constraints"])
+    if "objective" not in table:
+        raise _error(path, "[tune] objective", "required")
+    space_table = table.get("space", {})
+    if not isinstance(space_table, dict) or not space_table:
+        raise _error(path, "[tune.space]", f"needs one entry per tuned parameter: {_SPACE_KINDS}")
+    space = {name: _checked(path, f"[tune.space] {name}", _dimension, name, spec) for name, spec in space_table.items()}
+    constraints = table.get("constraints")
+    if constraints is not None and not isinstance(constraints, dict):
+        raise _error(path, "[tune.constraints]", "must be a table of '<statistic>:<metric>' = upper bound")
+    out = dict(space=space, objective=table["objective"], constraints=constraints, **args)
+    if "trials" in table:
+        out["trials"] = table["trials"]
+    if "sampler" in table:
+        name = table["sampler"]
+        if name not in _SAMPLERS:
+            raise _error(path, "[tune] sampler", f"sampler must be one of {', '.join(_SAMPLERS)}, got {name!r}")
+        seed = args.get("seed", 0) % 2**32
+        samplers = {
+            "tpe": optuna.samplers.TPESampler,
+            "random": optuna.samplers.RandomSampler,
+            "cmaes": optuna.samplers.CmaEsSampler,
+            "nsga2": optuna.samplers.NSGAIISampler,
+        }
+        out["sampler"] = samplers[name](seed=seed)
+    return out
 
 
 def _key_of(cfg: dict, name: str) -> Optional[str]:
@@ -320,6 +402,12 @@ def _key_of(cfg: dict, name: str) -> Optional[str]:
         for section in ("grid", "uncertainty"):
             if quoted in cfg.get(section, {}):
                 return f"[{section}] {quoted}"
+    if base == "space" and quoted is not None and quoted in cfg.get("tune", {}).get("space", {}):
+        return f"[tune.space] {quoted}"
+    if base == "objective" and "objective" in cfg.get("tune", {}):
+        return "[tune] objective"
+    if base == "constraints" and "constraints" in cfg.get("tune", {}):
+        return "[tune.constraints]"
     for section in ("grid", "study", "controller"):
         if isinstance(cfg.get(section), dict) and base in cfg[section]:
             return f"[{section}] {base}"

@@ -227,3 +227,80 @@ def test_an_undefined_objective_says_why():
         sr.tune(SHIP, BOUNDED, SPACE, "p95:settling_time", runs=4, steps=50, trials=2, disturbance=0.05)
     with pytest.raises(ArgumentTypeError, match="a callable returning a float"):
         small(objective=lambda mc: "fast", trials=1)
+
+
+# ---------------------------------------------------------------- smpc-rs tune
+
+
+TUNE_FILE = """
+plant = "ShipCourse"
+[plant_params]
+ts = 1.0
+[controller]
+lam = [-0.9]
+gamma = 0.0
+sigma = 0.0
+u_min = -0.6
+u_max = 0.6
+[study]
+steps = 250
+runs = 12
+reference = 0.2
+settling_band_abs = 0.01
+[uncertainty]
+K = 0.2
+T = 0.2
+[tune]
+objective = "p95:settling_time"
+trials = 8
+[tune.space]
+poles = { uniform = [0.8, 0.97] }
+gamma = { uniform = [-0.9, 0.9] }
+sigma = { uniform = [0.0, 0.9] }
+"""
+
+
+def test_the_command_writes_the_trials_the_best_controller_and_a_picture(tmp_path):
+    from smpc_rs.cli import main
+    from smpc_rs.config import tomllib
+
+    path = tmp_path / "t.toml"
+    path.write_text(TUNE_FILE)
+    assert main(["tune", str(path), "--out", str(tmp_path / "out")]) == 0
+    direct = small()  # the same study, space and seed
+    table = __import__("pandas").read_csv(tmp_path / "out" / "trials.csv")
+    np.testing.assert_allclose(table["p95:settling_time"], direct.trials.to_pandas()["p95:settling_time"])
+    best = tomllib.loads((tmp_path / "out" / "best.toml").read_text())["controller"]
+    assert best == {k: v for k, v in direct.controller.params.items() if v is not None}
+    assert (tmp_path / "out" / "tune.png").stat().st_size > 0
+    # best.toml is a [controller] table the sweep files read.
+    sweep_file = tmp_path / "s.toml"
+    sweep_file.write_text(
+        'plant = "ShipCourse"\n[plant_params]\nts = 1.0\n'
+        + (tmp_path / "out" / "best.toml").read_text()
+        + "[study]\nsteps = 10\nruns = 2\n[grid]\nweight = [0.0]\n"
+    )
+    from smpc_rs.config import load_sweep
+
+    assert load_sweep(sweep_file)["controller"].params == direct.controller.params
+
+
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        (("gamma = { uniform = [-0.9, 0.9] }", "gamma = [-0.9, 0.9]"), "[tune.space] gamma"),
+        (("gamma = { uniform = [-0.9, 0.9] }", "gamma = { uniform = [0.9, -0.9] }"), "[tune.space] gamma"),
+        (('objective = "p95:settling_time"', 'objective = "p95:settle"'), "[tune] objective"),
+        (("trials = 8", "trials = 8\nsampler = 'annealing'"), "[tune] sampler"),
+        (("[tune]", "[grid]\ngamma = [0.1]\n[tune]"), "grid"),
+    ],
+)
+def test_a_bad_tuning_file_names_its_key(tmp_path, change, key):
+    from smpc_rs.cli import main
+    from smpc_rs.config import ConfigError
+
+    path = tmp_path / "t.toml"
+    path.write_text(TUNE_FILE.replace(*change))
+    with pytest.raises(ConfigError) as err:
+        main(["tune", str(path), "--out", str(tmp_path / "out")])
+    assert err.value.key == key, str(err.value)
