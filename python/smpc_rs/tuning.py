@@ -475,6 +475,7 @@ def tune(
     sampler: Any = None,
     threads: Optional[int] = None,
     progress: bool = False,
+    parallel_trials: int = 1,
     **monte_carlo_args: Any,
 ) -> TuneResult:
     """Chooses ``controller``'s parameters in ``space`` to minimise ``objective`` over a Monte
@@ -519,7 +520,12 @@ def tune(
     threads : int, optional
         Worker threads of each trial's study (``None``: all cores).
     progress : bool
-        Show Optuna's progress bar.
+        Show a progress bar over the trials.
+    parallel_trials : int
+        Trials run at once, in batches: the sampler proposes ``parallel_trials`` points, they run
+        concurrently (each study on ``threads`` threads; give ``threads=1`` for one core per
+        trial), and their results are reported in trial order, so a tune stays reproducible
+        for a given ``parallel_trials`` (a different batch size proposes different points).
     **monte_carlo_args
         The other arguments of ``monte_carlo`` (``reference``, ``x0``, ``disturbance``,
         ``uncertainty``, ``settling_band_abs``, ...).
@@ -570,10 +576,14 @@ def tune(
     results: dict[int, MonteCarloResult] = {}
     base = controller.params
 
-    def run_trial(trial: Any) -> Union[float, list[float]]:
+    def propose(trial: Any) -> Controller:
+        """The trial's controller (the sampler's draws, so in trial order)."""
         point = dims.point(trial)
         trial.set_user_attr("point", point)
-        ctrl = type(controller)(**{**base, **point})
+        return type(controller)(**{**base, **point})
+
+    def evaluate(trial: Any, ctrl: Controller) -> Union[float, list[float]]:
+        """The trial's study and scores, or ``TrialPruned``."""
         why = provably_unstable(ctrl, exact)
         if why is not None:
             trial.set_user_attr("pruned_reason", why)
@@ -591,11 +601,19 @@ def tune(
         values = [_score(f"objective {name!r}", score, mc) for name, score in scores]
         return values[0] if len(values) == 1 else values
 
+    def run_trial(trial: Any) -> Union[float, list[float]]:
+        return evaluate(trial, propose(trial))
+
     verbosity = optuna.logging.get_verbosity()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         study = optuna.create_study(directions=["minimize"] * len(scores), sampler=sampler)
-        study.optimize(run_trial, n_trials=trials, show_progress_bar=_args.flag("progress", progress))
+        workers = _args.integer("parallel_trials", parallel_trials, min=1, max=_MAX_PARALLEL)
+        show = _args.flag("progress", progress)
+        if workers == 1:
+            study.optimize(run_trial, n_trials=trials, show_progress_bar=show)
+        else:
+            _optimize_in_batches(optuna, study, propose, evaluate, trials, workers, show)
     finally:
         optuna.logging.set_verbosity(verbosity)
     return TuneResult(
@@ -609,6 +627,54 @@ def tune(
         limits,
         study_args,
     )
+
+
+#: The most trials run at once (each is an OS thread driving a study).
+_MAX_PARALLEL = 256
+
+
+def _optimize_in_batches(
+    optuna: Any, study: Any, propose: Any, evaluate: Any, trials: int, workers: int, progress: bool
+) -> None:
+    """``trials`` trials, ``workers`` at a time: ask a batch and draw its points in trial order,
+    run their studies on threads (they release the GIL), tell the results in trial order; an
+    error ends the tune after its batch."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def outcome(job: tuple[Any, Any]) -> tuple[Any, Any, Optional[BaseException]]:
+        trial, ctrl = job
+        try:
+            return optuna.trial.TrialState.COMPLETE, evaluate(trial, ctrl), None
+        except optuna.TrialPruned:
+            return optuna.trial.TrialState.PRUNED, None, None
+        except Exception as exc:  # told as failed, then raised
+            return optuna.trial.TrialState.FAIL, None, exc
+
+    bar = _tqdm_trials(trials) if progress else None
+    try:
+        with ThreadPoolExecutor(workers) as pool:
+            done = 0
+            while done < trials:
+                batch = [study.ask() for _ in range(min(workers, trials - done))]
+                jobs = [(trial, propose(trial)) for trial in batch]
+                for trial, (state, values, exc) in zip(batch, pool.map(outcome, jobs)):
+                    study.tell(trial, values, state=state)
+                    if exc is not None:
+                        raise exc
+                done += len(batch)
+                if bar is not None:
+                    bar.update(len(batch))
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _tqdm_trials(total: int) -> Any:
+    from ._montecarlo import _tqdm
+
+    bar = _tqdm(total)
+    bar.unit = "trial"
+    return bar
 
 
 def _score(what: str, score: Score, mc: MonteCarloResult) -> float:

@@ -49,6 +49,22 @@ def test_a_seeded_tune_is_reproducible():
     assert not ta["gamma"].equals(c.trials.to_pandas()["gamma"])
 
 
+def test_parallel_trials_are_reproducible_and_score_as_serial_ones():
+    a, b = small(parallel_trials=3, threads=1), small(parallel_trials=3, threads=1)
+    ta, tb = a.trials.to_pandas(), b.trials.to_pandas()
+    assert ta[["gamma", "sigma", "lam", "p95:settling_time"]].equals(tb[["gamma", "sigma", "lam", "p95:settling_time"]])
+    # Each trial's value is its point's study, whatever ran beside it.
+    for number, mc in a.results.items():
+        again = study_at(a.study.trials[number].user_attrs["point"])
+        settle = np.where(again.metrics["diverged"], np.inf, again.metrics["settling_time"])
+        assert a.study.trials[number].values[0] == pytest.approx(p(settle, 95), rel=1e-12)
+    # Pruned trials in a batch are told as pruned.
+    law, space = sr.SMPC(lam=[-0.5]), {"gamma": (-0.95, 0.95), "sigma": (0.0, 0.95)}
+    res = sr.tune(SHIP, law, space, "mean:rms_error", 4, 100, trials=12, parallel_trials=4, reference=0.2)
+    for t in res.study.trials:
+        assert (t.state.name == "PRUNED") == unstable_by_roots(t.params["gamma"], t.params["sigma"])
+
+
 def test_every_trial_runs_the_same_runs_and_scores_them_as_said():
     res = small(constraints={"diverged_fraction": 0.0, "p90:overshoot": 0.05})
     first = res.results[0]
