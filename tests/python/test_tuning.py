@@ -56,6 +56,7 @@ def test_parallel_trials_are_reproducible_and_score_as_serial_ones():
     # Each trial's value is its point's study, whatever ran beside it.
     for number, mc in a.results.items():
         again = study_at(a.study.trials[number].user_attrs["point"])
+        np.testing.assert_array_equal(again.metrics["settling_time"], mc.metrics["settling_time"])
         settle = np.where(again.metrics["diverged"], np.inf, again.metrics["settling_time"])
         assert a.study.trials[number].values[0] == pytest.approx(p(settle, 95), rel=1e-12)
     # Pruned trials in a batch are told as pruned.
