@@ -403,12 +403,14 @@ class TuneResult:
         mc = monte_carlo(controller=self.controller, runs=_args.size("runs", runs, min=1), **args)
         values = {name: float(score(mc)) for name, score in self._scores}
         values.update({c.name: c(mc) for c, _ in self._constraints})
-        best = self._best_trial()
+        best = self.best_trial
         tuned = dict(zip(self.objectives, best.values))
         tuned.update(best.user_attrs["constraints"])
         return Validation(values, tuned, mc)
 
-    def _best_trial(self) -> Any:
+    @property
+    def best_trial(self) -> Any:
+        """Optuna's ``FrozenTrial`` of :attr:`best` (its ``values``, ``user_attrs["constraints"]``)."""
         point = self.best
         return next(t for t in self._feasible() if t.user_attrs["point"] == point)
 
@@ -436,7 +438,7 @@ class TuneResult:
             lines.append(f"  constraints: {', '.join(self.constraint_names)}")
         try:
             if len(self.objectives) == 1:
-                t = self._best_trial()
+                t = self.best_trial
                 lines.append(f"  best (trial {t.number}): {self.objectives[0]} = {t.values[0]:.4g}")
                 lines.append("    " + ", ".join(f"{k} = {v}" for k, v in self.best.items()))
             else:
