@@ -20,10 +20,10 @@ use super::sim::trajectory_dict;
 use super::specs;
 use crate::control::{with_controller, Controller};
 use crate::engine::{DivergenceReason, Study};
+use crate::metrics::SettlingBand;
 use crate::montecarlo::{
     check as check_study, monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl,
 };
-use crate::metrics::SettlingBand;
 use crate::scenario::Scenario;
 
 /// The index of a divergence reason in `DIVERGENCE_REASONS`, -1 for none.
