@@ -63,28 +63,37 @@ def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
     return 0
 
 
-def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
-    """Runs the sweep a TOML file describes; writes the per-run table, the per-point aggregate
-    and a heatmap of it, and prints a one-line summary. ``threads`` and ``progress`` given on
-    the command line override the file's ``[study]`` values. A problem with the file, found
-    reading it or running its study, raises ``smpc_rs.config.ConfigError``."""
-    from . import sweep
-    from .config import in_file, load_sweep, load_units
+def _run_file(config: Path, run: Any, kwargs: dict, threads: Optional[int], progress: bool) -> tuple[Any, float]:
+    """``run(**kwargs)`` (a file's study), ``threads`` and ``progress`` from the command line
+    overriding the file's, and its time in seconds; a rejected value as a ``ConfigError`` at
+    the file's key."""
+    from .config import in_file
     from .exceptions import ArgumentTypeError, SmpcError
-    from .plotting import MissingPlotDependency
 
-    kwargs = load_sweep(config)
-    units = load_units(config)
     if threads is not None:
         kwargs["threads"] = threads
     if progress:
         kwargs["progress"] = True
     start = time.perf_counter()
     try:
-        result = sweep(**kwargs)
+        result = run(**kwargs)
     except (SmpcError, ArgumentTypeError) as exc:
         raise in_file(config, exc) from exc
-    elapsed = time.perf_counter() - start
+    return result, time.perf_counter() - start
+
+
+def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
+    """Runs the sweep a TOML file describes; writes the per-run table, the per-point aggregate
+    and a heatmap of it, and prints a one-line summary. ``threads`` and ``progress`` given on
+    the command line override the file's ``[study]`` values. A problem with the file, found
+    reading it or running its study, raises ``smpc_rs.config.ConfigError``."""
+    from . import sweep
+    from .config import load_sweep, load_units
+    from .plotting import MissingPlotDependency
+
+    kwargs = load_sweep(config)
+    units = load_units(config)
+    result, elapsed = _run_file(config, sweep, kwargs, threads, progress)
     try:
         table = result.to_pandas()
     except ImportError as exc:
@@ -211,22 +220,13 @@ def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) ->
     ``trials.csv`` (one row per trial), ``best.toml`` (the best controller as a ``[controller]``
     table), ``tune.png`` (objective by trial; the Pareto front for two objectives, the file's
     own controller marked) into ``out``, and prints a summary."""
-    from .config import in_file, load_tune
-    from .exceptions import ArgumentTypeError, SmpcError
+    from .config import load_tune
+    from .exceptions import SmpcError
     from .plotting import MissingPlotDependency
     from .tuning import tune
 
     kwargs = load_tune(config)
-    if threads is not None:
-        kwargs["threads"] = threads
-    if progress:
-        kwargs["progress"] = True
-    start = time.perf_counter()
-    try:
-        result = tune(**kwargs)
-    except (SmpcError, ArgumentTypeError) as exc:
-        raise in_file(config, exc) from exc
-    elapsed = time.perf_counter() - start
+    result, elapsed = _run_file(config, tune, kwargs, threads, progress)
     out.mkdir(parents=True, exist_ok=True)
     trials_path = out / "trials.csv"
     try:
