@@ -413,11 +413,17 @@ impl<const L: usize> Real for Lanes<L> {
     }
     #[inline(always)]
     fn if_less(self, t: Self, a: Self, b: Self) -> Self {
+        // Over zipped lanes, as `mul_add`: a compare and a blend per register (an indexed
+        // loop with a branch per lane stayed a scalar loop in the batch's metrics).
         let mut out = b;
-        for l in 0..L {
-            if self.0[l] < t.0[l] {
-                out.0[l] = a.0[l];
-            }
+        for (((o, x), t), a) in out
+            .0
+            .iter_mut()
+            .zip(self.0.iter())
+            .zip(t.0.iter())
+            .zip(a.0.iter())
+        {
+            *o = if *x < *t { *a } else { *o };
         }
         out
     }

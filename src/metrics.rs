@@ -215,6 +215,7 @@ impl<V: Real> MetricsAcc<V> {
     pub fn update(&mut self, k: usize, e: V, s: V, u: V, eta: &[V]) {
         self.update_eta(eta);
         self.update_output(k, e, s, u);
+        self.update_step_response(k, e);
     }
 
     /// Adds step `k`'s internal state (to the whole-run maximum of `|eta_i|`), in any order
@@ -230,16 +231,11 @@ impl<V: Real> MetricsAcc<V> {
     #[inline(always)]
     fn update_output(&mut self, k: usize, e: V, s: V, u: V) {
         self.max_u = self.max_u.max(u.abs());
-        let abs_e = e.abs();
-        // Outside the band (or NaN): the last stretch inside it starts at k + 1 at the earliest.
-        self.last_out = abs_e.if_less(self.band, self.last_out, V::splat((k + 1) as f64));
-        self.max_over = self.max_over.max(e * self.dir);
-        self.sum_abs_e = self.sum_abs_e + abs_e;
         if k >= self.transient {
             self.sum_e2 = e.mul_add(e, self.sum_e2);
             let e_scaled = e * SCALE_DOWN;
             self.sum_e2_scaled = e_scaled.mul_add(e_scaled, self.sum_e2_scaled);
-            self.max_e = self.max_e.max(abs_e);
+            self.max_e = self.max_e.max(e.abs());
             self.max_s = self.max_s.max(s.abs());
             self.sum_u2 = u.mul_add(u, self.sum_u2);
             // High-pass inputs u(k-1), u(k-2): 0 before the window (the filter starts at rest).
@@ -270,6 +266,19 @@ impl<V: Real> MetricsAcc<V> {
             self.prev2_u = x1;
         }
         self.prev_u = u;
+    }
+
+    /// Adds step `k`'s tracking error to the step-response metrics (steps in order). Apart
+    /// from [`MetricsAcc::update_output`]: a batch takes a block of steps into these in a
+    /// loop of their own, so that neither loop's accumulators crowd the other's registers
+    /// (in one loop, W1's AVX2 loop spilled: 9 % more instructions, `benchmarks/RESULTS.md`).
+    #[inline(always)]
+    fn update_step_response(&mut self, k: usize, e: V) {
+        let abs_e = e.abs();
+        // Outside the band (or NaN): the last stretch inside it starts at k + 1 at the earliest.
+        self.last_out = abs_e.if_less(self.band, self.last_out, V::splat((k + 1) as f64));
+        self.max_over = self.max_over.max(e * self.dir);
+        self.sum_abs_e = self.sum_abs_e + abs_e;
     }
 
     /// The metrics of a run of `steps` steps.
@@ -519,6 +528,9 @@ impl<const L: usize, const W: usize> BlockedMetrics<L, W> {
                     self.s[j].chunk(c),
                     self.u[j].chunk(c),
                 );
+            }
+            for j in 0..len {
+                group.update_step_response(first + j, self.e[j].chunk(c));
             }
             self.acc.set_group(c, &group);
         }

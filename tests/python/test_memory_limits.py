@@ -33,20 +33,20 @@ def attempt(name, call):
 """
 
 CASES = {
-    # the issue's case: 20M runs need 4.4 GB
+    # the issue's case: 20M runs need 5.4 GB
     "monte_carlo, 20M runs": (
         "sr.monte_carlo(ship, paper, 1, 20_000_000)",
-        r"runs = 20000000 \(221 bytes each\) needs about 4\.1 GiB for the results, which could not be allocated",
+        r"runs = 20000000 \(270 bytes each\) needs about 5\.0 GiB for the results, which could not be allocated",
     ),
     # 160 bytes per run of headroom: the old estimate (128) let this through to an abort
     "monte_carlo, 160 bytes per run": (
         "sr.monte_carlo(ship, paper, 1, HEADROOM // 160)",
-        r"runs = 6710886 \(221 bytes each\) needs about 1\.4 GiB",
+        r"runs = 6710886 \(270 bytes each\) needs about 1\.7 GiB",
     ),
     "monte_carlo, half the headroom": ("sr.monte_carlo(ship, paper, 1, HEADROOM // 2 // per_run)", None),
     "monte_carlo, recorded runs": (
         "sr.monte_carlo(ship, paper, 10_000_000, 4, record=[0, 1, 2, 3])",
-        r"runs = 4 \(221 bytes each\) and steps x len\(record\) = 40000000 \(64 bytes each\) need about 2\.4 GiB",
+        r"runs = 4 \(270 bytes each\) and steps x len\(record\) = 40000000 \(64 bytes each\) need about 2\.4 GiB",
     ),
     "simulate, 50M steps": (
         "sr.simulate(ship, paper, 50_000_000)",
@@ -59,7 +59,7 @@ CASES = {
     # refused before the grid is built or any point runs
     "sweep, 10^4 points x 10^5 runs": (
         'sr.sweep(ship, paper, {"gamma": np.linspace(-0.5, 0.5, 100), "sigma": np.linspace(0, 0.9, 100)}, 10**5, 10)',
-        r"grid points x runs = 1000000000 \(129 bytes each\) and runs = 100000 \(221 bytes each\) need about 120\.2 GiB",
+        r"grid points x runs = 1000000000 \(153 bytes each\) and runs = 100000 \(270 bytes each\) need about 142\.5 GiB",
     ),
     "BatchLaw of 10^9 lanes": ("paper.bind(ship, batch=10**9)", r"batch = 1000000000 \(the lanes' memories\) needs"),
 }
