@@ -18,17 +18,11 @@ import statistics
 import time
 
 import optuna
+from tune_s2 import STUDY  # the same study (a sibling script: benchmarks/ is on the path)
 
 import smpc_rs as sr
 from smpc_rs.constrained import HORIZON_LAW, S2
 
-STUDY = dict(
-    reference=S2.course,
-    x0=[0.0, 0.0],
-    disturbance=S2.offset,
-    uncertainty={"K": 0.2, "T": 0.2},
-    settling_band_abs=0.01,
-)
 LAWS = {
     "one-step law": (
         sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.0, **S2.limits()),
