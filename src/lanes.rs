@@ -67,6 +67,8 @@ pub trait Real:
     fn max(self, other: Self) -> Self;
     /// `1.0` where negative, else `0.0` (for counting events lane-wise).
     fn negative_indicator(self) -> Self;
+    /// `a` where `self < t`, else `b` (`b` where either is NaN).
+    fn if_less(self, t: Self, a: Self, b: Self) -> Self;
     /// `-1`, `0` or `1` (`sign(0) = 0`; NaN stays NaN).
     fn sign(self) -> Self;
     /// Clips to `[lo, hi]`, leaving NaN as NaN (so divergence stays visible).
@@ -217,6 +219,14 @@ impl Real for f64 {
             1.0
         } else {
             0.0
+        }
+    }
+    #[inline(always)]
+    fn if_less(self, t: Self, a: Self, b: Self) -> Self {
+        if self < t {
+            a
+        } else {
+            b
         }
     }
     #[inline(always)]
@@ -400,6 +410,22 @@ impl<const L: usize> Real for Lanes<L> {
     #[inline(always)]
     fn negative_indicator(self) -> Self {
         self.map(|x| if x < 0.0 { 1.0 } else { 0.0 })
+    }
+    #[inline(always)]
+    fn if_less(self, t: Self, a: Self, b: Self) -> Self {
+        // Over zipped lanes, as `mul_add`: a compare and a blend per register (an indexed
+        // loop with a branch per lane stayed a scalar loop in the batch's metrics).
+        let mut out = b;
+        for (((o, x), t), a) in out
+            .0
+            .iter_mut()
+            .zip(self.0.iter())
+            .zip(t.0.iter())
+            .zip(a.0.iter())
+        {
+            *o = if *x < *t { *a } else { *o };
+        }
+        out
     }
     #[inline(always)]
     fn sign(self) -> Self {

@@ -22,6 +22,7 @@ from .exceptions import (
     SmpcWarning,
 )
 from .surface import surface_from_poles
+from .tuning import TuneResult, tune
 
 __all__ = [
     "SMPC",
@@ -47,6 +48,8 @@ __all__ = [
     "simulate",
     "surface_from_poles",
     "sweep",
+    "TuneResult",
+    "tune",
     "uncertainty",
     "__version__",
 ]
