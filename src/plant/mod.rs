@@ -309,9 +309,13 @@ macro_rules! builtin_plants {
                 }
             }
 
-            /// The sampling period the time metrics (`settling_time`, `iae`) are in: the
-            /// parameter `ts` if the plant has one, else 1 (times in steps).
+            /// The sampling period the time metrics (`settling_time`, `iae`) are in: a
+            /// state-space plant's `ts`, else the parameter `ts` if the plant has one, else 1
+            /// (times in steps).
             pub fn sample_time(&self) -> f64 {
+                if let BuiltinPlant::StateSpace(p) = self {
+                    return p.equations().ts;
+                }
                 let names = self.param_names();
                 names
                     .iter()

@@ -31,15 +31,11 @@ pub enum Integration {
     Discrete,
     /// `substeps` forward-Euler steps of `ts / substeps` of `dx/dt = F(x, u, d)`.
     Euler {
-        /// Sampling period (s).
-        ts: f64,
         /// Steps per sample (`>= 1`).
         substeps: usize,
     },
     /// `substeps` classic fourth-order Runge-Kutta steps of `ts / substeps`.
     Rk4 {
-        /// Sampling period (s).
-        ts: f64,
         /// Steps per sample (`>= 1`).
         substeps: usize,
     },
@@ -64,6 +60,8 @@ pub struct StateSpaceEquations {
     /// The derived gain of a matched `d` in the `x_r` equation (parameters only; 0 if
     /// `d` is unmatched or absent).
     pub dgain: String,
+    /// The sampling period (s): the law's sample, over which a continuous model is integrated.
+    pub ts: f64,
     /// How the plant moves over a sample.
     pub integration: Integration,
     /// Whether the equations read `d`.
@@ -130,16 +128,17 @@ impl StateSpacePlant {
                 equations.coordinates.len(),
             ));
         }
-        if let Integration::Euler { ts, substeps } | Integration::Rk4 { ts, substeps } =
+        let ts = equations.ts;
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(Error::out_of_range(
+                "StateSpace.ts",
+                "a finite number > 0",
+                ts,
+            ));
+        }
+        if let Integration::Euler { substeps } | Integration::Rk4 { substeps } =
             equations.integration
         {
-            if !(ts.is_finite() && ts > 0.0) {
-                return Err(Error::out_of_range(
-                    "StateSpace.ts",
-                    "a finite number > 0",
-                    ts,
-                ));
-            }
             if substeps == 0 {
                 return Err(Error::out_of_range(
                     "StateSpace.substeps",
@@ -362,12 +361,13 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
         let (slots, rest) = scratch.split_at_mut(self.slots());
         let (rate, rest) = rest.split_at_mut(n);
         let (stage, sum) = rest.split_at_mut(n);
+        let ts = self.model.equations.ts;
         match self.model.equations.integration {
             Integration::Discrete => {
                 self.rates(slots, x, u, d, rate);
                 x.copy_from_slice(rate);
             }
-            Integration::Euler { ts, substeps } => {
+            Integration::Euler { substeps } => {
                 let h = ts / substeps as f64;
                 for _ in 0..substeps {
                     self.rates(slots, x, u, d, rate);
@@ -376,7 +376,7 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
                     }
                 }
             }
-            Integration::Rk4 { ts, substeps } => {
+            Integration::Rk4 { substeps } => {
                 let h = ts / substeps as f64;
                 for _ in 0..substeps {
                     rk4_step(x, h, [rate, stage, &mut sum[..n]], |at, out| {
@@ -432,6 +432,7 @@ mod tests {
             f: "eta1 - 0.1*par1*eta1".into(),
             g: "0.1".into(),
             dgain: "0.1".into(),
+            ts: 0.1,
             integration,
             uses_d: true,
         };
@@ -448,12 +449,12 @@ mod tests {
     #[test]
     fn euler_rk4_and_discrete_samples_match_their_formulas() {
         let (a, ts, u, x0) = (2.0_f64, 0.1, 0.7, 0.3);
-        let euler = decay(Integration::Euler { ts, substeps: 1 });
+        let euler = decay(Integration::Euler { substeps: 1 });
         let (xi, x) = one_sample(&euler, x0, u);
         assert_eq!(x, x0 + (-a * x0 + u) * ts);
         assert_eq!(xi, x);
         // Two substeps of ts/2.
-        let halves = decay(Integration::Euler { ts, substeps: 2 });
+        let halves = decay(Integration::Euler { substeps: 2 });
         let mid = x0 + (-a * x0 + u) * (ts / 2.0);
         assert_eq!(
             one_sample(&halves, x0, u).1,
@@ -461,9 +462,9 @@ mod tests {
         );
         // RK4 against the exact solution of the linear ODE (local error ~ (a ts)^5 / 120).
         let exact = u / a + (x0 - u / a) * (-a * ts).exp();
-        let rk4 = decay(Integration::Rk4 { ts, substeps: 1 });
+        let rk4 = decay(Integration::Rk4 { substeps: 1 });
         assert!((one_sample(&rk4, x0, u).1 - exact).abs() < 3e-7);
-        let fine = decay(Integration::Rk4 { ts, substeps: 8 });
+        let fine = decay(Integration::Rk4 { substeps: 8 });
         assert!((one_sample(&fine, x0, u).1 - exact).abs() < 1e-10);
         // A discrete model is its own update.
         let discrete = decay(Integration::Discrete);
@@ -472,10 +473,7 @@ mod tests {
 
     #[test]
     fn the_derived_model_reads_the_state_and_bad_equations_are_refused() {
-        let p = decay(Integration::Euler {
-            ts: 0.1,
-            substeps: 1,
-        });
+        let p = decay(Integration::Euler { substeps: 1 });
         assert_eq!((Plant::<f64>::r(&p), Plant::<f64>::eta_dim(&p)), (1, 1));
         let (f, g) = p.drift_gain(&[0.3], &[0.3]);
         assert_eq!((f, g), (0.3 - 0.1 * 2.0 * 0.3, 0.1));
@@ -488,10 +486,7 @@ mod tests {
         bad.coordinates = vec!["eta2".into()];
         assert!(StateSpacePlant::new(bad, vec![("a".into(), 2.0)]).is_err());
         let mut bad = p.equations().clone();
-        bad.integration = Integration::Rk4 {
-            ts: 0.1,
-            substeps: 0,
-        };
+        bad.integration = Integration::Rk4 { substeps: 0 };
         let err = StateSpacePlant::new(bad, vec![("a".into(), 2.0)]).unwrap_err();
         assert!(err.to_string().contains("StateSpace.substeps"), "{err}");
     }

@@ -173,8 +173,8 @@ impl PyPlant {
     ) -> PyResult<Self> {
         let integration = match method {
             "discrete" => Integration::Discrete,
-            "euler" => Integration::Euler { ts, substeps },
-            "rk4" => Integration::Rk4 { ts, substeps },
+            "euler" => Integration::Euler { substeps },
+            "rk4" => Integration::Rk4 { substeps },
             other => {
                 return Err(crate::Error::Invalid {
                     name: "StateSpace.method".to_owned(),
@@ -192,6 +192,7 @@ impl PyPlant {
             f,
             g,
             dgain,
+            ts,
             integration,
             uses_d,
         };

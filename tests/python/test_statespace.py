@@ -619,3 +619,14 @@ def test_expression_let_names_intermediate_values():
         sr.models.Expression(2, 0, f="b", g="1", let={"b": "c + 1", "c": "x1"})
     with pytest.raises(sr.ParameterError, match="Expression.let\\['x1'\\]"):
         sr.models.Expression(2, 0, f="x1", g="1", let={"x1": "x2"})
+
+
+def test_time_metrics_of_a_state_space_plant_are_in_its_ts():
+    # settling_time and iae count in the plant's sampling period, as for ShipCourse's ts.
+    ss, paper = ship_ode("euler"), sr.models.ShipCourse(ts=TS, **SHIP)
+    ctrl = paper_controller(u_min=-0.6, u_max=0.6)
+    a = sr.monte_carlo(ss, ctrl, 1500, 1, reference=0.2, x0=[0.0, 0.0])
+    b = sr.monte_carlo(paper, ctrl, 1500, 1, reference=0.2, x0=[0.0, 0.0])
+    assert a.metrics["settling_time"][0] == b.metrics["settling_time"][0]
+    assert np.isfinite(a.metrics["settling_time"][0]) and a.metrics["settling_time"][0] > 10.0
+    assert a.metrics["iae"][0] == pytest.approx(b.metrics["iae"][0], rel=1e-9)
