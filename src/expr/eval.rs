@@ -1,0 +1,144 @@
+//! The evaluator: the accumulator machine of [`Op`] over any [`Real`].
+
+use std::mem::MaybeUninit;
+
+use super::instr::{table, Op, Src};
+use super::{Fn1, Fn2, Program, MAX_STACK};
+use crate::lanes::Real;
+
+/// The values a program reads: the evaluator's arguments and the program's literals,
+/// each table's length checked against the program's needs (so a [`Src`] reads
+/// without a bounds check or a branch per kind).
+struct Tables<'a, V> {
+    slices: [&'a [V]; 4],
+    consts: &'a [f64],
+}
+
+impl<V: Real> Tables<'_, V> {
+    #[inline(always)]
+    fn load(&self, s: Src) -> V {
+        let i = s.index as usize;
+        if s.table == table::CONST {
+            // SAFETY: `lower` made `index` an index of `consts`, which this program owns.
+            V::splat(unsafe { *self.consts.get_unchecked(i) })
+        } else {
+            // SAFETY: `table < 4` for every non-literal source (`lower`), and
+            // `eval_prepared` checked that each table holds more than its largest index.
+            unsafe { *self.slices.get_unchecked(s.table as usize).get_unchecked(i) }
+        }
+    }
+}
+
+/// `a ^ n` by repeated multiplication (`1 / a^|n|` for negative `n`; `a^0 = 1`).
+#[inline(always)]
+fn powi<V: Real>(a: V, n: i32) -> V {
+    let mut p = if n == 0 { V::splat(1.0) } else { a };
+    for _ in 1..n.unsigned_abs() {
+        p = p * a;
+    }
+    if n < 0 {
+        V::splat(1.0) / p
+    } else {
+        p
+    }
+}
+
+#[inline(always)]
+fn call1<V: Real>(f: Fn1, a: V) -> V {
+    match f {
+        Fn1::Sin => a.sin(),
+        Fn1::Cos => a.cos(),
+        Fn1::Tan => a.tan(),
+        Fn1::Asin => a.asin(),
+        Fn1::Acos => a.acos(),
+        Fn1::Atan => a.atan(),
+        Fn1::Sinh => a.sinh(),
+        Fn1::Cosh => a.cosh(),
+        Fn1::Tanh => a.tanh(),
+        Fn1::Exp => a.exp(),
+        Fn1::Log => a.ln(),
+        Fn1::Sqrt => a.sqrt(),
+        Fn1::Abs => a.abs(),
+        Fn1::Sign => a.sign(),
+    }
+}
+
+#[inline(always)]
+fn call2<V: Real>(f: Fn2, a: V, b: V) -> V {
+    match f {
+        Fn2::Pow => a.powf(b),
+        Fn2::Atan2 => a.atan2(b),
+        Fn2::Min => a.min(b),
+        Fn2::Max => a.max(b),
+    }
+}
+
+impl Program {
+    /// Evaluates with the values [`Program::prepare`] returned. No allocation.
+    ///
+    /// # Panics
+    ///
+    /// If `xi`, `eta`, `params` or `hoisted` is shorter than the program reads (the
+    /// scope it was compiled in, the values of [`Program::prepare`]).
+    #[inline(always)]
+    pub fn eval_prepared<V: Real>(&self, xi: &[V], eta: &[V], params: &[V], hoisted: &[V]) -> V {
+        let slices = [xi, eta, params, hoisted];
+        for (s, &need) in slices.iter().zip(&self.needs) {
+            assert!(
+                s.len() >= need,
+                "an expression reads {need} values of a table of {}",
+                s.len()
+            );
+        }
+        let t = Tables {
+            slices,
+            consts: &self.consts,
+        };
+        let mut stack = [MaybeUninit::<V>::uninit(); MAX_STACK];
+        let mut sp = 0usize;
+        // `compile` checked that the postfix code's stack fits (the accumulator machine
+        // holds one value fewer) and that every pop follows a push.
+        macro_rules! push {
+            ($v:expr) => {{
+                // SAFETY: `sp < MAX_STACK` (the depth was checked at compile time).
+                unsafe { *stack.get_unchecked_mut(sp) = MaybeUninit::new($v) };
+                sp += 1;
+            }};
+        }
+        macro_rules! pop {
+            () => {{
+                sp -= 1;
+                // SAFETY: slot `sp` was written by an earlier push (checked at compile time).
+                unsafe { stack.get_unchecked(sp).assume_init() }
+            }};
+        }
+        let (first, rest) = self.code.split_first().expect("a program has code");
+        let mut acc = match *first {
+            Op::Load(a) => t.load(a),
+            Op::LoadArith(a, op, b) => op.apply(t.load(a), t.load(b)),
+            _ => unreachable!("code starts with a load"),
+        };
+        for op in rest {
+            acc = match *op {
+                Op::Load(a) => {
+                    push!(acc);
+                    t.load(a)
+                }
+                Op::LoadArith(a, op, b) => {
+                    push!(acc);
+                    op.apply(t.load(a), t.load(b))
+                }
+                Op::With(op, a) => op.apply(acc, t.load(a)),
+                Op::WithPair(op, a, op2, b) => op.apply(acc, op2.apply(t.load(a), t.load(b))),
+                Op::Arith(op) => op.apply(pop!(), acc),
+                Op::Neg => -acc,
+                Op::Pow => pop!().powf(acc),
+                Op::PowI(n) => powi(acc, n),
+                Op::PowIArith(n, op) => op.apply(pop!(), powi(acc, n)),
+                Op::Call1(f) => call1(f, acc),
+                Op::Call2(f) => call2(f, pop!(), acc),
+            };
+        }
+        acc
+    }
+}
