@@ -1,11 +1,14 @@
-//! An `Expression` copy of the ship against the built-in `ShipCourse`, per Monte
-//! Carlo step (issue target: at most 3x). Run with `cargo bench --bench expression`.
+//! An `Expression` copy of the ship against the built-in `ShipCourse`, side by side:
+//! one batch of `BATCH` lanes (2000 steps, the studies' loop) and one recorded
+//! 2000-step `simulate` (W1's law and reference; issue #21's target for a state-space
+//! ship: at most 1.5x per step). Run with `cargo bench --bench expression`;
+//! `benchmarks/expression_ship` is the same comparison for callgrind.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use smpc_rs::control::SmpcParams;
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::plant::ExpressionPlant;
-use smpc_rs::{BuiltinPlant, RunConfig, Signal, Smpc};
+use smpc_rs::{simulate, BuiltinPlant, RunConfig, Signal, Smpc};
 use std::hint::black_box;
 
 fn ship_expression() -> BuiltinPlant {
@@ -27,8 +30,8 @@ fn ship_expression() -> BuiltinPlant {
     )
 }
 
-fn bench_batch(c: &mut Criterion) {
-    let ctrl = Smpc::new(SmpcParams {
+fn law() -> Smpc {
+    Smpc::new(SmpcParams {
         lam: vec![-0.5],
         gamma: 0.5,
         sigma: 0.5,
@@ -36,16 +39,24 @@ fn bench_batch(c: &mut Criterion) {
         u_min: None,
         u_max: None,
     })
-    .unwrap();
-    let steps = 2000;
-    let mut group = c.benchmark_group("batch_of_runs_2000_steps");
-    for (name, plant) in [
+    .unwrap()
+}
+
+fn plants() -> [(&'static str, BuiltinPlant); 2] {
+    [
         (
             "builtin_ship",
             BuiltinPlant::new("ShipCourse", &[]).unwrap(),
         ),
         ("expression_ship", ship_expression()),
-    ] {
+    ]
+}
+
+fn bench_batch(c: &mut Criterion) {
+    let ctrl = law();
+    let steps = 2000;
+    let mut group = c.benchmark_group("batch_of_runs_2000_steps");
+    for (name, plant) in plants() {
         let cfg = RunConfig {
             steps,
             reference: Signal::Constant(0.0),
@@ -69,5 +80,28 @@ fn bench_batch(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_batch);
+fn bench_simulate(c: &mut Criterion) {
+    let ctrl = law();
+    let steps = 2000;
+    let reference: Vec<f64> = (0..steps + 2)
+        .map(|k| 0.1 * (2.0 * std::f64::consts::PI * k as f64 * 0.1 / 60.0).sin())
+        .collect();
+    let cfg = RunConfig {
+        steps,
+        reference: Signal::Samples(&reference),
+        disturbance: Signal::Constant(0.05),
+        x0: &[-0.05, 0.0],
+        eta0: None,
+        threshold: f64::INFINITY,
+    };
+    let mut group = c.benchmark_group("simulate_2000_steps");
+    for (name, plant) in plants() {
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(simulate(&plant, &plant, &ctrl, &cfg).unwrap()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_batch, bench_simulate);
 criterion_main!(benches);

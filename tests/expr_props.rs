@@ -2,7 +2,8 @@
 //!
 //! - Generated expression trees, printed with as few parentheses as the grammar
 //!   allows (and some redundant ones), compile, and evaluate over `f64` and over lanes
-//!   to the bits a plain recursive evaluator of the tree gives.
+//!   to the bits a plain recursive evaluator of the tree gives (`f64`, and lanes of
+//!   1, 4 and 32: the evaluator's three paths).
 //! - Arbitrary strings (characters, or tokens of the grammar) and long or deeply nested
 //!   inputs compile to a value or to an error: no panic, no stack overflow.
 //!
@@ -268,6 +269,20 @@ proptest! {
         for (l, p) in lanes.iter().enumerate() {
             let want = reference(&e, p);
             prop_assert!(same(batch.0[l], want), "{text}, lane {l}: {} != {want}", batch.0[l]);
+        }
+        // One lane (evaluated as an `f64`) and a batch's 32 lanes (evaluated in chunks
+        // of 8), the four points repeated: the same bits.
+        let one = |v: f64| Lanes::<1>([v]);
+        let single = prog.eval(&[one(at.xi[0]), one(at.xi[1])], &[one(at.eta[0])], &[one(at.params[0]), one(at.params[1])]);
+        prop_assert!(same(single.0[0], reference(&e, &at)), "{text}, Lanes<1>");
+        let wide = |f: &dyn Fn(&Point) -> f64| Lanes::<32>(std::array::from_fn(|l| f(lanes[l % 4])));
+        let xi = [wide(&|p| p.xi[0]), wide(&|p| p.xi[1])];
+        let eta = [wide(&|p| p.eta[0])];
+        let params = [wide(&|p| p.params[0]), wide(&|p| p.params[1])];
+        let batch = prog.eval(&xi, &eta, &params);
+        for l in 0..32 {
+            let want = reference(&e, lanes[l % 4]);
+            prop_assert!(same(batch.0[l], want), "{text}, lane {l} of 32: {} != {want}", batch.0[l]);
         }
     }
 

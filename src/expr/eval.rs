@@ -4,7 +4,7 @@ use std::mem::MaybeUninit;
 
 use super::instr::{table, Op, Src};
 use super::{Fn1, Fn2, Program, MAX_STACK};
-use crate::lanes::Real;
+use crate::lanes::{Lanes, Real};
 
 /// The values a program reads: the evaluator's arguments and the program's literals,
 /// each table's length checked against the program's needs (so a [`Src`] reads
@@ -15,19 +15,40 @@ struct Tables<'a, V> {
 }
 
 impl<V: Real> Tables<'_, V> {
+    /// The argument value `s` reads (`s` not a literal).
     #[inline(always)]
-    fn load(&self, s: Src) -> V {
-        let i = s.index as usize;
-        if s.table == table::CONST {
-            // SAFETY: `lower` made `index` an index of `consts`, which this program owns.
-            V::splat(unsafe { *self.consts.get_unchecked(i) })
-        } else {
-            // SAFETY: `table < 4` for every non-literal source (`lower`), and
-            // `eval_prepared` checked that each table holds more than its largest index.
-            unsafe { *self.slices.get_unchecked(s.table as usize).get_unchecked(i) }
+    fn arg(&self, s: Src) -> &V {
+        // SAFETY: `table < 4` for every non-literal source (`lower`), and
+        // `eval_prepared` checked that each table holds more than its largest index.
+        unsafe {
+            self.slices
+                .get_unchecked(s.table as usize)
+                .get_unchecked(s.index as usize)
         }
     }
+
+    /// The literal `s` reads (`s` a literal).
+    #[inline(always)]
+    fn literal(&self, s: Src) -> f64 {
+        // SAFETY: `lower` made `index` an index of `consts`, which this program owns.
+        unsafe { *self.consts.get_unchecked(s.index as usize) }
+    }
 }
+
+/// The value of `s` (bounds-checked: the path of a program that is one load).
+#[inline(always)]
+fn load_checked<V: Real>(s: Src, slices: [&[V]; 4], consts: &[f64]) -> V {
+    let i = s.index as usize;
+    match s.table {
+        table::CONST => V::splat(consts[i]),
+        t => slices[t as usize][i],
+    }
+}
+
+/// Lanes evaluated at once when a value holds more: one 512-bit register, so that the
+/// accumulator and the operands of a batch (`Lanes<32>`, 256 bytes) stay in registers
+/// instead of being moved through memory in pieces.
+const CHUNK: usize = 8;
 
 /// `a ^ n` by repeated multiplication (`1 / a^|n|` for negative `n`; `a^0 = 1`).
 #[inline(always)]
@@ -76,6 +97,10 @@ fn call2<V: Real>(f: Fn2, a: V, b: V) -> V {
 impl Program {
     /// Evaluates with the values [`Program::prepare`] returned. No allocation.
     ///
+    /// A value of one lane (`f64`, `Lanes<1>`) is evaluated as an `f64`, a value of
+    /// more than 8 lanes in chunks of 8: each lane's operations are the scalar ones in
+    /// the same order whatever the chunk, so the bits do not change.
+    ///
     /// # Panics
     ///
     /// If `xi`, `eta`, `params` or `hoisted` is shorter than the program reads (the
@@ -83,6 +108,11 @@ impl Program {
     #[inline(always)]
     pub fn eval_prepared<V: Real>(&self, xi: &[V], eta: &[V], params: &[V], hoisted: &[V]) -> V {
         let slices = [xi, eta, params, hoisted];
+        // One load (a state, a parameter, a literal, a hoisted value: the ship's `g`,
+        // most right-hand sides of state-space models): no machine to set up.
+        if let [Op::Load(a)] = self.code[..] {
+            return load_checked(a, slices, &self.consts);
+        }
         for (s, &need) in slices.iter().zip(&self.needs) {
             assert!(
                 s.len() >= need,
@@ -94,7 +124,47 @@ impl Program {
             slices,
             consts: &self.consts,
         };
-        let mut stack = [MaybeUninit::<V>::uninit(); MAX_STACK];
+        if V::WIDTH == 1 {
+            // `Lanes<1>` is 64 bytes (cache-line aligned): moved as an `f64` instead.
+            return V::splat(self.run(|s| {
+                if s.table == table::CONST {
+                    t.literal(s)
+                } else {
+                    t.arg(s).lane(0)
+                }
+            }));
+        }
+        if V::WIDTH > CHUNK && V::WIDTH % CHUNK == 0 {
+            let mut out = V::splat(0.0);
+            for c in 0..V::WIDTH / CHUNK {
+                let base = c * CHUNK;
+                let v: Lanes<CHUNK> = self.run(|s| {
+                    if s.table == table::CONST {
+                        Lanes::splat(t.literal(s))
+                    } else {
+                        let v = t.arg(s);
+                        Lanes(std::array::from_fn(|j| v.lane(base + j)))
+                    }
+                });
+                for (j, x) in v.0.into_iter().enumerate() {
+                    out.set_lane(base + j, x);
+                }
+            }
+            return out;
+        }
+        self.run(|s| {
+            if s.table == table::CONST {
+                V::splat(t.literal(s))
+            } else {
+                *t.arg(s)
+            }
+        })
+    }
+
+    /// The accumulator machine over `W`, its operands read by `load`.
+    #[inline(always)]
+    fn run<W: Real>(&self, load: impl Fn(Src) -> W) -> W {
+        let mut stack = [MaybeUninit::<W>::uninit(); MAX_STACK];
         let mut sp = 0usize;
         // `compile` checked that the postfix code's stack fits (the accumulator machine
         // holds one value fewer) and that every pop follows a push.
@@ -114,22 +184,22 @@ impl Program {
         }
         let (first, rest) = self.code.split_first().expect("a program has code");
         let mut acc = match *first {
-            Op::Load(a) => t.load(a),
-            Op::LoadArith(a, op, b) => op.apply(t.load(a), t.load(b)),
+            Op::Load(a) => load(a),
+            Op::LoadArith(a, op, b) => op.apply(load(a), load(b)),
             _ => unreachable!("code starts with a load"),
         };
         for op in rest {
             acc = match *op {
                 Op::Load(a) => {
                     push!(acc);
-                    t.load(a)
+                    load(a)
                 }
                 Op::LoadArith(a, op, b) => {
                     push!(acc);
-                    op.apply(t.load(a), t.load(b))
+                    op.apply(load(a), load(b))
                 }
-                Op::With(op, a) => op.apply(acc, t.load(a)),
-                Op::WithPair(op, a, op2, b) => op.apply(acc, op2.apply(t.load(a), t.load(b))),
+                Op::With(op, a) => op.apply(acc, load(a)),
+                Op::WithPair(op, a, op2, b) => op.apply(acc, op2.apply(load(a), load(b))),
                 Op::Arith(op) => op.apply(pop!(), acc),
                 Op::Neg => -acc,
                 Op::Pow => pop!().powf(acc),

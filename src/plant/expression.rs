@@ -243,4 +243,9 @@ impl<V: Real> Plant<V> for ExpressionPlant<V> {
         let h = self.hoisted.last().expect("dgain is always prepared");
         self.model.dgain.eval_prepared(&[], &[], &self.params, h)
     }
+    /// `g` of parameters and constants only (the ship's `ts^2*K/T`): the law computes
+    /// its factor of `g` once per run (the same division of the same value).
+    fn gain_is_constant(&self) -> bool {
+        !self.model.g.reads_state()
+    }
 }
