@@ -3,7 +3,7 @@
 //! - Generated expression trees, printed with as few parentheses as the grammar
 //!   allows (and some redundant ones), compile, and evaluate over `f64` and over lanes
 //!   to the bits a plain recursive evaluator of the tree gives (`f64`, and lanes of
-//!   1, 4 and 32: the evaluator's three paths).
+//!   1, 4 and 32).
 //! - Arbitrary strings (characters, or tokens of the grammar) and long or deeply nested
 //!   inputs compile to a value or to an error: no panic, no stack overflow.
 //!
@@ -270,8 +270,8 @@ proptest! {
             let want = reference(&e, p);
             prop_assert!(same(batch.0[l], want), "{text}, lane {l}: {} != {want}", batch.0[l]);
         }
-        // One lane (evaluated as an `f64`) and a batch's 32 lanes (evaluated in chunks
-        // of 8), the four points repeated: the same bits.
+        // One lane (evaluated as an `f64`) and a batch's 32 lanes, the four points
+        // repeated: the same bits.
         let one = |v: f64| Lanes::<1>([v]);
         let single = prog.eval(&[one(at.xi[0]), one(at.xi[1])], &[one(at.eta[0])], &[one(at.params[0]), one(at.params[1])]);
         prop_assert!(same(single.0[0], reference(&e, &at)), "{text}, Lanes<1>");

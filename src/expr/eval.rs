@@ -4,7 +4,7 @@ use std::mem::MaybeUninit;
 
 use super::instr::{table, Op, Src};
 use super::{Fn1, Fn2, Program, MAX_STACK};
-use crate::lanes::{Lanes, Real};
+use crate::lanes::Real;
 
 /// The values a program reads: the evaluator's arguments and the program's literals,
 /// each table's length checked against the program's needs (so a [`Src`] reads
@@ -44,11 +44,6 @@ fn load_checked<V: Real>(s: Src, slices: [&[V]; 4], consts: &[f64]) -> V {
         t => slices[t as usize][i],
     }
 }
-
-/// Lanes evaluated at once when a value holds more: one 512-bit register, so that the
-/// accumulator and the operands of a batch (`Lanes<32>`, 256 bytes) stay in registers
-/// instead of being moved through memory in pieces.
-const CHUNK: usize = 8;
 
 /// `a ^ n` by repeated multiplication (`1 / a^|n|` for negative `n`; `a^0 = 1`).
 #[inline(always)]
@@ -97,9 +92,8 @@ fn call2<V: Real>(f: Fn2, a: V, b: V) -> V {
 impl Program {
     /// Evaluates with the values [`Program::prepare`] returned. No allocation.
     ///
-    /// A value of one lane (`f64`, `Lanes<1>`) is evaluated as an `f64`, a value of
-    /// more than 8 lanes in chunks of 8: each lane's operations are the scalar ones in
-    /// the same order whatever the chunk, so the bits do not change.
+    /// A value of one lane (`f64`, `Lanes<1>`) is evaluated as an `f64` (each lane's
+    /// operations are the scalar ones in the same order, so the bits do not change).
     ///
     /// # Panics
     ///
@@ -133,24 +127,6 @@ impl Program {
                     t.arg(s).lane(0)
                 }
             }));
-        }
-        if V::WIDTH > CHUNK && V::WIDTH % CHUNK == 0 {
-            let mut out = V::splat(0.0);
-            for c in 0..V::WIDTH / CHUNK {
-                let base = c * CHUNK;
-                let v: Lanes<CHUNK> = self.run(|s| {
-                    if s.table == table::CONST {
-                        Lanes::splat(t.literal(s))
-                    } else {
-                        let v = t.arg(s);
-                        Lanes(std::array::from_fn(|j| v.lane(base + j)))
-                    }
-                });
-                for (j, x) in v.0.into_iter().enumerate() {
-                    out.set_lane(base + j, x);
-                }
-            }
-            return out;
         }
         self.run(|s| {
             if s.table == table::CONST {

@@ -9,7 +9,8 @@
 //! `d = 0.05 + 0.01 n`), the median of REPS (default 1);
 //! `-- simulate builtin|expr [REPS]`: `simulate` of 2000 steps (W1's law and reference,
 //! `d = 0.05`), REPS runs (default 21), the median.
-//! `-- both batch|simulate REPS`: the two plants alternated, REPS times each, medians and ratio.
+//! `-- batch|simulate both REPS`: the two plants alternated, REPS times each, the
+//! medians and their ratio.
 
 use std::time::Instant;
 
@@ -143,7 +144,9 @@ fn main() {
         other => panic!("mode {other:?}: batch or simulate"),
     };
     let default_reps = if mode == "batch" { 1 } else { 21 };
-    let reps: usize = args.get(2).map_or(default_reps, |a| a.parse().expect("REPS"));
+    let reps: usize = args
+        .get(2)
+        .map_or(default_reps, |a| a.parse().expect("REPS"));
     if which == "both" {
         let (b, e) = (plant("builtin"), plant("expr"));
         let (mut tb, mut te) = (Vec::new(), Vec::new());
