@@ -16,7 +16,8 @@ mod parse;
 #[cfg(test)]
 mod tests;
 
-pub use instr::{Arith, Instr, Op, Operand, Src};
+use instr::Op;
+pub use instr::{Arith, Instr, Operand};
 pub(crate) use parse::excerpt;
 pub use parse::MAX_NESTING;
 

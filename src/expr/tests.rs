@@ -1,6 +1,6 @@
 //! Unit tests of the parser, the compiler and the evaluator.
 
-use super::instr::table;
+use super::instr::{table, Src};
 use super::*;
 
 fn src(table: u8, index: u32) -> Src {
