@@ -11,6 +11,7 @@ from .disturbance import Disturbance
 from .uncertainty import Uncertainty
 
 __all__ = [
+    "__version__",
     "PLANT_KINDS",
     "DIVERGENCE_REASONS",
     "BATCH",
@@ -32,6 +33,7 @@ __all__ = [
     "study_bytes_per_run",
 ]
 
+__version__: str
 DIVERGENCE_REASONS: list[str]
 BATCH: int
 METRIC_NAMES: list[str]
