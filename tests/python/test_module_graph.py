@@ -13,7 +13,7 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 ABOVE_CONTROL = {"engine", "sim", "montecarlo", "step_api", "python"}
 
 # Cycles there are today, as sorted module rings (issue #23: error.rs formats messages
-# with helpers that live in expr.rs and surface.rs). Remove an entry when its cycle is
+# with helpers that live in expr/ and surface.rs). Remove an entry when its cycle is
 # gone.
 KNOWN_CYCLES = {
     ("error", "expr"),
@@ -108,8 +108,9 @@ def test_cycle_detection_finds_rings():
     assert cycles({"a": {"b": 1}, "b": {}}) == set()
 
 
-# Rust sources over the limit today, another change's to split (issue #23).
-LONG_FILES = {"expr.rs"}
+# Rust sources over the limit today, another change's to split (issue #23); none since
+# src/expr.rs became src/expr/.
+LONG_FILES: set[str] = set()
 MAX_LINES = 650
 
 
