@@ -52,8 +52,9 @@ CALLS = {
     "monte_carlo, horizon law": "sr.monte_carlo(ship, horizon, 1_000_000, 32, reference=0.2)",
     "monte_carlo, PythonPlant": "sr.monte_carlo(python_plant, paper, 1_000_000, 4, reference=0.1)",
     "sweep": 'sr.sweep(ship, paper, {"gamma": [0.0, 0.5]}, 2, sr._core.MAX_STEPS)',
-    # one step of 8000 lanes of the horizon law (cold plans: seconds)
-    "BatchLaw.step": "horizon.bind(ship, batch=8000).step(np.zeros((8000, 2)), reference=0.2)",
+    # one step of 64,000 lanes of the horizon law (cold plans: about 2 s on an AMD EPYC;
+    # 8000 lanes took 0.29 s once the planner's AVX2 build had FMA, under the 0.3 s delay)
+    "BatchLaw.step": "horizon.bind(ship, batch=64_000).step(np.zeros((64_000, 2)), reference=0.2)",
     # the roots of z^1024 + 0.5 (the QR iteration stalls, the fallback runs: seconds)
     "surface_roots": "sr.SMPC(lam=[0.5] + [0.0] * 1023).surface_roots()",
 }

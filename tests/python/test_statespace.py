@@ -624,9 +624,11 @@ def test_expression_let_names_intermediate_values():
 def test_time_metrics_of_a_state_space_plant_are_in_its_ts():
     # settling_time and iae count in the plant's sampling period, as for ShipCourse's ts.
     ss, paper = ship_ode("euler"), sr.models.ShipCourse(ts=TS, **SHIP)
-    ctrl = paper_controller(u_min=-0.6, u_max=0.6)
-    a = sr.monte_carlo(ss, ctrl, 1500, 1, reference=0.2, x0=[0.0, 0.0])
-    b = sr.monte_carlo(paper, ctrl, 1500, 1, reference=0.2, x0=[0.0, 0.0])
+    # The quick start's course change: a 20 s surface, rudder stops at 35 deg (settles).
+    rudder = math.radians(35.0)
+    ctrl = sr.SMPC(lam=sr.surface_from_poles([math.exp(-TS / 20.0)]), gamma=0.0, sigma=0.5, u_min=-rudder, u_max=rudder)
+    a = sr.monte_carlo(ss, ctrl, 3000, 1, reference=math.radians(10.0), x0=[0.0, 0.0])
+    b = sr.monte_carlo(paper, ctrl, 3000, 1, reference=math.radians(10.0), x0=[0.0, 0.0])
     assert a.metrics["settling_time"][0] == b.metrics["settling_time"][0]
-    assert np.isfinite(a.metrics["settling_time"][0]) and a.metrics["settling_time"][0] > 10.0
+    assert 30.0 < a.metrics["settling_time"][0] < 200.0
     assert a.metrics["iae"][0] == pytest.approx(b.metrics["iae"][0], rel=1e-9)
