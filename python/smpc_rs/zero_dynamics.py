@@ -180,7 +180,9 @@ def warn_if_unstable_at_start(plant: Plant, x0: Sequence[float], eta0: Sequence[
     if not zd.stable:
         worst = zd.eigenvalues[np.argmax(np.abs(zd.eigenvalues) if not zd.continuous else zd.eigenvalues.real)]
         warnings.warn(
-            f"the run starts at an equilibrium whose zero dynamics are unstable (zero {complex(worst):.4g}): "
+            f"the run starts at an equilibrium whose zero dynamics are unstable (zero {complex(worst):.4g}; "
+            + ("Re z >= 0" if zd.continuous else "|z| >= 1")
+            + ", not asymptotically stable): "
             "the law can hold the output on the reference while the internal states diverge "
             "(Theorem 2 assumes stable zero dynamics); see smpc_rs.analysis.zero_dynamics",
             ZeroDynamicsWarning,
