@@ -79,7 +79,7 @@ def invariant_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     O = np.array(rows)
     zeroing = np.eye(n) - np.outer(b, rows[-1]) / (rows[-1] @ b)
     closed = zeroing @ A
-    _, sv, vt = np.linalg.svd(O)
+    vt = np.linalg.svd(O)[2]
     V = vt[len(rows) :].T  # orthonormal basis of the kernel, dimension n - r
     if V.shape[1] == 0:
         return np.zeros(0)
@@ -122,11 +122,9 @@ def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = N
     if isinstance(plant, StateSpace):
         x = np.array(plant._state("x_eq", x_eq))
         u = _equilibrium_input(plant, x, None if u_eq is None else _args.real("u_eq", u_eq))
-        A, b, c = _jacobians(plant, x, u)
+        z = invariant_zeros(*_jacobians(plant, x, u))
         if plant.discrete:
-            z = invariant_zeros(A, b, c)
             return ZeroDynamics(z, bool(np.all(np.abs(z) < 1.0)), False, u)
-        z = invariant_zeros(A, b, c)
         return ZeroDynamics(z, bool(np.all(z.real < 0.0)), True, u, discrete=1.0 + plant.ts * z)
     _args.plant("plant", plant)
     r, m = plant.r, plant.eta_dim
