@@ -1,7 +1,10 @@
-"""The README's robustness study: SMPC on the paper's ship over a gamma x sigma grid,
-with +-20 % uncertainty in K and T and a noisy disturbance. Run:
+"""A robustness study: which gamma and sigma survive ±20 % uncertainty
 
-    python examples/robustness_study.py
+SMPC on the paper's ship (Example 1: unbounded rudder, `psi_d = 0.1 sin(2 pi t / 300 s)`,
+`d = 0.05 + 0.01 n(k)`) over a `gamma x sigma` grid, 500 runs per grid point with `K`
+and `T` drawn within ±20 % (the controller keeps the nominal model), 2000 steps each. The
+paper's range `0 < gamma < 1` loses runs, the more the larger `gamma` and `sigma`;
+`gamma <= 0` keeps every run. The heatmaps are `SweepResult.plot` of the aggregate.
 """
 
 import time
@@ -42,3 +45,5 @@ print(agg.pivot(index="gamma", columns="sigma", values="mean_rms_error").to_stri
 print("\nPer-run table (first rows)")
 cols = ["point", "gamma", "sigma", "run", "param_K", "param_T", "rms_error", "tv_u", "diverged"]
 print(sw.to_pandas()[cols].head(4).to_string(index=False))
+fig, axes = sw.plot(["diverged_fraction", "rms_error"])
+fig.savefig("robustness_study.png", dpi=110)

@@ -1,10 +1,12 @@
-"""Writes every figure the README shows into this directory:
+"""Writes the figures of ``docs/figures/`` (the README's and the documentation pages') into
+this directory:
 
     python docs/figures/regenerate.py
 
-The CLI figures come from the CLI commands the README gives (``reproduce``, ``compare``,
-``stability-map``, ``sweep examples/sweep_ship.toml``); the quick start's and the Monte Carlo
-example's from running the README's Python examples here, in order, as a reader would.
+The CLI figures come from the CLI commands the pages give (``reproduce``, ``compare``,
+``stability-map``, ``sweep examples/sweep_ship.toml``); the quick start's from running the
+README's example here, as a reader would. (The guides' own figures: docs/guides/regenerate.py;
+the gallery's are made when the site is built.)
 """
 
 from __future__ import annotations
@@ -40,12 +42,12 @@ def main() -> None:
         smpc_rs("sweep", str(ROOT / "examples" / "sweep_ship.toml"), "--out", f"{tmp}/ship_sweep")
         shutil.copy(f"{tmp}/ship_sweep_aggregate.png", HERE / "ship_sweep_aggregate.png")
     smpc_rs("stability-map", "--out", str(HERE / "stability_map.png"))
-    # The README's examples save course_change.png and monte_carlo.png into the working directory.
+    # The README's quick start saves course_change.png into the working directory.
     os.chdir(HERE)
     namespace: dict = {}
     for block in re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S):
         exec(compile(block, "README.md", "exec"), namespace)
-    print(f"wrote the README's figures into {HERE}")
+    print(f"wrote the README's and the pages' figures into {HERE}")
 
 
 if __name__ == "__main__":

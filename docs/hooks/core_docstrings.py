@@ -1,0 +1,50 @@
+"""Griffe extension: the compiled core's classes documented as Python sees them.
+
+Griffe reads ``smpc_rs/_core.pyi`` statically (the signatures, checked by ``mypy.stubtest``),
+but the docstrings live in the Rust bindings. This extension copies each runtime
+``__doc__`` of ``smpc_rs._core`` onto the stub's objects, and gives a class whose stub has
+only ``__new__`` an ``__init__`` of the same parameters, so the reference shows
+``SMPC(lam, gamma=0.5, ...)`` rather than ``__new__(*args, **kwargs)``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from typing import Any
+
+import griffe
+
+
+class CoreDocstrings(griffe.Extension):
+    def on_package(self, *, pkg: griffe.Module, **kwargs: Any) -> None:
+        if pkg.name != "smpc_rs" or "_core" not in pkg.members:
+            return
+        runtime = importlib.import_module("smpc_rs._core")
+        for name, stub in pkg["_core"].members.items():
+            if isinstance(stub, griffe.Class) and hasattr(runtime, name):
+                _document_class(stub, getattr(runtime, name))
+
+
+def _docstring(obj: griffe.Object, doc: Any) -> None:
+    if isinstance(doc, str) and doc.strip():
+        obj.docstring = griffe.Docstring(inspect.cleandoc(doc), parent=obj)
+
+
+def _document_class(stub: griffe.Class, cls: type) -> None:
+    _docstring(stub, cls.__doc__)
+    for name, member in stub.members.items():
+        if name in {"__new__", "__init__"} or member.is_alias:
+            continue
+        _docstring(member, getattr(getattr(cls, name, None), "__doc__", None))
+    new = stub.members.get("__new__")
+    if isinstance(new, griffe.Function) and "__init__" not in stub.members:
+        params = list(new.parameters)
+        init = griffe.Function(
+            "__init__",
+            lineno=new.lineno,
+            endlineno=new.endlineno,
+            parameters=griffe.Parameters(griffe.Parameter("self", kind=params[0].kind), *params[1:]),
+            returns="None",
+        )
+        stub.set_member("__init__", init)
