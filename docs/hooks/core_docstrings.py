@@ -48,3 +48,29 @@ def _document_class(stub: griffe.Class, cls: type) -> None:
             returns="None",
         )
         stub.set_member("__init__", init)
+        _parameters_from_properties(stub, cls, params[1:])
+
+
+def _parameters_from_properties(stub: griffe.Class, cls: type, params: list[griffe.Parameter]) -> None:
+    """A constructor documented by its properties: each argument the class keeps as a property
+    of the same name (``SMPC.gamma``) gets that property's docstring as its entry of a
+    numpydoc ``Parameters`` section, unless the class docstring has one already."""
+    doc = stub.docstring.value if stub.docstring else ""
+    if "\nParameters\n---" in f"\n{doc}":
+        return
+    rows = []
+    for p in params:
+        text = getattr(getattr(cls, p.name, None), "__doc__", None)
+        if not isinstance(getattr(cls, p.name, None), property) and not _is_getset(cls, p.name):
+            return  # an argument that is not kept as a property: leave the docstring as it is
+        annotation = f" : {p.annotation}" if p.annotation is not None else ""
+        default = f", default {p.default}" if p.default is not None else ""
+        body = "\n".join(f"    {line}" for line in inspect.cleandoc(text or "").splitlines())
+        rows.append(f"{p.name}{annotation}{default}\n{body}")
+    if rows:
+        stub.docstring = griffe.Docstring(f"{doc}\n\nParameters\n----------\n" + "\n".join(rows), parent=stub)
+
+
+def _is_getset(cls: type, name: str) -> bool:
+    """A compiled class's property (pyo3 ``#[getter]``) is a getset descriptor, not a ``property``."""
+    return inspect.isgetsetdescriptor(inspect.getattr_static(cls, name, None))

@@ -22,12 +22,23 @@ Controller = Union[_core.SMPC, _core.ReachingLawSMC]
 
 @dataclass(frozen=True, repr=False)
 class SimulationResult:
-    """One run. Entry ``k`` of each series is its value at step ``k``.
+    """One closed-loop run, as ``simulate`` returns it. Entry ``k`` of each series is its value at step ``k``.
 
-    If the run diverged (state or input non-finite, or the model's ``g`` zero or
-    non-finite), ``diverged_at`` is that step and every state, input and sliding
-    entry from it on is NaN; ``y_ref`` and ``d`` still hold what was applied.
+    If the run diverged (state or input non-finite, beyond ``divergence_threshold``, or the
+    model's ``g`` zero or non-finite), ``diverged_at`` is that step and every state, input
+    and sliding entry from it on is NaN; ``y_ref`` and ``d`` still hold what was applied.
     ``ts``, ``u_min`` and ``u_max`` describe the run for pictures and summaries.
+    ``print(res)`` (and a notebook) shows a one-line summary.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> ship = sr.models.ShipCourse(ts=0.1)
+    >>> res = sr.simulate(ship, sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5), 500, reference=0.1)
+    >>> res.y.shape, res.x.shape, res.eta.shape
+    ((500,), (500, 2), (500, 0))
+    >>> res
+    SimulationResult(steps: 500, ts = 0.1 s (50 s), max |y - y_d|: 0.1, final |y - y_d|: 0, max |u|: 9098)
     """
 
     y: np.ndarray
@@ -70,11 +81,36 @@ class SimulationResult:
 
     @property
     def steps(self) -> int:
+        """The number of steps of the run (the length of each series)."""
         return int(self.y.shape[0])
 
     def settling_step(self, band: float) -> Optional[int]:
-        """The first step from which ``|y - y_d| < band`` holds to the end of the run (``None``
-        if it does not hold at the last step, e.g. a diverged run)."""
+        """The first step from which ``|y - y_d| < band`` holds to the end of the run.
+
+        Parameters
+        ----------
+        band : float
+            Half-width of the band, ``> 0``, in the output's units.
+
+        Returns
+        -------
+        int or None
+            The step (0 if the band holds throughout); ``None`` if it does not hold at the last
+            step (the run never settles, or it diverged). Times: multiply by ``res.ts``.
+
+        Raises
+        ------
+        ParameterError
+            If ``band`` is not a positive number.
+
+        Examples
+        --------
+        >>> import smpc_rs as sr
+        >>> ship, ctrl = sr.models.ShipCourse(ts=0.1), sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5)
+        >>> res = sr.simulate(ship, ctrl, 500, reference=0.1)
+        >>> res.settling_step(0.001)
+        8
+        """
         band = _args.real("band", band)
         if not band > 0:
             raise _args.out_of_range("band", "a positive number", band)
@@ -93,16 +129,46 @@ class SimulationResult:
         axes: Any = None,
         title: Optional[str] = None,
     ) -> Any:
-        """Draws output and reference, input with its bounds, and the sliding variable over time.
+        """Draw output and reference, input with its bounds, and the sliding variable over time.
 
-        ``units``: ``"deg"`` draws a run computed in rad in degrees (both sides), or give
-        ``{"y": "deg", "u": "N m"}`` per side (``"y"``: output, reference and ``s``; ``"u"``: input;
-        a unit other than ``"deg"`` is only written into the labels). ``y_label``, ``u_label``: the
-        signals' names (``"course ψ"``); ``label`` names this run in the legends. Time is in
-        seconds when ``ts`` (default: ``self.ts``) is known, else in steps. ``axes``: three
-        matplotlib axes to draw into (overlay runs: ``p = a.plot(); b.plot(axes=p.axes)``).
+        Parameters
+        ----------
+        units : str or dict, optional
+            ``"deg"`` draws a run computed in radians in degrees (both sides); or
+            ``{"y": "deg", "u": "N m"}`` per side (``"y"``: output, reference and ``s``; ``"u"``:
+            input). A unit other than ``"deg"`` is only written into the labels.
+        y_label, u_label : str
+            The signals' names (``"course ψ"``).
+        label : str, optional
+            This run's name in the legends.
+        ts : float, optional
+            Sampling period for the time axis (default ``self.ts``); time is in steps without one.
+        axes : sequence of three matplotlib axes, optional
+            Axes to draw into (to overlay runs: ``p = a.plot(); b.plot(axes=p.axes, label="b")``).
+        title : str, optional
+            The figure's title.
 
-        Returns ``Plot(figure, axes)`` (``fig, axes = res.plot()``). Needs matplotlib (``[plot]``).
+        Returns
+        -------
+        Plot
+            ``Plot(figure, axes)`` (``fig, axes = res.plot()``), for restyling and saving.
+
+        Raises
+        ------
+        ImportError
+            Without matplotlib (the ``[plot]`` extra), saying so.
+
+        Examples
+        --------
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> import numpy as np
+        >>> import smpc_rs as sr
+        >>> ship, ctrl = sr.models.ShipCourse(ts=0.1), sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5)
+        >>> res = sr.simulate(ship, ctrl, 500, reference=0.1)
+        >>> fig, axes = res.plot(units="deg", y_label="course ψ", u_label="rudder δ")
+        >>> [ax.get_ylabel() for ax in axes]
+        ['course ψ [deg]', 'rudder δ [deg]', 'sliding variable s [deg]']
         """
         from .plotting import plot_simulation
 
@@ -176,6 +242,17 @@ class SimulationResult:
         settling_band_abs : float, optional
             The settling band's half-width in the output's units (instead of ``settling_band``).
 
+        Returns
+        -------
+        dict of str to float
+            Every metric by name (``rms_error`` .. ``iae``, the columns of ``monte_carlo``), as it reports
+            it for this run.
+
+        Raises
+        ------
+        ParameterError
+            If an argument is out of its range, or both settling bands are given.
+
         Examples
         --------
         >>> import smpc_rs as sr
@@ -212,22 +289,90 @@ def simulate(
     model: Optional[Plant] = None,
     divergence_threshold: float = math.inf,
 ) -> SimulationResult:
-    """Run ``plant`` under ``controller`` for ``steps`` steps.
+    """Run ``plant`` under ``controller`` for ``steps`` steps: one closed loop, in Rust.
+
+    At each step the controller measures ``xi(k)`` and ``eta(k)``, evaluates its model (``model``,
+    default the plant itself) there, and applies ``u(k)``; the plant advances under
+    ``u(k) + d(k)``. The same run as run ``i`` of a ``monte_carlo`` study with the same draws,
+    bit for bit.
 
     Parameters
     ----------
-    plant : the true plant (an ``smpc_rs.models`` plant).
-    controller : an ``smpc_rs.SMPC`` (or a baseline); ``len(lam)`` must be ``plant.r - 1``.
-    steps : number of steps ``k = 0 .. steps - 1`` (``>= 1``).
-    reference : ``y_d``: a float (constant) or a 1-D array of length ``>= steps + r``
-        holding ``y_d(0) .. y_d(steps + r - 1)`` (the law needs ``y_d(k + r)``).
-    x0 : ``xi(0) = [y(0) .. y(r-1)]``; default zeros. For a ``StateSpace`` plant its state
+    plant : smpc_rs.models.Plant
+        The true plant (a built-in model, ``Expression``, ``PythonPlant`` or ``StateSpace``).
+    controller : SMPC, ReachingLawSMC or BoundaryLayerSMC
+        The law; ``len(lam)`` must be ``plant.r - 1``.
+    steps : int
+        Number of steps ``k = 0 .. steps - 1``, in ``[1, 2**31]``.
+    reference : float or array_like, default 0.0
+        ``y_d``: a constant, or a 1-D array of ``>= steps + r`` samples
+        ``y_d(0) .. y_d(steps + r - 1)`` (the law needs ``y_d(k + r)``).
+    x0 : array_like, optional
+        ``xi(0) = [y(0) .. y(r-1)]`` (default zeros); for a ``StateSpace`` plant its state
         ``x(0)`` (the law starts from ``xi(x(0))``).
-    eta0 : ``eta(0)``; default zeros (not for a ``StateSpace`` plant).
-    disturbance : the physical ``d(k)``: a float or a 1-D array of length ``>= steps``.
-    model : the plant the controller believes (its ``f`` and ``g``); default ``plant``.
-    divergence_threshold : stop when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it (default: only
-        on non-finite values; ``monte_carlo`` defaults to 1e6).
+    eta0 : array_like, optional
+        ``eta(0)`` (default zeros); not for a ``StateSpace`` plant.
+    disturbance : float or array_like, default 0.0
+        The physical ``d(k)``: a constant or a 1-D array of ``>= steps`` samples (in the
+        plant's input units for the built-in plants; the ship's ``d`` is in rudder radians).
+    model : smpc_rs.models.Plant, optional
+        The plant the controller believes (its ``f`` and ``g``): model mismatch. Default
+        ``plant``; it must have the plant's ``r`` and ``eta_dim``.
+    divergence_threshold : float, default inf
+        Stop the run when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it (default: only on
+        non-finite values; ``monte_carlo`` defaults to ``1e6``).
+
+    Returns
+    -------
+    SimulationResult
+        The recorded series (``y, u, s, s_bar, y_ref, d`` of shape ``(steps,)``, ``x`` of shape
+        ``(steps, r)``, ``eta`` of shape ``(steps, eta_dim)``), whether and where the run
+        diverged, and ``metrics()``, ``settling_step()``, ``plot()``.
+
+    Raises
+    ------
+    ParameterError
+        If a value is out of its range (named with the allowed range), e.g. ``steps < 1`` or a
+        ``reference`` shorter than ``steps + r``.
+    MismatchError
+        If the controller, plant and model disagree (``lam`` and ``r``, shapes).
+    ArgumentTypeError
+        If an argument has the wrong type.
+    MemoryError
+        If the results cannot be allocated (before anything runs).
+    KeyboardInterrupt
+        On Ctrl-C, within about 50 ms.
+
+    Warns
+    -----
+    ZeroDynamicsWarning
+        If the run starts at an equilibrium whose zero dynamics are unstable.
+
+    See Also
+    --------
+    monte_carlo : many runs with drawn disturbances and parameters.
+    SMPC.bind : the same law stepped from your own loop.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import smpc_rs as sr
+    >>> ship = sr.models.ShipCourse(ts=0.1)
+    >>> rudder = np.radians(35.0)
+    >>> lam = sr.surface_from_poles([np.exp(-0.1 / 20.0)])  # a 20 s error time constant
+    >>> ctrl = sr.SMPC(lam=lam, gamma=0.0, sigma=0.5, u_min=-rudder, u_max=rudder)
+    >>> res = sr.simulate(ship, ctrl, 2000, reference=np.radians(10.0), disturbance=np.radians(2.0))
+    >>> round(float(np.degrees(res.y[-1])), 2), res.settling_step(np.radians(0.5)) * res.ts
+    (10.0, 71.7)
+
+    Model mismatch, and a run that diverges (Theorem 1's counterexample ``gamma = 0.8, sigma = 0.5``):
+
+    >>> sr.simulate(ship, ctrl, 2000, reference=0.1, model=ship.with_params(K=0.07)).diverged
+    False
+    >>> unstable = sr.SMPC(lam=[-0.5], gamma=0.8, sigma=0.5)
+    >>> bad = sr.simulate(ship, unstable, 3000, x0=[0.001, 0.0], divergence_threshold=10.0)
+    >>> bad.diverged, bad.diverged_reason
+    (True, '|u| above threshold')
     """
     _args.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)

@@ -105,23 +105,76 @@ def _grid(name: str, values: Any, check: Any) -> np.ndarray:
 
 
 def characteristic_polynomial(gamma: float, sigma: float) -> np.ndarray:
-    """Coefficients ``[1, gamma, -gamma sigma]`` of ``z^2 + gamma z - gamma sigma`` (highest first)."""
+    """Coefficients of the sliding dynamics' characteristic polynomial ``z^2 + gamma z - gamma sigma``.
+
+    With the exact model, ``weight = 0`` and no bounds, ``s`` obeys
+    ``s(k+1) + gamma s(k) - gamma sigma s(k-1) = v(k)`` (docs/theory.md, Section 3).
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``[1, gamma, -gamma sigma]``, highest power first (as ``numpy.roots`` takes them).
+
+        Raises
+        ------
+        ParameterError
+            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+        ArgumentTypeError
+            If either is not a real number.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> print(analysis.characteristic_polynomial(0.5, 0.5))
+    [ 1.    0.5  -0.25]
+    """
     g, s = _gamma(gamma), _sigma(sigma)
     return np.array([1.0, g, -g * s])
 
 
 def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
-    """The two roots of ``z^2 + gamma z - gamma sigma``, the poles of the sliding dynamics.
-
-    Returns a ``float64`` array when the discriminant ``gamma (gamma + 4 sigma)`` is
-    ``>= 0`` (real roots) and a ``complex128`` conjugate pair otherwise. Order: the
-    dominant root (largest modulus) first; for a complex pair (equal moduli) the one
-    with positive imaginary part first.
+    """The two roots of ``z^2 + gamma z - gamma sigma``: the poles of the sliding dynamics.
 
     For ``gamma > 0, sigma > 0`` the roots are real with opposite signs and the negative
     one dominates (alternating reaching); for ``gamma < 0`` they are real and positive if
     ``sigma <= -gamma / 4`` (monotone reaching) and a complex pair of modulus
     ``sqrt(-gamma sigma)`` otherwise; ``gamma = 0`` gives a double root at 0 (dead-beat).
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(2,)``: ``float64`` when the discriminant ``gamma (gamma + 4 sigma)`` is
+        ``>= 0`` (real roots), else a ``complex128`` conjugate pair. The dominant root
+        (largest modulus) first; for a complex pair the one with positive imaginary part first.
+
+        Raises
+        ------
+        ParameterError
+            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+        ArgumentTypeError
+            If either is not a real number.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> print(analysis.sliding_poles(0.8, 0.5).round(3))  # Theorem 1's counterexample: a pole outside
+    [-1.148  0.348]
+    >>> print(analysis.sliding_poles(-0.5, 0.5).round(3))
+    [0.25+0.433j 0.25-0.433j]
     """
     g, s = _gamma(gamma), _sigma(sigma)
     c = -g * s
@@ -137,16 +190,73 @@ def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
 
 
 def spectral_radius(gamma: float, sigma: float) -> float:
-    """``max |z|`` over the two poles: the asymptotic per-step growth or decay factor of ``|s|``."""
+    """The largest pole modulus: the asymptotic per-step growth (``> 1``) or decay factor of ``|s|``.
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+
+    Returns
+    -------
+    float
+        ``max |z|`` over the two :func:`sliding_poles`.
+
+        Raises
+        ------
+        ParameterError
+            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+        ArgumentTypeError
+            If either is not a real number.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> round(analysis.spectral_radius(0.8, 0.5), 4)
+    1.1483
+    """
     return float(np.max(np.abs(sliding_poles(gamma, sigma))))
 
 
 def is_stable(gamma: float, sigma: float) -> bool:
-    """Whether both poles lie strictly inside the unit circle (Jury test, no root finding).
+    """Whether both sliding poles lie strictly inside the unit circle (Jury test, no root finding).
 
     For ``z^2 + a1 z + a0`` (``a1 = gamma, a0 = -gamma sigma``) Jury's conditions are
     ``|a0| < 1``, ``1 + a1 + a0 > 0`` and ``1 - a1 + a0 > 0``. In the allowed ranges the
-    first two always hold, so this is ``gamma (1 + sigma) < 1``.
+    first two always hold, so this is ``gamma (1 + sigma) < 1``: about 31 % of the paper's
+    square ``0 < gamma, sigma < 1`` is unstable (Theorem 1 claims all of it is stable).
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+
+    Returns
+    -------
+    bool
+        ``True`` if the sliding dynamics with the exact model are asymptotically stable.
+
+        Raises
+        ------
+        ParameterError
+            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+        ArgumentTypeError
+            If either is not a real number.
+
+    See Also
+    --------
+    stability_region : the same on a grid.
+    stability_boundary : the curve ``gamma (1 + sigma) = 1``.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> analysis.is_stable(0.5, 0.5), analysis.is_stable(0.8, 0.5)
+    (True, False)
     """
     g, s = _gamma(gamma), _sigma(sigma)
     a1, a0 = g, -g * s
@@ -154,8 +264,35 @@ def is_stable(gamma: float, sigma: float) -> bool:
 
 
 def stability_boundary(sigma: Any) -> Any:
-    """``gamma = 1 / (1 + sigma)``: the boundary ``gamma (1 + sigma) = 1`` of the stable region,
-    where the pole ``z = -1`` is on the unit circle. Accepts a float or an array of sigmas in [0, 1)."""
+    """The boundary ``gamma = 1 / (1 + sigma)`` of the stable region.
+
+    On it the pole ``z = -1`` is on the unit circle; ``gamma`` below it is stable.
+
+    Parameters
+    ----------
+    sigma : float or array_like
+        Feedback-correction rate(s), each in [0, 1).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        ``1 / (1 + sigma)``, a float for a float, an array of the same length for an array.
+
+    Raises
+    ------
+    ParameterError
+        If a ``sigma`` is outside [0, 1).
+    ValueError
+        If an array is empty or not 1-D.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> round(analysis.stability_boundary(0.5), 4)
+    0.6667
+    >>> print(analysis.stability_boundary([0.0, 0.5]).round(4))
+    [1.     0.6667]
+    """
     if np.ndim(sigma) == 0:
         return 1.0 / (1.0 + _sigma(sigma))
     arr = _grid("sigma", sigma, _sigma)
@@ -163,20 +300,72 @@ def stability_boundary(sigma: Any) -> Any:
 
 
 def stability_region(gammas: FloatArray, sigmas: FloatArray) -> np.ndarray:
-    """``is_stable`` on a grid: bool array of shape ``(len(gammas), len(sigmas))``,
-    entry ``[i, j]`` for ``(gammas[i], sigmas[j])``."""
+    """:func:`is_stable` on a ``gamma x sigma`` grid.
+
+    Parameters
+    ----------
+    gammas : array_like
+        1-D grid of reaching rates, each in (-1, 1).
+    sigmas : array_like
+        1-D grid of correction rates, each in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Bool array of shape ``(len(gammas), len(sigmas))``; entry ``[i, j]`` is
+        ``is_stable(gammas[i], sigmas[j])``.
+
+    Raises
+    ------
+    ParameterError
+        If a value is out of its range.
+    ValueError
+        If a grid is empty or not 1-D.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> print(analysis.stability_region([0.5, 0.8], [0.0, 0.5]))
+    [[ True  True]
+     [ True False]]
+    """
     g = _grid("gammas", gammas, _gamma)
     s = _grid("sigmas", sigmas, _sigma)
     return np.array([[is_stable(gi, sj) for sj in s] for gi in g], dtype=bool)
 
 
 def boundary_distance(gamma: float, sigma: float) -> float:
-    """Euclidean distance in the ``(gamma, sigma)`` plane from the point to the boundary
-    curve ``{(1 / (1 + t), t) : 0 <= t <= 1}`` (its closure in the allowed ranges).
+    """Euclidean distance in the ``(gamma, sigma)`` plane to the stability boundary.
 
-    Stationary points of ``(gamma - 1/u)^2 + (sigma + 1 - u)^2`` with ``u = 1 + t`` solve
-    ``u^4 - (1 + sigma) u^3 + gamma u - 1 = 0``; the minimum is over those in ``[1, 2]``
-    and the two end points.
+    The boundary is the curve ``{(1 / (1 + t), t) : 0 <= t <= 1}`` (its closure in the allowed
+    ranges). Stationary points of ``(gamma - 1/u)^2 + (sigma + 1 - u)^2`` with ``u = 1 + t``
+    solve ``u^4 - (1 + sigma) u^3 + gamma u - 1 = 0``; the minimum is taken over those in
+    ``[1, 2]`` and the two end points.
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+
+    Returns
+    -------
+    float
+        The distance (the same on either side of the boundary).
+
+        Raises
+        ------
+        ParameterError
+            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+        ArgumentTypeError
+            If either is not a real number.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> round(analysis.boundary_distance(0.5, 0.5), 4)
+    0.1532
     """
     g, s = _gamma(gamma), _sigma(sigma)
     candidates = [1.0, 2.0]
@@ -190,13 +379,37 @@ def boundary_distance(gamma: float, sigma: float) -> float:
 
 
 def impulse_response(gamma: float, sigma: float, n: int) -> np.ndarray:
-    """``h(0) .. h(n-1)``: the response ``s(j+1)`` to ``v = delta`` from rest of
+    """The impulse response ``h(0) .. h(n-1)`` from ``v`` to ``s`` of the sliding dynamics.
+
+    ``h(j) = s(j+1)`` for ``v = delta`` from rest, under
     ``s(k+1) = -gamma s(k) + gamma sigma s(k-1) + v(k)``, so that from ``s(0) = 0``
+    ``s(k) = sum_{j=0}^{k-1} h(k-1-j) v(j)``. ``h = 1, -gamma, gamma^2 + gamma sigma, ...``;
+    its generating function is ``1 / (1 + gamma x - gamma sigma x^2)``.
 
-        s(k) = sum_{j=0}^{k-1} h(k-1-j) v(j).
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+    n : int
+        Number of samples, ``>= 1``.
 
-    ``h = 1, -gamma, gamma^2 + gamma sigma, ...``; its generating function is
-    ``1 / (1 + gamma x - gamma sigma x^2)``.
+    Returns
+    -------
+    numpy.ndarray
+        ``h``, shape ``(n,)``.
+
+    Raises
+    ------
+    ParameterError
+        If ``gamma`` or ``sigma`` is out of range or ``n < 1``.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> print(analysis.impulse_response(0.5, 0.5, 4))
+    [ 1.    -0.5    0.5   -0.375]
     """
     g, s = _gamma(gamma), _sigma(sigma)
     n = _count("n", n)
@@ -209,14 +422,39 @@ def impulse_response(gamma: float, sigma: float, n: int) -> np.ndarray:
 
 
 def impulse_l1_norm(gamma: float, sigma: float, rtol: float = 1e-12, max_terms: int = 1 << 26) -> float:
-    """``||h||_1 = sum_j |h(j)|``; ``inf`` if the loop is unstable.
+    """``||h||_1 = sum_j |h(j)|`` of the :func:`impulse_response`; ``inf`` if the loop is unstable.
 
     Sums ``h`` block-wise (``h(j) = e1' A^j e1`` for the companion matrix ``A``) until the
     rigorous tail bound ``sum_{j >= N} |h(j)| <= sum_{j >= N} (j + 1) rho^j`` (from
-    ``h(j) = sum_{i=0}^{j} z1^i z2^(j-i)``, ``rho`` the spectral radius) is below
-    ``rtol`` times the partial sum, and returns partial sum plus tail bound: an upper
-    bound on ``||h||_1`` within relative ``rtol`` of it (looser only if ``max_terms``
-    is reached, which takes ``1 - rho < ~4e-7``).
+    ``h(j) = sum_{i=0}^{j} z1^i z2^(j-i)``, ``rho`` the spectral radius) is below ``rtol``
+    times the partial sum, and returns partial sum plus tail bound.
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+    rtol : float, default 1e-12
+        Relative accuracy, ``> 0``.
+    max_terms : int, default 2**26
+        Most terms summed (reached only for ``1 - rho < ~4e-7``; the result is then looser).
+
+    Returns
+    -------
+    float
+        An upper bound on ``||h||_1`` within relative ``rtol`` of it, or ``inf``.
+
+    Raises
+    ------
+    ParameterError
+        If an argument is out of its range.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> round(analysis.impulse_l1_norm(0.5, 0.5), 9)
+    4.0
     """
     g, s = _gamma(gamma), _sigma(sigma)
     rtol = _args.finite("rtol", rtol)
@@ -256,11 +494,36 @@ def _tail_bound(rho: float, n: int) -> float:
 
 
 def ultimate_bound(gamma: float, sigma: float, mu: float) -> float:
-    """Tight bound ``mu * ||h||_1`` on ``|s(k)|`` under ``|w(k) - sigma w(k-1)| <= mu`` (eq. (20)).
+    """The tight bound ``mu ||h||_1`` on ``|s(k)|`` under ``|w(k) - sigma w(k-1)| <= mu`` (eq. (20)).
 
     From ``s(0) = 0`` it holds at every step; from any ``s(0)`` it bounds ``limsup |s|``.
-    It is tight: :func:`worst_case_disturbance` attains it in the limit. ``inf`` if the
-    loop is unstable (whatever ``mu``). Compare :func:`paper_bound`.
+    It is tight: :func:`worst_case_disturbance` attains it in the limit. It exceeds the
+    paper's ``eps + mu`` (:func:`paper_bound`) whenever ``gamma != 0``.
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+    mu : float
+        Bound on ``|v(k)| = |w(k) - sigma w(k-1)|``, ``>= 0`` (``w`` the matched disturbance).
+
+    Returns
+    -------
+    float
+        ``mu ||h||_1``; ``inf`` if the loop is unstable (whatever ``mu``).
+
+    Raises
+    ------
+    ParameterError
+        If an argument is out of its range.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> round(analysis.ultimate_bound(0.5, 0.5, 0.01), 9)  # four times the paper's bound
+    0.04
     """
     g, s, m = _gamma(gamma), _sigma(sigma), _nonneg("mu", mu)
     norm = impulse_l1_norm(g, s)
@@ -270,14 +533,72 @@ def ultimate_bound(gamma: float, sigma: float, mu: float) -> float:
 
 
 def paper_bound(mu: float, eps: float = 0.0) -> float:
-    """The paper's claim (proof of Theorem 1): ``|s(k+1)| <= eps + mu`` eventually, for any ``eps > 0``."""
+    """The paper's bound (proof of Theorem 1): ``|s(k+1)| <= eps + mu`` eventually, for any ``eps > 0``.
+
+    Shown beside :func:`ultimate_bound`, the tight bound, which exceeds it for ``gamma != 0``.
+
+    Parameters
+    ----------
+    mu : float
+        Bound on ``|w(k) - sigma w(k-1)|``, ``>= 0``.
+    eps : float, default 0.0
+        The proof's ``eps``, ``>= 0``.
+
+    Returns
+    -------
+    float
+        ``eps + mu``.
+
+    Raises
+    ------
+    ParameterError
+        If ``mu`` or ``eps`` is negative or not finite.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> analysis.paper_bound(0.01)
+    0.01
+    """
     return _nonneg("eps", eps) + _nonneg("mu", mu)
 
 
 def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0) -> np.ndarray:
-    """``s(0) .. s(n)`` predicted by eqs. (16) and (18) for the matched disturbance
-    ``w(0) .. w(n-1)``: ``s(k+1) = -gamma s(k) - sigma s_bar(k) + w(k)``,
-    ``s_bar(k+1) = w(k) - gamma s(k)``, ``s_bar(0) = 0``. Shape ``(n + 1,)``."""
+    """``s(0) .. s(n)`` as eqs. (16) and (18) predict it for a matched disturbance ``w(0) .. w(n-1)``.
+
+    ``s(k+1) = -gamma s(k) - sigma s_bar(k) + w(k)``, ``s_bar(k+1) = w(k) - gamma s(k)``,
+    ``s_bar(0) = 0``: what ``simulate`` gives with the exact model, ``weight = 0`` and no
+    bounds (tested on every plant).
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+    w : array_like
+        The matched disturbance ``w(k) = plant.disturbance_gain * d(k)``, 1-D, finite.
+    s0 : float, default 0.0
+        ``s(0)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``s``, shape ``(len(w) + 1,)``.
+
+    Raises
+    ------
+    ParameterError
+        If ``gamma``, ``sigma`` or ``s0`` is out of range.
+    ValueError
+        If ``w`` is not 1-D or not finite.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> print(analysis.sliding_response(0.5, 0.5, [0.01, 0.01, 0.01]))
+    [0.     0.01   0.     0.0075]
+    """
     g, sg = _gamma(gamma), _sigma(sigma)
     w_arr = np.asarray(w, dtype=np.float64)
     if w_arr.ndim != 1:
@@ -294,15 +615,44 @@ def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0)
 
 
 def worst_case_disturbance(gamma: float, sigma: float, mu: float, steps: int) -> np.ndarray:
-    """``w(0) .. w(steps-1)`` with ``|w(k) - sigma w(k-1)| <= mu`` (``w(-1) = 0``) that
-    maximises ``s(steps - 1)`` from ``s(0) = 0``: the last sample of
-    ``simulate(plant, ctrl, steps, disturbance=physical_disturbance(plant, w))``.
+    """The matched disturbance that drives ``|s|`` to :func:`ultimate_bound`.
 
-    It sets ``v(k) = w(k) - sigma w(k-1) = mu sign(h(steps - 2 - k))`` for
-    ``k <= steps - 2`` (``v(steps-1) = 0``; it cannot reach ``s(steps-1)``), giving
-    ``s(steps-1) = mu sum_{j=0}^{steps-2} |h(j)|``, which tends to
-    :func:`ultimate_bound`. For ``gamma > 0`` this is an alternating disturbance of
-    amplitude ``-> mu / (1 + sigma)``; for real positive poles a constant one.
+    ``w(0) .. w(steps-1)`` with ``|w(k) - sigma w(k-1)| <= mu`` (``w(-1) = 0``) maximising
+    ``s(steps - 1)`` from ``s(0) = 0``, the last sample of
+    ``simulate(plant, ctrl, steps, disturbance=physical_disturbance(plant, w))``. It sets
+    ``v(k) = w(k) - sigma w(k-1) = mu sign(h(steps - 2 - k))`` for ``k <= steps - 2``
+    (``v(steps-1) = 0``), giving ``s(steps-1) = mu sum_{j=0}^{steps-2} |h(j)|``. For
+    ``gamma > 0`` this is an alternating disturbance of amplitude ``-> mu / (1 + sigma)``; for
+    real positive poles a constant one.
+
+    Parameters
+    ----------
+        gamma : float
+            Reaching rate of the prediction model (7), in (-1, 1).
+        sigma : float
+            Feedback-correction rate of (8), in [0, 1).
+    mu : float
+        The bound of eq. (20), ``>= 0``.
+    steps : int
+        Length, ``>= 1``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``w``, shape ``(steps,)``.
+
+    Raises
+    ------
+    ParameterError
+        If an argument is out of its range.
+
+    Examples
+    --------
+    >>> from smpc_rs import analysis
+    >>> w = analysis.worst_case_disturbance(0.5, 0.5, 0.01, 200)
+    >>> s = analysis.sliding_response(0.5, 0.5, w)
+    >>> round(float(abs(s[199]) / analysis.ultimate_bound(0.5, 0.5, 0.01)), 6)
+    1.0
     """
     g, s, m = _gamma(gamma), _sigma(sigma), _nonneg("mu", mu)
     steps = _count("steps", steps)
@@ -319,7 +669,32 @@ def worst_case_disturbance(gamma: float, sigma: float, mu: float, steps: int) ->
 
 
 def physical_disturbance(plant: Any, w: FloatArray) -> np.ndarray:
-    """The physical ``d(k) = w(k) / plant.disturbance_gain`` for ``simulate``'s ``disturbance``."""
+    """The physical disturbance ``d(k) = w(k) / plant.disturbance_gain`` for ``simulate``.
+
+    Parameters
+    ----------
+    plant : smpc_rs.models.Plant
+        The plant whose ``disturbance_gain`` maps ``d`` to the matched ``w``.
+    w : array_like
+        The matched disturbance, 1-D.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``d``, the same shape as ``w``.
+
+    Raises
+    ------
+    ValueError
+        If the plant's disturbance gain is zero or not finite.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> from smpc_rs import analysis
+    >>> print(analysis.physical_disturbance(sr.models.ShipCourse(ts=0.1), [1e-6]).round(4))
+    [-0.182]
+    """
     gain = float(plant.disturbance_gain)
     if gain == 0.0 or not math.isfinite(gain):
         raise ValueError(f"plant.disturbance_gain must be finite and non-zero, got {gain}")
@@ -333,10 +708,22 @@ def physical_disturbance(plant: Any, w: FloatArray) -> np.ndarray:
 class InternalDynamicsResult:
     """Outcome of :func:`internal_dynamics_bounded`.
 
-    ``drives[name] = (max |eta| over the first half, max |eta| over the second half)``
-    (``inf`` if ``|eta|`` passed ``blowup``). ``bounded`` is the verdict: for every drive
-    ``eta`` stayed finite and below ``blowup`` and the second-half max is at most
-    ``growth_tol`` times the first-half max (plus ``1e-12``).
+    Attributes
+    ----------
+    bounded : bool
+        The verdict: for every drive ``eta`` stayed finite and below ``blowup``, and its
+        second-half max is at most ``growth_tol`` times its first-half max (plus ``1e-12``).
+    max_abs_eta : float
+        Largest ``|eta|`` over all drives (``inf`` if one blew up).
+    first_half_max, second_half_max : float
+        Largest ``|eta|`` over the first and the second half of the runs, over all drives.
+    xi_bound : float
+        The bound the drives kept ``|xi - reference|`` within.
+    steps : int
+        Length of each drive.
+    drives : dict of str to (float, float)
+        ``drives[name] = (max |eta| over the first half, max |eta| over the second half)``
+        (``inf`` if ``|eta|`` passed ``blowup``).
     """
 
     bounded: bool
@@ -376,14 +763,57 @@ def internal_dynamics_bounded(
     growth_tol: float = 1.25,
     blowup: float = 1e12,
 ) -> InternalDynamicsResult:
-    """Drive ``eta(k+1) = p(xi(k), eta(k))`` (``plant.internal``) with bounded ``xi`` and
-    report whether ``eta`` stays bounded: the property Theorem 2 needs from Section 3.4.
+    """Whether the internal dynamics stay bounded under bounded ``xi``: Theorem 2's assumption.
 
-    ``xi(k) = reference + xi_tilde(k)`` with ``|xi_tilde_i(k)| <= xi_bound`` built from
-    ``y_tilde`` sequences (constant ``+-xi_bound``, alternating, ``random_drives`` random
-    sign sequences from ``seed``), ``eta(0) = eta0`` (default zeros). An ISS internal
-    dynamics gives bounded ``eta`` for all of them; one with an unstable zero dynamics
-    (``NonMinimumPhase``) grows without bound. This is a numerical test, not a proof.
+    Drives ``eta(k+1) = p(xi(k), eta(k))`` (``plant.internal``) with
+    ``xi(k) = reference + xi_tilde(k)``, ``|xi_tilde_i(k)| <= xi_bound``, built from tracking
+    errors ``y_tilde`` (constant ``+-xi_bound``, alternating, and ``random_drives`` random sign
+    sequences from ``seed``) so that ``xi`` keeps the chain structure of (1). An ISS internal
+    dynamics gives bounded ``eta`` for all of them; one with unstable zero dynamics
+    (``NonMinimumPhase``) grows without bound while the law keeps ``s = 0``. A numerical
+    test, not a proof (Section 3.4).
+
+    Parameters
+    ----------
+    plant : smpc_rs.models.Plant
+        The plant (its ``r``, ``eta_dim`` and ``internal``).
+    xi_bound : float
+        Bound on the drives' deviation from ``reference``, ``>= 0``.
+    steps : int, default 2000
+        Length of each drive, ``>= 2``.
+    seed : int, default 0
+        Seed of the random drives, ``>= 0``.
+    reference : float, default 0.0
+        The constant reference the drives deviate from.
+    eta0 : sequence of float, optional
+        ``eta(0)``, ``plant.eta_dim`` finite values (default zeros).
+    random_drives : int, default 4
+        Number of random sign drives, ``>= 0``.
+    growth_tol : float, default 1.25
+        Allowed growth of the second half's max over the first half's, ``>= 1``.
+    blowup : float, default 1e12
+        ``|eta|`` beyond which a drive counts as unbounded, ``> 0``.
+
+    Returns
+    -------
+    InternalDynamicsResult
+        The verdict ``bounded`` and the maxima per drive.
+
+    Raises
+    ------
+    ParameterError
+        If an argument is out of its range.
+    ValueError
+        If ``growth_tol < 1``, ``blowup <= 0`` or ``eta0`` has the wrong length.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> from smpc_rs import analysis
+    >>> analysis.internal_dynamics_bounded(sr.models.NonMinimumPhase(c=0.5), xi_bound=0.1).bounded
+    True
+    >>> analysis.internal_dynamics_bounded(sr.models.NonMinimumPhase(c=1.1), xi_bound=0.1).bounded
+    False
     """
     b = _nonneg("xi_bound", xi_bound)
     steps = _count("steps", steps, 2)

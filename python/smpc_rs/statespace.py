@@ -117,34 +117,83 @@ class NormalForm:
 
 
 class StateSpace(Plant):
-    """A plant given by its state-space equations, with the normal form derived.
+    """A plant given by its state-space equations, with the paper's normal form derived.
 
-    ``states`` names the state (``("psi", "r")``); ``output`` is ``y`` as an expression of
-    them; ``rhs`` gives ``dx/dt`` (a continuous model) or ``update`` gives ``x(k+1)`` (a
-    discrete one), one expression per state, reading the states, the input ``u``, the
-    disturbance ``d`` (the ``disturbance=`` signal ``d(k)``, held over a sample; a plant
-    whose equations never read ``d`` refuses a non-zero disturbance), the parameters and
-    the ``let`` names. ``ts`` is the sampling period (the law's sample; for a discrete
-    model the period its update is). ``params`` are named parameters, uncertain in studies
-    like a built-in plant's (``with_params``, ``uncertainty=``). ``let`` is an ordered
-    mapping of intermediate names, each an expression of the states, ``u``, ``d``, the
-    parameters and the entries before it.
+    Write the model as you know it; the relative degree ``r`` and the normal form
+    (``xi(x)``, ``f(x)``, ``g(x)``) are derived with SymPy (``normal_form()`` shows them): for a
+    continuous model by the forward differences that turn the paper's (25) into (26), for a
+    discrete one exactly (docs/theory.md, Section 12). The true plant runs in its own
+    coordinates: ``x0`` of ``simulate`` and the studies is the state ``x``, results hold it
+    (``res.state``), and the step API takes it (``ctrl.bind(plant).step(x)``).
 
     The expressions are the language of ``Expression``: ``+ - * / ^``, numbers, ``pi``,
     ``e`` and ``sin cos tan asin acos atan atan2 sinh cosh tanh exp log sqrt abs min max
-    sign pow``. The relative degree ``r`` and the normal form (``xi(x)``, ``f(x)``,
-    ``g(x)``) are derived with SymPy (``normal_form()`` shows them): for a continuous model
-    by the forward differences that turn the paper's (25) into (26), for a discrete one
-    exactly. The true plant runs in its own coordinates: ``x0`` of ``simulate`` and the
-    studies is the state ``x``, results hold it (``res.state``), and a continuous plant is
-    integrated over each sample by ``method="rk4"`` (``substeps`` Runge-Kutta steps, default
-    4) or ``"euler"`` (``substeps`` forward-Euler steps, default 1: the discretisation of
-    (26), so the ship's ODE runs the same loop as ``ShipCourse``).
+    sign pow``, over the states, the input ``u``, the disturbance ``d`` (the ``disturbance=``
+    signal ``d(k)``, held over a sample), the parameters and the ``let`` names.
 
-    Example, the paper's ship (25), ``T psi'' + psi' + alpha psi'^3 = K (delta - d)``::
+    Parameters
+    ----------
+    states : sequence of str
+        The state's names, at least one (``("psi", "r")``).
+    output : str
+        ``y`` as an expression of the states.
+    rhs : sequence of str, optional
+        ``dx/dt``, one expression per state: a continuous model. Give ``rhs`` or ``update``.
+    update : sequence of str, optional
+        ``x(k+1)``, one expression per state: a discrete model.
+    ts : float
+        The sampling period ``> 0`` (the law's sample; for a discrete model the period its
+        update is); the time unit of ``settling_time`` and ``iae``.
+    params : mapping of str to float, optional
+        Named parameters, uncertain in studies like a built-in plant's (``with_params``,
+        ``uncertainty=``).
+    let : mapping of str to str, optional
+        Ordered intermediate names, each an expression of the states, ``u``, ``d``, the
+        parameters and the entries before it.
+    method : {"rk4", "euler"}, default "rk4"
+        How a continuous plant is integrated over each sample.
+    substeps : int, optional
+        Integration steps per sample: default 4 for ``"rk4"``, 1 for ``"euler"`` (one Euler
+        step is the discretisation of (26), so the ship's ODE then runs the same loop as
+        ``ShipCourse``).
 
-        StateSpace(("psi", "r"), "psi", rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
-                   ts=0.1, params={"T": 114.64, "K": 0.063, "alpha": 30.0}, method="euler")
+    Raises
+    ------
+    ParameterError
+        If an argument is out of its range or missing (neither or both of ``rhs`` and
+        ``update``, a repeated or reserved name, a wrong number of equations).
+    ExpressionError
+        If an equation does not parse or names an unknown symbol (with its position).
+    SmpcError
+        If the input never reaches the output (no relative degree, no normal form).
+
+    Notes
+    -----
+    A plant whose equations never read ``d`` refuses a non-zero disturbance.
+    ``analysis.zero_dynamics(plant, x_eq)`` gives the zero dynamics at an equilibrium;
+    ``simulate`` warns (``ZeroDynamicsWarning``) when a run starts at one whose zero dynamics
+    are unstable.
+
+    Examples
+    --------
+    The paper's ship (25), ``T psi'' + psi' + alpha psi'^3 = K (delta - d)``, as written:
+
+    >>> import smpc_rs as sr
+    >>> ship = sr.models.StateSpace(
+    ...     ("psi", "r"),
+    ...     "psi",
+    ...     rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
+    ...     ts=0.1,
+    ...     params={"T": 114.64, "K": 0.063, "alpha": 30.0},
+    ...     method="euler",
+    ... )
+    >>> ship.r, str(ship.normal_form().g)
+    (2, 'K*ts^2/T')
+    >>> ship.xi_from_state([0.1, 0.002])  # [psi, psi + ts r]
+    [0.1, 0.10020000000000001]
+    >>> res = sr.simulate(ship, sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5), 300, reference=0.1, x0=[0.0, 0.0])
+    >>> res.state.shape, res.state_names
+    ((300, 2), ('psi', 'r'))
     """
 
     _kind = "StateSpace"

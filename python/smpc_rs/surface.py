@@ -12,10 +12,43 @@ __all__ = ["surface_from_poles"]
 
 
 def surface_from_poles(poles: Sequence[Union[complex, float]]) -> list[float]:
-    """The ``Lambda = [lambda_1 .. lambda_{r-1}]`` whose ``H(z) = z^{r-1} + lambda_{r-1} z^{r-2}
-    + ... + lambda_1`` (eq. (3)) has the given roots: on ``s = 0`` the tracking error then
-    decays like these poles. Give ``r - 1`` poles, real or in complex-conjugate pairs, all
-    strictly inside the unit circle; ``[]`` gives the ``r = 1`` surface ``s = y - y_d``."""
+    """The sliding surface (6) whose error dynamics have the given poles.
+
+    Returns the ``Lambda = [lambda_1 .. lambda_{r-1}]`` whose
+    ``H(z) = z^{r-1} + lambda_{r-1} z^{r-2} + ... + lambda_1`` (eq. (3)) has the given
+    roots: on ``s = 0`` the tracking error then decays like these poles. A real pole ``p``
+    at the sampling period ``ts`` is the time constant ``-ts / ln p``, so
+    ``surface_from_poles([exp(-ts / tau)])`` gives an error time constant ``tau``.
+
+    Parameters
+    ----------
+    poles : sequence of float or complex
+        ``r - 1`` poles, real or in complex-conjugate pairs, each strictly inside the unit
+        circle. ``[]`` gives the ``r = 1`` surface ``s = y - y_d``.
+
+    Returns
+    -------
+    list of float
+        ``Lambda``, the ``lam`` argument of ``SMPC`` (``lambda_1`` first).
+
+    Raises
+    ------
+    TypeError
+        If a pole is not a real or complex number.
+    ValueError
+        If a pole is not finite, not inside the unit circle, or complex without its conjugate.
+
+    Examples
+    --------
+    >>> import math
+    >>> import smpc_rs as sr
+    >>> sr.surface_from_poles([0.5, 0.4])  # H(z) = (z - 0.5)(z - 0.4) = z^2 - 0.9 z + 0.2
+    [0.2, -0.9]
+    >>> lam = sr.surface_from_poles([math.exp(-0.1 / 20.0)])  # a 20 s time constant at ts = 0.1 s
+    >>> ctrl = sr.SMPC(lam=lam, gamma=0.0, sigma=0.5)
+    >>> round(ctrl.lam[0], 6)
+    -0.995012
+    """
     values = []
     for i, p in enumerate(poles):
         if isinstance(p, bool) or not isinstance(p, numbers.Number):

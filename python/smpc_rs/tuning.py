@@ -270,7 +270,7 @@ def provably_unstable(controller: Controller, exact_model: bool) -> Optional[str
     >>> import smpc_rs as sr
     >>> from smpc_rs.tuning import provably_unstable
     >>> provably_unstable(sr.SMPC(lam=[-0.5], gamma=0.9, sigma=0.5), exact_model=True)
-    'spectral radius 1.2 > 1 of z^2 + gamma z - gamma sigma (gamma = 0.9, sigma = 0.5)'
+    'spectral radius 1.258 > 1 of z^2 + gamma z - gamma sigma (gamma = 0.9, sigma = 0.5)'
     >>> provably_unstable(sr.SMPC(lam=[-0.5], gamma=0.9, sigma=0.5), exact_model=False) is None
     True
     """
@@ -306,8 +306,28 @@ class Validation:
 
 @dataclass(frozen=True, repr=False)
 class TuneResult:
-    """What ``tune`` found: Optuna's ``study``, each completed trial's ``results``
-    (``MonteCarloResult``, by trial number), and what the trials were run with."""
+    """What ``tune`` found.
+
+    ``print(result)`` shows the trials, the objective and the best point.
+
+    Attributes
+    ----------
+    study : optuna.Study
+        Optuna's study of the trials.
+    results : dict of int to MonteCarloResult
+        Each completed trial's study, by trial number.
+    objectives : list of str
+        The objectives' names (``"p95:settling_time"``; a callable's name).
+    constraint_names : list of str
+        The constraints' names.
+    base : SMPC or a baseline
+        The starting controller.
+    tuned : tuple of str
+        The controller parameters the space tunes (``lam`` for ``"poles"``).
+    best, controller, pareto, trials, best_trial
+        The best point, its controller, the Pareto front, one row per trial, and Optuna's
+        trial of the best point (properties below).
+    """
 
     study: Any
     results: dict[int, MonteCarloResult]
@@ -537,6 +557,23 @@ def tune(
     TuneResult
         ``.best``, ``.controller``, ``.trials.to_pandas()``, ``.pareto``, ``.plot()``,
         ``.validate(runs, seed)``.
+
+    Raises
+    ------
+    ImportError
+        Without Optuna (the ``[tune]`` extra), saying so.
+    ParameterError
+        If an argument is out of its range: an unknown parameter or statistic in ``space``,
+        ``objective`` or ``constraints``, a range outside what the controller allows, an
+        argument ``tune`` sets itself (``seed``, ``runs``, ...) in ``monte_carlo_args``;
+        every ``monte_carlo`` argument is checked before the first trial runs.
+    ArgumentTypeError
+        If an argument has the wrong type.
+
+    See Also
+    --------
+    TuneResult.validate : the best point on fresh runs.
+    sweep : every point of a grid, when the grid is small.
 
     Examples
     --------

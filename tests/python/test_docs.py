@@ -2,12 +2,16 @@
 shows, the API reference documents every public name of the package, the pages the site
 includes (RESULTS.md, CHANGELOG.md, the README's quick start) are included rather than
 copied. (The site itself is built by ``mkdocs build --strict`` in the lint command, which
-runs the gallery's scripts; the pages' examples run in test_guides.py.)"""
+runs the gallery's scripts; the pages' examples run in test_guides.py.) The docstrings'
+examples run as doctests."""
 
 import ast
+import doctest
 import importlib
 import re
 from pathlib import Path
+
+import pytest
 
 import smpc_rs as sr
 
@@ -77,3 +81,15 @@ def test_the_docs_extra_is_in_the_test_extra():
     docs = {req.strip().strip('"') for req in extras["docs"].split(",")}
     test = {req.strip().strip('"') for req in extras["test"].split(",")}
     assert docs <= test and any(req.startswith("mkdocs>=") for req in docs)
+
+
+#: The modules whose docstrings carry examples (numpydoc ``Examples`` sections), run as doctests.
+DOCTESTED = ("analysis", "surface", "_simulate", "statespace", "tuning")
+
+
+@pytest.mark.parametrize("name", DOCTESTED)
+def test_docstring_examples_run_as_written(name, monkeypatch):
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    module = importlib.import_module(f"smpc_rs.{name}")
+    result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE, raise_on_error=False)
+    assert result.attempted > 0 and result.failed == 0, result
