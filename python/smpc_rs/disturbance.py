@@ -74,7 +74,22 @@ class _Process(Disturbance):
 
 
 class Constant(_Process):
-    """``d(k) = value``."""
+    """A constant disturbance, ``d(k) = value``.
+
+    Parameters
+    ----------
+    value : float
+        The value, in the plant's disturbance units.
+    channel : {"matched"} or tuple of (str, int), default "matched"
+        Where the process enters: the plant's disturbance input (``"matched"``), ``("x", i)``
+        (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> sr.disturbance.Constant(0.05) + sr.disturbance.Gaussian(std=0.01)
+    Constant(value=0.05) + Gaussian(mean=0.0, std=0.01)
+    """
 
     def __init__(self, value: float, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
@@ -82,7 +97,18 @@ class Constant(_Process):
 
 
 class Gaussian(_Process):
-    """White Gaussian noise, fresh every step: ``d(k) = mean + std * n(k)``, ``n ~ N(0, 1)``."""
+    """White Gaussian noise, fresh every step: ``d(k) = mean + std * n(k)``, ``n ~ N(0, 1)``.
+
+    Parameters
+    ----------
+    mean : float, default 0.0
+        The mean.
+    std : float, default 1.0
+        The standard deviation, ``>= 0``.
+    channel : {"matched"} or tuple of (str, int), default "matched"
+        Where the process enters: the plant's disturbance input (``"matched"``), ``("x", i)``
+        (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
+    """
 
     def __init__(self, mean: float = 0.0, std: float = 1.0, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
@@ -91,7 +117,16 @@ class Gaussian(_Process):
 
 
 class Uniform(_Process):
-    """White uniform noise on ``[low, high)``, fresh every step."""
+    """White uniform noise on ``[low, high)``, fresh every step.
+
+    Parameters
+    ----------
+    low, high : float
+        The interval, ``low <= high``.
+    channel : {"matched"} or tuple of (str, int), default "matched"
+        Where the process enters: the plant's disturbance input (``"matched"``), ``("x", i)``
+        (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
+    """
 
     def __init__(self, low: float, high: float, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
@@ -100,8 +135,20 @@ class Uniform(_Process):
 
 
 class Sine(_Process):
-    """``d(k) = amplitude * sin(2 pi k / period + phase)``, ``period`` in steps.
-    ``phase=None`` draws a phase uniformly in ``[0, 2 pi)`` for each run."""
+    """A sinusoid, ``d(k) = amplitude * sin(2 pi k / period + phase)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        The amplitude.
+    period : float
+        The period in steps (not seconds), ``> 0``.
+    phase : float, optional
+        The phase (rad); ``None`` draws one uniformly in ``[0, 2 pi)`` for each run.
+    channel : {"matched"} or tuple of (str, int), default "matched"
+        Where the process enters: the plant's disturbance input (``"matched"``), ``("x", i)``
+        (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
+    """
 
     def __init__(
         self, amplitude: float, period: float, phase: Optional[float] = None, channel: ChannelLike = "matched"
@@ -113,7 +160,18 @@ class Sine(_Process):
 
 
 class RandomWalk(_Process):
-    """``d(0) = 0``, ``d(k+1) = clip(d(k) + step_std * n(k), -bound, bound)``."""
+    """A bounded random walk: ``d(0) = 0``, ``d(k+1) = clip(d(k) + step_std * n(k), -bound, bound)``.
+
+    Parameters
+    ----------
+    step_std : float
+        The standard deviation of a step, ``>= 0``.
+    bound : float, default inf
+        The walk's bound, ``> 0``.
+    channel : {"matched"} or tuple of (str, int), default "matched"
+        Where the process enters: the plant's disturbance input (``"matched"``), ``("x", i)``
+        (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
+    """
 
     def __init__(self, step_std: float, bound: float = math.inf, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
@@ -122,7 +180,16 @@ class RandomWalk(_Process):
 
 
 class Sequence(_Process):
-    """The same samples ``d(0), d(1), ...`` for every run (at least ``steps`` of them)."""
+    """The same samples ``d(0), d(1), ...`` for every run (at least ``steps`` of them).
+
+    Parameters
+    ----------
+    values : array_like
+        The samples, 1-D.
+    channel : {"matched"} or tuple of (str, int), default "matched"
+        Where the process enters: the plant's disturbance input (``"matched"``), ``("x", i)``
+        (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
+    """
 
     def __init__(self, values: Any, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
@@ -133,7 +200,13 @@ class Sequence(_Process):
 
 
 class Sum(Disturbance):
-    """The sum of several disturbances (also written ``a + b``)."""
+    """The sum of several disturbances (also written ``a + b``).
+
+    Parameters
+    ----------
+    parts : iterable of Disturbance
+        The terms (a ``Sum`` among them is flattened).
+    """
 
     def __init__(self, parts: Iterable[Disturbance]) -> None:
         if not _args.is_collection(parts):

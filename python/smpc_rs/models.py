@@ -27,13 +27,41 @@ __all__ = [
 
 
 class ShipCourse(Plant):
-    """The paper's Example 1, eq. (26): Nomoto-Norrbin ship course dynamics
-    ``T psi'' + psi' + alpha psi'^3 + d = K delta`` discretized by forward
-    differences (``x1 = psi(k)``, ``x2 = psi(k+1)``, ``r = 2``, no ``eta``).
+    """The paper's Example 1, eq. (26): the Nomoto-Norrbin ship's course dynamics.
 
-    ``g = ts^2 K / T``; the disturbance enters as in the paper's ``f``, with gain
-    ``-ts^2 K / T`` (so ``d`` is in rudder-angle units). Defaults: the paper's
-    vessel (160.9 m at 4 m/s); the paper gives no sampling period, 0.1 s is ours.
+    ``T psi'' + psi' + alpha psi'^3 + d = K delta`` discretized by forward differences
+    (``x1 = psi(k)``, ``x2 = psi(k+1)``, ``r = 2``, no ``eta``):
+    ``f = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3``, ``g = ts^2 K / T``. The
+    disturbance enters as in the paper's ``f``, with gain ``-ts^2 K / T``, so ``d`` is in
+    rudder-angle units (a ``d`` of 2 degrees is a yaw moment the rudder holds at 2 degrees).
+
+    Parameters
+    ----------
+    ts : float, default 0.1
+        Sampling period (s); the paper gives none, 0.1 s is ours.
+    T : float, default 114.64
+        Time constant (s), the paper's vessel (160.9 m at 4 m/s).
+    K : float, default 0.063
+        Gain (1/s).
+    alpha : float, default 30.0
+        Nonlinear (Norrbin) coefficient (s^2).
+
+    Raises
+    ------
+    ParameterError
+        If a parameter is not finite, or out of the model's range (a time constant or a
+        sampling period that is not positive, ...).
+    ArgumentTypeError
+        If a parameter is not a real number.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> ship = sr.models.ShipCourse(ts=0.1)
+    >>> ship.r, ship.eta_dim, ship.params
+    (2, 0, {'ts': 0.1, 'T': 114.64, 'K': 0.063, 'alpha': 30.0})
+    >>> ship.with_params(K=0.07).params["K"]  # the same ship with another gain (a model mismatch)
+    0.07
     """
 
     _kind = "ShipCourse"
@@ -44,17 +72,63 @@ class ShipCourse(Plant):
     def xi_from_heading(self, psi: float, yaw_rate: float) -> list[float]:
         """The normal-form state from what a compass and a rate gyro give.
 
-        ``xi = [psi(k), psi(k+1)] = [psi, psi + ts r]``: heading ``psi`` (rad) and yaw rate
-        ``r = psi'`` (rad/s), by the forward difference that turns (25) into (26).
+        Parameters
+        ----------
+        psi : float
+            Heading (rad).
+        yaw_rate : float
+            Yaw rate ``r = psi'`` (rad/s).
+
+        Returns
+        -------
+        list of float
+            ``xi = [psi(k), psi(k+1)] = [psi, psi + ts r]``, by the forward difference that turns
+            (25) into (26).
+
+        Examples
+        --------
+        >>> import smpc_rs as sr
+        >>> sr.models.ShipCourse(ts=0.1).xi_from_heading(psi=0.1, yaw_rate=0.01)
+        [0.1, 0.101]
         """
         psi, yaw_rate = _args.real("psi", psi), _args.real("yaw_rate", yaw_rate)
         return [psi, psi + self.params["ts"] * yaw_rate]
 
 
 class Manipulator(Plant):
-    """The 1-joint rigid arm of Remark 1, ``J th'' + b th' + m grav l sin(th) = tau + d``
-    with ``J = m l^2``, discretized by forward differences (``x1 = th(k)``,
-    ``x2 = th(k+1)``, ``r = 2``, no ``eta``); torque and disturbance gain ``ts^2 / J``.
+    """The one-joint rigid arm of Remark 1, ``J th'' + b th' + m grav l sin(th) = tau + d``, ``J = m l^2``.
+
+    Discretized by forward differences (``x1 = th(k)``, ``x2 = th(k+1)``, ``r = 2``, no
+    ``eta``): ``x2(k+1) = 2 x2 - x1 - (b ts/J)(x2 - x1) - (ts^2 m grav l/J) sin x1 + (ts^2/J)(u + d)``;
+    torque and disturbance gain ``ts^2 / J``.
+
+    Parameters
+    ----------
+    ts : float, default 0.01
+        Sampling period (s).
+    m : float, default 1.0
+        Mass (kg).
+    l : float, default 1.0
+        Length to the centre of mass (m).
+    b : float, default 0.5
+        Viscous friction (N m s).
+    grav : float, default 9.81
+        Gravitational acceleration (m/s^2).
+
+    Raises
+    ------
+    ParameterError
+        If a parameter is not finite, or out of the model's range (a time constant or a
+        sampling period that is not positive, ...).
+    ArgumentTypeError
+        If a parameter is not a real number.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> arm = sr.models.Manipulator()
+    >>> arm.r, arm.disturbance_gain  # ts^2 / (m l^2)
+    (2, 0.0001)
     """
 
     _kind = "Manipulator"
@@ -63,16 +137,60 @@ class Manipulator(Plant):
         super().__init__(ts=ts, m=m, l=l, b=b, grav=grav)
 
     def xi_from_angle(self, theta: float, rate: float) -> list[float]:
-        """The normal-form state from the joint angle ``theta`` (rad) and its rate (rad/s):
-        ``xi = [theta, theta + ts rate]``, the forward difference of the discretization."""
+        """The normal-form state from the joint angle and its rate.
+
+        Parameters
+        ----------
+        theta : float
+            Joint angle (rad).
+        rate : float
+            Its rate (rad/s).
+
+        Returns
+        -------
+        list of float
+            ``xi = [theta, theta + ts rate]``, the forward difference of the discretization.
+
+        Examples
+        --------
+        >>> import smpc_rs as sr
+        >>> sr.models.Manipulator(ts=0.01).xi_from_angle(0.5, 1.0)
+        [0.5, 0.51]
+        """
         theta, rate = _args.real("theta", theta), _args.real("rate", rate)
         return [theta, theta + self.params["ts"] * rate]
 
 
 class InternalBenchmark(Plant):
-    """``r = 2`` with two-dimensional internal dynamics (the paper's Section 3.4 case):
+    """A plant with ``r = 2`` and two internal states: the case of the paper's Section 3.4.
+
     ``f = a1 sin(x1) + a2 x2 + a3 tanh(eta1)``, ``g = b0 + b1/(1 + x1^2)``, ``d`` additive,
-    ``eta1(k+1) = c1 eta1 + c2 sin(x2)``, ``eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)``.
+    ``eta1(k+1) = c1 eta1 + c2 sin(x2)``, ``eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)``
+    (stable internal dynamics for ``|c1|, |c3| < 1``).
+
+    Parameters
+    ----------
+    a1, a2, a3 : float, default 0.5, 0.2, 0.3
+        The drift's coefficients.
+    b0, b1 : float, default 1.0, 0.5
+        The input gain's coefficients.
+    c1, c2, c3, c4 : float, default 0.5, 0.2, 0.4, 0.1
+        The internal dynamics' coefficients.
+
+    Raises
+    ------
+    ParameterError
+        If a parameter is not finite, or out of the model's range (a time constant or a
+        sampling period that is not positive, ...).
+    ArgumentTypeError
+        If a parameter is not a real number.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> plant = sr.models.InternalBenchmark()
+    >>> plant.r, plant.eta_dim
+    (2, 2)
     """
 
     _kind = "InternalBenchmark"
@@ -93,10 +211,37 @@ class InternalBenchmark(Plant):
 
 
 class NonMinimumPhase(Plant):
-    """A plant whose internal dynamics are unstable, the case the paper's ISS assumption
-    (Assumption 1, Theorem 2) excludes: ``r = 2``, one internal state, ``d`` additive,
-    ``f = a tanh(eta1) + 0.5 x2``, ``g = 1``, ``eta1(k+1) = c eta1 + b x1``. With
-    ``|c| > 1`` the law still drives ``s -> 0`` while ``eta`` grows like ``c^k``.
+    """A plant with unstable internal dynamics: the case the paper's ISS assumption excludes.
+
+    ``r = 2``, one internal state, ``d`` additive: ``f = a tanh(eta1) + 0.5 x2``, ``g = 1``,
+    ``eta1(k+1) = c eta1 + b x1``. With ``|c| > 1`` the law still drives ``s -> 0`` and tracks
+    exactly while ``eta`` grows like ``c^k`` (Assumption 1, Theorem 2;
+    ``analysis.internal_dynamics_bounded`` tells the cases apart).
+
+    Parameters
+    ----------
+    a : float, default 0.3
+        How the internal state enters the drift.
+    b : float, default 0.5
+        How the output drives the internal state.
+    c : float, default 1.1
+        The internal state's own pole (unstable for ``|c| > 1``).
+
+    Raises
+    ------
+    ParameterError
+        If a parameter is not finite, or out of the model's range (a time constant or a
+        sampling period that is not positive, ...).
+    ArgumentTypeError
+        If a parameter is not a real number.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> plant = sr.models.NonMinimumPhase()
+    >>> res = sr.simulate(plant, sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.0), 100, reference=0.1, eta0=[0.01])
+    >>> bool(abs(res.y[-1] - 0.1) < 1e-12), bool(abs(res.eta[-1, 0]) > 1e3)  # exact tracking, eta unbounded
+    (True, True)
     """
 
     _kind = "NonMinimumPhase"
@@ -106,29 +251,66 @@ class NonMinimumPhase(Plant):
 
 
 class Expression(Plant):
-    """A user-defined plant in normal form (1), from expression strings.
+    """A user-defined plant in normal form (1), from expression strings, run in Rust.
 
-    ``f`` and ``g`` (the ``x_r`` equation), ``p`` (one string per internal state) and
-    ``dgain`` (the disturbance gain, parameters only) are written over ``x1..xr``,
-    ``eta1..eta_m`` and the names in ``params``, with ``+ - * / ^``, unary minus,
-    parentheses, numbers (``1e-3``), ``pi``, ``e`` and the functions ``sin cos tan asin
-    acos atan atan2 sinh cosh tanh exp log sqrt abs min max sign pow``. They are parsed
-    and checked once, here (a ``ValueError`` names the expression, the position and the
-    problem), and evaluated in Rust over batches of runs. A number too large for a double
-    (``1e999``) is an error, and so is a ``dgain`` that is not finite at ``params``
-    (``"1/a"`` with ``a = 0``): it enters every step. Parameters work with ``with_params``
-    and ``uncertainty`` like a built-in plant's; a run whose drawn parameters give a
-    non-finite ``dgain`` stops at ``k = 0`` ("invalid plant parameters drawn").
+    The equations are written over ``x1..xr``, ``eta1..eta_m`` and the names in ``params``,
+    with ``+ - * / ^``, unary minus, parentheses, numbers (``1e-3``), ``pi``, ``e`` and the
+    functions ``sin cos tan asin acos atan atan2 sinh cosh tanh exp log sqrt abs min max sign
+    pow``. They are parsed and checked once, here, and evaluated in Rust over batches of runs
+    (parameter-only sub-expressions once per batch). Parameters work with ``with_params`` and
+    ``uncertainty`` like a built-in plant's; a run whose drawn parameters give a non-finite
+    ``dgain`` stops at ``k = 0`` ("invalid plant parameters drawn").
 
-    ``let`` is an ordered mapping of intermediate names, each an expression of the states,
-    the parameters and the names before it, usable in ``f``, ``g`` and ``p``
-    (``let={"dx": "x2 - x1"}``; each use evaluates its expression).
+    Parameters
+    ----------
+    r : int
+        Relative degree (the length of ``x``).
+    eta_dim : int
+        Dimension of the internal state ``eta``.
+    f, g : str
+        The ``x_r`` equation: ``x_r(k+1) = f + g (u + d)`` (for the disturbance, with
+        ``dgain``).
+    p : sequence of str, default ()
+        ``eta(k+1)``, one expression per internal state.
+    dgain : str, default "1"
+        The disturbance's gain into ``x_r(k+1)``, of the parameters only; it must be finite at
+        ``params``.
+    params : mapping of str to float, default {}
+        Named parameters.
+    let : mapping of str to str, optional
+        Ordered intermediate names, each an expression of the states, the parameters and the
+        names before it, usable in ``f``, ``g`` and ``p`` (``let={"dx": "x2 - x1"}``; each use
+        evaluates its expression).
 
-    Example, the ship of eq. (26)::
+    Raises
+    ------
+    ExpressionError
+        If an equation does not parse, names an unknown symbol, or holds a number too large
+        for a double (``1e999``): the message names the expression, the position and the
+        problem.
+    ParameterError
+        If ``dgain`` is not finite at ``params`` (``"1/a"`` with ``a = 0``), a count is wrong,
+        or a parameter is not finite.
 
-        Expression(2, 0, f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
-                   g="ts^2*K/T", dgain="-ts^2*K/T",
-                   params={"ts": 0.1, "T": 114.64, "K": 0.063, "alpha": 30.0})
+    Examples
+    --------
+    The ship of eq. (26), written out; it runs the same loop as ``ShipCourse``, bit for bit:
+
+    >>> import numpy as np
+    >>> import smpc_rs as sr
+    >>> ship = sr.models.Expression(
+    ...     2,
+    ...     0,
+    ...     f="(ts/T - 1)*x1 + (2 - ts/T)*x2 - alpha/(T*ts)*(x2 - x1)^3",
+    ...     g="ts^2*K/T",
+    ...     dgain="-ts^2*K/T",
+    ...     params={"ts": 0.1, "T": 114.64, "K": 0.063, "alpha": 30.0},
+    ... )
+    >>> ctrl = sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5)
+    >>> a = sr.simulate(ship, ctrl, 300, reference=0.1)
+    >>> b = sr.simulate(sr.models.ShipCourse(ts=0.1), ctrl, 300, reference=0.1)
+    >>> bool(np.array_equal(a.y, b.y))
+    True
     """
 
     _kind = "Expression"
@@ -215,15 +397,36 @@ def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str,
 class PythonPlant(Plant):
     """A plant in normal form (1) whose equations are Python callables, for prototyping.
 
-    ``f(x, eta, params) -> float`` and ``g(x, eta, params) -> float`` give the ``x_r``
-    equation, ``p(x, eta, params) -> sequence of eta_dim floats`` the internal dynamics
-    (omit for ``eta_dim = 0``), ``dgain`` the disturbance gain (a finite float, or a
-    callable of ``params``). ``x`` and ``eta`` are lists of floats, ``params`` a dict
-    name -> float.
-
     It runs in ``simulate``, ``monte_carlo`` and ``sweep``, but every evaluation calls
     Python with the GIL held: it runs on one thread and is orders of magnitude slower
     than a built-in or ``Expression`` plant (use ``Expression`` once the model settles).
+
+    Parameters
+    ----------
+    r : int
+        Relative degree.
+    eta_dim : int
+        Dimension of the internal state.
+    f, g : callable
+        ``f(x, eta, params) -> float`` and ``g(x, eta, params) -> float``: the ``x_r``
+        equation. ``x`` and ``eta`` are lists of floats, ``params`` a dict name -> float.
+    p : callable, optional
+        ``p(x, eta, params) -> sequence of eta_dim floats``, the internal dynamics (omit for
+        ``eta_dim = 0``).
+    dgain : float or callable, default 1.0
+        The disturbance gain: a finite float, or a callable of ``params``.
+    params : mapping of str to float, optional
+        Named parameters (uncertain in studies like a built-in plant's).
+
+    Raises
+    ------
+    ParameterError
+        If a count is wrong, a parameter not finite, or ``dgain`` not finite at ``params``.
+    ArgumentTypeError
+        If ``f``, ``g`` or ``p`` is not callable.
+
+    Notes
+    -----
     The callables are called for live runs only, at states that passed the divergence
     checks: once a run stops (a state or input beyond ``divergence_threshold``, a
     non-finite value), they are not called for it again, so a run that stops at step 7
@@ -233,10 +436,24 @@ class PythonPlant(Plant):
     and one for the controller's model). An exception raised by a callable for a live run
     stops the whole call and propagates to the caller with its traceback (that call only:
     not to other calls on this plant or its copies); a callable returning NaN flags the
-    run as diverged; a ``dgain`` that is not finite is an error at the nominal parameters
-    and stops a run at ``k = 0`` at drawn ones. A callable may itself run ``simulate`` or
-    ``monte_carlo`` on a ``PythonPlant``; nested more than 32 deep, that raises
-    ``RecursionError``.
+    run as diverged; a ``dgain`` that is not finite stops a run at ``k = 0`` at drawn
+    parameters. A callable may itself run ``simulate`` or ``monte_carlo`` on a
+    ``PythonPlant``; nested more than 32 deep, that raises ``RecursionError``.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> proto = sr.models.PythonPlant(
+    ...     r=2,
+    ...     eta_dim=0,
+    ...     f=lambda x, eta, p: 0.5 * x[1] - p["a"] * x[0] ** 3,
+    ...     g=lambda x, eta, p: 1.0,
+    ...     params={"a": 0.1},
+    ... )
+    >>> proto.drift_gain([0.5, 0.2])
+    (0.08750000000000001, 1.0)
+    >>> sr.simulate(proto, sr.SMPC(lam=[-0.5]), steps=200, reference=0.1).diverged
+    False
     """
 
     _kind = "PythonPlant"

@@ -30,8 +30,23 @@ class Uncertainty:
 
 
 class Uniform(Uncertainty):
-    """``p * (1 + rel * U(-1, 1))``, ``rel`` in ``[0, 1)`` (10 % is 0.1): a draw keeps ``p``'s sign.
-    A study refuses ``rel >= 1``, which draws ``p`` as zero or of the other sign."""
+    """A parameter drawn uniformly within ``±rel`` of its nominal value: ``p * (1 + rel * U(-1, 1))``.
+
+    A bare float in ``uncertainty={"K": 0.2}`` is ``Uniform(0.2)``. A draw keeps ``p``'s sign.
+
+    Parameters
+    ----------
+    rel : float
+        The relative half-width, in ``[0, 1)`` (10 % is 0.1); a study refuses ``rel >= 1``,
+        which draws ``p`` as zero or of the other sign.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> mc = sr.monte_carlo(sr.models.ShipCourse(), sr.SMPC(lam=[-0.5]), 10, 1000, uncertainty={"K": 0.2})
+    >>> bool(abs(mc.params["K"] / 0.063 - 1).max() <= 0.2)
+    True
+    """
 
     def __init__(self, rel: float) -> None:
         self.rel = _args.real("Uniform.rel", rel)
@@ -44,10 +59,18 @@ class Uniform(Uncertainty):
 
 
 class Normal(Uncertainty):
-    """``p * (1 + rel_std * N(0, 1))``, ``rel_std`` in ``[0, 1)`` (a study refuses 1 or more,
-    which changes ``p``'s sign in 16 % of runs or more). A draw outside the parameter's range
-    stops that run; a draw of the other sign (probability ``Phi(-1 / rel_std)``: 3e-7 at 0.2)
-    of a parameter without a range runs as drawn."""
+    """A parameter drawn normally around its nominal value: ``p * (1 + rel_std * N(0, 1))``.
+
+    A draw outside the parameter's range stops that run; a draw of the other sign
+    (probability ``Phi(-1 / rel_std)``: 3e-7 at 0.2) of a parameter without a range runs as
+    drawn.
+
+    Parameters
+    ----------
+    rel_std : float
+        The relative standard deviation, in ``[0, 1)`` (a study refuses 1 or more, which
+        changes ``p``'s sign in 16 % of runs or more).
+    """
 
     def __init__(self, rel_std: float) -> None:
         self.rel_std = _args.real("Normal.rel_std", rel_std)
@@ -60,7 +83,13 @@ class Normal(Uncertainty):
 
 
 class Choice(Uncertainty):
-    """One of the given absolute values, each equally likely."""
+    """A parameter drawn from given absolute values, each equally likely.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The values.
+    """
 
     def __init__(self, values: Sequence[float]) -> None:
         if not _args.is_collection(values):

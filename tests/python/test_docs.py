@@ -84,7 +84,7 @@ def test_the_docs_extra_is_in_the_test_extra():
 
 
 #: The modules whose docstrings carry examples (numpydoc ``Examples`` sections), run as doctests.
-DOCTESTED = ("analysis", "surface", "_simulate", "statespace", "tuning")
+DOCTESTED = ("analysis", "surface", "_simulate", "statespace", "tuning", "models", "disturbance", "uncertainty")
 
 
 @pytest.mark.parametrize("name", DOCTESTED)
