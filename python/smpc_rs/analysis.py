@@ -112,22 +112,22 @@ def characteristic_polynomial(gamma: float, sigma: float) -> np.ndarray:
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
 
     Returns
     -------
     numpy.ndarray
         ``[1, gamma, -gamma sigma]``, highest power first (as ``numpy.roots`` takes them).
 
-        Raises
-        ------
-        ParameterError
-            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
-        ArgumentTypeError
-            If either is not a real number.
+    Raises
+    ------
+    ParameterError
+        If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+    ArgumentTypeError
+        If either is not a real number.
 
     Examples
     --------
@@ -149,10 +149,10 @@ def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
 
     Returns
     -------
@@ -161,12 +161,12 @@ def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
         ``>= 0`` (real roots), else a ``complex128`` conjugate pair. The dominant root
         (largest modulus) first; for a complex pair the one with positive imaginary part first.
 
-        Raises
-        ------
-        ParameterError
-            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
-        ArgumentTypeError
-            If either is not a real number.
+    Raises
+    ------
+    ParameterError
+        If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+    ArgumentTypeError
+        If either is not a real number.
 
     Examples
     --------
@@ -194,22 +194,22 @@ def spectral_radius(gamma: float, sigma: float) -> float:
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
 
     Returns
     -------
     float
         ``max |z|`` over the two :func:`sliding_poles`.
 
-        Raises
-        ------
-        ParameterError
-            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
-        ArgumentTypeError
-            If either is not a real number.
+    Raises
+    ------
+    ParameterError
+        If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+    ArgumentTypeError
+        If either is not a real number.
 
     Examples
     --------
@@ -230,22 +230,22 @@ def is_stable(gamma: float, sigma: float) -> bool:
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
 
     Returns
     -------
     bool
         ``True`` if the sliding dynamics with the exact model are asymptotically stable.
 
-        Raises
-        ------
-        ParameterError
-            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
-        ArgumentTypeError
-            If either is not a real number.
+    Raises
+    ------
+    ParameterError
+        If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+    ArgumentTypeError
+        If either is not a real number.
 
     See Also
     --------
@@ -344,22 +344,22 @@ def boundary_distance(gamma: float, sigma: float) -> float:
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
 
     Returns
     -------
     float
         The distance (the same on either side of the boundary).
 
-        Raises
-        ------
-        ParameterError
-            If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
-        ArgumentTypeError
-            If either is not a real number.
+    Raises
+    ------
+    ParameterError
+        If ``gamma`` is outside (-1, 1) or ``sigma`` outside [0, 1).
+    ArgumentTypeError
+        If either is not a real number.
 
     Examples
     --------
@@ -388,10 +388,10 @@ def impulse_response(gamma: float, sigma: float, n: int) -> np.ndarray:
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
     n : int
         Number of samples, ``>= 1``.
 
@@ -431,10 +431,10 @@ def impulse_l1_norm(gamma: float, sigma: float, rtol: float = 1e-12, max_terms: 
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
     rtol : float, default 1e-12
         Relative accuracy, ``> 0``.
     max_terms : int, default 2**26
@@ -502,10 +502,10 @@ def ultimate_bound(gamma: float, sigma: float, mu: float) -> float:
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
     mu : float
         Bound on ``|v(k)| = |w(k) - sigma w(k-1)|``, ``>= 0`` (``w`` the matched disturbance).
 
@@ -572,10 +572,10 @@ def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0)
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
     w : array_like
         The matched disturbance ``w(k) = plant.disturbance_gain * d(k)``, 1-D, finite.
     s0 : float, default 0.0
@@ -627,10 +627,10 @@ def worst_case_disturbance(gamma: float, sigma: float, mu: float, steps: int) ->
 
     Parameters
     ----------
-        gamma : float
-            Reaching rate of the prediction model (7), in (-1, 1).
-        sigma : float
-            Feedback-correction rate of (8), in [0, 1).
+    gamma : float
+        Reaching rate of the prediction model (7), in (-1, 1).
+    sigma : float
+        Feedback-correction rate of (8), in [0, 1).
     mu : float
         The bound of eq. (20), ``>= 0``.
     steps : int
