@@ -109,15 +109,47 @@ def _equilibrium_input(plant: StateSpace, x: np.ndarray, u_eq: Optional[float]) 
 
 
 def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = None) -> ZeroDynamics:
-    """The linearised zero dynamics of ``plant`` at the equilibrium ``x_eq`` (``u_eq``: the
-    equilibrium's input; found if not given).
+    """The linearised zero dynamics of ``plant`` at an equilibrium: what Theorem 2 assumes stable.
 
-    ``x_eq`` is a ``StateSpace`` plant's state, or a normal-form plant's ``[xi, eta]``
-    (``xi`` all equal: the output held at ``y_eq``; ``eta = p(xi, eta)``). Returns a
-    :class:`ZeroDynamics`; ``stable`` says whether all zeros are stable. A ``ParameterError``
-    if ``x_eq`` is not an equilibrium.
+    The zero dynamics are the motion the law leaves free when it holds the output. For a
+    ``StateSpace`` plant they are the invariant zeros of its linearisation ``(A, b, c)`` at
+    the equilibrium (exact Jacobians, by SymPy); for a normal-form plant the eigenvalues of
+    ``dp/deta`` at ``(xi_eq, eta_eq)``.
 
-    Example: a plant ``(s - 1) / ((s + 1)(s + 2))`` has the zero ``+1``: unstable.
+    Parameters
+    ----------
+    plant : smpc_rs.models.Plant
+        The plant.
+    x_eq : sequence of float
+        The equilibrium: a ``StateSpace`` plant's state, or a normal-form plant's
+        ``[xi, eta]`` (``xi`` all equal, the output held at ``y_eq``; ``eta = p(xi, eta)``).
+    u_eq : float, optional
+        The equilibrium's input (found if not given).
+
+    Returns
+    -------
+    ZeroDynamics
+        ``eigenvalues`` (the ``n - r`` zeros: continuous-time for a continuous ``StateSpace``
+        plant, stable if ``Re < 0``; discrete-time otherwise, stable if ``|z| < 1``), ``stable``,
+        and for a continuous plant ``discrete``, the zeros ``1 + ts z`` of the Euler model the
+        law predicts with.
+
+    Raises
+    ------
+    ParameterError
+        If ``x_eq`` is not an equilibrium (of the given or any input), or has the wrong length.
+
+    Examples
+    --------
+    A plant ``(s - 1) / ((s + 1)(s + 2))`` has the zero ``+1``: unstable.
+
+    >>> import smpc_rs as sr
+    >>> plant = sr.models.StateSpace(("x1", "x2"), "x2 - x1", rhs=("x2", "-2*x1 - 3*x2 + u"), ts=0.01)
+    >>> zd = sr.analysis.zero_dynamics(plant, [0.0, 0.0])
+    >>> zd.eigenvalues.round(9).tolist(), zd.stable
+    ([1.0], False)
+    >>> sr.analysis.zero_dynamics(sr.models.NonMinimumPhase(c=1.1), [0.0, 0.0, 0.0]).eigenvalues.tolist()
+    [1.1]
     """
     if isinstance(plant, StateSpace):
         x = np.array(plant._state("x_eq", x_eq))

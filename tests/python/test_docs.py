@@ -84,7 +84,17 @@ def test_the_docs_extra_is_in_the_test_extra():
 
 
 #: The modules whose docstrings carry examples (numpydoc ``Examples`` sections), run as doctests.
-DOCTESTED = ("analysis", "surface", "_simulate", "statespace", "tuning", "models", "disturbance", "uncertainty")
+DOCTESTED = (
+    "analysis",
+    "surface",
+    "_simulate",
+    "statespace",
+    "tuning",
+    "models",
+    "disturbance",
+    "uncertainty",
+    "zero_dynamics",
+)
 
 
 @pytest.mark.parametrize("name", DOCTESTED)
