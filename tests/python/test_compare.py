@@ -1,5 +1,5 @@
 """The SMPC-vs-SMC comparison: its numbers are the metrics of its runs, and the
-README's statements about chattering hold."""
+statements of docs/guides/theory_checks.md about chattering hold."""
 
 import numpy as np
 from oracle import numpy_metrics
