@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
-from typing import Any
+from typing import Any, Optional
 
 import griffe
 
@@ -24,6 +24,11 @@ class CoreDocstrings(griffe.Extension):
         for name, stub in pkg["_core"].members.items():
             if isinstance(stub, griffe.Class) and hasattr(runtime, name):
                 _document_class(stub, getattr(runtime, name))
+        # A Python subclass of a compiled class constructs in __new__ too (BoundaryLayerSMC).
+        for module in pkg.modules.values():
+            for member in module.members.values():
+                if isinstance(member, griffe.Class) and not member.is_alias:
+                    _init_from_new(member)
 
 
 def _docstring(obj: griffe.Object, doc: Any) -> None:
@@ -37,18 +42,28 @@ def _document_class(stub: griffe.Class, cls: type) -> None:
         if name in {"__new__", "__init__"} or member.is_alias:
             continue
         _docstring(member, getattr(getattr(cls, name, None), "__doc__", None))
-    new = stub.members.get("__new__")
-    if isinstance(new, griffe.Function) and "__init__" not in stub.members:
-        params = list(new.parameters)
-        init = griffe.Function(
-            "__init__",
-            lineno=new.lineno,
-            endlineno=new.endlineno,
-            parameters=griffe.Parameters(griffe.Parameter("self", kind=params[0].kind), *params[1:]),
-            returns="None",
-        )
-        stub.set_member("__init__", init)
-        _parameters_from_properties(stub, cls, params[1:])
+    params = _init_from_new(stub)
+    if params is not None:
+        _parameters_from_properties(stub, cls, params)
+
+
+def _init_from_new(cls: griffe.Class) -> Optional[list[griffe.Parameter]]:
+    """An ``__init__`` with the parameters of the class's own ``__new__`` (which mkdocstrings
+    does not show as the class's signature); the parameters, or ``None`` if there is no such
+    ``__new__``."""
+    new = cls.members.get("__new__")
+    if not isinstance(new, griffe.Function) or "__init__" in cls.members:
+        return None
+    params = list(new.parameters)
+    init = griffe.Function(
+        "__init__",
+        lineno=new.lineno,
+        endlineno=new.endlineno,
+        parameters=griffe.Parameters(griffe.Parameter("self", kind=params[0].kind), *params[1:]),
+        returns="None",
+    )
+    cls.set_member("__init__", init)
+    return params[1:]
 
 
 def _parameters_from_properties(stub: griffe.Class, cls: type, params: list[griffe.Parameter]) -> None:

@@ -18,7 +18,46 @@ __all__ = ["ReachingLawSMC", "BoundaryLayerSMC"]
 
 
 class BoundaryLayerSMC(ReachingLawSMC):
-    """Gao's reaching law with ``sgn(s)`` replaced by ``sat(s / phi)`` (a boundary layer of width ``phi``)."""
+    """Gao's reaching law with ``sgn(s)`` replaced by ``sat(s / phi)``: a boundary layer of width ``phi``.
+
+    ``ReachingLawSMC`` with ``phi`` required: inside the layer the switching term is linear in
+    ``s``, which removes the chattering of the pure ``sgn`` law (Remark 2's comparison).
+
+    Parameters
+    ----------
+    lam : sequence of float
+        ``Lambda`` of the sliding surface (6), as for ``SMPC``.
+    q : float
+        Exponential reaching rate ``q > 0`` (with ``1 - q ts > 0``).
+    eps : float
+        Switching gain ``eps >= 0``.
+    ts : float
+        Sampling period ``ts > 0`` of the reaching law.
+    phi : float
+        Boundary-layer width ``> 0``.
+    u_min, u_max : float, optional
+        Input bounds (``None``: open).
+    du_max, du_min : float, optional
+        Rate limits per sample (``du_min`` defaults to ``-du_max``).
+    u_prev0 : float, default 0.0
+        The input ``u(-1)`` before the first sample, for the rate limits.
+
+    Raises
+    ------
+    ParameterError
+        If an argument is out of its range.
+    ArgumentTypeError
+        If ``phi`` is ``None`` or an argument has the wrong type.
+
+    Examples
+    --------
+    >>> import smpc_rs as sr
+    >>> from smpc_rs.compare import compare_setup
+    >>> law = compare_setup().controllers["BoundaryLayerSMC"]
+    >>> res = sr.simulate(sr.models.ShipCourse(ts=0.1), law, 3000, reference=0.0, disturbance=0.05)
+    >>> res.metrics()["du_sign_changes"]  # over the second half: smooth, no chattering
+    0.0
+    """
 
     def __new__(
         cls,

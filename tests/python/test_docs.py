@@ -94,6 +94,7 @@ DOCTESTED = (
     "disturbance",
     "uncertainty",
     "zero_dynamics",
+    "baselines",
 )
 
 
