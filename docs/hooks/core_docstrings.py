@@ -30,6 +30,9 @@ class CoreDocstrings(griffe.Extension):
                 if isinstance(member, griffe.Class) and not member.is_alias:
                     _init_from_new(member)
 
+    # griffe 1 calls the hook by this name (griffe 2: on_package); every step above is idempotent.
+    on_package_loaded = on_package
+
 
 def _docstring(obj: griffe.Object, doc: Any) -> None:
     if isinstance(doc, str) and doc.strip():
