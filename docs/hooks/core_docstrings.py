@@ -1,0 +1,94 @@
+"""Griffe extension: the compiled core's classes documented as Python sees them.
+
+Griffe reads ``smpc_rs/_core.pyi`` statically (the signatures, checked by ``mypy.stubtest``),
+but the docstrings live in the Rust bindings. This extension copies each runtime
+``__doc__`` of ``smpc_rs._core`` onto the stub's objects, and gives a class whose stub has
+only ``__new__`` an ``__init__`` of the same parameters, so the reference shows
+``SMPC(lam, gamma=0.5, ...)`` rather than ``__new__(*args, **kwargs)``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from typing import Any, Optional
+
+import griffe
+
+
+class CoreDocstrings(griffe.Extension):
+    def on_package(self, *, pkg: griffe.Module, **kwargs: Any) -> None:
+        if pkg.name != "smpc_rs" or "_core" not in pkg.members:
+            return
+        runtime = importlib.import_module("smpc_rs._core")
+        for name, stub in pkg["_core"].members.items():
+            if isinstance(stub, griffe.Class) and hasattr(runtime, name):
+                _document_class(stub, getattr(runtime, name))
+        # A Python subclass of a compiled class constructs in __new__ too (BoundaryLayerSMC).
+        for module in pkg.modules.values():
+            for member in module.members.values():
+                if isinstance(member, griffe.Class) and not member.is_alias:
+                    _init_from_new(member)
+
+    # griffe 1 calls the hook by this name (griffe 2: on_package); every step above is idempotent.
+    on_package_loaded = on_package
+
+
+def _docstring(obj: griffe.Object, doc: Any) -> None:
+    if isinstance(doc, str) and doc.strip():
+        obj.docstring = griffe.Docstring(inspect.cleandoc(doc), parent=obj)
+
+
+def _document_class(stub: griffe.Class, cls: type) -> None:
+    _docstring(stub, cls.__doc__)
+    for name, member in stub.members.items():
+        if name in {"__new__", "__init__"} or member.is_alias:
+            continue
+        _docstring(member, getattr(getattr(cls, name, None), "__doc__", None))
+    params = _init_from_new(stub)
+    if params is not None:
+        _parameters_from_properties(stub, cls, params)
+
+
+def _init_from_new(cls: griffe.Class) -> Optional[list[griffe.Parameter]]:
+    """An ``__init__`` with the parameters of the class's own ``__new__`` (which mkdocstrings
+    does not show as the class's signature); the parameters, or ``None`` if there is no such
+    ``__new__``."""
+    new = cls.members.get("__new__")
+    if not isinstance(new, griffe.Function) or "__init__" in cls.members:
+        return None
+    params = list(new.parameters)
+    init = griffe.Function(
+        "__init__",
+        lineno=new.lineno,
+        endlineno=new.endlineno,
+        parameters=griffe.Parameters(griffe.Parameter("self", kind=params[0].kind), *params[1:]),
+        returns="None",
+    )
+    cls.set_member("__init__", init)
+    return params[1:]
+
+
+def _parameters_from_properties(stub: griffe.Class, cls: type, params: list[griffe.Parameter]) -> None:
+    """A constructor documented by its properties: each argument the class keeps as a property
+    of the same name (``SMPC.gamma``) gets that property's docstring as its entry of a
+    numpydoc ``Parameters`` section, unless the class docstring has one already."""
+    doc = stub.docstring.value if stub.docstring else ""
+    if "\nParameters\n---" in f"\n{doc}":
+        return
+    rows = []
+    for p in params:
+        text = getattr(getattr(cls, p.name, None), "__doc__", None)
+        if not isinstance(getattr(cls, p.name, None), property) and not _is_getset(cls, p.name):
+            return  # an argument that is not kept as a property: leave the docstring as it is
+        annotation = f" : {p.annotation}" if p.annotation is not None else ""
+        default = f", default {p.default}" if p.default is not None else ""
+        body = "\n".join(f"    {line}" for line in inspect.cleandoc(text or "").splitlines())
+        rows.append(f"{p.name}{annotation}{default}\n{body}")
+    if rows:
+        stub.docstring = griffe.Docstring(f"{doc}\n\nParameters\n----------\n" + "\n".join(rows), parent=stub)
+
+
+def _is_getset(cls: type, name: str) -> bool:
+    """A compiled class's property (pyo3 ``#[getter]``) is a getset descriptor, not a ``property``."""
+    return inspect.isgetsetdescriptor(inspect.getattr_static(cls, name, None))
