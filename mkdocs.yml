@@ -64,6 +64,7 @@ nav:
       - The step API (your own loop): guides/step_api.md
       - Monte Carlo and sweeps: guides/monte_carlo.md
       - Real actuators (rate limits, horizon law): guides/actuators.md
+      - Offset-free tracking: guides/offset_free.md
       - Distributed runs: guides/distributed.md
       - Choosing the parameters: guides/tuning.md
       - Checking the paper: guides/theory_checks.md

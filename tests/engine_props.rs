@@ -62,6 +62,7 @@ fn smpc_config() -> impl Strategy<Value = SmpcConfig> {
             param(-1.0..1.0),
             prop_oneof![3 => 1..=3i64, 1 => any::<i64>()],
             param(0.0..1.0),
+            prop_oneof![1 => Just(0.0), 1 => param(0.0..1.99)],
         ),
     )
         .prop_map(
@@ -69,7 +70,7 @@ fn smpc_config() -> impl Strategy<Value = SmpcConfig> {
                 lam,
                 (gamma, sigma, weight),
                 (u_min, u_max, du_max, du_min),
-                (u_prev0, horizon, rate_weight),
+                (u_prev0, horizon, rate_weight, integral_gain),
             )| {
                 SmpcConfig {
                     lam,
@@ -83,6 +84,7 @@ fn smpc_config() -> impl Strategy<Value = SmpcConfig> {
                     u_prev0,
                     horizon,
                     rate_weight,
+                    integral_gain,
                 }
             },
         )

@@ -213,6 +213,7 @@ fn horizon_law() -> SmpcHorizon {
         u_prev0: 0.0,
         horizon: 25,
         rate_weight: 0.0,
+        integral_gain: 0.0,
     })
     .unwrap();
     SmpcHorizon::selected_by(&smpc).expect("horizon 25 selects the horizon law")

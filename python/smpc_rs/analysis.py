@@ -20,6 +20,12 @@ stable for ``gamma`` in (-1, 1), ``sigma`` in [0, 1) exactly when
 tight bound on ``|s|`` is ``mu * ||h||_1`` (``h`` the impulse response from ``v`` to
 ``s``), which exceeds the paper's ``eps + mu`` whenever ``gamma != 0``.
 
+With ``integral_gain = kappa > 0`` (offset-free tracking, ``docs/theory.md`` Section 14)
+the disturbance estimate adds the pole ``1 - kappa``: the polynomial is
+``(z^2 + gamma z - gamma sigma)(z - 1 + kappa)``, stable when also ``0 < kappa < 2``,
+and the recursion's ``w`` becomes the estimation error ``w - d^``. The functions of
+poles, region and response take ``integral_gain=`` (default 0: the paper's law).
+
 Section 3.4 / Theorem 2: :func:`internal_dynamics_bounded` drives ``eta(k+1) = p(xi, eta)``
 with bounded ``xi`` to tell an ISS internal dynamics from an unstable one.
 """
@@ -82,6 +88,10 @@ def _sigma(value: Any) -> float:
     return _smpc_range("sigma", value)
 
 
+def _kappa(value: Any) -> float:
+    return _smpc_range("integral_gain", value)
+
+
 def _nonneg(name: str, value: Any) -> float:
     x = _args.finite(name, value)
     if x < 0.0:
@@ -104,7 +114,7 @@ def _grid(name: str, values: Any, check: Any) -> np.ndarray:
 # ---------------------------------------------------------------- poles and region
 
 
-def characteristic_polynomial(gamma: float, sigma: float) -> np.ndarray:
+def characteristic_polynomial(gamma: float, sigma: float, integral_gain: float = 0.0) -> np.ndarray:
     """Coefficients of the sliding dynamics' characteristic polynomial ``z^2 + gamma z - gamma sigma``.
 
     With the exact model, ``weight = 0`` and no bounds, ``s`` obeys
@@ -116,11 +126,15 @@ def characteristic_polynomial(gamma: float, sigma: float) -> np.ndarray:
         Reaching rate of the prediction model (7), in (-1, 1).
     sigma : float
         Feedback-correction rate of (8), in [0, 1).
+    integral_gain : float, optional
+        ``kappa`` of the offset-free law, in [0, 2) (docs/theory.md, Section 14); default 0,
+        the paper's law.
 
     Returns
     -------
     numpy.ndarray
-        ``[1, gamma, -gamma sigma]``, highest power first (as ``numpy.roots`` takes them).
+        ``[1, gamma, -gamma sigma]``, highest power first (as ``numpy.roots`` takes them);
+        four coefficients for ``kappa > 0``.
 
     Raises
     ------
@@ -134,12 +148,26 @@ def characteristic_polynomial(gamma: float, sigma: float) -> np.ndarray:
     >>> from smpc_rs import analysis
     >>> print(analysis.characteristic_polynomial(0.5, 0.5))
     [ 1.    0.5  -0.25]
+    >>> print(analysis.characteristic_polynomial(0.5, 0.5, integral_gain=1.0))
+    [ 1.    0.5  -0.25  0.  ]
     """
-    g, s = _gamma(gamma), _sigma(sigma)
-    return np.array([1.0, g, -g * s])
+    g, s, kappa = _gamma(gamma), _sigma(sigma), _kappa(integral_gain)
+    paper = np.array([1.0, g, -g * s])
+    return paper if kappa == 0.0 else np.polymul(paper, [1.0, kappa - 1.0])
 
 
-def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
+def _estimate_pole(poles: np.ndarray, integral_gain: float) -> np.ndarray:
+    """``poles`` with the offset-free law's pole ``1 - kappa`` (for ``kappa > 0``) in its
+    place by modulus, dominant first."""
+    kappa = _kappa(integral_gain)
+    if kappa == 0.0:
+        return poles
+    pole = 1.0 - kappa
+    at = int(np.searchsorted(-np.abs(poles), -abs(pole), side="right"))
+    return np.insert(poles, at, pole)
+
+
+def sliding_poles(gamma: float, sigma: float, integral_gain: float = 0.0) -> np.ndarray:
     """The two roots of ``z^2 + gamma z - gamma sigma``: the poles of the sliding dynamics.
 
     For ``gamma > 0, sigma > 0`` the roots are real with opposite signs and the negative
@@ -147,17 +175,23 @@ def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
     ``sigma <= -gamma / 4`` (monotone reaching) and a complex pair of modulus
     ``sqrt(-gamma sigma)`` otherwise; ``gamma = 0`` gives a double root at 0 (dead-beat).
 
+    With ``integral_gain = kappa > 0`` the third pole ``1 - kappa`` of the disturbance
+    estimate is inserted by modulus (three poles, dominant first).
+
     Parameters
     ----------
     gamma : float
         Reaching rate of the prediction model (7), in (-1, 1).
     sigma : float
         Feedback-correction rate of (8), in [0, 1).
+    integral_gain : float, optional
+        ``kappa`` of the offset-free law, in [0, 2) (docs/theory.md, Section 14); default 0,
+        the paper's law.
 
     Returns
     -------
     numpy.ndarray
-        Shape ``(2,)``: ``float64`` when the discriminant ``gamma (gamma + 4 sigma)`` is
+        Shape ``(2,)`` (``(3,)`` for ``kappa > 0``): ``float64`` when the discriminant ``gamma (gamma + 4 sigma)`` is
         ``>= 0`` (real roots), else a ``complex128`` conjugate pair. The dominant root
         (largest modulus) first; for a complex pair the one with positive imaginary part first.
 
@@ -180,16 +214,16 @@ def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
     c = -g * s
     disc = g * g + 4.0 * g * s
     if g == 0.0:
-        return np.zeros(2)
+        return _estimate_pole(np.zeros(2), integral_gain)
     if disc >= 0.0:
         # Cancellation-free quadratic formula: q has the larger modulus, c / q the smaller.
         q = -0.5 * (g + math.copysign(math.sqrt(disc), g))
-        return np.array([q, c / q])
+        return _estimate_pole(np.array([q, c / q]), integral_gain)
     re, im = -0.5 * g, 0.5 * math.sqrt(-disc)
-    return np.array([complex(re, im), complex(re, -im)])
+    return _estimate_pole(np.array([complex(re, im), complex(re, -im)]), integral_gain)
 
 
-def spectral_radius(gamma: float, sigma: float) -> float:
+def spectral_radius(gamma: float, sigma: float, integral_gain: float = 0.0) -> float:
     """The largest pole modulus: the asymptotic per-step growth (``> 1``) or decay factor of ``|s|``.
 
     Parameters
@@ -198,11 +232,14 @@ def spectral_radius(gamma: float, sigma: float) -> float:
         Reaching rate of the prediction model (7), in (-1, 1).
     sigma : float
         Feedback-correction rate of (8), in [0, 1).
+    integral_gain : float, optional
+        ``kappa`` of the offset-free law, in [0, 2) (docs/theory.md, Section 14); default 0,
+        the paper's law.
 
     Returns
     -------
     float
-        ``max |z|`` over the two :func:`sliding_poles`.
+        ``max |z|`` over the :func:`sliding_poles`.
 
     Raises
     ------
@@ -217,16 +254,18 @@ def spectral_radius(gamma: float, sigma: float) -> float:
     >>> round(analysis.spectral_radius(0.8, 0.5), 4)
     1.1483
     """
-    return float(np.max(np.abs(sliding_poles(gamma, sigma))))
+    return float(np.max(np.abs(sliding_poles(gamma, sigma, integral_gain))))
 
 
-def is_stable(gamma: float, sigma: float) -> bool:
-    """Whether both sliding poles lie strictly inside the unit circle (Jury test, no root finding).
+def is_stable(gamma: float, sigma: float, integral_gain: float = 0.0) -> bool:
+    """Whether every sliding pole lie strictly inside the unit circle (Jury test, no root finding).
 
     For ``z^2 + a1 z + a0`` (``a1 = gamma, a0 = -gamma sigma``) Jury's conditions are
     ``|a0| < 1``, ``1 + a1 + a0 > 0`` and ``1 - a1 + a0 > 0``. In the allowed ranges the
     first two always hold, so this is ``gamma (1 + sigma) < 1``: about 31 % of the paper's
     square ``0 < gamma, sigma < 1`` is unstable (Theorem 1 claims all of it is stable).
+    With ``integral_gain = kappa > 0`` also ``|1 - kappa| < 1``, which every ``kappa`` in
+    ``(0, 2)`` satisfies.
 
     Parameters
     ----------
@@ -234,6 +273,9 @@ def is_stable(gamma: float, sigma: float) -> bool:
         Reaching rate of the prediction model (7), in (-1, 1).
     sigma : float
         Feedback-correction rate of (8), in [0, 1).
+    integral_gain : float, optional
+        ``kappa`` of the offset-free law, in [0, 2) (docs/theory.md, Section 14); default 0,
+        the paper's law.
 
     Returns
     -------
@@ -258,9 +300,10 @@ def is_stable(gamma: float, sigma: float) -> bool:
     >>> analysis.is_stable(0.5, 0.5), analysis.is_stable(0.8, 0.5)
     (True, False)
     """
-    g, s = _gamma(gamma), _sigma(sigma)
+    g, s, kappa = _gamma(gamma), _sigma(sigma), _kappa(integral_gain)
     a1, a0 = g, -g * s
-    return bool(abs(a0) < 1.0 and 1.0 + a1 + a0 > 0.0 and 1.0 - a1 + a0 > 0.0)
+    paper = abs(a0) < 1.0 and 1.0 + a1 + a0 > 0.0 and 1.0 - a1 + a0 > 0.0
+    return bool(paper and (kappa == 0.0 or abs(1.0 - kappa) < 1.0))
 
 
 def stability_boundary(sigma: Any) -> Any:
@@ -299,7 +342,7 @@ def stability_boundary(sigma: Any) -> Any:
     return 1.0 / (1.0 + arr)
 
 
-def stability_region(gammas: FloatArray, sigmas: FloatArray) -> np.ndarray:
+def stability_region(gammas: FloatArray, sigmas: FloatArray, integral_gain: float = 0.0) -> np.ndarray:
     """:func:`is_stable` on a ``gamma x sigma`` grid.
 
     Parameters
@@ -308,12 +351,15 @@ def stability_region(gammas: FloatArray, sigmas: FloatArray) -> np.ndarray:
         1-D grid of reaching rates, each in (-1, 1).
     sigmas : array_like
         1-D grid of correction rates, each in [0, 1).
+    integral_gain : float, optional
+        ``kappa`` of the offset-free law, in [0, 2) (docs/theory.md, Section 14); default 0,
+        the paper's law.
 
     Returns
     -------
     numpy.ndarray
         Bool array of shape ``(len(gammas), len(sigmas))``; entry ``[i, j]`` is
-        ``is_stable(gammas[i], sigmas[j])``.
+        ``is_stable(gammas[i], sigmas[j], integral_gain)``.
 
     Raises
     ------
@@ -331,7 +377,8 @@ def stability_region(gammas: FloatArray, sigmas: FloatArray) -> np.ndarray:
     """
     g = _grid("gammas", gammas, _gamma)
     s = _grid("sigmas", sigmas, _sigma)
-    return np.array([[is_stable(gi, sj) for sj in s] for gi in g], dtype=bool)
+    kappa = _kappa(integral_gain)
+    return np.array([[is_stable(gi, sj, kappa) for sj in s] for gi in g], dtype=bool)
 
 
 def boundary_distance(gamma: float, sigma: float) -> float:
@@ -563,12 +610,16 @@ def paper_bound(mu: float, eps: float = 0.0) -> float:
     return _nonneg("eps", eps) + _nonneg("mu", mu)
 
 
-def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0) -> np.ndarray:
+def sliding_response(
+    gamma: float, sigma: float, w: FloatArray, s0: float = 0.0, integral_gain: float = 0.0
+) -> np.ndarray:
     """``s(0) .. s(n)`` as eqs. (16) and (18) predict it for a matched disturbance ``w(0) .. w(n-1)``.
 
     ``s(k+1) = -gamma s(k) - sigma s_bar(k) + w(k)``, ``s_bar(k+1) = w(k) - gamma s(k)``,
     ``s_bar(0) = 0``: what ``simulate`` gives with the exact model, ``weight = 0`` and no
-    bounds (tested on every plant).
+    bounds (tested on every plant). With ``integral_gain = kappa > 0``, ``w(k)`` in both is
+    the estimation error ``w(k) - d^(k)``, ``d^(k+1) = (1 - kappa) d^(k) + kappa w(k)``,
+    ``d^(0) = 0`` (eqs. (14.2)-(14.3) of docs/theory.md).
 
     Parameters
     ----------
@@ -580,6 +631,8 @@ def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0)
         The matched disturbance ``w(k) = plant.disturbance_gain * d(k)``, 1-D, finite.
     s0 : float, default 0.0
         ``s(0)``.
+    integral_gain : float, optional
+        ``kappa`` of the offset-free law, in [0, 2); default 0, the paper's law.
 
     Returns
     -------
@@ -599,7 +652,7 @@ def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0)
     >>> print(analysis.sliding_response(0.5, 0.5, [0.01, 0.01, 0.01]))
     [0.     0.01   0.     0.0075]
     """
-    g, sg = _gamma(gamma), _sigma(sigma)
+    g, sg, kappa = _gamma(gamma), _sigma(sigma), _kappa(integral_gain)
     w_arr = np.asarray(w, dtype=np.float64)
     if w_arr.ndim != 1:
         raise ValueError(f"w must be a 1-D sequence of floats, got shape {w_arr.shape}")
@@ -607,10 +660,12 @@ def sliding_response(gamma: float, sigma: float, w: FloatArray, s0: float = 0.0)
         raise ValueError("w must be finite")
     s = np.empty(w_arr.size + 1)
     s[0] = _args.finite("s0", s0)
-    s_bar = 0.0
+    s_bar = d_hat = 0.0
     for k, wk in enumerate(w_arr):
-        s[k + 1] = -g * s[k] - sg * s_bar + wk
-        s_bar = wk - g * s[k]
+        e = wk - d_hat
+        s[k + 1] = -g * s[k] - sg * s_bar + e
+        s_bar = e - g * s[k]
+        d_hat = (1.0 - kappa) * d_hat + kappa * wk
     return s
 
 

@@ -20,8 +20,8 @@ pub use registry::{
     BuiltinController, ReachingLawConfig, ReachingLawParams, SelectedLaw, SmpcConfig, SmpcParams,
 };
 pub use smpc::{
-    feedback_correction, Smpc, SmpcHorizon, SmpcHorizonMemory, SmpcMemory, SmpcRate,
-    SmpcRateMemory, GAMMA_RANGE, SIGMA_RANGE,
+    feedback_correction, DisturbanceEstimate, Smpc, SmpcHorizon, SmpcHorizonMemory, SmpcMemory,
+    SmpcRate, SmpcRateMemory, GAMMA_RANGE, INTEGRAL_GAIN_RANGE, SIGMA_RANGE,
 };
 
 use crate::lanes::Real;

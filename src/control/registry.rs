@@ -74,6 +74,9 @@ macro_rules! for_each_controller {
                 horizon: i64 = 1,
                 /// Weight `rho >= 0` of the input steps `(u(k) - u(k-1))^2` in the cost (12').
                 rate_weight: f64 = 0.0,
+                /// Gain `kappa` in [0, 2) of the disturbance estimate (offset-free tracking,
+                /// docs/theory.md, Section 14); 0: the paper's law.
+                integral_gain: f64 = 0.0,
             }
             /// Discrete SMC with Gao's reaching law `s(k+1) = (1 - q ts) s(k) - eps ts
             /// sgn(s(k))` by equivalent control on the same surface and model as SMPC;
@@ -317,7 +320,8 @@ mod tests {
         assert_eq!(
             c.describe(),
             "SMPC(lam=[-0.5], gamma=0.5, sigma=0.25, weight=0.0, u_min=None, u_max=0.6, \
-             du_max=None, du_min=None, u_prev0=0.0, horizon=1, rate_weight=0.0)"
+             du_max=None, du_min=None, u_prev0=0.0, horizon=1, rate_weight=0.0, \
+             integral_gain=0.0)"
         );
         let rl = ReachingLawSmc::new(ReachingLawParams {
             lam: vec![-0.5],

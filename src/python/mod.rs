@@ -62,7 +62,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// The allowed intervals of SMPC's `gamma` and `sigma`, as
+/// The allowed intervals of SMPC's `gamma`, `sigma` and `integral_gain`, as
 /// `{name: (lo, hi, lo_closed, hi_closed, description)}` (the Python theory module checks
 /// the same ranges as the constructor).
 fn smpc_ranges(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
@@ -70,6 +70,7 @@ fn smpc_ranges(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
     for (name, r) in [
         ("gamma", crate::control::GAMMA_RANGE),
         ("sigma", crate::control::SIGMA_RANGE),
+        ("integral_gain", crate::control::INTEGRAL_GAIN_RANGE),
     ] {
         dict.set_item(name, (r.lo, r.hi, r.lo_closed, r.hi_closed, r.to_string()))?;
     }

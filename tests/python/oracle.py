@@ -88,13 +88,19 @@ def rate_limited(u, u_prev, du_min, du_max, u_min=None, u_max=None):
 class SmpcLaw:
     """The law (6)-(13) one sample at a time: ``step(x, eta, yd)`` with ``yd`` the preview
     ``y_d(k) .. y_d(k + r)``. With ``du_max``/``du_min`` the input is also rate-limited
-    (``u(-1) = u_prev0``)."""
+    (``u(-1) = u_prev0``). With ``integral_gain = kappa > 0`` the disturbance estimate
+    ``d_hat`` of docs/theory.md Section 14 enters the prediction (7'') and ``h`` (9'')."""
 
-    def __init__(self, model, lam, gamma, sigma, weight, u_min, u_max, du_min=None, du_max=None, u_prev0=0.0):
+    def __init__(
+        self, model, lam, gamma, sigma, weight, u_min, u_max, du_min=None, du_max=None, u_prev0=0.0, integral_gain=0.0
+    ):
         self.model, self.lam, self.gamma, self.sigma, self.weight = model, lam, gamma, sigma, weight
         self.u_min, self.u_max, self.du_min, self.du_max = u_min, u_max, du_min, du_max
         self.s_m_prev = None  # s_m(k) predicted at k-1; none at k = 0
         self.u_prev = u_prev0
+        self.kappa = integral_gain
+        self.d_hat = 0.0  # d^(k-1)
+        self.p_prev = None  # the model's s(k) predicted at k-1 with d^(k-1), no reaching term
 
     def step(self, x, eta, yd):
         """``(u, s, s_bar)`` at state ``x``, ``eta``."""
@@ -104,7 +110,10 @@ class SmpcLaw:
         s_bar = 0.0 if self.s_m_prev is None else s - self.s_m_prev  # (8), (9)
         shifted = sum(lam[i - 1] * xt[i] for i in range(1, r))  # [0 Lambda^T] xi_tilde
         f, g = self.model.f(x, eta), self.model.g(x, eta)
-        h = shifted - yd[r] + f + gamma * s + self.sigma * s_bar  # (9)
+        if self.kappa > 0.0 and self.p_prev is not None:
+            self.d_hat += self.kappa * (s - self.p_prev)  # (14.1)
+        d_hat = self.d_hat if self.kappa > 0.0 else 0.0
+        h = shifted - yd[r] + f + d_hat + gamma * s + self.sigma * s_bar  # (9), (9'')
         u = -h * g / (g * g + self.weight)  # (13); weight = 0 gives (14)
         if self.du_min is None and self.du_max is None:
             if self.u_min is not None:
@@ -114,19 +123,36 @@ class SmpcLaw:
         else:
             u = rate_limited(u, self.u_prev, self.du_min, self.du_max, self.u_min, self.u_max)
         self.u_prev = u
-        self.s_m_prev = shifted - yd[r] + f + g * u + gamma * s  # (7)
+        self.s_m_prev = shifted - yd[r] + f + d_hat + g * u + gamma * s  # (7), (7'')
+        self.p_prev = shifted - yd[r] + f + d_hat + g * u
         return u, s, s_bar
 
 
 def smpc_run(
-    plant, model, lam, gamma, sigma, weight, u_min, u_max, steps, yd, d, x0, eta0, du_min=None, du_max=None, u_prev0=0.0
+    plant,
+    model,
+    lam,
+    gamma,
+    sigma,
+    weight,
+    u_min,
+    u_max,
+    steps,
+    yd,
+    d,
+    x0,
+    eta0,
+    du_min=None,
+    du_max=None,
+    u_prev0=0.0,
+    integral_gain=0.0,
 ):
     """Closed loop of plant (1) under eqs. (3)-(13) (``SmpcLaw``). ``yd`` has ``steps + r`` samples."""
     r = plant.r
     x = list(map(float, x0))
     eta = list(map(float, eta0))
     out = {k: [] for k in ("y", "u", "s", "s_bar", "x", "eta")}
-    law = SmpcLaw(model, lam, gamma, sigma, weight, u_min, u_max, du_min, du_max, u_prev0)
+    law = SmpcLaw(model, lam, gamma, sigma, weight, u_min, u_max, du_min, du_max, u_prev0, integral_gain)
     for k in range(steps):
         u, s, s_bar = law.step(x, eta, yd[k : k + r + 1])
         for key, val in (("y", x[0]), ("u", u), ("s", s), ("s_bar", s_bar), ("x", list(x)), ("eta", list(eta))):

@@ -60,7 +60,7 @@ class Law:
         if self.kind == "smpc":
             return oracle.smpc_run(
                 p, m, c["lam"], c["gamma"], c["sigma"], c["weight"], c["u_min"], c["u_max"], steps, yd, d, x0, eta0,
-                **limits,
+                **limits, integral_gain=c["integral_gain"],
             )  # fmt: skip
         u, s = oracle.reaching_law_oracle(
             p, m, c["lam"], c["q"], c["eps"], c["ts"], c["phi"], c["u_min"], c["u_max"], yd, d[:steps], x0, eta0,
@@ -98,7 +98,7 @@ def actuator(rng: np.random.Generator) -> dict[str, Optional[float]]:
 
 def law(rng: np.random.Generator, r: int, ts: float = 0.1) -> Law:
     """A controller for relative degree ``r`` with a one-step law the oracle knows: SMPC
-    (horizon 1), ReachingLawSMC or BoundaryLayerSMC, each parameter in its range."""
+    (horizon 1, with or without the offset-free estimate), ReachingLawSMC or BoundaryLayerSMC, each parameter in its range."""
     lam = schur_lam(rng, r - 1)
     act = actuator(rng)
     kind = pick(rng, ["SMPC", "SMPC", "ReachingLawSMC", "BoundaryLayerSMC"])
@@ -108,6 +108,7 @@ def law(rng: np.random.Generator, r: int, ts: float = 0.1) -> Law:
             gamma=uniform(rng, -0.99, 0.99),
             sigma=uniform(rng, 0.0, 0.99),
             weight=pick(rng, [0.0, uniform(rng, 0.0, 1e-9)]),
+            integral_gain=pick(rng, [0.0, uniform(rng, 0.0, 1.99)]),
             **act,
         )
         return Law(sr.SMPC(**params), "smpc", params)

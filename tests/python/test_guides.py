@@ -55,6 +55,7 @@ def test_there_are_guides():
         "distributed.md",
         "monte_carlo.md",
         "normal_form.md",
+        "offset_free.md",
         "step_api.md",
         "theory_checks.md",
         "tuning.md",

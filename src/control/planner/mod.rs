@@ -32,6 +32,17 @@ pub const SQP_MAX_SOLVES: usize = 4;
 /// The plan has converged when a solve moves it by at most this times `1 + max |v|`.
 pub const SQP_TOLERANCE: f64 = 1e-10;
 
+/// What the law measured at `k` that a plan starts from, per lane: `s(k)`, `s_bar(k)`,
+/// `u(k-1)`, and the offset-free law's disturbance estimate `d^(k)` (docs/theory.md,
+/// Section 14; `None`: the paper's law).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PlanStart<V> {
+    pub s: V,
+    pub s_bar: V,
+    pub u_prev: V,
+    pub disturbance: Option<V>,
+}
+
 /// The horizon law's fixed data.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Horizon {
@@ -124,27 +135,18 @@ impl Horizon {
         }
     }
 
-    /// The first input of the plan minimising (12') from the observation (with `s(k)`,
-    /// `s_bar(k)` and `u(k-1)` per lane); the memory's plan becomes the new plan shifted
-    /// by one sample. A lane whose data are not finite gets NaN (the engine then stops it).
+    /// The first input of the plan minimising (12') from the observation and `start`;
+    /// the memory's plan becomes the new plan shifted by one sample. A lane whose data
+    /// are not finite gets NaN (the engine then stops it).
     #[inline(always)]
     pub(crate) fn step<V: Real, M: Plant<V>>(
         &self,
         model: &M,
         obs: &Observation<V>,
-        s: V,
-        s_bar: V,
-        u_prev: V,
+        start: PlanStart<V>,
         memory: &mut HorizonMemory<V>,
     ) -> V {
-        self.plan(
-            model,
-            obs,
-            (s, s_bar, u_prev),
-            memory,
-            SQP_MAX_SOLVES,
-            SQP_TOLERANCE,
-        );
+        self.plan(model, obs, start, memory, SQP_MAX_SOLVES, SQP_TOLERANCE);
         let u = memory.plan[0];
         memory.plan.copy_within(1.., 0);
         u
@@ -161,7 +163,7 @@ impl Horizon {
         &self,
         model: &M,
         obs: &Observation<V>,
-        (s, s_bar, u_prev): (V, V, V),
+        start: PlanStart<V>,
         memory: &mut HorizonMemory<V>,
         solves: usize,
         tolerance: f64,
@@ -170,10 +172,10 @@ impl Horizon {
         let sc = &mut memory.scratch;
         sc.resize(n, r, m, V::WIDTH);
         sc.pending.fill(true);
-        self.choose_start(model, obs, (s, s_bar, u_prev), memory);
-        let sc = &mut memory.scratch;
+        self.choose_start(model, obs, start, memory);
+        let (sc, u_prev) = (&mut memory.scratch, start.u_prev);
         for _ in 0..solves {
-            self.rollout(model, obs, s, s_bar, &memory.plan, sc);
+            self.rollout(model, obs, start, &memory.plan, sc);
             LANE_WORK.with_borrow_mut(|work| {
                 work.resize(n, r + m);
                 for lane in 0..V::WIDTH {
@@ -202,10 +204,10 @@ impl Horizon {
         &self,
         model: &M,
         obs: &Observation<V>,
-        (s, s_bar, u_prev): (V, V, V),
+        start: PlanStart<V>,
         memory: &mut HorizonMemory<V>,
     ) {
-        let n = self.n;
+        let (n, u_prev) = (self.n, start.u_prev);
         let sc = &mut memory.scratch;
         let mut previous = std::mem::take(&mut sc.previous);
         previous[0] = u_prev;
@@ -213,7 +215,7 @@ impl Horizon {
         let mut costs = [V::splat(0.0); 2]; // shifted, previous
         for (i, cost) in costs.iter_mut().enumerate() {
             let plan = if i == 0 { &memory.plan } else { &previous };
-            self.roll_forward(model, obs, (s, s_bar), plan, sc, false);
+            self.roll_forward(model, obs, start, plan, sc, false);
             *cost = self.cost(plan, u_prev, &sc.residual);
         }
         for lane in 0..V::WIDTH {

@@ -2,7 +2,7 @@
 //! once): the residuals of the cost (12'), the predicted gains, and the rows of the
 //! linearised model by central differences.
 
-use super::Horizon;
+use super::{Horizon, PlanStart};
 use crate::control::Observation;
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -39,12 +39,11 @@ impl Horizon {
         &self,
         model: &M,
         obs: &Observation<V>,
-        s: V,
-        s_bar: V,
+        start: PlanStart<V>,
         plan: &[V],
         sc: &mut Rollout<V>,
     ) {
-        self.roll_forward(model, obs, (s, s_bar), plan, sc, true);
+        self.roll_forward(model, obs, start, plan, sc, true);
     }
 
     /// [`rollout`](Self::rollout), the linearisation only with `linearise`.
@@ -53,11 +52,12 @@ impl Horizon {
         &self,
         model: &M,
         obs: &Observation<V>,
-        (s, s_bar): (V, V),
+        start: PlanStart<V>,
         plan: &[V],
         sc: &mut Rollout<V>,
         linearise: bool,
     ) {
+        let PlanStart { s, s_bar, .. } = start;
         let (r, m) = (obs.xi.len(), obs.eta.len());
         let nz = r + m;
         sc.x.copy_from_slice(obs.xi);
@@ -71,7 +71,11 @@ impl Horizon {
             }
             let (f, g) = model.drift_gain(&sc.x, &sc.eta);
             sc.gain[j] = g;
-            let next = g.mul_add(v, f);
+            // x_r(k+j+1), with the offset-free law's estimate held over the horizon (7'').
+            let next = match start.disturbance {
+                None => g.mul_add(v, f),
+                Some(d) => g.mul_add(v, f) + d,
+            };
             model.internal(&sc.x, &sc.eta, &mut sc.eta_next);
             std::mem::swap(&mut sc.eta, &mut sc.eta_next);
             sc.x.copy_within(1.., 0);

@@ -6,6 +6,16 @@ use super::*;
 use crate::cpu::{widest_build, Build};
 use crate::plant::BuiltinPlant;
 
+/// The start of a plan at `s(k)` and `u(k-1)`, with no correction and no estimate.
+fn start(s: f64, u_prev: f64) -> PlanStart<f64> {
+    PlanStart {
+        s,
+        s_bar: 0.0,
+        u_prev,
+        disturbance: None,
+    }
+}
+
 /// The S2 ship (ts = 1 s) with the rudder's stops and rate, horizon 30.
 fn s2(n: usize) -> Horizon {
     let surface = SlidingSurface::new(vec![-0.9]).unwrap();
@@ -96,8 +106,8 @@ fn capped_iteration_applies_the_converged_input() {
                 yd_ahead: c.yd,
             };
             let mut converged = memory.clone();
-            h.plan(&c.plant, &obs, (s, 0.0, u_prev), &mut converged, 50, 0.0);
-            let u = h.step(&c.plant, &obs, s, 0.0, u_prev, &mut memory);
+            h.plan(&c.plant, &obs, start(s, u_prev), &mut converged, 50, 0.0);
+            let u = h.step(&c.plant, &obs, start(s, u_prev), &mut memory);
             assert!(u.is_finite());
             worst = worst.max((u - converged.plan[0]).abs());
             let (f, g) = c.plant.drift_gain(&xi, &eta);
@@ -130,7 +140,13 @@ fn builds_agree_bit_for_bit() {
         };
         let mut memory = h.memory::<f64>(c.u_prev);
         memory.scratch.resize(30, c.xi.len(), c.eta.len(), 1);
-        h.rollout(&c.plant, &obs, s, 0.0, &memory.plan, &mut memory.scratch);
+        h.rollout(
+            &c.plant,
+            &obs,
+            start(s, c.u_prev),
+            &memory.plan,
+            &mut memory.scratch,
+        );
         let mut work = LaneWork::default();
         work.resize(30, c.xi.len() + c.eta.len());
         let mut portable = memory.plan.clone();
@@ -161,6 +177,6 @@ fn non_finite_lanes_stop() {
         yd_ahead: 0.2,
     };
     let mut memory = h.memory::<f64>(0.0);
-    let u = h.step(&c.plant, &obs, f64::NAN, 0.0, 0.0, &mut memory);
+    let u = h.step(&c.plant, &obs, start(f64::NAN, 0.0), &mut memory);
     assert!(u.is_nan());
 }

@@ -5,8 +5,9 @@
 //! engine compiles it apart from the one-step law, whose loop keeps its few words of
 //! memory in registers.
 
-use super::paper::{correction, saved_prediction};
-use crate::control::planner::{Horizon, HorizonMemory};
+use super::offset_free::{self, load_saved, save_head, save_tail, DisturbanceEstimate};
+use super::paper::correction;
+use crate::control::planner::{Horizon, HorizonMemory, PlanStart};
 use crate::control::registry::SelectedLaw;
 use crate::control::saved_lanes;
 use crate::control::{
@@ -24,12 +25,14 @@ pub struct SmpcHorizon {
 }
 
 /// What the N-step law remembers between steps: the prediction `s_m(k)` made at `k - 1`
-/// (none at `k = 0`), the input `u(k-1)` and the previous plan, shifted.
+/// (none at `k = 0`), the input `u(k-1)`, the previous plan, shifted, and the
+/// disturbance estimate of the offset-free law.
 #[derive(Debug, PartialEq)]
 pub struct SmpcHorizonMemory<V> {
     s_m: Option<V>,
     u_prev: V,
     plan: HorizonMemory<V>,
+    estimate: Option<DisturbanceEstimate<V>>,
 }
 
 impl<V: Clone> Clone for SmpcHorizonMemory<V> {
@@ -38,6 +41,7 @@ impl<V: Clone> Clone for SmpcHorizonMemory<V> {
             s_m: self.s_m.clone(),
             u_prev: self.u_prev.clone(),
             plan: self.plan.clone(),
+            estimate: self.estimate.clone(),
         }
     }
     /// Reuses the plan's buffers (the step API clones a memory every step).
@@ -45,26 +49,32 @@ impl<V: Clone> Clone for SmpcHorizonMemory<V> {
         self.s_m.clone_from(&source.s_m);
         self.u_prev.clone_from(&source.u_prev);
         self.plan.clone_from(&source.plan);
+        self.estimate.clone_from(&source.estimate);
     }
 }
 
 /// Saved per lane as `[s_m(k)]` (empty at `k = 0`), `u(k-1)` and the shifted plan (`N`
-/// inputs): the one-step law's layout with the plan after it.
+/// inputs): the one-step law's layout with the plan after it (and the estimate's numbers
+/// where [`Smpc`] puts them).
 impl<V: Real> MemoryState<V> for SmpcHorizonMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
-        let at = |v: &V| v.lane(lane);
+        let head = save_head(self.s_m, &self.estimate, lane);
         let u_prev = std::iter::once(&self.u_prev);
-        let plan = self.plan.plan().iter();
-        self.s_m.iter().chain(u_prev).chain(plan).map(at).collect()
+        let plan = u_prev.chain(self.plan.plan()).map(|v| v.lane(lane));
+        head.chain(plan)
+            .chain(save_tail(&self.estimate, lane))
+            .collect()
     }
     fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
         let plan_len = fresh.plan.plan().len();
-        let (s_m, first) = saved_prediction(saved, 1 + plan_len)?;
+        let head = load_saved(saved, 1 + plan_len, fresh.estimate.is_some())?;
+        let first = head.first;
         let plan = (0..plan_len).map(|j| saved_lanes(saved, first + 1 + j));
         Some(SmpcHorizonMemory {
-            s_m,
+            s_m: head.s_m,
             u_prev: saved_lanes(saved, first)?,
             plan: fresh.plan.with_plan(plan.collect::<Option<Vec<V>>>()?)?,
+            estimate: head.estimate,
         })
     }
 }
@@ -114,6 +124,7 @@ impl Controller for SmpcHorizon {
             s_m: None,
             u_prev: V::splat(u_prev0),
             plan: self.horizon.memory(u_prev0),
+            estimate: self.smpc.fresh_estimate(),
         }
     }
 
@@ -130,15 +141,21 @@ impl Controller for SmpcHorizon {
     ) -> ControlStep<V> {
         let SlidingPrediction { s, known, g } = sliding_prediction(self.smpc.surface(), model, obs); // (4), (6)
         let s_bar = correction(memory.s_m, s); // (8)-(9)
+        let known = self.smpc.with_estimate(&mut memory.estimate, s, known); // (14.1)
         let reaching = self.smpc.reaching(s, known);
         let u_prev = memory.u_prev;
-        let planned = self
-            .horizon
-            .step(model, obs, s, s_bar, u_prev, &mut memory.plan); // (12')
+        let start = PlanStart {
+            s,
+            s_bar,
+            u_prev,
+            disturbance: memory.estimate.map(|e| e.disturbance()),
+        };
+        let planned = self.horizon.step(model, obs, start, &mut memory.plan); // (12')
         let u = self.smpc.actuator().limit(planned, Some(u_prev));
         memory.u_prev = u;
         // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
+        offset_free::predict(&mut memory.estimate, g, u, known);
         ControlStep { u, s, s_bar, g }
     }
 }

@@ -7,8 +7,10 @@
 //! [`SmpcHorizon`](super::SmpcHorizon). Each is a controller of its own, so that each
 //! engine loop carries only its law's memory and code.
 
+use super::offset_free::{
+    self, load_saved, save_head, save_tail, DisturbanceEstimate, INTEGRAL_GAIN_RANGE,
+};
 use crate::control::planner::MAX_HORIZON;
-use crate::control::saved_lanes;
 use crate::control::{
     sliding_prediction, Actuator, ControlStep, Controller, InputBounds, Interval, MemoryState,
     Observation, SlidingPrediction, SmpcConfig,
@@ -29,13 +31,22 @@ pub struct Smpc {
 }
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1`
-/// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), and the law's factor
-/// `k(g)` when the model's gain does not depend on the state (computed at `k = 0`).
+/// (at `k = 0` there is none, and `s_bar(0) = 0` by convention), the law's factor
+/// `k(g)` when the model's gain does not depend on the state (computed at `k = 0`), and
+/// with `integral_gain > 0` the disturbance estimate (Section 14 of docs/theory.md).
 /// A few words, `Copy`: it stays in registers in the engine's loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmpcMemory<V> {
     s_m: Option<V>,
     law_gain: Option<V>,
+    estimate: Option<DisturbanceEstimate<V>>,
+}
+
+impl<V: Copy> SmpcMemory<V> {
+    /// The disturbance estimate of the offset-free law (`None` with `integral_gain = 0`).
+    pub fn estimate(&self) -> Option<DisturbanceEstimate<V>> {
+        self.estimate
+    }
 }
 
 /// `gamma` of (7): the paper asks for (0, 1); a negative `gamma` gives a reaching phase
@@ -45,36 +56,21 @@ pub const GAMMA_RANGE: Interval = Interval::open(-1.0, 1.0);
 /// `sigma` of (8).
 pub const SIGMA_RANGE: Interval = Interval::closed_open(0.0, 1.0);
 
-/// Saved per lane as `[s_m(k)]` (empty at `k = 0`). The cached factor `k(g)` is not
+/// Saved per lane as `[s_m(k)]` (empty at `k = 0`; with an estimate `[s_m(k), p(k)]`
+/// then `d^(k-1)`, see [`offset_free::SavedPredictions`]). The cached factor `k(g)` is not
 /// saved: it is recomputed from the same constant `g` at the next step, to the same bits.
 impl<V: Real> MemoryState<V> for SmpcMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
-        self.s_m.iter().map(|v| v.lane(lane)).collect()
+        let head = save_head(self.s_m, &self.estimate, lane);
+        head.chain(save_tail(&self.estimate, lane)).collect()
     }
-    fn load(_fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
-        let (s_m, _) = saved_prediction(saved, 0)?;
+    fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
+        let saved = load_saved(saved, 0, fresh.estimate.is_some())?;
         Some(SmpcMemory {
-            s_m,
+            s_m: saved.s_m,
             law_gain: None,
+            estimate: saved.estimate,
         })
-    }
-}
-
-/// The saved prediction `s_m(k)` of `V::WIDTH` lanes whose numbers are `[s_m(k)]` (absent
-/// at `k = 0`) followed by `kept` more, and the index of the first of those; `None` if
-/// the lanes' numbers cannot be that.
-pub(super) fn saved_prediction<V: Real>(
-    saved: &[Vec<f64>],
-    kept: usize,
-) -> Option<(Option<V>, usize)> {
-    let n = saved.first()?.len();
-    if saved.len() != V::WIDTH || saved.iter().any(|s| s.len() != n) {
-        return None;
-    }
-    match n.checked_sub(kept)? {
-        0 => Some((None, 0)),
-        1 => Some((Some(saved_lanes(saved, 0)?), 1)),
-        _ => None,
     }
 }
 
@@ -82,7 +78,7 @@ impl Smpc {
     /// Validates and builds the controller: `gamma` in [`GAMMA_RANGE`], `sigma` in
     /// [`SIGMA_RANGE`], `weight >= 0` and finite, a Schur `lam`, consistent bounds and
     /// rate limits (see [`Actuator::new`]), `horizon` in `1 ..= MAX_HORIZON`,
-    /// `rate_weight >= 0` and finite.
+    /// `rate_weight >= 0` and finite, `integral_gain` in [`INTEGRAL_GAIN_RANGE`].
     pub fn new(params: impl Into<SmpcConfig>) -> Result<Self> {
         let params = params.into();
         if !(1..=MAX_HORIZON as i64).contains(&params.horizon) {
@@ -101,6 +97,7 @@ impl Smpc {
         }
         GAMMA_RANGE.check("gamma", params.gamma)?;
         SIGMA_RANGE.check("sigma", params.sigma)?;
+        INTEGRAL_GAIN_RANGE.check("integral_gain", params.integral_gain)?;
         if !(params.weight >= 0.0 && params.weight.is_finite()) {
             return Err(Error::out_of_range(
                 "weight",
@@ -137,6 +134,10 @@ impl Smpc {
     /// The feedback-correction rate `sigma` of (8).
     pub fn sigma(&self) -> f64 {
         self.params.sigma
+    }
+    /// The gain `kappa` of the disturbance estimate (14.1); 0: the paper's law.
+    pub fn integral_gain(&self) -> f64 {
+        self.params.integral_gain
     }
     /// The input weight `lambda` of (11).
     pub fn weight(&self) -> f64 {
@@ -203,6 +204,23 @@ impl Smpc {
         }
     }
 
+    /// The estimate at `k = 0` (`None` with `integral_gain = 0`).
+    pub(super) fn fresh_estimate<V: Real>(&self) -> Option<DisturbanceEstimate<V>> {
+        DisturbanceEstimate::fresh(self.params.integral_gain)
+    }
+
+    /// `known + d^(k)` after correcting the estimate with `s(k)` (14.1); `known` itself
+    /// without an estimate.
+    #[inline(always)]
+    pub(super) fn with_estimate<V: Real>(
+        &self,
+        estimate: &mut Option<DisturbanceEstimate<V>>,
+        s: V,
+        known: V,
+    ) -> V {
+        offset_free::corrected_known(estimate, self.params.integral_gain, s, known)
+    }
+
     /// `known + gamma s`: the part of the prediction (7) and of `h` (9) that does not
     /// depend on `s_bar` or `u`.
     #[inline(always)]
@@ -257,6 +275,7 @@ impl Controller for Smpc {
         SmpcMemory {
             s_m: None,
             law_gain: None,
+            estimate: self.fresh_estimate(),
         }
     }
 
@@ -273,12 +292,14 @@ impl Controller for Smpc {
     ) -> ControlStep<V> {
         let SlidingPrediction { s, known, g } = sliding_prediction(&self.surface, model, obs); // (4), (6)
         let s_bar = feedback_correction(memory, s);
+        let known = self.with_estimate(&mut memory.estimate, s, known); // (14.1)
         let reaching = self.reaching(s, known);
         let h = self.corrected(s_bar, reaching); // (9)
         let law_gain = self.cached_law_gain(model, &mut memory.law_gain, g);
         let u = self.receding_horizon_law(h, law_gain, None); // (13), (14)
                                                               // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
+        offset_free::predict(&mut memory.estimate, g, u, known);
         ControlStep { u, s, s_bar, g }
     }
 }

@@ -5,7 +5,8 @@
 //! ([`SelectedLaw`]): a controller of its own, so that the paper's law, which needs no
 //! `u(k-1)`, runs without it.
 
-use super::paper::{correction, saved_prediction};
+use super::offset_free::{self, load_saved, save_head, save_tail, DisturbanceEstimate};
+use super::paper::correction;
 use crate::control::registry::SelectedLaw;
 use crate::control::saved_lanes;
 use crate::control::{
@@ -22,32 +23,34 @@ pub struct SmpcRate {
 }
 
 /// What the law remembers between steps: the prediction `s_m(k)` made at `k - 1` (none
-/// at `k = 0`), the input `u(k-1)` (`u_prev0` at `k = 0`), and the law's factor `k(g)`
-/// when the model's gain does not depend on the state.
+/// at `k = 0`), the input `u(k-1)` (`u_prev0` at `k = 0`), the law's factor `k(g)`
+/// when the model's gain does not depend on the state, and the disturbance estimate of
+/// the offset-free law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmpcRateMemory<V> {
     s_m: Option<V>,
     u_prev: V,
     law_gain: Option<V>,
+    estimate: Option<DisturbanceEstimate<V>>,
 }
 
-/// Saved per lane as `[s_m(k)]` (empty at `k = 0`) followed by `u(k-1)`; `k(g)` is
-/// recomputed, as for [`Smpc`].
+/// Saved per lane as `[s_m(k)]` (empty at `k = 0`) followed by `u(k-1)`, the estimate
+/// laid out as for [`Smpc`]; `k(g)` is recomputed, as for [`Smpc`].
 impl<V: Real> MemoryState<V> for SmpcRateMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
-        let u_prev = std::iter::once(&self.u_prev);
-        self.s_m
-            .iter()
-            .chain(u_prev)
-            .map(|v| v.lane(lane))
+        let head = save_head(self.s_m, &self.estimate, lane);
+        let u_prev = std::iter::once(self.u_prev.lane(lane));
+        head.chain(u_prev)
+            .chain(save_tail(&self.estimate, lane))
             .collect()
     }
-    fn load(_fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
-        let (s_m, first) = saved_prediction(saved, 1)?;
+    fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self> {
+        let head = load_saved(saved, 1, fresh.estimate.is_some())?;
         Some(SmpcRateMemory {
-            s_m,
-            u_prev: saved_lanes(saved, first)?,
+            s_m: head.s_m,
+            u_prev: saved_lanes(saved, head.first)?,
             law_gain: None,
+            estimate: head.estimate,
         })
     }
 }
@@ -74,6 +77,7 @@ impl Controller for SmpcRate {
             s_m: None,
             u_prev: V::splat(self.smpc.params().u_prev0),
             law_gain: None,
+            estimate: self.smpc.fresh_estimate(),
         }
     }
 
@@ -91,6 +95,7 @@ impl Controller for SmpcRate {
         let smpc = &self.smpc;
         let SlidingPrediction { s, known, g } = sliding_prediction(smpc.surface(), model, obs); // (4), (6)
         let s_bar = correction(memory.s_m, s); // (8)-(9)
+        let known = smpc.with_estimate(&mut memory.estimate, s, known); // (14.1)
         let reaching = smpc.reaching(s, known);
         let h = smpc.corrected(s_bar, reaching); // (9)
         let u = if smpc.params().rate_weight > 0.0 {
@@ -102,6 +107,7 @@ impl Controller for SmpcRate {
         memory.u_prev = u;
         // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
         memory.s_m = Some(g.mul_add(u, reaching));
+        offset_free::predict(&mut memory.estimate, g, u, known);
         ControlStep { u, s, s_bar, g }
     }
 }
