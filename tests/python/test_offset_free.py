@@ -86,27 +86,37 @@ def test_paper_law_offset_matches_its_closed_form_and_the_integral_removes_it():
         assert abs(free.y[-1] - 0.1) < 1e-9 and abs(free.s[-1]) < 1e-12
 
 
+@pytest.mark.parametrize("name", ["K", "T"])
 @pytest.mark.parametrize("scale", [0.7, 1.3])
-@pytest.mark.parametrize("kappa", [0.2, 1.0, 1.8])
-def test_zero_steady_error_on_the_ship_with_the_model_off_by_30_percent(scale, kappa):
-    model = sr.models.ShipCourse(**{**SHIP, "K": SHIP["K"] * scale, "T": SHIP["T"] * scale})
-    paper = ship_run(0.0, 0.3, model=model)
-    free = ship_run(kappa, 0.3, model=model)
-    assert abs(paper.y[-1] - 0.1) > 1e-5  # the offset is there without the integral
-    assert np.max(np.abs(free.y[-500:] - 0.1)) < 1e-9
+@pytest.mark.parametrize("kappa", [0.1, 0.5])
+def test_zero_steady_error_on_the_ship_with_the_model_off_by_30_percent(name, scale, kappa):
+    """Course keeping against a 0.3 rad rudder offset with the rudder's box; gamma < 0 (see
+    docs/theory.md, Section 14, on gain errors and large kappa)."""
+    plant = sr.models.ShipCourse(**SHIP)
+    model = plant.with_params(**{name: SHIP[name] * scale})
+    law = dict(lam=LAM_20S, gamma=-0.5, sigma=0.5, u_min=-0.6, u_max=0.6)
+    paper = sr.simulate(plant, sr.SMPC(**law), 20000, disturbance=0.3, model=model)
+    free = sr.simulate(plant, sr.SMPC(**law, integral_gain=kappa), 20000, disturbance=0.3, model=model)
+    assert abs(paper.y[-1]) > 1e-5  # the offset is there without the integral
+    assert np.max(np.abs(free.y[-500:])) < 1e-9
+    assert np.ptp(free.u[-500:]) < 1e-12 and free.u[-1] == pytest.approx(0.3, rel=1e-9)  # u balances d
 
 
 def test_zero_steady_error_with_rate_limits_and_the_horizon_law():
-    """The rate law and the horizon law carry the estimate too (no offset once the limits
-    are inactive at the steady state); the rate weight prices steps only."""
+    """The rate law and the horizon law carry the estimate too: no offset once the limits
+    are inactive at the steady state (the rate weight prices steps only). gamma <= 0: with
+    an alternating pole (gamma > 0) the rate-limited one-step law can settle into a cycle
+    at the rate limit, with or without the estimate."""
     model = sr.models.ShipCourse(**{**SHIP, "K": 0.05})
-    base = dict(gamma=0.3, sigma=0.5, u_min=-0.6, u_max=0.6)
-    for extra in ({"du_max": 0.04}, {"rate_weight": 1e-6}, {"horizon": 5, "du_max": 0.04}):
-        res = ship_run(0.6, 0.3, steps=6000, model=model, **base, **extra)
-        assert not res.diverged
-        assert np.max(np.abs(res.y[-200:] - 0.1)) < 1e-9, extra
-        stuck = ship_run(0.0, 0.3, steps=6000, model=model, **base, **extra)
-        assert abs(stuck.y[-1] - 0.1) > 1e-5, extra
+    for gamma, sigma in [(-0.5, 0.2), (0.0, 0.5)]:
+        base = dict(gamma=gamma, sigma=sigma, u_min=-0.6, u_max=0.6)
+        for extra in ({"du_max": 0.04}, {"rate_weight": 1e-11}, {"horizon": 5, "du_max": 0.04}):
+            res = ship_run(0.6, 0.3, model=model, **base, **extra)
+            assert not res.diverged
+            assert np.max(np.abs(res.y[-200:] - 0.1)) < 1e-9, extra
+            assert np.max(np.abs(np.diff(res.u[-200:]))) < 1e-9, extra  # settled, no cycle
+            stuck = ship_run(0.0, 0.3, model=model, **base, **extra)
+            assert abs(stuck.y[-1] - 0.1) > 1e-5, extra
 
 
 def speed_plant(mass, drag=0.4, slope=0.03, ts=0.1):
@@ -145,8 +155,8 @@ def test_estimate_is_the_first_order_filter_of_w_even_while_saturated():
     for k in range(steps):
         u = law.step(xi, reference=0.0)
         saturated += abs(u) == 0.05
-        memory = law.state["memory"]
-        assert memory[-1] == pytest.approx(d_hat, rel=1e-12, abs=1e-18)  # d^(k), saved last
+        (memory,) = law.state["memory"]  # one lane: [s_m, p] (from k = 1), then d^(k)
+        assert memory[-1] == pytest.approx(d_hat, rel=1e-9, abs=1e-15)  # s - p cancels to ~1e-16 |s|
         d_hat = (1 - kappa) * d_hat + kappa * w[k]
         xi = np.array([xi[1], oracle.f(xi, []) + oracle.g(xi, []) * u + w[k]])
     assert saturated > 10
