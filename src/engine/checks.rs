@@ -88,6 +88,18 @@ impl<const L: usize> Worst<L> {
         }
     }
 
+    /// Takes in `values` that only have to be finite (any magnitude is fine): NaN or
+    /// infinity counts as `u64::MAX` (above every limit).
+    #[inline(always)]
+    pub(super) fn finite(&mut self, values: &[Lanes<L>]) {
+        for v in values {
+            for (w, x) in self.0.iter_mut().zip(v.0) {
+                let bad = abs_bits(x) > f64::MAX.to_bits();
+                *w = (*w).max((bad as u64).wrapping_neg());
+            }
+        }
+    }
+
     /// `true` if some lane with `live[l]` set took in a value outside `[-limit, limit]`
     /// or NaN (`limit` finite and >= 0), or a bad gain.
     #[inline(always)]
@@ -129,9 +141,10 @@ pub(super) fn state_violation<const L: usize>(
         })
 }
 
-/// Why lane `l`'s gain `g` or input `u` is not acceptable, if it is not.
+/// Why lane `l`'s gain `g`, input `u` or sliding variable `s` is not acceptable, if it
+/// is not.
 #[inline(always)]
-pub(super) fn input_violation(g: f64, u: f64, threshold: f64) -> Option<DivergenceReason> {
+pub(super) fn input_violation(g: f64, u: f64, s: f64, threshold: f64) -> Option<DivergenceReason> {
     if !(g.is_finite() && g != 0.0) {
         Some(DivergenceReason::InvalidGain)
     } else {
@@ -141,5 +154,6 @@ pub(super) fn input_violation(g: f64, u: f64, threshold: f64) -> Option<Divergen
             DivergenceReason::InputBound,
             DivergenceReason::NonFiniteInput,
         )
+        .or_else(|| (!s.is_finite()).then_some(DivergenceReason::NonFiniteSliding))
     }
 }

@@ -24,11 +24,14 @@ pub enum DivergenceReason {
     InvalidGain,
     /// The run's drawn plant parameters are outside their ranges (e.g. `T <= 0`).
     InvalidParameters,
+    /// The sliding variable `s` (6) overflowed (a reference or state near the largest
+    /// double) while the limits kept the input finite.
+    NonFiniteSliding,
 }
 
 impl DivergenceReason {
     /// Every reason, in the order of `_core.DIVERGENCE_REASONS` (the Python reason codes).
-    pub const ALL: [DivergenceReason; 7] = [
+    pub const ALL: [DivergenceReason; 8] = [
         DivergenceReason::NonFiniteState,
         DivergenceReason::StateBound,
         DivergenceReason::EtaBound,
@@ -36,6 +39,7 @@ impl DivergenceReason {
         DivergenceReason::InputBound,
         DivergenceReason::InvalidGain,
         DivergenceReason::InvalidParameters,
+        DivergenceReason::NonFiniteSliding,
     ];
 
     /// The reason as users read it in `diverged_reason`.
@@ -48,6 +52,7 @@ impl DivergenceReason {
             DivergenceReason::InputBound => "|u| above threshold",
             DivergenceReason::InvalidGain => "zero or non-finite input gain g",
             DivergenceReason::InvalidParameters => "invalid plant parameters drawn",
+            DivergenceReason::NonFiniteSliding => "non-finite sliding variable s",
         }
     }
 }

@@ -260,12 +260,14 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
             worst.gain(&step.g);
         }
         worst.values(&[step.u]);
+        worst.finite(&[step.s]);
         if worst.any_above(self.limit, live) {
             let threshold = self.sc.threshold;
             for l in 0..L {
                 if lanes.alive[l] {
-                    let why = state_violation(xi, eta, l, threshold)
-                        .or_else(|| input_violation(step.g.0[l], step.u.0[l], threshold));
+                    let why = state_violation(xi, eta, l, threshold).or_else(|| {
+                        input_violation(step.g.0[l], step.u.0[l], step.s.0[l], threshold)
+                    });
                     if let Some(why) = why {
                         stop(&mut lanes.divergence[l], &mut lanes.alive[l], k, why);
                     }

@@ -33,3 +33,18 @@ def test_huge_initial_state_overflows_in_the_law():
     ship = sr.models.ShipCourse()
     res = sr.simulate(ship, sr.SMPC(lam=[-0.5]), steps=5, x0=[-1e300, 1e300])
     assert res.diverged and res.diverged_at == 0 and res.diverged_reason == "non-finite input"
+
+
+def test_an_overflowing_sliding_variable_stops_the_run_even_when_the_limits_keep_u_finite():
+    """A reference at the largest double overflows s (6); the box and the rate limit would
+    clip the law's infinite input to a finite one, so the run stops on s itself."""
+    ship = sr.models.ShipCourse()
+    for limits in ({"u_min": -0.6, "u_max": 0.6}, {"du_max": 0.1}, {"du_max": 0.1, "horizon": 3}):
+        for reference in (np.finfo(float).max, -np.finfo(float).max):
+            res = sr.simulate(ship, sr.SMPC(lam=[0.08], **limits), steps=4, reference=reference)
+            assert res.diverged and res.diverged_at == 0, limits
+            assert res.diverged_reason == "non-finite sliding variable s"
+            assert np.all(np.isnan(res.s)) and np.all(np.isnan(res.u))
+    # a large but finite s is not a divergence
+    res = sr.simulate(ship, sr.SMPC(lam=[0.08], u_min=-0.6, u_max=0.6), steps=4, reference=1e300)
+    assert not res.diverged and np.all(np.isfinite(res.s)) and np.all(np.abs(res.u) == 0.6)
