@@ -147,6 +147,8 @@ pub(super) fn state_violation<const L: usize>(
 pub(super) fn input_violation(g: f64, u: f64, s: f64, threshold: f64) -> Option<DivergenceReason> {
     if !(g.is_finite() && g != 0.0) {
         Some(DivergenceReason::InvalidGain)
+    } else if !s.is_finite() {
+        Some(DivergenceReason::NonFiniteSliding) // the law's input comes from s
     } else {
         bound_violation(
             u,
@@ -154,6 +156,5 @@ pub(super) fn input_violation(g: f64, u: f64, s: f64, threshold: f64) -> Option<
             DivergenceReason::InputBound,
             DivergenceReason::NonFiniteInput,
         )
-        .or_else(|| (!s.is_finite()).then_some(DivergenceReason::NonFiniteSliding))
     }
 }

@@ -23,7 +23,7 @@ def test_overflow_from_a_wrong_model_is_flagged_where_it_happens():
     assert res.diverged
     k = res.diverged_at
     assert 0 < k < 5000
-    assert res.diverged_reason in ("non-finite state", "non-finite input")
+    assert res.diverged_reason in ("non-finite state", "non-finite sliding variable s", "non-finite input")
     assert np.all(np.isfinite(res.y[:k])) and np.all(np.isfinite(res.u[:k]))
     assert np.all(np.isnan(res.y[k:])) and np.all(np.isnan(res.u[k:])) and np.all(np.isnan(res.s[k:]))
     assert np.max(np.abs(res.y[:k])) > 1e10, "the run really did blow up before stopping"
