@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -15,8 +17,12 @@ from . import __version__
 from ._args import is_real
 from ._montecarlo import format_grid_value
 from .example import SETTLE_BAND, TS, example1_runs
+from .exceptions import ParameterError
 
 __all__ = ["main"]
+
+#: The subcommands, for naming the one whose problem the console script prints.
+COMMANDS = ("reproduce", "sweep", "tune", "compare", "stability-map", "constrained")
 
 #: The CSV columns, their units in the names: the data keep the engine's radians (the figures show degrees).
 CSV_COLUMNS = ("k", "t_s", "psi_d_rad", "psi_rad", "delta_rad", "s_rad", "d_rad")
@@ -38,6 +44,7 @@ def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
     except MissingPlotDependency as exc:
         print(f"smpc-rs reproduce: {exc}", file=sys.stderr)
         return 2
+    writable_output(out, directory=True)
     out.mkdir(parents=True, exist_ok=True)
     runs = example1_runs(steps_exact, steps_bounded)
     results = [run.run() for run in runs]
@@ -93,6 +100,8 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
 
     kwargs = load_sweep(config)
     units = load_units(config)
+    require_progress_bar(config, kwargs, progress)
+    writable_output(out, directory=False)
     result, elapsed = _run_file(config, sweep, kwargs, threads, progress)
     try:
         table = result.to_pandas()
@@ -148,15 +157,26 @@ def sweep_summary(result, elapsed: float) -> str:
     )
 
 
-def run_stability_map(out: Path) -> int:
-    from .plotting import MissingPlotDependency
-    from .stability_map import DEFAULT_GAMMAS, DEFAULT_SIGMAS, plot_stability_map
+def _matplotlib_missing(command: str) -> bool:
+    """Whether the figures of ``command`` cannot be drawn (said on stderr): checked before any work."""
+    from .plotting import MissingPlotDependency, require_matplotlib
 
     try:
-        path, agreement = plot_stability_map(out)
+        require_matplotlib()
     except MissingPlotDependency as exc:
-        print(f"smpc-rs stability-map: {exc}", file=sys.stderr)
+        print(f"smpc-rs {command}: {exc}", file=sys.stderr)
+        return True
+    return False
+
+
+def run_stability_map(out: Path) -> int:
+    from .stability_map import DEFAULT_GAMMAS, DEFAULT_SIGMAS, plot_stability_map
+
+    if _matplotlib_missing("stability-map"):
         return 2
+    writable_output(out, directory=False)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path, agreement = plot_stability_map(out)
     total = len(DEFAULT_GAMMAS) * len(DEFAULT_SIGMAS)
     print(f"measured and predicted stability agree at {agreement} of {total} grid points; wrote {path}")
     return 0
@@ -164,13 +184,11 @@ def run_stability_map(out: Path) -> int:
 
 def run_compare_command(out: Path) -> int:
     from .compare import write_compare
-    from .plotting import MissingPlotDependency
 
-    try:
-        paths = write_compare(out)
-    except MissingPlotDependency as exc:
-        print(f"smpc-rs compare: {exc}", file=sys.stderr)
+    if _matplotlib_missing("compare"):
         return 2
+    writable_output(out, directory=True)
+    paths = write_compare(out)
     print((out / "compare.md").read_text())
     for path in paths:
         print(f"wrote {path}")
@@ -181,17 +199,64 @@ def run_constrained(out: Path, dompc: Optional[Path], uncertain_runs: int) -> in
     """Scenario S2 (issue 14): the rate-limited one-step law, the horizon law, and do-mpc's
     result when given."""
     from .constrained import write_constrained
-    from .plotting import MissingPlotDependency
 
-    try:
-        paths = write_constrained(out, dompc, uncertain_runs)
-    except MissingPlotDependency as exc:
-        print(f"smpc-rs constrained: {exc}", file=sys.stderr)
+    if _matplotlib_missing("constrained"):
         return 2
+    writable_output(out, directory=True)
+    paths = write_constrained(out, dompc, uncertain_runs)
     print((out / "constrained.md").read_text())
     for path in paths:
         print(f"wrote {path}")
     return 0
+
+
+def writable_output(out: Path, directory: bool) -> None:
+    """Refuses before any work an ``--out`` that cannot be written: the directory
+    (``directory=True``) or the file's parent must exist as a directory or be creatable,
+    which a temporary file written and removed in it (or in its nearest existing ancestor)
+    shows. Creates nothing: a study that fails later leaves no empty directory. The refusal
+    is a ``ParameterError`` naming ``--out`` and why (a file in the way, no permission, a
+    read-only file system); the console script prints it as one line with exit status 2."""
+    allowed = "a directory that can be created and written" if directory else "a file in a writable directory"
+    if not directory and out.is_dir():
+        raise ParameterError(f"--out {out}: is a directory; give a file name", "--out", allowed, str(out))
+    where = out if directory else out.parent
+    existing = next(p for p in (where, *where.parents) if p.exists())
+    if not existing.is_dir():
+        raise ParameterError(f"--out {out}: {existing} is a file, not a directory", "--out", allowed, str(out))
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as exc:
+        because = f"cannot write in {existing}: {exc.strerror or type(exc).__name__}"
+        raise ParameterError(f"--out {out}: {because}", "--out", allowed, str(out)) from exc
+
+
+def require_progress_bar(config: Path, kwargs: dict, progress: bool) -> None:
+    """tqdm present when a progress bar is asked for (``--progress`` or the file's
+    ``[study] progress``), checked before any work; else a ``ParameterError`` naming
+    ``--progress`` or a ``ConfigError`` at the file's key."""
+    if not (progress or kwargs.get("progress") is True):
+        return
+    try:
+        import tqdm.auto  # noqa: F401
+    except ImportError:
+        from .config import in_file
+
+        problem = "a progress bar needs tqdm: pip install 'smpc_rs[progress]' (or pip install tqdm)"
+        if progress:
+            raise ParameterError(f"--progress: {problem}", "--progress", "tqdm installed", True) from None
+        raise in_file(config, ParameterError(problem, "progress", "tqdm installed", True)) from None
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Each option's help ends with its default, where it has one to show (not a required
+    option's, a flag's ``False`` or a ``None`` the help text explains)."""
+
+    def _get_help_string(self, action: argparse.Action) -> Optional[str]:
+        if action.required or action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
 
 
 def _positive_int(text: str) -> int:
@@ -226,6 +291,8 @@ def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) ->
     from .tuning import tune
 
     kwargs = load_tune(config)
+    require_progress_bar(config, kwargs, progress)
+    writable_output(out, directory=True)
     result, elapsed = _run_file(config, tune, kwargs, threads, progress)
     out.mkdir(parents=True, exist_ok=True)
     trials_path = out / "trials.csv"
@@ -256,18 +323,22 @@ def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) ->
     return 0
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="smpc-rs", description="Sliding-mode predictive control toolkit.")
+def build_parser() -> argparse.ArgumentParser:
+    """The ``smpc-rs`` parser and its subcommands, each option's default in its ``--help``."""
+    parser = argparse.ArgumentParser(
+        prog="smpc-rs", description="Sliding-mode predictive control toolkit.", formatter_class=_Formatter
+    )
     parser.add_argument("--version", action="version", version=f"smpc-rs {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser(
+    add = functools.partial(sub.add_parser, formatter_class=_Formatter)
+    rep = add(
         "reproduce",
         help="run the paper's Example 1 and write its three figures (PNG) and the numbers (CSV)",
     )
     rep.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     rep.add_argument("--steps-exact", type=_positive_int, default=3000, help="steps of the paper-exact run")
     rep.add_argument("--steps-bounded", type=_positive_int, default=25000, help="steps of the bounded-rudder run")
-    swp = sub.add_parser(
+    swp = add(
         "sweep",
         help="run a robustness sweep described by a TOML file and write the per-run table "
         "(Parquet when pyarrow is installed, else CSV), a per-grid-point aggregate (CSV) and its heatmap (PNG)",
@@ -276,7 +347,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     swp.add_argument("--out", type=Path, required=True, help="output path without suffix")
     swp.add_argument("--threads", type=_positive_int, default=None, help="worker threads (default: all cores)")
     swp.add_argument("--progress", action="store_true", help="show a progress bar (needs tqdm)")
-    tun = sub.add_parser(
+    tun = add(
         "tune",
         help="choose the controller's parameters by Optuna over Monte Carlo studies described by a TOML file "
         "(the sweep file's format with a [tune] section); writes trials.csv, best.toml and tune.png",
@@ -285,17 +356,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     tun.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     tun.add_argument("--threads", type=_positive_int, default=None, help="worker threads per trial (default: all)")
     tun.add_argument("--progress", action="store_true", help="show Optuna's progress bar")
-    cmp = sub.add_parser(
+    cmp = add(
         "compare",
         help="SMPC vs reaching-law and boundary-layer SMC on the ship: metrics table (CSV, Markdown) and plots",
     )
     cmp.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
-    smap = sub.add_parser(
+    smap = add(
         "stability-map",
         help="draw the predicted stability region gamma (1 + sigma) < 1 beside the stability measured by a sweep",
     )
     smap.add_argument("--out", type=Path, required=True, help="PNG file to write")
-    con = sub.add_parser(
+    con = add(
         "constrained",
         help="scenario S2: a course change with rudder stops and rate limit, one-step vs horizon law "
         "(table CSV/Markdown, plots of course and rudder)",
@@ -305,7 +376,36 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     con.add_argument(
         "--uncertain-runs", type=_positive_int, default=1000, help="runs of the study under +-10 %% K and T"
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Runs the command ``argv`` (default ``sys.argv[1:]``) and returns its exit status; a
+    problem with an argument or a file raises (``ConfigError``, a ``ParameterError`` naming
+    ``--out``), which ``entry_point`` prints as one line. The pyplot figures a command opens
+    are closed when it returns."""
+    args = build_parser().parse_args(argv)
+    before = _pyplot_figures()
+    try:
+        return _dispatch(args)
+    finally:
+        if "matplotlib.pyplot" in sys.modules:
+            import matplotlib.pyplot as plt
+
+            for number in _pyplot_figures() - before:
+                plt.close(number)
+
+
+def _pyplot_figures() -> set[int]:
+    """The numbers of pyplot's open figures (none if pyplot was never imported)."""
+    if "matplotlib.pyplot" not in sys.modules:
+        return set()
+    import matplotlib.pyplot as plt
+
+    return set(plt.get_fignums())
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "constrained":
         return run_constrained(args.out, args.dompc, args.uncertain_runs)
     if args.command == "stability-map":
@@ -318,20 +418,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return run_sweep(args.config, args.out, args.threads, args.progress)
     if args.command == "tune":
         return run_tune(args.config, args.out, args.threads, args.progress)
-    parser.error(f"unknown command {args.command}")  # pragma: no cover
-    return 2
+    raise AssertionError(f"unknown command {args.command}")  # pragma: no cover
 
 
 def entry_point() -> int:
     """The console script: `main`, quiet when its output pipe closes early (`| head`); a
-    sweep file's problem is one line on stderr and exit status 2."""
-    from .config import ConfigError
-
+    problem with a file or an argument (a ``ParameterError``: ``ConfigError``, ``--out``,
+    ``--progress``, ``--dompc``) is one line on stderr and exit status 2."""
     try:
         return main()
-    except ConfigError as exc:
-        command = "tune" if "tune" in sys.argv[1:2] else "sweep"
-        print(f"smpc-rs {command}: {exc}", file=sys.stderr)
+    except ParameterError as exc:
+        command = next((c for c in sys.argv[1:] if c in COMMANDS), None)
+        print(f"smpc-rs {command}: {exc}" if command else f"smpc-rs: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         # Point stdout at devnull so the interpreter's final flush does not raise again.

@@ -188,7 +188,8 @@ def _uncertainty(name: str, spec: Any) -> Any:
 
 
 def _steps(value: Any) -> int:
-    return _args.integer("steps", value, min=1)
+    """``steps`` checked before a reference of ``steps`` samples is built from it."""
+    return _args.integer("steps", value, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
 
 
 def _reference(spec: Any, steps: int, r: int) -> Any:
@@ -239,6 +240,11 @@ def _read(path: Path) -> dict:
         raise _error(path, None, f"cannot read the file: {exc.strerror or exc}", exc) from exc
     except tomllib.TOMLDecodeError as exc:
         raise _error(path, None, f"not valid TOML: {exc}", exc) from exc
+    except UnicodeDecodeError as exc:
+        where = f"byte {exc.object[exc.start]:#04x} at offset {exc.start}"
+        raise _error(path, None, f"not UTF-8 text, as TOML must be: {where}", exc) from None
+    except RecursionError:
+        raise _error(path, None, "not readable: arrays or tables nested too deeply for the TOML reader") from None
 
 
 def load_units(path: Path) -> Any:

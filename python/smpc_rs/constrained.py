@@ -33,6 +33,7 @@ import numpy as np
 from ._core import SMPC
 from ._simulate import SimulationResult, simulate
 from .disturbance import Gaussian
+from .exceptions import ParameterError
 from .models import ShipCourse
 
 __all__ = [
@@ -210,14 +211,32 @@ def _table(rows: list[dict[str, Any]], columns: list[str]) -> str:
 COLUMNS = ["law", "settle_s", "overshoot_pct", "iae", "max_rudder_deg", "max_rate_deg_s", "us_per_step"]
 
 
+def load_dompc(path: Path) -> tuple[str, np.ndarray, np.ndarray, dict[str, Any]]:
+    """A ``benchmarks/dompc_s2.py`` result (JSON with ``y``, ``u`` and ``metrics``) as a row of
+    the S2 table; a ``ParameterError`` naming ``dompc`` and the file if it cannot be read."""
+    allowed = "a benchmarks/dompc_s2.py result: JSON with y, u and metrics"
+    try:
+        data = json.loads(path.read_text())
+        row = (f"do-mpc NMPC, horizon 60 (benchmarks/{path.name})", np.array(data["y"]), np.array(data["u"]))
+        metrics = {c: float(data["metrics"][c]) for c in COLUMNS[1:]}
+    except OSError as exc:
+        problem = f"cannot read the file: {exc.strerror or exc}"
+        raise ParameterError(f"dompc {path}: {problem}", "dompc", allowed, str(path)) from exc
+    except (ValueError, KeyError, TypeError) as exc:
+        problem = f"missing {exc}" if isinstance(exc, KeyError) else str(exc).split("\n")[0]
+        raise ParameterError(f"dompc {path}: not {allowed} ({problem})", "dompc", allowed, str(path)) from None
+    return (*row, metrics)
+
+
 def write_constrained(out: Path, dompc: Optional[Path] = None, uncertain_runs: int = 1000) -> list[Path]:
     """Runs S2 (with ``uncertain_runs`` runs under +-10 % ``K``, ``T``) and the
     course-keeping study, writes ``constrained.csv``, ``constrained.md``,
     ``constrained_course.png`` and ``constrained_rudder.png``; returns the paths.
-    ``dompc``: a ``benchmarks/dompc_s2.py`` result to add as a row."""
+    ``dompc``: a ``benchmarks/dompc_s2.py`` result to add as a row, read before any work."""
     from .plotting import require_matplotlib
 
     require_matplotlib()
+    dompc_run = None if dompc is None else load_dompc(Path(dompc))
     out.mkdir(parents=True, exist_ok=True)
     params, one_res, one = best_one_step()
     hz_res, hz = run_s2(SMPC(**HORIZON_LAW, **S2.limits()))
@@ -231,16 +250,8 @@ def write_constrained(out: Path, dompc: Optional[Path] = None, uncertain_runs: i
         ),
         (f"horizon law N={HORIZON_LAW['horizon']} (Lambda={HORIZON_LAW['lam'][0]})", hz_res.y, hz_res.u, hz),
     ]
-    if dompc is not None:
-        data = json.loads(Path(dompc).read_text())
-        runs.append(
-            (
-                f"do-mpc NMPC, horizon 60 (benchmarks/{Path(dompc).name})",
-                np.array(data["y"]),
-                np.array(data["u"]),
-                data["metrics"],
-            )
-        )
+    if dompc_run is not None:
+        runs.append(dompc_run)
     rows = [{"law": name, **m} for name, _, _, m in runs]
     robust = uncertain_s2(uncertain_runs)
     keeping = course_keeping()
