@@ -562,11 +562,12 @@ def _plain(v: Any) -> Any:
     return float(v) if isinstance(v, numbers.Real) else v
 
 
-def _grid_values(key: str, values: Any) -> list[Any]:
-    """A grid entry's values: a sequence or a 1-D array (a string is not a sequence of values)."""
+def _grid_values(key: str, values: Any) -> Union[Sequence[Any], np.ndarray]:
+    """A grid entry's values: a sequence or a 1-D array (a string is not a sequence of
+    values), as given: its length counts before anything is built from it."""
     if not (_args.is_collection(values) and isinstance(values, (Sequence, np.ndarray))):
         raise _args.wrong_type(f'grid["{key}"]', "a sequence of values", values)
-    return list(values)
+    return values
 
 
 def _uncertain_parameter(key: str, plant: Plant) -> Optional[str]:
@@ -579,7 +580,8 @@ def _uncertain_parameter(key: str, plant: Plant) -> Optional[str]:
 @dataclass(frozen=True)
 class SweepPlan:
     """A sweep's grid, checked: its keys in order, the plant parameter whose uncertainty
-    level each non-controller key sets, and the Cartesian product of their values.
+    level each non-controller key sets, and each key's values; the grid points are their
+    Cartesian product (``count`` of them, never built whole: ``combos()`` yields them).
     ``studies()`` gives each grid point's study as ``sweep`` runs it."""
 
     plant: Plant
@@ -587,7 +589,16 @@ class SweepPlan:
     uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]
     keys: list[str]
     levels: dict[str, str]
-    combos: list[tuple[Any, ...]]
+    values: list[list[Any]]
+
+    @property
+    def count(self) -> int:
+        """The number of grid points: the product of the numbers of values."""
+        return math.prod(len(v) for v in self.values)
+
+    def combos(self) -> Iterator[tuple[Any, ...]]:
+        """The grid points' values in order, one tuple per point, the last key varying fastest."""
+        return itertools.product(*self.values)
 
     @property
     def uncertain(self) -> tuple[str, ...]:
@@ -599,7 +610,7 @@ class SweepPlan:
         controller and its ``uncertainty`` (built as the point comes up, so that a point's
         error arrives after the points before it ran, as in ``sweep``)."""
         base = self.controller.params
-        for combo in self.combos:
+        for combo in self.combos():
             point = dict(zip(self.keys, combo))
             if "lam" in point:
                 point["lam"] = tuple(_args.vector('grid["lam"]', point["lam"]).tolist())
@@ -661,15 +672,16 @@ def sweep_plan(
             [],
         )
     given = None if uncertainty is None else _args.named("uncertainty", uncertainty, UNCERTAINTY_ALLOWED)
-    combos = list(itertools.product(*values))
-    # Every point's results are kept: refuse at once what cannot fit (before any point runs).
+    # Every point's results are kept: refuse at once what cannot fit (counted from the
+    # numbers of values, before the values are copied, the grid's points built or any run).
+    points = math.prod(len(v) for v in values)
     _core.reserve(
         [
-            ("grid points x runs", min(len(combos) * runs, _args.U64_MAX), _kept_bytes_per_run(plant)),
+            ("grid points x runs", min(points * runs, _args.U64_MAX), _kept_bytes_per_run(plant)),
             ("runs", runs, _core.study_bytes_per_run(plant._core)),
         ]
     )
-    return SweepPlan(plant, controller, given, keys, levels, combos)
+    return SweepPlan(plant, controller, given, keys, levels, [list(v) for v in values])
 
 
 def sweep(
@@ -696,7 +708,7 @@ def sweep(
     """
     plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty)
     points, results = [], []
-    bar = _tqdm(len(plan.combos) * runs) if _args.flag("progress", progress) else None
+    bar = _tqdm(plan.count * runs) if _args.flag("progress", progress) else None
     try:
         for point, ctrl, unc in plan.studies():
             results.append(monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs))

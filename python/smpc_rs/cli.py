@@ -424,13 +424,18 @@ def _dispatch(args: argparse.Namespace) -> int:
 def entry_point() -> int:
     """The console script: `main`, quiet when its output pipe closes early (`| head`); a
     problem with a file or an argument (a ``ParameterError``: ``ConfigError``, ``--out``,
-    ``--progress``, ``--dompc``) is one line on stderr and exit status 2."""
+    ``--progress``, ``--dompc``) is one line on stderr and exit status 2, a study too large for
+    the memory (``MemoryError``) one line and exit status 1."""
+    command = next((c for c in sys.argv[1:] if c in COMMANDS), None)
+    prefix = f"smpc-rs {command}: " if command else "smpc-rs: "
     try:
         return main()
     except ParameterError as exc:
-        command = next((c for c in sys.argv[1:] if c in COMMANDS), None)
-        print(f"smpc-rs {command}: {exc}" if command else f"smpc-rs: {exc}", file=sys.stderr)
+        print(f"{prefix}{exc}", file=sys.stderr)
         return 2
+    except MemoryError as exc:  # a study larger than memory, refused from its counts before it runs
+        print(f"{prefix}{exc or 'out of memory'}", file=sys.stderr)
+        return 1
     except BrokenPipeError:
         # Point stdout at devnull so the interpreter's final flush does not raise again.
         import os

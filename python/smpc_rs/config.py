@@ -202,8 +202,15 @@ def _reference(spec: Any, steps: int, r: int) -> Any:
         period = _args.finite("sine period", sine["period"])
         if period <= 0:
             raise _args.out_of_range("sine period", "a number of steps > 0", period)
-        k = np.arange(steps + r)
-        return amplitude * np.sin(2 * np.pi * k / period)
+        # One array of steps + r samples, counted before it is built (steps is checked first).
+        _core.reserve([("sine reference samples (steps + r)", steps + r, 8)])
+        # amplitude sin(2 pi k / period), in place: no temporaries of that size.
+        k = np.arange(steps + r, dtype=np.float64)
+        k *= 2 * np.pi
+        k /= period
+        np.sin(k, out=k)
+        k *= amplitude
+        return k
     return spec
 
 

@@ -48,12 +48,12 @@ gamma = { uniform = [-0.5, 0.5] }
 """
 
 
-def run_console(monkeypatch, capsys, *argv: str) -> str:
-    """The console script on ``argv``: asserts exit status 2, nothing on stdout and one line
-    on stderr, which it returns (without the newline)."""
+def run_console(monkeypatch, capsys, *argv: str, status: int = 2) -> str:
+    """The console script on ``argv``: asserts exit status ``status``, nothing on stdout and
+    one line on stderr, which it returns (without the newline)."""
     monkeypatch.setattr(sys, "argv", ["smpc-rs", *argv])
     capsys.readouterr()
-    assert entry_point() == 2
+    assert entry_point() == status
     captured = capsys.readouterr()
     assert captured.out == ""
     assert captured.err.endswith("\n") and captured.err.count("\n") == 1, captured.err
@@ -246,3 +246,11 @@ def test_main_closes_the_figures_it_opens(tmp_path, command):
         argv += ["--steps-exact", "50", "--steps-bounded", "50"]
     assert main([*argv, "--out", str(tmp_path / "o" / "r")]) == 0
     assert set(plt.get_fignums()) == before and plt.fignum_exists(mine.number), "the caller's figure stays open"
+
+
+def test_a_sweep_larger_than_memory_is_one_line_with_status_1(tmp_path, monkeypatch, capsys):
+    cfg = tmp_path / "big.toml"
+    cfg.write_text(SWEEP_FILE.replace("runs = 2", f"runs = {10**15}"))
+    line = run_console(monkeypatch, capsys, "sweep", str(cfg), "--out", str(tmp_path / "o"), status=1)
+    assert line.startswith(f"smpc-rs sweep: grid points x runs = {2 * 10**15} (") and "GiB" in line
+    assert not (tmp_path / "o").exists()

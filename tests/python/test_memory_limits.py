@@ -24,6 +24,15 @@ HEADROOM = 1 << 30
 limit = vm_size() + HEADROOM
 resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
+def sine_file(steps):  # a sweep file of `steps` steps with a sine reference (steps + r samples)
+    import tempfile
+
+    lines = ['plant = "ShipCourse"', "[controller]", "lam = [-0.5]", "[study]", f"steps = {steps}", "runs = 1",
+             "reference = { sine = { amplitude = 0.1, period = 50 } }", "[grid]", "gamma = [0.1]"]
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
+        fh.write(chr(10).join(lines))
+    return fh.name
+
 def attempt(name, call):
     try:
         call()
@@ -60,6 +69,11 @@ CASES = {
     "sweep, 10^4 points x 10^5 runs": (
         'sr.sweep(ship, paper, {"gamma": np.linspace(-0.5, 0.5, 100), "sigma": np.linspace(0, 0.9, 100)}, 10**5, 10)',
         r"grid points x runs = 1000000000 \(153 bytes each\) and runs = 100000 \(270 bytes each\) need about 142\.5 GiB",
+    ),
+    # a sweep file's reference of steps + r samples, counted before it is built
+    "sweep file, a sine reference of the longest run": (
+        "__import__('smpc_rs.config').config.load_sweep(sine_file(sr._core.MAX_STEPS))",
+        r"sine reference samples \(steps \+ r\) = 2147483650 \(8 bytes each\) needs about 16\.0 GiB",
     ),
     "BatchLaw of 10^9 lanes": ("paper.bind(ship, batch=10**9)", r"batch = 1000000000 \(the lanes' memories\) needs"),
 }

@@ -218,10 +218,6 @@ def test_a_hostile_entry_is_an_error_naming_it(rng):
     cfg, _ = sweep_file(rng)
     where, key, values = pick(rng, ENTRIES)
     value = pick(rng, values)
-    if (where, key, value) == ("study", "steps", 2**64 - 1) and isinstance(cfg["study"].get("reference"), dict):
-        # Defect 9 (`values`): the loader builds a sine reference of that many samples before
-        # anything checks steps ("ValueError: Maximum allowed size exceeded"); left out here.
-        cfg["study"]["reference"] = 0.0
     bad = apply(cfg, where, key, value)
     path = write(to_toml(bad))
     names = {key, where, f"{where}.{key}", str(path), "grid", "uncertainty", "Sequence", "reference", "lam"}
