@@ -9,10 +9,20 @@ before anything is submitted.
 Plants, controllers and disturbances pickle (a ``PythonPlant`` only if its callables
 do). Use process pools with the ``spawn`` start method: a forked child inherits a
 dead rayon pool.
+
+On the first chunk that raises (found at once on ``concurrent.futures`` pools, in run order
+elsewhere), and on ``KeyboardInterrupt`` (or any exception) while
+submitting or waiting, every chunk the helper submitted and that has not finished is
+cancelled before the exception propagates: through the executor's ``cancel(futures)`` where
+it has one (a Dask ``Client``), else each future's ``cancel()``. A chunk not yet started
+then never starts; one already running runs to its end on its worker (the engine takes
+no stop request from another thread), so a ``with pool:`` block waits at most for the
+chunks running at that moment.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Optional, Union
 
@@ -75,10 +85,12 @@ def _submit(
     checked: dict[str, Any],
     chunk_runs: int,
     kwargs: dict[str, Any],
+    submitted: list[Any],
 ) -> list[Any]:
     """Submits one study, checked by ``check_monte_carlo``, as chunks of ``chunk_runs`` runs by
     ``first_run``; each chunk records the ``record`` indices it holds and shows no progress
-    bar (a worker's stderr is not the caller's). Returns the futures in run order."""
+    bar (a worker's stderr is not the caller's). Returns the futures in run order, each also
+    appended to ``submitted`` as it is submitted (what to cancel if a later one fails)."""
     runs, first_run, recorded = checked["runs"], checked["first_run"], checked["record"]
     rest = {k: v for k, v in kwargs.items() if k not in ("first_run", "record")}
     futures = []
@@ -90,14 +102,39 @@ def _submit(
                 monte_carlo, plant, controller, steps, n, first_run=start, record=mine, progress=False, **rest
             )
         )
+        submitted.append(futures[-1])
     return futures
 
 
-def _gather(futures: Sequence[Any], bar: Any) -> MonteCarloResult:
+def _cancel(executor: Any, futures: Sequence[Any]) -> None:
+    """Cancels those of ``futures`` not finished (see the module doc): the executor's
+    ``cancel(futures)`` where it has one (Dask), else each future's ``cancel()``."""
+    unfinished = [f for f in futures if not (hasattr(f, "done") and f.done())]
+    if not unfinished:
+        return
+    cancel_all = getattr(executor, "cancel", None)
+    if callable(cancel_all):
+        cancel_all(unfinished)
+        return
+    for f in unfinished:
+        if hasattr(f, "cancel"):
+            f.cancel()
+
+
+def _gather(futures: Sequence[Any], bar: Any, submitted: Sequence[Any]) -> MonteCarloResult:
     """The chunks' results, awaited in run order, as one result; ``bar`` (or ``None``)
-    advances by each chunk's runs as it arrives."""
+    advances by each chunk's runs as it arrives. While waiting, every one of ``submitted``
+    (all the chunks of the call) is watched if they are ``concurrent.futures`` futures, so
+    that the first chunk to raise, in any order, raises at once (other futures are awaited
+    in order)."""
+    watched = set(submitted) if all(isinstance(f, cf.Future) for f in submitted) else set()
     parts = []
     for f in futures:
+        while watched and not f.done():
+            done, watched = cf.wait(watched, return_when=cf.FIRST_COMPLETED)
+            for d in done:
+                if not d.cancelled() and d.exception() is not None:
+                    d.result()  # raises the chunk's exception
         parts.append(f.result())
         if bar is not None:
             bar.update(parts[-1].runs)
@@ -127,8 +164,13 @@ def monte_carlo_distributed(
     chunk_runs = _chunk_runs(chunk_runs, checked["runs"], 1)
     executor = _executor(executor)
     bar = _tqdm(checked["runs"]) if _args.flag("progress", progress) else None
+    submitted: list[Any] = []
     try:
-        return _gather(_submit(executor, plant, controller, steps, checked, chunk_runs, kwargs), bar)
+        futures = _submit(executor, plant, controller, steps, checked, chunk_runs, kwargs, submitted)
+        return _gather(futures, bar, submitted)
+    except BaseException:
+        _cancel(executor, submitted)
+        raise
     finally:
         if bar is not None:
             bar.close()
@@ -161,12 +203,16 @@ def sweep_distributed(
     chunk_runs = _chunk_runs(chunk_runs, studies[0][3]["runs"], len(studies))
     executor = _executor(executor)
     bar = _tqdm(len(studies) * studies[0][3]["runs"]) if _args.flag("progress", progress) else None
+    submitted: list[Any] = []
     try:
-        submitted = [
-            _submit(executor, plant, ctrl, steps, checked, chunk_runs, {**kwargs, "uncertainty": unc})
+        per_study = [
+            _submit(executor, plant, ctrl, steps, checked, chunk_runs, {**kwargs, "uncertainty": unc}, submitted)
             for _, ctrl, unc, checked in studies
         ]
-        results = [_gather(futures, bar) for futures in submitted]
+        results = [_gather(futures, bar, submitted) for futures in per_study]
+    except BaseException:
+        _cancel(executor, submitted)
+        raise
     finally:
         if bar is not None:
             bar.close()
