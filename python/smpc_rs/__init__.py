@@ -19,6 +19,7 @@ from .exceptions import (
     MismatchError,
     ParameterError,
     SmpcError,
+    UnknownKeyError,
     SmpcWarning,
 )
 from .surface import surface_from_poles
@@ -34,6 +35,7 @@ __all__ = [
     "MismatchError",
     "ParameterError",
     "SmpcError",
+    "UnknownKeyError",
     "SmpcWarning",
     "exceptions",
     "analysis",

@@ -18,6 +18,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from . import _args, _core
+from ._keyed import Keyed
 from ._simulate import Controller, SimulationResult, run_description
 from .disturbance import as_disturbance
 from .exceptions import ParameterError
@@ -42,9 +43,12 @@ PARAM_PREFIX = "param_"
 UNCERTAINTY_PREFIX = "uncertainty_"
 
 
-class Summary(dict):
+class Summary(Keyed):
     """``MonteCarloResult.summary()``: ``{"mean_<metric>": ..., "diverged_fraction": ...}``,
-    a plain dict that prints as a two-column table."""
+    a dict that prints as a two-column table."""
+
+    def __init__(self, items: Mapping[str, float]) -> None:
+        super().__init__(items, "summary", "summary entry", "entries")
 
     def __repr__(self) -> str:
         width = max(map(len, self), default=0)
@@ -95,6 +99,18 @@ class MonteCarloResult:
     first_run: int
     seed: int
     transient: int
+
+    def __post_init__(self) -> None:
+        # A missing key names the keys there are (UnknownKeyError, a KeyError).
+        tables = {
+            "metrics": Keyed(self.metrics, "metrics", "metric", "metrics"),
+            "params": Keyed(self.params, "params", "drawn parameter", "drawn parameters"),
+            "trajectories": Keyed(
+                self.trajectories, "trajectories", "recorded run", "recorded runs", " (record=[...] chooses them)"
+            ),
+        }
+        for name, table in tables.items():
+            object.__setattr__(self, name, table)
 
     @property
     def runs(self) -> int:
@@ -635,7 +651,7 @@ def sweep_plan(
     runs = _args.size("runs", runs, min=1)
     _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     allowed = "a non-empty dict of name -> sequence of values"
-    if not _args.mapping("grid", grid, allowed):
+    if not _args.named("grid", _args.mapping("grid", grid, allowed), allowed):
         raise _args.out_of_range("grid", allowed, grid)
     _args.plant_and_controller(plant, controller)
     base = controller.params

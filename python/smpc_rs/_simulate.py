@@ -9,6 +9,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _args, _core
+from ._keyed import Keyed
 from .models import Plant
 from .statespace import StateSpace, engine_state
 from .zero_dynamics import warn_if_unstable_at_start
@@ -198,7 +199,7 @@ class SimulationResult:
             _args.optional_real("settling_band_abs", settling_band_abs),
             1.0 if self.ts is None else self.ts,
         )
-        return {name: float(v[0]) for name, v in out.items()}
+        return Keyed({name: float(v[0]) for name, v in out.items()}, "metrics", "metric", "metrics")
 
 
 def simulate(

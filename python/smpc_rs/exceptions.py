@@ -18,6 +18,10 @@ what is allowed; the attributes carry the same facts for programs.
     plant's, the controller's ``lam`` and the plant's relative degree, a
     disturbance channel and the plant's states, chunks of a study that do not follow
     each other.
+  - ``UnknownKeyError``: a lookup in a result's table by a key it does not hold
+    (``mc.metrics["rms"]``, ``mc.params``, ``mc.trajectories``); the message lists the
+    keys there are. Also a ``KeyError``, so that code written for plain dicts keeps
+    working.
 
 - ``ArgumentTypeError(TypeError)``: an argument of the wrong type (``.name``,
   ``.allowed``, ``.value``). It is deliberately not an ``SmpcError``: a wrong type is
@@ -45,6 +49,7 @@ __all__ = [
     "ParameterError",
     "ExpressionError",
     "MismatchError",
+    "UnknownKeyError",
     "ArgumentTypeError",
     "InternalError",
     "SmpcWarning",
@@ -105,6 +110,15 @@ class ExpressionError(SmpcError):
 
 class MismatchError(SmpcError):
     """Objects that must agree in shape do not (plant and model, plant and controller, channel and plant)."""
+
+
+class UnknownKeyError(_Rejected, SmpcError, KeyError):
+    """A key a result's table does not hold (a ``KeyError`` and an ``SmpcError``): ``.name``
+    the table (``"metrics"``), ``.allowed`` the keys it holds, ``.value`` the key asked. Its
+    message is printed as written (a plain ``KeyError`` shows the repr of its argument)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
 
 
 class ArgumentTypeError(_Rejected, TypeError):

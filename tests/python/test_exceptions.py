@@ -35,10 +35,13 @@ def test_the_hierarchy_keeps_existing_handlers_working():
         "ParameterError",
         "ExpressionError",
         "MismatchError",
+        "UnknownKeyError",
         "ArgumentTypeError",
         "InternalError",
         "SmpcWarning",
     ]
+    # A missing key of a result's table: a KeyError for dict-minded code, and an SmpcError.
+    assert issubclass(sr.UnknownKeyError, KeyError) and issubclass(sr.UnknownKeyError, sr.SmpcError)
     # Warnings are warnings, never errors an `except ValueError` would catch.
     assert issubclass(sr.SmpcWarning, UserWarning) and not issubclass(sr.SmpcWarning, ValueError)
     assert issubclass(sr.analysis.ZeroDynamicsWarning, sr.SmpcWarning)
