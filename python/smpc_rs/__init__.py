@@ -19,8 +19,8 @@ from .exceptions import (
     MismatchError,
     ParameterError,
     SmpcError,
-    UnknownKeyError,
     SmpcWarning,
+    UnknownKeyError,
 )
 from .surface import surface_from_poles
 from .tuning import TuneResult, tune
