@@ -96,9 +96,11 @@ class SimulationResult:
     ) -> Any:
         """Draws output and reference, input with its bounds, and the sliding variable over time.
 
-        ``units``: ``"deg"`` draws a run computed in rad in degrees (both sides), or give
-        ``{"y": "deg", "u": "N m"}`` per side (``"y"``: output, reference and ``s``; ``"u"``: input;
-        a unit other than ``"deg"`` is only written into the labels). ``y_label``, ``u_label``: the
+        ``units``: ``"deg"`` (or ``"degree"``, ``"degrees"``, ``"°"``) draws a run computed in
+        rad in degrees (both sides; ``"rad"`` as computed), or give ``{"y": "deg", "u": ("N m",
+        "label")}`` per side (``"y"``: output, reference and ``s``; ``"u"``: input). A unit the
+        package cannot convert to is a ``ParameterError`` unless given as ``(text, "label")``:
+        a label only, the values drawn as computed. ``y_label``, ``u_label``: the
         signals' names (``"course ψ"``); ``label`` names this run in the legends. Time is in
         seconds when ``ts`` (default: ``self.ts``) is known, else in steps. ``axes``: three
         matplotlib axes to draw into (overlay runs: ``p = a.plot(); b.plot(axes=p.axes)``).

@@ -6,10 +6,16 @@ figures use the helpers below. Each returns a :class:`Plot` ``(figure, axes)`` f
 restyling. matplotlib is the optional ``plot`` extra, imported only here and only
 when a picture is drawn.
 
-Units: the engine computes in the plant's own units; ``units`` says what they are,
+Units: the engine computes in the plant's own units; ``units`` says how to draw them,
 per side: ``"y"`` (output, reference, sliding variable, tracking errors) and ``"u"``
-(input). ``"deg"`` means "computed in rad, draw in degrees"; any other string is
-only written into the labels. ``units="deg"`` puts both sides in degrees (the ship).
+(input). A unit the package can convert to is drawn converted: ``"deg"``, ``"degree"``,
+``"degrees"`` or ``"°"`` means "computed in rad, draw in degrees" (values times
+``180/pi``, per power: ``effort`` in deg²); ``"rad"``, ``"radian"``, ``"radians"`` draws
+the radians as computed. Any other unit is refused (a ``ParameterError``: a label that
+does not match the numbers drawn is a silently wrong number) unless it is marked as a
+label only, ``("N m", "label")``: written on the axis, the values drawn as computed.
+``units="deg"`` puts both sides in degrees (the ship); ``{"y": "deg", "u": ("N m",
+"label")}`` sets each side.
 """
 
 from __future__ import annotations
@@ -49,8 +55,16 @@ __all__ = [
     "wrap_items",
 ]
 
-#: What a ``units`` argument may be: ``None``, one unit for both sides, or ``{"y": .., "u": ..}``.
-UnitsSpec = Union[None, str, Mapping[str, str]]
+#: What a ``units`` argument may be: ``None``, one unit for both sides, or ``{"y": .., "u": ..}``;
+#: a unit is a string the package converts to, or ``(text, "label")`` for a label only.
+UnitsSpec = Union[None, str, tuple, Mapping[str, Any]]
+
+#: Spellings of degrees: the engine's radians drawn times 180/pi.
+DEGREES = ("deg", "degree", "degrees", "°")
+#: Spellings of radians: the engine's own angle unit, drawn as computed.
+RADIANS = ("rad", "radian", "radians")
+#: The marker of a unit that is only written on the axis: ``("N m", LABEL_ONLY)``.
+LABEL_ONLY = "label"
 
 
 class MissingPlotDependency(ImportError):
@@ -92,26 +106,53 @@ def new_figure(nrows: int, ncols: int, figsize: tuple[float, float], pyplot: boo
     return Plot(fig, [ax for row in axes for ax in row])
 
 
+def _unit(name: str, unit: Any) -> tuple[Optional[str], float]:
+    """A side's unit checked (see the module doc): the text for the labels and the factor
+    from the engine's values to the drawn ones."""
+    if unit is None:
+        return None, 1.0
+    if isinstance(unit, (tuple, list)):  # (text, "label"): TOML writes it as a list
+        if len(unit) == 2 and isinstance(unit[0], str) and unit[1] == LABEL_ONLY:
+            return unit[0], 1.0
+        raise _args.out_of_range(name, f'a unit string or (text, "{LABEL_ONLY}") for a label only', unit)
+    if not isinstance(unit, str):
+        raise _args.wrong_type(name, f'a string or (text, "{LABEL_ONLY}")', unit)
+    if unit in DEGREES:
+        return unit, 180.0 / math.pi
+    if unit in RADIANS:
+        return unit, 1.0
+    allowed = (
+        f"a unit the package converts to ({', '.join(DEGREES + RADIANS)}), or "
+        f'(text, "{LABEL_ONLY}") to write any other unit on the axis without converting'
+    )
+    raise ParameterError(
+        f"{name} = {unit!r} cannot be converted to: the values are drawn as the engine computed them, "
+        f'so a label {unit!r} could be wrong; give {allowed}, e.g. ({unit!r}, "{LABEL_ONLY}")',
+        name,
+        allowed,
+        unit,
+    )
+
+
 class Units:
     """The unit of the output side ``"y"`` and the input side ``"u"`` (see the module doc)."""
 
     SIDES = ("y", "u")
 
     def __init__(self, units: UnitsSpec = None) -> None:
-        if units is None or isinstance(units, str):
-            spec = {side: units for side in self.SIDES}
+        if units is None or isinstance(units, (str, tuple)):
+            spec = {side: (units, "units") for side in self.SIDES}
         elif isinstance(units, Mapping) and set(units) <= set(self.SIDES):
-            spec = {side: units.get(side) for side in self.SIDES}
+            spec = {side: (units.get(side), f'units["{side}"]') for side in self.SIDES}
         else:
             raise _args.out_of_range("units", 'None, a unit string or a dict with keys "y" and/or "u"', units)
-        for side, unit in spec.items():
-            if unit is not None and not isinstance(unit, str):
-                raise _args.wrong_type(f'units["{side}"]', "a string", unit)
-        self._unit = spec
+        checked = {side: _unit(name, unit) for side, (unit, name) in spec.items()}
+        self._unit = {side: text for side, (text, _) in checked.items()}
+        self._factor = {side: factor for side, (_, factor) in checked.items()}
 
     def scale(self, side: Optional[str], power: int = 1) -> float:
-        """Factor from the engine's units to the drawn ones (``180/pi`` per power for ``"deg"``)."""
-        return (180.0 / math.pi) ** power if side is not None and self._unit[side] == "deg" else 1.0
+        """Factor from the engine's values to the drawn ones (``180/pi`` per power for degrees)."""
+        return 1.0 if side is None else self._factor[side] ** power
 
     def unit(self, side: Optional[str], power: int = 1) -> Optional[str]:
         unit = None if side is None else self._unit[side]

@@ -72,7 +72,7 @@ def test_simulation_plot_units_per_side_and_steps_without_ts():
     arm = sr.models.Expression(r=2, eta_dim=0, f="0.5*x2 - 0.1*sin(x1)", g="1")
     res = sr.simulate(arm, sr.SMPC(lam=[-0.5], u_min=-2.0, u_max=2.0), 80, reference=0.2)
     assert res.ts is None
-    fig, (ax_y, ax_u, ax_s) = res.plot(units={"y": "deg", "u": "N m"}, u_label="torque τ")
+    fig, (ax_y, ax_u, ax_s) = res.plot(units={"y": "deg", "u": ("N m", "label")}, u_label="torque τ")
     png_ok(fig)
     assert ax_u.get_ylabel() == "torque τ [N m]" and ax_y.get_ylabel() == "output y [deg]"
     assert ax_s.get_xlabel() == "step k"
@@ -105,7 +105,7 @@ def test_plot_arguments_are_checked():
     res = course_change()
     with pytest.raises(sr.ParameterError, match='units must be None, a unit string or a dict with keys "y" and/or "u"'):
         res.plot(units={"x": "deg"})
-    with pytest.raises(sr.ArgumentTypeError, match=r'units\["u"\] must be a string, got int'):
+    with pytest.raises(sr.ArgumentTypeError, match=r'units\["u"\] must be a string or \(text, "label"\), got int'):
         res.plot(units={"u": 3})
     fig, axes = res.plot()
     with pytest.raises(sr.ParameterError, match="axes must be 3 matplotlib Axes"):
