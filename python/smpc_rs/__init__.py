@@ -7,7 +7,8 @@ Control Theory & Applications 29(12), 2012).
 """
 
 from . import analysis, disturbance, exceptions, models, uncertainty
-from ._core import SMPC, BatchLaw, BoundLaw
+from ._controllers import SMPC
+from ._core import BatchLaw, BoundLaw
 from ._core import __version__ as __version__
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate

@@ -1,7 +1,11 @@
 """The controller classes, read from the core's registry (``_core.CONTROLLER_KINDS``):
-every entry point accepts these and their Python subclasses (``BoundaryLayerSMC``)."""
+every entry point accepts these and their Python subclasses (``BoundaryLayerSMC``, and
+``SMPC``, the public face of ``_core.SMPC`` that says when a design is unstable)."""
 
 from __future__ import annotations
+
+import inspect
+from typing import Any
 
 from . import _core
 
@@ -9,12 +13,29 @@ from . import _core
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
 
 
+class SMPC(_core.SMPC):
+    # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
+    # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) >= 1``
+    # past the boundary, for the one-step law without weight or limits (docs/theory.md, 4).
+    __doc__ = _core.SMPC.__doc__
+    __signature__ = inspect.signature(_core.SMPC)
+    __module__ = "smpc_rs"
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> SMPC:
+        from .analysis import warn_if_unstable_design
+
+        self = super().__new__(cls, *args, **kwargs)
+        warn_if_unstable_design(self, stacklevel=2)
+        return self
+
+
 def describe_controllers() -> str:
     """``smpc_rs.SMPC, ReachingLawSMC or BoundaryLayerSMC``: every controller class a user can pass."""
     names: list[str] = []
 
     def walk(cls: type) -> None:
-        names.append(cls.__name__)
+        if cls.__name__ not in names:  # (SMPC: the core's class and its public face)
+            names.append(cls.__name__)
         subclasses: list[type] = type.__subclasses__(cls)
         for sub in subclasses:
             if sub.__module__.startswith("smpc_rs"):

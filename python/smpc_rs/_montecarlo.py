@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 import numbers
+import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Union
@@ -20,6 +21,13 @@ import numpy as np
 from . import _args, _core
 from ._keyed import Keyed
 from ._simulate import Controller, SimulationResult, run_description
+from .analysis import (
+    DESIGN_PARAMETERS,
+    UNSTABLE_REGION,
+    UnstableDesignWarning,
+    quiet_design_warnings,
+    unstable_poles,
+)
 from .disturbance import as_disturbance
 from .exceptions import ParameterError
 from .models import Plant, PythonPlant
@@ -635,7 +643,39 @@ class SweepPlan:
             unc: dict[str, Any] = dict(self.uncertainty or {})
             unc.update({self.levels[k]: v for k, v in point.items() if k in self.levels})
             recorded = {k: _plain(v) for k, v in point.items()}
-            yield recorded, type(self.controller)(**ctrl_args), unc
+            with quiet_design_warnings():  # said once for the sweep: warn_unstable_points
+                ctrl = type(self.controller)(**ctrl_args)
+            yield recorded, ctrl, unc
+
+    def warn_unstable_points(self, stacklevel: int) -> None:
+        """One ``UnstableDesignWarning`` listing the grid points whose SMPC law makes the closed
+        loop with the exact model unstable (``analysis.unstable_poles``), if any. Only the
+        keys that decide it vary the check (each combination of their values once)."""
+        if not isinstance(self.controller, _core.SMPC):
+            return
+        base = self.controller.params
+        deciding = [i for i, k in enumerate(self.keys) if k in DESIGN_PARAMETERS]
+        unstable = []
+        for values in itertools.product(*(self.values[i] for i in deciding)):
+            point = {self.keys[i]: v for i, v in zip(deciding, values)}
+            poles = unstable_poles({**base, **point})
+            if poles is not None:
+                unstable.append((point, poles))
+        if not unstable:
+            return
+        share = math.prod(len(self.values[i]) for i in range(len(self.keys)) if i not in deciding)
+        shown = [
+            f"{', '.join(f'{k} = {v}' for k, v in p.items()) or 'every point'} (poles {z[0]:.4g}, {z[1]:.4g})"
+            for p, z in unstable[:10]
+        ]
+        more = f"; and {len(unstable) - 10} more" if len(unstable) > 10 else ""
+        message = (
+            f"sweep: {len(unstable) * share} of {self.count} grid points have an SMPC law whose closed loop with "
+            f"the exact model is unstable (poles of z^2 + gamma z - gamma sigma {UNSTABLE_REGION}): "
+            + "; ".join(shown)
+            + more
+        )
+        warnings.warn(UnstableDesignWarning(message), stacklevel=stacklevel + 1)
 
 
 def sweep_plan(
@@ -697,7 +737,9 @@ def sweep_plan(
             ("runs", runs, _core.study_bytes_per_run(plant._core)),
         ]
     )
-    return SweepPlan(plant, controller, given, keys, levels, [list(v) for v in values])
+    plan = SweepPlan(plant, controller, given, keys, levels, [list(v) for v in values])
+    plan.warn_unstable_points(stacklevel=3)
+    return plan
 
 
 def sweep(

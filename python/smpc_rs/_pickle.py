@@ -4,8 +4,12 @@ from typing import Any
 
 
 def rebuild(cls: type, kwargs: dict) -> Any:
-    """``cls(**kwargs)``: how controllers come back from a pickle."""
-    return cls(**kwargs)
+    """``cls(**kwargs)``: how controllers come back from a pickle (without warning again
+    about a design warned about when it was built)."""
+    from .analysis import quiet_design_warnings
+
+    with quiet_design_warnings():
+        return cls(**kwargs)
 
 
 def rebuild_law(controller: Any, model: Any, batch: Any, state: dict) -> Any:

@@ -26,14 +26,18 @@ with bounded ``xi`` to tell an ISS internal dynamics from an unstable one.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Optional, Union
 
 import numpy as np
 
 from . import _args, _core
+from .exceptions import SmpcWarning
 from .zero_dynamics import ZeroDynamics, ZeroDynamicsWarning, zero_dynamics
 
 #: A 1-D sequence of floats or a numpy array.
@@ -44,6 +48,11 @@ __all__ = [
     "sliding_poles",
     "spectral_radius",
     "is_stable",
+    "UnstableDesignWarning",
+    "unstable_poles",
+    "unstable_design",
+    "warn_if_unstable_design",
+    "quiet_design_warnings",
     "stability_boundary",
     "stability_region",
     "boundary_distance",
@@ -131,6 +140,8 @@ def sliding_poles(gamma: float, sigma: float) -> np.ndarray:
     if disc >= 0.0:
         # Cancellation-free quadratic formula: q has the larger modulus, c / q the smaller.
         q = -0.5 * (g + math.copysign(math.sqrt(disc), g))
+        if q == 0.0:  # a subnormal gamma: -gamma / 2 underflows; the roots are -gamma and ~0
+            return np.array([-g, 0.0])
         return np.array([q, c / q])
     re, im = -0.5 * g, 0.5 * math.sqrt(-disc)
     return np.array([complex(re, im), complex(re, -im)])
@@ -151,6 +162,85 @@ def is_stable(gamma: float, sigma: float) -> bool:
     g, s = _gamma(gamma), _sigma(sigma)
     a1, a0 = g, -g * s
     return bool(abs(a0) < 1.0 and 1.0 + a1 + a0 > 0.0 and 1.0 - a1 + a0 > 0.0)
+
+
+class UnstableDesignWarning(SmpcWarning):
+    """An SMPC design whose closed loop with the exact model is unstable (``unstable_design``):
+    warned when such a controller is built, and once per sweep for its unstable grid points."""
+
+
+#: The parameters that decide whether the analysis applies to an SMPC law (see ``unstable_design``).
+DESIGN_PARAMETERS = ("gamma", "sigma", "horizon", "weight", "rate_weight", "u_min", "u_max", "du_min", "du_max")
+
+
+def unstable_poles(params: Any) -> Optional[np.ndarray]:
+    """The poles of ``z^2 + gamma z - gamma sigma`` (``sliding_poles``) when SMPC's law with
+    these parameters (``controller.params``) makes the closed loop with the exact model
+    unstable; ``None`` where it does not or the analysis proves nothing.
+
+    The analysis applies to the one-step law (``horizon = 1``) with ``weight = 0``,
+    ``rate_weight = 0`` and no input or rate limits: with the exact model the sliding variable
+    obeys ``s(k+1) + gamma s(k) - gamma sigma s(k-1) = v(k)`` (docs/theory.md, sections 3-4),
+    unstable when a root lies outside the unit circle (on it, ``|z| = 1``, the response may
+    stay bounded: not proven). Values out of the law's ranges give ``None`` (the controller
+    refuses them)."""
+    limits = ("u_min", "u_max", "du_min", "du_max")
+    if params.get("horizon", 1) != 1 or params.get("weight", 0.0) != 0.0 or params.get("rate_weight", 0.0) != 0.0:
+        return None
+    if any(params.get(k) is not None for k in limits):
+        return None
+    try:
+        poles = sliding_poles(params["gamma"], params["sigma"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return poles if float(np.max(np.abs(poles))) > 1.0 else None
+
+
+#: What the poles of ``unstable_poles`` mean, for the messages.
+UNSTABLE_REGION = "outside the unit circle; the stable region is gamma (1 + sigma) < 1"
+
+
+def unstable_design(params: Any) -> Optional[str]:
+    """``unstable_poles`` in words, or ``None``.
+
+    Examples
+    --------
+    >>> from smpc_rs.analysis import unstable_design
+    >>> print(unstable_design(dict(gamma=0.8, sigma=0.5, horizon=1, weight=0.0, rate_weight=0.0))[68:])
+    are -1.148 and 0.3483, outside the unit circle; the stable region is gamma (1 + sigma) < 1
+    """
+    poles = unstable_poles(params)
+    if poles is None:
+        return None
+    poly = f"z^2 + gamma z - gamma sigma (gamma = {params['gamma']}, sigma = {params['sigma']})"
+    return f"the poles of {poly} are {poles[0]:.4g} and {poles[1]:.4g}, {UNSTABLE_REGION}"
+
+
+#: Set while controllers are built by code that reports their stability itself (a sweep, tuning).
+_QUIET = contextvars.ContextVar("smpc_rs_quiet_design_warnings", default=False)
+
+
+@contextlib.contextmanager
+def quiet_design_warnings() -> Iterator[None]:
+    """Builds SMPC controllers without ``UnstableDesignWarning`` inside the block (in this
+    thread or task only): for code that says itself what is unstable (a sweep warns once
+    listing its grid points; tuning prunes such points)."""
+    token = _QUIET.set(True)
+    try:
+        yield
+    finally:
+        _QUIET.reset(token)
+
+
+def warn_if_unstable_design(controller: Any, stacklevel: int = 2) -> None:
+    """Warns (``UnstableDesignWarning``) when ``unstable_design`` proves ``controller``'s
+    closed loop with the exact model unstable; ``stacklevel`` as in ``warnings.warn``."""
+    if _QUIET.get():
+        return
+    why = unstable_design(controller.params)
+    if why is not None:
+        message = f"{type(controller).__name__}: the closed loop with the exact model is unstable: {why}"
+        warnings.warn(UnstableDesignWarning(message), stacklevel=stacklevel + 1)
 
 
 def stability_boundary(sigma: Any) -> Any:

@@ -27,7 +27,7 @@ import numpy as np
 from . import _args, _core
 from ._montecarlo import MonteCarloResult, _pandas, check_monte_carlo, monte_carlo, percentile
 from ._simulate import Controller
-from .analysis import spectral_radius
+from .analysis import quiet_design_warnings, unstable_design
 from .exceptions import ParameterError
 from .models import Plant
 from .surface import surface_from_poles
@@ -269,22 +269,16 @@ def provably_unstable(controller: Controller, exact_model: bool) -> Optional[str
     --------
     >>> import smpc_rs as sr
     >>> from smpc_rs.tuning import provably_unstable
-    >>> provably_unstable(sr.SMPC(lam=[-0.5], gamma=0.9, sigma=0.5), exact_model=True)
-    'spectral radius 1.2 > 1 of z^2 + gamma z - gamma sigma (gamma = 0.9, sigma = 0.5)'
-    >>> provably_unstable(sr.SMPC(lam=[-0.5], gamma=0.9, sigma=0.5), exact_model=False) is None
+    >>> with sr.analysis.quiet_design_warnings():
+    ...     law = sr.SMPC(lam=[-0.5], gamma=0.9, sigma=0.5)
+    >>> provably_unstable(law, exact_model=True)[:67]
+    'the poles of z^2 + gamma z - gamma sigma (gamma = 0.9, sigma = 0.5)'
+    >>> provably_unstable(law, exact_model=False) is None
     True
     """
     if not (exact_model and isinstance(controller, _core.SMPC)):
         return None
-    p = controller.params
-    limits = ("u_min", "u_max", "du_min", "du_max")
-    if p["horizon"] != 1 or p["weight"] != 0.0 or p["rate_weight"] != 0.0 or any(p[k] is not None for k in limits):
-        return None
-    rho = spectral_radius(p["gamma"], p["sigma"])
-    if rho > 1.0:
-        poly = f"z^2 + gamma z - gamma sigma (gamma = {p['gamma']}, sigma = {p['sigma']})"
-        return f"spectral radius {rho:.4g} > 1 of {poly}"
-    return None
+    return unstable_design(controller.params)
 
 
 # ---------------------------------------------------------------- the result
@@ -582,7 +576,8 @@ def tune(
         """The trial's controller (the sampler's draws, so in trial order)."""
         point = dims.point(trial)
         trial.set_user_attr("point", point)
-        return type(controller)(**{**base, **point})
+        with quiet_design_warnings():  # an unstable point is pruned, not warned about
+            return type(controller)(**{**base, **point})
 
     def evaluate(trial: Any, ctrl: Controller) -> Union[float, list[float]]:
         """The trial's study and scores, or ``TrialPruned``."""

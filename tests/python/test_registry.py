@@ -48,8 +48,11 @@ RUN = dict(reference=0.05, x0=[0.0, 0.0], disturbance=0.02)
 def test_the_registry_is_what_python_exposes():
     assert list(_core.CONTROLLER_KINDS) == ["SMPC", "ReachingLawSMC"]
     assert [c.__name__ for c in CONTROLLERS] == list(_core.CONTROLLER_KINDS)
-    assert all(getattr(sr, c.__name__) is c for c in CONTROLLERS)
-    assert sorted(c.__name__ for c in all_classes()) == sorted(EXAMPLES), "every controller class has an example"
+    # Each public class is the registered one, or (SMPC) its subclass that warns about an
+    # unstable design at construction.
+    assert all(getattr(sr, c.__name__) is c or c in getattr(sr, c.__name__).__bases__ for c in CONTROLLERS)
+    assert sr.SMPC.__bases__ == (_core.SMPC,) and sr.ReachingLawSMC is _core.ReachingLawSMC
+    assert sorted({c.__name__ for c in all_classes()}) == sorted(EXAMPLES), "every controller class has an example"
 
 
 @pytest.mark.parametrize("name", sorted(EXAMPLES))
