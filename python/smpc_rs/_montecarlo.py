@@ -14,7 +14,7 @@ import numbers
 import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Optional, Union
+from typing import Any, Callable, NamedTuple, Optional, Union
 
 import numpy as np
 
@@ -47,8 +47,10 @@ METRICS = (*_core.METRIC_NAMES, "diverged", "diverged_at", "diverged_reason")
 #: shadowed by ``DataFrame.T`` (the transpose) in ``df.T``, and a user's parameter may be named
 #: ``mean`` or ``index``.
 PARAM_PREFIX = "param_"
-#: Prefix of a grid key that is a plant parameter (its value is that parameter's uncertainty level).
-UNCERTAINTY_PREFIX = "uncertainty_"
+#: The namespaces of a sweep's grid keys naming a plant parameter ``X``: ``plant.X`` the true
+#: plant's value (the model keeps its own), ``model.X`` the controller's model's value,
+#: ``uncertainty.X`` its uncertainty level. A bare key is a controller parameter.
+GRID_SPACES = ("plant", "model", "uncertainty")
 
 
 class Summary(Keyed):
@@ -449,8 +451,8 @@ def check_monte_carlo(plant: Plant, controller: Controller, steps: int, runs: in
 class SweepResult:
     """One ``MonteCarloResult`` per grid point, all with the same runs and draws.
 
-    ``points[p]`` holds grid point ``p``'s values by grid key; ``uncertain`` names the keys
-    that are plant parameters (their values are uncertainty levels, not parameter values).
+    ``points[p]`` holds grid point ``p``'s values by grid key (``gamma``, ``plant.T``,
+    ``model.T``, ``uncertainty.K``); ``uncertain`` names the keys that are uncertainty levels.
     """
 
     points: list[dict[str, Any]]
@@ -458,11 +460,9 @@ class SweepResult:
     uncertain: tuple[str, ...] = ()
 
     def column_name(self, key: str) -> str:
-        """A grid key's column name: a controller parameter's is its name (``gamma``), a plant
-        parameter's level is ``uncertainty_<name>``, so it cannot be mistaken for the drawn
+        """A grid key's column name in ``to_pandas`` and ``aggregate``: the key as written
+        (``gamma``, ``plant.T``, ``uncertainty.K``), never mistaken for the drawn
         ``param_<name>`` or shadowed by a DataFrame attribute."""
-        if key in self.uncertain and not key.startswith(UNCERTAINTY_PREFIX):
-            return UNCERTAINTY_PREFIX + key
         return key
 
     def grid_columns(self) -> list[str]:
@@ -594,26 +594,60 @@ def _grid_values(key: str, values: Any) -> Union[Sequence[Any], np.ndarray]:
     return values
 
 
-def _uncertain_parameter(key: str, plant: Plant) -> Optional[str]:
-    """The plant parameter a grid key sets the uncertainty level of (``K`` for ``"K"`` and
-    ``"uncertainty_K"``), ``None`` if it names none."""
-    name = key[len(UNCERTAINTY_PREFIX) :] if key.startswith(UNCERTAINTY_PREFIX) and key not in plant.params else key
-    return name if name in plant.params else None
+def _grid_key(key: str, controller: Controller, plant: Plant, model: Optional[Plant]) -> tuple[str, str]:
+    """Where a grid key's values go: ``("controller", name)`` for a bare controller parameter,
+    ``(space, name)`` for ``plant.X``, ``model.X`` or ``uncertainty.X``; else a
+    ``ParameterError`` saying what the keys can be (a bare plant parameter: the three ways
+    to write it)."""
+    base = controller.params
+    if key in base:
+        return "controller", key
+    space, dot, name = key.partition(".")
+    owner = model if space == "model" and model is not None else plant
+    if dot and space in GRID_SPACES and name in owner.params:
+        return space, name
+    params = ", ".join(plant.params)
+    allowed = (
+        f"a parameter of the controller ({', '.join(base)}), or plant.<name>, model.<name> or "
+        f"uncertainty.<name> for a parameter of {type(plant).__name__} ({params})"
+    )
+    if key in plant.params:
+        problem = (
+            f"grid key {key!r} is a parameter of {type(plant).__name__}, not of the controller: write "
+            f"'plant.{key}' (the true plant's value; the controller's model keeps its own), 'model.{key}' "
+            f"(the controller's model's value) or 'uncertainty.{key}' (its uncertainty level)"
+        )
+    else:
+        problem = f"grid key {key!r} is not {allowed}"
+    raise ParameterError(problem, "grid", allowed, key)
+
+
+class PointStudy(NamedTuple):
+    """A grid point's study as ``sweep`` runs it: its values as ``SweepResult.points`` holds
+    them, its controller, uncertainty, true plant and the controller's model (``None``: the
+    plant itself)."""
+
+    point: dict[str, Any]
+    controller: Controller
+    uncertainty: dict[str, Any]
+    plant: Plant
+    model: Optional[Plant]
 
 
 @dataclass(frozen=True)
 class SweepPlan:
-    """A sweep's grid, checked: its keys in order, the plant parameter whose uncertainty
-    level each non-controller key sets, and each key's values; the grid points are their
-    Cartesian product (``count`` of them, never built whole: ``combos()`` yields them).
+    """A sweep's grid, checked: its keys in order, where each one's values go (``spaces``:
+    key -> ``(space, name)``, see ``_grid_key``) and each key's values; the grid points are
+    their Cartesian product (``count`` of them, never built whole: ``combos()`` yields them).
     ``studies()`` gives each grid point's study as ``sweep`` runs it."""
 
     plant: Plant
     controller: Controller
     uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]]
     keys: list[str]
-    levels: dict[str, str]
+    spaces: dict[str, tuple[str, str]]
     values: list[list[Any]]
+    model: Optional[Plant] = None
 
     @property
     def count(self) -> int:
@@ -627,25 +661,36 @@ class SweepPlan:
     @property
     def uncertain(self) -> tuple[str, ...]:
         """The keys that set a plant parameter's uncertainty level."""
-        return tuple(k for k in self.keys if k in self.levels)
+        return tuple(k for k in self.keys if self.spaces[k][0] == "uncertainty")
 
-    def studies(self) -> Iterator[tuple[dict[str, Any], Controller, dict[str, Any]]]:
-        """For each grid point in order: its values as ``SweepResult.points`` holds them, its
-        controller and its ``uncertainty`` (built as the point comes up, so that a point's
-        error arrives after the points before it ran, as in ``sweep``)."""
+    def studies(self) -> Iterator[PointStudy]:
+        """For each grid point in order, its study (built as the point comes up, so that a
+        point's error arrives after the points before it ran, as in ``sweep``). ``plant.X``
+        changes the true plant only: the model is then the given ``model`` or the nominal
+        plant, changed by the point's ``model.X`` values."""
         base = self.controller.params
         for combo in self.combos():
             point = dict(zip(self.keys, combo))
             if "lam" in point:
                 point["lam"] = tuple(_args.vector('grid["lam"]', point["lam"]).tolist())
-            ctrl_args = {**base, **{k: v for k, v in point.items() if k in base}}
+            by_space: dict[str, dict[str, Any]] = {space: {} for space in ("controller", *GRID_SPACES)}
+            for key, value in point.items():
+                space, name = self.spaces[key]
+                by_space[space][name] = value
+            ctrl_args = {**base, **by_space["controller"]}
             ctrl_args["lam"] = list(ctrl_args["lam"])
             unc: dict[str, Any] = dict(self.uncertainty or {})
-            unc.update({self.levels[k]: v for k, v in point.items() if k in self.levels})
+            unc.update(by_space["uncertainty"])
+            plant = self.plant.with_params(**by_space["plant"]) if by_space["plant"] else self.plant
+            model = self.model
+            if by_space["model"]:
+                model = (self.model or self.plant).with_params(**by_space["model"])
+            elif by_space["plant"] and model is None:
+                model = self.plant  # the controller keeps the nominal model
             recorded = {k: _plain(v) for k, v in point.items()}
             with quiet_design_warnings():  # said once for the sweep: warn_unstable_points
                 ctrl = type(self.controller)(**ctrl_args)
-            yield recorded, ctrl, unc
+            yield PointStudy(recorded, ctrl, unc, plant, model)
 
     def warn_unstable_points(self, stacklevel: int) -> None:
         """One ``UnstableDesignWarning`` listing the grid points whose SMPC law makes the closed
@@ -685,6 +730,7 @@ def sweep_plan(
     runs: int,
     steps: int,
     uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
+    model: Optional[Plant] = None,
 ) -> SweepPlan:
     """``sweep``'s checks before any point runs, in its order: ``runs``, ``steps``, the grid
     against the plant and the controller, and the memory every point's results will take."""
@@ -694,30 +740,8 @@ def sweep_plan(
     if not _args.named("grid", _args.mapping("grid", grid, allowed), allowed):
         raise _args.out_of_range("grid", allowed, grid)
     _args.plant_and_controller(plant, controller)
-    base = controller.params
     keys = list(grid)
-    # The plant parameter whose uncertainty level each non-controller key sets.
-    found = {k: _uncertain_parameter(k, plant) for k in keys if k not in base}
-    unknown = [k for k, name in found.items() if name is None]
-    if unknown:
-        of_controller = f"a controller parameter ({', '.join(base)})"
-        of_plant = f"a parameter of {type(plant).__name__} ({', '.join(plant.params)})"
-        raise ParameterError(
-            f"grid key {unknown[0]!r} is neither {of_controller} nor {of_plant} (or uncertainty_<parameter>)",
-            "grid",
-            f"keys naming {of_controller} or {of_plant}",
-            unknown[0],
-        )
-    levels = {k: name for k, name in found.items() if name is not None}
-    named = list(levels.values())
-    twice = [k for k, name in levels.items() if named.count(name) > 1]
-    if twice:
-        raise ParameterError(
-            f"grid keys {' and '.join(map(repr, twice))} both set the uncertainty level of {levels[twice[0]]}",
-            "grid",
-            "one key per plant parameter",
-            twice[0],
-        )
+    spaces = {k: _grid_key(k, controller, plant, model if isinstance(model, Plant) else None) for k in keys}
     values = [_grid_values(k, grid[k]) for k in keys]
     empty = [k for k, v in zip(keys, values) if len(v) == 0]
     if empty:
@@ -737,7 +761,7 @@ def sweep_plan(
             ("runs", runs, _core.study_bytes_per_run(plant._core)),
         ]
     )
-    plan = SweepPlan(plant, controller, given, keys, levels, [list(v) for v in values])
+    plan = SweepPlan(plant, controller, given, keys, spaces, [list(v) for v in values], model)
     plan.warn_unstable_points(stacklevel=3)
     return plan
 
@@ -754,23 +778,37 @@ def sweep(
 ) -> SweepResult:
     """``monte_carlo`` at every point of the Cartesian product of ``grid``.
 
-    Keys naming the controller's parameters (``controller.params``: for SMPC
-    ``lam, gamma, sigma, weight, u_min, u_max``, ...) replace them (columns named as the
-    key); a key naming a plant parameter, or written ``uncertainty_<name>``, is that
-    parameter's uncertainty level (a float or an ``smpc_rs.uncertainty`` distribution),
-    which replaces the one in ``uncertainty`` (column ``uncertainty_<name>``; the drawn values
-    are ``param_<name>``). A name both have (``ts`` of ``ReachingLawSMC`` and of the ship)
-    is the controller's; ``uncertainty_ts`` is the plant's. Every grid point runs the same
-    ``runs`` with the same seed, so run ``i`` sees the same disturbance and plant draw
-    everywhere. Other keyword arguments go to ``monte_carlo``.
+    Bare keys are the controller's parameters (``controller.params``: for SMPC ``lam,
+    gamma, sigma, weight, u_min, u_max``, ...; a name both have, such as ``ReachingLawSMC``'s
+    and the ship's ``ts``, is the controller's). A plant parameter ``X`` is written with its
+    namespace: ``plant.X`` sets the true plant's value (the controller's model keeps its own,
+    the nominal plant or ``model``, unless ``model.X`` is given too), ``model.X`` the model's,
+    ``uncertainty.X`` its uncertainty level (a float or an ``smpc_rs.uncertainty``
+    distribution, replacing the one in ``uncertainty``; the drawn values are ``param_X``). A
+    bare plant parameter is refused, naming the three. The columns of ``to_pandas`` are the
+    keys as written. Every grid point runs the same ``runs`` with the same seed, so run ``i``
+    sees the same disturbance and plant draw everywhere. Other keyword arguments go to
+    ``monte_carlo``. The grid points whose SMPC law makes the loop with the exact model
+    unstable are named in one ``analysis.UnstableDesignWarning``.
     """
-    plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty)
+    model = kwargs.pop("model", None)
+    plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty, model)
     points, results = [], []
     bar = _tqdm(plan.count * runs) if _args.flag("progress", progress) else None
     try:
-        for point, ctrl, unc in plan.studies():
-            results.append(monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs))
-            points.append(point)
+        for study in plan.studies():
+            results.append(
+                monte_carlo(
+                    study.plant,
+                    study.controller,
+                    steps,
+                    runs,
+                    uncertainty=study.uncertainty,
+                    model=study.model,
+                    **kwargs,
+                )
+            )
+            points.append(study.point)
             if bar is not None:
                 bar.update(runs)
     finally:

@@ -28,7 +28,9 @@ A file names the plant, the controller, the study and the grid::
     gamma = { linspace = [-0.9, 0.9, 7] }
     sigma = [0.0, 0.5]
     du_max = [0.002, 0.004]         # any controller parameter (a missing du_max: no rate limit)
-    K = [0.1, 0.2]                  # a plant parameter: its uncertainty level (column uncertainty_K)
+    uncertainty.K = [0.1, 0.2]      # a plant parameter's uncertainty level (column uncertainty.K)
+    plant.T = [100.0, 120.0]        # the true plant's T (the controller's model keeps its own)
+    model.T = [110.0]               # the controller's model's T
 
 ``[study]`` takes the keyword arguments of ``monte_carlo`` (``threads``, ``progress``,
 ``transient``, ``divergence_threshold``, ...); the command line's ``--threads`` and
@@ -53,6 +55,7 @@ from typing import Any, Callable, Optional, TypeVar, Union
 import numpy as np
 
 from . import _args, _core, disturbance, models, uncertainty
+from ._montecarlo import GRID_SPACES
 from .exceptions import ArgumentTypeError, ParameterError, SmpcError
 
 if sys.version_info >= (3, 11):
@@ -316,18 +319,41 @@ def load_sweep(path: Path) -> dict[str, Any]:
     plant, controller = args["plant"], args["controller"]
     if "grid" not in cfg:
         raise _error(path, "[grid]", "a sweep needs a [grid] section")
-    grid_table = _table(path, cfg, "grid")
-    _known_keys(path, "[grid]", grid_table, [*controller.params, *plant.params])
+    grid_table = _grid_keys(path, _table(path, cfg, "grid"))
+    for name in grid_table:
+        if name in plant.params and name not in controller.params:
+            raise _error(
+                path,
+                f"[grid] {name}",
+                f"a parameter of {cfg['plant']}, not of the controller: write plant.{name} (the true plant's "
+                f"value; the model keeps its own), model.{name} (the controller's model) or uncertainty.{name} "
+                "(its uncertainty level)",
+            )
+    spaced = [f"{space}.{p}" for space in GRID_SPACES for p in plant.params]
+    _known_keys(path, "[grid]", grid_table, [*controller.params, *spaced])
     grid = {}
     for name, spec in grid_table.items():
         values = _checked(path, f"[grid] {name}", _grid_values, name, spec)
         if name in controller.params:
             for value in values:
                 _controller_value(path, f"[grid] {name}", name, value)
-        else:  # a plant parameter: its uncertainty levels
+        elif name.startswith("uncertainty."):  # a plant parameter's uncertainty levels
             values = [_checked(path, f"[grid] {name}", _uncertainty, f'grid["{name}"]', v) for v in values]
         grid[name] = values
     return dict(grid=grid, **args)
+
+
+def _grid_keys(path: Path, table: dict) -> dict:
+    """``[grid]`` with its namespaced keys flat: TOML reads ``plant.T = [...]`` (or
+    ``[grid.plant]``) as a table ``plant = { T = [...] }``; the sweep takes ``"plant.T"``."""
+    flat = {}
+    for name, spec in table.items():
+        if name in GRID_SPACES and isinstance(spec, dict):
+            for inner, values in spec.items():
+                flat[f"{name}.{inner}"] = values
+        else:
+            flat[name] = spec
+    return flat
 
 
 #: How ``[tune.space]`` writes the dimensions of ``tune``'s ``space`` (TOML has no tuples).
@@ -411,10 +437,13 @@ def _key_of(cfg: dict, name: str) -> Optional[str]:
     ``"[uncertainty] K"``, ``"[[disturbance]] 2 std"``; ``None`` if nowhere."""
     base = name.split("[", 1)[0].split(".", 1)[0]
     quoted = name.split('"')[1] if name.count('"') >= 2 else None
+    grid = _grid_keys(Path(), cfg["grid"]) if isinstance(cfg.get("grid"), dict) else {}
     if base in ("uncertainty", "grid") and quoted is not None:
-        for section in ("grid", "uncertainty"):
-            if quoted in cfg.get(section, {}):
-                return f"[{section}] {quoted}"
+        for key in (quoted, f"uncertainty.{quoted}"):
+            if key in grid:
+                return f"[grid] {key}"
+        if quoted in cfg.get("uncertainty", {}):
+            return f"[uncertainty] {quoted}"
     if base == "space" and quoted is not None and quoted in cfg.get("tune", {}).get("space", {}):
         return f"[tune.space] {quoted}"
     if base == "objective" and "objective" in cfg.get("tune", {}):
@@ -426,6 +455,9 @@ def _key_of(cfg: dict, name: str) -> Optional[str]:
             return f"[{section}] {base}"
     if "." in name:  # Kind.field: a plant parameter or a disturbance term's argument
         kind, field = name.split(".", 1)
+        for space in ("plant", "model"):
+            if kind == cfg.get("plant") and f"{space}.{field}" in grid:
+                return f"[grid] {space}.{field}"
         if kind == cfg.get("plant") and field in cfg.get("plant_params", {}):
             return f"[plant_params] {field}"
         for i, term in enumerate(cfg.get("disturbance", []), start=1):

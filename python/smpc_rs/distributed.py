@@ -196,18 +196,21 @@ def sweep_distributed(
     one raises what ``sweep`` raises, with nothing submitted. ``progress`` shows a tqdm bar
     here, advanced as the chunks' results arrive (in grid order); the tasks show none.
     ``threads`` and the other ``monte_carlo`` arguments go to every task."""
-    plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty)
+    model = kwargs.pop("model", None)
+    plan = sweep_plan(plant, controller, grid, runs, steps, uncertainty, model)
     studies = []
-    for point, ctrl, unc in plan.studies():
-        studies.append((point, ctrl, unc, check_monte_carlo(plant, ctrl, steps, runs, uncertainty=unc, **kwargs)))
-    chunk_runs = _chunk_runs(chunk_runs, studies[0][3]["runs"], len(studies))
+    for study in plan.studies():
+        point_args = {**kwargs, "uncertainty": study.uncertainty, "model": study.model}
+        checked = check_monte_carlo(study.plant, study.controller, steps, runs, **point_args)
+        studies.append((study, point_args, checked))
+    chunk_runs = _chunk_runs(chunk_runs, studies[0][2]["runs"], len(studies))
     executor = _executor(executor)
-    bar = _tqdm(len(studies) * studies[0][3]["runs"]) if _args.flag("progress", progress) else None
+    bar = _tqdm(len(studies) * studies[0][2]["runs"]) if _args.flag("progress", progress) else None
     submitted: list[Any] = []
     try:
         per_study = [
-            _submit(executor, plant, ctrl, steps, checked, chunk_runs, {**kwargs, "uncertainty": unc}, submitted)
-            for _, ctrl, unc, checked in studies
+            _submit(executor, study.plant, study.controller, steps, checked, chunk_runs, point_args, submitted)
+            for study, point_args, checked in studies
         ]
         results = [_gather(futures, bar, submitted) for futures in per_study]
     except BaseException:
@@ -216,4 +219,4 @@ def sweep_distributed(
     finally:
         if bar is not None:
             bar.close()
-    return SweepResult([point for point, *_ in studies], results, plan.uncertain)
+    return SweepResult([study.point for study, *_ in studies], results, plan.uncertain)

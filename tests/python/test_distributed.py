@@ -161,7 +161,7 @@ def sweep_args():
     return dict(
         plant=a["plant"],
         controller=a["controller"],
-        grid={"gamma": [-0.5, 0.0, 0.5], "K": [0.1, sr.uncertainty.Normal(0.05)]},
+        grid={"gamma": [-0.5, 0.0, 0.5], "uncertainty.K": [0.1, sr.uncertainty.Normal(0.05)]},
         runs=24,
         steps=150,
         uncertainty={"T": 0.1},
@@ -176,7 +176,7 @@ def sweep_args():
 def test_sweep_on_a_dask_cluster_equals_sweep(client):
     args = sweep_args()
     local = sr.sweep(**args)
-    assert len(local.points) == 6 and local.uncertain == ("K",)
+    assert len(local.points) == 6 and local.uncertain == ("uncertainty.K",)
     assert_same_sweep(sweep_distributed(client, chunk_runs=10, threads=1, **args), local)
 
 
@@ -246,7 +246,7 @@ SWEEP_ERRORS = [
     {"grid": {"gamma": []}},
     {"grid": {"gamma": [0.0, 5.0]}},  # the second point's controller is refused
     {"grid": {"lam": [[-0.5], [-0.5, 0.1]]}},  # the second point's lam does not fit the ship
-    {"grid": {"gamma": [0.0], "K": [0.1, -0.3]}},  # the second point's uncertainty level
+    {"grid": {"gamma": [0.0], "uncertainty.K": [0.1, -0.3]}},  # the second point's uncertainty level
     {"record": [10]},
     {"reference": np.zeros(10)},
     {"seed": -1},

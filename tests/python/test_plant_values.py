@@ -134,7 +134,7 @@ def test_a_sweep_over_a_plant_parameter_draws_it(kind):
     sw = sr.sweep(
         make(),
         CTRL,
-        grid={"K": [0.0, 0.3], "gamma": [0.3]},
+        grid={"uncertainty.K": [0.0, 0.3], "gamma": [0.3]},
         runs=5,
         steps=STEPS,
         reference=YD,
@@ -144,7 +144,7 @@ def test_a_sweep_over_a_plant_parameter_draws_it(kind):
         record=[3],
         model=make(),
     )
-    assert sw.uncertain == ("K",)
+    assert sw.uncertain == ("uncertainty.K",)
     nominal, spread = sw.results
     assert nominal.params["K"].tolist() == [NOMINAL["K"]] * 5
     assert np.all(np.abs(spread.params["K"] / NOMINAL["K"] - 1) <= 0.3) and spread.params["K"].std() > 0

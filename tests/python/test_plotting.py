@@ -267,12 +267,14 @@ def test_sweep_line_over_one_key_and_a_plant_parameter(sw):
         ax.get_ylabel() == "mean RMS tracking error (runs not diverged) [deg]" and "sigma = 0.5" in fig.get_suptitle()
     )
 
-    levels = sr.sweep(SHIP, sr.SMPC(lam=[-0.5], gamma=0.5), grid={"K": [0.1, 0.3]}, runs=20, steps=300, x0=[-0.05, 0.0])
+    levels = sr.sweep(
+        SHIP, sr.SMPC(lam=[-0.5], gamma=0.5), grid={"uncertainty.K": [0.1, 0.3]}, runs=20, steps=300, x0=[-0.05, 0.0]
+    )
     fig, (ax,) = levels.plot()
     png_ok(fig)
-    assert ax.get_xlabel() == "uncertainty_K", "a plant key is an uncertainty level"
-    assert list(levels.aggregate().columns[:2]) == ["point", "uncertainty_K"]
-    assert list(levels.to_pandas().columns[:4]) == ["point", "uncertainty_K", "run", "param_ts"]
+    assert ax.get_xlabel() == "uncertainty.K", "the key as written"
+    assert list(levels.aggregate().columns[:2]) == ["point", "uncertainty.K"]
+    assert list(levels.to_pandas().columns[:4]) == ["point", "uncertainty.K", "run", "param_ts"]
 
 
 def test_sweep_plot_needs_at_most_two_varying_keys(sw):

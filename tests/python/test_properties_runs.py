@@ -412,9 +412,13 @@ def sweep_case(rng):
         else:
             grid[key] = [base]
     if rng.random() < 0.5 or not grid:
-        # (a key naming both a controller and a plant parameter, as ts, is the controller's)
-        name = pick(rng, sorted(set(plant.params) - set(ctrl.params)))
-        grid[name] = pick(rng, [[0.0, 0.1], [sr.uncertainty.Normal(0.05)], [0.2]])
+        # A plant parameter's uncertainty level, the true plant's value or the model's.
+        name = pick(rng, sorted(plant.params))
+        grid[f"uncertainty.{name}"] = pick(rng, [[0.0, 0.1], [sr.uncertainty.Normal(0.05)], [0.2]])
+    for space in ("plant", "model"):
+        if rng.random() < 0.25:
+            name = pick(rng, sorted(plant.params))
+            grid[f"{space}.{name}"] = [plant.params[name] * f for f in pick(rng, [[1.0], [0.9, 1.1]])]
     kwargs = dict(plant=plant, controller=ctrl, grid=grid, runs=int(rng.integers(1, 4)), steps=int(rng.integers(1, 9)))
     kwargs.update(threads=1, seed=int(rng.integers(0, 2**63)), record=[0])
     return kwargs
@@ -431,8 +435,16 @@ def test_sweep_points_are_the_monte_carlo_runs(case):
     study = {k: v for k, v in case.items() if k not in ("grid", "controller")}
     for point, res in zip(sw.points, sw.results):
         ctrl_args = {**base, **{k: (list(v) if k == "lam" else v) for k, v in point.items() if k in base}}
-        unc = {k: v for k, v in point.items() if k not in base}
-        alone = sr.monte_carlo(controller=type(ctrl)(**ctrl_args), uncertainty=unc, **study)
+        spaced = {
+            space: {k.split(".", 1)[1]: v for k, v in point.items() if k.startswith(space + ".")}
+            for space in ("uncertainty", "plant", "model")
+        }
+        # plant.X changes the true plant; the controller's model keeps the nominal values
+        # unless model.X changes them.
+        plant = study["plant"].with_params(**spaced["plant"])
+        model = study["plant"].with_params(**spaced["model"]) if spaced["plant"] or spaced["model"] else None
+        here = {**study, "plant": plant, "model": model}
+        alone = sr.monte_carlo(controller=type(ctrl)(**ctrl_args), uncertainty=spaced["uncertainty"], **here)
         for name in res.metrics:
             np.testing.assert_array_equal(res.metrics[name], alone.metrics[name], err_msg=name)
         np.testing.assert_array_equal(res.trajectories[0].u, alone.trajectories[0].u)
@@ -452,12 +464,14 @@ def hostile_sweep_case(draw):
     if "grid" in hostile:
         kwargs["grid"] = pick(rng, [*NOT_NUMBERS[1:], {"nope": [1.0]}, {"gamma": []}, {"gamma": "0.5"}, {"gamma": 0.5}])
     if "grid values" in hostile:
-        key = pick(rng, ["gamma", "sigma", "weight", "lam", "u_max", sorted(plant.params)[0]])
+        name = sorted(plant.params)[0]
+        key = pick(rng, ["gamma", "sigma", "weight", "lam", "u_max", f"uncertainty.{name}", f"plant.{name}", name])
         kwargs["grid"] = {key: [pick(rng, [*NOT_NUMBERS, math.nan, math.inf, -5.0, 10**400, [0.1, "x"]])]}
         if key in ("gamma", "sigma", "weight") and not isinstance(kwargs["controller"], sr.SMPC):
             kwargs["controller"] = sr.SMPC(lam=kwargs["controller"].lam)
-        # an error names the grid key, or the uncertainty a plant parameter's key sets
-        hostile |= {key, "grid", "uncertainty"}
+        # an error names the grid key, the uncertainty a level sets or the plant's parameter
+        # (a bare plant parameter is refused naming the grid)
+        hostile |= {key, "grid", "uncertainty", f"{type(plant).__name__}.{name}", name}
     for name in ("runs", "steps", "plant", "controller", "record", "disturbance", "uncertainty"):
         if name in hostile:
             kwargs[name] = hostile_value(rng, name, kwargs, plant)

@@ -39,10 +39,12 @@ def test_each_point_is_the_monte_carlo_of_its_controller_with_common_draws():
 
 
 def test_uncertainty_levels_lam_and_bounds_as_grid_keys():
-    sw = sr.sweep(SHIP, BASE, grid={"K": [0.0, 0.3], "lam": [[-0.5], [-0.8]], "u_max": [None, 100.0]}, **ARGS)
+    sw = sr.sweep(
+        SHIP, BASE, grid={"uncertainty.K": [0.0, 0.3], "lam": [[-0.5], [-0.8]], "u_max": [None, 100.0]}, **ARGS
+    )
     assert len(sw.points) == 8
     for point, res in zip(sw.points, sw.results):
-        if point["K"] == 0.0:
+        if point["uncertainty.K"] == 0.0:
             assert np.all(res.params["K"] == 0.063)
         else:
             assert res.params["K"].std() > 0.005
@@ -63,7 +65,7 @@ def test_tables():
 
 
 def test_bad_grids():
-    with pytest.raises(ValueError, match="grid key 'Q' is neither a controller parameter"):
+    with pytest.raises(ValueError, match="grid key 'Q' is not a parameter of the controller"):
         sr.sweep(SHIP, BASE, grid={"Q": [1]}, **ARGS)
     with pytest.raises(ValueError, match="every grid entry needs at least one value"):
         sr.sweep(SHIP, BASE, grid={"gamma": []}, **ARGS)

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from strategies import PLANTS, schur_lam
 
 import smpc_rs as sr
 from smpc_rs.cli import entry_point, main
@@ -20,43 +21,72 @@ ARGS = dict(runs=12, steps=200, x0=[-0.05, 0.0], disturbance=0.05, seed=2)
 
 
 def test_a_plant_parameter_grid_key_is_its_uncertainty_level_in_its_own_column():
-    sw = sr.sweep(SHIP, BASE, {"K": [0.1, 0.2]}, **ARGS)
+    sw = sr.sweep(SHIP, BASE, {"uncertainty.K": [0.1, 0.2]}, **ARGS)
     df = sw.to_pandas()
-    assert list(df.columns[:7]) == ["point", "uncertainty_K", "run", "param_ts", "param_T", "param_K", "param_alpha"]
+    assert list(df.columns[:7]) == ["point", "uncertainty.K", "run", "param_ts", "param_T", "param_K", "param_alpha"]
     for p, level in enumerate([0.1, 0.2]):
         rows = df[df.point == p]
-        assert set(rows["uncertainty_K"]) == {level}
+        assert set(rows["uncertainty.K"]) == {level}
         # The drawn K: 0.063 (1 + level U(-1, 1)), as the level says.
         assert np.all(np.abs(rows["param_K"] / 0.063 - 1) <= level) and rows["param_K"].std() > 0
         direct = sr.monte_carlo(SHIP, BASE, uncertainty={"K": level}, **ARGS)
         np.testing.assert_array_equal(rows["rms_error"].to_numpy(), direct.metrics["rms_error"])
-    assert list(sw.aggregate().columns[:2]) == ["point", "uncertainty_K"]
-    # The key may be written as its column: the same study.
-    again = sr.sweep(SHIP, BASE, {"uncertainty_K": [0.1, 0.2]}, **ARGS)
-    assert list(again.to_pandas().columns[:2]) == ["point", "uncertainty_K"]
-    for a, b in zip(sw.results, again.results):
-        np.testing.assert_array_equal(a.metrics["rms_error"], b.metrics["rms_error"])
-    with pytest.raises(
-        sr.ParameterError, match="grid keys 'K' and 'uncertainty_K' both set the uncertainty level of K"
-    ):
-        sr.sweep(SHIP, BASE, {"K": [0.1], "uncertainty_K": [0.2]}, **ARGS)
+    assert list(sw.aggregate().columns[:2]) == ["point", "uncertainty.K"]
+
+
+@pytest.mark.parametrize("space", ["plant", "model", "both"])
+def test_plant_and_model_keys_set_the_true_plant_and_the_controllers_model(space):
+    grid = {"plant.T": [100.0, 130.0]} if space == "plant" else {"model.T": [100.0, 130.0]}
+    if space == "both":
+        grid = {"plant.T": [100.0, 130.0], "model.T": [90.0]}
+    sw = sr.sweep(SHIP, BASE, grid, **ARGS)
+    assert list(sw.to_pandas().columns[: 1 + len(grid)]) == ["point", *grid]
+    for point, res in zip(sw.points, sw.results):
+        plant = SHIP.with_params(T=point["plant.T"]) if "plant.T" in point else SHIP
+        # plant.T alone: the controller keeps the nominal model (T = 114.64)
+        model = SHIP.with_params(T=point["model.T"]) if "model.T" in point else SHIP
+        direct = sr.monte_carlo(plant, BASE, model=model, **ARGS)
+        np.testing.assert_array_equal(res.metrics["rms_error"], direct.metrics["rms_error"])
+        np.testing.assert_array_equal(res.params["T"], np.full(ARGS["runs"], plant.params["T"]))
+    if space == "plant":  # not the same as moving both
+        both = sr.monte_carlo(SHIP.with_params(T=130.0), BASE, **ARGS)
+        assert not np.array_equal(both.metrics["rms_error"], sw.results[1].metrics["rms_error"])
+
+
+@pytest.mark.parametrize("plant_name", sorted(PLANTS))
+def test_a_bare_plant_parameter_is_refused_naming_the_three_keys(plant_name):
+    plant = PLANTS[plant_name]()
+    ctrl = sr.SMPC(lam=schur_lam(np.random.default_rng(0), plant.r - 1))
+    for name in plant.params:
+        if name in ctrl.params:
+            continue
+        with pytest.raises(sr.ParameterError) as info:
+            sr.sweep(plant, ctrl, {name: [1.0]}, 1, 5)
+        message = str(info.value)
+        assert info.value.name == "grid" and info.value.value == name
+        for key in (f"'plant.{name}'", f"'model.{name}'", f"'uncertainty.{name}'"):
+            assert key in message, message
+        # an unknown namespace or name: the keys there can be
+        for bad in (f"plants.{name}", f"plant.{name}x", f"uncertainty_{name}"):
+            with pytest.raises(sr.ParameterError, match=f"grid key '{bad}' is not a parameter of the controller"):
+                sr.sweep(plant, ctrl, {bad: [1.0]}, 1, 5)
 
 
 def test_a_name_of_both_controller_and_plant_is_the_controllers_unless_prefixed():
     ctrl = sr.ReachingLawSMC(lam=[-0.5], q=2.0, eps=0.01, ts=0.1, u_max=0.6, u_min=-0.6)
-    sw = sr.sweep(SHIP, ctrl, {"ts": [0.1, 0.05], "uncertainty_ts": [0.0, 0.1]}, **ARGS)
+    sw = sr.sweep(SHIP, ctrl, {"ts": [0.1, 0.05], "uncertainty.ts": [0.0, 0.1]}, **ARGS)
     df = sw.to_pandas()
-    assert list(df.columns[:4]) == ["point", "ts", "uncertainty_ts", "run"]
+    assert list(df.columns[:4]) == ["point", "ts", "uncertainty.ts", "run"]
     for point, res in zip(sw.points, sw.results):
         law = sr.ReachingLawSMC(**{**ctrl.params, "ts": point["ts"]})
-        direct = sr.monte_carlo(SHIP, law, uncertainty={"ts": point["uncertainty_ts"]}, **ARGS)
+        direct = sr.monte_carlo(SHIP, law, uncertainty={"ts": point["uncertainty.ts"]}, **ARGS)
         np.testing.assert_array_equal(res.metrics["tv_u"], direct.metrics["tv_u"])
         np.testing.assert_array_equal(res.params["ts"], direct.params["ts"])
         # The plant's ts: nominal (0.1) at level 0, drawn within 10 % of it at 0.1.
         drawn = res.params["ts"]
         assert (
             np.all(drawn == 0.1)
-            if point["uncertainty_ts"] == 0
+            if point["uncertainty.ts"] == 0
             else (np.ptp(drawn) > 0 and np.all(np.abs(drawn / 0.1 - 1) <= 0.1))
         )
 
@@ -72,7 +102,7 @@ seed = 1
 x0 = [-0.05, 0.0]
 {study}
 [grid]
-K = [0.1, 0.2]
+uncertainty.K = [0.1, 0.2]
 sigma = [0.0, 0.5]
 """
 
@@ -84,16 +114,16 @@ def test_the_command_writes_a_plant_parameter_grid_and_takes_threads_from_the_fi
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "o" / "r"), *cli]) == 0
     assert {p.name for p in (tmp_path / "o").iterdir()} == {"r.parquet", "r_aggregate.csv", "r_aggregate.png"}
     table = pd.read_parquet(tmp_path / "o" / "r.parquet")
-    assert list(table.columns[:4]) == ["point", "uncertainty_K", "sigma", "run"]
+    assert list(table.columns[:4]) == ["point", "uncertainty.K", "sigma", "run"]
     for level in (0.1, 0.2):
         direct = sr.monte_carlo(
             SHIP, sr.SMPC(lam=[-0.5], sigma=0.5), 200, 6, x0=[-0.05, 0.0], seed=1, uncertainty={"K": level}
         )
-        rows = table[(table.uncertainty_K == level) & (table.sigma == 0.5)]
+        rows = table[(table["uncertainty.K"] == level) & (table.sigma == 0.5)]
         np.testing.assert_array_equal(rows["rms_error"].to_numpy(), direct.metrics["rms_error"])
         np.testing.assert_array_equal(rows["param_K"].to_numpy(), direct.params["K"])
     agg = pd.read_csv(tmp_path / "o" / "r_aggregate.csv")
-    assert list(agg.columns[:3]) == ["point", "uncertainty_K", "sigma"] and len(agg) == 4
+    assert list(agg.columns[:3]) == ["point", "uncertainty.K", "sigma"] and len(agg) == 4
     assert "wrote" in capsys.readouterr().out
 
 
@@ -101,10 +131,10 @@ def test_uncertainty_distributions_in_a_grid_are_written_as_text(tmp_path):
     cfg = tmp_path / "n.toml"
     cfg.write_text(CONFIG.format(study="").replace("K = [0.1, 0.2]", "K = [{ normal = 0.05 }, 0.1]"))
     kwargs = load_sweep(cfg)
-    assert kwargs["grid"]["K"] == [sr.uncertainty.Normal(0.05), 0.1]
+    assert kwargs["grid"]["uncertainty.K"] == [sr.uncertainty.Normal(0.05), 0.1]
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "r")]) == 0
     table = pd.read_parquet(tmp_path / "r.parquet")
-    assert set(table["uncertainty_K"]) == {"Normal(0.05)", "0.1"}
+    assert set(table["uncertainty.K"]) == {"Normal(0.05)", "0.1"}
 
 
 GOOD = {
@@ -163,7 +193,18 @@ BAD_FILES = [
         "threads must be an integer in [1, 1024]",
     ),
     (config(grid="[grid]\ngamma = [1.5]"), "[grid] gamma", "gamma must be in the open interval (-1, 1), got 1.5"),
-    (config(grid="[grid]\nK = [10]"), "[grid] K", 'uncertainty["K"] must be a relative half-width below 1'),
+    (
+        config(grid="[grid]\nuncertainty.K = [10]"),
+        "[grid] uncertainty.K",
+        'uncertainty["K"] must be a relative half-width below 1',
+    ),
+    (
+        config(grid="[grid]\nK = [0.1]"),
+        "[grid] K",
+        "a parameter of ShipCourse, not of the controller: write plant.K (the true plant's value; the model keeps",
+    ),
+    (config(grid="[grid]\nplant.T = [-1.0]"), "[grid] plant.T", "ShipCourse.T must be a finite number > 0, got -1"),
+    (config(grid="[grid]\nmodel.Q = [1.0]"), "[grid] model.Q", "unknown key; the keys are lam, gamma,"),
     (
         config(extra="[uncertainty]\nK = 10"),
         "[uncertainty] K",

@@ -350,7 +350,7 @@ def test_sweep_checks_its_uncertainty_and_huge_levels():
     with pytest.raises(sr.ArgumentTypeError, match="uncertainty must be a dict of parameter name -> level, got bool"):
         sr.sweep(SHIP, CTRL, {"gamma": [0.1]}, runs=1, steps=4, uncertainty=True)
     with pytest.raises(sr.ParameterError, match=r'uncertainty\["K"\] must be a real number within the float range'):
-        sr.sweep(SHIP, CTRL, {"K": [10**400]}, runs=1, steps=4)
+        sr.sweep(SHIP, CTRL, {"uncertainty.K": [10**400]}, runs=1, steps=4)
 
 
 def test_physical_coordinates_take_real_numbers_only():

@@ -81,7 +81,7 @@ def test_what_the_analysis_cannot_prove_is_not_warned_about(gamma, sigma, what):
 def test_a_sweep_warns_once_listing_its_unstable_points(gs, ss, with_level, distributed):
     points = [(g, s) for g in gs for s in ss]
     assume(all(abs(np.max(np.abs(roots(g, s))) - 1) > 1e-9 for g, s in points))
-    grid = {"gamma": gs, "sigma": ss, **({"K": [0.0, 0.1]} if with_level else {})}
+    grid = {"gamma": gs, "sigma": ss, **({"uncertainty.K": [0.0, 0.1]} if with_level else {})}
     base = sr.SMPC(lam=[-0.5])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -116,7 +116,7 @@ def test_the_issue_case_and_what_does_not_warn_again():
     with pytest.warns(
         UnstableDesignWarning, match=r"^sweep: 2 of 2 grid points .*: every point \(poles -1\.148, 0\.3483\)$"
     ):
-        sr.sweep(SHIP, law, {"K": [0.0, 0.1]}, 1, 5)
+        sr.sweep(SHIP, law, {"uncertainty.K": [0.0, 0.1]}, 1, 5)
 
 
 def test_tuning_prunes_unstable_points_without_warning():
