@@ -14,11 +14,17 @@ Signals (``r`` = relative degree, ``m = eta_dim``):
 * ``plant_system(plant)``: inputs ``u`` and ``d`` (the physical disturbance);
   states and outputs ``xi[0..r-1]``, ``eta[0..m-1]``; the normal form (1).
 * ``closed_loop(plant, controller, model=None)``: the two interconnected, with
-  external inputs ``yd[0..r]``, ``d`` and outputs ``xi``, ``eta``, ``u``.
+  external inputs ``yd[0..r]``, ``d`` and outputs ``xi[0..r-1]``, ``eta[0..m-1]``, ``u``.
+
+Arguments are checked as ``simulate`` checks them: a plant or controller of the wrong
+type is an ``ArgumentTypeError`` naming it, a model whose shape differs from the plant's a
+``MismatchError``; a law state whose ``k`` is not a finite count ``>= 0`` a
+``ParameterError`` naming ``k``.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, Optional
 
 import numpy as np
@@ -30,7 +36,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         "smpc_rs.interop.control needs the python-control package: pip install 'smpc_rs[control]'"
     ) from exc
 
-from .. import models
+from .. import _args, models
+from .._montecarlo import check_monte_carlo
+from ..exceptions import ParameterError
 
 __all__ = ["closed_loop", "law_system", "plant_system"]
 
@@ -59,11 +67,16 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
 
     The state vector is ``[k, memory...]``: start it at zeros (``k = 0`` is a fresh law).
     """
+    _args.controller(controller)
+    _args.plant("model", model)
     law = controller.bind(model)
     r, m = law.r, law.eta_dim
     size, initial = _memory_size(controller)
 
     def state_of(x: np.ndarray) -> dict:
+        if not (math.isfinite(x[0]) and x[0] >= 0):
+            allowed = "a finite step count >= 0 (the state vector's first entry; start the law at zeros)"
+            raise ParameterError(f"the law's state k must be {allowed}, got {x[0]}", "k", allowed, float(x[0]))
         k = int(round(float(x[0])))
         memory = initial if k == 0 else [float(v) for v in x[1 : 1 + size]]
         return {"k": k, "memory": [memory], "last": []}
@@ -95,6 +108,7 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     """``plant`` (any ``smpc_rs.models`` plant) as a discrete-time ``NonlinearIOSystem``
     in the normal form (1): ``x_r(k+1) = f + g u + dgain d``, the chain shifted,
     ``eta(k+1) = p(xi, eta)``; outputs the state."""
+    _args.plant("plant", plant)
     r, m = plant.r, plant.eta_dim
     dgain = plant.disturbance_gain
 
@@ -119,14 +133,20 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
 def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: Any = None) -> Any:
     """``plant`` under ``controller`` (built on ``model``, default ``plant``), composed with
     ``control.interconnect``: inputs ``yd[0..r]`` and ``d``; outputs ``xi``, ``eta``, ``u``.
-    Initial state: ``[xi(0), eta(0), 0, 0...]`` (plant first, then the law)."""
+    Initial state: ``[xi(0), eta(0), 0, 0...]`` (plant first, then the law). The plant,
+    controller and model are checked as ``simulate`` checks them (a model of another shape
+    than the plant's is a ``MismatchError``)."""
+    check_monte_carlo(plant, controller, 1, 1, model=model)
     p = plant_system(plant, dt=dt)
     c = law_system(controller, plant if model is None else model, dt=p.dt)
     r, m = plant.r, plant.eta_dim
+    inputs, outputs = _names("yd", r + 1) + ["d"], _names("xi", r) + _names("eta", m) + ["u"]
     return ct.interconnect(
         [p, c],
-        inplist=_names("yd", r + 1) + ["d"],
-        outlist=_names("xi", r) + _names("eta", m) + ["u"],
+        inplist=[f"law.{name}" if name != "d" else "plant.d" for name in inputs],
+        outlist=[f"plant.{name}" for name in outputs[:-1]] + ["law.u"],
+        inputs=inputs,
+        outputs=outputs,
         dt=p.dt,
         name="closed_loop",
     )
