@@ -43,6 +43,7 @@ __all__ = [
     "course_keeping",
     "run_s2",
     "s2_metrics",
+    "steady_error_deg",
     "write_constrained",
 ]
 
@@ -86,15 +87,29 @@ ONE_STEP_GRID: dict[str, tuple[float, ...]] = {
 HORIZON_LAW: dict[str, Any] = dict(lam=[-0.9], gamma=0.0, sigma=0.0, horizon=25)
 
 
+#: The share of the run, at its end, over which the steady error is averaged.
+STEADY_SHARE = 0.1
+
+
+def steady_error_deg(y: np.ndarray, sc: Scenario = S2) -> float:
+    """The mean course error ``psi - psi_d`` [deg] over the last ``STEADY_SHARE`` of the run:
+    the offset a run keeps after it settles (inside the settle band ``SETTLE_BAND`` a run may
+    still sit off the ordered course for good, as the one-step law's correction does under a
+    constant load)."""
+    tail = y[-max(1, int(len(y) * STEADY_SHARE)) :]
+    return math.degrees(float(np.mean(tail - sc.course)))
+
+
 def s2_metrics(y: np.ndarray, u: np.ndarray, seconds_per_step: float, sc: Scenario = S2) -> dict[str, float]:
-    """Settle time [s], overshoot [%], IAE [rad s], max |rudder| [deg], max rate [deg/s] and
-    time per step [us] of a course change run."""
+    """Settle time [s], steady error [deg] (``steady_error_deg``), overshoot [%], IAE [rad s],
+    max |rudder| [deg], max rate [deg/s] and time per step [us] of a course change run."""
     e = y - sc.course
     outside = np.flatnonzero(~(np.abs(e) < SETTLE_BAND))
     settle = 0.0 if outside.size == 0 else float(outside[-1] + 1) * sc.ts
     du = np.diff(np.r_[0.0, u])
     return {
         "settle_s": settle,
+        "steady_error_deg": steady_error_deg(y, sc),
         "overshoot_pct": max(0.0, float(np.max(y) - sc.course) / sc.course * 100.0),
         "iae": float(np.sum(np.abs(e)) * sc.ts),
         "max_rudder_deg": math.degrees(float(np.max(np.abs(u)))),
@@ -208,7 +223,16 @@ def _table(rows: list[dict[str, Any]], columns: list[str]) -> str:
     return "\n".join(lines)
 
 
-COLUMNS = ["law", "settle_s", "overshoot_pct", "iae", "max_rudder_deg", "max_rate_deg_s", "us_per_step"]
+COLUMNS = [
+    "law",
+    "settle_s",
+    "steady_error_deg",
+    "overshoot_pct",
+    "iae",
+    "max_rudder_deg",
+    "max_rate_deg_s",
+    "us_per_step",
+]
 
 
 def load_dompc(path: Path) -> tuple[str, np.ndarray, np.ndarray, dict[str, Any]]:
@@ -218,7 +242,9 @@ def load_dompc(path: Path) -> tuple[str, np.ndarray, np.ndarray, dict[str, Any]]
     try:
         data = json.loads(path.read_text())
         row = (f"do-mpc NMPC, horizon 60 (benchmarks/{path.name})", np.array(data["y"]), np.array(data["u"]))
-        metrics = {c: float(data["metrics"][c]) for c in COLUMNS[1:]}
+        # the steady error from the run itself (results written before it was a column lack it)
+        given = {**data["metrics"], "steady_error_deg": steady_error_deg(row[1])}
+        metrics = {c: float(given[c]) for c in COLUMNS[1:]}
     except OSError as exc:
         problem = f"cannot read the file: {exc.strerror or exc}"
         raise ParameterError(f"dompc {path}: {problem}", "dompc", allowed, str(path)) from exc
@@ -265,6 +291,9 @@ def write_constrained(out: Path, dompc: Optional[Path] = None, uncertain_runs: i
     md_path.write_text(
         "S2: ship at ts = 1 s, 0.2 rad course change, d = 0.05, rudder +-35 deg and +-2.32 deg/s, 1200 s\n\n"
         + _table(rows, COLUMNS)
+        + f"\n\nsettle_s: from then on |psi - psi_d| < {SETTLE_BAND} rad; steady_error_deg: the mean of "
+        + f"psi - psi_d over the last {STEADY_SHARE:.0%} of the run, an offset kept for good inside the band "
+        + "(the one-step law's correction leaves one under the constant load d)"
         + f"\n\nThe horizon law under +-10 % K and T ({int(robust['runs'])} runs, nominal model): "
         + f"{int(robust['lost'])} runs lost; worst settle {robust['worst_settle_s']:.0f} s, "
         + f"worst overshoot {robust['worst_overshoot_pct']:.2f} %, worst IAE {robust['worst_iae']:.3f}"
