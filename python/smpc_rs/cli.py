@@ -7,6 +7,7 @@ import functools
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Optional
@@ -428,6 +429,12 @@ def entry_point() -> int:
     the memory (``MemoryError``) one line and exit status 1."""
     command = next((c for c in sys.argv[1:] if c in COMMANDS), None)
     prefix = f"smpc-rs {command}: " if command else "smpc-rs: "
+
+    def one_line(message: Any, category: type, *args: Any, **kwargs: Any) -> None:
+        # a warning (an unstable grid point, ...) as one line, not a source location and line
+        print(f"{prefix}{category.__name__}: {message}", file=sys.stderr)
+
+    warnings.showwarning = one_line
     try:
         return main()
     except ParameterError as exc:

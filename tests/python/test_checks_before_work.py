@@ -18,8 +18,8 @@ from smpc_rs.distributed import sweep_distributed
 
 SHIP = sr.models.ShipCourse()
 LAW = sr.SMPC(lam=[-0.5])
-#: Grid keys of every kind: controller parameters and plant parameters' uncertainty levels.
-KEYS = ["gamma", "sigma", "weight", "u_max", "du_max", "K", "uncertainty_T", "alpha"]
+#: Grid keys of every kind: controller parameters, plant parameters' levels, the plant's and the model's values.
+KEYS = ["gamma", "sigma", "weight", "u_max", "du_max", "uncertainty.K", "plant.T", "model.alpha"]
 
 
 class Untouchable(Sequence):
@@ -61,14 +61,14 @@ def test_a_grid_too_large_to_keep_is_refused_from_its_counts(rng):
 @given(seeds())
 def test_a_grid_that_fits_runs_every_point_in_order(rng):
     """The counted plan yields the product's points, last key fastest, as itertools.product does."""
-    keys = list(rng.choice(["gamma", "sigma", "K"], size=int(rng.integers(1, 4)), replace=False))
+    keys = list(rng.choice(["gamma", "sigma", "uncertainty.K"], size=int(rng.integers(1, 4)), replace=False))
     grid = {k: [round(float(v), 3) for v in rng.uniform(0, 0.4, int(rng.integers(1, 4)))] for k in keys}
     with ThreadPoolExecutor(2) as pool:
         for result in (sr.sweep(SHIP, LAW, grid, 1, 5), sweep_distributed(pool, SHIP, LAW, grid, 1, 5)):
             import itertools
 
             expected = [dict(zip(keys, combo)) for combo in itertools.product(*grid.values())]
-            shown = [{k: p[k] if k in p else p[f"uncertainty_{k}"] for k in keys} for p in result.points]
+            shown = [{k: p[k] for k in keys} for p in result.points]
             assert shown == expected
 
 

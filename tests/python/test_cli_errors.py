@@ -254,3 +254,20 @@ def test_a_sweep_larger_than_memory_is_one_line_with_status_1(tmp_path, monkeypa
     line = run_console(monkeypatch, capsys, "sweep", str(cfg), "--out", str(tmp_path / "o"), status=1)
     assert line.startswith(f"smpc-rs sweep: grid points x runs = {2 * 10**15} (") and "GiB" in line
     assert not (tmp_path / "o").exists()
+
+
+def test_a_warning_of_the_console_script_is_one_line(tmp_path, monkeypatch, capsys):
+    import warnings
+
+    cfg = tmp_path / "unstable.toml"
+    cfg.write_text(SWEEP_FILE.replace("gamma = [0.1, 0.2]", "gamma = [0.1, 0.8]"))
+    monkeypatch.setattr(sys, "argv", ["smpc-rs", "sweep", str(cfg), "--out", str(tmp_path / "o" / "r")])
+    monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)  # restored after the test
+    capsys.readouterr()
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert entry_point() == 0
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if "UnstableDesignWarning" in line]
+    assert len(lines) == 1 and lines[0].startswith("smpc-rs sweep: UnstableDesignWarning: sweep: 1 of 2 grid points")
+    assert "gamma = 0.8 (poles -1.148, 0.3483)" in lines[0]

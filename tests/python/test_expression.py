@@ -127,7 +127,7 @@ def test_expression_copy_of_the_ship_gives_the_same_runs():
         drawn, ctrl, 500, 0.0, [-0.05, 0.0], None, ma.trajectories[7].d, model=expr, divergence_threshold=1e6
     )
     np.testing.assert_array_equal(again.u, ma.trajectories[7].u)
-    sw = sr.sweep(expr, ctrl, grid={"K": [0.0, 0.2]}, runs=8, steps=100, x0=[-0.05, 0.0])
+    sw = sr.sweep(expr, ctrl, grid={"uncertainty.K": [0.0, 0.2]}, runs=8, steps=100, x0=[-0.05, 0.0])
     assert np.all(sw.results[0].params["K"] == 0.063) and sw.results[1].params["K"].std() > 0
 
 

@@ -177,7 +177,7 @@ def test_relative_levels_that_flip_a_parameters_sign_are_refused(level, allowed)
     )
     assert err.value == value
     with pytest.raises(sr.ParameterError, match=r'uncertainty\["K"\] must be a relative'):
-        sr.sweep(SHIP, CTRL, {"K": [0.1, level]}, runs=2, steps=10)
+        sr.sweep(SHIP, CTRL, {"uncertainty.K": [0.1, level]}, runs=2, steps=10)
 
 
 def test_levels_below_one_keep_the_parameters_sign():
