@@ -5,7 +5,7 @@ every entry point accepts these and their Python subclasses (``BoundaryLayerSMC`
 from __future__ import annotations
 
 import inspect
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from . import _core
 
@@ -13,20 +13,24 @@ from . import _core
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
 
 
-class SMPC(_core.SMPC):
-    # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
-    # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) >= 1``
-    # past the boundary, for the one-step law without weight or limits (docs/theory.md, 4).
-    __doc__ = _core.SMPC.__doc__
-    __signature__ = inspect.signature(_core.SMPC)
-    __module__ = "smpc_rs"
+if TYPE_CHECKING:  # type checkers see the core's signature (the stub's), not (*args, **kwargs)
+    from ._core import SMPC as SMPC
+else:
 
-    def __new__(cls, *args: Any, **kwargs: Any) -> SMPC:
-        from .analysis import warn_if_unstable_design
+    class SMPC(_core.SMPC):
+        # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
+        # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) > 1``
+        # (past the boundary), for the one-step law without weight or limits (docs/theory.md, 4).
+        __doc__ = _core.SMPC.__doc__
+        __signature__ = inspect.signature(_core.SMPC)
+        __module__ = "smpc_rs"
 
-        self = super().__new__(cls, *args, **kwargs)
-        warn_if_unstable_design(self, stacklevel=2)
-        return self
+        def __new__(cls, *args: Any, **kwargs: Any) -> SMPC:
+            from .analysis import warn_if_unstable_design
+
+            self = super().__new__(cls, *args, **kwargs)
+            warn_if_unstable_design(self, stacklevel=2)
+            return self
 
 
 def describe_controllers() -> str:
