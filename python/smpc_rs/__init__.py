@@ -7,7 +7,8 @@ Control Theory & Applications 29(12), 2012).
 """
 
 from . import analysis, disturbance, exceptions, models, uncertainty
-from ._core import SMPC, BatchLaw, BoundLaw
+from ._controllers import SMPC
+from ._core import BatchLaw, BoundLaw
 from ._core import __version__ as __version__
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
 from ._simulate import SimulationResult, simulate
@@ -20,6 +21,7 @@ from .exceptions import (
     ParameterError,
     SmpcError,
     SmpcWarning,
+    UnknownKeyError,
 )
 from .surface import surface_from_poles
 from .tuning import TuneResult, tune
@@ -34,6 +36,7 @@ __all__ = [
     "MismatchError",
     "ParameterError",
     "SmpcError",
+    "UnknownKeyError",
     "SmpcWarning",
     "exceptions",
     "analysis",

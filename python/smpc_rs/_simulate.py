@@ -9,6 +9,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _args, _core
+from ._keyed import Keyed
 from .models import Plant
 from .statespace import StateSpace, engine_state
 from .zero_dynamics import warn_if_unstable_at_start
@@ -134,9 +135,11 @@ class SimulationResult:
         Parameters
         ----------
         units : str or dict, optional
-            ``"deg"`` draws a run computed in radians in degrees (both sides); or
-            ``{"y": "deg", "u": "N m"}`` per side (``"y"``: output, reference and ``s``; ``"u"``:
-            input). A unit other than ``"deg"`` is only written into the labels.
+            ``"deg"`` (or ``"degree"``, ``"degrees"``, ``"°"``) draws a run computed in rad in
+            degrees (both sides; ``"rad"`` as computed); or ``{"y": "deg", "u": ("N m",
+            "label")}`` per side (``"y"``: output, reference and ``s``; ``"u"``: input). A unit
+            the package cannot convert to is a ``ParameterError`` unless given as
+            ``(text, "label")``: a label only, the values drawn as computed.
         y_label, u_label : str
             The signals' names (``"course ψ"``).
         label : str, optional
@@ -275,7 +278,7 @@ class SimulationResult:
             _args.optional_real("settling_band_abs", settling_band_abs),
             1.0 if self.ts is None else self.ts,
         )
-        return {name: float(v[0]) for name, v in out.items()}
+        return Keyed({name: float(v[0]) for name, v in out.items()}, "metrics", "metric", "metrics")
 
 
 def simulate(

@@ -28,7 +28,9 @@ A file names the plant, the controller, the study and the grid::
     gamma = { linspace = [-0.9, 0.9, 7] }
     sigma = [0.0, 0.5]
     du_max = [0.002, 0.004]         # any controller parameter (a missing du_max: no rate limit)
-    K = [0.1, 0.2]                  # a plant parameter: its uncertainty level (column uncertainty_K)
+    uncertainty.K = [0.1, 0.2]      # a plant parameter's uncertainty level (column uncertainty.K)
+    plant.T = [100.0, 120.0]        # the true plant's T (the controller's model keeps its own)
+    model.T = [110.0]               # the controller's model's T
 
 ``[study]`` takes the keyword arguments of ``monte_carlo`` (``threads``, ``progress``,
 ``transient``, ``divergence_threshold``, ...); the command line's ``--threads`` and
@@ -53,6 +55,7 @@ from typing import Any, Callable, Optional, TypeVar, Union
 import numpy as np
 
 from . import _args, _core, disturbance, models, uncertainty
+from ._montecarlo import GRID_SPACES
 from .exceptions import ArgumentTypeError, ParameterError, SmpcError
 
 if sys.version_info >= (3, 11):
@@ -188,7 +191,8 @@ def _uncertainty(name: str, spec: Any) -> Any:
 
 
 def _steps(value: Any) -> int:
-    return _args.integer("steps", value, min=1)
+    """``steps`` checked before a reference of ``steps`` samples is built from it."""
+    return _args.integer("steps", value, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
 
 
 def _reference(spec: Any, steps: int, r: int) -> Any:
@@ -201,8 +205,15 @@ def _reference(spec: Any, steps: int, r: int) -> Any:
         period = _args.finite("sine period", sine["period"])
         if period <= 0:
             raise _args.out_of_range("sine period", "a number of steps > 0", period)
-        k = np.arange(steps + r)
-        return amplitude * np.sin(2 * np.pi * k / period)
+        # One array of steps + r samples, counted before it is built (steps is checked first).
+        _core.reserve([("sine reference samples (steps + r)", steps + r, 8)])
+        # amplitude sin(2 pi k / period), in place: no temporaries of that size.
+        k = np.arange(steps + r, dtype=np.float64)
+        k *= 2 * np.pi
+        k /= period
+        np.sin(k, out=k)
+        k *= amplitude
+        return k
     return spec
 
 
@@ -239,6 +250,11 @@ def _read(path: Path) -> dict:
         raise _error(path, None, f"cannot read the file: {exc.strerror or exc}", exc) from exc
     except tomllib.TOMLDecodeError as exc:
         raise _error(path, None, f"not valid TOML: {exc}", exc) from exc
+    except UnicodeDecodeError as exc:
+        where = f"byte {exc.object[exc.start]:#04x} at offset {exc.start}"
+        raise _error(path, None, f"not UTF-8 text, as TOML must be: {where}", exc) from None
+    except RecursionError:
+        raise _error(path, None, "not readable: arrays or tables nested too deeply for the TOML reader") from None
 
 
 def load_units(path: Path) -> Any:
@@ -303,18 +319,41 @@ def load_sweep(path: Path) -> dict[str, Any]:
     plant, controller = args["plant"], args["controller"]
     if "grid" not in cfg:
         raise _error(path, "[grid]", "a sweep needs a [grid] section")
-    grid_table = _table(path, cfg, "grid")
-    _known_keys(path, "[grid]", grid_table, [*controller.params, *plant.params])
+    grid_table = _grid_keys(path, _table(path, cfg, "grid"))
+    for name in grid_table:
+        if name in plant.params and name not in controller.params:
+            raise _error(
+                path,
+                f"[grid] {name}",
+                f"a parameter of {cfg['plant']}, not of the controller: write plant.{name} (the true plant's "
+                f"value; the model keeps its own), model.{name} (the controller's model) or uncertainty.{name} "
+                "(its uncertainty level)",
+            )
+    spaced = [f"{space}.{p}" for space in GRID_SPACES for p in plant.params]
+    _known_keys(path, "[grid]", grid_table, [*controller.params, *spaced])
     grid = {}
     for name, spec in grid_table.items():
         values = _checked(path, f"[grid] {name}", _grid_values, name, spec)
         if name in controller.params:
             for value in values:
                 _controller_value(path, f"[grid] {name}", name, value)
-        else:  # a plant parameter: its uncertainty levels
+        elif name.startswith("uncertainty."):  # a plant parameter's uncertainty levels
             values = [_checked(path, f"[grid] {name}", _uncertainty, f'grid["{name}"]', v) for v in values]
         grid[name] = values
     return dict(grid=grid, **args)
+
+
+def _grid_keys(path: Path, table: dict) -> dict:
+    """``[grid]`` with its namespaced keys flat: TOML reads ``plant.T = [...]`` (or
+    ``[grid.plant]``) as a table ``plant = { T = [...] }``; the sweep takes ``"plant.T"``."""
+    flat = {}
+    for name, spec in table.items():
+        if name in GRID_SPACES and isinstance(spec, dict):
+            for inner, values in spec.items():
+                flat[f"{name}.{inner}"] = values
+        else:
+            flat[name] = spec
+    return flat
 
 
 #: How ``[tune.space]`` writes the dimensions of ``tune``'s ``space`` (TOML has no tuples).
@@ -398,10 +437,13 @@ def _key_of(cfg: dict, name: str) -> Optional[str]:
     ``"[uncertainty] K"``, ``"[[disturbance]] 2 std"``; ``None`` if nowhere."""
     base = name.split("[", 1)[0].split(".", 1)[0]
     quoted = name.split('"')[1] if name.count('"') >= 2 else None
+    grid = _grid_keys(Path(), cfg["grid"]) if isinstance(cfg.get("grid"), dict) else {}
     if base in ("uncertainty", "grid") and quoted is not None:
-        for section in ("grid", "uncertainty"):
-            if quoted in cfg.get(section, {}):
-                return f"[{section}] {quoted}"
+        for key in (quoted, f"uncertainty.{quoted}"):
+            if key in grid:
+                return f"[grid] {key}"
+        if quoted in cfg.get("uncertainty", {}):
+            return f"[uncertainty] {quoted}"
     if base == "space" and quoted is not None and quoted in cfg.get("tune", {}).get("space", {}):
         return f"[tune.space] {quoted}"
     if base == "objective" and "objective" in cfg.get("tune", {}):
@@ -413,6 +455,9 @@ def _key_of(cfg: dict, name: str) -> Optional[str]:
             return f"[{section}] {base}"
     if "." in name:  # Kind.field: a plant parameter or a disturbance term's argument
         kind, field = name.split(".", 1)
+        for space in ("plant", "model"):
+            if kind == cfg.get("plant") and f"{space}.{field}" in grid:
+                return f"[grid] {space}.{field}"
         if kind == cfg.get("plant") and field in cfg.get("plant_params", {}):
             return f"[plant_params] {field}"
         for i, term in enumerate(cfg.get("disturbance", []), start=1):
