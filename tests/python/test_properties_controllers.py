@@ -246,7 +246,7 @@ def check_built(ctrl, given: dict, kind: str, rng) -> None:
     res = sr.simulate(plant, ctrl, steps, yd, x0, disturbance=0.01)
     p = ctrl.params
     if kind == "smpc" and p["horizon"] == 1 and p["rate_weight"] == 0:
-        law = oracle.SmpcLaw(twin, p["lam"], p["gamma"], p["sigma"], p["weight"], p["u_min"], p["u_max"], p["du_min"], p["du_max"], p["u_prev0"])  # fmt: skip
+        law = oracle.SmpcLaw(twin, p["lam"], p["gamma"], p["sigma"], p["weight"], p["u_min"], p["u_max"], p["du_min"], p["du_max"], p["u_prev0"], p["integral_gain"])  # fmt: skip
     elif kind == "reaching":
         law = oracle.ReachingLaw(twin, p["lam"], p["q"], p["eps"], p["ts"], p["phi"], p["u_min"], p["u_max"], p["du_min"], p["du_max"], p["u_prev0"])  # fmt: skip
     else:

@@ -37,7 +37,9 @@ def oracle_law(law: gen.Law, model):
     c, twin = law.params, oracle.oracle_for(model)
     limits = (c["du_min"], c["du_max"], c["u_prev0"])
     if law.kind == "smpc":
-        return oracle.SmpcLaw(twin, c["lam"], c["gamma"], c["sigma"], c["weight"], c["u_min"], c["u_max"], *limits)
+        return oracle.SmpcLaw(
+            twin, c["lam"], c["gamma"], c["sigma"], c["weight"], c["u_min"], c["u_max"], *limits, c["integral_gain"]
+        )
     return oracle.ReachingLaw(twin, c["lam"], c["q"], c["eps"], c["ts"], c["phi"], c["u_min"], c["u_max"], *limits)
 
 

@@ -50,7 +50,7 @@ def test_controller_accepts_the_extended_ranges():
     assert c.surface_roots() == [(0.5, 0.0)]
     assert repr(sr.SMPC(lam=[-0.5])) == (
         "SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, weight=0.0, u_min=None, u_max=None, du_max=None, du_min=None, "
-        "u_prev0=0.0, horizon=1, rate_weight=0.0)"
+        "u_prev0=0.0, horizon=1, rate_weight=0.0, integral_gain=0.0)"
     )
 
 
