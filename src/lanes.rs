@@ -27,6 +27,10 @@ pub trait Real:
     fn splat(v: f64) -> Self;
     /// How many runs one value holds.
     const WIDTH: usize;
+    /// `true` if a value is its one run's `f64` and nothing more (`f64`, `Lanes<1>`), so
+    /// that an evaluator may move it as an `f64`; `false` for a number that carries more
+    /// than its value (a dual number's derivatives, `crate::estimation::Dual`).
+    const PLAIN: bool = Self::WIDTH == 1;
     /// Run `l`'s value.
     fn lane(&self, l: usize) -> f64;
     /// Sets run `l`'s value.

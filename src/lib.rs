@@ -16,6 +16,7 @@ pub(crate) mod cpu;
 pub mod disturbance;
 pub mod engine;
 pub mod error;
+pub mod estimation;
 pub mod expr;
 pub mod fastmath;
 pub mod interrupt;

@@ -118,7 +118,7 @@ impl Program {
             slices,
             consts: &self.consts,
         };
-        if V::WIDTH == 1 {
+        if V::PLAIN {
             // `Lanes<1>` is 64 bytes (cache-line aligned): moved as an `f64` instead.
             return V::splat(self.run(|s| {
                 if s.table == table::CONST {
