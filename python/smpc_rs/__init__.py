@@ -6,7 +6,7 @@ control for discrete-time uncertain nonlinear systems with internal dynamics,
 Control Theory & Applications 29(12), 2012).
 """
 
-from . import analysis, disturbance, exceptions, models, uncertainty
+from . import analysis, disturbance, estimation, exceptions, models, uncertainty
 from ._core import SMPC, BatchLaw, BoundLaw
 from ._core import __version__ as __version__
 from ._montecarlo import MonteCarloResult, SweepResult, monte_carlo, sweep
@@ -43,6 +43,7 @@ __all__ = [
     "SimulationResult",
     "SweepResult",
     "disturbance",
+    "estimation",
     "models",
     "monte_carlo",
     "simulate",

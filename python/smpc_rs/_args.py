@@ -221,6 +221,14 @@ def vector(name: str, value: Any, allowed: str = "a 1-D sequence of floats") -> 
     return _float64(name, arr)
 
 
+def array(name: str, value: Any, allowed: str, shapes: Sequence[tuple[int, ...]]) -> np.ndarray:
+    """``value`` as a contiguous float64 array of one of ``shapes``."""
+    arr = _numeric(name, value, allowed)
+    if arr.shape not in shapes:
+        raise _wrong_shape(name, allowed, value, arr)
+    return _float64(name, arr)
+
+
 def signal(name: str, value: Any, allowed: str = "a float or a 1-D array of floats") -> Union[float, np.ndarray]:
     """A float (constant over the steps; a 0-d array is one) or a 1-D array of floats (one per step)."""
     if is_real(value):

@@ -25,6 +25,7 @@ __all__ = [
     "ReachingLawSMC",
     "BoundLaw",
     "BatchLaw",
+    "EKF",
     "check_expression",
     "default_params",
     "simulate",
@@ -187,6 +188,34 @@ class ReachingLawSMC:
     def bind(self, model: Any, batch: Optional[int] = None) -> Any: ...
     @property
     def params(self) -> dict[str, Any]: ...
+
+@final
+class EKF:
+    """An extended Kalman filter over one plant (matrices row-major over the estimate)."""
+
+    def __new__(
+        cls,
+        model: Plant,
+        process_noise: list[float],
+        measurement_noise: list[float],
+        x0: Optional[list[float]],
+        d0: float,
+        p0: Optional[list[float]],
+        disturbance: bool,
+        measured: list[int],
+    ) -> EKF: ...
+    def step(self, y: list[float], u: Optional[float]) -> None: ...
+    def reset(self) -> None: ...
+    def transition_at(self, z: list[float], d: float, u: float) -> tuple[list[float], list[list[float]]]: ...
+    def measurement_at(self, z: list[float]) -> tuple[list[float], list[list[float]]]: ...
+    @property
+    def state(self) -> list[float]: ...
+    @property
+    def disturbance(self) -> Optional[float]: ...
+    @property
+    def covariance(self) -> list[list[float]]: ...
+    @property
+    def gain(self) -> list[list[float]]: ...
 
 @final
 class BoundLaw:

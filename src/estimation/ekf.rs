@@ -172,6 +172,45 @@ impl Ekf {
         self.map.law_state(&self.x.as_slice()[..n], xi, eta);
     }
 
+    /// The model linearised at `(z, d)` under `u` (a diagnostic; allocates): the predicted
+    /// `(z, d)(k+1)` and the transition matrix `A` of (15.3).
+    pub fn transition_at(&mut self, z: &[f64], d: f64, u: f64) -> Result<(Vec<f64>, DMatrix<f64>)> {
+        self.check_state(z)?;
+        let n = self.map.dim();
+        let mut next = vec![0.0; n];
+        let mut a = self.a.clone();
+        self.map.predict(z, d, u, &mut next, &mut a);
+        if self.disturbance().is_some() {
+            next.push(d);
+        }
+        Ok((next, a))
+    }
+
+    /// The measurement at `z` and its Jacobian `H` of (15.4) (a diagnostic; allocates).
+    pub fn measurement_at(&mut self, z: &[f64]) -> Result<(Vec<f64>, DMatrix<f64>)> {
+        self.check_state(z)?;
+        let mut h = self.h.clone();
+        let mut grad = vec![0.0; z.len()];
+        let mut y = vec![self.map.output(z, &mut grad)];
+        y.extend(self.measured.iter().map(|&j| z[j]));
+        for (j, g) in grad.into_iter().enumerate() {
+            h[(0, j)] = g;
+        }
+        Ok((y, h))
+    }
+
+    fn check_state(&self, z: &[f64]) -> Result<()> {
+        let n = self.map.dim();
+        if z.len() != n {
+            return Err(Error::Length {
+                name: "state".to_owned(),
+                expected: format!("the model's state has {n} entries"),
+                got: z.len(),
+            });
+        }
+        crate::error::all_finite("state", z)
+    }
+
     /// Back to the prior the filter was built with.
     pub fn reset(&mut self) {
         self.x.copy_from(&self.x0);

@@ -9,6 +9,7 @@ mod callbacks;
 mod control;
 mod convert;
 mod error;
+mod estimation;
 mod memory;
 mod metrics;
 mod montecarlo;
@@ -33,6 +34,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     control::add_classes(m)?;
     m.add_class::<step_api::BoundLaw>()?;
     m.add_class::<step_api::BatchLaw>()?;
+    m.add_class::<estimation::PyEkf>()?;
     m.add_function(wrap_pyfunction!(trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
