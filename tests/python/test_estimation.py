@@ -233,13 +233,13 @@ def test_on_the_ship_it_is_a_numpy_ekf_step_by_step():
 def test_the_disturbance_state_converges_to_a_constant_rudder_offset():
     offset, noise = 0.05, 0.05 * np.pi / 180
     ys, us = true_ship(6000, offset, np.random.default_rng(4), noise)
-    ekf = EKF(ShipCourse(), [1e-12, 1e-10, 1e-10], noise**2)
+    # No noise on the exact shift x1(k+1) = x2(k): a semi-definite Q.
+    ekf = EKF(ShipCourse(), [0.0, 1e-12, 1e-12], noise**2)
     for k, y in enumerate(ys):
         ekf.step(y, None if k == 0 else us[k - 1])
-    assert abs(ekf.disturbance - offset) < 2e-3
-    # Its standard deviation is what the filter believes, and the error is within 3 of them.
-    assert abs(ekf.disturbance - offset) < 3 * np.sqrt(ekf.covariance[2, 2])
-    assert ekf.covariance[2, 2] < 1e-5
+    assert abs(ekf.disturbance - offset) < 1e-3
+    # The error is within 3 of the standard deviations the filter believes, which are small.
+    assert abs(ekf.disturbance - offset) < 3 * np.sqrt(ekf.covariance[2, 2]) < 1.5e-2
 
 
 def test_reset_returns_to_the_prior_and_the_first_step_takes_no_input():
