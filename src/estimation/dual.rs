@@ -338,10 +338,13 @@ mod tests {
         (out.v, out.d[0])
     }
 
+    /// A function's name, its dual and f64 forms, and its derivative at the test point.
+    type Case = (&'static str, fn(Dual<1>) -> Dual<1>, fn(f64) -> f64, f64);
+
     #[test]
     fn each_function_has_its_closed_form_derivative_and_the_f64_value() {
         let x = 0.37_f64;
-        let cases: [(&str, fn(Dual<1>) -> Dual<1>, fn(f64) -> f64, f64); 12] = [
+        let cases: [Case; 12] = [
             ("sin", |a| a.sin(), f64::sin, x.cos()),
             ("cos", |a| a.cos(), f64::cos, -x.sin()),
             ("tan", |a| a.tan(), f64::tan, 1.0 / (x.cos() * x.cos())),
