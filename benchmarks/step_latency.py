@@ -7,8 +7,9 @@ Rows (median over repeated timed loops, ns per call or per lane-step):
   in a user's loop), and with ``xi`` a numpy array and a preview array;
 * the same SMPC law (6)-(9), (13)-(14) on the ship (26) written in plain Python (what a
   user would write without the package; OpenSMC-style), checked to give the same ``u``;
-* ``BatchLaw.step`` for 10,000 lanes per call, per lane, including the numpy conversion
-  of the inputs and the output array.
+* ``BoundLaw.step`` with ``xi``, an empty ``eta`` and the preview as tuples;
+* ``BatchLaw.step`` for 1 and 64 lanes per call (its fixed cost), and for 10,000 lanes
+  per call, per lane, including the numpy conversion of the inputs and the output array.
 
 Run: ``python benchmarks/step_latency.py`` (after ``pip install .``, the release build).
 """
@@ -88,8 +89,18 @@ def main() -> None:
     xi_arr, preview = np.array(xi), np.full(3, ref)
     t_array = per_call(lambda: law.step(xi_arr, reference=preview), n)
     rows.append(("BoundLaw.step, xi and preview numpy arrays", t_array, "ns/call"))
+    tuple_preview = (ref, ref, ref)
+    t_tuple_preview = per_call(lambda: law.step(xi, (), reference=tuple_preview), n)
+    rows.append(("BoundLaw.step, xi, () eta and preview tuples", t_tuple_preview, "ns/call"))
     t_py = per_call(lambda: py.step(xi, ref), n)
     rows.append(("pure-Python SMPC step (same law)", t_py, "ns/call"))
+
+    # The fixed cost of a batch call: 1 and 64 lanes of numpy arrays, a float reference.
+    for lanes in (1, 64):
+        small = ctrl.bind(ship, batch=lanes)
+        small_states = np.tile(np.array(xi), (lanes, 1))
+        t_small = per_call(lambda s=small, x=small_states: s.step(x, reference=ref), n // 4)
+        rows.append((f"BatchLaw.step, {lanes} lane(s) (incl. numpy in/out)", t_small, "ns/call"))
 
     lanes = 10_000
     batch = ctrl.bind(ship, batch=lanes)

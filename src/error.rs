@@ -244,6 +244,20 @@ pub(crate) fn finite(name: &str, value: f64) -> Result<f64> {
     }
 }
 
+/// An array's shape as numpy prints it: `(3,)`, `(2, 3)`, `()`.
+pub(crate) fn shape_text(dims: &[usize]) -> String {
+    match dims {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            dims.iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
 /// Checks that every entry of `values` is finite, naming the first bad entry.
 pub(crate) fn all_finite(name: &str, values: &[f64]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {

@@ -131,6 +131,11 @@ pub trait Controller {
         memory: &mut Self::Memory<V>,
         obs: &Observation<V>,
     ) -> ControlStep<V>;
+    /// The box and rate limits of a law whose memory holds `u(k-1)`
+    /// ([`MemoryState::previous_input`]): a checkpoint's `u(k-1)` is checked against them.
+    fn limits(&self) -> Option<&Actuator> {
+        None
+    }
 }
 
 /// A controller's memory as numbers, lane by lane: what a bound law's checkpoint holds
@@ -144,6 +149,11 @@ pub trait MemoryState<V: Real>: Sized {
     /// ([`Controller::memory`]): it tells what the numbers hold (for example whether a
     /// previous input is among them).
     fn load(fresh: &Self, saved: &[Vec<f64>]) -> Option<Self>;
+    /// The input `u(k-1)` lane `lane`'s memory holds, if it holds one (checked, when a
+    /// checkpoint is loaded, against the law's [`Controller::limits`]).
+    fn previous_input(&self, _lane: usize) -> Option<f64> {
+        None
+    }
 }
 
 /// No memory (laws that look only at the present sample).

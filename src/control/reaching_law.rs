@@ -49,6 +49,9 @@ impl<V: Real> MemoryState<V> for ReachingLawMemory<V> {
         };
         Some(ReachingLawMemory { u_prev })
     }
+    fn previous_input(&self, lane: usize) -> Option<f64> {
+        self.u_prev.map(|u| u.lane(lane))
+    }
 }
 
 impl ReachingLawSmc {
@@ -131,6 +134,10 @@ impl Controller for ReachingLawSmc {
 
     fn surface(&self) -> &SlidingSurface {
         &self.surface
+    }
+
+    fn limits(&self) -> Option<&Actuator> {
+        Some(&self.actuator)
     }
 
     #[inline(always)]

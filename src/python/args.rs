@@ -197,18 +197,7 @@ pub(super) fn reals(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
 }
 
 /// A shape as numpy writes it: `(2, 3)`, `(4,)`, `()`.
-pub(super) fn shape(dims: &[usize]) -> String {
-    match dims {
-        [n] => format!("({n},)"),
-        _ => format!(
-            "({})",
-            dims.iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    }
-}
+pub(super) use crate::error::shape_text as shape;
 
 /// A parameter type of the controller registry, converted by the rules above.
 pub(super) trait Arg: Sized {

@@ -2,12 +2,12 @@
 //! select, declared from the controller registry's list
 //! ([`crate::control::registry`]), and the [`BoundLaw`] methods on it.
 
-use super::{BoundLaw, LawState, Preview};
+use super::{BoundLaw, LawId, LawState, Preview};
 use crate::control::registry::for_each_controller;
 use crate::control::{
     ControlStep, Controller, ReachingLawSmc, SelectedLaw, Smpc, SmpcHorizon, SmpcRate,
 };
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
 use crate::plant::{BuiltinPlant, Plant};
 
@@ -51,6 +51,17 @@ macro_rules! declare_laws {
                         BuiltinLaw::$variant(BoundLaw::new(c, model, lanes)?)
                     })+
                 })
+            }
+
+            /// The law's name: the controller's (`Smpc`), or the law its parameters select
+            /// (`SmpcHorizon`).
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(
+                        BuiltinLaw::$variant(_) => stringify!($variant),
+                        $(BuiltinLaw::$alt(_) => stringify!($alt),)*
+                    )+
+                }
             }
         }
 
@@ -118,12 +129,32 @@ impl BuiltinLaw {
     pub fn last(&self) -> &[ControlStep<f64>] {
         with_law!(self, law => law.last())
     }
-    /// See [`BoundLaw::state`].
-    pub fn state(&self) -> LawState {
-        with_law!(self, law => law.state())
+    /// Which law this is, as its checkpoints say.
+    pub fn id(&self) -> LawId {
+        LawId {
+            kind: self.kind().to_owned(),
+            r: self.r(),
+            eta_dim: self.eta_dim(),
+            memory_len: with_law!(self, law => law.memory_len()),
+        }
     }
-    /// See [`BoundLaw::set_state`].
+    /// See [`BoundLaw::state`]; the state names this law ([`LawId`]).
+    pub fn state(&self) -> LawState {
+        LawState {
+            law: Some(self.id()),
+            ..with_law!(self, law => law.state())
+        }
+    }
+    /// See [`BoundLaw::set_state`]; a state of another law ([`LawId`]) is a
+    /// [`Error::Mismatch`] naming both.
     pub fn set_state(&mut self, state: &LawState) -> Result<()> {
+        let id = self.id();
+        if let Some(saved) = state.law.as_ref().filter(|&saved| *saved != id) {
+            return Err(Error::Mismatch(format!(
+                "state was saved from a law {saved}, but this law is {id}: a checkpoint \
+                 continues only a law of the same kind, memory and model shape"
+            )));
+        }
         with_law!(self, law => law.set_state(state))
     }
 }

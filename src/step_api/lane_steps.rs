@@ -44,14 +44,13 @@ pub(super) fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     } = group;
     let (r, m) = (controller.r(), model.eta_dim());
     // A preview shared by every lane enters as vectors, once per step.
-    let shared: Option<&[Lanes<GROUP>]> = match reference {
-        Preview::PerLane { .. } => None,
-        _ => {
-            for (j, y) in gyd.iter_mut().enumerate() {
-                *y = Lanes::splat(reference.at(0, j));
-            }
-            Some(gyd)
+    let shared: Option<&[Lanes<GROUP>]> = if reference.is_shared() {
+        for (j, y) in gyd.iter_mut().enumerate() {
+            *y = Lanes::splat(reference.at(0, j));
         }
+        Some(gyd)
+    } else {
+        None
     };
     let chunk = interrupt::chunk(GROUP);
     for (i, memory) in work.memory.iter().enumerate() {

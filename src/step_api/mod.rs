@@ -36,16 +36,47 @@ use lane_steps::{step_group_lanes, step_single_lanes, Inputs, Work};
 /// Lanes per vector group of a batched law (one 512-bit register per value).
 pub const GROUP: usize = 8;
 
-/// What a law can be saved as and restored from (checkpoint and resume): the step count,
-/// each lane's memory as numbers ([`MemoryState`]) and the last step's values.
+/// What a law can be saved as and restored from (checkpoint and resume): the law it
+/// belongs to, the step count, each lane's memory as numbers ([`MemoryState`]) and the
+/// last step's values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LawState {
+    /// The law it was saved from ([`BuiltinLaw::state`] writes it); `None` in a state
+    /// written without it (before checkpoints named their law), whose values are still
+    /// checked.
+    pub law: Option<LawId>,
     /// Steps taken since the start (or the last reset).
     pub k: u64,
     /// Per lane, the controller's memory.
     pub memory: Vec<Vec<f64>>,
     /// Per lane, the last step (empty before the first).
     pub last: Vec<ControlStep<f64>>,
+}
+
+/// Which law a checkpoint belongs to: what gives its numbers their meaning. Restoring it
+/// into a law of another kind, another shape of memory (a horizon, a rate limit) or
+/// another model shape would read one number as another (`s_m` as `u(k-1)`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LawId {
+    /// The law the controller's parameters select ([`BuiltinLaw::kind`]).
+    pub kind: String,
+    /// The model's relative degree (and the controller's).
+    pub r: usize,
+    /// The model's internal states.
+    pub eta_dim: usize,
+    /// The numbers each lane's memory holds at `k = 0` (what the memory-shaping
+    /// parameters, such as `horizon` and the rate limits, make of it).
+    pub memory_len: usize,
+}
+
+impl std::fmt::Display for LawId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} with r = {}, eta_dim = {} and {} memory number(s) per lane at k = 0",
+            self.kind, self.r, self.eta_dim, self.memory_len
+        )
+    }
 }
 
 /// The memories of a law's lanes: full groups of [`GROUP`] lanes, then single lanes.
@@ -358,16 +389,26 @@ where
         }
     }
 
-    /// The law's state, for [`BoundLaw::set_state`] (checkpoint and resume).
+    /// The law's state, for [`BoundLaw::set_state`] (checkpoint and resume); which law it
+    /// belongs to is [`BuiltinLaw::state`]'s to say.
     pub fn state(&self) -> LawState {
         LawState {
+            law: None,
             k: self.k,
             memory: self.memory.save(),
             last: self.last().to_vec(),
         }
     }
 
-    /// Continues from a saved state: the next step is the one that followed it.
+    /// The numbers each lane's memory holds at `k = 0`.
+    pub fn memory_len(&self) -> usize {
+        self.controller.memory::<f64>().save(0).len()
+    }
+
+    /// Continues from a saved state: the next step is the one that followed it. Its
+    /// numbers must be finite and a `u(k-1)` within the law's box (or its `u_prev0`, the
+    /// input before the first step): a [`Error::NonFinite`] or [`Error::OutOfRange`]
+    /// naming the lane, and nothing changes.
     pub fn set_state(&mut self, state: &LawState) -> Result<()> {
         check_len("state memory", state.memory.len(), self.lanes, || {
             "one memory per lane".into()
@@ -377,14 +418,67 @@ where
                 "one last step per lane, or none".into()
             })?;
         }
-        self.memory = Memories::load(&self.controller, &state.memory).ok_or_else(|| {
+        for (lane, numbers) in state.memory.iter().enumerate() {
+            crate::error::all_finite(&format!("state[\"memory\"][{lane}]"), numbers)?;
+        }
+        for (lane, s) in state.last.iter().enumerate() {
+            crate::error::all_finite(
+                &format!("state[\"last\"][{lane}]"),
+                &[s.u, s.s, s.s_bar, s.g],
+            )?;
+        }
+        let memory = Memories::load(&self.controller, &state.memory).ok_or_else(|| {
             Error::Mismatch("state memory does not hold this controller's memory".to_owned())
         })?;
+        self.check_previous_inputs(&memory)?;
+        self.memory = memory;
         self.has_last = !state.last.is_empty();
         if self.has_last {
             self.last.copy_from_slice(&state.last);
         }
         self.k = state.k;
+        Ok(())
+    }
+}
+
+impl<C: Controller> BoundLaw<C>
+where
+    C::Memory<f64>: MemoryState<f64>,
+    C::Memory<Lanes<GROUP>>: MemoryState<Lanes<GROUP>>,
+{
+    /// Every lane's `u(k-1)` in `memory` lies in the law's box or is its `u_prev0`.
+    fn check_previous_inputs(&self, memory: &Memories<C>) -> Result<()> {
+        let Some(limits) = self.controller.limits() else {
+            return Ok(());
+        };
+        let bounds = limits.bounds();
+        let (lo, hi) = (
+            bounds.lower().unwrap_or(f64::NEG_INFINITY),
+            bounds.upper().unwrap_or(f64::INFINITY),
+        );
+        let grouped = memory
+            .groups
+            .iter()
+            .flat_map(|g| (0..GROUP).map(|l| g.previous_input(l)));
+        let inputs = grouped.chain(memory.singles.iter().map(|m| m.previous_input(0)));
+        for (lane, u) in inputs.enumerate() {
+            match u {
+                Some(u) if !((lo..=hi).contains(&u) || u == limits.u_prev0()) => {
+                    return Err(Error::out_of_range(
+                        &format!("state[\"memory\"][{lane}]'s u(k-1)"),
+                        &format!(
+                            "in the law's box [u_min, u_max] = [{}, {}], or u_prev0 = {} (the \
+                             input before the first step)",
+                            crate::error::number(lo),
+                            crate::error::number(hi),
+                            crate::error::number(limits.u_prev0())
+                        ),
+                        u,
+                    ))
+                }
+                _ => {}
+            }
+        }
         Ok(())
     }
 }

@@ -59,7 +59,10 @@ def sample(rng, r: int, m: int, lanes=None):
         ref = in_layout_2d(rng, preview)
     else:
         preview = rng.uniform(-1, 1, r + 1 + (3 if kind == "long preview" else 0))
-        ref = in_layout(rng, preview)
+        # A batch's shared preview: (r + 1,), or one row (1, >= r + 1) (the only way to give
+        # a longer one, and when lanes = r + 1 the only unambiguous one).
+        one_row = lanes is not None and (kind == "long preview" or lanes == r + 1 or rng.random() < 0.3)
+        ref = in_layout_2d(rng, preview[None, :]) if one_row else in_layout(rng, preview)
         preview = preview[: r + 1]
     return (given_xi, given_eta, ref), (xi, eta, preview)
 

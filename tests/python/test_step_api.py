@@ -185,7 +185,8 @@ def test_checkpoints_continue_exactly(batch, rate):
 def test_a_fresh_law_is_the_state_at_zero():
     law = sr.SMPC(lam=[-0.5]).bind(sr.models.ShipCourse())
     assert law.k == 0 and law.last is None
-    assert law.state == {"k": 0, "memory": [[]], "last": []}
+    law_id = {"kind": "Smpc", "r": 2, "eta_dim": 0, "memory_len": 0}
+    assert law.state == {"law": law_id, "k": 0, "memory": [[]], "last": []}
     law.step((0.1, 0.1))
     # s_bar(0) = 0; the memory then holds the prediction s_m(1) of eq. (7).
     assert law.last["s_bar"] == 0.0 and len(law.state["memory"][0]) == 1
@@ -267,11 +268,14 @@ def test_batch_errors_name_the_lane_and_change_no_lane():
     with pytest.raises(ValueError, match=r"g = 0 at lane 1 \(xi = \[0.0, 0.1\]"):
         batch.step(bad)
     assert batch.state == before
-    with pytest.raises(ValueError, match=r"xi must have shape \(3, 2\) \(lanes, components\), got \[2, 2\]"):
+    with pytest.raises(
+        sr.ParameterError,
+        match=r"xi must be an array of shape \(3, 2\) \(lanes, components\), got an array of shape \(2, 2\)",
+    ):
         batch.step(good[:2])
-    with pytest.raises(ValueError, match=r"reference must be a float, a preview"):
+    with pytest.raises(sr.ParameterError, match=r"reference must be a float, one preview y_d\(k\) .. y_d\(k \+ r\)"):
         batch.step(good, reference=np.zeros((2, 3)))
-    with pytest.raises(ValueError, match=r"eta must be given: the model has eta_dim = 2"):
+    with pytest.raises(sr.ParameterError, match=r"eta has length 0, but the law has 2 lane\(s\) of 2 internal states"):
         sr.SMPC(lam=[-0.5]).bind(sr.models.InternalBenchmark(), batch=2).step(np.zeros((2, 2)))
     assert batch.state == before
 
@@ -294,7 +298,7 @@ def test_bind_arguments_are_checked():
     law = ctrl.bind(sr.models.ShipCourse())
     with pytest.raises(ValueError, match="state memory does not hold this controller's memory"):
         law.set_state({"k": 3, "memory": [[1.0, 2.0]], "last": []})
-    with pytest.raises(ValueError, match=r"state must be a dict with keys 'k', 'memory', 'last'"):
+    with pytest.raises(sr.ParameterError, match=r"state must be a dict with keys 'law', 'k', 'memory', 'last'"):
         law.set_state({"k": 3})
     assert repr(law).startswith("BoundLaw(SMPC(lam=[-0.5], gamma=0.5") and repr(law).endswith("k=0)")
 

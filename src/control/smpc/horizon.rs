@@ -10,7 +10,8 @@ use crate::control::planner::{Horizon, HorizonMemory};
 use crate::control::registry::SelectedLaw;
 use crate::control::saved_lanes;
 use crate::control::{
-    sliding_prediction, ControlStep, Controller, MemoryState, Observation, SlidingPrediction, Smpc,
+    sliding_prediction, Actuator, ControlStep, Controller, MemoryState, Observation,
+    SlidingPrediction, Smpc,
 };
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -67,6 +68,9 @@ impl<V: Real> MemoryState<V> for SmpcHorizonMemory<V> {
             plan: fresh.plan.with_plan(plan.collect::<Option<Vec<V>>>()?)?,
         })
     }
+    fn previous_input(&self, lane: usize) -> Option<f64> {
+        Some(self.u_prev.lane(lane))
+    }
 }
 
 impl SmpcHorizon {
@@ -119,6 +123,10 @@ impl Controller for SmpcHorizon {
 
     fn surface(&self) -> &SlidingSurface {
         self.smpc.surface()
+    }
+
+    fn limits(&self) -> Option<&Actuator> {
+        Some(self.smpc.actuator())
     }
 
     #[inline(always)]

@@ -9,7 +9,8 @@ use super::paper::{correction, saved_prediction};
 use crate::control::registry::SelectedLaw;
 use crate::control::saved_lanes;
 use crate::control::{
-    sliding_prediction, ControlStep, Controller, MemoryState, Observation, SlidingPrediction, Smpc,
+    sliding_prediction, Actuator, ControlStep, Controller, MemoryState, Observation,
+    SlidingPrediction, Smpc,
 };
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -50,6 +51,9 @@ impl<V: Real> MemoryState<V> for SmpcRateMemory<V> {
             law_gain: None,
         })
     }
+    fn previous_input(&self, lane: usize) -> Option<f64> {
+        Some(self.u_prev.lane(lane))
+    }
 }
 
 impl SmpcRate {
@@ -79,6 +83,10 @@ impl Controller for SmpcRate {
 
     fn surface(&self) -> &SlidingSurface {
         self.smpc.surface()
+    }
+
+    fn limits(&self) -> Option<&Actuator> {
+        Some(self.smpc.actuator())
     }
 
     #[inline(always)]

@@ -3,25 +3,34 @@
 //! of `n` loops in lock-step. Both run the core's [`BuiltinLaw`] (the engine's
 //! `Controller::step`); this file only converts arguments and results.
 
-use numpy::{
-    IntoPyArray, PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn,
-    PyUntypedArray, PyUntypedArrayMethods,
-};
-use pyo3::exceptions::PyValueError;
-use pyo3::intern;
+mod inputs;
+mod state;
+
+use numpy::IntoPyArray;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyFloat, PyList, PyString, PyTuple};
+use pyo3::types::{PyDict, PyTuple};
 
 use super::args;
 use super::error::wrong_type;
 use super::plant::{raise_callback_errors, PyPlant};
 use super::signals::SignalCheck;
 use crate::control::{BuiltinController, ControlStep};
+use inputs::{batch_reference_into, floats_into, matrix_into, PREVIEW};
+use state::{state_dict, state_from};
 
 use crate::error::Error;
 use crate::interrupt::{Interrupt, POLL_LANE_STEPS};
 use crate::plant::Plant;
-use crate::step_api::{state_coordinates, BuiltinLaw, LawState, Preview};
+use crate::step_api::{state_coordinates, BuiltinLaw, Preview};
+
+/// A step's reference as the caller gave it: a number, or samples in the binding's
+/// buffer (a single law's preview; a batch's array, read by [`Preview::of_batch`]).
+#[derive(Clone, Copy)]
+enum Reference {
+    Constant(f64),
+    Preview,
+    Batch,
+}
 
 /// The Python plant object passed as a model (an `smpc_rs.models` plant, or its `_core`)
 /// and its core plant.
@@ -34,161 +43,6 @@ pub(super) fn model_plant<'py>(model: &Bound<'py, PyAny>) -> PyResult<Bound<'py,
         .ok()
         .and_then(|c| c.cast_into::<PyPlant>().ok())
         .ok_or_else(|| wrong_type("model", "an smpc_rs.models plant", model))
-}
-
-/// Appends the floats of a tuple, list or 1-D array-like `ob` to `out` (tuples and lists
-/// without going through numpy: the step API's common case is a few floats).
-fn floats_into(
-    name: &str,
-    allowed: &str,
-    ob: &Bound<'_, PyAny>,
-    out: &mut Vec<f64>,
-) -> PyResult<()> {
-    let item = |v: Bound<'_, PyAny>| match v.cast::<PyFloat>() {
-        Ok(f) => Ok(f.value()),
-        Err(_) if args::is_real(&v)? => args::real(name, &v),
-        Err(_) => Err(args::not_reals(name, allowed, ob)),
-    };
-    if let Ok(t) = ob.cast::<PyTuple>() {
-        for v in t.iter() {
-            out.push(item(v)?);
-        }
-    } else if let Ok(l) = ob.cast::<PyList>() {
-        for v in l.iter() {
-            out.push(item(v)?);
-        }
-    } else if let Some(s) = ob
-        .cast::<PyArray1<f64>>()
-        .ok()
-        .and_then(|a| a.try_readonly().ok())
-        .filter(|a| a.as_slice().is_ok())
-    {
-        // A contiguous float64 vector (a row of a recorded trajectory): read in place.
-        out.extend_from_slice(s.as_slice()?);
-    } else {
-        let a = array(name, allowed, ob)?;
-        if a.ndim() != 1 {
-            return Err(Error::Invalid {
-                name: name.to_owned(),
-                allowed: allowed.to_owned(),
-                got: format!("an array of shape {}", args::shape(a.shape())),
-            }
-            .into());
-        }
-        out.extend(a.as_array().iter());
-    }
-    Ok(())
-}
-
-/// What a law's `reference` must be, for messages.
-const PREVIEW: &str = "a float or an array of real numbers (the preview)";
-
-/// `ob` as an aligned float64 array: a numpy array (or anything `numpy.asarray` makes one
-/// of) of a real numeric dtype, any layout or byte order (copied when not aligned or not
-/// float64); an `ArgumentTypeError` naming `name` for strings, bools, complex numbers
-/// and other objects.
-fn array<'py>(
-    name: &str,
-    allowed: &str,
-    ob: &Bound<'py, PyAny>,
-) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
-    let py = ob.py();
-    let numpy = py.import(intern!(py, "numpy"))?;
-    let arr = match ob.cast::<PyUntypedArray>() {
-        Ok(_) => ob.clone(),
-        Err(_) if ob.is_instance_of::<PyString>() || ob.is_instance_of::<PyBytes>() => {
-            return Err(wrong_type(name, allowed, ob))
-        }
-        Err(_) => numpy
-            .call_method1(intern!(py, "asarray"), (ob,))
-            .map_err(|_| wrong_type(name, allowed, ob))?,
-    };
-    let a = arr.cast::<PyUntypedArray>()?;
-    let numeric = args::real_dtype(a)
-        || (a.dtype().kind() == b'O'
-            && arr
-                .call_method0(intern!(py, "ravel"))?
-                .try_iter()?
-                .all(|v| v.and_then(|v| args::is_real(&v)).unwrap_or(false)));
-    if !numeric {
-        return Err(args::not_reals(name, allowed, ob));
-    }
-    let kwargs = PyDict::new(py);
-    kwargs.set_item(intern!(py, "dtype"), intern!(py, "float64"))?;
-    kwargs.set_item(intern!(py, "requirements"), intern!(py, "A"))?;
-    let converted = numpy
-        .call_method(intern!(py, "require"), (&arr,), Some(&kwargs))
-        .map_err(|_| args::not_reals(name, allowed, ob))?;
-    Ok(converted.cast_into::<PyArrayDyn<f64>>()?.readonly())
-}
-
-/// A state dict `{"k", "memory", "last"}` of a law (see `BoundLaw.state`).
-fn state_dict<'py>(py: Python<'py>, state: LawState) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("k", state.k)?;
-    d.set_item("memory", state.memory)?;
-    let last: Vec<[f64; 4]> = state
-        .last
-        .iter()
-        .map(|s| [s.u, s.s, s.s_bar, s.g])
-        .collect();
-    d.set_item("last", last)?;
-    Ok(d)
-}
-
-/// A `state` dict back as the core's state, each entry checked as `law.state` writes it.
-fn state_from(state: &Bound<'_, PyAny>) -> PyResult<LawState> {
-    const KEYS: &str = "a dict with keys 'k', 'memory', 'last' (from law.state)";
-    let state = state
-        .cast::<PyDict>()
-        .map_err(|_| wrong_type("state", KEYS, state))?;
-    let get = |key: &str| {
-        state
-            .get_item(key)?
-            .ok_or_else(|| PyValueError::new_err(format!("state must be {KEYS}, missing {key:?}")))
-    };
-    let rows = |key: &str, width: Option<usize>| -> PyResult<Vec<Vec<f64>>> {
-        let value = get(key)?;
-        let name = format!("state[{key:?}]");
-        let items = value
-            .try_iter()
-            .map_err(|_| wrong_type(&name, "a list with one entry per lane", &value))?;
-        let mut out = Vec::new();
-        for item in items {
-            let row = args::reals(&format!("{name}[{}]", out.len()), &item?)?;
-            if let Some(w) = width.filter(|&w| w != row.len()) {
-                return Err(Error::Length {
-                    name: format!("{name}[{}]", out.len()),
-                    expected: format!("each lane's last step holds {w} values (u, s, s_bar, g)"),
-                    got: row.len(),
-                }
-                .into());
-            }
-            out.push(row);
-        }
-        Ok(out)
-    };
-    let k = get("k")?;
-    let k = u64::try_from(args::integer("state[\"k\"]", &k)?).map_err(|_| {
-        PyErr::from(Error::Invalid {
-            name: "state[\"k\"]".to_owned(),
-            allowed: "an integer >= 0".to_owned(),
-            got: args::shown(&k),
-        })
-    })?;
-    Ok(LawState {
-        k,
-        memory: rows("memory", None)?,
-        last: rows("last", Some(4))?
-            .into_iter()
-            .map(|v| ControlStep {
-                u: v[0],
-                s: v[1],
-                s_bar: v[2],
-                g: v[3],
-            })
-            .collect(),
-    })
 }
 
 /// What the single and the batched law share: the core law, the Python controller and
@@ -209,6 +63,8 @@ struct Binding {
     xi: Vec<f64>,
     eta: Vec<f64>,
     reference: Vec<f64>,
+    /// The shape of a batch's reference array.
+    reference_shape: Vec<usize>,
 }
 
 impl Binding {
@@ -235,17 +91,12 @@ impl Binding {
             xi: Vec::new(),
             eta: Vec::new(),
             reference: Vec::new(),
+            reference_shape: Vec::new(),
         })
     }
 
     /// Steps the core law with the buffered inputs; a Python plant's exception wins.
-    fn step(
-        &mut self,
-        py: Python<'_>,
-        shared_reference: Option<f64>,
-        per_lane: bool,
-        u: &mut [f64],
-    ) -> PyResult<()> {
+    fn step(&mut self, py: Python<'_>, reference: Reference, u: &mut [f64]) -> PyResult<()> {
         if self.takes_state {
             // The buffered `xi` holds the model's state x: the law steps with xi(x), eta = x.
             if !self.eta.is_empty() {
@@ -260,13 +111,15 @@ impl Binding {
             let model = &self.plant.bind(py).get().inner;
             state_coordinates(model, &self.eta, self.law.lanes(), &mut self.xi)?;
         }
-        let preview = match shared_reference {
-            Some(v) => Preview::Constant(v),
-            None if per_lane => Preview::PerLane {
-                samples: &self.reference,
-                stride: self.reference.len() / self.law.lanes(),
-            },
-            None => Preview::Shared(&self.reference),
+        let preview = match reference {
+            Reference::Constant(v) => Preview::Constant(v),
+            Reference::Preview => Preview::Shared(&self.reference),
+            Reference::Batch => Preview::of_batch(
+                &self.reference,
+                &self.reference_shape,
+                self.law.lanes(),
+                self.law.r(),
+            )?,
         };
         // A batch of more lanes than a chunk may take long: it answers Ctrl-C.
         let result = if self.law.lanes() > POLL_LANE_STEPS {
@@ -403,6 +256,7 @@ law_class! {
             eta: Option<&Bound<'_, PyAny>>,
             reference: Option<&Bound<'_, PyAny>>,
         ) -> PyResult<f64> {
+            let reference_ob = reference;
             let b = &mut self.inner;
             b.xi.clear();
             floats_into(if b.takes_state { "x" } else { "xi" }, args::REALS, xi, &mut b.xi)?;
@@ -410,13 +264,19 @@ law_class! {
             if let Some(eta) = eta {
                 floats_into("eta", args::REALS, eta, &mut b.eta)?;
             }
-            let constant = reference.map_or(Ok(Some(0.0)), |r| args::scalar("reference", r))?;
-            if let (None, Some(preview)) = (constant, reference) {
+            let reference = match reference {
+                None => Reference::Constant(0.0),
+                // A tuple or list is a preview (not asked whether it is a number: that
+                // isinstance check is most of a short step's cost).
+                Some(r) => inputs::array_or_number("reference", r)?
+                    .map_or(Reference::Preview, Reference::Constant),
+            };
+            if let (Reference::Preview, Some(preview)) = (reference, reference_ob) {
                 b.reference.clear();
                 floats_into("reference", PREVIEW, preview, &mut b.reference)?;
             }
             let mut u = [0.0];
-            b.step(py, constant, false, &mut u)?;
+            b.step(py, reference, &mut u)?;
             Ok(u[0])
         }
 
@@ -441,44 +301,16 @@ fn step_dict<'py>(py: Python<'py>, s: &ControlStep<f64>) -> PyResult<Bound<'py, 
     Ok(d)
 }
 
-/// `ob` as a row-major `(lanes, cols)` matrix appended to `out`.
-fn matrix_into(
-    name: &str,
-    ob: &Bound<'_, PyAny>,
-    lanes: usize,
-    cols: usize,
-    out: &mut Vec<f64>,
-) -> PyResult<()> {
-    let a = array(name, "an array of real numbers", ob)?;
-    if a.shape() != [lanes, cols] {
-        return Err(PyValueError::new_err(format!(
-            "{name} must have shape ({lanes}, {cols}) (lanes, components), got {:?}",
-            a.shape()
-        )));
-    }
-    out.try_reserve_exact(lanes * cols)
-        .map_err(|_| crate::Error::OutOfMemory {
-            what: format!("a copy of {name} ({lanes} x {cols})"),
-            bytes: 8 * (lanes * cols) as u128,
-        })?;
-    // Row-major order whatever the layout (numpy's `as_slice` would also accept an
-    // F-ordered buffer).
-    let view = a.as_array();
-    match view.as_slice() {
-        Some(s) => out.extend_from_slice(s),
-        None => out.extend(view.iter()),
-    }
-    Ok(())
-}
-
 law_class! {
     /// `n` loops of one controller and model in lock-step (see `smpc_rs.SMPC.bind`): lane
     /// `i` computes exactly what a `BoundLaw` fed lane `i`'s data computes.
     BatchLaw {
         /// `u(k)` of every lane, shape `(batch,)`, from `xi` `(batch, r)`, `eta`
-        /// `(batch, eta_dim)` (omit when `eta_dim = 0`) and the reference: a float, one preview
-        /// `(>= r + 1,)` for all lanes, or one per lane `(batch, >= r + 1)`. A bad sample in any
-        /// lane raises and leaves every lane unchanged.
+        /// `(batch, eta_dim)` (omit when `eta_dim = 0`) and the reference: a float; one preview
+        /// `y_d(k) .. y_d(k + r)` for all lanes, `(r + 1,)` or `(1, >= r + 1)`; or one per lane,
+        /// `(batch, 1)` (a constant each) or `(batch, >= r + 1)` (a preview each). Any other
+        /// shape raises (a 1-D array of `batch` setpoints too: give it as `(batch, 1)`). A bad
+        /// sample in any lane raises and leaves every lane unchanged.
         #[pyo3(signature = (xi, eta = None, reference = None))]
         fn step<'py>(
             &mut self,
@@ -499,44 +331,25 @@ law_class! {
             } else {
                 matrix_into("xi", xi, n, r, &mut b.xi)?;
             }
+            // An omitted eta is no internal states: the core's check names eta if the model has some.
             b.eta.clear();
-            match eta {
-                Some(eta) => matrix_into("eta", eta, n, m, &mut b.eta)?,
-                None if m > 0 && !b.takes_state => {
-                    return Err(PyValueError::new_err(format!(
-                        "eta must be given: the model has eta_dim = {m} internal states per lane"
-                    )))
-                }
-                None => {}
+            if let Some(eta) = eta {
+                matrix_into("eta", eta, n, m, &mut b.eta)?;
             }
-            let constant = reference.map_or(Ok(Some(0.0)), |r| args::scalar("reference", r))?;
-            let mut per_lane = false;
-            if let (None, Some(preview)) = (constant, reference) {
-                let a = array("reference", PREVIEW, preview)?;
-                b.reference.clear();
-                b.reference.try_reserve_exact(a.len()).map_err(|_| {
-                    crate::Error::OutOfMemory {
-                        what: format!("a copy of reference ({} samples)", a.len()),
-                        bytes: 8 * a.len() as u128,
+            let reference = match reference {
+                None => Reference::Constant(0.0),
+                Some(r) => match inputs::array_or_number("reference", r)? {
+                    Some(v) => Reference::Constant(v),
+                    None => {
+                        b.reference.clear();
+                        batch_reference_into(r, &mut b.reference, &mut b.reference_shape)?;
+                        Reference::Batch
                     }
-                })?;
-                match a.ndim() {
-                    1 => b.reference.extend(a.as_array().iter()),
-                    2 if a.shape()[0] == n => {
-                        per_lane = true;
-                        b.reference.extend(a.as_array().iter());
-                    }
-                    _ => {
-                        return Err(PyValueError::new_err(format!(
-                            "reference must be a float, a preview (>= r + 1,) or one preview per lane ({n}, >= r + 1), got shape {:?}",
-                            a.shape()
-                        )))
-                    }
-                }
-            }
+                },
+            };
             let mut u = super::metrics::column_of("batch", n)?;
             u.resize(n, 0.0);
-            b.step(py, constant, per_lane, &mut u)?;
+            b.step(py, reference, &mut u)?;
             Ok(u.into_pyarray(py))
         }
 
