@@ -406,9 +406,9 @@ where
     }
 
     /// Continues from a saved state: the next step is the one that followed it. Its
-    /// numbers must be finite and a `u(k-1)` within the law's box (or its `u_prev0`, the
-    /// input before the first step): a [`Error::NonFinite`] or [`Error::OutOfRange`]
-    /// naming the lane, and nothing changes.
+    /// numbers must be finite and a `u(k-1)` within the law's box (or on the way into it
+    /// from `u_prev0`, the input before the first step): else a [`Error::NonFinite`] or
+    /// [`Error::OutOfRange`] naming the lane, and nothing changes.
     pub fn set_state(&mut self, state: &LawState) -> Result<()> {
         check_len("state memory", state.memory.len(), self.lanes, || {
             "one memory per lane".into()
@@ -446,15 +446,16 @@ where
     C::Memory<f64>: MemoryState<f64>,
     C::Memory<Lanes<GROUP>>: MemoryState<Lanes<GROUP>>,
 {
-    /// Every lane's `u(k-1)` in `memory` lies in the law's box or is its `u_prev0`.
+    /// Every lane's `u(k-1)` in `memory` lies in the law's box, or on the way from its
+    /// `u_prev0` into the box (a rate limit walks an input from a `u_prev0` outside).
     fn check_previous_inputs(&self, memory: &Memories<C>) -> Result<()> {
         let Some(limits) = self.controller.limits() else {
             return Ok(());
         };
-        let bounds = limits.bounds();
+        let (bounds, u0) = (limits.bounds(), limits.u_prev0());
         let (lo, hi) = (
-            bounds.lower().unwrap_or(f64::NEG_INFINITY),
-            bounds.upper().unwrap_or(f64::INFINITY),
+            bounds.lower().unwrap_or(f64::NEG_INFINITY).min(u0),
+            bounds.upper().unwrap_or(f64::INFINITY).max(u0),
         );
         let grouped = memory
             .groups
@@ -463,15 +464,15 @@ where
         let inputs = grouped.chain(memory.singles.iter().map(|m| m.previous_input(0)));
         for (lane, u) in inputs.enumerate() {
             match u {
-                Some(u) if !((lo..=hi).contains(&u) || u == limits.u_prev0()) => {
+                Some(u) if !(lo..=hi).contains(&u) => {
                     return Err(Error::out_of_range(
                         &format!("state[\"memory\"][{lane}]'s u(k-1)"),
                         &format!(
-                            "in the law's box [u_min, u_max] = [{}, {}], or u_prev0 = {} (the \
-                             input before the first step)",
+                            "in [{}, {}] (the law's box [u_min, u_max], and the way into it from \
+                             u_prev0 = {}, the input before the first step)",
                             crate::error::number(lo),
                             crate::error::number(hi),
-                            crate::error::number(limits.u_prev0())
+                            crate::error::number(u0)
                         ),
                         u,
                     ))

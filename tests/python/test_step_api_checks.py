@@ -114,7 +114,7 @@ def test_a_batch_reference_is_read_by_one_rule(rng):
     sizes = [1, 2, 3, 4, 5, lanes, lanes + 1, r, r + 1, r + 2]
     shape = tuple(int(pick(rng, [s for s in sizes if s > 0])) for _ in range(dims))
     values = rng.uniform(-0.3, 0.3, shape)
-    ctrl = sr.SMPC(lam=[-0.5] * (r - 1) if r > 2 else [-0.5][: r - 1])
+    ctrl = sr.SMPC(lam=[0.2, -0.3][: r - 1] if r > 2 else [-0.5])
     batch = ctrl.bind(plant, batch=lanes)
     xi, eta = rng.uniform(-0.1, 0.1, (lanes, r)), rng.uniform(-0.1, 0.1, (lanes, m))
     want = lane_reference(shape, values, lanes, r)
@@ -182,7 +182,10 @@ def test_a_checkpoint_continues_only_its_own_law(batch):
             target = stepped(cb, mb, 2, batch)
             before = target.state
             twin = copy.deepcopy(target)
-            if a == b:
+            if state["law"] == before["law"]:
+                # The same kind, memory and model shape: the numbers mean the same (a law
+                # retuned, a rate limit for a rate weight).
+                assert a == b or {a, b} == {"rate", "rate weight"}, (a, b)
                 target.set_state(state)
                 assert target.state == state
                 continue
@@ -227,7 +230,8 @@ def test_a_checkpoint_value_outside_the_law_limits_is_refused(rng):
     last = [list(row) for row in state["last"]]
     if where == "u":
         memory[lane][u_at] = value
-        ok = math.isfinite(value) and (lo <= value <= hi or value == u_prev0)
+        # the box, or on the way from u_prev0 into it (the rate limit walks the input there)
+        ok = math.isfinite(value) and min(lo, u_prev0) <= value <= max(hi, u_prev0)
     elif where == "other":
         if len(memory[lane]) < 2:
             return
