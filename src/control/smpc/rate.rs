@@ -10,7 +10,8 @@ use super::paper::correction;
 use crate::control::registry::SelectedLaw;
 use crate::control::saved_lanes;
 use crate::control::{
-    sliding_prediction, ControlStep, Controller, MemoryState, Observation, SlidingPrediction, Smpc,
+    sliding_prediction, Actuator, ControlStep, Controller, MemoryState, Observation,
+    SlidingPrediction, Smpc,
 };
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -53,6 +54,9 @@ impl<V: Real> MemoryState<V> for SmpcRateMemory<V> {
             estimate: head.estimate,
         })
     }
+    fn previous_input(&self, lane: usize) -> Option<f64> {
+        Some(self.u_prev.lane(lane))
+    }
 }
 
 impl SmpcRate {
@@ -83,6 +87,10 @@ impl Controller for SmpcRate {
 
     fn surface(&self) -> &SlidingSurface {
         self.smpc.surface()
+    }
+
+    fn limits(&self) -> Option<&Actuator> {
+        Some(self.smpc.actuator())
     }
 
     #[inline(always)]
