@@ -133,9 +133,9 @@ mod tests {
                     let want = match shape[..] {
                         [] | [1, 1] => "constant",
                         [n] if n == r + 1 && !(lanes > 1 && lanes == r + 1) => "shared",
-                        [1, n] if n >= r + 1 => "shared",
+                        [1, n] if n > r => "shared",
                         [l, 1] if l == lanes => "per lane constant",
-                        [l, n] if l == lanes && n >= r + 1 => "per lane",
+                        [l, n] if l == lanes && n > r => "per lane",
                         _ => "error",
                     };
                     let read = match &got {
