@@ -166,7 +166,7 @@ def test_a_linear_state_space_plant_with_a_measured_state_gets_the_riccati_gain(
     R = np.diag([1e-3, 4e-3])
     ekf = EKF(plant, [1e-5, 1e-4, 1e-6], [1e-3, 4e-3], measured=["v"])
     assert ekf.measured == [1]
-    run(ekf, 500, np.random.default_rng(2), outputs=2)
+    run(ekf, 2000, np.random.default_rng(2), outputs=2)  # the slow disturbance mode: 500 steps leave 5e-4
     A = np.array([[1.0, 0.1, 0.0], [-0.2, 1 - 0.04, 0.1], [0.0, 0.0, 1.0]])
     H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     np.testing.assert_allclose(ekf.transition([0.0, 0.0], u=0.0)[1], A, rtol=1e-15)
