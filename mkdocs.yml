@@ -83,6 +83,7 @@ nav:
       - Plants: reference/models.md
       - Disturbances and uncertainty: reference/disturbance.md
       - Theory (analysis): reference/analysis.md
+      - State estimation: reference/estimation.md
       - Tuning: reference/tuning.md
       - Distributed: reference/distributed.md
       - Exceptions: reference/exceptions.md

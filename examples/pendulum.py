@@ -20,5 +20,7 @@ print(pendulum.normal_form())
 ctrl = sr.SMPC(lam=sr.surface_from_poles([np.exp(-0.02 / 0.3)]), gamma=0.0, sigma=0.5, u_min=-3.0, u_max=3.0)
 res = sr.simulate(pendulum, ctrl, 250, reference=np.radians(30.0), x0=[0.0, 0.0])
 print(f"angle {np.degrees(res.state[-1, 0]):.2f} deg, torque {res.u[-1]:.3f} N m at t = 5 s")
-fig, axes = res.plot(units={"y": "deg", "u": "N m"}, y_label="angle θ", u_label="torque", title="pendulum to 30°")
+fig, axes = res.plot(
+    units={"y": "deg", "u": ("N m", "label")}, y_label="angle θ", u_label="torque", title="pendulum to 30°"
+)
 fig.savefig("pendulum.png", dpi=110)

@@ -13,24 +13,30 @@ from . import _core
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
 
 
-if TYPE_CHECKING:  # type checkers see the core's signature (the stub's), not (*args, **kwargs)
+class _WarningSMPC(_core.SMPC):
+    # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
+    # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) > 1``
+    # (past the boundary), for the one-step law without weight or limits (docs/theory.md, 4).
+    # Public as ``smpc_rs.SMPC``; type checkers and the documentation read the core's
+    # signature and docs (the stub's) through the import below.
+    __doc__ = _core.SMPC.__doc__
+    __signature__ = inspect.signature(_core.SMPC)
+    __module__ = "smpc_rs"
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> _WarningSMPC:
+        from .analysis import warn_if_unstable_design
+
+        self = super().__new__(cls, *args, **kwargs)
+        warn_if_unstable_design(self, stacklevel=2)
+        return self
+
+
+_WarningSMPC.__name__ = _WarningSMPC.__qualname__ = "SMPC"
+
+if TYPE_CHECKING:
     from ._core import SMPC as SMPC
 else:
-
-    class SMPC(_core.SMPC):
-        # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
-        # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) > 1``
-        # (past the boundary), for the one-step law without weight or limits (docs/theory.md, 4).
-        __doc__ = _core.SMPC.__doc__
-        __signature__ = inspect.signature(_core.SMPC)
-        __module__ = "smpc_rs"
-
-        def __new__(cls, *args: Any, **kwargs: Any) -> SMPC:
-            from .analysis import warn_if_unstable_design
-
-            self = super().__new__(cls, *args, **kwargs)
-            warn_if_unstable_design(self, stacklevel=2)
-            return self
+    SMPC = _WarningSMPC
 
 
 def describe_controllers() -> str:

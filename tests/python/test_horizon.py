@@ -231,7 +231,7 @@ def test_bound_law_is_simulate_and_checkpoints_continue_exactly():
         np.testing.assert_array_equal(rest, res.u[30:])
     batch = ctrl.bind(SHIP, batch=3)
     for k in range(20):
-        u = batch.step(np.repeat(res.x[k][None], 3, axis=0), reference=[0.2] * 3)
+        u = batch.step(np.repeat(res.x[k][None], 3, axis=0), reference=[[0.2] * 3])  # one shared preview
         np.testing.assert_array_equal(u, [res.u[k]] * 3)
     with pytest.raises(ValueError, match="state memory does not hold this controller's memory"):
         law.set_state({**saved, "memory": [saved["memory"][0][:-2]]})

@@ -179,19 +179,24 @@ def test_previous_input_outside_a_changed_box_moves_back_at_the_full_rate():
     res = sr.simulate(SHIP, ctrl, 200, reference=0.0, x0=[0.0, 0.0])
     np.testing.assert_allclose(res.u[:6], [0.45, 0.4, 0.35, 0.3, 0.25, 0.2], rtol=0, atol=1e-15)
     assert np.all(np.abs(res.u[6:]) <= 0.2)
-    # The same through the step API, from a checkpoint whose u(k-1) is outside the box.
+    # The same through the step API, from a u(k-1) outside the box (a checkpoint holds one
+    # only between u_prev0 and the box: a u(k-1) the law cannot have reached is refused).
     law = ctrl.bind(SHIP)
     law.step([0.0, 0.0], reference=0.0)
     state = law.state
-    state["memory"][0][-1] = -0.31
+    state["memory"][0][-1] = 0.48
     law.set_state(state)
-    assert law.step([0.0, 0.0], reference=0.0) == pytest.approx(-0.26, abs=1e-15)
+    assert law.step([0.0, 0.0], reference=0.0) == pytest.approx(0.43, abs=1e-15)
+    state["memory"][0][-1] = -0.31
+    with pytest.raises(sr.ParameterError, match=r"u\(k-1\) must be in \[-0.2, 0.5\]"):
+        law.set_state(state)
 
 
 def test_the_step_api_carries_u_prev_and_checkpoints_continue_exactly():
     ctrl = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, u_min=-0.6, u_max=0.6, du_max=0.004, u_prev0=0.1)
     law = ctrl.bind(SHIP)
-    assert law.state == {"k": 0, "memory": [[0.1]], "last": []}
+    law_id = {"kind": "SmpcRate", "r": 2, "eta_dim": 0, "memory_len": 1}
+    assert law.state == {"law": law_id, "k": 0, "memory": [[0.1]], "last": []}
     rng = np.random.default_rng(3)
     states = [rng.normal(0, 0.05, 2) for _ in range(40)]
     straight = [law.step(x, reference=0.02) for x in states]

@@ -571,7 +571,7 @@ def test_step_api_fed_the_states_equals_simulate(method):
     for k in range(300):
         u = law.step(res.state[k], reference=ref[k : k + 3])
         assert u == res.u[k], k
-        us = batch.step(np.tile(res.state[k], (3, 1)), reference=ref[k : k + 3])
+        us = batch.step(np.tile(res.state[k], (3, 1)), reference=ref[None, k : k + 3])  # one shared preview
         np.testing.assert_array_equal(us, np.full(3, res.u[k]))
     assert law.last["s"] == res.s[-1]
 
@@ -587,7 +587,7 @@ def test_step_api_with_a_state_space_model_names_the_state():
         law.step([math.nan, 0.0])
     assert law.k == 0  # nothing taken
     batch = paper_controller().bind(ss, batch=2)
-    with pytest.raises(ValueError, match=r"x must have shape \(2, 2\)"):
+    with pytest.raises(ValueError, match=r"x must be an array of shape \(2, 2\)"):
         batch.step(np.zeros((2, 3)))
 
 

@@ -130,7 +130,7 @@ WRONG_TYPES = [
     (
         lambda: CTRL.bind(SHIP).set_state([1, 2]),
         "state",
-        "state must be a dict with keys 'k', 'memory', 'last' (from law.state), got list",
+        "state must be a dict with keys 'law', 'k', 'memory', 'last' (from law.state), got list",
     ),
     (
         lambda: CTRL.bind(SHIP).set_state({"k": True, "memory": [], "last": []}),
