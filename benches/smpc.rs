@@ -88,6 +88,7 @@ fn w1_scenario(reference: &[f64]) -> Scenario<'_> {
             std: 0.01,
         }),
         measurement_noise: 0.0,
+        estimator: None,
         x0: vec![-0.05, 0.0],
         x0_spread: Vec::new(),
         eta0: Vec::new(),
@@ -116,6 +117,7 @@ fn bench_step(c: &mut Criterion) {
                 eta: &[],
                 xi_tilde: black_box(&xi_tilde),
                 yd_ahead: 0.0,
+                disturbance: None,
             };
             black_box(ctrl.step(&ship, &mut memory, &obs))
         })

@@ -76,6 +76,12 @@ macro_rules! with_metrics {
             overshoot,
             /// `ts sum |e(k)|` over the whole run (integral of the absolute error).
             iae,
+            /// With an estimator, RMS of `y(k) - y^(k|k)` over the window (the true output
+            /// minus the estimate's, docs/theory.md section 16); NaN without one.
+            estimation_rms_y,
+            /// With an estimator's disturbance state, RMS of `d(k) - d^(k|k)` over the
+            /// window (the matched disturbance minus its estimate); NaN otherwise.
+            estimation_rms_d,
         }
     };
 }
@@ -299,6 +305,9 @@ impl<V: Real> MetricsAcc<V> {
             settling_time: self.settling_time(steps),
             overshoot: self.max_over / self.step.abs(),
             iae: self.sum_abs_e * self.ts,
+            // The engine's estimator stage fills these in (the accumulators never see it).
+            estimation_rms_y: V::splat(f64::NAN),
+            estimation_rms_d: V::splat(f64::NAN),
         }
     }
 

@@ -5,6 +5,7 @@
 use crate::control::Controller;
 use crate::disturbance::{Channel, Disturbance, Process};
 use crate::error::{all_finite, finite, Error, Result};
+use crate::estimation::Ekf;
 use crate::metrics::{MetricSetup, SettlingBand};
 use crate::plant::{BuiltinPlant, Plant};
 use crate::uncertainty::Uncertainty;
@@ -63,8 +64,12 @@ pub struct Scenario<'a> {
     pub reference: Signal<'a>,
     /// The disturbance terms and their channels.
     pub disturbance: Disturbance,
-    /// Standard deviation of white Gaussian noise on each measured `xi_i` (0 = none).
+    /// Standard deviation of white Gaussian noise on each measured `xi_i` (0 = none); with
+    /// an estimator, on each value the estimator measures instead.
     pub measurement_noise: f64,
+    /// The filter every run's law sees the plant through (each run its own copy, from the
+    /// prior; docs/theory.md, section 16); `None`: the law reads the state.
+    pub estimator: Option<&'a Ekf>,
     /// `xi(0) = [y(0) .. y(r-1)]`, length `r`: every run's nominal initial state.
     pub x0: Vec<f64>,
     /// Per component of `x0`, the half-width `w_i` of a uniform spread: each run starts
@@ -89,6 +94,32 @@ pub struct Scenario<'a> {
     pub settling_band: SettlingBand,
     /// The sampling period, the time unit of `settling_time` and `iae` (1: in steps).
     pub ts: f64,
+}
+
+/// The estimator's model must have the plant's coordinates: its measured states are read
+/// from the true state, and its estimate is the law's state.
+fn check_estimator(filter: &Ekf, plant: &BuiltinPlant) -> Result<()> {
+    let state_space = matches!(plant, BuiltinPlant::StateSpace(_));
+    let (r, m) = (Plant::<f64>::r(plant), Plant::<f64>::eta_dim(plant));
+    if filter.is_state_space() != state_space || (filter.r(), filter.law_eta_dim()) != (r, m) {
+        return Err(Error::Mismatch(format!(
+            "estimator: its model ({}, r = {}, {} internal value(s)) does not have the plant's \
+             coordinates ({}, r = {r}, {m}): build the EKF on a model of the plant",
+            if filter.is_state_space() {
+                "a StateSpace model"
+            } else {
+                "a normal-form model"
+            },
+            filter.r(),
+            filter.law_eta_dim(),
+            if state_space {
+                "a StateSpace plant"
+            } else {
+                "a normal-form plant"
+            },
+        )));
+    }
+    Ok(())
 }
 
 fn check_len(name: &str, got: usize, want: usize, what: &str) -> Result<()> {
@@ -170,6 +201,9 @@ impl Scenario<'_> {
                 "a finite standard deviation >= 0",
                 self.measurement_noise,
             ));
+        }
+        if let Some(filter) = self.estimator {
+            check_estimator(filter, plant)?;
         }
         let names = plant.param_names();
         for (index, _) in &self.uncertainty {

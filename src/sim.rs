@@ -6,6 +6,7 @@ use crate::control::{with_controller, BuiltinController, Controller};
 use crate::disturbance::{Disturbance, Process};
 use crate::engine::{run_batch_until, Study, Trajectory};
 use crate::error::{Error, Result};
+use crate::estimation::Ekf;
 use crate::interrupt::Interrupt;
 use crate::metrics::DEFAULT_SETTLING_BAND;
 use crate::plant::{BuiltinPlant, Plant};
@@ -53,6 +54,7 @@ impl<'a> RunConfig<'a> {
             reference: self.reference,
             disturbance: Disturbance::matched(process),
             measurement_noise: 0.0,
+            estimator: None,
             x0: self.x0.to_vec(),
             x0_spread: Vec::new(),
             eta0: self
@@ -70,6 +72,28 @@ impl<'a> RunConfig<'a> {
     }
 }
 
+/// What the law of a run sees: the state itself, or the output through an estimator
+/// (docs/theory.md, section 16), measured with noise drawn from `seed`'s streams.
+#[derive(Debug, Clone, Copy)]
+pub struct Sensor<'a> {
+    /// The filter the law reads (its copy starts from the prior); `None`: the state.
+    pub estimator: Option<&'a Ekf>,
+    /// Standard deviation of the noise on every measured value (with an estimator) or
+    /// on every `xi_i` (without).
+    pub measurement_noise: f64,
+    /// The key of the noise draws (run 0 of a study with this seed has the same noise).
+    pub seed: u64,
+}
+
+impl Sensor<'_> {
+    /// The whole state, exactly, as in the paper.
+    pub const STATE: Sensor<'static> = Sensor {
+        estimator: None,
+        measurement_noise: 0.0,
+        seed: 0,
+    };
+}
+
 /// Runs one closed loop of `plant` under `controller` (built on `model`) and records it.
 /// A run whose state, input or model gain becomes invalid stops and is flagged in
 /// [`Trajectory::divergence`].
@@ -79,22 +103,35 @@ pub fn simulate<C: Controller>(
     controller: &C,
     cfg: &RunConfig,
 ) -> Result<Trajectory> {
-    simulate_until(plant, model, controller, cfg, Interrupt::NEVER)
+    simulate_until(
+        plant,
+        model,
+        controller,
+        cfg,
+        Sensor::STATE,
+        Interrupt::NEVER,
+    )
 }
 
-/// [`simulate`], asking `stop_now` between chunks of steps ([`crate::interrupt`]): a run
-/// it stops is [`Error::Interrupted`].
+/// [`simulate`] with the law seeing the plant through `sensor`, asking `stop_now` between
+/// chunks of steps ([`crate::interrupt`]): a run it stops is [`Error::Interrupted`].
 pub fn simulate_until<C: Controller>(
     plant: &BuiltinPlant,
     model: &BuiltinPlant,
     controller: &C,
     cfg: &RunConfig,
+    sensor: Sensor<'_>,
     stop_now: Interrupt<'_>,
 ) -> Result<Trajectory> {
     // Checked here, not as a Sequence process, so the message names `disturbance`.
     cfg.disturbance
         .validate("disturbance", cfg.steps, "d(0) .. d(steps - 1)")?;
-    let scenario = cfg.scenario(plant)?;
+    let scenario = Scenario {
+        estimator: sensor.estimator,
+        measurement_noise: sensor.measurement_noise,
+        seed: sensor.seed,
+        ..cfg.scenario(plant)?
+    };
     simulate_scenario(plant, model, controller, &scenario, 0, stop_now)
 }
 

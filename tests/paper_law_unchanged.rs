@@ -194,6 +194,7 @@ fn default_smpc_is_the_paper_law_in_monte_carlo() {
                 std: 0.02,
             }),
             measurement_noise: 1e-6,
+            estimator: None,
             x0: vec![0.1, -0.05],
             x0_spread: vec![0.01, 0.01],
             eta0: eta0.clone(),

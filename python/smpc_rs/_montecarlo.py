@@ -20,7 +20,7 @@ import numpy as np
 
 from . import _args, _core
 from ._keyed import Keyed
-from ._simulate import Controller, SimulationResult, run_description
+from ._simulate import Controller, SimulationResult, estimator_core, run_description
 from .analysis import (
     DESIGN_PARAMETERS,
     UNSTABLE_REGION,
@@ -29,6 +29,7 @@ from .analysis import (
     unstable_poles,
 )
 from .disturbance import as_disturbance
+from .estimation import EKF
 from .exceptions import ParameterError
 from .models import Plant, PythonPlant
 from .statespace import StateSpace, engine_state
@@ -266,6 +267,7 @@ def monte_carlo(
     progress: bool = False,
     model: Optional[Plant] = None,
     measurement_noise: float = 0.0,
+    estimator: Optional[EKF] = None,
     x0_spread: Any = None,
     eta0_spread: Any = None,
     divergence_threshold: float = 1e6,
@@ -289,7 +291,12 @@ def monte_carlo(
     transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.
     record : run indices whose full trajectories to keep (``result.trajectories[i]``).
     progress : show a tqdm progress bar.
-    measurement_noise : std of white Gaussian noise on each measured ``xi_i``.
+    measurement_noise : std of white Gaussian noise on each measured ``xi_i``; with an
+        ``estimator``, on each value the estimator measures (the output, then its measured states).
+    estimator : an ``smpc_rs.estimation.EKF`` on a model of the plant: every run's law then sees
+        only the noisy measurements, through its own copy of the filter started from the prior
+        (``docs/theory.md``, section 16); the metrics ``estimation_rms_y`` and ``estimation_rms_d``
+        report the estimation errors (NaN without an estimator).
     x0_spread, eta0_spread : half-widths of a uniform spread of the initial state (float or per component).
     divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
@@ -323,6 +330,7 @@ def monte_carlo(
         record=record,
         model=model,
         measurement_noise=measurement_noise,
+        estimator=estimator,
         x0_spread=x0_spread,
         eta0_spread=eta0_spread,
         divergence_threshold=divergence_threshold,
@@ -372,6 +380,7 @@ def monte_carlo_arguments(
     record: Iterable[int] = (),
     model: Optional[Plant] = None,
     measurement_noise: float = 0.0,
+    estimator: Optional[EKF] = None,
     x0_spread: Any = None,
     eta0_spread: Any = None,
     divergence_threshold: float = 1e6,
@@ -404,6 +413,7 @@ def monte_carlo_arguments(
         x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
         eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)
     measurement_noise = _args.real("measurement_noise", measurement_noise)
+    filter_core = estimator_core(estimator)
     divergence_threshold = _args.real("divergence_threshold", divergence_threshold)
     hf_cutoff = _args.real("hf_cutoff", hf_cutoff)
     settling_band = _args.optional_real("settling_band", settling_band)
@@ -431,6 +441,7 @@ def monte_carlo_arguments(
         divergence_threshold=divergence_threshold,
         record=recorded,
         model=None if model is None else model._core,
+        estimator=filter_core,
         hf_cutoff=hf_cutoff,
         settling_band=settling_band,
         settling_band_abs=settling_band_abs,

@@ -10,6 +10,7 @@ import numpy as np
 
 from . import _args, _core
 from ._keyed import Keyed
+from .estimation import EKF
 from .models import Plant
 from .statespace import StateSpace, engine_state
 from .zero_dynamics import warn_if_unstable_at_start
@@ -291,6 +292,9 @@ def simulate(
     disturbance: Signal = 0.0,
     model: Optional[Plant] = None,
     divergence_threshold: float = math.inf,
+    estimator: Optional[EKF] = None,
+    measurement_noise: float = 0.0,
+    seed: int = 0,
 ) -> SimulationResult:
     """Run ``plant`` under ``controller`` for ``steps`` steps: one closed loop, in Rust.
 
@@ -324,6 +328,17 @@ def simulate(
     divergence_threshold : float, default inf
         Stop the run when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it (default: only on
         non-finite values; ``monte_carlo`` defaults to ``1e6``).
+    estimator : smpc_rs.estimation.EKF, optional
+        The law sees the plant only through this filter (a copy, from its prior), fed the
+        measured output (and the filter's ``measured`` states) with noise of std
+        ``measurement_noise``; the disturbance estimate enters the law's prediction
+        (``docs/theory.md``, section 16). ``metrics()`` then reports ``estimation_rms_y`` and
+        ``estimation_rms_d``. The same run as run 0 of ``monte_carlo`` with the same ``seed``.
+    measurement_noise : float, default 0.0
+        Std of white Gaussian noise on each measured value (with an ``estimator``), or on each
+        ``xi_i`` the law reads (without one).
+    seed : int, default 0
+        The key of the measurement noise's draws.
 
     Returns
     -------
@@ -392,8 +407,20 @@ def simulate(
         eta0_arr,
         None if model is None else model._core,
         _args.real("divergence_threshold", divergence_threshold),
+        estimator_core(estimator),
+        _args.real("measurement_noise", measurement_noise),
+        _args.u64("seed", seed),
     )
     return SimulationResult(**out, **run_description(plant, controller))  # type: ignore[arg-type]
+
+
+def estimator_core(estimator: Any) -> Any:
+    """The core filter of ``estimator`` (an ``smpc_rs.estimation.EKF`` or ``None``)."""
+    if estimator is None:
+        return None
+    if not isinstance(estimator, EKF):
+        raise _args.wrong_type("estimator", "an smpc_rs.estimation.EKF or None", estimator)
+    return estimator._core
 
 
 def run_description(plant: Plant, controller: Controller) -> dict[str, Any]:

@@ -40,6 +40,9 @@ pub struct Observation<'a, V> {
     pub xi_tilde: &'a [V],
     /// `y_d(k + r)`, the reference preview the law needs (eq. (7)).
     pub yd_ahead: V,
+    /// An estimator's disturbance `w^(k) = d_gain d^(k|k)`, added to what the model
+    /// predicts of `x_r(k+1)` (docs/theory.md, eq. (16.1)); `None`: none (the paper's law).
+    pub disturbance: Option<V>,
 }
 
 /// What a controller returns for one step.
@@ -107,7 +110,7 @@ pub struct ControlStep<V> {
 /// let ship = smpc_rs::BuiltinPlant::new("ShipCourse", &[]).unwrap();
 /// let law = Deadbeat { surface: SlidingSurface::new(vec![-0.5]).unwrap() };
 /// let xi = [0.1, 0.1];
-/// let obs = Observation { xi: &xi, eta: &[], xi_tilde: &xi, yd_ahead: 0.0 };
+/// let obs = Observation { xi: &xi, eta: &[], xi_tilde: &xi, yd_ahead: 0.0, disturbance: None };
 /// let step = law.step(&ship, &mut (), &obs);
 /// let (f, g) = ship.drift_gain(&xi, &[]);
 /// let next = [xi[1], f + g * step.u];
@@ -182,7 +185,8 @@ pub fn saved_lanes<V: Real>(saved: &[Vec<f64>], i: usize) -> Option<V> {
 
 /// The sliding variable `s(k)` (6) and what the model says of `s(k+1)` before the input
 /// acts: `s(k+1) = known + g u(k) + w(k)`, `known = [0 Lambda^T] xi_tilde(k) - y_d(k+r) + f`
-/// (eqs. (4), (15)). Every law on a sliding surface starts from these three numbers.
+/// (eqs. (4), (15)), plus an estimator's disturbance `w^(k)` when the observation has one
+/// (16.1). Every law on a sliding surface starts from these three numbers.
 #[derive(Debug, Clone, Copy)]
 pub struct SlidingPrediction<V> {
     /// `s(k)`, eq. (6).
@@ -203,5 +207,9 @@ pub fn sliding_prediction<V: Real, M: Plant<V>>(
     let s = surface.value(obs.xi_tilde);
     let (f, g) = model.drift_gain(obs.xi, obs.eta);
     let known = surface.shifted(obs.xi_tilde, -obs.yd_ahead) + f;
+    let known = match obs.disturbance {
+        None => known,
+        Some(w) => known + w,
+    };
     SlidingPrediction { s, known, g }
 }

@@ -32,11 +32,14 @@ pub(super) fn run_loop<C: Controller, const L: usize>(
     stop_now: Interrupt<'_>,
 ) -> Option<MetricValues<Lanes<L>>> {
     match (plant, study.model) {
-        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
+        // A study with an estimator runs the generic instance: the filters' cost is the step's.
+        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m))
+            if study.scenario.estimator.is_none() =>
+        {
             let (p, m) = (p.kernel(), m.splat_kernel());
             macro_rules! ship_loop {
                 ($a:ty, $record:literal) => {
-                    step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record>(
+                    step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record, false>(
                         study, runs, recorders, &p, &m, lanes, stop_now,
                     )
                 };
@@ -49,8 +52,42 @@ pub(super) fn run_loop<C: Controller, const L: usize>(
                 ship_loop!(BlockedMetrics<L, GROUP>, true)
             }
         }
-        _ => step_loop::<_, _, _, Vec<Lanes<L>>, Vec<Lanes<L>>, BlockedMetrics<L, GROUP>, L, true>(
-            study, runs, recorders, plant, model, lanes, stop_now,
-        ),
+        _ if study.scenario.estimator.is_some() => {
+            estimated_loop(study, runs, recorders, plant, model, lanes, stop_now)
+        }
+        _ => generic_loop::<_, L, false>(study, runs, recorders, plant, model, lanes, stop_now),
     }
+}
+
+/// The generic instance, with the estimator stage or without.
+#[inline(always)]
+fn generic_loop<C: Controller, const L: usize, const ESTIMATE: bool>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+    plant: &BuiltinPlant<Lanes<L>>,
+    model: &BuiltinPlant<Lanes<L>>,
+    lanes: LaneState<'_, L>,
+    stop_now: Interrupt<'_>,
+) -> Option<MetricValues<Lanes<L>>> {
+    type Buffers<const L: usize> = Vec<Lanes<L>>;
+    step_loop::<_, _, _, Buffers<L>, Buffers<L>, BlockedMetrics<L, GROUP>, L, true, ESTIMATE>(
+        study, runs, recorders, plant, model, lanes, stop_now,
+    )
+}
+
+/// [`generic_loop`] with the estimator stage (out of line in debug builds, whose frames
+/// would otherwise hold both instances' buffers on one thread's stack).
+#[cfg_attr(not(debug_assertions), inline(always))]
+#[cfg_attr(debug_assertions, inline(never))]
+fn estimated_loop<C: Controller, const L: usize>(
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+    plant: &BuiltinPlant<Lanes<L>>,
+    model: &BuiltinPlant<Lanes<L>>,
+    lanes: LaneState<'_, L>,
+    stop_now: Interrupt<'_>,
+) -> Option<MetricValues<Lanes<L>>> {
+    generic_loop::<_, L, true>(study, runs, recorders, plant, model, lanes, stop_now)
 }

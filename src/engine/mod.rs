@@ -21,6 +21,7 @@
 mod batch;
 mod checks;
 pub(crate) mod dispatch;
+mod estimate;
 mod instance;
 mod result;
 mod state;

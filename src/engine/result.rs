@@ -27,11 +27,14 @@ pub enum DivergenceReason {
     /// The sliding variable `s` (6) overflowed (a reference or state near the largest
     /// double) while the limits kept the input finite.
     NonFiniteSliding,
+    /// The run's estimator failed: its prediction left the finite numbers, or its
+    /// innovation covariance lost positive definiteness (docs/theory.md, section 16).
+    EstimatorFailed,
 }
 
 impl DivergenceReason {
     /// Every reason, in the order of `_core.DIVERGENCE_REASONS` (the Python reason codes).
-    pub const ALL: [DivergenceReason; 8] = [
+    pub const ALL: [DivergenceReason; 9] = [
         DivergenceReason::NonFiniteState,
         DivergenceReason::StateBound,
         DivergenceReason::EtaBound,
@@ -40,6 +43,7 @@ impl DivergenceReason {
         DivergenceReason::InvalidGain,
         DivergenceReason::InvalidParameters,
         DivergenceReason::NonFiniteSliding,
+        DivergenceReason::EstimatorFailed,
     ];
 
     /// The reason as users read it in `diverged_reason`.
@@ -53,6 +57,7 @@ impl DivergenceReason {
             DivergenceReason::InvalidGain => "zero or non-finite input gain g",
             DivergenceReason::InvalidParameters => "invalid plant parameters drawn",
             DivergenceReason::NonFiniteSliding => "non-finite sliding variable s",
+            DivergenceReason::EstimatorFailed => "estimator failed",
         }
     }
 }

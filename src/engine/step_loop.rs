@@ -10,6 +10,7 @@
 //! memory instead of registers (much slower single runs: see `benchmarks/RESULTS.md`).
 
 use super::checks::{input_violation, live_mask, state_violation, stop, LaneState, Worst};
+use super::estimate::LoopFilters;
 use super::state::Buf;
 use super::study::spread_init;
 use super::{DivergenceReason, Study, Trajectory};
@@ -24,7 +25,8 @@ use crate::scenario::Scenario;
 
 /// The step loop over a plant `P` and a model `M` (see [`super::run_batch`]); returns
 /// the metrics of the runs, or `None` if `stop_now` stopped it (asked every
-/// [`interrupt::chunk`] steps).
+/// [`interrupt::chunk`] steps). With `ESTIMATE` the law sees the plant through the
+/// scenario's estimator ([`LoopFilters`]) instead of reading its state.
 #[inline(always)]
 pub(super) fn step_loop<
     C: Controller,
@@ -35,6 +37,7 @@ pub(super) fn step_loop<
     A: Accumulate<Lanes<L>>,
     const L: usize,
     const RECORD: bool,
+    const ESTIMATE: bool,
 >(
     study: &Study<C>,
     runs: &[u64; L],
@@ -115,6 +118,23 @@ pub(super) fn step_loop<
         stop_now,
     };
     // Lane masks of `lanes.alive`, kept in step with it (the checks' fast path reads these).
+    // The estimator stage's filters and the law's estimated `eta^` and `w^`.
+    let mut filters = if ESTIMATE {
+        let filters = sc
+            .estimator
+            .and_then(|f| LoopFilters::<L>::new(f, sc.measurement_noise));
+        if filters.is_none() {
+            for l in 0..L {
+                let why = DivergenceReason::EstimatorFailed;
+                stop(&mut lanes.divergence[l], &mut lanes.alive[l], 0, why);
+            }
+        }
+        filters
+    } else {
+        None
+    };
+    let mut eta_hat = E::from_vec(zeros(if ESTIMATE { eta.len() } else { 0 }));
+    let mut w_hat = Lanes::<L>::splat(0.0);
     let mut live = live_mask(lanes.alive);
     let mut metrics = A::new(&sc.metric_setup(), xi[0] - sc.reference.at(0));
 
@@ -126,10 +146,24 @@ pub(super) fn step_loop<
         if cx.state_first {
             cx.check_state(k, &xi, &eta, &mut live, &mut lanes);
         }
-        cx.measure(k, &xi, &mut measured, &mut xi_tilde);
-        let step = cx.control(k, &mut memory, &measured, &eta, &xi_tilde);
+        let step = match filters.as_mut() {
+            Some(f) if ESTIMATE => {
+                let estimates = (&mut measured[..], &mut eta_hat[..], &mut w_hat);
+                cx.estimate(k, f, &xi, &eta, estimates, &mut live, &mut lanes);
+                cx.tracking_error(k, &measured, &mut xi_tilde);
+                cx.control(k, &mut memory, &measured, &eta_hat, &xi_tilde, Some(w_hat))
+            }
+            _ => {
+                cx.measure(k, &xi, &mut measured, &mut xi_tilde);
+                cx.control(k, &mut memory, &measured, &eta, &xi_tilde, None)
+            }
+        };
         cx.check(k, &step, &xi, &eta, &mut live, &mut lanes);
         let matched = cx.disturb(k, &mut dist, &mut chain_add, &mut eta_add);
+        if let (true, Some(f)) = (ESTIMATE, filters.as_mut()) {
+            let outputs = (xi[0], measured[0]);
+            f.applied(step.u, lanes.alive, k >= sc.transient, outputs, matched);
+        }
         // Record: the trajectories' rows, and the step into the metrics (lane-wise; a
         // stopped lane's values are discarded at the end).
         let yd = sc.reference.at(k);
@@ -150,7 +184,11 @@ pub(super) fn step_loop<
             break;
         }
     }
-    Some(metrics.finish(steps))
+    let mut values = metrics.finish(steps);
+    if let (true, Some(f)) = (ESTIMATE, filters.as_ref()) {
+        (values.estimation_rms_y, values.estimation_rms_d) = f.rms(steps - sc.transient);
+    }
+    Some(values)
 }
 
 /// What the stages read and never change: the study's parts, the lanes' runs, and
@@ -218,7 +256,43 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
         }
     }
 
-    /// Control: `u(k)` from the law over the controller's model (eqs. (6)-(14)).
+    /// The tracking error `xi_tilde(k) = xi^(k) - xi_d(k)` of the estimated `xi^`.
+    #[inline(always)]
+    fn tracking_error(&self, k: usize, xi_hat: &[Lanes<L>], xi_tilde: &mut [Lanes<L>]) {
+        for (i, (t, x)) in xi_tilde.iter_mut().zip(xi_hat).enumerate() {
+            *t = *x - self.sc.reference.at(k + i);
+        }
+    }
+
+    /// Estimate (instead of measure): the lanes' sensor values and filter steps
+    /// ([`LoopFilters::observe`]) into the law's `xi^`, `eta^`, `w^`; a lane whose
+    /// filter fails stops at `k`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn estimate(
+        &self,
+        k: usize,
+        filters: &mut LoopFilters<L>,
+        xi: &[Lanes<L>],
+        eta: &[Lanes<L>],
+        (xi_hat, eta_hat, w_hat): (&mut [Lanes<L>], &mut [Lanes<L>], &mut Lanes<L>),
+        live: &mut [u64; L],
+        lanes: &mut LaneState<'_, L>,
+    ) {
+        let draws = (&self.rng, self.runs);
+        let failed = filters.observe(k, (xi, eta), draws, lanes.alive, xi_hat, eta_hat, w_hat);
+        if failed.contains(&true) {
+            for l in (0..L).filter(|&l| failed[l]) {
+                let why = DivergenceReason::EstimatorFailed;
+                stop(&mut lanes.divergence[l], &mut lanes.alive[l], k, why);
+            }
+            *live = live_mask(lanes.alive);
+            retire(self.plant, self.model, lanes.alive);
+        }
+    }
+
+    /// Control: `u(k)` from the law over the controller's model (eqs. (6)-(14)), with an
+    /// estimator's disturbance `w^(k)` in its prediction when there is one (16.1).
     #[inline(always)]
     fn control(
         &self,
@@ -227,12 +301,14 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
         measured: &[Lanes<L>],
         eta: &[Lanes<L>],
         xi_tilde: &[Lanes<L>],
+        disturbance: Option<Lanes<L>>,
     ) -> ControlStep<Lanes<L>> {
         let obs = Observation {
             xi: measured,
             eta,
             xi_tilde,
             yd_ahead: Lanes::splat(self.sc.reference.at(k + measured.len())),
+            disturbance,
         };
         self.controller.step(self.model, memory, &obs)
     }

@@ -8,7 +8,7 @@ use nalgebra::{Cholesky, DMatrix, DVector};
 use super::covariance::covariance;
 use super::transition::Transition;
 use crate::error::{Error, Result};
-use crate::plant::BuiltinPlant;
+use crate::plant::{BuiltinPlant, Plant};
 
 /// What the filter is built from, besides the plant (matrices row-major, over the
 /// estimate `(z, d)` of dimension `n + 1` with the disturbance, else `n`).
@@ -46,6 +46,8 @@ pub struct Ekf {
     k: DMatrix<f64>,
     /// Whether a measurement has been processed since the prior (see [`Ekf::step`]).
     filtered: bool,
+    /// The model's `d_gain`: `d`'s effect on `x_r(k+1)` (docs/theory.md, eq. (16.1)).
+    d_gain: f64,
     // Scratch, each of the size of its role.
     next: Vec<f64>,
     grad: Vec<f64>,
@@ -126,6 +128,7 @@ impl Ekf {
             p0,
             k: DMatrix::zeros(na, m),
             filtered: false,
+            d_gain: Plant::<f64>::disturbance_gain(plant),
             next: vec![0.0; n],
             grad: vec![0.0; n],
             a,
@@ -154,6 +157,51 @@ impl Ekf {
     /// The estimate of the disturbance `d` (with the disturbance state).
     pub fn disturbance(&self) -> Option<f64> {
         (self.x.len() > self.map.dim()).then(|| self.x[self.map.dim()])
+    }
+
+    /// The disturbance estimate's effect on the law's prediction of `x_r(k+1)`,
+    /// `w^ = d_gain d^` (docs/theory.md, eq. (16.1)); `None` without the disturbance state.
+    pub fn law_disturbance(&self) -> Option<f64> {
+        self.disturbance().map(|d| self.d_gain * d)
+    }
+
+    /// The relative degree of the model (the length of the law's `xi`).
+    pub fn r(&self) -> usize {
+        self.map.r()
+    }
+
+    /// The length of the law's `eta`: a normal-form model's `eta_dim`, a state-space
+    /// model's state.
+    pub fn law_eta_dim(&self) -> usize {
+        if self.map.is_state_space() {
+            self.map.dim()
+        } else {
+            self.map.dim() - self.map.r()
+        }
+    }
+
+    /// The states measured besides the output (indices into the state).
+    pub fn measured_states(&self) -> &[usize] {
+        &self.measured
+    }
+
+    /// Whether the state is a state-space plant's physical `x` (else `(xi, eta)`).
+    pub fn is_state_space(&self) -> bool {
+        self.map.is_state_space()
+    }
+
+    /// Whether a measurement has been processed since the prior (the next step predicts).
+    pub fn filtered(&self) -> bool {
+        self.filtered
+    }
+
+    /// The estimate, covariance and gain of `other`, a copy of this filter (a step's
+    /// undo: copies into the storage this filter has, allocating nothing).
+    pub fn copy_estimate_from(&mut self, other: &Ekf) {
+        self.x.copy_from(&other.x);
+        self.p.copy_from(&other.p);
+        self.k.copy_from(&other.k);
+        self.filtered = other.filtered;
     }
 
     /// The covariance of the estimate `(z, d)`.

@@ -5,6 +5,7 @@
 mod covariance;
 pub mod dual;
 mod ekf;
+mod lanes;
 mod transition;
 
 #[cfg(test)]
@@ -13,4 +14,5 @@ mod tests;
 pub use covariance::covariance;
 pub use dual::Dual;
 pub use ekf::{Ekf, EkfConfig};
+pub use lanes::{filter_bytes, LaneFilters};
 pub use transition::Transition;

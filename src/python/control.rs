@@ -137,14 +137,18 @@ macro_rules! python_controllers {
 
                 /// This controller bound to its nominal `model` (any `smpc_rs.models` plant)
                 /// for your own loop: a `BoundLaw` stepped one sample at a time, or with
-                /// `batch=n` a `BatchLaw` of `n` loops in lock-step.
-                #[pyo3(signature = (model, batch = None))]
+                /// `batch=n` a `BatchLaw` of `n` loops in lock-step. With `estimator` (an
+                /// `smpc_rs.estimation.EKF` on the model) `step` takes the measured output and
+                /// the law runs on the filter's estimate (docs/theory.md, section 16).
+                #[pyo3(signature = (model, batch = None, estimator = None))]
                 fn bind<'py>(
                     slf: &Bound<'py, Self>,
                     model: &Bound<'py, PyAny>,
                     batch: Option<&Bound<'py, PyAny>>,
+                    estimator: Option<&Bound<'py, PyAny>>,
                 ) -> PyResult<Bound<'py, PyAny>> {
-                    super::step_api::bind(slf.as_any(), slf.get().inner.clone().into(), model, batch)
+                    let core = slf.get().inner.clone().into();
+                    super::step_api::bind(slf.as_any(), core, model, batch, estimator)
                 }
 
                 /// The constructor's arguments, by name (`type(c)(**c.params)` rebuilds `c`).

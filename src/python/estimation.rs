@@ -18,6 +18,13 @@ fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
+impl PyEkf {
+    /// The core filter (a prototype: laws and studies step copies of it).
+    pub(super) fn ekf(&self) -> &Ekf {
+        &self.inner
+    }
+}
+
 #[pymethods]
 impl PyEkf {
     /// Matrices row-major, over the estimate `(state, d)` (`d` with `disturbance`).

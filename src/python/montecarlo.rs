@@ -12,6 +12,7 @@ use pyo3::types::{PyDict, PyList};
 
 use super::control::AnyController;
 use super::convert::{matrix, run_length, SignalArg};
+use super::estimation::PyEkf;
 use super::memory::{recorded_bytes_per_step, reserve, study_bytes_per_run};
 use super::metrics::{column_of, metrics_dict};
 use super::plant::{raise_callback_errors, PyPlant};
@@ -45,7 +46,7 @@ pub(super) fn reason_code(d: Option<(usize, DivergenceReason)>) -> i8 {
     *, plant, controller, steps, runs, reference, x0, eta0, disturbance, uncertainty,
     measurement_noise, x0_spread, eta0_spread, seed, first_run, threads, transient,
     divergence_threshold, record, hf_cutoff, settling_band = None, settling_band_abs = None,
-    model = None, progress = None, check_only = false
+    model = None, estimator = None, progress = None, check_only = false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn monte_carlo<'py>(
@@ -72,6 +73,7 @@ pub(super) fn monte_carlo<'py>(
     settling_band: Option<f64>,
     settling_band_abs: Option<f64>,
     model: Option<PyRef<'py, PyPlant>>,
+    estimator: Option<PyRef<'py, PyEkf>>,
     progress: Option<Py<PyAny>>,
     check_only: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -92,6 +94,7 @@ pub(super) fn monte_carlo<'py>(
         reference: reference.signal()?,
         disturbance: disturbance.0,
         measurement_noise,
+        estimator: estimator.as_deref().map(PyEkf::ekf),
         x0,
         x0_spread,
         eta0,

@@ -6,13 +6,14 @@ use pyo3::types::PyDict;
 
 use super::control::AnyController;
 use super::convert::{matrix, run_length, Floats, SignalArg};
+use super::estimation::PyEkf;
 use super::memory::{reserve, simulate_bytes_per_step};
 use super::plant::{raise_callback_errors, PyPlant};
 use super::signals::SignalCheck;
 use crate::control::with_controller;
 use crate::engine::Trajectory;
 use crate::interrupt::Interrupt;
-use crate::sim::{simulate_until as run, RunConfig};
+use crate::sim::{simulate_until as run, RunConfig, Sensor};
 
 /// A recorded run as a dict of numpy arrays (the fields of `SimulationResult`).
 pub(super) fn trajectory_dict<'py>(
@@ -46,7 +47,10 @@ pub(super) fn trajectory_dict<'py>(
 
 /// One closed-loop run; returns a dict of numpy arrays (see `smpc_rs.simulate`).
 #[pyfunction]
-#[pyo3(signature = (plant, controller, steps, reference, disturbance, x0, eta0 = None, model = None, divergence_threshold = f64::INFINITY))]
+#[pyo3(signature = (
+    plant, controller, steps, reference, disturbance, x0, eta0 = None, model = None,
+    divergence_threshold = f64::INFINITY, estimator = None, measurement_noise = 0.0, seed = 0
+))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn simulate<'py>(
     py: Python<'py>,
@@ -59,6 +63,9 @@ pub(super) fn simulate<'py>(
     eta0: Option<Floats<'py>>,
     model: Option<PyRef<'py, PyPlant>>,
     divergence_threshold: f64,
+    estimator: Option<PyRef<'py, PyEkf>>,
+    measurement_noise: f64,
+    seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let steps = run_length(steps)?;
     let samples = matches!(disturbance, SignalArg::Samples(_));
@@ -86,8 +93,13 @@ pub(super) fn simulate<'py>(
             || model_ref.is_some_and(PyPlant::callback_failed)
             || signals.stop()
     };
+    let sensor = Sensor {
+        estimator: estimator.as_deref().map(PyEkf::ekf),
+        measurement_noise,
+        seed,
+    };
     let tr = with_controller!(&controller.builtin(), ctrl => {
-        py.detach(|| run(plant, model, ctrl, &cfg, Interrupt::new(&stop)))
+        py.detach(|| run(plant, model, ctrl, &cfg, sensor, Interrupt::new(&stop)))
     });
     raise_callback_errors(plant_ref, model_ref)?;
     if let Some(err) = signals.take() {

@@ -105,6 +105,18 @@ impl BuiltinLaw {
     ) -> Result<()> {
         with_law!(self, law => law.step_until(xi, eta, reference, u, stop_now))
     }
+    /// See [`BoundLaw::step_observed`].
+    pub fn step_observed(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        disturbance: Option<&[f64]>,
+        reference: Preview,
+        u: &mut [f64],
+        stop_now: Interrupt<'_>,
+    ) -> Result<()> {
+        with_law!(self, law => law.step_observed(xi, eta, disturbance, reference, u, stop_now))
+    }
     /// See [`BoundLaw::reset`].
     pub fn reset(&mut self) {
         with_law!(self, law => law.reset())

@@ -20,8 +20,9 @@ pub(super) struct Work<'a, M, V> {
     pub(super) xi_tilde: &'a mut [V],
 }
 
-/// A step's inputs: `xi` `(lanes, r)` and `eta` `(lanes, eta_dim)` row-major, the preview.
-pub(super) type Inputs<'a> = (&'a [f64], &'a [f64], Preview<'a>);
+/// A step's inputs: `xi` `(lanes, r)` and `eta` `(lanes, eta_dim)` row-major, the preview,
+/// and an estimator's disturbance `w^` per lane (16.1), if the law has one.
+pub(super) type Inputs<'a> = (&'a [f64], &'a [f64], Preview<'a>, Option<&'a [f64]>);
 
 /// The lane groups' steps: each group's inputs gathered from the row-major arrays into
 /// [`Lanes`], one vector step of the law, the per-lane checks, the results scattered;
@@ -32,7 +33,7 @@ pub(super) fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
     model: &M,
     work: Work<'_, C::Memory<Lanes<GROUP>>, Lanes<GROUP>>,
     group: &mut GroupInputs,
-    (xi, eta, reference): Inputs<'_>,
+    (xi, eta, reference, disturbance): Inputs<'_>,
     u: &mut [f64],
     stop_now: Interrupt<'_>,
 ) -> Result<()> {
@@ -90,6 +91,7 @@ pub(super) fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
             eta: geta,
             xi_tilde: work.xi_tilde,
             yd_ahead,
+            disturbance: disturbance.map(|w| gather(w, base, 1, 0)),
         };
         let next = &mut work.next[i];
         next.clone_from(memory);
@@ -138,7 +140,7 @@ pub(super) fn step_single_lanes<C: Controller, M: Plant<f64>>(
     controller: &C,
     model: &M,
     work: Work<'_, C::Memory<f64>, f64>,
-    (xi, eta, reference): Inputs<'_>,
+    (xi, eta, reference, disturbance): Inputs<'_>,
     u: &mut [f64],
 ) -> Result<()> {
     let (r, m) = (controller.r(), model.eta_dim());
@@ -157,6 +159,7 @@ pub(super) fn step_single_lanes<C: Controller, M: Plant<f64>>(
             eta,
             xi_tilde: work.xi_tilde,
             yd_ahead: reference.at(lane, r),
+            disturbance: disturbance.map(|w| w[lane]),
         };
         // Into the lane's slot of `next` (kept only if every lane succeeds), reusing its
         // buffers: a memory with a plan allocates nothing after the first step.

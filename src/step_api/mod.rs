@@ -15,11 +15,13 @@
 //! coordinates of a state-space model's state, for a law stepped with it).
 
 mod builtin;
+mod estimated;
 mod lane_steps;
 mod preview;
 mod states;
 
 pub use builtin::BuiltinLaw;
+pub use estimated::Estimator;
 pub use preview::Preview;
 pub use states::state_coordinates;
 
@@ -278,6 +280,20 @@ where
         u: &mut [f64],
         stop_now: Interrupt<'_>,
     ) -> Result<()> {
+        self.step_observed(xi, eta, None, reference, u, stop_now)
+    }
+
+    /// [`BoundLaw::step_until`] at an estimate: `disturbance`, when given, is each lane's
+    /// `w^(k) = d_gain d^(k|k)`, added to the model's prediction (docs/theory.md, eq. (16.1)).
+    pub fn step_observed(
+        &mut self,
+        xi: &[f64],
+        eta: &[f64],
+        disturbance: Option<&[f64]>,
+        reference: Preview,
+        u: &mut [f64],
+        stop_now: Interrupt<'_>,
+    ) -> Result<()> {
         let (r, m, n) = (
             self.controller.r(),
             Plant::<f64>::eta_dim(&self.model),
@@ -296,8 +312,12 @@ where
         check_len("u", u.len(), n, rows("inputs", 1))?;
         crate::error::all_finite("xi", xi)?;
         crate::error::all_finite("eta", eta)?;
+        if let Some(w) = disturbance {
+            check_len("disturbance", w.len(), n, rows("disturbance estimates", 1))?;
+            crate::error::all_finite("disturbance", w)?;
+        }
         reference.validate(n, r)?;
-        self.step_lanes(xi, eta, reference, u, stop_now)?;
+        self.step_lanes((xi, eta, reference, disturbance), u, stop_now)?;
         std::mem::swap(&mut self.memory, &mut self.next);
         std::mem::swap(&mut self.last, &mut self.next_last);
         self.has_last = true;
@@ -309,15 +329,7 @@ where
     /// Like the engine's loop, also compiled with AVX-512 and with AVX2 + FMA and chosen
     /// at run time: the same IEEE operations (fused multiply-adds written out), so the
     /// same bits on every build.
-    fn step_lanes(
-        &mut self,
-        xi: &[f64],
-        eta: &[f64],
-        reference: Preview,
-        u: &mut [f64],
-        stop_now: Interrupt<'_>,
-    ) -> Result<()> {
-        let io = (xi, eta, reference);
+    fn step_lanes(&mut self, io: Inputs<'_>, u: &mut [f64], stop_now: Interrupt<'_>) -> Result<()> {
         match widest_build(self.lanes) {
             // SAFETY: `widest_build` chose these builds because the CPU supports them.
             #[cfg(target_arch = "x86_64")]

@@ -104,6 +104,7 @@ fn capped_iteration_applies_the_converged_input() {
                 eta: &eta,
                 xi_tilde: &tilde,
                 yd_ahead: c.yd,
+                disturbance: None,
             };
             let mut converged = memory.clone();
             h.plan(&c.plant, &obs, start(s, u_prev), &mut converged, 50, 0.0);
@@ -137,6 +138,7 @@ fn builds_agree_bit_for_bit() {
             eta: &c.eta,
             xi_tilde: &tilde,
             yd_ahead: c.yd,
+            disturbance: None,
         };
         let mut memory = h.memory::<f64>(c.u_prev);
         memory.scratch.resize(30, c.xi.len(), c.eta.len(), 1);
@@ -175,6 +177,7 @@ fn non_finite_lanes_stop() {
         eta: &[],
         xi_tilde: &xi,
         yd_ahead: 0.2,
+        disturbance: None,
     };
     let mut memory = h.memory::<f64>(0.0);
     let u = h.step(&c.plant, &obs, start(f64::NAN, 0.0), &mut memory);

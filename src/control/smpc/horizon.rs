@@ -156,7 +156,10 @@ impl Controller for SmpcHorizon {
             s,
             s_bar,
             u_prev,
-            disturbance: memory.estimate.map(|e| e.disturbance()),
+            disturbance: held_disturbance(
+                memory.estimate.map(|e| e.disturbance()),
+                obs.disturbance,
+            ),
         };
         let planned = self.horizon.step(model, obs, start, &mut memory.plan); // (12')
         let u = self.smpc.actuator().limit(planned, Some(u_prev));
@@ -165,5 +168,15 @@ impl Controller for SmpcHorizon {
         memory.s_m = Some(g.mul_add(u, reaching));
         offset_free::predict(&mut memory.estimate, g, u, known);
         ControlStep { u, s, s_bar, g }
+    }
+}
+
+/// The disturbance held over the horizon's rollout: the offset-free law's `d^(k)` (14.1)
+/// plus an estimator's `w^(k)` (16.1), whichever the step has.
+#[inline(always)]
+fn held_disturbance<V: Real>(law: Option<V>, estimator: Option<V>) -> Option<V> {
+    match (law, estimator) {
+        (Some(a), Some(b)) => Some(a + b),
+        (a, b) => a.or(b),
     }
 }

@@ -171,3 +171,32 @@ pub(super) fn batch_reference_into(
     shape.extend_from_slice(a.shape());
     copy_rows("reference", &a, out)
 }
+
+/// A batch's measurements into `out`, row-major `(lanes, m)`: an array of shape
+/// `(lanes, m)`, or `(lanes,)` when only the output is measured (`m = 1`).
+pub(super) fn measurements_into(
+    ob: &Bound<'_, PyAny>,
+    lanes: usize,
+    m: usize,
+    out: &mut Vec<f64>,
+) -> PyResult<()> {
+    let a = array("y", "an array of real numbers", ob)?;
+    let fits = a.shape() == [lanes, m] || (m == 1 && a.shape() == [lanes]);
+    if !fits {
+        let one = if m == 1 {
+            format!(" or ({lanes},)")
+        } else {
+            String::new()
+        };
+        return Err(Error::Invalid {
+            name: "y".to_owned(),
+            allowed: format!(
+                "an array of shape ({lanes}, {m}){one} (lanes, measured values: the output, \
+                 then the measured states)"
+            ),
+            got: format!("an array of shape {}", args::shape(a.shape())),
+        }
+        .into());
+    }
+    copy_rows("y", &a, out)
+}

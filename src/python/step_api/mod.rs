@@ -6,7 +6,7 @@
 mod inputs;
 mod state;
 
-use numpy::IntoPyArray;
+use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
@@ -15,13 +15,14 @@ use super::error::wrong_type;
 use super::plant::{raise_callback_errors, PyPlant};
 use super::signals::SignalCheck;
 use crate::control::{BuiltinController, ControlStep};
-use inputs::{batch_reference_into, floats_into, matrix_into, PREVIEW};
+use inputs::{batch_reference_into, floats_into, matrix_into, measurements_into, PREVIEW};
 use state::{state_dict, state_from};
 
+use super::estimation::PyEkf;
 use crate::error::Error;
 use crate::interrupt::{Interrupt, POLL_LANE_STEPS};
 use crate::plant::Plant;
-use crate::step_api::{state_coordinates, BuiltinLaw, Preview};
+use crate::step_api::{state_coordinates, BuiltinLaw, Estimator, Preview};
 
 /// A step's reference as the caller gave it: a number, or samples in the binding's
 /// buffer (a single law's preview; a batch's array, read by [`Preview::of_batch`]).
@@ -45,9 +46,21 @@ pub(super) fn model_plant<'py>(model: &Bound<'py, PyAny>) -> PyResult<Bound<'py,
         .ok_or_else(|| wrong_type("model", "an smpc_rs.models plant", model))
 }
 
+/// The Python filter passed as an estimator (an `smpc_rs.estimation.EKF`, or its `_core`).
+fn estimator_filter<'py>(estimator: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyEkf>> {
+    if let Ok(e) = estimator.cast::<PyEkf>() {
+        return Ok(e.clone());
+    }
+    estimator
+        .getattr("_core")
+        .ok()
+        .and_then(|c| c.cast_into::<PyEkf>().ok())
+        .ok_or_else(|| wrong_type("estimator", "an smpc_rs.estimation.EKF or None", estimator))
+}
+
 /// What the single and the batched law share: the core law, the Python controller and
-/// model it was bound from (for pickling and display), and input buffers kept between
-/// calls (no allocation per step).
+/// model it was bound from (for pickling and display), the estimator's filters if it has
+/// one, and input buffers kept between calls (no allocation per step).
 struct Binding {
     /// Boxed: the law holds 64-byte aligned lane groups, and a Python object's memory is
     /// only 16-byte aligned.
@@ -55,6 +68,9 @@ struct Binding {
     controller: Py<PyAny>,
     model: Py<PyAny>,
     plant: Py<PyPlant>,
+    /// The estimator as given, and its lanes' filters: `step` takes measurements `y`
+    /// (into `xi`'s buffer).
+    estimator: Option<(Py<PyAny>, Box<Estimator>)>,
     /// `None` for a single law, `Some(lanes)` for a batch (as `bind` was called).
     batch: Option<usize>,
     /// The model is a state-space plant: `step` takes its state `x` (into `xi`'s buffer),
@@ -73,6 +89,7 @@ impl Binding {
         c: BuiltinController,
         model: &Bound<'_, PyAny>,
         batch: Option<usize>,
+        estimator: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let plant = model_plant(model)?;
         let takes_state = plant.get().inner.advances_itself();
@@ -81,8 +98,17 @@ impl Binding {
             plant.get().inner.clone(),
             batch.unwrap_or(1),
         )?);
+        let estimator = match estimator {
+            None => None,
+            Some(e) => {
+                let filter = estimator_filter(e)?;
+                let lanes = Box::new(Estimator::new(filter.borrow().ekf(), &law)?);
+                Some((e.clone().unbind(), lanes))
+            }
+        };
         Ok(Binding {
             law,
+            estimator,
             batch,
             controller: controller.clone().unbind(),
             model: model.clone().unbind(),
@@ -97,7 +123,7 @@ impl Binding {
 
     /// Steps the core law with the buffered inputs; a Python plant's exception wins.
     fn step(&mut self, py: Python<'_>, reference: Reference, u: &mut [f64]) -> PyResult<()> {
-        if self.takes_state {
+        if self.estimator.is_none() && self.takes_state {
             // The buffered `xi` holds the model's state x: the law steps with xi(x), eta = x.
             if !self.eta.is_empty() {
                 return Err(crate::Error::Mismatch(
@@ -121,6 +147,20 @@ impl Binding {
                 self.law.r(),
             )?,
         };
+        if let Some((_, estimator)) = self.estimator.as_mut() {
+            if !self.eta.is_empty() {
+                return Err(crate::Error::Mismatch(
+                    "eta is estimated: a law bound with an estimator steps with the measurement \
+                     alone, step(y, reference=...)"
+                        .to_owned(),
+                )
+                .into());
+            }
+            // The buffered `xi` holds the measurements y.
+            let result = estimator.step(&mut self.law, &self.xi, preview, u, Interrupt::NEVER);
+            raise_callback_errors(self.plant.bind(py).get(), None)?;
+            return Ok(result?);
+        }
         // A batch of more lanes than a chunk may take long: it answers Ctrl-C.
         let result = if self.law.lanes() > POLL_LANE_STEPS {
             let signals = SignalCheck::new();
@@ -137,6 +177,69 @@ impl Binding {
         };
         raise_callback_errors(self.plant.bind(py).get(), None)?;
         Ok(result?)
+    }
+
+    /// Checkpoints hold the law's memory, not a filter's estimate and covariance: a law
+    /// with an estimator refuses them rather than continue from half its state.
+    fn without_estimator(&self, what: &str) -> PyResult<()> {
+        match self.estimator {
+            None => Ok(()),
+            Some(_) => Err(crate::Error::Mismatch(format!(
+                "{what}: checkpoints of a law bound with an estimator are not supported (they \
+                 would not hold the filters' estimates and covariances); bind a new law instead"
+            ))
+            .into()),
+        }
+    }
+
+    /// The lanes' estimates as a dict: `state` (the model's state), `disturbance` and
+    /// `covariance` (of the state, then `d`); per lane stacked when `batch` is set.
+    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some((_, e)) = self.estimator.as_ref() else {
+            return Ok(None);
+        };
+        let filters = e.filters();
+        let lanes = filters.lanes();
+        let (n, na) = (
+            filters.filter(0).state().len(),
+            filters.filter(0).covariance().nrows(),
+        );
+        let mut state = Vec::with_capacity(lanes * n);
+        let mut cov = Vec::with_capacity(lanes * na * na);
+        let mut dist = Vec::with_capacity(lanes);
+        for l in 0..lanes {
+            let f = filters.filter(l);
+            state.extend_from_slice(f.state());
+            cov.extend(f.covariance().transpose().iter()); // row-major
+            dist.push(f.disturbance());
+        }
+        let d = PyDict::new(py);
+        let numpy = py.import("numpy")?;
+        let shaped = |v: Vec<f64>, shape: Vec<usize>| -> PyResult<Bound<'py, PyAny>> {
+            v.into_pyarray(py).reshape(shape).map(Bound::into_any)
+        };
+        match self.batch {
+            None => {
+                d.set_item("state", shaped(state, vec![n])?)?;
+                d.set_item("covariance", shaped(cov, vec![na, na])?)?;
+                d.set_item("disturbance", dist[0])?;
+            }
+            Some(_) => {
+                d.set_item("state", shaped(state, vec![lanes, n])?)?;
+                d.set_item("covariance", shaped(cov, vec![lanes, na, na])?)?;
+                let values: Vec<f64> = dist.iter().map(|v| v.unwrap_or(f64::NAN)).collect();
+                let has_d = dist[0].is_some();
+                d.set_item(
+                    "disturbance",
+                    if has_d {
+                        Some(numpy.call_method1("asarray", (values,))?)
+                    } else {
+                        None
+                    },
+                )?;
+            }
+        }
+        Ok(Some(d))
     }
 
     fn reduce<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
@@ -185,21 +288,41 @@ macro_rules! law_class {
                 self.inner.law.k()
             }
 
-            /// Starts again at `k = 0` (`s_bar(0) = 0`), every lane.
+            /// Starts again at `k = 0` (`s_bar(0) = 0`), every lane; an estimator's
+            /// filters back to their prior.
             fn reset(&mut self) {
                 self.inner.law.reset();
+                if let Some((_, e)) = self.inner.estimator.as_mut() {
+                    e.reset();
+                }
             }
 
             /// `{"k", "memory", "last"}` (per lane): everything `set_state` needs to
             /// continue exactly.
             #[getter]
             fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                self.inner.without_estimator("state")?;
                 state_dict(py, self.inner.law.state())
             }
 
             /// Continues from a `state` (of this law or one bound the same way).
             fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+                self.inner.without_estimator("set_state")?;
                 Ok(self.inner.law.set_state(&state_from(state)?)?)
+            }
+
+            /// The filters' estimates after the last step (see the law's `step`): a dict with
+            /// `state`, `disturbance` and `covariance`, stacked per lane for a batch; `None`
+            /// without an estimator.
+            #[getter]
+            fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+                self.inner.estimate(py)
+            }
+
+            /// The estimator the law was bound with (`None`: the law reads the state).
+            #[getter]
+            fn estimator(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+                self.inner.estimator.as_ref().map(|(e, _)| e.clone_ref(py))
             }
 
             /// The controller this law was bound from.
@@ -259,7 +382,15 @@ law_class! {
             let reference_ob = reference;
             let b = &mut self.inner;
             b.xi.clear();
-            floats_into(if b.takes_state { "x" } else { "xi" }, args::REALS, xi, &mut b.xi)?;
+            if b.estimator.is_some() {
+                // The measurement: a float (the output alone) or the output and the measured states.
+                match inputs::array_or_number("y", xi)? {
+                    Some(y) => b.xi.push(y),
+                    None => floats_into("y", args::REALS, xi, &mut b.xi)?,
+                }
+            } else {
+                floats_into(if b.takes_state { "x" } else { "xi" }, args::REALS, xi, &mut b.xi)?;
+            }
             b.eta.clear();
             if let Some(eta) = eta {
                 floats_into("eta", args::REALS, eta, &mut b.eta)?;
@@ -326,7 +457,9 @@ law_class! {
             );
             let b = &mut self.inner;
             b.xi.clear();
-            if b.takes_state {
+            if let Some((_, e)) = b.estimator.as_ref() {
+                measurements_into(xi, n, e.filters().measurements(), &mut b.xi)?;
+            } else if b.takes_state {
                 matrix_into("x", xi, n, m, &mut b.xi)?;
             } else {
                 matrix_into("xi", xi, n, r, &mut b.xi)?;
@@ -389,13 +522,14 @@ pub(super) fn bind<'py>(
     core: BuiltinController,
     model: &Bound<'py, PyAny>,
     batch: Option<&Bound<'py, PyAny>>,
+    estimator: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let py = controller.py();
     match batch {
         None => Ok(Bound::new(
             py,
             BoundLaw {
-                inner: Binding::new(controller, core, model, None)?,
+                inner: Binding::new(controller, core, model, None, estimator)?,
             },
         )?
         .into_any()),
@@ -416,7 +550,7 @@ pub(super) fn bind<'py>(
             Ok(Bound::new(
                 py,
                 BatchLaw {
-                    inner: Binding::new(controller, core, model, Some(lanes))?,
+                    inner: Binding::new(controller, core, model, Some(lanes), estimator)?,
                 },
             )?
             .into_any())
