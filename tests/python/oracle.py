@@ -102,14 +102,15 @@ class SmpcLaw:
         self.d_hat = 0.0  # d^(k-1)
         self.p_prev = None  # the model's s(k) predicted at k-1 with d^(k-1), no reaching term
 
-    def step(self, x, eta, yd):
-        """``(u, s, s_bar)`` at state ``x``, ``eta``."""
+    def step(self, x, eta, yd, w=0.0):
+        """``(u, s, s_bar)`` at state ``x``, ``eta``; ``w`` an estimator's disturbance
+        ``d_gain d^`` added to the model's ``f`` (docs/theory.md, eq. (16.1))."""
         r, lam, gamma = len(x), self.lam, self.gamma
         xt = [x[i] - yd[i] for i in range(r)]  # xi_tilde(k)
         s = sum(lam[i] * xt[i] for i in range(r - 1)) + xt[r - 1]  # (3), (6)
         s_bar = 0.0 if self.s_m_prev is None else s - self.s_m_prev  # (8), (9)
         shifted = sum(lam[i - 1] * xt[i] for i in range(1, r))  # [0 Lambda^T] xi_tilde
-        f, g = self.model.f(x, eta), self.model.g(x, eta)
+        f, g = self.model.f(x, eta) + w, self.model.g(x, eta)
         if self.kappa > 0.0 and self.p_prev is not None:
             self.d_hat += self.kappa * (s - self.p_prev)  # (14.1)
         d_hat = self.d_hat if self.kappa > 0.0 else 0.0
@@ -290,3 +291,28 @@ def horizon_cost(model, lam, gamma, sigma, weight, rate_weight, xi, eta, yd, s_b
         cost += (s_next + gamma * s_prev + sigma * s_bar) ** 2 + weight * vj**2 + rate_weight * (vj - prev) ** 2
         s_prev, prev = s_next, vj
     return cost
+
+
+class NumpyShipEKF:
+    """A plain EKF on (26) with the disturbance state, written the obvious way."""
+
+    def __init__(self, ts, T, K, alpha, Q, R, x0, P0):
+        self.a, self.c, self.g = ts / T, alpha / (T * ts), ts**2 * K / T
+        self.Q, self.R, self.x, self.P = Q, R, np.array(x0, float), np.array(P0, float)
+
+    def predict(self, u):
+        x1, x2, d = self.x
+        cube = 3 * self.c * (x2 - x1) ** 2
+        f = (self.a - 1) * x1 + (2 - self.a) * x2 - self.c * (x2 - x1) ** 3
+        A = np.array([[0, 1, 0], [self.a - 1 + cube, 2 - self.a - cube, -self.g], [0, 0, 1]])
+        self.x = np.array([x2, f + self.g * (u - d), d])
+        self.P = A @ self.P @ A.T + self.Q
+
+    def update(self, y):
+        H = np.array([[1.0, 0.0, 0.0]])
+        S = H @ self.P @ H.T + self.R
+        K = self.P @ H.T @ np.linalg.inv(S)
+        self.x = self.x + K @ (np.atleast_1d(y) - H @ self.x)
+        IKH = np.eye(3) - K @ H
+        self.P = IKH @ self.P @ IKH.T + K @ self.R @ K.T
+        self.P = (self.P + self.P.T) / 2

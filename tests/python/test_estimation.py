@@ -12,6 +12,7 @@ import sympy as sp
 from scipy.linalg import solve_discrete_are
 
 import smpc_rs as sr
+from oracle import NumpyShipEKF
 from smpc_rs.estimation import EKF
 from smpc_rs.models import Expression, InternalBenchmark, Manipulator, PythonPlant, ShipCourse, StateSpace
 
@@ -171,31 +172,6 @@ def test_a_linear_state_space_plant_with_a_measured_state_gets_the_riccati_gain(
     H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     np.testing.assert_allclose(ekf.transition([0.0, 0.0], u=0.0)[1], A, rtol=1e-15)
     np.testing.assert_allclose(ekf.gain, steady_gain(A, H, Q, R), rtol=1e-9)
-
-
-class NumpyShipEKF:
-    """A plain EKF on (26) with the disturbance state, written the obvious way."""
-
-    def __init__(self, ts, T, K, alpha, Q, R, x0, P0):
-        self.a, self.c, self.g = ts / T, alpha / (T * ts), ts**2 * K / T
-        self.Q, self.R, self.x, self.P = Q, R, np.array(x0, float), np.array(P0, float)
-
-    def predict(self, u):
-        x1, x2, d = self.x
-        cube = 3 * self.c * (x2 - x1) ** 2
-        f = (self.a - 1) * x1 + (2 - self.a) * x2 - self.c * (x2 - x1) ** 3
-        A = np.array([[0, 1, 0], [self.a - 1 + cube, 2 - self.a - cube, -self.g], [0, 0, 1]])
-        self.x = np.array([x2, f + self.g * (u - d), d])
-        self.P = A @ self.P @ A.T + self.Q
-
-    def update(self, y):
-        H = np.array([[1.0, 0.0, 0.0]])
-        S = H @ self.P @ H.T + self.R
-        K = self.P @ H.T @ np.linalg.inv(S)
-        self.x = self.x + K @ (np.atleast_1d(y) - H @ self.x)
-        IKH = np.eye(3) - K @ H
-        self.P = IKH @ self.P @ IKH.T + K @ self.R @ K.T
-        self.P = (self.P + self.P.T) / 2
 
 
 def true_ship(steps, d, rng, noise):
