@@ -82,6 +82,8 @@ class EKF:
         x = None if x0 is None else _args.vector("x0", x0).tolist()
         p = None if p0 is None else _matrix("p0", p0, dim, f"the estimate {shown}")
         self.model = model
+        # The checked prior, for pickling (a filter travels to workers as its prior).
+        self._prior = (model, q, r, x, p, disturbance, list(self._measured), float(d0))
         self._core = _core.EKF(
             model._core,
             q.ravel().tolist(),
@@ -113,6 +115,11 @@ class EKF:
             else:
                 out.append(_args.integer(f"measured[{j}]", item, min=0))
         return out
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickles as the filter at its prior (what a study's runs start from), not its
+        current estimate."""
+        return (EKF, self._prior)
 
     def step(self, y: Any, u: Optional[float] = None) -> np.ndarray:
         """Predicts with ``u`` (the input applied at the previous step; ``None`` at the first
