@@ -46,10 +46,10 @@ pub(crate) fn filled<T: Clone>(
     Ok(v)
 }
 
-/// Bytes per step of a recorded run: `y, u, s, s_bar, y_ref, d`, `xi` (`r`) and `eta`
-/// (`eta_dim`).
+/// Bytes per step of a recorded run: `y, u, s, s_bar, y_ref, d, y_hat, d_hat`, `xi` (`r`)
+/// and `eta` (`eta_dim`).
 pub fn trajectory_bytes_per_step(r: usize, eta_dim: usize) -> usize {
-    8 * (6 + r + eta_dim)
+    8 * (8 + r + eta_dim)
 }
 
 #[cfg(test)]

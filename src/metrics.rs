@@ -583,3 +583,20 @@ pub fn trajectory_metrics(
 
 #[cfg(test)]
 mod tests;
+
+/// `sum + e^2`, as every estimation-error sum accumulates (the engine's, step by step, and
+/// a recorded run's, [`estimation_rms`]): the same operations, the same bits.
+#[inline(always)]
+pub fn add_square(sum: f64, e: f64) -> f64 {
+    e.mul_add(e, sum)
+}
+
+/// The RMS of `truth(k) - estimate(k)` over `k in [transient, n)` (NaN when an estimate is
+/// NaN: a run without an estimator).
+pub fn estimation_rms(truth: &[f64], estimate: &[f64], transient: usize) -> f64 {
+    let sum = truth[transient..]
+        .iter()
+        .zip(&estimate[transient..])
+        .fold(0.0, |sum, (t, e)| add_square(sum, t - e));
+    (sum / (truth.len() - transient) as f64).sqrt()
+}

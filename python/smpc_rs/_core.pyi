@@ -338,6 +338,9 @@ def trajectory_metrics(
     settling_band: Optional[float],
     settling_band_abs: Optional[float],
     ts: float,
+    d: Optional[npt.NDArray[np.float64]] = None,
+    y_hat: Optional[npt.NDArray[np.float64]] = None,
+    d_hat: Optional[npt.NDArray[np.float64]] = None,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
 def default_params(kind: str) -> dict[str, float]: ...
 def check_expression(name: str, source: str, names: list[str]) -> None: ...

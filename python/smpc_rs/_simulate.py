@@ -72,6 +72,12 @@ class SimulationResult:
     """The controller's lower input bound, if any."""
     u_max: Optional[float] = None
     """The controller's upper input bound, if any."""
+    y_hat: Optional[np.ndarray] = None
+    """With an ``estimator``, its estimate ``y^(k|k)`` of the output after ``y(k)`` was
+    measured, shape ``(steps,)`` (NaN without one)."""
+    d_hat: Optional[np.ndarray] = None
+    """With an ``estimator``'s disturbance state, ``d^(k|k)``, shape ``(steps,)`` (NaN
+    otherwise)."""
 
     @property
     def state(self) -> np.ndarray:
@@ -235,6 +241,10 @@ class SimulationResult:
           past the reference as a fraction of the step (0.1 is 10 %); NaN for a zero step.
         * ``iae``: ``ts sum_k |e(k)|``, the integral of the absolute error.
 
+        A run with an ``estimator`` also reports, over the window, ``estimation_rms_y`` (RMS
+        of ``y - y_hat``) and ``estimation_rms_d`` (RMS of ``d - d_hat``, with the filter's
+        disturbance state); both are NaN for a run without one.
+
         Parameters
         ----------
         transient : int, optional
@@ -249,7 +259,7 @@ class SimulationResult:
         Returns
         -------
         dict of str to float
-            Every metric by name (``rms_error`` .. ``iae``, the columns of ``monte_carlo``), as it reports
+            Every metric by name (``rms_error`` .. ``estimation_rms_d``, the columns of ``monte_carlo``), as it reports
             it for this run.
 
         Raises
@@ -278,6 +288,9 @@ class SimulationResult:
             _args.optional_real("settling_band", settling_band),
             _args.optional_real("settling_band_abs", settling_band_abs),
             1.0 if self.ts is None else self.ts,
+            self.d,
+            self.y_hat,
+            self.d_hat,
         )
         return Keyed({name: float(v[0]) for name, v in out.items()}, "metrics", "metric", "metrics")
 

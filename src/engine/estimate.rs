@@ -5,6 +5,7 @@
 
 use crate::estimation::{Ekf, LaneFilters};
 use crate::lanes::{Lanes, Real};
+use crate::metrics::add_square;
 use crate::random::{stream, Rng};
 
 /// The filters of a batch's `L` lanes, their scratch and the estimation-error sums.
@@ -105,14 +106,17 @@ impl<const L: usize> LoopFilters<L> {
         for (l, _) in alive.iter().enumerate().filter(|(_, &a)| a) {
             self.filters.applied(l, u.0[l]);
             if counted {
-                let e = y.0[l] - y_hat.0[l];
-                self.sum_y[l] = e.mul_add(e, self.sum_y[l]);
+                self.sum_y[l] = add_square(self.sum_y[l], y.0[l] - y_hat.0[l]);
                 if let Some(d_hat) = self.filters.filter(l).disturbance() {
-                    let e = d.0[l] - d_hat;
-                    self.sum_d[l] = e.mul_add(e, self.sum_d[l]);
+                    self.sum_d[l] = add_square(self.sum_d[l], d.0[l] - d_hat);
                 }
             }
         }
+    }
+
+    /// Lane `l`'s disturbance estimate `d^(k|k)` (with the disturbance state).
+    pub(super) fn disturbance(&self, l: usize) -> Option<f64> {
+        self.filters.filter(l).disturbance()
     }
 
     /// The RMS estimation errors over `n` counted steps, per lane (`d`'s NaN without a

@@ -130,6 +130,10 @@ pub struct Trajectory {
     pub y_ref: Vec<f64>,
     /// The matched disturbance `d(k)` applied (before the plant's disturbance gain).
     pub d: Vec<f64>,
+    /// With an estimator, its output estimate `y^(k|k)` (NaN without one).
+    pub y_hat: Vec<f64>,
+    /// With an estimator's disturbance state, `d^(k|k)` (NaN otherwise).
+    pub d_hat: Vec<f64>,
     /// The step at which the run stopped, and why.
     pub divergence: Option<(usize, DivergenceReason)>,
 }
@@ -166,6 +170,8 @@ impl Trajectory {
             s_bar: nan(steps)?,
             y_ref: nan(steps)?,
             d: nan(steps)?,
+            y_hat: nan(steps)?,
+            d_hat: nan(steps)?,
             divergence: None,
         })
     }

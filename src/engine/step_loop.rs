@@ -150,6 +150,9 @@ pub(super) fn step_loop<
             Some(f) if ESTIMATE => {
                 let estimates = (&mut measured[..], &mut eta_hat[..], &mut w_hat);
                 cx.estimate(k, f, &xi, &eta, estimates, &mut live, &mut lanes);
+                if recording {
+                    record_estimate(k, &measured, f, lanes.alive, recorders);
+                }
                 cx.tracking_error(k, &measured, &mut xi_tilde);
                 cx.control(k, &mut memory, &measured, &eta_hat, &xi_tilde, Some(w_hat))
             }
@@ -503,6 +506,24 @@ fn record<const L: usize>(
                 tr.s[k] = step.s.0[l];
                 tr.s_bar[k] = step.s_bar.0[l];
             }
+        }
+    }
+}
+
+/// Record the estimator's step `k`: `y^(k|k)` (the law's `xi^_1`) and `d^(k|k)` of the
+/// recorded live lanes.
+#[inline(always)]
+fn record_estimate<const L: usize>(
+    k: usize,
+    xi_hat: &[Lanes<L>],
+    filters: &LoopFilters<L>,
+    alive: &[bool; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+) {
+    for (l, rec) in recorders.iter_mut().enumerate() {
+        if let (Some(tr), true) = (rec, alive[l]) {
+            tr.y_hat[k] = xi_hat[0].0[l];
+            tr.d_hat[k] = filters.disturbance(l).unwrap_or(f64::NAN);
         }
     }
 }

@@ -7,7 +7,9 @@ use pyo3::types::PyDict;
 
 use super::convert::Floats;
 use crate::engine::RunMetrics;
-use crate::metrics::{trajectory_metrics as accumulate_metrics, SettlingBand, METRIC_COUNT};
+use crate::metrics::{
+    estimation_rms, trajectory_metrics as accumulate_metrics, SettlingBand, METRIC_COUNT,
+};
 
 /// The per-run metric columns, in the order `metrics_dict` fills them (exported to
 /// Python as `_core.METRIC_NAMES`).
@@ -46,7 +48,10 @@ pub(super) fn column_of<T>(what: &str, n: usize) -> Result<Vec<T>, crate::Error>
 
 /// The metrics of one recorded run, by the same accumulator the studies use.
 #[pyfunction]
-#[pyo3(signature = (y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff, settling_band, settling_band_abs, ts))]
+#[pyo3(signature = (
+    y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff, settling_band, settling_band_abs, ts,
+    d = None, y_hat = None, d_hat = None
+))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn trajectory_metrics<'py>(
     py: Python<'py>,
@@ -61,6 +66,9 @@ pub(super) fn trajectory_metrics<'py>(
     settling_band: Option<f64>,
     settling_band_abs: Option<f64>,
     ts: f64,
+    d: Option<Floats<'py>>,
+    y_hat: Option<Floats<'py>>,
+    d_hat: Option<Floats<'py>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (y, y_ref, s, u, eta) = (
         y.as_slice()?,
@@ -91,8 +99,27 @@ pub(super) fn trajectory_metrics<'py>(
         )));
     }
     let band = SettlingBand::from_args(settling_band, settling_band_abs)?;
-    let m = RunMetrics::from(accumulate_metrics(
+    let mut m = RunMetrics::from(accumulate_metrics(
         y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff, band, ts,
     ));
+    // A run with an estimator: its recorded estimates against the truth (16).
+    for (truth, estimate, metric) in [
+        (Some(y), y_hat.as_ref(), &mut m.estimation_rms_y),
+        (
+            d.as_ref().map(Floats::as_slice).transpose()?,
+            d_hat.as_ref(),
+            &mut m.estimation_rms_d,
+        ),
+    ] {
+        if let (Some(truth), Some(estimate)) = (truth, estimate) {
+            let estimate = estimate.as_slice()?;
+            if truth.len() != n || estimate.len() != n {
+                return Err(PyValueError::new_err(
+                    "d, y_hat and d_hat must have one entry per step",
+                ));
+            }
+            *metric = estimation_rms(truth, estimate, transient);
+        }
+    }
     metrics_dict(py, &[m])
 }

@@ -33,6 +33,8 @@ pub(super) fn trajectory_dict<'py>(
         ("s_bar", tr.s_bar),
         ("y_ref", tr.y_ref),
         ("d", tr.d),
+        ("y_hat", tr.y_hat),
+        ("d_hat", tr.d_hat),
     ] {
         out.set_item(name, PyArray1::from_vec(py, series))?;
     }
