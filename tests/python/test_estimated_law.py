@@ -119,6 +119,12 @@ def test_the_estimation_metrics_are_the_replayed_errors():
         law.step(y, reference=0.1)
         y_hat.append(law.estimate["state"][0])
         d_hat.append(law.estimate["disturbance"])
+    # The recorded estimates are the step API's, and res.metrics() computes the engine's numbers from them.
+    np.testing.assert_array_equal(tr.y_hat, y_hat)
+    np.testing.assert_array_equal(tr.d_hat, d_hat)
+    res = sr.simulate(SHIP, ctrl, steps, reference=0.1, disturbance=d, estimator=ship_ekf())
+    for name in ("estimation_rms_y", "estimation_rms_d", "rms_error"):
+        assert res.metrics(transient=transient)[name] == mc.metrics[name][0]
     ey = tr.y[transient:] - np.array(y_hat)[transient:]
     ed = d - np.array(d_hat)[transient:]
     assert mc.metrics["estimation_rms_y"][0] == pytest.approx(np.sqrt(np.mean(ey**2)), rel=1e-12)
@@ -126,6 +132,7 @@ def test_the_estimation_metrics_are_the_replayed_errors():
     # Without an estimator, or without its disturbance state, the metrics say so (NaN).
     plain = sr.monte_carlo(SHIP, ctrl, 200, 1, reference=0.1)
     assert np.isnan(plain.metrics["estimation_rms_y"][0]) and np.isnan(plain.metrics["estimation_rms_d"][0])
+    assert np.isnan(sr.simulate(SHIP, ctrl, 200, reference=0.1).metrics()["estimation_rms_y"])
     no_d = EKF(SHIP, Q[:2, :2], GYRO**2, disturbance=False)
     only_y = sr.monte_carlo(SHIP, ctrl, 200, 1, reference=0.1, estimator=no_d)
     assert np.isfinite(only_y.metrics["estimation_rms_y"][0]) and np.isnan(only_y.metrics["estimation_rms_d"][0])
