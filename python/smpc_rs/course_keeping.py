@@ -103,7 +103,8 @@ class PID:
     """A PID autopilot: ``u = -(kp e + kd r^ + ki sum(e ts))`` on the heading error ``e`` of
     the EKF's heading and its yaw rate ``r^ = (psi^(k+1) - psi^(k)) / ts`` (the same filter
     as SMPC's), clipped to the rudder's box and rate. The integral stops while the rudder
-    is at a limit in the direction it asks for (conditional integration: no wind-up)."""
+    is held at a limit and the error would push it further (conditional integration: no
+    wind-up)."""
 
     def __init__(self, kp: float, kd: float, ki: float, scenario: Scenario) -> None:
         self.kp, self.kd, self.ki, self.sc = kp, kd, ki, scenario
@@ -120,7 +121,8 @@ class PID:
         wanted = -(self.kp * e + self.kd * rate + self.ki * self.integral)
         prev = 0.0 if self.u_prev is None else self.u_prev
         u = float(np.clip(np.clip(wanted, prev - sc.du_max, prev + sc.du_max), -sc.u_max, sc.u_max))
-        if u == wanted or np.sign(e) != np.sign(self.integral) or self.integral == 0.0:
+        # Integrating e moves `wanted` by -ki e ts: not while that pushes it further past the limit.
+        if not (wanted - u) * e < 0.0:
             self.integral += e * sc.ts
         self.u_prev = u
         return u
@@ -147,15 +149,17 @@ def _smpc(scenario: Scenario, **kw: Any) -> Any:
 SMPC_DESIGN: dict[str, Any] = {"lam": [-float(np.exp(-0.1 / 10.0))], "gamma": -0.95, "sigma": 0.0}
 #: The horizon row: 20 steps, a rate weight, and the offset-free law's integral on top.
 HORIZON_DESIGN: dict[str, Any] = {**SMPC_DESIGN, "horizon": 20, "rate_weight": 1e-9, "integral_gain": 0.05}
+#: The rows without a filter have no disturbance estimate but the law's own integral (14.1).
+STATE_DESIGN: dict[str, Any] = {**SMPC_DESIGN, "integral_gain": 0.05}
 
 
 def _true_state(sc: Scenario) -> Callable[[float, Sequence[float]], float]:
-    law = _smpc(sc, **SMPC_DESIGN).bind(sc.model())
+    law = _smpc(sc, **STATE_DESIGN).bind(sc.model())
     return lambda y, x: law.step(x, reference=0.0)
 
 
 def _differences(sc: Scenario) -> Callable[[float, Sequence[float]], float]:
-    law = _smpc(sc, **SMPC_DESIGN).bind(sc.model())
+    law = _smpc(sc, **STATE_DESIGN).bind(sc.model())
     last: list[float] = []
 
     def step(y: float, x: Sequence[float]) -> float:
@@ -286,3 +290,102 @@ def robustness(
             per_run.append(run_row(row, sc).metrics())
         out[row.name] = {key: np.array([m[key] for m in per_run]) for key in per_run[0]}
     return out
+
+
+#: The table's columns: the metric, its heading, its format.
+COLUMNS = [
+    ("rms_error", "RMS course error [rad]", "{:.2e}"),
+    ("max_abs_error", "max abs course error [rad]", "{:.2e}"),
+    ("rms_rate_deg_s", "RMS rudder rate [deg/s]", "{:.3f}"),
+    ("flips_per_min", "du sign changes per min", "{:.0f}"),
+    ("at_rate_limit", "share at the rate limit", "{:.3f}"),
+    ("us_per_step", "time per step [us]", "{:.1f}"),
+]
+
+
+def markdown(results: Sequence[RowResult]) -> str:
+    """The S3 table, one row per autopilot."""
+    head = "| autopilot | " + " | ".join(title for _, title, _ in COLUMNS) + " |"
+    lines = [head, "|---" * (len(COLUMNS) + 1) + "|"]
+    for res in results:
+        m = res.metrics()
+        lines.append(f"| {res.name} | " + " | ".join(fmt.format(m[key]) for key, _, fmt in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def robust_markdown(stats: dict[str, dict[str, np.ndarray]]) -> str:
+    """Median and 95th percentile of each row's RMS course error and RMS rudder rate, and
+    its worst share at the rate limit, over the robustness runs."""
+    lines = [
+        "| autopilot | runs | RMS course error, median / p95 [rad] | RMS rudder rate, median / p95 [deg/s] "
+        "| share at the rate limit, worst |",
+        "|---|---|---|---|---|",
+    ]
+    for name, m in stats.items():
+        e, rate = m["rms_error"], m["rms_rate_deg_s"]
+        lines.append(
+            f"| {name} | {len(e)} | {np.median(e):.2e} / {np.percentile(e, 95):.2e} "
+            f"| {np.median(rate):.3f} / {np.percentile(rate, 95):.3f} | {np.max(m['at_rate_limit']):.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def plot(results: Sequence[RowResult], path: Any) -> Any:
+    """Course error and rudder of every row against time (minutes)."""
+    from .plotting import require_matplotlib
+
+    require_matplotlib()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sc = results[0].scenario
+    t = np.arange(sc.steps) * sc.ts / 60.0
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    for res in results:
+        if res.metrics()["rms_error"] > 0.01:  # a row off the scale is in the table, not the plot
+            continue
+        axes[0].plot(t, np.degrees(res.y), lw=0.8, label=res.name)
+        axes[1].plot(t, np.degrees(res.u), lw=0.8, label=res.name)
+    axes[0].set(ylabel="course error [deg]", title="S3: course keeping, heading measured with 0.05 deg noise")
+    axes[1].set(xlabel="t [min]", ylabel="rudder [deg]", xlim=(0, sc.minutes))
+    axes[1].set_title(f"rudder (limits +-{sc.rudder_deg:g} deg, {sc.rate_deg_s:g} deg/s)", fontsize=9)
+    axes[0].axvspan(0, sc.transient_minutes, color="0.93", label="not scored")
+    axes[0].legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_report(out: Any, runs: int = 1000, scenario: Scenario = Scenario()) -> list[Any]:
+    """``smpc-rs course-keeping``: the PID search, the table, the figure and, over ``runs``
+    uncertain ships, the best SMPC row against the PID (files in ``out``)."""
+    import json
+    from pathlib import Path
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    gains, grid = pid_gain_search(scenario)
+    results = table(scenario, gains)
+    smpc = [r for r in results if r.name.startswith("SMPC +")]
+    best = min(smpc, key=lambda r: r.metrics()["rms_error"])
+    rows = {row.name: row for row in [*ROWS, Row(results[-1].name, _pid(gains))]}
+    stats = robustness(scenario, [rows[best.name], rows[results[-1].name]], runs) if runs else {}
+    md = out / "course_keeping.md"
+    md.write_text(
+        markdown(results)
+        + f"\n\nPID gains (grid search, {len(grid)} points): kp = {gains[0]:.4g}, kd = {gains[1]:.4g}, "
+        + f"ki = {gains[2]:.4g}\n"
+        + (f"\n{robust_markdown(stats)}\n" if stats else "")
+    )
+    data = {
+        "table": {r.name: r.metrics() for r in results},
+        "pid_gains": gains,
+        "pid_grid": grid,
+        "robustness": {name: {k: v.tolist() for k, v in m.items()} for name, m in stats.items()},
+    }
+    js = out / "course_keeping.json"
+    js.write_text(json.dumps(data, indent=1))
+    return [md, js, plot(results, out / "course_keeping.png")]

@@ -78,7 +78,11 @@ def test_simulate_is_the_step_api_fed_its_outputs(name):
 
 def ship_ode():
     return StateSpace(
-        ("psi", "r"), "psi", rhs=("r", "-(r + alpha*r^3)/T + K*(u - d)/T"), ts=TS, params={"T": T, "K": K, "alpha": ALPHA}
+        ("psi", "r"),
+        "psi",
+        rhs=("r", "-(r + alpha*r^3)/T + K*(u - d)/T"),
+        ts=TS,
+        params={"T": T, "K": K, "alpha": ALPHA},
     )
 
 

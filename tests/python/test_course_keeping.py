@@ -1,0 +1,80 @@
+"""Scenario S3 (``smpc_rs.course_keeping``): its loop against ``simulate``, the PID against
+its formula, the PID grid against the Nomoto loop's poles, and the report's files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import smpc_rs as sr
+from smpc_rs import course_keeping as ck
+
+SHORT = ck.Scenario(minutes=1.0, transient_minutes=0.25)
+
+
+def test_the_loop_is_simulate_on_the_same_wind():
+    wind, _ = SHORT.signals()
+    res = ck.run_row(ck.ROWS[0], SHORT)  # the true state: no sensor noise reaches the law
+    ctrl = sr.SMPC(
+        lam=ck.STATE_DESIGN["lam"],
+        gamma=-0.95,
+        sigma=0.0,
+        integral_gain=0.05,
+        u_min=-SHORT.u_max,
+        u_max=SHORT.u_max,
+        du_max=SHORT.du_max,
+    )
+    ref = sr.simulate(SHORT.ship(), ctrl, SHORT.steps, disturbance=wind, model=SHORT.model())
+    # The loop adds f + g u + d_gain d; the engine fuses the two products: rounding apart.
+    np.testing.assert_allclose(res.y, ref.y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.u, ref.u, rtol=0, atol=1e-9)
+
+
+def test_the_wind_and_noise_are_the_scenarios():
+    wind, noise = ck.Scenario(minutes=100.0, seed=3).signals()
+    k = np.arange(wind.size)
+    rest = wind - 0.05 - 0.02 * np.sin(2 * np.pi * k * 0.1 / 300.0)
+    assert rest.std() == pytest.approx(0.01, rel=0.02) and abs(rest.mean()) < 3e-4
+    assert noise.std() == pytest.approx(np.radians(0.05), rel=0.02)
+
+
+def test_the_pid_is_its_formula_with_conditional_integration():
+    sc = ck.Scenario(rate_deg_s=1e6)  # no rate limit: the box alone
+    pid, twin = ck.PID(2.0, 50.0, 0.01, sc), sc.ekf()
+    integral, u_prev = 0.0, None
+    saturated = 0
+    for y in [0.1, 0.12, 0.2, 0.3, 0.3, 0.2, -0.4, -0.5, -0.5]:
+        u = pid.step(y)
+        twin.step(y, u_prev)
+        psi, nxt = twin.state
+        e, rate = psi, (nxt - psi) / sc.ts
+        wanted = -(2.0 * e + 50.0 * rate + 0.01 * integral)
+        held = float(np.clip(wanted, -sc.u_max, sc.u_max))
+        assert u == pytest.approx(held, rel=1e-12)
+        pushes_past = (wanted > sc.u_max and e < 0) or (wanted < -sc.u_max and e > 0)
+        if not pushes_past:
+            integral += e * sc.ts
+        u_prev = u
+        saturated += abs(wanted) > sc.u_max
+    assert saturated >= 2
+    assert pid.integral == pytest.approx(integral, rel=1e-12)
+
+
+def test_the_pid_grid_places_the_nomoto_loops_poles():
+    sc = ck.Scenario()
+    K, T = sc.model().params["K"], sc.model().params["T"]
+    triples = list(ck.pid_grid(sc))
+    assert len(triples) == 64
+    for (kp, kd, _), (w, zeta) in zip(triples[::4], [(w, z) for w in ck.PID_FREQUENCIES for z in ck.PID_DAMPINGS]):
+        # T psi'' + psi' = K delta with delta = -kp psi - kd psi': s^2 + (1 + K kd)/T s + K kp/T.
+        roots = np.roots([1.0, (1 + K * kd) / T, K * kp / T])
+        assert np.prod(roots).real == pytest.approx(w**2, rel=1e-9)  # w_n^2
+        assert -np.sum(roots).real == pytest.approx(2 * zeta * w, rel=1e-9)  # 2 zeta w_n
+
+
+def test_the_report_writes_its_table_figure_and_data(tmp_path):
+    files = ck.write_report(tmp_path, runs=2, scenario=ck.Scenario(minutes=0.5, transient_minutes=0.1))
+    md = (tmp_path / "course_keeping.md").read_text()
+    assert [p.name for p in files] == ["course_keeping.md", "course_keeping.json", "course_keeping.png"]
+    assert md.count("\n| SMPC") >= 4 and "| PID + EKF" in md and "kp = " in md
+    assert (tmp_path / "course_keeping.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
