@@ -153,7 +153,9 @@ pub fn monte_carlo<C: Controller + Sync>(
                 let lanes: [u64; BATCH] = std::array::from_fn(|l| start + l.min(n - 1) as u64);
                 // This batch's recorded runs (each run is in one batch: the locks never wait).
                 let first = recorded.partition_point(|(i, _)| *i < start);
-                let last = recorded.partition_point(|(i, _)| *i < start + n as u64);
+                // `start + n` may be 2^64 (the last run is u64::MAX): count from `start`.
+                let last =
+                    first + recorded[first..].partition_point(|(i, _)| *i - start < n as u64);
                 let mut guards: Vec<_> = recorded[first..last]
                     .iter()
                     .map(|(i, t)| (*i, t.lock().unwrap_or_else(PoisonError::into_inner)))

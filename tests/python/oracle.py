@@ -242,7 +242,20 @@ def numpy_metrics(res, transient, fc, settling_band=None, settling_band_abs=None
         "rms_du": np.sqrt(np.mean(du**2)),
         "hf_share": np.sum(hp**2) / np.sum(u[w] ** 2) if np.any(u[w] != 0) else 0.0,
         **step_response_metrics(res, settling_band, settling_band_abs),
+        **estimation_metrics(res, w),
     }
+
+
+def estimation_metrics(res, w):
+    """RMS of the truth minus the estimator's estimate over the window (NaN without one)."""
+
+    def rms(truth, estimate):
+        if estimate is None:
+            return np.nan
+        return np.sqrt(np.mean((truth[w] - estimate[w]) ** 2))
+
+    estimates = getattr(res, "y_hat", None), getattr(res, "d_hat", None)
+    return {"estimation_rms_y": rms(res.y, estimates[0]), "estimation_rms_d": rms(res.d, estimates[1])}
 
 
 def step_response_metrics(res, settling_band=None, settling_band_abs=None):

@@ -120,7 +120,7 @@ def test_chattering_metrics_match_numpy(transient, fc):
     want = numpy_metrics(res, transient, fc)
     assert set(got) == set(want)
     for name in want:
-        assert got[name] == pytest.approx(want[name], rel=1e-10, abs=1e-15), name
+        assert got[name] == pytest.approx(want[name], rel=1e-10, abs=1e-15, nan_ok=True), name
     # the Monte Carlo metrics are the same numbers
     mc = sr.monte_carlo(
         ib,

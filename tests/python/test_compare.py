@@ -12,7 +12,7 @@ class Window:
     """A SimulationResult-like view of steps [a, b)."""
 
     def __init__(self, res, a, b):
-        for key in ("y", "y_ref", "s", "u", "eta"):
+        for key in ("y", "y_ref", "s", "u", "eta", "d", "y_hat", "d_hat"):
             setattr(self, key, getattr(res, key)[a:b])
         self.steps, self.ts = b - a, res.ts
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from oracle import NumpyShipEKF, SmpcLaw, ship as oracle_ship
+from oracle import NumpyShipEKF, SmpcLaw
+from oracle import ship as oracle_ship
 
 import smpc_rs as sr
 from smpc_rs.estimation import EKF

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from oracle import NumpyShipEKF
 from scipy.linalg import solve_discrete_are
 
 import smpc_rs as sr
-from oracle import NumpyShipEKF
 from smpc_rs.estimation import EKF
 from smpc_rs.models import Expression, InternalBenchmark, Manipulator, PythonPlant, ShipCourse, StateSpace
 

@@ -45,30 +45,30 @@ CASES = {
     # the case: 20M runs need 5.4 GB
     "monte_carlo, 20M runs": (
         "sr.monte_carlo(ship, paper, 1, 20_000_000)",
-        r"runs = 20000000 \(270 bytes each\) needs about 5\.0 GiB for the results, which could not be allocated",
+        r"runs = 20000000 \(302 bytes each\) needs about 5\.6 GiB for the results, which could not be allocated",
     ),
     # 160 bytes per run of headroom: the old estimate (128) let this through to an abort
     "monte_carlo, 160 bytes per run": (
         "sr.monte_carlo(ship, paper, 1, HEADROOM // 160)",
-        r"runs = 6710886 \(270 bytes each\) needs about 1\.7 GiB",
+        r"runs = 6710886 \(302 bytes each\) needs about 1\.9 GiB",
     ),
     "monte_carlo, half the headroom": ("sr.monte_carlo(ship, paper, 1, HEADROOM // 2 // per_run)", None),
     "monte_carlo, recorded runs": (
         "sr.monte_carlo(ship, paper, 10_000_000, 4, record=[0, 1, 2, 3])",
-        r"runs = 4 \(270 bytes each\) and steps x len\(record\) = 40000000 \(64 bytes each\) need about 2\.4 GiB",
+        r"runs = 4 \(302 bytes each\) and steps x len\(record\) = 40000000 \(80 bytes each\) need about 3\.0 GiB",
     ),
     "simulate, 50M steps": (
         "sr.simulate(ship, paper, 50_000_000)",
-        r"steps = 50000000 \(64 bytes each\) needs about 3\.0 GiB for the results",
+        r"steps = 50000000 \(80 bytes each\) needs about 3\.7 GiB for the results",
     ),
     "simulate, the longest run": (
         "sr.simulate(ship, paper, sr._core.MAX_STEPS, disturbance=np.zeros(10))",
-        r"steps = 2147483648 \(72 bytes each\) needs about 144\.0 GiB",
+        r"steps = 2147483648 \(88 bytes each\) needs about 176\.0 GiB",
     ),
     # refused before the grid is built or any point runs
     "sweep, 10^4 points x 10^5 runs": (
         'sr.sweep(ship, paper, {"gamma": np.linspace(-0.5, 0.5, 100), "sigma": np.linspace(0, 0.9, 100)}, 10**5, 10)',
-        r"grid points x runs = 1000000000 \(153 bytes each\) and runs = 100000 \(270 bytes each\) need about 142\.5 GiB",
+        r"grid points x runs = 1000000000 \(169 bytes each\) and runs = 100000 \(302 bytes each\) need about 157\.4 GiB",
     ),
     # a sweep file's reference of steps + r samples, counted before it is built
     "sweep file, a sine reference of the longest run": (

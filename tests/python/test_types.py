@@ -336,6 +336,8 @@ def test_run_indices_beyond_2_63_are_uint64():
     mc = sr.monte_carlo(SHIP, CTRL, 3, 2, first_run=2**64 - 2, threads=1, record=[2**64 - 1])
     assert mc.run_index.dtype == np.uint64 and mc.run_index.tolist() == [2**64 - 2, 2**64 - 1]
     assert list(mc.trajectories) == [2**64 - 1]
+    # The last run's trajectory is written (its batch ends at 2**64: the count used to wrap to 0).
+    assert np.isfinite(mc.trajectories[2**64 - 1].y).all()
     assert mc.to_pandas()["run"].tolist() == [2**64 - 2, 2**64 - 1]
 
 
