@@ -31,7 +31,7 @@ def main() -> None:
     readme = sr.SMPC(lam=[-0.99], gamma=0.0, sigma=0.5, **box)
     study = dict(
         reference=reference_course(STEPS, TS),
-        x0=list(X0),
+        x0=[0.0, 0.0],
         disturbance=sr.disturbance.Gaussian(DISTURBANCE, 0.01),
         uncertainty={"K": 0.1, "T": 0.1},
     )
@@ -39,7 +39,7 @@ def main() -> None:
     res = sr.tune(
         ship,
         paper,
-        {"poles": (0.3, 0.995), "gamma": (-0.9, 0.9), "sigma": (0.0, 0.9), "weight": ("log", 1e-8, 1e-1)},
+        {"poles": (0.3, 0.995), "gamma": (-0.9, 0.9), "sigma": (0.0, 0.9), "weight": ("log", 1e-14, 1e-8)},
         ["p95:rms_error", "p95:tv_u"],
         args.runs,
         STEPS,
@@ -49,7 +49,7 @@ def main() -> None:
     )
     print(f"{args.trials} trials in {time.perf_counter() - t0:.0f} s; course {REF_AMPLITUDE} rad, {REF_PERIOD:g} s")
     for row in res.pareto:
-        print({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})
+        print({k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in row.items()})
     picture = res.plot(references={"paper (gamma = sigma = 0.5)": paper, "README course keeping": readme})
     picture.figure.savefig(args.out, dpi=110)
     print(f"wrote {args.out}; {len(res.pareto)} Pareto points")

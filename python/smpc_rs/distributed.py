@@ -1,9 +1,11 @@
 """Studies larger than one machine: split the runs of ``monte_carlo`` (and of every grid
-point of ``sweep``) into chunks by ``first_run`` and hand them to an executor: a
+point of ``sweep``, and of every trial of ``tune``) into chunks by ``first_run`` and hand
+them to an executor: a
 ``dask.distributed.Client``, a ``concurrent.futures`` pool, or anything with
 ``submit(fn, *args, **kwargs)`` returning a future with ``.result()``. Because run ``i``
 depends only on ``(seed, i)``, the concatenated result equals one ``monte_carlo`` (or
-``sweep``) call bit for bit. Every argument is checked here, as the local call checks it,
+``sweep``) call bit for bit, and ``tune_distributed`` equals ``tune`` (the same trials, points
+and values for the same seed and ``parallel_trials``). Every argument is checked here, as the local call checks it,
 before anything is submitted.
 
 Plants, controllers and disturbances pickle (a ``PythonPlant`` only if its callables
@@ -23,7 +25,8 @@ chunks running at that moment.
 from __future__ import annotations
 
 import concurrent.futures as cf
-from collections.abc import Iterable, Mapping, Sequence
+import time
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import Any, Optional, Union
 
 import numpy as np
@@ -38,9 +41,10 @@ from ._montecarlo import (
     sweep_plan,
 )
 from .exceptions import MismatchError, ParameterError
+from .tuning import _MAX_PARALLEL, Outcome, TuneResult, _optimize_in_batches, _prepare
 from .uncertainty import Uncertainty
 
-__all__ = ["concat", "monte_carlo_distributed", "sweep_distributed"]
+__all__ = ["concat", "monte_carlo_distributed", "sweep_distributed", "tune_distributed"]
 
 #: How many tasks a study is split into when ``chunk_runs`` is not given.
 DEFAULT_TASKS = 8
@@ -220,3 +224,121 @@ def sweep_distributed(
         if bar is not None:
             bar.close()
     return SweepResult([study.point for study, *_ in studies], results, plan.uncertain)
+
+
+def tune_distributed(
+    executor: Any,
+    plant: Any,
+    controller: Any,
+    space: Mapping[str, Any],
+    objective: Any,
+    runs: int,
+    steps: int,
+    *,
+    constraints: Optional[Mapping[str, float]] = None,
+    trials: int = 200,
+    seed: int = 0,
+    sampler: Any = None,
+    threads: Optional[int] = None,
+    progress: bool = False,
+    parallel_trials: int = 1,
+    chunk_runs: Optional[int] = None,
+    **monte_carlo_args: Any,
+) -> TuneResult:
+    """``tune(plant, controller, space, objective, runs, steps, ...)`` with every trial's study
+    run as chunks of ``chunk_runs`` runs submitted to ``executor``.
+
+    The sampler runs here: it proposes ``parallel_trials`` points at a time (as ``tune``
+    does), the chunks of all their studies are submitted before the first is awaited, and the
+    results are told in trial order. So the trials, their points and their values equal
+    ``tune``'s with the same arguments and ``parallel_trials``, bit for bit (the chunks of a
+    study concatenate to the study; only the ``seconds`` column differs). Points the analysis
+    proves unstable are pruned here, before anything is submitted for them.
+
+    Parameters
+    ----------
+    executor : dask.distributed.Client, concurrent.futures.Executor or similar
+        Anything with ``submit(fn, *args, **kwargs)`` returning a future with ``.result()``.
+    plant, controller, space, objective, runs, steps, constraints, trials, seed, sampler, progress
+        As in :func:`smpc_rs.tune`.
+    threads : int, optional
+        Worker threads of each chunk's study on its worker (``None``: all its cores).
+    parallel_trials : int
+        Trials proposed and run at once (1 to 256): more keeps a cluster busy, but the sampler
+        learns from a batch only after all of it (a different batch size proposes different
+        points, as in ``tune``).
+    chunk_runs : int, optional
+        Runs per task; default: the runs of a batch's ``parallel_trials`` studies split into 8
+        tasks (a study is never split coarser than whole).
+    **monte_carlo_args
+        The other arguments of ``monte_carlo``, as in ``tune``.
+
+    Returns
+    -------
+    TuneResult
+        As ``tune``'s; a trial's ``seconds`` is the time from its batch's submission to its
+        study's last chunk.
+
+    Raises
+    ------
+    ParameterError, ArgumentTypeError
+        What ``tune`` raises for a bad argument, before anything is submitted; ``chunk_runs``
+        below 1 or an ``executor`` without ``submit``.
+
+    Notes
+    -----
+    On the first chunk that raises and on ``KeyboardInterrupt``, every unfinished chunk of
+    the batch is cancelled as in ``monte_carlo_distributed`` (module doc) and the exception
+    propagates; an objective that cannot be computed (``NaN``) ends the tune as in ``tune``.
+
+    Examples
+    --------
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> import smpc_rs as sr
+    >>> ship = sr.models.ShipCourse(ts=1.0)
+    >>> law = sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.0, u_min=-0.6, u_max=0.6)
+    >>> args = dict(runs=20, steps=300, trials=6, reference=0.2, uncertainty={"K": 0.2}, settling_band_abs=0.01)
+    >>> with ThreadPoolExecutor(2) as pool:
+    ...     far = tune_distributed(pool, ship, law, {"gamma": (-0.9, 0.9)}, "p95:settling_time", **args)
+    >>> far.best == sr.tune(ship, law, {"gamma": (-0.9, 0.9)}, "p95:settling_time", **args).best
+    True
+    """
+    tuning = _prepare(
+        plant, controller, space, objective, runs, steps, constraints, trials, seed, sampler, threads, monte_carlo_args
+    )
+    workers = _args.integer("parallel_trials", parallel_trials, min=1, max=_MAX_PARALLEL)
+    show = _args.flag("progress", progress)
+    chunk_runs = _chunk_runs(chunk_runs, tuning.study_args["runs"], workers)
+    executor = _executor(executor)
+    kwargs = {k: v for k, v in tuning.study_args.items() if k not in ("plant", "steps", "runs")}
+    state = tuning.optuna.trial.TrialState
+    submitted: list[Any] = []  # the chunks of the batch running now
+
+    def run_batch(jobs: list[tuple[Any, Any]]) -> Iterator[Outcome]:
+        """Submits the studies of the batch's unpruned trials, then yields the outcomes in trial order."""
+        submitted.clear()
+        started = time.perf_counter()
+        pending = [
+            None
+            if tuning.pruned(trial, ctrl) is not None
+            else _submit(executor, plant, ctrl, steps, tuning.checked, chunk_runs, kwargs, submitted)
+            for trial, ctrl in jobs
+        ]
+        for (trial, _), futures in zip(jobs, pending):
+            if futures is None:
+                yield state.PRUNED, None, None
+                continue
+            mc = _gather(futures, None, submitted)
+            try:
+                yield state.COMPLETE, tuning.score(trial, mc, time.perf_counter() - started), None
+            except Exception as exc:  # told as failed, then raised (as tune does)
+                yield state.FAIL, None, exc
+
+    def optimize(study: Any) -> None:
+        try:
+            _optimize_in_batches(tuning, study, workers, show, run_batch)
+        except BaseException:
+            _cancel(executor, submitted)
+            raise
+
+    return tuning.run(optimize)

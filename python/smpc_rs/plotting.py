@@ -625,6 +625,11 @@ def plot_tuning(result: Any, references: Mapping[str, Sequence[float]]) -> Plot:
         for i, (name, values) in enumerate(references.items()):
             ax.plot(values[0], values[1], "*", ms=12, color=f"C{i + 1}", label=name)
         ax.set(xlabel=objectives[0], ylabel=objectives[1])
+        marks = list(references.values())
+        for k, set_scale in enumerate((ax.set_xscale, ax.set_yscale)):
+            # the trials and the marks: a front over decades (chattering) reads on log axes
+            if auto_log(np.array([t.values[k] for t in done] + [m[k] for m in marks], dtype=float), None):
+                set_scale("log")
         ax.legend(fontsize=7)
     for ax in axs:
         ax.grid(True, alpha=0.3)

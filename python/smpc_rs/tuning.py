@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Callable, Optional, Union
 
@@ -580,6 +580,138 @@ def tune(
     >>> sorted(res.best)
     ['gamma', 'lam']
     """
+    tuning = _prepare(
+        plant, controller, space, objective, runs, steps, constraints, trials, seed, sampler, threads, monte_carlo_args
+    )
+    workers = _args.integer("parallel_trials", parallel_trials, min=1, max=_MAX_PARALLEL)
+    show = _args.flag("progress", progress)
+
+    def optimize(study: Any) -> None:
+        if workers == 1:
+            study.optimize(
+                lambda t: tuning.evaluate(t, tuning.propose(t)), n_trials=tuning.trials, show_progress_bar=show
+            )
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(workers) as pool:
+            _optimize_in_batches(tuning, study, workers, show, lambda jobs: pool.map(tuning.outcome, jobs))
+
+    return tuning.run(optimize)
+
+
+#: The most trials run at once (each is an OS thread driving a study, or a batch of tasks).
+_MAX_PARALLEL = 256
+
+#: A trial's end as a batch reports it: Optuna's state, the objective value(s), the exception.
+Outcome = tuple[Any, Any, Optional[BaseException]]
+
+
+@dataclass
+class _Tuning:
+    """A checked tune: what proposes a trial's controller, prunes it and scores its study
+    (``tune`` and ``tune_distributed`` share it; only where the studies run differs)."""
+
+    optuna: Any
+    controller: Controller
+    scores: list[tuple[str, Score]]
+    limits: list[tuple[Objective, float]]
+    dims: _Space
+    study_args: dict[str, Any]
+    checked: dict[str, Any]
+    exact: bool
+    trials: int
+    sampler: Any
+    results: dict[int, MonteCarloResult] = field(default_factory=dict)
+
+    def propose(self, trial: Any) -> Controller:
+        """The trial's controller (the sampler's draws, so in trial order)."""
+        point = self.dims.point(trial)
+        trial.set_user_attr("point", point)
+        with quiet_design_warnings():  # an unstable point is pruned, not warned about
+            return type(self.controller)(**{**self.controller.params, **point})
+
+    def pruned(self, trial: Any, ctrl: Controller) -> Optional[str]:
+        """Why the analysis proves ``ctrl`` unstable (recorded on the trial), or ``None``."""
+        why = provably_unstable(ctrl, self.exact)
+        if why is not None:
+            trial.set_user_attr("pruned_reason", why)
+        return why
+
+    def score(self, trial: Any, mc: MonteCarloResult, seconds: float) -> Union[float, list[float]]:
+        """Records the trial's study ``mc`` (run in ``seconds``), its constraint statistics and
+        feasibility, and returns its objective value(s)."""
+        trial.set_user_attr("seconds", seconds)
+        self.results[trial.number] = mc
+        stats = {c.name: _score(f"constraints key {c.name!r}", c, mc) for c, _ in self.limits}
+        trial.set_user_attr("constraints", stats)
+        trial.set_user_attr("feasible", all(stats[c.name] <= bound for c, bound in self.limits))
+        for c, bound in self.limits:
+            # Optuna's samplers read these: feasible where every one is <= 0.
+            trial.set_constraint(c.name, stats[c.name] - bound)
+        values = [_score(f"objective {name!r}", score, mc) for name, score in self.scores]
+        return values[0] if len(values) == 1 else values
+
+    def evaluate(self, trial: Any, ctrl: Controller) -> Union[float, list[float]]:
+        """The trial's study run here and scored, or ``TrialPruned``."""
+        why = self.pruned(trial, ctrl)
+        if why is not None:
+            raise self.optuna.TrialPruned(why)
+        t0 = time.perf_counter()
+        mc = monte_carlo(controller=ctrl, **self.study_args)
+        return self.score(trial, mc, time.perf_counter() - t0)
+
+    def outcome(self, job: tuple[Any, Controller]) -> Outcome:
+        """``evaluate`` of a ``(trial, controller)`` job as an outcome (an error is returned, to
+        be told as failed and then raised)."""
+        trial, ctrl = job
+        state = self.optuna.trial.TrialState
+        try:
+            return state.COMPLETE, self.evaluate(trial, ctrl), None
+        except self.optuna.TrialPruned:
+            return state.PRUNED, None, None
+        except Exception as exc:
+            return state.FAIL, None, exc
+
+    def run(self, optimize: Callable[[Any], None]) -> TuneResult:
+        """A new study, ``optimize(study)`` (Optuna's logging quiet), and the result."""
+        optuna = self.optuna
+        verbosity = optuna.logging.get_verbosity()
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        try:
+            study = optuna.create_study(directions=["minimize"] * len(self.scores), sampler=self.sampler)
+            optimize(study)
+        finally:
+            optuna.logging.set_verbosity(verbosity)
+        return TuneResult(
+            study,
+            self.results,
+            [name for name, _ in self.scores],
+            [c.name for c, _ in self.limits],
+            self.controller,
+            tuple([*self.dims.params, *(["lam"] if self.dims.poles else [])]),
+            self.scores,
+            self.limits,
+            self.study_args,
+        )
+
+
+def _prepare(
+    plant: Plant,
+    controller: Controller,
+    space: Mapping[str, Any],
+    objective: Any,
+    runs: int,
+    steps: int,
+    constraints: Optional[Mapping[str, float]],
+    trials: int,
+    seed: int,
+    sampler: Any,
+    threads: Optional[int],
+    monte_carlo_args: dict[str, Any],
+) -> _Tuning:
+    """``tune``'s arguments checked (every check ``monte_carlo`` makes, at the starting
+    controller, before any trial runs) and its sampler chosen."""
     optuna = _optuna()
     scores = _objectives(objective)
     limits = _constraints(constraints)
@@ -595,7 +727,6 @@ def tune(
             monte_carlo_args[own[0]],
         )
     study_args: dict[str, Any] = dict(plant=plant, steps=steps, seed=seed, threads=threads, **monte_carlo_args)
-    # Every check monte_carlo makes, at the starting controller, before any trial runs.
     checked = check_monte_carlo(controller=controller, runs=runs, **study_args)
     study_args["runs"] = checked["runs"]
     exact = (
@@ -606,98 +737,32 @@ def tune(
     if sampler is None:
         make = optuna.samplers.TPESampler if len(scores) == 1 else optuna.samplers.NSGAIISampler
         sampler = make(seed=seed % 2**32)
-    results: dict[int, MonteCarloResult] = {}
-    base = controller.params
-
-    def propose(trial: Any) -> Controller:
-        """The trial's controller (the sampler's draws, so in trial order)."""
-        point = dims.point(trial)
-        trial.set_user_attr("point", point)
-        with quiet_design_warnings():  # an unstable point is pruned, not warned about
-            return type(controller)(**{**base, **point})
-
-    def evaluate(trial: Any, ctrl: Controller) -> Union[float, list[float]]:
-        """The trial's study and scores, or ``TrialPruned``."""
-        why = provably_unstable(ctrl, exact)
-        if why is not None:
-            trial.set_user_attr("pruned_reason", why)
-            raise optuna.TrialPruned(why)
-        t0 = time.perf_counter()
-        mc = monte_carlo(controller=ctrl, **study_args)
-        trial.set_user_attr("seconds", time.perf_counter() - t0)
-        results[trial.number] = mc
-        stats = {c.name: _score(f"constraints key {c.name!r}", c, mc) for c, _ in limits}
-        trial.set_user_attr("constraints", stats)
-        trial.set_user_attr("feasible", all(stats[c.name] <= bound for c, bound in limits))
-        for c, bound in limits:
-            # Optuna's samplers read these: feasible where every one is <= 0.
-            trial.set_constraint(c.name, stats[c.name] - bound)
-        values = [_score(f"objective {name!r}", score, mc) for name, score in scores]
-        return values[0] if len(values) == 1 else values
-
-    def run_trial(trial: Any) -> Union[float, list[float]]:
-        return evaluate(trial, propose(trial))
-
-    verbosity = optuna.logging.get_verbosity()
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    try:
-        study = optuna.create_study(directions=["minimize"] * len(scores), sampler=sampler)
-        workers = _args.integer("parallel_trials", parallel_trials, min=1, max=_MAX_PARALLEL)
-        show = _args.flag("progress", progress)
-        if workers == 1:
-            study.optimize(run_trial, n_trials=trials, show_progress_bar=show)
-        else:
-            _optimize_in_batches(optuna, study, propose, evaluate, trials, workers, show)
-    finally:
-        optuna.logging.set_verbosity(verbosity)
-    return TuneResult(
-        study,
-        results,
-        [name for name, _ in scores],
-        [c.name for c, _ in limits],
-        controller,
-        tuple([*dims.params, *(["lam"] if dims.poles else [])]),
-        scores,
-        limits,
-        study_args,
-    )
-
-
-#: The most trials run at once (each is an OS thread driving a study).
-_MAX_PARALLEL = 256
+    return _Tuning(optuna, controller, scores, limits, dims, study_args, checked, exact, trials, sampler)
 
 
 def _optimize_in_batches(
-    optuna: Any, study: Any, propose: Any, evaluate: Any, trials: int, workers: int, progress: bool
+    tuning: _Tuning,
+    study: Any,
+    workers: int,
+    progress: bool,
+    run_batch: Callable[[list[tuple[Any, Controller]]], Iterable[Outcome]],
 ) -> None:
-    """``trials`` trials, ``workers`` at a time: ask a batch and draw its points in trial order,
-    run their studies on threads (they release the GIL), tell the results in trial order; an
-    error ends the tune after its batch."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    def outcome(job: tuple[Any, Any]) -> tuple[Any, Any, Optional[BaseException]]:
-        trial, ctrl = job
-        try:
-            return optuna.trial.TrialState.COMPLETE, evaluate(trial, ctrl), None
-        except optuna.TrialPruned:
-            return optuna.trial.TrialState.PRUNED, None, None
-        except Exception as exc:  # told as failed, then raised
-            return optuna.trial.TrialState.FAIL, None, exc
-
-    bar = _tqdm_trials(trials) if progress else None
+    """``tuning.trials`` trials, ``workers`` at a time: ask a batch and draw its points in trial
+    order, ``run_batch`` them (outcomes in trial order, wherever the studies run), tell the
+    outcomes in trial order; an error ends the tune once it is told."""
+    bar = _tqdm_trials(tuning.trials) if progress else None
     try:
-        with ThreadPoolExecutor(workers) as pool:
-            done = 0
-            while done < trials:
-                batch = [study.ask() for _ in range(min(workers, trials - done))]
-                jobs = [(trial, propose(trial)) for trial in batch]
-                for trial, (state, values, exc) in zip(batch, pool.map(outcome, jobs)):
-                    study.tell(trial, values, state=state)
-                    if exc is not None:
-                        raise exc
-                done += len(batch)
-                if bar is not None:
-                    bar.update(len(batch))
+        done = 0
+        while done < tuning.trials:
+            batch = [study.ask() for _ in range(min(workers, tuning.trials - done))]
+            jobs = [(trial, tuning.propose(trial)) for trial in batch]
+            for trial, (state, values, exc) in zip(batch, run_batch(jobs)):
+                study.tell(trial, values, state=state)
+                if exc is not None:
+                    raise exc
+            done += len(batch)
+            if bar is not None:
+                bar.update(len(batch))
     finally:
         if bar is not None:
             bar.close()

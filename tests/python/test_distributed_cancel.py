@@ -1,5 +1,6 @@
-"""The distributed helpers cancel what they submitted (issue 25): on the first chunk that
-raises (in any order) and on ``KeyboardInterrupt``, every chunk not started never starts,
+"""The distributed helpers (``tune_distributed`` too) cancel what they submitted (issue 25):
+on the first chunk that raises (in any order) and on ``KeyboardInterrupt``, every chunk not
+started never starts,
 the call returns without waiting for the running ones, and a Dask-like executor is asked
 to ``cancel`` the unfinished futures."""
 
@@ -15,6 +16,9 @@ from hypothesis import given, settings
 
 import smpc_rs as sr
 import smpc_rs.distributed as dist
+from smpc_rs.tuning import _optuna
+
+_optuna()  # imported before a test's timer starts (the interrupt test's 0.3 s)
 
 PLANT, CTRL = sr.models.ShipCourse(), sr.SMPC(lam=[-0.5], gamma=0.3, sigma=0.5)
 
@@ -45,16 +49,25 @@ class Chunks:
 
 
 def calls(kind: str):
-    """A helper call of 8 chunks of 2 runs (the sweep: 2 points of 4 chunks)."""
+    """A helper call of 8 chunks of 2 runs (the sweep: 2 points of 4 chunks; the tune: one
+    batch of 2 trials of 4 chunks, their points stable so that neither is pruned)."""
     if kind == "monte_carlo":
         return lambda ex: dist.monte_carlo_distributed(ex, PLANT, CTRL, 20, 16, chunk_runs=2)
+    if kind == "tune":
+        space = {"gamma": (0.1, 0.4)}
+        return lambda ex: dist.tune_distributed(
+            ex, PLANT, CTRL, space, "mean:rms_error", 8, 20, trials=2, parallel_trials=2, chunk_runs=2
+        )
     return lambda ex: dist.sweep_distributed(ex, PLANT, CTRL, {"gamma": [0.1, 0.2]}, 8, 20, chunk_runs=2)
+
+
+KINDS = ["monte_carlo", "sweep", "tune"]
 
 
 @settings(max_examples=examples(40))
 @given(seeds())
 def test_the_first_chunk_to_raise_cancels_the_rest(monkeypatch, rng):
-    kind = ["monte_carlo", "sweep"][int(rng.integers(2))]
+    kind = KINDS[int(rng.integers(len(KINDS)))]
     workers = int(rng.integers(1, 4))
     # Which chunk fails: one of those the pool starts first (the others would wait forever).
     failing = 2 * int(rng.integers(workers)) % 8
@@ -85,7 +98,7 @@ def test_the_first_chunk_to_raise_cancels_the_rest(monkeypatch, rng):
     assert not chunks.running
 
 
-@pytest.mark.parametrize("kind", ["monte_carlo", "sweep"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_keyboard_interrupt_cancels_every_chunk_not_started(monkeypatch, kind):
     chunks = Chunks()
     monkeypatch.setattr(dist, "monte_carlo", chunks)
@@ -142,7 +155,7 @@ class Wrapped:
         return self.future.done()
 
 
-@pytest.mark.parametrize("kind", ["monte_carlo", "sweep"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_an_executor_with_cancel_is_asked_to_cancel_the_unfinished(monkeypatch, kind):
     chunks = Chunks(failing=0)
     monkeypatch.setattr(dist, "monte_carlo", chunks)
