@@ -86,8 +86,14 @@ def main() -> None:
 
     res, seconds = run(None, args.trials)
     best = res.best_trial
-    summary.update(tuned_p95=best.values[0], tuned_seconds=seconds, best=res.best, trials=args.trials)
-    print(f"tuned (TPE, {args.trials} trials): p95 {best.values[0]:.1f} s in {seconds:.0f} s: {res.best}", flush=True)
+    summary.update(
+        tuned_p95=best.values[0], tuned_seconds=seconds, best=res.best, trials=args.trials, best_trial=best.number
+    )
+    print(
+        f"tuned (TPE, {args.trials} trials): p95 {best.values[0]:.1f} s (first reached at trial {best.number}) "
+        f"in {seconds:.0f} s: {res.best}",
+        flush=True,
+    )
     v = res.validate(args.validate)
     summary.update(validation_p95=v.values[OBJECTIVE], validation_diverged=v.values["diverged_fraction"])
     print(
@@ -99,8 +105,25 @@ def main() -> None:
         n = args.random_factor * args.trials
         rnd, seconds = run(optuna.samplers.RandomSampler(seed=0), n)
         value = rnd.best_trial.values[0]
-        summary.update(random_p95=value, random_seconds=seconds, random_trials=n)
-        print(f"random search ({n} trials): p95 {value:.1f} s in {seconds:.0f} s", flush=True)
+        # the random search's best within the tuner's budget (its first --trials trials)
+        first = [
+            t.values[0]
+            for t in rnd.study.trials[: args.trials]
+            if t.state.name == "COMPLETE" and t.user_attrs["feasible"]
+        ]
+        same_budget = min(first, default=math.inf)
+        summary.update(
+            random_p95=value,
+            random_seconds=seconds,
+            random_trials=n,
+            random_best_trial=rnd.best_trial.number,
+            random_p95_first_trials=same_budget,
+        )
+        print(
+            f"random search ({n} trials): p95 {value:.1f} s (first reached at trial {rnd.best_trial.number}) "
+            f"in {seconds:.0f} s; its best of the first {args.trials}: {same_budget:.1f} s",
+            flush=True,
+        )
     print(json.dumps(summary, default=lambda x: x if not isinstance(x, float) or math.isfinite(x) else str(x)))
 
 

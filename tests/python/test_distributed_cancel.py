@@ -1,8 +1,7 @@
 """The distributed helpers (``tune_distributed`` too) cancel what they submitted (issue 25):
 on the first chunk that raises (in any order) and on ``KeyboardInterrupt``, every chunk not
-started never starts,
-the call returns without waiting for the running ones, and a Dask-like executor is asked
-to ``cancel`` the unfinished futures."""
+started never starts, the call returns without waiting for the running ones, and a
+Dask-like executor is asked to ``cancel`` the unfinished futures."""
 
 import os
 import signal
