@@ -172,6 +172,24 @@ def test_pareto_front_is_the_nondominated_feasible_trials():
     assert len(plot.axes) == 2
 
 
+def test_the_front_is_drawn_on_log_axes_where_trials_and_marks_span_decades():
+    # Example 1's ship with a weight from far below g^2 to far above: tv_u spans decades.
+    rudder = math.radians(35)
+    ship, law = sr.models.ShipCourse(ts=0.1), sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, u_min=-rudder, u_max=rudder)
+    k = np.arange(1002)
+    study = dict(reference=0.1 * np.sin(2 * np.pi * k * 0.1 / 300), disturbance=0.05, uncertainty={"K": 0.1})
+    objectives = ["p95:rms_error", "p95:tv_u"]
+    res = sr.tune(ship, law, {"weight": ("log", 1e-14, 1e-4)}, objectives, 4, 1000, trials=8, **study)
+    given = sr.monte_carlo(ship, law, 1000, 4, **study)
+    mark = [p(given.metrics["rms_error"], 95), p(given.metrics["tv_u"], 95)]
+    plane = res.plot(references={"given": law}).axes[1]
+    for i, scale in enumerate((plane.get_xscale(), plane.get_yscale())):
+        values = np.array([t.values[i] for t in res.study.trials] + [mark[i]])
+        spans = (values > 0).all() and values.max() / values.min() > 1e3
+        assert scale == ("log" if spans else "linear"), (i, values)
+    assert {plane.get_xscale(), plane.get_yscale()} == {"linear", "log"}  # each axis on its own
+
+
 def test_validation_reruns_the_best_on_fresh_runs():
     res = small()
     v = res.validate(30)
