@@ -1,7 +1,7 @@
 """Issue 24's tuning target on scenario S2: the rate-limited horizon law under +-20 % `K`
 and `T`, tuned by `sr.tune` against the README's S2 law and a random search.
 
-    python benchmarks/tune_s2.py [--trials 200] [--runs 200] [--random-factor 5] [--validate 1000]
+    python benchmarks/tune_s2.py [--trials 200] [--runs 200] [--random-factor 5] [--validate 1000] [--sampler-seed 0]
 
 S2 (`smpc_rs.constrained.S2`): the paper's ship at ts = 1 s from rest on course 0, ordered
 to 0.2 rad, rudder offset d = 0.05, rudder +-35 deg moving at most 2.32 deg/s; 400 steps;
@@ -55,6 +55,7 @@ def main() -> None:
     parser.add_argument("--random-factor", type=int, default=5, help="random search trials = factor x trials (0: none)")
     parser.add_argument("--validate", type=int, default=1000, help="fresh runs for the validation")
     parser.add_argument("--parallel-trials", type=int, default=1)
+    parser.add_argument("--sampler-seed", type=int, default=0, help="both samplers' seed (the runs keep seed 0)")
     args = parser.parse_args()
     ship = sr.models.ShipCourse(ts=S2.ts)
     law = sr.SMPC(**HORIZON_LAW, **S2.limits())
@@ -84,7 +85,7 @@ def main() -> None:
         )
         return res, time.perf_counter() - t0
 
-    res, seconds = run(None, args.trials)
+    res, seconds = run(optuna.samplers.TPESampler(seed=args.sampler_seed), args.trials)  # seed 0: tune's default
     best = res.best_trial
     summary.update(
         tuned_p95=best.values[0], tuned_seconds=seconds, best=res.best, trials=args.trials, best_trial=best.number
@@ -103,7 +104,7 @@ def main() -> None:
     )
     if args.random_factor > 0:
         n = args.random_factor * args.trials
-        rnd, seconds = run(optuna.samplers.RandomSampler(seed=0), n)
+        rnd, seconds = run(optuna.samplers.RandomSampler(seed=args.sampler_seed), n)
         value = rnd.best_trial.values[0]
         # the random search's best within the tuner's budget (its first --trials trials)
         first = [
