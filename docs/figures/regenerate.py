@@ -4,8 +4,9 @@ this directory:
     python docs/figures/regenerate.py
 
 The CLI figures come from the CLI commands the pages give (``reproduce``, ``compare``,
-``stability-map``, ``sweep examples/sweep_ship.toml``); the quick start's from running the
-README's example here, as a reader would. (The guides' own figures: docs/guides/regenerate.py;
+``stability-map``, ``sweep examples/sweep_ship.toml``), the tuning guide's Pareto front from
+``benchmarks/tune_example1.py``; the quick start's from running the README's example here,
+as a reader would. (The guides' own figures: docs/guides/regenerate.py;
 the gallery's are made when the site is built.)
 """
 
@@ -42,6 +43,9 @@ def main() -> None:
         smpc_rs("sweep", str(ROOT / "examples" / "sweep_ship.toml"), "--out", f"{tmp}/ship_sweep")
         shutil.copy(f"{tmp}/ship_sweep_aggregate.png", HERE / "ship_sweep_aggregate.png")
     smpc_rs("stability-map", "--out", str(HERE / "stability_map.png"))
+    # The tuning guide's Example 1 front: the benchmark at the size benchmarks/RESULTS.md gives (about a minute).
+    example1 = [str(ROOT / "benchmarks" / "tune_example1.py"), "--trials", "2000", "--runs", "500"]
+    subprocess.run([sys.executable, *example1, "--out", str(HERE / "tune_example1_pareto.png")], check=True)
     # The README's quick start saves course_change.png into the working directory.
     os.chdir(HERE)
     namespace: dict = {}
