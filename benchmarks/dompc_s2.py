@@ -85,7 +85,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("dompc_s2.json"))
     args = ap.parse_args()
     result = run(args.rate_penalty)
-    from smpc_rs.constrained import s2_metrics
+    from smpc_rs.apps.constrained import s2_metrics
 
     result["metrics"] = s2_metrics(np.array(result["y"]), np.array(result["u"]), result["seconds_per_step"])
     args.out.write_text(json.dumps(result))

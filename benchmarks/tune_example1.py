@@ -1,5 +1,5 @@
 """Issue 24's second example: the paper's Example 1 (the ship at ts = 0.1 s on the
-sinusoidal course of `smpc_rs.example`, +-35 deg rudder, d = 0.05 + 0.01 n(k), +-10 % K
+sinusoidal course of `smpc_rs.apps.example`, +-35 deg rudder, d = 0.05 + 0.01 n(k), +-10 % K
 and T), the Pareto front of the p95 RMS tracking error against the p95 total variation of
 the rudder (`tv_u`, chattering), NSGA-II over `poles`, `gamma`, `sigma` and `weight`, with
 the paper's setting (Lambda -0.5, gamma = sigma = 0.5) and the README's course-keeping law
@@ -14,7 +14,7 @@ import argparse
 import time
 
 import smpc_rs as sr
-from smpc_rs.example import DISTURBANCE, REF_AMPLITUDE, REF_PERIOD, RUDDER_LIMIT, TS, X0, reference_course
+from smpc_rs.apps.example import DISTURBANCE, REF_AMPLITUDE, REF_PERIOD, RUDDER_LIMIT, TS, X0, reference_course
 
 STEPS = 6000  # two periods of the course
 

@@ -21,7 +21,7 @@ import optuna
 from tune_s2 import STUDY  # the same study (a sibling script: benchmarks/ is on the path)
 
 import smpc_rs as sr
-from smpc_rs.constrained import HORIZON_LAW, S2
+from smpc_rs.apps.constrained import HORIZON_LAW, S2
 
 LAWS = {
     "one-step law": (

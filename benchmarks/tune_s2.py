@@ -3,7 +3,7 @@ and `T`, tuned by `sr.tune` against the README's S2 law and a random search.
 
     python benchmarks/tune_s2.py [--trials 200] [--runs 200] [--random-factor 5] [--validate 1000]
 
-S2 (`smpc_rs.constrained.S2`): the paper's ship at ts = 1 s from rest on course 0, ordered
+S2 (`smpc_rs.apps.constrained.S2`): the paper's ship at ts = 1 s from rest on course 0, ordered
 to 0.2 rad, rudder offset d = 0.05, rudder +-35 deg moving at most 2.32 deg/s; 400 steps;
 `K` and `T` uniform within +-20 % per run (the law keeps the nominal model). Objective:
 the 95th percentile over the runs of the settling time (|e| < 0.01 rad from then on), no
@@ -27,7 +27,7 @@ import time
 import optuna
 
 import smpc_rs as sr
-from smpc_rs.constrained import HORIZON_LAW, S2
+from smpc_rs.apps.constrained import HORIZON_LAW, S2
 
 STEPS = 400
 STUDY = dict(

@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import smpc_rs as sr
-from smpc_rs.compare import STEPS, TS, compare_setup
-from smpc_rs.example import X0, reference_course
+from smpc_rs.apps.compare import STEPS, TS, compare_setup
+from smpc_rs.apps.example import X0, reference_course
 
 ship = sr.models.ShipCourse(ts=TS)
 fig, ax = plt.subplots(figsize=(7, 3.5))

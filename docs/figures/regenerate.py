@@ -29,7 +29,7 @@ CLI_FIGURES = {
 
 
 def smpc_rs(*args: str) -> None:
-    subprocess.run([sys.executable, "-m", "smpc_rs.cli", *args], check=True)
+    subprocess.run([sys.executable, "-m", "smpc_rs.apps.cli", *args], check=True)
 
 
 def main() -> None:

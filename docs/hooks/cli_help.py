@@ -15,7 +15,7 @@ MARKER = re.compile(r"<!-- help: ?([\w-]*) -->")
 
 
 def _help(command: str) -> str:
-    args = [sys.executable, "-m", "smpc_rs.cli", *([command] if command else []), "--help"]
+    args = [sys.executable, "-m", "smpc_rs.apps.cli", *([command] if command else []), "--help"]
     done = subprocess.run(args, capture_output=True, text=True, env={**os.environ, "COLUMNS": "100"})
     if done.returncode != 0:
         raise PluginError(f"cli reference: {' '.join(args[2:])} failed:\n{done.stderr}")

@@ -52,7 +52,7 @@ class BoundaryLayerSMC(ReachingLawSMC):
     Examples
     --------
     >>> import smpc_rs as sr
-    >>> from smpc_rs.compare import compare_setup
+    >>> from smpc_rs.apps.compare import compare_setup
     >>> law = compare_setup().controllers["BoundaryLayerSMC"]
     >>> res = sr.simulate(sr.models.ShipCourse(ts=0.1), law, 3000, reference=0.0, disturbance=0.05)
     >>> res.metrics()["du_sign_changes"]  # over the second half: smooth, no chattering

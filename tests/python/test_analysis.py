@@ -1,4 +1,4 @@
-"""smpc_rs.analysis and smpc_rs.stability_map against independent computations and the Rust engine.
+"""smpc_rs.analysis and smpc_rs.apps.stability_map against independent computations and the Rust engine.
 
 The theory (docs/theory.md): with the exact model, weight 0 and no bounds, any plant in
 form (1) gives s(k+1) + gamma s(k) - gamma sigma s(k-1) = w(k) - sigma w(k-1), with
@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import smpc_rs as sr
-from smpc_rs import analysis, stability_map
+from smpc_rs import analysis
+from smpc_rs.apps import stability_map
 
 PLANTS = {
     "ShipCourse": (sr.models.ShipCourse(ts=0.1), [-0.05, 0.0], None),

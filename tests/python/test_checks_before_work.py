@@ -13,7 +13,7 @@ from hostile import examples, pick, seeds
 from hypothesis import given, settings
 
 import smpc_rs as sr
-from smpc_rs.config import ConfigError, load_sweep
+from smpc_rs.apps.config import ConfigError, load_sweep
 from smpc_rs.distributed import sweep_distributed
 
 SHIP = sr.models.ShipCourse()

@@ -6,8 +6,8 @@ import sys
 import numpy as np
 
 import smpc_rs as sr
-from smpc_rs.cli import CSV_COLUMNS, main
-from smpc_rs.example import DISTURBANCE, RUDDER_LIMIT, X0, example1_runs, reference_course, settings
+from smpc_rs.apps.cli import CSV_COLUMNS, main
+from smpc_rs.apps.example import DISTURBANCE, RUDDER_LIMIT, X0, example1_runs, reference_course, settings
 
 
 def test_reproduce_writes_three_figures_and_the_numbers(tmp_path, capsys):
@@ -54,7 +54,7 @@ def test_example_runs_state_their_choices():
 def test_reproduce_without_matplotlib_says_how_to_get_it(tmp_path):
     code = (
         "import sys; sys.modules['matplotlib'] = None\n"
-        "from smpc_rs.cli import main\n"
+        "from smpc_rs.apps.cli import main\n"
         f"sys.exit(main(['reproduce', '--out', {str(tmp_path / 'o')!r}]))\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

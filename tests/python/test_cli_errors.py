@@ -13,13 +13,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import smpc_rs
-import smpc_rs.cli as cli
-import smpc_rs.compare
-import smpc_rs.constrained
-import smpc_rs.stability_map
+import smpc_rs.apps.cli as cli
+import smpc_rs.apps.compare
+import smpc_rs.apps.constrained
+import smpc_rs.apps.stability_map
 import smpc_rs.tuning
-from smpc_rs.cli import build_parser, entry_point, main
-from smpc_rs.config import ConfigError, load_sweep
+from smpc_rs.apps.cli import build_parser, entry_point, main
+from smpc_rs.apps.config import ConfigError, load_sweep
 
 SWEEP_FILE = """
 plant = "ShipCourse"
@@ -126,9 +126,9 @@ def no_work(monkeypatch):
     monkeypatch.setattr(smpc_rs, "sweep", refuse)
     monkeypatch.setattr(smpc_rs.tuning, "tune", refuse)
     for module, name in [
-        (smpc_rs.compare, "write_compare"),
-        (smpc_rs.stability_map, "plot_stability_map"),
-        (smpc_rs.constrained, "write_constrained"),
+        (smpc_rs.apps.compare, "write_compare"),
+        (smpc_rs.apps.stability_map, "plot_stability_map"),
+        (smpc_rs.apps.constrained, "write_constrained"),
     ]:
         monkeypatch.setattr(module, name, refuse)
 
@@ -207,7 +207,7 @@ def test_a_progress_bar_without_tqdm_is_one_line_naming_where_it_was_asked(
     ],
 )
 def test_a_dompc_result_that_cannot_be_read_is_one_line_before_any_work(tmp_path, monkeypatch, capsys, text, problem):
-    monkeypatch.setattr(smpc_rs.constrained, "best_one_step", no_work_here)
+    monkeypatch.setattr(smpc_rs.apps.constrained, "best_one_step", no_work_here)
     dompc = tmp_path / "dompc.json"
     if text is not None:
         dompc.write_text(text)

@@ -4,8 +4,8 @@ statements of docs/guides/theory_checks.md about chattering hold."""
 import numpy as np
 from oracle import numpy_metrics
 
-from smpc_rs.cli import main
-from smpc_rs.compare import STEPS, TRANSIENT_STEPS, compare_setup, run_compare
+from smpc_rs.apps.cli import main
+from smpc_rs.apps.compare import STEPS, TRANSIENT_STEPS, compare_setup, run_compare
 
 
 class Window:

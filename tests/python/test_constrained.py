@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import smpc_rs as sr
-from smpc_rs.cli import main
-from smpc_rs.constrained import HORIZON_LAW, S2, SETTLE_BAND, Scenario, run_s2, s2_metrics, uncertain_s2
+from smpc_rs.apps.cli import main
+from smpc_rs.apps.constrained import HORIZON_LAW, S2, SETTLE_BAND, Scenario, run_s2, s2_metrics, uncertain_s2
 
 
 def test_metrics_are_what_they_say():

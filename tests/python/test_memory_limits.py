@@ -72,7 +72,7 @@ CASES = {
     ),
     # a sweep file's reference of steps + r samples, counted before it is built
     "sweep file, a sine reference of the longest run": (
-        "__import__('smpc_rs.config').config.load_sweep(sine_file(sr._core.MAX_STEPS))",
+        "__import__('smpc_rs.apps.config').apps.config.load_sweep(sine_file(sr._core.MAX_STEPS))",
         r"sine reference samples \(steps \+ r\) = 2147483650 \(8 bytes each\) needs about 16\.0 GiB",
     ),
     "BatchLaw of 10^9 lanes": ("paper.bind(ship, batch=10**9)", r"batch = 1000000000 \(the lanes' memories\) needs"),

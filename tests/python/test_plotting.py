@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import smpc_rs as sr
-from smpc_rs import compare, config, example, example_figures, plotting, stability_map
+from smpc_rs import plotting
+from smpc_rs.apps import compare, config, example, example_figures, stability_map
 
 SHIP = sr.models.ShipCourse(ts=0.1)
 RUDDER = math.radians(35.0)

@@ -1,4 +1,4 @@
-"""Property suite of the TOML loader (``smpc_rs.config.load_sweep``, behind ``smpc-rs sweep``):
+"""Property suite of the TOML loader (``smpc_rs.apps.config.load_sweep``, behind ``smpc-rs sweep``):
 generated sweep files load into exactly the study built by hand from the same description
 (the same plant, controller, grid, disturbance and uncertainty, and the same results bit for
 bit); a file with one hostile entry raises a ``TypeError``/``ValueError`` naming it."""
@@ -16,7 +16,7 @@ from hostile import Rejected, counted, examples, outcome, pick, seeds
 from hypothesis import given, settings
 
 import smpc_rs as sr
-from smpc_rs.config import linspace_as_entered, load_sweep
+from smpc_rs.apps.config import linspace_as_entered, load_sweep
 
 _DIR = Path(tempfile.mkdtemp(prefix="smpc_toml_"))
 

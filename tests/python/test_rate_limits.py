@@ -16,7 +16,7 @@ import pytest
 from oracle import oracle_for, smpc_run
 
 import smpc_rs as sr
-from smpc_rs.config import load_sweep
+from smpc_rs.apps.config import load_sweep
 
 SHIP = sr.models.ShipCourse()
 G = SHIP.drift_gain([0.0, 0.0], [])[1]

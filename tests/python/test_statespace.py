@@ -504,7 +504,7 @@ def test_sweep_of_a_state_space_plant_is_monte_carlo_at_each_point():
 
 
 def test_a_toml_sweep_file_takes_a_state_space_plant(tmp_path):
-    from smpc_rs.config import load_sweep
+    from smpc_rs.apps.config import load_sweep
 
     path = tmp_path / "ode.toml"
     path.write_text(

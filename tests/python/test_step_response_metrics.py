@@ -10,7 +10,7 @@ import pytest
 from oracle import step_response_metrics
 
 import smpc_rs as sr
-from smpc_rs.constrained import HORIZON_LAW, S2, run_s2, s2_metrics
+from smpc_rs.apps.constrained import HORIZON_LAW, S2, run_s2, s2_metrics
 from smpc_rs.exceptions import ArgumentTypeError, ParameterError
 from smpc_rs.models import NonMinimumPhase, ShipCourse
 

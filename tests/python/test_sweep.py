@@ -5,7 +5,7 @@ import pytest
 
 import smpc_rs as sr
 from smpc_rs import disturbance as dist
-from smpc_rs.cli import main
+from smpc_rs.apps.cli import main
 
 SHIP = sr.models.ShipCourse()
 BASE = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5)
@@ -145,7 +145,7 @@ def test_sweep_command_writes_the_per_run_table(tmp_path, capsys, monkeypatch, p
 
 
 def test_sweep_file_units_are_checked(tmp_path):
-    from smpc_rs.config import load_units
+    from smpc_rs.apps.config import load_units
 
     cfg = tmp_path / "u.toml"
     cfg.write_text('plant = "ShipCourse"\nunits = "deg"\n' + CONFIG.split("\n", 2)[2])

@@ -12,8 +12,8 @@ import pytest
 from strategies import PLANTS, schur_lam
 
 import smpc_rs as sr
-from smpc_rs.cli import entry_point, main
-from smpc_rs.config import ConfigError, load_sweep
+from smpc_rs.apps.cli import entry_point, main
+from smpc_rs.apps.config import ConfigError, load_sweep
 
 SHIP = sr.models.ShipCourse()
 BASE = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5)

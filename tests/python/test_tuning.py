@@ -278,8 +278,8 @@ sigma = { uniform = [0.0, 0.9] }
 
 
 def test_the_command_writes_the_trials_the_best_controller_and_a_picture(tmp_path):
-    from smpc_rs.cli import main
-    from smpc_rs.config import tomllib
+    from smpc_rs.apps.cli import main
+    from smpc_rs.apps.config import tomllib
 
     path = tmp_path / "t.toml"
     path.write_text(TUNE_FILE)
@@ -297,7 +297,7 @@ def test_the_command_writes_the_trials_the_best_controller_and_a_picture(tmp_pat
         + (tmp_path / "out" / "best.toml").read_text()
         + "[study]\nsteps = 10\nruns = 2\n[grid]\nweight = [0.0]\n"
     )
-    from smpc_rs.config import load_sweep
+    from smpc_rs.apps.config import load_sweep
 
     assert load_sweep(sweep_file)["controller"].params == direct.controller.params
 
@@ -313,8 +313,8 @@ def test_the_command_writes_the_trials_the_best_controller_and_a_picture(tmp_pat
     ],
 )
 def test_a_bad_tuning_file_names_its_key(tmp_path, change, key):
-    from smpc_rs.cli import main
-    from smpc_rs.config import ConfigError
+    from smpc_rs.apps.cli import main
+    from smpc_rs.apps.config import ConfigError
 
     path = tmp_path / "t.toml"
     path.write_text(TUNE_FILE.replace(*change))

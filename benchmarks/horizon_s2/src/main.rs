@@ -1,5 +1,5 @@
 //! Scenario S2's horizon law (the paper's ship at ts = 1 s, a 0.2 rad course change,
-//! d = 0.05, rudder +-35 deg and +-2.32 deg/s, 1200 s; `smpc_rs.constrained.HORIZON_LAW`:
+//! d = 0.05, rudder +-35 deg and +-2.32 deg/s, 1200 s; `smpc_rs.apps.constrained.HORIZON_LAW`:
 //! Lambda = -0.9, gamma = sigma = 0, N = 25) through `smpc_rs::simulate`, for instruction
 //! counts (`valgrind --tool=callgrind target/release/horizon_s2 1`) and native timing
 //! (`cargo run --release -- 21`: the median of 21 runs). Prints the time per step and a

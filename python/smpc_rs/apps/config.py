@@ -54,9 +54,9 @@ from typing import Any, Callable, Optional, TypeVar, Union
 
 import numpy as np
 
-from . import _args, _core, disturbance, models, uncertainty
-from ._montecarlo import GRID_SPACES
-from .exceptions import ArgumentTypeError, ParameterError, SmpcError
+from .. import _args, _core, disturbance, models, uncertainty
+from .._montecarlo import GRID_SPACES
+from ..exceptions import ArgumentTypeError, ParameterError, SmpcError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -259,7 +259,7 @@ def _read(path: Path) -> dict:
 
 def load_units(path: Path) -> Any:
     """The file's ``units`` for the sweep's picture (``None``, a unit, or ``{y = .., u = ..}``), checked."""
-    from .plotting import Units
+    from ..plotting import Units
 
     units = _read(path).get("units")
     _checked(path, "units", Units, units)  # raises naming units
@@ -286,7 +286,7 @@ def _load_study(path: Path, cfg: dict, sections: set[str]) -> dict[str, Any]:
         _controller_value(path, f"[controller] {name}", name, value)
     controller = _checked(path, "[controller]", _core.SMPC, table=controller_args)
 
-    from ._montecarlo import monte_carlo
+    from .._montecarlo import monte_carlo
 
     study = dict(_table(path, cfg, "study"))
     _known_keys(path, "[study]", study, [p for p in _parameters(monte_carlo) if p not in _NOT_STUDY])

@@ -30,11 +30,11 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ._core import SMPC
-from ._simulate import SimulationResult, simulate
-from .disturbance import Gaussian
-from .exceptions import ParameterError
-from .models import ShipCourse
+from .._core import SMPC
+from .._simulate import SimulationResult, simulate
+from ..disturbance import Gaussian
+from ..exceptions import ParameterError
+from ..models import ShipCourse
 
 __all__ = [
     "HORIZON_LAW",
@@ -150,7 +150,7 @@ def uncertain_s2(runs: int = 1000, rel: float = 0.1, sc: Scenario = S2) -> dict[
     """The horizon law on S2 with ``K`` and ``T`` drawn uniformly within ``+-rel`` per run
     (the law keeps the nominal model): runs lost (diverged), and the worst settle time,
     overshoot and IAE over the runs."""
-    from ._montecarlo import monte_carlo
+    from .._montecarlo import monte_carlo
 
     mc = monte_carlo(
         ShipCourse(ts=sc.ts),
@@ -179,7 +179,7 @@ def course_keeping(steps: int = 10_000, runs: int = 20) -> list[dict[str, Any]]:
     rate limit (2.32 deg/s), and laws whose surface the gear can follow (Lambda = -0.99: the
     error decays by 10 % per second, as in S2): steady-state (second half) du sign changes
     per 1000 steps, largest rate, RMS course error; means over ``runs`` runs."""
-    from ._montecarlo import monte_carlo
+    from .._montecarlo import monte_carlo
 
     ship = ShipCourse(ts=0.1)
     rudder, du_max = math.radians(35.0), math.radians(2.32) * 0.1
@@ -259,7 +259,7 @@ def write_constrained(out: Path, dompc: Optional[Path] = None, uncertain_runs: i
     course-keeping study, writes ``constrained.csv``, ``constrained.md``,
     ``constrained_course.png`` and ``constrained_rudder.png``; returns the paths.
     ``dompc``: a ``benchmarks/dompc_s2.py`` result to add as a row, read before any work."""
-    from .plotting import require_matplotlib
+    from ..plotting import require_matplotlib
 
     require_matplotlib()
     dompc_run = None if dompc is None else load_dompc(Path(dompc))

@@ -14,10 +14,10 @@ from typing import Any, NamedTuple, Optional, Union
 
 import numpy as np
 
-from . import analysis
-from ._core import SMPC
-from ._montecarlo import sweep
-from .models import Plant, ShipCourse
+from .. import analysis
+from .._core import SMPC
+from .._montecarlo import sweep
+from ..models import Plant, ShipCourse
 
 #: A 1-D grid of values: a sequence or a numpy array.
 Grid = Union[Sequence[float], np.ndarray]
@@ -118,7 +118,7 @@ def stability_map_figure(
 ) -> tuple[Any, int]:
     """The map as a matplotlib figure (not written), and at how many grid points the measured
     stability agreed with ``is_stable``."""
-    from .plotting import new_figure
+    from ..plotting import new_figure
 
     g = np.asarray(gammas, dtype=np.float64)
     s = np.asarray(sigmas, dtype=np.float64)

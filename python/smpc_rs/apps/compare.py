@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
-from ._simulate import SimulationResult, simulate
-from .baselines import BoundaryLayerSMC, ReachingLawSMC
+from .. import _core
+from .._simulate import SimulationResult, simulate
+from ..baselines import BoundaryLayerSMC, ReachingLawSMC
+from ..models import ShipCourse
 from .example import DISTURBANCE, LAM, X0, reference_course
-from .models import ShipCourse
 
 __all__ = [
     "CompareSetup",
@@ -157,8 +157,8 @@ def overlapping(curves: dict[str, np.ndarray], atol: float, rtol: float = 0.01) 
 def compare_figures(setup: CompareSetup, runs: dict[tuple[str, str], SimulationResult]) -> list[Any]:
     """One figure per disturbance: rudder and sliding variable (rows) in the transient and the
     steady state (columns), in degrees, one legend for all panels, overlapping curves named."""
+    from ..plotting import caption, draw_bounds, engineering_scale, new_figure, symlog_beyond
     from .example import REF_AMPLITUDE, REF_PERIOD, RUDDER_LIMIT
-    from .plotting import caption, draw_bounds, engineering_scale, new_figure, symlog_beyond
 
     stops = np.degrees(RUDDER_LIMIT)
     t = np.arange(STEPS) * TS
@@ -216,7 +216,7 @@ def compare_figures(setup: CompareSetup, runs: dict[tuple[str, str], SimulationR
 
 def write_compare(out: Path) -> list[Path]:
     """Runs the comparison and writes ``compare.csv``, ``compare.md`` and one figure per disturbance."""
-    from .plotting import require_matplotlib
+    from ..plotting import require_matplotlib
 
     require_matplotlib()
     out.mkdir(parents=True, exist_ok=True)

@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from ._simulate import SimulationResult
+from .._simulate import SimulationResult
+from ..plotting import Plot, caption, draw_bounds, new_figure, symlog_beyond, time_axis
 from .example import LAM, RUDDER_LIMIT, SETTLE_BAND, Example1Run, settings
-from .plotting import Plot, caption, draw_bounds, new_figure, symlog_beyond, time_axis
 
 __all__ = ["FIGURES", "example1_figures", "plot_example1"]
 

@@ -18,9 +18,9 @@ from typing import Optional
 
 import numpy as np
 
-from ._core import SMPC
-from ._simulate import SimulationResult, simulate
-from .models import ShipCourse
+from .._core import SMPC
+from .._simulate import SimulationResult, simulate
+from ..models import ShipCourse
 
 __all__ = ["Example1Run", "RUDDER_LIMIT", "SETTLE_BAND", "example1_runs", "reference_course", "settings"]
 

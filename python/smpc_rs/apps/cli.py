@@ -14,11 +14,11 @@ from typing import Any, Optional
 
 import numpy as np
 
-from . import __version__
-from ._args import is_real
-from ._montecarlo import format_grid_value
+from .. import __version__
+from .._args import is_real
+from .._montecarlo import format_grid_value
+from ..exceptions import ParameterError
 from .example import SETTLE_BAND, TS, example1_runs
-from .exceptions import ParameterError
 
 __all__ = ["main"]
 
@@ -37,8 +37,8 @@ def write_csv(path: Path, result) -> None:
 
 
 def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
+    from ..plotting import MissingPlotDependency, require_matplotlib
     from .example_figures import plot_example1
-    from .plotting import MissingPlotDependency, require_matplotlib
 
     try:
         require_matplotlib()
@@ -75,8 +75,8 @@ def _run_file(config: Path, run: Any, kwargs: dict, threads: Optional[int], prog
     """``run(**kwargs)`` (a file's study), ``threads`` and ``progress`` from the command line
     overriding the file's, and its time in seconds; a rejected value as a ``ConfigError`` at
     the file's key."""
+    from ..exceptions import ArgumentTypeError, SmpcError
     from .config import in_file
-    from .exceptions import ArgumentTypeError, SmpcError
 
     if threads is not None:
         kwargs["threads"] = threads
@@ -94,10 +94,10 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
     """Runs the sweep a TOML file describes; writes the per-run table, the per-point aggregate
     and a heatmap of it, and prints a one-line summary. ``threads`` and ``progress`` given on
     the command line override the file's ``[study]`` values. A problem with the file, found
-    reading it or running its study, raises ``smpc_rs.config.ConfigError``."""
-    from . import sweep
+    reading it or running its study, raises ``smpc_rs.apps.config.ConfigError``."""
+    from .. import sweep
+    from ..plotting import MissingPlotDependency
     from .config import load_sweep, load_units
-    from .plotting import MissingPlotDependency
 
     kwargs = load_sweep(config)
     units = load_units(config)
@@ -160,7 +160,7 @@ def sweep_summary(result, elapsed: float) -> str:
 
 def _matplotlib_missing(command: str) -> bool:
     """Whether the figures of ``command`` cannot be drawn (said on stderr): checked before any work."""
-    from .plotting import MissingPlotDependency, require_matplotlib
+    from ..plotting import MissingPlotDependency, require_matplotlib
 
     try:
         require_matplotlib()
@@ -282,14 +282,14 @@ def controller_toml(controller: Any, comment: str) -> str:
 
 
 def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
-    """Runs the tuning a TOML file describes (``smpc_rs.config.load_tune``); writes
+    """Runs the tuning a TOML file describes (``smpc_rs.apps.config.load_tune``); writes
     ``trials.csv`` (one row per trial), ``best.toml`` (the best controller as a ``[controller]``
     table), ``tune.png`` (objective by trial; the Pareto front for two objectives, the file's
     own controller marked) into ``out``, and prints a summary."""
+    from ..exceptions import SmpcError
+    from ..plotting import MissingPlotDependency
+    from ..tuning import tune
     from .config import load_tune
-    from .exceptions import SmpcError
-    from .plotting import MissingPlotDependency
-    from .tuning import tune
 
     kwargs = load_tune(config)
     require_progress_bar(config, kwargs, progress)
@@ -344,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a robustness sweep described by a TOML file and write the per-run table "
         "(Parquet when pyarrow is installed, else CSV), a per-grid-point aggregate (CSV) and its heatmap (PNG)",
     )
-    swp.add_argument("config", type=Path, help="TOML file (see smpc_rs.config for the format)")
+    swp.add_argument("config", type=Path, help="TOML file (see smpc_rs.apps.config for the format)")
     swp.add_argument("--out", type=Path, required=True, help="output path without suffix")
     swp.add_argument("--threads", type=_positive_int, default=None, help="worker threads (default: all cores)")
     swp.add_argument("--progress", action="store_true", help="show a progress bar (needs tqdm)")
@@ -353,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="choose the controller's parameters by Optuna over Monte Carlo studies described by a TOML file "
         "(the sweep file's format with a [tune] section); writes trials.csv, best.toml and tune.png",
     )
-    tun.add_argument("config", type=Path, help="TOML file (see smpc_rs.config.load_tune for the [tune] section)")
+    tun.add_argument("config", type=Path, help="TOML file (see smpc_rs.apps.config.load_tune for the [tune] section)")
     tun.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     tun.add_argument("--threads", type=_positive_int, default=None, help="worker threads per trial (default: all)")
     tun.add_argument("--progress", action="store_true", help="show Optuna's progress bar")
