@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
-from ._controllers import CONTROLLERS, describe_controllers
 from .exceptions import ArgumentTypeError, ParameterError
 
 if TYPE_CHECKING:  # only for the annotations (typing.TypeGuard needs Python 3.10)
@@ -32,7 +31,6 @@ if TYPE_CHECKING:  # only for the annotations (typing.TypeGuard needs Python 3.1
 __all__ = [
     "I64_MAX",
     "U64_MAX",
-    "controller",
     "flag",
     "function",
     "indices",
@@ -43,8 +41,6 @@ __all__ = [
     "mapping",
     "named",
     "out_of_range",
-    "plant",
-    "plant_and_controller",
     "real",
     "shown",
     "signal",
@@ -294,27 +290,3 @@ def indices(name: str, value: Any) -> list[int]:
     if not is_collection(value):
         raise wrong_type(name, "an iterable of run indices (integers)", value)
     return sorted({u64(f"{name}[{j}]", i) for j, i in enumerate(value)})
-
-
-def plant(name: str, value: Any, *, optional: bool = False) -> None:
-    """``value`` is an ``smpc_rs.models`` plant (or ``None`` if ``optional``)."""
-    from .models import Plant  # imported here: models itself uses these checks
-
-    if not (isinstance(value, Plant) or (optional and value is None)):
-        raise wrong_type(name, "an smpc_rs.models plant" + (" or None" if optional else ""), value)
-
-
-def controller(value: Any) -> None:
-    """``value`` is one of the controllers every entry point accepts."""
-    if not isinstance(value, CONTROLLERS):
-        raise wrong_type("controller", "an " + describe_controllers(), value)
-
-
-def plant_and_controller(plant_: Any, controller_: Any, model: Any = None) -> None:
-    """The arguments every entry point shares: a plant, a controller and an optional model."""
-    plant("plant", plant_)
-    plant("model", model, optional=True)
-    controller(controller_)
-    from .statespace import refuse_unsupported  # imported here: statespace uses these checks
-
-    refuse_unsupported(plant_, controller_, model)

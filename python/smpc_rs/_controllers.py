@@ -1,13 +1,16 @@
 """The controller classes, read from the core's registry (``_core.CONTROLLER_KINDS``):
 every entry point accepts these and their Python subclasses (``BoundaryLayerSMC``, and
-``SMPC``, the public face of ``_core.SMPC`` that says when a design is unstable)."""
+``SMPC``, the public face of ``_core.SMPC`` that says when a design is unstable), and
+the check of the arguments every entry point shares (plant, controller, model)."""
 
 from __future__ import annotations
 
 import inspect
 from typing import TYPE_CHECKING, Any
 
-from . import _core
+from . import _args, _core
+from ._plant import plant_argument
+from .statespace import refuse_unsupported
 
 #: The registered controller classes, in registry order.
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
@@ -54,3 +57,17 @@ def describe_controllers() -> str:
     for cls in CONTROLLERS:
         walk(cls)
     return "smpc_rs." + (", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else names[0])
+
+
+def controller_argument(value: Any) -> None:
+    """``value`` is one of the controllers every entry point accepts."""
+    if not isinstance(value, CONTROLLERS):
+        raise _args.wrong_type("controller", "an " + describe_controllers(), value)
+
+
+def plant_and_controller(plant: Any, controller: Any, model: Any = None) -> None:
+    """The arguments every entry point shares: a plant, a controller and an optional model."""
+    plant_argument("plant", plant)
+    plant_argument("model", model, optional=True)
+    controller_argument(controller)
+    refuse_unsupported(plant, controller, model)

@@ -1,5 +1,6 @@
 """The tables of a result (metrics by name, drawn parameters by name, recorded runs by
-index): dicts whose missing key says what there is, not a bare ``KeyError: 'rms'``."""
+index): dicts whose missing key says what there is, not a bare ``KeyError: 'rms'``; and
+how a sweep's grid value is written in a result's summary, a figure or the CLI's tables."""
 
 from __future__ import annotations
 
@@ -30,3 +31,10 @@ class Keyed(dict):
         keys = ", ".join(map(str, self))
         there = f"the {self.many} are {keys}" if keys else f"there are no {self.many}{self.hint}"
         raise UnknownKeyError(f"no {self.one} {key!r}; {there}", self.table, keys or "none", key)
+
+
+def format_grid_value(v: Any) -> str:
+    """A grid value as written: ``0.05``, ``[-0.5]``, an uncertainty's repr."""
+    if isinstance(v, tuple):
+        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+    return f"{v:g}" if isinstance(v, float) else repr(v)

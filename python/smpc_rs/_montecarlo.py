@@ -18,8 +18,8 @@ from typing import Any, Callable, NamedTuple, Optional, Union
 
 import numpy as np
 
-from . import _args, _core
-from ._keyed import Keyed
+from . import _args, _controllers, _core
+from ._keyed import Keyed, format_grid_value
 from ._simulate import Controller, SimulationResult, run_description
 from .analysis import (
     DESIGN_PARAMETERS,
@@ -381,7 +381,7 @@ def monte_carlo_arguments(
 ) -> dict[str, Any]:
     """``monte_carlo``'s arguments (all but ``progress``), checked and converted into the
     keywords of the core's ``monte_carlo``."""
-    _args.plant_and_controller(plant, controller, model)
+    _controllers.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     runs = _args.size("runs", runs, min=1)
     seed, first_run = _args.u64("seed", seed), _args.u64("first_run", first_run)
@@ -571,13 +571,6 @@ def _kept_bytes_per_run(plant: Plant) -> int:
     return 8 * len(_core.METRIC_NAMES) + 1 + 8 + 8 + 8 * len(plant.params)
 
 
-def format_grid_value(v: Any) -> str:
-    """A grid value as written: ``0.05``, ``[-0.5]``, an uncertainty's repr."""
-    if isinstance(v, tuple):
-        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
-    return f"{v:g}" if isinstance(v, float) else repr(v)
-
-
 def _plain(v: Any) -> Any:
     """A grid value as a Python number (a numpy scalar from ``linspace`` prints as a float; an
     integer such as ``horizon`` stays one, so a point rebuilds its controller)."""
@@ -739,7 +732,7 @@ def sweep_plan(
     allowed = "a non-empty dict of name -> sequence of values"
     if not _args.named("grid", _args.mapping("grid", grid, allowed), allowed):
         raise _args.out_of_range("grid", allowed, grid)
-    _args.plant_and_controller(plant, controller)
+    _controllers.plant_and_controller(plant, controller)
     keys = list(grid)
     spaces = {k: _grid_key(k, controller, plant, model if isinstance(model, Plant) else None) for k in keys}
     values = [_grid_values(k, grid[k]) for k in keys]

@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 from . import _args, _core
 from .exceptions import ArgumentTypeError
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "plant_argument"]
 
 
 def _params(owner: str, params: Any) -> dict[str, float]:
@@ -87,12 +87,21 @@ class Plant:
         return self.params
 
     def __reduce__(self) -> tuple:
-        from ._pickle import rebuild
-
-        return (rebuild, (type(self), self._init_args()))
+        return (_rebuild, (type(self), self._init_args()))
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Plant) and self._identity() == other._identity()
 
     def __hash__(self) -> int:
         return hash(self._identity())
+
+
+def _rebuild(cls: type, kwargs: dict) -> Plant:
+    """``cls(**kwargs)``: how plants come back from a pickle."""
+    return cls(**kwargs)
+
+
+def plant_argument(name: str, value: Any, *, optional: bool = False) -> None:
+    """``value`` is an ``smpc_rs.models`` plant (or ``None`` if ``optional``)."""
+    if not (isinstance(value, Plant) or (optional and value is None)):
+        raise _args.wrong_type(name, "an smpc_rs.models plant" + (" or None" if optional else ""), value)

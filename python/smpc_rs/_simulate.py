@@ -8,7 +8,7 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
-from . import _args, _core
+from . import _args, _controllers, _core
 from ._keyed import Keyed
 from .models import Plant
 from .statespace import StateSpace, engine_state
@@ -377,7 +377,7 @@ def simulate(
     >>> bad.diverged, bad.diverged_reason
     (True, '|u| above threshold')
     """
-    _args.plant_and_controller(plant, controller, model)
+    _controllers.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     xi0, eta0_list = engine_state(plant, x0, eta0)
     warn_if_unstable_at_start(plant, eta0_list if isinstance(plant, StateSpace) else xi0, eta0_list)

@@ -15,7 +15,7 @@ from typing import Any, Optional
 import numpy as np
 
 from . import _args, _core
-from ._plant import Plant
+from ._plant import Plant, plant_argument
 from .exceptions import ParameterError
 from .statespace import StateSpace
 
@@ -66,7 +66,7 @@ class EKF:
         measured: Optional[Sequence[Any]] = None,
         d0: float = 0.0,
     ) -> None:
-        _args.plant("model", model)
+        plant_argument("model", model)
         disturbance = _args.flag("disturbance", disturbance)
         if isinstance(model, StateSpace):
             n, names = model.n, list(model.states)

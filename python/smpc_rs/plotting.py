@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Optional, Union
 import numpy as np
 
 from . import _args
-from ._montecarlo import format_grid_value
+from ._keyed import format_grid_value
 from .exceptions import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -13,6 +13,7 @@ from typing import Any, Optional
 import numpy as np
 
 from . import _args, _core, derivation
+from ._expression import Expression
 from ._plant import Plant, _params
 from .exceptions import ExpressionError, MismatchError, ParameterError, SmpcError
 
@@ -393,8 +394,6 @@ class StateSpace(Plant):
         )
 
     def _expression(self) -> Any:
-        from .models import Expression
-
         sp = derivation._sympy()
         d = self._derived
         r = d.normal.r

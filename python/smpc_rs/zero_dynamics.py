@@ -16,7 +16,7 @@ from typing import Any, Optional
 import numpy as np
 
 from . import _args, derivation
-from ._plant import Plant
+from ._plant import Plant, plant_argument
 from .exceptions import ParameterError, SmpcWarning
 from .statespace import StateSpace
 
@@ -158,7 +158,7 @@ def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = N
         if plant.discrete:
             return ZeroDynamics(z, bool(np.all(np.abs(z) < 1.0)), False, u)
         return ZeroDynamics(z, bool(np.all(z.real < 0.0)), True, u, discrete=1.0 + plant.ts * z)
-    _args.plant("plant", plant)
+    plant_argument("plant", plant)
     r, m = plant.r, plant.eta_dim
     state = _args.vector("x_eq", x_eq)
     if state.size != r + m:

@@ -89,6 +89,7 @@ DOCTESTED = (
     "surface",
     "_simulate",
     "statespace",
+    "_expression",
     "tuning",
     "models",
     "disturbance",

@@ -1,13 +1,20 @@
-"""The Rust modules' dependencies, read from the ``crate::`` paths of ``src/``: no cycle
+"""The modules' dependencies. Rust, read from the ``crate::`` paths of ``src/``: no cycle
 between the top-level modules beyond the known ones listed here (each a defect to
 remove, never to add to), and the controllers (``control/``) never reach up into what
-drives them (the engine, one run, studies, the step API). And no Rust source is over 650
-lines (one concept per file)."""
+drives them (the engine, one run, studies, the step API); no Rust source is over 650
+lines (one concept per file). Python, read from the ``import`` statements of
+``python/smpc_rs`` (those inside functions too; not those under ``if TYPE_CHECKING:``,
+which never run): no cycle at all, and the library never imports the applications
+(``smpc_rs.apps``)."""
 
+import ast
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[2] / "src"
+PACKAGE = Path(__file__).resolve().parents[2] / "python" / "smpc_rs"
 
 # What drives the controllers: control/ must not import these.
 ABOVE_CONTROL = {"engine", "sim", "montecarlo", "step_api", "python"}
@@ -123,3 +130,81 @@ def test_no_rust_source_over_650_lines():
             long[name] = lines
     assert set(long) <= LONG_FILES, f"over {MAX_LINES} lines: {long}"
     assert LONG_FILES <= set(long), f"now short, remove from LONG_FILES: {LONG_FILES - set(long)}"
+
+
+def python_module(path):
+    """``smpc_rs.apps.cli`` for ``python/smpc_rs/apps/cli.py``; a package by its ``__init__``."""
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports_that_run(tree):
+    """The import statements of a module, at any depth, but for ``if TYPE_CHECKING:`` blocks."""
+    found = []
+
+    def walk(node):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and ast.unparse(child.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+                for other in child.orelse:
+                    walk(other)
+                continue
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                found.append(child)
+            walk(child)
+
+    walk(tree)
+    return found
+
+
+def python_graph():
+    """``{module: {imported module: [line numbers]}}`` over ``smpc_rs``'s own modules. ``from
+    . import name`` is an edge to the submodule ``name`` if there is one, else to the package;
+    an edge to the package itself (``smpc_rs``, which imports the library) counts too."""
+    paths = {python_module(p): p for p in PACKAGE.rglob("*.py")}
+    modules = set(paths) | {python_module(p) for p in PACKAGE.rglob("*.pyi")}  # _core: compiled
+    graph = {}
+    for me, path in paths.items():
+        package = me if path.name == "__init__.py" else me.rpartition(".")[0]
+        for node in imports_that_run(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            else:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1] if node.level else []
+                source = ".".join(base + ([node.module] if node.module else []))
+                targets = [
+                    f"{source}.{alias.name}" if f"{source}.{alias.name}" in modules else source for alias in node.names
+                ]
+            for target in targets:
+                if target in paths and target != me:
+                    graph.setdefault(me, {}).setdefault(target, []).append(node.lineno)
+    return graph
+
+
+def test_the_python_graph_is_read_from_the_sources():
+    graph = python_graph()
+    assert "smpc_rs._args" in graph["smpc_rs._montecarlo"], "a top-level import"
+    assert "smpc_rs.plotting" in graph["smpc_rs._simulate"], "an import inside a method (plot())"
+    assert "smpc_rs.apps.example" in graph["smpc_rs.apps.cli"], "an import between the applications"
+    assert "smpc_rs.interop.control" not in graph["smpc_rs"], "an optional import, not made by the package"
+    assert "smpc_rs._simulate" not in graph["smpc_rs.plotting"], "annotations only (TYPE_CHECKING)"
+
+
+def test_no_python_import_cycle():
+    graph = python_graph()
+    found = cycles(graph)
+    ring = {m for c in found for m in c}
+    detail = {a: {b: lines for b, lines in graph[a].items() if b in ring} for a in sorted(ring)}
+    assert not found, f"import cycles {sorted(found)}; their imports (module: imported module: lines): {detail}"
+
+
+def test_the_library_does_not_import_the_applications():
+    graph = python_graph()
+    up = {
+        m: sorted(t for t in deps if t.startswith("smpc_rs.apps"))
+        for m, deps in graph.items()
+        if not m.startswith("smpc_rs.apps")
+    }
+    assert not {m: t for m, t in up.items() if t}, f"the library imports the applications: {up}"
+    code = "import sys, smpc_rs; print(sorted(m for m in sys.modules if m.startswith('smpc_rs.apps')))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert loaded.strip() == "[]", "import smpc_rs loads none of the applications"

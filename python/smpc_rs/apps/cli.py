@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import __version__
 from .._args import is_real
-from .._montecarlo import format_grid_value
+from .._keyed import format_grid_value
 from ..exceptions import ParameterError
 from .example import SETTLE_BAND, TS, example1_runs
 

@@ -36,8 +36,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         "smpc_rs.interop.control needs the python-control package: pip install 'smpc_rs[control]'"
     ) from exc
 
-from .. import _args, models
+from .. import _controllers, models
 from .._montecarlo import check_monte_carlo
+from .._plant import plant_argument
 from ..exceptions import ParameterError
 
 __all__ = ["closed_loop", "law_system", "plant_system"]
@@ -67,8 +68,8 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
 
     The state vector is ``[k, memory...]``: start it at zeros (``k = 0`` is a fresh law).
     """
-    _args.controller(controller)
-    _args.plant("model", model)
+    _controllers.controller_argument(controller)
+    plant_argument("model", model)
     law = controller.bind(model)
     r, m = law.r, law.eta_dim
     size, initial = _memory_size(controller)
@@ -108,7 +109,7 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     """``plant`` (any ``smpc_rs.models`` plant) as a discrete-time ``NonlinearIOSystem``
     in the normal form (1): ``x_r(k+1) = f + g u + dgain d``, the chain shifted,
     ``eta(k+1) = p(xi, eta)``; outputs the state."""
-    _args.plant("plant", plant)
+    plant_argument("plant", plant)
     r, m = plant.r, plant.eta_dim
     dgain = plant.disturbance_gain
 
