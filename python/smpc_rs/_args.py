@@ -16,6 +16,7 @@ complex numbers, strings or other objects.
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 from collections.abc import Iterable, Mapping, Sequence
@@ -31,6 +32,7 @@ if TYPE_CHECKING:  # only for the annotations (typing.TypeGuard needs Python 3.1
 __all__ = [
     "I64_MAX",
     "U64_MAX",
+    "did_you_mean",
     "flag",
     "function",
     "indices",
@@ -66,9 +68,27 @@ def shown(value: Any) -> str:
     return text if len(text) <= 60 else f"{text[:24]}...{text[-12:]} ({len(text)} characters)"
 
 
-def out_of_range(name: str, allowed: str, value: Any) -> ParameterError:
-    """The error for ``value`` of ``name`` outside ``allowed``."""
-    return ParameterError(f"{name} must be {allowed}, got {shown(value)}", name, allowed, value)
+def did_you_mean(given: Any, names: Iterable[str]) -> str:
+    """``"; did you mean 'gamma'?"``: the ``names`` closest to a refused name ``given`` (up to
+    three, by ``difflib.get_close_matches`` with case ignored: ``k`` finds ``K``), for the end
+    of the message refusing it; ``""`` when none is close or ``given`` is not a string. Every
+    refusal of a name on the Python side (a parameter, grid key, metric, file key or
+    command) ends with it."""
+    if not isinstance(given, str):
+        return ""
+    by_folded: dict[str, list[str]] = {}
+    for name in map(str, names):
+        by_folded.setdefault(name.casefold(), []).append(name)
+    close = difflib.get_close_matches(given.casefold(), list(by_folded), n=3)
+    matches = [name for folded in close for name in by_folded[folded]][:3]
+    return f"; did you mean {' or '.join(map(repr, matches))}?" if matches else ""
+
+
+def out_of_range(name: str, allowed: str, value: Any, names: Iterable[str] = ()) -> ParameterError:
+    """The error for ``value`` of ``name`` outside ``allowed``; ``names``: the names ``value``
+    could have been (for ``did_you_mean``)."""
+    message = f"{name} must be {allowed}, got {shown(value)}{did_you_mean(value, names)}"
+    return ParameterError(message, name, allowed, value)
 
 
 def wrong_type(name: str, allowed: str, value: Any, got: Optional[str] = None) -> ArgumentTypeError:

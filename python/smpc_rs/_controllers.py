@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import _args, _core
 from ._plant import plant_argument
+from .exceptions import ArgumentTypeError
 from .statespace import refuse_unsupported
 
 #: The registered controller classes, in registry order.
@@ -29,6 +30,14 @@ class _WarningSMPC(_core.SMPC):
     def __new__(cls, *args: Any, **kwargs: Any) -> _WarningSMPC:
         from .analysis import warn_if_unstable_design
 
+        known = list(cls.__signature__.parameters)
+        unknown = [k for k in kwargs if k not in known]
+        if unknown:  # the names there are, and the one meant, rather than pyo3's bare refusal
+            allowed = f"a parameter of SMPC ({', '.join(known)})"
+            message = f"SMPC has no parameter {unknown[0]!r}; its parameters are {', '.join(known)}"
+            raise ArgumentTypeError(
+                message + _args.did_you_mean(unknown[0], known), unknown[0], allowed, kwargs[unknown[0]]
+            )
         self = super().__new__(cls, *args, **kwargs)
         warn_if_unstable_design(self, stacklevel=2)
         return self

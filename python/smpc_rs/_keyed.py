@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any, Union
 
+from ._args import did_you_mean
 from .exceptions import UnknownKeyError
 
 
@@ -30,7 +31,8 @@ class Keyed(dict):
     def __missing__(self, key: Any) -> Any:
         keys = ", ".join(map(str, self))
         there = f"the {self.many} are {keys}" if keys else f"there are no {self.many}{self.hint}"
-        raise UnknownKeyError(f"no {self.one} {key!r}; {there}", self.table, keys or "none", key)
+        message = f"no {self.one} {key!r}; {there}{did_you_mean(key, self)}"
+        raise UnknownKeyError(message, self.table, keys or "none", key)
 
 
 def format_grid_value(v: Any) -> str:

@@ -521,7 +521,7 @@ class SweepResult:
         """The grid point with the lowest mean ``metric`` over its non-diverged runs, and that mean
         (``(point, nan)`` if every run of every point diverged)."""
         if metric not in _core.METRIC_NAMES:
-            raise _args.out_of_range("metric", f"one of {', '.join(_core.METRIC_NAMES)}", metric)
+            raise _args.out_of_range("metric", f"one of {', '.join(_core.METRIC_NAMES)}", metric, _core.METRIC_NAMES)
         means = np.array([res.summary()[f"mean_{metric}"] for res in self.results])
         if np.isnan(means).all():
             return self.points[0], math.nan
@@ -611,7 +611,8 @@ def _grid_key(key: str, controller: Controller, plant: Plant, model: Optional[Pl
             f"(the controller's model's value) or 'uncertainty.{key}' (its uncertainty level)"
         )
     else:
-        problem = f"grid key {key!r} is not {allowed}"
+        spaces = [f"{space}.{name}" for space in GRID_SPACES for name in plant.params]
+        problem = f"grid key {key!r} is not {allowed}" + _args.did_you_mean(key, [*base, *spaces])
     raise ParameterError(problem, "grid", allowed, key)
 
 

@@ -58,7 +58,8 @@ class Plant:
         if unknown:
             known = ", ".join(self.params)
             raise ArgumentTypeError(
-                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are {known}",
+                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are {known}"
+                + _args.did_you_mean(unknown[0], self.params),
                 unknown[0],
                 f"a parameter of {self._kind} ({known})",
                 changes[unknown[0]],

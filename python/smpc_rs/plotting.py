@@ -328,7 +328,7 @@ METRIC_LABELS: dict[str, tuple[str, Optional[str], int]] = {
 
 def _metric(name: Any, allowed: Sequence[str], what: str) -> str:
     if not isinstance(name, str) or name not in allowed:
-        raise _args.out_of_range(what, f"one of {', '.join(allowed)}", name)
+        raise _args.out_of_range(what, f"one of {', '.join(allowed)}", name, allowed)
     return name
 
 
@@ -354,7 +354,7 @@ def plot_monte_carlo(
         raise _args.out_of_range("metrics", f"at least one of {', '.join(_core.METRIC_NAMES)}", metrics)
     if against is not None and against not in mc.params:
         drawn = ", ".join(mc.params) or "none: the study drew no parameters"
-        raise _args.out_of_range("against", f"a drawn parameter ({drawn}) or None", against)
+        raise _args.out_of_range("against", f"a drawn parameter ({drawn}) or None", against, mc.params)
     u_ = Units(units)
     diverged = np.asarray(mc.metrics["diverged"], dtype=bool)
     n_div = int(diverged.sum())

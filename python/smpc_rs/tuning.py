@@ -75,7 +75,9 @@ class Objective:
         statistic, sep, metric = text.partition(":")
         if not sep or metric not in _core.METRIC_NAMES or not _is_statistic(statistic):
             allowed = f"{STATISTICS_ALLOWED} of a metric ({', '.join(_core.METRIC_NAMES)}), or 'diverged_fraction'"
-            raise _args.out_of_range(what, allowed, text)
+            stats = {*STATISTICS, *([statistic] if _is_statistic(statistic) else [])}
+            names = [f"{s}:{m}" for s in sorted(stats) for m in _core.METRIC_NAMES]
+            raise _args.out_of_range(what, allowed, text, [*names, "diverged_fraction"])
         return cls(text, statistic, metric)
 
     def __call__(self, mc: MonteCarloResult) -> float:
@@ -221,7 +223,8 @@ def _space(space: Any, controller: Controller, r: int) -> _Space:
     unknown = [k for k in given if k not in base and k != POLES]
     if unknown:
         allowed = f"{POLES!r} or a parameter of {type(controller).__name__} ({', '.join(base)})"
-        raise ParameterError(f"space key {unknown[0]!r} is not {allowed}", "space", allowed, unknown[0])
+        problem = f"space key {unknown[0]!r} is not {allowed}" + _args.did_you_mean(unknown[0], [POLES, *base])
+        raise ParameterError(problem, "space", allowed, unknown[0])
     if POLES in given and "lam" in given:
         raise ParameterError(
             "space has both 'poles' and 'lam': the poles give lam", "space", "'poles' or 'lam', not both", "lam"

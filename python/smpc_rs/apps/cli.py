@@ -15,7 +15,7 @@ from typing import Any, Optional
 import numpy as np
 
 from .. import __version__
-from .._args import is_real
+from .._args import did_you_mean, is_real
 from .._keyed import format_grid_value
 from ..exceptions import ParameterError
 from .example import SETTLE_BAND, TS, example1_runs
@@ -250,6 +250,19 @@ def require_progress_bar(config: Path, kwargs: dict, progress: bool) -> None:
         raise in_file(config, ParameterError(problem, "progress", "tqdm installed", True)) from None
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusal of a command or of a value outside an argument's
+    choices ends with the closest ones (``did_you_mean``)."""
+
+    def _check_value(self, action: argparse.Action, value: Any) -> None:
+        try:
+            super()._check_value(action, value)
+        except argparse.ArgumentError as err:
+            if action.choices is None:
+                raise
+            raise argparse.ArgumentError(action, err.message + did_you_mean(value, action.choices)) from None
+
+
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
     """Each option's help ends with its default, where it has one to show (not a required
     option's, a flag's ``False`` or a ``None`` the help text explains)."""
@@ -326,9 +339,7 @@ def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) ->
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``smpc-rs`` parser and its subcommands, each option's default in its ``--help``."""
-    parser = argparse.ArgumentParser(
-        prog="smpc-rs", description="Sliding-mode predictive control toolkit.", formatter_class=_Formatter
-    )
+    parser = _Parser(prog="smpc-rs", description="Sliding-mode predictive control toolkit.", formatter_class=_Formatter)
     parser.add_argument("--version", action="version", version=f"smpc-rs {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     add = functools.partial(sub.add_parser, formatter_class=_Formatter)

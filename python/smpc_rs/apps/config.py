@@ -134,7 +134,8 @@ def _table(path: Path, cfg: dict, section: str) -> dict:
 def _known_keys(path: Path, section: str, table: Mapping[str, Any], allowed: list[str]) -> None:
     unknown = [k for k in table if k not in allowed]
     if unknown:
-        raise _error(path, f"{section} {unknown[0]}", f"unknown key; the keys are {', '.join(allowed)}")
+        suggestion = _args.did_you_mean(unknown[0], allowed)
+        raise _error(path, f"{section} {unknown[0]}", f"unknown key; the keys are {', '.join(allowed)}{suggestion}")
 
 
 def _controller_value(path: Path, key: str, name: str, value: Any) -> None:
@@ -183,7 +184,8 @@ def _uncertainty(name: str, spec: Any) -> Any:
     if isinstance(spec, dict):
         if len(spec) != 1 or next(iter(spec)) not in _UNCERTAINTY:
             allowed = f"a float or one of {{ {' | '.join(_UNCERTAINTY)} = ... }}"
-            raise ParameterError(f"give {allowed}, got {spec!r}", f"uncertainty.{name}", allowed, spec)
+            suggestion = _args.did_you_mean(next(iter(spec)), _UNCERTAINTY) if len(spec) == 1 else ""
+            raise ParameterError(f"give {allowed}, got {spec!r}{suggestion}", f"uncertainty.{name}", allowed, spec)
         kind, value = next(iter(spec.items()))
         return _UNCERTAINTY[kind](value)
     uncertainty.as_uncertainty(spec, name)  # a float (kept as written) or an error naming it
@@ -230,9 +232,9 @@ def _disturbance(path: Path, terms: Any) -> Any:
             disturbance.Sum,
             disturbance.Disturbance,
         ):
-            raise _error(
-                path, f"{key} kind", f"disturbance kind must name a class of smpc_rs.disturbance, got {kind!r}"
-            )
+            kinds = [n for n in disturbance.__all__ if n not in ("Sum", "Disturbance")]
+            problem = f"disturbance kind must name a class of smpc_rs.disturbance, got {kind!r}"
+            raise _error(path, f"{key} kind", problem + _args.did_you_mean(kind, kinds))
         _known_keys(path, key, term, ["kind", *_parameters(cls)])
         if isinstance(term.get("channel"), list):
             term["channel"] = tuple(term["channel"])
@@ -272,11 +274,14 @@ def _load_study(path: Path, cfg: dict, sections: set[str]) -> dict[str, Any]:
     unknown = set(cfg) - sections
     if unknown:
         first = sorted(unknown)[0]
-        raise _error(path, first, f"unknown section {first!r}; the sections are {sorted(sections)}")
+        suggestion = _args.did_you_mean(first, sections)
+        raise _error(path, first, f"unknown section {first!r}; the sections are {sorted(sections)}{suggestion}")
     kind = cfg.get("plant")
     plant_cls = getattr(models, str(kind), None)
     if not (isinstance(plant_cls, type) and issubclass(plant_cls, models.Plant)) or plant_cls is models.Plant:
-        raise _error(path, "plant", f"plant must name a class of smpc_rs.models, got {kind!r}")
+        kinds = [n for n in models.__all__ if n != "Plant"]
+        problem = f"plant must name a class of smpc_rs.models, got {kind!r}"
+        raise _error(path, "plant", problem + _args.did_you_mean(kind, kinds))
     plant_params = _table(path, cfg, "plant_params")
     _known_keys(path, "[plant_params]", plant_params, _parameters(plant_cls))
     plant = _checked(path, "[plant_params]", plant_cls, table=plant_params)
@@ -420,7 +425,8 @@ def load_tune(path: Path) -> dict[str, Any]:
     if "sampler" in table:
         name = table["sampler"]
         if name not in _SAMPLERS:
-            raise _error(path, "[tune] sampler", f"sampler must be one of {', '.join(_SAMPLERS)}, got {name!r}")
+            problem = f"sampler must be one of {', '.join(_SAMPLERS)}, got {name!r}"
+            raise _error(path, "[tune] sampler", problem + _args.did_you_mean(name, _SAMPLERS))
         seed = args.get("seed", 0) % 2**32
         samplers = {
             "tpe": optuna.samplers.TPESampler,
