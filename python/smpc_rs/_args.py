@@ -44,6 +44,7 @@ __all__ = [
     "named",
     "out_of_range",
     "real",
+    "reals",
     "shown",
     "signal",
     "size",
@@ -227,6 +228,11 @@ def _wrong_shape(name: str, allowed: str, value: Any, arr: np.ndarray) -> Parame
     number = arr.ndim == 0 and not isinstance(value, np.ndarray)
     got = f"the number {value!r}" if number else f"an array of shape {arr.shape}"
     return ParameterError(f"{name} must be {allowed}, got {got}", name, allowed, arr.shape)
+
+
+def reals(name: str, value: Any, allowed: str) -> np.ndarray:
+    """``value`` (a number or an array of any shape) as a contiguous float64 array."""
+    return _float64(name, _numeric(name, value, allowed))
 
 
 def vector(name: str, value: Any, allowed: str = "a 1-D sequence of floats") -> np.ndarray:

@@ -43,7 +43,8 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _args, _core
-from .exceptions import SmpcWarning
+from ._plant import plant_argument
+from .exceptions import ParameterError, SmpcWarning
 from .zero_dynamics import ZeroDynamics, ZeroDynamicsWarning, zero_dynamics
 
 #: A 1-D sequence of floats or a numpy array.
@@ -116,7 +117,9 @@ def _grid(name: str, values: Any, check: Any) -> np.ndarray:
     """A non-empty 1-D float array; every element passes ``check`` (which names the scalar)."""
     shape = np.shape(values)
     if len(shape) != 1 or shape[0] == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D sequence, got shape {shape}")
+        raise ParameterError(
+            f"{name} must be a non-empty 1-D sequence, got shape {shape}", name, "a non-empty 1-D sequence", shape
+        )
     return np.array([check(v) for v in values], dtype=np.float64)
 
 
@@ -414,9 +417,7 @@ def stability_boundary(sigma: Any) -> Any:
     Raises
     ------
     ParameterError
-        If a ``sigma`` is outside [0, 1).
-    ValueError
-        If an array is empty or not 1-D.
+        If a ``sigma`` is outside [0, 1), or an array is empty or not 1-D.
 
     Examples
     --------
@@ -454,9 +455,7 @@ def stability_region(gammas: FloatArray, sigmas: FloatArray, integral_gain: floa
     Raises
     ------
     ParameterError
-        If a value is out of its range.
-    ValueError
-        If a grid is empty or not 1-D.
+        If a value is out of its range, or a grid is empty or not 1-D.
 
     Examples
     --------
@@ -596,7 +595,7 @@ def impulse_l1_norm(gamma: float, sigma: float, rtol: float = 1e-12, max_terms: 
     g, s = _gamma(gamma), _sigma(sigma)
     rtol = _args.finite("rtol", rtol)
     if not rtol > 0.0:
-        raise ValueError(f"rtol must be > 0, got {rtol}")
+        raise _args.out_of_range("rtol", "a finite number > 0", rtol)
     max_terms = _count("max_terms", max_terms)
     if not is_stable(g, s):
         return math.inf
@@ -732,9 +731,7 @@ def sliding_response(
     Raises
     ------
     ParameterError
-        If ``gamma``, ``sigma`` or ``s0`` is out of range.
-    ValueError
-        If ``w`` is not 1-D or not finite.
+        If ``gamma``, ``sigma`` or ``s0`` is out of range, or ``w`` is not 1-D or not finite.
 
     Examples
     --------
@@ -743,11 +740,10 @@ def sliding_response(
     [0.     0.01   0.     0.0075]
     """
     g, sg, kappa = _gamma(gamma), _sigma(sigma), _kappa(integral_gain)
-    w_arr = np.asarray(w, dtype=np.float64)
-    if w_arr.ndim != 1:
-        raise ValueError(f"w must be a 1-D sequence of floats, got shape {w_arr.shape}")
+    w_arr = _args.vector("w", w)
     if not np.all(np.isfinite(w_arr)):
-        raise ValueError("w must be finite")
+        bad = int(np.flatnonzero(~np.isfinite(w_arr))[0])
+        raise _args.out_of_range(f"w[{bad}]", "a finite number", float(w_arr[bad]))
     s = np.empty(w_arr.size + 1)
     s[0] = _args.finite("s0", s0)
     s_bar = d_hat = 0.0
@@ -830,7 +826,7 @@ def physical_disturbance(plant: Any, w: FloatArray) -> np.ndarray:
 
     Raises
     ------
-    ValueError
+    ParameterError
         If the plant's disturbance gain is zero or not finite.
 
     Examples
@@ -840,10 +836,12 @@ def physical_disturbance(plant: Any, w: FloatArray) -> np.ndarray:
     >>> print(analysis.physical_disturbance(sr.models.ShipCourse(ts=0.1), [1e-6]).round(4))
     [-0.182]
     """
+    plant_argument("plant", plant)
+    w_arr = _args.reals("w", w, "a float or an array of floats")
     gain = float(plant.disturbance_gain)
     if gain == 0.0 or not math.isfinite(gain):
-        raise ValueError(f"plant.disturbance_gain must be finite and non-zero, got {gain}")
-    return np.asarray(w, dtype=np.float64) / gain
+        raise _args.out_of_range("plant.disturbance_gain", "finite and non-zero", gain)
+    return w_arr / gain
 
 
 # ---------------------------------------------------------------- internal dynamics (Section 3.4)
@@ -947,9 +945,8 @@ def internal_dynamics_bounded(
     Raises
     ------
     ParameterError
-        If an argument is out of its range.
-    ValueError
-        If ``growth_tol < 1``, ``blowup <= 0`` or ``eta0`` has the wrong length.
+        If an argument is out of its range (``growth_tol < 1``, ``blowup <= 0``, ``eta0`` of
+        the wrong length).
 
     Examples
     --------
@@ -960,6 +957,7 @@ def internal_dynamics_bounded(
     >>> analysis.internal_dynamics_bounded(sr.models.NonMinimumPhase(c=1.1), xi_bound=0.1).bounded
     False
     """
+    plant_argument("plant", plant)
     b = _nonneg("xi_bound", xi_bound)
     steps = _count("steps", steps, 2)
     seed = _count("seed", seed, 0)
@@ -967,17 +965,18 @@ def internal_dynamics_bounded(
     random_drives = _count("random_drives", random_drives, 0)
     growth_tol = _args.finite("growth_tol", growth_tol)
     if growth_tol < 1.0:
-        raise ValueError(f"growth_tol must be >= 1, got {growth_tol}")
+        raise _args.out_of_range("growth_tol", "a finite number >= 1", growth_tol)
     blowup = _args.finite("blowup", blowup)
     if blowup <= 0.0:
-        raise ValueError(f"blowup must be > 0, got {blowup}")
+        raise _args.out_of_range("blowup", "a finite number > 0", blowup)
     r, dim = int(plant.r), int(plant.eta_dim)
     if eta0 is None:
         eta_start = [0.0] * dim
     else:
-        eta_start = [float(v) for v in np.asarray(eta0, dtype=np.float64).ravel()]
+        eta_start = _args.vector("eta0", eta0).tolist()
         if len(eta_start) != dim or not all(math.isfinite(v) for v in eta_start):
-            raise ValueError(f"eta0 must hold {dim} finite values (plant.eta_dim), got {list(eta_start)}")
+            allowed = f"{dim} finite values (plant.eta_dim)"
+            raise ParameterError(f"eta0 must hold {allowed}, got {list(eta_start)}", "eta0", allowed, list(eta_start))
     half = steps // 2
     drives: dict[str, tuple[float, float]] = {}
     for name, y_tilde in _drives(b, steps, r, seed, random_drives).items():

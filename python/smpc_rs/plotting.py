@@ -228,7 +228,7 @@ def auto_log(values: np.ndarray, log: Optional[bool], span: float = 1e3) -> bool
     """Whether to draw on a log scale: as asked, or (``log=None``) when every finite value is
     positive and they span more than ``span``."""
     if log is not None:
-        return bool(log)
+        return _args.flag("log", log)
     v = values[np.isfinite(values)]
     return bool(v.size > 1 and np.all(v > 0) and v.max() / v.min() > span)
 
@@ -252,7 +252,12 @@ def plot_simulation(
     """Three panels over time: output and reference, input with its bounds, sliding variable.
     See ``SimulationResult.plot``."""
     u_ = Units(units)
-    ts = res.ts if ts is None else ts
+    y_label, u_label = _args.string("y_label", y_label), _args.string("u_label", u_label)
+    label = None if label is None else _args.string("label", label)
+    title = None if title is None else _args.string("title", title)
+    if ts is not None and not _args.finite("ts", ts) > 0.0:
+        raise _args.out_of_range("ts", "a finite sampling period > 0", ts)
+    ts = res.ts if ts is None else float(ts)
     if axes is None:
         fig, axs = new_figure(3, 1, (8.0, 7.0), pyplot=True, sharex=True)
     else:
@@ -332,8 +337,13 @@ def _metric(name: Any, allowed: Sequence[str], what: str) -> str:
     return name
 
 
-def _as_list(value: Union[str, Sequence[str]]) -> list[str]:
-    return [value] if isinstance(value, str) else list(value)
+def _as_list(name: str, value: Union[str, Sequence[str]]) -> list[str]:
+    """A name or a sequence of names as a list."""
+    if isinstance(value, str):
+        return [value]
+    if not _args.is_collection(value):
+        raise _args.wrong_type(name, "a metric name or a sequence of them", value)
+    return list(value)
 
 
 def plot_monte_carlo(
@@ -349,10 +359,10 @@ def plot_monte_carlo(
     along the top edge. See ``MonteCarloResult.plot``."""
     from . import _core
 
-    names = [_metric(m, _core.METRIC_NAMES, "metrics") for m in _as_list(metrics)]
+    names = [_metric(m, _core.METRIC_NAMES, "metrics") for m in _as_list("metrics", metrics)]
     if not names:
         raise _args.out_of_range("metrics", f"at least one of {', '.join(_core.METRIC_NAMES)}", metrics)
-    if against is not None and against not in mc.params:
+    if against is not None and _args.string("against", against) not in mc.params:
         drawn = ", ".join(mc.params) or "none: the study drew no parameters"
         raise _args.out_of_range("against", f"a drawn parameter ({drawn}) or None", against, mc.params)
     u_ = Units(units)
@@ -459,7 +469,8 @@ def plot_sweep(
 
     allowed = ["diverged_fraction", *_core.METRIC_NAMES]
     names = [
-        _metric(m.removeprefix("mean_") if isinstance(m, str) else m, allowed, "metrics") for m in _as_list(metrics)
+        _metric(m.removeprefix("mean_") if isinstance(m, str) else m, allowed, "metrics")
+        for m in _as_list("metrics", metrics)
     ]
     if not names:
         raise _args.out_of_range("metrics", f"at least one of {', '.join(allowed)}", metrics)
@@ -550,8 +561,10 @@ def _sweep_heatmap(
     if fraction:
         norm, cmap = Normalize(0.0, 1.0), "Reds"
     elif log:
-        finite = grid[np.isfinite(grid)]
-        norm, cmap = LogNorm(finite.min(), finite.max()), "viridis"
+        positive = grid[np.isfinite(grid) & (grid > 0.0)]  # the others are drawn as no value
+        if positive.size == 0:
+            raise _args.out_of_range("log", f"False for {label} without a value > 0 (a log colour scale)", log)
+        norm, cmap = LogNorm(positive.min(), positive.max()), "viridis"
     else:
         norm, cmap = None, "viridis"
     ax.set_facecolor("#9e9e9e")  # cells with NaN: every run there diverged

@@ -8,6 +8,9 @@ from typing import Union
 
 import numpy as np
 
+from . import _args
+from .exceptions import ParameterError
+
 __all__ = ["surface_from_poles"]
 
 
@@ -33,9 +36,9 @@ def surface_from_poles(poles: Sequence[Union[complex, float]]) -> list[float]:
 
     Raises
     ------
-    TypeError
+    ArgumentTypeError
         If a pole is not a real or complex number.
-    ValueError
+    ParameterError
         If a pole is not finite, not inside the unit circle, or complex without its conjugate.
 
     Examples
@@ -49,24 +52,34 @@ def surface_from_poles(poles: Sequence[Union[complex, float]]) -> list[float]:
     >>> round(ctrl.lam[0], 6)
     -0.995012
     """
+    if not _args.is_collection(poles):
+        raise _args.wrong_type("poles", "a sequence of real or complex numbers", poles)
     values = []
     for i, p in enumerate(poles):
         if isinstance(p, bool) or not isinstance(p, numbers.Number):
-            raise TypeError(f"poles[{i}] must be a real or complex number, got {type(p).__name__}")
+            raise _args.wrong_type(f"poles[{i}]", "a real or complex number", p)
         values.append(complex(p))
     z = np.array(values, dtype=complex)
-    if not np.all(np.isfinite(z)):
-        raise ValueError("poles must be finite")
     for i, p in enumerate(z):
+        if not np.isfinite(p):
+            raise _args.out_of_range(f"poles[{i}]", "a finite number", p)
         if abs(p) >= 1:
-            raise ValueError(
-                f"poles[{i}] = {p} has |z| = {abs(p):.6g}, but every pole must lie strictly inside the unit circle"
+            raise ParameterError(
+                f"poles[{i}] = {p} has |z| = {abs(p):.6g}, but every pole must lie strictly inside the unit circle",
+                f"poles[{i}]",
+                "strictly inside the unit circle (|z| < 1)",
+                p,
             )
     for i, p in enumerate(z):
         if p.imag != 0 and np.sum(np.isclose(z, p.conjugate(), rtol=0, atol=1e-12)) != np.sum(
             np.isclose(z, p, rtol=0, atol=1e-12)
         ):
-            raise ValueError(f"poles[{i}] = {p} has no complex-conjugate partner, so Lambda would not be real")
+            raise ParameterError(
+                f"poles[{i}] = {p} has no complex-conjugate partner, so Lambda would not be real",
+                f"poles[{i}]",
+                "real, or complex with its conjugate also in poles",
+                p,
+            )
     coeffs = np.real_if_close(np.poly(z), tol=1e6) if z.size else np.array([1.0])
     coeffs = np.real(coeffs)
     # np.poly gives [1, c_{m-1}, ..., c_0] (highest power first); Lambda lists lambda_1 = c_0 first.

@@ -408,11 +408,11 @@ def test_other_argument_checks():
         analysis.worst_case_disturbance(0.5, 0.5, 1.0, 2.5)
     with pytest.raises(ValueError, match=r"n must be an integer >= 1, got 0"):
         analysis.impulse_response(0.5, 0.5, 0)
-    with pytest.raises(ValueError, match=r"rtol must be > 0"):
+    with pytest.raises(sr.ParameterError, match=r"rtol must be a finite number > 0, got 0.0"):
         analysis.impulse_l1_norm(0.5, 0.5, rtol=0.0)
-    with pytest.raises(ValueError, match=r"w must be finite"):
+    with pytest.raises(sr.ParameterError, match=r"w\[1\] must be a finite number, got nan"):
         analysis.sliding_response(0.5, 0.5, [0.0, math.nan])
-    with pytest.raises(ValueError, match=r"w must be a 1-D sequence"):
+    with pytest.raises(sr.ParameterError, match=r"w must be a 1-D sequence"):
         analysis.sliding_response(0.5, 0.5, [[0.0]])
     with pytest.raises(ValueError, match=r"s0 must be a finite number"):
         analysis.sliding_response(0.5, 0.5, [0.0], s0=math.inf)
@@ -420,8 +420,11 @@ def test_other_argument_checks():
         analysis.stability_region([0.1], [])
     with pytest.raises(ValueError, match=r"sigma must be in the interval \[0, 1\)"):
         analysis.stability_boundary([0.2, 1.0])
-    with pytest.raises(ValueError, match=r"plant.disturbance_gain must be finite and non-zero"):
-        analysis.physical_disturbance(types.SimpleNamespace(disturbance_gain=0.0), [1.0])
+    no_channel = sr.models.PythonPlant(1, 0, f=lambda xi, eta, p: xi[0], g=lambda xi, eta, p: 1.0, dgain=0.0)
+    with pytest.raises(sr.ParameterError, match=r"plant.disturbance_gain must be finite and non-zero, got 0.0"):
+        analysis.physical_disturbance(no_channel, [1.0])
+    with pytest.raises(sr.ArgumentTypeError, match=r"plant must be an smpc_rs.models plant, got SimpleNamespace"):
+        analysis.physical_disturbance(types.SimpleNamespace(disturbance_gain=1.0), [1.0])
     plant = sr.models.InternalBenchmark()
     with pytest.raises(ValueError, match=r"xi_bound must be a finite number >= 0"):
         analysis.internal_dynamics_bounded(plant, -0.1)
@@ -431,9 +434,9 @@ def test_other_argument_checks():
         analysis.internal_dynamics_bounded(plant, 0.1, steps=1)
     with pytest.raises(ValueError, match=r"eta0 must hold 2 finite values"):
         analysis.internal_dynamics_bounded(plant, 0.1, eta0=[0.0])
-    with pytest.raises(ValueError, match=r"growth_tol must be >= 1"):
+    with pytest.raises(sr.ParameterError, match=r"growth_tol must be a finite number >= 1, got 0.5"):
         analysis.internal_dynamics_bounded(plant, 0.1, growth_tol=0.5)
     with pytest.raises(ValueError, match=r"steps must be an integer >= 4"):
         stability_map.measured_stability(steps=2)
-    with pytest.raises(TypeError, match=r"measured_stability sets model itself"):
+    with pytest.raises(sr.ArgumentTypeError, match=r"measured_stability sets model itself"):
         stability_map.measured_stability(model=sr.models.ShipCourse())

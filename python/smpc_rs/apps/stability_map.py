@@ -17,6 +17,7 @@ import numpy as np
 from .. import analysis
 from .._core import SMPC
 from .._montecarlo import sweep
+from ..exceptions import ArgumentTypeError
 from ..models import Plant, ShipCourse
 
 #: A 1-D grid of values: a sequence or a numpy array.
@@ -79,7 +80,12 @@ def measured_stability(
     runs = analysis._count("runs", runs)
     for key in ("model", "record"):
         if key in monte_carlo_kwargs:
-            raise TypeError(f"measured_stability sets {key} itself (exact model, all runs recorded)")
+            raise ArgumentTypeError(
+                f"measured_stability sets {key} itself (exact model, all runs recorded)",
+                key,
+                "a keyword of monte_carlo other than model and record",
+                monte_carlo_kwargs[key],
+            )
     ctrl = SMPC(lam=list(lam), gamma=0.0, sigma=0.0, weight=0.0, u_min=None, u_max=None)
     sw = sweep(
         plant,

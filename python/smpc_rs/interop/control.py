@@ -36,7 +36,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         "smpc_rs.interop.control needs the python-control package: pip install 'smpc_rs[control]'"
     ) from exc
 
-from .. import _controllers, models
+from .. import _args, _controllers, models
 from .._montecarlo import check_monte_carlo
 from .._plant import plant_argument
 from ..exceptions import ParameterError
@@ -48,10 +48,18 @@ def _names(prefix: str, n: int) -> list[str]:
     return [f"{prefix}[{i}]" for i in range(n)]
 
 
-def _dt(plant: Any) -> Any:
-    """The plant's sampling period when it has one (``ts``), else an unspecified one."""
-    ts = plant.params.get("ts")
-    return float(ts) if ts is not None else True
+def _dt(plant: Any, dt: Any) -> Any:
+    """``dt`` as given (``True``: discrete with an unspecified period, or a period > 0), or
+    for ``None`` the plant's sampling period when it has one (``ts``), else ``True``."""
+    if dt is None:
+        ts = plant.params.get("ts")
+        return float(ts) if ts is not None else True
+    if dt is True:
+        return True
+    period = _args.finite("dt", dt)
+    if period <= 0.0:
+        raise _args.out_of_range("dt", "None, True or a sampling period > 0", period)
+    return period
 
 
 def _memory_size(controller: Any) -> tuple[int, list[float]]:
@@ -70,6 +78,7 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
     """
     _controllers.controller_argument(controller)
     plant_argument("model", model)
+    name, dt = _args.string("name", name), _dt(model, dt)
     law = controller.bind(model)
     r, m = law.r, law.eta_dim
     size, initial = _memory_size(controller)
@@ -100,7 +109,7 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
         inputs=_names("xi", r) + _names("eta", m) + _names("yd", r + 1),
         outputs=["u"],
         states=["k"] + _names("memory", size),
-        dt=_dt(model) if dt is None else dt,
+        dt=dt,
         name=name,
     )
 
@@ -110,6 +119,7 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     in the normal form (1): ``x_r(k+1) = f + g u + dgain d``, the chain shifted,
     ``eta(k+1) = p(xi, eta)``; outputs the state."""
     plant_argument("plant", plant)
+    name, dt = _args.string("name", name), _dt(plant, dt)
     r, m = plant.r, plant.eta_dim
     dgain = plant.disturbance_gain
 
@@ -126,9 +136,7 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
         return np.asarray(x, dtype=float)
 
     states = _names("xi", r) + _names("eta", m)
-    return ct.nlsys(
-        update, output, inputs=["u", "d"], outputs=states, states=states, dt=_dt(plant) if dt is None else dt, name=name
-    )
+    return ct.nlsys(update, output, inputs=["u", "d"], outputs=states, states=states, dt=dt, name=name)
 
 
 def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: Any = None) -> Any:

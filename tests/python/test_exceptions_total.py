@@ -1,0 +1,233 @@
+"""The exceptions promise (issue #23): ``except SmpcError`` catches every rejected value and
+``ArgumentTypeError`` every wrong type, at every public entry point. Each entry point is
+called with a valid set of arguments, then with each argument in turn replaced by values
+of every wrong kind; each call succeeds or raises one of the two, never a plain
+``ValueError``/``TypeError`` from numpy or ``float()``. And the package's own code raises
+no bare ``ValueError``/``TypeError``/``KeyError``."""
+
+import ast
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import smpc_rs as sr
+from smpc_rs import analysis, disturbance, estimation, models, uncertainty
+
+PACKAGE = Path(__file__).resolve().parents[2] / "python" / "smpc_rs"
+SHIP = models.ShipCourse(ts=0.1)
+CTRL = sr.SMPC(lam=[-0.5], gamma=0.2, sigma=0.5)
+
+#: Values of every wrong kind: a string, non-finite and huge numbers, a negative and a
+#: zero, a bool, a complex number, empty and nested sequences, a mapping, an object.
+BAD = ("x", math.nan, math.inf, 1e300, -1, 0, True, 1 + 2j, [], [[0.1, 0.2]], {"a": 1}, object(), None)
+
+
+RESULT = sr.simulate(SHIP, CTRL, 40, reference=0.1)
+STUDY = sr.monte_carlo(SHIP, CTRL, 40, 3, uncertainty={"K": 0.1})
+SWEPT = sr.sweep(SHIP, CTRL, {"gamma": [0.1, 0.2], "sigma": [0.3, 0.5]}, 2, 40)
+
+
+def bound_law():
+    return CTRL.bind(SHIP)
+
+
+def stepped_filter():
+    """An EKF past its first step (which takes no input)."""
+    ekf = estimation.EKF(SHIP, 1e-4, 1e-3)
+    ekf.step(0.0)
+    return ekf
+
+
+def plotted(method):
+    """``method(**kw)``, its figure closed (the figures are not what this test looks at)."""
+
+    def call(**kw):
+        import matplotlib.pyplot as plt
+
+        try:
+            return method(**kw)
+        finally:
+            plt.close("all")
+
+    return call
+
+
+def plant_system(**kw):
+    from smpc_rs.interop import control
+
+    return control.plant_system(**kw)
+
+
+def law_system(**kw):
+    from smpc_rs.interop import control
+
+    return control.law_system(**kw)
+
+
+#: ``(name, callable, valid keyword arguments)``: every public entry point that takes values.
+ENTRIES = [
+    ("simulate", sr.simulate, dict(plant=SHIP, controller=CTRL, steps=20, reference=0.1, disturbance=0.05)),
+    ("monte_carlo", sr.monte_carlo, dict(plant=SHIP, controller=CTRL, steps=20, runs=3, x0=[0.0, 0.0], seed=1)),
+    ("sweep", sr.sweep, dict(plant=SHIP, controller=CTRL, grid={"gamma": [0.1, 0.2]}, runs=2, steps=20)),
+    ("SMPC", sr.SMPC, dict(lam=[-0.5], gamma=0.2, sigma=0.5, weight=0.0, horizon=1, integral_gain=0.0)),
+    ("ReachingLawSMC", sr.ReachingLawSMC, dict(lam=[-0.5], q=1.0, eps=0.1, ts=0.1)),
+    ("BoundaryLayerSMC", sr.BoundaryLayerSMC, dict(lam=[-0.5], q=1.0, eps=0.1, ts=0.1, phi=0.1)),
+    ("surface_from_poles", sr.surface_from_poles, dict(poles=[0.5, 0.4])),
+    ("ShipCourse", models.ShipCourse, dict(ts=0.1, T=114.64, K=0.063, alpha=30.0)),
+    ("Manipulator", models.Manipulator, {}),
+    ("NonMinimumPhase", models.NonMinimumPhase, dict(a=0.3, b=0.5, c=1.1)),
+    ("Expression", models.Expression, dict(r=1, eta_dim=0, f="0.9*x1", g="1", params={"a": 1.0})),
+    ("with_params", SHIP.with_params, dict(K=0.07)),
+    ("drift_gain", SHIP.drift_gain, dict(xi=[0.1, 0.0], eta=[])),
+    ("BoundLaw.step", lambda **kw: bound_law().step(**kw), dict(xi=[0.1, 0.0], reference=0.0)),
+    ("Constant", disturbance.Constant, dict(value=0.05)),
+    ("Gaussian", disturbance.Gaussian, dict(mean=0.0, std=1.0)),
+    ("disturbance.Uniform", disturbance.Uniform, dict(low=-1.0, high=1.0)),
+    ("Sine", disturbance.Sine, dict(amplitude=1.0, period=10.0, phase=0.0)),
+    ("RandomWalk", disturbance.RandomWalk, dict(step_std=0.1, bound=1.0)),
+    ("disturbance.Sequence", disturbance.Sequence, dict(values=[0.1, 0.2])),
+    ("as_disturbance", disturbance.as_disturbance, dict(value=0.1)),
+    ("uncertainty.Uniform", uncertainty.Uniform, dict(rel=0.1)),
+    ("Normal", uncertainty.Normal, dict(rel_std=0.1)),
+    ("Choice", uncertainty.Choice, dict(values=[0.9, 1.1])),
+    ("as_uncertainty", uncertainty.as_uncertainty, dict(value=0.1)),
+    ("characteristic_polynomial", analysis.characteristic_polynomial, dict(gamma=0.2, sigma=0.5)),
+    ("sliding_poles", analysis.sliding_poles, dict(gamma=0.2, sigma=0.5, integral_gain=0.1)),
+    ("spectral_radius", analysis.spectral_radius, dict(gamma=0.2, sigma=0.5)),
+    ("is_stable", analysis.is_stable, dict(gamma=0.2, sigma=0.5)),
+    ("stability_boundary", analysis.stability_boundary, dict(sigma=[0.1, 0.5])),
+    ("stability_region", analysis.stability_region, dict(gammas=[0.1, 0.5], sigmas=[0.2], integral_gain=0.0)),
+    ("boundary_distance", analysis.boundary_distance, dict(gamma=0.2, sigma=0.5)),
+    ("impulse_response", analysis.impulse_response, dict(gamma=0.2, sigma=0.5, n=5)),
+    ("impulse_l1_norm", analysis.impulse_l1_norm, dict(gamma=0.2, sigma=0.5, rtol=1e-9, max_terms=1000)),
+    ("ultimate_bound", analysis.ultimate_bound, dict(gamma=0.2, sigma=0.5, mu=0.1)),
+    ("paper_bound", analysis.paper_bound, dict(mu=0.1, eps=0.0)),
+    ("sliding_response", analysis.sliding_response, dict(gamma=0.2, sigma=0.5, w=[0.01, 0.02], s0=0.0)),
+    ("worst_case_disturbance", analysis.worst_case_disturbance, dict(gamma=0.2, sigma=0.5, mu=0.1, steps=5)),
+    ("physical_disturbance", analysis.physical_disturbance, dict(plant=SHIP, w=[1e-6, 2e-6])),
+    (
+        "internal_dynamics_bounded",
+        analysis.internal_dynamics_bounded,
+        dict(
+            plant=models.NonMinimumPhase(c=0.5),
+            xi_bound=0.1,
+            steps=40,
+            seed=0,
+            reference=0.0,
+            eta0=[0.0],
+            random_drives=1,
+            growth_tol=1.25,
+            blowup=1e12,
+        ),
+    ),
+    ("zero_dynamics", analysis.zero_dynamics, dict(plant=SHIP, x_eq=[0.0, 0.0], u_eq=0.0)),
+    ("EKF", estimation.EKF, dict(model=SHIP, process_noise=1e-4, measurement_noise=1e-3, x0=[0.0, 0.0])),
+    (
+        "EKF.step",
+        lambda **kw: stepped_filter().step(**kw),
+        dict(y=[0.01], u=0.1),
+    ),
+    ("internal", models.NonMinimumPhase().internal, dict(xi=[0.1, 0.0], eta=[0.0])),
+    ("BatchLaw.step", lambda **kw: CTRL.bind(SHIP, batch=2).step(**kw), dict(xi=[[0.1, 0.0], [0.0, 0.1]])),
+    (
+        "PythonPlant",
+        models.PythonPlant,
+        dict(r=1, eta_dim=0, f=lambda xi, eta, p: 0.9 * xi[0], g=lambda xi, eta, p: 1.0, dgain=1.0, params={"a": 1.0}),
+    ),
+    (
+        "StateSpace",
+        models.StateSpace,
+        dict(states=["x", "v"], output="x", rhs=["v", "-a*x + u"], ts=0.1, params={"a": 1.0}, substeps=2),
+    ),
+    ("SimulationResult.metrics", RESULT.metrics, dict(transient=5, hf_cutoff=0.25, settling_band=0.02)),
+    ("SimulationResult.plot", plotted(RESULT.plot), dict(units="deg", y_label="y", ts=0.1, title="t")),
+    ("MonteCarloResult.plot", plotted(STUDY.plot), dict(metrics="rms_error", against="K", bins=5, log=False)),
+    ("SweepResult.lowest", SWEPT.lowest, dict(metric="rms_error")),
+    (
+        "SweepResult.plot",
+        plotted(SWEPT.plot),
+        dict(metrics="rms_error", x="gamma", y="sigma", units=None, log=False, annotate=True),
+    ),
+    ("plant_system", plant_system, dict(plant=SHIP, name="ship", dt=0.1)),
+    ("law_system", law_system, dict(controller=CTRL, model=SHIP, name="law", dt=0.1)),
+]
+
+
+#: Rejections the compiled core still raises as a plain ``ValueError`` (a ``PyValueError``
+#: outside ``src/python/error.rs``, issue #23): ``(entry, argument)`` -> where. Each is a
+#: defect to remove, never to add to; ``test_the_known_core_errors_are_still_there``
+#: says when one is gone.
+KNOWN_CORE = {
+    ("drift_gain", "xi"): "src/python/plant.rs check_len",
+    ("internal", "xi"): "src/python/plant.rs check_len",
+    ("internal", "eta"): "src/python/plant.rs check_len",
+    ("SimulationResult.metrics", "hf_cutoff"): "src/python/metrics.rs",
+}
+
+
+def calls():
+    for entry, function, valid in ENTRIES:
+        yield pytest.param(entry, function, valid, None, None, id=f"{entry}-valid")
+        for argument in valid:
+            for i, bad in enumerate(BAD):
+                yield pytest.param(entry, function, valid, argument, bad, id=f"{entry}-{argument}-{i}")
+
+
+def outcome(function, valid, argument, bad):
+    """What ``function`` does with ``argument`` made ``bad``: ``None`` (it ran) or the exception."""
+    kwargs = dict(valid)
+    if argument is not None:
+        kwargs[argument] = bad
+    try:
+        function(**kwargs)
+    except Exception as e:  # noqa: BLE001 - what the test is about
+        return e
+    return None
+
+
+@pytest.mark.filterwarnings("ignore")
+@pytest.mark.parametrize(("entry", "function", "valid", "argument", "bad"), list(calls()))
+def test_every_rejection_is_an_smpc_error_or_an_argument_type_error(entry, function, valid, argument, bad):
+    e = outcome(function, valid, argument, bad)
+    if e is None:
+        return
+    assert argument is not None, f"the valid call is refused: {type(e).__name__}: {e}"
+    if (entry, argument) in KNOWN_CORE and type(e) is ValueError:
+        return
+    assert isinstance(e, (sr.SmpcError, sr.ArgumentTypeError)), (
+        f"{argument} = {bad!r}: {type(e).__module__}.{type(e).__name__}: {e}"
+    )
+
+
+def test_the_known_core_errors_are_still_there():
+    table = {entry: (function, valid) for entry, function, valid in ENTRIES}
+    for (entry, argument), where in KNOWN_CORE.items():
+        function, valid = table[entry]
+        kinds = {type(outcome(function, valid, argument, bad)) for bad in BAD}
+        assert ValueError in kinds, f"{entry}({argument}=...) ({where}) is fixed: remove it from KNOWN_CORE"
+
+
+def test_the_table_covers_what_it_says():
+    assert {e for e, _, _ in ENTRIES} >= {"simulate", "monte_carlo", "sweep", "SMPC", "surface_from_poles"}
+    public = {n for n in analysis.__all__ if callable(getattr(analysis, n)) and n[0].islower()}
+    helpers = {"unstable_poles", "unstable_design", "warn_if_unstable_design", "quiet_design_warnings"}
+    assert public - helpers <= {e for e, _, _ in ENTRIES}, "every theory function with values is driven"
+    with pytest.raises(sr.ArgumentTypeError):
+        sr.simulate(SHIP, CTRL, "20")
+    assert np.isfinite(sr.simulate(SHIP, CTRL, 20).y).all()
+
+
+BARE = {"ValueError", "TypeError", "KeyError", "IndexError"}
+
+
+def test_the_package_raises_no_bare_builtin_errors():
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Raise) and node.exc is not None:
+                exc = node.exc.func if isinstance(node.exc, ast.Call) else node.exc
+                if isinstance(exc, ast.Name) and exc.id in BARE:
+                    found.append(f"{path.relative_to(PACKAGE)}:{node.lineno} raise {exc.id}")
+    assert not found, found
