@@ -48,6 +48,9 @@ DEFAULT_TASKS = 8
 
 def concat(parts: Sequence[MonteCarloResult]) -> MonteCarloResult:
     """Consecutive chunks of one study (``first_run`` contiguous, same seed) as one result."""
+    if not (_args.is_collection(parts) and all(isinstance(p, MonteCarloResult) for p in parts)):
+        raise _args.wrong_type("parts", "a sequence of MonteCarloResult", parts)
+    parts = list(parts)
     if not parts:
         raise ParameterError("concat needs at least one result", "parts", "at least one result", len(parts))
     for a, b in zip(parts, parts[1:]):

@@ -24,7 +24,7 @@ from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
-from . import _args, _core
+from . import _args, _controllers, _core
 from ._montecarlo import MonteCarloResult, _pandas, check_monte_carlo, monte_carlo, percentile
 from ._simulate import Controller
 from .analysis import quiet_design_warnings, unstable_design
@@ -584,6 +584,7 @@ def tune(
     ['gamma', 'lam']
     """
     optuna = _optuna()
+    _controllers.plant_and_controller(plant, controller)
     scores = _objectives(objective)
     limits = _constraints(constraints)
     dims = _space(space, controller, plant.r)

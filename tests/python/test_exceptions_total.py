@@ -7,13 +7,14 @@ no bare ``ValueError``/``TypeError``/``KeyError``."""
 
 import ast
 import math
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import smpc_rs as sr
-from smpc_rs import analysis, disturbance, estimation, models, uncertainty
+from smpc_rs import analysis, distributed, disturbance, estimation, models, uncertainty
 
 PACKAGE = Path(__file__).resolve().parents[2] / "python" / "smpc_rs"
 SHIP = models.ShipCourse(ts=0.1)
@@ -31,6 +32,12 @@ SWEPT = sr.sweep(SHIP, CTRL, {"gamma": [0.1, 0.2], "sigma": [0.3, 0.5]}, 2, 40)
 
 def bound_law():
     return CTRL.bind(SHIP)
+
+
+def in_threads(function, **kwargs):
+    """``function(executor, **kwargs)`` on a pool of two threads."""
+    with ThreadPoolExecutor(2) as pool:
+        return function(pool, **kwargs)
 
 
 def stepped_filter():
@@ -149,6 +156,31 @@ ENTRIES = [
         "SweepResult.plot",
         plotted(SWEPT.plot),
         dict(metrics="rms_error", x="gamma", y="sigma", units=None, log=False, annotate=True),
+    ),
+    (
+        "tune",
+        sr.tune,
+        dict(
+            plant=SHIP,
+            controller=CTRL,
+            space={"gamma": (0.0, 0.4)},
+            objective="mean:rms_error",
+            runs=2,
+            steps=20,
+            trials=2,
+            seed=0,
+        ),
+    ),
+    ("concat", distributed.concat, dict(parts=[STUDY, sr.monte_carlo(SHIP, CTRL, 40, 2, first_run=3)])),
+    (
+        "monte_carlo_distributed",
+        lambda **kw: in_threads(distributed.monte_carlo_distributed, **kw),
+        dict(plant=SHIP, controller=CTRL, steps=20, runs=4, chunk_runs=2, first_run=0),
+    ),
+    (
+        "sweep_distributed",
+        lambda **kw: in_threads(distributed.sweep_distributed, **kw),
+        dict(plant=SHIP, controller=CTRL, grid={"gamma": [0.1, 0.2]}, runs=2, steps=20, chunk_runs=1),
     ),
     ("plant_system", plant_system, dict(plant=SHIP, name="ship", dt=0.1)),
     ("law_system", law_system, dict(controller=CTRL, model=SHIP, name="law", dt=0.1)),
