@@ -406,9 +406,11 @@ def plot_monte_carlo(
                 ax.set_yscale("log")
             ax.set_xlabel(f"{against} (drawn per run)")
             ax.set_ylabel(label)
+        if not ok.any():  # an empty panel says why (settling_time: no run settled)
+            ax.text(0.5, 0.5, "no run has a finite value", transform=ax.transAxes, ha="center", va="center")
         ax.grid(True, alpha=0.3)
     fig.suptitle(
-        f"{mc.runs} runs, metrics over k ≥ {mc.transient}"
+        f"{mc.runs:,} runs, metrics over steps k ≥ {mc.transient}"
         + (f"; {n_div} diverged ({n_div / mc.runs:.1%})" + (", not in the histograms" if against is None else ""))
         * bool(n_div),
         fontsize=10,
@@ -584,8 +586,35 @@ def _sweep_heatmap(
             ax.text(cx[c], cy[r], text, ha="center", va="center", fontsize=7, color="w" if dark else "k")
     if np.isnan(grid).any():
         ax.set_title("gray: every run diverged", fontsize=8)
+    if {kx, ky} == {"gamma", "sigma"} and num_x and num_y:
+        _predicted_boundary(ax, gamma_on_x=kx == "gamma")
     ax.set_xlabel(sw.column_name(kx))
     ax.set_ylabel(sw.column_name(ky))
+
+
+def _predicted_boundary(ax: Any, gamma_on_x: bool) -> None:
+    """The boundary ``gamma (1 + sigma) = 1`` of the stable region the analysis predicts
+    (docs/theory.md, Section 4) over a gamma x sigma heatmap, with its legend entry."""
+    import matplotlib.patheffects as pe
+
+    from .analysis import stability_boundary
+
+    limits = ax.get_xlim(), ax.get_ylim()
+    sigma = np.linspace(0.0, 1.0, 201)[:-1]
+    gamma = stability_boundary(sigma)
+    x, y = (gamma, sigma) if gamma_on_x else (sigma, gamma)
+    ax.plot(
+        x,
+        y,
+        "--",
+        color="k",
+        lw=1.6,
+        path_effects=[pe.withStroke(linewidth=3.2, foreground="w")],
+        label="predicted boundary γ(1 + σ) = 1\n(one-step law, exact model)",
+    )
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.85)
 
 
 def caption(fig: Any, items: Sequence[str], width: int = 150, lead: str = "") -> None:
@@ -638,6 +667,10 @@ def plot_tuning(result: Any, references: Mapping[str, Sequence[float]]) -> Plot:
         for i, (name, values) in enumerate(references.items()):
             ax.plot(values[0], values[1], "*", ms=12, color=f"C{i + 1}", label=name)
         ax.set(xlabel=objectives[0], ylabel=objectives[1])
+        if auto_log(np.array(first, dtype=float), None):  # as the first panel's axis
+            ax.set_xscale("log")
+        if auto_log(np.array([t.values[1] for t in done], dtype=float), None):
+            ax.set_yscale("log")
         ax.legend(fontsize=7)
     for ax in axs:
         ax.grid(True, alpha=0.3)
