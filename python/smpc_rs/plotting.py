@@ -198,7 +198,9 @@ def engineering_scale(values: np.ndarray) -> tuple[float, str]:
 
 def symlog_beyond(ax: Any, limit: float, peak: float) -> None:
     """A y axis linear inside ``±limit`` (e.g. the rudder stops) and logarithmic beyond, up to
-    ``peak``; ticked at 0, the limits and every other decade from 10^3."""
+    ``peak``; ticked at 0, the limits and every other decade from 10^3. The axis label (set
+    before) says so."""
+    ax.set_ylabel(f"{ax.get_ylabel()}\nlinear inside ±{limit:g}, log beyond")
     ax.set_yscale("symlog", linthresh=limit, linscale=1.5)
     decades = [10.0**e for e in range(3, math.ceil(math.log10(max(peak, 1e3))) + 1, 2)]
     ticks = [-d for d in reversed(decades)] + [-limit, 0.0, limit] + decades

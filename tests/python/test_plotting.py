@@ -4,6 +4,7 @@ units asked for; reprs and summaries say what the results hold."""
 
 import io
 import math
+import re
 import subprocess
 import sys
 from fractions import Fraction
@@ -317,7 +318,11 @@ def test_example1_figures_are_in_degrees_with_the_stops_and_a_zoom():
     for signal, (fig, axes) in figures.items():
         png_ok(fig)
         assert len(axes) == 4 and all(ax.get_xlabel() == "time t [s]" for ax in axes)
-        assert all(ax.get_ylabel().endswith("[deg]") for ax in axes), signal
+        for ax in axes:  # a symmetric-log axis says so under its unit
+            unit, _, scale = ax.get_ylabel().partition("\n")
+            assert unit.endswith("[deg]") and scale == (
+                "linear inside ±35, log beyond" if ax.get_yscale() == "symlog" else ""
+            ), signal
         footnote = fig._supxlabel.get_text()
         assert "an initial yaw rate of 0.5 rad/s" in footnote and "γ = 0.5" in footnote
         for line in footnote.splitlines():
@@ -343,7 +348,9 @@ def test_compare_figures_label_units_and_name_overlapping_curves():
     for fig in figures:
         png_ok(fig)
         ax_u, ax_u_steady, ax_s, ax_s_steady = fig.axes[:4]
-        assert ax_u.get_ylabel() == "rudder δ [deg]" and ax_s.get_ylabel() == "sliding variable s [deg]"
+        assert ax_u.get_yscale() == "symlog" and ax_u_steady.get_yscale() == "linear"
+        assert ax_u.get_ylabel() == "rudder δ [deg]\nlinear inside ±35, log beyond"
+        assert ax_u_steady.get_ylabel() == "rudder δ [deg]" and ax_s.get_ylabel() == "sliding variable s [deg]"
         assert ax_s_steady.get_ylabel() == "sliding variable s [10⁻⁶ deg]", "small values scaled in the label"
         assert ax_s_steady.yaxis.get_offset_text().get_text() == ""
         (legend,) = fig.legends
@@ -404,3 +411,17 @@ def test_engineering_scale():
     assert plotting.engineering_scale(np.array([3e-5, -7.4e-5])) == (1e6, "10⁻⁶ ")
     assert plotting.engineering_scale(np.array([0.5, 12.0])) == (1.0, "")
     assert plotting.engineering_scale(np.array([2.0e5, np.nan])) == (1e-3, "10³ ")
+
+
+def test_the_settling_zoom_title_names_the_window_drawn():
+    runs = example.example1_runs(300, 25000)
+    results = [run.run() for run in runs]
+    _, axes = example_figures.example1_figures(runs, results)["course"]
+    zoom = axes[3]
+    title = zoom.get_title("left")
+    found = re.fullmatch(r"enlarged \(gray band\): (\d+) s to the end\n\(inside ±0\.57° from (\d+) s\)", title)
+    assert found, title
+    drawn = zoom.lines[0].get_xdata()
+    assert abs(drawn[0] - float(found[1])) <= 0.5 and drawn[-1] == pytest.approx(2499.9)
+    settled = results[1].settling_step(example.SETTLE_BAND) * 0.1
+    assert abs(settled - float(found[2])) <= 0.5 and drawn[0] < settled, "the window opens before it settles"

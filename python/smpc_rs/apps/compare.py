@@ -174,12 +174,12 @@ def compare_figures(setup: CompareSetup, runs: dict[tuple[str, str], SimulationR
                     ax.plot(t[w], values * scale, label=display_name(cname), **_STYLE.get(cname, {}))
                 peak = max(float(np.nanmax(np.abs(v))) for v in curves.values())
                 linear_span = 2 * peak
+                ax.set_ylabel(f"{name} [{prefix}deg]")
                 if signal == "u":
                     draw_bounds(ax, -stops, stops, f"rudder stops ±{stops:.0f}° (not enforced)", color="0.35")
                     if peak > 10 * stops:
                         symlog_beyond(ax, stops, peak)
                         linear_span = 2 * stops
-                ax.set_ylabel(f"{name} [{prefix}deg]")
                 ax.set_title(f"{name}, {wname}", fontsize=9, loc="left")
                 ax.set_xlabel("time t [s]")
                 ax.grid(True, alpha=0.3)

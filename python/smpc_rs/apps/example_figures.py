@@ -41,7 +41,7 @@ def zoom_window(run: Example1Run, res: SimulationResult) -> tuple[float, float, 
     if settled is None or settled == 0:
         return 0.7 * end, end, "last 30 % of the run"
     t0 = max(0.0, settled * ts - 0.1 * end)
-    return t0, end, f"inside ±{math.degrees(SETTLE_BAND):.2f}° from {settled * ts:.0f} s"
+    return t0, end, f"{t0:.0f} s to the end\n(inside ±{math.degrees(SETTLE_BAND):.2f}° from {settled * ts:.0f} s)"
 
 
 def _draw(ax: Any, signal: str, t: np.ndarray, res: SimulationResult, run: Example1Run, window: slice) -> None:
@@ -54,9 +54,9 @@ def _draw(ax: Any, signal: str, t: np.ndarray, res: SimulationResult, run: Examp
         ax.plot(t[window], delta, "C1", lw=0.8, label="rudder δ")
         enforced = res.u_max is not None
         draw_bounds(ax, -_STOPS, _STOPS, f"rudder stops ±{_STOPS:.0f}°" + ("" if enforced else " (not enforced)"))
+        ax.set_ylabel("rudder δ [deg]")
         if np.nanmax(np.abs(res.u)) > 10 * RUDDER_LIMIT:
             symlog_beyond(ax, _STOPS, float(np.nanmax(np.abs(np.degrees(res.u)))))
-        ax.set_ylabel("rudder δ [deg]")
     else:
         ax.plot(t[window], np.degrees(res.s[window]), "C2", lw=0.9, label="s")
         ax.axhline(0.0, color="k", lw=0.6)
