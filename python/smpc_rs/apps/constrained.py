@@ -314,7 +314,8 @@ def _plots(out: Path, runs: list) -> list[Path]:
     paths = []
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.axhline(math.degrees(S2.course), color="0.3", lw=0.8, ls="--", label="ordered course")
-    ax.axhspan(math.degrees(S2.course - SETTLE_BAND), math.degrees(S2.course + SETTLE_BAND), color="0.9")
+    band = f"settle band ±{math.degrees(SETTLE_BAND):.2f}° (|e| < {SETTLE_BAND:g} rad)"
+    ax.axhspan(math.degrees(S2.course - SETTLE_BAND), math.degrees(S2.course + SETTLE_BAND), color="0.9", label=band)
     for name, y, _, _ in runs:
         ax.plot(t, np.degrees(y), label=name, lw=1.2)
     ax.set(xlabel="t [s]", ylabel="course psi [deg]", xlim=(0, 400), title="S2: 0.2 rad course change")
