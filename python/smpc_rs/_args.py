@@ -16,6 +16,7 @@ complex numbers, strings or other objects.
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 from collections.abc import Iterable, Mapping, Sequence
@@ -23,7 +24,6 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
-from ._controllers import CONTROLLERS, describe_controllers
 from .exceptions import ArgumentTypeError, ParameterError
 
 if TYPE_CHECKING:  # only for the annotations (typing.TypeGuard needs Python 3.10)
@@ -32,7 +32,7 @@ if TYPE_CHECKING:  # only for the annotations (typing.TypeGuard needs Python 3.1
 __all__ = [
     "I64_MAX",
     "U64_MAX",
-    "controller",
+    "did_you_mean",
     "flag",
     "function",
     "indices",
@@ -43,9 +43,8 @@ __all__ = [
     "mapping",
     "named",
     "out_of_range",
-    "plant",
-    "plant_and_controller",
     "real",
+    "reals",
     "shown",
     "signal",
     "size",
@@ -70,9 +69,27 @@ def shown(value: Any) -> str:
     return text if len(text) <= 60 else f"{text[:24]}...{text[-12:]} ({len(text)} characters)"
 
 
-def out_of_range(name: str, allowed: str, value: Any) -> ParameterError:
-    """The error for ``value`` of ``name`` outside ``allowed``."""
-    return ParameterError(f"{name} must be {allowed}, got {shown(value)}", name, allowed, value)
+def did_you_mean(given: Any, names: Iterable[str]) -> str:
+    """``"; did you mean 'gamma'?"``: the ``names`` closest to a refused name ``given`` (up to
+    three, by ``difflib.get_close_matches`` with case ignored: ``k`` finds ``K``), for the end
+    of the message refusing it; ``""`` when none is close or ``given`` is not a string. Every
+    refusal of a name on the Python side (a parameter, grid key, metric, file key or
+    command) ends with it."""
+    if not isinstance(given, str):
+        return ""
+    by_folded: dict[str, list[str]] = {}
+    for name in map(str, names):
+        by_folded.setdefault(name.casefold(), []).append(name)
+    close = difflib.get_close_matches(given.casefold(), list(by_folded), n=3)
+    matches = [name for folded in close for name in by_folded[folded]][:3]
+    return f"; did you mean {' or '.join(map(repr, matches))}?" if matches else ""
+
+
+def out_of_range(name: str, allowed: str, value: Any, names: Iterable[str] = ()) -> ParameterError:
+    """The error for ``value`` of ``name`` outside ``allowed``; ``names``: the names ``value``
+    could have been (for ``did_you_mean``)."""
+    message = f"{name} must be {allowed}, got {shown(value)}{did_you_mean(value, names)}"
+    return ParameterError(message, name, allowed, value)
 
 
 def wrong_type(name: str, allowed: str, value: Any, got: Optional[str] = None) -> ArgumentTypeError:
@@ -213,6 +230,11 @@ def _wrong_shape(name: str, allowed: str, value: Any, arr: np.ndarray) -> Parame
     return ParameterError(f"{name} must be {allowed}, got {got}", name, allowed, arr.shape)
 
 
+def reals(name: str, value: Any, allowed: str) -> np.ndarray:
+    """``value`` (a number or an array of any shape) as a contiguous float64 array."""
+    return _float64(name, _numeric(name, value, allowed))
+
+
 def vector(name: str, value: Any, allowed: str = "a 1-D sequence of floats") -> np.ndarray:
     """``value`` as a contiguous float64 1-D array."""
     arr = _numeric(name, value, allowed)
@@ -294,27 +316,3 @@ def indices(name: str, value: Any) -> list[int]:
     if not is_collection(value):
         raise wrong_type(name, "an iterable of run indices (integers)", value)
     return sorted({u64(f"{name}[{j}]", i) for j, i in enumerate(value)})
-
-
-def plant(name: str, value: Any, *, optional: bool = False) -> None:
-    """``value`` is an ``smpc_rs.models`` plant (or ``None`` if ``optional``)."""
-    from .models import Plant  # imported here: models itself uses these checks
-
-    if not (isinstance(value, Plant) or (optional and value is None)):
-        raise wrong_type(name, "an smpc_rs.models plant" + (" or None" if optional else ""), value)
-
-
-def controller(value: Any) -> None:
-    """``value`` is one of the controllers every entry point accepts."""
-    if not isinstance(value, CONTROLLERS):
-        raise wrong_type("controller", "an " + describe_controllers(), value)
-
-
-def plant_and_controller(plant_: Any, controller_: Any, model: Any = None) -> None:
-    """The arguments every entry point shares: a plant, a controller and an optional model."""
-    plant("plant", plant_)
-    plant("model", model, optional=True)
-    controller(controller_)
-    from .statespace import refuse_unsupported  # imported here: statespace uses these checks
-
-    refuse_unsupported(plant_, controller_, model)

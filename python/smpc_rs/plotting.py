@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Optional, Union
 import numpy as np
 
 from . import _args
-from ._montecarlo import format_grid_value
+from ._keyed import format_grid_value
 from .exceptions import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -198,7 +198,9 @@ def engineering_scale(values: np.ndarray) -> tuple[float, str]:
 
 def symlog_beyond(ax: Any, limit: float, peak: float) -> None:
     """A y axis linear inside ``±limit`` (e.g. the rudder stops) and logarithmic beyond, up to
-    ``peak``; ticked at 0, the limits and every other decade from 10^3."""
+    ``peak``; ticked at 0, the limits and every other decade from 10^3. The axis label (set
+    before) says so."""
+    ax.set_ylabel(f"{ax.get_ylabel()}\nlinear inside ±{limit:g}, log beyond")
     ax.set_yscale("symlog", linthresh=limit, linscale=1.5)
     decades = [10.0**e for e in range(3, math.ceil(math.log10(max(peak, 1e3))) + 1, 2)]
     ticks = [-d for d in reversed(decades)] + [-limit, 0.0, limit] + decades
@@ -228,7 +230,7 @@ def auto_log(values: np.ndarray, log: Optional[bool], span: float = 1e3) -> bool
     """Whether to draw on a log scale: as asked, or (``log=None``) when every finite value is
     positive and they span more than ``span``."""
     if log is not None:
-        return bool(log)
+        return _args.flag("log", log)
     v = values[np.isfinite(values)]
     return bool(v.size > 1 and np.all(v > 0) and v.max() / v.min() > span)
 
@@ -252,7 +254,12 @@ def plot_simulation(
     """Three panels over time: output and reference, input with its bounds, sliding variable.
     See ``SimulationResult.plot``."""
     u_ = Units(units)
-    ts = res.ts if ts is None else ts
+    y_label, u_label = _args.string("y_label", y_label), _args.string("u_label", u_label)
+    label = None if label is None else _args.string("label", label)
+    title = None if title is None else _args.string("title", title)
+    if ts is not None and not _args.finite("ts", ts) > 0.0:
+        raise _args.out_of_range("ts", "a finite sampling period > 0", ts)
+    ts = res.ts if ts is None else float(ts)
     if axes is None:
         fig, axs = new_figure(3, 1, (8.0, 7.0), pyplot=True, sharex=True)
     else:
@@ -328,12 +335,17 @@ METRIC_LABELS: dict[str, tuple[str, Optional[str], int]] = {
 
 def _metric(name: Any, allowed: Sequence[str], what: str) -> str:
     if not isinstance(name, str) or name not in allowed:
-        raise _args.out_of_range(what, f"one of {', '.join(allowed)}", name)
+        raise _args.out_of_range(what, f"one of {', '.join(allowed)}", name, allowed)
     return name
 
 
-def _as_list(value: Union[str, Sequence[str]]) -> list[str]:
-    return [value] if isinstance(value, str) else list(value)
+def _as_list(name: str, value: Union[str, Sequence[str]]) -> list[str]:
+    """A name or a sequence of names as a list."""
+    if isinstance(value, str):
+        return [value]
+    if not _args.is_collection(value):
+        raise _args.wrong_type(name, "a metric name or a sequence of them", value)
+    return list(value)
 
 
 def plot_monte_carlo(
@@ -349,12 +361,12 @@ def plot_monte_carlo(
     along the top edge. See ``MonteCarloResult.plot``."""
     from . import _core
 
-    names = [_metric(m, _core.METRIC_NAMES, "metrics") for m in _as_list(metrics)]
+    names = [_metric(m, _core.METRIC_NAMES, "metrics") for m in _as_list("metrics", metrics)]
     if not names:
         raise _args.out_of_range("metrics", f"at least one of {', '.join(_core.METRIC_NAMES)}", metrics)
-    if against is not None and against not in mc.params:
+    if against is not None and _args.string("against", against) not in mc.params:
         drawn = ", ".join(mc.params) or "none: the study drew no parameters"
-        raise _args.out_of_range("against", f"a drawn parameter ({drawn}) or None", against)
+        raise _args.out_of_range("against", f"a drawn parameter ({drawn}) or None", against, mc.params)
     u_ = Units(units)
     diverged = np.asarray(mc.metrics["diverged"], dtype=bool)
     n_div = int(diverged.sum())
@@ -396,9 +408,11 @@ def plot_monte_carlo(
                 ax.set_yscale("log")
             ax.set_xlabel(f"{against} (drawn per run)")
             ax.set_ylabel(label)
+        if not ok.any():  # an empty panel says why (settling_time: no run settled)
+            ax.text(0.5, 0.5, "no run has a finite value", transform=ax.transAxes, ha="center", va="center")
         ax.grid(True, alpha=0.3)
     fig.suptitle(
-        f"{mc.runs} runs, metrics over k ≥ {mc.transient}"
+        f"{mc.runs:,} runs, metrics over steps k ≥ {mc.transient}"
         + (f"; {n_div} diverged ({n_div / mc.runs:.1%})" + (", not in the histograms" if against is None else ""))
         * bool(n_div),
         fontsize=10,
@@ -459,7 +473,8 @@ def plot_sweep(
 
     allowed = ["diverged_fraction", *_core.METRIC_NAMES]
     names = [
-        _metric(m.removeprefix("mean_") if isinstance(m, str) else m, allowed, "metrics") for m in _as_list(metrics)
+        _metric(m.removeprefix("mean_") if isinstance(m, str) else m, allowed, "metrics")
+        for m in _as_list("metrics", metrics)
     ]
     if not names:
         raise _args.out_of_range("metrics", f"at least one of {', '.join(allowed)}", metrics)
@@ -550,8 +565,10 @@ def _sweep_heatmap(
     if fraction:
         norm, cmap = Normalize(0.0, 1.0), "Reds"
     elif log:
-        finite = grid[np.isfinite(grid)]
-        norm, cmap = LogNorm(finite.min(), finite.max()), "viridis"
+        positive = grid[np.isfinite(grid) & (grid > 0.0)]  # the others are drawn as no value
+        if positive.size == 0:
+            raise _args.out_of_range("log", f"False for {label} without a value > 0 (a log colour scale)", log)
+        norm, cmap = LogNorm(positive.min(), positive.max()), "viridis"
     else:
         norm, cmap = None, "viridis"
     ax.set_facecolor("#9e9e9e")  # cells with NaN: every run there diverged
@@ -571,8 +588,35 @@ def _sweep_heatmap(
             ax.text(cx[c], cy[r], text, ha="center", va="center", fontsize=7, color="w" if dark else "k")
     if np.isnan(grid).any():
         ax.set_title("gray: every run diverged", fontsize=8)
+    if {kx, ky} == {"gamma", "sigma"} and num_x and num_y:
+        _predicted_boundary(ax, gamma_on_x=kx == "gamma")
     ax.set_xlabel(sw.column_name(kx))
     ax.set_ylabel(sw.column_name(ky))
+
+
+def _predicted_boundary(ax: Any, gamma_on_x: bool) -> None:
+    """The boundary ``gamma (1 + sigma) = 1`` of the stable region the analysis predicts
+    (docs/theory.md, Section 4) over a gamma x sigma heatmap, with its legend entry."""
+    import matplotlib.patheffects as pe
+
+    from .analysis import stability_boundary
+
+    limits = ax.get_xlim(), ax.get_ylim()
+    sigma = np.linspace(0.0, 1.0, 201)[:-1]
+    gamma = stability_boundary(sigma)
+    x, y = (gamma, sigma) if gamma_on_x else (sigma, gamma)
+    ax.plot(
+        x,
+        y,
+        "--",
+        color="k",
+        lw=1.6,
+        path_effects=[pe.withStroke(linewidth=3.2, foreground="w")],
+        label="predicted boundary γ(1 + σ) = 1\n(one-step law, exact model)",
+    )
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.85)
 
 
 def caption(fig: Any, items: Sequence[str], width: int = 150, lead: str = "") -> None:

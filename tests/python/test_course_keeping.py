@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import smpc_rs as sr
-from smpc_rs import course_keeping as ck
+from smpc_rs.apps import course_keeping as ck
 
 SHORT = ck.Scenario(minutes=1.0, transient_minutes=0.25)
 
@@ -78,3 +78,11 @@ def test_the_report_writes_its_table_figure_and_data(tmp_path):
     assert [p.name for p in files] == ["course_keeping.md", "course_keeping.json", "course_keeping.png"]
     assert md.count("\n| SMPC") >= 4 and "| PID + EKF" in md and "kp = " in md
     assert (tmp_path / "course_keeping.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_command_writes_the_report(tmp_path, capsys):
+    from smpc_rs.apps.cli import main
+
+    assert main(["course-keeping", "--out", str(tmp_path), "--runs", "1", "--minutes", "0.4"]) == 0
+    printed = capsys.readouterr().out
+    assert "| PID + EKF (grid-searched gains) |" in printed and f"wrote {tmp_path / 'course_keeping.png'}" in printed

@@ -14,10 +14,11 @@ from typing import Any, NamedTuple, Optional, Union
 
 import numpy as np
 
-from . import analysis
-from ._core import SMPC
-from ._montecarlo import sweep
-from .models import Plant, ShipCourse
+from .. import analysis
+from .._core import SMPC
+from .._montecarlo import sweep
+from ..exceptions import ArgumentTypeError
+from ..models import Plant, ShipCourse
 
 #: A 1-D grid of values: a sequence or a numpy array.
 Grid = Union[Sequence[float], np.ndarray]
@@ -79,7 +80,12 @@ def measured_stability(
     runs = analysis._count("runs", runs)
     for key in ("model", "record"):
         if key in monte_carlo_kwargs:
-            raise TypeError(f"measured_stability sets {key} itself (exact model, all runs recorded)")
+            raise ArgumentTypeError(
+                f"measured_stability sets {key} itself (exact model, all runs recorded)",
+                key,
+                "a keyword of monte_carlo other than model and record",
+                monte_carlo_kwargs[key],
+            )
     ctrl = SMPC(lam=list(lam), gamma=0.0, sigma=0.0, weight=0.0, u_min=None, u_max=None)
     sw = sweep(
         plant,
@@ -118,7 +124,7 @@ def stability_map_figure(
 ) -> tuple[Any, int]:
     """The map as a matplotlib figure (not written), and at how many grid points the measured
     stability agreed with ``is_stable``."""
-    from .plotting import new_figure
+    from ..plotting import new_figure
 
     g = np.asarray(gammas, dtype=np.float64)
     s = np.asarray(sigmas, dtype=np.float64)

@@ -17,15 +17,18 @@ with ``K`` and ``T`` each drawn within +-10 % and independent noise.
 from __future__ import annotations
 
 import itertools
+import json
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Callable, Optional
 
 import numpy as np
 
-from .estimation import EKF
-from .models import ShipCourse
+from .._controllers import SMPC
+from ..estimation import EKF
+from ..models import ShipCourse
 
 __all__ = ["Scenario", "PID", "ROWS", "run_row", "pid_gain_search", "table", "robustness"]
 
@@ -138,8 +141,6 @@ class Row:
 
 
 def _smpc(scenario: Scenario, **kw: Any) -> Any:
-    from ._controllers import SMPC
-
     return SMPC(u_min=-scenario.u_max, u_max=scenario.u_max, du_max=scenario.du_max, **kw)
 
 
@@ -332,7 +333,7 @@ def robust_markdown(stats: dict[str, dict[str, np.ndarray]]) -> str:
 
 def plot(results: Sequence[RowResult], path: Any) -> Any:
     """Course error and rudder of every row against time (minutes)."""
-    from .plotting import require_matplotlib
+    from ..plotting import require_matplotlib
 
     require_matplotlib()
     import matplotlib
@@ -362,9 +363,6 @@ def plot(results: Sequence[RowResult], path: Any) -> Any:
 def write_report(out: Any, runs: int = 1000, scenario: Scenario = Scenario()) -> list[Any]:
     """``smpc-rs course-keeping``: the PID search, the table, the figure and, over ``runs``
     uncertain ships, the best SMPC row against the PID (files in ``out``)."""
-    import json
-    from pathlib import Path
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     gains, grid = pid_gain_search(scenario)
