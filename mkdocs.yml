@@ -65,6 +65,7 @@ nav:
       - Monte Carlo and sweeps: guides/monte_carlo.md
       - Real actuators (rate limits, horizon law): guides/actuators.md
       - Offset-free tracking: guides/offset_free.md
+      - Real sensors (estimation): guides/real_sensors.md
       - Distributed runs: guides/distributed.md
       - Choosing the parameters: guides/tuning.md
       - Checking the paper: guides/theory_checks.md

@@ -194,6 +194,8 @@ class MonteCarloResult:
             v = self.metrics[m][~diverged]
             if m == "max_abs_eta" and not np.any(v):
                 continue
+            if m.startswith("estimation_") and np.isnan(self.metrics[m]).all():
+                continue  # a study without an estimator (or its disturbance state)
             stats = (np.mean(v), np.median(v), percentile(v, 95), np.max(v)) if v.size else (math.nan,) * 4
             table.append([m, *(f"{x:.4g}" for x in stats)])
         return facts, table

@@ -56,6 +56,7 @@ def test_there_are_guides():
         "monte_carlo.md",
         "normal_form.md",
         "offset_free.md",
+        "real_sensors.md",
         "step_api.md",
         "theory_checks.md",
         "tuning.md",
