@@ -224,3 +224,22 @@ def test_bad_inputs_name_the_argument():
     with pytest.raises(MismatchError, match="estimator: its model"):
         sr.monte_carlo(SHIP, ctrl, 10, 2, estimator=EKF(ship_ode(), 1e-8, 1e-6))
     assert law.estimator is not None and ctrl.bind(SHIP).estimate is None
+
+
+def test_sweeps_local_and_on_a_process_pool_run_the_estimator():
+    from concurrent.futures import ProcessPoolExecutor
+
+    from smpc_rs.distributed import sweep_distributed
+
+    kw = dict(reference=0.1, disturbance=0.03, estimator=ship_ekf(), measurement_noise=GYRO, seed=2)
+    grid = {"gamma": [-0.9, -0.95]}
+    sw = sr.sweep(SHIP, paper_law(), grid, runs=3, steps=300, **kw)
+    for point, res in zip(sw.points, sw.results):
+        alone = sr.monte_carlo(SHIP, sr.SMPC(**{**paper_law().params, **point}), 300, 3, **kw)
+        np.testing.assert_array_equal(res.metrics["estimation_rms_y"], alone.metrics["estimation_rms_y"])
+    # The filter travels to the workers pickled (as its prior): the same numbers.
+    with ProcessPoolExecutor(2) as pool:
+        far = sweep_distributed(pool, SHIP, paper_law(), grid, runs=3, steps=300, chunk_runs=2, **kw)
+    for a, b in zip(sw.results, far.results):
+        np.testing.assert_array_equal(a.metrics["rms_error"], b.metrics["rms_error"])
+        np.testing.assert_array_equal(a.metrics["estimation_rms_d"], b.metrics["estimation_rms_d"])
