@@ -23,6 +23,35 @@ pub(crate) fn with_capacity<T>(
     Ok(v)
 }
 
+/// The bytes the allocator takes for a buffer of `len` values of `T`, as glibc's `malloc`
+/// does: the values and its 8-byte header rounded up to 16 bytes (32 at the least), plus,
+/// for a type aligned beyond 16 bytes, twice the alignment (the pieces an aligned request
+/// leaves beside its block, too small for the other aligned requests: measured, the
+/// `N = 25` horizon law's lanes grow the resident memory by 3,043 bytes each, 2,920 were
+/// counted with none and 2,984 with one alignment); 0 for an empty buffer. What a law's memories will allocate is counted
+/// with it before they are made ([`crate::control::Controller::memory_heap_bytes`]).
+pub(crate) const fn heap_bytes<T>(len: usize) -> usize {
+    let bytes = len * std::mem::size_of::<T>();
+    if bytes == 0 {
+        return 0;
+    }
+    let chunk = (bytes + 8).next_multiple_of(16);
+    let align = std::mem::align_of::<T>();
+    (if chunk > 32 { chunk } else { 32 }) + if align > 16 { 2 * align } else { 0 }
+}
+
+/// Whether `bytes` can be allocated now (reserved once and freed): the up-front check of
+/// a request whose parts are allocated later, some of them infallibly (a law's plans).
+pub(crate) fn fits(bytes: u128) -> bool {
+    usize::try_from(bytes).ok().is_some_and(|b| {
+        let mut probe = Vec::<u8>::new();
+        let fits = probe.try_reserve_exact(b).is_ok();
+        // Kept observable, so that the allocation is not optimised away.
+        std::hint::black_box(&mut probe);
+        fits
+    })
+}
+
 /// Values written between two polls of the interrupt while filling a buffer (512 kB of
 /// floats: filling gigabytes is page faults, seconds on a loaded machine).
 const FILL_CHUNK: usize = 1 << 16;

@@ -136,6 +136,25 @@ pub trait Controller {
     fn limits(&self) -> Option<&Actuator> {
         None
     }
+    /// What one lane-step costs, about, in lane-steps of the paper's law (1): from it a
+    /// caller decides whether a step is long enough to answer Ctrl-C and let other threads
+    /// run meanwhile. A law whose single step may take long also asks for a stop inside it
+    /// ([`crate::interrupt::cut_short`]).
+    fn step_cost(&self) -> usize {
+        1
+    }
+    /// The heap bytes a memory over `V` holds once stepped with a model of `eta_dim`
+    /// internal states, beyond `size_of::<Memory<V>>()` (allocator's share included): a
+    /// bound law counts its lanes' memories before making them, so that lanes that cannot
+    /// all be had are refused up front, not an abort in a later step.
+    fn memory_heap_bytes<V: Real>(&self, _eta_dim: usize) -> usize {
+        0
+    }
+    /// The heap bytes of a workspace the law grows once per thread that steps it (counted
+    /// with [`Controller::memory_heap_bytes`]).
+    fn workspace_bytes(&self, _eta_dim: usize) -> usize {
+        0
+    }
 }
 
 /// A controller's memory as numbers, lane by lane: what a bound law's checkpoint holds

@@ -8,7 +8,7 @@
 //! function compiled on its own, for the baseline CPU, would turn each multiply-add into
 //! a library call.
 
-use super::{batch, BatchOutput, Study, Trajectory};
+use super::{batch, BatchOutput, RunMetrics, Study, Trajectory};
 use crate::control::Controller;
 use crate::cpu::{widest_build, Build};
 use crate::interrupt::Interrupt;
@@ -27,7 +27,8 @@ pub fn run_batch<C: Controller, const L: usize>(
 }
 
 /// [`run_batch`], asking `stop_now` between chunks of steps
-/// ([`crate::interrupt::chunk`]); a batch it stops is marked
+/// ([`crate::interrupt::chunk`]) and, through a costly law, inside a step
+/// ([`crate::interrupt::cut_short`]); a batch it stops is marked
 /// [`BatchOutput::interrupted`].
 pub fn run_batch_until<C: Controller, const L: usize>(
     study: &Study<C>,
@@ -35,14 +36,23 @@ pub fn run_batch_until<C: Controller, const L: usize>(
     recorders: &mut [Option<&mut Trajectory>; L],
     stop_now: Interrupt<'_>,
 ) -> BatchOutput<L> {
-    match widest_build(L) {
+    let (out, cut) = stop_now.scope(|| match widest_build(L) {
         // SAFETY: `widest_build` chose these builds because the CPU supports them.
         #[cfg(target_arch = "x86_64")]
         Build::Avx512 => unsafe { run_batch_avx512(study, runs, recorders, stop_now) },
         #[cfg(target_arch = "x86_64")]
         Build::Avx2 => unsafe { run_batch_avx2(study, runs, recorders, stop_now) },
         _ => run_batch_portable(study, runs, recorders, stop_now),
+    });
+    // A law that cut a step short (stopped inside it) left steps to discard.
+    if cut && !out.interrupted {
+        return BatchOutput {
+            metrics: [RunMetrics::default(); L],
+            interrupted: true,
+            ..out
+        };
     }
+    out
 }
 
 /// One function per build, each [`batch::run`] compiled with the given attributes.

@@ -180,6 +180,7 @@ pub struct BatchOutput<const L: usize> {
     /// when invalid).
     pub params: Vec<Lanes<L>>,
     /// The interrupt stopped the batch before its end: `metrics` are those of runs not
-    /// run ([`RunMetrics::default`]) and recorded trajectories end early (NaN after).
+    /// run ([`RunMetrics::default`]) and recorded trajectories are not the runs' (they end
+    /// early, NaN after; a step a law cut short holds what it had).
     pub interrupted: bool,
 }

@@ -47,14 +47,7 @@ pub(super) fn reserve(parts: &[(&str, usize, usize)]) -> PyResult<()> {
         .iter()
         .map(|&(_, count, each)| count as u128 * each as u128)
         .sum();
-    let fits = usize::try_from(bytes).ok().is_some_and(|b| {
-        let mut probe = Vec::<u8>::new();
-        let fits = probe.try_reserve_exact(b).is_ok();
-        // Kept observable, so that the allocation is not optimised away.
-        std::hint::black_box(&mut probe);
-        fits
-    });
-    if fits {
+    if crate::memory::fits(bytes) {
         return Ok(());
     }
     let asked: Vec<String> = parts

@@ -125,6 +125,11 @@ impl BuiltinLaw {
     pub fn eta_dim(&self) -> usize {
         with_law!(self, law => Plant::<f64>::eta_dim(law.model()))
     }
+    /// A step's cost in lane-steps of the paper's law, about: the lanes times
+    /// [`Controller::step_cost`].
+    pub fn step_cost(&self) -> usize {
+        with_law!(self, law => law.lanes().saturating_mul(law.controller().step_cost()))
+    }
     /// See [`BoundLaw::last`].
     pub fn last(&self) -> &[ControlStep<f64>] {
         with_law!(self, law => law.last())

@@ -113,6 +113,22 @@ where
         })
     }
 
+    /// The bytes of `lanes` lanes' memories once stepped with a model of `eta_dim`
+    /// internal states: the values and what they hold on the heap
+    /// ([`Controller::memory_heap_bytes`]).
+    fn bytes(controller: &C, lanes: usize, eta_dim: usize) -> u128 {
+        let each = |size: usize, heap: usize| (size + heap) as u128;
+        let group = each(
+            std::mem::size_of::<C::Memory<Lanes<GROUP>>>(),
+            controller.memory_heap_bytes::<Lanes<GROUP>>(eta_dim),
+        );
+        let single = each(
+            std::mem::size_of::<C::Memory<f64>>(),
+            controller.memory_heap_bytes::<f64>(eta_dim),
+        );
+        (lanes / GROUP) as u128 * group + (lanes % GROUP) as u128 * single
+    }
+
     /// Lane by lane, the memories as numbers.
     fn save(&self) -> Vec<Vec<f64>> {
         let grouped = self
@@ -191,6 +207,18 @@ where
             s_bar: f64::NAN,
             g: f64::NAN,
         };
+        // Everything the lanes will hold (two sets of memories and of last steps, and the
+        // law's workspace), counted before any is made: the memories' plans are
+        // allocated as they are made and in the first two steps, infallibly.
+        let bytes = 2 * Memories::bytes(&controller, lanes, m)
+            + 2 * lanes as u128 * std::mem::size_of::<ControlStep<f64>>() as u128
+            + controller.workspace_bytes(m) as u128;
+        if !crate::memory::fits(bytes) {
+            return Err(Error::OutOfMemory {
+                what: format!("batch = {lanes} (the lanes' memories)"),
+                bytes,
+            });
+        }
         let zeros = |n: usize| vec![Lanes::splat(0.0); n];
         let steps = || {
             let bytes = lanes as u128 * std::mem::size_of::<ControlStep<f64>>() as u128;
@@ -297,7 +325,12 @@ where
         crate::error::all_finite("xi", xi)?;
         crate::error::all_finite("eta", eta)?;
         reference.validate(n, r)?;
-        self.step_lanes(xi, eta, reference, u, stop_now)?;
+        // A law that cut a step short (stopped inside it) left a step to discard.
+        let (stepped, cut) = stop_now.scope(|| self.step_lanes(xi, eta, reference, u, stop_now));
+        stepped?;
+        if cut {
+            return Err(Error::Interrupted);
+        }
         std::mem::swap(&mut self.memory, &mut self.next);
         std::mem::swap(&mut self.last, &mut self.next_last);
         self.has_last = true;

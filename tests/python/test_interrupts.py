@@ -7,23 +7,25 @@ import pytest
 from child import run_child
 
 # Sends SIGINT `DELAY` s into `call()` from another thread (as a terminal's Ctrl-C would
-# arrive) and prints how long after it the call raised KeyboardInterrupt.
+# arrive) and prints how long after `DELAY` the call raised KeyboardInterrupt (not after
+# the thread sent it: a call holding the GIL would delay the thread, and the signal).
 PRELUDE = """
 import os, signal, threading, time
 import numpy as np
 import smpc_rs as sr
 
 DELAY = 0.3
-sent = []
 
 def fire():
     time.sleep(DELAY)
-    sent.append(time.perf_counter())
     os.kill(os.getpid(), signal.SIGINT)
 
 ship = sr.models.ShipCourse(ts=0.1)
 paper = sr.SMPC(lam=[-0.5])
 horizon = sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.0, horizon=25, u_min=-0.6, u_max=0.6, du_max=0.04)
+horizon_128, horizon_256 = (
+    sr.SMPC(lam=[-0.9], horizon=n, u_min=-0.6, u_max=0.6, du_max=0.04) for n in (128, 256)
+)
 python_plant = sr.models.PythonPlant(2, 0, f=lambda x, eta, p: x[1], g=lambda x, eta, p: 1.0)
 # f costs about 50 us per step: a long run of the plant-enum instance of the loop
 expression = sr.models.Expression(2, 0, f="x2+" + "+".join(["0*sin(x1)"] * 300), g="1")
@@ -37,7 +39,7 @@ try:
     call()
     print("finished", time.perf_counter() - start)
 except KeyboardInterrupt:
-    print("interrupted", time.perf_counter() - sent[0])
+    print("interrupted", time.perf_counter() - (start + DELAY))
 """
 
 CALLS = {
@@ -55,6 +57,19 @@ CALLS = {
     # one step of 64,000 lanes of the horizon law (cold plans: about 2 s on an AMD EPYC;
     # 8000 lanes took 0.29 s once the planner's AVX2 build had FMA, under the 0.3 s delay)
     "BatchLaw.step": "horizon.bind(ship, batch=64_000).step(np.zeros((64_000, 2)), reference=0.2)",
+    # laws whose single step takes milliseconds to seconds (issue #25: asked every 1,024
+    # lane-steps whatever they cost, these answered after 2.98 s, 1.5 s, 3.4 s and 46 s;
+    # with the GIL held, a BatchLaw step delayed the signal itself to its end): the
+    # planner asks inside a step, about every 20 us of its work
+    "simulate, horizon N = 256": "sr.simulate(ship, horizon_256, 1_000_000, reference=0.2)",
+    "monte_carlo, horizon N = 256": "sr.monte_carlo(ship, horizon_256, 1_000_000, 256, reference=0.2)",
+    "BatchLaw.step, horizon N = 128, 1032 lanes": (
+        "horizon_128.bind(ship, batch=1032).step(np.zeros((1032, 2)), reference=0.2)"
+    ),
+    # fewer lanes than a chunk (never asked before), each a cold plan of about 90 ms
+    "BatchLaw.step, horizon N = 256, 100 lanes": (
+        "horizon_256.bind(ship, batch=100).step(np.zeros((100, 2)), reference=0.2)"
+    ),
     # the roots of z^1024 + 0.5 (the QR iteration stalls, the fallback runs: seconds)
     "surface_roots": "sr.SMPC(lam=[0.5] + [0.0] * 1023).surface_roots()",
 }
@@ -66,4 +81,9 @@ def test_ctrl_c_stops_every_entry_point_within_a_second(name):
     status, seconds = out.split()
     assert status == "interrupted", out
     print(f"{name}: KeyboardInterrupt {1000 * float(seconds):.0f} ms after SIGINT")
-    assert float(seconds) < 1.0
+    # The horizon law asks about every 20 us of its work (the paper's law's 1,024
+    # lane-steps), Python's signals are looked at every 50 ms (`CHECK_INTERVAL`), and the
+    # most work between two asks is one active-set iteration or one lane's condensing,
+    # O(N^2), a small part of a cold N = 256 plan (50-90 ms). Measured: 40-110 ms after
+    # SIGINT with a debug build on a 2-core AMD EPYC; 0.5 s allows for a loaded CI machine.
+    assert float(seconds) < (0.5 if "horizon N" in name else 1.0)

@@ -41,6 +41,7 @@ def attempt(name, call):
         print(name, "MemoryError", exc)
 """
 
+HORIZON = "sr.SMPC(lam=[-0.9], horizon=25, u_min=-0.6, u_max=0.6, du_max=0.04)"
 CASES = {
     # the issue's case: 20M runs need 5.4 GB
     "monte_carlo, 20M runs": (
@@ -76,6 +77,18 @@ CASES = {
         r"sine reference samples \(steps \+ r\) = 2147483650 \(8 bytes each\) needs about 16\.0 GiB",
     ),
     "BatchLaw of 10^9 lanes": ("paper.bind(ship, batch=10**9)", r"batch = 1000000000 \(the lanes' memories\) needs"),
+    # the horizon law's plans, about 3 kB per lane allocated as the memories are made and
+    # in the first two steps, are counted by bind: 10^6 lanes passed bind (0.3 GB counted)
+    # and aborted the first step (issue #25); 40,000 lanes fit and step (the second step
+    # allocates the second set of memories' buffers)
+    "BatchLaw of the N = 25 horizon law, 10^6 lanes": (
+        f"{HORIZON}.bind(ship, batch=10**6).step(np.zeros((10**6, 2)))",
+        r"batch = 1000000 \(the lanes' memories\) needs 30\d{8} bytes \(2\.8 GiB\)",
+    ),
+    "BatchLaw of the N = 25 horizon law, 40,000 lanes": (
+        f"[law.step(np.zeros((40_000, 2))) for law in [{HORIZON}.bind(ship, batch=40_000)] for _ in range(2)]",
+        None,
+    ),
 }
 
 
@@ -134,3 +147,42 @@ def test_the_per_run_memory_estimate_bounds_the_measured_peak(plant):
     per_run = (peaks[2_000_000] - peaks[500_000]) / 1_500_000
     print(f"{plant}: {per_run:.2f} bytes per run measured, {estimate} estimated")
     assert 0.95 * estimate <= per_run <= estimate
+
+
+# Growth of the resident memory per lane when a batched horizon law is bound and stepped
+# three times (its memories' plans and rollout buffers are all allocated by then), beside
+# what bind counts per lane (read from its MemoryError for an impossible batch).
+BOUND = """
+import re
+import numpy as np
+import smpc_rs as sr
+
+def resident():
+    with open("/proc/self/status") as status:
+        return next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmRSS:"))
+
+ship = sr.models.ShipCourse(ts=0.1)
+ctrl = sr.SMPC(lam=[-0.9], horizon=HORIZON, u_min=-0.6, u_max=0.6, du_max=0.04)
+try:
+    ctrl.bind(ship, batch=8 * 10**12)
+except MemoryError as exc:
+    counted = int(re.search(r"needs ([0-9]+) bytes", str(exc)).group(1)) / (8 * 10**12)
+ctrl.bind(ship, batch=8).step(np.zeros((8, 2)))  # the thread's workspace, once
+lanes = 20_000
+xi = np.zeros((lanes, 2))
+before = resident()
+law = ctrl.bind(ship, batch=lanes)
+for _ in range(3):
+    law.step(xi)  # at rest on the reference: each plan converges at once
+print((resident() - before) / lanes, counted)
+"""
+
+
+@pytest.mark.parametrize("horizon", [25, 64])
+def test_bind_counts_the_memory_a_batched_horizon_law_takes(horizon):
+    # What bind counts before making the lanes covers what the lanes take (to 2 %: the
+    # binding's own buffers of the inputs and the resident memory's page rounding), and
+    # is close to it (was 3.8 times short: the plans were not counted).
+    grown, counted = map(float, run_child(BOUND.replace("HORIZON", str(horizon)), timeout=300).split())
+    print(f"N = {horizon}: {grown:.0f} bytes per lane measured, {counted:.0f} counted")
+    assert 0.9 * counted <= grown <= 1.02 * counted

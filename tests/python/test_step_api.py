@@ -10,6 +10,8 @@ import copy
 import math
 import pickle
 import re
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -317,3 +319,55 @@ def test_python_plant_exceptions_reach_the_caller():
         law.step((2.0, 0.1))
     assert law.state == before
     assert math.isfinite(law.step((0.1, 0.2)))
+
+
+def test_a_long_batch_step_lets_other_threads_run():
+    # 96 cold plans of N = 64 (milliseconds each): the GIL is released for the step, so a
+    # thread ticking every millisecond keeps running (with the GIL held it stalled for the
+    # whole step: 4.4 s and 49 s in issue #25).
+    ctrl = sr.SMPC(lam=[-0.9], horizon=64, u_min=-0.6, u_max=0.6, du_max=0.04)
+    law = ctrl.bind(sr.models.ShipCourse(), batch=96)
+    ticks, done = [], threading.Event()
+
+    def tick():
+        while not done.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.001)
+
+    ticker = threading.Thread(target=tick)
+    ticker.start()
+    time.sleep(0.01)
+    start = time.perf_counter()
+    u = law.step(np.zeros((96, 2)), reference=0.2)
+    end = time.perf_counter()
+    done.set()
+    ticker.join()
+    # every lane the same cold plan, up the rate limit from u(-1) = 0
+    assert np.all(u == u[0]) and 0.0 < u[0] <= 0.04
+    gaps = np.diff([start, *[t for t in ticks if start <= t <= end], end])
+    assert end - start > 0.02 and gaps.max() < 0.5 * (end - start), (end - start, gaps.max())
+
+
+def test_a_long_batch_step_of_a_python_model_is_its_expression_twins():
+    # A step long enough to release the GIL (N = 40, 1,600 lane-steps of work per lane):
+    # the PythonPlant's callables take it back for each call; the inputs are the
+    # Expression twin's bit for bit, and an exception of a callable reaches the caller
+    # and leaves the law unchanged.
+    def raising(x, eta, p):
+        if x[0] > 1.0:
+            raise RuntimeError("sensor model failed")
+        return x[1]
+
+    ctrl = sr.SMPC(lam=[-0.9], horizon=40, u_min=-0.6, u_max=0.6, du_max=0.04)
+    twin = ctrl.bind(sr.models.Expression(2, 0, **SHIP_EQ), batch=3)
+    law = ctrl.bind(python_ship(), batch=3)
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        xi = rng.normal(0, 0.1, (3, 2))
+        np.testing.assert_array_equal(law.step(xi, reference=0.2), twin.step(xi, reference=0.2))
+    failing = ctrl.bind(sr.models.PythonPlant(2, 0, f=raising, g=lambda x, eta, p: 1.0), batch=3)
+    failing.step(np.zeros((3, 2)))
+    before = failing.state
+    with pytest.raises(RuntimeError, match="sensor model failed"):
+        failing.step(np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 0.0]]))
+    assert failing.state == before

@@ -9,6 +9,7 @@ use super::rollout::Rollout;
 use super::Horizon;
 use crate::cpu::{widest_build, Build};
 use crate::lanes::Real;
+use crate::memory::heap_bytes;
 
 /// Per-lane buffers of the linear algebra (grown once per thread, then reused).
 #[derive(Default)]
@@ -341,30 +342,70 @@ fn all_finite(x: &[f64]) -> bool {
 }
 
 impl LaneWork {
+    /// The lengths [`LaneWork::resize`] gives the buffers, in the order of its list, for a
+    /// horizon `n` and a state of size `nz`.
+    fn lengths(n: usize, nz: usize) -> [usize; 21] {
+        let (nn, zz) = (n * n, nz * nz);
+        [
+            nz,
+            n * zz,
+            n,
+            nz * n,
+            nz * n,
+            nz,
+            nz,
+            n,
+            zz,
+            zz,
+            zz,
+            nz,
+            nz,
+            n * nz,
+            n,
+            nn,
+            n,
+            n,
+            n,
+            n,
+            n,
+        ]
+    }
+
+    /// The heap bytes a thread's workspace holds once grown for a horizon `n` and a state
+    /// of size `nz` (allocator's share included: [`heap_bytes`]).
+    pub(super) fn bytes(n: usize, nz: usize) -> usize {
+        let values: usize = Self::lengths(n, nz)
+            .into_iter()
+            .map(heap_bytes::<f64>)
+            .sum();
+        values + QpWorkspace::bytes(n)
+    }
+
     pub(super) fn resize(&mut self, n: usize, nz: usize) {
-        for (buf, len) in [
-            (&mut self.c, nz),
-            (&mut self.f, n * nz * nz),
-            (&mut self.gain, n),
-            (&mut self.sens, nz * n),
-            (&mut self.sens_next, nz * n),
-            (&mut self.dz, nz),
-            (&mut self.dz_next, nz),
-            (&mut self.res, n),
-            (&mut self.p, nz * nz),
-            (&mut self.p_next, nz * nz),
-            (&mut self.fp, nz * nz),
-            (&mut self.rho, nz),
-            (&mut self.rho_next, nz),
-            (&mut self.mu, n * nz),
-            (&mut self.row, n),
-            (&mut self.h, n * n),
-            (&mut self.q, n),
-            (&mut self.lo, n),
-            (&mut self.hi, n),
-            (&mut self.v, n),
-            (&mut self.v_old, n),
-        ] {
+        let buffers = [
+            &mut self.c,
+            &mut self.f,
+            &mut self.gain,
+            &mut self.sens,
+            &mut self.sens_next,
+            &mut self.dz,
+            &mut self.dz_next,
+            &mut self.res,
+            &mut self.p,
+            &mut self.p_next,
+            &mut self.fp,
+            &mut self.rho,
+            &mut self.rho_next,
+            &mut self.mu,
+            &mut self.row,
+            &mut self.h,
+            &mut self.q,
+            &mut self.lo,
+            &mut self.hi,
+            &mut self.v,
+            &mut self.v_old,
+        ];
+        for (buf, len) in buffers.into_iter().zip(Self::lengths(n, nz)) {
             buf.resize(len, 0.0);
         }
     }

@@ -19,10 +19,12 @@ pub mod qp;
 mod rollout;
 
 use crate::control::Observation;
+use crate::interrupt::cut_short;
 use crate::lanes::Real;
+use crate::memory::heap_bytes;
 use crate::plant::Plant;
 use crate::surface::SlidingSurface;
-use condensing::LANE_WORK;
+use condensing::{LaneWork, LANE_WORK};
 use rollout::Rollout;
 
 /// The longest horizon accepted (the QP is dense: `O(N^2)` memory, up to `O(N^3)` time).
@@ -127,6 +129,26 @@ impl Horizon {
         }
     }
 
+    /// The heap bytes a memory over `V` holds once stepped with a model of relative degree
+    /// `r` and `m` internal states: the plan and the rollout's buffers.
+    pub(crate) fn memory_bytes<V: Real>(&self, r: usize, m: usize) -> usize {
+        heap_bytes::<V>(self.n) + Rollout::<V>::bytes(self.n, r, m)
+    }
+
+    /// The heap bytes of the per-thread workspace of the linear algebra (`O(N^2)`: 1.1 MB
+    /// for `N = 256`), for a model of relative degree `r` and `m` internal states.
+    pub(crate) fn workspace_bytes(&self, r: usize, m: usize) -> usize {
+        LaneWork::bytes(self.n, r + m)
+    }
+
+    /// A lane-step's cost in lane-steps of the paper's law, about: `N^2` (measured,
+    /// optimised build, a step of the ship from a warm plan: `N = 25` about 8 us, 400 of
+    /// the paper's law's 20 ns; `N = 256` 0.4 to 1.4 ms; a cold plan costs up to `N^3/12`,
+    /// but asks for a stop inside, [`crate::interrupt::cut_short`]).
+    pub(crate) fn step_cost(&self) -> usize {
+        self.n * self.n
+    }
+
     /// The memory at `k = 0`: the constant plan `u(-1)`.
     pub(crate) fn memory<V: Real>(&self, u_prev0: f64) -> HorizonMemory<V> {
         HorizonMemory {
@@ -172,6 +194,10 @@ impl Horizon {
         let sc = &mut memory.scratch;
         sc.resize(n, r, m, V::WIDTH);
         sc.pending.fill(true);
+        // Once stopped from outside (Ctrl-C), the plan stays as it is: the loop discards it.
+        if cut_short(0) {
+            return;
+        }
         self.choose_start(model, obs, start, memory);
         let (sc, u_prev) = (&mut memory.scratch, start.u_prev);
         for _ in 0..solves {
@@ -180,6 +206,11 @@ impl Horizon {
                 work.resize(n, r + m);
                 for lane in 0..V::WIDTH {
                     if sc.pending[lane] {
+                        // The condensing's work; the QP asks per iteration.
+                        if cut_short(n * n * (r + m) / 16) {
+                            sc.pending.fill(false);
+                            return;
+                        }
                         let up = u_prev.lane(lane);
                         let moved = self.solve_lane(lane, sc, up, &mut memory.plan, work);
                         sc.pending[lane] = moved.is_some_and(|moved| moved > tolerance);

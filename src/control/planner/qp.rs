@@ -15,6 +15,9 @@
 //! blocks. Plain `f64` arithmetic without fused operations: the same bits in every build
 //! (everything is inlined into its caller, which is compiled per CPU feature level).
 
+use crate::interrupt::cut_short;
+use crate::memory::heap_bytes;
+
 /// A constraint's state in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Side {
@@ -47,7 +50,8 @@ pub struct BoxRateQp<'a> {
 pub enum QpStatus {
     /// At the minimiser (the KKT conditions hold to rounding).
     Optimal,
-    /// The iteration cap was reached; the point is feasible but may not be optimal.
+    /// The iteration cap was reached, or the solve was stopped from outside
+    /// ([`crate::interrupt::cut_short`]); the point is feasible but may not be optimal.
     IterationCap,
     /// A working set's reduced matrix was not positive definite to rounding; the point
     /// is feasible.
@@ -77,6 +81,16 @@ impl QpWorkspace {
     /// Active-set iterations of the last solve.
     pub fn iterations(&self) -> usize {
         self.iterations
+    }
+
+    /// The heap bytes [`QpWorkspace::resize`] allocates for `n` inputs (allocator's share
+    /// included: [`heap_bytes`]).
+    pub(super) fn bytes(n: usize) -> usize {
+        2 * heap_bytes::<Side>(n)
+            + heap_bytes::<(usize, usize, usize)>(n)
+            + heap_bytes::<(usize, usize)>(n)
+            + 5 * heap_bytes::<f64>(n)
+            + heap_bytes::<f64>(n * n)
     }
 
     fn resize(&mut self, n: usize) {
@@ -157,7 +171,13 @@ impl BoxRateQp<'_> {
         let hscale = (0..n).fold(0.0f64, |m, i| m.max(self.h[i * n + i].abs()));
         let qscale = self.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let mult_tol = 1e-11 * (qscale + hscale * vscale * n as f64);
+        // About an iteration's work in lane-steps of the paper's law (its products with `H`).
+        let units = n * n / 16 + 1;
         for _ in 0..3 * n + 10 {
+            // Stopped from outside (Ctrl-C): the point is feasible, the solve ends early.
+            if cut_short(units) {
+                return QpStatus::IterationCap;
+            }
             ws.iterations += 1;
             if !self.working_set_minimiser(ws) {
                 return QpStatus::Singular;

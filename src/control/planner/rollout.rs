@@ -5,6 +5,7 @@
 use super::{Horizon, PlanStart};
 use crate::control::Observation;
 use crate::lanes::Real;
+use crate::memory::heap_bytes;
 use crate::plant::Plant;
 
 /// Relative step of the central differences of `f`, `g`, `p` (about `eps^(1/3)`).
@@ -206,25 +207,45 @@ impl<V> Default for Rollout<V> {
 }
 
 impl<V: Real> Rollout<V> {
+    /// The lengths [`Rollout::resize`] gives the buffers of [`Rollout::buffers`], for a
+    /// horizon `n`, a model of relative degree `r` and `m` internal states.
+    fn lengths(n: usize, r: usize, m: usize) -> [usize; 12] {
+        [n, n, n * (1 + m) * (r + m), n, r, m, m, r, r, m, m, m]
+    }
+
+    /// The buffers over `V`, in the order of [`Rollout::lengths`].
+    fn buffers(&mut self) -> [&mut Vec<V>; 12] {
+        [
+            &mut self.residual,
+            &mut self.gain,
+            &mut self.jacobian,
+            &mut self.previous,
+            &mut self.x,
+            &mut self.eta,
+            &mut self.eta_next,
+            &mut self.tilde,
+            &mut self.x_pert,
+            &mut self.eta_pert,
+            &mut self.p_plus,
+            &mut self.p_minus,
+        ]
+    }
+
+    /// The heap bytes [`Rollout::resize`] allocates, allocator's share included
+    /// ([`heap_bytes`]), for a horizon `n`, relative degree `r`, `m` internal states.
+    pub(super) fn bytes(n: usize, r: usize, m: usize) -> usize {
+        let values: usize = Self::lengths(n, r, m)
+            .into_iter()
+            .map(heap_bytes::<V>)
+            .sum();
+        values + heap_bytes::<bool>(V::WIDTH)
+    }
+
     pub(super) fn resize(&mut self, n: usize, r: usize, m: usize, lanes: usize) {
         let zero = V::splat(0.0);
-        let nz = r + m;
-        self.residual.resize(n, zero);
-        self.gain.resize(n, zero);
-        self.jacobian.resize(n * (1 + m) * nz, zero);
-        self.pending.resize(lanes, true);
-        self.previous.resize(n, zero);
-        for (buf, len) in [
-            (&mut self.x, r),
-            (&mut self.eta, m),
-            (&mut self.eta_next, m),
-            (&mut self.tilde, r),
-            (&mut self.x_pert, r),
-            (&mut self.eta_pert, m),
-            (&mut self.p_plus, m),
-            (&mut self.p_minus, m),
-        ] {
+        for (buf, len) in self.buffers().into_iter().zip(Self::lengths(n, r, m)) {
             buf.resize(len, zero);
         }
+        self.pending.resize(lanes, true);
     }
 }

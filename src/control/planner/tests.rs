@@ -180,3 +180,46 @@ fn non_finite_lanes_stop() {
     let u = h.step(&c.plant, &obs, start(f64::NAN, 0.0), &mut memory);
     assert!(u.is_nan());
 }
+
+/// A plan asked to stop (Ctrl-C) inside its step ends at the next ask with a finite plan
+/// and the scope says it was cut short; one never stopped, or stopped only after it ended,
+/// is the plan of a step outside any scope bit for bit. The QP is asked per iteration and
+/// the lanes per solve, by units of work (an N = 128 iteration is a poll's worth).
+#[test]
+fn a_plan_stopped_from_outside_ends_at_the_next_ask() {
+    use crate::interrupt::Interrupt;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let c = &cases()[0];
+    let h = s2(128);
+    let tilde: Vec<f64> = c.xi.iter().map(|x| x - c.yd).collect();
+    let obs = Observation {
+        xi: &c.xi,
+        eta: &c.eta,
+        xi_tilde: &tilde,
+        yd_ahead: c.yd,
+    };
+    let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+    let plan_with = |stop_now: Interrupt<'_>| {
+        let mut memory = h.memory::<f64>(c.u_prev);
+        let (u, cut) = stop_now.scope(|| h.step(&c.plant, &obs, start(s, c.u_prev), &mut memory));
+        (u, memory.plan, cut)
+    };
+    let (u, plan, _) = plan_with(Interrupt::NEVER);
+    let asks = AtomicUsize::new(0);
+    let count = || asks.fetch_add(1, Ordering::Relaxed) == usize::MAX;
+    let (u_asked, plan_asked, cut) = plan_with(Interrupt::new(&count));
+    assert_eq!(u.to_bits(), u_asked.to_bits());
+    assert!(
+        plan.iter()
+            .zip(&plan_asked)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+            && !cut
+    );
+    let asked = asks.into_inner();
+    assert!(asked > 10, "asked {asked} times");
+    let first = AtomicUsize::new(0);
+    let at_first = || first.fetch_add(1, Ordering::Relaxed) == 0;
+    let (u_cut, plan_cut, cut) = plan_with(Interrupt::new(&at_first));
+    assert!(cut && u_cut.is_finite() && plan_cut.iter().all(|v| v.is_finite()));
+    assert_eq!(first.into_inner(), 1);
+}

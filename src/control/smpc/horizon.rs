@@ -140,6 +140,18 @@ impl Controller for SmpcHorizon {
         Some(self.smpc.actuator())
     }
 
+    fn step_cost(&self) -> usize {
+        self.horizon.step_cost()
+    }
+
+    fn memory_heap_bytes<V: Real>(&self, eta_dim: usize) -> usize {
+        self.horizon.memory_bytes::<V>(self.r(), eta_dim)
+    }
+
+    fn workspace_bytes(&self, eta_dim: usize) -> usize {
+        self.horizon.workspace_bytes(self.r(), eta_dim)
+    }
+
     #[inline(always)]
     fn step<V: Real, M: Plant<V>>(
         &self,

@@ -121,13 +121,14 @@ impl Binding {
                 self.law.r(),
             )?,
         };
-        // A batch of more lanes than a chunk may take long: it answers Ctrl-C.
-        let result = if self.law.lanes() > POLL_LANE_STEPS {
+        // A step of more work than a chunk may take long: it answers Ctrl-C, and other
+        // Python threads run meanwhile (a PythonPlant's callables take the GIL back for
+        // each call, as in `simulate`).
+        let result = if self.law.step_cost() > POLL_LANE_STEPS {
             let signals = SignalCheck::new();
             let stop = || signals.stop();
-            let result =
-                self.law
-                    .step_until(&self.xi, &self.eta, preview, u, Interrupt::new(&stop));
+            let (law, xi, eta) = (&mut self.law, &self.xi, &self.eta);
+            let result = py.detach(|| law.step_until(xi, eta, preview, u, Interrupt::new(&stop)));
             if let Some(err) = signals.take() {
                 return Err(err);
             }
