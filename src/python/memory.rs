@@ -6,7 +6,9 @@
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 
+use crate::control::{with_controller, BuiltinController, Controller};
 use crate::engine::core_bytes_per_run;
+use crate::lanes::Lanes;
 use crate::memory::trajectory_bytes_per_step;
 use crate::metrics::METRIC_COUNT;
 use crate::plant::{BuiltinPlant, Plant};
@@ -38,6 +40,25 @@ pub(super) fn simulate_bytes_per_step(plant: &BuiltinPlant, disturbance_samples:
 /// Bytes per step of a recorded run of `plant`.
 pub(super) fn recorded_bytes_per_step(plant: &BuiltinPlant) -> usize {
     trajectory_bytes_per_step(Plant::<f64>::r(plant), Plant::<f64>::eta_dim(plant))
+}
+
+/// The law's part of a study beside its results, per thread that runs batches of `L`
+/// lanes with `model`: one batch's memory in flight and the law's workspace (the horizon
+/// law's plans and QP, about 1.6 MB at N = 256 and 32 lanes; none for the other laws),
+/// allocated in the first step.
+pub(super) fn law_bytes_per_thread<const L: usize>(
+    controller: &BuiltinController,
+    model: &BuiltinPlant,
+) -> usize {
+    let m = Plant::<f64>::eta_dim(model);
+    with_controller!(controller, c => c.memory_heap_bytes::<Lanes<L>>(m) + c.workspace_bytes(m))
+}
+
+/// A request's part for the law's buffers on `threads` threads ([`law_bytes_per_thread`]):
+/// no part (a count of 0) for a law without them.
+pub(super) fn law_part(threads: usize, bytes: usize) -> (&'static str, usize, usize) {
+    let threads = if bytes > 0 { threads } else { 0 };
+    ("threads (the law's buffers)", threads, bytes)
 }
 
 /// Checks that the parts of a request, `(what, count, bytes each)`, can be allocated

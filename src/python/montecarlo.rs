@@ -12,14 +12,16 @@ use pyo3::types::{PyDict, PyList};
 
 use super::control::AnyController;
 use super::convert::{matrix, run_length, SignalArg};
-use super::memory::{recorded_bytes_per_step, reserve, study_bytes_per_run};
+use super::memory::{
+    law_bytes_per_thread, law_part, recorded_bytes_per_step, reserve, study_bytes_per_run,
+};
 use super::metrics::{column_of, metrics_dict};
 use super::plant::{raise_callback_errors, PyPlant};
 use super::signals::CHECK_INTERVAL;
 use super::sim::trajectory_dict;
 use super::specs;
 use crate::control::{with_controller, Controller};
-use crate::engine::{DivergenceReason, Study};
+use crate::engine::{DivergenceReason, Study, BATCH};
 use crate::metrics::SettlingBand;
 use crate::montecarlo::{
     check as check_study, monte_carlo as run_monte_carlo, MonteCarloOutput, RunControl,
@@ -79,6 +81,7 @@ pub(super) fn monte_carlo<'py>(
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
     let steps = run_length(steps)?;
+    let law = law_bytes_per_thread::<BATCH>(&controller.builtin(), model);
     reserve(&[
         ("runs", runs, study_bytes_per_run(plant)),
         (
@@ -86,6 +89,7 @@ pub(super) fn monte_carlo<'py>(
             steps.saturating_mul(record.len()),
             recorded_bytes_per_step(plant),
         ),
+        law_part(threads.unwrap_or_else(rayon::current_num_threads), law),
     ])?;
     let scenario = Scenario {
         steps,

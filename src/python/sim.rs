@@ -6,7 +6,7 @@ use pyo3::types::PyDict;
 
 use super::control::AnyController;
 use super::convert::{matrix, run_length, Floats, SignalArg};
-use super::memory::{reserve, simulate_bytes_per_step};
+use super::memory::{law_bytes_per_thread, law_part, reserve, simulate_bytes_per_step};
 use super::plant::{raise_callback_errors, PyPlant};
 use super::signals::SignalCheck;
 use crate::control::with_controller;
@@ -62,11 +62,16 @@ pub(super) fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let steps = run_length(steps)?;
     let samples = matches!(disturbance, SignalArg::Samples(_));
-    reserve(&[(
-        "steps",
-        steps,
-        simulate_bytes_per_step(&plant.inner, samples),
-    )])?;
+    let model_plant = model.as_ref().map_or(&plant.inner, |m| &m.inner);
+    let law = law_bytes_per_thread::<1>(&controller.builtin(), model_plant);
+    reserve(&[
+        (
+            "steps",
+            steps,
+            simulate_bytes_per_step(&plant.inner, samples),
+        ),
+        law_part(1, law),
+    ])?;
     let cfg = RunConfig {
         steps,
         reference: reference.signal()?,

@@ -85,6 +85,16 @@ CASES = {
         f"{HORIZON}.bind(ship, batch=10**6).step(np.zeros((10**6, 2)))",
         r"batch = 1000000 \(the lanes' memories\) needs 30\d{8} bytes \(2\.8 GiB\)",
     ),
+    # a study's law buffers per thread (a batch's plans in flight and the QP's workspace)
+    # are part of the up-front count: the message names them (none for the paper's law)
+    "simulate, N = 256 horizon law": (
+        f"sr.simulate(ship, {HORIZON.replace('25', '256')}, sr._core.MAX_STEPS)",
+        r"steps = 2147483648 \(64 bytes each\) and threads \(the law's buffers\) = 1 \(1206976 bytes each\)",
+    ),
+    "monte_carlo, N = 256 horizon law": (
+        f"sr.monte_carlo(ship, {HORIZON.replace('25', '256')}, 1, 20_000_000, threads=2)",
+        r"runs = 20000000 \(270 bytes each\) and threads \(the law's buffers\) = 2 \(1503056 bytes each\)",
+    ),
     "BatchLaw of the N = 25 horizon law, 40,000 lanes": (
         f"[law.step(np.zeros((40_000, 2))) for law in [{HORIZON}.bind(ship, batch=40_000)] for _ in range(2)]",
         None,
