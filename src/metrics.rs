@@ -76,6 +76,12 @@ macro_rules! with_metrics {
             overshoot,
             /// `ts sum |e(k)|` over the whole run (integral of the absolute error).
             iae,
+            /// With an estimator, RMS of `y(k) - y^(k|k)` over the window (the true output
+            /// minus the estimate's, docs/theory.md section 16); NaN without one.
+            estimation_rms_y,
+            /// With an estimator's disturbance state, RMS of `d(k) - d^(k|k)` over the
+            /// window (the matched disturbance minus its estimate); NaN otherwise.
+            estimation_rms_d,
         }
     };
 }
@@ -299,6 +305,9 @@ impl<V: Real> MetricsAcc<V> {
             settling_time: self.settling_time(steps),
             overshoot: self.max_over / self.step.abs(),
             iae: self.sum_abs_e * self.ts,
+            // The engine's estimator stage fills these in (the accumulators never see it).
+            estimation_rms_y: V::splat(f64::NAN),
+            estimation_rms_d: V::splat(f64::NAN),
         }
     }
 
@@ -574,3 +583,20 @@ pub fn trajectory_metrics(
 
 #[cfg(test)]
 mod tests;
+
+/// `sum + e^2`, as every estimation-error sum accumulates (the engine's, step by step, and
+/// a recorded run's, [`estimation_rms`]): the same operations, the same bits.
+#[inline(always)]
+pub fn add_square(sum: f64, e: f64) -> f64 {
+    e.mul_add(e, sum)
+}
+
+/// The RMS of `truth(k) - estimate(k)` over `k in [transient, n)` (NaN when an estimate is
+/// NaN: a run without an estimator).
+pub fn estimation_rms(truth: &[f64], estimate: &[f64], transient: usize) -> f64 {
+    let sum = truth[transient..]
+        .iter()
+        .zip(&estimate[transient..])
+        .fold(0.0, |sum, (t, e)| add_square(sum, t - e));
+    (sum / (truth.len() - transient) as f64).sqrt()
+}

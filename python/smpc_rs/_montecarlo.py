@@ -18,9 +18,9 @@ from typing import Any, Callable, NamedTuple, Optional, Union
 
 import numpy as np
 
-from . import _args, _core
-from ._keyed import Keyed
-from ._simulate import Controller, SimulationResult, run_description
+from . import _args, _controllers, _core
+from ._keyed import Keyed, format_grid_value
+from ._simulate import Controller, SimulationResult, estimator_core, run_description
 from .analysis import (
     DESIGN_PARAMETERS,
     UNSTABLE_REGION,
@@ -29,6 +29,7 @@ from .analysis import (
     unstable_poles,
 )
 from .disturbance import as_disturbance
+from .estimation import EKF
 from .exceptions import ParameterError
 from .models import Plant, PythonPlant
 from .statespace import StateSpace, engine_state
@@ -266,6 +267,7 @@ def monte_carlo(
     progress: bool = False,
     model: Optional[Plant] = None,
     measurement_noise: float = 0.0,
+    estimator: Optional[EKF] = None,
     x0_spread: Any = None,
     eta0_spread: Any = None,
     divergence_threshold: float = 1e6,
@@ -289,7 +291,12 @@ def monte_carlo(
     transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.
     record : run indices whose full trajectories to keep (``result.trajectories[i]``).
     progress : show a tqdm progress bar.
-    measurement_noise : std of white Gaussian noise on each measured ``xi_i``.
+    measurement_noise : std of white Gaussian noise on each measured ``xi_i``; with an
+        ``estimator``, on each value the estimator measures (the output, then its measured states).
+    estimator : an ``smpc_rs.estimation.EKF`` on a model of the plant: every run's law then sees
+        only the noisy measurements, through its own copy of the filter started from the prior
+        (``docs/theory.md``, section 16); the metrics ``estimation_rms_y`` and ``estimation_rms_d``
+        report the estimation errors (NaN without an estimator).
     x0_spread, eta0_spread : half-widths of a uniform spread of the initial state (float or per component).
     divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
     hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
@@ -323,6 +330,7 @@ def monte_carlo(
         record=record,
         model=model,
         measurement_noise=measurement_noise,
+        estimator=estimator,
         x0_spread=x0_spread,
         eta0_spread=eta0_spread,
         divergence_threshold=divergence_threshold,
@@ -372,6 +380,7 @@ def monte_carlo_arguments(
     record: Iterable[int] = (),
     model: Optional[Plant] = None,
     measurement_noise: float = 0.0,
+    estimator: Optional[EKF] = None,
     x0_spread: Any = None,
     eta0_spread: Any = None,
     divergence_threshold: float = 1e6,
@@ -381,7 +390,7 @@ def monte_carlo_arguments(
 ) -> dict[str, Any]:
     """``monte_carlo``'s arguments (all but ``progress``), checked and converted into the
     keywords of the core's ``monte_carlo``."""
-    _args.plant_and_controller(plant, controller, model)
+    _controllers.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     runs = _args.size("runs", runs, min=1)
     seed, first_run = _args.u64("seed", seed), _args.u64("first_run", first_run)
@@ -404,6 +413,7 @@ def monte_carlo_arguments(
         x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
         eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)
     measurement_noise = _args.real("measurement_noise", measurement_noise)
+    filter_core = estimator_core(estimator)
     divergence_threshold = _args.real("divergence_threshold", divergence_threshold)
     hf_cutoff = _args.real("hf_cutoff", hf_cutoff)
     settling_band = _args.optional_real("settling_band", settling_band)
@@ -431,6 +441,7 @@ def monte_carlo_arguments(
         divergence_threshold=divergence_threshold,
         record=recorded,
         model=None if model is None else model._core,
+        estimator=filter_core,
         hf_cutoff=hf_cutoff,
         settling_band=settling_band,
         settling_band_abs=settling_band_abs,
@@ -521,7 +532,7 @@ class SweepResult:
         """The grid point with the lowest mean ``metric`` over its non-diverged runs, and that mean
         (``(point, nan)`` if every run of every point diverged)."""
         if metric not in _core.METRIC_NAMES:
-            raise _args.out_of_range("metric", f"one of {', '.join(_core.METRIC_NAMES)}", metric)
+            raise _args.out_of_range("metric", f"one of {', '.join(_core.METRIC_NAMES)}", metric, _core.METRIC_NAMES)
         means = np.array([res.summary()[f"mean_{metric}"] for res in self.results])
         if np.isnan(means).all():
             return self.points[0], math.nan
@@ -571,13 +582,6 @@ def _kept_bytes_per_run(plant: Plant) -> int:
     return 8 * len(_core.METRIC_NAMES) + 1 + 8 + 8 + 8 * len(plant.params)
 
 
-def format_grid_value(v: Any) -> str:
-    """A grid value as written: ``0.05``, ``[-0.5]``, an uncertainty's repr."""
-    if isinstance(v, tuple):
-        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
-    return f"{v:g}" if isinstance(v, float) else repr(v)
-
-
 def _plain(v: Any) -> Any:
     """A grid value as a Python number (a numpy scalar from ``linspace`` prints as a float; an
     integer such as ``horizon`` stays one, so a point rebuilds its controller)."""
@@ -618,7 +622,8 @@ def _grid_key(key: str, controller: Controller, plant: Plant, model: Optional[Pl
             f"(the controller's model's value) or 'uncertainty.{key}' (its uncertainty level)"
         )
     else:
-        problem = f"grid key {key!r} is not {allowed}"
+        spaces = [f"{space}.{name}" for space in GRID_SPACES for name in plant.params]
+        problem = f"grid key {key!r} is not {allowed}" + _args.did_you_mean(key, [*base, *spaces])
     raise ParameterError(problem, "grid", allowed, key)
 
 
@@ -739,7 +744,7 @@ def sweep_plan(
     allowed = "a non-empty dict of name -> sequence of values"
     if not _args.named("grid", _args.mapping("grid", grid, allowed), allowed):
         raise _args.out_of_range("grid", allowed, grid)
-    _args.plant_and_controller(plant, controller)
+    _controllers.plant_and_controller(plant, controller)
     keys = list(grid)
     spaces = {k: _grid_key(k, controller, plant, model if isinstance(model, Plant) else None) for k in keys}
     values = [_grid_values(k, grid[k]) for k in keys]

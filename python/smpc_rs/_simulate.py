@@ -8,8 +8,9 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
-from . import _args, _core
+from . import _args, _controllers, _core
 from ._keyed import Keyed
+from .estimation import EKF
 from .models import Plant
 from .statespace import StateSpace, engine_state
 from .zero_dynamics import warn_if_unstable_at_start
@@ -71,6 +72,12 @@ class SimulationResult:
     """The controller's lower input bound, if any."""
     u_max: Optional[float] = None
     """The controller's upper input bound, if any."""
+    y_hat: Optional[np.ndarray] = None
+    """With an ``estimator``, its estimate ``y^(k|k)`` of the output after ``y(k)`` was
+    measured, shape ``(steps,)`` (NaN without one)."""
+    d_hat: Optional[np.ndarray] = None
+    """With an ``estimator``'s disturbance state, ``d^(k|k)``, shape ``(steps,)`` (NaN
+    otherwise)."""
 
     @property
     def state(self) -> np.ndarray:
@@ -234,6 +241,10 @@ class SimulationResult:
           past the reference as a fraction of the step (0.1 is 10 %); NaN for a zero step.
         * ``iae``: ``ts sum_k |e(k)|``, the integral of the absolute error.
 
+        A run with an ``estimator`` also reports, over the window, ``estimation_rms_y`` (RMS
+        of ``y - y_hat``) and ``estimation_rms_d`` (RMS of ``d - d_hat``, with the filter's
+        disturbance state); both are NaN for a run without one.
+
         Parameters
         ----------
         transient : int, optional
@@ -248,7 +259,7 @@ class SimulationResult:
         Returns
         -------
         dict of str to float
-            Every metric by name (``rms_error`` .. ``iae``, the columns of ``monte_carlo``), as it reports
+            Every metric by name (``rms_error`` .. ``estimation_rms_d``, the columns of ``monte_carlo``), as it reports
             it for this run.
 
         Raises
@@ -277,6 +288,9 @@ class SimulationResult:
             _args.optional_real("settling_band", settling_band),
             _args.optional_real("settling_band_abs", settling_band_abs),
             1.0 if self.ts is None else self.ts,
+            self.d,
+            self.y_hat,
+            self.d_hat,
         )
         return Keyed({name: float(v[0]) for name, v in out.items()}, "metrics", "metric", "metrics")
 
@@ -291,6 +305,9 @@ def simulate(
     disturbance: Signal = 0.0,
     model: Optional[Plant] = None,
     divergence_threshold: float = math.inf,
+    estimator: Optional[EKF] = None,
+    measurement_noise: float = 0.0,
+    seed: int = 0,
 ) -> SimulationResult:
     """Run ``plant`` under ``controller`` for ``steps`` steps: one closed loop, in Rust.
 
@@ -324,6 +341,17 @@ def simulate(
     divergence_threshold : float, default inf
         Stop the run when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it (default: only on
         non-finite values; ``monte_carlo`` defaults to ``1e6``).
+    estimator : smpc_rs.estimation.EKF, optional
+        The law sees the plant only through this filter (a copy, from its prior), fed the
+        measured output (and the filter's ``measured`` states) with noise of std
+        ``measurement_noise``; the disturbance estimate enters the law's prediction
+        (``docs/theory.md``, section 16). ``metrics()`` then reports ``estimation_rms_y`` and
+        ``estimation_rms_d``. The same run as run 0 of ``monte_carlo`` with the same ``seed``.
+    measurement_noise : float, default 0.0
+        Std of white Gaussian noise on each measured value (with an ``estimator``), or on each
+        ``xi_i`` the law reads (without one).
+    seed : int, default 0
+        The key of the measurement noise's draws.
 
     Returns
     -------
@@ -377,7 +405,7 @@ def simulate(
     >>> bad.diverged, bad.diverged_reason
     (True, '|u| above threshold')
     """
-    _args.plant_and_controller(plant, controller, model)
+    _controllers.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     xi0, eta0_list = engine_state(plant, x0, eta0)
     warn_if_unstable_at_start(plant, eta0_list if isinstance(plant, StateSpace) else xi0, eta0_list)
@@ -392,8 +420,20 @@ def simulate(
         eta0_arr,
         None if model is None else model._core,
         _args.real("divergence_threshold", divergence_threshold),
+        estimator_core(estimator),
+        _args.real("measurement_noise", measurement_noise),
+        _args.u64("seed", seed),
     )
     return SimulationResult(**out, **run_description(plant, controller))  # type: ignore[arg-type]
+
+
+def estimator_core(estimator: Any) -> Any:
+    """The core filter of ``estimator`` (an ``smpc_rs.estimation.EKF`` or ``None``)."""
+    if estimator is None:
+        return None
+    if not isinstance(estimator, EKF):
+        raise _args.wrong_type("estimator", "an smpc_rs.estimation.EKF or None", estimator)
+    return estimator._core
 
 
 def run_description(plant: Plant, controller: Controller) -> dict[str, Any]:

@@ -4,15 +4,15 @@ statements of docs/guides/theory_checks.md about chattering hold."""
 import numpy as np
 from oracle import numpy_metrics
 
-from smpc_rs.cli import main
-from smpc_rs.compare import STEPS, TRANSIENT_STEPS, compare_setup, run_compare
+from smpc_rs.apps.cli import main
+from smpc_rs.apps.compare import STEPS, TRANSIENT_STEPS, compare_setup, run_compare
 
 
 class Window:
     """A SimulationResult-like view of steps [a, b)."""
 
     def __init__(self, res, a, b):
-        for key in ("y", "y_ref", "s", "u", "eta"):
+        for key in ("y", "y_ref", "s", "u", "eta", "d", "y_hat", "d_hat"):
             setattr(self, key, getattr(res, key)[a:b])
         self.steps, self.ts = b - a, res.ts
 

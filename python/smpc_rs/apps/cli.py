@@ -14,16 +14,16 @@ from typing import Any, Optional
 
 import numpy as np
 
-from . import __version__
-from ._args import is_real
-from ._montecarlo import format_grid_value
+from .. import __version__
+from .._args import did_you_mean, is_real
+from .._keyed import format_grid_value
+from ..exceptions import ParameterError
 from .example import SETTLE_BAND, TS, example1_runs
-from .exceptions import ParameterError
 
 __all__ = ["main"]
 
 #: The subcommands, for naming the one whose problem the console script prints.
-COMMANDS = ("reproduce", "sweep", "tune", "compare", "stability-map", "constrained")
+COMMANDS = ("reproduce", "sweep", "tune", "compare", "stability-map", "constrained", "course-keeping")
 
 #: The CSV columns, their units in the names: the data keep the engine's radians (the figures show degrees).
 CSV_COLUMNS = ("k", "t_s", "psi_d_rad", "psi_rad", "delta_rad", "s_rad", "d_rad")
@@ -37,8 +37,8 @@ def write_csv(path: Path, result) -> None:
 
 
 def reproduce(out: Path, steps_exact: int, steps_bounded: int) -> int:
+    from ..plotting import MissingPlotDependency, require_matplotlib
     from .example_figures import plot_example1
-    from .plotting import MissingPlotDependency, require_matplotlib
 
     try:
         require_matplotlib()
@@ -75,8 +75,8 @@ def _run_file(config: Path, run: Any, kwargs: dict, threads: Optional[int], prog
     """``run(**kwargs)`` (a file's study), ``threads`` and ``progress`` from the command line
     overriding the file's, and its time in seconds; a rejected value as a ``ConfigError`` at
     the file's key."""
+    from ..exceptions import ArgumentTypeError, SmpcError
     from .config import in_file
-    from .exceptions import ArgumentTypeError, SmpcError
 
     if threads is not None:
         kwargs["threads"] = threads
@@ -94,10 +94,10 @@ def run_sweep(config: Path, out: Path, threads: Optional[int], progress: bool) -
     """Runs the sweep a TOML file describes; writes the per-run table, the per-point aggregate
     and a heatmap of it, and prints a one-line summary. ``threads`` and ``progress`` given on
     the command line override the file's ``[study]`` values. A problem with the file, found
-    reading it or running its study, raises ``smpc_rs.config.ConfigError``."""
-    from . import sweep
+    reading it or running its study, raises ``smpc_rs.apps.config.ConfigError``."""
+    from .. import sweep
+    from ..plotting import MissingPlotDependency
     from .config import load_sweep, load_units
-    from .plotting import MissingPlotDependency
 
     kwargs = load_sweep(config)
     units = load_units(config)
@@ -160,7 +160,7 @@ def sweep_summary(result, elapsed: float) -> str:
 
 def _matplotlib_missing(command: str) -> bool:
     """Whether the figures of ``command`` cannot be drawn (said on stderr): checked before any work."""
-    from .plotting import MissingPlotDependency, require_matplotlib
+    from ..plotting import MissingPlotDependency, require_matplotlib
 
     try:
         require_matplotlib()
@@ -211,6 +211,21 @@ def run_constrained(out: Path, dompc: Optional[Path], uncertain_runs: int) -> in
     return 0
 
 
+def run_course_keeping(out: Path, runs: int, minutes: float) -> int:
+    """Scenario S3 (issue 22): course keeping with a noisy gyrocompass, SMPC rows against a
+    grid-searched PID autopilot."""
+    from .course_keeping import Scenario, write_report
+
+    if _matplotlib_missing("course-keeping"):
+        return 2
+    writable_output(out, directory=True)
+    paths = write_report(out, runs, Scenario(minutes=minutes, transient_minutes=minutes / 4))
+    print((out / "course_keeping.md").read_text())
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
 def writable_output(out: Path, directory: bool) -> None:
     """Refuses before any work an ``--out`` that cannot be written: the directory
     (``directory=True``) or the file's parent must exist as a directory or be creatable,
@@ -250,6 +265,19 @@ def require_progress_bar(config: Path, kwargs: dict, progress: bool) -> None:
         raise in_file(config, ParameterError(problem, "progress", "tqdm installed", True)) from None
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusal of a command or of a value outside an argument's
+    choices ends with the closest ones (``did_you_mean``)."""
+
+    def _check_value(self, action: argparse.Action, value: Any) -> None:
+        try:
+            super()._check_value(action, value)
+        except argparse.ArgumentError as err:
+            if action.choices is None:
+                raise
+            raise argparse.ArgumentError(action, err.message + did_you_mean(value, action.choices)) from None
+
+
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
     """Each option's help ends with its default, where it has one to show (not a required
     option's, a flag's ``False`` or a ``None`` the help text explains)."""
@@ -264,6 +292,20 @@ def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
 
 
@@ -282,14 +324,14 @@ def controller_toml(controller: Any, comment: str) -> str:
 
 
 def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) -> int:
-    """Runs the tuning a TOML file describes (``smpc_rs.config.load_tune``); writes
+    """Runs the tuning a TOML file describes (``smpc_rs.apps.config.load_tune``); writes
     ``trials.csv`` (one row per trial), ``best.toml`` (the best controller as a ``[controller]``
     table), ``tune.png`` (objective by trial; the Pareto front for two objectives, the file's
     own controller marked) into ``out``, and prints a summary."""
+    from ..exceptions import SmpcError
+    from ..plotting import MissingPlotDependency
+    from ..tuning import tune
     from .config import load_tune
-    from .exceptions import SmpcError
-    from .plotting import MissingPlotDependency
-    from .tuning import tune
 
     kwargs = load_tune(config)
     require_progress_bar(config, kwargs, progress)
@@ -326,9 +368,7 @@ def run_tune(config: Path, out: Path, threads: Optional[int], progress: bool) ->
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``smpc-rs`` parser and its subcommands, each option's default in its ``--help``."""
-    parser = argparse.ArgumentParser(
-        prog="smpc-rs", description="Sliding-mode predictive control toolkit.", formatter_class=_Formatter
-    )
+    parser = _Parser(prog="smpc-rs", description="Sliding-mode predictive control toolkit.", formatter_class=_Formatter)
     parser.add_argument("--version", action="version", version=f"smpc-rs {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     add = functools.partial(sub.add_parser, formatter_class=_Formatter)
@@ -344,7 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a robustness sweep described by a TOML file and write the per-run table "
         "(Parquet when pyarrow is installed, else CSV), a per-grid-point aggregate (CSV) and its heatmap (PNG)",
     )
-    swp.add_argument("config", type=Path, help="TOML file (see smpc_rs.config for the format)")
+    swp.add_argument("config", type=Path, help="TOML file (see smpc_rs.apps.config for the format)")
     swp.add_argument("--out", type=Path, required=True, help="output path without suffix")
     swp.add_argument("--threads", type=_positive_int, default=None, help="worker threads (default: all cores)")
     swp.add_argument("--progress", action="store_true", help="show a progress bar (needs tqdm)")
@@ -353,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="choose the controller's parameters by Optuna over Monte Carlo studies described by a TOML file "
         "(the sweep file's format with a [tune] section); writes trials.csv, best.toml and tune.png",
     )
-    tun.add_argument("config", type=Path, help="TOML file (see smpc_rs.config.load_tune for the [tune] section)")
+    tun.add_argument("config", type=Path, help="TOML file (see smpc_rs.apps.config.load_tune for the [tune] section)")
     tun.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     tun.add_argument("--threads", type=_positive_int, default=None, help="worker threads per trial (default: all)")
     tun.add_argument("--progress", action="store_true", help="show Optuna's progress bar")
@@ -376,6 +416,18 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--dompc", type=Path, default=None, help="a benchmarks/dompc_s2.py result to add as a row")
     con.add_argument(
         "--uncertain-runs", type=_positive_int, default=1000, help="runs of the study under +-10 %% K and T"
+    )
+    ck = add(
+        "course-keeping",
+        help="scenario S3: course keeping with the heading measured with 0.05 deg noise, SMPC with an EKF "
+        "vs a grid-searched PID autopilot (table, plots, robustness runs)",
+    )
+    ck.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
+    ck.add_argument(
+        "--runs", type=_non_negative_int, default=1000, help="uncertain ships (+-10 %% K and T) for the best rows"
+    )
+    ck.add_argument(
+        "--minutes", type=_positive_float, default=20.0, help="length of the run (the first quarter is not scored)"
     )
     return parser
 
@@ -407,6 +459,8 @@ def _pyplot_figures() -> set[int]:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "course-keeping":
+        return run_course_keeping(args.out, args.runs, args.minutes)
     if args.command == "constrained":
         return run_constrained(args.out, args.dompc, args.uncertain_runs)
     if args.command == "stability-map":
