@@ -10,11 +10,10 @@ import copy
 import math
 import pickle
 import re
-import threading
-import time
 
 import numpy as np
 import pytest
+from ticker import longest_pause
 
 import smpc_rs as sr
 
@@ -327,25 +326,10 @@ def test_a_long_batch_step_lets_other_threads_run():
     # whole step: 4.4 s and 49 s in issue #25).
     ctrl = sr.SMPC(lam=[-0.9], horizon=64, u_min=-0.6, u_max=0.6, du_max=0.04)
     law = ctrl.bind(sr.models.ShipCourse(), batch=96)
-    ticks, done = [], threading.Event()
-
-    def tick():
-        while not done.is_set():
-            ticks.append(time.perf_counter())
-            time.sleep(0.001)
-
-    ticker = threading.Thread(target=tick)
-    ticker.start()
-    time.sleep(0.01)
-    start = time.perf_counter()
-    u = law.step(np.zeros((96, 2)), reference=0.2)
-    end = time.perf_counter()
-    done.set()
-    ticker.join()
+    u, took, pause = longest_pause(lambda: law.step(np.zeros((96, 2)), reference=0.2))
     # every lane the same cold plan, up the rate limit from u(-1) = 0
     assert np.all(u == u[0]) and 0.0 < u[0] <= 0.04
-    gaps = np.diff([start, *[t for t in ticks if start <= t <= end], end])
-    assert end - start > 0.02 and gaps.max() < 0.5 * (end - start), (end - start, gaps.max())
+    assert took > 0.02 and pause < 0.5 * took, (took, pause)
 
 
 def test_a_long_batch_step_of_a_python_model_is_its_expression_twins():

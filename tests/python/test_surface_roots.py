@@ -1,11 +1,9 @@
 """``surface_roots()``: the roots of every H(z) the constructor accepts (the QR iteration's
 stalls on ``z^m + a`` returned no roots before), computed without the GIL."""
 
-import threading
-import time
-
 import numpy as np
 import pytest
+from ticker import longest_pause
 
 import smpc_rs as sr
 
@@ -35,23 +33,7 @@ def test_surface_roots_releases_the_gil():
     # z^200 + 0.5: tens of milliseconds to seconds of work. Another thread keeps
     # running meanwhile (with the GIL held it would stall for the whole call).
     ctrl = sr.SMPC(lam=[0.5] + [0.0] * 199)
-    ticks, done = [], threading.Event()
-
-    def tick():
-        while not done.is_set():
-            ticks.append(time.perf_counter())
-            time.sleep(0.001)
-
-    ticker = threading.Thread(target=tick)
-    ticker.start()
-    time.sleep(0.01)
-    start = time.perf_counter()
-    roots = ctrl.surface_roots()
-    end = time.perf_counter()
-    done.set()
-    ticker.join()
+    roots, took, pause = longest_pause(ctrl.surface_roots)
     assert len(roots) == 200
-    during = [t for t in ticks if start <= t <= end]
-    gaps = np.diff([start, *during, end])
     # with the GIL held there would be one gap as long as the call
-    assert end - start > 0.02 and gaps.max() < 0.5 * (end - start), (end - start, gaps.max())
+    assert took > 0.02 and pause < 0.5 * took, (took, pause)

@@ -200,6 +200,7 @@ fn a_plan_stopped_from_outside_ends_at_the_next_ask() {
         eta: &c.eta,
         xi_tilde: &tilde,
         yd_ahead: c.yd,
+        disturbance: None,
     };
     let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
     let plan_with = |stop_now: Interrupt<'_>| {
