@@ -84,6 +84,17 @@ fn observe(c: &Case) -> (Vec<f64>, f64) {
     (tilde, s)
 }
 
+/// The observation of case `c` with tracking error `tilde` (from [`observe`]).
+fn observation<'a>(c: &'a Case, tilde: &'a [f64]) -> Observation<'a, f64> {
+    Observation {
+        xi: &c.xi,
+        eta: &c.eta,
+        xi_tilde: tilde,
+        yd_ahead: c.yd,
+        disturbance: None,
+    }
+}
+
 /// Along a closed-loop run (warm started as in the law), each step's plan after at most
 /// SQP_MAX_SOLVES Gauss-Newton steps against the same iteration from the same memory
 /// run to convergence (50 steps, tolerance 0): the input applied agrees to 1e-9 rad, on
@@ -133,13 +144,7 @@ fn builds_agree_bit_for_bit() {
     for c in cases() {
         let h = s2(30);
         let (tilde, s) = observe(&c);
-        let obs = Observation {
-            xi: &c.xi,
-            eta: &c.eta,
-            xi_tilde: &tilde,
-            yd_ahead: c.yd,
-            disturbance: None,
-        };
+        let obs = observation(&c, &tilde);
         let mut memory = h.memory::<f64>(c.u_prev);
         memory.scratch.resize(30, c.xi.len(), c.eta.len(), 1);
         h.rollout(
@@ -194,15 +199,8 @@ fn a_plan_stopped_from_outside_ends_at_the_next_ask() {
     use std::sync::atomic::{AtomicUsize, Ordering};
     let c = &cases()[0];
     let h = s2(128);
-    let tilde: Vec<f64> = c.xi.iter().map(|x| x - c.yd).collect();
-    let obs = Observation {
-        xi: &c.xi,
-        eta: &c.eta,
-        xi_tilde: &tilde,
-        yd_ahead: c.yd,
-        disturbance: None,
-    };
-    let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+    let (tilde, s) = observe(c);
+    let obs = observation(c, &tilde);
     let plan_with = |stop_now: Interrupt<'_>| {
         let mut memory = h.memory::<f64>(c.u_prev);
         let (u, cut) = stop_now.scope(|| h.step(&c.plant, &obs, start(s, c.u_prev), &mut memory));
