@@ -12,7 +12,7 @@ use crate::random::Rng;
 
 /// Runs the batch (the body of every build, see [`super::run_batch_until`]).
 #[inline(always)]
-pub(super) fn run<C: Controller, const L: usize>(
+pub(super) fn run<C: Controller, const L: usize, const ESTIMATE: bool>(
     study: &Study<C>,
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
@@ -47,7 +47,9 @@ pub(super) fn run<C: Controller, const L: usize>(
         alive: &mut alive,
         divergence: &mut divergence,
     };
-    let Some(values) = run_loop(study, runs, recorders, &plant, &model, lanes, stop_now) else {
+    let Some(values) =
+        run_loop::<C, L, ESTIMATE>(study, runs, recorders, &plant, &model, lanes, stop_now)
+    else {
         return BatchOutput {
             metrics: [RunMetrics::default(); L],
             params,

@@ -37,6 +37,12 @@ pub fn run_batch_until<C: Controller, const L: usize>(
     stop_now: Interrupt<'_>,
 ) -> BatchOutput<L> {
     let (out, cut) = stop_now.scope(|| match widest_build(L) {
+        // A study with an estimator runs its one (portable) build: the filters' steps cost
+        // microseconds a lane, the law nanoseconds, and one build of that loop instead of
+        // three keeps the release build's time down. The same bits on every build.
+        _ if study.scenario.estimator.is_some() => {
+            batch::run::<C, L, true>(study, runs, recorders, stop_now)
+        }
         // SAFETY: `widest_build` chose these builds because the CPU supports them.
         #[cfg(target_arch = "x86_64")]
         Build::Avx512 => unsafe { run_batch_avx512(study, runs, recorders, stop_now) },
@@ -65,7 +71,7 @@ macro_rules! builds {
             recorders: &mut [Option<&mut Trajectory>; L],
             stop_now: Interrupt<'_>,
         ) -> BatchOutput<L> {
-            batch::run(study, runs, recorders, stop_now)
+            batch::run::<C, L, false>(study, runs, recorders, stop_now)
         }
     )*};
 }

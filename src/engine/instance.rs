@@ -20,9 +20,10 @@ use crate::plant::BuiltinPlant;
 /// plants keep vectors. A batch without recorded runs gets an instance without the
 /// recording code. A single run (`simulate`, latency-bound) takes its metrics in step by
 /// step ([`MetricsAcc`]), a batch in blocks ([`BlockedMetrics`]: short of registers,
-/// and the fixed-size state only pays with the metrics out of the way).
+/// and the fixed-size state only pays with the metrics out of the way). `ESTIMATE`: the
+/// study has an estimator, which runs the generic instance with the estimator stage.
 #[inline(always)]
-pub(super) fn run_loop<C: Controller, const L: usize>(
+pub(super) fn run_loop<C: Controller, const L: usize, const ESTIMATE: bool>(
     study: &Study<C>,
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
@@ -31,11 +32,12 @@ pub(super) fn run_loop<C: Controller, const L: usize>(
     lanes: LaneState<'_, L>,
     stop_now: Interrupt<'_>,
 ) -> Option<MetricValues<Lanes<L>>> {
+    if ESTIMATE {
+        // With an estimator: the generic instance (the filters' cost is the step's).
+        return estimated_loop(study, runs, recorders, plant, model, lanes, stop_now);
+    }
     match (plant, study.model) {
-        // A study with an estimator runs the generic instance: the filters' cost is the step's.
-        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m))
-            if study.scenario.estimator.is_none() =>
-        {
+        (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
             let (p, m) = (p.kernel(), m.splat_kernel());
             macro_rules! ship_loop {
                 ($a:ty, $record:literal) => {
@@ -51,9 +53,6 @@ pub(super) fn run_loop<C: Controller, const L: usize>(
             } else {
                 ship_loop!(BlockedMetrics<L, GROUP>, true)
             }
-        }
-        _ if study.scenario.estimator.is_some() => {
-            estimated_loop(study, runs, recorders, plant, model, lanes, stop_now)
         }
         _ => generic_loop::<_, L, false>(study, runs, recorders, plant, model, lanes, stop_now),
     }
