@@ -143,9 +143,13 @@ class MonteCarloResult:
 
     def summary(self) -> Summary:
         """Mean of each numeric metric over the runs that did not diverge, and the diverged fraction
-        (a dict that prints as a table)."""
+        (a dict that prints as a table); the estimation metrics only for a study with an estimator."""
         ok = ~self.metrics["diverged"]
-        out = {f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan for m in _core.METRIC_NAMES}
+        out = {
+            f"mean_{m}": float(np.mean(self.metrics[m][ok])) if ok.any() else math.nan
+            for m in _core.METRIC_NAMES
+            if not (m.startswith("estimation_") and np.isnan(self.metrics[m]).all())  # no estimator
+        }
         out["diverged_fraction"] = float(np.mean(~ok))
         return Summary(out)
 

@@ -326,6 +326,8 @@ METRIC_LABELS: dict[str, tuple[str, Optional[str], int]] = {
     "du_sign_changes": ("sign changes of Δu", None, 1),
     "rms_du": ("RMS of Δu", "u", 1),
     "hf_share": ("high-frequency share of u's energy", None, 1),
+    "estimation_rms_y": ("RMS of y - y^ (estimation)", "y", 1),
+    "estimation_rms_d": ("RMS of d - d^ (estimation)", "u", 1),
     "settling_time": ("settling time (units of ts)", None, 1),
     "overshoot": ("overshoot, fraction of the step", None, 1),
     "iae": ("IAE, ts sum |y - y_d|", "y", 1),

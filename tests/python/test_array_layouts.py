@@ -157,7 +157,7 @@ def test_trajectory_metrics_take_a_result_in_any_layout(name, tmp_path):
     moved = dataclasses.replace(
         run, **{f: LAYOUTS[name](getattr(run, f), tmp_path / f) for f in ("y", "u", "s", "y_ref")}
     )
-    assert moved.metrics() == want
+    np.testing.assert_equal(moved.metrics(), want)  # NaN == NaN (no estimator)
     assert np.isfinite(want["rms_error"]) and want["tv_u"] > 0
 
 

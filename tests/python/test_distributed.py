@@ -142,7 +142,7 @@ def test_array_arguments_on_a_dask_cluster(client):
     parts = monte_carlo_distributed(client, chunk_runs=7, threads=1, **args)
     assert_same(parts, whole)
     for i in args["record"]:
-        assert parts.trajectories[i].metrics() == whole.trajectories[i].metrics()
+        np.testing.assert_equal(parts.trajectories[i].metrics(), whole.trajectories[i].metrics())  # NaN == NaN
     # plain arrays as the disturbance and the reference, the paper's 1000-step study of the issue
     plain = dict(
         plant=args["plant"],
