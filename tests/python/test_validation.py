@@ -135,9 +135,9 @@ def test_an_extra_long_reference_is_fine_and_only_its_head_is_used():
 def test_absurd_sizes_are_a_memory_error_not_a_crash():
     # Each beyond any address space (128 TiB); smaller ones under a memory limit in
     # test_memory_limits.py.
-    with pytest.raises(MemoryError, match=r"runs = 1000000000000000 \(270 bytes each\) needs about .* GiB"):
+    with pytest.raises(MemoryError, match=r"runs = 1000000000000000 \(302 bytes each\) needs about .* GiB"):
         sr.monte_carlo(SHIP, CTRL, steps=10, runs=10**15)
-    with pytest.raises(MemoryError, match=r"and steps x len\(record\) = 2147483648000000 \(64 bytes each\) need"):
+    with pytest.raises(MemoryError, match=r"and steps x len\(record\) = 2147483648000000 \(80 bytes each\) need"):
         sr.monte_carlo(SHIP, CTRL, steps=2**31, runs=10**6, record=range(10**6))
-    with pytest.raises(MemoryError, match=r"grid points x runs = 1000000000000000 \(153 bytes each\)"):
+    with pytest.raises(MemoryError, match=r"grid points x runs = 1000000000000000 \(169 bytes each\)"):
         sr.sweep(SHIP, CTRL, {"gamma": [0.1] * 10**6}, 10**9, 10)
