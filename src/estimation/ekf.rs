@@ -190,11 +190,6 @@ impl Ekf {
         self.map.is_state_space()
     }
 
-    /// Whether a measurement has been processed since the prior (the next step predicts).
-    pub fn filtered(&self) -> bool {
-        self.filtered
-    }
-
     /// The estimate, covariance and gain of `other`, a copy of this filter (a step's
     /// undo: copies into the storage this filter has, allocating nothing).
     pub fn copy_estimate_from(&mut self, other: &Ekf) {

@@ -85,7 +85,7 @@ impl LaneFilters {
 
 /// About what one filter holds: its matrices and vectors of `n_a` and `m` (for the
 /// memory check; the exact figure matters less than its scale).
-pub fn filter_bytes(filter: &Ekf) -> usize {
+fn filter_bytes(filter: &Ekf) -> usize {
     let (na, m) = (filter.covariance().nrows(), filter.measurements());
     8 * (8 * na * na + 6 * na * m + 2 * m * m + 8 * na) + std::mem::size_of::<Ekf>()
 }

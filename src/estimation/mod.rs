@@ -14,5 +14,5 @@ mod tests;
 pub use covariance::covariance;
 pub use dual::Dual;
 pub use ekf::{Ekf, EkfConfig};
-pub use lanes::{filter_bytes, LaneFilters};
+pub use lanes::LaneFilters;
 pub use transition::Transition;
