@@ -3,16 +3,21 @@
 
 use super::checks::{stop, LaneState};
 use super::instance::run_loop;
+use super::step_loop::LoopArgs;
 use super::{BatchOutput, DivergenceReason, RunMetrics, Study, Trajectory};
 use crate::control::Controller;
+use crate::cpu::Build;
 use crate::interrupt::Interrupt;
 use crate::lanes::{Lanes, Real};
 use crate::plant::BuiltinPlant;
 use crate::random::Rng;
 
-/// Runs the batch (the body of every build, see [`super::run_batch_until`]).
-#[inline(always)]
-pub(super) fn run<C: Controller, const L: usize, const ESTIMATE: bool>(
+/// Runs the batch in the build `build` (see [`super::run_batch_until`]).
+///
+/// # Safety
+/// The CPU must support `build`.
+pub(super) unsafe fn run<C: Controller, const L: usize>(
+    build: Build,
     study: &Study<C>,
     runs: &[u64; L],
     recorders: &mut [Option<&mut Trajectory>; L],
@@ -47,9 +52,17 @@ pub(super) fn run<C: Controller, const L: usize, const ESTIMATE: bool>(
         alive: &mut alive,
         divergence: &mut divergence,
     };
-    let Some(values) =
-        run_loop::<C, L, ESTIMATE>(study, runs, recorders, &plant, &model, lanes, stop_now)
-    else {
+    let args = LoopArgs {
+        study,
+        runs,
+        recorders,
+        plant: &plant,
+        model: &model,
+        lanes,
+        stop_now,
+    };
+    // SAFETY: the caller's guarantee.
+    let Some(values) = (unsafe { run_loop(build, args) }) else {
         return BatchOutput {
             metrics: [RunMetrics::default(); L],
             params,

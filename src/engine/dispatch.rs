@@ -1,17 +1,27 @@
-//! The builds of the batch for the CPU it runs on. On x86-64 the same code is also
-//! compiled with AVX2 + FMA and with AVX-512 enabled, and the widest the CPU has is
-//! chosen at run time by the crate's one policy ([`crate::cpu::widest_build`]). All
-//! builds do the same IEEE operations in the same order: fused multiply-adds are written
-//! out (`Real::mul_add`, correctly rounded everywhere; the portable build calls libm's
-//! `fma`) and the compiler forms none of its own (Rust does not contract `a * b + c`), so
-//! the results are identical. Everything the loop calls is `#[inline(always)]`: a
-//! function compiled on its own, for the baseline CPU, would turn each multiply-add into
-//! a library call.
+//! The builds of the step loop for the CPU it runs on. On x86-64 each instance of the
+//! loop is also compiled with AVX2 + FMA and with AVX-512 enabled, and the widest the CPU
+//! has is chosen at run time by the crate's one policy ([`crate::cpu::widest_build`]).
+//! All builds do the same IEEE operations in the same order: fused multiply-adds are
+//! written out (`Real::mul_add`, correctly rounded everywhere; the portable build calls
+//! libm's `fma`) and the compiler forms none of its own (Rust does not contract
+//! `a * b + c`), so the results are identical. Everything the loop calls is
+//! `#[inline(always)]`: a function compiled on its own, for the baseline CPU, would turn
+//! each multiply-add into a library call.
+//!
+//! Each instance of the loop is its own function per build ([`step_loop_in`]), not one
+//! function per batch holding every instance: the optimiser's loop passes cost more
+//! than linearly in a function's size, and one function holding all of them made the
+//! release build several times longer (`benchmarks/RESULTS.md`, "Build time").
 
+use super::state::Buf;
+use super::step_loop::{step_loop, LoopArgs};
 use super::{batch, BatchOutput, RunMetrics, Study, Trajectory};
 use crate::control::Controller;
 use crate::cpu::{widest_build, Build};
 use crate::interrupt::Interrupt;
+use crate::lanes::Lanes;
+use crate::metrics::{Accumulate, MetricValues};
+use crate::plant::Plant;
 
 /// Advances the runs `runs` (one per lane) through the whole scenario in lock-step, in
 /// the widest build the CPU has (see the module doc). `recorders[l]`, when given,
@@ -36,20 +46,22 @@ pub fn run_batch_until<C: Controller, const L: usize>(
     recorders: &mut [Option<&mut Trajectory>; L],
     stop_now: Interrupt<'_>,
 ) -> BatchOutput<L> {
-    let (out, cut) = stop_now.scope(|| match widest_build(L) {
-        // A study with an estimator runs its one (portable) build: the filters' steps cost
-        // microseconds a lane, the law nanoseconds, and one build of that loop instead of
-        // three keeps the release build's time down. The same bits on every build.
-        _ if study.scenario.estimator.is_some() => {
-            batch::run::<C, L, true>(study, runs, recorders, stop_now)
-        }
-        // SAFETY: `widest_build` chose these builds because the CPU supports them.
-        #[cfg(target_arch = "x86_64")]
-        Build::Avx512 => unsafe { run_batch_avx512(study, runs, recorders, stop_now) },
-        #[cfg(target_arch = "x86_64")]
-        Build::Avx2 => unsafe { run_batch_avx2(study, runs, recorders, stop_now) },
-        _ => run_batch_portable(study, runs, recorders, stop_now),
-    });
+    // SAFETY: `widest_build` chose the build because the CPU supports it.
+    unsafe { run_batch_in(widest_build(L), study, runs, recorders, stop_now) }
+}
+
+/// [`run_batch_until`] in the build `build`.
+///
+/// # Safety
+/// The CPU must support `build` (as [`widest_build`] guarantees for what it returns).
+pub(super) unsafe fn run_batch_in<C: Controller, const L: usize>(
+    build: Build,
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+    stop_now: Interrupt<'_>,
+) -> BatchOutput<L> {
+    let (out, cut) = stop_now.scope(|| batch::run(build, study, runs, recorders, stop_now));
     // A law that cut a step short (stopped inside it) left steps to discard.
     if cut && !out.interrupted {
         return BatchOutput {
@@ -61,31 +73,67 @@ pub fn run_batch_until<C: Controller, const L: usize>(
     out
 }
 
-/// One function per build, each [`batch::run`] compiled with the given attributes.
+/// The step loop of one instance (its types) in the build `build`.
+///
+/// # Safety
+/// The CPU must support `build`.
+#[allow(clippy::type_complexity)]
+#[inline(always)]
+pub(super) unsafe fn step_loop_in<
+    C: Controller,
+    P: Plant<Lanes<L>>,
+    M: Plant<Lanes<L>>,
+    X: Buf<L>,
+    E: Buf<L>,
+    A: Accumulate<Lanes<L>>,
+    const L: usize,
+    const RECORD: bool,
+>(
+    build: Build,
+    args: LoopArgs<'_, '_, C, P, M, L>,
+) -> Option<MetricValues<Lanes<L>>> {
+    match build {
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx512 => unsafe { step_loop_avx512::<C, P, M, X, E, A, L, RECORD, false>(args) },
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx2 => unsafe { step_loop_avx2::<C, P, M, X, E, A, L, RECORD, false>(args) },
+        _ => step_loop_portable::<C, P, M, X, E, A, L, RECORD, false>(args),
+    }
+}
+
+/// One function per build, each [`step_loop`] compiled with the given attributes.
 macro_rules! builds {
     ($($(#[$attr:meta])* fn $name:ident;)*) => {$(
         $(#[$attr])*
-        pub(super) fn $name<C: Controller, const L: usize>(
-            study: &Study<C>,
-            runs: &[u64; L],
-            recorders: &mut [Option<&mut Trajectory>; L],
-            stop_now: Interrupt<'_>,
-        ) -> BatchOutput<L> {
-            batch::run::<C, L, false>(study, runs, recorders, stop_now)
+        pub(super) fn $name<
+            C: Controller,
+            P: Plant<Lanes<L>>,
+            M: Plant<Lanes<L>>,
+            X: Buf<L>,
+            E: Buf<L>,
+            A: Accumulate<Lanes<L>>,
+            const L: usize,
+            const RECORD: bool,
+            const ESTIMATE: bool,
+        >(
+            args: LoopArgs<'_, '_, C, P, M, L>,
+        ) -> Option<MetricValues<Lanes<L>>> {
+            step_loop::<C, P, M, X, E, A, L, RECORD, ESTIMATE>(args)
         }
     )*};
 }
 
 builds! {
-    /// The baseline CPU's build (inlined into [`run_batch_until`]).
-    #[inline(always)]
-    fn run_batch_portable;
+    /// The baseline CPU's build; with `ESTIMATE`, the only build of the loop with an
+    /// estimator (the filters' steps cost microseconds a lane, the law nanoseconds).
+    #[inline(never)]
+    fn step_loop_portable;
     /// 256-bit vectors with FMA (4 lanes of f64 per register).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn run_batch_avx2;
+    fn step_loop_avx2;
     /// 512-bit vectors (8 lanes of f64 per register).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn run_batch_avx512;
+    fn step_loop_avx512;
 }

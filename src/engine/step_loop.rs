@@ -23,10 +23,23 @@ use crate::plant::Plant;
 use crate::random::{stream, Rng};
 use crate::scenario::Scenario;
 
+/// What a step loop runs: the study, the lanes' runs and recorders, the lanes' true
+/// plants and the model, the lanes' liveness, and whom to ask whether to stop.
+pub(super) struct LoopArgs<'a, 'r, C, P, M, const L: usize> {
+    pub(super) study: &'a Study<'a, C>,
+    pub(super) runs: &'a [u64; L],
+    pub(super) recorders: &'a mut [Option<&'r mut Trajectory>; L],
+    pub(super) plant: &'a P,
+    pub(super) model: &'a M,
+    pub(super) lanes: LaneState<'a, L>,
+    pub(super) stop_now: Interrupt<'a>,
+}
+
 /// The step loop over a plant `P` and a model `M` (see [`super::run_batch`]); returns
 /// the metrics of the runs, or `None` if `stop_now` stopped it (asked every
 /// [`interrupt::chunk`] steps). With `ESTIMATE` the law sees the plant through the
-/// scenario's estimator ([`LoopFilters`]) instead of reading its state.
+/// scenario's estimator ([`LoopFilters`]) instead of reading its state. Compiled once
+/// per build ([`super::dispatch::step_loop_in`]).
 #[inline(always)]
 pub(super) fn step_loop<
     C: Controller,
@@ -39,14 +52,17 @@ pub(super) fn step_loop<
     const RECORD: bool,
     const ESTIMATE: bool,
 >(
-    study: &Study<C>,
-    runs: &[u64; L],
-    recorders: &mut [Option<&mut Trajectory>; L],
-    plant: &P,
-    model: &M,
-    mut lanes: LaneState<'_, L>,
-    stop_now: Interrupt<'_>,
+    args: LoopArgs<'_, '_, C, P, M, L>,
 ) -> Option<MetricValues<Lanes<L>>> {
+    let LoopArgs {
+        study,
+        runs,
+        recorders,
+        plant,
+        model,
+        mut lanes,
+        stop_now,
+    } = args;
     let sc = study.scenario;
     let (r, m, steps) = (plant.r(), plant.eta_dim(), sc.steps);
     let rng = Rng::new(sc.seed);

@@ -1,8 +1,9 @@
 //! The builds agree bit for bit, and the engine runs each lane with its own draws.
 
-use super::dispatch::run_batch_portable;
+use super::dispatch::run_batch_in;
 use super::*;
 use crate::control::{Smpc, SmpcParams};
+use crate::cpu::Build;
 use crate::disturbance::{Disturbance, Process};
 use crate::interrupt::{chunk, Interrupt};
 use crate::plant::BuiltinPlant;
@@ -45,7 +46,16 @@ fn on_big_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
 
 fn builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
     let never = Interrupt::NEVER;
-    let portable = run_batch_portable(study, runs, &mut [const { None }; BATCH], never);
+    // SAFETY: every CPU runs the portable build.
+    let portable = unsafe {
+        run_batch_in(
+            Build::Portable,
+            study,
+            runs,
+            &mut [const { None }; BATCH],
+            never,
+        )
+    };
     let mut builds = vec![run_batch(study, runs, &mut [const { None }; BATCH])];
     #[cfg(target_arch = "x86_64")]
     {
@@ -53,7 +63,13 @@ fn builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> 
         {
             // SAFETY: checked just above.
             builds.push(unsafe {
-                dispatch::run_batch_avx2(study, runs, &mut [const { None }; BATCH], never)
+                run_batch_in(
+                    Build::Avx2,
+                    study,
+                    runs,
+                    &mut [const { None }; BATCH],
+                    never,
+                )
             });
         }
     }
