@@ -64,12 +64,17 @@ def test_the_pid_grid_places_the_nomoto_loops_poles():
     sc = ck.Scenario()
     K, T = sc.model().params["K"], sc.model().params["T"]
     triples = list(ck.pid_grid(sc))
-    assert len(triples) == 64
-    for (kp, kd, _), (w, zeta) in zip(triples[::4], [(w, z) for w in ck.PID_FREQUENCIES for z in ck.PID_DAMPINGS]):
-        # T psi'' + psi' = K delta with delta = -kp psi - kd psi': s^2 + (1 + K kd)/T s + K kp/T.
-        roots = np.roots([1.0, (1 + K * kd) / T, K * kp / T])
-        assert np.prod(roots).real == pytest.approx(w**2, rel=1e-9)  # w_n^2
-        assert -np.sum(roots).real == pytest.approx(2 * zeta * w, rel=1e-9)  # 2 zeta w_n
+    n_ti = len(ck.PID_INTEGRAL_TIMES)
+    assert len(triples) == len(ck.PID_FREQUENCIES) * len(ck.PID_DAMPINGS) * n_ti
+    loops = [(w, z) for w in ck.PID_FREQUENCIES for z in ck.PID_DAMPINGS]
+    for i, (w, zeta) in enumerate(loops):
+        for j, ti in enumerate(ck.PID_INTEGRAL_TIMES):
+            kp, kd, ki = triples[i * n_ti + j]
+            # T psi'' + psi' = K delta with delta = -kp psi - kd psi': s^2 + (1 + K kd)/T s + K kp/T.
+            roots = np.roots([1.0, (1 + K * kd) / T, K * kp / T])
+            assert np.prod(roots).real == pytest.approx(w**2, rel=1e-9)  # w_n^2
+            assert -np.sum(roots).real == pytest.approx(2 * zeta * w, rel=1e-9)  # 2 zeta w_n
+            assert ki == (0.0 if ti is None else pytest.approx(kp / ti, rel=1e-12))
 
 
 def test_the_report_writes_its_table_figure_and_data(tmp_path):

@@ -241,15 +241,16 @@ def run_row(row: Row, scenario: Scenario) -> RowResult:
     return RowResult(row.name, y, u, seconds, scenario)
 
 
-#: The PID search's grid: natural frequencies 0.02-0.08 rad/s and damping 0.6-1.2 of the
-#: Nomoto loop (kp = w^2 T / K, kd = (2 zeta w T - 1) / K), integral times 100-1000 s and none.
-PID_FREQUENCIES = (0.02, 0.04, 0.06, 0.08)
-PID_DAMPINGS = (0.6, 0.8, 1.0, 1.2)
-PID_INTEGRAL_TIMES = (None, 1000.0, 300.0, 100.0)
+#: The PID search's grid: natural frequencies 0.01-0.16 rad/s and damping 0.4-1.6 of the
+#: Nomoto loop (kp = w^2 T / K, kd = (2 zeta w T - 1) / K), integral times 30-1000 s and none.
+PID_FREQUENCIES = (0.01, 0.02, 0.04, 0.06, 0.08, 0.12, 0.16)
+PID_DAMPINGS = (0.4, 0.6, 0.8, 1.0, 1.2, 1.6)
+PID_INTEGRAL_TIMES = (None, 1000.0, 300.0, 100.0, 30.0)
 
 
 def pid_grid(scenario: Scenario) -> Iterable[tuple[float, float, float]]:
-    """The 64 gain triples ``(kp, kd, ki)`` of the search, from the nominal model."""
+    """The grid's gain triples ``(kp, kd, ki)`` (every frequency, damping and integral time),
+    from the nominal model."""
     K, T = scenario.model().params["K"], scenario.model().params["T"]
     for w, zeta, ti in itertools.product(PID_FREQUENCIES, PID_DAMPINGS, PID_INTEGRAL_TIMES):
         kp = w**2 * T / K
