@@ -35,3 +35,63 @@ pub(crate) fn widest_build(lanes: usize) -> Build {
     let _ = lanes;
     Build::Portable
 }
+
+/// Compiles `$inner` (an `#[inline(always)]` function) once per build, each build its own
+/// function (`$portable`, and on x86-64 `$avx2` and `$avx512`), and defines `$name`,
+/// which takes the [`Build`] first and calls that build's function. One function per
+/// build and instance, never one holding many instances: the optimiser's loop passes
+/// cost more than linearly in a function's size (`benchmarks/RESULTS.md`, "Build time").
+/// `$name` is `unsafe`: the CPU must support the build it is given.
+macro_rules! per_build {
+    (
+        $(#[$doc:meta])*
+        $vis:vis fn $name:ident [$portable:ident, $avx2:ident, $avx512:ident]
+        <$($g:ident: $bound:path),* $(; $(const $c:ident: $cty:ty),*)?>
+        ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $inner:ident;
+    ) => {
+        $(#[$doc])*
+        /// # Safety
+        /// The CPU must support `build` (as [`crate::cpu::widest_build`] guarantees).
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        $vis unsafe fn $name<$($g: $bound,)* $($(const $c: $cty,)*)?>(
+            build: $crate::cpu::Build,
+            $($arg: $ty),*
+        ) -> $ret {
+            match build {
+                // SAFETY: the caller's guarantee.
+                #[cfg(target_arch = "x86_64")]
+                $crate::cpu::Build::Avx512 => unsafe {
+                    $avx512::<$($g,)* $($($c,)*)?>($($arg),*)
+                },
+                #[cfg(target_arch = "x86_64")]
+                $crate::cpu::Build::Avx2 => unsafe { $avx2::<$($g,)* $($($c,)*)?>($($arg),*) },
+                _ => $portable::<$($g,)* $($($c,)*)?>($($arg),*),
+            }
+        }
+
+        /// The baseline CPU's build (see [`crate::cpu::per_build`]).
+        #[inline(never)]
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $portable<$($g: $bound,)* $($(const $c: $cty,)*)?>($($arg: $ty),*) -> $ret {
+            $inner::<$($g,)* $($($c,)*)?>($($arg),*)
+        }
+
+        /// 256-bit vectors with FMA (4 lanes of f64 per register).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        #[allow(clippy::too_many_arguments)]
+        $vis unsafe fn $avx2<$($g: $bound,)* $($(const $c: $cty,)*)?>($($arg: $ty),*) -> $ret {
+            $inner::<$($g,)* $($($c,)*)?>($($arg),*)
+        }
+
+        /// 512-bit vectors (8 lanes of f64 per register).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+        #[allow(clippy::too_many_arguments)]
+        $vis unsafe fn $avx512<$($g: $bound,)* $($(const $c: $cty,)*)?>($($arg: $ty),*) -> $ret {
+            $inner::<$($g,)* $($($c,)*)?>($($arg),*)
+        }
+    };
+}
+pub(crate) use per_build;

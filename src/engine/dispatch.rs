@@ -73,67 +73,12 @@ pub(super) unsafe fn run_batch_in<C: Controller, const L: usize>(
     out
 }
 
-/// The step loop of one instance (its types) in the build `build`.
-///
-/// # Safety
-/// The CPU must support `build`.
-#[allow(clippy::type_complexity)]
-#[inline(always)]
-pub(super) unsafe fn step_loop_in<
-    C: Controller,
-    P: Plant<Lanes<L>>,
-    M: Plant<Lanes<L>>,
-    X: Buf<L>,
-    E: Buf<L>,
-    A: Accumulate<Lanes<L>>,
-    const L: usize,
-    const RECORD: bool,
->(
-    build: Build,
-    args: LoopArgs<'_, '_, C, P, M, L>,
-) -> Option<MetricValues<Lanes<L>>> {
-    match build {
-        #[cfg(target_arch = "x86_64")]
-        Build::Avx512 => unsafe { step_loop_avx512::<C, P, M, X, E, A, L, RECORD, false>(args) },
-        #[cfg(target_arch = "x86_64")]
-        Build::Avx2 => unsafe { step_loop_avx2::<C, P, M, X, E, A, L, RECORD, false>(args) },
-        _ => step_loop_portable::<C, P, M, X, E, A, L, RECORD, false>(args),
-    }
-}
-
-/// One function per build, each [`step_loop`] compiled with the given attributes.
-macro_rules! builds {
-    ($($(#[$attr:meta])* fn $name:ident;)*) => {$(
-        $(#[$attr])*
-        pub(super) fn $name<
-            C: Controller,
-            P: Plant<Lanes<L>>,
-            M: Plant<Lanes<L>>,
-            X: Buf<L>,
-            E: Buf<L>,
-            A: Accumulate<Lanes<L>>,
-            const L: usize,
-            const RECORD: bool,
-            const ESTIMATE: bool,
-        >(
-            args: LoopArgs<'_, '_, C, P, M, L>,
-        ) -> Option<MetricValues<Lanes<L>>> {
-            step_loop::<C, P, M, X, E, A, L, RECORD, ESTIMATE>(args)
-        }
-    )*};
-}
-
-builds! {
-    /// The baseline CPU's build; with `ESTIMATE`, the only build of the loop with an
-    /// estimator (the filters' steps cost microseconds a lane, the law nanoseconds).
-    #[inline(never)]
-    fn step_loop_portable;
-    /// 256-bit vectors with FMA (4 lanes of f64 per register).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn step_loop_avx2;
-    /// 512-bit vectors (8 lanes of f64 per register).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn step_loop_avx512;
+crate::cpu::per_build! {
+    /// The step loop of one instance (its types) in the build `build`; the portable
+    /// build is also the only build of the loop with an estimator (`ESTIMATE`: the
+    /// filters' steps cost microseconds a lane, the law nanoseconds).
+    pub(super) fn step_loop_in[step_loop_portable, step_loop_avx2, step_loop_avx512]
+    <C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, X: Buf<L>, E: Buf<L>,
+     A: Accumulate<Lanes<L>>; const L: usize, const RECORD: bool, const ESTIMATE: bool>
+    (args: LoopArgs<'_, '_, C, P, M, L>) -> Option<MetricValues<Lanes<L>>> = step_loop;
 }

@@ -66,7 +66,7 @@ pub(super) unsafe fn run_loop<C: Controller, const L: usize>(
                 ($a:ty, $record:literal) => {
                     // SAFETY: the caller's guarantee.
                     unsafe {
-                        step_loop_in::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record>(
+                        step_loop_in::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record, false>(
                             build, args,
                         )
                     }
@@ -92,9 +92,17 @@ pub(super) unsafe fn run_loop<C: Controller, const L: usize>(
             };
             // SAFETY: the caller's guarantee.
             unsafe {
-                step_loop_in::<_, _, _, Buffers<L>, Buffers<L>, BlockedMetrics<L, GROUP>, L, true>(
-                    build, args,
-                )
+                step_loop_in::<
+                    _,
+                    _,
+                    _,
+                    Buffers<L>,
+                    Buffers<L>,
+                    BlockedMetrics<L, GROUP>,
+                    L,
+                    true,
+                    false,
+                >(build, args)
             }
         }
     }

@@ -24,6 +24,34 @@ pub(super) struct Work<'a, M, V> {
 /// and an estimator's disturbance `w^` per lane (16.1), if the law has one.
 pub(super) type Inputs<'a> = (&'a [f64], &'a [f64], Preview<'a>, Option<&'a [f64]>);
 
+crate::cpu::per_build! {
+    /// [`step_group_lanes`] in the build `build`.
+    pub(super) fn group_lanes_in[group_lanes_portable, group_lanes_avx2, group_lanes_avx512]
+    <C: Controller, M: Plant<Lanes<GROUP>>>
+    (
+        controller: &C,
+        model: &M,
+        work: Work<'_, C::Memory<Lanes<GROUP>>, Lanes<GROUP>>,
+        group: &mut GroupInputs,
+        io: Inputs<'_>,
+        u: &mut [f64],
+        stop_now: Interrupt<'_>,
+    ) -> Result<()> = step_group_lanes;
+}
+
+crate::cpu::per_build! {
+    /// [`step_single_lanes`] in the build `build`.
+    pub(super) fn single_lanes_in[single_lanes_portable, single_lanes_avx2, single_lanes_avx512]
+    <C: Controller, M: Plant<f64>>
+    (
+        controller: &C,
+        model: &M,
+        work: Work<'_, C::Memory<f64>, f64>,
+        io: Inputs<'_>,
+        u: &mut [f64],
+    ) -> Result<()> = step_single_lanes;
+}
+
 /// The lane groups' steps: each group's inputs gathered from the row-major arrays into
 /// [`Lanes`], one vector step of the law, the per-lane checks, the results scattered;
 /// `stop_now` asked between chunks of groups.

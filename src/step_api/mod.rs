@@ -26,14 +26,14 @@ pub use preview::Preview;
 pub use states::state_coordinates;
 
 use crate::control::{ControlStep, Controller, MemoryState};
-use crate::cpu::{widest_build, Build};
+use crate::cpu::widest_build;
 use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
 use crate::lanes::{Lanes, Real};
 use crate::memory::filled;
 use crate::plant::{BuiltinPlant, Plant};
 use crate::scenario::check_lam_fits;
-use lane_steps::{step_group_lanes, step_single_lanes, Inputs, Work};
+use lane_steps::{group_lanes_in, single_lanes_in, Inputs, Work};
 
 /// Lanes per vector group of a batched law (one 512-bit register per value).
 pub const GROUP: usize = 8;
@@ -359,53 +359,15 @@ where
         Ok(())
     }
 
-    /// Every lane's step into `next`, `next_last` and `u` (inputs checked by the caller).
-    /// Like the engine's loop, also compiled with AVX-512 and with AVX2 + FMA and chosen
-    /// at run time: the same IEEE operations (fused multiply-adds written out), so the
-    /// same bits on every build.
+    /// Every lane's step into `next`, `next_last` and `u` (inputs checked by the caller):
+    /// the groups, then the single lanes. Like the engine's loop, also compiled with
+    /// AVX-512 and with AVX2 + FMA and chosen at run time: the same IEEE operations
+    /// (fused multiply-adds written out), so the same bits on every build. The ship's
+    /// model enters with its coefficients computed once per step
+    /// ([`crate::plant::ShipKernel`]: the same operations, the same bits), as in the
+    /// engine's loop.
     fn step_lanes(&mut self, io: Inputs<'_>, u: &mut [f64], stop_now: Interrupt<'_>) -> Result<()> {
-        match widest_build(self.lanes) {
-            // SAFETY: `widest_build` chose these builds because the CPU supports them.
-            #[cfg(target_arch = "x86_64")]
-            Build::Avx512 => unsafe { self.step_lanes_avx512(io, u, stop_now) },
-            #[cfg(target_arch = "x86_64")]
-            Build::Avx2 => unsafe { self.step_lanes_avx2(io, u, stop_now) },
-            _ => self.step_lanes_portable(io, u, stop_now),
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn step_lanes_avx512(
-        &mut self,
-        io: Inputs<'_>,
-        u: &mut [f64],
-        stop_now: Interrupt<'_>,
-    ) -> Result<()> {
-        self.step_lanes_portable(io, u, stop_now)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn step_lanes_avx2(
-        &mut self,
-        io: Inputs<'_>,
-        u: &mut [f64],
-        stop_now: Interrupt<'_>,
-    ) -> Result<()> {
-        self.step_lanes_portable(io, u, stop_now)
-    }
-
-    /// The groups, then the single lanes. The ship's model enters with its coefficients
-    /// computed once per step ([`crate::plant::ShipKernel`]: the same operations, the same
-    /// bits), as in the engine's loop.
-    #[inline(always)]
-    fn step_lanes_portable(
-        &mut self,
-        io: Inputs<'_>,
-        u: &mut [f64],
-        stop_now: Interrupt<'_>,
-    ) -> Result<()> {
+        let build = widest_build(self.lanes);
         let grouped = self.memory.groups.len() * GROUP;
         let (group_last, single_last) = self.next_last.split_at_mut(grouped);
         let groups = Work {
@@ -423,14 +385,18 @@ where
             xi_tilde: &mut self.xi_tilde,
         };
         let (c, group) = (&self.controller, &mut self.group);
-        match (&self.model, &self.group_model) {
-            (BuiltinPlant::ShipCourse(ship), _) => {
-                step_group_lanes(c, &ship.splat_kernel(), groups, group, io, u, stop_now)?;
-                step_single_lanes(c, &ship.kernel(), singles, io, u)
-            }
-            (model, group_model) => {
-                step_group_lanes(c, group_model, groups, group, io, u, stop_now)?;
-                step_single_lanes(c, model, singles, io, u)
+        // SAFETY: `widest_build` chose the build because the CPU supports it.
+        unsafe {
+            match (&self.model, &self.group_model) {
+                (BuiltinPlant::ShipCourse(ship), _) => {
+                    let kernel = ship.splat_kernel();
+                    group_lanes_in(build, c, &kernel, groups, group, io, u, stop_now)?;
+                    single_lanes_in(build, c, &ship.kernel(), singles, io, u)
+                }
+                (model, group_model) => {
+                    group_lanes_in(build, c, group_model, groups, group, io, u, stop_now)?;
+                    single_lanes_in(build, c, model, singles, io, u)
+                }
             }
         }
     }
