@@ -347,21 +347,9 @@ def runs_agree(a, b, label, rtol=1e-6):
 
 # ---------------------------------------------------------------- machine
 def machine():
-    cpu = platform.processor() or "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    flags = ""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-        have = set(text.split("flags", 1)[1].split("\n", 1)[0].split())
-        flags = ", ".join(f for f in ("avx2", "avx512f", "fma") if f in have)
-    except (OSError, IndexError):
-        pass
+    from smpc_rs.apps.machine import cpu_flags, cpu_model
+
+    cpu, flags = cpu_model(), cpu_flags()
     blas = {k: os.environ.get(k) for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")}
     return {
         "cpu": cpu,

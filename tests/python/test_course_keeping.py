@@ -82,6 +82,7 @@ def test_the_report_writes_its_table_figure_and_data(tmp_path):
     md = (tmp_path / "course_keeping.md").read_text()
     assert [p.name for p in files] == ["course_keeping.md", "course_keeping.json", "course_keeping.png"]
     assert md.count("\n| SMPC") >= 4 and "| PID + EKF" in md and "kp = " in md
+    assert f"Times per step measured on {machine.describe()}." in md
     assert (tmp_path / "course_keeping.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

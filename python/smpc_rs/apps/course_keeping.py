@@ -29,6 +29,7 @@ import numpy as np
 from .._controllers import SMPC
 from ..estimation import EKF
 from ..models import ShipCourse
+from .machine import describe
 
 __all__ = ["Scenario", "PID", "ROWS", "run_row", "pid_gain_search", "table", "robustness"]
 
@@ -376,7 +377,7 @@ def write_report(out: Any, runs: int = 1000, scenario: Scenario = Scenario()) ->
     md.write_text(
         markdown(results)
         + f"\n\nPID gains (grid search, {len(grid)} points): kp = {gains[0]:.4g}, kd = {gains[1]:.4g}, "
-        + f"ki = {gains[2]:.4g}\n"
+        + f"ki = {gains[2]:.4g}\n\nTimes per step measured on {describe()}.\n"
         + (f"\n{robust_markdown(stats)}\n" if stats else "")
     )
     data = {
