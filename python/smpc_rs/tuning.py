@@ -373,13 +373,19 @@ class TuneResult:
     @property
     def pareto(self) -> list[dict[str, Any]]:
         """The feasible trials no other feasible trial beats in every objective: per trial its
-        tuned parameters, ``trial`` and objective values, ordered by the first objective."""
+        tuned parameters, ``trial`` and objective values, ordered by the first objective. A
+        point tried more than once (NSGA-II repeats points; every trial runs the same runs,
+        so a repeat has the same values) is listed once, as its first trial."""
         trials = [t for t in self._feasible() if not any(math.isnan(v) for v in t.values)]
-        front = []
-        for t in trials:
+        front, seen = [], set()
+        for t in sorted(trials, key=lambda t: t.number):
             a = np.array(t.values)
+            point = repr(sorted(t.user_attrs["point"].items()))
+            if point in seen:
+                continue
             if not any(np.all(np.array(o.values) <= a) and np.any(np.array(o.values) < a) for o in trials):
                 front.append(t)
+                seen.add(point)
         front.sort(key=lambda t: (tuple(t.values), t.number))
         return [{"trial": t.number, **t.user_attrs["point"], **dict(zip(self.objectives, t.values))} for t in front]
 

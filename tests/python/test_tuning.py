@@ -172,6 +172,20 @@ def test_pareto_front_is_the_nondominated_feasible_trials():
     assert len(plot.axes) == 2
 
 
+def test_a_point_tried_again_is_on_the_front_once_as_its_first_trial():
+    # Three distinct points and 12 trials: NSGA-II must repeat points.
+    space = {"gamma": [0.0, 0.3, 0.6], "sigma": [0.0]}
+    res = small(space=space, objective=["p95:settling_time", "p95:tv_u"], trials=12)
+    done = [t for t in res.study.trials if t.state.name == "COMPLETE" and t.user_attrs["feasible"]]
+    first: dict[float, int] = {}
+    for t in sorted(done, key=lambda t: t.number):
+        first.setdefault(t.user_attrs["point"]["gamma"], t.number)
+    assert len(first) < len(done)  # repeats happened
+    gammas = [row["gamma"] for row in res.pareto]
+    assert len(gammas) == len(set(gammas))
+    assert all(row["trial"] == first[row["gamma"]] for row in res.pareto)
+
+
 def test_the_front_is_drawn_on_log_axes_where_trials_and_marks_span_decades():
     # Example 1's ship with a weight from far below g^2 to far above: tv_u spans decades.
     rudder = math.radians(35)
