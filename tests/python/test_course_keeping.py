@@ -8,6 +8,7 @@ import pytest
 
 import smpc_rs as sr
 from smpc_rs.apps import course_keeping as ck
+from smpc_rs.apps import machine
 
 SHORT = ck.Scenario(minutes=1.0, transient_minutes=0.25)
 
