@@ -19,9 +19,15 @@ pub(crate) enum Build {
 
 /// The widest build this CPU runs, for a loop over `lanes` lanes: 512-bit registers only
 /// pay for batches that fill them (a single run is latency-bound and measured slower
-/// with them).
+/// with them). Detected once; then one load (it is asked per evaluated program).
 #[inline]
 pub(crate) fn widest_build(lanes: usize) -> Build {
+    static BUILDS: std::sync::OnceLock<[Build; 2]> = std::sync::OnceLock::new();
+    BUILDS.get_or_init(|| [detect(1), detect(8)])[usize::from(lanes >= 8)]
+}
+
+/// [`widest_build`]'s answer, from the CPU's features.
+fn detect(lanes: usize) -> Build {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;

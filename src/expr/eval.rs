@@ -4,6 +4,7 @@ use std::mem::MaybeUninit;
 
 use super::instr::{table, Op, Src};
 use super::{Fn1, Fn2, Program, MAX_STACK};
+use crate::cpu::widest_build;
 use crate::lanes::Real;
 
 /// The values a program reads: the evaluator's arguments and the program's literals,
@@ -118,23 +119,8 @@ impl Program {
             slices,
             consts: &self.consts,
         };
-        if V::PLAIN {
-            // `Lanes<1>` is 64 bytes (cache-line aligned): moved as an `f64` instead.
-            return V::splat(self.run(|s| {
-                if s.table == table::CONST {
-                    t.literal(s)
-                } else {
-                    t.arg(s).lane(0)
-                }
-            }));
-        }
-        self.run(|s| {
-            if s.table == table::CONST {
-                V::splat(t.literal(s))
-            } else {
-                *t.arg(s)
-            }
-        })
+        // SAFETY: `widest_build` chose the build because the CPU supports it.
+        unsafe { run_in(widest_build(V::WIDTH), self, &t) }
     }
 
     /// The accumulator machine over `W`, its operands read by `load`.
@@ -187,4 +173,36 @@ impl Program {
         }
         acc
     }
+}
+
+/// The program over the tables `t`: a value of one lane (`f64`, `Lanes<1>`) evaluated as an
+/// `f64`.
+#[inline(always)]
+fn run_tables<V: Real>(program: &Program, t: &Tables<'_, V>) -> V {
+    if V::PLAIN {
+        // `Lanes<1>` is 64 bytes (cache-line aligned): moved as an `f64` instead.
+        return V::splat(program.run(|s| {
+            if s.table == table::CONST {
+                t.literal(s)
+            } else {
+                t.arg(s).lane(0)
+            }
+        }));
+    }
+    program.run(|s| {
+        if s.table == table::CONST {
+            V::splat(t.literal(s))
+        } else {
+            *t.arg(s)
+        }
+    })
+}
+
+crate::cpu::per_build! {
+    /// [`run_tables`] in the build `build`: the machine is compiled once per value type
+    /// and build, out of line (a call per program; inlined at every place a plant is
+    /// evaluated, its copies made the step loops several times larger).
+    fn run_in[run_portable, run_avx2, run_avx512]
+    <V: Real>
+    (program: &Program, t: &Tables<'_, V>) -> V = run_tables;
 }

@@ -19,6 +19,7 @@ pub mod qp;
 mod rollout;
 
 use crate::control::Observation;
+use crate::cpu::widest_build;
 use crate::interrupt::cut_short;
 use crate::lanes::Real;
 use crate::memory::heap_bytes;
@@ -168,7 +169,20 @@ impl Horizon {
         start: PlanStart<V>,
         memory: &mut HorizonMemory<V>,
     ) -> V {
-        self.plan(model, obs, start, memory, SQP_MAX_SOLVES, SQP_TOLERANCE);
+        let (solves, tolerance) = (SQP_MAX_SOLVES, SQP_TOLERANCE);
+        // SAFETY: `widest_build` chose the build because the CPU supports it.
+        unsafe {
+            plan_in(
+                widest_build(V::WIDTH),
+                self,
+                model,
+                obs,
+                start,
+                memory,
+                solves,
+                tolerance,
+            );
+        }
         let u = memory.plan[0];
         memory.plan.copy_within(1.., 0);
         u
@@ -176,11 +190,10 @@ impl Horizon {
 
     /// The memory's plan improved by at most `solves` Gauss-Newton steps, each lane until
     /// its plan moves by at most `tolerance (1 + max |v|)`. The rollouts run here, over all
-    /// lanes (compiled with the caller's CPU features), the linear algebra per lane. A
-    /// test build keeps it out of line: inlined unoptimised into the engine's batch loop,
-    /// its locals overflow a test thread's stack (the same arithmetic either way).
-    #[cfg_attr(not(debug_assertions), inline(always))]
-    #[cfg_attr(debug_assertions, inline(never))]
+    /// lanes, the linear algebra per lane. Compiled once per CPU build as a function of its
+    /// own ([`plan_in`]): a step of the planner costs microseconds, so the call is free,
+    /// and inlined into every step loop it made each of them several times larger.
+    #[inline(always)]
     fn plan<V: Real, M: Plant<V>>(
         &self,
         model: &M,
@@ -273,6 +286,36 @@ impl Horizon {
         }
         e2 + v2 * self.weight + dv2 * self.rate_weight
     }
+}
+
+/// [`Horizon::plan`] as a free function, for [`plan_in`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn plan_lanes<V: Real, M: Plant<V>>(
+    horizon: &Horizon,
+    model: &M,
+    obs: &Observation<V>,
+    start: PlanStart<V>,
+    memory: &mut HorizonMemory<V>,
+    solves: usize,
+    tolerance: f64,
+) {
+    horizon.plan(model, obs, start, memory, solves, tolerance);
+}
+
+crate::cpu::per_build! {
+    /// [`Horizon::plan`] in the build `build`.
+    fn plan_in[plan_portable, plan_avx2, plan_avx512]
+    <V: Real, M: Plant<V>>
+    (
+        horizon: &Horizon,
+        model: &M,
+        obs: &Observation<V>,
+        start: PlanStart<V>,
+        memory: &mut HorizonMemory<V>,
+        solves: usize,
+        tolerance: f64,
+    ) -> () = plan_lanes;
 }
 
 #[cfg(test)]
