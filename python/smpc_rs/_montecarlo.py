@@ -415,6 +415,17 @@ def monte_carlo_arguments(
         if eta0_spread is not None:
             raise _args.out_of_range("eta0_spread", "None for a StateSpace plant (spread x0 instead)", eta0_spread)
         x0_half_widths, eta0_half_widths = [], _spread("x0_spread", x0_spread, plant.n)
+        # checked here: the engine spreads x(0) as its eta(0) and would name eta0_spread
+        if eta0_half_widths and len(eta0_half_widths) != plant.n:
+            raise ParameterError(
+                f"x0_spread has length {len(eta0_half_widths)}, but one half-width per state ({plant.n})",
+                "x0_spread",
+                f"{plant.n} half-widths",
+                len(eta0_half_widths),
+            )
+        if not all(np.isfinite(w) and w >= 0 for w in eta0_half_widths):
+            worst = next(w for w in eta0_half_widths if not (np.isfinite(w) and w >= 0))
+            raise _args.out_of_range("x0_spread", "finite half-widths >= 0", worst)
     else:
         x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
         eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)

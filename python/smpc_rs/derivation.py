@@ -12,6 +12,7 @@ them into SymPy, differentiates, and prints the results back.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import SmpcError
+from .exceptions import ParameterError, SmpcError
 
 __all__ = ["Derived", "derive", "names_at", "names_in", "parse", "rename", "source"]
 
@@ -158,6 +159,15 @@ class _Printer:
         for number in expr.atoms(sp.Number):
             if not bool(sp.Abs(number) < sp.oo) or number is sp.nan:
                 raise SmpcError(f"{what} is not finite ({expr}): the equations divide by zero somewhere")
+            if isinstance(number, sp.Float) and not math.isfinite(float(number)):
+                # SymPy's floats have no range: ts^2 at ts = 1e300 is 1e600, which no double holds.
+                raise ParameterError(
+                    f"{what} has a coefficient beyond the double range ({sp.Float(number, 4)}): the "
+                    "sampling period ts or a parameter is too large for the derived normal form",
+                    "ts",
+                    "a ts and parameters whose derived coefficients are doubles",
+                    float(number),
+                )
         return self.printer.doprint(expr).replace("**", "^")
 
 
@@ -248,8 +258,11 @@ def derive(
         raise SmpcError("output must be a function of the states (and parameters): it reads u or d")
     # y^(j) (continuous) or y(k+j) (discrete), j = 0 .. r.
     ys = [output]
+    # SymPy zeros, not Python's: xreplace returns a replacement as it is, so an equation that
+    # is exactly ``u`` (``update=("u",)``) would become the int 0, which has no xreplace.
+    zero = sp.Integer(0)
     if discrete:
-        nothing = {u: 0, d: 0}
+        nothing = {u: zero, d: zero}
         free = [sp.sympify(fi).xreplace(nothing) for fi in dynamics]
         moved = [sp.sympify(fi) for fi in dynamics]  # x(k+1) from u(k), d(k)
 
@@ -286,18 +299,18 @@ def derive(
             f"{what} is not affine in u; the derived model f + g u needs it affine "
             "(linearising at the previous input is not implemented)"
         )
-    quiet = {d: 0}
+    quiet = {d: zero}
     matched = not any(reads(y, d) for y in ys[:r])
     if discrete:
-        xi = tuple(ys[i].xreplace({u: 0, d: 0}) for i in range(r))
-        f = top.xreplace({u: 0, d: 0})
+        xi = tuple(ys[i].xreplace(nothing) for i in range(r))
+        f = top.xreplace(nothing)
         g = sp.diff(top, u).xreplace(quiet)
-        gain = sp.diff(top, d).xreplace({u: 0})
+        gain = sp.diff(top, d).xreplace({u: zero})
     else:
         zs = [y.xreplace(quiet) for y in ys[:r]]
         xi = tuple(sum(comb(i, j) * ts**j * zs[j] for j in range(i + 1)) for i in range(r))
-        f = sum(comb(r, j) * ts**j * zs[j] for j in range(r)) + ts**r * top.xreplace({u: 0, d: 0})
+        f = sum(comb(r, j) * ts**j * zs[j] for j in range(r)) + ts**r * top.xreplace({u: zero, d: zero})
         g = ts**r * sp.diff(top, u).xreplace(quiet)
-        gain = ts**r * sp.diff(top, d).xreplace({u: 0})
+        gain = ts**r * sp.diff(top, d).xreplace({u: zero})
     matched = matched and not any(reads(gain, s) for s in (*states, u, d))
     return Derived(r=r, xi=xi, f=f, g=g, dgain=gain if matched else sp.Integer(0), matched=matched)

@@ -25,6 +25,9 @@ METHODS = ("rk4", "euler")
 """The integration methods of a continuous ``StateSpace``."""
 DEFAULT_SUBSTEPS = {"rk4": 4, "euler": 1}
 """Integration steps per sample unless ``substeps`` is given."""
+MAX_SUBSTEPS = 10_000
+"""The most integration steps per sample: a sample is one step of the engine, which answers
+Ctrl-C between steps (10^7 substeps made a sample take a minute)."""
 TS_SYMBOL = "_ts_"
 """The sampling period's symbol in the derivation (shown as ``ts``)."""
 
@@ -154,7 +157,7 @@ class StateSpace(Plant):
     method : {"rk4", "euler"}, default "rk4"
         How a continuous plant is integrated over each sample.
     substeps : int, optional
-        Integration steps per sample: default 4 for ``"rk4"``, 1 for ``"euler"`` (one Euler
+        Integration steps per sample, at most 10,000: default 4 for ``"rk4"``, 1 for ``"euler"`` (one Euler
         step is the discretisation of (26), so the ship's ODE then runs the same loop as
         ``ShipCourse``).
 
@@ -266,7 +269,9 @@ class StateSpace(Plant):
                 "not given with update",
                 method,
             )
-        steps = DEFAULT_SUBSTEPS[method] if substeps is None else _args.integer("StateSpace.substeps", substeps, min=1)
+        steps = DEFAULT_SUBSTEPS[method] if substeps is None else _args.integer(
+            "StateSpace.substeps", substeps, min=1, max=MAX_SUBSTEPS
+        )
 
         # The user's text checked as written, so that errors show it with positions.
         readable = [*names, "u", "d", *values]
@@ -525,6 +530,9 @@ def engine_state(plant: Plant, x0: Any, eta0: Any) -> tuple[list[float], list[fl
             eta0,
         )
     x = [0.0] * plant.n if x0 is None else plant._state("x0", x0)
+    bad = [i for i, v in enumerate(x) if not np.isfinite(v)]
+    if bad:  # checked here: the engine sees x(0) as its eta(0) and would name eta0
+        raise ParameterError(f"x0 must be finite, but entry {bad[0]} is {x[bad[0]]}", "x0", "finite values", x[bad[0]])
     return plant.xi_from_state(x), x
 
 

@@ -27,6 +27,8 @@ from typing import Any, Callable, Optional
 import numpy as np
 from hypothesis import strategies as st
 
+from smpc_rs.exceptions import ArgumentTypeError, SmpcError
+
 #: Generated cases per entry point, counted as the tests run.
 CASES: collections.Counter = collections.Counter()
 #: The fewest cases an entry point must get in a full run of the suites (scaled by SCALE).
@@ -366,17 +368,21 @@ class Rejected:
         self.error = error
 
 
-def outcome(call: Callable[[], Any], hostile: set[str], sizes: frozenset = frozenset()) -> Any:
+def outcome(call: Callable[[], Any], hostile: set[str], sizes: frozenset = frozenset(), own: bool = False) -> Any:
     """Runs ``call``; returns its result, or ``Rejected`` if it raised a ``TypeError`` or
     ``ValueError`` naming one of the ``hostile`` arguments (or a ``MemoryError`` for one of
     the hostile ``sizes``). Anything else fails the test: an exception of another class, an
     error naming no hostile argument, an error for a call with nothing hostile, a message
-    longer than 1000 characters."""
+    longer than 1000 characters; with ``own``, also a ``TypeError``/``ValueError`` that is not
+    one of the package's (``SmpcError``, ``ArgumentTypeError``): a bare one from NumPy,
+    SymPy or pyo3."""
     try:
         return call()
     except (TypeError, ValueError) as exc:
         message = str(exc)
         assert hostile, f"a call with valid arguments raised {type(exc).__name__}: {message}"
+        if own:
+            assert isinstance(exc, (SmpcError, ArgumentTypeError)), f"a bare {type(exc).__name__}: {message}"
         assert names_one_of(message, hostile), f"{type(exc).__name__} names none of {sorted(hostile)}: {message}"
         assert len(message) < 1000, f"a message of {len(message)} characters: {message[:200]}..."
         return Rejected(exc)
