@@ -81,15 +81,16 @@ class EKF:
         r = _matrix("measurement_noise", measurement_noise, 1 + len(self._measured), f"the measurement (y{seen})")
         x = None if x0 is None else _args.vector("x0", x0).tolist()
         p = None if p0 is None else _matrix("p0", p0, dim, f"the estimate {shown}")
+        d0 = _args.real("d0", d0)  # checked before float(d0) below, which would raise a bare TypeError
         self.model = model
         # The checked prior, for pickling (a filter travels to workers as its prior).
-        self._prior = (model, q, r, x, p, disturbance, list(self._measured), float(d0))
+        self._prior = (model, q, r, x, p, disturbance, list(self._measured), d0)
         self._core = _core.EKF(
             model._core,
             q.ravel().tolist(),
             r.ravel().tolist(),
             x,
-            _args.real("d0", d0),
+            d0,
             None if p is None else p.ravel().tolist(),
             disturbance,
             self._measured,
@@ -113,7 +114,9 @@ class EKF:
                     )
                 out.append(states.index(item))
             else:
-                out.append(_args.integer(f"measured[{j}]", item, min=0))
+                # bounded here: an index beyond 64 bits was pyo3's bare OverflowError
+                n = model.n if isinstance(model, StateSpace) else model.r + model.eta_dim
+                out.append(_args.integer(f"measured[{j}]", item, min=0, max=n - 1))
         return out
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:

@@ -81,10 +81,31 @@ def make(case: dict) -> tuple:
     return ship, ekf, ref
 
 
-def agrees(ekf: EKF, ref: oracle.NumpyShipEKF, rtol: float = 1e-9) -> None:
+class TrueShip:
+    """The ship (26) the measurements come from: near the prior, under a constant rudder
+    offset, measured with the noise the filter assumes (so that its innovations stay of the
+    noise's size: random measurements drive the EKF of the cubic ship out of the range where
+    two correct implementations agree)."""
+
+    def __init__(self, case: dict, rng) -> None:
+        self.twin = oracle.ship(case["ts"], case["T"], case["K"], case["alpha"])
+        self.x = [*(case["x0"] if case["x0"] is not None else [0.0, 0.0])]
+        self.d, self.rng, self.std = gen.uniform(rng, -0.05, 0.05), rng, math.sqrt(case["R"][0, 0])
+
+    def measure(self) -> float:
+        return self.x[0] + self.std * float(self.rng.normal())
+
+    def advance(self, u: float) -> None:
+        x = self.x
+        self.x = [x[1], self.twin.f(x, []) + self.twin.g(x, []) * u + self.twin.dgain * self.d]
+
+
+def agrees(ekf: EKF, ref: oracle.NumpyShipEKF, rtol: float = 1e-7) -> None:
     scale = np.abs(ref.x).max()
     np.testing.assert_allclose(ekf.state, ref.x[:2], rtol=rtol, atol=rtol * scale + 1e-300)
-    assert abs(ekf.disturbance - ref.x[2]) <= rtol * max(scale, 1e-300) * 10
+    # d is the least observable component: two correct filters part most there (random
+    # measurements, unlike a ship's, make the update ill-conditioned), within the filter's own spread
+    assert abs(ekf.disturbance - ref.x[2]) <= 10 * rtol * (scale + math.sqrt(abs(ref.P[2, 2])))
     np.testing.assert_allclose(ekf.covariance, ref.P, rtol=rtol, atol=rtol * np.abs(ref.P).max())
 
 
@@ -93,10 +114,14 @@ def agrees(ekf: EKF, ref: oracle.NumpyShipEKF, rtol: float = 1e-9) -> None:
 @counted(ENTRY_EKF)
 def test_the_ekf_is_the_numpy_ekf(case, rng):
     _, ekf, ref = make(case)
-    np.testing.assert_array_equal(ekf.covariance, case["P0"]) if case["p"] is None else None
+    if case["p"] is None:
+        np.testing.assert_array_equal(ekf.covariance, np.eye(3))
+    ship = TrueShip(case, rng)
     u = None
     for k in range(int(rng.integers(1, 15))):
-        y = gen.uniform(rng, -0.2, 0.2)
+        if u is not None:
+            ship.advance(u)
+        y = ship.measure()
         if u is not None:
             ref.predict(u)
         ref.update(y)
@@ -107,7 +132,7 @@ def test_the_ekf_is_the_numpy_ekf(case, rng):
         if rng.random() < 0.05:
             ekf.reset()
             _, _, ref = make(case)
-            u = None
+            ship, u = TrueShip(case, rng), None
 
 
 # ---------------------------------------------------------------------------------------
@@ -233,9 +258,12 @@ def test_a_bound_law_on_the_estimate_is_the_numpy_ekf_and_the_oracle_law(case, r
     else:
         want = oracle.ReachingLaw(twin, c["lam"], c["q"], c["eps"], c["ts"], c["phi"], c["u_min"], c["u_max"], *limits)
     g = case["ts"] ** 2 * case["K"] / case["T"]
+    truth = TrueShip(case, rng)
     u_prev = None
     for k in range(int(rng.integers(1, 10))):
-        y, yd = gen.uniform(rng, -0.2, 0.2), gen.uniform(rng, -0.2, 0.2)
+        if u_prev is not None:
+            truth.advance(u_prev)
+        y, yd = truth.measure(), gen.uniform(rng, -0.2, 0.2)
         u = bound.step(number_as(rng, y), reference=yd)
         if u_prev is not None:
             ref.predict(u_prev)
@@ -244,13 +272,13 @@ def test_a_bound_law_on_the_estimate_is_the_numpy_ekf_and_the_oracle_law(case, r
         scale = np.abs(ref.x).max()
         np.testing.assert_allclose(est["state"], ref.x[:2], rtol=1e-9, atol=1e-9 * scale)
         # the law at the estimate, the ship's w^ = d_gain d^ = -g d^ in the model's f
+        w = -g * est["disturbance"]
         if law.kind == "smpc":
-            u_o, _, _ = want.step(list(est["state"]), [], [yd] * 3, w=-g * est["disturbance"])
-        else:
+            u_o, _, _ = want.step(list(est["state"]), [], [yd] * 3, w=w)
+        else:  # the reaching law's model with w^ in its f, as the SMPC oracle adds it
+            want.model = oracle.OraclePlant(2, 0, lambda x, e, w=w: twin.f(x, e) + w, twin.g, twin.p, twin.dgain)
             u_o, _, _ = want.step(list(est["state"]), [], [yd] * 3)
-        assert math.isclose(u, u_o, rel_tol=1e-8, abs_tol=1e-9 * max(1.0, abs(u_o))) or law.kind != "smpc" and not (
-            case["x0"] is None and case["d0"] == 0.0
-        ), (k, u, u_o)
+        assert math.isclose(u, u_o, rel_tol=1e-8, abs_tol=1e-9 * max(1.0, abs(u_o))), (k, u, u_o)
         u_prev = u
 
 
@@ -290,8 +318,17 @@ def test_hostile_measurements_leave_the_bound_law_as_it_was(case, rng, batched):
             np.testing.assert_array_equal(after[key], before[key])
     else:  # a hostile-looking valid value (a 0-d array, +-0, a finite huge reference)
         twin.step(args["y"], reference=args["reference"])
+    # the law goes on as its twin, which never saw the hostile call (the random measurements
+    # do not follow the law: after a huge reference or a large input both may find the next
+    # input or prediction not finite, the same error with the state unchanged)
     y = good()
-    np.testing.assert_array_equal(law.step(y, reference=0.05), twin.step(y, reference=0.05))
+    results = []
+    for one in (law, twin):
+        try:
+            results.append(one.step(y, reference=0.05))
+        except sr.ParameterError as exc:
+            results.append(str(exc))
+    np.testing.assert_array_equal(results[0], results[1])
 
 
 STUDY_ARGS = ["estimator", "measurement_noise", "seed"]
