@@ -360,6 +360,11 @@ def test_pickle_copy_and_with_params_keep_the_model():
         (dict(rhs=("b", "u"), ts=0.0), sr.ParameterError, "StateSpace.ts must be a finite number > 0"),
         (dict(rhs=("b", "u"), method="rk45"), sr.ParameterError, "StateSpace.method must be one of 'rk4', 'euler'"),
         (dict(rhs=("b", "u"), substeps=0), sr.ParameterError, "StateSpace.substeps"),
+        # found by test_properties_statespace.py: 2**64 was pyo3's OverflowError, 10**7 a minute per sample
+        (dict(rhs=("b", "u"), substeps=2**64), sr.ParameterError, r"StateSpace.substeps must be an integer in \[1, 10000\]"),
+        (dict(rhs=("b", "u"), substeps=10_001), sr.ParameterError, r"in \[1, 10000\], got 10001"),
+        # ts^2 = 1e600 has no double: was an ExpressionError about an unknown name "inf" in f
+        (dict(rhs=("b", "u"), ts=1e300), sr.ParameterError, "beyond the double range .* ts or a parameter is too large"),
         (dict(update=("b", "u"), method="euler"), sr.ParameterError, "for continuous models"),
         (dict(rhs=("b", "u"), params={"a": 1.0}), sr.ParameterError, "used twice"),
         (dict(rhs=("b", "u"), params={"u": 1.0}), sr.ParameterError, "may not be 'u'"),
@@ -386,6 +391,33 @@ def test_bad_states():
         StateSpace(("a b",), "a", rhs=("u",), ts=0.1)
     with pytest.raises(sr.ArgumentTypeError, match="StateSpace.states"):
         StateSpace("ab", "a", rhs=("u",), ts=0.1)
+
+
+def test_an_equation_that_is_just_the_input_derives():
+    # Found by test_properties_statespace.py: x(k+1) = u made the derivation's u = 0 a Python
+    # int (AttributeError: 'int' object has no attribute 'xreplace').
+    chain = StateSpace(("a", "b"), "a", update=("b", "u"), ts=0.1)
+    form = chain.normal_form()
+    assert (form.r, form.xi, form.f, form.g) == (2, ("a", "b"), "0", "1")
+    one = StateSpace(("a",), "a", update=("u",), ts=0.1)
+    res = sr.simulate(one, sr.SMPC(lam=[], gamma=0.0, sigma=0.0), 5, reference=0.3, x0=[0.0])
+    np.testing.assert_array_equal(res.y[1:], 0.3)  # y(k+1) = u(k): the exact law reaches it in one step
+
+
+def test_a_state_space_x0_is_named_x0():
+    # Found by test_properties_statespace.py: the engine holds x(0) as its eta(0), and its
+    # errors named eta0 and eta0_spread.
+    ss = ship_ode()
+    ctrl = paper_controller()
+    for call in (lambda: sr.simulate(ss, ctrl, 3, x0=[0.0, math.inf]), lambda: sr.monte_carlo(ss, ctrl, 3, 2, x0=[math.nan, 0.0])):
+        with pytest.raises(sr.ParameterError, match="x0 must be finite, but entry") as info:
+            call()
+        assert info.value.name == "x0"
+    with pytest.raises(sr.ParameterError, match=r"x0_spread has length 1, but one half-width per state \(2\)"):
+        sr.monte_carlo(ss, ctrl, 3, 2, x0_spread=[0.1])
+    with pytest.raises(sr.ParameterError, match="x0_spread must be finite half-widths >= 0") as info:
+        sr.monte_carlo(ss, ctrl, 3, 2, x0_spread=[0.1, -1.0])
+    assert info.value.name == "x0_spread"
 
 
 def test_expression_errors_show_the_users_text_and_position():

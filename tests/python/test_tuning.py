@@ -248,6 +248,8 @@ def test_a_callable_objective():
         (dict(record=[0]), ParameterError, "monte_carlo argument 'record' is tune's own"),
         (dict(trials=0), ParameterError, "trials must be an integer"),
         (dict(transient=10**9), ParameterError, "transient must be an integer in [0, steps)"),
+        # found by test_properties_tuning.py: was monte_carlo_arguments()'s bare TypeError
+        (dict(transient_=3), ArgumentTypeError, "tune() got an unexpected keyword argument 'transient_'"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, cls, message):
