@@ -8,6 +8,7 @@ from typing import Any, Optional
 
 from . import _args, _core, derivation
 from ._plant import Plant, _params
+from .exceptions import ParameterError
 
 __all__ = ["Expression"]
 
@@ -112,13 +113,12 @@ class Expression(Plant):
                 *((f"p[{i}]", e) for i, e in enumerate(written["p"])),
             ]:
                 _core.check_expression(what, src, names)
-        expand = (lambda src: derivation.rename(src, lets)) if lets else (lambda src: src)  # noqa: E731
         self._core = _core.Plant.expression(
             r,
             eta_dim,
-            expand(written["f"]),
-            expand(written["g"]),
-            [expand(src) for src in written["p"]],
+            _expanded("Expression.f", written["f"], lets),
+            _expanded("Expression.g", written["g"], lets),
+            [_expanded(f"Expression.p[{i}]", src, lets) for i, src in enumerate(written["p"])],
             written["dgain"],
             list(values.items()),
         )
@@ -141,6 +141,29 @@ class Expression(Plant):
         )
 
 
+MAX_EXPANDED = 1_000_000
+"""The longest an equation may become with its ``let`` names substituted, in characters:
+each use of a name is its whole expression, so names built on each other twice over
+(``a1 = a0*a0``, ``a2 = a1*a1``, ...) double at every entry (30 such entries were 10^9
+characters, minutes and gigabytes before any error)."""
+
+
+def _expanded(owner: str, src: str, lets: Mapping[str, str]) -> str:
+    """``src`` with the ``let`` names substituted, refused (counted first) beyond ``MAX_EXPANDED``."""
+    if not lets:
+        return src
+    size = len(src) + sum(len(lets[n]) - len(n) for n, _ in derivation.names_at(src) if n in lets)
+    if size > MAX_EXPANDED:
+        raise ParameterError(
+            f"{owner} is {size} characters long with its let names substituted (each use of a name "
+            f"is its whole expression), beyond {MAX_EXPANDED}: use fewer nested uses of the names",
+            owner,
+            f"at most {MAX_EXPANDED} characters once the let names are substituted",
+            size,
+        )
+    return derivation.rename(src, lets)
+
+
 def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str, Any]) -> dict[str, str]:
     """``let`` names -> their expressions with earlier names expanded, parenthesised: what
     ``Expression`` substitutes into ``f``, ``g`` and ``p`` (each use evaluates its value)."""
@@ -152,5 +175,5 @@ def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str,
             raise _args.out_of_range(owner, "a new identifier (not a state, parameter, pi, e or function name)", name)
         _args.string(owner, src)
         _core.check_expression(f"let[{name!r}]", src, [*states, *params, *out])
-        out[name] = "(" + derivation.rename(src, out) + ")"
+        out[name] = "(" + _expanded(owner, src, out) + ")"
     return out

@@ -195,3 +195,22 @@ def test_surface_from_poles():
         sr.surface_from_poles([0.3 + 0.2j])
     with pytest.raises(TypeError, match=r"poles\[0\] must be a real or complex number, got str"):
         sr.surface_from_poles(["0.5"])
+
+
+def test_let_names_that_double_at_every_entry_are_refused_from_their_count():
+    # Found while writing test_properties_statespace.py: each use of a let name is its whole
+    # expression, so a1 = a0*a0, a2 = a1*a1, ... doubled at every entry (22 entries took 4 s,
+    # 30 would have been 10^9 characters). The size is counted before anything is built.
+    let = {"a0": "x1"}
+    for i in range(1, 30):
+        let[f"a{i}"] = f"a{i - 1}*a{i - 1}"
+    with pytest.raises(sr.ParameterError, match=r"Expression.let\['a18'\] is 1835003 characters long") as info:
+        sr.models.Expression(1, 0, "a29", "1", let=let)
+    assert info.value.name == "Expression.let['a18']" and info.value.value == 1835003
+    short = {k: v for k, v in let.items() if int(k[1:]) <= 10}
+    # (x1) is 4 characters, each entry 2 L + 3: a10 is 7 * 2^10 - 3, used 1000 times in 3999
+    with pytest.raises(sr.ParameterError, match="Expression.f is 7165999 characters long"):
+        sr.models.Expression(1, 0, "*".join(["a10"] * 1000), "1", let=short)
+    # within the bound: the value of the product, x1^(2^10)
+    plant = sr.models.Expression(1, 0, "a10", "1", let=short)
+    assert plant.drift_gain([1.001], [])[0] == pytest.approx(1.001**1024, rel=1e-12)

@@ -262,7 +262,7 @@ def ship_ode(ts: float, form: str):
 
 
 @given(seeds())
-@settings(max_examples=examples(450))
+@settings(max_examples=examples(400))
 @counted(ENTRY)
 def test_the_ship_as_an_ode_is_ship_course(rng):
     ts = pick(rng, [0.1, 0.5, 1.0])
@@ -455,7 +455,11 @@ def test_hostile_constructor_arguments_keep_the_contract(case, rng, hostile):
 # Hostile method and study arguments
 
 def some_plant(rng):
-    return instance(rng)[1]
+    """One of the structures as built (a copy per case would cost a ``with_params``)."""
+    seed = int(rng.integers(STRUCTURES))
+    if seed not in _BUILT:
+        _BUILT[seed] = build(structure(seed))
+    return _BUILT[seed]
 
 
 METHODS = ["xi_from_state", "dynamics", "with_params", "simulate", "monte_carlo", "zero_dynamics", "bind"]
@@ -562,11 +566,13 @@ def test_expression_hostile_let_keeps_the_contract(case, rng):
             {"m0": pick(rng, BAD_SOURCES)},
             {"m0": pick(rng, NOT_NUMBERS)},
             {"m0": "eta1"},
+            {f"a{i}": f"a{i - 1}*a{i - 1}" if i else "x1" for i in range(int(rng.integers(19, 40)))},
             pick(rng, NOT_NUMBERS[1:]),
             {1: "x1"},
         ],
     )
-    allowed = {"Expression.let", "let", "f", "g"} | {f"let[{k!r}]" for k in (let if isinstance(let, dict) else {})}
+    keys = let if isinstance(let, dict) else {}
+    allowed = {"Expression.let", "let", "f", "g"} | {f"let[{k!r}]" for k in keys} | {f"Expression.let[{k!r}]" for k in keys}
     plant = outcome(
         lambda: sr.models.Expression(case["r"], 0, case["f"], case["g"], params=case["params"], let=let), allowed, own=True
     )

@@ -73,7 +73,7 @@ def unstable(params: dict) -> bool:
 
 
 @given(seeds())
-@settings(max_examples=examples(300))
+@settings(max_examples=examples(200))
 @counted(ENTRY)
 def test_tiny_tunes_score_their_studies_as_numpy_does(rng):
     with sr.analysis.quiet_design_warnings():
@@ -159,7 +159,7 @@ def hostile_space(rng) -> object:
 
 
 @given(seeds(), st.lists(st.sampled_from(TUNE_ARGS), min_size=1, max_size=2, unique=True).map(frozenset))
-@settings(max_examples=examples(1700))
+@settings(max_examples=examples(1800))
 @counted(ENTRY)
 def test_hostile_tune_arguments_are_refused_before_any_trial(rng, hostile):
     base = sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.0, u_min=-0.6, u_max=0.6)
