@@ -269,8 +269,10 @@ class StateSpace(Plant):
                 "not given with update",
                 method,
             )
-        steps = DEFAULT_SUBSTEPS[method] if substeps is None else _args.integer(
-            "StateSpace.substeps", substeps, min=1, max=MAX_SUBSTEPS
+        steps = (
+            DEFAULT_SUBSTEPS[method]
+            if substeps is None
+            else _args.integer("StateSpace.substeps", substeps, min=1, max=MAX_SUBSTEPS)
         )
 
         # The user's text checked as written, so that errors show it with positions.

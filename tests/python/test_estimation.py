@@ -233,7 +233,9 @@ def test_reset_returns_to_the_prior_and_the_first_step_takes_no_input():
 def test_a_measured_index_or_d0_of_the_wrong_kind_names_it():
     # Found by test_properties_estimation.py: measured=[2**64] was pyo3's OverflowError, a d0
     # that is not a number a bare TypeError from float().
-    with pytest.raises(sr.ParameterError, match=r"measured\[0\] must be an integer in \[0, 1\], got 18446744073709551616"):
+    with pytest.raises(
+        sr.ParameterError, match=r"measured\[0\] must be an integer in \[0, 1\], got 18446744073709551616"
+    ):
         EKF(ShipCourse(), 1e-6, [1e-4, 1e-4], measured=[2**64])
     with pytest.raises(sr.ParameterError, match=r"measured\[0\] must be an integer in \[0, 1\], got 2"):
         EKF(ShipCourse(), 1e-6, [1e-4, 1e-4], measured=[2])

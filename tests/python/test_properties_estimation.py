@@ -118,7 +118,7 @@ def test_the_ekf_is_the_numpy_ekf(case, rng):
         np.testing.assert_array_equal(ekf.covariance, np.eye(3))
     ship = TrueShip(case, rng)
     u = None
-    for k in range(int(rng.integers(1, 15))):
+    for _ in range(int(rng.integers(1, 15))):
         if u is not None:
             ship.advance(u)
         y = ship.measure()
@@ -145,8 +145,12 @@ def ship_ode():
     if not _ODE:
         _ODE.append(
             sr.models.StateSpace(
-                ("psi", "r"), "psi", rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"), ts=0.1,
-                params={"T": 114.64, "K": 0.063, "alpha": 30.0}, method="euler",
+                ("psi", "r"),
+                "psi",
+                rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
+                ts=0.1,
+                params={"T": 114.64, "K": 0.063, "alpha": 30.0},
+                method="euler",
             )  # fmt: skip
         )
     return _ODE[0]

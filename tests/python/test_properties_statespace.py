@@ -123,7 +123,9 @@ def instance(rng) -> tuple[dict, object]:
     ``b0`` in [0.5, 2] (``with_params``), and its case."""
     seed = int(rng.integers(STRUCTURES))
     case = structure(seed)
-    case["params"] = {k: gen.uniform(rng, 0.5, 2.0) if k == "b0" else gen.uniform(rng, -0.5, 0.5) for k in case["params"]}
+    case["params"] = {
+        k: gen.uniform(rng, 0.5, 2.0) if k == "b0" else gen.uniform(rng, -0.5, 0.5) for k in case["params"]
+    }
     if seed not in _BUILT:
         _BUILT[seed] = build(structure(seed))
     return case, _BUILT[seed].with_params(**case["params"])
@@ -195,7 +197,9 @@ def test_generated_plants_evaluate_and_run_as_written(rng):
         assert plant.r == r and plant.normal_form().r == r
     for _ in range(2):
         x, u, d = rng.uniform(-1, 1, n), gen.uniform(rng, -1, 1), gen.uniform(rng, -1, 1)
-        np.testing.assert_allclose(plant.dynamics(in_layout(rng, x), u, d), rates(case, x, u, d), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(
+            plant.dynamics(in_layout(rng, x), u, d), rates(case, x, u, d), rtol=1e-12, atol=1e-14
+        )
         if case["discrete"]:
             xi = free_outputs(case, x, r)
             np.testing.assert_allclose(plant.xi_from_state(x), xi, rtol=1e-12, atol=1e-14)
@@ -454,6 +458,7 @@ def test_hostile_constructor_arguments_keep_the_contract(case, rng, hostile):
 # ---------------------------------------------------------------------------------------
 # Hostile method and study arguments
 
+
 def some_plant(rng):
     """One of the structures as built (a copy per case would cost a ``with_params``)."""
     seed = int(rng.integers(STRUCTURES))
@@ -535,8 +540,8 @@ def let_case(rng):
 
 
 @given(seeds().map(let_case), seeds())
-@settings(max_examples=examples(400))
-@counted("Expression")
+@settings(max_examples=examples(1100))
+@counted("models.Expression(let=)")
 def test_expression_let_names_evaluate_as_their_expressions(case, rng):
     plant = sr.models.Expression(case["r"], 0, case["f"], case["g"], params=case["params"], let=case["let"])
     for _ in range(3):
@@ -552,8 +557,8 @@ def test_expression_let_names_evaluate_as_their_expressions(case, rng):
 
 
 @given(seeds().map(let_case), seeds())
-@settings(max_examples=examples(300))
-@counted("Expression")
+@settings(max_examples=examples(900))
+@counted("models.Expression(let=)")
 def test_expression_hostile_let_keeps_the_contract(case, rng):
     let = pick(
         rng,
@@ -572,9 +577,13 @@ def test_expression_hostile_let_keeps_the_contract(case, rng):
         ],
     )
     keys = let if isinstance(let, dict) else {}
-    allowed = {"Expression.let", "let", "f", "g"} | {f"let[{k!r}]" for k in keys} | {f"Expression.let[{k!r}]" for k in keys}
+    allowed = (
+        {"Expression.let", "let", "f", "g"} | {f"let[{k!r}]" for k in keys} | {f"Expression.let[{k!r}]" for k in keys}
+    )
     plant = outcome(
-        lambda: sr.models.Expression(case["r"], 0, case["f"], case["g"], params=case["params"], let=let), allowed, own=True
+        lambda: sr.models.Expression(case["r"], 0, case["f"], case["g"], params=case["params"], let=let),
+        allowed,
+        own=True,
     )
     if not isinstance(plant, Rejected):
         check_trajectory(sr.simulate(plant, CTRL[case["r"]], 3), 3, case["r"], 0)

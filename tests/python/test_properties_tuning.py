@@ -88,7 +88,6 @@ def test_tiny_tunes_score_their_studies_as_numpy_does(rng):
     )
     assert len(res.study.trials) == trials and len(res.trials) == trials
     names = objective if isinstance(objective, list) else [objective]
-    exact = not base.params["u_min"] and base.params["u_max"] is None
     for t, row in zip(res.study.trials, res.trials):
         point = t.user_attrs["point"]
         params = {**base.params, **point}
@@ -101,7 +100,10 @@ def test_tiny_tunes_score_their_studies_as_numpy_does(rng):
                 assert point[key] in spec
             else:
                 assert point[key] in spec
-        pruned = exact and params["horizon"] == 1 and params["weight"] == 0 and params["du_max"] is None and unstable(params)  # fmt: skip
+        # the analysis applies to the one-step law without weights or limits (the trial's own)
+        unlimited = all(params[k] is None for k in ("u_min", "u_max", "du_min", "du_max"))
+        plain = params["horizon"] == 1 and params["weight"] == 0 and params["rate_weight"] == 0
+        pruned = unlimited and plain and unstable(params)
         assert (t.state.name == "PRUNED") == pruned, (t.state.name, params)
         if t.state.name != "COMPLETE":
             continue
@@ -115,9 +117,8 @@ def test_tiny_tunes_score_their_studies_as_numpy_does(rng):
             else:
                 want = statistic(names[res.objectives.index(name)], mc)
             assert value == want or math.isnan(want) or math.isclose(value, want, rel_tol=1e-12), (name, value, want)
-        for key, bound in (constraints or {}).items():
-            got = t.user_attrs["constraints"][key]
-            assert got == statistic(key, mc)
+        for key in constraints or {}:
+            assert t.user_attrs["constraints"][key] == statistic(key, mc)
         assert row["feasible"] == all(statistic(k, mc) <= b for k, b in (constraints or {}).items())
     feasible = [t for t in res.study.trials if t.state.name == "COMPLETE" and t.user_attrs["feasible"]]
     if len(names) == 1 and feasible:

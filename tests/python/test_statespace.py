@@ -361,10 +361,18 @@ def test_pickle_copy_and_with_params_keep_the_model():
         (dict(rhs=("b", "u"), method="rk45"), sr.ParameterError, "StateSpace.method must be one of 'rk4', 'euler'"),
         (dict(rhs=("b", "u"), substeps=0), sr.ParameterError, "StateSpace.substeps"),
         # found by test_properties_statespace.py: 2**64 was pyo3's OverflowError, 10**7 a minute per sample
-        (dict(rhs=("b", "u"), substeps=2**64), sr.ParameterError, r"StateSpace.substeps must be an integer in \[1, 10000\]"),
+        (
+            dict(rhs=("b", "u"), substeps=2**64),
+            sr.ParameterError,
+            r"StateSpace.substeps must be an integer in \[1, 10000\]",
+        ),
         (dict(rhs=("b", "u"), substeps=10_001), sr.ParameterError, r"in \[1, 10000\], got 10001"),
         # ts^2 = 1e600 has no double: was an ExpressionError about an unknown name "inf" in f
-        (dict(rhs=("b", "u"), ts=1e300), sr.ParameterError, "beyond the double range .* ts or a parameter is too large"),
+        (
+            dict(rhs=("b", "u"), ts=1e300),
+            sr.ParameterError,
+            "beyond the double range .* ts or a parameter is too large",
+        ),
         (dict(update=("b", "u"), method="euler"), sr.ParameterError, "for continuous models"),
         (dict(rhs=("b", "u"), params={"a": 1.0}), sr.ParameterError, "used twice"),
         (dict(rhs=("b", "u"), params={"u": 1.0}), sr.ParameterError, "may not be 'u'"),
@@ -409,7 +417,10 @@ def test_a_state_space_x0_is_named_x0():
     # errors named eta0 and eta0_spread.
     ss = ship_ode()
     ctrl = paper_controller()
-    for call in (lambda: sr.simulate(ss, ctrl, 3, x0=[0.0, math.inf]), lambda: sr.monte_carlo(ss, ctrl, 3, 2, x0=[math.nan, 0.0])):
+    for call in (
+        lambda: sr.simulate(ss, ctrl, 3, x0=[0.0, math.inf]),
+        lambda: sr.monte_carlo(ss, ctrl, 3, 2, x0=[math.nan, 0.0]),
+    ):
         with pytest.raises(sr.ParameterError, match="x0 must be finite, but entry") as info:
             call()
         assert info.value.name == "x0"
