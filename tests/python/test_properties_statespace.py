@@ -203,7 +203,7 @@ def test_generated_plants_evaluate_and_run_as_written(rng):
         if case["discrete"]:
             xi = free_outputs(case, x, r)
             np.testing.assert_allclose(plant.xi_from_state(x), xi, rtol=1e-12, atol=1e-14)
-            # f + g u is y(k + r): the output after r updates with this u applied at the last
+            # f + g u is y(k + r), u applied at step k (it reaches only x_r)
             f, g = plant.drift_gain(xi, x)
             want_f = reach(case, x, 0.0)
             assert math.isclose(f, want_f, rel_tol=1e-10, abs_tol=1e-12), (f, want_f)
