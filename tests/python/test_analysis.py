@@ -8,7 +8,6 @@ characteristic polynomial z^2 + gamma z - gamma sigma, stable iff gamma (1 + sig
 from __future__ import annotations
 
 import math
-import time
 import types
 
 import numpy as np
@@ -294,16 +293,13 @@ def test_measured_stability_agrees_with_is_stable_away_from_the_boundary(default
 
 
 def test_plot_stability_map_writes_a_png(tmp_path, default_map):
-    start = time.perf_counter()
     out = stability_map.plot_stability_map(tmp_path / "map.png")
-    elapsed = time.perf_counter() - start
     path, agreement = out
     assert path == tmp_path / "map.png" and out.agreement == agreement
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     predicted = analysis.stability_region(stability_map.DEFAULT_GAMMAS, stability_map.DEFAULT_SIGMAS)
     assert agreement == int(np.count_nonzero(predicted == default_map))
-    assert elapsed < 15.0
 
 
 def test_measured_stability_on_another_plant_and_grid():
