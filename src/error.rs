@@ -34,6 +34,22 @@ pub enum Error {
         /// The value given, as text.
         got: String,
     },
+    /// A name that is none of the allowed ones (a misspelt key): as [`Error::Invalid`],
+    /// the message ending with the closest of `names` ([`crate::suggest`]).
+    #[error(
+        "{name} must be {allowed}, got {got:?}{}",
+        crate::suggest::did_you_mean(.got, .names)
+    )]
+    UnknownName {
+        /// The argument (`uncertainty`).
+        name: String,
+        /// The allowed names, as a phrase that lists them.
+        allowed: String,
+        /// The name given.
+        got: String,
+        /// The allowed names.
+        names: Vec<String>,
+    },
     /// An array of the wrong length.
     #[error("{name} has length {got}, but {expected}")]
     Length {
@@ -71,7 +87,10 @@ pub enum Error {
         root: String,
     },
     /// A parameter name the plant does not have.
-    #[error("{plant} has no parameter {name:?}; its parameters are {allowed}")]
+    #[error(
+        "{plant} has no parameter {name:?}; its parameters are {allowed}{}",
+        crate::suggest::did_you_mean_listed(.name, .allowed)
+    )]
     UnknownParameter {
         /// The plant's kind (`ShipCourse`, `Expression`, `PythonPlant`).
         plant: String,
@@ -81,7 +100,10 @@ pub enum Error {
         allowed: String,
     },
     /// A plant kind that does not exist.
-    #[error("unknown plant kind {kind:?}; the built-in plants are {allowed}")]
+    #[error(
+        "unknown plant kind {kind:?}; the built-in plants are {allowed}{}",
+        crate::suggest::did_you_mean_listed(.kind, .allowed)
+    )]
     UnknownPlant {
         /// The kind asked for.
         kind: String,

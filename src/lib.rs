@@ -29,6 +29,7 @@ pub mod random;
 pub mod scenario;
 pub mod sim;
 pub mod step_api;
+pub mod suggest;
 pub mod surface;
 pub mod uncertainty;
 

@@ -394,6 +394,37 @@ pub struct MetricSetup {
     pub reference_change: f64,
 }
 
+impl MetricSetup {
+    /// Checks the settings against a run of `steps` steps: `transient < steps`,
+    /// `hf_cutoff` in `(0, 0.5)`, the settling band, a finite `ts > 0` (one rule for a
+    /// study's runs and for one recorded run's metrics).
+    pub fn validate(&self, steps: usize) -> Result<()> {
+        if self.transient >= steps {
+            return Err(Error::out_of_range(
+                "transient",
+                &format!("an integer in [0, steps) = [0, {steps})"),
+                self.transient,
+            ));
+        }
+        if !(self.hf_cutoff > 0.0 && self.hf_cutoff < 0.5) {
+            return Err(Error::out_of_range(
+                "hf_cutoff",
+                "in (0, 0.5) cycles per step",
+                self.hf_cutoff,
+            ));
+        }
+        self.settling_band.validate()?;
+        if !(self.ts > 0.0 && self.ts.is_finite()) {
+            return Err(Error::out_of_range(
+                "ts",
+                "a finite sampling period > 0 (the time unit of settling_time and iae)",
+                self.ts,
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// `2^-600` and `2^600`: an error `e` with `|e| <= f64::MAX` squares to at most `2^848`
 /// once scaled down, and an RMS of the scaled errors scales back up exactly.
 const SCALE_DOWN: f64 = f64::from_bits((1023 - 600) << 52);

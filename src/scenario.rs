@@ -224,28 +224,7 @@ impl Scenario<'_> {
         for (index, u) in &self.uncertainty {
             u.validate(names[*index])?;
         }
-        if self.transient >= self.steps {
-            return Err(Error::out_of_range(
-                "transient",
-                &format!("an integer in [0, steps) = [0, {})", self.steps),
-                self.transient,
-            ));
-        }
-        if !(self.hf_cutoff > 0.0 && self.hf_cutoff < 0.5) {
-            return Err(Error::out_of_range(
-                "hf_cutoff",
-                "in (0, 0.5) cycles per step",
-                self.hf_cutoff,
-            ));
-        }
-        self.settling_band.validate()?;
-        if !(self.ts > 0.0 && self.ts.is_finite()) {
-            return Err(Error::out_of_range(
-                "ts",
-                "a finite sampling period > 0 (the time unit of settling_time and iae)",
-                self.ts,
-            ));
-        }
+        self.metric_setup().validate(self.steps)?;
         if self.threshold.is_nan() || self.threshold <= 0.0 {
             return Err(Error::out_of_range(
                 "divergence_threshold",

@@ -16,7 +16,6 @@ complex numbers, strings or other objects.
 
 from __future__ import annotations
 
-import difflib
 import math
 import numbers
 from collections.abc import Iterable, Mapping, Sequence
@@ -24,6 +23,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
+from . import _core
 from .exceptions import ArgumentTypeError, ParameterError
 
 if TYPE_CHECKING:  # only for the annotations (typing.TypeGuard needs Python 3.10)
@@ -71,17 +71,14 @@ def shown(value: Any) -> str:
 
 def did_you_mean(given: Any, names: Iterable[str]) -> str:
     """``"; did you mean 'gamma'?"``: the ``names`` closest to a refused name ``given`` (up to
-    three, by ``difflib.get_close_matches`` with case ignored: ``k`` finds ``K``), for the end
-    of the message refusing it; ``""`` when none is close or ``given`` is not a string. Every
-    refusal of a name on the Python side (a parameter, grid key, metric, file key or
-    command) ends with it."""
+    three, the closest first, case ignored: ``k`` finds ``K``), for the end of the message
+    refusing it; ``""`` when none is close or ``given`` is not a string. The rule is the
+    core's (``_core.closest_names``: ``difflib.get_close_matches`` with case ignored), so that
+    the core's refusals and these suggest alike. Every refusal of a name on the Python side
+    (a parameter, keyword, grid key, metric, file key or command) ends with it."""
     if not isinstance(given, str):
         return ""
-    by_folded: dict[str, list[str]] = {}
-    for name in map(str, names):
-        by_folded.setdefault(name.casefold(), []).append(name)
-    close = difflib.get_close_matches(given.casefold(), list(by_folded), n=3)
-    matches = [name for folded in close for name in by_folded[folded]][:3]
+    matches = _core.closest_names(given, [str(name) for name in names])
     return f"; did you mean {' or '.join(map(repr, matches))}?" if matches else ""
 
 

@@ -234,3 +234,14 @@ impl Arg for i64 {
         integer(name, ob)
     }
 }
+
+/// The `names` closest to a misspelt `given` (at most three, the closest first, case
+/// ignored; [`crate::suggest`]): the rule of every "did you mean" the package writes,
+/// the Python layer's (`_args.did_you_mean`) included.
+#[pyfunction]
+pub(super) fn closest_names(given: &str, names: Vec<String>) -> Vec<String> {
+    crate::suggest::closest(given, &names)
+        .into_iter()
+        .map(str::to_owned)
+        .collect()
+}

@@ -14,10 +14,11 @@
 use std::cell::Cell;
 use std::sync::{Arc, Mutex};
 
-use pyo3::exceptions::{PyRecursionError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use super::error::{too_deep, wrong_type};
+use crate::error::Error;
 use crate::plant::PlantCallbacks;
 
 /// The deepest nesting of `PythonPlant` calls inside `PythonPlant` callables.
@@ -89,7 +90,7 @@ impl PyCallbacks {
             return None;
         }
         if self.level > MAX_CALLBACK_NESTING {
-            self.keep(PyRecursionError::new_err(format!(
+            self.keep(too_deep(format!(
                 "PythonPlant calls nest more than {MAX_CALLBACK_NESTING} deep: a callable \
                  (f, g, p or dgain) runs simulate or monte_carlo on a PythonPlant whose \
                  callables do the same"
@@ -132,14 +133,10 @@ impl PyCallbacks {
 }
 
 /// A callable's result as a float (a real number or a 0-d array of one, never a `bool`
-/// or a string: the rules of [`super::args`]), or a `TypeError` naming the callable.
+/// or a string: the rules of [`super::args`]), or an `ArgumentTypeError` naming the callable.
 fn real(name: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
-    super::args::scalar(&format!("the result of PythonPlant.{name}"), v)?.ok_or_else(|| {
-        PyTypeError::new_err(format!(
-            "PythonPlant.{name} returned {}, expected a float",
-            super::args::type_name(v)
-        ))
-    })
+    let name = format!("the result of PythonPlant.{name}");
+    super::args::scalar(&name, v)?.ok_or_else(|| wrong_type(&name, "a real number (float)", v))
 }
 
 impl PlantCallbacks for PyCallbacks {
@@ -171,10 +168,12 @@ impl PlantCallbacks for PyCallbacks {
             if values.len() == m {
                 Ok(values)
             } else {
-                Err(PyValueError::new_err(format!(
-                    "p returned {} values, but the plant has eta_dim = {m}",
-                    values.len()
-                )))
+                Err(Error::Length {
+                    name: "the result of PythonPlant.p".to_owned(),
+                    expected: format!("the plant has eta_dim = {m}"),
+                    got: values.len(),
+                }
+                .into())
             }
         });
         match values {

@@ -5,7 +5,7 @@
 //! package) so that users can import, catch and pickle them; `import_exception!`
 //! imports that module when the first error is raised.
 
-use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyRuntimeError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyRecursionError, PyRuntimeError};
 use pyo3::prelude::*;
 
 use crate::error::{Error, Number};
@@ -30,6 +30,9 @@ impl From<Error> for PyErr {
             Error::Invalid { name, allowed, got } => {
                 ParameterError::new_err((message, name, allowed, got))
             }
+            Error::UnknownName {
+                name, allowed, got, ..
+            } => ParameterError::new_err((message, name, allowed, got)),
             Error::Length {
                 name,
                 expected,
@@ -112,4 +115,15 @@ pub(super) fn wrong_type_got(
         allowed.to_owned(),
         value.clone().unbind(),
     ))
+}
+
+/// Results too large to allocate, found before any work: a `MemoryError`, as Python's own
+/// (outside the package's classes, see `exceptions.py`).
+pub(super) fn out_of_memory(message: String) -> PyErr {
+    PyMemoryError::new_err(message)
+}
+
+/// Calls nested deeper than allowed: a `RecursionError`, as Python's own.
+pub(super) fn too_deep(message: String) -> PyErr {
+    PyRecursionError::new_err(message)
 }

@@ -3,7 +3,6 @@
 //! so that an absurd `runs`, `steps` or `record` is a `MemoryError` naming them at once
 //! rather than after the study. (The buffers themselves are allocated fallibly as well.)
 
-use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 
 use crate::control::{with_controller, BuiltinController, Controller};
@@ -77,7 +76,7 @@ pub(super) fn reserve(parts: &[(&str, usize, usize)]) -> PyResult<()> {
         .map(|&(what, count, each)| format!("{what} = {count} ({each} bytes each)"))
         .collect();
     let verb = if asked.len() > 1 { "need" } else { "needs" };
-    Err(PyMemoryError::new_err(format!(
+    Err(super::error::out_of_memory(format!(
         "{} {verb} about {:.1} GiB for the results, which could not be allocated",
         asked.join(" and "),
         bytes as f64 / (1u64 << 30) as f64

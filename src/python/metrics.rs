@@ -1,14 +1,15 @@
 //! The per-run metric columns, and the metrics of one recorded run.
 
 use numpy::PyArray1;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::convert::Floats;
 use crate::engine::RunMetrics;
+use crate::error::Error;
 use crate::metrics::{
-    estimation_rms, trajectory_metrics as accumulate_metrics, SettlingBand, METRIC_COUNT,
+    estimation_rms, trajectory_metrics as accumulate_metrics, MetricSetup, SettlingBand,
+    METRIC_COUNT,
 };
 
 /// The per-run metric columns, in the order `metrics_dict` fills them (exported to
@@ -46,6 +47,19 @@ pub(super) fn column_of<T>(what: &str, n: usize) -> Result<Vec<T>, crate::Error>
     crate::memory::with_capacity(n, || format!("a result column of {what} = {n}"), bytes)
 }
 
+/// A recorded signal `name` has the run's `steps` entries, one per step.
+fn per_step(name: &str, got: usize, steps: usize) -> Result<(), Error> {
+    if got == steps {
+        Ok(())
+    } else {
+        Err(Error::Length {
+            name: name.to_owned(),
+            expected: format!("it needs one entry per step of y ({steps} steps)"),
+            got,
+        })
+    }
+}
+
 /// The metrics of one recorded run, by the same accumulator the studies use.
 #[pyfunction]
 #[pyo3(signature = (
@@ -78,46 +92,52 @@ pub(super) fn trajectory_metrics<'py>(
         eta.as_slice()?,
     );
     let n = y.len();
-    if n == 0 || y_ref.len() != n || s.len() != n || u.len() != n || eta.len() != n * eta_dim {
-        return Err(PyValueError::new_err(
-            "y, y_ref, s, u must have one entry per step and eta one row per step",
-        ));
+    if n == 0 {
+        return Err(Error::Length {
+            name: "y".to_owned(),
+            expected: "a run has at least one step".to_owned(),
+            got: 0,
+        }
+        .into());
     }
-    if transient >= n {
-        return Err(PyValueError::new_err(format!(
-            "transient must be an integer in [0, steps) = [0, {n}), got {transient}"
-        )));
-    }
-    if !(hf_cutoff > 0.0 && hf_cutoff < 0.5) {
-        return Err(PyValueError::new_err(format!(
-            "hf_cutoff must be in (0, 0.5) cycles per step, got {hf_cutoff}"
-        )));
-    }
-    if !(ts > 0.0 && ts.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "ts must be a finite sampling period > 0, got {ts}"
-        )));
+    per_step("y_ref", y_ref.len(), n)?;
+    per_step("s", s.len(), n)?;
+    per_step("u", u.len(), n)?;
+    if eta.len() != n * eta_dim {
+        return Err(Error::Length {
+            name: "eta".to_owned(),
+            expected: format!("it needs eta_dim = {eta_dim} entries per step of y ({n} steps)"),
+            got: eta.len(),
+        }
+        .into());
     }
     let band = SettlingBand::from_args(settling_band, settling_band_abs)?;
+    MetricSetup {
+        transient,
+        hf_cutoff,
+        settling_band: band,
+        ts,
+        reference_change: y_ref[n - 1] - y_ref[0],
+    }
+    .validate(n)?;
     let mut m = RunMetrics::from(accumulate_metrics(
         y, y_ref, s, u, eta, eta_dim, transient, hf_cutoff, band, ts,
     ));
     // A run with an estimator: its recorded estimates against the truth (16).
-    for (truth, estimate, metric) in [
-        (Some(y), y_hat.as_ref(), &mut m.estimation_rms_y),
+    for (truth_name, truth, estimate_name, estimate, metric) in [
+        ("y", Some(y), "y_hat", y_hat.as_ref(), &mut m.estimation_rms_y),
         (
+            "d",
             d.as_ref().map(Floats::as_slice).transpose()?,
+            "d_hat",
             d_hat.as_ref(),
             &mut m.estimation_rms_d,
         ),
     ] {
         if let (Some(truth), Some(estimate)) = (truth, estimate) {
             let estimate = estimate.as_slice()?;
-            if truth.len() != n || estimate.len() != n {
-                return Err(PyValueError::new_err(
-                    "d, y_hat and d_hat must have one entry per step",
-                ));
-            }
+            per_step(truth_name, truth.len(), n)?;
+            per_step(estimate_name, estimate.len(), n)?;
             *metric = estimation_rms(truth, estimate, transient);
         }
     }

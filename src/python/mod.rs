@@ -41,6 +41,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_function(wrap_pyfunction!(plant::check_expression, m)?)?;
     m.add_function(wrap_pyfunction!(memory::reserve_py, m)?)?;
+    m.add_function(wrap_pyfunction!(args::closest_names, m)?)?;
     m.add_function(wrap_pyfunction!(memory::study_bytes_per_run_py, m)?)?;
     // The package version, from Cargo.toml (the one place it is written).
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -4,7 +4,6 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -77,13 +76,16 @@ pub fn params_dict<'py>(py: Python<'py>, plant: &BuiltinPlant) -> PyResult<Bound
     Ok(dict)
 }
 
-pub(super) fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
+/// `name` (`xi` or `eta`) has the `want` entries the plant needs, else a `ParameterError`.
+fn check_len(name: &str, got: usize, want: usize) -> Result<(), crate::Error> {
     if got == want {
         Ok(())
     } else {
-        Err(PyValueError::new_err(format!(
-            "{name} has length {got}, but the plant needs {want}"
-        )))
+        Err(crate::Error::Length {
+            name: name.to_owned(),
+            expected: format!("the plant needs {want}"),
+            got,
+        })
     }
 }
 

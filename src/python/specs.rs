@@ -164,14 +164,15 @@ pub(super) fn uncertainty(
         .into_iter()
         .map(|(name, u)| match names.iter().position(|n| *n == name) {
             Some(index) => Ok((index, u.0)),
-            None => Err(Error::Invalid {
+            None => Err(Error::UnknownName {
                 name: "uncertainty".to_owned(),
                 allowed: format!(
                     "keyed by parameters of {} ({})",
                     plant.kind(),
                     names.join(", ")
                 ),
-                got: format!("{name:?}"),
+                got: name,
+                names: names.iter().map(|n| n.to_string()).collect(),
             }),
         })
         .collect()

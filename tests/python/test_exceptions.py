@@ -79,7 +79,7 @@ def test_the_hierarchy_keeps_existing_handlers_working():
             lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"Q": 0.1}),
             "uncertainty",
             "keyed by parameters of ShipCourse (ts, T, K, alpha)",
-            '"Q"',
+            "Q",
         ),
         (
             lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, transient=10),

@@ -455,7 +455,8 @@ def python_plant_case(rng):
 
 def call_outcome(call, fault):
     """Runs ``call`` on a plant with ``fault``: a callable's exception reaches the caller as it
-    is; a hostile return value is a TypeError naming the callable, or (NaN, inf) a diverged run."""
+    is; a hostile return value is an ArgumentTypeError or ParameterError naming the callable, or
+    (NaN, inf) a diverged run."""
     try:
         return call()
     except Boom:
@@ -463,7 +464,8 @@ def call_outcome(call, fault):
         return Rejected(None)
     except (TypeError, ValueError) as exc:
         assert fault is not None and fault[1] == "value", f"{type(exc).__name__} without a hostile value: {exc}"
-        assert f"PythonPlant.{fault[0]}" in str(exc) or "p returned" in str(exc) or "PythonPlant.p" in str(exc), exc
+        assert isinstance(exc, (sr.ArgumentTypeError, sr.SmpcError)), f"{type(exc).__name__}: {exc}"
+        assert f"PythonPlant.{fault[0]}" in str(exc) or "PythonPlant.p" in str(exc), exc
         return Rejected(exc)
 
 
@@ -549,6 +551,7 @@ def test_python_plant_with_hostile_arguments_keeps_the_contract(rng, hostile):
     except Boom:
         pass  # a faulty callable of the case (see callables()): its exception, as it is
     except (TypeError, ValueError) as exc:
-        assert "PythonPlant" in str(exc) or "dgain" in str(exc) or "p returned" in str(exc), exc
+        assert isinstance(exc, (sr.ArgumentTypeError, sr.SmpcError)), f"{type(exc).__name__}: {exc}"
+        assert "PythonPlant" in str(exc) or "dgain" in str(exc), exc
     else:
         check_trajectory(res, 3, plant.r, plant.eta_dim)

@@ -96,8 +96,14 @@ def test_python_plant_argument_errors():
     with pytest.raises(ValueError, match="r must be an integer >= 1, got 0"):
         sr.models.PythonPlant(**{**ok, "r": 0})
     text = sr.models.PythonPlant(2, 0, f=lambda x, e, p: "fast", g=ok["g"])
-    with pytest.raises(TypeError, match="PythonPlant.f returned str, expected a float"):
+    with pytest.raises(
+        sr.ArgumentTypeError, match=r"^the result of PythonPlant.f must be a real number \(float\), got str$"
+    ) as e:
         sr.simulate(text, sr.SMPC(lam=[-0.5]), 5)
+    assert (e.value.name, e.value.value) == ("the result of PythonPlant.f", "fast")
     bad_p = sr.models.PythonPlant(2, 1, f=ok["f"], g=ok["g"], p=lambda x, e, p: [0.0, 1.0])
-    with pytest.raises(ValueError, match="p returned 2 values, but the plant has eta_dim = 1"):
+    with pytest.raises(
+        sr.ParameterError, match=r"^the result of PythonPlant.p has length 2, but the plant has eta_dim = 1$"
+    ) as e:
         sr.simulate(bad_p, sr.SMPC(lam=[-0.5]), 5)
+    assert (e.value.name, e.value.allowed, e.value.value) == ("the result of PythonPlant.p", "the plant has eta_dim = 1", 2)

@@ -317,7 +317,7 @@ def test_callable_results_follow_the_same_rules():
     np.testing.assert_array_equal(run(np.float32(0.5)), run(0.5))
     np.testing.assert_array_equal(run(np.array(0.5)), run(0.5))
     for bad, kind in ((True, "bool"), ("0.5", "str"), (0.5j, "complex")):
-        with pytest.raises(TypeError, match=f"PythonPlant.f returned {kind}, expected a float"):
+        with pytest.raises(sr.ArgumentTypeError, match=rf"PythonPlant.f must be a real number \(float\), got {kind}$"):
             run(bad)
 
 
