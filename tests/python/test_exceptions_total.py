@@ -7,6 +7,7 @@ no bare ``ValueError``/``TypeError``/``KeyError``."""
 
 import ast
 import math
+import re
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -187,18 +188,6 @@ ENTRIES = [
 ]
 
 
-#: Rejections the compiled core still raises as a plain ``ValueError`` (a ``PyValueError``
-#: outside ``src/python/error.rs``, issue #23): ``(entry, argument)`` -> where. Each is a
-#: defect to remove, never to add to; ``test_the_known_core_errors_are_still_there``
-#: says when one is gone.
-KNOWN_CORE = {
-    ("drift_gain", "xi"): "src/python/plant.rs check_len",
-    ("internal", "xi"): "src/python/plant.rs check_len",
-    ("internal", "eta"): "src/python/plant.rs check_len",
-    ("SimulationResult.metrics", "hf_cutoff"): "src/python/metrics.rs",
-}
-
-
 def calls():
     for entry, function, valid in ENTRIES:
         yield pytest.param(entry, function, valid, None, None, id=f"{entry}-valid")
@@ -226,19 +215,127 @@ def test_every_rejection_is_an_smpc_error_or_an_argument_type_error(entry, funct
     if e is None:
         return
     assert argument is not None, f"the valid call is refused: {type(e).__name__}: {e}"
-    if (entry, argument) in KNOWN_CORE and type(e) is ValueError:
-        return
     assert isinstance(e, (sr.SmpcError, sr.ArgumentTypeError)), (
         f"{argument} = {bad!r}: {type(e).__module__}.{type(e).__name__}: {e}"
     )
 
 
-def test_the_known_core_errors_are_still_there():
-    table = {entry: (function, valid) for entry, function, valid in ENTRIES}
-    for (entry, argument), where in KNOWN_CORE.items():
-        function, valid = table[entry]
-        kinds = {type(outcome(function, valid, argument, bad)) for bad in BAD}
-        assert ValueError in kinds, f"{entry}({argument}=...) ({where}) is fixed: remove it from KNOWN_CORE"
+#: The rejections once raised as plain ``ValueError``/``TypeError`` by the compiled core
+#: outside ``src/python/error.rs`` (issue #23), each triggered from Python:
+#: ``(call, class, .name, .allowed, .value, message)``.
+FORMERLY_BARE = [
+    (
+        lambda: SHIP.drift_gain([0.1, 0.0, 0.0]),
+        sr.ParameterError,
+        "xi",
+        "the plant needs 2",
+        3,
+        "xi has length 3, but the plant needs 2",
+    ),
+    (
+        lambda: models.NonMinimumPhase().internal([0.1], [0.0]),
+        sr.ParameterError,
+        "xi",
+        "the plant needs 2",
+        1,
+        "xi has length 1, but the plant needs 2",
+    ),
+    (
+        lambda: models.NonMinimumPhase().internal([0.1, 0.0], [0.0, 0.0]),
+        sr.ParameterError,
+        "eta",
+        "the plant needs 1",
+        2,
+        "eta has length 2, but the plant needs 1",
+    ),
+    (
+        lambda: RESULT.metrics(hf_cutoff=0.5),
+        sr.ParameterError,
+        "hf_cutoff",
+        "in (0, 0.5) cycles per step",
+        0.5,
+        "hf_cutoff must be in (0, 0.5) cycles per step, got 0.5",
+    ),
+    (
+        lambda: RESULT.metrics(transient=40),
+        sr.ParameterError,
+        "transient",
+        "an integer in [0, steps) = [0, 40)",
+        40,
+        "transient must be an integer in [0, steps) = [0, 40), got 40",
+    ),
+    (
+        lambda: sr._core.trajectory_metrics(
+            RESULT.y, RESULT.y_ref, RESULT.s, RESULT.u[:-1], np.zeros(0), 0, 0, 0.25, None, None, 0.1
+        ),
+        sr.ParameterError,
+        "u",
+        "it needs one entry per step of y (40 steps)",
+        39,
+        "u has length 39, but it needs one entry per step of y (40 steps)",
+    ),
+    (
+        lambda: sr._core.trajectory_metrics(
+            RESULT.y, RESULT.y_ref, RESULT.s, RESULT.u, np.zeros(0), 0, 0, 0.25, None, None, -1.0
+        ),
+        sr.ParameterError,
+        "ts",
+        "a finite sampling period > 0 (the time unit of settling_time and iae)",
+        -1.0,
+        "ts must be a finite sampling period > 0 (the time unit of settling_time and iae), got -1",
+    ),
+    (
+        lambda: sr.simulate(
+            models.PythonPlant(1, 0, f=lambda xi, eta, p: "0.5", g=lambda xi, eta, p: 1.0), sr.SMPC(lam=[]), 5
+        ),
+        sr.ArgumentTypeError,
+        "the result of PythonPlant.f",
+        "a real number (float)",
+        "0.5",
+        "the result of PythonPlant.f must be a real number (float), got str",
+    ),
+    (
+        lambda: sr.simulate(
+            models.PythonPlant(
+                1, 1, f=lambda xi, eta, p: 0.0, g=lambda xi, eta, p: 1.0, p=lambda xi, eta, p: [0.0, 0.0, 0.0]
+            ),
+            sr.SMPC(lam=[]),
+            5,
+        ),
+        sr.ParameterError,
+        "the result of PythonPlant.p",
+        "the plant has eta_dim = 1",
+        3,
+        "the result of PythonPlant.p has length 3, but the plant has eta_dim = 1",
+    ),
+]
+
+
+@pytest.mark.parametrize(("call", "cls", "name", "allowed", "value", "message"), FORMERLY_BARE)
+def test_the_core_rejections_once_bare_are_package_errors(call, cls, name, allowed, value, message):
+    with pytest.raises(cls) as e:
+        call()
+    assert type(e.value) is cls, type(e.value).__mro__
+    assert str(e.value) == message
+    assert (e.value.name, e.value.allowed, e.value.value) == (name, allowed, value)
+    assert isinstance(e.value, sr.SmpcError) != (cls is sr.ArgumentTypeError)
+
+
+def test_the_core_raises_builtin_errors_only_through_the_mapping():
+    """Every ``Py*Error::new_err`` of the compiled core is in ``src/python/error.rs`` (the one
+    mapping), so that a new rejection cannot bypass the package's classes unseen."""
+    src = PACKAGE.parents[1] / "src"
+    constructors = re.compile(r"\bPy\w*(?:Error|Exception|Interrupt|Warning)::new_err\b|\bPyErr::new::<")
+    found = [
+        f"{path.relative_to(src)}:{number}"
+        for path in sorted(src.rglob("*.rs"))
+        if path != src / "python" / "error.rs"
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+        if constructors.search(line)
+    ]
+    assert not found, found
+    mapping = (src / "python" / "error.rs").read_text(encoding="utf-8")
+    assert constructors.search(mapping), "the pattern finds the constructors where they are"
 
 
 def test_the_table_covers_what_it_says():
