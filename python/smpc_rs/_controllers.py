@@ -9,8 +9,8 @@ import inspect
 from typing import TYPE_CHECKING, Any
 
 from . import _args, _core
+from ._keywords import refuse_unknown
 from ._plant import plant_argument
-from .exceptions import ArgumentTypeError
 from .statespace import refuse_unsupported
 
 #: The registered controller classes, in registry order.
@@ -20,9 +20,10 @@ CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CON
 class _WarningSMPC(_core.SMPC):
     # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
     # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) > 1``
-    # (past the boundary), for the one-step law without weight or limits (docs/theory.md, 4).
-    # Public as ``smpc_rs.SMPC``; type checkers and the documentation read the core's
-    # signature and docs (the stub's) through the import below.
+    # (past the boundary), for the one-step law without weight or limits (docs/theory.md, 4),
+    # and refusing a keyword it does not take with the names it has (``_keywords``), rather
+    # than pyo3's bare refusal. Public as ``smpc_rs.SMPC``; type checkers and the
+    # documentation read the core's signature and docs (the stub's) through the import below.
     __doc__ = _core.SMPC.__doc__
     __signature__ = inspect.signature(_core.SMPC)
     __module__ = "smpc_rs"
@@ -30,25 +31,33 @@ class _WarningSMPC(_core.SMPC):
     def __new__(cls, *args: Any, **kwargs: Any) -> _WarningSMPC:
         from .analysis import warn_if_unstable_design
 
-        known = list(cls.__signature__.parameters)
-        unknown = [k for k in kwargs if k not in known]
-        if unknown:  # the names there are, and the one meant, rather than pyo3's bare refusal
-            allowed = f"a parameter of SMPC ({', '.join(known)})"
-            message = f"SMPC has no parameter {unknown[0]!r}; its parameters are {', '.join(known)}"
-            raise ArgumentTypeError(
-                message + _args.did_you_mean(unknown[0], known), unknown[0], allowed, kwargs[unknown[0]]
-            )
+        refuse_unknown("SMPC", _WarningSMPC.__signature__.parameters, kwargs)
         self = super().__new__(cls, *args, **kwargs)
         warn_if_unstable_design(self, stacklevel=2)
         return self
 
 
+class _CheckedReachingLawSMC(_core.ReachingLawSMC):
+    # The core's class refusing a keyword it does not take with the names it has, as SMPC's.
+    # Public as ``smpc_rs.ReachingLawSMC`` (and the base of ``BoundaryLayerSMC``).
+    __doc__ = _core.ReachingLawSMC.__doc__
+    __signature__ = inspect.signature(_core.ReachingLawSMC)
+    __module__ = "smpc_rs"
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> _CheckedReachingLawSMC:
+        refuse_unknown("ReachingLawSMC", _CheckedReachingLawSMC.__signature__.parameters, kwargs)
+        return super().__new__(cls, *args, **kwargs)
+
+
 _WarningSMPC.__name__ = _WarningSMPC.__qualname__ = "SMPC"
+_CheckedReachingLawSMC.__name__ = _CheckedReachingLawSMC.__qualname__ = "ReachingLawSMC"
 
 if TYPE_CHECKING:
     from ._core import SMPC as SMPC
+    from ._core import ReachingLawSMC as ReachingLawSMC
 else:
     SMPC = _WarningSMPC
+    ReachingLawSMC = _CheckedReachingLawSMC
 
 
 def describe_controllers() -> str:

@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any, Optional
 
 from . import _args, _core, derivation
+from ._keywords import keywords_checked
 from ._plant import Plant, _params
 
 __all__ = ["Expression"]
@@ -77,6 +78,7 @@ class Expression(Plant):
 
     _kind = "Expression"
 
+    @keywords_checked
     def __init__(
         self,
         r: int,

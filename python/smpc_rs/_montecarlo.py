@@ -8,6 +8,7 @@ every grid point of a sweep sees the same draws (common random numbers).
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 import numbers
@@ -20,6 +21,7 @@ import numpy as np
 
 from . import _args, _controllers, _core
 from ._keyed import Keyed, format_grid_value
+from ._keywords import keywords_checked, refuse_unknown
 from ._simulate import Controller, SimulationResult, estimator_core, run_description
 from .analysis import (
     DESIGN_PARAMETERS,
@@ -255,6 +257,7 @@ def _uncertainty(uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]])
     return [(k, as_uncertainty(v, f'uncertainty["{k}"]')) for k, v in levels.items()]
 
 
+@keywords_checked
 def monte_carlo(
     plant: Plant,
     controller: Controller,
@@ -458,6 +461,7 @@ def check_monte_carlo(plant: Plant, controller: Controller, steps: int, runs: in
     """Makes every check ``monte_carlo(plant, controller, steps, runs, **kwargs)`` makes, in
     Python and in the core, and raises what it would raise, without running a step. Returns
     the checked arguments as the core takes them (``runs``, ``first_run``, ``record`` sorted)."""
+    refuse_unknown("monte_carlo", inspect.signature(monte_carlo).parameters, kwargs)
     kwargs.pop("progress", None)
     args = monte_carlo_arguments(plant, controller, steps, runs, **kwargs)
     _core.monte_carlo(**args, check_only=True)

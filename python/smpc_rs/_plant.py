@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from typing import Any, ClassVar
 
 from . import _args, _core
-from .exceptions import ArgumentTypeError
+from ._keywords import refuse_unknown
 
 __all__ = ["Plant", "plant_argument"]
 
@@ -54,16 +54,7 @@ class Plant:
 
     def with_params(self, **changes: float) -> Plant:
         """A new plant of the same kind with the named parameters changed."""
-        unknown = sorted(set(changes) - set(self.params))
-        if unknown:
-            known = ", ".join(self.params)
-            raise ArgumentTypeError(
-                f"{self._kind} has no parameter {unknown[0]!r}; its parameters are {known}"
-                + _args.did_you_mean(unknown[0], self.params),
-                unknown[0],
-                f"a parameter of {self._kind} ({known})",
-                changes[unknown[0]],
-            )
+        refuse_unknown(self._kind, self.params, changes)
         new = copy.copy(self)
         new._core = self._core.with_params(_params(self._kind, changes))
         return new

@@ -10,6 +10,7 @@ import numpy as np
 
 from . import _args, _controllers, _core
 from ._keyed import Keyed
+from ._keywords import keywords_checked
 from .estimation import EKF
 from .models import Plant
 from .statespace import StateSpace, engine_state
@@ -295,6 +296,7 @@ class SimulationResult:
         return Keyed({name: float(v[0]) for name, v in out.items()}, "metrics", "metric", "metrics")
 
 
+@keywords_checked
 def simulate(
     plant: Plant,
     controller: Controller,

@@ -12,7 +12,8 @@ from collections.abc import Sequence
 from typing import Optional
 
 from . import _args
-from ._core import ReachingLawSMC
+from ._controllers import ReachingLawSMC
+from ._keywords import keywords_checked
 
 __all__ = ["ReachingLawSMC", "BoundaryLayerSMC"]
 
@@ -51,14 +52,22 @@ class BoundaryLayerSMC(ReachingLawSMC):
 
     Examples
     --------
+    The ship of Example 1 under a load of 0.05 (up to 0.1 with a wave), with the reaching
+    rate ``q ts = 0.5``, a switching gain twice the load's largest effect on ``s`` per step
+    and a layer ten switching steps wide:
+
     >>> import smpc_rs as sr
-    >>> from smpc_rs.apps.compare import compare_setup
-    >>> law = compare_setup().controllers["BoundaryLayerSMC"]
-    >>> res = sr.simulate(sr.models.ShipCourse(ts=0.1), law, 3000, reference=0.0, disturbance=0.05)
+    >>> ship = sr.models.ShipCourse(ts=0.1)
+    >>> eps = 2 * abs(ship.disturbance_gain) * 0.1 / 0.1
+    >>> law = sr.BoundaryLayerSMC(lam=[-0.5], q=0.5 / 0.1, eps=eps, ts=0.1, phi=10 * eps * 0.1)
+    >>> res = sr.simulate(ship, law, 3000, reference=0.0, disturbance=0.05)
     >>> res.metrics()["du_sign_changes"]  # over the second half: smooth, no chattering
     0.0
     """
 
+    __signature__ = None  # not ReachingLawSMC's: inspect reads the one of __new__ below
+
+    @keywords_checked
     def __new__(
         cls,
         lam: Sequence[float],

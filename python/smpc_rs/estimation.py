@@ -15,6 +15,7 @@ from typing import Any, Optional
 import numpy as np
 
 from . import _args, _core
+from ._keywords import keywords_checked
 from ._plant import Plant, plant_argument
 from .exceptions import ParameterError
 from .statespace import StateSpace
@@ -55,6 +56,7 @@ class EKF:
     Afterwards ``state`` is the estimate given every ``y`` so far: what a law reads.
     """
 
+    @keywords_checked
     def __init__(
         self,
         model: Plant,

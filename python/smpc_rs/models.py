@@ -12,6 +12,7 @@ from typing import Callable, Optional, Union
 
 from . import _args, _core
 from ._expression import Expression
+from ._keywords import keywords_checked
 from ._plant import Plant, _params
 from .statespace import StateSpace
 
@@ -67,6 +68,7 @@ class ShipCourse(Plant):
 
     _kind = "ShipCourse"
 
+    @keywords_checked
     def __init__(self, ts: float = 0.1, T: float = 114.64, K: float = 0.063, alpha: float = 30.0) -> None:
         super().__init__(ts=ts, T=T, K=K, alpha=alpha)
 
@@ -134,6 +136,7 @@ class Manipulator(Plant):
 
     _kind = "Manipulator"
 
+    @keywords_checked
     def __init__(self, ts: float = 0.01, m: float = 1.0, l: float = 1.0, b: float = 0.5, grav: float = 9.81) -> None:
         super().__init__(ts=ts, m=m, l=l, b=b, grav=grav)
 
@@ -196,6 +199,7 @@ class InternalBenchmark(Plant):
 
     _kind = "InternalBenchmark"
 
+    @keywords_checked
     def __init__(
         self,
         a1: float = 0.5,
@@ -247,6 +251,7 @@ class NonMinimumPhase(Plant):
 
     _kind = "NonMinimumPhase"
 
+    @keywords_checked
     def __init__(self, a: float = 0.3, b: float = 0.5, c: float = 1.1) -> None:
         super().__init__(a=a, b=b, c=c)
 
@@ -315,6 +320,7 @@ class PythonPlant(Plant):
 
     _kind = "PythonPlant"
 
+    @keywords_checked
     def __init__(
         self,
         r: int,

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import _args, _core, derivation
 from ._expression import Expression
+from ._keywords import keywords_checked
 from ._plant import Plant, _params
 from .exceptions import ExpressionError, MismatchError, ParameterError, SmpcError
 
@@ -199,6 +200,7 @@ class StateSpace(Plant):
 
     _kind = "StateSpace"
 
+    @keywords_checked
     def __init__(
         self,
         states: Sequence[str],

@@ -9,11 +9,13 @@ from typing import Union
 import numpy as np
 
 from . import _args
+from ._keywords import keywords_checked
 from .exceptions import ParameterError
 
 __all__ = ["surface_from_poles"]
 
 
+@keywords_checked
 def surface_from_poles(poles: Sequence[Union[complex, float]]) -> list[float]:
     """The sliding surface (6) whose error dynamics have the given poles.
 

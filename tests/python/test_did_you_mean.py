@@ -1,12 +1,21 @@
 """Every refusal of a misspelt name on the Python side ends with the closest names allowed
 (issue #23, "did you mean"): plant parameters, controller parameters, sweep grid keys,
 tune space keys and objectives, metrics, the TOML files' keys, sections and kinds, and the
-command line's commands. One helper (``_args.did_you_mean``) makes the suffix."""
+command line's commands, a misspelt keyword of the controllers, plants, estimator and entry
+points, and the core's refusals (uncertainty keys, plant kinds, parameter names). One rule,
+the core's (``src/suggest.rs``: difflib's close matches, case ignored), picks the names; one
+helper (``_args.did_you_mean``) makes the Python layer's suffix."""
 
+import difflib
+import inspect
+import random
 import subprocess
 import sys
 
 import pytest
+from hostile import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import smpc_rs as sr
 from smpc_rs._args import did_you_mean
@@ -15,6 +24,52 @@ from smpc_rs.apps.config import ConfigError, load_sweep, load_tune
 
 SHIP = sr.models.ShipCourse()
 CTRL = sr.SMPC(lam=[-0.5], gamma=0.2, sigma=0.5)
+
+
+def difflib_rule(given, names):
+    """The rule written the obvious way: ``difflib.get_close_matches`` over the case-folded
+    names (the first three of those that fold alike to a close one)."""
+    by_folded = {}
+    for name in names:
+        by_folded.setdefault(name.lower(), []).append(name)
+    close = difflib.get_close_matches(given.lower(), list(by_folded), n=3)
+    return [name for folded in close for name in by_folded[folded]][:3]
+
+
+def long_name(length_and_seed):
+    length, seed = length_and_seed
+    return "".join(random.Random(seed).choices("ab", k=length))
+
+
+#: Short names over a few letters, so that close names are common, and long ones (where
+#: difflib's rule drops the characters of a misspelt name of 200 or more that are
+#: "popular").
+SHORT = st.text(alphabet="abcABC_1.", max_size=8)
+LONG = st.tuples(st.integers(150, 260), st.integers(0, 99)).map(long_name)
+NAMES = st.tuples(st.lists(SHORT, max_size=6), st.lists(LONG, max_size=1)).map(lambda parts: parts[0] + parts[1])
+
+
+@settings(max_examples=examples(2000), deadline=None)
+@given(SHORT | LONG, NAMES)
+def test_the_cores_rule_is_difflibs(word, names):
+    assert sr._core.closest_names(word, names) == difflib_rule(word, names)
+
+
+def test_the_cores_rule_on_chosen_cases():
+    cases = [
+        ("gama", ["lam", "gamma", "sigma", "weight"]),
+        ("K", ["ts", "T", "k", "alpha"]),
+        ("alfa", ["ts", "T", "K", "alpha"]),
+        ("x", ["X", "x", "xx"]),
+        ("", ["", "a"]),
+        ("a" * 210, ["a" * 200, "b" * 200, "a" * 100 + "b"]),
+    ]
+    for word, names in cases:
+        assert sr._core.closest_names(word, names) == difflib_rule(word, names), (word, names)
+    assert sr._core.closest_names("gama", ["lam", "gamma", "sigma"]) == ["gamma", "sigma"]
+    # A misspelt name of 200 or more: its "popular" characters start no match (difflib's
+    # autojunk), so a name one character off at the start matches nothing.
+    assert sr._core.closest_names("ab" * 105, ["b" + "ab" * 100, "ab" * 100]) == ["ab" * 100]
 
 
 def test_the_suffix_names_the_closest_names():
@@ -129,3 +184,111 @@ def test_a_command_and_a_choice(capsys):
     )
     assert proc.returncode == 2 and "invalid choice: 'reproduc'" in proc.stderr
     assert proc.stderr.rstrip().endswith("; did you mean 'reproduce'?")
+
+
+def test_a_misspelt_uncertainty_key_is_refused_by_the_core_with_the_closest_name():
+    with pytest.raises(sr.ParameterError) as e:
+        sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"alfa": 0.1})
+    assert str(e.value) == (
+        "uncertainty must be keyed by parameters of ShipCourse (ts, T, K, alpha), got \"alfa\"; did you mean 'alpha'?"
+    )
+    assert (e.value.name, e.value.allowed, e.value.value) == (
+        "uncertainty",
+        "keyed by parameters of ShipCourse (ts, T, K, alpha)",
+        "alfa",
+    )
+    with pytest.raises(sr.ParameterError, match=r"got \"k\"; did you mean 'K'\?$"):
+        sr.sweep(SHIP, CTRL, {"gamma": [0.1]}, 2, 10, uncertainty={"k": 0.1})
+    with pytest.raises(sr.ParameterError, match=r'got "zzz"$'):
+        sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"zzz": 0.1})
+
+
+def test_the_cores_plant_kind_and_parameter_refusals_say_the_closest_name():
+    with pytest.raises(sr.ParameterError) as e:
+        sr._core.Plant("ShipCorse")
+    assert str(e.value) == (
+        'unknown plant kind "ShipCorse"; the built-in plants are ShipCourse, Manipulator, '
+        "InternalBenchmark, NonMinimumPhase; did you mean 'ShipCourse'?"
+    )
+    with pytest.raises(sr.ParameterError) as e:
+        sr._core.Plant("Manipulator", {"grv": 9.0})
+    assert str(e.value) == (
+        "Manipulator has no parameter \"grv\"; its parameters are ts, m, l, b, grav; did you mean 'grav'?"
+    )
+    assert e.value.name == "grv"
+
+
+def python_plant(**kw):
+    return sr.models.PythonPlant(1, 0, f=lambda xi, eta, p: 0.5 * xi[0], g=lambda xi, eta, p: 1.0, **kw)
+
+
+def state_space(**kw):
+    return sr.models.StateSpace(states=["x"], output="x", rhs=["-x + u"], ts=0.1, **kw)
+
+
+#: ``(owner, call with the keyword, the keyword, the parameters there are, the names meant)``.
+KEYWORDS = [
+    ("SMPC", lambda **kw: sr.SMPC(lam=[-0.5], **kw), "sigam", sr.SMPC, "'sigma' or 'gamma'"),
+    ("ReachingLawSMC", lambda **kw: sr.ReachingLawSMC([-0.5], 1.0, 0.1, 0.1, **kw), "ep", sr.ReachingLawSMC, "'eps'"),
+    (
+        "BoundaryLayerSMC",
+        lambda **kw: sr.BoundaryLayerSMC([-0.5], 1.0, 0.1, 0.1, 0.1, **kw),
+        "U_max",
+        sr.BoundaryLayerSMC,
+        "'u_max' or 'du_max' or 'u_min'",
+    ),
+    ("ShipCourse", lambda **kw: sr.models.ShipCourse(**kw), "KK", sr.models.ShipCourse, "'K'"),
+    ("Manipulator", lambda **kw: sr.models.Manipulator(**kw), "gravity", sr.models.Manipulator, "'grav'"),
+    ("InternalBenchmark", lambda **kw: sr.models.InternalBenchmark(**kw), "b_0", sr.models.InternalBenchmark, "'b0'"),
+    ("NonMinimumPhase", lambda **kw: sr.models.NonMinimumPhase(**kw), "cc", sr.models.NonMinimumPhase, "'c'"),
+    ("PythonPlant", python_plant, "param", sr.models.PythonPlant, "'params'"),
+    (
+        "Expression",
+        lambda **kw: sr.models.Expression(1, 0, "0.5*x1", "1", **kw),
+        "dgian",
+        sr.models.Expression,
+        "'dgain'",
+    ),
+    ("StateSpace", state_space, "substep", sr.models.StateSpace, "'substeps'"),
+    ("EKF", lambda **kw: sr.estimation.EKF(SHIP, 1e-4, 1e-3, **kw), "xx0", sr.estimation.EKF, "'x0'"),
+    ("simulate", lambda **kw: sr.simulate(SHIP, CTRL, 10, **kw), "referenc", sr.simulate, "'reference'"),
+    ("monte_carlo", lambda **kw: sr.monte_carlo(SHIP, CTRL, 10, 2, **kw), "sed", sr.monte_carlo, "'seed'"),
+    # sweep and tune pass their other keywords on to monte_carlo, which refuses them
+    ("monte_carlo", lambda **kw: sr.sweep(SHIP, CTRL, {"gamma": [0.1]}, 2, 10, **kw), "x_0", sr.monte_carlo, "'x0'"),
+    (
+        "monte_carlo",
+        lambda **kw: sr.tune(SHIP, CTRL, {"gamma": (0.1, 0.3)}, "mean:rms_error", 2, 10, trials=1, **kw),
+        "transiant",
+        sr.monte_carlo,
+        "'transient'",
+    ),
+    ("surface_from_poles", lambda **kw: sr.surface_from_poles([0.5], **kw), "pole", sr.surface_from_poles, "'poles'"),
+]
+
+
+@pytest.mark.parametrize(("owner", "call", "keyword", "target", "meant"), KEYWORDS, ids=[k[2] for k in KEYWORDS])
+def test_a_misspelt_keyword(owner, call, keyword, target, meant):
+    names = [n for n in inspect.signature(target).parameters]
+    with pytest.raises(sr.ArgumentTypeError) as e:
+        call(**{keyword: 0.25})
+    assert str(e.value) == (
+        f"{owner} has no parameter {keyword!r}; its parameters are {', '.join(names)}; did you mean {meant}?"
+    )
+    assert (e.value.name, e.value.allowed, e.value.value) == (
+        keyword,
+        f"a parameter of {owner} ({', '.join(names)})",
+        0.25,
+    )
+    assert isinstance(e.value, TypeError) and not isinstance(e.value, sr.SmpcError)
+
+
+def test_the_keywords_there_are_still_pass_and_signatures_are_kept():
+    assert sr.models.ShipCourse(K=0.07).params["K"] == 0.07
+    assert sr.ReachingLawSMC([-0.5], q=1.0, eps=0.1, ts=0.1, phi=0.2).phi == 0.2
+    assert sr.BoundaryLayerSMC([-0.5], 1.0, 0.1, 0.1, phi=0.3, u_max=1.0).u_max == 1.0
+    assert sr.estimation.EKF(SHIP, 1e-4, 1e-3, x0=[0.1, 0.0]).state[0] == 0.1
+    assert list(inspect.signature(sr.models.ShipCourse).parameters) == ["ts", "T", "K", "alpha"]
+    assert list(inspect.signature(sr.BoundaryLayerSMC).parameters)[:5] == ["lam", "q", "eps", "ts", "phi"]
+    assert list(inspect.signature(sr.simulate).parameters)[:3] == ["plant", "controller", "steps"]
+    with pytest.raises(TypeError, match="multiple values for argument 'ts'"):
+        sr.models.ShipCourse(0.1, ts=0.2)  # a name given twice is Python's own refusal

@@ -208,3 +208,18 @@ def test_the_library_does_not_import_the_applications():
     code = "import sys, smpc_rs; print(sorted(m for m in sys.modules if m.startswith('smpc_rs.apps')))"
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert loaded.strip() == "[]", "import smpc_rs loads none of the applications"
+
+
+def test_the_library_documentation_does_not_send_users_into_the_applications():
+    """A library docstring's example imports only the library (``smpc_rs.apps`` is the
+    command line's and the studies', not an API to build on)."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if "apps" in path.relative_to(PACKAGE).parts:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+                doc = ast.get_docstring(node) or ""
+                if "smpc_rs.apps" in doc or re.search(r"from \.+apps\b", doc):
+                    found.append(f"{path.relative_to(PACKAGE)}: {getattr(node, 'name', '<module>')}")
+    assert not found, found

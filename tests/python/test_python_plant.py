@@ -106,4 +106,8 @@ def test_python_plant_argument_errors():
         sr.ParameterError, match=r"^the result of PythonPlant.p has length 2, but the plant has eta_dim = 1$"
     ) as e:
         sr.simulate(bad_p, sr.SMPC(lam=[-0.5]), 5)
-    assert (e.value.name, e.value.allowed, e.value.value) == ("the result of PythonPlant.p", "the plant has eta_dim = 1", 2)
+    assert (e.value.name, e.value.allowed, e.value.value) == (
+        "the result of PythonPlant.p",
+        "the plant has eta_dim = 1",
+        2,
+    )

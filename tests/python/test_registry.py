@@ -48,10 +48,10 @@ RUN = dict(reference=0.05, x0=[0.0, 0.0], disturbance=0.02)
 def test_the_registry_is_what_python_exposes():
     assert list(_core.CONTROLLER_KINDS) == ["SMPC", "ReachingLawSMC"]
     assert [c.__name__ for c in CONTROLLERS] == list(_core.CONTROLLER_KINDS)
-    # Each public class is the registered one, or (SMPC) its subclass that warns about an
-    # unstable design at construction.
-    assert all(getattr(sr, c.__name__) is c or c in getattr(sr, c.__name__).__bases__ for c in CONTROLLERS)
-    assert sr.SMPC.__bases__ == (_core.SMPC,) and sr.ReachingLawSMC is _core.ReachingLawSMC
+    # Each public class is a subclass of the registered one that refuses a misspelt keyword
+    # with the names there are (and, SMPC's, warns about an unstable design at construction).
+    assert all(getattr(sr, c.__name__).__bases__ == (c,) for c in CONTROLLERS)
+    assert [getattr(sr, c.__name__).__signature__ for c in CONTROLLERS] == [inspect.signature(c) for c in CONTROLLERS]
     assert sorted({c.__name__ for c in all_classes()}) == sorted(EXAMPLES), "every controller class has an example"
 
 
