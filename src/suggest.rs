@@ -133,7 +133,11 @@ impl<'w> Matcher<'w> {
                 if j >= bhi {
                     break;
                 }
-                let k = j.checked_sub(1).and_then(|p| ending.get(&p)).map_or(0, |k| *k) + 1;
+                let k = j
+                    .checked_sub(1)
+                    .and_then(|p| ending.get(&p))
+                    .map_or(0, |k| *k)
+                    + 1;
                 next.insert(j, k);
                 if k > best {
                     (besti, bestj, best) = (i + 1 - k, j + 1 - k, k);
@@ -168,7 +172,11 @@ mod tests {
         let many: Vec<&str> = many.iter().map(String::as_str).collect();
         // Equal ratios: the larger name first, as Python's `heapq.nlargest` orders them.
         assert_eq!(closest("a", &many), ["a8", "a7", "a6"]);
-        assert_eq!(closest("x", &["X", "x"]), ["X", "x"], "same but for case: both");
+        assert_eq!(
+            closest("x", &["X", "x"]),
+            ["X", "x"],
+            "same but for case: both"
+        );
         assert_eq!(closest("", &[""]), [""], "two empty names are alike");
     }
 

@@ -125,7 +125,13 @@ pub(super) fn trajectory_metrics<'py>(
     ));
     // A run with an estimator: its recorded estimates against the truth (16).
     for (truth_name, truth, estimate_name, estimate, metric) in [
-        ("y", Some(y), "y_hat", y_hat.as_ref(), &mut m.estimation_rms_y),
+        (
+            "y",
+            Some(y),
+            "y_hat",
+            y_hat.as_ref(),
+            &mut m.estimation_rms_y,
+        ),
         (
             "d",
             d.as_ref().map(Floats::as_slice).transpose()?,
