@@ -46,12 +46,10 @@ def keywords_checked(function: F) -> F:
     if any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values()):
         return function
     passable = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    owner, _, method = function.__qualname__.rpartition(".")
+    owner = function.__qualname__.removesuffix(".__init__").removesuffix(".__new__")
     names = list(signature.parameters)
-    if method in ("__init__", "__new__"):
-        names = names[1:]  # self, cls
-    else:
-        owner = function.__name__
+    if "." in function.__qualname__ and names[:1] in (["self"], ["cls"]):
+        names = names[1:]  # a method's own object, never a keyword
     known = [n for n in names if signature.parameters[n].kind in passable]
     allowed = frozenset(known)
 

@@ -43,6 +43,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _args, _core
+from ._keywords import keywords_checked
 from ._plant import plant_argument
 from .exceptions import ParameterError, SmpcWarning
 from .zero_dynamics import ZeroDynamics, ZeroDynamicsWarning, zero_dynamics
@@ -126,6 +127,7 @@ def _grid(name: str, values: Any, check: Any) -> np.ndarray:
 # ---------------------------------------------------------------- poles and region
 
 
+@keywords_checked
 def characteristic_polynomial(gamma: float, sigma: float, integral_gain: float = 0.0) -> np.ndarray:
     """Coefficients of the sliding dynamics' characteristic polynomial ``z^2 + gamma z - gamma sigma``.
 
@@ -179,6 +181,7 @@ def _estimate_pole(poles: np.ndarray, integral_gain: float) -> np.ndarray:
     return np.insert(poles, at, pole)
 
 
+@keywords_checked
 def sliding_poles(gamma: float, sigma: float, integral_gain: float = 0.0) -> np.ndarray:
     """The two roots of ``z^2 + gamma z - gamma sigma``: the poles of the sliding dynamics.
 
@@ -237,6 +240,7 @@ def sliding_poles(gamma: float, sigma: float, integral_gain: float = 0.0) -> np.
     return _estimate_pole(np.array([complex(re, im), complex(re, -im)]), integral_gain)
 
 
+@keywords_checked
 def spectral_radius(gamma: float, sigma: float, integral_gain: float = 0.0) -> float:
     """The largest pole modulus: the asymptotic per-step growth (``> 1``) or decay factor of ``|s|``.
 
@@ -271,6 +275,7 @@ def spectral_radius(gamma: float, sigma: float, integral_gain: float = 0.0) -> f
     return float(np.max(np.abs(sliding_poles(gamma, sigma, integral_gain))))
 
 
+@keywords_checked
 def is_stable(gamma: float, sigma: float, integral_gain: float = 0.0) -> bool:
     """Whether every sliding pole lie strictly inside the unit circle (Jury test, no root finding).
 
@@ -329,6 +334,7 @@ class UnstableDesignWarning(SmpcWarning):
 DESIGN_PARAMETERS = ("gamma", "sigma", "horizon", "weight", "rate_weight", "u_min", "u_max", "du_min", "du_max")
 
 
+@keywords_checked
 def unstable_poles(params: Any) -> Optional[np.ndarray]:
     """The poles of ``z^2 + gamma z - gamma sigma`` (``sliding_poles``) when SMPC's law with
     these parameters (``controller.params``) makes the closed loop with the exact model
@@ -356,6 +362,7 @@ def unstable_poles(params: Any) -> Optional[np.ndarray]:
 UNSTABLE_REGION = "outside the unit circle; the stable region is gamma (1 + sigma) < 1"
 
 
+@keywords_checked
 def unstable_design(params: Any) -> Optional[str]:
     """``unstable_poles`` in words, or ``None``.
 
@@ -399,6 +406,7 @@ def warn_if_unstable_design(controller: Any, stacklevel: int = 2) -> None:
         warnings.warn(UnstableDesignWarning(message), stacklevel=stacklevel + 1)
 
 
+@keywords_checked
 def stability_boundary(sigma: Any) -> Any:
     """The boundary ``gamma = 1 / (1 + sigma)`` of the stable region.
 
@@ -433,6 +441,7 @@ def stability_boundary(sigma: Any) -> Any:
     return 1.0 / (1.0 + arr)
 
 
+@keywords_checked
 def stability_region(gammas: FloatArray, sigmas: FloatArray, integral_gain: float = 0.0) -> np.ndarray:
     """:func:`is_stable` on a ``gamma x sigma`` grid.
 
@@ -470,6 +479,7 @@ def stability_region(gammas: FloatArray, sigmas: FloatArray, integral_gain: floa
     return np.array([[is_stable(gi, sj, kappa) for sj in s] for gi in g], dtype=bool)
 
 
+@keywords_checked
 def boundary_distance(gamma: float, sigma: float) -> float:
     """Euclidean distance in the ``(gamma, sigma)`` plane to the stability boundary.
 
@@ -514,6 +524,7 @@ def boundary_distance(gamma: float, sigma: float) -> float:
 # ---------------------------------------------------------------- impulse response and bounds
 
 
+@keywords_checked
 def impulse_response(gamma: float, sigma: float, n: int) -> np.ndarray:
     """The impulse response ``h(0) .. h(n-1)`` from ``v`` to ``s`` of the sliding dynamics.
 
@@ -557,6 +568,7 @@ def impulse_response(gamma: float, sigma: float, n: int) -> np.ndarray:
     return h
 
 
+@keywords_checked
 def impulse_l1_norm(gamma: float, sigma: float, rtol: float = 1e-12, max_terms: int = 1 << 26) -> float:
     """``||h||_1 = sum_j |h(j)|`` of the :func:`impulse_response`; ``inf`` if the loop is unstable.
 
@@ -629,6 +641,7 @@ def _tail_bound(rho: float, n: int) -> float:
     return math.exp(log_pow) * ((n + 1) / (1.0 - rho) + rho / (1.0 - rho) ** 2)
 
 
+@keywords_checked
 def ultimate_bound(gamma: float, sigma: float, mu: float) -> float:
     """The tight bound ``mu ||h||_1`` on ``|s(k)|`` under ``|w(k) - sigma w(k-1)| <= mu`` (eq. (20)).
 
@@ -668,6 +681,7 @@ def ultimate_bound(gamma: float, sigma: float, mu: float) -> float:
     return m * norm
 
 
+@keywords_checked
 def paper_bound(mu: float, eps: float = 0.0) -> float:
     """The paper's bound (proof of Theorem 1): ``|s(k+1)| <= eps + mu`` eventually, for any ``eps > 0``.
 
@@ -699,6 +713,7 @@ def paper_bound(mu: float, eps: float = 0.0) -> float:
     return _nonneg("eps", eps) + _nonneg("mu", mu)
 
 
+@keywords_checked
 def sliding_response(
     gamma: float, sigma: float, w: FloatArray, s0: float = 0.0, integral_gain: float = 0.0
 ) -> np.ndarray:
@@ -755,6 +770,7 @@ def sliding_response(
     return s
 
 
+@keywords_checked
 def worst_case_disturbance(gamma: float, sigma: float, mu: float, steps: int) -> np.ndarray:
     """The matched disturbance that drives ``|s|`` to :func:`ultimate_bound`.
 
@@ -809,6 +825,7 @@ def worst_case_disturbance(gamma: float, sigma: float, mu: float, steps: int) ->
     return w
 
 
+@keywords_checked
 def physical_disturbance(plant: Any, w: FloatArray) -> np.ndarray:
     """The physical disturbance ``d(k) = w(k) / plant.disturbance_gain`` for ``simulate``.
 
@@ -895,6 +912,7 @@ def _drives(xi_bound: float, steps: int, r: int, seed: int, random_drives: int) 
     return out
 
 
+@keywords_checked
 def internal_dynamics_bounded(
     plant: Any,
     xi_bound: float,

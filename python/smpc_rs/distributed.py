@@ -32,6 +32,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _args
+from ._keywords import keywords_checked
 from ._montecarlo import (
     MonteCarloResult,
     SweepResult,
@@ -50,6 +51,7 @@ __all__ = ["concat", "monte_carlo_distributed", "sweep_distributed", "tune_distr
 DEFAULT_TASKS = 8
 
 
+@keywords_checked
 def concat(parts: Sequence[MonteCarloResult]) -> MonteCarloResult:
     """Consecutive chunks of one study (``first_run`` contiguous, same seed) as one result."""
     if not (_args.is_collection(parts) and all(isinstance(p, MonteCarloResult) for p in parts)):

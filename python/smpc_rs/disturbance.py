@@ -19,6 +19,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from . import _args
+from ._keywords import keywords_checked
 
 __all__ = [
     "Disturbance",
@@ -91,6 +92,7 @@ class Constant(_Process):
     Constant(value=0.05) + Gaussian(mean=0.0, std=0.01)
     """
 
+    @keywords_checked
     def __init__(self, value: float, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
         self.value = _args.real("Constant.value", value)
@@ -110,6 +112,7 @@ class Gaussian(_Process):
         (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
     """
 
+    @keywords_checked
     def __init__(self, mean: float = 0.0, std: float = 1.0, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
         self.mean = _args.real("Gaussian.mean", mean)
@@ -128,6 +131,7 @@ class Uniform(_Process):
         (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
     """
 
+    @keywords_checked
     def __init__(self, low: float, high: float, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
         self.low = _args.real("Uniform.low", low)
@@ -150,6 +154,7 @@ class Sine(_Process):
         (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
     """
 
+    @keywords_checked
     def __init__(
         self, amplitude: float, period: float, phase: Optional[float] = None, channel: ChannelLike = "matched"
     ) -> None:
@@ -173,6 +178,7 @@ class RandomWalk(_Process):
         (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
     """
 
+    @keywords_checked
     def __init__(self, step_std: float, bound: float = math.inf, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
         self.step_std = _args.real("RandomWalk.step_std", step_std)
@@ -191,6 +197,7 @@ class Sequence(_Process):
         (``x_i(k+1)``, ``1 <= i < r``) or ``("eta", i)`` (``eta_i(k+1)``).
     """
 
+    @keywords_checked
     def __init__(self, values: Any, channel: ChannelLike = "matched") -> None:
         super().__init__(channel)
         self.values = _args.vector("Sequence.values", values, "a 1-D array of floats")
@@ -208,6 +215,7 @@ class Sum(Disturbance):
         The terms (a ``Sum`` among them is flattened).
     """
 
+    @keywords_checked
     def __init__(self, parts: Iterable[Disturbance]) -> None:
         if not _args.is_collection(parts):
             raise _args.wrong_type("Sum.parts", "a sequence of smpc_rs.disturbance processes", parts)
@@ -221,6 +229,7 @@ class Sum(Disturbance):
         return " + ".join(map(repr, self.parts)) or "Sum([])"
 
 
+@keywords_checked
 def as_disturbance(value: Union[float, Seq[float], np.ndarray, Disturbance]) -> Disturbance:
     """A float is a ``Constant``, an array a ``Sequence``; a disturbance stays as it is."""
     if isinstance(value, Disturbance):

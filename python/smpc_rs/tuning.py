@@ -25,6 +25,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from . import _args, _controllers, _core
+from ._keywords import keywords_checked
 from ._montecarlo import MonteCarloResult, _pandas, check_monte_carlo, monte_carlo, percentile
 from ._simulate import Controller
 from .analysis import quiet_design_warnings, unstable_design
@@ -259,6 +260,7 @@ def _space(space: Any, controller: Controller, r: int) -> _Space:
 # ---------------------------------------------------------------- pruning
 
 
+@keywords_checked
 def provably_unstable(controller: Controller, exact_model: bool) -> Optional[str]:
     """Why ``smpc_rs.analysis`` proves the closed loop unstable, or ``None`` where it does not.
 

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Union
 
 from . import _args
+from ._keywords import keywords_checked
 
 __all__ = ["Uncertainty", "Uniform", "Normal", "Choice", "as_uncertainty"]
 
@@ -48,6 +49,7 @@ class Uniform(Uncertainty):
     True
     """
 
+    @keywords_checked
     def __init__(self, rel: float) -> None:
         self.rel = _args.real("Uniform.rel", rel)
 
@@ -72,6 +74,7 @@ class Normal(Uncertainty):
         changes ``p``'s sign in 16 % of runs or more).
     """
 
+    @keywords_checked
     def __init__(self, rel_std: float) -> None:
         self.rel_std = _args.real("Normal.rel_std", rel_std)
 
@@ -91,6 +94,7 @@ class Choice(Uncertainty):
         The values.
     """
 
+    @keywords_checked
     def __init__(self, values: Sequence[float]) -> None:
         if not _args.is_collection(values):
             raise _args.wrong_type("Choice.values", "a sequence of real numbers", values)
@@ -103,6 +107,7 @@ class Choice(Uncertainty):
         return f"Choice({self.values!r})"
 
 
+@keywords_checked
 def as_uncertainty(value: Union[float, Uncertainty], name: str = "uncertainty level") -> Uncertainty:
     """A distribution stays as it is; a float ``rel`` is ``Uniform(rel)`` (``name`` is the argument, for errors)."""
     if isinstance(value, Uncertainty):

@@ -16,6 +16,7 @@ from typing import Any, Optional
 import numpy as np
 
 from . import _args, derivation
+from ._keywords import keywords_checked
 from ._plant import Plant, plant_argument
 from .exceptions import ParameterError, SmpcWarning
 from .statespace import StateSpace
@@ -108,6 +109,7 @@ def _equilibrium_input(plant: StateSpace, x: np.ndarray, u_eq: Optional[float]) 
     return u_eq
 
 
+@keywords_checked
 def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = None) -> ZeroDynamics:
     """The linearised zero dynamics of ``plant`` at an equilibrium: what Theorem 2 assumes stable.
 
@@ -216,5 +218,5 @@ def warn_if_unstable_at_start(plant: Plant, x0: Sequence[float], eta0: Sequence[
             "the law can hold the output on the reference while the internal states diverge "
             "(Theorem 2 assumes stable zero dynamics); see smpc_rs.analysis.zero_dynamics",
             ZeroDynamicsWarning,
-            stacklevel=3,
+            stacklevel=4,  # this, simulate, simulate's keyword check (_keywords), the caller
         )

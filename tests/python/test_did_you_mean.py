@@ -292,3 +292,63 @@ def test_the_keywords_there_are_still_pass_and_signatures_are_kept():
     assert list(inspect.signature(sr.simulate).parameters)[:3] == ["plant", "controller", "steps"]
     with pytest.raises(TypeError, match="multiple values for argument 'ts'"):
         sr.models.ShipCourse(0.1, ts=0.2)  # a name given twice is Python's own refusal
+
+
+#: Public callables not called with a stray keyword, and why: results and records the
+#: package builds (never the user), classes that cannot be built or are abstract, and the
+#: helpers whose warnings count frames (``stacklevel``) or that take no arguments.
+NOT_CALLED = {
+    "SimulationResult", "MonteCarloResult", "SweepResult", "TuneResult", "InternalDynamicsResult",
+    "ZeroDynamics", "Objective", "Validation", "Trials",
+    "BoundLaw", "BatchLaw", "Plant", "Disturbance", "Uncertainty",
+    "warn_if_unstable_design", "quiet_design_warnings",
+}  # fmt: skip
+
+
+def public_callables():
+    import smpc_rs.distributed
+    import smpc_rs.interop.control
+    import smpc_rs.tuning
+
+    modules = [sr, sr.models, sr.estimation, sr.disturbance, sr.uncertainty, sr.analysis]
+    modules += [smpc_rs.distributed, smpc_rs.tuning, smpc_rs.interop.control]
+    seen = {}
+    for module in modules:
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if callable(obj) and not (isinstance(obj, type) and issubclass(obj, (BaseException, Warning))):
+                seen.setdefault(id(obj), (f"{module.__name__}.{name}", obj))
+    return sorted(seen.values(), key=lambda entry: entry[0])
+
+
+def takes_any_keyword(obj):
+    """sweep, tune and the distributed helpers pass their other keywords on to monte_carlo,
+    which refuses a stray one (test_a_misspelt_keyword)."""
+    return any(p.kind is p.VAR_KEYWORD for p in inspect.signature(obj).parameters.values())
+
+
+CALLED = [
+    (name, obj)
+    for name, obj in public_callables()
+    if name.rpartition(".")[2] not in NOT_CALLED and not takes_any_keyword(obj)
+]
+
+
+@pytest.mark.parametrize(("name", "obj"), CALLED, ids=[name for name, _ in CALLED])
+def test_every_public_callable_refuses_a_stray_keyword_with_the_names_it_takes(name, obj):
+    signature = inspect.signature(obj)
+    with pytest.raises(sr.ArgumentTypeError) as e:
+        obj(zzz_stray=1)
+    known = [n for n, p in signature.parameters.items() if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    owner = name.rpartition(".")[2]
+    assert str(e.value) == f"{owner} has no parameter 'zzz_stray'; its parameters are {', '.join(known)}"
+    assert (e.value.name, e.value.value) == ("zzz_stray", 1)
+
+
+def test_the_walk_covers_the_entry_points():
+    names = {name for name, _ in CALLED}
+    assert {"smpc_rs.simulate", "smpc_rs.SMPC", "smpc_rs.models.ShipCourse", "smpc_rs.estimation.EKF"} <= names
+    assert {"smpc_rs.analysis.spectral_radius", "smpc_rs.disturbance.Gaussian", "smpc_rs.uncertainty.Normal"} <= names
+    assert {"smpc_rs.sweep", "smpc_rs.tune"} <= {name for name, obj in public_callables() if takes_any_keyword(obj)}
+    assert NOT_CALLED <= {name.rpartition(".")[2] for name, _ in public_callables()}, "no stale exclusion"
+    assert len(names) > 40

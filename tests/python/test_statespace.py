@@ -470,6 +470,7 @@ def test_zero_dynamics_of_a_nonlinear_plant_by_hand(a, stable):
     assert len(found) == (0 if stable else 1)
     if found:
         assert "zero dynamics are unstable" in str(found[0].message)
+        assert found[0].filename == __file__, "the warning points at the caller"
 
 
 def test_zero_dynamics_of_discrete_and_normal_form_plants():

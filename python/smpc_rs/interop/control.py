@@ -37,6 +37,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     ) from exc
 
 from .. import _args, _controllers, models
+from .._keywords import keywords_checked
 from .._montecarlo import check_monte_carlo
 from .._plant import plant_argument
 from ..exceptions import ParameterError
@@ -71,6 +72,7 @@ def _memory_size(controller: Any) -> tuple[int, list[float]]:
     return len(probe.state["memory"][0]), initial
 
 
+@keywords_checked
 def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -> Any:
     """``controller`` bound to ``model`` as a discrete-time ``NonlinearIOSystem``.
 
@@ -114,6 +116,7 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
     )
 
 
+@keywords_checked
 def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     """``plant`` (any ``smpc_rs.models`` plant) as a discrete-time ``NonlinearIOSystem``
     in the normal form (1): ``x_r(k+1) = f + g u + dgain d``, the chain shifted,
@@ -139,6 +142,7 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     return ct.nlsys(update, output, inputs=["u", "d"], outputs=states, states=states, dt=dt, name=name)
 
 
+@keywords_checked
 def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: Any = None) -> Any:
     """``plant`` under ``controller`` (built on ``model``, default ``plant``), composed with
     ``control.interconnect``: inputs ``yd[0..r]`` and ``d``; outputs ``xi``, ``eta``, ``u``.
