@@ -37,7 +37,8 @@ pub enum Error {
     /// A name that is none of the allowed ones (a misspelt key): as [`Error::Invalid`],
     /// the message ending with the closest of `names` ([`crate::suggest`]).
     #[error(
-        "{name} must be {allowed}, got {got:?}{}",
+        "{name} must be {allowed}, got {}{}",
+        quoted(.got),
         crate::suggest::did_you_mean(.got, .names)
     )]
     UnknownName {

@@ -201,6 +201,9 @@ def test_a_misspelt_uncertainty_key_is_refused_by_the_core_with_the_closest_name
         sr.sweep(SHIP, CTRL, {"gamma": [0.1]}, 2, 10, uncertainty={"k": 0.1})
     with pytest.raises(sr.ParameterError, match=r'got "zzz"$'):
         sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"zzz": 0.1})
+    with pytest.raises(sr.ParameterError) as e:  # a long key is cut in the message, kept whole in .value
+        sr.monte_carlo(SHIP, CTRL, 10, 2, uncertainty={"K" * 100: 0.1})
+    assert str(e.value).endswith(f'got "{"K" * 24}"... (100 characters)') and e.value.value == "K" * 100
 
 
 def test_the_cores_plant_kind_and_parameter_refusals_say_the_closest_name():
