@@ -155,6 +155,7 @@ class MonteCarloResult:
         out["diverged_fraction"] = float(np.mean(~ok))
         return Summary(out)
 
+    @keywords_checked
     def plot(
         self,
         metrics: Union[str, Sequence[str]] = ("rms_error", "max_abs_u"),
@@ -514,6 +515,7 @@ class SweepResult:
         ]
         return pd.DataFrame(rows)
 
+    @keywords_checked
     def plot(
         self,
         metrics: Union[str, Sequence[str]] = "diverged_fraction",
@@ -538,6 +540,7 @@ class SweepResult:
 
         return plot_sweep(self, metrics, x, y, where, units, log, annotate)
 
+    @keywords_checked
     def lowest(self, metric: str = "rms_error") -> tuple[dict[str, Any], float]:
         """The grid point with the lowest mean ``metric`` over its non-diverged runs, and that mean
         (``(point, nan)`` if every run of every point diverged)."""

@@ -128,6 +128,7 @@ class SimulationResult:
             return 0
         return None if outside[-1] == self.steps - 1 else int(outside[-1]) + 1
 
+    @keywords_checked
     def plot(
         self,
         units: Any = None,
@@ -212,6 +213,7 @@ class SimulationResult:
         cells = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in self._overview())
         return f"<table><caption>SimulationResult</caption>{cells}</table>"
 
+    @keywords_checked
     def metrics(
         self,
         transient: Optional[int] = None,

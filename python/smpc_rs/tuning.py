@@ -404,6 +404,7 @@ class TuneResult:
             rows.append(row)
         return rows
 
+    @keywords_checked
     def validate(self, runs: int, seed: Optional[int] = None) -> Validation:
         """The best point on ``runs`` fresh runs (out of sample): the objectives and constraint
         statistics there, beside the tuned ones. ``seed`` defaults to the tuning seed + 1 and
@@ -433,6 +434,7 @@ class TuneResult:
         point = self.best
         return next(t for t in self._feasible() if t.user_attrs["point"] == point)
 
+    @keywords_checked
     def plot(self, references: Optional[Mapping[str, Controller]] = None) -> Any:
         """The objective by trial (the running best drawn over it); with two objectives also the
         trials in the objectives' plane, the Pareto front joined. ``references`` (name ->

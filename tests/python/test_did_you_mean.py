@@ -221,6 +221,11 @@ def test_the_cores_plant_kind_and_parameter_refusals_say_the_closest_name():
     assert e.value.name == "grv"
 
 
+RUN = sr.simulate(SHIP, CTRL, 20)
+STUDY = sr.monte_carlo(SHIP, CTRL, 20, 2, uncertainty={"K": 0.1})
+SWEPT = sr.sweep(SHIP, CTRL, {"gamma": [0.1, 0.2]}, 2, 20)
+
+
 def python_plant(**kw):
     return sr.models.PythonPlant(1, 0, f=lambda xi, eta, p: 0.5 * xi[0], g=lambda xi, eta, p: 1.0, **kw)
 
@@ -266,6 +271,12 @@ KEYWORDS = [
         "'transient'",
     ),
     ("surface_from_poles", lambda **kw: sr.surface_from_poles([0.5], **kw), "pole", sr.surface_from_poles, "'poles'"),
+    # the results' methods
+    ("SimulationResult.metrics", lambda **kw: RUN.metrics(**kw), "hf_cutof", RUN.metrics, "'hf_cutoff'"),
+    ("SimulationResult.plot", lambda **kw: RUN.plot(**kw), "unit", RUN.plot, "'units'"),
+    ("MonteCarloResult.plot", lambda **kw: STUDY.plot(**kw), "agains", STUDY.plot, "'against' or 'bins'"),
+    ("SweepResult.lowest", lambda **kw: SWEPT.lowest(**kw), "metrc", SWEPT.lowest, "'metric'"),
+    ("SweepResult.plot", lambda **kw: SWEPT.plot(**kw), "annotated", SWEPT.plot, "'annotate'"),
 ]
 
 
