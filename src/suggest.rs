@@ -187,6 +187,26 @@ mod tests {
             "; did you mean 'gamma' or 'sigma'?"
         );
         assert_eq!(did_you_mean("zzz", &["gamma"]), "");
+        assert_eq!(
+            did_you_mean_listed("k", "ts, T, K, alpha"),
+            "; did you mean 'K'?"
+        );
+        assert_eq!(
+            did_you_mean_listed("k", ""),
+            "",
+            "a plant without parameters"
+        );
+        let unknown = crate::Error::UnknownName {
+            name: "uncertainty".into(),
+            allowed: "keyed by parameters of ShipCourse (ts, T, K, alpha)".into(),
+            got: "alfa".into(),
+            names: vec!["ts".into(), "T".into(), "K".into(), "alpha".into()],
+        };
+        assert_eq!(
+            unknown.to_string(),
+            "uncertainty must be keyed by parameters of ShipCourse (ts, T, K, alpha), got \"alfa\"; \
+             did you mean 'alpha'?"
+        );
     }
 
     #[test]
