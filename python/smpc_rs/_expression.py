@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any, Optional
 
 from . import _args, _core, derivation
+from ._keywords import keywords_checked
 from ._plant import Plant, _params
 from .exceptions import ParameterError
 
@@ -78,6 +79,7 @@ class Expression(Plant):
 
     _kind = "Expression"
 
+    @keywords_checked
     def __init__(
         self,
         r: int,

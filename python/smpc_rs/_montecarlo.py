@@ -8,6 +8,7 @@ every grid point of a sweep sees the same draws (common random numbers).
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 import numbers
@@ -20,6 +21,7 @@ import numpy as np
 
 from . import _args, _controllers, _core
 from ._keyed import Keyed, format_grid_value
+from ._keywords import keywords_checked, refuse_unknown
 from ._simulate import Controller, SimulationResult, estimator_core, run_description
 from .analysis import (
     DESIGN_PARAMETERS,
@@ -153,6 +155,7 @@ class MonteCarloResult:
         out["diverged_fraction"] = float(np.mean(~ok))
         return Summary(out)
 
+    @keywords_checked
     def plot(
         self,
         metrics: Union[str, Sequence[str]] = ("rms_error", "max_abs_u"),
@@ -255,6 +258,7 @@ def _uncertainty(uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]])
     return [(k, as_uncertainty(v, f'uncertainty["{k}"]')) for k, v in levels.items()]
 
 
+@keywords_checked
 def monte_carlo(
     plant: Plant,
     controller: Controller,
@@ -469,6 +473,7 @@ def check_monte_carlo(plant: Plant, controller: Controller, steps: int, runs: in
     """Makes every check ``monte_carlo(plant, controller, steps, runs, **kwargs)`` makes, in
     Python and in the core, and raises what it would raise, without running a step. Returns
     the checked arguments as the core takes them (``runs``, ``first_run``, ``record`` sorted)."""
+    refuse_unknown("monte_carlo", inspect.signature(monte_carlo).parameters, kwargs)
     kwargs.pop("progress", None)
     args = monte_carlo_arguments(plant, controller, steps, runs, **kwargs)
     _core.monte_carlo(**args, check_only=True)
@@ -521,6 +526,7 @@ class SweepResult:
         ]
         return pd.DataFrame(rows)
 
+    @keywords_checked
     def plot(
         self,
         metrics: Union[str, Sequence[str]] = "diverged_fraction",
@@ -545,6 +551,7 @@ class SweepResult:
 
         return plot_sweep(self, metrics, x, y, where, units, log, annotate)
 
+    @keywords_checked
     def lowest(self, metric: str = "rms_error") -> tuple[dict[str, Any], float]:
         """The grid point with the lowest mean ``metric`` over its non-diverged runs, and that mean
         (``(point, nan)`` if every run of every point diverged)."""

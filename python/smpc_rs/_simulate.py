@@ -10,6 +10,7 @@ import numpy as np
 
 from . import _args, _controllers, _core
 from ._keyed import Keyed
+from ._keywords import keywords_checked
 from .estimation import EKF
 from .models import Plant
 from .statespace import StateSpace, engine_state
@@ -127,6 +128,7 @@ class SimulationResult:
             return 0
         return None if outside[-1] == self.steps - 1 else int(outside[-1]) + 1
 
+    @keywords_checked
     def plot(
         self,
         units: Any = None,
@@ -211,6 +213,7 @@ class SimulationResult:
         cells = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in self._overview())
         return f"<table><caption>SimulationResult</caption>{cells}</table>"
 
+    @keywords_checked
     def metrics(
         self,
         transient: Optional[int] = None,
@@ -295,6 +298,7 @@ class SimulationResult:
         return Keyed({name: float(v[0]) for name, v in out.items()}, "metrics", "metric", "metrics")
 
 
+@keywords_checked
 def simulate(
     plant: Plant,
     controller: Controller,

@@ -26,6 +26,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from . import _args, _controllers, _core
+from ._keywords import keywords_checked
 from ._montecarlo import MonteCarloResult, _pandas, check_monte_carlo, monte_carlo, percentile
 from ._simulate import Controller
 from .analysis import quiet_design_warnings, unstable_design
@@ -260,6 +261,7 @@ def _space(space: Any, controller: Controller, r: int) -> _Space:
 # ---------------------------------------------------------------- pruning
 
 
+@keywords_checked
 def provably_unstable(controller: Controller, exact_model: bool) -> Optional[str]:
     """Why ``smpc_rs.analysis`` proves the closed loop unstable, or ``None`` where it does not.
 
@@ -409,6 +411,7 @@ class TuneResult:
             rows.append(row)
         return rows
 
+    @keywords_checked
     def validate(self, runs: int, seed: Optional[int] = None) -> Validation:
         """The best point on ``runs`` fresh runs (out of sample): the objectives and constraint
         statistics there, beside the tuned ones. ``seed`` defaults to the tuning seed + 1 and
@@ -438,6 +441,7 @@ class TuneResult:
         point = self.best
         return next(t for t in self._feasible() if t.user_attrs["point"] == point)
 
+    @keywords_checked
     def plot(self, references: Optional[Mapping[str, Controller]] = None) -> Any:
         """The objective by trial (the running best drawn over it); with two objectives also the
         trials in the objectives' plane, the Pareto front joined. ``references`` (name ->
