@@ -13,8 +13,9 @@
 //! than linearly in a function's size, and one function holding all of them made the
 //! release build several times longer (`benchmarks/RESULTS.md`, "Build time").
 
+use super::checks::LaneState;
 use super::state::Buf;
-use super::step_loop::{step_loop, LoopArgs};
+use super::step_loop::step_loop;
 use super::{batch, BatchOutput, RunMetrics, Study, Trajectory};
 use crate::control::Controller;
 use crate::cpu::{widest_build, Build};
@@ -80,5 +81,13 @@ crate::cpu::per_build! {
     pub(super) fn step_loop_in[step_loop_portable, step_loop_avx2, step_loop_avx512]
     <C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, X: Buf<L>, E: Buf<L>,
      A: Accumulate<Lanes<L>>; const L: usize, const RECORD: bool, const ESTIMATE: bool>
-    (args: LoopArgs<'_, '_, C, P, M, L>) -> Option<MetricValues<Lanes<L>>> = step_loop;
+    (
+        study: &Study<C>,
+        runs: &[u64; L],
+        recorders: &mut [Option<&mut Trajectory>; L],
+        plant: &P,
+        model: &M,
+        lanes: LaneState<'_, L>,
+        stop_now: Interrupt<'_>,
+    ) -> Option<MetricValues<Lanes<L>>> = step_loop;
 }

@@ -34,12 +34,6 @@ pub(super) unsafe fn run_loop<C: Controller, const L: usize>(
     build: Build,
     args: LoopArgs<'_, '_, C, BuiltinPlant<Lanes<L>>, BuiltinPlant<Lanes<L>>, L>,
 ) -> Option<MetricValues<Lanes<L>>> {
-    if args.study.scenario.estimator.is_some() {
-        type Estimated<const L: usize> = BlockedMetrics<L, GROUP>;
-        return step_loop_portable::<_, _, _, Buffers<L>, Buffers<L>, Estimated<L>, L, true, true>(
-            args,
-        );
-    }
     let LoopArgs {
         study,
         runs,
@@ -49,25 +43,22 @@ pub(super) unsafe fn run_loop<C: Controller, const L: usize>(
         lanes,
         stop_now,
     } = args;
+    type Blocked<const L: usize> = BlockedMetrics<L, GROUP>;
+    if study.scenario.estimator.is_some() {
+        return step_loop_portable::<_, _, _, Buffers<L>, Buffers<L>, Blocked<L>, L, true, true>(
+            study, runs, recorders, plant, model, lanes, stop_now,
+        );
+    }
     match (plant, study.model) {
         (BuiltinPlant::ShipCourse(p), BuiltinPlant::ShipCourse(m)) => {
             let (p, m) = (p.kernel(), m.splat_kernel());
             let unrecorded = recorders.iter().all(Option::is_none);
-            let args = LoopArgs {
-                study,
-                runs,
-                recorders,
-                plant: &p,
-                model: &m,
-                lanes,
-                stop_now,
-            };
             macro_rules! ship_loop {
                 ($a:ty, $record:literal) => {
                     // SAFETY: the caller's guarantee.
                     unsafe {
                         step_loop_in::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record, false>(
-                            build, args,
+                            build, study, runs, recorders, &p, &m, lanes, stop_now,
                         )
                     }
                 };
@@ -75,35 +66,16 @@ pub(super) unsafe fn run_loop<C: Controller, const L: usize>(
             if L == 1 {
                 ship_loop!(MetricsAcc<Lanes<L>>, true)
             } else if unrecorded {
-                ship_loop!(BlockedMetrics<L, GROUP>, false)
+                ship_loop!(Blocked<L>, false)
             } else {
-                ship_loop!(BlockedMetrics<L, GROUP>, true)
+                ship_loop!(Blocked<L>, true)
             }
         }
-        _ => {
-            let args = LoopArgs {
-                study,
-                runs,
-                recorders,
-                plant,
-                model,
-                lanes,
-                stop_now,
-            };
-            // SAFETY: the caller's guarantee.
-            unsafe {
-                step_loop_in::<
-                    _,
-                    _,
-                    _,
-                    Buffers<L>,
-                    Buffers<L>,
-                    BlockedMetrics<L, GROUP>,
-                    L,
-                    true,
-                    false,
-                >(build, args)
-            }
-        }
+        // SAFETY: the caller's guarantee.
+        _ => unsafe {
+            step_loop_in::<_, _, _, Buffers<L>, Buffers<L>, Blocked<L>, L, true, false>(
+                build, study, runs, recorders, plant, model, lanes, stop_now,
+            )
+        },
     }
 }

@@ -39,7 +39,10 @@ pub(super) struct LoopArgs<'a, 'r, C, P, M, const L: usize> {
 /// the metrics of the runs, or `None` if `stop_now` stopped it (asked every
 /// [`interrupt::chunk`] steps). With `ESTIMATE` the law sees the plant through the
 /// scenario's estimator ([`LoopFilters`]) instead of reading its state. Compiled once
-/// per build ([`super::dispatch::step_loop_in`]).
+/// per build ([`super::dispatch::step_loop_in`]), its parts as arguments of their own
+/// (not gathered in a struct: as arguments, references tell the optimiser they alias
+/// nothing, and the loop keeps the plant's coefficients out of its memory traffic).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn step_loop<
     C: Controller,
@@ -52,17 +55,14 @@ pub(super) fn step_loop<
     const RECORD: bool,
     const ESTIMATE: bool,
 >(
-    args: LoopArgs<'_, '_, C, P, M, L>,
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+    plant: &P,
+    model: &M,
+    mut lanes: LaneState<'_, L>,
+    stop_now: Interrupt<'_>,
 ) -> Option<MetricValues<Lanes<L>>> {
-    let LoopArgs {
-        study,
-        runs,
-        recorders,
-        plant,
-        model,
-        mut lanes,
-        stop_now,
-    } = args;
     let sc = study.scenario;
     let (r, m, steps) = (plant.r(), plant.eta_dim(), sc.steps);
     let rng = Rng::new(sc.seed);
