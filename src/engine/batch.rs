@@ -16,6 +16,7 @@ use crate::random::Rng;
 ///
 /// # Safety
 /// The CPU must support `build`.
+#[inline(always)]
 pub(super) unsafe fn run<C: Controller, const L: usize>(
     build: Build,
     study: &Study<C>,

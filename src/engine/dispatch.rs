@@ -62,7 +62,9 @@ pub(super) unsafe fn run_batch_in<C: Controller, const L: usize>(
     recorders: &mut [Option<&mut Trajectory>; L],
     stop_now: Interrupt<'_>,
 ) -> BatchOutput<L> {
-    let (out, cut) = stop_now.scope(|| batch::run(build, study, runs, recorders, stop_now));
+    // SAFETY: the caller's guarantee.
+    let (out, cut) =
+        stop_now.scope(|| unsafe { batch_in(build, build, study, runs, recorders, stop_now) });
     // A law that cut a step short (stopped inside it) left steps to discard.
     if cut && !out.interrupted {
         return BatchOutput {
@@ -72,6 +74,34 @@ pub(super) unsafe fn run_batch_in<C: Controller, const L: usize>(
         };
     }
     out
+}
+
+crate::cpu::per_build! {
+    /// A batch in the build `build`, with the ship's loop instances inlined (the
+    /// workload studies are made of; the other instances are functions of their own,
+    /// [`step_loop_in`]).
+    fn batch_in[batch_portable, batch_avx2, batch_avx512]
+    <C: Controller; const L: usize>
+    (
+        in_build: Build,
+        study: &Study<C>,
+        runs: &[u64; L],
+        recorders: &mut [Option<&mut Trajectory>; L],
+        stop_now: Interrupt<'_>,
+    ) -> BatchOutput<L> = run_batch_lanes;
+}
+
+/// [`batch::run`] as [`batch_in`]'s body.
+#[inline(always)]
+fn run_batch_lanes<C: Controller, const L: usize>(
+    in_build: Build,
+    study: &Study<C>,
+    runs: &[u64; L],
+    recorders: &mut [Option<&mut Trajectory>; L],
+    stop_now: Interrupt<'_>,
+) -> BatchOutput<L> {
+    // SAFETY: `batch_in`'s caller guarantees the CPU supports `in_build`.
+    unsafe { batch::run(in_build, study, runs, recorders, stop_now) }
 }
 
 crate::cpu::per_build! {

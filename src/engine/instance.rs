@@ -4,7 +4,7 @@
 
 use super::dispatch::{step_loop_in, step_loop_portable};
 use super::state::Fixed;
-use super::step_loop::LoopArgs;
+use super::step_loop::{step_loop, LoopArgs};
 use crate::control::Controller;
 use crate::cpu::Build;
 use crate::lanes::Lanes;
@@ -30,6 +30,7 @@ type Buffers<const L: usize> = Vec<Lanes<L>>;
 ///
 /// # Safety
 /// The CPU must support `build`.
+#[inline(always)]
 pub(super) unsafe fn run_loop<C: Controller, const L: usize>(
     build: Build,
     args: LoopArgs<'_, '_, C, BuiltinPlant<Lanes<L>>, BuiltinPlant<Lanes<L>>, L>,
@@ -55,12 +56,10 @@ pub(super) unsafe fn run_loop<C: Controller, const L: usize>(
             let unrecorded = recorders.iter().all(Option::is_none);
             macro_rules! ship_loop {
                 ($a:ty, $record:literal) => {
-                    // SAFETY: the caller's guarantee.
-                    unsafe {
-                        step_loop_in::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record, false>(
-                            build, study, runs, recorders, &p, &m, lanes, stop_now,
-                        )
-                    }
+                    // Inlined into the batch's build ([`super::dispatch::batch_in`]).
+                    step_loop::<_, _, _, Fixed<L, 2>, Fixed<L, 0>, $a, L, $record, false>(
+                        study, runs, recorders, &p, &m, lanes, stop_now,
+                    )
                 };
             }
             if L == 1 {
