@@ -8,10 +8,11 @@
 //! `#[inline(always)]`: a function compiled on its own, for the baseline CPU, would turn
 //! each multiply-add into a library call.
 //!
-//! Each instance of the loop is its own function per build ([`step_loop_in`]), not one
-//! function per batch holding every instance: the optimiser's loop passes cost more
-//! than linearly in a function's size, and one function holding all of them made the
-//! release build several times longer (`benchmarks/RESULTS.md`, "Build time").
+//! A batch is one function per build ([`batch_in`]) with the ship's loop instances
+//! inlined (W1's path, measured slower out of line); every other instance is a function
+//! of its own per build ([`step_loop_in`]), not part of the batch's: the optimiser's loop
+//! passes cost more than linearly in a function's size, and one function holding all of
+//! them made the release build ten times longer (`benchmarks/RESULTS.md`, "Build time").
 
 use super::checks::LaneState;
 use super::state::Buf;
