@@ -93,3 +93,14 @@ def test_the_command_writes_the_report(tmp_path, capsys):
     assert main(["course-keeping", "--out", str(tmp_path), "--runs", "1", "--minutes", "0.4"]) == 0
     printed = capsys.readouterr().out
     assert "| PID + EKF (grid-searched gains) |" in printed and f"wrote {tmp_path / 'course_keeping.png'}" in printed
+
+
+def test_the_horizon_search_picks_by_the_pid_rule():
+    sc = ck.Scenario(minutes=0.5, transient_minutes=0.1)
+    design, points = ck.horizon_design_search(sc)
+    assert len(points) == len(ck.HORIZON_TIME_CONSTANTS) * len(ck.HORIZON_RATE_WEIGHTS)
+    allowed = [p for p in points if p["at_rate_limit"] <= 0.05] or points
+    best = min(allowed, key=lambda p: p["rms_error"])
+    assert design == ck.horizon_design(best["tau"], best["rate_weight"], sc.ts)
+    assert design["lam"] == [pytest.approx(-np.exp(-sc.ts / best["tau"]), rel=1e-15)]
+    assert design["horizon"] == 20 and design["integral_gain"] == 0.05

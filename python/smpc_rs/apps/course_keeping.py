@@ -9,8 +9,9 @@ autopilot would be (the step API), and the plant advances by its own (26) throug
 core's ``drift_gain``. The rows: SMPC on the true state (the bound no sensor reaches),
 SMPC on the raw heading by differences, SMPC on the EKF's estimate, the offset-free
 horizon law with a rate weight on the EKF's estimate, and a PID autopilot whose
-derivative comes from the same EKF, with gains from a grid search on the same scenario
-(:func:`pid_gain_search`). ``robustness`` then runs the best rows over ``runs`` ships
+derivative comes from the same EKF. The PID's gains and the horizon law's surface and
+rate weight are each chosen by a search on the same scenario, with the same rule
+(:func:`pid_gain_search`, :func:`horizon_design_search`). ``robustness`` then runs the best rows over ``runs`` ships
 with ``K`` and ``T`` each drawn within +-10 % and independent noise.
 """
 
@@ -31,7 +32,17 @@ from ..estimation import EKF
 from ..models import ShipCourse
 from .machine import describe
 
-__all__ = ["Scenario", "PID", "ROWS", "run_row", "pid_gain_search", "table", "robustness"]
+__all__ = [
+    "Scenario",
+    "PID",
+    "ROWS",
+    "run_row",
+    "pid_gain_search",
+    "horizon_design",
+    "horizon_design_search",
+    "table",
+    "robustness",
+]
 
 
 @dataclass(frozen=True)
@@ -149,8 +160,25 @@ def _smpc(scenario: Scenario, **kw: Any) -> Any:
 #: smooth reaching phase (gamma < 0: no sign flip per step) and no feedback correction (the
 #: estimate's disturbance does its job, docs/theory.md section 16).
 SMPC_DESIGN: dict[str, Any] = {"lam": [-float(np.exp(-0.1 / 10.0))], "gamma": -0.95, "sigma": 0.0}
-#: The horizon row: 20 steps, a rate weight, and the offset-free law's integral on top.
-HORIZON_DESIGN: dict[str, Any] = {**SMPC_DESIGN, "horizon": 20, "rate_weight": 1e-9, "integral_gain": 0.05}
+#: The horizon row's search (:func:`horizon_design_search`): the surface's error time
+#: constant (s) and the rate weight, each point a 20-step horizon law with the offset-free
+#: law's integral on top (faster surfaces put the rudder at its rate limit in a third of
+#: the steps, measured; see the Real sensors guide).
+HORIZON_TIME_CONSTANTS = (7.0, 10.0, 14.0)
+HORIZON_RATE_WEIGHTS = (1e-9, 1e-8, 1e-7)
+
+
+def horizon_design(tau: float, rate_weight: float, ts: float = 0.1) -> dict[str, Any]:
+    """The horizon row's law for a surface time constant ``tau`` (s) and ``rate_weight``."""
+    return {
+        **SMPC_DESIGN,
+        "lam": [-float(np.exp(-ts / tau))],
+        "horizon": 20,
+        "rate_weight": rate_weight,
+        "integral_gain": 0.05,
+    }
+
+
 #: The rows without a filter have no disturbance estimate but the law's own integral (14.1).
 STATE_DESIGN: dict[str, Any] = {**SMPC_DESIGN, "integral_gain": 0.05}
 
@@ -192,8 +220,9 @@ ROWS: list[Row] = [
     Row("SMPC, true state (bound)", _true_state, estimating=False),
     Row("SMPC, heading by differences", _differences, estimating=False),
     Row("SMPC + EKF", _estimated(SMPC_DESIGN)),
-    Row("SMPC + EKF, offset-free horizon law", _estimated(HORIZON_DESIGN)),
 ]
+HORIZON_ROW = "SMPC + EKF, offset-free horizon law"
+PID_ROW = "PID + EKF (grid-searched gains)"
 
 
 @dataclass
@@ -258,6 +287,13 @@ def pid_grid(scenario: Scenario) -> Iterable[tuple[float, float, float]]:
         yield kp, (2.0 * zeta * w * T - 1.0) / K, 0.0 if ti is None else kp / ti
 
 
+def _best(points: list[dict], max_at_limit: float) -> dict:
+    """The point with the least RMS course error among those at the rate limit in at most
+    ``max_at_limit`` of the steps (all points if none is)."""
+    allowed = [p for p in points if p["at_rate_limit"] <= max_at_limit] or points
+    return min(allowed, key=lambda p: p["rms_error"])
+
+
 def pid_gain_search(scenario: Scenario, max_at_limit: float = 0.05) -> tuple[tuple[float, float, float], list[dict]]:
     """The grid's gains with the least RMS course error among those at the rate limit in
     at most ``max_at_limit`` of the steps (the SMPC rows' own target), and every point's
@@ -266,15 +302,30 @@ def pid_gain_search(scenario: Scenario, max_at_limit: float = 0.05) -> tuple[tup
     for gains in pid_grid(scenario):
         m = run_row(Row("PID", _pid(gains)), scenario).metrics()
         points.append({"kp": gains[0], "kd": gains[1], "ki": gains[2], **m})
-    allowed = [p for p in points if p["at_rate_limit"] <= max_at_limit] or points
-    best = min(allowed, key=lambda p: p["rms_error"])
+    best = _best(points, max_at_limit)
     return (best["kp"], best["kd"], best["ki"]), points
 
 
-def table(scenario: Scenario, pid_gains: tuple[float, float, float]) -> list[RowResult]:
-    """Every row of S3 on ``scenario``, the PID with ``pid_gains``."""
-    rows = [*ROWS, Row("PID + EKF (grid-searched gains)", _pid(pid_gains))]
-    return [run_row(row, scenario) for row in rows]
+def horizon_design_search(scenario: Scenario, max_at_limit: float = 0.05) -> tuple[dict[str, Any], list[dict]]:
+    """The horizon row's design by the PID's rule (:func:`pid_gain_search`) over
+    :data:`HORIZON_TIME_CONSTANTS` x :data:`HORIZON_RATE_WEIGHTS`, and every point's metrics."""
+    points = []
+    for tau, rate_weight in itertools.product(HORIZON_TIME_CONSTANTS, HORIZON_RATE_WEIGHTS):
+        design = horizon_design(tau, rate_weight, scenario.ts)
+        m = run_row(Row(HORIZON_ROW, _estimated(design)), scenario).metrics()
+        points.append({"tau": tau, "rate_weight": rate_weight, **m})
+    best = _best(points, max_at_limit)
+    return horizon_design(best["tau"], best["rate_weight"], scenario.ts), points
+
+
+def searched_rows(pid_gains: tuple[float, float, float], horizon: dict[str, Any]) -> list[Row]:
+    """The two searched rows: the horizon law with ``horizon`` and the PID with ``pid_gains``."""
+    return [Row(HORIZON_ROW, _estimated(horizon)), Row(PID_ROW, _pid(pid_gains))]
+
+
+def table(scenario: Scenario, pid_gains: tuple[float, float, float], horizon: dict[str, Any]) -> list[RowResult]:
+    """Every row of S3 on ``scenario``, the PID with ``pid_gains``, the horizon law ``horizon``."""
+    return [run_row(row, scenario) for row in [*ROWS, *searched_rows(pid_gains, horizon)]]
 
 
 def robustness(
@@ -368,22 +419,28 @@ def write_report(out: Any, runs: int = 1000, scenario: Scenario = Scenario()) ->
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     gains, grid = pid_gain_search(scenario)
-    results = table(scenario, gains)
+    horizon, horizon_grid = horizon_design_search(scenario)
+    results = table(scenario, gains, horizon)
     smpc = [r for r in results if r.name.startswith("SMPC +")]
     best = min(smpc, key=lambda r: r.metrics()["rms_error"])
-    rows = {row.name: row for row in [*ROWS, Row(results[-1].name, _pid(gains))]}
-    stats = robustness(scenario, [rows[best.name], rows[results[-1].name]], runs) if runs else {}
+    rows = {row.name: row for row in [*ROWS, *searched_rows(gains, horizon)]}
+    stats = robustness(scenario, [rows[best.name], rows[PID_ROW]], runs) if runs else {}
+    tau = -scenario.ts / float(np.log(-horizon["lam"][0]))
     md = out / "course_keeping.md"
     md.write_text(
         markdown(results)
         + f"\n\nPID gains (grid search, {len(grid)} points): kp = {gains[0]:.4g}, kd = {gains[1]:.4g}, "
-        + f"ki = {gains[2]:.4g}\n\nTimes per step measured on {describe()}.\n"
+        + f"ki = {gains[2]:.4g}. Horizon law (search, {len(horizon_grid)} points, the same rule): "
+        + f"surface time constant {tau:.3g} s, rate_weight = {horizon['rate_weight']:.0e}.\n"
+        + f"\nTimes per step measured on {describe()}.\n"
         + (f"\n{robust_markdown(stats)}\n" if stats else "")
     )
     data = {
         "table": {r.name: r.metrics() for r in results},
         "pid_gains": gains,
         "pid_grid": grid,
+        "horizon_design": horizon,
+        "horizon_grid": horizon_grid,
         "robustness": {name: {k: v.tolist() for k, v in m.items()} for name, m in stats.items()},
     }
     js = out / "course_keeping.json"
