@@ -15,6 +15,7 @@ from ._simulate import SimulationResult, simulate
 from .baselines import BoundaryLayerSMC, ReachingLawSMC
 from .exceptions import (
     ArgumentTypeError,
+    ConcurrentUseError,
     ExpressionError,
     InternalError,
     MismatchError,
@@ -31,6 +32,7 @@ __all__ = [
     "BatchLaw",
     "BoundLaw",
     "ArgumentTypeError",
+    "ConcurrentUseError",
     "ExpressionError",
     "InternalError",
     "MismatchError",

@@ -22,6 +22,11 @@ what is allowed; the attributes carry the same facts for programs.
     (``mc.metrics["rms"]``, ``mc.params``, ``mc.trajectories``); the message lists the
     keys there are. Also a ``KeyError``, so that code written for plain dicts keeps
     working.
+  - ``ConcurrentUseError``: a law (``BoundLaw``, ``BatchLaw``) stepped, reset or
+    restored from a second thread while a step of it is in progress (a law is stepped
+    by one thread at a time; reading its ``k``, ``state``, ``last`` and ``estimate`` is
+    safe from any thread, during a step too). Also a ``RuntimeError``, as Python
+    raises for a resource used in a way that needs a lock.
 
 - ``ArgumentTypeError(TypeError)``: an argument of the wrong type (``.name``,
   ``.allowed``, ``.value``). It is deliberately not an ``SmpcError``: a wrong type is
@@ -50,6 +55,7 @@ __all__ = [
     "ExpressionError",
     "MismatchError",
     "UnknownKeyError",
+    "ConcurrentUseError",
     "ArgumentTypeError",
     "InternalError",
     "SmpcWarning",
@@ -119,6 +125,13 @@ class UnknownKeyError(_Rejected, SmpcError, KeyError):
 
     def __str__(self) -> str:
         return str(self.args[0]) if self.args else ""
+
+
+class ConcurrentUseError(SmpcError, RuntimeError):
+    """A law called from a second thread while one steps it (an ``SmpcError`` and a
+    ``RuntimeError``): a law is stepped by one thread at a time. Give each thread its own
+    law (``controller.bind(model)``) or hold a lock around its calls; reading ``k``,
+    ``state``, ``last`` and ``estimate`` is safe from any thread."""
 
 
 class ArgumentTypeError(_Rejected, TypeError):

@@ -16,8 +16,12 @@ mod classes {
     pyo3::import_exception!(smpc_rs.exceptions, MismatchError);
     pyo3::import_exception!(smpc_rs.exceptions, ArgumentTypeError);
     pyo3::import_exception!(smpc_rs.exceptions, InternalError);
+    pyo3::import_exception!(smpc_rs.exceptions, ConcurrentUseError);
 }
-use classes::{ArgumentTypeError, ExpressionError, InternalError, MismatchError, ParameterError};
+use classes::{
+    ArgumentTypeError, ConcurrentUseError, ExpressionError, InternalError, MismatchError,
+    ParameterError,
+};
 
 impl From<Error> for PyErr {
     fn from(err: Error) -> PyErr {
@@ -126,4 +130,9 @@ pub(super) fn out_of_memory(message: String) -> PyErr {
 /// Calls nested deeper than allowed: a `RecursionError`, as Python's own.
 pub(super) fn too_deep(message: String) -> PyErr {
     PyRecursionError::new_err(message)
+}
+
+/// A law called from a second thread while one steps it: `ConcurrentUseError(message)`.
+pub(super) fn concurrent_use(message: String) -> PyErr {
+    ConcurrentUseError::new_err(message)
 }

@@ -36,12 +36,16 @@ def test_the_hierarchy_keeps_existing_handlers_working():
         "ExpressionError",
         "MismatchError",
         "UnknownKeyError",
+        "ConcurrentUseError",
         "ArgumentTypeError",
         "InternalError",
         "SmpcWarning",
     ]
     # A missing key of a result's table: a KeyError for dict-minded code, and an SmpcError.
     assert issubclass(sr.UnknownKeyError, KeyError) and issubclass(sr.UnknownKeyError, sr.SmpcError)
+    # A law stepped from two threads at once: an SmpcError, and a RuntimeError as Python's
+    # own for a resource used without the lock it needs.
+    assert issubclass(sr.ConcurrentUseError, sr.SmpcError) and issubclass(sr.ConcurrentUseError, RuntimeError)
     # Warnings are warnings, never errors an `except ValueError` would catch.
     assert issubclass(sr.SmpcWarning, UserWarning) and not issubclass(sr.SmpcWarning, ValueError)
     assert issubclass(sr.analysis.ZeroDynamicsWarning, sr.SmpcWarning)

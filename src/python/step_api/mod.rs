@@ -7,11 +7,14 @@ mod inputs;
 mod state;
 
 use numpy::{IntoPyArray, PyArrayMethods};
+use std::sync::{Mutex, MutexGuard, PoisonError, TryLockError};
+
 use pyo3::prelude::*;
+use pyo3::sync::MutexExt;
 use pyo3::types::{PyDict, PyTuple};
 
 use super::args;
-use super::error::wrong_type;
+use super::error::{concurrent_use, wrong_type};
 use super::plant::{raise_callback_errors, PyPlant};
 use super::signals::SignalCheck;
 use crate::control::{BuiltinController, ControlStep};
@@ -22,7 +25,7 @@ use super::estimation::PyEkf;
 use crate::error::Error;
 use crate::interrupt::{Interrupt, POLL_LANE_STEPS};
 use crate::plant::Plant;
-use crate::step_api::{state_coordinates, BuiltinLaw, Estimator, Preview};
+use crate::step_api::{state_coordinates, BuiltinLaw, Estimator, LawState, Preview};
 
 /// A step's reference as the caller gave it: a number, or samples in the binding's
 /// buffer (a single law's preview; a batch's array, read by [`Preview::of_batch`]).
@@ -58,29 +61,126 @@ fn estimator_filter<'py>(estimator: &Bound<'py, PyAny>) -> PyResult<Bound<'py, P
         .ok_or_else(|| wrong_type("estimator", "an smpc_rs.estimation.EKF or None", estimator))
 }
 
-/// What the single and the batched law share: the core law, the Python controller and
-/// model it was bound from (for pickling and display), the estimator's filters if it has
-/// one, and input buffers kept between calls (no allocation per step).
+/// What the single and the batched law share: the Python controller and model it was
+/// bound from (for pickling and display), the estimator as given, and three locks (see
+/// [`busy`]): the input buffers kept between calls (no allocation per step), held by the
+/// thread stepping; the [`Core`] law, held while it changes; and what readers see while
+/// a step that may let the GIL go is in progress ([`Published`]).
 struct Binding {
-    /// Boxed: the law holds 64-byte aligned lane groups, and a Python object's memory is
-    /// only 16-byte aligned.
-    law: Box<BuiltinLaw>,
     controller: Py<PyAny>,
     model: Py<PyAny>,
     plant: Py<PyPlant>,
-    /// The estimator as given, and its lanes' filters: `step` takes measurements `y`
-    /// (into `xi`'s buffer).
-    estimator: Option<(Py<PyAny>, Box<Estimator>)>,
+    /// The estimator as given (its lanes' filters are in [`Core`]): `step` takes
+    /// measurements `y` (into `xi`'s buffer).
+    estimator: Option<Py<PyAny>>,
     /// `None` for a single law, `Some(lanes)` for a batch (as `bind` was called).
     batch: Option<usize>,
     /// The model is a state-space plant: `step` takes its state `x` (into `xi`'s buffer),
     /// from which the core computes the coordinates.
     takes_state: bool,
+    /// A step may let other Python threads run (a `PythonPlant`'s callables, an
+    /// estimator's model, a step long enough to release the GIL): it publishes the law's
+    /// state for readers first.
+    may_yield: bool,
+    lanes: usize,
+    r: usize,
+    eta_dim: usize,
+    /// The values each measurement holds (an estimator's output and measured states).
+    measurements: usize,
+    inputs: Mutex<Inputs>,
+    core: Mutex<Core>,
+    published: Mutex<Option<Published>>,
+}
+
+/// A step's inputs, converted from Python into buffers reused by every call.
+#[derive(Default)]
+struct Inputs {
     xi: Vec<f64>,
     eta: Vec<f64>,
     reference: Vec<f64>,
     /// The shape of a batch's reference array.
     reference_shape: Vec<usize>,
+}
+
+/// What a step changes: the core law and, if the law has an estimator, its lanes' filters.
+struct Core {
+    /// Boxed: the law holds 64-byte aligned lane groups, and a Python object's memory is
+    /// only 16-byte aligned.
+    law: Box<BuiltinLaw>,
+    estimator: Option<Box<Estimator>>,
+}
+
+/// The law between two steps, as readers (`k`, `state`, `last`, `estimate`) see it while
+/// a step is in progress on another thread.
+struct Published {
+    state: LawState,
+    estimate: Option<EstimateValues>,
+}
+
+/// The lanes' estimates (see [`Binding::estimate`]), copied out of the filters.
+#[derive(Clone)]
+struct EstimateValues {
+    /// Per lane the model's state, the covariance (row-major) and the disturbance.
+    state: Vec<f64>,
+    covariance: Vec<f64>,
+    disturbance: Vec<Option<f64>>,
+    n: usize,
+    na: usize,
+}
+
+impl EstimateValues {
+    fn of(e: &Estimator) -> Self {
+        let filters = e.filters();
+        let lanes = filters.lanes();
+        let (n, na) = (
+            filters.filter(0).state().len(),
+            filters.filter(0).covariance().nrows(),
+        );
+        let mut v = EstimateValues {
+            state: Vec::with_capacity(lanes * n),
+            covariance: Vec::with_capacity(lanes * na * na),
+            disturbance: Vec::with_capacity(lanes),
+            n,
+            na,
+        };
+        for l in 0..lanes {
+            let f = filters.filter(l);
+            v.state.extend_from_slice(f.state());
+            v.covariance.extend(f.covariance().transpose().iter()); // row-major
+            v.disturbance.push(f.disturbance());
+        }
+        v
+    }
+}
+
+/// A law is stepped by one thread at a time: `what` was called while a step (or a
+/// `reset`, `set_state`) of the same law was in progress on another thread, or from a
+/// callable of the law's own plant. Raised at once rather than waited for: the thread
+/// stepping may need the GIL this one holds.
+fn busy(what: &str) -> PyErr {
+    concurrent_use(format!(
+        "{what}: the law is being stepped by another thread (or by a callable of its own \
+         plant); a law is stepped by one thread at a time: give each thread its own law \
+         (controller.bind(model)) or hold a lock around its calls. Reading k, state, last \
+         and estimate is safe from any thread"
+    ))
+}
+
+/// A lock's guard, from a lock poisoned by a panic too (pyo3 raised the panic as an
+/// exception; the data is plain numbers, valid between calls).
+fn unpoisoned<'a, T>(
+    r: Result<MutexGuard<'a, T>, PoisonError<MutexGuard<'a, T>>>,
+) -> MutexGuard<'a, T> {
+    r.unwrap_or_else(PoisonError::into_inner)
+}
+
+/// `mutex` held by this thread, or [`busy`] if another holds it.
+fn claim<'a, T>(mutex: &'a Mutex<T>, what: &str) -> PyResult<MutexGuard<'a, T>> {
+    match mutex.try_lock() {
+        Ok(guard) => Ok(guard),
+        Err(TryLockError::Poisoned(p)) => Ok(p.into_inner()),
+        Err(TryLockError::WouldBlock) => Err(busy(what)),
+    }
 }
 
 impl Binding {
@@ -98,34 +198,111 @@ impl Binding {
             plant.get().inner.clone(),
             batch.unwrap_or(1),
         )?);
-        let estimator = match estimator {
-            None => None,
+        let (estimator, lanes) = match estimator {
+            None => (None, None),
             Some(e) => {
                 let filter = estimator_filter(e)?;
                 let lanes = Box::new(Estimator::new(filter.borrow().ekf(), &law)?);
-                Some((e.clone().unbind(), lanes))
+                (Some(e.clone().unbind()), Some(lanes))
             }
         };
+        let may_yield = plant.get().callbacks.is_some()
+            || estimator.is_some()
+            || law.step_cost() > POLL_LANE_STEPS;
         Ok(Binding {
-            law,
             estimator,
             batch,
             controller: controller.clone().unbind(),
             model: model.clone().unbind(),
             plant: plant.unbind(),
             takes_state,
-            xi: Vec::new(),
-            eta: Vec::new(),
-            reference: Vec::new(),
-            reference_shape: Vec::new(),
+            may_yield,
+            lanes: law.lanes(),
+            r: law.r(),
+            eta_dim: law.eta_dim(),
+            measurements: lanes.as_ref().map_or(0, |e| e.filters().measurements()),
+            inputs: Mutex::new(Inputs::default()),
+            core: Mutex::new(Core {
+                law,
+                estimator: lanes,
+            }),
+            published: Mutex::new(None),
         })
     }
 
+    /// The inputs' buffers, for `what` (`"BoundLaw.step"`) to fill and step with.
+    fn inputs(&self, what: &str) -> PyResult<MutexGuard<'_, Inputs>> {
+        claim(&self.inputs, what)
+    }
+
+    /// The core law, to change (`reset`, `set_state`).
+    fn core(&self, what: &str) -> PyResult<MutexGuard<'_, Core>> {
+        claim(&self.core, what)
+    }
+
+    /// What a reader reads: `live` of the law if no step is in progress, else `published`
+    /// of the law before that step. Only Rust values are copied under the lock (building
+    /// Python objects could run other threads, which would find the law busy).
+    fn read<R>(
+        &self,
+        py: Python<'_>,
+        live: impl FnOnce(&Core) -> R,
+        published: impl FnOnce(&Published) -> R,
+    ) -> R {
+        match self.core.try_lock() {
+            Ok(core) => return live(&core),
+            Err(TryLockError::Poisoned(p)) => return live(&p.into_inner()),
+            Err(TryLockError::WouldBlock) => {}
+        }
+        if let Some(p) = unpoisoned(self.published.lock_py_attached(py)).as_ref() {
+            return published(p);
+        }
+        // A step that keeps the GIL, seen from a free-threaded interpreter: it is short,
+        // and waiting for it (detached) cannot deadlock.
+        live(&unpoisoned(self.core.lock_py_attached(py)))
+    }
+
     /// Steps the core law with the buffered inputs; a Python plant's exception wins.
-    fn step(&mut self, py: Python<'_>, reference: Reference, u: &mut [f64]) -> PyResult<()> {
+    fn step(
+        &self,
+        py: Python<'_>,
+        what: &str,
+        inputs: &mut Inputs,
+        reference: Reference,
+        u: &mut [f64],
+    ) -> PyResult<()> {
+        let mut core = self.core(what)?;
+        if self.may_yield {
+            let state = Published {
+                state: core.law.state(),
+                estimate: core.estimator.as_deref().map(EstimateValues::of),
+            };
+            *unpoisoned(self.published.lock_py_attached(py)) = Some(state);
+        }
+        let result = self.step_core(py, &mut core, inputs, reference, u);
+        if self.may_yield {
+            *unpoisoned(self.published.lock_py_attached(py)) = None;
+        }
+        result
+    }
+
+    fn step_core(
+        &self,
+        py: Python<'_>,
+        core: &mut Core,
+        inputs: &mut Inputs,
+        reference: Reference,
+        u: &mut [f64],
+    ) -> PyResult<()> {
+        let Inputs {
+            xi,
+            eta,
+            reference: samples,
+            reference_shape,
+        } = inputs;
         if self.estimator.is_none() && self.takes_state {
             // The buffered `xi` holds the model's state x: the law steps with xi(x), eta = x.
-            if !self.eta.is_empty() {
+            if !eta.is_empty() {
                 return Err(crate::Error::Mismatch(
                     "eta is for normal-form models: a law bound to a StateSpace model steps with its \
                      state alone, step(x, reference=...)"
@@ -133,22 +310,18 @@ impl Binding {
                 )
                 .into());
             }
-            std::mem::swap(&mut self.xi, &mut self.eta);
+            std::mem::swap(xi, eta);
             let model = &self.plant.bind(py).get().inner;
-            state_coordinates(model, &self.eta, self.law.lanes(), &mut self.xi)?;
+            state_coordinates(model, eta, self.lanes, xi)?;
         }
         let preview = match reference {
             Reference::Constant(v) => Preview::Constant(v),
-            Reference::Preview => Preview::Shared(&self.reference),
-            Reference::Batch => Preview::of_batch(
-                &self.reference,
-                &self.reference_shape,
-                self.law.lanes(),
-                self.law.r(),
-            )?,
+            Reference::Preview => Preview::Shared(samples),
+            Reference::Batch => Preview::of_batch(samples, reference_shape, self.lanes, self.r)?,
         };
-        if let Some((_, estimator)) = self.estimator.as_mut() {
-            if !self.eta.is_empty() {
+        let Core { law, estimator } = core;
+        if let Some(estimator) = estimator.as_mut() {
+            if !eta.is_empty() {
                 return Err(crate::Error::Mismatch(
                     "eta is estimated: a law bound with an estimator steps with the measurement \
                      alone, step(y, reference=...)"
@@ -157,24 +330,24 @@ impl Binding {
                 .into());
             }
             // The buffered `xi` holds the measurements y.
-            let result = estimator.step(&mut self.law, &self.xi, preview, u, Interrupt::NEVER);
+            let result = estimator.step(law, xi, preview, u, Interrupt::NEVER);
             raise_callback_errors(self.plant.bind(py).get(), None)?;
             return Ok(result?);
         }
         // A step of more work than a chunk may take long: it answers Ctrl-C, and other
         // Python threads run meanwhile (a PythonPlant's callables take the GIL back for
         // each call, as in `simulate`).
-        let result = if self.law.step_cost() > POLL_LANE_STEPS {
+        let result = if law.step_cost() > POLL_LANE_STEPS {
             let signals = SignalCheck::new();
             let stop = || signals.stop();
-            let (law, xi, eta) = (&mut self.law, &self.xi, &self.eta);
+            let (xi, eta) = (&*xi, &*eta);
             let result = py.detach(|| law.step_until(xi, eta, preview, u, Interrupt::new(&stop)));
             if let Some(err) = signals.take() {
                 return Err(err);
             }
             result
         } else {
-            self.law.step(&self.xi, &self.eta, preview, u)
+            law.step(xi, eta, preview, u)
         };
         raise_callback_errors(self.plant.bind(py).get(), None)?;
         Ok(result?)
@@ -196,24 +369,14 @@ impl Binding {
     /// The lanes' estimates as a dict: `state` (the model's state), `disturbance` and
     /// `covariance` (of the state, then `d`); per lane stacked when `batch` is set.
     fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some((_, e)) = self.estimator.as_ref() else {
+        let Some(v) = self.read(
+            py,
+            |c| c.estimator.as_deref().map(EstimateValues::of),
+            |p| p.estimate.clone(),
+        ) else {
             return Ok(None);
         };
-        let filters = e.filters();
-        let lanes = filters.lanes();
-        let (n, na) = (
-            filters.filter(0).state().len(),
-            filters.filter(0).covariance().nrows(),
-        );
-        let mut state = Vec::with_capacity(lanes * n);
-        let mut cov = Vec::with_capacity(lanes * na * na);
-        let mut dist = Vec::with_capacity(lanes);
-        for l in 0..lanes {
-            let f = filters.filter(l);
-            state.extend_from_slice(f.state());
-            cov.extend(f.covariance().transpose().iter()); // row-major
-            dist.push(f.disturbance());
-        }
+        let (lanes, n, na) = (self.lanes, v.n, v.na);
         let d = PyDict::new(py);
         let numpy = py.import("numpy")?;
         let shaped = |v: Vec<f64>, shape: Vec<usize>| -> PyResult<Bound<'py, PyAny>> {
@@ -221,15 +384,19 @@ impl Binding {
         };
         match self.batch {
             None => {
-                d.set_item("state", shaped(state, vec![n])?)?;
-                d.set_item("covariance", shaped(cov, vec![na, na])?)?;
-                d.set_item("disturbance", dist[0])?;
+                d.set_item("state", shaped(v.state, vec![n])?)?;
+                d.set_item("covariance", shaped(v.covariance, vec![na, na])?)?;
+                d.set_item("disturbance", v.disturbance[0])?;
             }
             Some(_) => {
-                d.set_item("state", shaped(state, vec![lanes, n])?)?;
-                d.set_item("covariance", shaped(cov, vec![lanes, na, na])?)?;
-                let values: Vec<f64> = dist.iter().map(|v| v.unwrap_or(f64::NAN)).collect();
-                let has_d = dist[0].is_some();
+                d.set_item("state", shaped(v.state, vec![lanes, n])?)?;
+                d.set_item("covariance", shaped(v.covariance, vec![lanes, na, na])?)?;
+                let values: Vec<f64> = v
+                    .disturbance
+                    .iter()
+                    .map(|v| v.unwrap_or(f64::NAN))
+                    .collect();
+                let has_d = v.disturbance[0].is_some();
                 d.set_item(
                     "disturbance",
                     if has_d {
@@ -243,6 +410,38 @@ impl Binding {
         Ok(Some(d))
     }
 
+    /// The law's checkpoint (see `state`), as a reader sees it.
+    fn state(&self, py: Python<'_>) -> LawState {
+        self.read(py, |c| c.law.state(), |p| p.state.clone())
+    }
+
+    /// Steps taken, as a reader sees them.
+    fn k(&self, py: Python<'_>) -> u64 {
+        self.read(py, |c| c.law.k(), |p| p.state.k)
+    }
+
+    /// The last step of every lane (empty before the first), as a reader sees it.
+    fn last(&self, py: Python<'_>) -> Vec<ControlStep<f64>> {
+        self.read(py, |c| c.law.last().to_vec(), |p| p.state.last.clone())
+    }
+
+    /// `reset` (every lane at `k = 0`, an estimator's filters at their prior).
+    fn reset(&self, what: &str) -> PyResult<()> {
+        let mut core = self.core(what)?;
+        core.law.reset();
+        if let Some(e) = core.estimator.as_mut() {
+            e.reset();
+        }
+        Ok(())
+    }
+
+    /// `set_state`: the dict is read before the law is claimed (reading it runs Python).
+    fn set_state(&self, what: &str, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.without_estimator(what)?;
+        let state = state_from(state)?;
+        Ok(self.core(what)?.law.set_state(&state)?)
+    }
+
     fn reduce<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let rebuild = py.import("smpc_rs._pickle")?.getattr("rebuild_law")?;
         let args = PyTuple::new(
@@ -251,7 +450,7 @@ impl Binding {
                 self.controller.bind(py).clone(),
                 self.model.bind(py).clone(),
                 self.batch.into_pyobject(py)?,
-                state_dict(py, self.law.state())?.into_any(),
+                state_dict(py, self.state(py))?.into_any(),
             ],
         )?;
         Ok((rebuild, args))
@@ -263,18 +462,19 @@ impl Binding {
             "{name}({}, model={}{batch}, k={})",
             self.controller.bind(py).repr()?,
             self.model.bind(py).repr()?,
-            self.law.k()
+            self.k(py)
         ))
     }
 }
 
 /// Declares a law class: its own methods (`step`, `last`, ...) and those every law has
 /// (`k`, `reset`, `state`, `set_state`, `controller`, `model`, `r`, `eta_dim`, pickling,
-/// `repr`), over a [`Binding`].
+/// `repr`), over a [`Binding`]. Frozen: the binding's locks, not pyo3's borrow flag, say
+/// who may change the law (a law is stepped by one thread at a time, read from any).
 macro_rules! law_class {
     ($(#[$doc:meta])* $name:ident { $($own:tt)* }) => {
         $(#[$doc])*
-        #[pyclass(module = "smpc_rs")]
+        #[pyclass(module = "smpc_rs", frozen)]
         pub struct $name {
             inner: Binding,
         }
@@ -285,17 +485,14 @@ macro_rules! law_class {
 
             /// Steps taken since the start (or the last `reset`).
             #[getter]
-            fn k(&self) -> u64 {
-                self.inner.law.k()
+            fn k(&self, py: Python<'_>) -> u64 {
+                self.inner.k(py)
             }
 
             /// Starts again at `k = 0` (`s_bar(0) = 0`), every lane; an estimator's
             /// filters back to their prior.
-            fn reset(&mut self) {
-                self.inner.law.reset();
-                if let Some((_, e)) = self.inner.estimator.as_mut() {
-                    e.reset();
-                }
+            fn reset(&self) -> PyResult<()> {
+                self.inner.reset(concat!(stringify!($name), ".reset"))
             }
 
             /// `{"k", "memory", "last"}` (per lane): everything `set_state` needs to
@@ -303,13 +500,12 @@ macro_rules! law_class {
             #[getter]
             fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
                 self.inner.without_estimator("state")?;
-                state_dict(py, self.inner.law.state())
+                state_dict(py, self.inner.state(py))
             }
 
             /// Continues from a `state` (of this law or one bound the same way).
-            fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-                self.inner.without_estimator("set_state")?;
-                Ok(self.inner.law.set_state(&state_from(state)?)?)
+            fn set_state(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+                self.inner.set_state(concat!(stringify!($name), ".set_state"), state)
             }
 
             /// The filters' estimates after the last step (see the law's `step`): a dict with
@@ -323,7 +519,7 @@ macro_rules! law_class {
             /// The estimator the law was bound with (`None`: the law reads the state).
             #[getter]
             fn estimator(&self, py: Python<'_>) -> Option<Py<PyAny>> {
-                self.inner.estimator.as_ref().map(|(e, _)| e.clone_ref(py))
+                self.inner.estimator.as_ref().map(|e| e.clone_ref(py))
             }
 
             /// The controller this law was bound from.
@@ -341,13 +537,13 @@ macro_rules! law_class {
             /// Length of (each lane's) `xi`.
             #[getter]
             fn r(&self) -> usize {
-                self.inner.law.r()
+                self.inner.r
             }
 
             /// Length of (each lane's) `eta`.
             #[getter]
             fn eta_dim(&self) -> usize {
-                self.inner.law.eta_dim()
+                self.inner.eta_dim
             }
 
             fn __reduce__<'py>(
@@ -367,34 +563,38 @@ macro_rules! law_class {
 law_class! {
     /// A controller bound to its nominal model, stepped one sample at a time (see
     /// `smpc_rs.SMPC.bind`). `step` returns `u(k)`; `last`, `k`, `reset`, `state` and
-    /// `set_state` give what a control loop needs around it.
+    /// `set_state` give what a control loop needs around it. One thread at a time steps
+    /// it (another's call meanwhile raises `ConcurrentUseError`); any thread may read it.
     BoundLaw {
         /// `u(k)` from the measured `xi(k) = [y(k) .. y(k+r-1)]`, `eta(k)` and the reference:
         /// a float (constant) or the preview `y_d(k), ..., y_d(k + r)` (longer previews are
         /// allowed, extra samples ignored). A bad sample raises and leaves the law unchanged.
         #[pyo3(signature = (xi, eta = None, reference = None))]
         fn step(
-            &mut self,
+            &self,
             py: Python<'_>,
             xi: &Bound<'_, PyAny>,
             eta: Option<&Bound<'_, PyAny>>,
             reference: Option<&Bound<'_, PyAny>>,
         ) -> PyResult<f64> {
+            const WHAT: &str = "BoundLaw.step";
             let reference_ob = reference;
-            let b = &mut self.inner;
-            b.xi.clear();
+            let b = &self.inner;
+            let mut inputs = b.inputs(WHAT)?;
+            let i = &mut *inputs;
+            i.xi.clear();
             if b.estimator.is_some() {
                 // The measurement: a float (the output alone) or the output and the measured states.
                 match inputs::array_or_number("y", xi)? {
-                    Some(y) => b.xi.push(y),
-                    None => floats_into("y", args::REALS, xi, &mut b.xi)?,
+                    Some(y) => i.xi.push(y),
+                    None => floats_into("y", args::REALS, xi, &mut i.xi)?,
                 }
             } else {
-                floats_into(if b.takes_state { "x" } else { "xi" }, args::REALS, xi, &mut b.xi)?;
+                floats_into(if b.takes_state { "x" } else { "xi" }, args::REALS, xi, &mut i.xi)?;
             }
-            b.eta.clear();
+            i.eta.clear();
             if let Some(eta) = eta {
-                floats_into("eta", args::REALS, eta, &mut b.eta)?;
+                floats_into("eta", args::REALS, eta, &mut i.eta)?;
             }
             let reference = match reference {
                 None => Reference::Constant(0.0),
@@ -404,11 +604,11 @@ law_class! {
                     .map_or(Reference::Preview, Reference::Constant),
             };
             if let (Reference::Preview, Some(preview)) = (reference, reference_ob) {
-                b.reference.clear();
-                floats_into("reference", PREVIEW, preview, &mut b.reference)?;
+                i.reference.clear();
+                floats_into("reference", PREVIEW, preview, &mut i.reference)?;
             }
             let mut u = [0.0];
-            b.step(py, reference, &mut u)?;
+            b.step(py, WHAT, i, reference, &mut u)?;
             Ok(u[0])
         }
 
@@ -416,8 +616,7 @@ law_class! {
         #[getter]
         fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
             self.inner
-                .law
-                .last()
+                .last(py)
                 .first()
                 .map(|s| step_dict(py, s))
                 .transpose()
@@ -435,7 +634,9 @@ fn step_dict<'py>(py: Python<'py>, s: &ControlStep<f64>) -> PyResult<Bound<'py, 
 
 law_class! {
     /// `n` loops of one controller and model in lock-step (see `smpc_rs.SMPC.bind`): lane
-    /// `i` computes exactly what a `BoundLaw` fed lane `i`'s data computes.
+    /// `i` computes exactly what a `BoundLaw` fed lane `i`'s data computes. One thread at a
+    /// time steps it (another's call meanwhile raises `ConcurrentUseError`); any thread may
+    /// read it, during a step too.
     BatchLaw {
         /// `u(k)` of every lane, shape `(batch,)`, from `xi` `(batch, r)`, `eta`
         /// `(batch, eta_dim)` (omit when `eta_dim = 0`) and the reference: a float; one preview
@@ -445,52 +646,51 @@ law_class! {
         /// sample in any lane raises and leaves every lane unchanged.
         #[pyo3(signature = (xi, eta = None, reference = None))]
         fn step<'py>(
-            &mut self,
+            &self,
             py: Python<'py>,
             xi: &Bound<'py, PyAny>,
             eta: Option<&Bound<'py, PyAny>>,
             reference: Option<&Bound<'py, PyAny>>,
         ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-            let (n, r, m) = (
-                self.inner.law.lanes(),
-                self.inner.law.r(),
-                self.inner.law.eta_dim(),
-            );
-            let b = &mut self.inner;
-            b.xi.clear();
-            if let Some((_, e)) = b.estimator.as_ref() {
-                measurements_into(xi, n, e.filters().measurements(), &mut b.xi)?;
+            const WHAT: &str = "BatchLaw.step";
+            let b = &self.inner;
+            let (n, r, m) = (b.lanes, b.r, b.eta_dim);
+            let mut inputs = b.inputs(WHAT)?;
+            let i = &mut *inputs;
+            i.xi.clear();
+            if b.estimator.is_some() {
+                measurements_into(xi, n, b.measurements, &mut i.xi)?;
             } else if b.takes_state {
-                matrix_into("x", xi, n, m, &mut b.xi)?;
+                matrix_into("x", xi, n, m, &mut i.xi)?;
             } else {
-                matrix_into("xi", xi, n, r, &mut b.xi)?;
+                matrix_into("xi", xi, n, r, &mut i.xi)?;
             }
             // An omitted eta is no internal states: the core's check names eta if the model has some.
-            b.eta.clear();
+            i.eta.clear();
             if let Some(eta) = eta {
-                matrix_into("eta", eta, n, m, &mut b.eta)?;
+                matrix_into("eta", eta, n, m, &mut i.eta)?;
             }
             let reference = match reference {
                 None => Reference::Constant(0.0),
                 Some(r) => match inputs::array_or_number("reference", r)? {
                     Some(v) => Reference::Constant(v),
                     None => {
-                        b.reference.clear();
-                        batch_reference_into(r, &mut b.reference, &mut b.reference_shape)?;
+                        i.reference.clear();
+                        batch_reference_into(r, &mut i.reference, &mut i.reference_shape)?;
                         Reference::Batch
                     }
                 },
             };
             let mut u = super::metrics::column_of("batch", n)?;
             u.resize(n, 0.0);
-            b.step(py, reference, &mut u)?;
+            b.step(py, WHAT, i, reference, &mut u)?;
             Ok(u.into_pyarray(py))
         }
 
         /// The last step as a dict of arrays `{u, s, s_bar, g}` (`None` before the first step).
         #[getter]
         fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-            let last = self.inner.law.last();
+            let last = self.inner.last(py);
             if last.is_empty() {
                 return Ok(None);
             }
@@ -512,7 +712,7 @@ law_class! {
         /// Number of lanes.
         #[getter]
         fn batch(&self) -> usize {
-            self.inner.law.lanes()
+            self.inner.lanes
         }
     }
 }
