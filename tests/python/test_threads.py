@@ -11,8 +11,10 @@ import threading
 import time
 
 import numpy as np
+import pytest
 
 import smpc_rs as sr
+from smpc_rs.estimation import EKF
 
 CTRL = sr.SMPC(lam=[-0.5], gamma=0.4, sigma=0.3)
 XI = [0.03, 0.01]
@@ -44,8 +46,27 @@ def ship_callables(on_call):
 
 
 def reads(law):
-    """What a monitor reads: k, state, last (and estimate), as plain values."""
-    return law.k, law.state, law.last, law.estimate
+    """What a monitor reads: k, state (refused for a law with an estimator), last, estimate."""
+    state = None if law.estimator is not None else law.state
+    return law.k, state, law.last, law.estimate
+
+
+def same(a, b):
+    """``a == b`` for reads holding dicts of arrays (a batch's ``last``, an ``estimate``)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same(a[key], b[key]) for key in a)
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b)
+    return bool(a == b)
+
+
+def ship_ekf():
+    """An EKF of the ship (its equations as the built-in model: an EKF needs them exactly)."""
+    return EKF(
+        sr.models.ShipCourse(), np.diag([1e-10, 1e-8, 1e-8]), 1e-6, x0=[0.0, 0.0], p0=np.diag([1e-4, 1e-4, 1e-2])
+    )
 
 
 def xi_of(k, lanes=None):
@@ -54,7 +75,16 @@ def xi_of(k, lanes=None):
     return xi if lanes is None else np.tile(xi, (lanes, 1)) + 1e-4 * np.arange(lanes)[:, None]
 
 
-def test_reads_during_a_step_see_the_law_between_steps():
+# How each binding is made from a plant, and its measurement at step k.
+BINDINGS = {
+    "single": (lambda plant: CTRL.bind(plant), lambda k: xi_of(k)),
+    "estimated": (lambda plant: CTRL.bind(plant, estimator=ship_ekf()), lambda k: 0.01 + 0.001 * k),
+    "batch": (lambda plant: CTRL.bind(plant, batch=3), lambda k: xi_of(k, 3)),
+}
+
+
+@pytest.mark.parametrize("binding", BINDINGS)
+def test_reads_during_a_step_see_the_law_between_steps(binding):
     # The callable hands over to the monitor in the middle of each step (waiting on an
     # Event lets the GIL go) and waits until it has read: every read is a mid-step read.
     read_now, read_done = threading.Event(), threading.Event()
@@ -67,7 +97,8 @@ def test_reads_during_a_step_see_the_law_between_steps():
             assert read_done.wait(WAIT), "the monitor did not read"
             read_done.clear()
 
-    law = CTRL.bind(ship_callables(on_call))
+    bind, measured = BINDINGS[binding]
+    law = bind(ship_callables(on_call))
     steps = 300
     seen, failures = [], []
 
@@ -88,7 +119,7 @@ def test_reads_during_a_step_see_the_law_between_steps():
     t.start()
     for k in range(steps):
         in_step.pending = True
-        law.step(xi_of(k), reference=REFERENCE)
+        law.step(measured(k), reference=REFERENCE)
         between.append(reads(law))
     t.join(WAIT)
     assert failures == []
@@ -96,7 +127,9 @@ def test_reads_during_a_step_see_the_law_between_steps():
     # The read during step k is the law after step k - 1: k, state, last all of that moment.
     assert [s[0] for s in seen] == list(range(steps))
     for k, s in enumerate(seen):
-        assert s == between[k]
+        assert same(s, between[k])
+    # Each step changed its last step (and estimate): the comparison above tells steps apart.
+    assert not any(same(between[k][2:], between[k + 1][2:]) for k in range(steps))
     assert between[-1][0] == steps
 
 
