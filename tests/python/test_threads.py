@@ -2,9 +2,11 @@
 
 A step that lets the GIL go (a ``PythonPlant``'s callable, a batch long enough to run
 detached) used to leave pyo3's borrow flag set, so that every other use of the law
-raised ``RuntimeError: Already (mutably) borrowed``. Now a read during a step sees the
-law as it was before that step, and a second thread's ``step``, ``reset`` or
-``set_state`` raises ``ConcurrentUseError`` and changes nothing.
+raised ``RuntimeError: Already (mutably) borrowed``. Now a read never fails: during a
+step of a ``PythonPlant`` law it sees the law as it was before that step, during a
+detached batch step it waits for the step and sees the law after it; and a second
+thread's ``step``, ``reset`` or ``set_state`` raises ``ConcurrentUseError`` and changes
+nothing.
 """
 
 import threading
@@ -220,6 +222,8 @@ def test_threads_stepping_a_long_batch_step_either_step_or_are_refused():
 
 
 def test_reads_during_long_batch_steps_never_fail():
+    # The step runs detached: a read waits for it (no copy of 4,096 lanes' memories per
+    # step) and sees the law after it.
     lanes = 4096
     law = CTRL.bind(sr.models.ShipCourse(), batch=lanes)
     steps = 20

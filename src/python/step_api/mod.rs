@@ -65,7 +65,7 @@ fn estimator_filter<'py>(estimator: &Bound<'py, PyAny>) -> PyResult<Bound<'py, P
 /// bound from (for pickling and display), the estimator as given, and three locks (see
 /// [`busy`]): the input buffers kept between calls (no allocation per step), held by the
 /// thread stepping; the [`Core`] law, held while it changes; and what readers see while
-/// a step that may let the GIL go is in progress ([`Published`]).
+/// a `PythonPlant` law's step is in progress ([`Published`]).
 struct Binding {
     controller: Py<PyAny>,
     model: Py<PyAny>,
@@ -78,10 +78,10 @@ struct Binding {
     /// The model is a state-space plant: `step` takes its state `x` (into `xi`'s buffer),
     /// from which the core computes the coordinates.
     takes_state: bool,
-    /// A step may let other Python threads run (a `PythonPlant`'s callables, an
-    /// estimator's model, a step long enough to release the GIL): it publishes the law's
-    /// state for readers first.
-    may_yield: bool,
+    /// The model is a `PythonPlant`: its callables run Python on the stepping thread in
+    /// the middle of a step (other threads run meanwhile, or the callable reads this
+    /// law), so a step publishes the law's state for readers first.
+    runs_python: bool,
     lanes: usize,
     r: usize,
     eta_dim: usize,
@@ -111,7 +111,7 @@ struct Core {
 }
 
 /// The law between two steps, as readers (`k`, `state`, `last`, `estimate`) see it while
-/// a step is in progress on another thread.
+/// a step of a `PythonPlant` law is in progress (on another thread, or calling back).
 struct Published {
     state: LawState,
     estimate: Option<EstimateValues>,
@@ -206,9 +206,7 @@ impl Binding {
                 (Some(e.clone().unbind()), Some(lanes))
             }
         };
-        let may_yield = plant.get().callbacks.is_some()
-            || estimator.is_some()
-            || law.step_cost() > POLL_LANE_STEPS;
+        let runs_python = plant.get().callbacks.is_some();
         Ok(Binding {
             estimator,
             batch,
@@ -216,7 +214,7 @@ impl Binding {
             model: model.clone().unbind(),
             plant: plant.unbind(),
             takes_state,
-            may_yield,
+            runs_python,
             lanes: law.lanes(),
             r: law.r(),
             eta_dim: law.eta_dim(),
@@ -240,8 +238,10 @@ impl Binding {
         claim(&self.core, what)
     }
 
-    /// What a reader reads: `live` of the law if no step is in progress, else `published`
-    /// of the law before that step. Only Rust values are copied under the lock (building
+    /// What a reader reads: `live` of the law if no step is in progress; during a step of
+    /// a `PythonPlant` law, `published` of the law before that step; during a batch step
+    /// that let the GIL go, `live` of the law after it (a copy of every lane's memory per
+    /// step would cost more than a short lane-step). Only Rust values are copied under the lock (building
     /// Python objects could run other threads, which would find the law busy).
     fn read<R>(
         &self,
@@ -257,8 +257,8 @@ impl Binding {
         if let Some(p) = unpoisoned(self.published.lock_py_attached(py)).as_ref() {
             return published(p);
         }
-        // A step that keeps the GIL, seen from a free-threaded interpreter: it is short,
-        // and waiting for it (detached) cannot deadlock.
+        // A batch step running detached (no Python on its thread, so this is not a read
+        // from inside it): wait for it, detached, and read the law it leaves.
         live(&unpoisoned(self.core.lock_py_attached(py)))
     }
 
@@ -272,7 +272,7 @@ impl Binding {
         u: &mut [f64],
     ) -> PyResult<()> {
         let mut core = self.core(what)?;
-        if self.may_yield {
+        if self.runs_python {
             let state = Published {
                 state: core.law.state(),
                 estimate: core.estimator.as_deref().map(EstimateValues::of),
@@ -280,7 +280,7 @@ impl Binding {
             *unpoisoned(self.published.lock_py_attached(py)) = Some(state);
         }
         let result = self.step_core(py, &mut core, inputs, reference, u);
-        if self.may_yield {
+        if self.runs_python {
             *unpoisoned(self.published.lock_py_attached(py)) = None;
         }
         result
