@@ -9,6 +9,7 @@ thread's ``step``, ``reset`` or ``set_state`` raises ``ConcurrentUseError`` and 
 nothing.
 """
 
+import pickle
 import threading
 import time
 
@@ -138,7 +139,7 @@ def test_reads_during_a_step_see_the_law_between_steps(binding):
 def test_a_callable_reading_its_own_law_sees_it_and_cannot_step_it():
     # The law's own plant calls back into the law mid-step, on the stepping thread.
     law = None
-    got = []
+    got, errors = [], []
 
     def on_call():
         if law is not None and len(got) < 3:
@@ -148,6 +149,7 @@ def test_a_callable_reading_its_own_law_sees_it_and_cannot_step_it():
                     call()
                 except sr.ConcurrentUseError as e:
                     got.append(str(e))
+                    errors.append(e)
                 else:
                     got.append("no error")
 
@@ -158,6 +160,10 @@ def test_a_callable_reading_its_own_law_sees_it_and_cannot_step_it():
     for message in got[1:4]:
         assert "stepped by one thread at a time" in message
     assert [m.split(":")[0] for m in got[1:4]] == ["BoundLaw.step", "BoundLaw.reset", "BoundLaw.set_state"]
+    # It pickles as the package's exceptions do (studies send them back from workers).
+    for err in errors:
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is sr.ConcurrentUseError and back.args == err.args
     # The refused calls changed nothing: the step is the one an untouched law takes.
     assert u == twin.step(XI, reference=REFERENCE)
     assert law.state == twin.state and law.k == 1
