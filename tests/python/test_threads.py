@@ -233,7 +233,7 @@ def test_reads_during_long_batch_steps_never_fail():
     lanes = 4096
     law = CTRL.bind(sr.models.ShipCourse(), batch=lanes)
     steps = 20
-    between = [law.state]
+    states, lasts = [law.state], [law.last]  # the law before step 0, then after each step
     seen, failures = [], []
     done = threading.Event()
 
@@ -249,15 +249,17 @@ def test_reads_during_long_batch_steps_never_fail():
     t.start()
     for k in range(steps):
         law.step(xi_of(k, lanes), reference=REFERENCE)
-        between.append(law.state)
+        states.append(law.state)
+        lasts.append(law.last)
     done.set()
     t.join()
     assert failures == []
-    # k never goes back, and every state read is one the law had between two steps.
-    ks = [s[0] for s in seen]
-    assert ks == sorted(ks) and 0 <= ks[0] and ks[-1] <= steps
+    # Each read is the law between two steps (steps may complete between the three reads
+    # of one row), and the reads never go back: k <= the state's k <= the last step's k.
+    order = []
     for k, state, last in seen:
-        assert state == between[k]
-        assert (last is None) == (k == 0)
-        if last is not None:
-            assert np.array_equal(last["u"], [row[0] for row in state["last"]])
+        assert state == states[state["k"]]
+        at = [j for j in range(steps + 1) if same(last, lasts[j])]
+        assert at, "a last step the law never had between steps"
+        order += [k, state["k"], at[0]]
+    assert order == sorted(order) and order[-1] <= steps
