@@ -223,7 +223,9 @@ class EKF:
 
 @final
 class BoundLaw:
-    """A controller bound to its nominal model, stepped one sample at a time."""
+    """A controller bound to its nominal model, stepped one sample at a time (by one
+    thread at a time: another's call meanwhile raises ``ConcurrentUseError``; reads are
+    safe from any thread)."""
 
     def step(
         self,
@@ -254,7 +256,8 @@ class BoundLaw:
 
 @final
 class BatchLaw:
-    """``batch`` loops of one controller and model in lock-step."""
+    """``batch`` loops of one controller and model in lock-step (stepped by one thread at
+    a time, read from any)."""
 
     def step(
         self,
