@@ -6,9 +6,9 @@
 mod inputs;
 mod state;
 
-use numpy::{IntoPyArray, PyArrayMethods};
 use std::sync::{Mutex, MutexGuard, PoisonError, TryLockError};
 
+use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::sync::MutexExt;
 use pyo3::types::{PyDict, PyTuple};
@@ -241,8 +241,9 @@ impl Binding {
     /// What a reader reads: `live` of the law if no step is in progress; during a step of
     /// a `PythonPlant` law, `published` of the law before that step; during a batch step
     /// that let the GIL go, `live` of the law after it (a copy of every lane's memory per
-    /// step would cost more than a short lane-step). Only Rust values are copied under the lock (building
-    /// Python objects could run other threads, which would find the law busy).
+    /// step would cost more than a short lane-step). Only Rust values are copied under
+    /// the lock (building Python objects could run other threads, which would find the
+    /// law busy).
     fn read<R>(
         &self,
         py: Python<'_>,
