@@ -166,6 +166,9 @@ fn busy(what: &str) -> PyErr {
     ))
 }
 
+/// How often a read waiting for a detached batch step looks again.
+const READ_POLL: std::time::Duration = std::time::Duration::from_micros(20);
+
 /// A lock's guard, from a lock poisoned by a panic too (pyo3 raised the panic as an
 /// exception; the data is plain numbers, valid between calls).
 fn unpoisoned<'a, T>(
@@ -250,17 +253,20 @@ impl Binding {
         live: impl FnOnce(&Core) -> R,
         published: impl FnOnce(&Published) -> R,
     ) -> R {
-        match self.core.try_lock() {
-            Ok(core) => return live(&core),
-            Err(TryLockError::Poisoned(p)) => return live(&p.into_inner()),
-            Err(TryLockError::WouldBlock) => {}
+        loop {
+            match self.core.try_lock() {
+                Ok(core) => return live(&core),
+                Err(TryLockError::Poisoned(p)) => return live(&p.into_inner()),
+                Err(TryLockError::WouldBlock) => {}
+            }
+            if let Some(p) = unpoisoned(self.published.lock_py_attached(py)).as_ref() {
+                return published(p);
+            }
+            // A batch step running detached (no Python on its thread, so this is not a
+            // read from inside it): wait for its end with the GIL let go, never holding
+            // the law (holding it while taking the GIL back would refuse the next step).
+            py.detach(|| std::thread::sleep(READ_POLL));
         }
-        if let Some(p) = unpoisoned(self.published.lock_py_attached(py)).as_ref() {
-            return published(p);
-        }
-        // A batch step running detached (no Python on its thread, so this is not a read
-        // from inside it): wait for it, detached, and read the law it leaves.
-        live(&unpoisoned(self.core.lock_py_attached(py)))
     }
 
     /// Steps the core law with the buffered inputs; a Python plant's exception wins.
