@@ -9,6 +9,8 @@ docs_dir: docs
 exclude_docs: |
   hooks/
   *.py
+  s3/*.md
+  s3/*.json
 
 theme:
   name: material

@@ -26,11 +26,11 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from . import _args, _controllers, _core
-from ._keywords import keywords_checked
+from ._keywords import keywords_checked, refuse_unknown
 from ._montecarlo import MonteCarloResult, _pandas, check_monte_carlo, monte_carlo, percentile
 from ._simulate import Controller
 from .analysis import quiet_design_warnings, unstable_design
-from .exceptions import ArgumentTypeError, ParameterError
+from .exceptions import ParameterError
 from .models import Plant
 from .surface import surface_from_poles
 
@@ -733,16 +733,9 @@ def _prepare(
     dims = _space(space, controller, plant.r)
     trials = _args.integer("trials", trials, min=1, max=_args.I64_MAX)
     seed = _args.u64("seed", seed)
-    known = [k for k in inspect.signature(monte_carlo).parameters if k not in _OWN]
-    unknown = [k for k in monte_carlo_args if k not in known and k not in _OWN]
-    if unknown:  # named here: monte_carlo's own TypeError would name an internal function
-        raise ArgumentTypeError(
-            f"tune() got an unexpected keyword argument {unknown[0]!r}: the extra arguments are "
-            f"monte_carlo's ({', '.join(known)})" + _args.did_you_mean(unknown[0], known),
-            unknown[0],
-            "an argument of monte_carlo",
-            monte_carlo_args[unknown[0]],
-        )
+    # Refused before any trial, under monte_carlo's name (the package's one rule).
+    known = inspect.signature(monte_carlo).parameters
+    refuse_unknown("monte_carlo", known, {k: v for k, v in monte_carlo_args.items() if k not in known})
     own = [k for k in monte_carlo_args if k in _OWN]
     if own:
         raise ParameterError(

@@ -104,3 +104,26 @@ def test_the_horizon_search_picks_by_the_pid_rule():
     assert design == ck.horizon_design(best["tau"], best["rate_weight"], sc.ts)
     assert design["lam"] == [pytest.approx(-np.exp(-sc.ts / best["tau"]), rel=1e-15)]
     assert design["horizon"] == 20 and design["integral_gain"] == 0.05
+
+
+def _sci(x: float) -> str:
+    """``4.61e-4``: the README's way of writing the report's ``4.61e-04``."""
+    mantissa, exponent = f"{x:.2e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def test_the_readme_and_the_guide_quote_the_recorded_s3_run():
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    data = json.loads((root / "docs" / "s3" / "course_keeping.json").read_text())
+    law, pid = data["table"][ck.HORIZON_ROW], data["table"][ck.PID_ROW]
+    limit_cycles = int(np.sum(np.array(data["robustness"][ck.HORIZON_ROW]["rms_error"]) > 1e-2))
+    readme = (root / "README.md").read_text()
+    guide = (root / "docs" / "guides" / "real_sensors.md").read_text()
+    for text in (readme, guide):
+        assert _sci(law["rms_error"]) in text and _sci(pid["rms_error"]) in text
+        assert f"{law['rms_rate_deg_s']:.3f}" in text and f"{pid['rms_rate_deg_s']:.3f}" in text
+    assert f"{round(100 * limit_cycles / len(data['robustness'][ck.PID_ROW]['rms_error']))} % of 1,000 ships" in readme
+    assert f"{limit_cycles} of the 1,000 ships" in guide

@@ -263,7 +263,7 @@ def test_a_callable_objective():
         (dict(trials=0), ParameterError, "trials must be an integer"),
         (dict(transient=10**9), ParameterError, "transient must be an integer in [0, steps)"),
         # found by test_properties_tuning.py: was monte_carlo_arguments()'s bare TypeError
-        (dict(transient_=3), ArgumentTypeError, "tune() got an unexpected keyword argument 'transient_'"),
+        (dict(transient_=3), ArgumentTypeError, "monte_carlo has no parameter 'transient_'"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, cls, message):
