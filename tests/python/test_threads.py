@@ -170,15 +170,19 @@ def test_a_callable_reading_its_own_law_sees_it_and_cannot_step_it():
 
 
 def stepped_by_threads(law, step, threads=4, calls=100):
-    """``step(law)`` called ``calls`` times from each of ``threads`` threads at once;
-    returns the successful steps' results and the count of ConcurrentUseErrors, and
-    records anything else raised."""
+    """``step(law)`` called at least ``calls`` times from each of ``threads`` threads at
+    once, and on until one call was refused (at most ``WAIT`` seconds: whether two calls
+    overlap is up to the scheduler); returns the successful steps' results and the
+    ConcurrentUseErrors' messages, and records anything else raised."""
     results, refused, other = [], [], []
     start = threading.Barrier(threads)
+    deadline = time.monotonic() + WAIT
 
     def worker():
         start.wait()
-        for _ in range(calls):
+        made = 0
+        while made < calls or (not refused and time.monotonic() < deadline):
+            made += 1
             try:
                 results.append(step(law))
             except sr.ConcurrentUseError as e:
@@ -192,7 +196,7 @@ def stepped_by_threads(law, step, threads=4, calls=100):
     for t in pool:
         t.join()
     assert other == []
-    assert len(results) + len(refused) == threads * calls
+    assert len(results) + len(refused) >= threads * calls
     return results, refused
 
 
@@ -213,18 +217,19 @@ def test_four_threads_stepping_one_law_either_step_or_are_refused():
 
 
 def test_threads_stepping_a_long_batch_step_either_step_or_are_refused():
-    # 4,096 lanes are more work than a step keeps the GIL for: it runs detached.
-    lanes = 4096
+    # 65,536 lanes are more work than a step keeps the GIL for: it runs detached, long
+    # enough (about a millisecond) for the other thread to take the GIL meanwhile.
+    lanes = 65536
     law = CTRL.bind(sr.models.ShipCourse(), batch=lanes)
     xi = xi_of(0, lanes)
-    results, refused = stepped_by_threads(law, lambda law: law.step(xi, reference=REFERENCE), threads=2, calls=20)
+    results, refused = stepped_by_threads(law, lambda law: law.step(xi, reference=REFERENCE), threads=2, calls=10)
     assert refused, "no call overlapped a step: the test did not exercise the contract"
     assert all("BatchLaw.step: the law is being stepped by another thread" in m for m in refused)
     replay = CTRL.bind(sr.models.ShipCourse(), batch=lanes)
     alone = [replay.step(xi, reference=REFERENCE) for _ in results]
     assert law.k == len(results)
     assert law.state == replay.state
-    assert sorted(map(tuple, results)) == sorted(map(tuple, alone))
+    assert sorted(u.tobytes() for u in results) == sorted(u.tobytes() for u in alone)
 
 
 def test_reads_during_long_batch_steps_never_fail():
