@@ -10,14 +10,34 @@ from typing import TYPE_CHECKING, Any
 
 from . import _args, _core
 from ._keywords import refuse_unknown
-from ._plant import plant_argument
-from .statespace import refuse_unsupported
+from ._plant import Plant, plant_argument
+from .statespace import engine_state, refuse_unsupported
+from .zero_dynamics import warn_if_unstable_at_start
 
 #: The registered controller classes, in registry order.
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
 
 
-class _WarningSMPC(_core.SMPC):
+class _BindWarning:
+    # ``bind`` of the public controller classes: the core's, then the warning ``simulate``
+    # gives (``ZeroDynamicsWarning``) judged at the model's origin, ``simulate``'s default
+    # start (the law does not see a state before its first step): a model whose origin is
+    # an equilibrium with unstable zero dynamics is named when it is bound, not when the
+    # internal states have run away.
+    def bind(self, model: Any, batch: Any = None, estimator: Any = None) -> Any:
+        law = super().bind(model, batch, estimator)  # type: ignore[misc]  # the core's checks first
+        if isinstance(model, Plant):
+            origin = "the model's origin (simulate's default start) is"
+            warn_if_unstable_at_start(model, *engine_state(model, None, None), stacklevel=3, start=origin)
+        return law
+
+    bind.__doc__ = (_core.SMPC.bind.__doc__ or "") + (
+        "\n\nWarns `ZeroDynamicsWarning` (as `simulate` does) if the model's origin is an "
+        "equilibrium whose zero dynamics are unstable (`smpc_rs.analysis.zero_dynamics`)."
+    )
+
+
+class _WarningSMPC(_BindWarning, _core.SMPC):
     # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
     # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) > 1``
     # (past the boundary), for the one-step law without weight or limits (docs/theory.md, 4),
@@ -37,7 +57,7 @@ class _WarningSMPC(_core.SMPC):
         return self
 
 
-class _CheckedReachingLawSMC(_core.ReachingLawSMC):
+class _CheckedReachingLawSMC(_BindWarning, _core.ReachingLawSMC):
     # The core's class refusing a keyword it does not take with the names it has, as SMPC's.
     # Public as ``smpc_rs.ReachingLawSMC`` (and the base of ``BoundaryLayerSMC``).
     __doc__ = _core.ReachingLawSMC.__doc__

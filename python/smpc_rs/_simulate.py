@@ -412,7 +412,7 @@ def simulate(
     _controllers.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     xi0, eta0_list = engine_state(plant, x0, eta0)
-    warn_if_unstable_at_start(plant, eta0_list if isinstance(plant, StateSpace) else xi0, eta0_list)
+    warn_if_unstable_at_start(plant, xi0, eta0_list)
     x0_arr, eta0_arr = np.array(xi0), np.array(eta0_list)
     out = _core.simulate(
         plant._core,

@@ -197,26 +197,35 @@ def zero_dynamics(plant: Plant, x_eq: Sequence[float], u_eq: Optional[float] = N
     return ZeroDynamics(z, bool(np.all(np.abs(z) < 1.0)), False, float(u))
 
 
-def warn_if_unstable_at_start(plant: Plant, x0: Sequence[float], eta0: Sequence[float]) -> None:
+def warn_if_unstable_at_start(
+    plant: Plant,
+    xi0: Sequence[float],
+    eta0: Sequence[float],
+    stacklevel: int = 4,
+    start: str = "the run starts at",
+) -> None:
     """Warns (:class:`ZeroDynamicsWarning`) if a run starts at an equilibrium whose zero
-    dynamics are unstable. Starts that are not equilibria are not judged."""
-    start = list(x0) if isinstance(plant, StateSpace) else [*x0, *eta0]
+    dynamics are unstable; ``(xi0, eta0)`` the engine's start (``statespace.engine_state``:
+    a ``StateSpace`` plant's state is its ``eta0``). Starts that are not equilibria are not
+    judged. ``stacklevel`` 4 points at ``simulate``'s caller (this, ``simulate``, its
+    keyword check, the caller); ``start`` says where the message's equilibrium is."""
+    state = list(eta0) if isinstance(plant, StateSpace) else [*xi0, *eta0]
     if isinstance(plant, StateSpace) and plant.n == plant.r:
         return
     if not isinstance(plant, StateSpace) and plant.eta_dim == 0:
         return
     try:
-        zd = zero_dynamics(plant, start)
-    except (ParameterError, np.linalg.LinAlgError, ZeroDivisionError):
-        return
+        zd = zero_dynamics(plant, state)
+    except Exception:  # not an equilibrium, a singular linearisation, a PythonPlant callable
+        return  # failing there: not judged (the run, or the bound law's steps, report their own)
     if not zd.stable:
         worst = zd.eigenvalues[np.argmax(np.abs(zd.eigenvalues) if not zd.continuous else zd.eigenvalues.real)]
         warnings.warn(
-            f"the run starts at an equilibrium whose zero dynamics are unstable (zero {complex(worst):.4g}; "
+            f"{start} an equilibrium whose zero dynamics are unstable (zero {complex(worst):.4g}; "
             + ("Re z >= 0" if zd.continuous else "|z| >= 1")
             + ", not asymptotically stable): "
             "the law can hold the output on the reference while the internal states diverge "
             "(Theorem 2 assumes stable zero dynamics); see smpc_rs.analysis.zero_dynamics",
             ZeroDynamicsWarning,
-            stacklevel=4,  # this, simulate, simulate's keyword check (_keywords), the caller
+            stacklevel=stacklevel,
         )

@@ -504,16 +504,57 @@ def test_zero_dynamics_of_a_nonlinear_plant_by_hand(a, stable):
     with pytest.raises(sr.ParameterError, match="not an equilibrium"):
         sr.analysis.zero_dynamics(p, [0.2, 0.1, 0.0])
     ctrl = sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5)
+    found = zero_dynamics_warnings(lambda: sr.simulate(p, ctrl, 5, x0=[0.0, 0.0, 0.0]))
+    assert len(found) == (0 if stable else 1)
+    if found:
+        assert "zero dynamics are unstable (zero 0.5" in str(found[0].message)
+        assert found[0].filename == __file__, "the warning points at the caller"
+    # bind judges the model's origin (simulate's default start), for every controller and batch.
+    smc = sr.ReachingLawSMC(lam=[-0.5], q=5.0, eps=0.01, ts=0.05)
+    for bind in (lambda: ctrl.bind(p), lambda: ctrl.bind(p, batch=4), lambda: smc.bind(p)):
+        found = zero_dynamics_warnings(bind)
+        assert len(found) == (0 if stable else 1)
+        if found:
+            assert str(found[0].message).startswith(
+                "the model's origin (simulate's default start) is an equilibrium whose zero dynamics are unstable"
+            )
+            assert found[0].filename == __file__, "the warning points at bind's caller"
+
+
+def zero_dynamics_warnings(call) -> list:
+    """The ``ZeroDynamicsWarning``s that ``call()`` gives."""
     import warnings
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sr.simulate(p, ctrl, 5, x0=[0.0, 0.0, 0.0])
-    found = [w for w in caught if issubclass(w.category, sr.analysis.ZeroDynamicsWarning)]
-    assert len(found) == (0 if stable else 1)
-    if found:
-        assert "zero dynamics are unstable" in str(found[0].message)
-        assert found[0].filename == __file__, "the warning points at the caller"
+        call()
+    return [w for w in caught if issubclass(w.category, sr.analysis.ZeroDynamicsWarning)]
+
+
+def test_bind_warns_only_where_the_origin_is_an_equilibrium_with_unstable_zero_dynamics():
+    ctrl = sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5)
+    # Normal form: eta(k+1) = c eta + ... at the origin, the zero c (NonMinimumPhase's p).
+    assert sr.analysis.zero_dynamics(sr.models.NonMinimumPhase(c=1.1), [0.0, 0.0, 0.0]).eigenvalues == [
+        pytest.approx(1.1)
+    ]
+    (found,) = zero_dynamics_warnings(lambda: ctrl.bind(sr.models.NonMinimumPhase(c=1.1)))
+    assert "zero 1.1" in str(found.message)
+    assert zero_dynamics_warnings(lambda: ctrl.bind(sr.models.NonMinimumPhase(c=0.9))) == []
+    assert zero_dynamics_warnings(lambda: ctrl.bind(sr.models.InternalBenchmark())) == []
+    assert zero_dynamics_warnings(lambda: ctrl.bind(sr.models.ShipCourse())) == []  # r = n
+    # x3' = 0.5 x3 + 1: the origin is no equilibrium for any u (u reaches x2 only): not judged.
+    shifted = StateSpace(("x1", "x2", "x3"), "x1", rhs=("x2", "x3 + u", "0.5*x3 + 1"), ts=0.05)
+    with pytest.raises(sr.ParameterError, match="not an equilibrium"):
+        sr.analysis.zero_dynamics(shifted, [0.0, 0.0, 0.0])
+    assert zero_dynamics_warnings(lambda: ctrl.bind(shifted)) == []
+    # The law bound despite the warning is the law simulate runs: its first input from one start.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.analysis.ZeroDynamicsWarning)
+        law = ctrl.bind(sr.models.NonMinimumPhase(c=1.1))
+        run = sr.simulate(sr.models.NonMinimumPhase(c=1.1), ctrl, 1, reference=0.05, x0=[0.01, 0.02], eta0=[-0.01])
+    assert law.step([0.01, 0.02], [-0.01], reference=0.05) == run.u[0]
 
 
 def test_zero_dynamics_of_discrete_and_normal_form_plants():
