@@ -96,6 +96,7 @@ DOCTESTED = (
     "uncertainty",
     "zero_dynamics",
     "baselines",
+    "interop.control",
 )
 
 

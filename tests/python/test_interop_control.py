@@ -72,3 +72,121 @@ def test_plant_system_is_the_normal_form():
     assert nxt[0] == x[1] and nxt[1] == f + g * 0.5 + plant.disturbance_gain * 0.01
     np.testing.assert_array_equal(nxt[2:], plant.internal(x[:2], x[2:]))
     assert sys.dt is True  # InternalBenchmark has no sampling period
+
+
+# ---------------------------------------------------------------------------------------
+# A python-control plant (issue 25): the ship's Nomoto equation (25) by forward Euler, as a
+# control.NonlinearIOSystem in heading and yaw rate, is the ship (26): closed with the law
+# on ShipCourse it runs sr.simulate's loop (to rounding: the same map, other arithmetic).
+
+TS, K, T, ALPHA = 0.1, 0.063, 114.64, 30.0
+
+
+def nomoto(t, x, u, params):
+    """(psi, r) one Euler step on: ``T r' + r + alpha r^3 = K (u - d)``."""
+    psi, r = x
+    d = u[1] if len(u) > 1 else 0.0
+    return [psi + TS * r, r + TS * (params["K"] * (u[0] - d) - r - ALPHA * r**3) / T]
+
+
+def compass_and_gyro(y):
+    return [y[0], y[0] + TS * y[1]]
+
+
+def nomoto_system(output, outputs, dt=TS):
+    return ct.nlsys(nomoto, output, inputs=["u", "d"], states=2, outputs=outputs, dt=dt, params={"K": K})
+
+
+#: The ship as python-control systems, and the map from their outputs to the law's xi.
+NOMOTO_LOOPS = {
+    # its outputs are xi = [psi(k), psi(k+1)] themselves: no map
+    "outputs": lambda: (nomoto_system(lambda t, x, u, p: compass_and_gyro(x), 2), None),
+    "map": lambda: (nomoto_system(None, ["psi", "r"]), compass_and_gyro),
+    "names": lambda: (
+        nomoto_system(lambda t, x, u, p: [x[1], *compass_and_gyro(x)], ["r", "psi", "psi_next"]),
+        ["psi", "psi_next"],
+    ),
+}
+
+
+@pytest.mark.parametrize("wiring", sorted(NOMOTO_LOOPS))
+def test_a_python_control_ship_under_the_law_is_the_ship_course_loop(wiring):
+    system, measure = NOMOTO_LOOPS[wiring]()
+    ship = sr.models.ShipCourse(ts=TS, K=K, T=T, alpha=ALPHA)
+    model = ship.with_params(K=0.07)
+    ctrl = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, u_min=-0.6109, u_max=0.6109)
+    steps, r = 400, ship.r
+    yd = 0.1 * np.sin(2 * np.pi * np.arange(steps + r) * TS / 30)
+    d = 0.05 + 0.01 * np.cos(0.3 * np.arange(steps))
+    psi0, r0 = 0.02, 0.01
+    res = sr.simulate(ship, ctrl, steps, yd, [psi0, psi0 + TS * r0], disturbance=d, model=model)
+
+    loop = interop.closed_loop(system, ctrl, model=model, measure=measure)
+    assert loop.dt == TS and loop.input_labels == ["yd[0]", "yd[1]", "yd[2]", "d"]
+    assert loop.output_labels == ["xi[0]", "xi[1]", "u"]
+    u_in = np.vstack([preview_inputs(yd, steps, r), d])
+    x0 = np.r_[psi0, r0, np.zeros(loop.nstates - 2)]
+    out = ct.input_output_response(loop, np.arange(steps) * TS, u_in, X0=x0)
+    np.testing.assert_allclose(out.outputs[:r].T, res.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.outputs[r], res.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(out.states[0], res.y, rtol=0, atol=1e-12)  # the plant's own psi
+    assert np.max(np.abs(res.u)) > 0.1 and np.max(np.abs(res.y)) > 0.05  # a loop that does something
+
+
+def test_a_linear_python_control_plant_without_a_disturbance_input():
+    # The linear ship (alpha = 0) as control.ss in (psi, psi(k+1)): A the companion matrix of
+    # (26), b = [0, ts^2 K / T]; one input, so the loop's inputs are the preview alone.
+    ship = sr.models.ShipCourse(ts=TS, alpha=0.0)
+    a = TS / ship.params["T"]
+    A = [[0.0, 1.0], [a - 1.0, 2.0 - a]]
+    b = [[0.0], [TS**2 * ship.params["K"] / ship.params["T"]]]
+    plant = ct.ss(A, b, np.eye(2), np.zeros((2, 1)), dt=TS)
+    ctrl = sr.ReachingLawSMC(lam=[-0.5], q=1.0, eps=0.01, ts=TS, u_min=-0.6, u_max=0.6)
+    loop = interop.closed_loop(plant, ctrl, model=ship)
+    assert loop.input_labels == ["yd[0]", "yd[1]", "yd[2]"]
+    steps = 300
+    out = ct.input_output_response(
+        loop, np.arange(steps) * TS, np.full((3, steps), 0.1), X0=np.r_[0.0, 0.0, np.zeros(loop.nstates - 2)]
+    )
+    res = sr.simulate(ship, ctrl, steps, reference=0.1)
+    np.testing.assert_allclose(out.outputs[:2].T, res.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.outputs[2], res.u, rtol=0, atol=1e-9)
+
+
+def test_a_python_control_plant_that_does_not_fit_is_refused_naming_what():
+    ship, ctrl = sr.models.ShipCourse(ts=TS), sr.SMPC(lam=[-0.5])
+    good, _ = NOMOTO_LOOPS["map"]()
+
+    def refused(error, name, match, **kw):
+        args = {"model": ship, "measure": compass_and_gyro, **kw}
+        plant = args.pop("plant", good)
+        with pytest.raises(error, match=match) as info:
+            interop.closed_loop(plant, ctrl, **args)
+        if name is not None:
+            assert info.value.name == name
+        return info.value
+
+    three = ct.nlsys(lambda t, x, u, p: x, None, inputs=3, states=2, outputs=2, dt=TS)
+    err = refused(sr.ParameterError, "plant", r"inputs \(u\) or \(u, d\), got 3 inputs", plant=three)
+    assert err.value == 3
+    names, _ = NOMOTO_LOOPS["names"]()
+    err = refused(sr.ParameterError, "plant", "with 2 outputs .*got 3 outputs", plant=names, measure=None)
+    assert err.value == 3
+    refused(sr.ParameterError, "plant", "discrete-time", plant=nomoto_system(None, 2, dt=0))
+    refused(sr.ArgumentTypeError, "plant", "NonlinearIOSystem", plant=ct.tf([1.0], [1.0, 1.0], TS))
+    refused(sr.ArgumentTypeError, "model", "the law's model", model=None)
+    refused(sr.ArgumentTypeError, "model", "smpc_rs.models plant", model="ShipCourse")
+    other_ts = ship.with_params(ts=0.2)
+    refused(sr.MismatchError, None, "dt = 0.1 differs from the law's sampling period 0.2", model=other_ts)
+    refused(sr.ArgumentTypeError, "measure", "a callable", measure=5)
+    refused(sr.ParameterError, "measure", "2 of the plant's outputs", measure=["psi"])
+    unknown = r"names of the plant's outputs \(psi, r\), got 'Psi'; did you mean 'psi'"
+    assert refused(sr.ParameterError, "measure", unknown, measure=["Psi", "r"]).value == "Psi"
+    refused(sr.ParameterError, "measure", "None for an smpc_rs.models plant", plant=ship)
+    # A map returning another count is refused when the loop runs, naming measure.
+    loop = interop.closed_loop(good, ctrl, model=ship, measure=lambda y: [y[0], y[1], 0.0])
+    with pytest.raises(
+        sr.ParameterError, match=r"measure\(y\) must return 2 values \[xi, eta\] \(r = 2, eta_dim = 0\), got 3"
+    ) as info:
+        ct.input_output_response(loop, np.arange(3) * TS, np.zeros((4, 3)), X0=np.zeros(loop.nstates))
+    assert info.value.name == "measure" and info.value.value == 3

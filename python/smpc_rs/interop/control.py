@@ -13,8 +13,10 @@ Signals (``r`` = relative degree, ``m = eta_dim``):
   python-control system. Its output is the step API's ``law.step`` bit for bit.
 * ``plant_system(plant)``: inputs ``u`` and ``d`` (the physical disturbance);
   states and outputs ``xi[0..r-1]``, ``eta[0..m-1]``; the normal form (1).
-* ``closed_loop(plant, controller, model=None)``: the two interconnected, with
-  external inputs ``yd[0..r]``, ``d`` and outputs ``xi[0..r-1]``, ``eta[0..m-1]``, ``u``.
+* ``closed_loop(plant, controller, model=None, measure=None)``: the two interconnected,
+  with external inputs ``yd[0..r]``, ``d`` and outputs ``xi[0..r-1]``, ``eta[0..m-1]``,
+  ``u``. The plant may be a python-control system instead (the case this module exists
+  for): its outputs give the law's ``xi``/``eta`` in order, by name or by a map ``measure``.
 
 Arguments are checked as ``simulate`` checks them: a plant or controller of the wrong
 type is an ``ArgumentTypeError`` naming it, a model whose shape differs from the plant's a
@@ -40,7 +42,7 @@ from .. import _args, _controllers, models
 from .._keywords import keywords_checked
 from .._montecarlo import check_monte_carlo
 from .._plant import plant_argument
-from ..exceptions import ParameterError
+from ..exceptions import MismatchError, ParameterError
 
 __all__ = ["closed_loop", "law_system", "plant_system"]
 
@@ -142,13 +144,178 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     return ct.nlsys(update, output, inputs=["u", "d"], outputs=states, states=states, dt=dt, name=name)
 
 
+def _measure(plant: Any, r: int, m: int, measure: Any) -> Any:
+    """``measure`` (``None``: the outputs in order; output labels; or a callable of the
+    output vector) as a function ``y -> [xi, eta]`` of ``r + m`` values, checked."""
+    labels, want = list(plant.output_labels), r + m
+    if measure is None:
+        if plant.noutputs != want:
+            allowed = f"a system with {want} outputs [xi, eta] (r = {r}, eta_dim = {m}), or a measure= map"
+            raise ParameterError(
+                f"plant must be {allowed}, got {plant.noutputs} outputs {labels}", "plant", allowed, plant.noutputs
+            )
+        measure = list(range(want))
+    elif isinstance(measure, (list, tuple)):
+        if len(measure) != want:
+            allowed = f"{want} of the plant's outputs [xi, eta] (r = {r}, eta_dim = {m})"
+            raise ParameterError(f"measure must be {allowed}, got {len(measure)}", "measure", allowed, len(measure))
+        for name in measure:
+            if _args.string("measure", name) not in labels:
+                raise _args.out_of_range("measure", f"names of the plant's outputs ({', '.join(labels)})", name, labels)
+        measure = [labels.index(name) for name in measure]
+    elif not callable(measure):
+        raise _args.wrong_type(
+            "measure", "None, a list of the plant's output names or a callable y -> [xi, eta]", measure
+        )
+    if isinstance(measure, list):
+        picked = np.array(measure)
+        return lambda y: y[picked]
+
+    def mapped(y: np.ndarray) -> np.ndarray:
+        out = np.asarray(measure(y), dtype=float).reshape(-1)
+        if out.size != want:
+            allowed = f"{want} values [xi, eta] (r = {r}, eta_dim = {m})"
+            raise ParameterError(f"measure(y) must return {allowed}, got {out.size}", "measure", allowed, out.size)
+        return out
+
+    return mapped
+
+
+def _foreign_plant(plant: Any, controller: Any, model: Any, measure: Any, dt: Any) -> tuple[Any, Any, list[str]]:
+    """A python-control plant (inputs ``u`` or ``u, d``) as ``(plant, measure)`` systems for
+    ``closed_loop``, and the loop's external inputs."""
+    if model is None:
+        raise _args.wrong_type("model", "an smpc_rs.models plant (the law's model of the python-control plant)", model)
+    plant_argument("model", model)
+    check_monte_carlo(model, controller, 1, 1)
+    if not ct.isdtime(plant, strict=True):
+        allowed = "a discrete-time system (dt > 0 or True): the law acts once a sample"
+        raise ParameterError(f"plant must be {allowed}, got dt = {plant.dt}", "plant", allowed, plant.dt)
+    if plant.ninputs not in (1, 2):
+        allowed = "a system with the inputs (u) or (u, d)"
+        raise ParameterError(
+            f"plant must be {allowed}, got {plant.ninputs} inputs {plant.input_labels}", "plant", allowed, plant.ninputs
+        )
+    period = _dt(model, dt)
+    if period is not True and plant.dt is not True and not math.isclose(period, plant.dt, rel_tol=1e-12):
+        raise MismatchError(f"the plant's dt = {plant.dt} differs from the law's sampling period {period}")
+    r, m = model.r, model.eta_dim
+    measured = _measure(plant, r, m, measure)
+    ny = plant.noutputs
+    # The plant under fixed names (its own may be anything, its own name "law"), stepped by
+    # its public dynamics and output functions with its parameters.
+    # (control.StateSpace takes no params: none are passed where there are none.)
+    own = ct.nlsys(
+        lambda t, x, u, params: plant.dynamics(t, x, u, params or None),
+        lambda t, x, u, params: plant.output(t, x, u, params or None),
+        inputs=["u", "d"][: plant.ninputs],
+        outputs=_names("y", ny),
+        states=list(plant.state_labels),
+        params=dict(plant.params),
+        dt=plant.dt,
+        name="plant",
+    )
+    sensors = ct.nlsys(
+        None,
+        lambda t, x, u, params: measured(np.asarray(u, dtype=float)),
+        inputs=_names("y", ny),
+        outputs=_names("xi", r) + _names("eta", m),
+        dt=plant.dt,
+        name="measure",
+    )
+    return own, sensors, ["d"] if plant.ninputs == 2 else []
+
+
 @keywords_checked
-def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: Any = None) -> Any:
-    """``plant`` under ``controller`` (built on ``model``, default ``plant``), composed with
-    ``control.interconnect``: inputs ``yd[0..r]`` and ``d``; outputs ``xi``, ``eta``, ``u``.
-    Initial state: ``[xi(0), eta(0), 0, 0...]`` (plant first, then the law). The plant,
-    controller and model are checked as ``simulate`` checks them (a model of another shape
-    than the plant's is a ``MismatchError``)."""
+def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: Any = None, measure: Any = None) -> Any:
+    """``plant`` under ``controller`` (built on ``model``), composed with ``control.interconnect``.
+
+    Parameters
+    ----------
+    plant : smpc_rs.models plant or control.NonlinearIOSystem
+        The true plant: one of this package's (run in the normal form (1), as ``plant_system``),
+        or a discrete-time python-control system (``NonlinearIOSystem``, or ``StateSpace``)
+        with the inputs ``(u,)`` or ``(u, d)`` (``d`` the physical disturbance), stepped by its
+        own ``dynamics`` and ``output`` with its ``params``.
+    controller : SMPC, ReachingLawSMC or BoundaryLayerSMC
+        The law.
+    model : smpc_rs.models plant, optional
+        The law's model (default ``plant``; required for a python-control plant).
+    dt : float or True, optional
+        The sampling period (default: the model's ``ts``, or the python-control plant's ``dt``).
+    measure : None, list of str or callable, optional
+        For a python-control plant, how its outputs ``y`` give the law's ``[xi, eta]``
+        (``r + eta_dim`` values): ``None``, its outputs are ``[xi, eta]`` in order; a list of
+        its output names, those outputs in that order; a callable ``measure(y) -> [xi, eta]``
+        (e.g. the ship's ``[psi, psi + ts r]`` from a compass and a rate gyro).
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Inputs ``yd[0..r]`` (the reference preview) and ``d`` (for a python-control plant only
+        if it takes one); outputs ``xi``, ``eta`` (what the law sees) and ``u``. The state is the
+        plant's (``[xi(0), eta(0)]``, or the python-control plant's own) followed by the law's
+        (start it at zeros).
+
+    Raises
+    ------
+    ArgumentTypeError
+        A plant, controller or model of the wrong type (a python-control plant without a
+        model), or a ``measure`` that is none of the three.
+    ParameterError
+        A python-control plant that is continuous-time, takes other inputs, or has not
+        ``r + eta_dim`` outputs without a ``measure``; a ``measure`` naming other outputs or
+        another count, or returning another count (when the loop runs).
+    MismatchError
+        A model of another shape than the plant (or controller), as ``simulate`` refuses it;
+        a python-control plant whose ``dt`` is not the model's ``ts``.
+
+    Examples
+    --------
+    The ship (26) as a python-control system from its heading and yaw rate, under the law
+    on the package's own model: the loop ``sr.simulate`` runs with ``ShipCourse``.
+
+    >>> import numpy as np, control as ct, smpc_rs as sr
+    >>> from smpc_rs.interop.control import closed_loop
+    >>> ship, ts = sr.models.ShipCourse(ts=0.1), 0.1
+    >>> def euler(t, x, u, params):  # Nomoto (25) by forward Euler: x = (psi, r)
+    ...     psi, r = x
+    ...     return [psi + ts * r, r + ts * (0.063 * (u[0] - u[1]) - r - 30.0 * r**3) / 114.64]
+    >>> nomoto = ct.nlsys(euler, None, inputs=["u", "d"], states=["psi", "r"], outputs=["psi", "r"], dt=ts)
+    >>> ctrl = sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5, u_min=-0.6, u_max=0.6)
+    >>> loop = closed_loop(nomoto, ctrl, model=ship, measure=lambda y: [y[0], y[0] + ts * y[1]])
+    >>> loop.input_labels, loop.output_labels
+    (['yd[0]', 'yd[1]', 'yd[2]', 'd'], ['xi[0]', 'xi[1]', 'u'])
+    >>> inputs = np.vstack([np.full((3, 600), 0.1), np.zeros(600)])  # yd = 0.1 rad, d = 0
+    >>> out = ct.input_output_response(loop, np.arange(600) * ts, inputs, X0=np.zeros(loop.nstates))
+    >>> res = sr.simulate(ship, ctrl, 600, reference=0.1)
+    >>> float(np.max(np.abs(out.outputs[0] - res.y))) < 1e-12
+    True
+    """
+    if isinstance(plant, ct.InputOutputSystem) and not isinstance(plant, models.Plant):
+        if not isinstance(plant, ct.NonlinearIOSystem):
+            raise _args.wrong_type(
+                "plant", "an smpc_rs.models plant or a control.NonlinearIOSystem (control.ss(...) for an LTI)", plant
+            )
+        p, sensors, disturbance = _foreign_plant(plant, controller, model, measure, dt)
+        c = law_system(controller, model, dt=p.dt)
+        inputs = [name for name in c.input_labels if name.startswith("yd[")] + disturbance
+        outputs = sensors.output_labels + ["u"]
+        return ct.interconnect(
+            [p, sensors, c],
+            connections=[["plant.u", "law.u"]]
+            + [[f"measure.{y}", f"plant.{y}"] for y in p.output_labels]
+            + [[f"law.{x}", f"measure.{x}"] for x in sensors.output_labels],
+            inplist=[f"law.{name}" if name != "d" else "plant.d" for name in inputs],
+            outlist=[f"measure.{name}" for name in outputs[:-1]] + ["law.u"],
+            inputs=inputs,
+            outputs=outputs,
+            dt=p.dt,
+            name="closed_loop",
+        )
+    if measure is not None:
+        allowed = "None for an smpc_rs.models plant (its state is [xi, eta])"
+        raise ParameterError(f"measure must be {allowed}, got {_args.shown(measure)}", "measure", allowed, measure)
     check_monte_carlo(plant, controller, 1, 1, model=model)
     p = plant_system(plant, dt=dt)
     c = law_system(controller, plant if model is None else model, dt=p.dt)
