@@ -137,11 +137,14 @@ class MonteCarloResult:
     def to_pandas(self) -> Any:
         """One row per run: ``run``, the drawn parameters as ``param_<name>`` (``param_K``; the
         prefix keeps them clear of DataFrame attributes such as ``T``), then the metrics."""
-        pd = _pandas()
-        columns: dict[str, Any] = {"run": self.run_index}
+        return _pandas().DataFrame(self._columns())
+
+    def _columns(self) -> dict[str, np.ndarray]:
+        """``to_pandas``'s columns by name, in order."""
+        columns: dict[str, np.ndarray] = {"run": self.run_index}
         columns.update({PARAM_PREFIX + name: values for name, values in self.params.items()})
         columns.update(self.metrics)
-        return pd.DataFrame(columns)
+        return columns
 
     def summary(self) -> Summary:
         """Mean of each numeric metric over the runs that did not diverge, and the diverged fraction
@@ -480,6 +483,22 @@ def check_monte_carlo(plant: Plant, controller: Controller, steps: int, runs: in
     return args
 
 
+def _grid_dtype(values: list[Any]) -> Any:
+    """The dtype of a grid key's ``to_pandas`` column: what pandas makes of each point's
+    value set as a column (a tuple as objects) and the columns concatenated, found from one
+    value of each type."""
+    pd = _pandas()
+    kinds: dict[type, Any] = {}
+    for value in values:
+        kinds.setdefault(type(value), value)
+    columns = []
+    for value in kinds.values():
+        frame = pd.DataFrame(index=range(1))
+        frame["value"] = [value] if isinstance(value, tuple) else value
+        columns.append(frame["value"])
+    return pd.concat(columns).dtype
+
+
 @dataclass(frozen=True, repr=False)
 class SweepResult:
     """One ``MonteCarloResult`` per grid point, all with the same runs and draws.
@@ -507,14 +526,20 @@ class SweepResult:
         (``run``, ``param_<name>``, metrics). A grid key naming a plant parameter is the column
         ``uncertainty_<name>``."""
         pd = _pandas()
-        frames = []
-        for p, (point, res) in enumerate(zip(self.points, self.results)):
-            df = res.to_pandas()
-            for key, value in reversed(list(point.items())):
-                df.insert(0, self.column_name(key), [value] * len(df) if isinstance(value, tuple) else value)
-            df.insert(0, "point", p)
-            frames.append(df)
-        return pd.concat(frames, ignore_index=True)
+        if not self.results:
+            return pd.DataFrame({"point": np.zeros(0, dtype=np.int64)})
+        # Column by column over all points at once (a frame per point, then concatenated, cost
+        # 3.5 ms a point: an hour for a 10^6-point sweep): each grid value repeated over its runs.
+        runs = [res.runs for res in self.results]
+        columns: dict[str, Any] = {"point": np.repeat(np.arange(len(self.results), dtype=np.int64), runs)}
+        for key in self.points[0]:
+            values = [point[key] for point in self.points]
+            column = pd.Series(values, dtype=object).repeat(runs).astype(_grid_dtype(values))
+            columns[self.column_name(key)] = column.reset_index(drop=True)
+        per_point = [res._columns() for res in self.results]
+        for name in per_point[0]:
+            columns[name] = np.concatenate([point[name] for point in per_point])
+        return pd.DataFrame(columns)
 
     def aggregate(self) -> Any:
         """One row per grid point: grid values (named as in ``to_pandas``), the mean of each metric

@@ -390,6 +390,21 @@ def test_linspace_as_entered_is_the_nearest_double_of_the_exact_grid():
     assert config.linspace_as_entered(-0.9, 0.9, 19)[9] == 0.0 and config.linspace_as_entered(2.5, 7, 1) == [2.5]
 
 
+@pytest.mark.parametrize("start,stop", [(-0.9, 0.9), (0.0, 0.95), (1e-300, 3.3), (-1e300, 1e-5), (5.0, -3.0)])
+def test_a_million_value_linspace_is_numpys_to_rounding_and_the_exact_grid(start, stop):
+    num = 10**6
+    values = config.linspace_as_entered(start, stop, num)
+    assert len(values) == num and all(type(v) is float for v in values[:: num // 100])
+    assert values[0] == start and values[-1] == stop
+    # numpy's linspace to rounding (start + i step: a few ulps of the larger end)...
+    scale = max(abs(start), abs(stop))
+    np.testing.assert_allclose(values, np.linspace(start, stop, num), rtol=0, atol=4 * np.finfo(float).eps * scale)
+    # ...and bit for bit the double nearest the exact rational grid of the decimals as written.
+    a, b = Fraction(repr(start)), Fraction(repr(stop))
+    for i in np.random.default_rng(7).integers(0, num, 2000):
+        assert values[i] == float(a + (b - a) * Fraction(int(i), num - 1)), i
+
+
 def test_wrap_items_breaks_only_between_items():
     items = ["ψ_d = 0.1 rad · sin(2π t / 300 s)", "γ = 0.5", "σ = 0.5", "x1(0) = -0.05 rad, x2(0) = 0"]
     text = plotting.wrap_items(items, width=40)

@@ -64,6 +64,39 @@ def test_tables():
     assert agg.loc[1, "mean_tv_u"] == pytest.approx(np.mean(sw.results[1].metrics["tv_u"]))
 
 
+@pytest.mark.parametrize(
+    "grid",
+    [
+        {"gamma": [-0.5, 0.3], "plant.T": [100.0, 120.0]},
+        {"uncertainty.K": [0.0, 0.3], "lam": [[-0.5], [-0.8]], "u_max": [None, 100.0]},
+        {"horizon": [1, 2], "weight": [0, 0.5]},  # an int and a float key
+        {"uncertainty.K": [0.1, sr.uncertainty.Normal(0.05)]},  # objects
+        {"gamma": [np.array(0.2), 0.1, np.array(0.2)]},  # kept as given: unhashable
+    ],
+    ids=["floats", "tuples-and-None", "ints", "objects", "arrays"],
+)
+def test_the_sweeps_table_is_each_points_table_with_its_grid_values(grid):
+    # The obvious construction: each point's own to_pandas() with the point's grid values
+    # and number inserted in front, the frames concatenated.
+    import pandas as pd
+
+    sw = sr.sweep(SHIP, BASE, grid=grid, runs=3, steps=60, seed=5)
+    frames = []
+    for p, (point, res) in enumerate(zip(sw.points, sw.results)):
+        df = res.to_pandas()
+        for key, value in reversed(list(point.items())):
+            df.insert(0, key, [value] * len(df) if isinstance(value, tuple) else value)
+        df.insert(0, "point", p)
+        frames.append(df)
+    pd.testing.assert_frame_equal(sw.to_pandas(), pd.concat(frames, ignore_index=True))
+    # The picture's grid keys: each point's distinct values, in order, unhashable ones too.
+    from smpc_rs.plotting import _distinct
+
+    for key in grid:
+        values = [point[key] for point in sw.points]
+        assert _distinct(values) == [v for i, v in enumerate(values) if v not in values[:i]]
+
+
 def test_bad_grids():
     with pytest.raises(ValueError, match="grid key 'Q' is not a parameter of the controller"):
         sr.sweep(SHIP, BASE, grid={"Q": [1]}, **ARGS)

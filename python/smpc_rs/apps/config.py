@@ -164,7 +164,13 @@ def linspace_as_entered(start: float, stop: float, num: int) -> list[float]:
     a, b = Fraction(repr(float(start))), Fraction(repr(float(stop)))
     if num == 1:
         return [float(a)]
-    return [float(a + (b - a) * i / (num - 1)) for i in range(num)]
+    # Over one denominator, value i is (first + step i) / den in integers, and Python's
+    # int / int is correctly rounded: the nearest double, at one integer division a value
+    # (Fraction arithmetic a value took 30 s for 10^6 values).
+    den = a.denominator * b.denominator * (num - 1)
+    first = a.numerator * b.denominator * (num - 1)
+    step = b.numerator * a.denominator - a.numerator * b.denominator
+    return [(first + step * i) / den for i in range(num)]
 
 
 def _grid_values(name: str, spec: Any) -> list:
@@ -339,7 +345,7 @@ def load_sweep(path: Path) -> dict[str, Any]:
     grid = {}
     for name, spec in grid_table.items():
         values = _checked(path, f"[grid] {name}", _grid_values, name, spec)
-        if name in controller.params:
+        if name in controller.params and not isinstance(spec, dict):  # (a linspace gives floats)
             for value in values:
                 _controller_value(path, f"[grid] {name}", name, value)
         elif name.startswith("uncertainty."):  # a plant parameter's uncertainty levels
