@@ -3,7 +3,7 @@
 //! `k - 1`, and the law's coordinates and disturbance `w^(k)` read from its estimate.
 
 use super::Ekf;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::memory::with_capacity;
 
 /// The filters of `lanes` loops, each a copy of one filter started from its prior.
@@ -57,7 +57,10 @@ impl LaneFilters {
         eta: &mut [f64],
     ) -> Result<Option<f64>> {
         let filter = &mut self.filters[lane];
-        filter.step(y, self.applied[lane])?;
+        let applied = self.applied[lane];
+        filter
+            .step(y, applied)
+            .map_err(|err| law_input(err, applied, lane))?;
         filter.law_state(xi, eta);
         Ok(filter.law_disturbance())
     }
@@ -80,6 +83,22 @@ impl LaneFilters {
             f.copy_estimate_from(o);
         }
         self.applied.copy_from_slice(&other.applied);
+    }
+}
+
+/// A filter's refusal of its input `u`, which in a bound law is the law's own previous
+/// input, not the caller's: said so, naming the lane (other errors as they are).
+fn law_input(err: Error, applied: Option<f64>, lane: usize) -> Error {
+    match (err, applied) {
+        (Error::OutOfRange { name, allowed, got }, Some(_)) if name == "u" => Error::OutOfRange {
+            name: "u(k-1)".to_owned(),
+            allowed: format!(
+                "{allowed}: u(k-1) is the law's own previous input (lane {lane}), driven there \
+                 by earlier measurements or references; the law is unchanged"
+            ),
+            got,
+        },
+        (err, _) => err,
     }
 }
 

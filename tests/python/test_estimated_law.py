@@ -203,6 +203,37 @@ def test_a_failed_step_leaves_filters_and_law_unchanged():
     assert law.step(0.01, reference=0.1) == fresh.step(0.01, reference=0.1)
 
 
+@pytest.mark.parametrize("lanes", [None, 3])
+def test_a_prediction_the_laws_own_input_breaks_is_said_to_be_the_laws(lanes):
+    # A reference of 1e100 drives the unbounded law's input to ~1e305 in two steps; the
+    # filter's prediction with it overflows. The input is the law's, not the caller's: the
+    # error names u(k-1), says whose it is (and which lane), and the law is unchanged.
+    ctrl = sr.SMPC(lam=LAM, gamma=0.0, sigma=0.5)
+    law = ctrl.bind(SHIP, batch=lanes, estimator=ship_ekf()) if lanes else ctrl.bind(SHIP, estimator=ship_ekf())
+    y = np.zeros(lanes) if lanes else 0.0
+    huge = np.array([[0.0], [0.0], [1e100]]) if lanes else 1e100
+    for _ in range(2):
+        law.step(y, reference=huge)
+    before = law.estimate
+    with pytest.raises(sr.ParameterError) as e:
+        law.step(y, reference=huge)
+    assert e.value.name == "u(k-1)"
+    lane = 2 if lanes else 0
+    assert f"u(k-1) is the law's own previous input (lane {lane})" in str(e.value)
+    assert e.value.value == pytest.approx(law.last["u"][lane] if lanes else law.last["u"], rel=0)
+    after = law.estimate
+    for key in before:
+        np.testing.assert_array_equal(after[key], before[key])
+    assert law.k == 2
+    # The filter on its own, stepped by the caller: the input is the caller's, named u.
+    ekf = ship_ekf()
+    ekf.step(0.0)
+    with pytest.raises(sr.ParameterError) as e:
+        for _ in range(3):
+            ekf.step(0.0, 1e305)
+    assert e.value.name == "u" and "law" not in str(e.value)
+
+
 def test_bad_inputs_name_the_argument():
     ctrl = paper_law()
     with pytest.raises(ArgumentTypeError, match="estimator"):
