@@ -371,6 +371,7 @@ def test_the_walk_covers_the_entry_points():
     names = {name for name, _ in CALLED}
     assert {"smpc_rs.simulate", "smpc_rs.SMPC", "smpc_rs.models.ShipCourse", "smpc_rs.estimation.EKF"} <= names
     assert {"smpc_rs.analysis.spectral_radius", "smpc_rs.disturbance.Gaussian", "smpc_rs.uncertainty.Normal"} <= names
-    assert {"smpc_rs.sweep", "smpc_rs.tune"} <= {name for name, obj in public_callables() if takes_any_keyword(obj)}
+    calls = [(name, obj) for name, obj in public_callables() if name.rpartition(".")[2] not in NOT_CALLED]
+    assert {"smpc_rs.sweep", "smpc_rs.tune"} <= {name for name, obj in calls if takes_any_keyword(obj)}
     assert NOT_CALLED <= {name.rpartition(".")[2] for name, _ in public_callables()}, "no stale exclusion"
     assert len(names) > 40
