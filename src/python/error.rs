@@ -7,7 +7,6 @@
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyRecursionError, PyRuntimeError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
 use crate::error::{Error, Number};
 
@@ -120,29 +119,6 @@ pub(super) fn wrong_type_got(
         allowed.to_owned(),
         value.clone().unbind(),
     ))
-}
-
-/// A keyword `owner` does not take (the first of `extra`), refused as the Python layer's
-/// `refuse_unknown` refuses one: `ArgumentTypeError` naming the parameters there are and
-/// the closest; `None` when `extra` is empty.
-pub(super) fn unknown_keyword(
-    owner: &str,
-    known: &[&str],
-    extra: &Bound<'_, PyDict>,
-) -> Option<PyErr> {
-    let (key, value) = extra.iter().next()?;
-    let given = key.str().map_or_else(|_| String::new(), |k| k.to_string());
-    let listed = known.join(", ");
-    Some(ArgumentTypeError::new_err((
-        format!(
-            "{owner} has no parameter {}; its parameters are {listed}{}",
-            key.repr().map_or_else(|_| given.clone(), |r| r.to_string()),
-            crate::suggest::did_you_mean(&given, known)
-        ),
-        key.unbind(),
-        format!("a parameter of {owner} ({listed})"),
-        value.unbind(),
-    )))
 }
 
 /// Results too large to allocate, found before any work: a `MemoryError`, as Python's own

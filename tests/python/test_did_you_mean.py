@@ -12,7 +12,6 @@ import random
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 from hostile import examples
 from hypothesis import given, settings
@@ -227,10 +226,6 @@ STUDY = sr.monte_carlo(SHIP, CTRL, 20, 2, uncertainty={"K": 0.1})
 SWEPT = sr.sweep(SHIP, CTRL, {"gamma": [0.1, 0.2]}, 2, 20)
 
 
-BOUND = CTRL.bind(SHIP)
-BATCH = CTRL.bind(SHIP, batch=2)
-
-
 def python_plant(**kw):
     return sr.models.PythonPlant(1, 0, f=lambda xi, eta, p: 0.5 * xi[0], g=lambda xi, eta, p: 1.0, **kw)
 
@@ -276,9 +271,6 @@ KEYWORDS = [
         "'transient'",
     ),
     ("surface_from_poles", lambda **kw: sr.surface_from_poles([0.5], **kw), "pole", sr.surface_from_poles, "'poles'"),
-    # the step API's hot calls refuse in the core, by the same rule
-    ("BoundLaw.step", lambda **kw: BOUND.step([0.0, 0.0], **kw), "referense", BOUND.step, "'reference'"),
-    ("BatchLaw.step", lambda **kw: BATCH.step(np.zeros((2, 2)), **kw), "et", BATCH.step, "'eta'"),
     # the results' methods
     ("SimulationResult.metrics", lambda **kw: RUN.metrics(**kw), "hf_cutof", RUN.metrics, "'hf_cutoff'"),
     ("SimulationResult.plot", lambda **kw: RUN.plot(**kw), "unit", RUN.plot, "'units'"),

@@ -7,9 +7,6 @@ use pyo3::types::{PyDict, PyTuple};
 
 use super::*;
 
-/// The keywords `BoundLaw.step` and `BatchLaw.step` take (any other is refused by name).
-const STEP_KEYWORDS: &[&str] = &["xi", "eta", "reference"];
-
 /// Declares a law class: its own methods (`step`, `last`, ...) and those every law has
 /// (`k`, `reset`, `state`, `set_state`, `controller`, `model`, `r`, `eta_dim`, pickling,
 /// `repr`), over a [`Binding`]. Frozen: the binding's locks, not pyo3's borrow flag, say
@@ -112,22 +109,15 @@ law_class! {
         /// `u(k)` from the measured `xi(k) = [y(k) .. y(k+r-1)]`, `eta(k)` and the reference:
         /// a float (constant) or the preview `y_d(k), ..., y_d(k + r)` (longer previews are
         /// allowed, extra samples ignored). A bad sample raises and leaves the law unchanged.
-        #[pyo3(
-            signature = (xi, eta = None, reference = None, **extra),
-            text_signature = "($self, xi, eta=None, reference=None)"
-        )]
+        #[pyo3(signature = (xi, eta = None, reference = None))]
         fn step(
             &self,
             py: Python<'_>,
             xi: &Bound<'_, PyAny>,
             eta: Option<&Bound<'_, PyAny>>,
             reference: Option<&Bound<'_, PyAny>>,
-            extra: Option<&Bound<'_, PyDict>>,
         ) -> PyResult<f64> {
             const WHAT: &str = "BoundLaw.step";
-            if let Some(err) = extra.and_then(|e| super::super::error::unknown_keyword(WHAT, STEP_KEYWORDS, e)) {
-                return Err(err);
-            }
             let reference_ob = reference;
             let b = &self.inner;
             let mut inputs = b.inputs(WHAT)?;
@@ -194,22 +184,15 @@ law_class! {
         /// `(batch, 1)` (a constant each) or `(batch, >= r + 1)` (a preview each). Any other
         /// shape raises (a 1-D array of `batch` setpoints too: give it as `(batch, 1)`). A bad
         /// sample in any lane raises and leaves every lane unchanged.
-        #[pyo3(
-            signature = (xi, eta = None, reference = None, **extra),
-            text_signature = "($self, xi, eta=None, reference=None)"
-        )]
+        #[pyo3(signature = (xi, eta = None, reference = None))]
         fn step<'py>(
             &self,
             py: Python<'py>,
             xi: &Bound<'py, PyAny>,
             eta: Option<&Bound<'py, PyAny>>,
             reference: Option<&Bound<'py, PyAny>>,
-            extra: Option<&Bound<'py, PyDict>>,
         ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
             const WHAT: &str = "BatchLaw.step";
-            if let Some(err) = extra.and_then(|e| super::super::error::unknown_keyword(WHAT, STEP_KEYWORDS, e)) {
-                return Err(err);
-            }
             let b = &self.inner;
             let (n, r, m) = (b.lanes, b.r, b.eta_dim);
             let mut inputs = b.inputs(WHAT)?;
