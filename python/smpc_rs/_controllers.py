@@ -6,11 +6,12 @@ the check of the arguments every entry point shares (plant, controller, model)."
 from __future__ import annotations
 
 import inspect
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable, Optional
 
 from . import _args, _core
-from ._keywords import refuse_unknown
+from ._keywords import keywords_checked, refuse_unknown
 from ._plant import Plant, plant_argument
+from .analysis import warn_if_unstable_design
 from .statespace import engine_state, refuse_unsupported
 from .zero_dynamics import warn_if_unstable_at_start
 
@@ -18,66 +19,55 @@ from .zero_dynamics import warn_if_unstable_at_start
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
 
 
-class _BindWarning:
-    # ``bind`` of the public controller classes: the core's, then the warning ``simulate``
-    # gives (``ZeroDynamicsWarning``) judged at the model's origin, ``simulate``'s default
-    # start (the law does not see a state before its first step): a model whose origin is
-    # an equilibrium with unstable zero dynamics is named when it is bound, not when the
-    # internal states have run away.
-    def bind(self, model: Any, batch: Any = None, estimator: Any = None) -> Any:
-        law = super().bind(model, batch, estimator)  # type: ignore[misc]  # the core's checks first
+def _front(core: type[Any], on_new: Optional[Callable[[Any, int], None]] = None) -> type:
+    """The public face of the core's controller class ``core`` (``smpc_rs.SMPC``, ...).
+
+    The core's class, refusing a keyword it does not take with the names it has
+    (``_keywords``) rather than pyo3's bare refusal; ``on_new(self, stacklevel)`` runs on
+    each new controller (SMPC: ``analysis.warn_if_unstable_design``). ``bind`` is the core's,
+    then warns as ``simulate`` does (``ZeroDynamicsWarning``) if the model's origin,
+    ``simulate``'s default start, is an equilibrium with unstable zero dynamics: the law sees
+    no state before its first step. Type checkers and the documentation read the core's
+    signature and docs (the stub's) through the import below."""
+    name = core.__name__
+    signature = inspect.signature(core)
+
+    def __new__(cls: type, *args: Any, **kwargs: Any) -> Any:
+        refuse_unknown(name, signature.parameters, kwargs)
+        self = core.__new__(cls, *args, **kwargs)
+        if on_new is not None:
+            on_new(self, 2)  # (on_new, this, the caller)
+        return self
+
+    def bind(self: Any, model: Any, batch: Any = None, estimator: Any = None) -> Any:
+        law = core.bind(self, model, batch, estimator)  # the core's checks first
         if isinstance(model, Plant):
             origin = "the model's origin (simulate's default start) is"
-            warn_if_unstable_at_start(model, *engine_state(model, None, None), stacklevel=3, start=origin)
+            warn_if_unstable_at_start(model, *engine_state(model, None, None), stacklevel=4, start=origin)
         return law
 
-    bind.__doc__ = (_core.SMPC.bind.__doc__ or "") + (
+    bind.__qualname__ = f"{name}.bind"
+    bind.__doc__ = (core.bind.__doc__ or "") + (
         "\n\nWarns `ZeroDynamicsWarning` (as `simulate` does) if the model's origin is an "
         "equilibrium whose zero dynamics are unstable (`smpc_rs.analysis.zero_dynamics`)."
     )
+    namespace = {
+        "__doc__": core.__doc__,
+        "__signature__": signature,
+        "__module__": "smpc_rs",
+        "__qualname__": name,
+        "__new__": __new__,
+        "bind": keywords_checked(bind),
+    }
+    return type(name, (core,), namespace)
 
-
-class _WarningSMPC(_BindWarning, _core.SMPC):
-    # The core's class, warning at construction (``analysis.UnstableDesignWarning``) when
-    # the closed loop with the exact model is provably unstable: ``gamma (1 + sigma) > 1``
-    # (past the boundary), for the one-step law without weight or limits (docs/theory.md, 4),
-    # and refusing a keyword it does not take with the names it has (``_keywords``), rather
-    # than pyo3's bare refusal. Public as ``smpc_rs.SMPC``; type checkers and the
-    # documentation read the core's signature and docs (the stub's) through the import below.
-    __doc__ = _core.SMPC.__doc__
-    __signature__ = inspect.signature(_core.SMPC)
-    __module__ = "smpc_rs"
-
-    def __new__(cls, *args: Any, **kwargs: Any) -> _WarningSMPC:
-        from .analysis import warn_if_unstable_design
-
-        refuse_unknown("SMPC", _WarningSMPC.__signature__.parameters, kwargs)
-        self = super().__new__(cls, *args, **kwargs)
-        warn_if_unstable_design(self, stacklevel=2)
-        return self
-
-
-class _CheckedReachingLawSMC(_BindWarning, _core.ReachingLawSMC):
-    # The core's class refusing a keyword it does not take with the names it has, as SMPC's.
-    # Public as ``smpc_rs.ReachingLawSMC`` (and the base of ``BoundaryLayerSMC``).
-    __doc__ = _core.ReachingLawSMC.__doc__
-    __signature__ = inspect.signature(_core.ReachingLawSMC)
-    __module__ = "smpc_rs"
-
-    def __new__(cls, *args: Any, **kwargs: Any) -> _CheckedReachingLawSMC:
-        refuse_unknown("ReachingLawSMC", _CheckedReachingLawSMC.__signature__.parameters, kwargs)
-        return super().__new__(cls, *args, **kwargs)
-
-
-_WarningSMPC.__name__ = _WarningSMPC.__qualname__ = "SMPC"
-_CheckedReachingLawSMC.__name__ = _CheckedReachingLawSMC.__qualname__ = "ReachingLawSMC"
 
 if TYPE_CHECKING:
     from ._core import SMPC as SMPC
     from ._core import ReachingLawSMC as ReachingLawSMC
 else:
-    SMPC = _WarningSMPC
-    ReachingLawSMC = _CheckedReachingLawSMC
+    SMPC = _front(_core.SMPC, warn_if_unstable_design)
+    ReachingLawSMC = _front(_core.ReachingLawSMC)  # (and the base of BoundaryLayerSMC)
 
 
 def describe_controllers() -> str:

@@ -292,31 +292,76 @@ def monte_carlo(
 
     Parameters
     ----------
-    plant, controller, steps, reference, x0, eta0, model : as in ``simulate``; ``model``
-        defaults to the nominal ``plant`` (the controller never sees the drawn parameters).
-    runs : number of runs (``>= 1``).
-    disturbance : a float, an array (the same for every run) or an ``smpc_rs.disturbance`` process.
-    uncertainty : ``{parameter name: level}``; a float ``rel`` in ``[0, 1)`` draws
+    plant : smpc_rs.models plant
+        The true plant, as in ``simulate``; its parameters are drawn per run by ``uncertainty``.
+    controller : SMPC, ReachingLawSMC or BoundaryLayerSMC
+        The law, as in ``simulate``.
+    steps : int
+        Steps of each run (``>= 1``).
+    runs : int
+        Number of runs (``>= 1``).
+    reference : float or array_like, default 0.0
+        The reference ``y_d(k)``, as in ``simulate``.
+    x0, eta0 : array_like, optional
+        The initial state, as in ``simulate`` (zeros by default).
+    disturbance : float, array_like or smpc_rs.disturbance process, default 0.0
+        A float, an array (the same for every run) or a process drawn per run.
+    uncertainty : dict of str to float or smpc_rs.uncertainty distribution, optional
+        ``{parameter name: level}``; a float ``rel`` in ``[0, 1)`` draws
         ``p * (1 + rel * U(-1, 1))`` per run (10 % is 0.1; 1 or more is refused: it can flip
         ``p``'s sign), or give an ``smpc_rs.uncertainty`` distribution.
-    seed, first_run : run ``i``'s randomness is a pure function of ``(seed, i)``.
-    threads : worker threads (``None``: all cores; always 1 for a ``PythonPlant``).
-    transient : metrics cover ``k in [transient, steps)``; default ``steps // 2``.
-    record : run indices whose full trajectories to keep (``result.trajectories[i]``).
-    progress : show a tqdm progress bar.
-    measurement_noise : std of white Gaussian noise on each measured ``xi_i``; with an
-        ``estimator``, on each value the estimator measures (the output, then its measured states).
-    estimator : an ``smpc_rs.estimation.EKF`` on a model of the plant: every run's law then sees
-        only the noisy measurements, through its own copy of the filter started from the prior
-        (``docs/theory.md``, section 16); the metrics ``estimation_rms_y`` and ``estimation_rms_d``
-        report the estimation errors (NaN without an estimator).
-    x0_spread, eta0_spread : half-widths of a uniform spread of the initial state (float or per component).
-    divergence_threshold : a run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
-    hf_cutoff : cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
-    settling_band, settling_band_abs : the band of ``settling_time``: a fraction in (0, 1] of each
-        run's reference step (default 0.02), or a half-width in the output's units; at most one.
-        The step-response metrics ``settling_time``, ``overshoot`` and ``iae`` are defined in
+    seed, first_run : int, default 0
+        Run ``i``'s randomness is a pure function of ``(seed, i)``.
+    threads : int, optional
+        Worker threads (``None``: all cores; always 1 for a ``PythonPlant``).
+    transient : int, optional
+        Metrics cover ``k in [transient, steps)``; default ``steps // 2``.
+    record : iterable of int, default ()
+        Run indices whose full trajectories to keep (``result.trajectories[i]``).
+    progress : bool, default False
+        Show a tqdm progress bar.
+    model : smpc_rs.models plant, optional
+        The controller's model; defaults to the nominal ``plant`` (the controller never sees
+        the drawn parameters).
+    measurement_noise : float, default 0.0
+        Std of white Gaussian noise on each measured ``xi_i``; with an ``estimator``, on each
+        value the estimator measures (the output, then its measured states).
+    estimator : smpc_rs.estimation.EKF, optional
+        A filter on a model of the plant: every run's law then sees only the noisy
+        measurements, through its own copy of the filter started from the prior
+        (``docs/theory.md``, section 16); the metrics ``estimation_rms_y`` and
+        ``estimation_rms_d`` report the estimation errors (NaN without an estimator).
+    x0_spread, eta0_spread : float or sequence of float, optional
+        Half-widths of a uniform spread of the initial state (one for all, or per component).
+    divergence_threshold : float, default 1e6
+        A run stops when ``|xi|``, ``|eta|`` or ``|u|`` exceeds it.
+    hf_cutoff : float, default 0.25
+        Cutoff (cycles per step, in (0, 0.5)) of the ``hf_share`` chattering metric.
+    settling_band, settling_band_abs : float, optional
+        The band of ``settling_time``: a fraction in (0, 1] of each run's reference step
+        (default 0.02), or a half-width in the output's units; at most one. The step-response
+        metrics ``settling_time``, ``overshoot`` and ``iae`` are defined in
         ``SimulationResult.metrics``; their times are in units of the plant's ``ts``.
+
+    Returns
+    -------
+    MonteCarloResult
+        The runs' metrics, drawn parameters and recorded trajectories.
+
+    Raises
+    ------
+    ParameterError
+        If an argument is out of its range (the message names it and the range).
+    MismatchError
+        If the plant, model and controller do not fit together.
+    ArgumentTypeError
+        If an argument has the wrong type, or a keyword is not one of these.
+
+    See Also
+    --------
+    simulate : one run.
+    sweep : a study at every point of a grid.
+    smpc_rs.distributed.monte_carlo_distributed : the runs in chunks on an executor.
 
     Examples
     --------
@@ -326,31 +371,7 @@ def monte_carlo(
     >>> float(mc.metrics["settling_time"].max()) < 70
     True
     """
-    args = monte_carlo_arguments(
-        plant,
-        controller,
-        steps,
-        runs,
-        reference=reference,
-        x0=x0,
-        eta0=eta0,
-        disturbance=disturbance,
-        uncertainty=uncertainty,
-        seed=seed,
-        first_run=first_run,
-        threads=threads,
-        transient=transient,
-        record=record,
-        model=model,
-        measurement_noise=measurement_noise,
-        estimator=estimator,
-        x0_spread=x0_spread,
-        eta0_spread=eta0_spread,
-        divergence_threshold=divergence_threshold,
-        hf_cutoff=hf_cutoff,
-        settling_band=settling_band,
-        settling_band_abs=settling_band_abs,
-    )
+    args = monte_carlo_arguments(locals())  # first: every argument by name, and nothing else
     bar = None
     callback: Optional[Callable[[int], None]] = None
     if _args.flag("progress", progress):
@@ -376,47 +397,28 @@ def monte_carlo(
     return MonteCarloResult(metrics, params, trajectories, args["first_run"], args["seed"], args["transient"])
 
 
-def monte_carlo_arguments(
-    plant: Plant,
-    controller: Controller,
-    steps: int,
-    runs: int,
-    reference: Any = 0.0,
-    x0: Any = None,
-    eta0: Any = None,
-    disturbance: Any = 0.0,
-    uncertainty: Optional[Mapping[str, Union[float, Uncertainty]]] = None,
-    seed: int = 0,
-    first_run: int = 0,
-    threads: Optional[int] = None,
-    transient: Optional[int] = None,
-    record: Iterable[int] = (),
-    model: Optional[Plant] = None,
-    measurement_noise: float = 0.0,
-    estimator: Optional[EKF] = None,
-    x0_spread: Any = None,
-    eta0_spread: Any = None,
-    divergence_threshold: float = 1e6,
-    hf_cutoff: float = 0.25,
-    settling_band: Optional[float] = None,
-    settling_band_abs: Optional[float] = None,
-) -> dict[str, Any]:
-    """``monte_carlo``'s arguments (all but ``progress``), checked and converted into the
-    keywords of the core's ``monte_carlo``."""
+def monte_carlo_arguments(arguments: Mapping[str, Any]) -> dict[str, Any]:
+    """``monte_carlo``'s arguments by name (every parameter of its signature, the one place
+    they are written), checked and converted into the keywords of the core's ``monte_carlo``
+    (``progress`` is ``monte_carlo``'s own)."""
+    a = arguments
+    plant, controller, model = a["plant"], a["controller"], a["model"]
     _controllers.plant_and_controller(plant, controller, model)
-    steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
-    runs = _args.size("runs", runs, min=1)
-    seed, first_run = _args.u64("seed", seed), _args.u64("first_run", first_run)
+    steps = _args.integer("steps", a["steps"], min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
+    runs = _args.size("runs", a["runs"], min=1)
+    seed, first_run = _args.u64("seed", a["seed"]), _args.u64("first_run", a["first_run"])
+    threads = a["threads"]
     if threads is not None:
         threads = _args.integer(
             "threads", threads, min=1, max=MAX_THREADS, allowed=f"an integer in [1, {MAX_THREADS}] or None (all cores)"
         )
-    transient = steps // 2 if transient is None else _args.size("transient", transient, min=0)
-    recorded = _args.indices("record", record)
+    transient = steps // 2 if a["transient"] is None else _args.size("transient", a["transient"], min=0)
+    recorded = _args.indices("record", a["record"])
     if any(isinstance(p, PythonPlant) for p in (plant, model)):
         threads = 1  # every call into a PythonPlant holds the GIL
-    reference = _args.signal("reference", reference)
-    x0_list, eta0_list = engine_state(plant, x0, eta0)
+    reference = _args.signal("reference", a["reference"])
+    x0_list, eta0_list = engine_state(plant, a["x0"], a["eta0"])
+    x0_spread, eta0_spread = a["x0_spread"], a["eta0_spread"]
     if isinstance(plant, StateSpace):
         # The spread is of the state x(0), the engine's eta(0) (xi(0) follows from it).
         if eta0_spread is not None:
@@ -436,14 +438,14 @@ def monte_carlo_arguments(
     else:
         x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
         eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)
-    measurement_noise = _args.real("measurement_noise", measurement_noise)
-    filter_core = estimator_core(estimator)
-    divergence_threshold = _args.real("divergence_threshold", divergence_threshold)
-    hf_cutoff = _args.real("hf_cutoff", hf_cutoff)
-    settling_band = _args.optional_real("settling_band", settling_band)
-    settling_band_abs = _args.optional_real("settling_band_abs", settling_band_abs)
-    disturbance = as_disturbance(disturbance)
-    draws = _uncertainty(uncertainty)
+    measurement_noise = _args.real("measurement_noise", a["measurement_noise"])
+    filter_core = estimator_core(a["estimator"])
+    divergence_threshold = _args.real("divergence_threshold", a["divergence_threshold"])
+    hf_cutoff = _args.real("hf_cutoff", a["hf_cutoff"])
+    settling_band = _args.optional_real("settling_band", a["settling_band"])
+    settling_band_abs = _args.optional_real("settling_band_abs", a["settling_band_abs"])
+    disturbance = as_disturbance(a["disturbance"])
+    draws = _uncertainty(a["uncertainty"])
 
     return dict(
         plant=plant._core,
@@ -476,9 +478,11 @@ def check_monte_carlo(plant: Plant, controller: Controller, steps: int, runs: in
     """Makes every check ``monte_carlo(plant, controller, steps, runs, **kwargs)`` makes, in
     Python and in the core, and raises what it would raise, without running a step. Returns
     the checked arguments as the core takes them (``runs``, ``first_run``, ``record`` sorted)."""
-    refuse_unknown("monte_carlo", inspect.signature(monte_carlo).parameters, kwargs)
-    kwargs.pop("progress", None)
-    args = monte_carlo_arguments(plant, controller, steps, runs, **kwargs)
+    signature = inspect.signature(monte_carlo)
+    refuse_unknown("monte_carlo", signature.parameters, kwargs)
+    bound = signature.bind(plant, controller, steps, runs, **kwargs)
+    bound.apply_defaults()
+    args = monte_carlo_arguments(bound.arguments)
     _core.monte_carlo(**args, check_only=True)
     return args
 

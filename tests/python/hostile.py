@@ -25,6 +25,7 @@ from fractions import Fraction
 from typing import Any, Callable, Optional
 
 import numpy as np
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from smpc_rs.exceptions import ArgumentTypeError, SmpcError
@@ -54,6 +55,17 @@ def counted(entry: str) -> Callable:
 
         run.property_entry = entry  # type: ignore[attr-defined]
         return run
+
+    return wrap
+
+
+def property_test(entry: str, cases: int, *strategies: st.SearchStrategy) -> Callable:
+    """The decorators of a property test: ``@given(*strategies)``, ``examples(cases)``
+    examples (the profile's other settings are ``conftest.py``'s), each ``counted`` as a
+    case of ``entry``."""
+
+    def wrap(test: Callable) -> Callable:
+        return given(*strategies)(settings(max_examples=examples(cases))(counted(entry)(test)))
 
     return wrap
 

@@ -71,9 +71,9 @@ def test_core_integer_checks_report_integers():
 
 
 def _core_monte_carlo_args(**changes):
-    from smpc_rs._montecarlo import monte_carlo_arguments
+    from smpc_rs._montecarlo import check_monte_carlo
 
-    args = monte_carlo_arguments(SHIP, CTRL, 10, 1)
+    args = check_monte_carlo(SHIP, CTRL, 10, 1)
     args.update(changes)
     return args
 

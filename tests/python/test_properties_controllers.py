@@ -14,8 +14,16 @@ from fractions import Fraction
 import numpy as np
 import oracle
 import strategies as gen
-from hostile import NOT_NUMBERS, Rejected, counted, examples, hostile_number, number_as, outcome, pick, seeds
-from hypothesis import given, settings
+from hostile import (
+    NOT_NUMBERS,
+    Rejected,
+    hostile_number,
+    number_as,
+    outcome,
+    pick,
+    property_test,
+    seeds,
+)
 from hypothesis import strategies as st
 
 import smpc_rs as sr
@@ -300,9 +308,7 @@ def subsets(names):
     return st.lists(st.sampled_from(names), max_size=3, unique=True).map(frozenset)
 
 
-@given(seeds(), subsets(SMPC_NAMES))
-@settings(max_examples=examples(2200))
-@counted("SMPC")
+@property_test("SMPC", 2200, seeds(), subsets(SMPC_NAMES))
 def test_smpc_is_built_exactly_from_valid_parameters(rng, hostile):
     given_ = controller_case(rng, hostile, "smpc")
     bad = invalid_smpc(given_)
@@ -314,9 +320,7 @@ def test_smpc_is_built_exactly_from_valid_parameters(rng, hostile):
         check_built(ctrl, given_, "smpc", rng)
 
 
-@given(seeds(), subsets(REACHING_NAMES), st.booleans())
-@settings(max_examples=examples(2200))
-@counted("ReachingLawSMC/BoundaryLayerSMC")
+@property_test("ReachingLawSMC/BoundaryLayerSMC", 2200, seeds(), subsets(REACHING_NAMES), st.booleans())
 def test_baselines_are_built_exactly_from_valid_parameters(rng, hostile, boundary_layer):
     given_ = controller_case(rng, hostile, "reaching")
     if boundary_layer:

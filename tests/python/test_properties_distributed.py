@@ -8,8 +8,7 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from hostile import counted, examples, seeds
-from hypothesis import given, settings
+from hostile import property_test, seeds
 from test_properties_runs import (
     hostile_monte_carlo_case,
     hostile_sweep_case,
@@ -64,9 +63,7 @@ def assert_same_study(spread, local) -> None:
             np.testing.assert_array_equal(getattr(spread.trajectories[i], series), getattr(tr, series), err_msg=series)
 
 
-@given(seeds().map(monte_carlo_case), seeds())
-@settings(max_examples=examples(700))
-@counted("distributed")
+@property_test("distributed", 700, seeds().map(monte_carlo_case), seeds())
 def test_a_study_in_chunks_is_the_local_study(case, rng):
     kwargs, _, _ = case
     chunk_runs = int(rng.integers(1, kwargs["runs"] + 1))
@@ -76,9 +73,7 @@ def test_a_study_in_chunks_is_the_local_study(case, rng):
     assert_same_study(spread, sr.monte_carlo(**kwargs))
 
 
-@given(hostile_monte_carlo_case(), seeds())
-@settings(max_examples=examples(600))
-@counted("distributed")
+@property_test("distributed", 600, hostile_monte_carlo_case(), seeds())
 def test_a_hostile_study_raises_what_monte_carlo_raises(case, rng):
     kwargs, _ = case
     local = result_or_error(lambda: sr.monte_carlo(**kwargs))
@@ -91,9 +86,7 @@ def test_a_hostile_study_raises_what_monte_carlo_raises(case, rng):
         assert_same_study(spread, local)
 
 
-@given(seeds().map(sweep_case), seeds())
-@settings(max_examples=examples(400))
-@counted("distributed")
+@property_test("distributed", 400, seeds().map(sweep_case), seeds())
 def test_a_sweep_in_chunks_is_the_local_sweep(case, rng):
     executor = Counting()
     spread = sweep_distributed(executor, chunk_runs=int(rng.integers(1, case["runs"] + 1)), **case)
@@ -103,9 +96,7 @@ def test_a_sweep_in_chunks_is_the_local_sweep(case, rng):
         assert_same_study(a, b)
 
 
-@given(hostile_sweep_case(), seeds())
-@settings(max_examples=examples(400))
-@counted("distributed")
+@property_test("distributed", 400, hostile_sweep_case(), seeds())
 def test_a_hostile_sweep_raises_what_sweep_raises(case, rng):
     kwargs, _ = case
     local = result_or_error(lambda: sr.sweep(**kwargs))

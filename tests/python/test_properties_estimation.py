@@ -18,8 +18,6 @@ from hostile import (
     NOT_NUMBERS,
     Rejected,
     check_trajectory,
-    counted,
-    examples,
     hostile_array,
     hostile_number,
     in_layout,
@@ -27,9 +25,9 @@ from hostile import (
     number_as,
     outcome,
     pick,
+    property_test,
     seeds,
 )
-from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import smpc_rs as sr
@@ -109,9 +107,7 @@ def agrees(ekf: EKF, ref: oracle.NumpyShipEKF, rtol: float = 1e-7) -> None:
     np.testing.assert_allclose(ekf.covariance, ref.P, rtol=rtol, atol=rtol * np.abs(ref.P).max())
 
 
-@given(seeds().map(ship_case), seeds())
-@settings(max_examples=examples(900))
-@counted(ENTRY_EKF)
+@property_test(ENTRY_EKF, 900, seeds().map(ship_case), seeds())
 def test_the_ekf_is_the_numpy_ekf(case, rng):
     _, ekf, ref = make(case)
     if case["p"] is None:
@@ -175,9 +171,9 @@ def hostile_matrix(rng, dim: int) -> object:
     return pick(rng, [hostile_number(rng), hostile_array(rng, dim)])
 
 
-@given(seeds(), st.lists(st.sampled_from(EKF_ARGS), min_size=1, max_size=2, unique=True).map(frozenset))
-@settings(max_examples=examples(700))
-@counted(ENTRY_EKF)
+@property_test(
+    ENTRY_EKF, 700, seeds(), st.lists(st.sampled_from(EKF_ARGS), min_size=1, max_size=2, unique=True).map(frozenset)
+)
 def test_hostile_ekf_arguments_keep_the_contract(rng, hostile):
     model = pick(rng, [sr.models.ShipCourse(), ship_ode(), sr.models.InternalBenchmark()])
     n = model.n if isinstance(model, sr.models.StateSpace) else model.r + model.eta_dim
@@ -208,9 +204,7 @@ def test_hostile_ekf_arguments_keep_the_contract(rng, hostile):
     assert np.all(np.isfinite(state)) or "x0" in hostile or "d0" in hostile or "p0" in hostile
 
 
-@given(seeds().map(ship_case), seeds(), st.sampled_from(["y", "u"]))
-@settings(max_examples=examples(500))
-@counted(ENTRY_EKF)
+@property_test(ENTRY_EKF, 500, seeds().map(ship_case), seeds(), st.sampled_from(["y", "u"]))
 def test_hostile_measurements_and_inputs_leave_the_filter_as_it_was(case, rng, what):
     _, ekf, ref = make(case)
     u = None
@@ -247,9 +241,7 @@ def law_case(rng) -> dict:
     return case
 
 
-@given(seeds().map(law_case), seeds())
-@settings(max_examples=examples(700))
-@counted(ENTRY_LAW)
+@property_test(ENTRY_LAW, 700, seeds().map(law_case), seeds())
 def test_a_bound_law_on_the_estimate_is_the_numpy_ekf_and_the_oracle_law(case, rng):
     ship, ekf, ref = make(case)
     law = case["law"]
@@ -286,9 +278,7 @@ def test_a_bound_law_on_the_estimate_is_the_numpy_ekf_and_the_oracle_law(case, r
         u_prev = u
 
 
-@given(seeds().map(law_case), seeds(), st.booleans())
-@settings(max_examples=examples(500))
-@counted(ENTRY_LAW)
+@property_test(ENTRY_LAW, 500, seeds().map(law_case), seeds(), st.booleans())
 def test_hostile_measurements_leave_the_bound_law_as_it_was(case, rng, batched):
     ship, ekf, _ = make(case)
     ctrl = case["law"].controller
@@ -338,9 +328,13 @@ def test_hostile_measurements_leave_the_bound_law_as_it_was(case, rng, batched):
 STUDY_ARGS = ["estimator", "measurement_noise", "seed"]
 
 
-@given(seeds().map(law_case), seeds(), st.lists(st.sampled_from(STUDY_ARGS), max_size=2, unique=True).map(frozenset))
-@settings(max_examples=examples(900))
-@counted(ENTRY_LAW)
+@property_test(
+    ENTRY_LAW,
+    900,
+    seeds().map(law_case),
+    seeds(),
+    st.lists(st.sampled_from(STUDY_ARGS), max_size=2, unique=True).map(frozenset),
+)
 def test_studies_with_an_estimator_are_the_step_api_fed_their_outputs(case, rng, hostile):
     ship, ekf, _ = make(case)
     ctrl = case["law"].controller

@@ -15,15 +15,13 @@ from hostile import (
     NOT_NUMBERS,
     Rejected,
     check_trajectory,
-    counted,
-    examples,
     hostile_integer,
     hostile_number,
     outcome,
     pick,
+    property_test,
     seeds,
 )
-from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import smpc_rs as sr
@@ -220,9 +218,7 @@ def twin(case, conditioning: list):
     )
 
 
-@given(seeds().map(expression_case), seeds())
-@settings(max_examples=examples(1200))
-@counted("Expression")
+@property_test("Expression", 1200, seeds().map(expression_case), seeds())
 def test_expressions_evaluate_as_written(case, rng):
     plant = build(case)
     assert (plant.r, plant.eta_dim, plant.params) == (case["r"], case["eta_dim"], case["params"])
@@ -344,9 +340,12 @@ def hostile_expression_case(rng, hostile: frozenset):
 EXPRESSION_ARGS = ["r", "eta_dim", "f", "g", "p", "dgain", "params"]
 
 
-@given(seeds(), st.lists(st.sampled_from(EXPRESSION_ARGS), min_size=1, max_size=2, unique=True).map(frozenset))
-@settings(max_examples=examples(900))
-@counted("Expression")
+@property_test(
+    "Expression",
+    900,
+    seeds(),
+    st.lists(st.sampled_from(EXPRESSION_ARGS), min_size=1, max_size=2, unique=True).map(frozenset),
+)
 def test_expression_with_hostile_arguments_keeps_the_contract(rng, hostile):
     args = hostile_expression_case(rng, hostile)
     # a message may name the equation (f, g, p[i], dgain), a name in it or the parameters
@@ -469,9 +468,7 @@ def call_outcome(call, fault):
         return Rejected(exc)
 
 
-@given(seeds().map(python_plant_case), seeds())
-@settings(max_examples=examples(1600))
-@counted("PythonPlant")
+@property_test("PythonPlant", 1600, seeds().map(python_plant_case), seeds())
 def test_python_plants_run_as_their_callables_say(case, rng):
     args, funcs, fault = case
     plant = sr.models.PythonPlant(**args)
@@ -528,9 +525,12 @@ def test_python_plants_run_as_their_callables_say(case, rng):
 PYTHON_PLANT_ARGS = ["r", "eta_dim", "f", "g", "p", "dgain", "params"]
 
 
-@given(seeds(), st.lists(st.sampled_from(PYTHON_PLANT_ARGS), min_size=1, max_size=2, unique=True).map(frozenset))
-@settings(max_examples=examples(600))
-@counted("PythonPlant")
+@property_test(
+    "PythonPlant",
+    600,
+    seeds(),
+    st.lists(st.sampled_from(PYTHON_PLANT_ARGS), min_size=1, max_size=2, unique=True).map(frozenset),
+)
 def test_python_plant_with_hostile_arguments_keeps_the_contract(rng, hostile):
     args, _, _ = python_plant_case(rng)
     for name in hostile:

@@ -11,17 +11,15 @@ from hostile import (
     NOT_NUMBERS,
     Rejected,
     check_trajectory,
-    counted,
-    examples,
     hostile_array,
     hostile_integer,
     hostile_number,
     number_as,
     outcome,
     pick,
+    property_test,
     seeds,
 )
-from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracle import numpy_metrics
 
@@ -108,9 +106,7 @@ def expected_divergence(want: dict, threshold: float) -> tuple[int, bool]:
     return steps, False
 
 
-@given(seeds().map(simulate_case))
-@settings(max_examples=examples(1300))
-@counted("simulate")
+@property_test("simulate", 1300, seeds().map(simulate_case))
 def test_simulate_agrees_with_the_oracle(case):
     kwargs, law, o = case
     res = sr.simulate(**kwargs)
@@ -230,9 +226,7 @@ def hostile_simulate_case(draw):
     return kwargs, hostile
 
 
-@given(hostile_simulate_case())
-@settings(max_examples=examples(900))
-@counted("simulate")
+@property_test("simulate", 900, hostile_simulate_case())
 def test_simulate_with_hostile_arguments_keeps_the_contract(case):
     kwargs, hostile = case
     res = outcome(lambda: sr.simulate(**kwargs), allowed_names(hostile), frozenset({"steps"}))
@@ -342,9 +336,7 @@ def check_study(mc, kwargs) -> None:
         assert (valid < steps) == bool(diverged[j]) and (not diverged[j] or valid == at[j])
 
 
-@given(seeds().map(monte_carlo_case))
-@settings(max_examples=examples(1300))
-@counted("monte_carlo")
+@property_test("monte_carlo", 1300, seeds().map(monte_carlo_case))
 def test_monte_carlo_agrees_with_the_oracle(case):
     kwargs, law, yd = case
     mc = sr.monte_carlo(**kwargs)
@@ -384,9 +376,7 @@ def hostile_monte_carlo_case(draw):
     return kwargs, hostile
 
 
-@given(hostile_monte_carlo_case())
-@settings(max_examples=examples(900))
-@counted("monte_carlo")
+@property_test("monte_carlo", 900, hostile_monte_carlo_case())
 def test_monte_carlo_with_hostile_arguments_keeps_the_contract(case):
     kwargs, hostile = case
     mc = outcome(lambda: sr.monte_carlo(**kwargs), allowed_names(hostile), frozenset({"runs"}))
@@ -424,9 +414,7 @@ def sweep_case(rng):
     return kwargs
 
 
-@given(seeds().map(sweep_case))
-@settings(max_examples=examples(1200))
-@counted("sweep")
+@property_test("sweep", 1200, seeds().map(sweep_case))
 def test_sweep_points_are_the_monte_carlo_runs(case):
     sw = sr.sweep(**case)
     assert len(sw.points) == len(sw.results) == math.prod(len(v) for v in case["grid"].values())
@@ -478,9 +466,7 @@ def hostile_sweep_case(draw):
     return kwargs, hostile
 
 
-@given(hostile_sweep_case())
-@settings(max_examples=examples(900))
-@counted("sweep")
+@property_test("sweep", 900, hostile_sweep_case())
 def test_sweep_with_hostile_arguments_keeps_the_contract(case):
     kwargs, hostile = case
     sw = outcome(lambda: sr.sweep(**kwargs), allowed_names(hostile) | {"grid"}, frozenset({"runs"}))

@@ -13,17 +13,15 @@ from hostile import (
     NOT_NUMBERS,
     Rejected,
     check_trajectory,
-    counted,
-    examples,
     hostile_array,
     hostile_number,
     in_layout,
     number_as,
     outcome,
     pick,
+    property_test,
     seeds,
 )
-from hypothesis import given, settings
 
 import smpc_rs as sr
 
@@ -136,9 +134,7 @@ def check_process(kind: str, args: dict, d: np.ndarray) -> None:
                     np.testing.assert_allclose(basis @ [c, s], row, atol=1e-9)
 
 
-@given(seeds())
-@settings(max_examples=examples(1300))
-@counted("disturbance")
+@property_test("disturbance", 1300, seeds())
 def test_disturbances_are_what_they_define(rng):
     kind, args, _ = process_case(rng, hostile=False)
     process = getattr(D, kind)(**args)
@@ -160,9 +156,7 @@ def test_disturbances_are_what_they_define(rng):
     np.testing.assert_array_equal(d_of(again), d_of(mc))
 
 
-@given(seeds())
-@settings(max_examples=examples(900))
-@counted("disturbance")
+@property_test("disturbance", 900, seeds())
 def test_disturbances_with_hostile_arguments_keep_the_contract(rng):
     kind, args, bad = process_case(rng, hostile=True)
     names = {f"{kind}.{b}" for b in bad} | bad | {kind, "disturbance", "channel", "Sequence.values"}
@@ -207,9 +201,7 @@ def distribution(rng, p: float):
 PLANTS = [SHIP, IB, sr.models.Manipulator(), sr.models.NonMinimumPhase()]
 
 
-@given(seeds())
-@settings(max_examples=examples(1300))
-@counted("uncertainty")
+@property_test("uncertainty", 1300, seeds())
 def test_drawn_parameters_follow_their_distributions(rng):
     plant = pick(rng, PLANTS)
     names = [str(n) for n in rng.choice(sorted(plant.params), size=int(rng.integers(1, 3)), replace=False)]
@@ -230,9 +222,7 @@ def test_drawn_parameters_follow_their_distributions(rng):
             np.testing.assert_array_equal(tail.params[name], mc.params[name][1:])
 
 
-@given(seeds())
-@settings(max_examples=examples(900))
-@counted("uncertainty")
+@property_test("uncertainty", 900, seeds())
 def test_uncertainty_with_hostile_arguments_keeps_the_contract(rng):
     plant = pick(rng, PLANTS)
     name = pick(rng, sorted(plant.params))

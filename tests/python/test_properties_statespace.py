@@ -18,17 +18,15 @@ from hostile import (
     NOT_NUMBERS,
     Rejected,
     check_trajectory,
-    counted,
-    examples,
     hostile_array,
     hostile_integer,
     hostile_number,
     in_layout,
     outcome,
     pick,
+    property_test,
     seeds,
 )
-from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import smpc_rs as sr
@@ -186,9 +184,7 @@ def free_outputs(case: dict, x, count: int) -> list[float]:
 CTRL = {1: sr.SMPC(lam=[]), 2: sr.SMPC(lam=[-0.5]), 3: sr.SMPC(lam=[0.06, -0.5])}
 
 
-@given(seeds())
-@settings(max_examples=examples(450))
-@counted(ENTRY)
+@property_test(ENTRY, 450, seeds())
 def test_generated_plants_evaluate_and_run_as_written(rng):
     case, plant = instance(rng)
     n, r = len(case["states"]), case["r"]
@@ -265,9 +261,7 @@ def ship_ode(ts: float, form: str):
     return _SHIPS[ts, form]
 
 
-@given(seeds())
-@settings(max_examples=examples(400))
-@counted(ENTRY)
+@property_test(ENTRY, 400, seeds())
 def test_the_ship_as_an_ode_is_ship_course(rng):
     ts = pick(rng, [0.1, 0.5, 1.0])
     T, K, alpha = gen.uniform(rng, 50, 200), gen.uniform(rng, 0.02, 0.2), pick(rng, [0.0, gen.uniform(rng, 0, 50)])
@@ -317,9 +311,7 @@ def zeros_plant(order: int):
     return _ZD[order]
 
 
-@given(seeds())
-@settings(max_examples=examples(250))
-@counted(ENTRY)
+@property_test(ENTRY, 250, seeds())
 def test_zero_dynamics_are_the_numerators_roots(rng):
     kind = pick(rng, ["2", "3", "normal form"])
     if kind == "normal form":
@@ -432,9 +424,7 @@ def hostile_args(rng, case: dict, hostile: frozenset) -> dict:
     return args
 
 
-@given(seeds().map(lambda rng: structure(int(rng.integers(2**32)), linear=True)), seeds(), st.lists(st.sampled_from(ARGS), min_size=1, max_size=2, unique=True).map(frozenset))  # fmt: skip
-@settings(max_examples=examples(1000))
-@counted(ENTRY)
+@property_test(ENTRY, 1000, seeds().map(lambda rng: structure(int(rng.integers(2**32)), linear=True)), seeds(), st.lists(st.sampled_from(ARGS), min_size=1, max_size=2, unique=True).map(frozenset))  # fmt: skip
 def test_hostile_constructor_arguments_keep_the_contract(case, rng, hostile):
     args = hostile_args(rng, case, hostile)
     names = [f"StateSpace.{h}" for h in hostile] + list(hostile)
@@ -470,9 +460,7 @@ def some_plant(rng):
 METHODS = ["xi_from_state", "dynamics", "with_params", "simulate", "monte_carlo", "zero_dynamics", "bind"]
 
 
-@given(seeds(), st.sampled_from(METHODS))
-@settings(max_examples=examples(600))
-@counted(ENTRY)
+@property_test(ENTRY, 600, seeds(), st.sampled_from(METHODS))
 def test_hostile_method_arguments_keep_the_contract(rng, method):
     plant = some_plant(rng)
     n, ctrl = plant.n, CTRL[plant.r]
@@ -539,9 +527,7 @@ def let_case(rng):
     return dict(r=r, f=f, g=g, let=lets, params=params)
 
 
-@given(seeds().map(let_case), seeds())
-@settings(max_examples=examples(1100))
-@counted("models.Expression(let=)")
+@property_test("models.Expression(let=)", 1100, seeds().map(let_case), seeds())
 def test_expression_let_names_evaluate_as_their_expressions(case, rng):
     plant = sr.models.Expression(case["r"], 0, case["f"], case["g"], params=case["params"], let=case["let"])
     for _ in range(3):
@@ -556,9 +542,7 @@ def test_expression_let_names_evaluate_as_their_expressions(case, rng):
     assert sr.models.Expression(**plant._init_args()) == plant
 
 
-@given(seeds().map(let_case), seeds())
-@settings(max_examples=examples(900))
-@counted("models.Expression(let=)")
+@property_test("models.Expression(let=)", 900, seeds().map(let_case), seeds())
 def test_expression_hostile_let_keeps_the_contract(case, rng):
     let = pick(
         rng,

@@ -15,8 +15,6 @@ import strategies as gen
 from hostile import (
     NOT_NUMBERS,
     Rejected,
-    counted,
-    examples,
     hostile_array,
     hostile_integer,
     hostile_number,
@@ -25,9 +23,9 @@ from hostile import (
     number_as,
     outcome,
     pick,
+    property_test,
     seeds,
 )
-from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import smpc_rs as sr
@@ -73,9 +71,7 @@ def close(a, b) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9 * max(1.0, abs(b))) or (abs(b) > 1e12)
 
 
-@given(seeds())
-@settings(max_examples=examples(1100))
-@counted("step API (bind, BoundLaw, BatchLaw)")
+@property_test("step API (bind, BoundLaw, BatchLaw)", 1100, seeds())
 def test_a_bound_law_steps_as_the_oracle_law(rng):
     plant = gen.plant(rng)
     law = gen.law(rng, plant.r)
@@ -107,9 +103,7 @@ def test_a_bound_law_steps_as_the_oracle_law(rng):
             assert (bound.k, bound.last) == (0, None)
 
 
-@given(seeds())
-@settings(max_examples=examples(500))
-@counted("step API (bind, BoundLaw, BatchLaw)")
+@property_test("step API (bind, BoundLaw, BatchLaw)", 500, seeds())
 def test_each_batch_lane_is_a_single_law(rng):
     plant = gen.plant(rng)
     law = gen.law(rng, plant.r)
@@ -152,9 +146,13 @@ def hostile_sample(rng, name: str, r: int, m: int, lanes=None):
     )
 
 
-@given(seeds(), st.sampled_from(["xi", "eta", "reference", "state", "bind"]), st.booleans())
-@settings(max_examples=examples(900))
-@counted("step API (bind, BoundLaw, BatchLaw)")
+@property_test(
+    "step API (bind, BoundLaw, BatchLaw)",
+    900,
+    seeds(),
+    st.sampled_from(["xi", "eta", "reference", "state", "bind"]),
+    st.booleans(),
+)
 def test_hostile_samples_leave_the_law_as_it_was(rng, what, batched):
     plant = gen.plant(rng)
     law = gen.law(rng, plant.r)

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import strategies as gen
-from hostile import Rejected, counted, examples, outcome, pick, seeds
-from hypothesis import given, settings
+from hostile import Rejected, outcome, pick, property_test, seeds
 
 import smpc_rs as sr
 from smpc_rs.apps.config import linspace_as_entered, load_sweep
@@ -138,9 +137,7 @@ def sweep_file(rng):
     return cfg, by_hand
 
 
-@given(seeds())
-@settings(max_examples=examples(1100))
-@counted("TOML loader")
+@property_test("TOML loader", 1100, seeds())
 def test_sweep_files_load_into_the_study_they_describe(rng):
     cfg, by_hand = sweep_file(rng)
     kwargs = load_sweep(write(to_toml(cfg)))
@@ -211,9 +208,7 @@ def apply(cfg: dict, where: str, key: str, value) -> dict:
     return cfg
 
 
-@given(seeds())
-@settings(max_examples=examples(1000))
-@counted("TOML loader")
+@property_test("TOML loader", 1000, seeds())
 def test_a_hostile_entry_is_an_error_naming_it(rng):
     cfg, _ = sweep_file(rng)
     where, key, values = pick(rng, ENTRIES)

@@ -12,8 +12,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hostile import NOT_NUMBERS, Rejected, counted, examples, hostile_integer, hostile_number, outcome, pick, seeds
-from hypothesis import given, settings
+from hostile import (
+    NOT_NUMBERS,
+    Rejected,
+    hostile_integer,
+    hostile_number,
+    outcome,
+    pick,
+    property_test,
+    seeds,
+)
 from hypothesis import strategies as st
 
 import smpc_rs as sr
@@ -72,9 +80,7 @@ def unstable(params: dict) -> bool:
     return bool(np.max(np.abs(np.roots([1.0, gamma, -gamma * sigma]))) > 1.0)
 
 
-@given(seeds())
-@settings(max_examples=examples(200))
-@counted(ENTRY)
+@property_test(ENTRY, 200, seeds())
 def test_tiny_tunes_score_their_studies_as_numpy_does(rng):
     with sr.analysis.quiet_design_warnings():
         base = sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.0, u_min=-0.6, u_max=0.6) if rng.random() < 0.5 else sr.SMPC(lam=[-0.9])  # fmt: skip
@@ -159,9 +165,9 @@ def hostile_space(rng) -> object:
     )
 
 
-@given(seeds(), st.lists(st.sampled_from(TUNE_ARGS), min_size=1, max_size=2, unique=True).map(frozenset))
-@settings(max_examples=examples(1800))
-@counted(ENTRY)
+@property_test(
+    ENTRY, 1800, seeds(), st.lists(st.sampled_from(TUNE_ARGS), min_size=1, max_size=2, unique=True).map(frozenset)
+)
 def test_hostile_tune_arguments_are_refused_before_any_trial(rng, hostile):
     base = sr.SMPC(lam=[-0.9], gamma=0.0, sigma=0.0, u_min=-0.6, u_max=0.6)
     kw = dict(space={"gamma": (-0.5, 0.5)}, objective="mean:rms_error", constraints=None, trials=1, runs=1, steps=5)
