@@ -170,7 +170,13 @@ def test_a_python_control_plant_that_does_not_fit_is_refused_naming_what():
     err = refused(sr.ParameterError, "plant", r"inputs \(u\) or \(u, d\), got 3 inputs", plant=three)
     assert err.value == 3
     names, _ = NOMOTO_LOOPS["names"]()
-    err = refused(sr.ParameterError, "plant", "with 2 outputs .*got 3 outputs", plant=names, measure=None)
+    err = refused(
+        sr.ParameterError,
+        "plant",
+        r"with 2 outputs, the law's 2 inputs \(xi\[0\], xi\[1\]\).*got 3 outputs",
+        plant=names,
+        measure=None,
+    )
     assert err.value == 3
     refused(sr.ParameterError, "plant", "discrete-time", plant=nomoto_system(None, 2, dt=0))
     refused(sr.ArgumentTypeError, "plant", "NonlinearIOSystem", plant=ct.tf([1.0], [1.0, 1.0], TS))
@@ -179,14 +185,55 @@ def test_a_python_control_plant_that_does_not_fit_is_refused_naming_what():
     other_ts = ship.with_params(ts=0.2)
     refused(sr.MismatchError, None, "dt = 0.1 differs from the law's sampling period 0.2", model=other_ts)
     refused(sr.ArgumentTypeError, "measure", "a callable", measure=5)
-    refused(sr.ParameterError, "measure", "2 of the plant's outputs", measure=["psi"])
+    refused(sr.ParameterError, "measure", r"2 of the plant's outputs, the law's 2 inputs", measure=["psi"])
     unknown = r"names of the plant's outputs \(psi, r\), got 'Psi'; did you mean 'psi'"
     assert refused(sr.ParameterError, "measure", unknown, measure=["Psi", "r"]).value == "Psi"
     refused(sr.ParameterError, "measure", "None for an smpc_rs.models plant", plant=ship)
+    ode = sr.models.StateSpace(("psi", "r"), "psi", rhs=("r", "(K*u - r)/T"), ts=TS, params={"K": K, "T": T})
+    refused(
+        sr.ArgumentTypeError,
+        "plant",
+        "a StateSpace plant is integrated in the core",
+        plant=ode,
+        model=None,
+        measure=None,
+    )
     # A map returning another count is refused when the loop runs, naming measure.
     loop = interop.closed_loop(good, ctrl, model=ship, measure=lambda y: [y[0], y[1], 0.0])
     with pytest.raises(
-        sr.ParameterError, match=r"measure\(y\) must return 2 values \[xi, eta\] \(r = 2, eta_dim = 0\), got 3"
+        sr.ParameterError, match=r"measure\(y\) must return 2 values, the law's 2 inputs \(xi\[0\], xi\[1\]\), got 3"
     ) as info:
         ct.input_output_response(loop, np.arange(3) * TS, np.zeros((4, 3)), X0=np.zeros(loop.nstates))
     assert info.value.name == "measure" and info.value.value == 3
+
+
+def test_a_python_control_ship_under_the_law_on_its_state_space_model():
+    # The law on the ship's ODE as a StateSpace model (Euler: (26) exactly) takes the state
+    # (psi, r) itself: the python-control ship's outputs, wired in order.
+    ss = sr.models.StateSpace(
+        ("psi", "r"),
+        "psi",
+        rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
+        ts=TS,
+        params={"K": 0.07, "T": T, "alpha": ALPHA},  # the model's K, the truth's is 0.063
+        method="euler",
+    )
+    ctrl = sr.SMPC(lam=[-0.5], gamma=0.5, sigma=0.5, u_min=-0.6109, u_max=0.6109)
+    system, _ = NOMOTO_LOOPS["map"]()
+    loop = interop.closed_loop(system, ctrl, model=ss)
+    assert loop.output_labels == ["x[0]", "x[1]", "u"]
+    steps = 400
+    yd = 0.1 * np.sin(2 * np.pi * np.arange(steps + 2) * TS / 30)
+    d = 0.05 + 0.01 * np.cos(0.3 * np.arange(steps))
+    x0 = [0.02, 0.01]
+    out = ct.input_output_response(
+        loop,
+        np.arange(steps) * TS,
+        np.vstack([preview_inputs(yd, steps, 2), d]),
+        X0=np.r_[x0, np.zeros(loop.nstates - 2)],
+    )
+    truth = ss.with_params(K=K)
+    res = sr.simulate(truth, ctrl, steps, yd, x0, disturbance=d, model=ss)
+    np.testing.assert_allclose(out.outputs[:2].T, res.state, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.outputs[2], res.u, rtol=0, atol=1e-9)
+    assert np.max(np.abs(res.u)) > 0.1

@@ -17,6 +17,7 @@ Signals (``r`` = relative degree, ``m = eta_dim``):
   with external inputs ``yd[0..r]``, ``d`` and outputs ``xi[0..r-1]``, ``eta[0..m-1]``,
   ``u``. The plant may be a python-control system instead (the case this module exists
   for): its outputs give the law's ``xi``/``eta`` in order, by name or by a map ``measure``.
+  A ``StateSpace`` model's law takes the state ``x[0..n-1]`` in place of ``xi``/``eta``.
 
 Arguments are checked as ``simulate`` checks them: a plant or controller of the wrong
 type is an ``ArgumentTypeError`` naming it, a model whose shape differs from the plant's a
@@ -43,6 +44,7 @@ from .._keywords import keywords_checked
 from .._montecarlo import check_monte_carlo
 from .._plant import plant_argument
 from ..exceptions import MismatchError, ParameterError
+from ..statespace import StateSpace
 
 __all__ = ["closed_loop", "law_system", "plant_system"]
 
@@ -55,7 +57,7 @@ def _dt(plant: Any, dt: Any) -> Any:
     """``dt`` as given (``True``: discrete with an unspecified period, or a period > 0), or
     for ``None`` the plant's sampling period when it has one (``ts``), else ``True``."""
     if dt is None:
-        ts = plant.params.get("ts")
+        ts = plant.ts if isinstance(plant, StateSpace) else plant.params.get("ts")
         return float(ts) if ts is not None else True
     if dt is True:
         return True
@@ -79,12 +81,18 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
     """``controller`` bound to ``model`` as a discrete-time ``NonlinearIOSystem``.
 
     The state vector is ``[k, memory...]``: start it at zeros (``k = 0`` is a fresh law).
+    The inputs are the measured ``xi``, ``eta`` and the preview ``yd``; for a ``StateSpace``
+    model its state ``x[0..n-1]`` in place of ``xi`` and ``eta`` (the law's step takes it).
     """
     _controllers.controller_argument(controller)
     plant_argument("model", model)
     name, dt = _args.string("name", name), _dt(model, dt)
     law = controller.bind(model)
-    r, m = law.r, law.eta_dim
+    if isinstance(model, StateSpace):  # its law steps with the state alone
+        measured, m = _names("x", model.n), 0
+    else:
+        measured, m = _names("xi", law.r) + _names("eta", law.eta_dim), law.eta_dim
+    r = len(measured) - m
     size, initial = _memory_size(controller)
 
     def state_of(x: np.ndarray) -> dict:
@@ -97,6 +105,8 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
 
     def step(x: np.ndarray, u: np.ndarray) -> float:
         law.set_state(state_of(x))
+        if isinstance(model, StateSpace):
+            return law.step(u[:r], reference=u[r:])
         return law.step(u[:r], u[r : r + m], reference=u[r + m :])
 
     def update(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
@@ -110,7 +120,7 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
     return ct.nlsys(
         update,
         output,
-        inputs=_names("xi", r) + _names("eta", m) + _names("yd", r + 1),
+        inputs=measured + _names("yd", law.r + 1),
         outputs=["u"],
         states=["k"] + _names("memory", size),
         dt=dt,
@@ -124,6 +134,13 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     in the normal form (1): ``x_r(k+1) = f + g u + dgain d``, the chain shifted,
     ``eta(k+1) = p(xi, eta)``; outputs the state."""
     plant_argument("plant", plant)
+    if isinstance(plant, StateSpace):
+        raise _args.wrong_type(
+            "plant",
+            "a normal-form smpc_rs.models plant (a StateSpace plant is integrated in the core: write it as a "
+            "control.NonlinearIOSystem for closed_loop, with the StateSpace as the model)",
+            plant,
+        )
     name, dt = _args.string("name", name), _dt(plant, dt)
     r, m = plant.r, plant.eta_dim
     dgain = plant.disturbance_gain
@@ -144,20 +161,22 @@ def plant_system(plant: Any, name: str = "plant", dt: Any = None) -> Any:
     return ct.nlsys(update, output, inputs=["u", "d"], outputs=states, states=states, dt=dt, name=name)
 
 
-def _measure(plant: Any, r: int, m: int, measure: Any) -> Any:
+def _measure(plant: Any, names: list[str], measure: Any) -> Any:
     """``measure`` (``None``: the outputs in order; output labels; or a callable of the
-    output vector) as a function ``y -> [xi, eta]`` of ``r + m`` values, checked."""
-    labels, want = list(plant.output_labels), r + m
+    output vector) as a function from the plant's outputs to the law's measured inputs
+    ``names`` (``xi`` and ``eta``, or a ``StateSpace`` model's ``x``), checked."""
+    labels, want = list(plant.output_labels), len(names)
+    law_inputs = f"the law's {want} inputs ({', '.join(names)})"
     if measure is None:
         if plant.noutputs != want:
-            allowed = f"a system with {want} outputs [xi, eta] (r = {r}, eta_dim = {m}), or a measure= map"
+            allowed = f"a system with {want} outputs, {law_inputs}, or a measure= map"
             raise ParameterError(
                 f"plant must be {allowed}, got {plant.noutputs} outputs {labels}", "plant", allowed, plant.noutputs
             )
         measure = list(range(want))
     elif isinstance(measure, (list, tuple)):
         if len(measure) != want:
-            allowed = f"{want} of the plant's outputs [xi, eta] (r = {r}, eta_dim = {m})"
+            allowed = f"{want} of the plant's outputs, {law_inputs}"
             raise ParameterError(f"measure must be {allowed}, got {len(measure)}", "measure", allowed, len(measure))
         for name in measure:
             if _args.string("measure", name) not in labels:
@@ -174,16 +193,16 @@ def _measure(plant: Any, r: int, m: int, measure: Any) -> Any:
     def mapped(y: np.ndarray) -> np.ndarray:
         out = np.asarray(measure(y), dtype=float).reshape(-1)
         if out.size != want:
-            allowed = f"{want} values [xi, eta] (r = {r}, eta_dim = {m})"
+            allowed = f"{want} values, {law_inputs}"
             raise ParameterError(f"measure(y) must return {allowed}, got {out.size}", "measure", allowed, out.size)
         return out
 
     return mapped
 
 
-def _foreign_plant(plant: Any, controller: Any, model: Any, measure: Any, dt: Any) -> tuple[Any, Any, list[str]]:
-    """A python-control plant (inputs ``u`` or ``u, d``) as ``(plant, measure)`` systems for
-    ``closed_loop``, and the loop's external inputs."""
+def _foreign_plant(plant: Any, controller: Any, model: Any, measure: Any, dt: Any) -> tuple[Any, Any, Any, list[str]]:
+    """A python-control plant (inputs ``u`` or ``u, d``) as ``(plant, measure, law)``
+    systems for ``closed_loop``, and the loop's external inputs."""
     if model is None:
         raise _args.wrong_type("model", "an smpc_rs.models plant (the law's model of the python-control plant)", model)
     plant_argument("model", model)
@@ -199,8 +218,9 @@ def _foreign_plant(plant: Any, controller: Any, model: Any, measure: Any, dt: An
     period = _dt(model, dt)
     if period is not True and plant.dt is not True and not math.isclose(period, plant.dt, rel_tol=1e-12):
         raise MismatchError(f"the plant's dt = {plant.dt} differs from the law's sampling period {period}")
-    r, m = model.r, model.eta_dim
-    measured = _measure(plant, r, m, measure)
+    law = law_system(controller, model, dt=plant.dt)
+    names = [name for name in law.input_labels if not name.startswith("yd[")]
+    measured = _measure(plant, names, measure)
     ny = plant.noutputs
     # The plant under fixed names (its own may be anything, its own name "law"), stepped by
     # its public dynamics and output functions with its parameters.
@@ -219,11 +239,11 @@ def _foreign_plant(plant: Any, controller: Any, model: Any, measure: Any, dt: An
         None,
         lambda t, x, u, params: measured(np.asarray(u, dtype=float)),
         inputs=_names("y", ny),
-        outputs=_names("xi", r) + _names("eta", m),
+        outputs=names,
         dt=plant.dt,
         name="measure",
     )
-    return own, sensors, ["d"] if plant.ninputs == 2 else []
+    return own, sensors, law, ["d"] if plant.ninputs == 2 else []
 
 
 @keywords_checked
@@ -245,15 +265,17 @@ def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: An
         The sampling period (default: the model's ``ts``, or the python-control plant's ``dt``).
     measure : None, list of str or callable, optional
         For a python-control plant, how its outputs ``y`` give the law's ``[xi, eta]``
-        (``r + eta_dim`` values): ``None``, its outputs are ``[xi, eta]`` in order; a list of
-        its output names, those outputs in that order; a callable ``measure(y) -> [xi, eta]``
-        (e.g. the ship's ``[psi, psi + ts r]`` from a compass and a rate gyro).
+        (``r + eta_dim`` values; for a ``StateSpace`` model its state ``x``): ``None``, its
+        outputs are those in order; a list of its output names, those outputs in that order;
+        a callable ``measure(y) -> [xi, eta]`` (e.g. the ship's ``[psi, psi + ts r]`` from a
+        compass and a rate gyro).
 
     Returns
     -------
     control.InterconnectedSystem
         Inputs ``yd[0..r]`` (the reference preview) and ``d`` (for a python-control plant only
-        if it takes one); outputs ``xi``, ``eta`` (what the law sees) and ``u``. The state is the
+        if it takes one); outputs ``xi``, ``eta`` (what the law sees; ``x`` for a ``StateSpace``
+        model) and ``u``. The state is the
         plant's (``[xi(0), eta(0)]``, or the python-control plant's own) followed by the law's
         (start it at zeros).
 
@@ -261,7 +283,9 @@ def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: An
     ------
     ArgumentTypeError
         A plant, controller or model of the wrong type (a python-control plant without a
-        model), or a ``measure`` that is none of the three.
+        model; a ``StateSpace`` plant, whose truth the core integrates: give it as a
+        python-control system, the ``StateSpace`` as the model), or a ``measure`` that is
+        none of the three.
     ParameterError
         A python-control plant that is continuous-time, takes other inputs, or has not
         ``r + eta_dim`` outputs without a ``measure``; a ``measure`` naming other outputs or
@@ -297,8 +321,7 @@ def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: An
             raise _args.wrong_type(
                 "plant", "an smpc_rs.models plant or a control.NonlinearIOSystem (control.ss(...) for an LTI)", plant
             )
-        p, sensors, disturbance = _foreign_plant(plant, controller, model, measure, dt)
-        c = law_system(controller, model, dt=p.dt)
+        p, sensors, c, disturbance = _foreign_plant(plant, controller, model, measure, dt)
         inputs = [name for name in c.input_labels if name.startswith("yd[")] + disturbance
         outputs = sensors.output_labels + ["u"]
         return ct.interconnect(
