@@ -4,9 +4,10 @@
 //! Memory is per run (metrics and drawn parameters), plus the trajectories asked for.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Mutex, PoisonError};
+use std::sync::{Arc, Mutex, PoisonError};
 
 use rayon::prelude::*;
+use rayon::ThreadPool;
 
 use crate::control::Controller;
 use crate::engine::{run_batch_until, RunMetrics, Study, Trajectory, BATCH};
@@ -45,6 +46,47 @@ pub struct MonteCarloOutput {
 /// unoptimised one (tests, debug builds of programs using the crate) inlines the whole
 /// step loop into one frame of several MiB, above the 2 MiB threads get by default.
 const WORKER_STACK: usize = 32 << 20;
+
+/// The studies' thread pools, one per thread count (0: all cores), each started once for
+/// this process and kept: starting one cost a study of a few runs about 4 ms, which a sweep
+/// paid at every grid point. A forked child finds its parent's pools without their threads
+/// and starts its own (the parent's are leaked, never joined).
+static POOLS: Mutex<KeptPools> = Mutex::new(KeptPools {
+    pid: 0,
+    pools: Vec::new(),
+});
+
+/// The kept pools by thread count, and the process that started them.
+struct KeptPools {
+    pid: u32,
+    pools: Vec<(usize, Arc<ThreadPool>)>,
+}
+
+/// At most this many thread counts keep their pool (others are started per study).
+const KEPT_POOLS: usize = 8;
+
+/// The pool of `threads` worker threads (0: all cores), started if there is none.
+fn worker_pool(threads: usize) -> Result<Arc<ThreadPool>> {
+    let mut kept = POOLS.lock().unwrap_or_else(PoisonError::into_inner);
+    let KeptPools { pid, pools } = &mut *kept;
+    if *pid != std::process::id() {
+        std::mem::forget(std::mem::take(pools));
+        *pid = std::process::id();
+    }
+    if let Some((_, pool)) = pools.iter().find(|(n, _)| *n == threads) {
+        return Ok(Arc::clone(pool));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .stack_size(WORKER_STACK)
+        .build()
+        .map_err(|e| Error::Resource(format!("threads: could not start the thread pool: {e}")))?;
+    let pool = Arc::new(pool);
+    if pools.len() < KEPT_POOLS {
+        pools.push((threads, Arc::clone(&pool)));
+    }
+    Ok(pool)
+}
 
 /// Checks a study's arguments as [`monte_carlo`] does before it runs anything: the
 /// scenario against the plant, model and controller, `runs >= 1`, `first_run + runs`
@@ -101,11 +143,7 @@ pub fn monte_carlo<C: Controller + Sync>(
     control: &RunControl,
 ) -> Result<MonteCarloOutput> {
     check(study, first_run, runs, record, threads)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .stack_size(WORKER_STACK)
-        .build()
-        .map_err(|e| Error::Resource(format!("threads: could not start the thread pool: {e}")))?;
+    let pool = worker_pool(threads.unwrap_or(0))?;
 
     let n_params = study.plant.param_names().len();
     let (r, m, steps) = (
@@ -222,4 +260,22 @@ fn recorders(
         out.push((i, Mutex::new(trace)));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A thread count's pool is started once and kept, with that many threads; another
+    /// count gets its own.
+    #[test]
+    fn a_thread_counts_pool_is_kept() {
+        let (a, b, c) = (
+            worker_pool(3).unwrap(),
+            worker_pool(3).unwrap(),
+            worker_pool(5).unwrap(),
+        );
+        assert!(Arc::ptr_eq(&a, &b) && !Arc::ptr_eq(&a, &c));
+        assert_eq!((a.current_num_threads(), c.current_num_threads()), (3, 5));
+    }
 }
