@@ -3,10 +3,12 @@
 # test extras and the Python tests run against it where the runner can execute it; on a
 # version tag the lot is published to PyPI (trusted publishing, no token in the repository).
 #
-# One wheel per Python version, not abi3: the limited API made each step call 20 % or
-# more dearer (benchmarks/RESULTS.md, "Per-call costs"), and the law's step call is what a
-# user's own loop pays. Each interpreter is a full release build (fat LTO, ~5 min on 2
-# cores): a platform job takes about half an hour.
+# One wheel per Python version, and beside them one abi3 wheel for any CPython >= 3.9 (a
+# Python released after this workflow was written): pip prefers the per-version wheel,
+# whose step calls are faster (the limited API made each 20 % or more dearer:
+# benchmarks/RESULTS.md, "Per-call costs"). Each wheel is a full release build (fat LTO,
+# ~5 min on 2 cores): a platform job takes about half an hour. .ci/abi3_wheel checks on
+# every change that the abi3 wheel computes the source build's numbers bit for bit.
 #
 # The CI of every change is .ci/run (the README's test and lint commands); this workflow
 # only builds and checks what is published.
@@ -37,6 +39,12 @@ jobs:
         with:
           target: ${{ matrix.target }}
           args: --release --out dist --interpreter 3.9 3.10 3.11 3.12 3.13
+          manylinux: auto
+      - name: Build the abi3 wheel
+        uses: PyO3/maturin-action@v1
+        with:
+          target: ${{ matrix.target }}
+          args: --release --out dist --features abi3
           manylinux: auto
       - name: Test the wheel
         if: matrix.target == 'x86_64'
@@ -70,6 +78,11 @@ jobs:
         with:
           target: ${{ matrix.target }}
           args: --release --out dist --find-interpreter
+      - name: Build the abi3 wheel
+        uses: PyO3/maturin-action@v1
+        with:
+          target: ${{ matrix.target }}
+          args: --release --out dist --features abi3
       - name: Test the wheel
         shell: bash
         run: |
@@ -94,6 +107,11 @@ jobs:
         with:
           target: x64
           args: --release --out dist --find-interpreter
+      - name: Build the abi3 wheel
+        uses: PyO3/maturin-action@v1
+        with:
+          target: x64
+          args: --release --out dist --features abi3
       - name: Test the wheel
         shell: bash
         run: |

@@ -1,8 +1,8 @@
 """The release workflow (.github/workflows/release.yml) builds and publishes what the
-package promises: wheels for every platform job, one per Python version from the oldest
-`requires-python` allows (not abi3: benchmarks/RESULTS.md, "Per-call costs"), each
-installed and tested before anything is published, and publishing only from a version
-tag, after every build."""
+package promises: for every platform, wheels one per Python version from the oldest
+`requires-python` allows (pip's choice: faster step calls than abi3, benchmarks/RESULTS.md,
+"Per-call costs") and one abi3 wheel for later Pythons, installed and tested before
+anything is published; publishing only from a version tag, after every build."""
 
 import re
 import sys
@@ -23,16 +23,23 @@ else:  # pragma: no cover - the tests run on 3.11, the package supports 3.9
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
+def build_steps(job):
+    return [s["with"] for s in JOBS[job]["steps"] if s.get("uses", "").startswith("PyO3/maturin-action")]
+
+
 def build_step(job):
-    (step,) = [s for s in JOBS[job]["steps"] if s.get("uses", "").startswith("PyO3/maturin-action")]
-    return step["with"]
+    """The per-version build of a platform job."""
+    (step,) = [s for s in build_steps(job) if "abi3" not in s["args"]]
+    return step
 
 
-def test_every_platform_builds_release_wheels_per_python_version_and_tests_them():
+def test_every_platform_builds_per_version_and_abi3_wheels_and_tests_them():
     for job in BUILDS:
-        args = build_step(job)["args"]
-        assert "--release" in args and "--out dist" in args, job
-        assert "abi3" not in args and "abi3" not in build_step(job).get("features", ""), job
+        per_version, abi3 = build_steps(job)
+        for step in (per_version, abi3):
+            assert "--release" in step["args"] and "--out dist" in step["args"], job
+            assert step["target"] == per_version["target"] and step.get("manylinux") == per_version.get("manylinux")
+        assert "abi3" not in per_version["args"] and "--features abi3" in abi3["args"], job
         runs = [s.get("run", "") for s in JOBS[job]["steps"]]
         assert any("--no-index --find-links dist smpc_rs" in r and "pytest" in r for r in runs), job
 
