@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING, Any
 from . import _args, _core
 from ._keywords import refuse_unknown
 from ._plant import plant_argument
-from .statespace import refuse_unsupported
 
 #: The registered controller classes, in registry order.
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
@@ -88,4 +87,3 @@ def plant_and_controller(plant: Any, controller: Any, model: Any = None) -> None
     plant_argument("plant", plant)
     plant_argument("model", model, optional=True)
     controller_argument(controller)
-    refuse_unsupported(plant, controller, model)

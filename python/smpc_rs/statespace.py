@@ -18,7 +18,7 @@ from ._keywords import keywords_checked
 from ._plant import Plant, _params
 from .exceptions import ExpressionError, MismatchError, ParameterError, SmpcError
 
-__all__ = ["NormalForm", "StateSpace", "engine_state", "refuse_unsupported"]
+__all__ = ["NormalForm", "StateSpace", "engine_state"]
 
 _IDENTIFIER = re.compile(r"[^\W\d]\w*")
 _RESERVED = ("u", "d", *derivation.CONSTANTS, *derivation.FUNCTIONS)
@@ -539,13 +539,3 @@ def engine_state(plant: Plant, x0: Any, eta0: Any) -> tuple[list[float], list[fl
         raise ParameterError(f"x0 must be finite, but entry {bad[0]} is {x[bad[0]]}", "x0", "finite values", x[bad[0]])
     return plant.xi_from_state(x), x
 
-
-def refuse_unsupported(plant: Plant, controller: Any, model: Optional[Plant]) -> None:
-    """The combinations a ``StateSpace`` plant does not run in yet: a horizon law, whose
-    N-step rollout needs ``u``-free internal dynamics (a state-space model's state moves
-    with ``u``)."""
-    if any(isinstance(p, StateSpace) for p in (model or plant,)) and getattr(controller, "horizon", 1) > 1:
-        raise MismatchError(
-            f"SMPC(horizon={controller.horizon}) predicts with u-free internal dynamics, which a "
-            "StateSpace model does not have; use horizon=1 (rate limits and bounds work)"
-        )

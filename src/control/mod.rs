@@ -25,7 +25,7 @@ pub use smpc::{
 };
 
 use crate::lanes::Real;
-use crate::plant::Plant;
+use crate::plant::{ModelSize, Plant};
 use crate::surface::SlidingSurface;
 
 /// What the controller sees at step `k` (full state feedback, as in the paper),
@@ -146,11 +146,11 @@ pub trait Controller {
     fn step_cost(&self) -> usize {
         1
     }
-    /// The heap bytes a memory over `V` holds once stepped with a model of `eta_dim`
-    /// internal states, beyond `size_of::<Memory<V>>()` (allocator's share included): a
-    /// bound law counts its lanes' memories before making them, so that lanes that cannot
-    /// all be had are refused up front, not an abort in a later step.
-    fn memory_heap_bytes<V: Real>(&self, _eta_dim: usize) -> usize {
+    /// The heap bytes a memory over `V` holds once stepped with a model of the sizes
+    /// `model`, beyond `size_of::<Memory<V>>()` (allocator's share included): a bound law
+    /// counts its lanes' memories before making them, so that lanes that cannot all be
+    /// had are refused up front, not an abort in a later step.
+    fn memory_heap_bytes<V: Real>(&self, _model: ModelSize) -> usize {
         0
     }
     /// The heap bytes of a workspace the law grows once per thread that steps it (counted

@@ -86,6 +86,28 @@ pub trait Plant<V: Real = f64> {
     }
 }
 
+/// The sizes of a model that a law's buffers depend on: its `eta`, and the scratch of
+/// [`Plant::advance`] for a plant that [advances itself](Plant::advances_itself) (whose
+/// state a horizon law then rolls forward by its own map, docs/theory.md, Section 11.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelSize {
+    /// [`Plant::eta_dim`].
+    pub eta_dim: usize,
+    /// [`Plant::scratch_len`] if the plant advances itself, else `None`.
+    pub advance_scratch: Option<usize>,
+}
+
+impl ModelSize {
+    /// The sizes of `model`.
+    pub fn of<V: Real, P: Plant<V>>(model: &P) -> Self {
+        ModelSize {
+            eta_dim: model.eta_dim(),
+            advance_scratch: (P::MAY_ADVANCE_ITSELF && model.advances_itself())
+                .then(|| model.scratch_len()),
+        }
+    }
+}
+
 /// Named, validated model parameters (perturbed by name in robustness studies).
 pub trait NamedParams: Sized + Clone {
     /// The model's name, as users see it.

@@ -323,8 +323,9 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
         )
     }
     /// A state-space plant has no `u`-free internal dynamics to predict: its state moves
-    /// with `u` ([`Plant::advance`]). NaN, so that a law predicting with it stops the run
-    /// instead of using a wrong prediction (the Python layer refuses such laws).
+    /// with `u` ([`Plant::advance`], by which the horizon law rolls it forward,
+    /// docs/theory.md, Section 11.5). NaN, so that a use of it stops the run instead of
+    /// using a wrong prediction.
     #[inline(always)]
     fn internal(&self, _xi: &[V], _eta: &[V], eta_next: &mut [V]) {
         eta_next.fill(V::splat(f64::NAN));

@@ -10,7 +10,7 @@ use crate::engine::core_bytes_per_run;
 use crate::lanes::Lanes;
 use crate::memory::trajectory_bytes_per_step;
 use crate::metrics::METRIC_COUNT;
-use crate::plant::{BuiltinPlant, Plant};
+use crate::plant::{BuiltinPlant, ModelSize, Plant};
 
 /// Bytes of the numpy columns `_core.monte_carlo` returns per run: a float per metric,
 /// `diverged_at` (int64) and `reason_code` (int8); the parameters come on top.
@@ -49,8 +49,9 @@ pub(super) fn law_bytes_per_thread<const L: usize>(
     controller: &BuiltinController,
     model: &BuiltinPlant,
 ) -> usize {
-    let m = Plant::<f64>::eta_dim(model);
-    with_controller!(controller, c => c.memory_heap_bytes::<Lanes<L>>(m) + c.workspace_bytes(m))
+    let size = ModelSize::of::<f64, _>(model);
+    let m = size.eta_dim;
+    with_controller!(controller, c => c.memory_heap_bytes::<Lanes<L>>(size) + c.workspace_bytes(m))
 }
 
 /// A request's part for the law's buffers on `threads` threads ([`law_bytes_per_thread`]):

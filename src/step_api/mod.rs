@@ -31,7 +31,7 @@ use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
 use crate::lanes::{Lanes, Real};
 use crate::memory::filled;
-use crate::plant::{BuiltinPlant, Plant};
+use crate::plant::{BuiltinPlant, ModelSize, Plant};
 use crate::scenario::check_lam_fits;
 use lane_steps::{group_lanes_in, single_lanes_in, Inputs, Work};
 
@@ -115,18 +115,18 @@ where
         })
     }
 
-    /// The bytes of `lanes` lanes' memories once stepped with a model of `eta_dim`
-    /// internal states: the values and what they hold on the heap
+    /// The bytes of `lanes` lanes' memories once stepped with a model of the sizes
+    /// `model`: the values and what they hold on the heap
     /// ([`Controller::memory_heap_bytes`]).
-    fn bytes(controller: &C, lanes: usize, eta_dim: usize) -> u128 {
+    fn bytes(controller: &C, lanes: usize, model: ModelSize) -> u128 {
         let each = |size: usize, heap: usize| (size + heap) as u128;
         let group = each(
             std::mem::size_of::<C::Memory<Lanes<GROUP>>>(),
-            controller.memory_heap_bytes::<Lanes<GROUP>>(eta_dim),
+            controller.memory_heap_bytes::<Lanes<GROUP>>(model),
         );
         let single = each(
             std::mem::size_of::<C::Memory<f64>>(),
-            controller.memory_heap_bytes::<f64>(eta_dim),
+            controller.memory_heap_bytes::<f64>(model),
         );
         (lanes / GROUP) as u128 * group + (lanes % GROUP) as u128 * single
     }
@@ -212,7 +212,8 @@ where
         // Everything the lanes will hold (two sets of memories and of last steps, and the
         // law's workspace), counted before any is made: the memories' plans are
         // allocated as they are made and in the first two steps, infallibly.
-        let bytes = 2 * Memories::bytes(&controller, lanes, m)
+        let size = ModelSize::of::<f64, _>(&model);
+        let bytes = 2 * Memories::bytes(&controller, lanes, size)
             + 2 * lanes as u128 * std::mem::size_of::<ControlStep<f64>>() as u128
             + controller.workspace_bytes(m) as u128;
         if !crate::memory::fits(bytes) {

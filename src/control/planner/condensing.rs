@@ -134,7 +134,8 @@ impl Horizon {
     ///
     /// `H = A^T A` and `A^T r` (`A = de/dv`, `r = e - A v0`) are condensed by the model's
     /// recursion instead of forming `A` (`O(N^2 nz)` instead of `O(N^3)`). With
-    /// `F_j = dz(k+j+1)/dz(k+j)`, `b_j = g(k+j) e_r`, `c` the surface's coefficients on `z`
+    /// `F_j = dz(k+j+1)/dz(k+j)`, `b_j = g(k+j) e_r` (with the state's entries `dPhi/du` of
+    /// a model that advances itself, 11.5), `c` the surface's coefficients on `z`
     /// and `S_a = dz(k+a)/dv` (columns `b < a`), every `e_{j+1} = c^T z(k+j+1) + gamma
     /// c^T z(k+j) + ...` sums into, backwards from `P_N = c c^T`, `rho_N = c r_{N-1}`:
     ///
@@ -176,6 +177,10 @@ impl Horizon {
         let r = self.coeffs.len();
         let m = nz - r;
         let gamma = self.gamma;
+        // A model that advances itself (11.5): the input column also has the entries
+        // `b_j[r + e] = col(j, e)` in the state's rows (else `b_j = g(k+j) e_r`).
+        let advances = !sc.column.is_empty();
+        let col = |j: usize, e: usize| sc.column[j * m + e].lane(lane);
         let c = &mut w.c;
         c.fill(0.0);
         c[..r].copy_from_slice(&self.coeffs);
@@ -215,6 +220,11 @@ impl Horizon {
                 };
             }
             dz_next[r - 1] += w.gain[j] * w.v_old[j];
+            if advances {
+                for e in 0..m {
+                    dz_next[r + e] += col(j, e) * w.v_old[j];
+                }
+            }
             let av = dot(c, dz_next) + gamma * dot(c, dz);
             w.res[j] = sc.residual[j].lane(lane) - av;
             std::mem::swap(dz, dz_next);
@@ -231,8 +241,20 @@ impl Horizon {
         for a in (0..n).rev() {
             let g = w.gain[a];
             let end = if a + 1 < n { 2.0 } else { 1.0 };
-            w.h[a * n + a] = g * g * p[(r - 1) * nz + r - 1] + self.weight + self.rate_weight * end;
-            w.q[a] = g * rho[r - 1];
+            // b_a^T P_{a+1} b_a and b_a^T rho_{a+1}.
+            let (mut bpb, mut brho) = (g * g * p[(r - 1) * nz + r - 1], g * rho[r - 1]);
+            if advances {
+                for e in 0..m {
+                    let mut pb = 2.0 * g * p[(r + e) * nz + r - 1];
+                    for e2 in 0..m {
+                        pb += p[(r + e) * nz + r + e2] * col(a, e2);
+                    }
+                    bpb += col(a, e) * pb;
+                    brho += col(a, e) * rho[r + e];
+                }
+            }
+            w.h[a * n + a] = bpb + self.weight + self.rate_weight * end;
+            w.q[a] = brho;
             if a == 0 {
                 break;
             }
@@ -254,7 +276,13 @@ impl Horizon {
                     frho += f[l * nz + i] * rho[l];
                 }
                 dz[i] = fc;
-                mu[i] = g * fp[i * nz + r - 1] + gamma * g * c[r - 1] * c[i];
+                let mut fpb = g * fp[i * nz + r - 1];
+                if advances {
+                    for e in 0..m {
+                        fpb += fp[i * nz + r + e] * col(a, e);
+                    }
+                }
+                mu[i] = fpb + gamma * g * c[r - 1] * c[i];
                 rho_next[i] = c[i] * w.res[a - 1] + frho + gamma * c[i] * w.res[a];
             }
             for i in 0..nz {
@@ -286,6 +314,11 @@ impl Horizon {
         // (b < a), mirrored into column a.
         w.sens[..nz * n].fill(0.0);
         w.sens[(r - 1) * n] = w.gain[0]; // S_1 = b_0 e_0^T
+        if advances {
+            for e in 0..m {
+                w.sens[(r + e) * n] = col(0, e);
+            }
+        }
         for a in 1..n {
             let row = &mut w.row[..a];
             let mu = &w.mu[a * nz..(a + 1) * nz];
@@ -318,7 +351,13 @@ impl Horizon {
                         }
                     }
                 }
-                out[a] = if i == r - 1 { w.gain[a] } else { 0.0 };
+                out[a] = if i == r - 1 {
+                    w.gain[a]
+                } else if advances && i >= r {
+                    col(a, i - r)
+                } else {
+                    0.0
+                };
             }
             std::mem::swap(&mut w.sens, &mut w.sens_next);
         }

@@ -23,7 +23,7 @@ use crate::cpu::widest_build;
 use crate::interrupt::cut_short;
 use crate::lanes::Real;
 use crate::memory::heap_bytes;
-use crate::plant::Plant;
+use crate::plant::{ModelSize, Plant};
 use crate::surface::SlidingSurface;
 use condensing::{LaneWork, LANE_WORK};
 use rollout::Rollout;
@@ -131,9 +131,10 @@ impl Horizon {
     }
 
     /// The heap bytes a memory over `V` holds once stepped with a model of relative degree
-    /// `r` and `m` internal states: the plan and the rollout's buffers.
-    pub(crate) fn memory_bytes<V: Real>(&self, r: usize, m: usize) -> usize {
-        heap_bytes::<V>(self.n) + Rollout::<V>::bytes(self.n, r, m)
+    /// `r` and the sizes `model`: the plan and the rollout's buffers.
+    pub(crate) fn memory_bytes<V: Real>(&self, r: usize, model: ModelSize) -> usize {
+        let (m, advance) = (model.eta_dim, model.advance_scratch);
+        heap_bytes::<V>(self.n) + Rollout::<V>::bytes(self.n, r, m, advance)
     }
 
     /// The heap bytes of the per-thread workspace of the linear algebra (`O(N^2)`: 1.1 MB
@@ -204,8 +205,9 @@ impl Horizon {
         tolerance: f64,
     ) {
         let (n, r, m) = (self.n, obs.xi.len(), obs.eta.len());
+        let advance = ModelSize::of(model).advance_scratch;
         let sc = &mut memory.scratch;
-        sc.resize(n, r, m, V::WIDTH);
+        sc.resize(n, r, m, advance, V::WIDTH);
         sc.pending.fill(true);
         // Once stopped from outside (Ctrl-C), the plan stays as it is: the loop discards it.
         if cut_short(0) {

@@ -30,6 +30,12 @@ pub(super) struct Rollout<V> {
     pub(super) eta_pert: Vec<V>,
     pub(super) p_plus: Vec<V>,
     pub(super) p_minus: Vec<V>,
+    /// A model that advances itself (11.5): the input's entries in the state's rows,
+    /// `dPhi/du` at step `j` from `j * m`, the coordinates its advance writes (unused) and
+    /// its scratch; empty for the others.
+    pub(super) column: Vec<V>,
+    pub(super) coords: Vec<V>,
+    pub(super) model_scratch: Vec<V>,
 }
 
 impl Horizon {
@@ -61,13 +67,22 @@ impl Horizon {
         let PlanStart { s, s_bar, .. } = start;
         let (r, m) = (obs.xi.len(), obs.eta.len());
         let nz = r + m;
+        // A model in its own coordinates moves its state by its own map (11.5).
+        let advances = M::MAY_ADVANCE_ITSELF && model.advances_itself();
+        let d_model = if advances {
+            model_disturbance(model, start.disturbance)
+        } else {
+            V::splat(0.0)
+        };
         sc.x.copy_from_slice(obs.xi);
         sc.eta.copy_from_slice(obs.eta);
         sc.tilde.copy_from_slice(obs.xi_tilde);
         let correction = s_bar * self.sigma; // sigma s_bar(k), held over the horizon (9')
         let mut s_prev = s;
         for (j, &v) in plan.iter().enumerate() {
-            if linearise && j >= 1 {
+            if linearise && advances {
+                self.linearise_advancing(model, v, d_model, j, sc);
+            } else if linearise && j >= 1 {
                 self.linearise(model, v, j * (1 + m) * nz, sc);
             }
             let (f, g) = model.drift_gain(&sc.x, &sc.eta);
@@ -77,8 +92,18 @@ impl Horizon {
                 None => g.mul_add(v, f),
                 Some(d) => g.mul_add(v, f) + d,
             };
-            model.internal(&sc.x, &sc.eta, &mut sc.eta_next);
-            std::mem::swap(&mut sc.eta, &mut sc.eta_next);
+            if advances {
+                model.advance(
+                    &mut sc.coords,
+                    &mut sc.eta,
+                    &mut sc.model_scratch,
+                    v,
+                    d_model,
+                );
+            } else {
+                model.internal(&sc.x, &sc.eta, &mut sc.eta_next);
+                std::mem::swap(&mut sc.eta, &mut sc.eta_next);
+            }
             sc.x.copy_within(1.., 0);
             sc.x[r - 1] = next;
             // xi_tilde(k+j+1): the reference is held at y_d(k+r) beyond the preview.
@@ -120,6 +145,82 @@ impl Horizon {
         sc.p_minus = p_minus;
     }
 
+    /// [`linearise`](Self::linearise) for a model that advances itself (11.5), at step
+    /// `j`: for `j >= 1` row `r` (`d(f + g v)/dz`) and the state's rows `dPhi/dz` (zero in
+    /// the `xi` columns: `Phi` reads the state only), and at every step the input column's
+    /// entries `dPhi/du` in the state's rows. One loop over the columns with one call of
+    /// each model function (each is inlined where it is called).
+    #[inline(always)]
+    fn linearise_advancing<V: Real, M: Plant<V>>(
+        &self,
+        model: &M,
+        v: V,
+        d: V,
+        j: usize,
+        sc: &mut Rollout<V>,
+    ) {
+        let (r, m) = (sc.x.len(), sc.eta.len());
+        let nz = r + m;
+        let at = j * (1 + m) * nz;
+        sc.x_pert.copy_from_slice(&sc.x);
+        sc.eta_pert.copy_from_slice(&sc.eta);
+        // Columns `0 .. nz` of z (from j = 1 on), then column `nz`, the input.
+        let first = if j >= 1 { 0 } else { nz };
+        for c in first..=nz {
+            let base = if c < r {
+                sc.x[c]
+            } else if c < nz {
+                sc.eta[c - r]
+            } else {
+                v
+            };
+            let delta = base.abs().max(V::splat(1.0)) * FD_STEP;
+            let (plus, minus) = (base + delta, base - delta);
+            let mut drift = [V::splat(0.0); 2];
+            for (side, value) in [plus, minus].into_iter().enumerate() {
+                let u = if c < nz {
+                    Self::perturbed_entry(c, sc, value);
+                    drift[side] = Self::drift_at(model, v, sc);
+                    v
+                } else {
+                    value
+                };
+                if c >= r {
+                    let out = if side == 0 {
+                        &mut sc.p_plus
+                    } else {
+                        &mut sc.p_minus
+                    };
+                    out.copy_from_slice(&sc.eta_pert);
+                    model.advance(&mut sc.coords, out, &mut sc.model_scratch, u, d);
+                }
+            }
+            let width = plus - minus;
+            if c == nz {
+                for e in 0..m {
+                    sc.column[j * m + e] = (sc.p_plus[e] - sc.p_minus[e]) / width;
+                }
+                continue;
+            }
+            Self::perturbed_entry(c, sc, base);
+            sc.jacobian[at + c] = (drift[0] - drift[1]) / width;
+            for e in 0..m {
+                sc.jacobian[at + (1 + e) * nz + c] = if c >= r {
+                    (sc.p_plus[e] - sc.p_minus[e]) / width
+                } else {
+                    V::splat(0.0)
+                };
+            }
+        }
+    }
+
+    /// `f + g v` at the perturbed state.
+    #[inline(always)]
+    fn drift_at<V: Real, M: Plant<V>>(model: &M, v: V, sc: &Rollout<V>) -> V {
+        let (f, g) = model.drift_gain(&sc.x_pert, &sc.eta_pert);
+        g.mul_add(v, f)
+    }
+
     /// `f + g v` (and `p` into `p_out`) at the perturbed state with entry `c` set to
     /// `value` (a method rather than a closure: closures do not inherit the caller's CPU
     /// features, and `mul_add` would become a library call).
@@ -134,8 +235,7 @@ impl Horizon {
     ) -> V {
         Self::perturbed_entry(c, sc, value);
         model.internal(&sc.x_pert, &sc.eta_pert, p_out);
-        let (f, g) = model.drift_gain(&sc.x_pert, &sc.eta_pert);
-        g.mul_add(v, f)
+        Self::drift_at(model, v, sc)
     }
 
     /// Sets entry `c` of the perturbed state `(x, eta)`.
@@ -148,6 +248,24 @@ impl Horizon {
             sc.eta_pert[c - r] = value;
         }
     }
+}
+
+/// The disturbance a model that advances itself is rolled forward with (11.5): the held
+/// estimate `d` (in the units of `x_r`) over the model's gain of a matched `d`, lane by
+/// lane; 0 without an estimate or where the gain is 0 (`d` unmatched or absent).
+#[inline(always)]
+fn model_disturbance<V: Real, M: Plant<V>>(model: &M, d: Option<V>) -> V {
+    let mut out = V::splat(0.0);
+    if let Some(d) = d {
+        let gain = model.disturbance_gain();
+        for lane in 0..V::WIDTH {
+            let g = gain.lane(lane);
+            if g != 0.0 {
+                out.set_lane(lane, d.lane(lane) / g);
+            }
+        }
+    }
+    out
 }
 
 impl<V: Clone> Clone for Rollout<V> {
@@ -166,6 +284,9 @@ impl<V: Clone> Clone for Rollout<V> {
             eta_pert: self.eta_pert.clone(),
             p_plus: self.p_plus.clone(),
             p_minus: self.p_minus.clone(),
+            column: self.column.clone(),
+            coords: self.coords.clone(),
+            model_scratch: self.model_scratch.clone(),
         }
     }
     /// Field by field into the buffers there are (the step API clones a memory every step).
@@ -183,6 +304,9 @@ impl<V: Clone> Clone for Rollout<V> {
         self.eta_pert.clone_from(&source.eta_pert);
         self.p_plus.clone_from(&source.p_plus);
         self.p_minus.clone_from(&source.p_minus);
+        self.column.clone_from(&source.column);
+        self.coords.clone_from(&source.coords);
+        self.model_scratch.clone_from(&source.model_scratch);
     }
 }
 
@@ -202,19 +326,40 @@ impl<V> Default for Rollout<V> {
             eta_pert: Vec::new(),
             p_plus: Vec::new(),
             p_minus: Vec::new(),
+            column: Vec::new(),
+            coords: Vec::new(),
+            model_scratch: Vec::new(),
         }
     }
 }
 
 impl<V: Real> Rollout<V> {
     /// The lengths [`Rollout::resize`] gives the buffers of [`Rollout::buffers`], for a
-    /// horizon `n`, a model of relative degree `r` and `m` internal states.
-    fn lengths(n: usize, r: usize, m: usize) -> [usize; 12] {
-        [n, n, n * (1 + m) * (r + m), n, r, m, m, r, r, m, m, m]
+    /// horizon `n`, a model of relative degree `r` and `m` internal states, and the
+    /// scratch of its advance if it advances itself.
+    fn lengths(n: usize, r: usize, m: usize, advance: Option<usize>) -> [usize; 15] {
+        let (column, coords, scratch) = advance.map_or((0, 0, 0), |len| (n * m, r, len));
+        [
+            n,
+            n,
+            n * (1 + m) * (r + m),
+            n,
+            r,
+            m,
+            m,
+            r,
+            r,
+            m,
+            m,
+            m,
+            column,
+            coords,
+            scratch,
+        ]
     }
 
     /// The buffers over `V`, in the order of [`Rollout::lengths`].
-    fn buffers(&mut self) -> [&mut Vec<V>; 12] {
+    fn buffers(&mut self) -> [&mut Vec<V>; 15] {
         [
             &mut self.residual,
             &mut self.gain,
@@ -228,22 +373,37 @@ impl<V: Real> Rollout<V> {
             &mut self.eta_pert,
             &mut self.p_plus,
             &mut self.p_minus,
+            &mut self.column,
+            &mut self.coords,
+            &mut self.model_scratch,
         ]
     }
 
     /// The heap bytes [`Rollout::resize`] allocates, allocator's share included
-    /// ([`heap_bytes`]), for a horizon `n`, relative degree `r`, `m` internal states.
-    pub(super) fn bytes(n: usize, r: usize, m: usize) -> usize {
-        let values: usize = Self::lengths(n, r, m)
+    /// ([`heap_bytes`]), for a horizon `n`, relative degree `r`, `m` internal states and
+    /// the scratch of the model's advance if it advances itself.
+    pub(super) fn bytes(n: usize, r: usize, m: usize, advance: Option<usize>) -> usize {
+        let values: usize = Self::lengths(n, r, m, advance)
             .into_iter()
             .map(heap_bytes::<V>)
             .sum();
         values + heap_bytes::<bool>(V::WIDTH)
     }
 
-    pub(super) fn resize(&mut self, n: usize, r: usize, m: usize, lanes: usize) {
+    pub(super) fn resize(
+        &mut self,
+        n: usize,
+        r: usize,
+        m: usize,
+        advance: Option<usize>,
+        lanes: usize,
+    ) {
         let zero = V::splat(0.0);
-        for (buf, len) in self.buffers().into_iter().zip(Self::lengths(n, r, m)) {
+        for (buf, len) in self
+            .buffers()
+            .into_iter()
+            .zip(Self::lengths(n, r, m, advance))
+        {
             buf.resize(len, zero);
         }
         self.pending.resize(lanes, true);

@@ -4,7 +4,7 @@
 use super::condensing::LaneWork;
 use super::*;
 use crate::cpu::{widest_build, Build};
-use crate::plant::BuiltinPlant;
+use crate::plant::{BuiltinPlant, Integration, StateSpaceEquations, StateSpacePlant};
 
 /// The start of a plan at `s(k)` and `u(k-1)`, with no correction and no estimate.
 fn start(s: f64, u_prev: f64) -> PlanStart<f64> {
@@ -40,8 +40,80 @@ struct Case {
     u_prev: f64,
 }
 
+/// A state-space plant from its equations over the slots of `plant::state_space` (state
+/// `eta1 ..`, then `u`, `d`) and its normal form as derived by hand, with `par1 = a`.
+fn state_space(
+    dynamics: &[&str],
+    (coordinates, f, g, dgain): (&[&str], &str, &str, &str),
+    ts: f64,
+    integration: Integration,
+    a: f64,
+) -> BuiltinPlant {
+    let strings = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let equations = StateSpaceEquations {
+        states: (1..=dynamics.len()).map(|i| format!("x{i}")).collect(),
+        lets: vec![],
+        dynamics: strings(dynamics),
+        coordinates: strings(coordinates),
+        f: f.into(),
+        g: g.into(),
+        dgain: dgain.into(),
+        ts,
+        integration,
+        uses_d: true,
+    };
+    BuiltinPlant::StateSpace(StateSpacePlant::new(equations, vec![("a".into(), a)]).unwrap())
+}
+
+/// The paper's (25) as a state-space plant with one Euler step per sample (ts = 1 s):
+/// its normal form is (26) (docs/theory.md, Section 12.1).
+fn ship_ode() -> BuiltinPlant {
+    let (k, t) = (0.063, 114.64);
+    let rhs = format!("(par1*(eta3 - eta4) - eta2 - 30*eta2^3)/{t}");
+    let f = format!("eta1 + 2*eta2 - (eta2 + 30*eta2^3)/{t}");
+    let (g, dgain) = (format!("par1/{t}"), format!("-par1/{t}"));
+    let normal = (
+        &["eta1", "eta1 + eta2"][..],
+        f.as_str(),
+        g.as_str(),
+        dgain.as_str(),
+    );
+    state_space(
+        &["eta2", &rhs],
+        normal,
+        1.0,
+        Integration::Euler { substeps: 1 },
+        k,
+    )
+}
+
+/// Relative degree 1 with a second state that the input moves too (the internal state
+/// depends on the plan, 11.5), integrated by RK4 (ts = 0.1), and a discrete one whose
+/// second state is nonlinear in `u`.
+fn u_moved_states() -> [BuiltinPlant; 2] {
+    let rk4 = state_space(
+        &["-eta1 + eta2 + eta3", "-2*eta2 + par1*sin(eta1) + eta3"],
+        (&["eta1"], "eta1 + 0.1*(eta2 - eta1)", "0.1", "0"),
+        0.1,
+        Integration::Rk4 { substeps: 4 },
+        0.5,
+    );
+    let discrete = state_space(
+        &[
+            "0.8*eta1 + 0.3*eta2 + 0.5*eta3",
+            "par1*sin(eta1) + 0.7*eta2 + 0.4*tanh(eta3)",
+        ],
+        (&["eta1"], "0.8*eta1 + 0.3*eta2", "0.5", "0"),
+        1.0,
+        Integration::Discrete,
+        0.2,
+    );
+    [rk4, discrete]
+}
+
 fn cases() -> Vec<Case> {
     let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+    let [rk4, discrete] = u_moved_states();
     let arm = BuiltinPlant::new("Manipulator", &[("ts", 0.05)]).unwrap();
     let internal = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
     vec![
@@ -75,12 +147,62 @@ fn cases() -> Vec<Case> {
             yd: 0.1,
             u_prev: -0.2,
         },
+        // Models that advance themselves: eta is the state x, xi = xi(x).
+        Case {
+            plant: ship_ode(),
+            xi: vec![0.1, 0.1 + 0.015],
+            eta: vec![0.1, 0.015],
+            yd: 0.2,
+            u_prev: 0.6,
+        },
+        Case {
+            plant: rk4,
+            xi: vec![0.4],
+            eta: vec![0.4, -0.3],
+            yd: -0.3,
+            u_prev: 0.2,
+        },
+        Case {
+            plant: discrete,
+            xi: vec![0.4],
+            eta: vec![0.4, -0.3],
+            yd: -0.3,
+            u_prev: 0.2,
+        },
     ]
+}
+
+/// The surface of case `c`: `s = x_1` at `r = 1`, (6) with `lambda = -0.9` at `r = 2`.
+fn surface(c: &Case) -> SlidingSurface {
+    SlidingSurface::new(vec![-0.9; c.xi.len() - 1]).unwrap()
+}
+
+/// The horizon law of [`s2`] on the surface of case `c`.
+fn law(c: &Case, n: usize) -> Horizon {
+    let h = s2(n);
+    let mut coeffs = surface(c).lam().to_vec();
+    coeffs.push(1.0);
+    Horizon { coeffs, ..h }
+}
+
+/// One sample of case `c`'s plant with input `u`, its own way.
+fn advance(c: &Case, xi: &mut Vec<f64>, eta: &mut Vec<f64>, u: f64) {
+    if c.plant.advances_itself() {
+        let mut scratch = vec![0.0; Plant::<f64>::scratch_len(&c.plant)];
+        c.plant.advance(xi, eta, &mut scratch, u, 0.0);
+        return;
+    }
+    let (f, g) = c.plant.drift_gain(xi, eta);
+    let mut eta_next = vec![0.0; eta.len()];
+    c.plant.internal(xi, eta, &mut eta_next);
+    xi.rotate_left(1);
+    *xi.last_mut().unwrap() = f + g * u;
+    *eta = eta_next;
 }
 
 fn observe(c: &Case) -> (Vec<f64>, f64) {
     let tilde: Vec<f64> = c.xi.iter().map(|x| x - c.yd).collect();
-    let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+    let s = surface(c).value(&tilde);
     (tilde, s)
 }
 
@@ -98,18 +220,19 @@ fn observation<'a>(c: &'a Case, tilde: &'a [f64]) -> Observation<'a, f64> {
 /// Along a closed-loop run (warm started as in the law), each step's plan after at most
 /// SQP_MAX_SOLVES Gauss-Newton steps against the same iteration from the same memory
 /// run to convergence (50 steps, tolerance 0): the input applied agrees to 1e-9 rad, on
-/// the ship and on the more nonlinear manipulator and internal-dynamics plants.
+/// the ship and on the more nonlinear manipulator and internal-dynamics plants, and on
+/// models that advance themselves.
 #[test]
 fn capped_iteration_applies_the_converged_input() {
     for c in cases() {
-        let h = s2(30);
+        let h = law(&c, 30);
         let (mut xi, mut eta) = (c.xi.clone(), c.eta.clone());
         let mut memory = h.memory::<f64>(c.u_prev);
         let mut u_prev = c.u_prev;
         let mut worst = 0.0f64;
         for _ in 0..60 {
             let tilde: Vec<f64> = xi.iter().map(|x| x - c.yd).collect();
-            let s = SlidingSurface::new(vec![-0.9]).unwrap().value(&tilde);
+            let s = surface(&c).value(&tilde);
             let obs = Observation {
                 xi: &xi,
                 eta: &eta,
@@ -122,12 +245,7 @@ fn capped_iteration_applies_the_converged_input() {
             let u = h.step(&c.plant, &obs, start(s, u_prev), &mut memory);
             assert!(u.is_finite());
             worst = worst.max((u - converged.plan[0]).abs());
-            let (f, g) = c.plant.drift_gain(&xi, &eta);
-            let mut eta_next = vec![0.0; eta.len()];
-            c.plant.internal(&xi, &eta, &mut eta_next);
-            xi.rotate_left(1);
-            *xi.last_mut().unwrap() = f + g * u;
-            eta = eta_next;
+            advance(&c, &mut xi, &mut eta, u);
             u_prev = u;
         }
         assert!(
@@ -142,11 +260,14 @@ fn capped_iteration_applies_the_converged_input() {
 #[test]
 fn builds_agree_bit_for_bit() {
     for c in cases() {
-        let h = s2(30);
+        let h = law(&c, 30);
         let (tilde, s) = observe(&c);
         let obs = observation(&c, &tilde);
         let mut memory = h.memory::<f64>(c.u_prev);
-        memory.scratch.resize(30, c.xi.len(), c.eta.len(), 1);
+        let advance = ModelSize::of::<f64, _>(&c.plant).advance_scratch;
+        memory
+            .scratch
+            .resize(30, c.xi.len(), c.eta.len(), advance, 1);
         h.rollout(
             &c.plant,
             &obs,
@@ -224,4 +345,46 @@ fn a_plan_stopped_from_outside_ends_at_the_next_ask() {
     let (u_cut, plan_cut, cut) = plan_with(Interrupt::new(&at_first));
     assert!(cut && u_cut.is_finite() && plan_cut.iter().all(|v| v.is_finite()));
     assert_eq!(first.into_inner(), 1);
+}
+
+/// The ship's ODE (25) under Euler is (26) (docs/theory.md, Section 12.1), so the horizon
+/// law rolling its state forward by its own map plans as with `ShipCourse`, with and
+/// without a held estimate (11.5: the state carries `d^ / g_d`): along a closed-loop
+/// run the inputs agree to 1e-9 rad.
+#[test]
+fn the_ship_ode_plans_as_the_paper_ship() {
+    let paper = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
+    let ode = ship_ode();
+    let surface = SlidingSurface::new(vec![-0.9]).unwrap();
+    for disturbance in [None, Some(2e-5)] {
+        let h = s2(30);
+        let (mut ours, mut theirs) = (h.memory::<f64>(0.0), h.memory::<f64>(0.0));
+        let (mut x, mut xi, mut u_prev) = (vec![0.19, 0.0], vec![0.0; 2], 0.0);
+        let mut scratch = vec![0.0; Plant::<f64>::scratch_len(&ode)];
+        let (rate, stop) = (2.32f64.to_radians(), 35f64.to_radians());
+        let mut interior = 0;
+        for _ in 0..60 {
+            ode.coordinates(&x, &mut xi);
+            let tilde: Vec<f64> = xi.iter().map(|v| v - 0.2).collect();
+            let s = surface.value(&tilde);
+            let obs = |eta| Observation {
+                xi: &xi,
+                eta,
+                xi_tilde: &tilde,
+                yd_ahead: 0.2,
+                disturbance: None,
+            };
+            let start = PlanStart {
+                disturbance,
+                ..start(s, u_prev)
+            };
+            let u = h.step(&ode, &obs(&x), start, &mut ours);
+            let expected = h.step(&paper, &obs(&[]), start, &mut theirs);
+            assert!((u - expected).abs() <= 1e-9, "{u} vs {expected}");
+            interior += usize::from((u - u_prev).abs() < 0.999 * rate && u.abs() < 0.999 * stop);
+            ode.advance(&mut xi, &mut x, &mut scratch, u, 0.0);
+            u_prev = u;
+        }
+        assert!(interior >= 10, "{interior} inputs inside the limits");
+    }
 }

@@ -15,7 +15,7 @@ use crate::control::{
     SlidingPrediction, Smpc,
 };
 use crate::lanes::Real;
-use crate::plant::Plant;
+use crate::plant::{ModelSize, Plant};
 use crate::surface::SlidingSurface;
 
 /// The N-step SMPC law of an [`Smpc`] whose `horizon` is `N > 1`.
@@ -144,8 +144,8 @@ impl Controller for SmpcHorizon {
         self.horizon.step_cost()
     }
 
-    fn memory_heap_bytes<V: Real>(&self, eta_dim: usize) -> usize {
-        self.horizon.memory_bytes::<V>(self.r(), eta_dim)
+    fn memory_heap_bytes<V: Real>(&self, model: ModelSize) -> usize {
+        self.horizon.memory_bytes::<V>(self.r(), model)
     }
 
     fn workspace_bytes(&self, eta_dim: usize) -> usize {
