@@ -289,7 +289,9 @@ def scaled_rms(e):
 def horizon_cost(model, lam, gamma, sigma, weight, rate_weight, xi, eta, yd, s_bar, u_prev, v):
     """The N-step cost (12') of a plan ``v``: the model rolled forward from ``(xi, eta)``
     with the planned inputs, ``yd`` the preview ``y_d(k) .. y_d(k+r)`` (held beyond it),
-    ``s~_m(k+j) = s^(k+j) + gamma s^(k+j-1) + sigma s_bar``, plus the input and step weights."""
+    ``s~_m(k+j) = s^(k+j) + gamma s^(k+j-1) + sigma s_bar``, plus the input and step weights.
+    A model with ``advance(eta, v)`` (a state-space model, docs/theory.md, Section 11.5)
+    moves its state ``eta = x`` by it instead of the u-free ``p``."""
     r = model.r
     x, eta = list(map(float, xi)), list(map(float, eta))
     tilde = [x[i] - yd[i] for i in range(r)]
@@ -297,7 +299,7 @@ def horizon_cost(model, lam, gamma, sigma, weight, rate_weight, xi, eta, yd, s_b
     cost, prev = 0.0, u_prev
     for vj in v:
         nxt = model.f(x, eta) + model.g(x, eta) * vj
-        eta = model.p(x, eta)
+        eta = model.advance(eta, vj) if hasattr(model, "advance") else model.p(x, eta)
         x = x[1:] + [nxt]
         tilde = tilde[1:] + [nxt - yd[r]]
         s_next = sum(lam[i] * tilde[i] for i in range(r - 1)) + tilde[r - 1]

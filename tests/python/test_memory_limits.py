@@ -171,7 +171,7 @@ def resident():
     with open("/proc/self/status") as status:
         return next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmRSS:"))
 
-ship = sr.models.ShipCourse(ts=0.1)
+ship = MODEL
 ctrl = sr.SMPC(lam=[-0.9], horizon=HORIZON, u_min=-0.6, u_max=0.6, du_max=0.04)
 try:
     ctrl.bind(ship, batch=8 * 10**12)
@@ -188,11 +188,25 @@ print((resident() - before) / lanes, counted)
 """
 
 
-@pytest.mark.parametrize("horizon", [25, 64])
-def test_bind_counts_the_memory_a_batched_horizon_law_takes(horizon):
+BOUND_MODELS = {
+    "ShipCourse": "sr.models.ShipCourse(ts=0.1)",
+    # A model that advances itself: its rollout also holds the input column and the
+    # model's scratch (docs/theory.md, Section 11.5).
+    "StateSpace": (
+        'sr.models.StateSpace(("psi", "r"), "psi", rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"), ts=0.1, '
+        'params={"K": 0.063, "T": 114.64, "alpha": 30.0}, method="euler")'
+    ),
+}
+
+
+@pytest.mark.parametrize(
+    "horizon, model", [(25, "ShipCourse"), (64, "ShipCourse"), (64, "StateSpace")], ids=["25", "64", "64-StateSpace"]
+)
+def test_bind_counts_the_memory_a_batched_horizon_law_takes(horizon, model):
     # What bind counts before making the lanes covers what the lanes take (to 2 %: the
     # binding's own buffers of the inputs and the resident memory's page rounding), and
     # is close to it (was 3.8 times short: the plans were not counted).
-    grown, counted = map(float, run_child(BOUND.replace("HORIZON", str(horizon)), timeout=300).split())
-    print(f"N = {horizon}: {grown:.0f} bytes per lane measured, {counted:.0f} counted")
+    script = BOUND.replace("HORIZON", str(horizon)).replace("MODEL", BOUND_MODELS[model])
+    grown, counted = map(float, run_child(script, timeout=300).split())
+    print(f"N = {horizon}, {model}: {grown:.0f} bytes per lane measured, {counted:.0f} counted")
     assert 0.9 * counted <= grown <= 1.02 * counted

@@ -452,8 +452,6 @@ def test_bad_runs_name_the_argument():
     assert sr.simulate(no_d, ctrl, 10, disturbance=0.0).steps == 10
     with pytest.raises(sr.MismatchError, match="channels other than the matched one"):
         sr.monte_carlo(ss, ctrl, 10, 2, disturbance=sr.disturbance.Constant(0.1, channel=("x", 1)))
-    with pytest.raises(sr.MismatchError, match="horizon"):
-        sr.simulate(ss, sr.SMPC(lam=[-0.9], horizon=5, u_min=-1.0, u_max=1.0), 10)
     with pytest.raises(sr.MismatchError, match="model must have the plant's shape"):
         sr.simulate(ss, ctrl, 10, model=sr.models.ShipCourse())
     with pytest.raises(sr.MismatchError):
