@@ -538,4 +538,3 @@ def engine_state(plant: Plant, x0: Any, eta0: Any) -> tuple[list[float], list[fl
     if bad:  # checked here: the engine sees x(0) as its eta(0) and would name eta0
         raise ParameterError(f"x0 must be finite, but entry {bad[0]} is {x[bad[0]]}", "x0", "finite values", x[bad[0]])
     return plant.xi_from_state(x), x
-

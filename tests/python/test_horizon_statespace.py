@@ -149,9 +149,11 @@ def law_plan(ctrl, model, x, yd):
 
 def scipy_plan(cost, n, u_prev):
     """The minimum of ``cost`` under the box and the rate limits, by SLSQP from rest."""
-    rate = [
-        {"type": "ineq", "fun": lambda v, j=j: STEP - (v[j] - (v[j - 1] if j else u_prev))} for j in range(n)
-    ] + [{"type": "ineq", "fun": lambda v, j=j: STEP + (v[j] - (v[j - 1] if j else u_prev))} for j in range(n)]
+
+    def step(v, j):
+        return v[j] - (v[j - 1] if j else u_prev)
+
+    rate = [{"type": "ineq", "fun": lambda v, j=j, s=s: STEP - s * step(v, j)} for j in range(n) for s in (1, -1)]
     best = minimize(
         cost, np.full(n, u_prev), method="SLSQP", bounds=[(-BOX, BOX)] * n, constraints=rate,
         options={"ftol": 1e-16, "maxiter": 500},
@@ -193,7 +195,9 @@ def test_the_plan_sees_the_input_move_the_internal_state(kind):
     ``b`` ignored) has another minimum: the law's plan is the one of the true rollout."""
     model, oracle = u_moved(kind)
     x, yd, u_prev, n = [0.3, -0.2], [0.25, 0.25], 0.1, 6
-    ctrl = sr.SMPC(lam=[], gamma=0.3, sigma=0.4, weight=2e-4, u_min=-BOX, u_max=BOX, du_max=STEP, u_prev0=u_prev, horizon=n)
+    ctrl = sr.SMPC(
+        lam=[], gamma=0.3, sigma=0.4, weight=2e-4, u_min=-BOX, u_max=BOX, du_max=STEP, u_prev0=u_prev, horizon=n
+    )
     v = law_plan(ctrl, model, x, yd)
     blind = OraclePlant(1, 2, oracle.f, oracle.g, None, 0.0)
     blind.advance = lambda x, u: oracle.advance(x, 0.0)

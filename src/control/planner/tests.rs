@@ -186,7 +186,7 @@ fn law(c: &Case, n: usize) -> Horizon {
 }
 
 /// One sample of case `c`'s plant with input `u`, its own way.
-fn advance(c: &Case, xi: &mut Vec<f64>, eta: &mut Vec<f64>, u: f64) {
+fn advance(c: &Case, xi: &mut [f64], eta: &mut Vec<f64>, u: f64) {
     if c.plant.advances_itself() {
         let mut scratch = vec![0.0; Plant::<f64>::scratch_len(&c.plant)];
         c.plant.advance(xi, eta, &mut scratch, u, 0.0);
