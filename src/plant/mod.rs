@@ -64,7 +64,8 @@ pub trait Plant<V: Real = f64> {
     /// `true` for a plant in its own coordinates ([`StateSpacePlant`]): the engine's `eta`
     /// is then the plant's state `x`, `xi` its normal-form coordinates `xi(x)`
     /// ([`Plant::coordinates`]), and [`Plant::advance`] moves both over a sample in place
-    /// of the normal form's shift.
+    /// of the normal form's shift (the true plant's, and a horizon law's model's in its
+    /// rollout, docs/theory.md, Section 11.5).
     fn advances_itself(&self) -> bool {
         false
     }
