@@ -12,7 +12,7 @@ from . import _args, _core
 from ._keywords import keywords_checked, refuse_unknown
 from ._plant import Plant, plant_argument
 from .analysis import warn_if_unstable_design
-from .statespace import engine_state, refuse_unsupported
+from .statespace import engine_state
 from .zero_dynamics import warn_if_unstable_at_start
 
 #: The registered controller classes, in registry order.
@@ -98,4 +98,3 @@ def plant_and_controller(plant: Any, controller: Any, model: Any = None) -> None
     plant_argument("plant", plant)
     plant_argument("model", model, optional=True)
     controller_argument(controller)
-    refuse_unsupported(plant, controller, model)

@@ -64,7 +64,8 @@ pub trait Plant<V: Real = f64> {
     /// `true` for a plant in its own coordinates ([`StateSpacePlant`]): the engine's `eta`
     /// is then the plant's state `x`, `xi` its normal-form coordinates `xi(x)`
     /// ([`Plant::coordinates`]), and [`Plant::advance`] moves both over a sample in place
-    /// of the normal form's shift.
+    /// of the normal form's shift (the true plant's, and a horizon law's model's in its
+    /// rollout, docs/theory.md, Section 11.5).
     fn advances_itself(&self) -> bool {
         false
     }
@@ -83,6 +84,28 @@ pub trait Plant<V: Real = f64> {
     /// their chain).
     fn advance(&self, xi: &mut [V], x: &mut [V], scratch: &mut [V], u: V, d: V) {
         let _ = (xi, x, scratch, u, d);
+    }
+}
+
+/// The sizes of a model that a law's buffers depend on: its `eta`, and the scratch of
+/// [`Plant::advance`] for a plant that [advances itself](Plant::advances_itself) (whose
+/// state a horizon law then rolls forward by its own map, docs/theory.md, Section 11.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelSize {
+    /// [`Plant::eta_dim`].
+    pub eta_dim: usize,
+    /// [`Plant::scratch_len`] if the plant advances itself, else `None`.
+    pub advance_scratch: Option<usize>,
+}
+
+impl ModelSize {
+    /// The sizes of `model`.
+    pub fn of<V: Real, P: Plant<V>>(model: &P) -> Self {
+        ModelSize {
+            eta_dim: model.eta_dim(),
+            advance_scratch: (P::MAY_ADVANCE_ITSELF && model.advances_itself())
+                .then(|| model.scratch_len()),
+        }
     }
 }
 
