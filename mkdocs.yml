@@ -44,6 +44,9 @@ plugins:
       handlers:
         python:
           options:
+            # No inspection: the hooks import smpc_rs, and griffe inspects an imported module
+            # instead of reading its stub (the compiled classes would lose their signatures).
+            allow_inspection: false
             docstring_style: numpy
             extensions:
               - docs/hooks/core_docstrings.py:CoreDocstrings

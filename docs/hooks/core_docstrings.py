@@ -2,18 +2,21 @@
 
 Griffe reads ``smpc_rs/_core.pyi`` statically (the signatures, checked by ``mypy.stubtest``),
 but the docstrings live in the Rust bindings. This extension copies each runtime
-``__doc__`` of ``smpc_rs._core`` onto the stub's objects, and gives a class whose stub has
-only ``__new__`` an ``__init__`` of the same parameters, so the reference shows
-``SMPC(lam, gamma=0.5, ...)`` rather than ``__new__(*args, **kwargs)``.
+``__doc__`` of ``smpc_rs._core`` onto the stub's objects (made plain, and a class's with a
+``Parameters`` section from its getters, by ``smpc_rs._docstrings``: what ``help`` shows
+too), and gives a class whose stub has only ``__new__`` an ``__init__`` of the same
+parameters, so the reference shows ``SMPC(lam, gamma=0.5, ...)`` rather than
+``__new__(*args, **kwargs)``.
 """
 
 from __future__ import annotations
 
 import importlib
-import inspect
 from typing import Any, Optional
 
 import griffe
+
+from smpc_rs._docstrings import class_doc, plain
 
 
 class CoreDocstrings(griffe.Extension):
@@ -36,18 +39,23 @@ class CoreDocstrings(griffe.Extension):
 
 def _docstring(obj: griffe.Object, doc: Any) -> None:
     if isinstance(doc, str) and doc.strip():
-        obj.docstring = griffe.Docstring(inspect.cleandoc(doc), parent=obj)
+        obj.docstring = griffe.Docstring(plain(doc), parent=obj)
 
 
 def _document_class(stub: griffe.Class, cls: type) -> None:
-    _docstring(stub, cls.__doc__)
     for name, member in stub.members.items():
         if name in {"__new__", "__init__"} or member.is_alias:
             continue
         _docstring(member, getattr(getattr(cls, name, None), "__doc__", None))
-    params = _init_from_new(stub)
-    if params is not None:
-        _parameters_from_properties(stub, cls, params)
+    _init_from_new(stub)
+    init = stub.members.get("__init__")
+    params = list(init.parameters)[1:] if isinstance(init, griffe.Function) else []
+    rows = [(p.name, _text(p.annotation), _text(p.default)) for p in params]
+    _docstring(stub, class_doc(cls, rows))
+
+
+def _text(value: Any) -> Optional[str]:
+    return None if value is None else str(value)
 
 
 def _init_from_new(cls: griffe.Class) -> Optional[list[griffe.Parameter]]:
@@ -67,28 +75,3 @@ def _init_from_new(cls: griffe.Class) -> Optional[list[griffe.Parameter]]:
     )
     cls.set_member("__init__", init)
     return params[1:]
-
-
-def _parameters_from_properties(stub: griffe.Class, cls: type, params: list[griffe.Parameter]) -> None:
-    """A constructor documented by its properties: each argument the class keeps as a property
-    of the same name (``SMPC.gamma``) gets that property's docstring as its entry of a
-    numpydoc ``Parameters`` section, unless the class docstring has one already."""
-    doc = stub.docstring.value if stub.docstring else ""
-    if "\nParameters\n---" in f"\n{doc}":
-        return
-    rows = []
-    for p in params:
-        text = getattr(getattr(cls, p.name, None), "__doc__", None)
-        if not isinstance(getattr(cls, p.name, None), property) and not _is_getset(cls, p.name):
-            return  # an argument that is not kept as a property: leave the docstring as it is
-        annotation = f" : {p.annotation}" if p.annotation is not None else ""
-        default = f", default {p.default}" if p.default is not None else ""
-        body = "\n".join(f"    {line}" for line in inspect.cleandoc(text or "").splitlines())
-        rows.append(f"{p.name}{annotation}{default}\n{body}")
-    if rows:
-        stub.docstring = griffe.Docstring(f"{doc}\n\nParameters\n----------\n" + "\n".join(rows), parent=stub)
-
-
-def _is_getset(cls: type, name: str) -> bool:
-    """A compiled class's property (pyo3 ``#[getter]``) is a getset descriptor, not a ``property``."""
-    return inspect.isgetsetdescriptor(inspect.getattr_static(cls, name, None))

@@ -9,6 +9,7 @@ import inspect
 from typing import TYPE_CHECKING, Any, Callable, Optional
 
 from . import _args, _core
+from ._docstrings import class_doc
 from ._keywords import keywords_checked, refuse_unknown
 from ._plant import Plant, plant_argument
 from .analysis import warn_if_unstable_design
@@ -28,9 +29,13 @@ def _front(core: type[Any], on_new: Optional[Callable[[Any, int], None]] = None)
     then warns as ``simulate`` does (``ZeroDynamicsWarning``) if the model's origin,
     ``simulate``'s default start, is an equilibrium with unstable zero dynamics: the law sees
     no state before its first step. Type checkers and the documentation read the core's
-    signature and docs (the stub's) through the import below."""
+    signature and docs (the stub's) through the import below; ``help`` reads the core's
+    docs with a ``Parameters`` section from its getters (``_docstrings.class_doc``), the
+    signature on ``__new__``, no ``__dict__`` (``__slots__``) and the core's class as
+    ``smpc_rs._core.SMPC`` (where it lives, and where pickle finds it)."""
     name = core.__name__
     signature = inspect.signature(core)
+    core.__module__ = "smpc_rs._core"  # (the binding gives "smpc_rs": help read "class SMPC(SMPC)")
 
     def __new__(cls: type, *args: Any, **kwargs: Any) -> Any:
         refuse_unknown(name, signature.parameters, kwargs)
@@ -38,6 +43,11 @@ def _front(core: type[Any], on_new: Optional[Callable[[Any, int], None]] = None)
         if on_new is not None:
             on_new(self, 2)  # (on_new, this, the caller)
         return self
+
+    cls_param = inspect.Parameter("cls", inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    __new__.__signature__ = signature.replace(parameters=[cls_param, *signature.parameters.values()])  # type: ignore[attr-defined]
+    __new__.__qualname__ = f"{name}.__new__"
+    __new__.__doc__ = f"A new {name}, refusing a misspelt keyword with the names there are."
 
     def bind(self: Any, model: Any, batch: Any = None, estimator: Any = None) -> Any:
         law = core.bind(self, model, batch, estimator)  # the core's checks first
@@ -51,9 +61,11 @@ def _front(core: type[Any], on_new: Optional[Callable[[Any, int], None]] = None)
         "\n\nWarns `ZeroDynamicsWarning` (as `simulate` does) if the model's origin is an "
         "equilibrium whose zero dynamics are unstable (`smpc_rs.analysis.zero_dynamics`)."
     )
+    params = signature.parameters.values()
+    rows = [(p.name, None, None if p.default is p.empty else repr(p.default)) for p in params]
     namespace = {
-        "__doc__": core.__doc__,
-        "__signature__": signature,
+        "__doc__": class_doc(core, rows),
+        "__slots__": (),
         "__module__": "smpc_rs",
         "__qualname__": name,
         "__new__": __new__,

@@ -65,7 +65,7 @@ class BoundaryLayerSMC(ReachingLawSMC):
     0.0
     """
 
-    __signature__ = None  # not ReachingLawSMC's: inspect reads the one of __new__ below
+    __slots__ = ()  # (as ReachingLawSMC: no instance __dict__)
 
     @keywords_checked
     def __new__(
@@ -81,6 +81,7 @@ class BoundaryLayerSMC(ReachingLawSMC):
         du_min: Optional[float] = None,
         u_prev0: float = 0.0,
     ) -> BoundaryLayerSMC:
+        """A new BoundaryLayerSMC (``phi`` required), refusing a misspelt keyword with the names there are."""
         if phi is None:  # None would be ReachingLawSMC's pure sgn law, not a boundary layer
             raise _args.wrong_type("phi", "a real number > 0 (the boundary-layer width)", phi)
         return super().__new__(

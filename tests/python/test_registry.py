@@ -51,7 +51,9 @@ def test_the_registry_is_what_python_exposes():
     # Each public class is a subclass of the registered one that refuses a misspelt keyword
     # with the names there are (and, SMPC's, warns about an unstable design at construction).
     assert all(getattr(sr, c.__name__).__bases__ == (c,) for c in CONTROLLERS)
-    assert [getattr(sr, c.__name__).__signature__ for c in CONTROLLERS] == [inspect.signature(c) for c in CONTROLLERS]
+    assert [inspect.signature(getattr(sr, c.__name__)) for c in CONTROLLERS] == [
+        inspect.signature(c) for c in CONTROLLERS
+    ]
     assert sorted({c.__name__ for c in all_classes()}) == sorted(EXAMPLES), "every controller class has an example"
 
 
