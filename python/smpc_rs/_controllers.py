@@ -57,6 +57,7 @@ def _front(core: type[Any], on_new: Optional[Callable[[Any, int], None]] = None)
         return law
 
     bind.__qualname__ = f"{name}.bind"
+    bind.__signature__ = inspect.signature(core.bind)  # type: ignore[attr-defined]  # (help: not ``Any``s)
     bind.__doc__ = (core.bind.__doc__ or "") + (
         "\n\nWarns `ZeroDynamicsWarning` (as `simulate` does) if the model's origin is an "
         "equilibrium whose zero dynamics are unstable (`smpc_rs.analysis.zero_dynamics`)."

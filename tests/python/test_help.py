@@ -82,7 +82,7 @@ def test_help_of_a_controller_describes_every_parameter_by_its_getter(cls):
 @pytest.mark.parametrize("cls", CORE_FRONTS + WRITTEN, ids=lambda c: c.__name__)
 def test_help_shows_the_python_signature_and_no_rust_syntax(cls):
     text = help_text(cls)
-    assert "[`" not in text and "*args" not in text and "**kwargs" not in text
+    assert "[`" not in text and "*args" not in text and "**kwargs" not in text and "'Any'" not in text
     names = [n for head, _ in parameters_section(text) for n in row_names(head)]
     init = cls.__init__ if "__init__" in vars(cls) else cls
     assert names == [n for n in inspect.signature(init).parameters if n != "self"]
