@@ -65,8 +65,14 @@ struct KeptPools {
 /// At most this many thread counts keep their pool (others are started per study).
 const KEPT_POOLS: usize = 8;
 
-/// The pool of `threads` worker threads (0: all cores), started if there is none.
+/// The pool of `threads` worker threads (0: all cores), started if there is none. A study
+/// started from inside a study's worker (a `PythonPlant` callable running one) gets a pool
+/// of its own, as before the pools were kept: its workers must not wait on the pool the
+/// calling worker is part of.
 fn worker_pool(threads: usize) -> Result<Arc<ThreadPool>> {
+    if rayon::current_thread_index().is_some() {
+        return start_pool(threads);
+    }
     let mut kept = POOLS.lock().unwrap_or_else(PoisonError::into_inner);
     let KeptPools { pid, pools } = &mut *kept;
     if *pid != std::process::id() {
@@ -76,16 +82,21 @@ fn worker_pool(threads: usize) -> Result<Arc<ThreadPool>> {
     if let Some((_, pool)) = pools.iter().find(|(n, _)| *n == threads) {
         return Ok(Arc::clone(pool));
     }
+    let pool = start_pool(threads)?;
+    if pools.len() < KEPT_POOLS {
+        pools.push((threads, Arc::clone(&pool)));
+    }
+    Ok(pool)
+}
+
+/// A new pool of `threads` worker threads (0: all cores).
+fn start_pool(threads: usize) -> Result<Arc<ThreadPool>> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .stack_size(WORKER_STACK)
         .build()
         .map_err(|e| Error::Resource(format!("threads: could not start the thread pool: {e}")))?;
-    let pool = Arc::new(pool);
-    if pools.len() < KEPT_POOLS {
-        pools.push((threads, Arc::clone(&pool)));
-    }
-    Ok(pool)
+    Ok(Arc::new(pool))
 }
 
 /// Checks a study's arguments as [`monte_carlo`] does before it runs anything: the
@@ -277,5 +288,8 @@ mod tests {
         );
         assert!(Arc::ptr_eq(&a, &b) && !Arc::ptr_eq(&a, &c));
         assert_eq!((a.current_num_threads(), c.current_num_threads()), (3, 5));
+        // From inside a worker, a pool of its own.
+        let nested = a.install(|| worker_pool(3).unwrap());
+        assert!(!Arc::ptr_eq(&a, &nested) && nested.current_num_threads() == 3);
     }
 }

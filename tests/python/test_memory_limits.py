@@ -83,7 +83,7 @@ CASES = {
     # allocates the second set of memories' buffers)
     "BatchLaw of the N = 25 horizon law, 10^6 lanes": (
         f"{HORIZON}.bind(ship, batch=10**6).step(np.zeros((10**6, 2)))",
-        r"batch = 1000000 \(the lanes' memories\) needs 30\d{8} bytes \(2\.8 GiB\)",
+        r"batch = 1000000 \(the lanes' memories\) needs 30\d{8} bytes \(2\.[89] GiB\)",
     ),
     # a study's law buffers per thread (a batch's plans in flight and the QP's workspace)
     # are part of the up-front count: the message names them (none for the paper's law)
