@@ -65,12 +65,13 @@ struct KeptPools {
 /// At most this many thread counts keep their pool (others are started per study).
 const KEPT_POOLS: usize = 8;
 
-/// The pool of `threads` worker threads (0: all cores), started if there is none. A study
-/// started from inside a study's worker (a `PythonPlant` callable running one) gets a pool
-/// of its own, as before the pools were kept: its workers must not wait on the pool the
-/// calling worker is part of.
-fn worker_pool(threads: usize) -> Result<Arc<ThreadPool>> {
-    if rayon::current_thread_index().is_some() {
+/// The pool of `threads` worker threads (0: all cores) for a study, kept and shared with
+/// later studies when `shared`. A study whose plant or model calls Python (a
+/// `PythonPlant`) gets a pool of its own, as before the pools were kept: its callables may
+/// run studies of their own, whose workers must not be the ones waiting in those
+/// callables. The kept pools' workers never run Python, so they never wait on a study.
+fn worker_pool(threads: usize, shared: bool) -> Result<Arc<ThreadPool>> {
+    if !shared || rayon::current_thread_index().is_some() {
         return start_pool(threads);
     }
     let mut kept = POOLS.lock().unwrap_or_else(PoisonError::into_inner);
@@ -154,7 +155,9 @@ pub fn monte_carlo<C: Controller + Sync>(
     control: &RunControl,
 ) -> Result<MonteCarloOutput> {
     check(study, first_run, runs, record, threads)?;
-    let pool = worker_pool(threads.unwrap_or(0))?;
+    let calls_python = Plant::<f64>::evaluates_per_run(study.plant)
+        || Plant::<f64>::evaluates_per_run(study.model);
+    let pool = worker_pool(threads.unwrap_or(0), !calls_python)?;
 
     let n_params = study.plant.param_names().len();
     let (r, m, steps) = (
@@ -278,18 +281,18 @@ mod tests {
     use super::*;
 
     /// A thread count's pool is started once and kept, with that many threads; another
-    /// count gets its own.
+    /// count gets its own, and so do a study inside a worker and one that calls Python.
     #[test]
     fn a_thread_counts_pool_is_kept() {
-        let (a, b, c) = (
-            worker_pool(3).unwrap(),
-            worker_pool(3).unwrap(),
-            worker_pool(5).unwrap(),
-        );
+        let pool = |n| worker_pool(n, true).unwrap();
+        let (a, b, c) = (pool(3), pool(3), pool(5));
         assert!(Arc::ptr_eq(&a, &b) && !Arc::ptr_eq(&a, &c));
         assert_eq!((a.current_num_threads(), c.current_num_threads()), (3, 5));
-        // From inside a worker, a pool of its own.
-        let nested = a.install(|| worker_pool(3).unwrap());
-        assert!(!Arc::ptr_eq(&a, &nested) && nested.current_num_threads() == 3);
+        // From inside a worker, or for a study that calls Python, a pool of its own.
+        let nested = a.install(|| pool(3));
+        let own = worker_pool(3, false).unwrap();
+        for other in [nested, own] {
+            assert!(!Arc::ptr_eq(&a, &other) && other.current_num_threads() == 3);
+        }
     }
 }
