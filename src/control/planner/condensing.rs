@@ -6,6 +6,7 @@ use std::cell::RefCell;
 
 use super::qp::{dot, BoxRateQp, QpStatus, QpWorkspace};
 use super::rollout::Rollout;
+use super::scaling::QpScale;
 use super::Horizon;
 use crate::cpu::{widest_build, Build};
 use crate::lanes::Real;
@@ -48,7 +49,8 @@ thread_local! {
 
 impl Horizon {
     /// One Gauss-Newton step of lane `lane`: the QP (11.3) at its current plan, solved from
-    /// it; how far the plan moved, relative to `1 + max |v|`, or `None` when the lane cannot
+    /// it; how far the plan moved, relative to the QP's scale
+    /// ([`BoxRateQp::scale`]: the largest finite limit plus `max |v|`), or `None` when the lane cannot
     /// go on (its data are not finite: its plan becomes NaN; or the QP was singular). Like the
     /// engine's loop, also compiled with AVX2 + FMA and chosen at run time by the crate's
     /// policy ([`crate::cpu::widest_build`] for one lane: the algebra is scalar, so never
@@ -95,19 +97,23 @@ impl Horizon {
         w: &mut LaneWork,
     ) -> Option<f64> {
         let n = self.n;
+        let s = self.qp_scale(lane, sc, u_prev, plan);
         for (x, p) in w.v_old.iter_mut().zip(plan.iter()) {
-            *x = p.lane(lane);
+            *x = s.to_qp(p.lane(lane));
         }
-        if !self.linearised_cost(lane, sc, u_prev, w) {
+        let u_prev = s.to_qp(u_prev);
+        let (down, up) = (s.to_qp(self.down), s.to_qp(self.up));
+        if !self.linearised_cost(lane, sc, u_prev, s, w) {
             for p in plan.iter_mut() {
                 p.set_lane(lane, f64::NAN);
             }
             return None;
         }
+        let (u_min, u_max) = (s.to_qp(self.u_min), s.to_qp(self.u_max));
         for j in 0..n {
             let reach = (j + 1) as f64;
-            w.lo[j] = self.u_min.min(u_prev + reach * self.up);
-            w.hi[j] = self.u_max.max(u_prev + reach * self.down);
+            w.lo[j] = u_min.min(u_prev + reach * up);
+            w.hi[j] = u_max.max(u_prev + reach * down);
         }
         w.v.copy_from_slice(&w.v_old);
         let qp = BoxRateQp {
@@ -115,18 +121,37 @@ impl Horizon {
             q: &w.q,
             lo: &w.lo,
             hi: &w.hi,
-            down: self.down,
-            up: self.up,
+            down,
+            up,
             u_prev,
         };
         let status = qp.solve(&mut w.v, &mut w.qp);
-        let (mut moved, mut size) = (0.0f64, 0.0f64);
-        for (j, p) in plan.iter_mut().enumerate() {
-            moved = moved.max((w.v[j] - w.v_old[j]).abs());
-            size = size.max(w.v[j].abs());
-            p.set_lane(lane, w.v[j]);
+        let moved =
+            w.v.iter()
+                .zip(&w.v_old)
+                .fold(0.0f64, |m, (v, old)| m.max((v - old).abs()));
+        let size = qp.scale(&w.v);
+        for (p, &v) in plan.iter_mut().zip(&w.v) {
+            p.set_lane(lane, s.from_qp(v));
         }
-        (status != QpStatus::Singular).then_some(moved / (1.0 + size))
+        (status != QpStatus::Singular).then_some(if moved == 0.0 { 0.0 } else { moved / size })
+    }
+
+    /// Lane `lane`'s scaling of the QP ([`QpScale`]): from its largest input column entry
+    /// over the horizon, the larger weight and the size of its inputs (the largest finite
+    /// limit, `u(k-1)` and the plan).
+    #[inline(always)]
+    fn qp_scale<V: Real>(&self, lane: usize, sc: &Rollout<V>, u_prev: f64, plan: &[V]) -> QpScale {
+        let largest = |m: f64, x: f64| if x.is_finite() { m.max(x.abs()) } else { m };
+        let columns = sc.gain.iter().chain(&sc.column);
+        let gain_max = columns.fold(0.0f64, |g, b| largest(g, b.lane(lane)));
+        let limits = [self.u_min, self.u_max, self.down, self.up, u_prev];
+        let inputs = plan.iter().map(|v| v.lane(lane)).chain(limits);
+        QpScale::of(
+            gain_max,
+            self.weight.max(self.rate_weight),
+            inputs.fold(0.0, largest),
+        )
     }
 
     /// `H` and `q` of the QP (11.3) for lane `lane`, linearised at its plan `w.v_old`,
@@ -151,15 +176,16 @@ impl Horizon {
         lane: usize,
         sc: &Rollout<V>,
         u_prev: f64,
+        s: QpScale,
         w: &mut LaneWork,
     ) -> bool {
         // The small loops over the state unroll for the common sizes (the same arithmetic
         // in the same order: the same bits).
         match self.coeffs.len() + sc.eta.len() {
-            2 => self.condensed_cost(lane, sc, u_prev, w, 2),
-            3 => self.condensed_cost(lane, sc, u_prev, w, 3),
-            4 => self.condensed_cost(lane, sc, u_prev, w, 4),
-            nz => self.condensed_cost(lane, sc, u_prev, w, nz),
+            2 => self.condensed_cost(lane, sc, u_prev, s, w, 2),
+            3 => self.condensed_cost(lane, sc, u_prev, s, w, 3),
+            4 => self.condensed_cost(lane, sc, u_prev, s, w, 4),
+            nz => self.condensed_cost(lane, sc, u_prev, s, w, nz),
         }
     }
 
@@ -170,6 +196,7 @@ impl Horizon {
         lane: usize,
         sc: &Rollout<V>,
         u_prev: f64,
+        s: QpScale,
         w: &mut LaneWork,
         nz: usize,
     ) -> bool {
@@ -180,14 +207,15 @@ impl Horizon {
         // A model that advances itself (11.5): the input column also has the entries
         // `b_j[r + e] = col(j, e)` in the state's rows (else `b_j = g(k+j) e_r`).
         let advances = !sc.column.is_empty();
-        let col = |j: usize, e: usize| sc.column[j * m + e].lane(lane);
+        let col = |j: usize, e: usize| s.column(sc.column[j * m + e].lane(lane));
+        let (weight, rate_weight) = (s.weight(self.weight), s.weight(self.rate_weight));
         let c = &mut w.c;
         c.fill(0.0);
         c[..r].copy_from_slice(&self.coeffs);
         // F_j (row-major nz x nz, j >= 1): the shift x_i <- x_{i+1}, then the rows of the
         // rollout's Jacobian (x_r, then eta); and g(k+j).
         for j in 0..n {
-            w.gain[j] = sc.gain[j].lane(lane);
+            w.gain[j] = s.column(sc.gain[j].lane(lane));
             if j == 0 {
                 continue;
             }
@@ -226,7 +254,7 @@ impl Horizon {
                 }
             }
             let av = dot(c, dz_next) + gamma * dot(c, dz);
-            w.res[j] = sc.residual[j].lane(lane) - av;
+            w.res[j] = s.residual(sc.residual[j].lane(lane)) - av;
             std::mem::swap(dz, dz_next);
         }
         // Backwards: H_aa, q_a, mu_a, then P_a and rho_a.
@@ -253,7 +281,7 @@ impl Horizon {
                     brho += col(a, e) * rho[r + e];
                 }
             }
-            w.h[a * n + a] = bpb + self.weight + self.rate_weight * end;
+            w.h[a * n + a] = bpb + weight + rate_weight * end;
             w.q[a] = brho;
             if a == 0 {
                 break;
@@ -299,7 +327,7 @@ impl Horizon {
             std::mem::swap(p, p_next);
             std::mem::swap(rho, rho_next);
         }
-        w.q[0] -= self.rate_weight * u_prev;
+        w.q[0] -= rate_weight * u_prev;
         // Scaled by the largest diagonal entry (the rows below are scaled as they are made).
         let scale = (0..n).fold(0.0f64, |s, i| s.max(w.h[i * n + i]));
         if !(scale.is_finite() && scale > 0.0 && u_prev.is_finite()) {
@@ -328,7 +356,7 @@ impl Horizon {
                     *h += mi * s;
                 }
             }
-            row[a - 1] -= self.rate_weight;
+            row[a - 1] -= rate_weight;
             row.iter_mut().for_each(|x| *x *= inv);
             w.h[a * n..a * n + a].copy_from_slice(row);
             for (column, &y) in w.h.chunks_exact_mut(n).zip(row.iter()) {

@@ -12,11 +12,13 @@
 //! The rooms: this file (the law's data and memory, the iteration and its warm start),
 //! `rollout` (the model rolled forward along a plan, and its linearisation),
 //! `condensing` (per lane, the QP of one Gauss-Newton step condensed from the
-//! linearisation, and its solve) and [`qp`] (the box-and-rate QP solver).
+//! linearisation, and its solve), `scaling` (the powers of two that keep that QP in
+//! `f64`'s range) and [`qp`] (the box-and-rate QP solver).
 
 mod condensing;
 pub mod qp;
 mod rollout;
+mod scaling;
 
 use crate::control::Observation;
 use crate::cpu::widest_build;
@@ -32,7 +34,8 @@ use rollout::Rollout;
 pub const MAX_HORIZON: usize = 256;
 /// Quadratic programs solved per step at most (Gauss-Newton iterations).
 pub const SQP_MAX_SOLVES: usize = 4;
-/// The plan has converged when a solve moves it by at most this times `1 + max |v|`.
+/// The plan has converged when a solve moves it by at most this times the largest finite
+/// limit plus `max |v|` (`qp::BoxRateQp::scale`).
 pub const SQP_TOLERANCE: f64 = 1e-10;
 
 /// What the law measured at `k` that a plan starts from, per lane: `s(k)`, `s_bar(k)`,
@@ -190,7 +193,7 @@ impl Horizon {
     }
 
     /// The memory's plan improved by at most `solves` Gauss-Newton steps, each lane until
-    /// its plan moves by at most `tolerance (1 + max |v|)`. The rollouts run here, over all
+    /// its plan moves by at most `tolerance` times the QP's scale. The rollouts run here, over all
     /// lanes, the linear algebra per lane. Compiled once per CPU build as a function of its
     /// own ([`plan_in`]): a step of the planner costs microseconds, so the call is free,
     /// and inlined into every step loop it made each of them several times larger.

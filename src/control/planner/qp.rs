@@ -157,6 +157,23 @@ impl BoxRateQp<'_> {
         }
     }
 
+    /// The size the solve's tolerances are relative to: the largest finite limit (box or
+    /// rate) plus `max |v|`. A problem and the same problem in other units of the input
+    /// (by a power of two) take the same decisions, so their solutions are the same bits
+    /// in those units (docs/theory.md, Section 11.6): a tolerance of `1 + max |v|` treated
+    /// inputs of `1e-15` as zero and steered a plant of gain `1e10` the wrong way.
+    #[inline(always)]
+    pub fn scale(&self, v: &[f64]) -> f64 {
+        let finite = |m: f64, x: &f64| if x.is_finite() { m.max(x.abs()) } else { m };
+        let rates = [self.down, self.up];
+        let unit = rates
+            .iter()
+            .chain(self.lo)
+            .chain(self.hi)
+            .fold(0.0f64, finite);
+        unit + v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    }
+
     /// Minimises from the feasible `v` (made feasible first if it is not); `v` holds the
     /// result. At most `3 n + 10` active-set iterations.
     #[inline(always)]
@@ -165,7 +182,7 @@ impl BoxRateQp<'_> {
         ws.resize(n);
         ws.iterations = 0;
         self.make_feasible(v);
-        let vscale = 1.0 + v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let vscale = self.scale(v);
         let active_tol = 1e-12 * vscale;
         self.initial_working_set(v, ws, active_tol);
         let hscale = (0..n).fold(0.0f64, |m, i| m.max(self.h[i * n + i].abs()));
