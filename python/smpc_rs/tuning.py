@@ -468,12 +468,22 @@ class TuneResult:
             if len(self.objectives) == 1:
                 t = self.best_trial
                 lines.append(f"  best (trial {t.number}): {self.objectives[0]} = {t.values[0]:.4g}")
-                lines.append("    " + ", ".join(f"{k} = {v}" for k, v in self.best.items()))
+                lines.append("    " + ", ".join(f"{k} = {_short(v)}" for k, v in self.best.items()))
             else:
                 lines.append(f"  Pareto front: {len(self.pareto)} trials")
         except ParameterError:
             lines.append("  no feasible trial")
         return "\n".join(lines)
+
+
+def _short(value: Any) -> str:
+    """A parameter as ``print(result)`` shows it: floats to 6 significant digits (the
+    sampler's last digits differ between numpy versions; ``.best`` has the exact values)."""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    return str(value)
 
 
 class Trials(list):
