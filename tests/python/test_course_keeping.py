@@ -127,3 +127,27 @@ def test_the_readme_and_the_guide_quote_the_recorded_s3_run():
         assert f"{law['rms_rate_deg_s']:.3f}" in text and f"{pid['rms_rate_deg_s']:.3f}" in text
     assert f"{round(100 * limit_cycles / len(data['robustness'][ck.PID_ROW]['rms_error']))} % of 1,000 ships" in readme
     assert f"{limit_cycles} of the 1,000 ships" in guide
+
+
+def test_the_robust_designs_table_is_the_recorded_runs_and_says_what_the_guide_says():
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    data = json.loads((root / "docs" / "s3" / "course_keeping.json").read_text())
+    table = (root / "docs" / "s3" / "robust_designs.md").read_text()
+    rows = {
+        cells[0]: cells[1:]
+        for cells in ([c.strip() for c in line.split("|")[1:-1]] for line in table.splitlines())
+        if cells and (cells[0].startswith("SMPC") or cells[0].startswith("PID"))
+    }
+    assert len(rows) == 9
+    # the searched design (7 s, 1e-8) on the nominal ship is the report's horizon row
+    law = data["table"][ck.HORIZON_ROW]
+    assert rows["SMPC horizon law, 7 s, 1e-08"][:2] == [f"{law['rms_error']:.2e}", f"{law['rms_rate_deg_s']:.3f}"]
+    cycling = {name: int(cells[4].split()[0]) for name, cells in rows.items()}
+    assert all(cycling[f"SMPC horizon law, {tau} s, {rw}"] > 0 for tau in (7, 10) for rw in ("1e-08", "1e-07"))
+    assert all(cycling[f"SMPC horizon law, {tau} s, {rw}"] == 0 for tau in (14, 20) for rw in ("1e-08", "1e-07"))
+    assert cycling[ck.PID_ROW] == 0
+    guide = (root / "docs" / "guides" / "real_sensors.md").read_text()
+    assert "surfaces of 14 s and 20 s cycle on none" in guide and '--8<-- "docs/s3/robust_designs.md"' in guide

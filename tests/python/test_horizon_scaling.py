@@ -79,8 +79,7 @@ def test_extreme_gains_give_the_plan_of_the_same_ship_in_units_near_one(K_ship):
     near = sr.models.ShipCourse(ts=TS, K=K_ship * 2.0**-e)
     far = sr.models.ShipCourse(ts=TS, K=K_ship)
     laws = [
-        sr.SMPC(lam=[-0.95], horizon=10, u_min=-RUDDER * u, u_max=RUDDER * u, du_max=RATE * u)
-        for u in (1.0, 2.0**-e)
+        sr.SMPC(lam=[-0.95], horizon=10, u_min=-RUDDER * u, u_max=RUDDER * u, du_max=RATE * u) for u in (1.0, 2.0**-e)
     ]
     a = sr.simulate(near, laws[0], steps=300, reference=0.2)
     b = sr.simulate(far, laws[1], steps=300, reference=0.2)
