@@ -99,17 +99,17 @@ impl Horizon {
         let n = self.n;
         let s = self.qp_scale(lane, sc, u_prev, plan);
         for (x, p) in w.v_old.iter_mut().zip(plan.iter()) {
-            *x = s.to_qp(p.lane(lane));
+            *x = s.scaled_input(p.lane(lane));
         }
-        let u_prev = s.to_qp(u_prev);
-        let (down, up) = (s.to_qp(self.down), s.to_qp(self.up));
+        let u_prev = s.scaled_input(u_prev);
+        let (down, up) = (s.scaled_input(self.down), s.scaled_input(self.up));
         if !self.linearised_cost(lane, sc, u_prev, s, w) {
             for p in plan.iter_mut() {
                 p.set_lane(lane, f64::NAN);
             }
             return None;
         }
-        let (u_min, u_max) = (s.to_qp(self.u_min), s.to_qp(self.u_max));
+        let (u_min, u_max) = (s.scaled_input(self.u_min), s.scaled_input(self.u_max));
         for j in 0..n {
             let reach = (j + 1) as f64;
             w.lo[j] = u_min.min(u_prev + reach * up);
@@ -132,7 +132,7 @@ impl Horizon {
                 .fold(0.0f64, |m, (v, old)| m.max((v - old).abs()));
         let size = qp.scale(&w.v);
         for (p, &v) in plan.iter_mut().zip(&w.v) {
-            p.set_lane(lane, s.from_qp(v));
+            p.set_lane(lane, s.unscaled_input(v));
         }
         (status != QpStatus::Singular).then_some(if moved == 0.0 { 0.0 } else { moved / size })
     }

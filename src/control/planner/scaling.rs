@@ -77,13 +77,13 @@ impl QpScale {
 
     /// An input (a bound, a rate limit, `u(k-1)`, a plan's entry) in the QP's units.
     #[inline(always)]
-    pub(super) fn to_qp(self, u: f64) -> f64 {
+    pub(super) fn scaled_input(self, u: f64) -> f64 {
         ldexp(u, -self.input)
     }
 
     /// The QP's variable as an input.
     #[inline(always)]
-    pub(super) fn from_qp(self, v: f64) -> f64 {
+    pub(super) fn unscaled_input(self, v: f64) -> f64 {
         ldexp(v, self.input)
     }
 }
@@ -165,14 +165,14 @@ mod tests {
             assert!((gs * gs + 2.0 * ws).is_finite(), "g {g}, weight {w}: {s:?}");
             // the inputs stay normal numbers: exactly back
             assert!(
-                s.to_qp(0.6).is_normal() && s.to_qp(1e-3).is_normal(),
+                s.scaled_input(0.6).is_normal() && s.scaled_input(1e-3).is_normal(),
                 "{s:?}"
             );
-            assert_eq!(s.from_qp(s.to_qp(0.35)), 0.35);
+            assert_eq!(s.unscaled_input(s.scaled_input(0.35)), 0.35);
         }
         // A plant scaled by 2^-512 has the unscaled plant's QP.
         let s = QpScale::of(5.5e-6 * 2f64.powi(-512), 0.0, 0.6 * 2f64.powi(512));
         assert_eq!(s.column(5.5e-6 * 2f64.powi(-512)), 5.5e-6);
-        assert_eq!(s.to_qp(0.6 * 2f64.powi(512)), 0.6);
+        assert_eq!(s.scaled_input(0.6 * 2f64.powi(512)), 0.6);
     }
 }
