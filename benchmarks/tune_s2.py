@@ -2,12 +2,14 @@
 and `T`, tuned by `sr.tune` against the README's S2 law and a random search.
 
     python benchmarks/tune_s2.py [--trials 200] [--runs 200] [--random-factor 5] [--validate 1000] [--sampler-seed 0]
+                                 [--objective p95:settling_time]
 
 S2 (`smpc_rs.apps.constrained.S2`): the paper's ship at ts = 1 s from rest on course 0, ordered
 to 0.2 rad, rudder offset d = 0.05, rudder +-35 deg moving at most 2.32 deg/s; 400 steps;
 `K` and `T` uniform within +-20 % per run (the law keeps the nominal model). Objective:
 the 95th percentile over the runs of the settling time (|e| < 0.01 rad from then on), no
-diverged run allowed. Tuned: the surface pole (lam = -pole), gamma, sigma, horizon and
+diverged run allowed (`--objective` another statistic, e.g. `p95:iae`, for the sampler
+comparison; the printed figures are then in its units). Tuned: the surface pole (lam = -pole), gamma, sigma, horizon and
 rate_weight (log). Targets: within `--trials` trials and 10 minutes, p95 at most 0.8x the
 README law's; the best point's p95 on `--validate` fresh runs within 5 % of the tuned one;
 beside it the best of a random search of `--random-factor` times as many trials (the same
@@ -44,7 +46,7 @@ SPACE = {
     "horizon": range(10, 46),
     "rate_weight": ("log", 1e-12, 1e-6),
 }
-OBJECTIVE = "p95:settling_time"
+SETTLING = "p95:settling_time"
 CONSTRAINTS = {"diverged_fraction": 0.0}
 
 
@@ -56,16 +58,18 @@ def main() -> None:
     parser.add_argument("--validate", type=int, default=1000, help="fresh runs for the validation")
     parser.add_argument("--parallel-trials", type=int, default=1)
     parser.add_argument("--sampler-seed", type=int, default=0, help="both samplers' seed (the runs keep seed 0)")
+    parser.add_argument("--objective", default=SETTLING, help="the statistic tuned (default: %(default)s)")
     args = parser.parse_args()
+    objective = args.objective
     ship = sr.models.ShipCourse(ts=S2.ts)
     law = sr.SMPC(**HORIZON_LAW, **S2.limits())
     threads = 1 if args.parallel_trials > 1 else None
     summary: dict = {"machine": platform.machine(), "cores": os.cpu_count(), "load": os.getloadavg()}
 
     readme = sr.monte_carlo(ship, law, STEPS, args.runs, seed=0, **STUDY)
-    target = 0.8 * sr.tuning.Objective.parse("objective", OBJECTIVE)(readme)
+    target = 0.8 * sr.tuning.Objective.parse("objective", objective)(readme)
     summary["readme_law_p95"] = target / 0.8
-    print(f"README S2 law (Lambda -0.9, N 25): p95 settling {target / 0.8:.1f} s; target <= {target:.1f} s", flush=True)
+    print(f"README S2 law (Lambda -0.9, N 25): {objective} {target / 0.8:.4g}; target <= {target:.4g}", flush=True)
 
     def run(sampler, trials):
         t0 = time.perf_counter()
@@ -73,7 +77,7 @@ def main() -> None:
             ship,
             law,
             SPACE,
-            OBJECTIVE,
+            objective,
             args.runs,
             STEPS,
             constraints=CONSTRAINTS,
@@ -91,15 +95,15 @@ def main() -> None:
         tuned_p95=best.values[0], tuned_seconds=seconds, best=res.best, trials=args.trials, best_trial=best.number
     )
     print(
-        f"tuned (TPE, {args.trials} trials): p95 {best.values[0]:.1f} s (first reached at trial {best.number}) "
+        f"tuned (TPE, {args.trials} trials): {objective} {best.values[0]:.4g} (first reached at trial {best.number}) "
         f"in {seconds:.0f} s: {res.best}",
         flush=True,
     )
     v = res.validate(args.validate)
-    summary.update(validation_p95=v.values[OBJECTIVE], validation_diverged=v.values["diverged_fraction"])
+    summary.update(validation_p95=v.values[objective], validation_diverged=v.values["diverged_fraction"])
     print(
-        f"validation ({args.validate} fresh runs): p95 {v.values[OBJECTIVE]:.1f} s "
-        f"({(v.values[OBJECTIVE] / best.values[0] - 1) * 100:+.1f} %), diverged {v.values['diverged_fraction']:.3f}",
+        f"validation ({args.validate} fresh runs): {objective} {v.values[objective]:.4g} "
+        f"({(v.values[objective] / best.values[0] - 1) * 100:+.1f} %), diverged {v.values['diverged_fraction']:.3f}",
         flush=True,
     )
     if args.random_factor > 0:
@@ -121,8 +125,8 @@ def main() -> None:
             random_p95_first_trials=same_budget,
         )
         print(
-            f"random search ({n} trials): p95 {value:.1f} s (first reached at trial {rnd.best_trial.number}) "
-            f"in {seconds:.0f} s; its best of the first {args.trials}: {same_budget:.1f} s",
+            f"random search ({n} trials): {objective} {value:.4g} (first reached at trial {rnd.best_trial.number}) "
+            f"in {seconds:.0f} s; its best of the first {args.trials}: {same_budget:.4g}",
             flush=True,
         )
     print(json.dumps(summary, default=lambda x: x if not isinstance(x, float) or math.isfinite(x) else str(x)))
