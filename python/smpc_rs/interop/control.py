@@ -53,6 +53,11 @@ def _names(prefix: str, n: int) -> list[str]:
     return [f"{prefix}[{i}]" for i in range(n)]
 
 
+def _inplist(inputs: list[str]) -> list[str]:
+    """The closed loop's input signals: the references go to the law, ``d`` to the plant."""
+    return [f"law.{name}" if name != "d" else "plant.d" for name in inputs]
+
+
 def _dt(plant: Any, dt: Any) -> Any:
     """``dt`` as given (``True``: discrete with an unspecified period, or a period > 0), or
     for ``None`` the plant's sampling period when it has one (``ts``), else ``True``."""
@@ -329,7 +334,7 @@ def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: An
             connections=[["plant.u", "law.u"]]
             + [[f"measure.{y}", f"plant.{y}"] for y in p.output_labels]
             + [[f"law.{x}", f"measure.{x}"] for x in sensors.output_labels],
-            inplist=[f"law.{name}" if name != "d" else "plant.d" for name in inputs],
+            inplist=_inplist(inputs),
             outlist=[f"measure.{name}" for name in outputs[:-1]] + ["law.u"],
             inputs=inputs,
             outputs=outputs,
@@ -346,7 +351,7 @@ def closed_loop(plant: Any, controller: Any, model: Optional[Any] = None, dt: An
     inputs, outputs = _names("yd", r + 1) + ["d"], _names("xi", r) + _names("eta", m) + ["u"]
     return ct.interconnect(
         [p, c],
-        inplist=[f"law.{name}" if name != "d" else "plant.d" for name in inputs],
+        inplist=_inplist(inputs),
         outlist=[f"plant.{name}" for name in outputs[:-1]] + ["law.u"],
         inputs=inputs,
         outputs=outputs,

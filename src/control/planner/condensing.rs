@@ -4,7 +4,7 @@
 
 use std::cell::RefCell;
 
-use super::qp::{dot, BoxRateQp, QpStatus, QpWorkspace};
+use super::qp::{dot, largest_finite, BoxRateQp, QpStatus, QpWorkspace};
 use super::rollout::Rollout;
 use super::scaling::QpScale;
 use super::Horizon;
@@ -142,15 +142,14 @@ impl Horizon {
     /// limit, `u(k-1)` and the plan).
     #[inline(always)]
     fn qp_scale<V: Real>(&self, lane: usize, sc: &Rollout<V>, u_prev: f64, plan: &[V]) -> QpScale {
-        let largest = |m: f64, x: f64| if x.is_finite() { m.max(x.abs()) } else { m };
         let columns = sc.gain.iter().chain(&sc.column);
-        let gain_max = columns.fold(0.0f64, |g, b| largest(g, b.lane(lane)));
+        let gain_max = columns.fold(0.0f64, |g, b| largest_finite(g, b.lane(lane)));
         let limits = [self.u_min, self.u_max, self.down, self.up, u_prev];
         let inputs = plan.iter().map(|v| v.lane(lane)).chain(limits);
         QpScale::of(
             gain_max,
             self.weight.max(self.rate_weight),
-            inputs.fold(0.0, largest),
+            inputs.fold(0.0, largest_finite),
         )
     }
 

@@ -164,13 +164,9 @@ impl BoxRateQp<'_> {
     /// inputs of `1e-15` as zero and steered a plant of gain `1e10` the wrong way.
     #[inline(always)]
     pub fn scale(&self, v: &[f64]) -> f64 {
-        let finite = |m: f64, x: &f64| if x.is_finite() { m.max(x.abs()) } else { m };
         let rates = [self.down, self.up];
-        let unit = rates
-            .iter()
-            .chain(self.lo)
-            .chain(self.hi)
-            .fold(0.0f64, finite);
+        let limits = rates.iter().chain(self.lo).chain(self.hi).copied();
+        let unit = limits.fold(0.0, largest_finite);
         unit + v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
     }
 
@@ -439,6 +435,16 @@ impl BoxRateQp<'_> {
             }
         }
         best
+    }
+}
+
+/// `max(m, |x|)`, or `m` for an infinite or NaN `x` (folds the largest finite size).
+#[inline(always)]
+pub(super) fn largest_finite(m: f64, x: f64) -> f64 {
+    if x.is_finite() {
+        m.max(x.abs())
+    } else {
+        m
     }
 }
 
