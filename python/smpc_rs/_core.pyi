@@ -73,6 +73,7 @@ class Plant:
         states: list[str],
         lets: list[str],
         dynamics: list[str],
+        intermediates: list[str],
         coordinates: list[str],
         f: str,
         g: str,

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ._tape import Tape
 from .exceptions import ParameterError, SmpcError
 
 __all__ = ["Derived", "derive", "names_at", "names_in", "parse", "rename", "source"]
@@ -210,18 +211,19 @@ class _Probe:
             near = np.where(base == 0.0, rng.uniform(-1.0, 1.0, base.size), near)
             self.points.append(np.where(np.isnan(base), rng.normal(0.0, 1.0, base.size), near))
 
-    def vanishes(self, expr: Any) -> bool:
+    def vanishes(self, expr: Any, tape: Tape) -> bool:
         sp = _sympy()
         if expr == 0:
             return True
-        value = sp.lambdify(self.symbols, expr, modules="numpy")
-        terms = [sp.lambdify(self.symbols, t, modules="numpy") for t in sp.Add.make_args(expr)]
+        terms = sp.Add.make_args(expr)
+        values = tape.function([expr, *terms], self.symbols)
         seen = False
         with np.errstate(all="ignore"):
             for point in self.points:
                 try:
-                    v = abs(complex(value(*point)))
-                    scale = sum(abs(complex(t(*point))) for t in terms)
+                    value, *parts = values(point)
+                    v = abs(complex(value))
+                    scale = sum(abs(complex(t)) for t in parts)
                 except (ZeroDivisionError, OverflowError, ValueError, TypeError):
                     continue
                 if np.isfinite(v) and np.isfinite(scale):
@@ -240,11 +242,13 @@ def derive(
     params: Mapping[Any, float],
     ts: Any,
     discrete: bool,
+    tape: Tape,
 ) -> Derived:
     """The normal form of ``dx/dt = F`` (or ``x(k+1) = F`` if ``discrete``) with output
     ``y = output``: SymPy expressions over the symbols ``states``, ``u``, ``d``, the
-    parameters (``params``: symbol -> nominal value, where the probe samples them) and
-    ``ts`` (the sampling period's symbol)."""
+    parameters (``params``: symbol -> nominal value, where the probe samples them),
+    ``ts`` (the sampling period's symbol) and the entries of ``tape`` (named values,
+    docs/theory.md 12.5; the derivation adds its own)."""
     sp = _sympy()
     n = len(states)
     symbols = [*states, u, d, *params]
@@ -252,7 +256,7 @@ def derive(
     probe = _Probe(symbols, nominal)
 
     def reads(expr: Any, sym: Any) -> bool:
-        return not probe.vanishes(sp.diff(expr, sym))
+        return not probe.vanishes(tape.diff(expr, sym), tape)
 
     if reads(output, u) or reads(output, d):
         raise SmpcError("output must be a function of the states (and parameters): it reads u or d")
@@ -261,24 +265,29 @@ def derive(
     # SymPy zeros, not Python's: xreplace returns a replacement as it is, so an equation that
     # is exactly ``u`` (``update=("u",)``) would become the int 0, which has no xreplace.
     zero = sp.Integer(0)
+    nothing = {u: zero, d: zero}
+    names = [str(x) for x in states]
+
+    def at_rest(expr: Any) -> Any:  # u = d = 0
+        return tape.subst(expr, nothing, "0")
+
     if discrete:
-        nothing = {u: zero, d: zero}
-        free = [sp.sympify(fi).xreplace(nothing) for fi in dynamics]
-        moved = [sp.sympify(fi) for fi in dynamics]  # x(k+1) from u(k), d(k)
+        free = [at_rest(sp.sympify(fi)) for fi in dynamics]
+        # x(k+j) from x(k), u(k), d(k): inputs after u(k) do not reach y(k+j), j <= r.
+        moved = [[tape.name(sp.sympify(fi), f"{x}_k1") for fi, x in zip(dynamics, names)]]
 
-        def later(j: int) -> Any:
-            # y(k+j) = h(F_0^(j-1)(F(x, u, d))): inputs after u(k) do not reach y(k+j), j <= r.
-            at = moved
-            for _ in range(j - 1):
-                at = [fi.xreplace(dict(zip(states, at))) for fi in free]
-            return output.xreplace(dict(zip(states, at)))
+        def step(j: int) -> Any:
+            while len(moved) < j:
+                at = dict(zip(states, moved[-1]))
+                key = f"k{len(moved) + 1}"
+                moved.append([tape.name(tape.subst(fi, at, key), f"{x}_{key}") for fi, x in zip(free, names)])
+            return tape.subst(output, dict(zip(states, moved[j - 1])), f"y{j}")
 
-        step = later
     else:
 
         def step(j: int) -> Any:
             prev = ys[j - 1]
-            return sum(sp.diff(prev, x) * fi for x, fi in zip(states, dynamics))
+            return tape.name(sum(tape.diff(prev, x) * fi for x, fi in zip(states, dynamics)), f"y{j}")
 
     r = 0
     for j in range(1, n + 1):
@@ -293,7 +302,8 @@ def derive(
             "states) depends on u, so the plant has no relative degree and no normal form"
         )
     top = ys[r]
-    if reads(sp.diff(top, u), u):
+    slope = tape.diff(top, u)
+    if reads(slope, u):
         what = "y(k+r)" if discrete else f"the output's derivative of order r = {r}"
         raise SmpcError(
             f"{what} is not affine in u; the derived model f + g u needs it affine "
@@ -301,16 +311,22 @@ def derive(
         )
     quiet = {d: zero}
     matched = not any(reads(y, d) for y in ys[:r])
-    if discrete:
-        xi = tuple(ys[i].xreplace(nothing) for i in range(r))
-        f = top.xreplace(nothing)
-        g = sp.diff(top, u).xreplace(quiet)
-        gain = sp.diff(top, d).xreplace({u: zero})
-    else:
-        zs = [y.xreplace(quiet) for y in ys[:r]]
-        xi = tuple(sum(comb(i, j) * ts**j * zs[j] for j in range(i + 1)) for i in range(r))
-        f = sum(comb(r, j) * ts**j * zs[j] for j in range(r)) + ts**r * top.xreplace({u: zero, d: zero})
-        g = ts**r * sp.diff(top, u).xreplace(quiet)
-        gain = ts**r * sp.diff(top, d).xreplace({u: zero})
+    # The gain of u at d = 0; at u = 0 too if a named value still reads u (it cannot change
+    # the value of a slope that does not depend on u), since the law's model has no u.
+    slope = tape.subst(slope, quiet, "d0")
+    if u in tape.depends(slope):
+        slope = at_rest(slope)
+    gain = tape.subst(tape.diff(top, d), {u: zero}, "u0")
     matched = matched and not any(reads(gain, s) for s in (*states, u, d))
-    return Derived(r=r, xi=xi, f=f, g=g, dgain=gain if matched else sp.Integer(0), matched=matched)
+    if discrete:
+        xi = tuple(at_rest(ys[i]) for i in range(r))
+        f = at_rest(top)
+        g = slope
+    else:
+        zs = [tape.subst(y, quiet, "d0") for y in ys[:r]]
+        xi = tuple(sum(comb(i, j) * ts**j * zs[j] for j in range(i + 1)) for i in range(r))
+        f = sum(comb(r, j) * ts**j * zs[j] for j in range(r)) + ts**r * at_rest(top)
+        g = ts**r * slope
+        gain = ts**r * gain
+    # A matched gain reads parameters only: written out, for the core computes it once a run.
+    return Derived(r=r, xi=xi, f=f, g=g, dgain=tape.expand(gain) if matched else sp.Integer(0), matched=matched)

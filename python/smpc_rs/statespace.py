@@ -16,6 +16,7 @@ from . import _args, _core, derivation
 from ._expression import Expression
 from ._keywords import keywords_checked
 from ._plant import Plant, _params
+from ._tape import Tape
 from .exceptions import ExpressionError, MismatchError, ParameterError, SmpcError
 
 __all__ = ["NormalForm", "StateSpace", "engine_state"]
@@ -92,7 +93,8 @@ class NormalForm:
     in the plant's own names: what the law uses.
 
     ``xi`` are the coordinates ``xi_1(x) .. xi_r(x)``, ``f`` and ``g`` the ``x_r`` equation
-    ``x_r(k+1) = f(x) + g(x) u(k) + dgain d(k)`` (``dgain`` 0 when ``d`` is unmatched).
+    ``x_r(k+1) = f(x) + g(x) u(k) + dgain d(k)`` (``dgain`` 0 when ``d`` is unmatched);
+    they may read the named values of ``let``.
     """
 
     r: int
@@ -105,10 +107,14 @@ class NormalForm:
     """Whether ``d`` enters where ``u`` does (``d`` first reaches the output with ``u``)."""
     ts: float = 0.0
     """The sampling period the expressions' ``ts`` stands for."""
+    let: tuple[tuple[str, str], ...] = ()
+    """The named values ``xi``, ``f`` and ``g`` read, in order (``(name, expression)``):
+    values that would be large written out in full (docs/theory.md 12.5); usually none."""
     _plant: Any = None
 
     def __str__(self) -> str:
         rows = [f"relative degree r = {self.r}, state ({', '.join(self.states)}), ts = {self.ts!r}"]
+        rows += [f"{name} = {value}" for name, value in self.let]
         rows += [f"xi{i + 1} = {c}" for i, c in enumerate(self.xi)]
         rows += [f"f = {self.f}", f"g = {self.g}"]
         rows.append(f"dgain = {self.dgain}" if self.matched else "d is unmatched (dgain = 0)")
@@ -313,14 +319,20 @@ class StateSpace(Plant):
         slot.update({name: f"eta{n + 3 + j}" for j, (name, _) in enumerate(lets)})
         slot.update({p: f"par{j + 1}" for j, p in enumerate(values)})
         symbols = self._derived.symbols
-        to_slots = {symbols[k]: _symbol(v) for k, v in slot.items() if k in symbols}
+        # The derived model reads the state, the parameters and its named values (slots
+        # after the state: docs/theory.md 12.5), never u or d.
+        to_slots = {symbols[k]: _symbol(v) for k, v in slot.items() if k in symbols and k not in ("u", "d")}
         to_slots[self._derived.ts] = derivation._sympy().Float(ts)
+        tape = self._derived.tape
+        inner = self._derived.intermediates()
+        to_slots.update({e: _symbol(f"eta{n + 1 + j}") for j, e in enumerate(inner)})
         d = self._derived.normal
         uses_d = any("d" in derivation.names_in(src) for src in [*dynamics, *(s for _, s in lets)])
         self._core = _core.Plant.state_space(
             list(names),
             [derivation.rename(src, slot) for _, src in lets],
             [derivation.rename(src, slot) for src in dynamics],
+            [derivation.source(tape.values[e], to_slots, tape.hints[e]) for e in inner],
             [derivation.source(c, to_slots, f"xi{i + 1}") for i, c in enumerate(d.xi)],
             derivation.source(d.f, to_slots, "f"),
             derivation.source(d.g, to_slots, "g"),
@@ -378,11 +390,19 @@ class StateSpace(Plant):
         )
 
     def _shown_names(self) -> dict[Any, Any]:
-        """Symbols as the user reads them: their names, and ``ts`` for the sampling period
-        (its value where a name ``ts`` is the user's own)."""
+        """Symbols as the user reads them: their names, ``ts`` for the sampling period (its
+        value where a name ``ts`` is the user's own), and the derived model's named values
+        under names made from the user's (``dr_a16``: the derivative of ``a16`` by ``r``)."""
         d = self._derived
         names = {sym: _symbol(name) for name, sym in d.symbols.items()}
         names[d.ts] = derivation._sympy().Float(self.ts) if "ts" in d.symbols else _symbol("ts")
+        taken = {*d.symbols, "ts"}
+        for entry in d.intermediates():
+            name, k = d.tape.hints[entry], 2
+            while name in taken:
+                name, k = f"{d.tape.hints[entry]}_{k}", k + 1
+            taken.add(name)
+            names[entry] = _symbol(name)
         return names
 
     def normal_form(self) -> NormalForm:
@@ -399,6 +419,7 @@ class StateSpace(Plant):
             dgain=shown(d.normal.dgain, "dgain"),
             matched=d.normal.matched,
             ts=self.ts,
+            let=tuple((str(names[e]), shown(d.tape.values[e], str(names[e]))) for e in d.intermediates()),
             _plant=self,
         )
 
@@ -413,20 +434,23 @@ class StateSpace(Plant):
             )
         states = [d.symbols[s] for s in self.states]
         xs = sp.symbols(f"x1:{r + 1}", real=True)
-        solved = sp.solve([sp.Eq(c, x) for c, x in zip(d.normal.xi, xs)], states, dict=True)
+        coordinates = [d.tape.expand(c) for c in d.normal.xi]
+        solved = sp.solve([sp.Eq(c, x) for c, x in zip(coordinates, xs)], states, dict=True)
         if len(solved) != 1:
             raise SmpcError(
                 f"SymPy finds {len(solved)} solutions of xi(x) = (x1 .. x{r}) for the state: the "
                 "coordinates cannot be inverted into one Expression"
             )
         back = solved[0]
-        names = {sym: _symbol(name) for name, sym in d.symbols.items()}
+        names = self._shown_names()
         names[d.ts] = sp.Float(self.ts)
         names.update({x: _symbol(str(x)) for x in xs})
 
         def shown(e: Any, what: str) -> str:
             return derivation.source(sp.simplify(e.xreplace(back)), names, what)
 
+        # The derived model's named values become the Expression's let names.
+        lets = {str(names[e]): shown(d.tape.values[e], str(names[e])) for e in d.intermediates()}
         return Expression(
             r,
             0,
@@ -434,6 +458,7 @@ class StateSpace(Plant):
             g=shown(d.normal.g, "g"),
             dgain=shown(d.normal.dgain, "dgain"),
             params=self.params,
+            let=lets or None,
         )
 
     def _state(self, name: str, x: Any) -> list[float]:
@@ -482,9 +507,17 @@ class _Derivation:
     ts: Any
     """The sampling period's symbol (the derived expressions read it)."""
     dynamics: tuple[Any, ...]
-    """``F`` with the ``let`` values substituted."""
+    """``F``, over the symbols and the entries of ``tape``."""
     output: Any
     normal: derivation.Derived
+    tape: Tape
+    """The named values the expressions read (``let`` names and derived ones that would
+    be large written out: docs/theory.md 12.5)."""
+
+    def intermediates(self) -> list[Any]:
+        """The entries the derived model (coordinates, ``f``, ``g``, ``dgain``) reads, in order."""
+        d = self.normal
+        return self.tape.closure([*d.xi, d.f, d.g, d.dgain])
 
 
 def _derive(
@@ -499,9 +532,10 @@ def _derive(
     """The SymPy symbols of every name and the derived normal form."""
     symbols = {name: _symbol(name) for name in [*states, "u", "d", *params]}
     period = _symbol(TS_SYMBOL)
+    tape = Tape()
     values: dict[str, Any] = dict(symbols)
     for name, src in lets:
-        values[name] = derivation.parse(src, values)
+        values[name] = tape.name(derivation.parse(src, values), name)
     F = tuple(derivation.parse(src, values) for src in dynamics)
     h = derivation.parse(output, values)
     normal = derivation.derive(
@@ -513,8 +547,9 @@ def _derive(
         {symbols[p]: v for p, v in params.items()},
         period,
         discrete,
+        tape,
     )
-    return _Derivation(symbols=symbols, ts=period, dynamics=F, output=h, normal=normal)
+    return _Derivation(symbols=symbols, ts=period, dynamics=F, output=h, normal=normal, tape=tape)
 
 
 def engine_state(plant: Plant, x0: Any, eta0: Any) -> tuple[list[float], list[float]]:

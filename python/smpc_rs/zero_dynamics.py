@@ -47,21 +47,24 @@ class ZeroDynamics:
 
 
 def _jacobians(plant: StateSpace, x: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``A = dF/dx``, ``b = dF/du``, ``c = dh/dx`` at ``(x, u, d = 0)``, exact."""
+    """``A = dF/dx``, ``b = dF/du``, ``c = dh/dx`` at ``(x, u, d = 0)``, exact (by the chain
+    rule through the model's named values, docs/theory.md 12.5)."""
     sp = derivation._sympy()
     d = plant._derived
+    tape = d.tape
     states = [d.symbols[s] for s in plant.states]
     at = {**dict(zip(states, x.tolist())), d.symbols["u"]: u, d.symbols["d"]: 0.0}
     at.update({d.symbols[p]: v for p, v in plant.params.items()})
-    F = sp.Matrix(d.dynamics)
+    A = [[tape.diff(fi, s) for s in states] for fi in d.dynamics]
+    b = [tape.diff(fi, d.symbols["u"]) for fi in d.dynamics]
+    c = [tape.diff(d.output, s) for s in states]
+    every = [*(a for row in A for a in row), *b, *c]
+    at = tape.at(at, every)
 
     def value(m: Any) -> np.ndarray:
-        return np.array(m.xreplace(at).evalf(), dtype=float)
+        return np.array(sp.Matrix(m).xreplace(at).evalf(), dtype=float)
 
-    A = value(F.jacobian(states))
-    b = value(F.diff(d.symbols["u"])).ravel()
-    c = value(sp.Matrix([d.output]).jacobian(states)).ravel()
-    return A, b, c
+    return value(A), value(b).ravel(), value(c).ravel()
 
 
 def invariant_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

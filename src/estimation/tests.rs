@@ -95,6 +95,7 @@ fn ship_ode(integration: Integration) -> BuiltinPlant {
             "eta2".into(),
             "(par2*(eta3 - eta4) - eta2 - par3*eta2^3)/par1".into(),
         ],
+        intermediates: vec![],
         coordinates: vec!["eta1".into(), "eta1 + 0.1*eta2".into()],
         f: "eta1 + 0.2*eta2 - 0.01*(eta2 + par3*eta2^3)/par1".into(),
         g: "0.01*par2/par1".into(),

@@ -10,8 +10,11 @@
 //! The equations arrive as expression sources over numbered slots (the translation of
 //! the user's names is the Python layer's): `eta1 .. eta_n` the state, `eta_{n+1}` the
 //! input `u`, `eta_{n+2}` the disturbance `d`, `eta_{n+3} ..` the `let` values in order;
-//! `par1 .. par_k` the parameters. The derived `xi`, `f`, `g` read the state only.
+//! `par1 .. par_k` the parameters. The derived `xi`, `f`, `g` read the state only, and
+//! the derived model's intermediate values (docs/theory.md, Section 12.5): `eta_{n+1} ..`
+//! in their evaluation, each computed once from the state and the ones before it.
 
+use std::mem::MaybeUninit;
 use std::sync::Arc;
 
 use super::Plant;
@@ -23,6 +26,8 @@ use crate::lanes::Real;
 pub const MAX_STATES: usize = 16;
 /// At most this many `let` values.
 pub const MAX_LETS: usize = 32;
+/// At most this many intermediate values of the derived model.
+pub const MAX_INTERMEDIATES: usize = 128;
 
 /// How the true plant moves over one sample `ts` with `u(k)`, `d(k)` held.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +56,10 @@ pub struct StateSpaceEquations {
     pub lets: Vec<String>,
     /// `F(x, u, d)`, one source per state.
     pub dynamics: Vec<String>,
+    /// The derived model's named intermediate values, in order: each reads the state
+    /// (`eta1 .. eta_n`), the parameters and the ones before it (`eta_{n+1} ..`); the
+    /// coordinates, `f` and `g` read them after the state. Empty for most models.
+    pub intermediates: Vec<String>,
     /// The derived normal-form coordinates `xi_1(x) .. xi_r(x)` (`r >= 1` of them).
     pub coordinates: Vec<String>,
     /// The derived drift `f(x)` of the `x_r` equation.
@@ -75,6 +84,7 @@ struct StateSpaceModel {
     param_names: Vec<String>,
     lets: Vec<Program>,
     dynamics: Vec<Program>,
+    intermediates: Vec<Program>,
     coordinates: Vec<Program>,
     f: Program,
     g: Program,
@@ -87,7 +97,8 @@ struct StateSpaceModel {
 pub struct StateSpacePlant<V = f64> {
     model: Arc<StateSpaceModel>,
     params: Vec<V>,
-    /// Each program's hoisted values: the lets, the dynamics, the coordinates, f, g, dgain.
+    /// Each program's hoisted values: the lets, the dynamics, the intermediates, the
+    /// coordinates, f, g, dgain.
     hoisted: Vec<Vec<V>>,
 }
 
@@ -112,6 +123,16 @@ impl StateSpacePlant {
                 "StateSpace.let",
                 &format!("at most {MAX_LETS} entries"),
                 equations.lets.len(),
+            ));
+        }
+        if equations.intermediates.len() > MAX_INTERMEDIATES {
+            return Err(Error::out_of_range(
+                "StateSpace derived intermediates",
+                &format!(
+                    "at most {MAX_INTERMEDIATES} named values in the derived model (fewer let \
+                     names built on each other, or a lower relative degree)"
+                ),
+                equations.intermediates.len(),
             ));
         }
         if equations.dynamics.len() != n {
@@ -164,13 +185,16 @@ impl StateSpacePlant {
         let lets = compile_all("let", &equations.lets, &|i| n + 2 + i)?;
         let all = n + 2 + equations.lets.len();
         let dynamics = compile_all("dynamics", &equations.dynamics, &|_| all)?;
-        let coordinates = compile_all("xi", &equations.coordinates, &|_| n)?;
+        let intermediates = compile_all("intermediate", &equations.intermediates, &|i| n + i)?;
+        let model_slots = n + equations.intermediates.len();
+        let coordinates = compile_all("xi", &equations.coordinates, &|_| model_slots)?;
         let model = StateSpaceModel {
-            f: Program::compile("f", &equations.f, &scope(n))?,
-            g: Program::compile("g", &equations.g, &scope(n))?,
+            f: Program::compile("f", &equations.f, &scope(model_slots))?,
+            g: Program::compile("g", &equations.g, &scope(model_slots))?,
             dgain: Program::compile("dgain", &equations.dgain, &scope(0))?,
             lets,
             dynamics,
+            intermediates,
             coordinates,
             param_names: names,
             equations,
@@ -262,6 +286,7 @@ impl<V: Real> StateSpacePlant<V> {
             .lets
             .iter()
             .chain(&model.dynamics)
+            .chain(&model.intermediates)
             .chain(&model.coordinates)
             .chain([&model.f, &model.g, &model.dgain]);
         let hoisted = programs.map(|prog| prog.prepare(&params)).collect();
@@ -295,8 +320,47 @@ impl<V: Real> StateSpacePlant<V> {
         }
     }
 
-    fn hoisted_after_dynamics(&self) -> usize {
+    /// Where the intermediates' hoisted values start.
+    fn hoisted_intermediates(&self) -> usize {
         self.model.lets.len() + self.model.dynamics.len()
+    }
+
+    /// Where the coordinates' hoisted values start (then f's, g's, dgain's).
+    fn hoisted_coordinates(&self) -> usize {
+        self.hoisted_intermediates() + self.model.intermediates.len()
+    }
+
+    /// `eval(slots)` with `slots` the state `x` followed by the derived model's
+    /// intermediate values (each computed once, in order): what the coordinates, `f` and
+    /// `g` read. Without intermediates the slots are `x` itself.
+    #[inline(always)]
+    fn with_model_slots<R>(&self, x: &[V], eval: impl FnOnce(&[V]) -> R) -> R {
+        if self.model.intermediates.is_empty() {
+            return eval(x);
+        }
+        self.with_intermediates(x, eval)
+    }
+
+    /// [`Self::with_model_slots`] for a model with intermediates, out of line: its slots
+    /// are a fixed array on the stack (no allocation per evaluation), kept out of the frames
+    /// of the step loops that evaluate models without them.
+    #[inline(never)]
+    fn with_intermediates<R>(&self, x: &[V], eval: impl FnOnce(&[V]) -> R) -> R {
+        let mut buffer = [MaybeUninit::<V>::uninit(); MAX_STATES + MAX_INTERMEDIATES];
+        let (n, at) = (x.len(), self.hoisted_intermediates());
+        let used = n + self.model.intermediates.len();
+        for (slot, &v) in buffer.iter_mut().zip(x) {
+            slot.write(v);
+        }
+        for (j, prog) in self.model.intermediates.iter().enumerate() {
+            // SAFETY: slots `..n + j` were written (the state, then intermediates 0 .. j).
+            let read = unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), n + j) };
+            let v = prog.eval_prepared(&[], read, &self.params, &self.hoisted[at + j]);
+            buffer[n + j].write(v);
+        }
+        // SAFETY: all `used <= MAX_STATES + MAX_INTERMEDIATES` slots were written (checked
+        // at construction: `n <= MAX_STATES`, at most `MAX_INTERMEDIATES` intermediates).
+        eval(unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), used) })
     }
 }
 
@@ -315,12 +379,14 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
     fn drift_gain(&self, _xi: &[V], x: &[V]) -> (V, V) {
-        let (p, h, at) = (&self.params, &self.hoisted, self.hoisted_after_dynamics());
-        let at = at + self.model.coordinates.len();
-        (
-            self.model.f.eval_prepared(&[], x, p, &h[at]),
-            self.model.g.eval_prepared(&[], x, p, &h[at + 1]),
-        )
+        let (p, h) = (&self.params, &self.hoisted);
+        let at = self.hoisted_coordinates() + self.model.coordinates.len();
+        self.with_model_slots(x, |slots| {
+            (
+                self.model.f.eval_prepared(&[], slots, p, &h[at]),
+                self.model.g.eval_prepared(&[], slots, p, &h[at + 1]),
+            )
+        })
     }
     /// A state-space plant has no `u`-free internal dynamics to predict: its state moves
     /// with `u` ([`Plant::advance`], by which the horizon law rolls it forward,
@@ -346,10 +412,12 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
     fn coordinates(&self, x: &[V], xi: &mut [V]) {
-        let at = self.hoisted_after_dynamics();
-        for (i, (prog, out)) in self.model.coordinates.iter().zip(xi.iter_mut()).enumerate() {
-            *out = prog.eval_prepared(&[], x, &self.params, &self.hoisted[at + i]);
-        }
+        let at = self.hoisted_coordinates();
+        self.with_model_slots(x, |slots| {
+            for (i, (prog, out)) in self.model.coordinates.iter().zip(xi.iter_mut()).enumerate() {
+                *out = prog.eval_prepared(&[], slots, &self.params, &self.hoisted[at + i]);
+            }
+        })
     }
     /// The evaluation's slots and the integrator's three vectors of the state's length.
     fn scratch_len(&self) -> usize {
@@ -429,6 +497,7 @@ mod tests {
             states: vec!["x".into()],
             lets: vec![],
             dynamics: vec!["-par1*eta1 + eta2 + eta3".into()],
+            intermediates: vec![],
             coordinates: vec!["eta1".into()],
             f: "eta1 - 0.1*par1*eta1".into(),
             g: "0.1".into(),
@@ -470,6 +539,35 @@ mod tests {
         // A discrete model is its own update.
         let discrete = decay(Integration::Discrete);
         assert_eq!(one_sample(&discrete, x0, u).1, -a * x0 + u);
+    }
+
+    #[test]
+    fn the_derived_model_reads_its_intermediates_after_the_state() {
+        // eta2 = a x, eta3 = eta2^2 (reads the one before it): f = x - 0.1 eta2 + eta3.
+        let mut equations = decay(Integration::Euler { substeps: 1 })
+            .equations()
+            .clone();
+        equations.intermediates = vec!["par1*eta1".into(), "eta2*eta2".into()];
+        equations.coordinates = vec!["eta1 + eta3".into()];
+        equations.f = "eta1 - 0.1*eta2 + eta3".into();
+        equations.g = "0.1 + eta2".into();
+        let p = StateSpacePlant::new(equations.clone(), vec![("a".into(), 2.0)]).unwrap();
+        let (x, ax) = (0.3_f64, 2.0 * 0.3);
+        assert_eq!(
+            p.drift_gain(&[0.0], &[x]),
+            (x - 0.1 * ax + ax * ax, 0.1 + ax)
+        );
+        assert_eq!(p.xi_from_state(&[x]).unwrap(), vec![x + ax * ax]);
+        assert!(!Plant::<f64>::gain_is_constant(&p));
+        // An intermediate reads only the state and the ones before it.
+        let mut bad = equations.clone();
+        bad.intermediates[0] = "eta3".into();
+        let err = StateSpacePlant::new(bad, vec![("a".into(), 2.0)]).unwrap_err();
+        assert!(err.to_string().contains("intermediate[0]"), "{err}");
+        let mut many = equations;
+        many.intermediates = vec!["eta1".into(); MAX_INTERMEDIATES + 1];
+        let err = StateSpacePlant::new(many, vec![("a".into(), 2.0)]).unwrap_err();
+        assert!(err.to_string().contains("at most 128"), "{err}");
     }
 
     #[test]

@@ -158,11 +158,12 @@ impl PyPlant {
     /// form (see `smpc_rs.models.StateSpace`, which translates the user's names).
     #[staticmethod]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (states, lets, dynamics, coordinates, f, g, dgain, method, ts, substeps, uses_d, params))]
+    #[pyo3(signature = (states, lets, dynamics, intermediates, coordinates, f, g, dgain, method, ts, substeps, uses_d, params))]
     fn state_space(
         states: Vec<String>,
         lets: Vec<String>,
         dynamics: Vec<String>,
+        intermediates: Vec<String>,
         coordinates: Vec<String>,
         f: String,
         g: String,
@@ -190,6 +191,7 @@ impl PyPlant {
             states,
             lets,
             dynamics,
+            intermediates,
             coordinates,
             f,
             g,

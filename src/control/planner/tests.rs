@@ -54,6 +54,7 @@ fn state_space(
         states: (1..=dynamics.len()).map(|i| format!("x{i}")).collect(),
         lets: vec![],
         dynamics: strings(dynamics),
+        intermediates: vec![],
         coordinates: strings(coordinates),
         f: f.into(),
         g: g.into(),
