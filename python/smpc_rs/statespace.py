@@ -6,6 +6,7 @@ derived from it (``docs/theory.md``, section 12; the derivation is ``smpc_rs.der
 from __future__ import annotations
 
 import re
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Optional
@@ -80,6 +81,24 @@ def _check(what: str, source: str, readable: Sequence[str], known: Mapping[str, 
             )
 
 
+def _equation(owner: str, value: Any) -> str:
+    """One equation as the expression language's text: a string as it is, a SymPy
+    expression printed (its symbols read by their names)."""
+    if isinstance(value, str):
+        return value
+    sympy = sys.modules.get("sympy")  # a SymPy expression means SymPy is imported
+    if sympy is not None and isinstance(value, sympy.Basic):
+        return derivation.source(sympy.sympify(value), {}, owner)
+    raise _args.wrong_type(owner, "an expression (a str, or a SymPy expression)", value)
+
+
+def _equations(owner: str, value: Any, count_name: str) -> list[str]:
+    """A sequence of equations (strings or SymPy expressions; a single one is not one)."""
+    if isinstance(value, str) or not isinstance(value, Sequence):
+        raise _args.wrong_type(owner, f"a sequence of expressions (str or SymPy), {count_name}", value)
+    return [_equation(f"{owner}[{i}]", v) for i, v in enumerate(value)]
+
+
 def _pairs(owner: str, value: Any) -> list[tuple[str, Any]]:
     """An ordered mapping (a dict, or a sequence of ``(name, value)`` pairs) as pairs."""
     if value is None:
@@ -140,17 +159,19 @@ class StateSpace(Plant):
     The expressions are the language of ``Expression``: ``+ - * / ^``, numbers, ``pi``,
     ``e`` and ``sin cos tan asin acos atan atan2 sinh cosh tanh exp log sqrt abs min max
     sign pow``, over the states, the input ``u``, the disturbance ``d`` (the ``disturbance=``
-    signal ``d(k)``, held over a sample), the parameters and the ``let`` names.
+    signal ``d(k)``, held over a sample), the parameters and the ``let`` names. SymPy
+    expressions are taken as well (their symbols read by name: ``sympy.Symbol("psi")`` is
+    the state ``psi``); they are printed into the language, and ``repr`` shows the text.
 
     Parameters
     ----------
     states : sequence of str
         The state's names, at least one (``("psi", "r")``).
-    output : str
+    output : str or SymPy expression
         ``y`` as an expression of the states.
-    rhs : sequence of str, optional
+    rhs : sequence of str or SymPy expressions, optional
         ``dx/dt``, one expression per state: a continuous model. Give ``rhs`` or ``update``.
-    update : sequence of str, optional
+    update : sequence of str or SymPy expressions, optional
         ``x(k+1)``, one expression per state: a discrete model.
     ts : float
         The sampling period ``> 0`` (the law's sample; for a discrete model the period its
@@ -158,7 +179,7 @@ class StateSpace(Plant):
     params : mapping of str to float, optional
         Named parameters, uncertain in studies like a built-in plant's (``with_params``,
         ``uncertainty=``).
-    let : mapping of str to str, optional
+    let : mapping of str to str (or SymPy expressions), optional
         Ordered intermediate names, each an expression of the states, ``u``, ``d``, the
         parameters and the entries before it.
     method : {"rk4", "euler"}, default "rk4"
@@ -235,10 +256,10 @@ class StateSpace(Plant):
             _name(f"StateSpace.params[{p!r}]", p, names)
         lets = _pairs("StateSpace.let", let)
         let_names: list[str] = []
-        for name, src in lets:
+        for name, _ in lets:
             _name(f"StateSpace.let[{name!r}]", name, [*names, *values, *let_names])
-            _args.string(f"StateSpace.let[{name!r}]", src)
             let_names.append(name)
+        lets = [(name, _equation(f"StateSpace.let[{name!r}]", src)) for name, src in lets]
         if (rhs is None) == (update is None):
             raise ParameterError(
                 "StateSpace takes either rhs (dx/dt, continuous) or update (x(k+1), discrete), not "
@@ -249,7 +270,7 @@ class StateSpace(Plant):
             )
         discrete = update is not None
         which = "update" if discrete else "rhs"
-        dynamics = _args.strings(f"StateSpace.{which}", update if discrete else rhs, "a sequence of strings")
+        dynamics = _equations(f"StateSpace.{which}", update if discrete else rhs, "one per state")
         if len(dynamics) != len(names):
             raise ParameterError(
                 f"StateSpace.{which} must have one expression per state ({len(names)}: {', '.join(names)}), "
@@ -258,7 +279,7 @@ class StateSpace(Plant):
                 f"{len(names)} expressions",
                 len(dynamics),
             )
-        output = _args.string("StateSpace.output", output)
+        output = _equation("StateSpace.output", output)
         ts = _args.real("StateSpace.ts", ts)
         if not (np.isfinite(ts) and ts > 0):
             raise _args.out_of_range("StateSpace.ts", "a finite number > 0 (s)", ts)

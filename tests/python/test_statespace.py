@@ -332,6 +332,48 @@ def test_let_names_intermediate_values():
         )
 
 
+def test_sympy_expressions_are_the_same_model_as_their_text():
+    import sympy
+
+    psi, r, u, d, T, K, alpha = sympy.symbols("psi r u d T K alpha", real=True)
+    damping = r + alpha * r**3
+    written = StateSpace(
+        ("psi", "r"),
+        psi,
+        rhs=(r, (K * (u - d) - damping) / T),
+        ts=TS,
+        params=SHIP,
+        method="euler",
+    )
+    text = ship_ode("euler")
+    assert written.normal_form().f == text.normal_form().f and written.normal_form().g == text.normal_form().g
+    ctrl = paper_controller()
+    a = sr.simulate(written, ctrl, 300, reference=0.1, x0=[0.0, 0.0], disturbance=0.01)
+    b = sr.simulate(text, ctrl, 300, reference=0.1, x0=[0.0, 0.0], disturbance=0.01)
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.state, b.state)
+    # let values, the output, pi and functions too, mixed with text; repr shows the text,
+    # pickle keeps it.
+    mixed = StateSpace(
+        ("psi", "r"),
+        sympy.sin(psi),
+        rhs=("r", (K * u - sympy.Symbol("damp")) / T),
+        let={"damp": damping + sympy.pi * sympy.Abs(r) / 1000},
+        ts=TS,
+        params=SHIP,
+    )
+    assert "let={'damp': 'alpha*r^3 + r + pi*abs(r)/1000'}" in repr(mixed) and "'sin(psi)'" in repr(mixed)
+    x = [0.2, -0.01]
+    damp = x[1] + SHIP["alpha"] * x[1] ** 3 + math.pi * abs(x[1]) / 1000
+    assert mixed.dynamics(x, 0.3) == pytest.approx([x[1], (SHIP["K"] * 0.3 - damp) / SHIP["T"]], rel=1e-15)
+    again = pickle.loads(pickle.dumps(mixed))
+    assert repr(again) == repr(mixed) and str(again.normal_form()) == str(mixed.normal_form())
+    # What the language cannot write is refused with the argument's name.
+    with pytest.raises(sr.SmpcError, match=r"StateSpace.rhs\[0\] contains gamma\(\.\.\.\)"):
+        StateSpace(("x",), "x", rhs=(sympy.gamma(sympy.Symbol("x")) + u,), ts=TS)
+    with pytest.raises(sr.ArgumentTypeError, match=r"StateSpace.rhs\[0\].*a str, or a SymPy expression"):
+        StateSpace(("x",), "x", rhs=(1.5,), ts=TS)
+
+
 def test_pickle_copy_and_with_params_keep_the_model():
     p = ship_ode("rk4", substeps=2)
     q = pickle.loads(pickle.dumps(p))
