@@ -118,6 +118,7 @@ fn bench_step(c: &mut Criterion) {
                 xi_tilde: black_box(&xi_tilde),
                 yd_ahead: 0.0,
                 disturbance: None,
+                linearised_at: None,
             };
             black_box(ctrl.step(&ship, &mut memory, &obs))
         })

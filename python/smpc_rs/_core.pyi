@@ -74,6 +74,7 @@ class Plant:
         lets: list[str],
         dynamics: list[str],
         intermediates: list[str],
+        linearised: bool,
         coordinates: list[str],
         f: str,
         g: str,
@@ -97,7 +98,7 @@ class Plant:
     @property
     def params(self) -> dict[str, float]: ...
     def with_params(self, params: dict[str, float]) -> Plant: ...
-    def drift_gain(self, xi: list[float], eta: list[float]) -> tuple[float, float]: ...
+    def drift_gain(self, xi: list[float], eta: list[float], at: float = ...) -> tuple[float, float]: ...
     def internal(self, xi: list[float], eta: list[float]) -> list[float]: ...
 
 @disjoint_base

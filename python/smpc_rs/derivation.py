@@ -183,7 +183,8 @@ class Derived:
     """The normal form of a state-space model (``docs/theory.md``, section 12), in SymPy.
 
     ``xi``, ``f``, ``g`` and ``dgain`` read the state and the parameters only (``u = 0`` in
-    ``f``, ``d = 0`` everywhere: the law's model does not know the disturbance).
+    ``f``, ``d = 0`` everywhere: the law's model does not know the disturbance), and for a
+    model not affine in ``u`` the input ``point`` they are linearised at.
     """
 
     r: int
@@ -193,6 +194,9 @@ class Derived:
     dgain: Any
     matched: bool
     """Whether ``d`` first reaches the output where ``u`` does (then ``dgain`` is its gain)."""
+    point: Any = None
+    """For a model not affine in ``u``: the symbol of the input ``f`` and ``g`` are
+    linearised at (docs/theory.md 12.6; they read it); ``None`` for an affine one."""
 
 
 class _Probe:
@@ -303,30 +307,35 @@ def derive(
         )
     top = ys[r]
     slope = tape.diff(top, u)
-    if reads(slope, u):
-        what = "y(k+r)" if discrete else f"the output's derivative of order r = {r}"
-        raise SmpcError(
-            f"{what} is not affine in u; the derived model f + g u needs it affine "
-            "(linearising at the previous input is not implemented)"
-        )
+    # Not affine in u: f and g of the prediction linearised at an input `point` (12.6).
+    point = None if not reads(slope, u) else sp.Dummy("v", real=True)
     quiet = {d: zero}
     matched = not any(reads(y, d) for y in ys[:r])
-    # The gain of u at d = 0; at u = 0 too if a named value still reads u (it cannot change
-    # the value of a slope that does not depend on u), since the law's model has no u.
-    slope = tape.subst(slope, quiet, "d0")
-    if u in tape.depends(slope):
-        slope = at_rest(slope)
+    if point is None:
+        # The gain of u at d = 0; at u = 0 too if a named value still reads u (it cannot
+        # change the value of a slope that does not depend on u): the law's model has no u.
+        slope = tape.subst(slope, quiet, "d0")
+        if u in tape.depends(slope):
+            slope = at_rest(slope)
+        rest = at_rest(top)
+    else:
+        # A d whose gain moves with u is not matched (the law's model has one gain).
+        matched = matched and not reads(tape.diff(top, d), u)
+        linearised = {u: point, d: zero}
+        slope = tape.subst(slope, linearised, "v")
+        rest = tape.subst(top, linearised, "v") - slope * point
     gain = tape.subst(tape.diff(top, d), {u: zero}, "u0")
     matched = matched and not any(reads(gain, s) for s in (*states, u, d))
     if discrete:
         xi = tuple(at_rest(ys[i]) for i in range(r))
-        f = at_rest(top)
+        f = rest
         g = slope
     else:
         zs = [tape.subst(y, quiet, "d0") for y in ys[:r]]
         xi = tuple(sum(comb(i, j) * ts**j * zs[j] for j in range(i + 1)) for i in range(r))
-        f = sum(comb(r, j) * ts**j * zs[j] for j in range(r)) + ts**r * at_rest(top)
+        f = sum(comb(r, j) * ts**j * zs[j] for j in range(r)) + ts**r * rest
         g = ts**r * slope
         gain = ts**r * gain
     # A matched gain reads parameters only: written out, for the core computes it once a run.
-    return Derived(r=r, xi=xi, f=f, g=g, dgain=tape.expand(gain) if matched else sp.Integer(0), matched=matched)
+    dgain = tape.expand(gain) if matched else sp.Integer(0)
+    return Derived(r=r, xi=xi, f=f, g=g, dgain=dgain, matched=matched, point=point)

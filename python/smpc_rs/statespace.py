@@ -129,6 +129,10 @@ class NormalForm:
     let: tuple[tuple[str, str], ...] = ()
     """The named values ``xi``, ``f`` and ``g`` read, in order (``(name, expression)``):
     values that would be large written out in full (docs/theory.md 12.5); usually none."""
+    linearised_at: str = ""
+    """For a model not affine in ``u``: the name of the input ``f`` and ``g`` are
+    linearised at (they read it; the law iterates the linearisation, docs/theory.md 12.6);
+    empty for an affine model."""
     _plant: Any = None
 
     def __str__(self) -> str:
@@ -137,6 +141,11 @@ class NormalForm:
         rows += [f"xi{i + 1} = {c}" for i, c in enumerate(self.xi)]
         rows += [f"f = {self.f}", f"g = {self.g}"]
         rows.append(f"dgain = {self.dgain}" if self.matched else "d is unmatched (dgain = 0)")
+        if self.linearised_at:
+            rows.append(
+                f"not affine in u: f and g are linearised at the input {self.linearised_at} "
+                "(the law iterates the linearisation)"
+            )
         return "\n".join(rows)
 
     def expression(self) -> Any:
@@ -346,14 +355,18 @@ class StateSpace(Plant):
         to_slots[self._derived.ts] = derivation._sympy().Float(ts)
         tape = self._derived.tape
         inner = self._derived.intermediates()
-        to_slots.update({e: _symbol(f"eta{n + 1 + j}") for j, e in enumerate(inner)})
         d = self._derived.normal
+        linearised = d.point is not None
+        if linearised:  # the input f and g are linearised at: the slot after the state (12.6)
+            to_slots[d.point] = _symbol(f"eta{n + 1}")
+        to_slots.update({e: _symbol(f"eta{n + 1 + linearised + j}") for j, e in enumerate(inner)})
         uses_d = any("d" in derivation.names_in(src) for src in [*dynamics, *(s for _, s in lets)])
         self._core = _core.Plant.state_space(
             list(names),
             [derivation.rename(src, slot) for _, src in lets],
             [derivation.rename(src, slot) for src in dynamics],
             [derivation.source(tape.values[e], to_slots, tape.hints[e]) for e in inner],
+            linearised,
             [derivation.source(c, to_slots, f"xi{i + 1}") for i, c in enumerate(d.xi)],
             derivation.source(d.f, to_slots, "f"),
             derivation.source(d.g, to_slots, "g"),
@@ -398,10 +411,13 @@ class StateSpace(Plant):
         """``F(x, u, d)``: ``dx/dt`` of a continuous model, ``x(k+1)`` of a discrete one."""
         return self._core.dynamics(self._state("x", x), _args.real("u", u), _args.real("d", d))
 
-    def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
+    def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = (), at: float = 0.0) -> tuple[float, float]:
         """``(f, g)`` of the derived ``x_r`` equation at the state ``eta = x`` (``xi`` is
-        ``xi_from_state(x)``; ``f`` and ``g`` read the state only)."""
-        return super().drift_gain(xi, eta)
+        ``xi_from_state(x)``; ``f`` and ``g`` read the state only); for a model not affine in
+        ``u``, linearised at the input ``at`` (``x_r(k+1) = f + g u + O((u - at)^2)``,
+        docs/theory.md 12.6)."""
+        xi_, eta_ = _args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist()
+        return self._core.drift_gain(xi_, eta_, _args.real("at", at))
 
     def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
         """Not defined: a state-space plant's state moves with ``u`` (see ``dynamics``)."""
@@ -418,10 +434,11 @@ class StateSpace(Plant):
         names = {sym: _symbol(name) for name, sym in d.symbols.items()}
         names[d.ts] = derivation._sympy().Float(self.ts) if "ts" in d.symbols else _symbol("ts")
         taken = {*d.symbols, "ts"}
+        if d.normal.point is not None:
+            names[d.normal.point] = _symbol(_unique("u_lin", taken))
+            taken.add(str(names[d.normal.point]))
         for entry in d.intermediates():
-            name, k = d.tape.hints[entry], 2
-            while name in taken:
-                name, k = f"{d.tape.hints[entry]}_{k}", k + 1
+            name = _unique(d.tape.hints[entry], taken)
             taken.add(name)
             names[entry] = _symbol(name)
         return names
@@ -441,6 +458,7 @@ class StateSpace(Plant):
             matched=d.normal.matched,
             ts=self.ts,
             let=tuple((str(names[e]), shown(d.tape.values[e], str(names[e]))) for e in d.intermediates()),
+            linearised_at="" if d.normal.point is None else str(names[d.normal.point]),
             _plant=self,
         )
 
@@ -448,6 +466,11 @@ class StateSpace(Plant):
         sp = derivation._sympy()
         d = self._derived
         r = d.normal.r
+        if d.normal.point is not None:
+            raise MismatchError(
+                "the model is not affine in u: its f and g are a linearisation at an input "
+                "(docs/theory.md 12.6), not the f + g u of an Expression"
+            )
         if r != self.n:
             raise MismatchError(
                 f"the normal form has internal dynamics (r = {r} < {self.n} states): it is not an "
@@ -515,6 +538,14 @@ class StateSpace(Plant):
             f"StateSpace({list(s['states'])!r}, {s['output']!r}, {eq}, ts={s['ts']!r}, "
             f"params={self.params!r}{lets}{extra})"
         )
+
+
+def _unique(name: str, taken: Any) -> str:
+    """``name``, or ``name_2``, ``name_3``, ... : the first not in ``taken``."""
+    out, k = name, 2
+    while out in taken:
+        out, k = f"{name}_{k}", k + 1
+    return out
 
 
 def _symbol(name: str) -> Any:

@@ -4,6 +4,7 @@
 
 mod actuator_limits;
 mod interval;
+mod linearised;
 mod params;
 pub mod planner;
 mod reaching_law;
@@ -12,6 +13,7 @@ mod smpc;
 
 pub use actuator_limits::{Actuator, InputBounds, RateLimits};
 pub use interval::Interval;
+pub use linearised::{step_over, MAX_LINEARISATIONS};
 pub use params::ParamValue;
 pub use planner::{HorizonMemory, MAX_HORIZON, SQP_MAX_SOLVES, SQP_TOLERANCE};
 pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};
@@ -43,6 +45,10 @@ pub struct Observation<'a, V> {
     /// An estimator's disturbance `w^(k) = d_gain d^(k|k)`, added to what the model
     /// predicts of `x_r(k+1)` (docs/theory.md, eq. (16.1)); `None`: none (the paper's law).
     pub disturbance: Option<V>,
+    /// The input at which a model that is not affine in it is linearised
+    /// ([`Plant::drift_gain_at`], docs/theory.md 12.6): set by [`step_over`]; `None` for
+    /// a model affine in the input.
+    pub linearised_at: Option<V>,
 }
 
 /// What a controller returns for one step.
@@ -110,7 +116,7 @@ pub struct ControlStep<V> {
 /// let ship = smpc_rs::BuiltinPlant::new("ShipCourse", &[]).unwrap();
 /// let law = Deadbeat { surface: SlidingSurface::new(vec![-0.5]).unwrap() };
 /// let xi = [0.1, 0.1];
-/// let obs = Observation { xi: &xi, eta: &[], xi_tilde: &xi, yd_ahead: 0.0, disturbance: None };
+/// let obs = Observation { xi: &xi, eta: &[], xi_tilde: &xi, yd_ahead: 0.0, disturbance: None, linearised_at: None };
 /// let step = law.step(&ship, &mut (), &obs);
 /// let (f, g) = ship.drift_gain(&xi, &[]);
 /// let next = [xi[1], f + g * step.u];
@@ -138,6 +144,11 @@ pub trait Controller {
     /// ([`MemoryState::previous_input`]): a checkpoint's `u(k-1)` is checked against them.
     fn limits(&self) -> Option<&Actuator> {
         None
+    }
+    /// Whether the law runs over a model that is not affine in the input, linearised and
+    /// iterated ([`step_over`], docs/theory.md 12.6).
+    fn takes_linearised_models(&self) -> bool {
+        true
     }
     /// What one lane-step costs, about, in lane-steps of the paper's law (1): from it a
     /// caller decides whether a step is long enough to answer Ctrl-C and let other threads
@@ -224,7 +235,10 @@ pub fn sliding_prediction<V: Real, M: Plant<V>>(
     obs: &Observation<V>,
 ) -> SlidingPrediction<V> {
     let s = surface.value(obs.xi_tilde);
-    let (f, g) = model.drift_gain(obs.xi, obs.eta);
+    let (f, g) = match obs.linearised_at {
+        None => model.drift_gain(obs.xi, obs.eta),
+        Some(at) => model.drift_gain_at(obs.xi, obs.eta, at),
+    };
     let known = surface.shifted(obs.xi_tilde, -obs.yd_ahead) + f;
     let known = match obs.disturbance {
         None => known,

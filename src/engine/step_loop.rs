@@ -328,8 +328,9 @@ impl<C: Controller, P: Plant<Lanes<L>>, M: Plant<Lanes<L>>, const L: usize> Ctx<
             xi_tilde,
             yd_ahead: Lanes::splat(self.sc.reference.at(k + measured.len())),
             disturbance,
+            linearised_at: None,
         };
-        self.controller.step(self.model, memory, &obs)
+        crate::control::step_over(self.controller, self.model, memory, &obs)
     }
 
     /// Check: one test per step, branch-free over lanes: the state must be finite and

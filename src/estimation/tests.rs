@@ -96,6 +96,7 @@ fn ship_ode(integration: Integration) -> BuiltinPlant {
             "(par2*(eta3 - eta4) - eta2 - par3*eta2^3)/par1".into(),
         ],
         intermediates: vec![],
+        linearised: false,
         coordinates: vec!["eta1".into(), "eta1 + 0.1*eta2".into()],
         f: "eta1 + 0.2*eta2 - 0.01*(eta2 + par3*eta2^3)/par1".into(),
         g: "0.01*par2/par1".into(),

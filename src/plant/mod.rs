@@ -35,6 +35,23 @@ pub trait Plant<V: Real = f64> {
     fn eta_dim(&self) -> usize;
     /// The known drift `f(xi, eta)` and input gain `g(xi, eta)` of the `x_r` equation (1).
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V);
+    /// `false` for every plant type whose `x_r` equation is always affine in the input, so
+    /// that the laws' test of [`Plant::linearised`] vanishes at compile time for those.
+    const MAY_LINEARISE: bool = false;
+    /// `true` for a model whose `x_r` equation is not affine in the input: its `f`, `g`
+    /// are those of the equation linearised at an input ([`Plant::drift_gain_at`]), and
+    /// the law iterates the linearisation (docs/theory.md, Section 12.6).
+    fn linearised(&self) -> bool {
+        false
+    }
+    /// `f`, `g` of the `x_r` equation linearised at the input `at`
+    /// (`x_r(k+1) = f + g u + O((u - at)^2)`); [`Plant::drift_gain`] for a model affine
+    /// in the input.
+    #[inline(always)]
+    fn drift_gain_at(&self, xi: &[V], eta: &[V], at: V) -> (V, V) {
+        let _ = at;
+        self.drift_gain(xi, eta)
+    }
     /// The internal dynamics `eta(k+1) = p(xi, eta)` (1), written into `eta_next`.
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]);
     /// The gain with which the physical disturbance `d(k)` enters `x_r(k+1)`.
@@ -410,6 +427,14 @@ impl<V: Real> Plant<V> for BuiltinPlant<V> {
     }
     fn gain_is_constant(&self) -> bool {
         dispatch!(self, p => Plant::<V>::gain_is_constant(p))
+    }
+    const MAY_LINEARISE: bool = true;
+    fn linearised(&self) -> bool {
+        matches!(self, BuiltinPlant::StateSpace(p) if Plant::<V>::linearised(p))
+    }
+    #[inline(always)]
+    fn drift_gain_at(&self, xi: &[V], eta: &[V], at: V) -> (V, V) {
+        dispatch!(self, p => p.drift_gain_at(xi, eta, at))
     }
     fn evaluates_per_run(&self) -> bool {
         dispatch!(self, p => Plant::<V>::evaluates_per_run(p))

@@ -10,9 +10,10 @@
 //! The equations arrive as expression sources over numbered slots (the translation of
 //! the user's names is the Python layer's): `eta1 .. eta_n` the state, `eta_{n+1}` the
 //! input `u`, `eta_{n+2}` the disturbance `d`, `eta_{n+3} ..` the `let` values in order;
-//! `par1 .. par_k` the parameters. The derived `xi`, `f`, `g` read the state only, and
-//! the derived model's intermediate values (docs/theory.md, Section 12.5): `eta_{n+1} ..`
-//! in their evaluation, each computed once from the state and the ones before it.
+//! `par1 .. par_k` the parameters. The derived `xi`, `f`, `g` read the state, then (for a
+//! model not affine in `u`, docs/theory.md 12.6) the input they are linearised at
+//! `eta_{n+1}`, then the derived model's intermediate values (12.5), each computed once
+//! from the slots before it.
 
 use std::mem::MaybeUninit;
 use std::sync::Arc;
@@ -57,9 +58,12 @@ pub struct StateSpaceEquations {
     /// `F(x, u, d)`, one source per state.
     pub dynamics: Vec<String>,
     /// The derived model's named intermediate values, in order: each reads the state
-    /// (`eta1 .. eta_n`), the parameters and the ones before it (`eta_{n+1} ..`); the
-    /// coordinates, `f` and `g` read them after the state. Empty for most models.
+    /// (`eta1 .. eta_n`), a linearised model's input point, the parameters and the ones
+    /// before it; the coordinates, `f` and `g` read them after those. Empty for most models.
     pub intermediates: Vec<String>,
+    /// Whether `y(k+r)` is not affine in `u`, so that `f`, `g` are its linearisation at
+    /// an input `v` (slot `eta_{n+1}`, docs/theory.md 12.6) and the law iterates it.
+    pub linearised: bool,
     /// The derived normal-form coordinates `xi_1(x) .. xi_r(x)` (`r >= 1` of them).
     pub coordinates: Vec<String>,
     /// The derived drift `f(x)` of the `x_r` equation.
@@ -185,8 +189,9 @@ impl StateSpacePlant {
         let lets = compile_all("let", &equations.lets, &|i| n + 2 + i)?;
         let all = n + 2 + equations.lets.len();
         let dynamics = compile_all("dynamics", &equations.dynamics, &|_| all)?;
-        let intermediates = compile_all("intermediate", &equations.intermediates, &|i| n + i)?;
-        let model_slots = n + equations.intermediates.len();
+        let base = n + usize::from(equations.linearised);
+        let intermediates = compile_all("intermediate", &equations.intermediates, &|i| base + i)?;
+        let model_slots = base + equations.intermediates.len();
         let coordinates = compile_all("xi", &equations.coordinates, &|_| model_slots)?;
         let model = StateSpaceModel {
             f: Program::compile("f", &equations.f, &scope(model_slots))?,
@@ -330,36 +335,42 @@ impl<V: Real> StateSpacePlant<V> {
         self.hoisted_intermediates() + self.model.intermediates.len()
     }
 
-    /// `eval(slots)` with `slots` the state `x` followed by the derived model's
-    /// intermediate values (each computed once, in order): what the coordinates, `f` and
-    /// `g` read. Without intermediates the slots are `x` itself.
+    /// `eval(slots)` with `slots` the state `x`, a linearised model's input point `at`, and
+    /// the derived model's intermediate values (each computed once, in order): what the
+    /// coordinates, `f` and `g` read. Without either the slots are `x` itself.
     #[inline(always)]
-    fn with_model_slots<R>(&self, x: &[V], eval: impl FnOnce(&[V]) -> R) -> R {
-        if self.model.intermediates.is_empty() {
+    fn with_model_slots<R>(&self, x: &[V], at: V, eval: impl FnOnce(&[V]) -> R) -> R {
+        if self.model.intermediates.is_empty() && !self.model.equations.linearised {
             return eval(x);
         }
-        self.with_intermediates(x, eval)
+        self.with_intermediates(x, at, eval)
     }
 
-    /// [`Self::with_model_slots`] for a model with intermediates, out of line: its slots
-    /// are a fixed array on the stack (no allocation per evaluation), kept out of the frames
-    /// of the step loops that evaluate models without them.
+    /// [`Self::with_model_slots`] with a point or intermediates, out of line: its slots are
+    /// a fixed array on the stack (no allocation per evaluation), kept out of the frames of
+    /// the step loops that evaluate models without them.
     #[inline(never)]
-    fn with_intermediates<R>(&self, x: &[V], eval: impl FnOnce(&[V]) -> R) -> R {
-        let mut buffer = [MaybeUninit::<V>::uninit(); MAX_STATES + MAX_INTERMEDIATES];
-        let (n, at) = (x.len(), self.hoisted_intermediates());
-        let used = n + self.model.intermediates.len();
+    fn with_intermediates<R>(&self, x: &[V], at: V, eval: impl FnOnce(&[V]) -> R) -> R {
+        let mut buffer = [MaybeUninit::<V>::uninit(); MAX_STATES + 1 + MAX_INTERMEDIATES];
+        let mut base = x.len();
         for (slot, &v) in buffer.iter_mut().zip(x) {
             slot.write(v);
         }
-        for (j, prog) in self.model.intermediates.iter().enumerate() {
-            // SAFETY: slots `..n + j` were written (the state, then intermediates 0 .. j).
-            let read = unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), n + j) };
-            let v = prog.eval_prepared(&[], read, &self.params, &self.hoisted[at + j]);
-            buffer[n + j].write(v);
+        if self.model.equations.linearised {
+            buffer[base].write(at);
+            base += 1;
         }
-        // SAFETY: all `used <= MAX_STATES + MAX_INTERMEDIATES` slots were written (checked
-        // at construction: `n <= MAX_STATES`, at most `MAX_INTERMEDIATES` intermediates).
+        let first = self.hoisted_intermediates();
+        for (j, prog) in self.model.intermediates.iter().enumerate() {
+            // SAFETY: slots `..base + j` were written (the state, the point, then
+            // intermediates 0 .. j).
+            let read = unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), base + j) };
+            let v = prog.eval_prepared(&[], read, &self.params, &self.hoisted[first + j]);
+            buffer[base + j].write(v);
+        }
+        let used = base + self.model.intermediates.len();
+        // SAFETY: all `used <= MAX_STATES + 1 + MAX_INTERMEDIATES` slots were written
+        // (checked at construction: `n <= MAX_STATES`, at most `MAX_INTERMEDIATES`).
         eval(unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), used) })
     }
 }
@@ -375,16 +386,25 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     fn eta_dim(&self) -> usize {
         self.model.equations.states.len()
     }
-    /// `f(x)`, `g(x)` at the state `x = eta` (the derived model reads the state only).
+    /// `f(x)`, `g(x)` at the state `x = eta` (a linearised model's at the input 0).
+    #[inline(always)]
+    fn drift_gain(&self, xi: &[V], x: &[V]) -> (V, V) {
+        self.drift_gain_at(xi, x, V::splat(0.0))
+    }
+    const MAY_LINEARISE: bool = true;
+    fn linearised(&self) -> bool {
+        self.model.equations.linearised
+    }
+    /// `f(x; at)`, `g(x; at)`: the derived model reads the state (and, linearised, `at`).
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
-    fn drift_gain(&self, _xi: &[V], x: &[V]) -> (V, V) {
+    fn drift_gain_at(&self, _xi: &[V], x: &[V], at: V) -> (V, V) {
         let (p, h) = (&self.params, &self.hoisted);
-        let at = self.hoisted_coordinates() + self.model.coordinates.len();
-        self.with_model_slots(x, |slots| {
+        let first = self.hoisted_coordinates() + self.model.coordinates.len();
+        self.with_model_slots(x, at, |slots| {
             (
-                self.model.f.eval_prepared(&[], slots, p, &h[at]),
-                self.model.g.eval_prepared(&[], slots, p, &h[at + 1]),
+                self.model.f.eval_prepared(&[], slots, p, &h[first]),
+                self.model.g.eval_prepared(&[], slots, p, &h[first + 1]),
             )
         })
     }
@@ -412,10 +432,11 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
     fn coordinates(&self, x: &[V], xi: &mut [V]) {
-        let at = self.hoisted_coordinates();
-        self.with_model_slots(x, |slots| {
+        let first = self.hoisted_coordinates();
+        // The coordinates never read a linearised model's point (0 in its slot).
+        self.with_model_slots(x, V::splat(0.0), |slots| {
             for (i, (prog, out)) in self.model.coordinates.iter().zip(xi.iter_mut()).enumerate() {
-                *out = prog.eval_prepared(&[], slots, &self.params, &self.hoisted[at + i]);
+                *out = prog.eval_prepared(&[], slots, &self.params, &self.hoisted[first + i]);
             }
         })
     }
@@ -498,6 +519,7 @@ mod tests {
             lets: vec![],
             dynamics: vec!["-par1*eta1 + eta2 + eta3".into()],
             intermediates: vec![],
+            linearised: false,
             coordinates: vec!["eta1".into()],
             f: "eta1 - 0.1*par1*eta1".into(),
             g: "0.1".into(),

@@ -158,12 +158,13 @@ impl PyPlant {
     /// form (see `smpc_rs.models.StateSpace`, which translates the user's names).
     #[staticmethod]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (states, lets, dynamics, intermediates, coordinates, f, g, dgain, method, ts, substeps, uses_d, params))]
+    #[pyo3(signature = (states, lets, dynamics, intermediates, linearised, coordinates, f, g, dgain, method, ts, substeps, uses_d, params))]
     fn state_space(
         states: Vec<String>,
         lets: Vec<String>,
         dynamics: Vec<String>,
         intermediates: Vec<String>,
+        linearised: bool,
         coordinates: Vec<String>,
         f: String,
         g: String,
@@ -192,6 +193,7 @@ impl PyPlant {
             lets,
             dynamics,
             intermediates,
+            linearised,
             coordinates,
             f,
             g,
@@ -263,12 +265,14 @@ impl PyPlant {
         self.owning(self.inner.with_params(&as_changes(&params))?)
     }
 
-    /// `(f, g)` at `(xi, eta)`, eq. (1).
-    fn drift_gain(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<(f64, f64)> {
+    /// `(f, g)` at `(xi, eta)`, eq. (1); a model not affine in the input linearised at
+    /// `at` (docs/theory.md 12.6).
+    #[pyo3(signature = (xi, eta, at = 0.0))]
+    fn drift_gain(&self, xi: Vec<f64>, eta: Vec<f64>, at: f64) -> PyResult<(f64, f64)> {
         check_len("xi", xi.len(), self.inner.r())?;
         check_len("eta", eta.len(), self.inner.eta_dim())?;
         let plant = self.for_call()?;
-        let out = plant.inner.drift_gain(&xi, &eta);
+        let out = plant.inner.drift_gain_at(&xi, &eta, at);
         plant.take_error()?;
         Ok(out)
     }

@@ -120,10 +120,11 @@ pub(super) fn step_group_lanes<C: Controller, M: Plant<Lanes<GROUP>>>(
             xi_tilde: work.xi_tilde,
             yd_ahead,
             disturbance: disturbance.map(|w| gather(w, base, 1, 0)),
+            linearised_at: None,
         };
         let next = &mut work.next[i];
         next.clone_from(memory);
-        let step = controller.step(model, next, &obs);
+        let step = crate::control::step_over(controller, model, next, &obs);
         // One test for the group; the lane is looked for only when it fails.
         let bad = (0..GROUP).fold(false, |bad, l| {
             let (g, u) = (step.g.0[l], step.u.0[l]);
@@ -188,12 +189,13 @@ pub(super) fn step_single_lanes<C: Controller, M: Plant<f64>>(
             xi_tilde: work.xi_tilde,
             yd_ahead: reference.at(lane, r),
             disturbance: disturbance.map(|w| w[lane]),
+            linearised_at: None,
         };
         // Into the lane's slot of `next` (kept only if every lane succeeds), reusing its
         // buffers: a memory with a plan allocates nothing after the first step.
         let next = &mut work.next[i];
         next.clone_from(memory);
-        let step = controller.step(model, next, &obs);
+        let step = crate::control::step_over(controller, model, next, &obs);
         acceptable(&step, lanes, lane, xi, eta)?;
         work.last[i] = step;
         u[lane] = step.u;

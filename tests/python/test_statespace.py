@@ -397,7 +397,6 @@ def test_pickle_copy_and_with_params_keep_the_model():
         (dict(rhs=("b", "u + q")), sr.ExpressionError, 'unknown name "q"'),
         (dict(rhs=("b", "u + (a")), sr.ExpressionError, "rhs\\[1\\]"),
         (dict(rhs=("b", "-b"), output="a"), sr.SmpcError, "input never reaches the output"),
-        (dict(rhs=("b", "u^2")), sr.SmpcError, "not affine in u"),
         (dict(rhs=("b", "u"), output="a + u"), sr.ExpressionError, 'output .* unknown name "u" here'),
         (dict(rhs=("b", "u"), ts=0.0), sr.ParameterError, "StateSpace.ts must be a finite number > 0"),
         (dict(rhs=("b", "u"), method="rk45"), sr.ParameterError, "StateSpace.method must be one of 'rk4', 'euler'"),

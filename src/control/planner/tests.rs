@@ -55,6 +55,7 @@ fn state_space(
         lets: vec![],
         dynamics: strings(dynamics),
         intermediates: vec![],
+        linearised: false,
         coordinates: strings(coordinates),
         f: f.into(),
         g: g.into(),
@@ -215,6 +216,7 @@ fn observation<'a>(c: &'a Case, tilde: &'a [f64]) -> Observation<'a, f64> {
         xi_tilde: tilde,
         yd_ahead: c.yd,
         disturbance: None,
+        linearised_at: None,
     }
 }
 
@@ -240,6 +242,7 @@ fn capped_iteration_applies_the_converged_input() {
                 xi_tilde: &tilde,
                 yd_ahead: c.yd,
                 disturbance: None,
+                linearised_at: None,
             };
             let mut converged = memory.clone();
             h.plan(&c.plant, &obs, start(s, u_prev), &mut converged, 50, 0.0);
@@ -305,6 +308,7 @@ fn non_finite_lanes_stop() {
         xi_tilde: &xi,
         yd_ahead: 0.2,
         disturbance: None,
+        linearised_at: None,
     };
     let mut memory = h.memory::<f64>(0.0);
     let u = h.step(&c.plant, &obs, start(f64::NAN, 0.0), &mut memory);
@@ -374,6 +378,7 @@ fn the_ship_ode_plans_as_the_paper_ship() {
                 xi_tilde: &tilde,
                 yd_ahead: 0.2,
                 disturbance: None,
+                linearised_at: None,
             };
             let start = PlanStart {
                 disturbance,

@@ -132,6 +132,12 @@ impl Controller for SmpcHorizon {
         }
     }
 
+    /// The planner linearises its rollout by its own Gauss-Newton iteration (11.5); with
+    /// a linearised model's iteration around it the law is not verified: refused.
+    fn takes_linearised_models(&self) -> bool {
+        false
+    }
+
     fn surface(&self) -> &SlidingSurface {
         self.smpc.surface()
     }

@@ -1,0 +1,163 @@
+"""Models not affine in the input (docs/theory.md 12.6): the law linearises the model at
+its own input until the input repeats. Checked against closed forms (the kinematic
+heading's `atan`), SciPy's minimiser of the nonlinear one-step cost (the fixed point is
+its stationary point), exact tracking with an exact discrete model, and the batch, study
+and step-API paths against `simulate` bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+import smpc_rs as sr
+from smpc_rs.models import StateSpace
+
+V, L, TS = 5.0, 2.5, 0.1
+
+
+def heading(method: str = "euler") -> StateSpace:
+    """A kinematic bicycle's heading, ``psi' = v/L tan(u)`` (``u`` the steering angle): ``r = 1``."""
+    return StateSpace(("psi",), "psi", rhs=("v/L*tan(u)",), ts=TS, params={"v": V, "L": L}, method=method)
+
+
+def phi(psi: float, u: float) -> float:
+    """The law's model of ``psi(k+1)``: one Euler step of the heading."""
+    return psi + TS * V / L * math.tan(u)
+
+
+def test_the_linearisation_is_the_tangent_of_the_model():
+    p = heading()
+    assert p.r == 1 and p.normal_form().linearised_at == "u_lin"
+    assert "linearised at the input u_lin" in str(p.normal_form())
+    for psi, at in [(0.1, 0.2), (-0.3, -0.7), (0.0, 0.0)]:
+        f, g = p.drift_gain([psi], [psi], at=at)
+        slope = TS * V / L / math.cos(at) ** 2
+        assert g == pytest.approx(slope, rel=1e-14)
+        assert f == pytest.approx(phi(psi, at) - slope * at, rel=1e-14, abs=1e-16)
+        # f + g u is the model to first order in u - at: the tangent's error is O((u - at)^2).
+        for du in (1e-3, 1e-4):
+            assert abs(f + g * (at + du) - phi(psi, at + du)) < 2 * abs(g) * du**2 * (1 + 4 * abs(math.tan(at)))
+    with pytest.raises(sr.MismatchError, match="not affine in u"):
+        p.normal_form().expression()
+
+
+def test_without_weights_the_law_hits_the_target_of_the_nonlinear_model():
+    # gamma = sigma = 0, the model exact (Euler truth): s(k+1) = 0 by tan(u) = ..., in one step.
+    res = sr.simulate(heading(), sr.SMPC(lam=[], gamma=0.0, sigma=0.0), 40, reference=0.3, x0=[0.0])
+    assert res.u[0] == pytest.approx(math.atan(0.3 * L / (TS * V)), rel=1e-14)
+    assert np.all(np.abs(res.s[1:]) < 1e-14)
+    assert np.all(np.abs(res.y[1:] - 0.3) < 1e-14)
+
+
+@pytest.mark.parametrize("weight,gamma", [(0.05, -0.5), (0.5, 0.3)])
+def test_the_input_minimises_the_nonlinear_one_step_cost(weight, gamma):
+    # The fixed point is a stationary point of (h0 + Phi(u))^2 + lambda u^2 (12.6), with
+    # h0 = -y_d(k+1) + gamma s(k) + sigma s_bar(k) for r = 1 (the feedback correction as
+    # recorded: the reaching law's target missed by the weighted law).
+    ctrl = sr.SMPC(lam=[], gamma=gamma, sigma=0.5, weight=weight)
+    ref = 0.4 * np.sin(np.arange(70) / 9.0)
+    res = sr.simulate(heading(), ctrl, 60, reference=ref, x0=[0.05])
+    for k in range(60):
+        psi, s = res.state[k][0], res.s[k]
+        h0 = -ref[k + 1] + gamma * s + 0.5 * res.s_bar[k]
+
+        def cost(u, psi=psi, h0=h0):
+            return (h0 + phi(psi, u)) ** 2 + weight * u**2
+
+        best = minimize_scalar(cost, bounds=(-1.4, 1.4), method="bounded", options={"xatol": 1e-13})
+        assert res.u[k] == pytest.approx(best.x, abs=1e-7), k
+        # Stationarity, exactly: g (h0 + Phi(u)) + lambda u = 0 at the applied input.
+        u = res.u[k]
+        g = TS * V / L / math.cos(u) ** 2
+        assert abs(g * (h0 + phi(psi, u)) + weight * u) < 1e-12 * (1 + abs(g))
+
+
+def test_a_discrete_map_not_affine_in_u_is_tracked_exactly():
+    # y(k+2) = x1 + 0.2 x2 + 0.01 sin(u) + 0.005 u^3 + ...: r = 2, exact model, gamma = sigma = 0.
+    update = ("x1 + 0.1*x2", "x2 + 0.1*sin(u) + 0.05*u^3 - 0.01*x1")
+    p = StateSpace(("x1", "x2"), "x1", update=update, ts=0.1)
+    assert p.r == 2 and p.normal_form().linearised_at
+    res = sr.simulate(p, sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.0), 60, reference=0.3, x0=[0.0, 0.0])
+    assert np.all(np.abs(res.s[1:]) < 1e-13)
+    # The applied inputs solve the map's own equation for the surface's target.
+    for k in range(1, 20):
+        x1, x2 = res.state[k]
+        y_next = x1 + 0.1 * x2  # y(k+1): no u
+        x2_next = x2 + 0.1 * math.sin(res.u[k]) + 0.05 * res.u[k] ** 3 - 0.01 * x1
+        y2 = y_next + 0.1 * x2_next
+        # s(k+1) = (y(k+2) - y_d) - 0.5 (y(k+1) - y_d) = 0
+        assert (y2 - 0.3) - 0.5 * (y_next - 0.3) == pytest.approx(0.0, abs=1e-13)
+
+
+def test_limits_and_rate_limits_hold_and_a_disturbance_is_rejected():
+    ctrl = sr.SMPC(lam=[], gamma=0.0, sigma=0.5, u_min=-0.5, u_max=0.5, du_max=0.1)
+    res = sr.simulate(heading(), ctrl, 200, reference=0.5, x0=[0.0])
+    assert np.all(np.abs(res.u) <= 0.5 + 1e-15)
+    assert np.all(np.abs(np.diff(res.u)) <= 0.1 + 1e-12) and abs(res.u[0]) <= 0.1 + 1e-12
+    assert abs(res.y[-1] - 0.5) < 1e-9
+
+
+def uncertain_heading_runs(ctrl):
+    p = heading("rk4")
+    mc = sr.monte_carlo(
+        p, ctrl, steps=150, runs=40, reference=0.3, uncertainty={"v": 0.2}, record=range(40), seed=2, model=heading()
+    )
+    return p, mc
+
+
+@pytest.mark.parametrize("du_max", [None, 0.05])
+def test_a_study_gives_each_run_the_bits_of_its_own_simulate(du_max):
+    # 40 runs in lanes of a batch, each lane's iteration its own: equal to simulate, bit for bit.
+    ctrl = sr.SMPC(lam=[], gamma=-0.3, sigma=0.5, u_min=-0.6, u_max=0.6, du_max=du_max)
+    p, mc = uncertain_heading_runs(ctrl)
+    for run in range(40):
+        drawn = p.with_params(v=float(mc.params["v"][run]))
+        again = sr.simulate(drawn, ctrl, 150, reference=0.3, model=heading())
+        np.testing.assert_array_equal(again.u, mc.trajectories[run].u)
+
+
+def test_the_step_api_equals_simulate():
+    ctrl = sr.SMPC(lam=[], gamma=-0.3, sigma=0.5, u_min=-0.6, u_max=0.6)
+    p = heading()
+    ref = 0.3 * np.cos(np.arange(120) / 15.0)
+    res = sr.simulate(p, ctrl, 100, reference=ref, x0=[0.1])
+    law = ctrl.bind(p)
+    batch = ctrl.bind(p, batch=5)
+    for k in range(100):
+        assert law.step(res.state[k], reference=ref[k : k + 2]) == res.u[k], k
+        np.testing.assert_array_equal(
+            batch.step(np.tile(res.state[k], (5, 1)), reference=ref[None, k : k + 2]), res.u[k]
+        )
+
+
+def test_the_horizon_law_refuses_a_linearised_model():
+    ctrl = sr.SMPC(lam=[], gamma=0.0, sigma=0.5, horizon=5, u_min=-0.6, u_max=0.6)
+    with pytest.raises(sr.MismatchError, match="not affine in the input.*horizon > 1"):
+        sr.simulate(heading(), ctrl, 10, reference=0.3)
+    with pytest.raises(sr.MismatchError, match="not affine in the input"):
+        ctrl.bind(heading())
+
+
+def test_affine_models_are_not_linearised():
+    ship = StateSpace(
+        ("psi", "r"),
+        "psi",
+        rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
+        ts=0.1,
+        params={"T": 114.64, "K": 0.063, "alpha": 30.0},
+        method="euler",
+    )
+    assert ship.normal_form().linearised_at == ""
+    xi = ship.xi_from_state([0.1, 0.01])
+    assert ship.drift_gain(xi, [0.1, 0.01], at=0.7) == ship.drift_gain(xi, [0.1, 0.01])
+
+
+def test_a_gain_that_vanishes_at_the_start_stops_the_run_with_its_reason():
+    # y'' = u^2: g(x; v) = 2 ts^2 v is 0 at the iteration's start v = 0 (12.6's limit).
+    p = StateSpace(("a", "b"), "a", rhs=("b", "u^2"), ts=0.1, method="euler")
+    assert p.normal_form().g == "2*ts^2*u_lin"
+    res = sr.simulate(p, sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.0), 10, reference=0.3)
+    assert res.diverged and res.diverged_at == 0 and "input gain g" in res.diverged_reason
