@@ -394,6 +394,12 @@ class StateSpace(Plant):
         return self._spec["update"] is not None
 
     @property
+    def linearised(self) -> bool:
+        """Whether ``y(k+r)`` (or ``y^(r)``) is not affine in ``u``: then the derived ``f``,
+        ``g`` are its linearisation at an input, which the law iterates (docs/theory.md 12.6)."""
+        return self._derived.normal.point is not None
+
+    @property
     def ts(self) -> float:
         """The sampling period (s)."""
         return self._spec["ts"]

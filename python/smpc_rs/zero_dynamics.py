@@ -91,20 +91,35 @@ def invariant_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def _equilibrium_input(plant: StateSpace, x: np.ndarray, u_eq: Optional[float]) -> float:
-    """``u_eq`` given, or the input that makes ``x`` an equilibrium (least squares; ``F`` is
-    affine in ``u`` near ``u = 0`` to first order, refined once)."""
+    """``u_eq`` given, or the input that makes ``x`` an equilibrium: the least-squares
+    input of ``F``'s secant between ``u = 0`` and ``1`` (exact where ``F`` is affine in
+    ``u``), then, for a model not affine in ``u`` (12.6), Gauss-Newton steps on ``F``'s
+    slope at the estimate."""
     target = x if plant.discrete else np.zeros_like(x)
-    if u_eq is None:
-        f0 = np.asarray(plant.dynamics(x.tolist(), 0.0), dtype=float) - target
-        b = np.asarray(plant.dynamics(x.tolist(), 1.0), dtype=float) - target - f0
-        u_eq = 0.0 if not np.any(b) else float(-(b @ f0) / (b @ b))
-    residual = np.asarray(plant.dynamics(x.tolist(), u_eq), dtype=float) - target
     scale = 1.0 + np.max(np.abs(x))
-    if not np.all(np.abs(residual) <= 1e-9 * scale):
+
+    def residual(u: float) -> np.ndarray:
+        return np.asarray(plant.dynamics(x.tolist(), u), dtype=float) - target
+
+    if u_eq is None:
+        f0 = residual(0.0)
+        b = residual(1.0) - f0
+        u_eq = 0.0 if not np.any(b) else float(-(b @ f0) / (b @ b))
+        for _ in range(30 if plant.linearised else 0):
+            r = residual(u_eq)
+            if np.all(np.abs(r) <= 1e-13 * scale):
+                break
+            h = 1e-6 * (1.0 + abs(u_eq))
+            slope = (residual(u_eq + h) - residual(u_eq - h)) / (2 * h)
+            if not np.any(slope):
+                break
+            u_eq = float(u_eq - (slope @ r) / (slope @ slope))
+    left = residual(u_eq)
+    if not np.all(np.abs(left) <= 1e-9 * scale):
         raise ParameterError(
             f"x_eq is not an equilibrium at u_eq = {u_eq:g}: "
             + ("x(k+1) - x" if plant.discrete else "dx/dt")
-            + f" = {np.array2string(residual, precision=3)}",
+            + f" = {np.array2string(left, precision=3)}",
             "x_eq",
             "an equilibrium of the plant",
             x.tolist(),

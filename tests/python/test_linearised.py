@@ -30,7 +30,7 @@ def phi(psi: float, u: float) -> float:
 
 def test_the_linearisation_is_the_tangent_of_the_model():
     p = heading()
-    assert p.r == 1 and p.normal_form().linearised_at == "u_lin"
+    assert p.r == 1 and p.linearised and p.normal_form().linearised_at == "u_lin"
     assert "linearised at the input u_lin" in str(p.normal_form())
     for psi, at in [(0.1, 0.2), (-0.3, -0.7), (0.0, 0.0)]:
         f, g = p.drift_gain([psi], [psi], at=at)
@@ -150,7 +150,7 @@ def test_affine_models_are_not_linearised():
         params={"T": 114.64, "K": 0.063, "alpha": 30.0},
         method="euler",
     )
-    assert ship.normal_form().linearised_at == ""
+    assert not ship.linearised and ship.normal_form().linearised_at == ""
     xi = ship.xi_from_state([0.1, 0.01])
     assert ship.drift_gain(xi, [0.1, 0.01], at=0.7) == ship.drift_gain(xi, [0.1, 0.01])
 
@@ -161,3 +161,14 @@ def test_a_gain_that_vanishes_at_the_start_stops_the_run_with_its_reason():
     assert p.normal_form().g == "2*ts^2*u_lin"
     res = sr.simulate(p, sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.0), 10, reference=0.3)
     assert res.diverged and res.diverged_at == 0 and "input gain g" in res.diverged_reason
+
+
+def test_zero_dynamics_find_the_equilibrium_input_of_a_model_not_affine_in_u():
+    # x1' = x2, x2' = -x2 + sin(u) - 0.5 x3, x3' = -x3 + x1, y = x1: at x = (0.2, 0, 0.2),
+    # sin(u_eq) = 0.1. Zeros of (A, b, c) by hand: y = x1, r = 2, the zero dynamics x3' = -x3 + x1
+    # with x1 held at 0: z = -1 (stable).
+    p = StateSpace(("x1", "x2", "x3"), "x1", rhs=("x2", "-x2 + sin(u) - 0.5*x3", "-x3 + x1"), ts=0.1)
+    zd = sr.analysis.zero_dynamics(p, [0.2, 0.0, 0.2])
+    assert zd.u_eq == pytest.approx(math.asin(0.1), rel=1e-12)
+    np.testing.assert_allclose(zd.eigenvalues, [-1.0], rtol=1e-9)
+    assert zd.stable
