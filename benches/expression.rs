@@ -25,6 +25,7 @@ fn ship_expression() -> BuiltinPlant {
             &[],
             "-ts^2*K/T",
             params,
+            &[],
         )
         .unwrap(),
     )

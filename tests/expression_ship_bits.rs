@@ -26,6 +26,7 @@ fn ship() -> BuiltinPlant {
             &[],
             "-ts^2*K/T",
             params,
+            &[],
         )
         .unwrap(),
     )

@@ -70,6 +70,7 @@ fn expression_plants_allocate_nothing_in_the_loop_either() {
             &["0.5*eta1 + b*x2".to_owned()],
             "a*b",
             params,
+            &[],
         )
         .unwrap(),
     );

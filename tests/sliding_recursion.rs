@@ -124,7 +124,7 @@ fn a_study_of_a_plant_without_parameters_runs() {
     use smpc_rs::montecarlo::{monte_carlo, RunControl};
     use smpc_rs::plant::ExpressionPlant;
     let plant = BuiltinPlant::Expression(
-        ExpressionPlant::new(2, 0, "0.5*x2", "1", &[], "1", Vec::new()).unwrap(),
+        ExpressionPlant::new(2, 0, "0.5*x2", "1", &[], "1", Vec::new(), &[]).unwrap(),
     );
     let ctrl = Smpc::new(SmpcParams {
         lam: vec![-0.5],

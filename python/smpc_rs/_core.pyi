@@ -54,7 +54,14 @@ class Plant:
     def __new__(cls, kind: str, params: dict[str, float] = ...) -> Plant: ...
     @staticmethod
     def expression(
-        r: int, eta_dim: int, f: str, g: str, p: list[str], dgain: str, params: list[tuple[str, float]]
+        r: int,
+        eta_dim: int,
+        f: str,
+        g: str,
+        p: list[str],
+        dgain: str,
+        params: list[tuple[str, float]],
+        lets: list[str] = ...,
     ) -> Plant: ...
     @property
     def kind(self) -> str: ...

@@ -9,7 +9,6 @@ from typing import Any, Optional
 from . import _args, _core, derivation
 from ._keywords import keywords_checked
 from ._plant import Plant, _params
-from .exceptions import ParameterError
 
 __all__ = ["Expression"]
 
@@ -43,8 +42,8 @@ class Expression(Plant):
         Named parameters.
     let : mapping of str to str, optional
         Ordered intermediate names, each an expression of the states, the parameters and the
-        names before it, usable in ``f``, ``g`` and ``p`` (``let={"dx": "x2 - x1"}``; each use
-        evaluates its expression).
+        names before it, usable in ``f``, ``g`` and ``p`` (``let={"dx": "x2 - x1"}``; each name
+        is evaluated once per evaluation, in order, at most 128).
 
     Raises
     ------
@@ -115,16 +114,22 @@ class Expression(Plant):
                 *((f"p[{i}]", e) for i, e in enumerate(written["p"])),
             ]:
                 _core.check_expression(what, src, names)
+        # The core reads the names as slots after eta, each computed once (docs/theory.md 12.5).
+        slot = {name: f"eta{eta_dim + 1 + j}" for j, name in enumerate(lets)}
         self._core = _core.Plant.expression(
             r,
             eta_dim,
-            _expanded("Expression.f", written["f"], lets),
-            _expanded("Expression.g", written["g"], lets),
-            [_expanded(f"Expression.p[{i}]", src, lets) for i, src in enumerate(written["p"])],
+            derivation.rename(written["f"], slot),
+            derivation.rename(written["g"], slot),
+            [derivation.rename(src, slot) for src in written["p"]],
             written["dgain"],
             list(values.items()),
+            [derivation.rename(src, slot) for src in lets.values()],
         )
         self._written = written
+
+    def _identity(self) -> tuple:
+        return (*super()._identity(), self._let)
 
     def _init_args(self) -> dict:
         w = self._written
@@ -143,32 +148,9 @@ class Expression(Plant):
         )
 
 
-MAX_EXPANDED = 1_000_000
-"""The longest an equation may become with its ``let`` names substituted, in characters:
-each use of a name is its whole expression, so names built on each other twice over
-(``a1 = a0*a0``, ``a2 = a1*a1``, ...) double at every entry (30 such entries were 10^9
-characters, minutes and gigabytes before any error)."""
-
-
-def _expanded(owner: str, src: str, lets: Mapping[str, str]) -> str:
-    """``src`` with the ``let`` names substituted, refused (counted first) beyond ``MAX_EXPANDED``."""
-    if not lets:
-        return src
-    size = len(src) + sum(len(lets[n]) - len(n) for n, _ in derivation.names_at(src) if n in lets)
-    if size > MAX_EXPANDED:
-        raise ParameterError(
-            f"{owner} is {size} characters long with its let names substituted (each use of a name "
-            f"is its whole expression), beyond {MAX_EXPANDED}: use fewer nested uses of the names",
-            owner,
-            f"at most {MAX_EXPANDED} characters once the let names are substituted",
-            size,
-        )
-    return derivation.rename(src, lets)
-
-
 def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str, Any]) -> dict[str, str]:
-    """``let`` names -> their expressions with earlier names expanded, parenthesised: what
-    ``Expression`` substitutes into ``f``, ``g`` and ``p`` (each use evaluates its value)."""
+    """``let`` names -> their expressions as written, each checked (a new identifier,
+    reading only the states, the parameters and the names before it)."""
     states = [f"x{i + 1}" for i in range(r)] + [f"eta{i + 1}" for i in range(eta_dim)]
     out: dict[str, str] = {}
     for name, src in pairs.items():
@@ -177,5 +159,5 @@ def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str,
             raise _args.out_of_range(owner, "a new identifier (not a state, parameter, pi, e or function name)", name)
         _args.string(owner, src)
         _core.check_expression(f"let[{name!r}]", src, [*states, *params, *out])
-        out[name] = "(" + _expanded(owner, src, out) + ")"
+        out[name] = src
     return out

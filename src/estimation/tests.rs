@@ -150,7 +150,9 @@ fn a_runge_kutta_map_matches_central_differences() {
 /// `x(k+1) = a x + b u + d`, `y = x`: one state, so the filter is the scalar Kalman filter.
 fn scalar_plant() -> BuiltinPlant {
     let params = vec![("a".into(), 0.9), ("b".into(), 0.5)];
-    BuiltinPlant::Expression(ExpressionPlant::new(1, 0, "a*x1", "b", &[], "1", params).unwrap())
+    BuiltinPlant::Expression(
+        ExpressionPlant::new(1, 0, "a*x1", "b", &[], "1", params, &[]).unwrap(),
+    )
 }
 
 fn config(q: Vec<f64>, r: f64, disturbance: bool) -> EkfConfig {
@@ -234,8 +236,9 @@ fn the_input_order_and_bad_inputs_are_refused_by_name() {
         bad(vec![1.0], 0.1),
         "process_noise has length 1, but it must be a 2 x 2 matrix (4 entries)"
     );
-    let no_d =
-        BuiltinPlant::Expression(ExpressionPlant::new(1, 0, "x1", "1", &[], "0", vec![]).unwrap());
+    let no_d = BuiltinPlant::Expression(
+        ExpressionPlant::new(1, 0, "x1", "1", &[], "0", vec![], &[]).unwrap(),
+    );
     let err = Ekf::new(&no_d, config(vec![1.0; 4], 0.1, true))
         .unwrap_err()
         .to_string();

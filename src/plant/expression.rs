@@ -1,9 +1,12 @@
 //! User-defined plants from expression strings: `f`, `g`, `p_1 .. p_m` and the
 //! disturbance gain over `x1..xr`, `eta1..eta_m` and named parameters, parsed and
-//! checked once ([`crate::expr`]) and evaluated over lanes without the GIL.
+//! checked once ([`crate::expr`]) and evaluated over lanes without the GIL. Named values
+//! (`let`) are slots after `eta`: `eta_{m+1} ..`, each computed once per evaluation.
 
 use std::sync::Arc;
 
+use super::named_values::{with_values, MAX_SLOTS};
+use super::state_space::MAX_INTERMEDIATES;
 use super::Plant;
 use crate::error::{Error, Result};
 use crate::expr::{Program, Scope};
@@ -17,6 +20,9 @@ pub struct ExpressionModel {
     param_names: Vec<String>,
     /// The source texts: `f`, `g`, `p_1 .. p_m`, `dgain`.
     sources: Vec<String>,
+    /// The named values, in order (each over `x`, `eta`, the parameters and the ones
+    /// before it, as `eta_{m+1} ..`); `f`, `g`, `p` read them after `eta`.
+    lets: Vec<Program>,
     f: Program,
     g: Program,
     p: Vec<Program>,
@@ -28,14 +34,16 @@ pub struct ExpressionModel {
 pub struct ExpressionPlant<V = f64> {
     model: Arc<ExpressionModel>,
     params: Vec<V>,
-    /// Each program's hoisted parameter-only values (f, g, p_1 .. p_m, dgain).
+    /// Each program's hoisted parameter-only values (f, g, p_1 .. p_m, dgain, the lets).
     hoisted: Vec<Vec<V>>,
 }
 
 const RESERVED: [&str; 2] = ["pi", "e"];
 
 impl ExpressionPlant {
-    /// Parses and checks the equations. `params` are the named parameters and their values.
+    /// Parses and checks the equations. `params` are the named parameters and their values;
+    /// `lets` the named values, read by the equations as `eta_{m+1} ..` (see the module doc).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         r: usize,
         eta_dim: usize,
@@ -44,6 +52,7 @@ impl ExpressionPlant {
         p: &[String],
         dgain: &str,
         params: Vec<(String, f64)>,
+        lets: &[String],
     ) -> Result<Self> {
         if r == 0 {
             return Err(Error::out_of_range("r", "an integer >= 1", r));
@@ -54,6 +63,17 @@ impl ExpressionPlant {
                 expected: format!("one expression per internal state (eta_dim = {eta_dim})"),
                 got: p.len(),
             });
+        }
+        if !lets.is_empty() && (lets.len() > MAX_INTERMEDIATES || eta_dim + lets.len() > MAX_SLOTS)
+        {
+            return Err(Error::out_of_range(
+                "Expression.let",
+                &format!(
+                    "at most {MAX_INTERMEDIATES} names, and at most {MAX_SLOTS} internal states and \
+                     names together"
+                ),
+                lets.len(),
+            ));
         }
         let (names, values): (Vec<String>, Vec<f64>) = params.into_iter().unzip();
         for (i, name) in names.iter().enumerate() {
@@ -87,11 +107,17 @@ impl ExpressionPlant {
                 });
             }
         }
-        let scope = Scope {
+        let scope_at = |slots: usize| Scope {
             r,
-            eta_dim,
+            eta_dim: slots,
             params: &names,
         };
+        let let_programs = lets
+            .iter()
+            .enumerate()
+            .map(|(j, src)| Program::compile(&format!("let[{j}]"), src, &scope_at(eta_dim + j)))
+            .collect::<Result<Vec<_>>>()?;
+        let scope = scope_at(eta_dim + lets.len());
         let param_scope = Scope {
             r: 0,
             eta_dim: 0,
@@ -109,6 +135,7 @@ impl ExpressionPlant {
             g: Program::compile("g", g, &scope)?,
             p: p_programs,
             dgain: Program::compile("dgain", dgain, &param_scope)?,
+            lets: let_programs,
             sources: [f.to_owned(), g.to_owned()]
                 .into_iter()
                 .chain(p.iter().cloned())
@@ -191,13 +218,32 @@ impl<V: Real> ExpressionPlant<V> {
         let programs = [&model.f, &model.g]
             .into_iter()
             .chain(&model.p)
-            .chain(std::iter::once(&model.dgain));
+            .chain(std::iter::once(&model.dgain))
+            .chain(&model.lets);
         let hoisted = programs.map(|prog| prog.prepare(&params)).collect();
         ExpressionPlant {
             model,
             params,
             hoisted,
         }
+    }
+}
+
+impl<V: Real> ExpressionPlant<V> {
+    /// `eval(slots)` with `slots` = `eta` followed by the named values ([`with_values`]);
+    /// `eta` itself without them.
+    #[inline(always)]
+    fn with_lets<R>(&self, xi: &[V], eta: &[V], eval: impl FnOnce(&[V]) -> R) -> R {
+        if self.model.lets.is_empty() {
+            return eval(eta);
+        }
+        let first = 3 + self.model.p.len();
+        let values = (
+            &self.model.lets[..],
+            &self.params[..],
+            &self.hoisted[first..],
+        );
+        with_values((xi, eta, None), values, eval)
     }
 }
 
@@ -211,24 +257,28 @@ impl<V: Real> Plant<V> for ExpressionPlant<V> {
     #[inline(always)]
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
         let (p, h) = (&self.params, &self.hoisted);
-        (
-            self.model.f.eval_prepared(xi, eta, p, &h[0]),
-            self.model.g.eval_prepared(xi, eta, p, &h[1]),
-        )
+        self.with_lets(xi, eta, |slots| {
+            (
+                self.model.f.eval_prepared(xi, slots, p, &h[0]),
+                self.model.g.eval_prepared(xi, slots, p, &h[1]),
+            )
+        })
     }
     #[inline(always)]
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
-        for ((next, p), h) in eta_next
-            .iter_mut()
-            .zip(&self.model.p)
-            .zip(&self.hoisted[2..])
-        {
-            *next = p.eval_prepared(xi, eta, &self.params, h);
-        }
+        self.with_lets(xi, eta, |slots| {
+            for ((next, p), h) in eta_next
+                .iter_mut()
+                .zip(&self.model.p)
+                .zip(&self.hoisted[2..])
+            {
+                *next = p.eval_prepared(xi, slots, &self.params, h);
+            }
+        })
     }
     #[inline(always)]
     fn disturbance_gain(&self) -> V {
-        let h = self.hoisted.last().expect("dgain is always prepared");
+        let h = &self.hoisted[2 + self.model.p.len()];
         self.model.dgain.eval_prepared(&[], &[], &self.params, h)
     }
     /// `g` of parameters and constants only (the ship's `ts^2*K/T`): the law computes

@@ -11,6 +11,7 @@ mod callback;
 mod expression;
 mod internal_benchmark;
 mod manipulator;
+mod named_values;
 mod non_minimum_phase;
 mod ship;
 mod state_space;
@@ -511,6 +512,7 @@ mod tests {
                 &[],
                 "1",
                 vec![("a".into(), 2.0), ("b".into(), 3.0)],
+                &[],
             )
             .unwrap(),
         );
@@ -520,7 +522,7 @@ mod tests {
             "parameter values must be one per parameter of Expression (a, b): 2 expected, got 1"
         );
         let none = BuiltinPlant::Expression(
-            ExpressionPlant::new(1, 0, "x1", "1", &[], "1", vec![]).unwrap(),
+            ExpressionPlant::new(1, 0, "x1", "1", &[], "1", vec![], &[]).unwrap(),
         );
         assert_eq!(
             none.validate_values(&[1.0]).unwrap_err().to_string(),

@@ -15,9 +15,9 @@
 //! `eta_{n+1}`, then the derived model's intermediate values (12.5), each computed once
 //! from the slots before it.
 
-use std::mem::MaybeUninit;
 use std::sync::Arc;
 
+use super::named_values::with_values;
 use super::Plant;
 use crate::error::{Error, Result};
 use crate::expr::{Program, Scope};
@@ -346,32 +346,14 @@ impl<V: Real> StateSpacePlant<V> {
         self.with_intermediates(x, at, eval)
     }
 
-    /// [`Self::with_model_slots`] with a point or intermediates, out of line: its slots are
-    /// a fixed array on the stack (no allocation per evaluation), kept out of the frames of
-    /// the step loops that evaluate models without them.
-    #[inline(never)]
+    /// [`Self::with_model_slots`] with a point or intermediates ([`with_values`]).
+    #[inline(always)]
     fn with_intermediates<R>(&self, x: &[V], at: V, eval: impl FnOnce(&[V]) -> R) -> R {
-        let mut buffer = [MaybeUninit::<V>::uninit(); MAX_STATES + 1 + MAX_INTERMEDIATES];
-        let mut base = x.len();
-        for (slot, &v) in buffer.iter_mut().zip(x) {
-            slot.write(v);
-        }
-        if self.model.equations.linearised {
-            buffer[base].write(at);
-            base += 1;
-        }
         let first = self.hoisted_intermediates();
-        for (j, prog) in self.model.intermediates.iter().enumerate() {
-            // SAFETY: slots `..base + j` were written (the state, the point, then
-            // intermediates 0 .. j).
-            let read = unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), base + j) };
-            let v = prog.eval_prepared(&[], read, &self.params, &self.hoisted[first + j]);
-            buffer[base + j].write(v);
-        }
-        let used = base + self.model.intermediates.len();
-        // SAFETY: all `used <= MAX_STATES + 1 + MAX_INTERMEDIATES` slots were written
-        // (checked at construction: `n <= MAX_STATES`, at most `MAX_INTERMEDIATES`).
-        eval(unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), used) })
+        let hoisted = &self.hoisted[first..first + self.model.intermediates.len()];
+        let point = self.model.equations.linearised.then_some(at);
+        let values = (&self.model.intermediates[..], &self.params[..], hoisted);
+        with_values((&[], x, point), values, eval)
     }
 }
 

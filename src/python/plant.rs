@@ -101,9 +101,11 @@ impl PyPlant {
         })
     }
 
-    /// A user-defined plant from expression strings (see `smpc_rs.models.Expression`).
+    /// A user-defined plant from expression strings (see `smpc_rs.models.Expression`);
+    /// `lets` the named values, read as `eta_{m+1} ..` (the Python layer's translation).
     #[staticmethod]
-    #[pyo3(signature = (r, eta_dim, f, g, p, dgain, params))]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (r, eta_dim, f, g, p, dgain, params, lets = Vec::new()))]
     fn expression(
         r: usize,
         eta_dim: usize,
@@ -112,10 +114,11 @@ impl PyPlant {
         p: Vec<String>,
         dgain: &str,
         params: Vec<(String, f64)>,
+        lets: Vec<String>,
     ) -> PyResult<Self> {
         Ok(PyPlant {
             inner: BuiltinPlant::Expression(ExpressionPlant::new(
-                r, eta_dim, f, g, &p, dgain, params,
+                r, eta_dim, f, g, &p, dgain, params, &lets,
             )?),
             callbacks: None,
         })

@@ -197,20 +197,27 @@ def test_surface_from_poles():
         sr.surface_from_poles(["0.5"])
 
 
-def test_let_names_that_double_at_every_entry_are_refused_from_their_count():
-    # Found while writing test_properties_statespace.py: each use of a let name is its whole
-    # expression, so a1 = a0*a0, a2 = a1*a1, ... doubled at every entry (22 entries took 4 s,
-    # 30 would have been 10^9 characters). The size is counted before anything is built.
+def test_let_names_that_double_at_every_entry_are_evaluated_once_each():
+    # Each entry reads the one before twice: written out, a29 would be 2^29 copies of x1
+    # (it was refused beyond 10^6 characters). As slots, each is one multiplication.
     let = {"a0": "x1"}
     for i in range(1, 30):
         let[f"a{i}"] = f"a{i - 1}*a{i - 1}"
-    with pytest.raises(sr.ParameterError, match=r"Expression.let\['a18'\] is 1835003 characters long") as info:
-        sr.models.Expression(1, 0, "a29", "1", let=let)
-    assert info.value.name == "Expression.let['a18']" and info.value.value == 1835003
-    short = {k: v for k, v in let.items() if int(k[1:]) <= 10}
-    # (x1) is 4 characters, each entry 2 L + 3: a10 is 7 * 2^10 - 3, used 1000 times in 3999
-    with pytest.raises(sr.ParameterError, match="Expression.f is 7165999 characters long"):
-        sr.models.Expression(1, 0, "*".join(["a10"] * 1000), "1", let=short)
-    # within the bound: the value of the product, x1^(2^10)
-    plant = sr.models.Expression(1, 0, "a10", "1", let=short)
-    assert plant.drift_gain([1.001], [])[0] == pytest.approx(1.001**1024, rel=1e-12)
+    plant = sr.models.Expression(1, 0, "a29", "1", let=let)
+    x = 1.0 + 1e-9
+    want = x
+    for _ in range(29):
+        want = want * want  # the same IEEE operations in the same order: the same bits
+    assert plant.drift_gain([x], [])[0] == want
+    # A name used a thousand times, and the names in p and g too.
+    product = sr.models.Expression(1, 1, "*".join(["a3"] * 1000), "1 + a1", p=["0.5*eta1 + a2"], let=let)
+    a = [x]
+    for _ in range(3):
+        a.append(a[-1] * a[-1])
+    f = a[3]
+    for _ in range(999):
+        f = f * a[3]
+    assert product.drift_gain([x], [0.25]) == (f, 1 + a[1])
+    assert product.internal([x], [0.25]) == [0.5 * 0.25 + a[2]]
+    with pytest.raises(sr.ParameterError, match=r"Expression.let must be at most 128 names"):
+        sr.models.Expression(1, 0, "a0", "1", let={f"a{i}": "x1" for i in range(129)})

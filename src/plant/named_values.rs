@@ -1,0 +1,48 @@
+//! A model's named intermediate values (docs/theory.md 12.5): each computed once per
+//! evaluation, in order, into slots after the values it is written over, where the
+//! model's expressions read them (a `let` name read twice is evaluated once).
+
+use std::mem::MaybeUninit;
+
+use super::state_space::{MAX_INTERMEDIATES, MAX_STATES};
+use crate::expr::Program;
+use crate::lanes::Real;
+
+/// The most slots an evaluation with named values uses: a state of at most
+/// [`MAX_STATES`] values, a linearisation point, at most [`MAX_INTERMEDIATES`] values.
+pub const MAX_SLOTS: usize = MAX_STATES + 1 + MAX_INTERMEDIATES;
+
+/// `eval(slots)` with `slots` = `base`, then `point` if there is one, then each of
+/// `values` (with its hoisted values `hoisted`) computed in order from `xi`, the slots
+/// before it and `params`. The slots are a fixed array on the stack (no allocation per
+/// evaluation), out of line, so that the step loops of models without named values do
+/// not carry it.
+///
+/// # Panics
+///
+/// If the slots would be more than [`MAX_SLOTS`] (the models' constructors refuse that).
+#[inline(never)]
+pub fn with_values<V: Real, R>(
+    (xi, base, point): (&[V], &[V], Option<V>),
+    (values, params, hoisted): (&[Program], &[V], &[Vec<V>]),
+    eval: impl FnOnce(&[V]) -> R,
+) -> R {
+    let first = base.len() + usize::from(point.is_some());
+    let used = first + values.len();
+    assert!(
+        used <= MAX_SLOTS,
+        "{used} slots of named values, at most {MAX_SLOTS}"
+    );
+    let mut buffer = [MaybeUninit::<V>::uninit(); MAX_SLOTS];
+    for (slot, &v) in buffer.iter_mut().zip(base.iter().chain(point.as_ref())) {
+        slot.write(v);
+    }
+    for (j, (prog, h)) in values.iter().zip(hoisted).enumerate() {
+        // SAFETY: slots `..first + j` were written (the base, the point, values 0 .. j).
+        let read = unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), first + j) };
+        let v = prog.eval_prepared(xi, read, params, h);
+        buffer[first + j].write(v);
+    }
+    // SAFETY: all `used <= MAX_SLOTS` slots were written.
+    eval(unsafe { std::slice::from_raw_parts(buffer.as_ptr().cast::<V>(), used) })
+}
