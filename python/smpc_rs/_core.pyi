@@ -13,6 +13,7 @@ from .uncertainty import Uncertainty
 __all__ = [
     "__version__",
     "PLANT_KINDS",
+    "PLANT_PARAMS",
     "DIVERGENCE_REASONS",
     "BATCH",
     "METRIC_NAMES",
@@ -27,7 +28,6 @@ __all__ = [
     "BatchLaw",
     "EKF",
     "check_expression",
-    "default_params",
     "simulate",
     "monte_carlo",
     "trajectory_metrics",
@@ -46,6 +46,7 @@ CONTROLLER_KINDS: list[str]
 SMPC_RANGES: dict[str, tuple[float, float, bool, bool, str]]
 
 PLANT_KINDS: list[str]
+PLANT_PARAMS: dict[str, list[tuple[str, float, str]]]
 
 @final
 class Plant:
@@ -355,7 +356,6 @@ def trajectory_metrics(
     y_hat: Optional[npt.NDArray[np.float64]] = None,
     d_hat: Optional[npt.NDArray[np.float64]] = None,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
-def default_params(kind: str) -> dict[str, float]: ...
 def check_expression(name: str, source: str, names: list[str]) -> None: ...
 def reserve(parts: list[tuple[str, int, int]]) -> None: ...
 def study_bytes_per_run(plant: Plant) -> int: ...

@@ -5,58 +5,42 @@
 use super::{finite_param, named_params, Plant};
 use crate::lanes::Real;
 
-/// `f = a1 sin(x1) + a2 x2 + a3 tanh(eta1)`, `g = b0 + b1/(1 + x1^2)`, `d` additive (gain 1),
-/// `eta1(k+1) = c1 eta1 + c2 sin(x2)`, `eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct InternalBenchmark<V = f64> {
-    /// Weight `a1` of `sin(x1)` in the drift `f`.
-    pub a1: V,
-    /// Weight `a2` of `x2` in the drift `f`.
-    pub a2: V,
-    /// Weight `a3` of `tanh(eta1)` in the drift `f`: how the internal state feeds back
-    /// into the output chain.
-    pub a3: V,
-    /// Constant part `b0` of the input gain `g`.
-    pub b0: V,
-    /// State-dependent part `b1` of the input gain `g` (the weight of `1/(1 + x1^2)`):
-    /// `g` lies between `b0` and `b0 + b1`, so it stays away from 0 (the paper's
-    /// `g != 0`) when both are nonzero and of one sign.
-    pub b1: V,
-    /// Pole `c1` of `eta1`'s own dynamics (`|c1| < 1` for ISS).
-    pub c1: V,
-    /// Coupling `c2` of `sin(x2)` into `eta1`.
-    pub c2: V,
-    /// Pole `c3` of `eta2`'s own dynamics (`|c3| < 1` for ISS).
-    pub c3: V,
-    /// Coupling `c4` of `eta1 x1/(1 + x1^2)` into `eta2`.
-    pub c4: V,
-}
-
-impl Default for InternalBenchmark {
-    fn default() -> Self {
-        InternalBenchmark {
-            a1: 0.5,
-            a2: 0.2,
-            a3: 0.3,
-            b0: 1.0,
-            b1: 0.5,
-            c1: 0.5,
-            c2: 0.2,
-            c3: 0.4,
-            c4: 0.1,
+named_params! {
+    /// `f = a1 sin(x1) + a2 x2 + a3 tanh(eta1)`, `g = b0 + b1/(1 + x1^2)`, `d` additive (gain 1),
+    /// `eta1(k+1) = c1 eta1 + c2 sin(x2)`, `eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)`.
+    pub struct InternalBenchmark {
+        /// Weight `a1` of `sin(x1)` in the drift `f`.
+        a1 = 0.5,
+        /// Weight `a2` of `x2` in the drift `f`.
+        a2 = 0.2,
+        /// Weight `a3` of `tanh(eta1)` in the drift `f`: how the internal state feeds back
+        /// into the output chain.
+        a3 = 0.3,
+        /// Constant part `b0` of the input gain `g`.
+        b0 = 1.0,
+        /// State-dependent part `b1` of the input gain `g` (the weight of `1/(1 + x1^2)`):
+        /// `g` lies between `b0` and `b0 + b1`, so it stays away from 0 (the paper's
+        /// `g != 0`) when both are nonzero and of one sign.
+        b1 = 0.5,
+        /// Pole `c1` of `eta1`'s own dynamics (`|c1| < 1` for ISS).
+        c1 = 0.5,
+        /// Coupling `c2` of `sin(x2)` into `eta1`.
+        c2 = 0.2,
+        /// Pole `c3` of `eta2`'s own dynamics (`|c3| < 1` for ISS).
+        c3 = 0.4,
+        /// Coupling `c4` of `eta1 x1/(1 + x1^2)` into `eta2`.
+        c4 = 0.1,
+    }
+    validate = |p| {
+        for (name, value) in [
+            ("a1", p.a1), ("a2", p.a2), ("a3", p.a3), ("b0", p.b0), ("b1", p.b1),
+            ("c1", p.c1), ("c2", p.c2), ("c3", p.c3), ("c4", p.c4),
+        ] {
+            finite_param("InternalBenchmark", name, value)?;
         }
+        Ok(())
     }
 }
-
-named_params!(InternalBenchmark, "InternalBenchmark", { a1, a2, a3, b0, b1, c1, c2, c3, c4 }, |p| {
-    for (name, value) in [
-        ("a1", p.a1), ("a2", p.a2), ("a3", p.a3), ("b0", p.b0), ("b1", p.b1),
-        ("c1", p.c1), ("c2", p.c2), ("c3", p.c3), ("c4", p.c4),
-    ] {
-        finite_param("InternalBenchmark", name, value)?;
-    }
-    Ok(())
-});
 
 impl<V: Real> Plant<V> for InternalBenchmark<V> {
     fn r(&self) -> usize {

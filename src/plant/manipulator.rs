@@ -5,40 +5,28 @@
 use super::{finite_param, named_params, positive, Plant};
 use crate::lanes::Real;
 
-/// `x2(k+1) = 2 x2 - x1 - (b ts/J)(x2 - x1) - (ts^2 m grav l/J) sin(x1) + (ts^2/J)(u + d)`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Manipulator<V = f64> {
-    /// Sampling period (s).
-    pub ts: V,
-    /// Link mass (kg).
-    pub m: V,
-    /// Link length (m).
-    pub l: V,
-    /// Viscous friction (N m s).
-    pub b: V,
-    /// Gravitational acceleration (m/s^2).
-    pub grav: V,
-}
-
-impl Default for Manipulator {
-    fn default() -> Self {
-        Manipulator {
-            ts: 0.01,
-            m: 1.0,
-            l: 1.0,
-            b: 0.5,
-            grav: 9.81,
-        }
+named_params! {
+    /// `x2(k+1) = 2 x2 - x1 - (b ts/J)(x2 - x1) - (ts^2 m grav l/J) sin(x1) + (ts^2/J)(u + d)`.
+    pub struct Manipulator {
+        /// Sampling period `ts` (s).
+        ts = 0.01,
+        /// Link mass `m` (kg).
+        m = 1.0,
+        /// Length `l` to the link's centre of mass (m).
+        l = 1.0,
+        /// Viscous friction `b` (N m s).
+        b = 0.5,
+        /// Gravitational acceleration `grav` (m/s^2).
+        grav = 9.81,
+    }
+    validate = |p| {
+        positive("Manipulator", "ts", p.ts)?;
+        positive("Manipulator", "m", p.m)?;
+        positive("Manipulator", "l", p.l)?;
+        finite_param("Manipulator", "b", p.b)?;
+        finite_param("Manipulator", "grav", p.grav)
     }
 }
-
-named_params!(Manipulator, "Manipulator", { ts, m, l, b, grav }, |p| {
-    positive("Manipulator", "ts", p.ts)?;
-    positive("Manipulator", "m", p.m)?;
-    positive("Manipulator", "l", p.l)?;
-    finite_param("Manipulator", "b", p.b)?;
-    finite_param("Manipulator", "grav", p.grav)
-});
 
 impl<V: Real> Manipulator<V> {
     /// `ts^2 / J`, the gain of both the torque and the disturbance.

@@ -127,18 +127,37 @@ impl ModelSize {
     }
 }
 
+/// One parameter of a built-in model, as its struct declares it (`named_params!`): what
+/// the bindings build the Python class's signature and `Parameters` section from, so
+/// that its name and default are written once, here in the core.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    /// The parameter's name (its field's).
+    pub name: &'static str,
+    /// Its value in the model's `Default`.
+    pub default: f64,
+    /// Its field's doc comment (what it is, its unit), a line per `///` line as rustdoc
+    /// has them (each with its leading space).
+    pub doc: &'static str,
+}
+
 /// Named, validated model parameters (perturbed by name in robustness studies).
 pub trait NamedParams: Sized + Clone {
     /// The model's name, as users see it.
     const KIND: &'static str;
-    /// Parameter names, in declaration order.
-    const NAMES: &'static [&'static str];
-    /// Parameter values, in the order of [`NamedParams::NAMES`].
+    /// The parameters (name, default, doc), in declaration order.
+    const PARAMS: &'static [ParamSpec];
+    /// Parameter values, in the order of [`NamedParams::PARAMS`].
     fn values(&self) -> Vec<f64>;
     /// Sets one parameter without validation; `false` if there is no such name.
     fn set(&mut self, name: &str, value: f64) -> bool;
     /// Checks every parameter's range.
     fn validate(&self) -> Result<()>;
+
+    /// Parameter names, in declaration order.
+    fn names() -> Vec<&'static str> {
+        Self::PARAMS.iter().map(|p| p.name).collect()
+    }
 
     /// A copy with the given parameters changed, validated.
     fn with_params(&self, changes: &[(&str, f64)]) -> Result<Self> {
@@ -148,7 +167,7 @@ pub trait NamedParams: Sized + Clone {
                 return Err(Error::UnknownParameter {
                     plant: Self::KIND.to_owned(),
                     name: name.to_owned(),
-                    allowed: Self::NAMES.join(", "),
+                    allowed: Self::names().join(", "),
                 });
             }
         }
@@ -157,11 +176,31 @@ pub trait NamedParams: Sized + Clone {
     }
 }
 
-/// Implements [`NamedParams`] for a model struct from its kind name and field list,
-/// and `map_values`, which builds the model over any number type from its own
-/// parameters (per-lane parameters for batched runs).
+/// Declares a built-in model's struct of named parameters from one list in which each
+/// parameter is written once, with its doc comment and its default: the struct (over
+/// any number type, `f64` by default; its kind is its name), its `Default`,
+/// [`NamedParams`] (whose [`NamedParams::PARAMS`] the Python classes are built from) and
+/// `map_values`, which builds the model over any number type from its own parameters
+/// (per-lane parameters for batched runs). `validate` checks a value of the struct.
 macro_rules! named_params {
-    ($ty:ident, $kind:literal, { $($field:ident),+ $(,)? }, $validate:expr) => {
+    (
+        $(#[$meta:meta])*
+        pub struct $ty:ident {
+            $( $(#[doc = $doc:literal])+ $field:ident = $default:literal ),+ $(,)?
+        }
+        validate = $validate:expr $(,)?
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct $ty<V = f64> {
+            $( $(#[doc = $doc])+ pub $field: V, )+
+        }
+        impl Default for $ty {
+            /// The defaults of [`NamedParams::PARAMS`](crate::plant::NamedParams::PARAMS).
+            fn default() -> Self {
+                $ty { $($field: $default),+ }
+            }
+        }
         impl $ty {
             /// The model over `V` with parameter `j` (in declaration order) set to
             /// `value(j, nominal_j)`: a value for every field, so it always fits.
@@ -176,8 +215,14 @@ macro_rules! named_params {
             }
         }
         impl $crate::plant::NamedParams for $ty {
-            const KIND: &'static str = $kind;
-            const NAMES: &'static [&'static str] = &[$(stringify!($field)),+];
+            const KIND: &'static str = stringify!($ty);
+            const PARAMS: &'static [$crate::plant::ParamSpec] = &[$(
+                $crate::plant::ParamSpec {
+                    name: stringify!($field),
+                    default: $default,
+                    doc: concat!($($doc, "\n"),+),
+                }
+            ),+];
             fn values(&self) -> Vec<f64> {
                 vec![$(self.$field),+]
             }
@@ -306,6 +351,11 @@ macro_rules! builtin_plants {
             /// The built-in kinds [`BuiltinPlant::new`] accepts.
             pub const KINDS: &'static [&'static str] = &[$($model::KIND),+];
 
+            /// Each built-in kind with its parameters (name, default, doc), in the order of
+            /// [`BuiltinPlant::KINDS`]: what the bindings build the Python classes from.
+            pub const MODELS: &'static [(&'static str, &'static [ParamSpec])] =
+                &[$(($model::KIND, $model::PARAMS)),+];
+
             /// The built-in plant `kind` with its default parameters changed by `params`.
             pub fn new(kind: &str, params: &[(&str, f64)]) -> Result<Self> {
                 let plant = match kind {
@@ -333,7 +383,7 @@ macro_rules! builtin_plants {
             /// Parameter names, in declaration order.
             pub fn param_names(&self) -> Vec<&str> {
                 match self {
-                    $(BuiltinPlant::$model(_) => $model::NAMES.to_vec(),)+
+                    $(BuiltinPlant::$model(_) => $model::names(),)+
                     BuiltinPlant::Expression(p) => p.param_names(),
                     BuiltinPlant::Callback(p) => p.param_names(),
                     BuiltinPlant::StateSpace(p) => p.param_names(),
@@ -383,7 +433,7 @@ macro_rules! builtin_plants {
             pub fn validate_values(&self, values: &[f64]) -> Result<()> {
                 match self {
                     $(BuiltinPlant::$model(p) => {
-                        check_count($model::KIND, $model::NAMES, values.len())?;
+                        check_count($model::KIND, &$model::names(), values.len())?;
                         p.map_values(|j, _| values[j]).validate()
                     })+
                     BuiltinPlant::Expression(p) => p.validate_values(values),

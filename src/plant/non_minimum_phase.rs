@@ -5,35 +5,25 @@
 use super::{finite_param, named_params, Plant};
 use crate::lanes::Real;
 
-/// `r = 2`, one internal state, `d` additive (gain 1):
-/// `f = a tanh(eta1) + 0.5 x2`, `g = 1`, `eta1(k+1) = c eta1 + b x1`.
-/// For `|c| > 1` the zero dynamics `eta1(k+1) = c eta1 + b y_d` are unstable.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NonMinimumPhase<V = f64> {
-    /// Weight `a` of `tanh(eta1)` in the drift `f`.
-    pub a: V,
-    /// Coupling `b` of the output `x1 = y` into `eta1`.
-    pub b: V,
-    /// Pole `c` of the internal dynamics: `|c| > 1` makes the plant non-minimum phase.
-    pub c: V,
-}
-
-impl Default for NonMinimumPhase {
-    fn default() -> Self {
-        NonMinimumPhase {
-            a: 0.3,
-            b: 0.5,
-            c: 1.1,
+named_params! {
+    /// `r = 2`, one internal state, `d` additive (gain 1):
+    /// `f = a tanh(eta1) + 0.5 x2`, `g = 1`, `eta1(k+1) = c eta1 + b x1`.
+    /// For `|c| > 1` the zero dynamics `eta1(k+1) = c eta1 + b y_d` are unstable.
+    pub struct NonMinimumPhase {
+        /// Weight `a` of `tanh(eta1)` in the drift `f`: how the internal state enters it.
+        a = 0.3,
+        /// Coupling `b` of the output `x1 = y` into `eta1`.
+        b = 0.5,
+        /// Pole `c` of the internal dynamics: `|c| > 1` makes the plant non-minimum phase.
+        c = 1.1,
+    }
+    validate = |p| {
+        for (name, value) in [("a", p.a), ("b", p.b), ("c", p.c)] {
+            finite_param("NonMinimumPhase", name, value)?;
         }
+        Ok(())
     }
 }
-
-named_params!(NonMinimumPhase, "NonMinimumPhase", { a, b, c }, |p| {
-    for (name, value) in [("a", p.a), ("b", p.b), ("c", p.c)] {
-        finite_param("NonMinimumPhase", name, value)?;
-    }
-    Ok(())
-});
 
 impl<V: Real> Plant<V> for NonMinimumPhase<V> {
     fn r(&self) -> usize {

@@ -4,47 +4,36 @@
 use super::{finite_param, named_params, positive, Plant};
 use crate::lanes::{Coefficient, Real, Splat};
 
-/// Ship course dynamics, eq. (26):
-/// `x2(k+1) = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3 + (ts^2 K/T) (delta - d)`.
-/// The physical disturbance enters as in the paper's `f`: gain `-(ts^2 K / T)`.
-#[allow(non_snake_case)]
-#[derive(Debug, Clone, PartialEq)]
-pub struct ShipCourse<V = f64> {
-    /// Sampling period `t_s` (s).
-    pub ts: V,
-    /// Time constant `T` (s).
-    pub T: V,
-    /// Rudder gain `K` (1/s).
-    pub K: V,
-    /// Norrbin nonlinearity `alpha` (s^2).
-    pub alpha: V,
-}
-
-impl Default for ShipCourse {
-    /// The paper's vessel (160.9 m, 4 m/s) with `ts = 0.1 s` (the paper gives no `ts`).
-    fn default() -> Self {
-        ShipCourse {
-            ts: 0.1,
-            T: 114.64,
-            K: 0.063,
-            alpha: 30.0,
+named_params! {
+    /// Ship course dynamics, eq. (26):
+    /// `x2(k+1) = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3 + (ts^2 K/T) (delta - d)`.
+    /// The physical disturbance enters as in the paper's `f`: gain `-(ts^2 K / T)`. The
+    /// defaults are the paper's vessel (160.9 m, 4 m/s) with a sampling period of ours.
+    #[allow(non_snake_case)]
+    pub struct ShipCourse {
+        /// Sampling period `ts` (s); the paper gives none, the default is ours.
+        ts = 0.1,
+        /// Time constant `T` (s), the paper's vessel (160.9 m at 4 m/s).
+        T = 114.64,
+        /// Rudder gain `K` (1/s).
+        K = 0.063,
+        /// Nonlinear (Norrbin) coefficient `alpha` (s^2).
+        alpha = 30.0,
+    }
+    validate = |p| {
+        positive("ShipCourse", "ts", p.ts)?;
+        positive("ShipCourse", "T", p.T)?;
+        finite_param("ShipCourse", "K", p.K)?;
+        if p.K == 0.0 {
+            return Err(crate::Error::out_of_range(
+                "ShipCourse.K",
+                "a finite nonzero number (g = ts^2 K / T must not vanish)",
+                p.K,
+            ));
         }
+        finite_param("ShipCourse", "alpha", p.alpha)
     }
 }
-
-named_params!(ShipCourse, "ShipCourse", { ts, T, K, alpha }, |p| {
-    positive("ShipCourse", "ts", p.ts)?;
-    positive("ShipCourse", "T", p.T)?;
-    finite_param("ShipCourse", "K", p.K)?;
-    if p.K == 0.0 {
-        return Err(crate::Error::out_of_range(
-            "ShipCourse.K",
-            "a finite nonzero number (g = ts^2 K / T must not vanish)",
-            p.K,
-        ));
-    }
-    finite_param("ShipCourse", "alpha", p.alpha)
-});
 
 impl<V: Real> ShipCourse<V> {
     /// `g = ts^2 K / T`.

@@ -24,7 +24,7 @@ use pyo3::prelude::*;
 use crate::engine::DivergenceReason;
 use metrics::{trajectory_metrics, METRIC_NAMES};
 use montecarlo::monte_carlo;
-use plant::{default_params, PyPlant};
+use plant::PyPlant;
 use sim::simulate;
 
 #[pymodule]
@@ -38,7 +38,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
-    m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_function(wrap_pyfunction!(plant::check_expression, m)?)?;
     m.add_function(wrap_pyfunction!(memory::reserve_py, m)?)?;
     m.add_function(wrap_pyfunction!(args::closest_names, m)?)?;
@@ -48,6 +47,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_STEPS", crate::scenario::MAX_STEPS)?;
     m.add("STEPS_ALLOWED", crate::scenario::STEPS_ALLOWED)?;
     m.add("PLANT_KINDS", crate::plant::BuiltinPlant::KINDS.to_vec())?;
+    m.add("PLANT_PARAMS", plant::builtin_models(m.py())?)?;
     m.add("SMPC_RANGES", smpc_ranges(m.py())?)?;
     m.add(
         "CONTROLLER_KINDS",

@@ -324,8 +324,15 @@ pub(super) fn raise_callback_errors(plant: &PyPlant, model: Option<&PyPlant>) ->
     model.map_or(Ok(()), PyPlant::take_error)
 }
 
-/// The default parameters of a built-in plant kind, in declaration order.
-#[pyfunction]
-pub(super) fn default_params<'py>(py: Python<'py>, kind: &str) -> PyResult<Bound<'py, PyDict>> {
-    params_dict(py, &crate::plant::BuiltinPlant::new(kind, &[])?)
+/// Each built-in plant kind's parameters, `{kind: [(name, default, doc), ...]}` in the
+/// order of the core's list and of declaration: what `smpc_rs.models` builds the
+/// built-in classes' signatures and `Parameters` sections from, so that each name and
+/// default is written once, in the model's `named_params!`.
+pub(super) fn builtin_models(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let dict = PyDict::new(py);
+    for (kind, params) in BuiltinPlant::MODELS {
+        let rows: Vec<_> = params.iter().map(|p| (p.name, p.default, p.doc)).collect();
+        dict.set_item(kind, rows)?;
+    }
+    Ok(dict)
 }

@@ -30,7 +30,7 @@ def test_every_builtin_plant_kind_has_its_python_class():
         assert kind in classes, f"sr.models has no class for {kind}"
         plant = classes[kind]()
         # The Python defaults are the core's.
-        assert plant.params == _core.default_params(kind), kind
+        assert plant.params == {name: default for name, default, _ in _core.PLANT_PARAMS[kind]}, kind
         # Its signature lists the parameters in the core's order.
         assert list(inspect.signature(classes[kind]).parameters) == list(plant.params), kind
 

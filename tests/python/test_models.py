@@ -17,7 +17,7 @@ MODELS = [sr.models.ShipCourse, sr.models.Manipulator, sr.models.InternalBenchma
 def test_python_defaults_match_the_rust_defaults(cls):
     sig = inspect.signature(cls.__init__)
     py_defaults = {n: p.default for n, p in sig.parameters.items() if n != "self"}
-    assert py_defaults == _core.default_params(cls.__name__)
+    assert py_defaults == {name: default for name, default, _ in _core.PLANT_PARAMS[cls.__name__]}
     assert cls().params == py_defaults
     assert list(cls().params) == list(py_defaults), "declaration order"
 
