@@ -6,12 +6,15 @@ but the docstrings live in the Rust bindings. This extension copies each runtime
 ``Parameters`` section from its getters, by ``smpc_rs._docstrings``: what ``help`` shows
 too), and gives a class whose stub has only ``__new__`` an ``__init__`` of the same
 parameters, so the reference shows ``SMPC(lam, gamma=0.5, ...)`` rather than
-``__new__(*args, **kwargs)``.
+``__new__(*args, **kwargs)``. The built-in plants of ``smpc_rs.models`` get theirs from the
+core at import (``smpc_rs._builtin``), which griffe does not run: each gets its runtime
+docstring (with the ``Parameters`` section) and an ``__init__`` of its runtime signature.
 """
 
 from __future__ import annotations
 
 import importlib
+import inspect
 from typing import Any, Optional
 
 import griffe
@@ -27,6 +30,9 @@ class CoreDocstrings(griffe.Extension):
         for name, stub in pkg["_core"].members.items():
             if isinstance(stub, griffe.Class) and hasattr(runtime, name):
                 _document_class(stub, getattr(runtime, name))
+        models = importlib.import_module("smpc_rs.models")
+        for kind in runtime.PLANT_PARAMS:
+            _document_builtin_model(pkg["models"][kind], getattr(models, kind))
         # A Python subclass of a compiled class constructs in __new__ too (BoundaryLayerSMC).
         for module in pkg.modules.values():
             for member in module.members.values():
@@ -38,8 +44,13 @@ class CoreDocstrings(griffe.Extension):
 
 
 def _docstring(obj: griffe.Object, doc: Any) -> None:
+    """``doc`` (made plain) as the docstring of ``obj``, parsed as the one it replaces would
+    have been (a class documented among a module's members keeps the site's parser)."""
     if isinstance(doc, str) and doc.strip():
-        obj.docstring = griffe.Docstring(plain(doc), parent=obj)
+        old = obj.docstring
+        parser = None if old is None else old.parser
+        options = None if old is None else old.parser_options
+        obj.docstring = griffe.Docstring(plain(doc), parent=obj, parser=parser, parser_options=options)
 
 
 def _document_class(stub: griffe.Class, cls: type) -> None:
@@ -52,6 +63,26 @@ def _document_class(stub: griffe.Class, cls: type) -> None:
     params = list(init.parameters)[1:] if isinstance(init, griffe.Function) else []
     rows = [(p.name, _text(p.annotation), _text(p.default)) for p in params]
     _docstring(stub, class_doc(cls, rows))
+
+
+def _document_builtin_model(cls: griffe.Class, runtime: type) -> None:
+    """The static class ``cls`` of a built-in plant documented as its ``runtime`` class is:
+    its docstring, and an ``__init__`` of its signature (each annotation and default as
+    its text)."""
+    _docstring(cls, runtime.__doc__)
+    params = [griffe.Parameter("self", kind=griffe.ParameterKind.positional_or_keyword)]
+    for p in list(inspect.signature(runtime.__init__).parameters.values())[1:]:
+        annotation = None if p.annotation is p.empty else getattr(p.annotation, "__name__", str(p.annotation))
+        default = None if p.default is p.empty else repr(p.default)
+        params.append(
+            griffe.Parameter(
+                p.name, kind=griffe.ParameterKind(p.kind.description), annotation=annotation, default=default
+            )
+        )
+    init = griffe.Function(
+        "__init__", lineno=cls.lineno, endlineno=cls.endlineno, parameters=griffe.Parameters(*params), returns="None"
+    )
+    cls.set_member("__init__", init)
 
 
 def _text(value: Any) -> Optional[str]:

@@ -2,7 +2,10 @@
 
 Each model is a thin Python handle on a Rust plant: parameters are validated in
 Rust once, at construction, and are readable by name (``plant.params``) so
-studies can perturb them (``plant.with_params(K=0.07)``).
+studies can perturb them (``plant.with_params(K=0.07)``). The built-in models'
+constructors and the ``Parameters`` sections of their docstrings come from the core's
+list of them (``_builtin.BuiltinModel``): each parameter's name, default and meaning
+are written once, in its Rust model (``src/plant/``).
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Callable, Optional, Union
 
 from . import _args, _core
+from ._builtin import BuiltinModel
 from ._expression import Expression
 from ._keywords import keywords_checked
 from ._plant import Plant, _params
@@ -28,7 +32,7 @@ __all__ = [
 ]
 
 
-class ShipCourse(Plant):
+class ShipCourse(BuiltinModel):
     """The paper's Example 1, eq. (26): the Nomoto-Norrbin ship's course dynamics.
 
     ``T psi'' + psi' + alpha psi'^3 + d = K delta`` discretized by forward differences
@@ -36,17 +40,6 @@ class ShipCourse(Plant):
     ``f = (ts/T - 1) x1 + (2 - ts/T) x2 - alpha/(T ts) (x2 - x1)^3``, ``g = ts^2 K / T``. The
     disturbance enters as in the paper's ``f``, with gain ``-ts^2 K / T``, so ``d`` is in
     rudder-angle units (a ``d`` of 2 degrees is a yaw moment the rudder holds at 2 degrees).
-
-    Parameters
-    ----------
-    ts : float, default 0.1
-        Sampling period (s); the paper gives none, 0.1 s is ours.
-    T : float, default 114.64
-        Time constant (s), the paper's vessel (160.9 m at 4 m/s).
-    K : float, default 0.063
-        Gain (1/s).
-    alpha : float, default 30.0
-        Nonlinear (Norrbin) coefficient (s^2).
 
     Raises
     ------
@@ -65,12 +58,6 @@ class ShipCourse(Plant):
     >>> ship.with_params(K=0.07).params["K"]  # the same ship with another gain (a model mismatch)
     0.07
     """
-
-    _kind = "ShipCourse"
-
-    @keywords_checked
-    def __init__(self, ts: float = 0.1, T: float = 114.64, K: float = 0.063, alpha: float = 30.0) -> None:
-        super().__init__(ts=ts, T=T, K=K, alpha=alpha)
 
     def xi_from_heading(self, psi: float, yaw_rate: float) -> list[float]:
         """The normal-form state from what a compass and a rate gyro give.
@@ -98,25 +85,12 @@ class ShipCourse(Plant):
         return [psi, psi + self.params["ts"] * yaw_rate]
 
 
-class Manipulator(Plant):
+class Manipulator(BuiltinModel):
     """The one-joint rigid arm of Remark 1, ``J th'' + b th' + m grav l sin(th) = tau + d``, ``J = m l^2``.
 
     Discretized by forward differences (``x1 = th(k)``, ``x2 = th(k+1)``, ``r = 2``, no
     ``eta``): ``x2(k+1) = 2 x2 - x1 - (b ts/J)(x2 - x1) - (ts^2 m grav l/J) sin x1 + (ts^2/J)(u + d)``;
     torque and disturbance gain ``ts^2 / J``.
-
-    Parameters
-    ----------
-    ts : float, default 0.01
-        Sampling period (s).
-    m : float, default 1.0
-        Mass (kg).
-    l : float, default 1.0
-        Length to the centre of mass (m).
-    b : float, default 0.5
-        Viscous friction (N m s).
-    grav : float, default 9.81
-        Gravitational acceleration (m/s^2).
 
     Raises
     ------
@@ -133,12 +107,6 @@ class Manipulator(Plant):
     >>> arm.r, arm.disturbance_gain  # ts^2 / (m l^2)
     (2, 0.0001)
     """
-
-    _kind = "Manipulator"
-
-    @keywords_checked
-    def __init__(self, ts: float = 0.01, m: float = 1.0, l: float = 1.0, b: float = 0.5, grav: float = 9.81) -> None:
-        super().__init__(ts=ts, m=m, l=l, b=b, grav=grav)
 
     def xi_from_angle(self, theta: float, rate: float) -> list[float]:
         """The normal-form state from the joint angle and its rate.
@@ -165,21 +133,12 @@ class Manipulator(Plant):
         return [theta, theta + self.params["ts"] * rate]
 
 
-class InternalBenchmark(Plant):
+class InternalBenchmark(BuiltinModel):
     """A plant with ``r = 2`` and two internal states: the case of the paper's Section 3.4.
 
     ``f = a1 sin(x1) + a2 x2 + a3 tanh(eta1)``, ``g = b0 + b1/(1 + x1^2)``, ``d`` additive,
     ``eta1(k+1) = c1 eta1 + c2 sin(x2)``, ``eta2(k+1) = c3 eta2 + c4 eta1 x1/(1 + x1^2)``
     (stable internal dynamics for ``|c1|, |c3| < 1``).
-
-    Parameters
-    ----------
-    a1, a2, a3 : float, default 0.5, 0.2, 0.3
-        The drift's coefficients.
-    b0, b1 : float, default 1.0, 0.5
-        The input gain's coefficients.
-    c1, c2, c3, c4 : float, default 0.5, 0.2, 0.4, 0.1
-        The internal dynamics' coefficients.
 
     Raises
     ------
@@ -197,40 +156,14 @@ class InternalBenchmark(Plant):
     (2, 2)
     """
 
-    _kind = "InternalBenchmark"
 
-    @keywords_checked
-    def __init__(
-        self,
-        a1: float = 0.5,
-        a2: float = 0.2,
-        a3: float = 0.3,
-        b0: float = 1.0,
-        b1: float = 0.5,
-        c1: float = 0.5,
-        c2: float = 0.2,
-        c3: float = 0.4,
-        c4: float = 0.1,
-    ) -> None:
-        super().__init__(a1=a1, a2=a2, a3=a3, b0=b0, b1=b1, c1=c1, c2=c2, c3=c3, c4=c4)
-
-
-class NonMinimumPhase(Plant):
+class NonMinimumPhase(BuiltinModel):
     """A plant with unstable internal dynamics: the case the paper's ISS assumption excludes.
 
     ``r = 2``, one internal state, ``d`` additive: ``f = a tanh(eta1) + 0.5 x2``, ``g = 1``,
     ``eta1(k+1) = c eta1 + b x1``. With ``|c| > 1`` the law still drives ``s -> 0`` and tracks
     exactly while ``eta`` grows like ``c^k`` (Assumption 1, Theorem 2;
     ``analysis.internal_dynamics_bounded`` tells the cases apart).
-
-    Parameters
-    ----------
-    a : float, default 0.3
-        How the internal state enters the drift.
-    b : float, default 0.5
-        How the output drives the internal state.
-    c : float, default 1.1
-        The internal state's own pole (unstable for ``|c| > 1``).
 
     Raises
     ------
@@ -248,12 +181,6 @@ class NonMinimumPhase(Plant):
     >>> bool(abs(res.y[-1] - 0.1) < 1e-12), bool(abs(res.eta[-1, 0]) > 1e3)  # exact tracking, eta unbounded
     (True, True)
     """
-
-    _kind = "NonMinimumPhase"
-
-    @keywords_checked
-    def __init__(self, a: float = 0.3, b: float = 0.5, c: float = 1.1) -> None:
-        super().__init__(a=a, b=b, c=c)
 
 
 class PythonPlant(Plant):

@@ -24,15 +24,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: The controllers whose parameters the core documents by its getters.
 CORE_FRONTS = [sr.SMPC, sr.ReachingLawSMC]
+#: The built-in plants, whose parameters (names, defaults, docs) come from the core's list.
+CORE_PLANTS = [getattr(sr.models, kind) for kind in _core.PLANT_PARAMS]
 #: The classes whose docstrings carry a hand-written Parameters section.
-WRITTEN = [
-    sr.BoundaryLayerSMC,
-    sr.models.ShipCourse,
-    sr.models.Manipulator,
-    sr.models.InternalBenchmark,
-    sr.models.NonMinimumPhase,
-    sr.models.PythonPlant,
-]
+WRITTEN = [sr.BoundaryLayerSMC, sr.models.PythonPlant]
 
 
 def help_text(cls: type) -> str:
@@ -79,7 +74,17 @@ def test_help_of_a_controller_describes_every_parameter_by_its_getter(cls):
     assert first in text
 
 
-@pytest.mark.parametrize("cls", CORE_FRONTS + WRITTEN, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("cls", CORE_PLANTS, ids=lambda c: c.__name__)
+def test_help_of_a_builtin_plant_describes_every_parameter_as_the_core_does(cls):
+    rows = parameters_section(help_text(cls))
+    want = [
+        (f"{name} : float, default {default!r}", plain(doc).splitlines())
+        for name, default, doc in _core.PLANT_PARAMS[cls.__name__]
+    ]
+    assert rows == want
+
+
+@pytest.mark.parametrize("cls", CORE_FRONTS + CORE_PLANTS + WRITTEN, ids=lambda c: c.__name__)
 def test_help_shows_the_python_signature_and_no_rust_syntax(cls):
     text = help_text(cls)
     assert "[`" not in text and "*args" not in text and "**kwargs" not in text and "'Any'" not in text
@@ -119,22 +124,24 @@ def test_rustdoc_links_become_plain_code():
 
 #: The site's view of the compiled classes (griffe with the extension and mkdocs.yml's
 #: ``allow_inspection``, smpc_rs imported before as the site's hooks do), printed as JSON:
-#: per controller, its Parameters tables and __init__.
+#: per object (its path in the package), its Parameters tables and __init__.
 GRIFFE = """
 import json, sys
 import griffe
 import smpc_rs
 ext = griffe.load_extensions(sys.argv[1] + ":CoreDocstrings")
-pkg = griffe.load("smpc_rs", search_paths=[sys.argv[2]], extensions=ext, allow_inspection=sys.argv[3] == "true")
+inspection, style = sys.argv[3] == "true", sys.argv[4]
+pkg = griffe.load("smpc_rs", search_paths=[sys.argv[2]], extensions=ext, allow_inspection=inspection, docstring_parser=style)
+rows = lambda sections: [[[p.name, str(p.annotation), str(p.default)] for p in s.value] for s in sections if s.kind.value == "parameters"]
 out = {}
-for name in sys.argv[4:]:
-    stub = pkg["_core"][name]
-    tables = [s for s in stub.docstring.parse("numpy") if s.kind.value == "parameters"]
-    init = list(stub.members["__init__"].parameters)[1:]
-    out[name] = dict(
+for path in sys.argv[5:]:
+    stub = pkg[path]
+    out[path] = dict(
         doc=stub.docstring.value,
-        tables=[[[p.name, str(p.annotation)] for p in t.value] for t in tables],
-        init=[[p.name, str(p.annotation)] for p in init],
+        tables=rows(stub.docstring.parse(style)),
+        # as a member of a module's page (the page of an object itself reparses it)
+        member_tables=rows(stub.docstring.parsed),
+        init=[[p.name, str(p.annotation), str(p.default)] for p in list(stub.members["__init__"].parameters)[1:]],
     )
 print(json.dumps(out))
 """
@@ -144,17 +151,34 @@ def test_the_reference_gets_one_parameters_table_with_the_stub_types():
     """The griffe extension of the site documents the stub's class with the same function:
     one Parameters section, each parameter with the stub's annotation, in the signature's
     order."""
+    site = site_view([f"_core.{kind}" for kind in _core.CONTROLLER_KINDS])
+    for name in _core.CONTROLLER_KINDS:
+        page = site[f"_core.{name}"]
+        assert len(page["tables"]) == 1
+        assert [row[:2] for row in page["tables"][0]] == [row[:2] for row in page["init"]]
+        assert [n for n, _, _ in page["init"]] == list(inspect.signature(getattr(_core, name)).parameters)
+        assert "[`" not in page["doc"]
+    assert "\ngamma : float, default 0.5\n" in site["_core.SMPC"]["doc"]
+
+
+def test_the_reference_shows_each_builtin_plants_signature_and_parameters_from_the_core():
+    """griffe reads models.py without running it: the extension gives each built-in plant
+    its runtime docstring and signature, so its page shows the core's parameters."""
+    site = site_view([f"models.{kind}" for kind in _core.PLANT_PARAMS])
+    for kind, params in _core.PLANT_PARAMS.items():
+        page = site[f"models.{kind}"]
+        want = [[name, "float", repr(default)] for name, default, _ in params]
+        assert page["init"] == want and page["tables"] == page["member_tables"] == [want], kind
+
+
+def site_view(paths: list[str]) -> dict:
+    """What the site's griffe makes of the objects at ``paths`` (``GRIFFE``)."""
     hook, python = ROOT / "docs/hooks/core_docstrings.py", ROOT / "python"
-    kinds = list(_core.CONTROLLER_KINDS)
-    inspection = re.search(r"^ *allow_inspection: (true|false)$", (ROOT / "mkdocs.yml").read_text(), re.M)
-    assert inspection is not None, "mkdocs.yml says whether griffe inspects"
-    argv = [sys.executable, "-c", GRIFFE, str(hook), str(python), inspection.group(1), *kinds]
+    config = (ROOT / "mkdocs.yml").read_text()
+    inspection = re.search(r"^ *allow_inspection: (true|false)$", config, re.M)
+    style = re.search(r"^ *docstring_style: (\w+)$", config, re.M)
+    assert inspection is not None and style is not None, "mkdocs.yml says whether griffe inspects, and the style"
+    argv = [sys.executable, "-c", GRIFFE, str(hook), str(python), inspection.group(1), style.group(1), *paths]
     run = subprocess.run(argv, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    site = json.loads(run.stdout)
-    for name in kinds:
-        assert len(site[name]["tables"]) == 1
-        assert site[name]["tables"][0] == site[name]["init"]
-        assert [n for n, _ in site[name]["init"]] == list(inspect.signature(getattr(_core, name)).parameters)
-        assert "[`" not in site[name]["doc"]
-    assert "\ngamma : float, default 0.5\n" in site["SMPC"]["doc"]
+    return json.loads(run.stdout)

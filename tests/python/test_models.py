@@ -2,6 +2,7 @@
 
 import inspect
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -9,17 +10,95 @@ from oracle import oracle_for
 
 import smpc_rs as sr
 from smpc_rs import _core
+from smpc_rs._docstrings import plain
+from smpc_rs.exceptions import ArgumentTypeError
 
 MODELS = [sr.models.ShipCourse, sr.models.Manipulator, sr.models.InternalBenchmark, sr.models.NonMinimumPhase]
 
 
+def core_params(cls):
+    """``[(name, default, doc)]`` of ``cls``'s model in the core's list."""
+    return _core.PLANT_PARAMS[cls.__name__]
+
+
+def scaled(cls):
+    """Values other than the defaults (each within its model's range), one per parameter."""
+    return [1.5 * default for _, default, _ in core_params(cls)]
+
+
+def test_the_classes_are_the_cores_list():
+    assert list(_core.PLANT_PARAMS) == list(_core.PLANT_KINDS) == [cls.__name__ for cls in MODELS]
+    assert all(cls._kind == cls.__name__ for cls in MODELS)
+
+
 @pytest.mark.parametrize("cls", MODELS)
-def test_python_defaults_match_the_rust_defaults(cls):
-    sig = inspect.signature(cls.__init__)
-    py_defaults = {n: p.default for n, p in sig.parameters.items() if n != "self"}
-    assert py_defaults == {name: default for name, default, _ in _core.PLANT_PARAMS[cls.__name__]}
-    assert cls().params == py_defaults
-    assert list(cls().params) == list(py_defaults), "declaration order"
+def test_the_signature_is_the_cores_parameters_and_defaults(cls):
+    keyword = inspect.Parameter.POSITIONAL_OR_KEYWORD
+    want = [
+        inspect.Parameter(name, keyword, default=default, annotation=float) for name, default, _ in core_params(cls)
+    ]
+    assert list(inspect.signature(cls).parameters.values()) == want
+    assert list(inspect.signature(cls.__init__).parameters)[1:] == [p.name for p in want]
+
+
+@pytest.mark.parametrize("cls", MODELS)
+def test_a_plant_built_with_defaults_has_the_cores_defaults_in_order(cls):
+    defaults = [(name, default) for name, default, _ in core_params(cls)]
+    assert list(cls().params.items()) == defaults
+    values = scaled(cls)
+    names = [name for name, _ in defaults]
+    assert cls(*values).params == dict(zip(names, values)), "positional values, in declaration order"
+    assert cls(**dict(zip(names, values))) == cls(*values)
+    with pytest.raises(TypeError, match="too many positional arguments"):
+        cls(*values, 1.0)
+
+
+@pytest.mark.parametrize("cls", MODELS)
+def test_the_docstring_lists_exactly_the_parameters_with_the_cores_defaults(cls):
+    doc = cls.__doc__
+    assert doc.count("\nParameters\n----------\n") == 1
+    section = doc.split("\nParameters\n----------\n")[1].split("\n\n")[0]
+    want = []
+    for name, default, text in core_params(cls):
+        want.append(f"{name} : float, default {default!r}")
+        want.extend(f"    {line}" for line in plain(text).splitlines())
+    assert section.splitlines() == want
+    # Where numpydoc has it: after the description, before Raises and Examples.
+    assert doc.index("\nParameters\n") < doc.index("\nRaises\n") < doc.index("\nExamples\n")
+
+
+@pytest.mark.parametrize("cls", MODELS)
+def test_a_misspelt_keyword_is_refused_with_the_names_there_are(cls):
+    names = [name for name, _, _ in core_params(cls)]
+    for name in names:
+        with pytest.raises(ArgumentTypeError) as e:
+            cls(**{name + "_": 1.0})
+        assert str(e.value).startswith(
+            f"{cls.__name__} has no parameter '{name}_'; its parameters are {', '.join(names)}"
+        )
+        assert f"'{name}'" in str(e.value).split("did you mean")[1]
+        assert e.value.name == name + "_"
+
+
+@pytest.mark.parametrize("cls", MODELS)
+def test_pickle_repr_and_with_params_keep_the_class_and_its_values(cls):
+    names = [name for name, _, _ in core_params(cls)]
+    plant = cls(*scaled(cls))
+    back = pickle.loads(pickle.dumps(plant))
+    assert type(back) is cls and back == plant and list(back.params.items()) == list(plant.params.items())
+    assert repr(plant) == f"{cls.__name__}(" + ", ".join(f"{n}={v!r}" for n, v in plant.params.items()) + ")"
+    changed = cls().with_params(**{names[-1]: plant.params[names[-1]]})
+    assert type(changed) is cls and changed.params[names[-1]] == plant.params[names[-1]]
+
+
+def test_a_subclass_of_a_builtin_keeps_its_constructor_and_kind():
+    class MyShip(sr.models.ShipCourse):
+        """A ship of the user's own."""
+
+    ship = MyShip(K=0.07)
+    assert ship.params == sr.models.ShipCourse(K=0.07).params and repr(ship).startswith("ShipCourse(")
+    assert inspect.signature(MyShip) == inspect.signature(sr.models.ShipCourse)
+    assert MyShip.__doc__ == "A ship of the user's own."
 
 
 @pytest.mark.parametrize("cls", MODELS)
