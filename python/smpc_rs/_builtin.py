@@ -27,7 +27,7 @@ class BuiltinModel(Plant):
     rest (the equations, ``Raises``, ``Examples``). Its subclasses inherit both."""
 
     if TYPE_CHECKING:
-        # What type checkers see of each generated constructor (its names are the core's).
+        # What type checkers see of a generated constructor its class declares no names for.
         def __init__(self, *values: float, **params: float) -> None: ...
 
     def __init_subclass__(cls) -> None:

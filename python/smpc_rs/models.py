@@ -11,7 +11,7 @@ are written once, in its Rust model (``src/plant/``).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Callable, Optional, Union
+from typing import TYPE_CHECKING, Callable, Optional, Union
 
 from . import _args, _core
 from ._builtin import BuiltinModel
@@ -58,6 +58,10 @@ class ShipCourse(BuiltinModel):
     >>> ship.with_params(K=0.07).params["K"]  # the same ship with another gain (a model mismatch)
     0.07
     """
+
+    if TYPE_CHECKING:  # what type checkers and editors see (the names tested equal to the core's)
+
+        def __init__(self, ts: float = ..., T: float = ..., K: float = ..., alpha: float = ...) -> None: ...
 
     def xi_from_heading(self, psi: float, yaw_rate: float) -> list[float]:
         """The normal-form state from what a compass and a rate gyro give.
@@ -108,6 +112,12 @@ class Manipulator(BuiltinModel):
     (2, 0.0001)
     """
 
+    if TYPE_CHECKING:  # what type checkers and editors see (the names tested equal to the core's)
+
+        def __init__(
+            self, ts: float = ..., m: float = ..., l: float = ..., b: float = ..., grav: float = ...
+        ) -> None: ...
+
     def xi_from_angle(self, theta: float, rate: float) -> list[float]:
         """The normal-form state from the joint angle and its rate.
 
@@ -156,6 +166,21 @@ class InternalBenchmark(BuiltinModel):
     (2, 2)
     """
 
+    if TYPE_CHECKING:  # what type checkers and editors see (the names tested equal to the core's)
+
+        def __init__(
+            self,
+            a1: float = ...,
+            a2: float = ...,
+            a3: float = ...,
+            b0: float = ...,
+            b1: float = ...,
+            c1: float = ...,
+            c2: float = ...,
+            c3: float = ...,
+            c4: float = ...,
+        ) -> None: ...
+
 
 class NonMinimumPhase(BuiltinModel):
     """A plant with unstable internal dynamics: the case the paper's ISS assumption excludes.
@@ -181,6 +206,10 @@ class NonMinimumPhase(BuiltinModel):
     >>> bool(abs(res.y[-1] - 0.1) < 1e-12), bool(abs(res.eta[-1, 0]) > 1e3)  # exact tracking, eta unbounded
     (True, True)
     """
+
+    if TYPE_CHECKING:  # what type checkers and editors see (the names tested equal to the core's)
+
+        def __init__(self, a: float = ..., b: float = ..., c: float = ...) -> None: ...
 
 
 class PythonPlant(Plant):

@@ -41,6 +41,31 @@ def test_the_signature_is_the_cores_parameters_and_defaults(cls):
     assert list(inspect.signature(cls.__init__).parameters)[1:] == [p.name for p in want]
 
 
+def _static_constructors() -> dict:
+    """Each built-in class's ``__init__`` as models.py declares it for type checkers (under
+    ``if TYPE_CHECKING``): ``{class: [(name, default source), ...]}``."""
+    import ast
+    from pathlib import Path
+
+    tree = ast.parse((Path(sr.models.__file__)).read_text())
+    out = {}
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef) and any(getattr(b, "id", "") == "BuiltinModel" for b in node.bases):
+            for stmt in node.body:
+                if isinstance(stmt, ast.If) and getattr(stmt.test, "id", "") == "TYPE_CHECKING":
+                    init = next(f for f in stmt.body if isinstance(f, ast.FunctionDef) and f.name == "__init__")
+                    args = init.args.args[1:]
+                    out[node.name] = [(a.arg, ast.unparse(d)) for a, d in zip(args, init.args.defaults)]
+    return out
+
+
+def test_type_checkers_see_the_cores_names_and_no_second_copy_of_the_defaults():
+    static = _static_constructors()
+    assert set(static) == set(_core.PLANT_PARAMS)
+    for kind, params in _core.PLANT_PARAMS.items():
+        assert static[kind] == [(name, "...") for name, _, _ in params], kind
+
+
 @pytest.mark.parametrize("cls", MODELS)
 def test_a_plant_built_with_defaults_has_the_cores_defaults_in_order(cls):
     defaults = [(name, default) for name, default, _ in core_params(cls)]
