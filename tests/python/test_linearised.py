@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
+from test_statespace import ship_ode
 
 import smpc_rs as sr
 from smpc_rs.models import StateSpace
@@ -142,14 +143,7 @@ def test_the_horizon_law_refuses_a_linearised_model():
 
 
 def test_affine_models_are_not_linearised():
-    ship = StateSpace(
-        ("psi", "r"),
-        "psi",
-        rhs=("r", "(K*(u - d) - r - alpha*r^3)/T"),
-        ts=0.1,
-        params={"T": 114.64, "K": 0.063, "alpha": 30.0},
-        method="euler",
-    )
+    ship = ship_ode("euler")
     assert not ship.linearised and ship.normal_form().linearised_at == ""
     xi = ship.xi_from_state([0.1, 0.01])
     assert ship.drift_gain(xi, [0.1, 0.01], at=0.7) == ship.drift_gain(xi, [0.1, 0.01])
