@@ -230,13 +230,10 @@ impl<V: Real> ExpressionPlant<V> {
 }
 
 impl<V: Real> ExpressionPlant<V> {
-    /// `eval(slots)` with `slots` = `eta` followed by the named values ([`with_values`]);
-    /// `eta` itself without them.
+    /// `eval(slots)` with `slots` = `eta` followed by the named values ([`with_values`]),
+    /// for a model with `let` names.
     #[inline(always)]
     fn with_lets<R>(&self, xi: &[V], eta: &[V], eval: impl FnOnce(&[V]) -> R) -> R {
-        if self.model.lets.is_empty() {
-            return eval(eta);
-        }
         let first = 3 + self.model.p.len();
         let values = (
             &self.model.lets[..],
@@ -245,8 +242,33 @@ impl<V: Real> ExpressionPlant<V> {
         );
         with_values((xi, eta, None), values, eval)
     }
+
+    /// `f`, `g` over `slots` (`eta`, then the named values if any).
+    #[inline(always)]
+    fn drift_gain_over(&self, xi: &[V], slots: &[V]) -> (V, V) {
+        let (p, h) = (&self.params, &self.hoisted);
+        (
+            self.model.f.eval_prepared(xi, slots, p, &h[0]),
+            self.model.g.eval_prepared(xi, slots, p, &h[1]),
+        )
+    }
+
+    /// `p(xi, eta)` over `slots` (`eta`, then the named values if any).
+    #[inline(always)]
+    fn internal_over(&self, xi: &[V], slots: &[V], eta_next: &mut [V]) {
+        for ((next, p), h) in eta_next
+            .iter_mut()
+            .zip(&self.model.p)
+            .zip(&self.hoisted[2..])
+        {
+            *next = p.eval_prepared(xi, slots, &self.params, h);
+        }
+    }
 }
 
+// Without `let` names the equations are evaluated in place, not through the closure of
+// the named values' evaluation (a closure called from two places is not inlined: +13 %
+// instructions per step for the Expression ship, measured).
 impl<V: Real> Plant<V> for ExpressionPlant<V> {
     fn r(&self) -> usize {
         self.model.r
@@ -256,25 +278,17 @@ impl<V: Real> Plant<V> for ExpressionPlant<V> {
     }
     #[inline(always)]
     fn drift_gain(&self, xi: &[V], eta: &[V]) -> (V, V) {
-        let (p, h) = (&self.params, &self.hoisted);
-        self.with_lets(xi, eta, |slots| {
-            (
-                self.model.f.eval_prepared(xi, slots, p, &h[0]),
-                self.model.g.eval_prepared(xi, slots, p, &h[1]),
-            )
-        })
+        if self.model.lets.is_empty() {
+            return self.drift_gain_over(xi, eta);
+        }
+        self.with_lets(xi, eta, |slots| self.drift_gain_over(xi, slots))
     }
     #[inline(always)]
     fn internal(&self, xi: &[V], eta: &[V], eta_next: &mut [V]) {
-        self.with_lets(xi, eta, |slots| {
-            for ((next, p), h) in eta_next
-                .iter_mut()
-                .zip(&self.model.p)
-                .zip(&self.hoisted[2..])
-            {
-                *next = p.eval_prepared(xi, slots, &self.params, h);
-            }
-        })
+        if self.model.lets.is_empty() {
+            return self.internal_over(xi, eta, eta_next);
+        }
+        self.with_lets(xi, eta, |slots| self.internal_over(xi, slots, eta_next))
     }
     #[inline(always)]
     fn disturbance_gain(&self) -> V {

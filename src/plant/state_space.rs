@@ -335,18 +335,16 @@ impl<V: Real> StateSpacePlant<V> {
         self.hoisted_intermediates() + self.model.intermediates.len()
     }
 
-    /// `eval(slots)` with `slots` the state `x`, a linearised model's input point `at`, and
-    /// the derived model's intermediate values (each computed once, in order): what the
-    /// coordinates, `f` and `g` read. Without either the slots are `x` itself.
+    /// Whether the derived model reads the state alone (no linearisation point, no
+    /// intermediates): then it is evaluated over `x` in place.
     #[inline(always)]
-    fn with_model_slots<R>(&self, x: &[V], at: V, eval: impl FnOnce(&[V]) -> R) -> R {
-        if self.model.intermediates.is_empty() && !self.model.equations.linearised {
-            return eval(x);
-        }
-        self.with_intermediates(x, at, eval)
+    fn reads_the_state_alone(&self) -> bool {
+        self.model.intermediates.is_empty() && !self.model.equations.linearised
     }
 
-    /// [`Self::with_model_slots`] with a point or intermediates ([`with_values`]).
+    /// `eval(slots)` with `slots` the state `x`, a linearised model's input point `at`, and
+    /// the derived model's intermediate values (each computed once, in order, by
+    /// [`with_values`]): what the coordinates, `f` and `g` read.
     #[inline(always)]
     fn with_intermediates<R>(&self, x: &[V], at: V, eval: impl FnOnce(&[V]) -> R) -> R {
         let first = self.hoisted_intermediates();
@@ -354,6 +352,26 @@ impl<V: Real> StateSpacePlant<V> {
         let point = self.model.equations.linearised.then_some(at);
         let values = (&self.model.intermediates[..], &self.params[..], hoisted);
         with_values((&[], x, point), values, eval)
+    }
+
+    /// `f`, `g` over the model's slots.
+    #[inline(always)]
+    fn drift_gain_over(&self, slots: &[V]) -> (V, V) {
+        let (p, h) = (&self.params, &self.hoisted);
+        let first = self.hoisted_coordinates() + self.model.coordinates.len();
+        (
+            self.model.f.eval_prepared(&[], slots, p, &h[first]),
+            self.model.g.eval_prepared(&[], slots, p, &h[first + 1]),
+        )
+    }
+
+    /// The coordinates over the model's slots.
+    #[inline(always)]
+    fn coordinates_over(&self, slots: &[V], xi: &mut [V]) {
+        let first = self.hoisted_coordinates();
+        for (i, (prog, out)) in self.model.coordinates.iter().zip(xi.iter_mut()).enumerate() {
+            *out = prog.eval_prepared(&[], slots, &self.params, &self.hoisted[first + i]);
+        }
     }
 }
 
@@ -378,17 +396,15 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
         self.model.equations.linearised
     }
     /// `f(x; at)`, `g(x; at)`: the derived model reads the state (and, linearised, `at`).
+    /// Evaluated in place when it reads the state alone (a closure called from two places
+    /// is not inlined: +8 % instructions per step for the StateSpace ship, measured).
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
     fn drift_gain_at(&self, _xi: &[V], x: &[V], at: V) -> (V, V) {
-        let (p, h) = (&self.params, &self.hoisted);
-        let first = self.hoisted_coordinates() + self.model.coordinates.len();
-        self.with_model_slots(x, at, |slots| {
-            (
-                self.model.f.eval_prepared(&[], slots, p, &h[first]),
-                self.model.g.eval_prepared(&[], slots, p, &h[first + 1]),
-            )
-        })
+        if self.reads_the_state_alone() {
+            return self.drift_gain_over(x);
+        }
+        self.with_intermediates(x, at, |slots| self.drift_gain_over(slots))
     }
     /// A state-space plant has no `u`-free internal dynamics to predict: its state moves
     /// with `u` ([`Plant::advance`], by which the horizon law rolls it forward,
@@ -414,13 +430,11 @@ impl<V: Real> Plant<V> for StateSpacePlant<V> {
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
     fn coordinates(&self, x: &[V], xi: &mut [V]) {
-        let first = self.hoisted_coordinates();
+        if self.reads_the_state_alone() {
+            return self.coordinates_over(x, xi);
+        }
         // The coordinates never read a linearised model's point (0 in its slot).
-        self.with_model_slots(x, V::splat(0.0), |slots| {
-            for (i, (prog, out)) in self.model.coordinates.iter().zip(xi.iter_mut()).enumerate() {
-                *out = prog.eval_prepared(&[], slots, &self.params, &self.hoisted[first + i]);
-            }
-        })
+        self.with_intermediates(x, V::splat(0.0), |slots| self.coordinates_over(slots, xi))
     }
     /// The evaluation's slots and the integrator's three vectors of the state's length.
     fn scratch_len(&self) -> usize {
