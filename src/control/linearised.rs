@@ -1,13 +1,17 @@
 //! The law over a model that is not affine in the input (docs/theory.md, Section 12.6):
-//! linearised at 0, then at the law's own input, until the input repeats exactly.
+//! linearised at 0, then at the law's own input, until the input settles.
 
 use super::{ControlStep, Controller, Observation};
 use crate::lanes::Real;
 use crate::plant::Plant;
 
 /// The most linearisations per step (the last one's input is applied if the input has not
-/// repeated by then).
+/// settled by then).
 pub const MAX_LINEARISATIONS: usize = 16;
+
+/// An input has settled when the law's next input moves it by at most this much of itself
+/// (`2^-40`, about `1e-12`): near a root the next step would be `O(that^2)`.
+pub const SETTLED: f64 = 1.0 / (1u64 << 40) as f64;
 
 /// One step of `controller` over `model`: its own step for a model affine in the input;
 /// for a [linearised](Plant::linearised) one, the law iterated on the model linearised at
@@ -25,9 +29,10 @@ pub fn step_over<V: Real, C: Controller, M: Plant<V>>(
     controller.step(model, memory, obs)
 }
 
-/// [`step_over`] for a linearised model, out of line. Each lane's input is its own
-/// sequence's `v_(i+1) = law(v_i)`: a lane at an exact fixed point stays there, so stopping
-/// when every lane has stopped changes no lane.
+/// [`step_over`] for a linearised model, out of line. Each lane stops at the first point of
+/// its own sequence `v_(i+1) = law(v_i)` whose next input has [settled](SETTLED) (a NaN
+/// counts as settled: a stopped run does not keep a batch iterating), and stays there, so
+/// that a lane's input never depends on the other lanes of its batch.
 #[inline(never)]
 fn iterated<V: Real, C: Controller, M: Plant<V>>(
     controller: &C,
@@ -37,15 +42,20 @@ fn iterated<V: Real, C: Controller, M: Plant<V>>(
 ) -> ControlStep<V> {
     let mut at = V::splat(0.0);
     for _ in 1..MAX_LINEARISATIONS {
-        let mut trial = memory.clone();
         let here = Observation {
             linearised_at: Some(at),
             ..*obs
         };
-        let u = controller.step(model, &mut trial, &here).u;
-        let repeated = (0..V::WIDTH).all(|l| u.lane(l).to_bits() == at.lane(l).to_bits());
-        at = u;
-        if repeated {
+        let u = controller.step(model, &mut memory.clone(), &here).u;
+        let mut settled = true;
+        for l in 0..V::WIDTH {
+            let (from, to) = (at.lane(l), u.lane(l));
+            if (to - from).abs() > SETTLED * from.abs() {
+                at.set_lane(l, to);
+                settled = false;
+            }
+        }
+        if settled {
             break;
         }
     }

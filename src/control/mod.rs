@@ -13,7 +13,7 @@ mod smpc;
 
 pub use actuator_limits::{Actuator, InputBounds, RateLimits};
 pub use interval::Interval;
-pub use linearised::{step_over, MAX_LINEARISATIONS};
+pub use linearised::{step_over, MAX_LINEARISATIONS, SETTLED};
 pub use params::ParamValue;
 pub use planner::{HorizonMemory, MAX_HORIZON, SQP_MAX_SOLVES, SQP_TOLERANCE};
 pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};

@@ -1,5 +1,5 @@
 """Models not affine in the input (docs/theory.md 12.6): the law linearises the model at
-its own input until the input repeats. Checked against closed forms (the kinematic
+its own input until the input settles. Checked against closed forms (the kinematic
 heading's `atan`), SciPy's minimiser of the nonlinear one-step cost (the fixed point is
 its stationary point), exact tracking with an exact discrete model, and the batch, study
 and step-API paths against `simulate` bit for bit."""
