@@ -28,8 +28,8 @@ class Tape:
     """An ordered list of named values ``m_k = v_k(z, m_1 .. m_(k-1))`` over base symbols ``z``.
 
     ``name`` makes an entry of a large value; ``diff`` and ``subst`` differentiate and
-    substitute through the entries, each derived entry computed once; ``evaluate`` gives
-    the entries' values at a point (in order)."""
+    substitute through the entries, each derived entry computed once; ``function`` (NumPy)
+    and ``at`` (SymPy numbers) evaluate expressions with the entries they read, in order."""
 
     def __init__(self, limit: Optional[int] = None) -> None:
         self.limit = INLINE_LIMIT if limit is None else limit
