@@ -212,9 +212,14 @@ where
         };
         // Everything the lanes will hold (two sets of memories and of last steps, and the
         // law's workspace), counted before any is made: the memories' plans are
-        // allocated as they are made and in the first two steps, infallibly.
+        // allocated as they are made and in the first two steps, infallibly. The
+        // allocator's holes beside the plans' aligned blocks depend on the heap's state
+        // (the same N = 25 lanes grew the resident memory by 2,976 to 3,128 bytes each
+        // for 3,064 counted, on two machines of one kind): a sixteenth on top.
         let size = ModelSize::of::<f64, _>(&model);
-        let bytes = 2 * Memories::bytes(&controller, lanes, size)
+        let memories = 2 * Memories::bytes(&controller, lanes, size);
+        let bytes = memories
+            + memories / 16
             + 2 * lanes as u128 * std::mem::size_of::<ControlStep<f64>>() as u128
             + controller.workspace_bytes(m) as u128;
         if !crate::memory::fits(bytes) {

@@ -83,7 +83,7 @@ CASES = {
     # allocates the second set of memories' buffers)
     "BatchLaw of the N = 25 horizon law, 10^6 lanes": (
         f"{HORIZON}.bind(ship, batch=10**6).step(np.zeros((10**6, 2)))",
-        r"batch = 1000000 \(the lanes' memories\) needs 30\d{8} bytes \(2\.[89] GiB\)",
+        r"batch = 1000000 \(the lanes' memories\) needs 32\d{8} bytes \(3\.0 GiB\)",
     ),
     # a study's law buffers per thread (a batch's plans in flight and the QP's workspace)
     # are part of the up-front count: the message names them (none for the paper's law)
@@ -205,7 +205,10 @@ BOUND_MODELS = {
 def test_bind_counts_the_memory_a_batched_horizon_law_takes(horizon, model):
     # What bind counts before making the lanes covers what the lanes take (to 2 %: the
     # binding's own buffers of the inputs and the resident memory's page rounding), and
-    # is close to it (was 3.8 times short: the plans were not counted).
+    # is close to it (was 3.8 times short: the plans were not counted). The allocator's
+    # holes beside aligned blocks vary with the heap's state (N = 25: 2,976 to 3,128 bytes
+    # a lane measured for the same lanes, here and on a CI machine): bind counts a
+    # sixteenth of the memories for them, so the measure lands between 0.9 and 1.
     script = BOUND.replace("HORIZON", str(horizon)).replace("MODEL", BOUND_MODELS[model])
     grown, counted = map(float, run_child(script, timeout=300).split())
     print(f"N = {horizon}, {model}: {grown:.0f} bytes per lane measured, {counted:.0f} counted")
