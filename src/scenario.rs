@@ -158,7 +158,6 @@ impl Scenario<'_> {
             return Err(Error::out_of_range("steps", STEPS_ALLOWED, self.steps));
         }
         check_lam_fits(controller.r(), r, "the plant")?;
-        check_linearised(controller, model, "the model")?;
         let (mr, mm) = (Plant::<f64>::r(model), Plant::<f64>::eta_dim(model));
         if mr != r || mm != m {
             return Err(Error::Mismatch(format!(
@@ -273,23 +272,6 @@ fn state_space_disturbance(uses_d: bool, disturbance: &Disturbance) -> Result<()
         }
     }
     Ok(())
-}
-
-/// Checks that `controller` takes `model` (`what`, the plant or a bound law's model) if
-/// the model is not affine in the input (docs/theory.md 12.6).
-pub(crate) fn check_linearised<C: Controller>(
-    controller: &C,
-    model: &BuiltinPlant,
-    what: &str,
-) -> Result<()> {
-    if !Plant::<f64>::linearised(model) || controller.takes_linearised_models() {
-        return Ok(());
-    }
-    Err(Error::Mismatch(format!(
-        "{what} is not affine in the input (its f and g are linearised, docs/theory.md 12.6), \
-         which the horizon law (horizon > 1) does not take yet: use horizon = 1 (the one-step \
-         law iterates the linearisation) or a model affine in u"
-    )))
 }
 
 /// Checks that a controller built for relative degree `controller_r` fits `what` (the

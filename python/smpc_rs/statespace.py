@@ -131,7 +131,7 @@ class NormalForm:
     values that would be large written out in full (docs/theory.md 12.5); usually none."""
     linearised_at: str = ""
     """For a model not affine in ``u``: the name of the input ``f`` and ``g`` are
-    linearised at (they read it; the law iterates the linearisation, docs/theory.md 12.6);
+    linearised at (they read it; the laws evaluate them at their own inputs, docs/theory.md 12.6);
     empty for an affine model."""
     _plant: Any = None
 
@@ -144,7 +144,7 @@ class NormalForm:
         if self.linearised_at:
             rows.append(
                 f"not affine in u: f and g are linearised at the input {self.linearised_at} "
-                "(the law iterates the linearisation)"
+                "(the laws evaluate them at their own inputs)"
             )
         return "\n".join(rows)
 
@@ -396,7 +396,8 @@ class StateSpace(Plant):
     @property
     def linearised(self) -> bool:
         """Whether ``y(k+r)`` (or ``y^(r)``) is not affine in ``u``: then the derived ``f``,
-        ``g`` are its linearisation at an input, which the law iterates (docs/theory.md 12.6)."""
+        ``g`` are its linearisation at an input, which the one-step laws iterate and the horizon
+        law evaluates at each planned input (docs/theory.md 12.6)."""
         return self._derived.normal.point is not None
 
     @property

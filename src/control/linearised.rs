@@ -13,9 +13,10 @@ pub const MAX_LINEARISATIONS: usize = 16;
 /// (`2^-40`, about `1e-12`): near a root the next step would be `O(that^2)`.
 pub const SETTLED: f64 = 1.0 / (1u64 << 40) as f64;
 
-/// One step of `controller` over `model`: its own step for a model affine in the input;
-/// for a [linearised](Plant::linearised) one, the law iterated on the model linearised at
-/// its input (12.6), `memory` updated once, by the last step.
+/// One step of `controller` over `model`: its own step for a model affine in the input
+/// and for a law that [linearises itself](Controller::linearises_itself); for a
+/// [linearised](Plant::linearised) model, the law iterated on the model linearised at its
+/// input (12.6), `memory` updated once, by the last step.
 #[inline(always)]
 pub fn step_over<V: Real, C: Controller, M: Plant<V>>(
     controller: &C,
@@ -23,7 +24,7 @@ pub fn step_over<V: Real, C: Controller, M: Plant<V>>(
     memory: &mut C::Memory<V>,
     obs: &Observation<V>,
 ) -> ControlStep<V> {
-    if M::MAY_LINEARISE && model.linearised() {
+    if M::MAY_LINEARISE && model.linearised() && !controller.linearises_itself() {
         return iterated(controller, model, memory, obs);
     }
     controller.step(model, memory, obs)

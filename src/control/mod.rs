@@ -145,10 +145,11 @@ pub trait Controller {
     fn limits(&self) -> Option<&Actuator> {
         None
     }
-    /// Whether the law runs over a model that is not affine in the input, linearised and
-    /// iterated ([`step_over`], docs/theory.md 12.6).
-    fn takes_linearised_models(&self) -> bool {
-        true
+    /// Whether the law itself evaluates a model that is not affine in the input at the
+    /// inputs it plans (the horizon law); [`step_over`] iterates the others on the model
+    /// linearised at their own input (docs/theory.md 12.6).
+    fn linearises_itself(&self) -> bool {
+        false
     }
     /// What one lane-step costs, about, in lane-steps of the paper's law (1): from it a
     /// caller decides whether a step is long enough to answer Ctrl-C and let other threads

@@ -32,7 +32,7 @@ use crate::interrupt::Interrupt;
 use crate::lanes::{Lanes, Real};
 use crate::memory::filled;
 use crate::plant::{BuiltinPlant, ModelSize, Plant};
-use crate::scenario::{check_lam_fits, check_linearised};
+use crate::scenario::check_lam_fits;
 use lane_steps::{group_lanes_in, single_lanes_in, Inputs, Work};
 
 /// Lanes per vector group of a batched law (one 512-bit register per value).
@@ -199,7 +199,6 @@ where
     /// loops. The controller must fit the model's relative degree.
     pub fn new(controller: C, model: BuiltinPlant, lanes: usize) -> Result<Self> {
         check_lam_fits(controller.r(), Plant::<f64>::r(&model), "the model")?;
-        check_linearised(&controller, &model, "the model")?;
         if lanes == 0 {
             return Err(Error::out_of_range("batch", "an integer >= 1", lanes));
         }

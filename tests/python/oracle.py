@@ -291,14 +291,15 @@ def horizon_cost(model, lam, gamma, sigma, weight, rate_weight, xi, eta, yd, s_b
     with the planned inputs, ``yd`` the preview ``y_d(k) .. y_d(k+r)`` (held beyond it),
     ``s~_m(k+j) = s^(k+j) + gamma s^(k+j-1) + sigma s_bar``, plus the input and step weights.
     A model with ``advance(eta, v)`` (a state-space model, docs/theory.md, Section 11.5)
-    moves its state ``eta = x`` by it instead of the u-free ``p``."""
+    moves its state ``eta = x`` by it instead of the u-free ``p``; one with ``phi(xi, eta,
+    v)`` (not affine in the input, 12.6) predicts ``x_r`` by it instead of ``f + g v``."""
     r = model.r
     x, eta = list(map(float, xi)), list(map(float, eta))
     tilde = [x[i] - yd[i] for i in range(r)]
     s_prev = sum(lam[i] * tilde[i] for i in range(r - 1)) + tilde[r - 1]
     cost, prev = 0.0, u_prev
     for vj in v:
-        nxt = model.f(x, eta) + model.g(x, eta) * vj
+        nxt = model.phi(x, eta, vj) if hasattr(model, "phi") else model.f(x, eta) + model.g(x, eta) * vj
         eta = model.advance(eta, vj) if hasattr(model, "advance") else model.p(x, eta)
         x = x[1:] + [nxt]
         tilde = tilde[1:] + [nxt - yd[r]]

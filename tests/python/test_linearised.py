@@ -1,16 +1,22 @@
-"""Models not affine in the input (docs/theory.md 12.6): the law linearises the model at
-its own input until the input settles. Checked against closed forms (the kinematic
-heading's `atan`), SciPy's minimiser of the nonlinear one-step cost (the fixed point is
-its stationary point), exact tracking with an exact discrete model, and the batch, study
-and step-API paths against `simulate` bit for bit."""
+"""Models not affine in the input (docs/theory.md 12.6): the one-step laws linearise the
+model at their own input until the input settles; the horizon law evaluates it at each
+planned input. Checked against closed forms (the kinematic heading's `atan`), SciPy's
+minimisers of the nonlinear one-step cost (the fixed point is its stationary point) and
+of the horizon law's cost with the model's own functions rolled forward, exact tracking
+with an exact discrete model, and the batch, study and step-API paths against `simulate`
+bit for bit."""
 
 from __future__ import annotations
 
+import functools
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from oracle import horizon_cost
 from scipy.optimize import minimize_scalar
+from test_horizon_statespace import BOX, STEP, law_plan, scipy_plan
 from test_statespace import ship_ode
 
 import smpc_rs as sr
@@ -134,12 +140,109 @@ def test_the_step_api_equals_simulate():
         )
 
 
-def test_the_horizon_law_refuses_a_linearised_model():
-    ctrl = sr.SMPC(lam=[], gamma=0.0, sigma=0.5, horizon=5, u_min=-0.6, u_max=0.6)
-    with pytest.raises(sr.MismatchError, match="not affine in the input.*horizon > 1"):
-        sr.simulate(heading(), ctrl, 10, reference=0.3)
-    with pytest.raises(sr.MismatchError, match="not affine in the input"):
-        ctrl.bind(heading())
+# ---------------------------------------------------------------------------------------
+# The horizon law: its rollout evaluates the model at each planned input (12.6)
+
+
+def discrete_r2() -> tuple[StateSpace, SimpleNamespace]:
+    """``a(k+1) = 0.9 a + 0.2 b``, ``b(k+1) = 0.5 a + 0.6 b + 0.3 sin(u) + 0.25 u``, ``y = a``:
+    ``r = 2``, ``y(k+2)`` not affine in ``u``; the oracle's chain is the map itself."""
+    model = StateSpace(("a", "b"), "a", update=("0.9*a + 0.2*b", "0.5*a + 0.6*b + 0.3*sin(u) + 0.25*u"), ts=1.0)
+
+    def advance(x, v):
+        return [0.9 * x[0] + 0.2 * x[1], 0.5 * x[0] + 0.6 * x[1] + 0.3 * math.sin(v) + 0.25 * v]
+
+    oracle = SimpleNamespace(r=2, advance=advance, phi=lambda xi, x, v: advance(advance(x, v), 0.0)[0])
+    return model, oracle
+
+
+def heading_oracle() -> tuple[StateSpace, SimpleNamespace]:
+    return heading(), SimpleNamespace(r=1, advance=lambda x, v: [phi(x[0], v)], phi=lambda xi, x, v: phi(x[0], v))
+
+
+@pytest.mark.parametrize("plant", ["heading", "discrete_r2"])
+def test_the_horizon_plan_minimises_the_cost_of_the_nonlinear_model(plant):
+    # (12') with the model's own Phi rolled forward (tan, sin: no f + g u anywhere in the
+    # oracle), under box and rate limits: SciPy's SLSQP and the law's plan agree.
+    model, oracle = heading_oracle() if plant == "heading" else discrete_r2()
+    lam = [] if plant == "heading" else [-0.6]
+    rng = np.random.default_rng(5)
+    n, active, free = 6, 0, 0
+    for trial in range(6):
+        x = list(rng.normal(0, 0.3, len(model.states)))
+        yd = [float(rng.normal(0, 0.6))] * (oracle.r + 1)
+        u_prev = float(rng.uniform(-0.3, 0.3))
+        weight, rate_weight = (0.0, 0.0) if trial % 2 == 0 else (2e-3, 5e-3)
+        ctrl = sr.SMPC(
+            lam=lam, gamma=0.3, sigma=0.4, weight=weight, rate_weight=rate_weight, u_min=-BOX, u_max=BOX,
+            du_max=STEP, u_prev0=u_prev, horizon=n,
+        )  # fmt: skip
+        v = law_plan(ctrl, model, x, yd)
+        xi = model.xi_from_state(x)
+        cost = functools.partial(horizon_cost, oracle, lam, 0.3, 0.4, weight, rate_weight, xi, x, yd, 0.0, u_prev)
+        w = scipy_plan(cost, n, u_prev)
+        assert cost(v) <= cost(w) + 1e-9 * max(cost(w), 1e-12), (trial, v, w)
+        np.testing.assert_allclose(v, w, rtol=0, atol=1e-5)
+        steps = np.diff(np.r_[u_prev, v])
+        assert np.all(np.abs(v) <= BOX + 1e-15) and np.all(np.abs(steps) <= STEP * (1 + 1e-12))
+        active += int(np.any(np.abs(v) >= BOX - 1e-9) or np.any(np.abs(steps) >= STEP * (1 - 1e-9)))
+        free += int(np.any((np.abs(v) < BOX - 1e-3) & (np.abs(steps) < STEP - 1e-3)))
+    assert active >= 2 and free >= 2, "limits and free inputs both met: the test is not vacuous"
+
+
+def test_the_horizon_plan_is_not_the_plan_of_the_tangent_at_zero():
+    # The same cost with the model's tangent at u = 0 (what the law would plan if its
+    # rollout kept the linearisation of the start) has another minimum.
+    model, oracle = discrete_r2()
+    x, yd, u_prev, n = [0.2, -0.4], [0.5] * 3, 0.3, 6
+    ctrl = sr.SMPC(lam=[-0.6], gamma=0.3, sigma=0.4, u_min=-BOX, u_max=BOX, du_max=STEP, u_prev0=u_prev, horizon=n)
+    v = law_plan(ctrl, model, x, yd)
+
+    def tangent_advance(x, v):
+        return [0.9 * x[0] + 0.2 * x[1], 0.5 * x[0] + 0.6 * x[1] + 0.55 * v]
+
+    tangent = SimpleNamespace(
+        r=2, advance=tangent_advance, phi=lambda xi, x, v: tangent_advance(tangent_advance(x, v), 0)[0]
+    )
+    for rollout, close in ((oracle, True), (tangent, False)):
+        cost = functools.partial(
+            horizon_cost, rollout, [-0.6], 0.3, 0.4, 0.0, 0.0, model.xi_from_state(x), x, yd, 0.0, u_prev
+        )
+        w = scipy_plan(cost, n, u_prev)
+        assert (np.max(np.abs(v - w)) <= 1e-5) == close, (rollout is oracle, v, w)
+
+
+def test_the_horizon_law_keeps_the_prediction_of_the_applied_input():
+    # With the model exact (the plant itself), the prediction (7) made with f, g linearised
+    # at the applied input is the plant's, s_m(k+1) = s(k+1) + gamma s(k), so the feedback
+    # correction s_bar(k+1) = s(k+1) - s_m(k+1) is -gamma s(k) to rounding (the tangent
+    # at any other input would leave its error in it); the turn under the steering and
+    # rate limits ends on the reference.
+    gamma = 0.2
+    ctrl = sr.SMPC(lam=[], gamma=gamma, sigma=0.5, u_min=-0.5, u_max=0.5, du_max=0.1, horizon=8)
+    res = sr.simulate(heading(), ctrl, 150, reference=math.pi / 2, x0=[0.0])
+    assert np.all(np.abs(res.u) <= 0.5 + 1e-15) and np.all(np.abs(np.diff(res.u)) <= 0.1 + 1e-12)
+    np.testing.assert_allclose(res.s_bar[1:], -gamma * res.s[:-1], rtol=0, atol=1e-14)
+    assert np.max(np.abs(res.s_bar)) > 0.3  # the turn: s_bar is not zero, the check is not vacuous
+    assert np.max(np.abs(res.u)) == pytest.approx(0.5) and abs(res.y[-1] - math.pi / 2) < 1e-9
+
+
+@pytest.mark.parametrize("integral_gain", [0.0, 0.3])
+def test_the_horizon_law_over_a_linearised_model_is_the_same_in_every_path(integral_gain):
+    # simulate, a study's lanes and the step API (one law, a batch): the same bits.
+    ctrl = sr.SMPC(
+        lam=[], gamma=-0.3, sigma=0.5, u_min=-0.6, u_max=0.6, du_max=0.05, horizon=6, integral_gain=integral_gain
+    )
+    p, mc = uncertain_heading_runs(ctrl)
+    for run in range(0, 40, 7):
+        drawn = p.with_params(v=float(mc.params["v"][run]))
+        again = sr.simulate(drawn, ctrl, 150, reference=0.3, model=heading())
+        np.testing.assert_array_equal(again.u, mc.trajectories[run].u)
+    res = sr.simulate(heading(), ctrl, 60, reference=0.3, x0=[0.1])
+    law, batch = ctrl.bind(heading()), ctrl.bind(heading(), batch=3)
+    for k in range(60):
+        assert law.step(res.state[k], reference=0.3) == res.u[k], k
+        np.testing.assert_array_equal(batch.step(np.tile(res.state[k], (3, 1)), reference=0.3), res.u[k])
 
 
 def test_affine_models_are_not_linearised():

@@ -85,7 +85,7 @@ impl Horizon {
             } else if linearise && j >= 1 {
                 self.linearise(model, v, j * (1 + m) * nz, sc);
             }
-            let (f, g) = model.drift_gain(&sc.x, &sc.eta);
+            let (f, g) = drift_gain(model, &sc.x, &sc.eta, v);
             sc.gain[j] = g;
             // x_r(k+j+1), with the offset-free law's estimate held over the horizon (7'').
             let next = match start.disturbance {
@@ -217,7 +217,7 @@ impl Horizon {
     /// `f + g v` at the perturbed state.
     #[inline(always)]
     fn drift_at<V: Real, M: Plant<V>>(model: &M, v: V, sc: &Rollout<V>) -> V {
-        let (f, g) = model.drift_gain(&sc.x_pert, &sc.eta_pert);
+        let (f, g) = drift_gain(model, &sc.x_pert, &sc.eta_pert, v);
         g.mul_add(v, f)
     }
 
@@ -247,6 +247,18 @@ impl Horizon {
         } else {
             sc.eta_pert[c - r] = value;
         }
+    }
+}
+
+/// The model's `f`, `g` at `(x, eta)` for the planned input `v`: a model not affine in the
+/// input linearised at `v` itself, so that `f + g v` is its `x_r` and `g` its derivative in
+/// `v` (docs/theory.md 12.6); the others' `f`, `g`, which do not depend on `v`.
+#[inline(always)]
+fn drift_gain<V: Real, M: Plant<V>>(model: &M, x: &[V], eta: &[V], v: V) -> (V, V) {
+    if M::MAY_LINEARISE && model.linearised() {
+        model.drift_gain_at(x, eta, v)
+    } else {
+        model.drift_gain(x, eta)
     }
 }
 

@@ -132,10 +132,10 @@ impl Controller for SmpcHorizon {
         }
     }
 
-    /// The planner linearises its rollout by its own Gauss-Newton iteration (11.5); with
-    /// a linearised model's iteration around it the law is not verified: refused.
-    fn takes_linearised_models(&self) -> bool {
-        false
+    /// The rollout evaluates a linearised model at each step's planned input, and the
+    /// planner's Gauss-Newton iteration is then the nonlinear model's (12.6).
+    fn linearises_itself(&self) -> bool {
+        true
     }
 
     fn surface(&self) -> &SlidingSurface {
@@ -165,10 +165,10 @@ impl Controller for SmpcHorizon {
         memory: &mut SmpcHorizonMemory<V>,
         obs: &Observation<V>,
     ) -> ControlStep<V> {
-        let SlidingPrediction { s, known, g } = sliding_prediction(self.smpc.surface(), model, obs); // (4), (6)
+        let surface = self.smpc.surface();
+        let s = surface.value(obs.xi_tilde); // (6)
         let s_bar = correction(memory.s_m, s); // (8)-(9)
-        let known = self.smpc.with_estimate(&mut memory.estimate, s, known); // (14.1)
-        let reaching = self.smpc.reaching(s, known);
+        offset_free::correct(&mut memory.estimate, self.smpc.params().integral_gain, s); // (14.1)
         let u_prev = memory.u_prev;
         let start = PlanStart {
             s,
@@ -182,7 +182,21 @@ impl Controller for SmpcHorizon {
         let planned = self.horizon.step(model, obs, start, &mut memory.plan); // (12')
         let u = self.smpc.actuator().limit(planned, Some(u_prev));
         memory.u_prev = u;
-        // Prediction model (7) with the input actually applied, kept for s_bar(k+1).
+        // Prediction model (7) with the input actually applied, kept for s_bar(k+1); a
+        // model not affine in the input linearised at that input, where f + g u is its
+        // x_r(k+1) (docs/theory.md 12.6).
+        let at = if M::MAY_LINEARISE && model.linearised() {
+            Some(u)
+        } else {
+            obs.linearised_at
+        };
+        let here = Observation {
+            linearised_at: at,
+            ..*obs
+        };
+        let SlidingPrediction { known, g, .. } = sliding_prediction(surface, model, &here); // (4)
+        let known = offset_free::plus_estimate(&memory.estimate, known);
+        let reaching = self.smpc.reaching(s, known);
         memory.s_m = Some(g.mul_add(u, reaching));
         offset_free::predict(&mut memory.estimate, g, u, known);
         ControlStep { u, s, s_bar, g }

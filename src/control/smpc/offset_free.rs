@@ -44,14 +44,28 @@ pub(super) fn corrected_known<V: Real>(
     s: V,
     known: V,
 ) -> V {
+    correct(estimate, kappa, s);
+    plus_estimate(estimate, known)
+}
+
+/// The estimate's correction by `s(k)`: `d^(k) = d^(k-1) + kappa (s(k) - p(k))` (14.1).
+#[inline(always)]
+pub(super) fn correct<V: Real>(estimate: &mut Option<DisturbanceEstimate<V>>, kappa: f64, s: V) {
+    if let Some(DisturbanceEstimate {
+        prediction: Some(p),
+        disturbance,
+    }) = estimate
+    {
+        *disturbance = (s - *p).mul_add(V::splat(kappa), *disturbance);
+    }
+}
+
+/// `known + d^(k)` with the estimate as it is (after [`correct`]); `known` without one.
+#[inline(always)]
+pub(super) fn plus_estimate<V: Real>(estimate: &Option<DisturbanceEstimate<V>>, known: V) -> V {
     match estimate {
         None => known,
-        Some(e) => {
-            if let Some(p) = e.prediction {
-                e.disturbance = (s - p).mul_add(V::splat(kappa), e.disturbance);
-            }
-            known + e.disturbance
-        }
+        Some(e) => known + e.disturbance,
     }
 }
 

@@ -279,11 +279,6 @@ impl Controller for Smpc {
         }
     }
 
-    /// Not with a horizon `N > 1` (the horizon law's, [`SmpcHorizon`](crate::control::SmpcHorizon)).
-    fn takes_linearised_models(&self) -> bool {
-        self.horizon() == 1
-    }
-
     fn surface(&self) -> &SlidingSurface {
         &self.surface
     }
