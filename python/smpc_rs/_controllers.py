@@ -20,6 +20,21 @@ from .zero_dynamics import warn_if_unstable_at_start
 CONTROLLERS: tuple[type, ...] = tuple(getattr(_core, kind) for kind in _core.CONTROLLER_KINDS)
 
 
+def warn_at_model_origin(model: Any, stacklevel: int) -> None:
+    """``bind``'s warning: ``ZeroDynamicsWarning`` if the origin of ``model`` (a plant),
+    ``simulate``'s default start, is an equilibrium whose zero dynamics are unstable (the
+    law sees no state before its first step). ``stacklevel`` 1 is the caller of this."""
+    if isinstance(model, Plant):
+        origin = "the model's origin (simulate's default start) is"
+        warn_if_unstable_at_start(model, *engine_state(model, None, None), stacklevel=stacklevel + 2, start=origin)
+
+
+def bind_unwarned(controller: Any, model: Any) -> Any:
+    """``controller.bind(model)`` without the warning (a caller that warns at its own caller)."""
+    core = next(c for c in type(controller).__mro__ if c in CONTROLLERS)
+    return core.bind(controller, model, None, None)
+
+
 def _front(core: type[Any], on_new: Optional[Callable[[Any, int], None]] = None) -> type:
     """The public face of the core's controller class ``core`` (``smpc_rs.SMPC``, ...).
 
@@ -51,9 +66,7 @@ def _front(core: type[Any], on_new: Optional[Callable[[Any, int], None]] = None)
 
     def bind(self: Any, model: Any, batch: Any = None, estimator: Any = None) -> Any:
         law = core.bind(self, model, batch, estimator)  # the core's checks first
-        if isinstance(model, Plant):
-            origin = "the model's origin (simulate's default start) is"
-            warn_if_unstable_at_start(model, *engine_state(model, None, None), stacklevel=4, start=origin)
+        warn_at_model_origin(model, 3)  # (this, the keyword check, the caller)
         return law
 
     bind.__qualname__ = f"{name}.bind"

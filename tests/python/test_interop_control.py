@@ -237,3 +237,18 @@ def test_a_python_control_ship_under_the_law_on_its_state_space_model():
     np.testing.assert_allclose(out.outputs[:2].T, res.state, rtol=0, atol=1e-12)
     np.testing.assert_allclose(out.outputs[2], res.u, rtol=0, atol=1e-9)
     assert np.max(np.abs(res.u)) > 0.1
+
+
+def test_law_system_warns_at_its_caller_as_bind_does():
+    # A model whose origin has unstable zero dynamics: law_system warns as bind does, the
+    # warning pointing at law_system's caller (this file), not into the package.
+    import warnings
+
+    ctrl = sr.SMPC(lam=[-0.5], gamma=0.0, sigma=0.5)
+    for build in (lambda m: ctrl.bind(m), lambda m: interop.law_system(ctrl, m)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            build(sr.models.NonMinimumPhase(c=1.1))
+            build(sr.models.NonMinimumPhase(c=0.9))
+        (found,) = [w for w in caught if issubclass(w.category, sr.analysis.ZeroDynamicsWarning)]
+        assert "zero 1.1" in str(found.message) and found.filename == __file__

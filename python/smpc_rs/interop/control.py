@@ -92,7 +92,8 @@ def law_system(controller: Any, model: Any, name: str = "law", dt: Any = None) -
     _controllers.controller_argument(controller)
     plant_argument("model", model)
     name, dt = _args.string("name", name), _dt(model, dt)
-    law = controller.bind(model)
+    law = _controllers.bind_unwarned(controller, model)
+    _controllers.warn_at_model_origin(model, 3)  # (this, the keyword check, the caller)
     if isinstance(model, StateSpace):  # its law steps with the state alone
         measured, m = _names("x", model.n), 0
     else:
