@@ -31,7 +31,7 @@ def warn_at_model_origin(model: Any, stacklevel: int) -> None:
 
 def bind_unwarned(controller: Any, model: Any) -> Any:
     """``controller.bind(model)`` without the warning (a caller that warns at its own caller)."""
-    core = next(c for c in type(controller).__mro__ if c in CONTROLLERS)
+    core: Any = next(c for c in type(controller).__mro__ if c in CONTROLLERS)
     return core.bind(controller, model, None, None)
 
 
