@@ -305,12 +305,12 @@ def simulate(
     reference: Union[float, npt.NDArray[np.float64]],
     disturbance: Union[float, npt.NDArray[np.float64]],
     x0: npt.NDArray[np.float64],
-    eta0: Optional[npt.NDArray[np.float64]] = None,
-    model: Optional[Plant] = None,
-    divergence_threshold: float = ...,
-    estimator: Optional[EKF] = None,
-    measurement_noise: float = 0.0,
-    seed: int = 0,
+    eta0: Optional[npt.NDArray[np.float64]],
+    model: Optional[Plant],
+    divergence_threshold: float,
+    estimator: Optional[EKF],
+    measurement_noise: float,
+    seed: int,
 ) -> dict[str, object]: ...
 def monte_carlo(
     *,

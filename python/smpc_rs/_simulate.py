@@ -410,7 +410,6 @@ def simulate(
     (True, '|u| above threshold')
     """
     _controllers.plant_and_controller(plant, controller, model)
-    steps = _args.integer("steps", steps, min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     xi0, eta0_list = engine_state(plant, x0, eta0)
     warn_if_unstable_at_start(plant, xi0, eta0_list)
     x0_arr, eta0_arr = np.array(xi0), np.array(eta0_list)
@@ -423,10 +422,10 @@ def simulate(
         x0_arr,
         eta0_arr,
         None if model is None else model._core,
-        _args.real("divergence_threshold", divergence_threshold),
+        divergence_threshold,
         estimator_core(estimator),
-        _args.real("measurement_noise", measurement_noise),
-        _args.u64("seed", seed),
+        measurement_noise,
+        seed,
     )
     return SimulationResult(**out, **run_description(plant, controller))  # type: ignore[arg-type]
 

@@ -107,6 +107,34 @@ pub(super) fn integer(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<i64> {
     })
 }
 
+/// `ob` as an `i64` if it is an integer (see [`is_integer`]) that fits; an `int` beyond the
+/// 64-bit range is refused as outside `allowed`, the range the caller then checks.
+pub(super) fn integer_in(name: &str, ob: &Bound<'_, PyAny>, allowed: &str) -> PyResult<i64> {
+    if !is_integer(ob)? {
+        return Err(wrong_type(name, "an integer", ob));
+    }
+    ob.extract::<i64>().map_err(|_| out_of(name, allowed, ob))
+}
+
+/// `ob` as a `u64` (a seed, a run index): an integer in `[0, 2**64)`.
+pub(super) fn unsigned(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<u64> {
+    const ALLOWED: &str = "an integer in [0, 2**64)";
+    if !is_integer(ob)? {
+        return Err(wrong_type(name, "an integer", ob));
+    }
+    ob.extract::<u64>().map_err(|_| out_of(name, ALLOWED, ob))
+}
+
+/// `ob`, a number of the right type, outside `allowed`.
+fn out_of(name: &str, allowed: &str, ob: &Bound<'_, PyAny>) -> PyErr {
+    Error::Invalid {
+        name: name.to_owned(),
+        allowed: allowed.to_owned(),
+        got: shown(ob),
+    }
+    .into()
+}
+
 /// A real number given as one (see [`is_real`]); `None` for anything else (an array to
 /// read as samples, or a wrong type for the caller to report).
 pub(super) fn scalar(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {

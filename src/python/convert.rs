@@ -58,6 +58,13 @@ impl SignalArg<'_> {
     }
 }
 
+/// The argument `steps` as a run length ([`run_length`]): an integer of any Python or
+/// numpy type.
+pub(super) fn steps_argument(ob: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let steps = super::args::integer_in("steps", ob, STEPS_ALLOWED)?;
+    Ok(run_length(steps)?)
+}
+
 /// `steps` as a run length: an integer in `[1, MAX_STEPS]` (see [`MAX_STEPS`]).
 pub(super) fn run_length(steps: i64) -> Result<usize, Error> {
     usize::try_from(steps)

@@ -4,8 +4,9 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use super::args;
 use super::control::AnyController;
-use super::convert::{matrix, run_length, Floats, SignalArg};
+use super::convert::{matrix, steps_argument, Floats, SignalArg};
 use super::estimation::PyEkf;
 use super::memory::{law_bytes_per_thread, law_part, reserve, simulate_bytes_per_step};
 use super::plant::{raise_callback_errors, PyPlant};
@@ -50,26 +51,30 @@ pub(super) fn trajectory_dict<'py>(
 /// One closed-loop run; returns a dict of numpy arrays (see `smpc_rs.simulate`).
 #[pyfunction]
 #[pyo3(signature = (
-    plant, controller, steps, reference, disturbance, x0, eta0 = None, model = None,
-    divergence_threshold = f64::INFINITY, estimator = None, measurement_noise = 0.0, seed = 0
+    plant, controller, steps, reference, disturbance, x0, eta0, model, divergence_threshold,
+    estimator, measurement_noise, seed
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn simulate<'py>(
     py: Python<'py>,
     plant: PyRef<'py, PyPlant>,
     controller: AnyController<'py>,
-    steps: i64,
+    steps: Bound<'py, PyAny>,
     reference: SignalArg<'py>,
     disturbance: SignalArg<'py>,
     x0: Floats<'py>,
     eta0: Option<Floats<'py>>,
     model: Option<PyRef<'py, PyPlant>>,
-    divergence_threshold: f64,
+    divergence_threshold: Bound<'py, PyAny>,
     estimator: Option<PyRef<'py, PyEkf>>,
-    measurement_noise: f64,
-    seed: u64,
+    measurement_noise: Bound<'py, PyAny>,
+    seed: Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let steps = run_length(steps)?;
+    // The scalars as the user gave them, checked here only (one argument layer).
+    let steps = steps_argument(&steps)?;
+    let divergence_threshold = args::real("divergence_threshold", &divergence_threshold)?;
+    let measurement_noise = args::real("measurement_noise", &measurement_noise)?;
+    let seed = args::unsigned("seed", &seed)?;
     let samples = matches!(disturbance, SignalArg::Samples(_));
     let model_plant = model.as_ref().map_or(&plant.inner, |m| &m.inner);
     let law = law_bytes_per_thread::<1>(&controller.builtin(), model_plant);
