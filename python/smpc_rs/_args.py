@@ -5,7 +5,10 @@ contiguous float64 array) or raises ``ArgumentTypeError`` for a wrong type and
 ``ParameterError`` for a value out of range, with the message
 ``"{name} must be {allowed}, got {value}"``. Checks that need the plant or the run
 length (``lam`` against ``r``, ``transient < steps``) are the core's; the ones here
-give early errors and guard the conversions into it (an ``int`` into a ``u64``).
+check values the Python layer computes with (a run count it splits into chunks) or that
+no core function takes. A number passed through to the core as given is checked there
+only (``src/python/args.rs``: ``simulate``'s scalars, ``monte_carlo``'s seed, noise,
+threshold, cut-off and bands), so that each rule is applied once.
 
 The rules, shared with the core's side of the boundary (``src/python/args.rs``): a real
 number is a Python or numpy float or integer (any ``numbers.Real``), never a ``bool``,

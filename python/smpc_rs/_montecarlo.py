@@ -406,7 +406,7 @@ def monte_carlo_arguments(arguments: Mapping[str, Any]) -> dict[str, Any]:
     _controllers.plant_and_controller(plant, controller, model)
     steps = _args.integer("steps", a["steps"], min=1, max=_core.MAX_STEPS, allowed=_core.STEPS_ALLOWED)
     runs = _args.size("runs", a["runs"], min=1)
-    seed, first_run = _args.u64("seed", a["seed"]), _args.u64("first_run", a["first_run"])
+    first_run = _args.u64("first_run", a["first_run"])
     threads = a["threads"]
     if threads is not None:
         threads = _args.integer(
@@ -438,12 +438,7 @@ def monte_carlo_arguments(arguments: Mapping[str, Any]) -> dict[str, Any]:
     else:
         x0_half_widths = _spread("x0_spread", x0_spread, plant.r)
         eta0_half_widths = _spread("eta0_spread", eta0_spread, plant.eta_dim)
-    measurement_noise = _args.real("measurement_noise", a["measurement_noise"])
     filter_core = estimator_core(a["estimator"])
-    divergence_threshold = _args.real("divergence_threshold", a["divergence_threshold"])
-    hf_cutoff = _args.real("hf_cutoff", a["hf_cutoff"])
-    settling_band = _args.optional_real("settling_band", a["settling_band"])
-    settling_band_abs = _args.optional_real("settling_band_abs", a["settling_band_abs"])
     disturbance = as_disturbance(a["disturbance"])
     draws = _uncertainty(a["uncertainty"])
 
@@ -457,20 +452,20 @@ def monte_carlo_arguments(arguments: Mapping[str, Any]) -> dict[str, Any]:
         eta0=eta0_list,
         disturbance=disturbance,
         uncertainty=draws,
-        measurement_noise=measurement_noise,
+        measurement_noise=a["measurement_noise"],
         x0_spread=x0_half_widths,
         eta0_spread=eta0_half_widths,
-        seed=seed,
+        seed=a["seed"],
         first_run=first_run,
         threads=threads,
         transient=transient,
-        divergence_threshold=divergence_threshold,
+        divergence_threshold=a["divergence_threshold"],
         record=recorded,
         model=None if model is None else model._core,
         estimator=filter_core,
-        hf_cutoff=hf_cutoff,
-        settling_band=settling_band,
-        settling_band_abs=settling_band_abs,
+        hf_cutoff=a["hf_cutoff"],
+        settling_band=a["settling_band"],
+        settling_band_abs=a["settling_band_abs"],
     )
 
 

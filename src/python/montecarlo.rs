@@ -10,6 +10,7 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use super::args;
 use super::control::AnyController;
 use super::convert::{matrix, run_length, SignalArg};
 use super::estimation::PyEkf;
@@ -62,18 +63,18 @@ pub(super) fn monte_carlo<'py>(
     eta0: Vec<f64>,
     disturbance: specs::DisturbanceArg,
     uncertainty: Vec<(String, specs::UncertaintyArg)>,
-    measurement_noise: f64,
+    measurement_noise: Bound<'py, PyAny>,
     x0_spread: Vec<f64>,
     eta0_spread: Vec<f64>,
-    seed: u64,
+    seed: Bound<'py, PyAny>,
     first_run: u64,
     threads: Option<usize>,
     transient: usize,
-    divergence_threshold: f64,
+    divergence_threshold: Bound<'py, PyAny>,
     record: Vec<u64>,
-    hf_cutoff: f64,
-    settling_band: Option<f64>,
-    settling_band_abs: Option<f64>,
+    hf_cutoff: Bound<'py, PyAny>,
+    settling_band: Option<Bound<'py, PyAny>>,
+    settling_band_abs: Option<Bound<'py, PyAny>>,
     model: Option<PyRef<'py, PyPlant>>,
     estimator: Option<PyRef<'py, PyEkf>>,
     progress: Option<Py<PyAny>>,
@@ -83,6 +84,15 @@ pub(super) fn monte_carlo<'py>(
     let plant = &plant.inner;
     let model = model.as_ref().map_or(plant, |m| &m.inner);
     let steps = run_length(steps)?;
+    // The scalars as the user gave them, checked here only (one argument layer).
+    let measurement_noise = args::real("measurement_noise", &measurement_noise)?;
+    let seed = args::unsigned("seed", &seed)?;
+    let divergence_threshold = args::real("divergence_threshold", &divergence_threshold)?;
+    let hf_cutoff = args::real("hf_cutoff", &hf_cutoff)?;
+    let optional =
+        |name: &str, ob: Option<Bound<'py, PyAny>>| ob.map(|ob| args::real(name, &ob)).transpose();
+    let settling_band = optional("settling_band", settling_band)?;
+    let settling_band_abs = optional("settling_band_abs", settling_band_abs)?;
     let law = law_bytes_per_thread::<BATCH>(&controller.builtin(), model);
     reserve(&[
         ("runs", runs, study_bytes_per_run(plant)),
