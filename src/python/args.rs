@@ -15,7 +15,7 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyBytes, PyFloat, PyInt, PyString, PyType};
 
-use super::error::{wrong_type, wrong_type_got};
+use super::error::{out_of_range_value, wrong_type, wrong_type_got};
 use crate::error::Error;
 
 /// What a real-number array argument must be, for messages.
@@ -113,7 +113,8 @@ pub(super) fn integer_in(name: &str, ob: &Bound<'_, PyAny>, allowed: &str) -> Py
     if !is_integer(ob)? {
         return Err(wrong_type(name, "an integer", ob));
     }
-    ob.extract::<i64>().map_err(|_| out_of(name, allowed, ob))
+    ob.extract::<i64>()
+        .map_err(|_| out_of_range_value(name, allowed, ob))
 }
 
 /// `ob` as a `u64` (a seed, a run index): an integer in `[0, 2**64)`.
@@ -122,17 +123,8 @@ pub(super) fn unsigned(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<u64> {
     if !is_integer(ob)? {
         return Err(wrong_type(name, "an integer", ob));
     }
-    ob.extract::<u64>().map_err(|_| out_of(name, ALLOWED, ob))
-}
-
-/// `ob`, a number of the right type, outside `allowed`.
-fn out_of(name: &str, allowed: &str, ob: &Bound<'_, PyAny>) -> PyErr {
-    Error::Invalid {
-        name: name.to_owned(),
-        allowed: allowed.to_owned(),
-        got: shown(ob),
-    }
-    .into()
+    ob.extract::<u64>()
+        .map_err(|_| out_of_range_value(name, ALLOWED, ob))
 }
 
 /// A real number given as one (see [`is_real`]); `None` for anything else (an array to

@@ -121,6 +121,21 @@ pub(super) fn wrong_type_got(
     ))
 }
 
+/// A number of the right type outside `allowed` at the boundary:
+/// `ParameterError(message, name, allowed, value)` with the value as given (an `int`
+/// beyond the 64-bit range too).
+pub(super) fn out_of_range_value(name: &str, allowed: &str, value: &Bound<'_, PyAny>) -> PyErr {
+    ParameterError::new_err((
+        format!(
+            "{name} must be {allowed}, got {}",
+            super::args::shown(value)
+        ),
+        name.to_owned(),
+        allowed.to_owned(),
+        value.clone().unbind(),
+    ))
+}
+
 /// Results too large to allocate, found before any work: a `MemoryError`, as Python's own
 /// (outside the package's classes, see `exceptions.py`).
 pub(super) fn out_of_memory(message: String) -> PyErr {

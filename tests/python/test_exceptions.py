@@ -107,6 +107,11 @@ def test_the_hierarchy_keeps_existing_handlers_working():
             0,
         ),
         (lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, seed=-3), "seed", "an integer in [0, 2**64)", -3),
+        # raised by the core's argument checks: the value as given, an int beyond 64 bits too
+        (lambda: sr.simulate(SHIP, CTRL, 10, seed=-3), "seed", "an integer in [0, 2**64)", -3),
+        (lambda: sr.simulate(SHIP, CTRL, 10, seed=2**64), "seed", "an integer in [0, 2**64)", 2**64),
+        (lambda: sr.simulate(SHIP, CTRL, 10**30), "steps", sr._core.STEPS_ALLOWED, 10**30),
+        (lambda: sr.simulate(SHIP, CTRL, 0), "steps", sr._core.STEPS_ALLOWED, 0),
         (lambda: sr.monte_carlo(SHIP, CTRL, 10, 2, record=[0, -1]), "record[1]", "an integer in [0, 2**64)", -1),
         (
             lambda: sr.disturbance.Constant(0.1, channel=("x", 0)),
