@@ -12,6 +12,7 @@ import inspect
 import itertools
 import math
 import numbers
+import operator
 import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -394,7 +395,8 @@ def monte_carlo(
     params = {name: np.ascontiguousarray(out["params"][:, j]) for j, name in enumerate(out["param_names"])}
     description = run_description(plant, controller)
     trajectories = {int(i): _result(d, description) for i, d in out["trajectories"]}
-    return MonteCarloResult(metrics, params, trajectories, args["first_run"], args["seed"], args["transient"])
+    seed = operator.index(args["seed"])  # as the core read it (any integer type): an int
+    return MonteCarloResult(metrics, params, trajectories, args["first_run"], seed, args["transient"])
 
 
 def monte_carlo_arguments(arguments: Mapping[str, Any]) -> dict[str, Any]:

@@ -403,3 +403,15 @@ def test_ctrl_c_stops_a_long_study_quickly():
     elapsed = time.monotonic() - sent
     assert code == 3 and proc.stdout.read().strip() == "interrupted"
     assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"
+
+
+@pytest.mark.parametrize("seed", [7, np.uint64(7), np.int32(7), np.array(7)])
+def test_a_result_carries_its_seed_as_an_int_whatever_integer_type_was_given(seed):
+    # The core reads the seed (any integer type); the result holds it as a Python int, and
+    # the study is the one of seed 7.
+    ship, ctrl = sr.models.ShipCourse(ts=0.1), sr.SMPC(lam=[-0.9])
+    mc = sr.monte_carlo(ship, ctrl, 20, 3, reference=0.1, uncertainty={"K": 0.1}, seed=seed, threads=1)
+    assert type(mc.seed) is int and mc.seed == 7
+    again = sr.monte_carlo(ship, ctrl, 20, 3, reference=0.1, uncertainty={"K": 0.1}, seed=7, threads=1)
+    np.testing.assert_array_equal(mc.metrics["rms_error"], again.metrics["rms_error"])
+    np.testing.assert_array_equal(mc.params["K"], again.params["K"])
