@@ -5,7 +5,7 @@
 //! `benchmarks/expression_ship` is the same comparison for callgrind.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use smpc_rs::control::SmpcParams;
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcPaper};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::plant::ExpressionPlant;
 use smpc_rs::{simulate, BuiltinPlant, RunConfig, Signal, Smpc};
@@ -31,16 +31,8 @@ fn ship_expression() -> BuiltinPlant {
     )
 }
 
-fn law() -> Smpc {
-    Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap()
+fn law() -> SmpcPaper {
+    SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap()).unwrap()
 }
 
 fn plants() -> [(&'static str, BuiltinPlant); 2] {

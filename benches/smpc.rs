@@ -19,7 +19,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use smpc_rs::control::{
-    Controller, Observation, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams, SmpcRate,
+    Controller, Observation, SelectedLaw, SmpcConfig, SmpcHorizon, SmpcPaper, SmpcRate,
 };
 use smpc_rs::disturbance::{Disturbance, DisturbanceLanes, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
@@ -38,16 +38,8 @@ fn measuring() -> bool {
     std::env::args().any(|a| a == "--bench")
 }
 
-fn ship_controller() -> Smpc {
-    Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap()
+fn ship_controller() -> SmpcPaper {
+    SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap()).unwrap()
 }
 
 /// The law on the ship with a rudder's stops (+-0.6 rad) and rate limit (0.05 rad per
@@ -59,14 +51,9 @@ fn limited_controller(horizon: i64) -> Smpc {
         u_max: Some(0.6),
         du_max: Some(0.05),
         horizon,
-        ..SmpcConfig::from(SmpcParams {
-            lam: vec![-0.9],
-            gamma: 0.0,
-            sigma: 0.0,
-            weight: 0.0,
-            u_min: None,
-            u_max: None,
-        })
+        gamma: 0.0,
+        sigma: 0.0,
+        ..SmpcConfig::new(vec![-0.9])
     })
     .unwrap()
 }
@@ -204,7 +191,7 @@ fn bench_limited(c: &mut Criterion) {
 }
 
 /// Runs `f` on W1's study: the nominal ship, the controller and the W1 scenario.
-fn with_w1_study<R>(f: impl FnOnce(&Study<Smpc>) -> R) -> R {
+fn with_w1_study<R>(f: impl FnOnce(&Study<SmpcPaper>) -> R) -> R {
     let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
     let ctrl = ship_controller();
     let reference = w1_reference();
@@ -221,13 +208,13 @@ fn bench_batch(c: &mut Criterion) {
     with_w1_study(|study| bench_batch_of(c, study));
 }
 
-fn bench_batch_of(c: &mut Criterion, study: &Study<Smpc>) {
+fn bench_batch_of(c: &mut Criterion, study: &Study<SmpcPaper>) {
     let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
     let mut g = c.benchmark_group("batch");
     g.throughput(Throughput::Elements((STEPS * BATCH) as u64));
     g.bench_function("batch_lanes_w1", |b| {
         b.iter(|| {
-            black_box(run_batch::<Smpc, BATCH>(
+            black_box(run_batch::<SmpcPaper, BATCH>(
                 study,
                 black_box(&runs),
                 &mut [const { None }; BATCH],
@@ -241,7 +228,7 @@ fn bench_w1(c: &mut Criterion) {
     with_w1_study(|study| bench_w1_of(c, study));
 }
 
-fn bench_w1_of(c: &mut Criterion, study: &Study<Smpc>) {
+fn bench_w1_of(c: &mut Criterion, study: &Study<SmpcPaper>) {
     let runs = if measuring() { 20_000 } else { 320 };
     let mut g = c.benchmark_group("w1");
     g.sample_size(10);

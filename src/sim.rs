@@ -183,7 +183,7 @@ impl BuiltinController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::registry::fixtures::smpc;
+    use crate::control::registry::fixtures::{self, smpc};
     use crate::control::{SelectedLaw, Smpc, SmpcConfig, SmpcHorizon, SmpcRate};
 
     /// `BuiltinController::simulate` runs the selected law: the same bits as that law's
@@ -214,7 +214,9 @@ mod tests {
         let rate = with(Some(0.04), 1);
         let horizon = with(Some(0.04), 10);
         let want = [
-            simulate(&ship, &ship, &paper, &cfg).unwrap().u,
+            simulate(&ship, &ship, &fixtures::paper(&paper), &cfg)
+                .unwrap()
+                .u,
             simulate(&ship, &ship, &SmpcRate::selected_by(&rate).unwrap(), &cfg)
                 .unwrap()
                 .u,

@@ -13,7 +13,7 @@
 use proptest::prelude::*;
 use smpc_rs::control::{
     BuiltinController, ReachingLawConfig, ReachingLawSmc, SelectedLaw, SmpcConfig, SmpcHorizon,
-    SmpcRate,
+    SmpcPaper, SmpcRate,
 };
 use smpc_rs::step_api::{BuiltinLaw, Preview};
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc, Trajectory};
@@ -262,7 +262,8 @@ proptest! {
         } else if let Some(law) = SmpcRate::selected_by(&ctrl) {
             run(&plant, &law, steps, &x0, &reference, disturbance, threshold);
         } else {
-            run(&plant, &ctrl, steps, &x0, &reference, disturbance, threshold);
+            let law = SmpcPaper::selected_by(&ctrl).expect("one of the three laws");
+            run(&plant, &law, steps, &x0, &reference, disturbance, threshold);
         }
         step_law(ctrl.into(), plant, lanes, &samples);
     }

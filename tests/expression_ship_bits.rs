@@ -4,7 +4,7 @@
 //! checksum taken with the stack machine (main at 60b4884), and a batch of lanes
 //! against single runs.
 
-use smpc_rs::control::SmpcParams;
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcPaper};
 use smpc_rs::engine::{run_batch, Study, Trajectory};
 use smpc_rs::interrupt::Interrupt;
 use smpc_rs::plant::ExpressionPlant;
@@ -32,16 +32,8 @@ fn ship() -> BuiltinPlant {
     )
 }
 
-fn law() -> Smpc {
-    Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap()
+fn law() -> SmpcPaper {
+    SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap()).unwrap()
 }
 
 fn checksum(run: &Trajectory) -> u64 {

@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams};
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcHorizon, SmpcPaper};
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::{run_batch, Study, BATCH};
 use smpc_rs::step_api::{BoundLaw, Preview};
@@ -32,14 +32,14 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn allocations_for(plant: &BuiltinPlant, steps: usize) -> usize {
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: Some(-1.0),
-        u_max: Some(1.0),
-    })
+    let ctrl = SmpcPaper::selected_by(
+        &Smpc::new(SmpcConfig {
+            u_min: Some(-1.0),
+            u_max: Some(1.0),
+            ..SmpcConfig::new(vec![-0.5])
+        })
+        .unwrap(),
+    )
     .unwrap();
     let reference: Vec<f64> = (0..steps + 2).map(|k| (k as f64 * 0.01).sin()).collect();
     let eta0 = vec![0.1; plant.eta_dim()];
@@ -98,15 +98,7 @@ fn allocation_count_does_not_grow_with_steps() {
 /// disturbance: the Monte Carlo path, whose metrics are taken in blocks).
 fn batch_allocations_for(steps: usize) -> usize {
     let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap();
+    let ctrl = SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap()).unwrap();
     let reference: Vec<f64> = (0..steps + 2)
         .map(|k| 0.1 * (k as f64 * 0.01).sin())
         .collect();
@@ -137,7 +129,7 @@ fn batch_allocations_for(steps: usize) -> usize {
     };
     let runs: [u64; BATCH] = std::array::from_fn(|l| l as u64);
     let before = ALLOCATIONS.with(Cell::get);
-    let out = run_batch::<Smpc, BATCH>(&study, &runs, &mut [const { None }; BATCH]);
+    let out = run_batch::<SmpcPaper, BATCH>(&study, &runs, &mut [const { None }; BATCH]);
     let after = ALLOCATIONS.with(Cell::get);
     assert!(out
         .metrics
@@ -164,14 +156,14 @@ fn batches_allocate_nothing_in_the_loop() {
 /// a single law and a batch of 16 lanes on the ship: none.
 fn bound_law_allocations(lanes: usize, steps: usize) -> usize {
     let ship = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: Some(-0.6),
-        u_max: Some(0.6),
-    })
+    let ctrl = SmpcPaper::selected_by(
+        &Smpc::new(SmpcConfig {
+            u_min: Some(-0.6),
+            u_max: Some(0.6),
+            ..SmpcConfig::new(vec![-0.5])
+        })
+        .unwrap(),
+    )
     .unwrap();
     let mut law = BoundLaw::new(ctrl, ship, lanes).unwrap();
     let xi: Vec<f64> = (0..2 * lanes).map(|i| 0.001 * i as f64).collect();

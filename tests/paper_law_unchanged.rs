@@ -1,12 +1,13 @@
-//! With no rate limits and horizon 1 (the defaults), `Smpc` is the paper's one-step law
-//! as it was before rate limits and horizons existed, bit for bit: a copy of that law,
-//! kept here as it was written, runs through `simulate` and `monte_carlo` beside `Smpc`
+//! With no rate limits and horizon 1 (the defaults), `Smpc` runs the paper's one-step law
+//! ([`SmpcPaper`]) as it was before rate limits and horizons existed, bit for bit: a copy
+//! of that law, kept here as it was written, runs through `simulate` and `monte_carlo`
+//! beside it
 //! and every recorded series agrees to the last bit, on every built-in plant, with and
 //! without bounds, weight, model mismatch, uncertainty and noise.
 
 use smpc_rs::control::{
-    sliding_prediction, ControlStep, Controller, InputBounds, Observation, SlidingPrediction,
-    SmpcParams,
+    sliding_prediction, ControlStep, Controller, InputBounds, Observation, SelectedLaw,
+    SlidingPrediction, SmpcConfig, SmpcPaper,
 };
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::Study;
@@ -33,7 +34,7 @@ struct PaperMemory<V> {
 }
 
 impl PaperLaw {
-    fn new(p: &SmpcParams) -> Self {
+    fn new(p: &SmpcConfig) -> Self {
         PaperLaw {
             surface: SlidingSurface::new(p.lam.clone()).unwrap(),
             gamma: p.gamma,
@@ -103,25 +104,23 @@ fn assert_same(a: &Trajectory, b: &Trajectory, what: &str) {
     assert_eq!(a.divergence, b.divergence, "{what}");
 }
 
+/// The law `Smpc` runs with `params` (the paper's: they select it).
+fn smpc_paper(params: &SmpcConfig) -> SmpcPaper {
+    SmpcPaper::selected_by(&Smpc::new(params.clone()).unwrap()).unwrap()
+}
+
 /// The paper's parameters under test: exact law (14), weighted (13), bounded.
-fn cases(g: f64) -> Vec<SmpcParams> {
-    let base = SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    };
+fn cases(g: f64) -> Vec<SmpcConfig> {
+    let base = SmpcConfig::new(vec![-0.5]);
     vec![
         base.clone(),
-        SmpcParams {
+        SmpcConfig {
             gamma: -0.4,
             sigma: 0.8,
             weight: 0.3 * g * g,
             ..base.clone()
         },
-        SmpcParams {
+        SmpcConfig {
             gamma: 0.2,
             u_min: Some(-0.3),
             u_max: Some(0.4),
@@ -170,7 +169,7 @@ fn default_smpc_is_the_paper_law_in_simulate() {
                 threshold: f64::INFINITY,
             };
             let want = simulate(&plant, &model, &PaperLaw::new(&params), &cfg).unwrap();
-            let got = simulate(&plant, &model, &Smpc::new(params.clone()).unwrap(), &cfg).unwrap();
+            let got = simulate(&plant, &model, &smpc_paper(&params), &cfg).unwrap();
             assert_same(&got, &want, &format!("{} {params:?}", plant.kind()));
         }
     }
@@ -209,7 +208,7 @@ fn default_smpc_is_the_paper_law_in_monte_carlo() {
         };
         for params in cases(g) {
             let paper = PaperLaw::new(&params);
-            let smpc = Smpc::new(params.clone()).unwrap();
+            let smpc = smpc_paper(&params);
             let control = RunControl::default();
             let want = Study {
                 plant: &plant,

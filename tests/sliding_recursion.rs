@@ -3,7 +3,7 @@
 //! and eq. (18), `s_bar(k) = w(k-1) - gamma s(k-1)`, with `w(k) = d_gain d(k)` the
 //! matched disturbance, on every built-in plant, to rounding.
 
-use smpc_rs::control::SmpcParams;
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcPaper};
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc, Trajectory};
 
 fn run(plant: &BuiltinPlant, gamma: f64, sigma: f64) -> Trajectory {
@@ -14,14 +14,14 @@ fn run(plant: &BuiltinPlant, gamma: f64, sigma: f64) -> Trajectory {
     let disturbance: Vec<f64> = (0..steps)
         .map(|k| 0.05 + 0.02 * (0.11 * k as f64).cos())
         .collect();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.6],
-        gamma,
-        sigma,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
+    let ctrl = SmpcPaper::selected_by(
+        &Smpc::new(SmpcConfig {
+            gamma,
+            sigma,
+            ..SmpcConfig::new(vec![-0.6])
+        })
+        .unwrap(),
+    )
     .unwrap();
     let eta0 = vec![0.1; plant.eta_dim()];
     let cfg = RunConfig {
@@ -92,15 +92,7 @@ fn sliding_variable_is_the_filter_of_the_tracking_error() {
 fn divergence_is_flagged_not_raised() {
     // g = b0 + b1/(1+x1^2) = 0 everywhere: the law cannot divide by it.
     let plant = BuiltinPlant::new("InternalBenchmark", &[("b0", 0.0), ("b1", 0.0)]).unwrap();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap();
+    let ctrl = SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap()).unwrap();
     let cfg = RunConfig {
         steps: 10,
         reference: Signal::Constant(0.0),
@@ -126,15 +118,7 @@ fn a_study_of_a_plant_without_parameters_runs() {
     let plant = BuiltinPlant::Expression(
         ExpressionPlant::new(2, 0, "0.5*x2", "1", &[], "1", Vec::new(), &[]).unwrap(),
     );
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap();
+    let ctrl = SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap()).unwrap();
     let cfg = RunConfig {
         steps: 50,
         reference: Signal::Constant(0.1),

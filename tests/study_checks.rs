@@ -2,28 +2,20 @@
 //! every argument it refuses, and `Ok` for a study it runs (the distributed helpers call it
 //! through the bindings before submitting anything).
 
-use smpc_rs::control::{Smpc, SmpcParams};
+use smpc_rs::control::{SelectedLaw, Smpc, SmpcConfig, SmpcPaper};
 use smpc_rs::engine::Study;
 use smpc_rs::montecarlo::{check, monte_carlo, RunControl};
 use smpc_rs::plant::BuiltinPlant;
 use smpc_rs::scenario::Signal;
 use smpc_rs::sim::RunConfig;
 
-fn smpc(lam: Vec<f64>) -> Smpc {
-    Smpc::new(SmpcParams {
-        lam,
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap()
+fn smpc(lam: Vec<f64>) -> SmpcPaper {
+    SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(lam)).unwrap()).unwrap()
 }
 
 /// A study's run arguments, and the start of the message refusing them.
 struct Call<'a> {
-    ctrl: &'a Smpc,
+    ctrl: &'a SmpcPaper,
     first_run: u64,
     runs: usize,
     record: &'a [u64],
@@ -33,7 +25,7 @@ struct Call<'a> {
 
 impl<'a> Call<'a> {
     fn new(
-        ctrl: &'a Smpc,
+        ctrl: &'a SmpcPaper,
         first_run: u64,
         runs: usize,
         record: &'a [u64],

@@ -18,12 +18,10 @@ pub use params::ParamValue;
 pub use planner::{HorizonMemory, MAX_HORIZON, SQP_MAX_SOLVES, SQP_TOLERANCE};
 pub use reaching_law::{ReachingLawMemory, ReachingLawSmc};
 pub(crate) use registry::with_controller;
-pub use registry::{
-    BuiltinController, ReachingLawConfig, ReachingLawParams, SelectedLaw, SmpcConfig, SmpcParams,
-};
+pub use registry::{BuiltinController, ReachingLawConfig, SelectedLaw, SelectsLaw, SmpcConfig};
 pub use smpc::{
     feedback_correction, DisturbanceEstimate, Smpc, SmpcHorizon, SmpcHorizonMemory, SmpcMemory,
-    SmpcRate, SmpcRateMemory, GAMMA_RANGE, INTEGRAL_GAIN_RANGE, SIGMA_RANGE,
+    SmpcPaper, SmpcRate, SmpcRateMemory, GAMMA_RANGE, INTEGRAL_GAIN_RANGE, SIGMA_RANGE,
 };
 
 use crate::lanes::Real;

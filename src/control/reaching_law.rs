@@ -8,8 +8,8 @@
 
 use super::saved_lanes;
 use super::{
-    sliding_prediction, Actuator, ControlStep, Controller, InputBounds, MemoryState, Observation,
-    ReachingLawConfig, SlidingPrediction,
+    sliding_prediction, Actuator, BuiltinController, ControlStep, Controller, InputBounds,
+    MemoryState, Observation, ReachingLawConfig, SelectsLaw, SlidingPrediction,
 };
 use crate::error::{Error, Result};
 use crate::lanes::Real;
@@ -17,8 +17,7 @@ use crate::plant::Plant;
 use crate::surface::SlidingSurface;
 
 /// Reaching-law SMC on the surface `[Lambda^T 1] xi_tilde`, built from validated
-/// [`ReachingLawConfig`] (or the first release's
-/// [`ReachingLawParams`](super::ReachingLawParams)).
+/// [`ReachingLawConfig`]; one law, whatever its parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReachingLawSmc {
     params: ReachingLawConfig,
@@ -57,8 +56,7 @@ impl<V: Real> MemoryState<V> for ReachingLawMemory<V> {
 impl ReachingLawSmc {
     /// Validates `q > 0`, `eps >= 0`, `ts > 0`, `1 - q ts > 0`, `phi > 0`, the bounds and
     /// the rate limits (see [`Actuator::new`]).
-    pub fn new(params: impl Into<ReachingLawConfig>) -> Result<Self> {
-        let params = params.into();
+    pub fn new(params: ReachingLawConfig) -> Result<Self> {
         let ReachingLawConfig {
             q, eps, ts, phi, ..
         } = params;
@@ -120,6 +118,13 @@ impl ReachingLawSmc {
             None => s.sign(),
             Some(phi) => (s / phi).clip(-1.0, 1.0),
         }
+    }
+}
+
+/// The reaching law runs as itself.
+impl SelectsLaw for ReachingLawSmc {
+    fn law(self) -> BuiltinController {
+        BuiltinController::ReachingLawSmc(self)
     }
 }
 

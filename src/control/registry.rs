@@ -1,45 +1,49 @@
 //! The registry of built-in controllers: every controller's core type, its Python
-//! class name and its parameters (name, type, default, doc), listed once in
-//! `for_each_controller!`. The core builds from the list each controller's
-//! parameter struct, [`BuiltinController`] and the dispatch to the engine
-//! (`with_controller!`); the bindings build the Python classes from the same list
+//! class name, its parameters (name, type, default, doc) and the laws its parameters
+//! select, listed once in `for_each_controller!`. The core builds from the list each
+//! controller's configuration struct, [`BuiltinController`] and the dispatch to the
+//! engine (`with_controller!`); the bindings build the Python classes from the same list
 //! (constructor with its defaults, getters, `params`, `__repr__`, pickling).
 //!
-//! Adding a controller: write its file (the type, `new(params)` with the validation,
-//! and its [`Controller`] implementation; see that trait's doc),
-//! then add its entry below.
+//! Adding a controller: write its file (the type, `new(config)` with the validation,
+//! `params(&self)`, and the [`Controller`] implementation of each law it runs; see that
+//! trait's doc), then add its entry below.
 //!
-//! An entry may end its head with `| Law | ..`: other controller types that the entry's
-//! parameters can select ([`SelectedLaw`]; `SMPC(du_max=..)` selects [`SmpcRate`],
-//! `SMPC(horizon=N)` [`SmpcHorizon`]), at most one for any parameters. They have no
-//! Python class of their own: `with_controller!` and the step API's `BuiltinLaw`
-//! (generated from the same list in `crate::step_api`) run the selected one in place of
-//! the entry's type, compiled as an engine instance of its own, so that each
-//! loop carries only its own law's memory and code.
+//! An entry's head ends with `=> Law | ..`: the laws the controller's parameters select
+//! ([`SelectsLaw`]). `SMPC` runs the paper's law [`SmpcPaper`], with rate limits or a rate
+//! weight [`SmpcRate`], with `horizon = N > 1` [`SmpcHorizon`]; a controller that runs
+//! one law names itself. The law is decided once, when a [`BuiltinController`] is made
+//! from the controller ([`SelectsLaw::law`]), and each law is compiled as an engine
+//! instance of its own, so that each loop carries only its own law's memory and code.
 //!
-//! Each controller has two parameter structs: `*Params`, the parameters it had when it
-//! was first released, and `*Config`, all of them (what the type is built from and
-//! reports). A parameter added later goes after the `;` of its entry, with a default:
-//! it joins `*Config` only, and `From<*Params>` fills it with that default, so struct
-//! literals of `*Params` in users' code keep compiling and keep their meaning.
+//! A controller's configuration struct (`*Config`) holds all its parameters;
+//! `*Config::new` takes the required ones and gives the others their defaults, so that
+//! `SmpcConfig { sigma: 0.25, ..SmpcConfig::new(vec![-0.5]) }` keeps compiling, and keeps
+//! its meaning, when a parameter is added with a default.
 
 use super::{Controller, ParamValue, ReachingLawSmc, Smpc};
 // The laws an entry selects, named in the docs (the code names them by path).
 #[cfg(doc)]
-use super::{SmpcHorizon, SmpcRate};
+use super::{SmpcHorizon, SmpcPaper, SmpcRate};
 
-/// A law that a registered controller's parameters select instead of the controller's
-/// own (an entry's `| Law` in `for_each_controller!`; see the module doc).
+/// A registered controller's parameters decide which of its laws runs (an entry's
+/// `=> Law | ..` in `for_each_controller!`; see the module doc): decided here, once.
+pub trait SelectsLaw {
+    /// The law these parameters select, as a [`BuiltinController`].
+    fn law(self) -> BuiltinController;
+}
+
+/// A law one registered controller `C` may select, got from `C`'s parameters.
 pub trait SelectedLaw<C>: Controller + Sized {
-    /// The law `c`'s parameters select, or `None` when `c` runs as itself.
+    /// The law `c`'s parameters select if it is this one, else `None`.
     fn selected_by(c: &C) -> Option<Self>;
 }
 
 /// Calls `$callback! { .. }` with the list of every built-in controller. An entry reads
-/// `Variant(CoreType, ParamsType, ConfigType) as PythonName [| SelectedType ..] { param: Type =
-/// default, ..; added: Type = default, .. }`; a parameter without a default is required,
-/// the ones after `;` (added since the first release) all have one. Defaults are single tokens
-/// (`0.5`, `None`, `1`, or a parenthesised expression).
+/// `Variant(CoreType, ConfigType) as PythonName => Law | .. { required: Type, ..; param:
+/// Type = default, .. }`: the parameters without a default first, then after the `;` the
+/// ones with a default. Defaults are single tokens (`0.5`, `None`, `1`, or a parenthesised
+/// expression).
 macro_rules! for_each_controller {
     ($callback:ident) => {
         $callback! {
@@ -49,10 +53,10 @@ macro_rules! for_each_controller {
             /// the input bounds and, with `du_max`/`du_min`, to the rate limits; with
             /// `horizon = N > 1`, the N-step law planned under the limits (the laws with the
             /// rate and the horizon run as [`SmpcRate`] and [`SmpcHorizon`]).
-            Smpc(Smpc, SmpcParams, SmpcConfig) as SMPC | SmpcRate | SmpcHorizon {
+            Smpc(Smpc, SmpcConfig) as SMPC => SmpcPaper | SmpcRate | SmpcHorizon {
                 /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6);
                 /// `H(z)` of eq. (3) must be Schur.
-                lam: Vec<f64>,
+                lam: Vec<f64>;
                 /// Reaching rate `gamma` of the prediction model (7), in (-1, 1).
                 gamma: f64 = 0.5,
                 /// Feedback-correction rate `sigma` of (8), in [0, 1).
@@ -62,7 +66,7 @@ macro_rules! for_each_controller {
                 /// Lower input bound (`None`: open).
                 u_min: Option<f64> = None,
                 /// Upper input bound (`None`: open).
-                u_max: Option<f64> = None;
+                u_max: Option<f64> = None,
                 /// Rate limit: `u(k) - u(k-1) <= du_max` per sample (`None`: open).
                 du_max: Option<f64> = None,
                 /// Rate limit: `u(k) - u(k-1) >= du_min` per sample (`None`: `-du_max`).
@@ -83,7 +87,7 @@ macro_rules! for_each_controller {
             /// with a boundary layer `phi`, `sgn(s)` becomes `sat(s / phi)` (the Python
             /// class `BoundaryLayerSMC` is this with `phi` required); clipped to the input
             /// bounds and the rate limits like SMPC.
-            ReachingLaw(ReachingLawSmc, ReachingLawParams, ReachingLawConfig) as ReachingLawSMC {
+            ReachingLaw(ReachingLawSmc, ReachingLawConfig) as ReachingLawSMC => ReachingLawSmc {
                 /// `Lambda = [lambda_1 ... lambda_{r-1}]` of the sliding surface (6).
                 lam: Vec<f64>,
                 /// Exponential reaching rate `q > 0` (with `1 - q ts > 0`).
@@ -91,13 +95,13 @@ macro_rules! for_each_controller {
                 /// Switching gain `eps >= 0`.
                 eps: f64,
                 /// Sampling period `ts > 0` of the reaching law.
-                ts: f64,
+                ts: f64;
                 /// Lower input bound (`None`: open).
                 u_min: Option<f64> = None,
                 /// Upper input bound (`None`: open).
                 u_max: Option<f64> = None,
                 /// Boundary-layer width `phi > 0` (`None`: the pure `sgn` law).
-                phi: Option<f64> = None;
+                phi: Option<f64> = None,
                 /// Rate limit: `u(k) - u(k-1) <= du_max` per sample (`None`: open).
                 du_max: Option<f64> = None,
                 /// Rate limit: `u(k) - u(k-1) >= du_min` per sample (`None`: `-du_max`).
@@ -110,24 +114,18 @@ macro_rules! for_each_controller {
 }
 pub(crate) use for_each_controller;
 
-/// Declares, from the registry, each controller's parameter structs,
+/// Declares, from the registry, each controller's configuration struct,
 /// [`BuiltinController`] and [`with_controller!`].
 macro_rules! declare_controllers {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)* {
-            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
+        $variant:ident($ty:ident, $config:ident) as $py:ident => $($law:ident)|+ {
+            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty ),* ;
             $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
     )+) => {
         $(
-            #[doc = concat!("The parameters [`", stringify!($ty), "`] was first released with (Python: `smpc_rs.", stringify!($py), "`); the ones added since take their defaults (see [`", stringify!($config), "`]).")]
-            #[derive(Debug, Clone, PartialEq)]
-            pub struct $params {
-                $( $(#[doc = $pdoc])* pub $name: $pty, )*
-            }
-
-            #[doc = concat!("All the parameters of [`", stringify!($ty), "`] (Python: `smpc_rs.", stringify!($py), "`), as given to its constructor.")]
+            #[doc = concat!("All the parameters of [`", stringify!($ty), "`] (Python: `smpc_rs.", stringify!($py), "`), as given to its constructor; [`", stringify!($config), "::new`] gives those with a default their default.")]
             #[derive(Debug, Clone, PartialEq)]
             pub struct $config {
                 $( $(#[doc = $pdoc])* pub $name: $pty, )*
@@ -139,6 +137,14 @@ macro_rules! declare_controllers {
                 pub const NAMES: &'static [&'static str] =
                     &[$(stringify!($name),)* $(stringify!($xname),)*];
 
+                /// The required parameters; the others at their defaults.
+                pub fn new($($name: $pty),*) -> Self {
+                    $config {
+                        $($name,)*
+                        $($xname: $xdefault,)*
+                    }
+                }
+
                 /// Every parameter's name and value, in declaration order.
                 pub fn values(&self) -> Vec<(&'static str, ParamValue)> {
                     vec![
@@ -148,28 +154,23 @@ macro_rules! declare_controllers {
                 }
             }
 
-            /// The parameters added since the first release take their defaults.
-            impl From<$params> for $config {
-                fn from(p: $params) -> Self {
-                    $config {
-                        $($name: p.$name,)*
-                        $($xname: $xdefault,)*
-                    }
-                }
-            }
-
+            /// The law the controller's parameters select ([`SelectsLaw::law`]).
             impl From<$ty> for BuiltinController {
                 fn from(c: $ty) -> Self {
-                    BuiltinController::$variant(c)
+                    c.law()
                 }
             }
         )+
 
-        /// Every built-in controller, as one type. The engine is monomorphised for each
+        /// Every built-in law, as one type: what a registered controller runs, its law
+        /// decided when it is made ([`SelectsLaw`]). The engine is monomorphised for each
         /// (see `with_controller!`), so the enum never enters the step loop.
         #[derive(Debug, Clone, PartialEq)]
         pub enum BuiltinController {
-            $( $(#[doc = $doc])* $variant($ty), )+
+            $($(
+                #[doc = concat!("[`", stringify!($law), "`], a law of `smpc_rs.", stringify!($py), "`.")]
+                $law(super::$law),
+            )+)+
         }
 
         impl BuiltinController {
@@ -179,36 +180,31 @@ macro_rules! declare_controllers {
             /// This controller's kind (its Python class name).
             pub fn kind(&self) -> &'static str {
                 match self {
-                    $(BuiltinController::$variant(_) => stringify!($py),)+
+                    $($(BuiltinController::$law(_) => stringify!($py),)+)+
+                }
+            }
+
+            /// The law's name (`SmpcPaper`, `SmpcHorizon`, ..).
+            pub fn law_name(&self) -> &'static str {
+                match self {
+                    $($(BuiltinController::$law(_) => stringify!($law),)+)+
                 }
             }
 
             /// Parameter names and values, in the constructor's order.
             pub fn params(&self) -> Vec<(&'static str, ParamValue)> {
                 match self {
-                    $(BuiltinController::$variant(c) => c.params().values(),)+
+                    $($(BuiltinController::$law(c) => c.params().values(),)+)+
                 }
             }
         }
 
-        /// Runs `$body` with `$c` bound to the concrete controller inside `$any` (a
-        /// `&BuiltinController`), or to the law its parameters select: the code in
-        /// `$body` is compiled once per controller and selected law.
+        /// Runs `$body` with `$c` bound to the law inside `$any` (a
+        /// `&BuiltinController`): the code in `$body` is compiled once per law.
         macro_rules! with_controller {
             ($any:expr, $c:ident => $body:expr) => {
                 match $any {
-                    $($crate::control::BuiltinController::$variant(c) => {
-                        $(
-                            if let Some(law) = <$crate::control::$alt as $crate::control::SelectedLaw<_>>::selected_by(c) {
-                                let $c = &law;
-                                $body
-                            } else
-                        )*
-                        {
-                            let $c = c;
-                            $body
-                        }
-                    })+
+                    $($($crate::control::BuiltinController::$law($c) => $body,)+)+
                 }
             };
         }
@@ -239,20 +235,22 @@ pub fn describe(kind: &str, params: &[(&str, ParamValue)]) -> String {
 /// Controllers the tests of the registry, the step API and `sim` share.
 #[cfg(test)]
 pub(crate) mod fixtures {
-    use super::{SmpcConfig, SmpcParams};
-    use crate::control::Smpc;
+    use super::{SelectedLaw, SmpcConfig};
+    use crate::control::{Smpc, SmpcPaper};
 
     /// An SMPC for relative degree 2 with an upper input bound, the paper's law.
     pub(crate) fn smpc() -> Smpc {
-        Smpc::new(SmpcParams {
-            lam: vec![-0.5],
-            gamma: 0.5,
+        Smpc::new(SmpcConfig {
             sigma: 0.25,
-            weight: 0.0,
-            u_min: None,
             u_max: Some(0.6),
+            ..SmpcConfig::new(vec![-0.5])
         })
         .unwrap()
+    }
+
+    /// The paper's law of `smpc` (which must select it).
+    pub(crate) fn paper(smpc: &Smpc) -> SmpcPaper {
+        SmpcPaper::selected_by(smpc).expect("no rate limits, rate weight or horizon")
     }
 
     /// [`smpc`] with rate limits, a rate weight or a horizon, and the name of the law
@@ -269,7 +267,7 @@ pub(crate) mod fixtures {
             .unwrap()
         };
         vec![
-            (with(None, 0.0, 1), "Smpc"),
+            (with(None, 0.0, 1), "SmpcPaper"),
             (with(Some(0.1), 0.0, 1), "SmpcRate"),
             (with(None, 0.5, 1), "SmpcRate"),
             (with(None, 0.0, 3), "SmpcHorizon"),
@@ -282,30 +280,40 @@ pub(crate) mod fixtures {
 mod tests {
     use super::fixtures::{selection_cases, smpc};
     use super::*;
-    use crate::control::{SmpcHorizon, SmpcRate};
+    use crate::control::{SmpcHorizon, SmpcPaper, SmpcRate};
 
-    /// A `*Params` literal (the first release's parameters) builds the controller with the
-    /// added parameters at their defaults.
+    /// `*Config::new` takes the required parameters and gives every other its default,
+    /// the Python constructor's (spelt out here field by field).
     #[test]
-    fn first_release_params_take_the_added_defaults() {
-        let config = SmpcConfig::from(SmpcParams {
+    fn config_new_gives_the_defaults() {
+        let want = SmpcConfig {
             lam: vec![-0.5],
             gamma: 0.5,
-            sigma: 0.25,
+            sigma: 0.5,
             weight: 0.0,
             u_min: None,
-            u_max: Some(0.6),
-        });
-        assert_eq!(&config, smpc().params());
-        assert_eq!(
-            (config.lam, config.sigma, config.u_max),
-            (vec![-0.5], 0.25, Some(0.6))
-        );
-        assert_eq!(
-            (config.du_max, config.du_min, config.u_prev0),
-            (None, None, 0.0)
-        );
-        assert_eq!((config.horizon, config.rate_weight), (1, 0.0));
+            u_max: None,
+            du_max: None,
+            du_min: None,
+            u_prev0: 0.0,
+            horizon: 1,
+            rate_weight: 0.0,
+            integral_gain: 0.0,
+        };
+        assert_eq!(SmpcConfig::new(vec![-0.5]), want);
+        let want = ReachingLawConfig {
+            lam: vec![-0.5],
+            q: 2.0,
+            eps: 0.01,
+            ts: 0.1,
+            u_min: None,
+            u_max: None,
+            phi: None,
+            du_max: None,
+            du_min: None,
+            u_prev0: 0.0,
+        };
+        assert_eq!(ReachingLawConfig::new(vec![-0.5], 2.0, 0.01, 0.1), want);
     }
 
     /// The generated lists agree with each other and with the constructors' arguments.
@@ -323,14 +331,9 @@ mod tests {
              du_max=None, du_min=None, u_prev0=0.0, horizon=1, rate_weight=0.0, \
              integral_gain=0.0)"
         );
-        let rl = ReachingLawSmc::new(ReachingLawParams {
-            lam: vec![-0.5],
-            q: 2.0,
-            eps: 0.01,
-            ts: 0.1,
-            u_min: None,
-            u_max: None,
+        let rl = ReachingLawSmc::new(ReachingLawConfig {
             phi: Some(0.05),
+            ..ReachingLawConfig::new(vec![-0.5], 2.0, 0.01, 0.1)
         })
         .unwrap();
         let c = BuiltinController::from(rl.clone());
@@ -339,32 +342,34 @@ mod tests {
         assert_eq!(ReachingLawConfig::NAMES.len(), rl.params().values().len());
     }
 
-    /// SMPC's parameters select one law ([`selection_cases`]).
+    /// SMPC's parameters select one law ([`selection_cases`]): the one a
+    /// [`BuiltinController`] runs, and the only one whose `selected_by` gives it.
     #[test]
     fn smpc_parameters_select_one_law() {
         for (c, want) in selection_cases() {
-            let rate = SmpcRate::selected_by(&c).is_some();
-            let horizon = SmpcHorizon::selected_by(&c).is_some();
-            let selected = match (rate, horizon) {
-                (false, false) => "Smpc",
-                (true, false) => "SmpcRate",
-                (false, true) => "SmpcHorizon",
-                (true, true) => "both",
-            };
-            assert_eq!(selected, want, "{:?}", c.params());
+            let selected = [
+                ("SmpcPaper", SmpcPaper::selected_by(&c).is_some()),
+                ("SmpcRate", SmpcRate::selected_by(&c).is_some()),
+                ("SmpcHorizon", SmpcHorizon::selected_by(&c).is_some()),
+            ];
+            let names: Vec<&str> = selected.iter().filter(|s| s.1).map(|s| s.0).collect();
+            assert_eq!(names, [want], "{:?}", c.params());
+            assert_eq!(BuiltinController::from(c).law_name(), want);
         }
     }
 
-    /// `Smpc` runs only the paper's law: parameters that select another law make it refuse
-    /// to start a run instead of silently dropping the rate limit.
+    /// The paper's law is had only from parameters that select it: not from an SMPC with
+    /// rate limits, whose law is the one on the input's rate.
     #[test]
-    #[should_panic(expected = "Smpc runs the paper's law")]
-    fn smpc_refuses_the_laws_it_selects() {
+    fn the_paper_law_is_not_had_from_parameters_that_select_another() {
         let limited = Smpc::new(SmpcConfig {
             du_max: Some(0.1),
             ..smpc().params().clone()
         })
         .unwrap();
-        let _ = limited.memory::<f64>();
+        assert!(SmpcPaper::selected_by(&limited).is_none());
+        assert!(SmpcRate::selected_by(&limited).is_some());
+        let law = BuiltinController::from(limited);
+        assert_eq!((law.kind(), law.law_name()), ("SMPC", "SmpcRate"));
     }
 }

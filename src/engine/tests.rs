@@ -2,7 +2,8 @@
 
 use super::dispatch::run_batch_in;
 use super::*;
-use crate::control::{Smpc, SmpcParams};
+use crate::control::registry::fixtures::paper;
+use crate::control::{Smpc, SmpcConfig, SmpcPaper};
 use crate::cpu::Build;
 use crate::disturbance::{Disturbance, Process};
 use crate::interrupt::{chunk, Interrupt};
@@ -27,7 +28,7 @@ fn same_bits(a: &RunMetrics, b: &RunMetrics, what: &str) {
 /// it) the AVX2 one, checks they agree bit for bit, and returns the portable result.
 /// On a thread with a 16 MiB stack: unoptimised (test) builds inline the whole loop
 /// into one frame, larger than a test thread's 2 MiB (release frames are ~30 KB).
-fn assert_builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
+fn assert_builds_agree(study: &Study<SmpcPaper>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
     on_big_stack(|| builds_agree(study, runs))
 }
 
@@ -44,7 +45,7 @@ fn on_big_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
     })
 }
 
-fn builds_agree(study: &Study<Smpc>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
+fn builds_agree(study: &Study<SmpcPaper>, runs: &[u64; BATCH]) -> BatchOutput<BATCH> {
     let never = Interrupt::NEVER;
     // SAFETY: every CPU runs the portable build.
     let portable = unsafe {
@@ -113,15 +114,7 @@ fn plain_scenario(steps: usize) -> Scenario<'static> {
 #[test]
 fn ship_loop_builds_agree_bit_for_bit() {
     let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap();
+    let ctrl = paper(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap());
     let reference: Vec<f64> = (0..402).map(|k| 0.1 * (k as f64 * 0.01).sin()).collect();
     let scenario = Scenario {
         reference: Signal::Samples(&reference),
@@ -157,15 +150,7 @@ fn ship_loop_builds_agree_bit_for_bit() {
 #[test]
 fn batch_parameters_are_the_per_run_draws() {
     let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap();
+    let ctrl = paper(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap());
     let mut scenario = Scenario {
         x0: vec![0.1, 0.0],
         // A 400 % spread of T makes some draws negative (invalid); K normal.
@@ -213,15 +198,17 @@ fn batch_parameters_are_the_per_run_draws() {
 #[test]
 fn avx2_and_portable_loops_agree_bit_for_bit() {
     let plant = BuiltinPlant::new("InternalBenchmark", &[]).unwrap();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.6],
-        gamma: 0.4,
-        sigma: 0.3,
-        weight: 0.1,
-        u_min: Some(-2.0),
-        u_max: Some(2.0),
-    })
-    .unwrap();
+    let ctrl = paper(
+        &Smpc::new(SmpcConfig {
+            gamma: 0.4,
+            sigma: 0.3,
+            weight: 0.1,
+            u_min: Some(-2.0),
+            u_max: Some(2.0),
+            ..SmpcConfig::new(vec![-0.6])
+        })
+        .unwrap(),
+    );
     let scenario = Scenario {
         steps: 300,
         reference: Signal::Constant(0.1),
@@ -259,15 +246,7 @@ fn avx2_and_portable_loops_agree_bit_for_bit() {
 #[test]
 fn an_interrupt_stops_the_batch_between_chunks() {
     let plant = BuiltinPlant::new("ShipCourse", &[]).unwrap();
-    let ctrl = Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .unwrap();
+    let ctrl = paper(&Smpc::new(SmpcConfig::new(vec![-0.5])).unwrap());
     let steps = 5 * chunk(1) + 7;
     let scenario = Scenario {
         x0: vec![-0.05, 0.0],

@@ -250,7 +250,8 @@ mod tests {
     use std::sync::atomic::AtomicUsize;
 
     use super::*;
-    use crate::control::SmpcParams;
+    use crate::control::registry::fixtures::paper;
+    use crate::control::SmpcConfig;
     use crate::engine::{DivergenceReason, Study};
     use crate::montecarlo::{monte_carlo, RunControl};
     use crate::{BuiltinPlant, RunConfig, Signal, Smpc};
@@ -320,15 +321,16 @@ mod tests {
     fn only_live_runs_are_evaluated() {
         // The input (at most 1, times g = 1e-9) cannot stop the doubling: from x0 = 1 the
         // state is 2^k, beyond the threshold first at k = 7.
-        let ctrl = Smpc::new(SmpcParams {
-            lam: vec![],
-            gamma: 0.0,
-            sigma: 0.0,
-            weight: 0.0,
-            u_min: Some(-1.0),
-            u_max: Some(1.0),
-        })
-        .unwrap();
+        let ctrl = paper(
+            &Smpc::new(SmpcConfig {
+                gamma: 0.0,
+                sigma: 0.0,
+                u_min: Some(-1.0),
+                u_max: Some(1.0),
+                ..SmpcConfig::new(vec![])
+            })
+            .unwrap(),
+        );
         let cfg = |x0: &'static [f64; 1]| RunConfig {
             steps: 20,
             reference: Signal::Constant(0.0),

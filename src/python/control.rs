@@ -60,8 +60,8 @@ fn repr(slf: &Bound<'_, PyAny>, params: &[(&'static str, ParamValue)]) -> PyResu
 macro_rules! python_controllers {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)* {
-            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
+        $variant:ident($ty:ident, $config:ident) as $py:ident => $($law:ident)|+ {
+            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty ),* ;
             $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
     )+) => {
@@ -93,7 +93,7 @@ macro_rules! python_controllers {
             #[pymethods]
             impl $py {
                 #[new]
-                #[pyo3(signature = ($($name $(= $default)?,)* $($xname = $xdefault,)*))]
+                #[pyo3(signature = ($($name,)* $($xname = $xdefault,)*))]
                 #[allow(clippy::too_many_arguments)]
                 fn new(
                     $(#[pyo3(from_py_with = $variant::$name)] $name: $pty,)*

@@ -4,9 +4,7 @@
 
 use super::{BoundLaw, LawId, LawState, Preview};
 use crate::control::registry::for_each_controller;
-use crate::control::{
-    ControlStep, Controller, ReachingLawSmc, SelectedLaw, Smpc, SmpcHorizon, SmpcRate,
-};
+use crate::control::{ControlStep, Controller, ReachingLawSmc, SmpcHorizon, SmpcPaper, SmpcRate};
 use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
 use crate::plant::{BuiltinPlant, Plant};
@@ -15,52 +13,40 @@ use crate::plant::{BuiltinPlant, Plant};
 macro_rules! declare_laws {
     ($(
         $(#[doc = $doc:literal])*
-        $variant:ident($ty:ident, $params:ident, $config:ident) as $py:ident $(| $alt:ident)* {
-            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty $(= $default:tt)? ),* ;
+        $variant:ident($ty:ident, $config:ident) as $py:ident => $($law:ident)|+ {
+            $( $(#[doc = $pdoc:literal])* $name:ident : $pty:ty ),* ;
             $( $(#[doc = $xdoc:literal])* $xname:ident : $xty:ty = $xdefault:tt ),* $(,)?
         }
     )+) => {
-        /// A [`BoundLaw`] of any built-in controller (the step API), or of the law its
-        /// parameters select.
+        /// A [`BoundLaw`] of any built-in law (the step API): the law a built-in
+        /// controller's parameters selected.
         #[derive(Debug, Clone)]
         pub enum BuiltinLaw {
-            $(
-                $(#[doc = $doc])* $variant(BoundLaw<$ty>),
-                $(
-                    #[doc = concat!("[`", stringify!($alt), "`], as the parameters of a `", stringify!($py), "` select it.")]
-                    $alt(BoundLaw<$alt>),
-                )*
-            )+
+            $($(
+                #[doc = concat!("[`", stringify!($law), "`], a law of `", stringify!($py), "`.")]
+                $law(BoundLaw<$law>),
+            )+)+
         }
 
         impl BuiltinLaw {
-            /// `controller` (or the law its parameters select) bound to `model` for `lanes`
-            /// loops (see [`BoundLaw::new`]).
+            /// `controller`'s law bound to `model` for `lanes` loops (see
+            /// [`BoundLaw::new`]).
             pub fn new(
                 controller: crate::control::BuiltinController,
                 model: BuiltinPlant,
                 lanes: usize,
             ) -> Result<Self> {
                 Ok(match controller {
-                    $(crate::control::BuiltinController::$variant(c) => {
-                        $(
-                            if let Some(law) = <$alt as SelectedLaw<$ty>>::selected_by(&c) {
-                                return Ok(BuiltinLaw::$alt(BoundLaw::new(law, model, lanes)?));
-                            }
-                        )*
-                        BuiltinLaw::$variant(BoundLaw::new(c, model, lanes)?)
-                    })+
+                    $($(crate::control::BuiltinController::$law(c) => {
+                        BuiltinLaw::$law(BoundLaw::new(c, model, lanes)?)
+                    })+)+
                 })
             }
 
-            /// The law's name: the controller's (`Smpc`), or the law its parameters select
-            /// (`SmpcHorizon`).
+            /// The law's name (`SmpcPaper`, `SmpcHorizon`, ..).
             pub fn kind(&self) -> &'static str {
                 match self {
-                    $(
-                        BuiltinLaw::$variant(_) => stringify!($variant),
-                        $(BuiltinLaw::$alt(_) => stringify!($alt),)*
-                    )+
+                    $($(BuiltinLaw::$law(_) => stringify!($law),)+)+
                 }
             }
         }
@@ -68,12 +54,9 @@ macro_rules! declare_laws {
         /// Runs `$body` with `$l` bound to the concrete bound law inside `$law` (a
         /// `&BuiltinLaw` or `&mut BuiltinLaw`).
         macro_rules! with_law {
-            ($law:expr, $l:ident => $body:expr) => {
-                match $law {
-                    $(
-                        BuiltinLaw::$variant($l) => $body,
-                        $(BuiltinLaw::$alt($l) => $body,)*
-                    )+
+            ($any:expr, $l:ident => $body:expr) => {
+                match $any {
+                    $($(BuiltinLaw::$law($l) => $body,)+)+
                 }
             };
         }
@@ -190,10 +173,10 @@ mod tests {
         for (c, want) in selection_cases() {
             let law = BuiltinLaw::new(BuiltinController::from(c), model.clone(), 1).unwrap();
             let bound = match law {
-                BuiltinLaw::Smpc(_) => "Smpc",
+                BuiltinLaw::SmpcPaper(_) => "SmpcPaper",
                 BuiltinLaw::SmpcRate(_) => "SmpcRate",
                 BuiltinLaw::SmpcHorizon(_) => "SmpcHorizon",
-                BuiltinLaw::ReachingLaw(_) => "ReachingLaw",
+                BuiltinLaw::ReachingLawSmc(_) => "ReachingLawSmc",
             };
             assert_eq!(bound, want);
         }

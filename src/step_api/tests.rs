@@ -1,18 +1,21 @@
 //! A batch against single laws, bit for bit, and a checkpoint continuing a batch.
 
 use super::*;
-use crate::control::{Smpc, SmpcParams};
+use crate::control::registry::fixtures::paper;
+use crate::control::{Smpc, SmpcConfig, SmpcPaper};
 
-fn smpc() -> Smpc {
-    Smpc::new(SmpcParams {
-        lam: vec![-0.6],
-        gamma: 0.4,
-        sigma: 0.3,
-        weight: 0.01,
-        u_min: Some(-2.0),
-        u_max: Some(2.0),
-    })
-    .unwrap()
+fn smpc() -> SmpcPaper {
+    paper(
+        &Smpc::new(SmpcConfig {
+            gamma: 0.4,
+            sigma: 0.3,
+            weight: 0.01,
+            u_min: Some(-2.0),
+            u_max: Some(2.0),
+            ..SmpcConfig::new(vec![-0.6])
+        })
+        .unwrap(),
+    )
 }
 
 /// Lane `l` of a batch (groups of 8 and single lanes) is a single law fed lane `l`'s

@@ -186,7 +186,7 @@ def test_checkpoints_continue_exactly(batch, rate):
 def test_a_fresh_law_is_the_state_at_zero():
     law = sr.SMPC(lam=[-0.5]).bind(sr.models.ShipCourse())
     assert law.k == 0 and law.last is None
-    law_id = {"kind": "Smpc", "r": 2, "eta_dim": 0, "memory_len": 0}
+    law_id = {"kind": "SmpcPaper", "r": 2, "eta_dim": 0, "memory_len": 0}
     assert law.state == {"law": law_id, "k": 0, "memory": [[]], "last": []}
     law.step((0.1, 0.1))
     # s_bar(0) = 0; the memory then holds the prediction s_m(1) of eq. (7).

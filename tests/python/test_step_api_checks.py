@@ -59,7 +59,7 @@ def test_every_malformed_state_names_its_entry(batch):
     good = law.state
     cases = [{}, {"k": 0}, {"k": 0, "memory": []}, {"memory": good["memory"], "last": []}]
     cases += [dict(good, k=-1), dict(good, k=2**64), dict(good, memory=[[0.0]] * 99), dict(good, last=[[0.0]] * 4)]
-    cases += [dict(good, law=3), dict(good, law={"kind": "Smpc"}), dict(good, law=dict(good["law"], r=-2))]
+    cases += [dict(good, law=3), dict(good, law={"kind": "SmpcPaper"}), dict(good, law=dict(good["law"], r=-2))]
     for state in cases:
         with pytest.raises((sr.ParameterError, sr.ArgumentTypeError)) as info:
             law.set_state(state)

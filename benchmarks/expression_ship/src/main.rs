@@ -14,7 +14,7 @@
 
 use std::time::Instant;
 
-use smpc_rs::control::SmpcParams;
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcPaper};
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::Study;
 use smpc_rs::montecarlo::{monte_carlo, RunControl};
@@ -33,16 +33,8 @@ fn w1_reference(steps: usize) -> Vec<f64> {
 }
 
 /// The paper's law of W1 (`Lambda = -0.5`, `gamma = sigma = 0.5`, unbounded).
-fn w1_law() -> Smpc {
-    Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .expect("law")
+fn w1_law() -> SmpcPaper {
+    SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).expect("law")).unwrap()
 }
 
 fn plant(which: &str) -> BuiltinPlant {

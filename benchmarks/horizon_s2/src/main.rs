@@ -13,7 +13,7 @@
 
 use std::time::Instant;
 
-use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcHorizon, SmpcParams};
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcHorizon, SmpcPaper};
 use smpc_rs::disturbance::{Disturbance, Process};
 use smpc_rs::engine::Study;
 use smpc_rs::montecarlo::{monte_carlo, RunControl};
@@ -28,16 +28,8 @@ fn w1_reference(steps: usize) -> Vec<f64> {
 }
 
 /// The paper's law of W1 (`Lambda = -0.5`, `gamma = sigma = 0.5`, unbounded).
-fn w1_law() -> Smpc {
-    Smpc::new(SmpcParams {
-        lam: vec![-0.5],
-        gamma: 0.5,
-        sigma: 0.5,
-        weight: 0.0,
-        u_min: None,
-        u_max: None,
-    })
-    .expect("law")
+fn w1_law() -> SmpcPaper {
+    SmpcPaper::selected_by(&Smpc::new(SmpcConfig::new(vec![-0.5])).expect("law")).unwrap()
 }
 
 /// A W1-like study on one thread: the time per run-step and a checksum of the metrics.

@@ -15,7 +15,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
 use smpc_rs::control::planner::qp::{BoxRateQp, QpStatus, QpWorkspace};
-use smpc_rs::control::SmpcConfig;
+use smpc_rs::control::{SelectedLaw, SmpcConfig, SmpcHorizon};
 use smpc_rs::{simulate, BuiltinPlant, Plant, RunConfig, Signal, Smpc};
 
 const N: usize = 30;
@@ -174,19 +174,17 @@ fn main() {
     let ship = BuiltinPlant::new("ShipCourse", &[("ts", 1.0)]).unwrap();
     let (box_, rate) = (35f64.to_radians(), 2.32f64.to_radians());
     let law = Smpc::new(SmpcConfig {
-        lam: vec![LAM],
         gamma: 0.0,
         sigma: 0.0,
-        weight: 0.0,
         u_min: Some(-box_),
         u_max: Some(box_),
         du_max: Some(rate),
-        du_min: None,
-        u_prev0: 0.0,
         horizon: N as i64,
         rate_weight: RATE_WEIGHT,
+        ..SmpcConfig::new(vec![LAM])
     })
     .unwrap();
+    let law = SmpcHorizon::selected_by(&law).expect("horizon > 1");
     let steps = 200 + N;
     let cfg = RunConfig {
         steps,

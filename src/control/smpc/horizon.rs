@@ -1,18 +1,17 @@
 //! SMPC with a horizon `N > 1` (docs/theory.md, Section 11): the paper's surface (6),
 //! prediction (7) and feedback correction (8)-(9), with the N-step plan of
 //! [`crate::control::planner`] under the box and the rate limits in place of the one-step
-//! law (13). `SMPC(horizon=N)` selects it ([`SelectedLaw`]): a controller of its own, so the
+//! law (13). `SMPC(horizon=N)` selects it ([`SelectsLaw`](crate::control::SelectsLaw)): a controller of its own, so the
 //! engine compiles it apart from the one-step law, whose loop keeps its few words of
 //! memory in registers.
 
 use super::offset_free::{self, load_saved, save_head, save_tail, DisturbanceEstimate};
 use super::paper::correction;
 use crate::control::planner::{Horizon, HorizonMemory, PlanStart};
-use crate::control::registry::SelectedLaw;
 use crate::control::saved_lanes;
 use crate::control::{
     sliding_prediction, Actuator, ControlStep, Controller, MemoryState, Observation,
-    SlidingPrediction, Smpc,
+    SlidingPrediction, Smpc, SmpcConfig,
 };
 use crate::lanes::Real;
 use crate::plant::{ModelSize, Plant};
@@ -56,7 +55,7 @@ impl<V: Clone> Clone for SmpcHorizonMemory<V> {
 
 /// Saved per lane as `[s_m(k)]` (empty at `k = 0`), `u(k-1)` and the shifted plan (`N`
 /// inputs): the one-step law's layout with the plan after it (and the estimate's numbers
-/// where [`Smpc`] puts them).
+/// where [`SmpcPaper`](super::SmpcPaper) puts them).
 impl<V: Real> MemoryState<V> for SmpcHorizonMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
         let head = save_head(self.s_m, &self.estimate, lane);
@@ -84,19 +83,9 @@ impl<V: Real> MemoryState<V> for SmpcHorizonMemory<V> {
 }
 
 impl SmpcHorizon {
-    /// The controller it plans for (its parameters, surface and limits).
-    pub fn smpc(&self) -> &Smpc {
-        &self.smpc
-    }
-}
-
-/// `horizon > 1` selects the N-step law.
-impl SelectedLaw<Smpc> for SmpcHorizon {
-    fn selected_by(smpc: &Smpc) -> Option<Self> {
+    /// The N-step law of `smpc` (`horizon > 1`), which [`SelectsLaw`](crate::control::SelectsLaw) selected.
+    pub(super) fn new(smpc: Smpc) -> Self {
         let p = smpc.params();
-        if p.horizon <= 1 {
-            return None;
-        }
         let actuator = smpc.actuator();
         let (bounds, rate) = (actuator.bounds(), actuator.rate());
         let horizon = Horizon::new(
@@ -112,10 +101,15 @@ impl SelectedLaw<Smpc> for SmpcHorizon {
             ),
             rate.map_or((f64::NEG_INFINITY, f64::INFINITY), |r| (r.down(), r.up())),
         );
-        Some(SmpcHorizon {
-            smpc: smpc.clone(),
-            horizon,
-        })
+        SmpcHorizon { smpc, horizon }
+    }
+    /// The controller it plans for (its parameters, surface and limits).
+    pub fn smpc(&self) -> &Smpc {
+        &self.smpc
+    }
+    /// The parameters it was built from.
+    pub fn params(&self) -> &SmpcConfig {
+        self.smpc.params()
     }
 }
 

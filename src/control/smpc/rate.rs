@@ -2,16 +2,15 @@
 //! clipped to the box and to the rate interval around `u(k-1)` (its exact minimiser, the
 //! cost (12) being a parabola in `u`), or with a rate weight `rho` the minimiser of (12')
 //! for `N = 1`. Rate limits or a rate weight (with `horizon = 1`) select it
-//! ([`SelectedLaw`]): a controller of its own, so that the paper's law, which needs no
+//! ([`SelectsLaw`](crate::control::SelectsLaw)): a controller of its own, so that the paper's law, which needs no
 //! `u(k-1)`, runs without it.
 
 use super::offset_free::{self, load_saved, save_head, save_tail, DisturbanceEstimate};
 use super::paper::correction;
-use crate::control::registry::SelectedLaw;
 use crate::control::saved_lanes;
 use crate::control::{
     sliding_prediction, Actuator, ControlStep, Controller, MemoryState, Observation,
-    SlidingPrediction, Smpc,
+    SlidingPrediction, Smpc, SmpcConfig,
 };
 use crate::lanes::Real;
 use crate::plant::Plant;
@@ -36,7 +35,7 @@ pub struct SmpcRateMemory<V> {
 }
 
 /// Saved per lane as `[s_m(k)]` (empty at `k = 0`) followed by `u(k-1)`, the estimate
-/// laid out as for [`Smpc`]; `k(g)` is recomputed, as for [`Smpc`].
+/// laid out as for [`SmpcPaper`](super::SmpcPaper); `k(g)` is recomputed, as there.
 impl<V: Real> MemoryState<V> for SmpcRateMemory<V> {
     fn save(&self, lane: usize) -> Vec<f64> {
         let head = save_head(self.s_m, &self.estimate, lane);
@@ -60,16 +59,17 @@ impl<V: Real> MemoryState<V> for SmpcRateMemory<V> {
 }
 
 impl SmpcRate {
+    /// The law of `smpc`, which [`SelectsLaw`](crate::control::SelectsLaw) selected.
+    pub(super) fn new(smpc: Smpc) -> Self {
+        SmpcRate { smpc }
+    }
     /// The controller whose law this is (its parameters, surface and limits).
     pub fn smpc(&self) -> &Smpc {
         &self.smpc
     }
-}
-
-/// Rate limits or a rate weight, with `horizon = 1`, select the law on the input's rate.
-impl SelectedLaw<Smpc> for SmpcRate {
-    fn selected_by(smpc: &Smpc) -> Option<Self> {
-        (smpc.horizon() == 1 && smpc.uses_rate()).then(|| SmpcRate { smpc: smpc.clone() })
+    /// The parameters it was built from.
+    pub fn params(&self) -> &SmpcConfig {
+        self.smpc.params()
     }
 }
 
