@@ -14,7 +14,10 @@ The rules, shared with the core's side of the boundary (``src/python/args.rs``):
 number is a Python or numpy float or integer (any ``numbers.Real``), never a ``bool``,
 a string or a complex number; an array of them is a sequence or numpy array of a real
 numeric dtype (any layout or byte order; a 0-d array is a number), never one of bools,
-complex numbers, strings or other objects.
+complex numbers, strings or other objects. A value is read as numpy reads it
+(``numpy.asarray``): real numbers of another shape than wanted (a nested list, a number
+for a vector) are a ``ParameterError`` holding the shape, a ragged nesting a type error
+naming the first item that is no number (``"a list holding list"``).
 """
 
 from __future__ import annotations
@@ -203,7 +206,7 @@ def _numeric(name: str, value: Any, allowed: str) -> np.ndarray:
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nesting, objects numpy cannot hold
-        raise wrong_type(name, allowed, value) from exc
+        raise _not_reals(name, allowed, value) from exc
     kind = arr.dtype.kind
     if kind in "iuf":
         # numpy turns [True, 0.5] into floats: a bool among numbers is still no number.
@@ -216,17 +219,21 @@ def _numeric(name: str, value: Any, allowed: str) -> np.ndarray:
 
 
 def _float64(name: str, arr: np.ndarray) -> np.ndarray:
-    """A checked array as a contiguous float64 array (an object array may hold an ``int``
-    beyond the float range)."""
+    """A checked array as a contiguous float64 array. An object array may hold an ``int``
+    beyond the float range: in a 1-D array, the error names that item and holds it as
+    given (``x0[1]``, as the core's ``args::reals``)."""
     try:
         return np.ascontiguousarray(arr, dtype=np.float64)
     except OverflowError:
+        if arr.ndim == 1:
+            for i, v in enumerate(arr):
+                real(f"{name}[{i}]", v)
         raise out_of_range(name, "real numbers within the float range (magnitude below 1.8e308)", arr) from None
 
 
 def _wrong_shape(name: str, allowed: str, value: Any, arr: np.ndarray) -> ParameterError:
     number = arr.ndim == 0 and not isinstance(value, np.ndarray)
-    got = f"the number {value!r}" if number else f"an array of shape {arr.shape}"
+    got = f"the number {shown(value)}" if number else f"an array of shape {arr.shape}"
     return ParameterError(f"{name} must be {allowed}, got {got}", name, allowed, arr.shape)
 
 

@@ -2,9 +2,12 @@
 //! side (`python/smpc_rs/_args.py`): a real number is a Python or numpy float or
 //! integer (or any `numbers.Real`), never a `bool`, a string or a complex number; an
 //! array of them is a sequence or a numpy array of any real numeric dtype, layout or
-//! byte order, never one of bools, complex numbers, strings or other objects. A wrong
-//! type is an `ArgumentTypeError` naming the argument; a number outside what the core
-//! can hold (an `int` beyond the float or the 64-bit range) a `ParameterError`.
+//! byte order, never one of bools, complex numbers, strings or other objects; a value
+//! is read as numpy reads it (`numpy.asarray`), so that real numbers of another shape
+//! than wanted (a nested list, a number for a vector) are the same error in both layers.
+//! A wrong type is an `ArgumentTypeError` naming the argument; a number outside what the
+//! core can hold (an `int` beyond the float or the 64-bit range) or of the wrong shape a
+//! `ParameterError`, its `value` the number as given (the shape, for a shape).
 //!
 //! [`Arg`] gives each parameter type of the controller registry its check, so that the
 //! generated constructors (`control.rs`) convert every parameter by these rules.
@@ -13,13 +16,15 @@ use numpy::{PyArrayDescrMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyBool, PyBytes, PyFloat, PyInt, PyString, PyType};
+use pyo3::types::{PyBool, PyBytes, PyFloat, PyInt, PyList, PyString, PyTuple, PyType};
 
-use super::error::{out_of_range_value, wrong_type, wrong_type_got};
-use crate::error::Error;
+use super::error::{out_of_range_value, wrong_shape, wrong_type, wrong_type_got};
 
 /// What a real-number array argument must be, for messages.
 pub(super) const REALS: &str = "a 1-D sequence of floats";
+
+/// What a real number beyond the float range (an `int`) is refused as.
+const FLOAT_RANGE: &str = "a real number within the float range (magnitude below 1.8e308)";
 
 /// `numbers.Real` and `numbers.Integral` (numpy registers its float and integer scalar
 /// types with them, not `numpy.bool_`).
@@ -82,29 +87,13 @@ pub(super) fn real(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<f64> {
     }
     // Only an `int` beyond the float range fails here (Python's own `float()` would
     // raise `OverflowError`).
-    ob.extract::<f64>().map_err(|_| {
-        Error::Invalid {
-            name: name.to_owned(),
-            allowed: "a real number within the float range (magnitude below 1.8e308)".to_owned(),
-            got: shown(ob),
-        }
-        .into()
-    })
+    ob.extract::<f64>()
+        .map_err(|_| out_of_range_value(name, FLOAT_RANGE, ob))
 }
 
 /// `ob` as an `i64` if it is an integer (see [`is_integer`]) that fits.
 pub(super) fn integer(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<i64> {
-    if !is_integer(ob)? {
-        return Err(wrong_type(name, "an integer", ob));
-    }
-    ob.extract::<i64>().map_err(|_| {
-        Error::Invalid {
-            name: name.to_owned(),
-            allowed: "an integer in [-2**63, 2**63)".to_owned(),
-            got: shown(ob),
-        }
-        .into()
-    })
+    integer_in(name, ob, "an integer in [-2**63, 2**63)")
 }
 
 /// `ob` as an `i64` if it is an integer (see [`is_integer`]) that fits; an `int` beyond the
@@ -144,32 +133,82 @@ pub(super) fn real_dtype(a: &Bound<'_, PyUntypedArray>) -> bool {
     matches!(a.dtype().kind(), b'f' | b'i' | b'u')
 }
 
+/// numpy's reading of `ob` (`numpy.asarray(ob)`, with `dtype` if given); `None` when numpy
+/// makes no array of it (a ragged nesting).
+fn numpy_array<'py>(
+    ob: &Bound<'py, PyAny>,
+    dtype: Option<&str>,
+) -> Option<Bound<'py, PyUntypedArray>> {
+    let py = ob.py();
+    let asarray = py
+        .import(intern!(py, "numpy"))
+        .and_then(|np| np.getattr(intern!(py, "asarray")))
+        .ok()?;
+    let arr = match dtype {
+        Some(dtype) => asarray.call1((ob, dtype)),
+        None => asarray.call1((ob,)),
+    };
+    arr.ok()?.cast_into::<PyUntypedArray>().ok()
+}
+
+/// `a`'s items, flattened, as Python objects.
+fn flat_items<'py>(a: &Bound<'py, PyUntypedArray>) -> PyResult<Bound<'py, PyAny>> {
+    a.call_method0(intern!(a.py(), "ravel"))?
+        .call_method0(intern!(a.py(), "tolist"))
+}
+
+/// `a` holds real numbers: it has a real numeric dtype, or is an object array whose
+/// items all are real numbers (see [`is_real`]).
+fn holds_reals(a: &Bound<'_, PyUntypedArray>) -> PyResult<bool> {
+    if real_dtype(a) {
+        return Ok(true);
+    }
+    if a.dtype().kind() != b'O' {
+        return Ok(false);
+    }
+    for item in flat_items(a)?.try_iter()? {
+        if !is_real(&item?)? {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
 /// The error for a sequence or array `ob` that does not hold real numbers: names the
-/// array's dtype, or the first item that is not a real number.
+/// array's dtype, or the first item that is not a real number, found as numpy reads `ob`
+/// (as an array of objects, nested lists flattened), as `_args._not_reals` does.
 pub(super) fn not_reals(name: &str, allowed: &str, ob: &Bound<'_, PyAny>) -> PyErr {
-    let first_bad = |items: &Bound<'_, PyAny>| {
-        items.try_iter().ok().and_then(|items| {
-            items
-                .flatten()
-                .find(|item| !is_real(item).unwrap_or(false))
-                .map(|item| type_name(&item))
-        })
+    let bad = numpy_array(ob, Some("object"))
+        .and_then(|a| flat_items(&a).ok())
+        .and_then(|items| {
+            let mut items = items.try_iter().ok()?;
+            items.find_map(|item| item.ok().filter(|v| !is_real(v).unwrap_or(false)))
+        });
+    // A 0-d array of objects holds `ob` itself (a dict, a generator): nothing to name.
+    let holding = match bad {
+        Some(bad) if !bad.is(ob) => format!(" holding {}", type_name(&bad)),
+        _ => String::new(),
     };
     let got = match ob.cast::<PyUntypedArray>() {
-        Ok(a) if a.dtype().kind() == b'O' => {
-            let flat = ob.call_method0(intern!(ob.py(), "ravel")).ok();
-            match flat.as_ref().and_then(first_bad) {
-                Some(bad) => format!("an array of dtype object holding {bad}"),
-                None => "an array of dtype object".to_owned(),
-            }
-        }
+        Ok(a) if a.dtype().kind() == b'O' => format!("an array of dtype object{holding}"),
         Ok(a) => format!("an array of dtype {}", a.dtype()),
-        Err(_) => match first_bad(ob) {
-            Some(bad) => format!("a {} holding {bad}", type_name(ob)),
-            None => type_name(ob),
-        },
+        Err(_) if holding.is_empty() => type_name(ob),
+        Err(_) => format!("a {}{holding}", type_name(ob)),
     };
     wrong_type_got(name, allowed, ob, &got)
+}
+
+/// The error for `ob`, given for a 1-D array of real numbers and not one, by numpy's
+/// reading of it (the rule of `_args.vector`): real numbers in another shape (a nested
+/// list, a number) are a `ParameterError` naming the shape; anything else (a ragged
+/// nesting, strings, bools) an `ArgumentTypeError` ([`not_reals`]).
+pub(super) fn not_a_vector(name: &str, allowed: &str, ob: &Bound<'_, PyAny>) -> PyErr {
+    match numpy_array(ob, None) {
+        Some(a) if a.ndim() != 1 && holds_reals(&a).unwrap_or(false) => {
+            wrong_shape(name, allowed, ob, a.shape())
+        }
+        _ => not_reals(name, allowed, ob),
+    }
 }
 
 pub(super) fn type_name(ob: &Bound<'_, PyAny>) -> String {
@@ -178,39 +217,39 @@ pub(super) fn type_name(ob: &Bound<'_, PyAny>) -> String {
         .map_or_else(|_| "an object".to_owned(), |n| n.to_string())
 }
 
-/// `ob` as a vector of `f64`: a 1-D sequence or numpy array of real numbers.
+/// `ob` as a vector of `f64`: a 1-D sequence or numpy array of real numbers. A list or
+/// tuple is read item by item (the common case, without numpy); anything else as numpy
+/// reads it (`numpy.asarray`), so that a value is accepted or refused, and refused with
+/// the same error, as by `_args.vector`.
 pub(super) fn reals(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     if ob.is_instance_of::<PyString>() || ob.is_instance_of::<PyBytes>() {
         return Err(wrong_type(name, REALS, ob));
     }
-    let items = match ob.cast::<PyUntypedArray>() {
-        Ok(a) => {
-            if a.ndim() != 1 {
-                return Err(Error::Invalid {
-                    name: name.to_owned(),
-                    allowed: REALS.to_owned(),
-                    got: format!("an array of shape {}", shape(a.shape())),
-                }
-                .into());
-            }
-            if !(real_dtype(a) || a.dtype().kind() == b'O') {
-                return Err(not_reals(name, REALS, ob));
-            }
-            // Python numbers, whatever the array's dtype, layout or byte order.
-            ob.call_method0(intern!(ob.py(), "tolist"))?
+    let items = if ob.is_instance_of::<PyList>() || ob.is_instance_of::<PyTuple>() {
+        ob.clone()
+    } else {
+        let a = match ob.cast::<PyUntypedArray>() {
+            Ok(a) => a.clone(),
+            Err(_) => numpy_array(ob, None).ok_or_else(|| not_reals(name, REALS, ob))?,
+        };
+        if !holds_reals(&a)? {
+            return Err(not_reals(name, REALS, ob));
         }
-        Err(_) => ob.clone(),
+        if a.ndim() != 1 {
+            return Err(wrong_shape(name, REALS, ob, a.shape()));
+        }
+        // Python numbers, whatever the array's dtype, layout or byte order.
+        a.call_method0(intern!(ob.py(), "tolist"))?
     };
-    let iter = items.try_iter().map_err(|_| wrong_type(name, REALS, ob))?;
     let mut out = Vec::new();
-    for item in iter {
+    for item in items.try_iter()? {
         let item = item?;
         if let Ok(f) = item.cast::<PyFloat>() {
             out.push(f.value());
         } else if is_real(&item)? {
             out.push(real(&format!("{name}[{}]", out.len()), &item)?);
         } else {
-            return Err(not_reals(name, REALS, ob));
+            return Err(not_a_vector(name, REALS, ob));
         }
     }
     Ok(out)

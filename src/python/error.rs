@@ -7,6 +7,7 @@
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyRecursionError, PyRuntimeError};
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 use crate::error::{Error, Number};
 
@@ -134,6 +135,34 @@ pub(super) fn out_of_range_value(name: &str, allowed: &str, value: &Bound<'_, Py
         allowed.to_owned(),
         value.clone().unbind(),
     ))
+}
+
+/// A real array of another shape than `allowed` at the boundary:
+/// `ParameterError(message, name, allowed, shape)`, `.value` the shape as a tuple and
+/// the message naming it, or the number given where an array is wanted (the Python
+/// layer's `_args._wrong_shape`).
+pub(super) fn wrong_shape(
+    name: &str,
+    allowed: &str,
+    value: &Bound<'_, PyAny>,
+    shape: &[usize],
+) -> PyErr {
+    let number = shape.is_empty() && value.cast::<numpy::PyUntypedArray>().is_err();
+    let got = if number {
+        format!("the number {}", super::args::shown(value))
+    } else {
+        format!("an array of shape {}", super::args::shape(shape))
+    };
+    let shape = PyTuple::new(value.py(), shape);
+    match shape {
+        Ok(shape) => ParameterError::new_err((
+            format!("{name} must be {allowed}, got {got}"),
+            name.to_owned(),
+            allowed.to_owned(),
+            shape.unbind(),
+        )),
+        Err(err) => err,
+    }
 }
 
 /// Results too large to allocate, found before any work: a `MemoryError`, as Python's own

@@ -129,6 +129,93 @@ def test_parameter_errors_carry_the_argument_the_range_and_the_value(call, name,
     assert isinstance(err, ValueError) and isinstance(err, sr.SmpcError)
 
 
+FLOAT_RANGE = "a real number within the float range (magnitude below 1.8e308)"
+
+
+@pytest.mark.parametrize(
+    "call, name, allowed, given",
+    [
+        # the core's checks (src/python/args.rs): a real, an integer, an item of a vector
+        (lambda v: sr.SMPC(lam=[-0.5], gamma=v), "gamma", FLOAT_RANGE, 10**400),
+        (lambda v: sr.SMPC(lam=[-0.5], u_max=v), "u_max", FLOAT_RANGE, -(10**400)),
+        (lambda v: sr.SMPC(lam=[-0.5], horizon=v), "horizon", "an integer in [-2**63, 2**63)", 2**70),
+        (lambda v: sr.SMPC(lam=[-0.5], horizon=v), "horizon", "an integer in [-2**63, 2**63)", np.uint64(2**63)),
+        (lambda v: sr.simulate(SHIP, CTRL, 10, divergence_threshold=v), "divergence_threshold", FLOAT_RANGE, 10**400),
+        (lambda v: sr.SMPC(lam=[v]), "lam[0]", FLOAT_RANGE, 10**400),
+        (lambda v: CTRL.bind(SHIP).step([0.0, v]), "xi[1]", FLOAT_RANGE, 10**400),
+        # the Python layer's (smpc_rs._args): the same rules, the same attributes
+        (lambda v: sr.simulate(SHIP, CTRL, 10, x0=[0.0, v]), "x0[1]", FLOAT_RANGE, 10**400),
+        (lambda v: sr.monte_carlo(SHIP, CTRL, 10, 2, x0_spread=v), "x0_spread", FLOAT_RANGE, 10**400),
+    ],
+)
+def test_a_value_out_of_range_is_reported_as_given_not_as_its_text(call, name, allowed, given):
+    err = raised(lambda: call(given), sr.ParameterError)
+    assert (err.name, err.allowed) == (name, allowed)
+    assert err.value is given  # the object itself: its type and all its digits
+    assert str(err).startswith(f"{name} must be {allowed}, got ")
+
+
+REALS = "a 1-D sequence of floats"
+
+#: Entry points taking a 1-D array of real numbers, checked by the core (``args::reals``,
+#: the step API's reader) or by the Python layer (``_args.vector``): ``(call, name)``.
+VECTOR_ARGUMENTS = {
+    "SMPC(lam) [core]": (lambda v: sr.SMPC(lam=v), "lam"),
+    "law.step(xi) [core]": (lambda v: CTRL.bind(SHIP).step(v), "xi"),
+    "Plant.drift_gain(xi) [Python]": (lambda v: SHIP.drift_gain(v), "xi"),
+    "Plant.internal(eta) [Python]": (lambda v: sr.models.InternalBenchmark().internal([0.0, 0.0], v), "eta"),
+    "EKF(x0) [Python]": (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2, x0=v), "x0"),
+    "simulate(x0) [Python]": (lambda v: sr.simulate(SHIP, CTRL, 5, x0=v), "x0"),
+    "simulate(eta0) [Python]": (lambda v: sr.simulate(sr.models.InternalBenchmark(), CTRL, 5, eta0=v), "eta0"),
+}
+
+#: What is not a 1-D array of real numbers, read as numpy reads it: ``(make the value,
+#: the class, what the message says was given, the value reported)``; ``None`` for the
+#: value as given. Real numbers of another shape (a nested list, a number) are a
+#: ParameterError holding the shape; anything else a type error.
+NOT_VECTORS = [
+    (lambda: [[0.1, 0.2]], sr.ParameterError, "an array of shape (1, 2)", (1, 2)),
+    (lambda: [[0.1], [0.2]], sr.ParameterError, "an array of shape (2, 1)", (2, 1)),
+    (lambda: ((0.1, 0.2),), sr.ParameterError, "an array of shape (1, 2)", (1, 2)),
+    (lambda: [[[0.1, 0.2]]], sr.ParameterError, "an array of shape (1, 1, 2)", (1, 1, 2)),
+    (lambda: [[]], sr.ParameterError, "an array of shape (1, 0)", (1, 0)),
+    (lambda: [[True, 0.5]], sr.ParameterError, "an array of shape (1, 2)", (1, 2)),
+    (lambda: np.zeros((2, 1)), sr.ParameterError, "an array of shape (2, 1)", (2, 1)),
+    (lambda: np.zeros((1, 2), dtype=object), sr.ParameterError, "an array of shape (1, 2)", (1, 2)),
+    (lambda: np.array(0.5), sr.ParameterError, "an array of shape ()", ()),
+    (lambda: 0.5, sr.ParameterError, "the number 0.5", ()),
+    (lambda: [[0.1], [0.1, 0.2]], sr.ArgumentTypeError, "a list holding list", None),
+    (lambda: [0.1, [0.2]], sr.ArgumentTypeError, "a list holding list", None),
+    (lambda: "0.1", sr.ArgumentTypeError, "str", None),
+    (lambda: b"0.1", sr.ArgumentTypeError, "bytes", None),
+    (lambda: ["0.1", "0.2"], sr.ArgumentTypeError, "a list holding str", None),
+    (lambda: [True, False], sr.ArgumentTypeError, "a list holding bool", None),
+    (lambda: [0.5, True], sr.ArgumentTypeError, "a list holding bool", None),
+    (lambda: [[True, False]], sr.ArgumentTypeError, "a list holding bool", None),
+    (lambda: np.array([True, False]), sr.ArgumentTypeError, "an array of dtype bool", None),
+    (lambda: np.zeros((2, 2), dtype=bool), sr.ArgumentTypeError, "an array of dtype bool", None),
+    (lambda: np.array([0.1, "x"], dtype=object), sr.ArgumentTypeError, "an array of dtype object holding str", None),
+    (lambda: {"a": 0.1}, sr.ArgumentTypeError, "dict", None),
+    (lambda: {0.1, 0.2}, sr.ArgumentTypeError, "set", None),
+    (lambda: (v for v in [0.1, 0.2]), sr.ArgumentTypeError, "generator", None),
+    (lambda: object(), sr.ArgumentTypeError, "object", None),
+]
+
+
+@pytest.mark.parametrize("entry", VECTOR_ARGUMENTS)
+@pytest.mark.parametrize("make, cls, got, reported", NOT_VECTORS)
+def test_every_vector_argument_refuses_what_is_no_vector_alike_in_both_layers(entry, make, cls, got, reported):
+    call, name = VECTOR_ARGUMENTS[entry]
+    given = make()
+    err = raised(lambda: call(given), cls)
+    assert str(err) == f"{name} must be {REALS}, got {got}"
+    assert (err.name, err.allowed) == (name, REALS)
+    if reported is None:
+        assert err.value is given
+    else:
+        assert err.value == reported and type(err.value) is tuple
+
+
 def test_an_expression_error_points_into_the_expression():
     err = raised(lambda: sr.models.Expression(2, 0, f="a*x1", g="1 + (x2 * ", params={"a": 1.0}), sr.ExpressionError)
     assert (err.name, err.expression, err.position) == ("g", "1 + (x2 * ", 10)

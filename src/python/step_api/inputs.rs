@@ -12,7 +12,7 @@ use pyo3::types::{PyBytes, PyDict, PyFloat, PyList, PyString, PyTuple};
 
 use crate::error::Error;
 use crate::python::args;
-use crate::python::error::wrong_type;
+use crate::python::error::{wrong_shape, wrong_type};
 
 /// Appends the floats of a tuple, list or 1-D array-like `ob` to `out` (tuples and lists
 /// without going through numpy: the step API's common case is a few floats).
@@ -22,18 +22,19 @@ pub(super) fn floats_into(
     ob: &Bound<'_, PyAny>,
     out: &mut Vec<f64>,
 ) -> PyResult<()> {
-    let item = |v: Bound<'_, PyAny>| match v.cast::<PyFloat>() {
+    // Item `i` of `ob`: an `int` beyond the float range is refused as `name[i]`.
+    let item = |i: usize, v: Bound<'_, PyAny>| match v.cast::<PyFloat>() {
         Ok(f) => Ok(f.value()),
-        Err(_) if args::is_real(&v)? => args::real(name, &v),
-        Err(_) => Err(args::not_reals(name, allowed, ob)),
+        Err(_) if args::is_real(&v)? => args::real(&format!("{name}[{i}]"), &v),
+        Err(_) => Err(args::not_a_vector(name, allowed, ob)),
     };
     if let Ok(t) = ob.cast::<PyTuple>() {
-        for v in t.iter() {
-            out.push(item(v)?);
+        for (i, v) in t.iter().enumerate() {
+            out.push(item(i, v)?);
         }
     } else if let Ok(l) = ob.cast::<PyList>() {
-        for v in l.iter() {
-            out.push(item(v)?);
+        for (i, v) in l.iter().enumerate() {
+            out.push(item(i, v)?);
         }
     } else if let Some(s) = ob
         .cast::<PyArray1<f64>>()
@@ -46,12 +47,7 @@ pub(super) fn floats_into(
     } else {
         let a = array(name, allowed, ob)?;
         if a.ndim() != 1 {
-            return Err(Error::Invalid {
-                name: name.to_owned(),
-                allowed: allowed.to_owned(),
-                got: format!("an array of shape {}", args::shape(a.shape())),
-            }
-            .into());
+            return Err(wrong_shape(name, allowed, ob, a.shape()));
         }
         out.extend(a.as_array().iter());
     }
@@ -102,7 +98,7 @@ fn array<'py>(
         }
         Err(_) => numpy
             .call_method1(intern!(py, "asarray"), (ob,))
-            .map_err(|_| wrong_type(name, allowed, ob))?,
+            .map_err(|_| args::not_reals(name, allowed, ob))?,
     };
     let a = arr.cast::<PyUntypedArray>()?;
     let numeric = args::real_dtype(a)
@@ -133,12 +129,8 @@ pub(super) fn matrix_into(
 ) -> PyResult<()> {
     let a = array(name, "an array of real numbers", ob)?;
     if a.shape() != [lanes, cols] {
-        return Err(Error::Invalid {
-            name: name.to_owned(),
-            allowed: format!("an array of shape ({lanes}, {cols}) (lanes, components)"),
-            got: format!("an array of shape {}", args::shape(a.shape())),
-        }
-        .into());
+        let allowed = format!("an array of shape ({lanes}, {cols}) (lanes, components)");
+        return Err(wrong_shape(name, &allowed, ob, a.shape()));
     }
     copy_rows(name, &a, out)
 }
@@ -188,15 +180,11 @@ pub(super) fn measurements_into(
         } else {
             String::new()
         };
-        return Err(Error::Invalid {
-            name: "y".to_owned(),
-            allowed: format!(
-                "an array of shape ({lanes}, {m}){one} (lanes, measured values: the output, \
-                 then the measured states)"
-            ),
-            got: format!("an array of shape {}", args::shape(a.shape())),
-        }
-        .into());
+        let allowed = format!(
+            "an array of shape ({lanes}, {m}){one} (lanes, measured values: the output, then \
+             the measured states)"
+        );
+        return Err(wrong_shape("y", &allowed, ob, a.shape()));
     }
     copy_rows("y", &a, out)
 }
