@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 from . import _args, _core, derivation
 from ._keywords import keywords_checked
-from ._plant import Plant, _params
+from ._plant import Plant, _named
 
 __all__ = ["Expression"]
 
@@ -98,7 +98,7 @@ class Expression(Plant):
             p=_args.strings("Expression.p", p, "a sequence of strings, one per internal state"),
             dgain=_args.string("Expression.dgain", dgain),
         )
-        values = _params("Expression", params)
+        values = _named("Expression", params)  # the names read here, the values by the core
         as_written = (
             {}
             if let is None
@@ -148,7 +148,7 @@ class Expression(Plant):
         )
 
 
-def _lets(r: int, eta_dim: int, params: Mapping[str, float], pairs: Mapping[str, Any]) -> dict[str, str]:
+def _lets(r: int, eta_dim: int, params: Mapping[str, Any], pairs: Mapping[str, Any]) -> dict[str, str]:
     """``let`` names -> their expressions as written, each checked (a new identifier,
     reading only the states, the parameters and the names before it)."""
     states = [f"x{i + 1}" for i in range(r)] + [f"eta{i + 1}" for i in range(eta_dim)]

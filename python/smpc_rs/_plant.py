@@ -13,10 +13,17 @@ from ._keywords import refuse_unknown
 __all__ = ["Plant", "plant_argument"]
 
 
+def _named(owner: str, params: Any) -> dict[str, Any]:
+    """Parameter values by name (a mapping or ``(name, value)`` pairs) as a dict, the values
+    as given: the core checks each as a real number (``src/python/plant.rs``), named
+    ``{owner}.{name}``."""
+    return _args.named(f"{owner}.params", params, "a dict of parameter name (str) -> real number")
+
+
 def _params(owner: str, params: Any) -> dict[str, float]:
-    """Parameter values by name (a mapping or ``(name, value)`` pairs), each a real number."""
-    named = _args.named(f"{owner}.params", params, "a dict of parameter name (str) -> real number")
-    return {name: _args.real(f"{owner}.{name}", v) for name, v in named.items()}
+    """As ``_named``, each value checked as a real number here: for the values the Python
+    layer computes with (``StateSpace`` derives its normal form from them)."""
+    return {name: _args.real(f"{owner}.{name}", v) for name, v in _named(owner, params).items()}
 
 
 class Plant:
@@ -30,7 +37,7 @@ class Plant:
     _kind: ClassVar[str]
 
     def __init__(self, **params: float) -> None:
-        self._core = _core.Plant(self._kind, _params(self._kind, params))
+        self._core = _core.Plant(self._kind, _named(self._kind, params))
 
     @property
     def r(self) -> int:
@@ -56,16 +63,16 @@ class Plant:
         """A new plant of the same kind with the named parameters changed."""
         refuse_unknown(self._kind, self.params, changes)
         new = copy.copy(self)
-        new._core = self._core.with_params(_params(self._kind, changes))
+        new._core = self._core.with_params(_named(self._kind, changes))
         return new
 
     def drift_gain(self, xi: Sequence[float], eta: Sequence[float] = ()) -> tuple[float, float]:
         """``(f, g)`` of the ``x_r`` equation at ``(xi, eta)``."""
-        return self._core.drift_gain(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
+        return self._core.drift_gain(xi, eta)
 
     def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
         """``p(xi, eta)``: the next internal state."""
-        return self._core.internal(_args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist())
+        return self._core.internal(xi, eta)
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())

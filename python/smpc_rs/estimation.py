@@ -81,22 +81,23 @@ class EKF:
         seen = "".join(f", {names[j] if j < n else j}" for j in self._measured)
         q = _matrix("process_noise", process_noise, dim, f"the estimate {shown}")
         r = _matrix("measurement_noise", measurement_noise, 1 + len(self._measured), f"the measurement (y{seen})")
-        x = None if x0 is None else _args.vector("x0", x0).tolist()
         p = None if p0 is None else _matrix("p0", p0, dim, f"the estimate {shown}")
-        d0 = _args.real("d0", d0)  # checked before float(d0) below, which would raise a bare TypeError
-        self.model = model
-        # The checked prior, for pickling (a filter travels to workers as its prior).
-        self._prior = (model, q, r, x, p, disturbance, list(self._measured), d0)
+        # x0 and d0 as given: the core checks them.
         self._core = _core.EKF(
             model._core,
             q.ravel().tolist(),
             r.ravel().tolist(),
-            x,
+            x0,
             d0,
             None if p is None else p.ravel().tolist(),
             disturbance,
             self._measured,
         )
+        self.model = model
+        # The checked prior, for pickling (a filter travels to workers as its prior),
+        # converted once the core has accepted it.
+        x = None if x0 is None else np.asarray(x0, dtype=np.float64).tolist()
+        self._prior = (model, q, r, x, p, disturbance, list(self._measured), float(d0))
 
     @staticmethod
     def _indices(model: Plant, measured: Any) -> list[int]:
@@ -130,8 +131,7 @@ class EKF:
         """Predicts with ``u`` (the input applied at the previous step; ``None`` at the first
         step), then updates with the measurement ``y`` (the output, then the ``measured``
         states: a float when only the output is measured). Returns ``state``."""
-        values = [_args.real("y", y)] if _args.is_real(y) else _args.vector("y", y).tolist()
-        self._core.step(values, None if u is None else _args.real("u", u))
+        self._core.step(y, u)
         return self.state
 
     def reset(self) -> None:
@@ -166,13 +166,12 @@ class EKF:
     def transition(self, state: Sequence[float], u: float, d: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """The model's map at ``(state, d)`` under ``u``: the next estimate (state then ``d``)
         and its exact Jacobian ``A`` (section 15.3)."""
-        z = _args.vector("state", state).tolist()
-        nxt, a = self._core.transition_at(z, _args.real("d", d), _args.real("u", u))
+        nxt, a = self._core.transition_at(state, d, u)
         return np.array(nxt), np.array(a)
 
     def measurement(self, state: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """The measurement at ``state`` and its exact Jacobian ``H`` (section 15.4)."""
-        y, h = self._core.measurement_at(_args.vector("state", state).tolist())
+        y, h = self._core.measurement_at(state)
         return np.array(y), np.array(h)
 
     def __repr__(self) -> str:

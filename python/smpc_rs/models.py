@@ -17,7 +17,7 @@ from . import _args, _core
 from ._builtin import BuiltinModel
 from ._expression import Expression
 from ._keywords import keywords_checked
-from ._plant import Plant, _params
+from ._plant import Plant, _named
 from .statespace import StateSpace
 
 __all__ = [
@@ -298,7 +298,7 @@ class PythonPlant(Plant):
         if not callable(dgain):
             dgain = _args.finite("PythonPlant.dgain", dgain)
         self._callables = (f, g, p, dgain)
-        self._core = _core.Plant.python(r, eta_dim, f, g, p, dgain, list(_params("PythonPlant", params or {}).items()))
+        self._core = _core.Plant.python(r, eta_dim, f, g, p, dgain, list(_named("PythonPlant", params or {}).items()))
 
     # Each use of the core plant (a simulate or monte_carlo call, a drift_gain) gets a copy
     # of its own (`with_params({})`), whose callables keep the exceptions they raise for

@@ -423,8 +423,7 @@ class StateSpace(Plant):
         ``xi_from_state(x)``; ``f`` and ``g`` read the state only); for a model not affine in
         ``u``, linearised at the input ``at`` (``x_r(k+1) = f + g u + O((u - at)^2)``,
         docs/theory.md 12.6)."""
-        xi_, eta_ = _args.vector("xi", xi).tolist(), _args.vector("eta", eta).tolist()
-        return self._core.drift_gain(xi_, eta_, _args.real("at", at))
+        return self._core.drift_gain(xi, eta, at)
 
     def internal(self, xi: Sequence[float], eta: Sequence[float] = ()) -> list[float]:
         """Not defined: a state-space plant's state moves with ``u`` (see ``dynamics``)."""

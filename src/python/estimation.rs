@@ -1,9 +1,12 @@
-//! The `EKF` class over the core's extended Kalman filter (`crate::estimation`): lists in
-//! and out (`smpc_rs.estimation` wraps them in numpy arrays and builds the matrices).
+//! The `EKF` class over the core's extended Kalman filter (`crate::estimation`): the
+//! vectors and numbers as the user gave them, checked here (`args`), lists out
+//! (`smpc_rs.estimation` wraps them in numpy arrays and builds the matrices, which it
+//! computes from the user's floats, vectors or matrices).
 
 use nalgebra::DMatrix;
 use pyo3::prelude::*;
 
+use super::args;
 use super::plant::PyPlant;
 use crate::estimation::{Ekf, EkfConfig};
 
@@ -35,8 +38,8 @@ impl PyEkf {
         model: PyRef<'_, PyPlant>,
         process_noise: Vec<f64>,
         measurement_noise: Vec<f64>,
-        x0: Option<Vec<f64>>,
-        d0: f64,
+        x0: Option<&Bound<'_, PyAny>>,
+        d0: &Bound<'_, PyAny>,
         p0: Option<Vec<f64>>,
         disturbance: bool,
         measured: Vec<usize>,
@@ -44,8 +47,8 @@ impl PyEkf {
         let config = EkfConfig {
             process_noise,
             measurement_noise,
-            x0,
-            d0,
+            x0: x0.map(|x0| args::reals("x0", x0)).transpose()?,
+            d0: args::real("d0", d0)?,
             p0,
             disturbance,
             measured,
@@ -56,9 +59,14 @@ impl PyEkf {
     }
 
     /// Predict with `u` (the input applied since the last measurement; none at the first
-    /// step), then update with `y`.
+    /// step), then update with `y` (a number when only the output is measured).
     #[pyo3(signature = (y, u))]
-    fn step(&mut self, y: Vec<f64>, u: Option<f64>) -> PyResult<()> {
+    fn step(&mut self, y: &Bound<'_, PyAny>, u: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let y = match args::scalar("y", y)? {
+            Some(y) => vec![y],
+            None => args::reals("y", y)?,
+        };
+        let u = u.map(|u| args::real("u", u)).transpose()?;
         Ok(self.inner.step(&y, u)?)
     }
 
@@ -67,20 +75,23 @@ impl PyEkf {
         self.inner.reset();
     }
 
-    /// The predicted `(state, d)` and the transition matrix `A` at a point.
+    /// The predicted `(state, d)` and the transition matrix `A` at a point `z` (the
+    /// user's `state`).
     fn transition_at(
         &mut self,
-        z: Vec<f64>,
-        d: f64,
-        u: f64,
+        z: &Bound<'_, PyAny>,
+        d: &Bound<'_, PyAny>,
+        u: &Bound<'_, PyAny>,
     ) -> PyResult<(Vec<f64>, Vec<Vec<f64>>)> {
+        let z = args::reals("state", z)?;
+        let (d, u) = (args::real("d", d)?, args::real("u", u)?);
         let (next, a) = self.inner.transition_at(&z, d, u)?;
         Ok((next, rows(&a)))
     }
 
-    /// The measurement and its Jacobian `H` at a state.
-    fn measurement_at(&mut self, z: Vec<f64>) -> PyResult<(Vec<f64>, Vec<Vec<f64>>)> {
-        let (y, h) = self.inner.measurement_at(&z)?;
+    /// The measurement and its Jacobian `H` at a state `z` (the user's `state`).
+    fn measurement_at(&mut self, z: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<Vec<f64>>)> {
+        let (y, h) = self.inner.measurement_at(&args::reals("state", z)?)?;
         Ok((y, rows(&h)))
     }
 

@@ -1,12 +1,13 @@
 //! The `Plant` class over the core's plants: built-in models, expression plants and
-//! Python-callable plants. Validation happens in the core constructors; this only converts.
+//! Python-callable plants. Validation happens in the core constructors; this converts,
+//! checking each number and array as given (`args`: the one argument layer).
 
-use std::collections::HashMap;
 use std::sync::Arc;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use super::args;
 use super::callbacks::{PyCallables, PyCallbacks};
 use crate::expr::{Program, Scope};
 use crate::plant::{
@@ -63,7 +64,34 @@ impl PyPlant {
     }
 }
 
-pub(super) fn as_changes(params: &HashMap<String, f64>) -> Vec<(&str, f64)> {
+/// A plant's parameter values by name, in the order given: the Python layer reads a
+/// mapping or `(name, value)` pairs (`_args.named`: mappings are Python's); each value
+/// is checked here as a real number, refused as `{owner}.{name}` (`ShipCourse.K`).
+fn param_values<'py>(
+    owner: &str,
+    params: impl IntoIterator<Item = PyResult<(String, Bound<'py, PyAny>)>>,
+) -> PyResult<Vec<(String, f64)>> {
+    params
+        .into_iter()
+        .map(|pair| {
+            let (name, value) = pair?;
+            let value = args::real(&format!("{owner}.{name}"), &value)?;
+            Ok((name, value))
+        })
+        .collect()
+}
+
+/// A dict's `(name, value)` items, for [`param_values`].
+fn dict_pairs<'a, 'py>(
+    params: Option<&'a Bound<'py, PyDict>>,
+) -> impl Iterator<Item = PyResult<(String, Bound<'py, PyAny>)>> + 'a {
+    params
+        .into_iter()
+        .flat_map(|d| d.iter())
+        .map(|(name, value)| Ok((name.extract()?, value)))
+}
+
+fn as_changes(params: &[(String, f64)]) -> Vec<(&str, f64)> {
     params.iter().map(|(k, v)| (k.as_str(), *v)).collect()
 }
 
@@ -93,8 +121,9 @@ fn check_len(name: &str, got: usize, want: usize) -> Result<(), crate::Error> {
 impl PyPlant {
     /// `kind` is one of the built-in plants; `params` overrides its defaults by name.
     #[new]
-    #[pyo3(signature = (kind, params = HashMap::new()))]
-    fn new(kind: &str, params: HashMap<String, f64>) -> PyResult<Self> {
+    #[pyo3(signature = (kind, params = None))]
+    fn new(kind: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let params = param_values(kind, dict_pairs(params))?;
         Ok(PyPlant {
             inner: BuiltinPlant::new(kind, &as_changes(&params))?,
             callbacks: None,
@@ -113,9 +142,10 @@ impl PyPlant {
         g: &str,
         p: Vec<String>,
         dgain: &str,
-        params: Vec<(String, f64)>,
+        params: Vec<(String, Bound<'_, PyAny>)>,
         lets: Vec<String>,
     ) -> PyResult<Self> {
+        let params = param_values("Expression", params.into_iter().map(Ok))?;
         Ok(PyPlant {
             inner: BuiltinPlant::Expression(ExpressionPlant::new(
                 r, eta_dim, f, g, &p, dgain, params, &lets,
@@ -134,13 +164,16 @@ impl PyPlant {
         g: Py<PyAny>,
         p: Option<Py<PyAny>>,
         dgain: Bound<'_, PyAny>,
-        params: Vec<(String, f64)>,
+        params: Vec<(String, Bound<'_, PyAny>)>,
     ) -> PyResult<Self> {
         let dgain = match dgain.extract::<f64>() {
             Ok(v) => Err(v),
             Err(_) => Ok(dgain.unbind()),
         };
-        let (names, values): (Vec<String>, Vec<f64>) = params.into_iter().unzip();
+        let (names, values): (Vec<String>, Vec<f64>) =
+            param_values("PythonPlant", params.into_iter().map(Ok))?
+                .into_iter()
+                .unzip();
         let callables = PyCallables {
             r,
             eta_dim,
@@ -264,14 +297,22 @@ impl PyPlant {
 
     /// A new plant with the given parameters changed (a `PythonPlant`'s copy keeps its
     /// own exceptions).
-    fn with_params(&self, params: HashMap<String, f64>) -> PyResult<Self> {
+    fn with_params(&self, params: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let params = param_values(self.inner.kind(), dict_pairs(Some(params)))?;
         self.owning(self.inner.with_params(&as_changes(&params))?)
     }
 
     /// `(f, g)` at `(xi, eta)`, eq. (1); a model not affine in the input linearised at
-    /// `at` (docs/theory.md 12.6).
-    #[pyo3(signature = (xi, eta, at = 0.0))]
-    fn drift_gain(&self, xi: Vec<f64>, eta: Vec<f64>, at: f64) -> PyResult<(f64, f64)> {
+    /// `at` (docs/theory.md 12.6; 0 if not given).
+    #[pyo3(signature = (xi, eta, at = None))]
+    fn drift_gain(
+        &self,
+        xi: &Bound<'_, PyAny>,
+        eta: &Bound<'_, PyAny>,
+        at: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<(f64, f64)> {
+        let (xi, eta) = (args::reals("xi", xi)?, args::reals("eta", eta)?);
+        let at = at.map_or(Ok(0.0), |at| args::real("at", at))?;
         check_len("xi", xi.len(), self.inner.r())?;
         check_len("eta", eta.len(), self.inner.eta_dim())?;
         let plant = self.for_call()?;
@@ -281,7 +322,8 @@ impl PyPlant {
     }
 
     /// `p(xi, eta)`, the next internal state, eq. (1).
-    fn internal(&self, xi: Vec<f64>, eta: Vec<f64>) -> PyResult<Vec<f64>> {
+    fn internal(&self, xi: &Bound<'_, PyAny>, eta: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        let (xi, eta) = (args::reals("xi", xi)?, args::reals("eta", eta)?);
         check_len("xi", xi.len(), self.inner.r())?;
         check_len("eta", eta.len(), self.inner.eta_dim())?;
         let plant = self.for_call()?;

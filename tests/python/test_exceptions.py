@@ -132,6 +132,10 @@ def test_parameter_errors_carry_the_argument_the_range_and_the_value(call, name,
 FLOAT_RANGE = "a real number within the float range (magnitude below 1.8e308)"
 
 
+def python_plant(**kwargs):
+    return sr.models.PythonPlant(2, 0, f=lambda x, eta, p: 0.0, g=lambda x, eta, p: 1.0, **kwargs)
+
+
 @pytest.mark.parametrize(
     "call, name, allowed, given",
     [
@@ -143,6 +147,15 @@ FLOAT_RANGE = "a real number within the float range (magnitude below 1.8e308)"
         (lambda v: sr.simulate(SHIP, CTRL, 10, divergence_threshold=v), "divergence_threshold", FLOAT_RANGE, 10**400),
         (lambda v: sr.SMPC(lam=[v]), "lam[0]", FLOAT_RANGE, 10**400),
         (lambda v: CTRL.bind(SHIP).step([0.0, v]), "xi[1]", FLOAT_RANGE, 10**400),
+        (lambda v: sr.models.ShipCourse(K=v), "ShipCourse.K", FLOAT_RANGE, 10**400),
+        (lambda v: SHIP.with_params(T=v), "ShipCourse.T", FLOAT_RANGE, -(10**400)),
+        (lambda v: sr.models.Expression(2, 0, f="a*x1", g="1", params={"a": v}), "Expression.a", FLOAT_RANGE, 10**400),
+        (lambda v: python_plant(params={"a": v}), "PythonPlant.a", FLOAT_RANGE, 10**400),
+        (lambda v: SHIP.drift_gain([0.0, 0.0], [v]), "eta[0]", FLOAT_RANGE, 10**400),
+        (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2, d0=v), "d0", FLOAT_RANGE, 10**400),
+        (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2).step(v), "y", FLOAT_RANGE, 10**400),
+        (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2).step(0.1, u=v), "u", FLOAT_RANGE, 10**400),
+        (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2).transition([0.0, 0.0], 0.0, d=v), "d", FLOAT_RANGE, 10**400),
         # the Python layer's (smpc_rs._args): the same rules, the same attributes
         (lambda v: sr.simulate(SHIP, CTRL, 10, x0=[0.0, v]), "x0[1]", FLOAT_RANGE, 10**400),
         (lambda v: sr.monte_carlo(SHIP, CTRL, 10, 2, x0_spread=v), "x0_spread", FLOAT_RANGE, 10**400),
@@ -162,9 +175,9 @@ REALS = "a 1-D sequence of floats"
 VECTOR_ARGUMENTS = {
     "SMPC(lam) [core]": (lambda v: sr.SMPC(lam=v), "lam"),
     "law.step(xi) [core]": (lambda v: CTRL.bind(SHIP).step(v), "xi"),
-    "Plant.drift_gain(xi) [Python]": (lambda v: SHIP.drift_gain(v), "xi"),
-    "Plant.internal(eta) [Python]": (lambda v: sr.models.InternalBenchmark().internal([0.0, 0.0], v), "eta"),
-    "EKF(x0) [Python]": (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2, x0=v), "x0"),
+    "Plant.drift_gain(xi) [core]": (lambda v: SHIP.drift_gain(v), "xi"),
+    "Plant.internal(eta) [core]": (lambda v: sr.models.InternalBenchmark().internal([0.0, 0.0], v), "eta"),
+    "EKF(x0) [core]": (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2, x0=v), "x0"),
     "simulate(x0) [Python]": (lambda v: sr.simulate(SHIP, CTRL, 5, x0=v), "x0"),
     "simulate(eta0) [Python]": (lambda v: sr.simulate(sr.models.InternalBenchmark(), CTRL, 5, eta0=v), "eta0"),
 }
@@ -282,6 +295,20 @@ class Wind(sr.disturbance.Disturbance):
         (lambda: sr.uncertainty.Choice([1.0, None]), "Choice.values[1]", "a real number", None),
         (lambda: sr.models.Expression(2, 0, f=1, g="1"), "Expression.f", "a string", 1),
         (lambda: SHIP.with_params(Q=1.0), "Q", "a parameter of ShipCourse (ts, T, K, alpha)", 1.0),
+        # the core reads each parameter value and vector as given (src/python/plant.rs, estimation.rs)
+        (lambda: sr.models.ShipCourse(K=True), "ShipCourse.K", "a real number", True),
+        (lambda: SHIP.with_params(K="0.1"), "ShipCourse.K", "a real number", "0.1"),
+        (
+            lambda: sr.models.Expression(2, 0, f="a*x1", g="1", params={"a": None}),
+            "Expression.a",
+            "a real number",
+            None,
+        ),
+        (lambda: python_plant(params=[("a", 1j)]), "PythonPlant.a", "a real number", 1j),
+        (lambda: sr.estimation.EKF(SHIP, 1e-4, 1e-2, d0=np.True_), "d0", "a real number", np.True_),
+        (lambda: sr.estimation.EKF(SHIP, 1e-4, 1e-2).step("0.1"), "y", "a 1-D sequence of floats", "0.1"),
+        (lambda: sr.estimation.EKF(SHIP, 1e-4, 1e-2).step(0.1, u=False), "u", "a real number", False),
+        (lambda: sr.estimation.EKF(SHIP, 1e-4, 1e-2).measurement(["0"]), "state", "a 1-D sequence of floats", ["0"]),
     ],
 )
 def test_type_errors_carry_the_argument_and_what_is_accepted(call, name, allowed, value):
