@@ -6,9 +6,12 @@ contiguous float64 array) or raises ``ArgumentTypeError`` for a wrong type and
 ``"{name} must be {allowed}, got {value}"``. Checks that need the plant or the run
 length (``lam`` against ``r``, ``transient < steps``) are the core's; the ones here
 check values the Python layer computes with (a run count it splits into chunks) or that
-no core function takes. A number passed through to the core as given is checked there
-only (``src/python/args.rs``: ``simulate``'s scalars, ``monte_carlo``'s seed, noise,
-threshold, cut-off and bands), so that each rule is applied once.
+no core function takes. A number or array passed through to the core as given is
+checked there only (``src/python/args.rs``: ``simulate``'s scalars, ``monte_carlo``'s
+seed, noise, threshold, cut-off and bands, the plants' parameter values, ``drift_gain``'s
+and ``internal``'s vectors, ``EKF``'s ``x0``, ``d0`` and the vectors and numbers of its
+methods), so that each rule is applied once; a value the Python layer keeps is converted
+after the core's check.
 
 The rules, shared with the core's side of the boundary (``src/python/args.rs``): a real
 number is a Python or numpy float or integer (any ``numbers.Real``), never a ``bool``,
