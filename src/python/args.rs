@@ -129,7 +129,7 @@ pub(super) fn scalar(name: &str, ob: &Bound<'_, PyAny>) -> PyResult<Option<f64>>
 }
 
 /// A numpy array of a real numeric dtype (floats, signed or unsigned integers).
-pub(super) fn real_dtype(a: &Bound<'_, PyUntypedArray>) -> bool {
+fn real_dtype(a: &Bound<'_, PyUntypedArray>) -> bool {
     matches!(a.dtype().kind(), b'f' | b'i' | b'u')
 }
 
@@ -159,7 +159,7 @@ fn flat_items<'py>(a: &Bound<'py, PyUntypedArray>) -> PyResult<Bound<'py, PyAny>
 
 /// `a` holds real numbers: it has a real numeric dtype, or is an object array whose
 /// items all are real numbers (see [`is_real`]).
-fn holds_reals(a: &Bound<'_, PyUntypedArray>) -> PyResult<bool> {
+pub(super) fn holds_reals(a: &Bound<'_, PyUntypedArray>) -> PyResult<bool> {
     if real_dtype(a) {
         return Ok(true);
     }
@@ -172,6 +172,23 @@ fn holds_reals(a: &Bound<'_, PyUntypedArray>) -> PyResult<bool> {
         }
     }
     Ok(true)
+}
+
+/// The error for an array of real numbers that numpy makes no floats of (an object
+/// array holding an `int` beyond the float range): in a 1-D array, that item, named
+/// `name[i]` and held as given (as [`reals`] and `_args._float64` report it).
+pub(super) fn beyond_floats(name: &str, a: &Bound<'_, PyUntypedArray>) -> PyErr {
+    if a.ndim() == 1 {
+        if let Ok(items) = flat_items(a).and_then(|items| items.try_iter()) {
+            for (i, item) in items.enumerate() {
+                if let Err(err) = item.and_then(|item| real(&format!("{name}[{i}]"), &item)) {
+                    return err;
+                }
+            }
+        }
+    }
+    const FLOATS: &str = "real numbers within the float range (magnitude below 1.8e308)";
+    out_of_range_value(name, FLOATS, a)
 }
 
 /// The error for a sequence or array `ob` that does not hold real numbers: names the

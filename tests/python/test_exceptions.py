@@ -147,6 +147,7 @@ def python_plant(**kwargs):
         (lambda v: sr.simulate(SHIP, CTRL, 10, divergence_threshold=v), "divergence_threshold", FLOAT_RANGE, 10**400),
         (lambda v: sr.SMPC(lam=[v]), "lam[0]", FLOAT_RANGE, 10**400),
         (lambda v: CTRL.bind(SHIP).step([0.0, v]), "xi[1]", FLOAT_RANGE, 10**400),
+        (lambda v: CTRL.bind(SHIP).step(np.array([0.0, v], dtype=object)), "xi[1]", FLOAT_RANGE, 10**400),
         (lambda v: sr.models.ShipCourse(K=v), "ShipCourse.K", FLOAT_RANGE, 10**400),
         (lambda v: SHIP.with_params(T=v), "ShipCourse.T", FLOAT_RANGE, -(10**400)),
         (lambda v: sr.models.Expression(2, 0, f="a*x1", g="1", params={"a": v}), "Expression.a", FLOAT_RANGE, 10**400),
@@ -158,6 +159,7 @@ def python_plant(**kwargs):
         (lambda v: sr.estimation.EKF(SHIP, 1e-4, 1e-2).transition([0.0, 0.0], 0.0, d=v), "d", FLOAT_RANGE, 10**400),
         # the Python layer's (smpc_rs._args): the same rules, the same attributes
         (lambda v: sr.simulate(SHIP, CTRL, 10, x0=[0.0, v]), "x0[1]", FLOAT_RANGE, 10**400),
+        (lambda v: sr.simulate(SHIP, CTRL, 10, x0=np.array([0.0, v], dtype=object)), "x0[1]", FLOAT_RANGE, 10**400),
         (lambda v: sr.monte_carlo(SHIP, CTRL, 10, 2, x0_spread=v), "x0_spread", FLOAT_RANGE, 10**400),
     ],
 )

@@ -3,8 +3,7 @@
 //! any array numpy makes of them.
 
 use numpy::{
-    PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray,
-    PyUntypedArrayMethods,
+    PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -101,13 +100,7 @@ fn array<'py>(
             .map_err(|_| args::not_reals(name, allowed, ob))?,
     };
     let a = arr.cast::<PyUntypedArray>()?;
-    let numeric = args::real_dtype(a)
-        || (a.dtype().kind() == b'O'
-            && arr
-                .call_method0(intern!(py, "ravel"))?
-                .try_iter()?
-                .all(|v| v.and_then(|v| args::is_real(&v)).unwrap_or(false)));
-    if !numeric {
+    if !args::holds_reals(a)? {
         return Err(args::not_reals(name, allowed, ob));
     }
     let kwargs = PyDict::new(py);
@@ -115,7 +108,7 @@ fn array<'py>(
     kwargs.set_item(intern!(py, "requirements"), intern!(py, "A"))?;
     let converted = numpy
         .call_method(intern!(py, "require"), (&arr,), Some(&kwargs))
-        .map_err(|_| args::not_reals(name, allowed, ob))?;
+        .map_err(|_| args::beyond_floats(name, a))?;
     Ok(converted.cast_into::<PyArrayDyn<f64>>()?.readonly())
 }
 
