@@ -36,7 +36,7 @@ pub mod uncertainty;
 #[cfg(feature = "python")]
 mod python;
 
-pub use control::{Smpc, SmpcMemory};
+pub use control::{Smpc, SmpcMemory, SmpcPaper};
 pub use engine::{DivergenceReason, RunMetrics, Trajectory};
 pub use error::{Error, Result};
 pub use plant::{BuiltinPlant, InternalBenchmark, Manipulator, Plant, ShipCourse};
